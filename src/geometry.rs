@@ -1,0 +1,254 @@
+//! Ray–primitive intersection routines used by the CPU renderer, the tree
+//! builder's tests and (as WGSL twins in `shaders/intersect.wgsl`) the GPU.
+
+use crate::math::{Ray, Vec3};
+
+/// Per-ray constants of the watertight triangle test (Woop, Benthin & Wald,
+/// "Watertight Ray/Triangle Intersection", JCGT 2013): the axis permutation
+/// that makes the ray's dominant axis `z`, and the shear that maps the ray
+/// onto the `+z` axis. Computing it once per ray and reusing it for every
+/// triangle is what makes the test both fast and consistent: neighbouring
+/// triangles see exactly the same transformed edge, so a ray cannot slip
+/// between them.
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightRay {
+    pub origin: Vec3,
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+impl WatertightRay {
+    pub fn new(ray: &Ray) -> Self {
+        let d = ray.dir;
+        let a = d.abs();
+        let kz = if a.x >= a.y && a.x >= a.z {
+            0
+        } else if a.y >= a.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        // Keep the winding so that the sign of the determinant is stable.
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        WatertightRay {
+            origin: ray.origin,
+            kx,
+            ky,
+            kz,
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
+        }
+    }
+}
+
+/// A triangle hit: distance and the barycentrics of `v1` and `v2`
+/// (the point is `(1-u-v)·v0 + u·v1 + v·v2`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriHit {
+    pub t: f32,
+    pub u: f32,
+    pub v: f32,
+}
+
+/// Watertight ray–triangle test. Returns the hit with `tmin < t < tmax`.
+///
+/// Edges and vertices are inclusive (a ray through a shared edge hits both
+/// triangles; the closer-hit logic keeps one), so closed meshes have no
+/// cracks. Degenerate (zero-area) triangles never report a hit. No division
+/// happens before the hit is known to exist, and none can be by zero.
+#[inline]
+pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f32) -> Option<TriHit> {
+    let a = v[0] - wr.origin;
+    let b = v[1] - wr.origin;
+    let c = v[2] - wr.origin;
+    let (kx, ky, kz) = (wr.kx, wr.ky, wr.kz);
+    let ax = a[kx] - wr.sx * a[kz];
+    let ay = a[ky] - wr.sy * a[kz];
+    let bx = b[kx] - wr.sx * b[kz];
+    let by = b[ky] - wr.sy * b[kz];
+    let cx = c[kx] - wr.sx * c[kz];
+    let cy = c[ky] - wr.sy * c[kz];
+    // Scaled barycentrics: 2D edge functions in the sheared space.
+    let u = cx * by - cy * bx;
+    let vv = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    if (u < 0.0 || vv < 0.0 || w < 0.0) && (u > 0.0 || vv > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + vv + w;
+    if det == 0.0 {
+        return None;
+    }
+    let az = wr.sz * a[kz];
+    let bz = wr.sz * b[kz];
+    let cz = wr.sz * c[kz];
+    let t_scaled = u * az + vv * bz + w * cz;
+    // Compare in the scaled domain (sign of det folded in) before dividing.
+    let (ts, ds) = if det < 0.0 { (-t_scaled, -det) } else { (t_scaled, det) };
+    if ts <= tmin * ds || ts >= tmax * ds {
+        return None;
+    }
+    let rcp = 1.0 / det;
+    Some(TriHit {
+        t: t_scaled * rcp,
+        u: vv * rcp,
+        v: w * rcp,
+    })
+}
+
+/// Ray–sphere test returning the nearest root in `(tmin, tmax)`.
+///
+/// Uses the numerically stable form of Haines et al. ("Precision Improvements
+/// for Ray/Sphere Intersection", Ray Tracing Gems ch. 7): the discriminant is
+/// computed from the squared distance of the sphere centre to the ray line
+/// rather than from `b² - 4ac`, and the near root via `c/q`, so huge and
+/// far-away spheres keep their precision. Spheres of radius ≤ 0 never hit.
+#[inline]
+pub fn intersect_sphere(ray: &Ray, center: Vec3, radius: f32, tmin: f32, tmax: f32) -> Option<f32> {
+    if !(radius > 0.0) {
+        return None;
+    }
+    let f = ray.origin - center;
+    let a = ray.dir.dot(ray.dir);
+    let b = -f.dot(ray.dir); // half of -b in the textbook form
+    let l = f + (b / a) * ray.dir; // centre-to-line vector
+    let r2 = radius * radius;
+    let disc = a * (r2 - l.dot(l));
+    if disc < 0.0 {
+        return None;
+    }
+    let c = f.dot(f) - r2;
+    let q = b + disc.sqrt().copysign(b);
+    let (t0, t1) = if q == 0.0 {
+        (0.0, 0.0)
+    } else {
+        let x = c / q;
+        let y = q / a;
+        if x < y { (x, y) } else { (y, x) }
+    };
+    if t0 > tmin && t0 < tmax {
+        Some(t0)
+    } else if t1 > tmin && t1 < tmax {
+        Some(t1)
+    } else {
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tri_hit(o: Vec3, d: Vec3, v: &[Vec3; 3]) -> Option<TriHit> {
+        let r = Ray::new(o, d);
+        intersect_triangle(&WatertightRay::new(&r), v, 0.0, f32::MAX)
+    }
+
+    const TRI: [Vec3; 3] = [
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+    ];
+
+    #[test]
+    fn triangle_interior_hit_and_barycentrics() {
+        let h = tri_hit(Vec3::new(0.25, 0.25, 1.0), -Vec3::Z, &TRI).unwrap();
+        assert!((h.t - 1.0).abs() < 1e-6);
+        assert!((h.u - 0.25).abs() < 1e-6 && (h.v - 0.25).abs() < 1e-6);
+        // From behind too (no back-face culling).
+        let h = tri_hit(Vec3::new(0.25, 0.25, -2.0), Vec3::Z, &TRI).unwrap();
+        assert!((h.t - 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn triangle_edges_and_vertices_are_inclusive() {
+        for p in [
+            Vec3::new(0.5, 0.0, 1.0),
+            Vec3::new(0.0, 0.5, 1.0),
+            Vec3::new(0.5, 0.5, 1.0),
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+        ] {
+            assert!(tri_hit(p, -Vec3::Z, &TRI).is_some(), "missed boundary point {p:?}");
+        }
+        assert!(tri_hit(Vec3::new(0.51, 0.51, 1.0), -Vec3::Z, &TRI).is_none());
+        assert!(tri_hit(Vec3::new(-0.01, 0.5, 1.0), -Vec3::Z, &TRI).is_none());
+    }
+
+    #[test]
+    fn triangle_respects_interval_and_degenerates() {
+        assert!(
+            tri_hit(Vec3::new(0.25, 0.25, 1.0), Vec3::Z, &TRI).is_none(),
+            "behind origin"
+        );
+        let r = Ray::new(Vec3::new(0.25, 0.25, 1.0), -Vec3::Z);
+        assert!(intersect_triangle(&WatertightRay::new(&r), &TRI, 0.0, 0.5).is_none());
+        let degenerate = [Vec3::ZERO, Vec3::X, Vec3::X * 2.0];
+        assert!(tri_hit(Vec3::new(0.5, 0.0, 1.0), -Vec3::Z, &degenerate).is_none());
+        let point = [Vec3::ONE; 3];
+        assert!(tri_hit(Vec3::new(1.0, 1.0, 2.0), -Vec3::Z, &point).is_none());
+    }
+
+    #[test]
+    fn shared_edge_of_two_triangles_is_watertight() {
+        // A quad split along its diagonal; rays along the diagonal, from
+        // random-ish oblique directions, must hit one of the two.
+        let q = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.3),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.0, 1.0, -0.2),
+        ];
+        let t0 = [q[0], q[1], q[2]];
+        let t1 = [q[0], q[2], q[3]];
+        let mut misses = 0;
+        for i in 0..=1000 {
+            let s = i as f32 / 1000.0;
+            let target = q[0] + s * (q[2] - q[0]);
+            for (k, d) in [
+                Vec3::new(0.3, -0.2, -1.0),
+                Vec3::new(-0.7, 0.1, -0.5),
+                Vec3::new(0.01, 0.02, 1.0),
+            ]
+            .iter()
+            .enumerate()
+            {
+                let d = d.normalize();
+                let o = target - 3.0 * d + Vec3::splat(k as f32 * 0.0);
+                if tri_hit(o, d, &t0).is_none() && tri_hit(o, d, &t1).is_none() {
+                    misses += 1;
+                }
+            }
+        }
+        assert_eq!(misses, 0);
+    }
+
+    #[test]
+    fn sphere_hits_outside_inside_and_far() {
+        let r = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z);
+        assert!((intersect_sphere(&r, Vec3::ZERO, 1.0, 0.0, f32::MAX).unwrap() - 4.0).abs() < 1e-5);
+        let inside = Ray::new(Vec3::ZERO, Vec3::X);
+        assert!((intersect_sphere(&inside, Vec3::ZERO, 2.0, 0.0, f32::MAX).unwrap() - 2.0).abs() < 1e-5);
+        assert!(intersect_sphere(&r, Vec3::new(0.0, 1.5, 0.0), 1.0, 0.0, f32::MAX).is_none());
+        assert!(intersect_sphere(&r, Vec3::ZERO, 0.0, 0.0, f32::MAX).is_none());
+        // A huge sphere far away: the hit lands on the surface to f32 precision.
+        let c = Vec3::new(0.0, 0.0, 3.0e6);
+        let h = intersect_sphere(&r, c, 1.0e6, 0.0, f32::MAX).unwrap();
+        let p = r.at(h);
+        assert!(((p - c).length() - 1.0e6).abs() / 1.0e6 < 1e-6, "{p:?}");
+        // A tiny sphere far from the origin.
+        let c = Vec3::new(1.0e5, 0.0, 0.0);
+        let r = Ray::new(Vec3::new(1.0e5, 0.0, -1.0), Vec3::Z);
+        let h = intersect_sphere(&r, c, 1.0e-2, 0.0, f32::MAX).unwrap();
+        assert!((h - 0.99).abs() < 1e-4, "{h}");
+    }
+}

@@ -1,0 +1,1 @@
+//! Primitive–box overlap and clipping ("perfect splits").

@@ -1,0 +1,153 @@
+//! SAH k-d tree over triangles and spheres: built on the CPU, flattened into
+//! the exact arrays the GPU reads (`nodes`, `prim_indices`), traversed on the
+//! CPU by the reference renderer.
+//!
+//! No wgpu and no scene types here: the builder sees only [`BuildPrim`]s.
+
+mod build;
+mod clip;
+mod traverse;
+mod validate;
+
+pub use build::BuildStats;
+
+use crate::math::{Aabb, Vec3};
+use bytemuck::{Pod, Zeroable};
+
+/// Hard bound on tree depth (root = depth 0). It is a safety net, not the
+/// termination rule (the SAH decides where leaves go): a node at this depth
+/// becomes a leaf whatever its cost. Traversal stacks are sized from the
+/// tree's actual [`KdTree::max_depth`], which never exceeds this.
+pub const MAX_DEPTH: u32 = 64;
+
+/// A primitive as the builder sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BuildPrim {
+    Triangle([Vec3; 3]),
+    Sphere { center: Vec3, radius: f32 },
+}
+
+/// SAH cost model and limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BuildOptions {
+    /// Cost of one traversal step, relative to `intersect_cost`.
+    pub traversal_cost: f32,
+    /// Cost of one primitive intersection test.
+    pub intersect_cost: f32,
+    /// Fractional discount for splits with an empty child (pbrt: 0.5).
+    pub empty_bonus: f32,
+    /// Depth limit, clamped to [`MAX_DEPTH`].
+    pub max_depth: u32,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            traversal_cost: 1.0,
+            intersect_cost: 1.5,
+            empty_bonus: 0.2,
+            max_depth: MAX_DEPTH,
+        }
+    }
+}
+
+/// One flattened node, 8 bytes, as in pbrt (`shaders/kdtree.wgsl` reads the
+/// same two words with the same accessor names).
+///
+/// Bit layout of `flags`:
+/// - bits 0–1: split axis (0 = x, 1 = y, 2 = z) for interior nodes, 3 for leaves;
+/// - bits 2–31: interior: index of the *above* child (the below child is the
+///   next node, `self + 1`); leaf: number of primitives.
+///
+/// `data`: interior: split position (`f32` bits); leaf: offset of the leaf's
+/// first entry in [`KdTree::prim_indices`].
+#[repr(C)]
+#[derive(Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
+pub struct KdNode {
+    pub data: u32,
+    pub flags: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<KdNode>() == 8);
+
+impl KdNode {
+    pub const LEAF: u32 = 3;
+
+    pub fn interior(axis: u32, split: f32, above_child: u32) -> Self {
+        debug_assert!(axis < 3 && above_child < (1 << 30));
+        KdNode {
+            data: split.to_bits(),
+            flags: axis | (above_child << 2),
+        }
+    }
+
+    pub fn leaf(first_prim: u32, count: u32) -> Self {
+        debug_assert!(count < (1 << 30));
+        KdNode {
+            data: first_prim,
+            flags: Self::LEAF | (count << 2),
+        }
+    }
+
+    pub fn is_leaf(&self) -> bool {
+        self.flags & 3 == Self::LEAF
+    }
+
+    pub fn axis(&self) -> usize {
+        (self.flags & 3) as usize
+    }
+
+    pub fn split(&self) -> f32 {
+        f32::from_bits(self.data)
+    }
+
+    pub fn above_child(&self) -> u32 {
+        self.flags >> 2
+    }
+
+    pub fn prim_count(&self) -> u32 {
+        self.flags >> 2
+    }
+
+    pub fn prim_offset(&self) -> u32 {
+        self.data
+    }
+}
+
+impl std::fmt::Debug for KdNode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.is_leaf() {
+            write!(
+                f,
+                "Leaf {{ offset: {}, count: {} }}",
+                self.prim_offset(),
+                self.prim_count()
+            )
+        } else {
+            write!(
+                f,
+                "Interior {{ axis: {}, split: {}, above: {} }}",
+                self.axis(),
+                self.split(),
+                self.above_child()
+            )
+        }
+    }
+}
+
+/// A built, flattened k-d tree.
+#[derive(Clone, Debug)]
+pub struct KdTree {
+    /// Nodes in depth-first order; `nodes[0]` is the root. Never empty (an
+    /// empty scene has one empty leaf).
+    pub nodes: Vec<KdNode>,
+    /// Primitive ids referenced by leaves (a primitive appears once per leaf
+    /// it overlaps).
+    pub prim_indices: Vec<u32>,
+    /// Bounds of the root node (all primitives). Empty for an empty tree.
+    pub bounds: Aabb,
+    /// Deepest leaf (root = 0). `≤ MAX_DEPTH`; a traversal stack of
+    /// `max_depth` entries can never overflow.
+    pub max_depth: u32,
+    pub stats: BuildStats,
+}

@@ -1,0 +1,224 @@
+//! Scenes: the resolved, renderer-ready description (this module) and the
+//! loaders that produce it (`file` for TOML scene files, `obj` for OBJ/MTL).
+//!
+//! Everything here is in world space and already validated: renderers never
+//! see a material name, a file path or an unchecked number.
+
+mod error;
+mod file;
+mod obj;
+
+pub use error::{SceneError, SourceLoc};
+pub use file::{load_scene, parse_scene_str};
+pub use obj::{ObjOptions, load_obj, scene_for_model};
+
+use crate::math::{Aabb, Vec3};
+
+/// Pinhole camera. `vfov_deg` is the full vertical field of view.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub look_at: Vec3,
+    pub up: Vec3,
+    pub vfov_deg: f32,
+}
+
+/// The camera's orthonormal frame and the image-plane half extents at unit
+/// distance, as both renderers use them to generate primary rays.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraFrame {
+    pub eye: Vec3,
+    pub forward: Vec3,
+    pub right: Vec3,
+    pub up: Vec3,
+    /// `tan(vfov/2)`: half height of the image plane at distance 1.
+    pub tan_half_h: f32,
+    /// `tan_half_h · width / height`.
+    pub tan_half_w: f32,
+}
+
+impl Camera {
+    /// The frame for an image of `width × height` pixels. The camera has been
+    /// validated (eye ≠ look_at, up not parallel to the view direction).
+    pub fn frame(&self, width: u32, height: u32) -> CameraFrame {
+        let forward = (self.look_at - self.eye).normalize();
+        let right = forward.cross(self.up).normalize();
+        let up = right.cross(forward);
+        let tan_half_h = (self.vfov_deg.to_radians() * 0.5).tan();
+        CameraFrame {
+            eye: self.eye,
+            forward,
+            right,
+            up,
+            tan_half_h,
+            tan_half_w: tan_half_h * width as f32 / height as f32,
+        }
+    }
+}
+
+impl CameraFrame {
+    /// Unit direction through image position `(sx, sy)` in pixels, measured
+    /// from the top-left corner (`(0.5, 0.5)` is the first pixel's centre).
+    pub fn direction(&self, sx: f32, sy: f32, width: u32, height: u32) -> Vec3 {
+        let ndc_x = 2.0 * sx / width as f32 - 1.0;
+        let ndc_y = 1.0 - 2.0 * sy / height as f32;
+        (self.forward + ndc_x * self.tan_half_w * self.right + ndc_y * self.tan_half_h * self.up).normalize()
+    }
+}
+
+/// Surface materials, in physical terms (all colours are linear RGB
+/// reflectances in `[0, 1]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Material {
+    /// Lambertian: BRDF `albedo / π`.
+    Diffuse { albedo: Vec3 },
+    /// Lambertian plus energy-normalized Blinn-Phong:
+    /// `albedo/π + specular · (n+8)/(8π) · cos^n θ_h`. Lit directly only.
+    Glossy {
+        albedo: Vec3,
+        specular: Vec3,
+        exponent: f32,
+    },
+    /// Perfect specular reflection. `fresnel = true` (material type `metal`)
+    /// uses Schlick's approximation with `reflectance` as F0, so the tint
+    /// whitens at grazing angles; `false` (type `mirror`) reflects
+    /// `reflectance` at every angle.
+    Metal { reflectance: Vec3, fresnel: bool },
+    /// Smooth dielectric: Fresnel-weighted reflection and refraction, with
+    /// total internal reflection handled explicitly; `tint` multiplies
+    /// transmitted light.
+    Glass { ior: f32, tint: Vec3 },
+}
+
+impl Material {
+    /// The material used when a scene or model names none: mid-grey diffuse.
+    pub const DEFAULT: Material = Material::Diffuse {
+        albedo: Vec3::splat(0.7),
+    };
+}
+
+/// Light sources. Lights are not part of the geometry (they are not in the
+/// k-d tree); area lights are still visible to camera and specular rays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Light {
+    /// Isotropic point light; `intensity` in W/sr (per RGB channel).
+    Point { position: Vec3, intensity: Vec3 },
+    /// One-sided rectangle `corner + s·edge_u + t·edge_v`, `s,t ∈ [0,1]`,
+    /// emitting `radiance` towards `edge_u × edge_v`.
+    Area {
+        corner: Vec3,
+        edge_u: Vec3,
+        edge_v: Vec3,
+        radiance: Vec3,
+    },
+}
+
+/// A world-space triangle. `normals` holds per-vertex shading normals for
+/// smooth-shaded meshes, `None` for flat shading (geometric normal).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Triangle {
+    pub v: [Vec3; 3],
+    pub normals: Option<[Vec3; 3]>,
+    pub material: u32,
+}
+
+impl Triangle {
+    pub fn bounds(&self) -> Aabb {
+        Aabb::from_points(&self.v)
+    }
+
+    /// Unnormalized geometric normal `(v1-v0) × (v2-v0)`.
+    pub fn geometric_normal(&self) -> Vec3 {
+        (self.v[1] - self.v[0]).cross(self.v[2] - self.v[0])
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sphere {
+    pub center: Vec3,
+    pub radius: f32,
+    pub material: u32,
+}
+
+/// Image and light-transport settings (the `[image]` and `[render]` tables).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Camera samples per pixel.
+    pub spp: u32,
+    /// Maximum number of ray segments per camera sample (1 = primary rays
+    /// only: direct lighting, no reflection or refraction).
+    pub max_depth: u32,
+    pub seed: u32,
+    /// Area lights are sampled with `light_samples²` stratified samples per
+    /// shading point.
+    pub light_samples: u32,
+    /// Let shadow rays pass through glass, attenuated by its tint (not
+    /// physically based; off by default).
+    pub shadows_through_glass: bool,
+    /// Radiance of rays that leave the scene.
+    pub background: Vec3,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 320,
+            height: 240,
+            spp: 16,
+            max_depth: 8,
+            seed: 0,
+            light_samples: 1,
+            shadows_through_glass: false,
+            background: Vec3::ZERO,
+        }
+    }
+}
+
+/// A loaded, validated scene in world space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    pub camera: Camera,
+    pub settings: RenderSettings,
+    pub materials: Vec<Material>,
+    /// Names of `materials`, same indices (for stats, the viewer and errors).
+    pub material_names: Vec<String>,
+    pub lights: Vec<Light>,
+    pub triangles: Vec<Triangle>,
+    pub spheres: Vec<Sphere>,
+}
+
+impl Scene {
+    /// Number of primitives. Primitive ids used by the k-d tree and both
+    /// renderers are `0..triangles.len()` for triangles followed by
+    /// `triangles.len()..` for spheres.
+    pub fn primitive_count(&self) -> usize {
+        self.triangles.len() + self.spheres.len()
+    }
+
+    /// Bounds of all geometry (lights excluded).
+    pub fn bounds(&self) -> Aabb {
+        let t = self.triangles.iter().fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
+        self.spheres.iter().fold(t, |b, s| {
+            b.union(&Aabb::new(
+                s.center - Vec3::splat(s.radius),
+                s.center + Vec3::splat(s.radius),
+            ))
+        })
+    }
+
+    /// The primitives in the form the k-d tree builder takes, in primitive-id
+    /// order.
+    pub fn build_prims(&self) -> Vec<crate::kdtree::BuildPrim> {
+        use crate::kdtree::BuildPrim;
+        self.triangles
+            .iter()
+            .map(|t| BuildPrim::Triangle(t.v))
+            .chain(self.spheres.iter().map(|s| BuildPrim::Sphere {
+                center: s.center,
+                radius: s.radius,
+            }))
+            .collect()
+    }
+}
