@@ -114,7 +114,8 @@ pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f3
 /// far-away spheres keep their precision. Spheres of radius ≤ 0 never hit.
 #[inline]
 pub fn intersect_sphere(ray: &Ray, center: Vec3, radius: f32, tmin: f32, tmax: f32) -> Option<f32> {
-    if !(radius > 0.0) {
+    // Also rejects NaN radii.
+    if radius.is_nan() || radius <= 0.0 {
         return None;
     }
     let f = ray.origin - center;

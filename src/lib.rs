@@ -6,10 +6,12 @@
 //! → `kdtree` (build, flatten, CPU traversal; no wgpu) → `cpu` and `gpu`
 //! renderers → the `kdray` binary (CLI) on top.
 
+pub mod cpu;
 pub mod geometry;
 pub mod image;
 pub mod kdtree;
 pub mod math;
+pub mod metrics;
 pub mod render;
 pub mod rng;
 pub mod scene;

@@ -1,1 +1,297 @@
-fn main() {}
+//! The `kdray` command line: a thin shell over the library.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use kdray::image::Image;
+use kdray::metrics;
+use kdray::render::{AccelKind, Backend, PreparedScene, RenderOutput, RenderStats};
+use kdray::scene::{self, Scene};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(
+    name = "kdray",
+    version,
+    about = "k-d-tree-accelerated raytracer: WGSL compute on the GPU, Rust reference on the CPU"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene file (.toml) or a model (.obj) to PNG or EXR.
+    Render(RenderArgs),
+    /// Compare two images (PNG or EXR): RMSE, relative MSE, PSNR, FLIP.
+    Diff(DiffArgs),
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// Scene file (.toml), or an OBJ model to render with a default camera,
+    /// ground plane and area light.
+    input: PathBuf,
+    /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr: linear f32).
+    #[arg(short, long, default_value = "out.png")]
+    output: PathBuf,
+    /// Renderer. The default is the GPU, falling back to the CPU with a
+    /// warning when no GPU adapter exists; `--backend gpu` never falls back.
+    #[arg(long, value_enum)]
+    backend: Option<Backend>,
+    #[arg(long)]
+    width: Option<u32>,
+    #[arg(long)]
+    height: Option<u32>,
+    /// Samples per pixel.
+    #[arg(long)]
+    spp: Option<u32>,
+    #[arg(long)]
+    seed: Option<u32>,
+    /// Maximum ray segments per camera sample (1 = no reflection/refraction).
+    #[arg(long)]
+    max_depth: Option<u32>,
+    /// Acceleration structure (`none` = brute force, for comparisons).
+    #[arg(long, value_enum, default_value = "kd")]
+    accel: AccelKind,
+    /// Write the render's figures as JSON to this file.
+    #[arg(long)]
+    stats_json: Option<PathBuf>,
+    /// Reference image (PNG/EXR): print the error of this render against it.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct DiffArgs {
+    /// Test image.
+    a: PathBuf,
+    /// Reference image.
+    b: PathBuf,
+    /// Write the FLIP error map (magma false colour) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the metrics as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Exit with status 1 when the mean FLIP error exceeds this.
+    #[arg(long)]
+    max_flip: Option<f64>,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(args) => cmd_render(args),
+        Command::Diff(args) => cmd_diff(args),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
+
+/// Loads a `.toml` scene or builds a default scene around an `.obj` model.
+fn load_input(path: &Path) -> Result<Scene> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let scene = match ext.as_deref() {
+        Some("toml") => scene::load_scene(path)?,
+        Some("obj") => scene::scene_for_model(path)?,
+        _ => bail!(
+            "{}: unknown input type (expected a .toml scene or an .obj model)",
+            path.display()
+        ),
+    };
+    Ok(scene)
+}
+
+fn cmd_render(args: RenderArgs) -> Result<()> {
+    let say = |s: String| {
+        if !args.quiet {
+            println!("{s}");
+        }
+    };
+    let t0 = Instant::now();
+    let mut scene = load_input(&args.input)?;
+    let load_ms = t0.elapsed().as_secs_f64() * 1e3;
+    {
+        let s = &mut scene.settings;
+        s.width = args.width.unwrap_or(s.width);
+        s.height = args.height.unwrap_or(s.height);
+        s.spp = args.spp.unwrap_or(s.spp);
+        s.seed = args.seed.unwrap_or(s.seed);
+        s.max_depth = args.max_depth.unwrap_or(s.max_depth);
+        check_settings(s)?;
+    }
+    say(format!(
+        "scene     {}: {} triangles, {} spheres, {} lights (load {load_ms:.1} ms)",
+        args.input.display(),
+        scene.triangles.len(),
+        scene.spheres.len(),
+        scene.lights.len()
+    ));
+    let prepared = PreparedScene::new(scene, args.accel);
+    if let Some(tree) = &prepared.tree {
+        let st = &tree.stats;
+        say(format!(
+            "k-d tree  {} nodes, {} leaves, depth {}, SAH cost {:.1}, {:.2} prims/leaf (build {:.1} ms)",
+            st.nodes, st.leaves, tree.max_depth, st.sah_cost, st.mean_prims_per_leaf, prepared.build_ms
+        ));
+    } else {
+        say("k-d tree  none (brute force)".into());
+    }
+
+    let settings = prepared.scene.settings.clone();
+    let total = settings.width as u64 * settings.height as u64 * settings.spp as u64;
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let shown = AtomicBool::new(false);
+    let render_start = Instant::now();
+    // Only renders that last more than a second get a progress bar.
+    let progress = |done: u64, _total: u64| {
+        if !args.quiet && render_start.elapsed() > Duration::from_secs(1) && !shown.swap(true, Ordering::Relaxed) {
+            bar.set_draw_target(ProgressDrawTarget::stderr());
+        }
+        bar.set_position(done);
+    };
+    let (backend, adapter, out) = render_with(&prepared, &settings, args.backend, &progress)?;
+    bar.finish_and_clear();
+
+    let nan_pixels = out.image.non_finite_count();
+    let rays_per_s = out.rays as f64 / (out.render_ms / 1e3).max(1e-9);
+    say(format!(
+        "render    {}{}, {}×{}, {} spp: {:.1} ms, {:.2} M rays ({:.2} M rays/s)",
+        match backend {
+            Backend::Gpu => "gpu",
+            Backend::Cpu => "cpu",
+        },
+        adapter.as_deref().map(|a| format!(" ({a})")).unwrap_or_default(),
+        settings.width,
+        settings.height,
+        settings.spp,
+        out.render_ms,
+        out.rays as f64 / 1e6,
+        rays_per_s / 1e6
+    ));
+    if nan_pixels > 0 {
+        eprintln!("warning: {nan_pixels} pixels are NaN or infinite");
+    }
+    if let Some(reference) = &args.reference {
+        let r = Image::load(reference)?;
+        let (m, _) =
+            metrics::compare(&out.image, &r).with_context(|| format!("comparing with {}", reference.display()))?;
+        say(format!(
+            "error     vs {}: {m} at {:.1} ms",
+            reference.display(),
+            out.render_ms
+        ));
+    }
+    out.image.save(&args.output)?;
+    say(format!("wrote     {}", args.output.display()));
+
+    if let Some(path) = &args.stats_json {
+        let tree = prepared.tree.as_ref();
+        let stats = RenderStats {
+            scene: args.input.display().to_string(),
+            backend,
+            adapter,
+            accel: args.accel,
+            triangles: prepared.scene.triangles.len(),
+            spheres: prepared.scene.spheres.len(),
+            lights: prepared.scene.lights.len(),
+            nodes: tree.map_or(0, |t| t.stats.nodes),
+            leaves: tree.map_or(0, |t| t.stats.leaves),
+            max_depth: tree.map_or(0, |t| t.max_depth),
+            sah_cost: tree.map_or(0.0, |t| t.stats.sah_cost),
+            load_ms,
+            build_ms: prepared.build_ms,
+            render_ms: out.render_ms,
+            rays: out.rays,
+            rays_per_s,
+            spp: settings.spp,
+            width: settings.width,
+            height: settings.height,
+            nan_pixels,
+        };
+        let json = serde_json::to_string_pretty(&stats)?;
+        std::fs::write(path, json + "\n").with_context(|| format!("{}: cannot write stats", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Command-line overrides bypass the scene loader's checks: repeat the ones
+/// that matter for them.
+fn check_settings(s: &kdray::scene::RenderSettings) -> Result<()> {
+    const MAX_SIDE: u32 = 16384;
+    if s.width == 0 || s.height == 0 || s.width > MAX_SIDE || s.height > MAX_SIDE {
+        bail!(
+            "image size {}×{} is out of range (1 to {MAX_SIDE} per side)",
+            s.width,
+            s.height
+        );
+    }
+    if s.spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    if s.max_depth == 0 {
+        bail!("--max-depth must be at least 1");
+    }
+    Ok(())
+}
+
+/// Renders on the requested backend; `None` means GPU with CPU fallback.
+fn render_with(
+    prepared: &PreparedScene,
+    settings: &kdray::scene::RenderSettings,
+    backend: Option<Backend>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<(Backend, Option<String>, RenderOutput)> {
+    match backend {
+        Some(Backend::Cpu) | None => Ok((
+            Backend::Cpu,
+            None,
+            kdray::cpu::render(prepared, settings, Some(progress)),
+        )),
+        Some(Backend::Gpu) => bail!("the GPU backend is not available in this build"),
+    }
+}
+
+fn cmd_diff(args: DiffArgs) -> Result<()> {
+    let a = Image::load(&args.a)?;
+    let b = Image::load(&args.b)?;
+    let (m, map) = metrics::compare(&a, &b)
+        .with_context(|| format!("comparing {} with {}", args.a.display(), args.b.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&m)?);
+    } else {
+        println!("{m}");
+    }
+    if let Some(out) = &args.out {
+        let mut img = Image::new(a.width, a.height);
+        for (p, c) in img.pixels.iter_mut().zip(map.chunks_exact(3)) {
+            *p = kdray::math::Vec3::new(
+                kdray::image::srgb8_to_linear(c[0]),
+                kdray::image::srgb8_to_linear(c[1]),
+                kdray::image::srgb8_to_linear(c[2]),
+            );
+        }
+        img.save(out)?;
+    }
+    if let Some(max) = args.max_flip
+        && m.flip_mean > max
+    {
+        eprintln!("FLIP mean {:.4} exceeds --max-flip {max}", m.flip_mean);
+        std::process::exit(1);
+    }
+    Ok(())
+}

@@ -50,8 +50,8 @@ impl PreparedScene {
     }
 }
 
-/// Progress callback: `(samples_done, samples_total)` in sample-passes over
-/// the whole image (the CPU reports per finished tile as a fraction of that).
+/// Progress callback: `(done, total)` in pixel-samples (`width·height·spp`
+/// in all); called from worker threads as work completes.
 pub type Progress<'a> = &'a (dyn Fn(u64, u64) + Sync);
 
 /// A finished render.

@@ -10,6 +10,7 @@ mod traverse;
 mod validate;
 
 pub use build::BuildStats;
+pub use traverse::TraversalStats;
 
 use crate::math::{Aabb, Vec3};
 use bytemuck::{Pod, Zeroable};

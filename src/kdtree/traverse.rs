@@ -30,11 +30,11 @@ impl KdTree {
         let mut best: Option<(u32, f32)> = None;
         let mut t_best = t_max;
         self.walk(ray, t_max, stats, |prim, _| {
-            if let Some(t) = test(prim, t_best) {
-                if t < t_best {
-                    t_best = t;
-                    best = Some((prim, t));
-                }
+            if let Some(t) = test(prim, t_best)
+                && t < t_best
+            {
+                t_best = t;
+                best = Some((prim, t));
             }
             t_best
         });

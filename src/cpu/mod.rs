@@ -1,0 +1,316 @@
+//! The CPU reference renderer: the estimator of `docs/transport.md` in plain
+//! Rust, parallel over tiles with rayon.
+//!
+//! Deterministic: every random number comes from the counter-based hash of
+//! `(pixel, sample, dimension, seed)`, so the image does not depend on how
+//! tiles are scheduled, and the GPU kernel draws the very same numbers.
+
+mod scene_query;
+
+pub use scene_query::{SceneHit, SceneQuery};
+
+use crate::image::Image;
+use crate::math::{Ray, Vec3, offset_ray_origin};
+use crate::render::{PreparedScene, Progress, RenderOutput};
+use crate::rng::SampleStream;
+use crate::scene::{CameraFrame, Light, Material, RenderSettings};
+use rayon::prelude::*;
+use std::f32::consts::FRAC_1_PI;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+/// Edge length of the square tiles handed to worker threads.
+const TILE: u32 = 16;
+
+/// Renders `prepared` with `settings` on all CPU cores.
+pub fn render(prepared: &PreparedScene, settings: &RenderSettings, progress: Option<Progress>) -> RenderOutput {
+    let start = Instant::now();
+    let (w, h) = (settings.width, settings.height);
+    let query = SceneQuery::new(prepared);
+    let frame = prepared.scene.camera.frame(w, h);
+    let integrator = Integrator {
+        query: &query,
+        settings,
+        frame,
+    };
+
+    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
+        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty)))
+        .collect();
+    let done = AtomicU64::new(0);
+    let total = w as u64 * h as u64 * settings.spp as u64;
+    let results: Vec<(u32, u32, Vec<Vec3>, u64)> = tiles
+        .par_iter()
+        .map(|&(tx, ty)| {
+            let (x0, y0) = (tx * TILE, ty * TILE);
+            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            let mut pixels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+            let mut rays = 0u64;
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let (l, r) = integrator.pixel(x, y);
+                    pixels.push(l);
+                    rays += r;
+                }
+            }
+            if let Some(p) = progress {
+                let n = (x1 - x0) as u64 * (y1 - y0) as u64 * settings.spp as u64;
+                p(done.fetch_add(n, Ordering::Relaxed) + n, total);
+            }
+            (tx, ty, pixels, rays)
+        })
+        .collect();
+
+    let mut image = Image::new(w, h);
+    let mut rays = 0;
+    for (tx, ty, pixels, r) in results {
+        rays += r;
+        let (x0, y0) = (tx * TILE, ty * TILE);
+        let tw = (x0 + TILE).min(w) - x0;
+        for (i, p) in pixels.into_iter().enumerate() {
+            let (x, y) = (x0 + i as u32 % tw, y0 + i as u32 / tw);
+            image.pixels[(y * w + x) as usize] = p;
+        }
+    }
+    RenderOutput {
+        image,
+        rays,
+        render_ms: start.elapsed().as_secs_f64() * 1e3,
+    }
+}
+
+/// Most glass surfaces a shadow ray passes through with
+/// `shadows_through_glass` before it counts as blocked.
+pub const MAX_SHADOW_GLASS: u32 = 16;
+
+struct Integrator<'a> {
+    query: &'a SceneQuery<'a>,
+    settings: &'a RenderSettings,
+    frame: CameraFrame,
+}
+
+impl Integrator<'_> {
+    /// Mean radiance of pixel `(x, y)` over all samples, and the rays traced.
+    fn pixel(&self, x: u32, y: u32) -> (Vec3, u64) {
+        let s = self.settings;
+        let pixel = y * s.width + x;
+        let mut sum = Vec3::ZERO;
+        let mut rays = 0u64;
+        for sample in 0..s.spp {
+            let mut rng = SampleStream::new(pixel, sample, s.seed);
+            let (jx, jy) = rng.next_2d();
+            let dir = self.frame.direction(x as f32 + jx, y as f32 + jy, s.width, s.height);
+            let (l, r) = self.trace(Ray::new(self.frame.eye, dir), &mut rng);
+            sum += l;
+            rays += r as u64;
+        }
+        (sum / s.spp as f32, rays)
+    }
+
+    /// One camera sample: the explicit specular loop of `docs/transport.md`.
+    fn trace(&self, mut ray: Ray, rng: &mut SampleStream) -> (Vec3, u32) {
+        let scene = &self.query.scene;
+        let mut throughput = Vec3::ONE;
+        let mut rays = 1u32;
+        for _segment in 0..self.settings.max_depth {
+            let hit = self.query.intersect(&ray, f32::MAX);
+            let t_hit = hit.as_ref().map_or(f32::MAX, |h| h.t);
+            if let Some(radiance) = self.query.area_light_hit(&ray, t_hit) {
+                return (throughput * radiance, rays);
+            }
+            let Some(hit) = hit else {
+                return (throughput * self.settings.background, rays);
+            };
+            let d = ray.dir;
+            let p = ray.at(hit.t);
+            match scene.materials[hit.material as usize] {
+                Material::Diffuse { .. } | Material::Glossy { .. } => {
+                    let (l, r) = self.direct_lighting(&hit, p, -d, rng);
+                    return (throughput * l, rays + r);
+                }
+                Material::Metal { reflectance, fresnel } => {
+                    let n = hit.n_shading;
+                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
+                    let f = if fresnel {
+                        schlick(reflectance, cos_i)
+                    } else {
+                        reflectance
+                    };
+                    let r = reflect(d, n);
+                    if r.dot(hit.n_geom) <= 0.0 {
+                        return (Vec3::ZERO, rays);
+                    }
+                    throughput *= f;
+                    ray = Ray::new(offset_ray_origin(p, hit.n_geom), r);
+                }
+                Material::Glass { ior, tint } => {
+                    let n = hit.n_shading;
+                    let eta = if hit.front_face { 1.0 / ior } else { ior };
+                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
+                    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+                    let reflect_it = if sin2_t >= 1.0 {
+                        true // total internal reflection: no number drawn
+                    } else {
+                        let cos_t = (1.0 - sin2_t).sqrt();
+                        let f = fresnel_dielectric(cos_i, cos_t, eta);
+                        if rng.next_1d() < f {
+                            true
+                        } else {
+                            let t = eta * d + (eta * cos_i - cos_t) * n;
+                            if t.dot(hit.n_geom) >= 0.0 {
+                                return (Vec3::ZERO, rays);
+                            }
+                            throughput *= tint;
+                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom), t.normalize());
+                            rays += 1;
+                            continue;
+                        }
+                    };
+                    if reflect_it {
+                        let r = reflect(d, n);
+                        if r.dot(hit.n_geom) <= 0.0 {
+                            return (Vec3::ZERO, rays);
+                        }
+                        ray = Ray::new(offset_ray_origin(p, hit.n_geom), r);
+                    }
+                }
+            }
+            rays += 1;
+        }
+        (Vec3::ZERO, rays)
+    }
+
+    /// Direct lighting from every light at a diffuse/glossy point; returns
+    /// the reflected radiance towards `wo` and the shadow rays traced.
+    fn direct_lighting(&self, hit: &SceneHit, p: Vec3, wo: Vec3, rng: &mut SampleStream) -> (Vec3, u32) {
+        let scene = &self.query.scene;
+        let material = scene.materials[hit.material as usize];
+        let n = hit.n_shading;
+        let mut l = Vec3::ZERO;
+        let mut rays = 0;
+        for light in &scene.lights {
+            match *light {
+                Light::Point { position, intensity } => {
+                    let to = position - p;
+                    let dist2 = to.length_squared();
+                    let dist = dist2.sqrt();
+                    let wi = to / dist;
+                    let cos = n.dot(wi);
+                    if cos > 0.0 {
+                        rays += 1;
+                        let tr = self.shadow(p, hit.n_geom, wi, dist);
+                        if tr != Vec3::ZERO {
+                            l += tr * brdf(&material, n, wo, wi) * intensity * (cos / dist2);
+                        }
+                    }
+                }
+                Light::Area {
+                    corner,
+                    edge_u,
+                    edge_v,
+                    radiance,
+                } => {
+                    let k = self.settings.light_samples;
+                    let cross = edge_u.cross(edge_v);
+                    let area = cross.length();
+                    let n_l = cross / area;
+                    let scale = area / (k * k) as f32;
+                    for j in 0..k {
+                        for i in 0..k {
+                            let (u1, u2) = rng.next_2d();
+                            let q =
+                                corner + ((i as f32 + u1) / k as f32) * edge_u + ((j as f32 + u2) / k as f32) * edge_v;
+                            let to = q - p;
+                            let dist2 = to.length_squared();
+                            let dist = dist2.sqrt();
+                            let wi = to / dist;
+                            let cos = n.dot(wi);
+                            let cos_l = -n_l.dot(wi);
+                            if cos > 0.0 && cos_l > 0.0 {
+                                rays += 1;
+                                let tr = self.shadow(p, hit.n_geom, wi, dist * (1.0 - 1e-4));
+                                if tr != Vec3::ZERO {
+                                    l += tr * brdf(&material, n, wo, wi) * radiance * (cos * cos_l * scale / dist2);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        (l, rays)
+    }
+
+    /// Transmittance of the shadow ray from `p` towards `wi` over `dist`:
+    /// 1 if unoccluded, 0 if blocked, the product of glass tints when
+    /// `shadows_through_glass` lets it pass through glass.
+    fn shadow(&self, p: Vec3, n_geom: Vec3, wi: Vec3, dist: f32) -> Vec3 {
+        let n_off = if n_geom.dot(wi) >= 0.0 { n_geom } else { -n_geom };
+        let origin = offset_ray_origin(p, n_off);
+        let ray = Ray::new(origin, wi);
+        if !self.settings.shadows_through_glass {
+            return if self.query.occluded(&ray, dist) {
+                Vec3::ZERO
+            } else {
+                Vec3::ONE
+            };
+        }
+        let mut ray = ray;
+        let mut remaining = dist;
+        let mut tr = Vec3::ONE;
+        for _ in 0..MAX_SHADOW_GLASS {
+            let Some(h) = self.query.intersect(&ray, remaining) else {
+                return tr;
+            };
+            let Material::Glass { tint, .. } = self.query.scene.materials[h.material as usize] else {
+                return Vec3::ZERO;
+            };
+            tr *= tint;
+            remaining -= h.t;
+            let q = ray.at(h.t);
+            ray = Ray::new(offset_ray_origin(q, -h.n_geom), wi);
+        }
+        Vec3::ZERO
+    }
+}
+
+/// BRDF of a diffuse or glossy material (0 for delta materials, which are
+/// never lit directly).
+pub fn brdf(material: &Material, n: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
+    match *material {
+        Material::Diffuse { albedo } => albedo * FRAC_1_PI,
+        Material::Glossy {
+            albedo,
+            specular,
+            exponent,
+        } => {
+            let h = (wi + wo).normalize_or_zero();
+            let cos_h = n.dot(h).max(0.0);
+            albedo * FRAC_1_PI + specular * ((exponent + 8.0) / (8.0 * std::f32::consts::PI) * cos_h.powf(exponent))
+        }
+        Material::Metal { .. } | Material::Glass { .. } => Vec3::ZERO,
+    }
+}
+
+/// Mirror direction of `d` about unit `n`.
+pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
+    d - 2.0 * d.dot(n) * n
+}
+
+/// Schlick's Fresnel approximation with tinted `f0`.
+pub fn schlick(f0: Vec3, cos_i: f32) -> Vec3 {
+    let m = 1.0 - cos_i;
+    let m5 = (m * m) * (m * m) * m;
+    f0 + (Vec3::ONE - f0) * m5
+}
+
+/// Unpolarized Fresnel reflectance of a smooth dielectric interface with
+/// relative index `eta = η_i/η_t`, given both cosines (no TIR here).
+pub fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
+    let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    // Both denominators are > 0 unless cos_i = cos_t = 0 (grazing into a
+    // matched medium); clamp so a 0/0 never leaks a NaN.
+    let f = 0.5 * (rs * rs + rp * rp);
+    if f.is_finite() { f.clamp(0.0, 1.0) } else { 1.0 }
+}

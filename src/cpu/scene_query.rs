@@ -1,0 +1,154 @@
+//! Ray queries against a prepared scene on the CPU: k-d tree or brute force,
+//! triangles and spheres by primitive id, and area lights.
+
+use crate::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
+use crate::kdtree::{KdTree, TraversalStats};
+use crate::math::{Ray, Vec3};
+use crate::render::PreparedScene;
+use crate::scene::{Light, Scene};
+
+/// A surface hit with everything shading needs.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneHit {
+    pub t: f32,
+    pub prim: u32,
+    pub material: u32,
+    /// Unit geometric normal, facing the incoming ray.
+    pub n_geom: Vec3,
+    /// Unit shading normal, on the same side as `n_geom`.
+    pub n_shading: Vec3,
+    /// True when the ray hit the outside (triangles: the side their winding
+    /// normal points to).
+    pub front_face: bool,
+}
+
+/// Closest-hit and any-hit queries over one prepared scene.
+pub struct SceneQuery<'a> {
+    pub scene: &'a Scene,
+    tree: Option<&'a KdTree>,
+}
+
+impl<'a> SceneQuery<'a> {
+    pub fn new(prepared: &'a PreparedScene) -> Self {
+        SceneQuery {
+            scene: &prepared.scene,
+            tree: prepared.tree.as_ref(),
+        }
+    }
+
+    /// Hit distance of primitive `prim` in `(0, t_max)`.
+    #[inline]
+    fn prim_t(&self, prim: u32, ray: &Ray, wr: &WatertightRay, t_max: f32) -> Option<f32> {
+        let nt = self.scene.triangles.len() as u32;
+        if prim < nt {
+            intersect_triangle(wr, &self.scene.triangles[prim as usize].v, 0.0, t_max).map(|h| h.t)
+        } else {
+            let s = &self.scene.spheres[(prim - nt) as usize];
+            intersect_sphere(ray, s.center, s.radius, 0.0, t_max)
+        }
+    }
+
+    /// Closest primitive hit in `(0, t_max)`, or `None`.
+    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<SceneHit> {
+        self.intersect_counted(ray, t_max, &mut TraversalStats::default())
+    }
+
+    /// [`Self::intersect`], also counting traversal work (heatmap view).
+    pub fn intersect_counted(&self, ray: &Ray, t_max: f32, stats: &mut TraversalStats) -> Option<SceneHit> {
+        let wr = WatertightRay::new(ray);
+        let found = match self.tree {
+            Some(tree) => tree.intersect(ray, t_max, stats, |prim, t| self.prim_t(prim, ray, &wr, t)),
+            None => {
+                let mut best = None;
+                let mut t_best = t_max;
+                for prim in 0..self.scene.primitive_count() as u32 {
+                    stats.prims_tested += 1;
+                    if let Some(t) = self.prim_t(prim, ray, &wr, t_best) {
+                        t_best = t;
+                        best = Some((prim, t));
+                    }
+                }
+                best
+            }
+        };
+        found.map(|(prim, t)| self.hit_record(ray, &wr, prim, t))
+    }
+
+    /// True if anything blocks `ray` in `(0, t_max)`.
+    pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        let wr = WatertightRay::new(ray);
+        match self.tree {
+            Some(tree) => tree.occluded(ray, t_max, &mut TraversalStats::default(), |prim, t| {
+                self.prim_t(prim, ray, &wr, t).is_some()
+            }),
+            None => (0..self.scene.primitive_count() as u32).any(|prim| self.prim_t(prim, ray, &wr, t_max).is_some()),
+        }
+    }
+
+    fn hit_record(&self, ray: &Ray, wr: &WatertightRay, prim: u32, t: f32) -> SceneHit {
+        let nt = self.scene.triangles.len() as u32;
+        let (outward, shading, material) = if prim < nt {
+            let tri = &self.scene.triangles[prim as usize];
+            let n_g = tri.geometric_normal().normalize();
+            let n_s = match tri.normals {
+                Some(n) => {
+                    // Recompute barycentrics (cheap, only for the closest hit).
+                    let h = intersect_triangle(wr, &tri.v, 0.0, f32::MAX);
+                    let (u, v) = h.map_or((0.0, 0.0), |h| (h.u, h.v));
+                    ((1.0 - u - v) * n[0] + u * n[1] + v * n[2]).normalize_or(n_g)
+                }
+                None => n_g,
+            };
+            (n_g, n_s, tri.material)
+        } else {
+            let s = &self.scene.spheres[(prim - nt) as usize];
+            let n = ((ray.at(t) - s.center) / s.radius).normalize_or(Vec3::Z);
+            (n, n, s.material)
+        };
+        let front_face = ray.dir.dot(outward) < 0.0;
+        let n_geom = if front_face { outward } else { -outward };
+        let n_shading = if shading.dot(n_geom) < 0.0 { -shading } else { shading };
+        SceneHit {
+            t,
+            prim,
+            material,
+            n_geom,
+            n_shading,
+            front_face,
+        }
+    }
+
+    /// Radiance of the closest area light hit from its front in
+    /// `(0, t_max)`, if any (lights are not in the k-d tree).
+    pub fn area_light_hit(&self, ray: &Ray, t_max: f32) -> Option<Vec3> {
+        let mut best = None;
+        let mut t_best = t_max;
+        for light in &self.scene.lights {
+            if let Light::Area {
+                corner,
+                edge_u,
+                edge_v,
+                radiance,
+            } = *light
+            {
+                let n_l = edge_u.cross(edge_v).normalize();
+                let denom = ray.dir.dot(n_l);
+                if denom >= 0.0 {
+                    continue; // back side or parallel: one-sided emitter
+                }
+                let t = (corner - ray.origin).dot(n_l) / denom;
+                if !(t > 0.0 && t < t_best) {
+                    continue;
+                }
+                let q = ray.at(t) - corner;
+                let s = q.dot(edge_u) / edge_u.length_squared();
+                let r = q.dot(edge_v) / edge_v.length_squared();
+                if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r) {
+                    t_best = t;
+                    best = Some(radiance);
+                }
+            }
+        }
+        best
+    }
+}

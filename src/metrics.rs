@@ -1,0 +1,112 @@
+//! Image error metrics: RMSE, relative MSE, PSNR and NVIDIA's FLIP, and the
+//! false-colour difference image. Used by `kdray diff`, `render --reference`,
+//! `converge` and the regression tests.
+
+use crate::image::Image;
+use anyhow::{Result, bail};
+use serde::Serialize;
+
+/// Errors of a test image against a reference.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct ErrorMetrics {
+    /// Root mean squared error over all channels, on linear values.
+    pub rmse: f64,
+    /// Mean of `(a-b)² / (b² + 0.01)` (Rousselle et al.), scale independent.
+    pub rel_mse: f64,
+    /// Peak signal-to-noise ratio in dB on the clamped `[0, 1]` linear range
+    /// (infinite for identical images, reported as 999).
+    pub psnr: f64,
+    /// Mean FLIP error (LDR FLIP on the sRGB images), in `[0, 1]`.
+    pub flip_mean: f64,
+    /// 50th, 95th and 99th percentiles of the per-pixel FLIP error.
+    pub flip_p50: f64,
+    pub flip_p95: f64,
+    pub flip_p99: f64,
+}
+
+/// Compares `test` with `reference`; also returns the FLIP error map rendered
+/// with the magma colour map (sRGB8 RGB, same size).
+pub fn compare(test: &Image, reference: &Image) -> Result<(ErrorMetrics, Vec<u8>)> {
+    if (test.width, test.height) != (reference.width, reference.height) {
+        bail!(
+            "image sizes differ: {}×{} vs {}×{}",
+            test.width,
+            test.height,
+            reference.width,
+            reference.height
+        );
+    }
+    let n = (test.pixels.len() * 3).max(1) as f64;
+    let (mut se, mut rel, mut se_clamped) = (0.0f64, 0.0f64, 0.0f64);
+    for (a, b) in test.pixels.iter().zip(&reference.pixels) {
+        for c in 0..3 {
+            let (x, y) = (a[c] as f64, b[c] as f64);
+            let d = x - y;
+            se += d * d;
+            rel += d * d / (y * y + 0.01);
+            let dc = x.clamp(0.0, 1.0) - y.clamp(0.0, 1.0);
+            se_clamped += dc * dc;
+        }
+    }
+    let mse_c = se_clamped / n;
+    let psnr = if mse_c == 0.0 { 999.0 } else { -10.0 * mse_c.log10() };
+
+    let (w, h) = (test.width, test.height);
+    let ref_img = nv_flip::FlipImageRgb8::with_data(w, h, &reference.to_srgb8());
+    let test_img = nv_flip::FlipImageRgb8::with_data(w, h, &test.to_srgb8());
+    let error_map = nv_flip::flip(ref_img, test_img, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
+    let mut pool = nv_flip::FlipPool::from_image(&error_map);
+    let metrics = ErrorMetrics {
+        rmse: (se / n).sqrt(),
+        rel_mse: rel / n,
+        psnr,
+        flip_mean: pool.mean() as f64,
+        flip_p50: pool.get_percentile(0.50, false) as f64,
+        flip_p95: pool.get_percentile(0.95, false) as f64,
+        flip_p99: pool.get_percentile(0.99, false) as f64,
+    };
+    let colours = error_map.apply_color_lut(&nv_flip::magma_lut()).to_vec();
+    Ok((metrics, colours))
+}
+
+impl std::fmt::Display for ErrorMetrics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "RMSE {:.5}  relMSE {:.5}  PSNR {:.2} dB  FLIP mean {:.4} (p50 {:.4}, p95 {:.4}, p99 {:.4})",
+            self.rmse, self.rel_mse, self.psnr, self.flip_mean, self.flip_p50, self.flip_p95, self.flip_p99
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Vec3;
+
+    fn ramp(offset: f32) -> Image {
+        let mut img = Image::new(32, 16);
+        for (i, p) in img.pixels.iter_mut().enumerate() {
+            *p = Vec3::splat((i % 32) as f32 / 32.0 + offset);
+        }
+        img
+    }
+
+    #[test]
+    fn identical_images_have_zero_error() {
+        let (m, map) = compare(&ramp(0.0), &ramp(0.0)).unwrap();
+        assert_eq!(m.rmse, 0.0);
+        assert_eq!(m.psnr, 999.0);
+        assert!(m.flip_mean < 1e-6);
+        assert_eq!(map.len(), 32 * 16 * 3);
+    }
+
+    #[test]
+    fn error_grows_with_difference() {
+        let (small, _) = compare(&ramp(0.01), &ramp(0.0)).unwrap();
+        let (large, _) = compare(&ramp(0.2), &ramp(0.0)).unwrap();
+        assert!((small.rmse - 0.01).abs() < 1e-4, "{}", small.rmse);
+        assert!(large.rmse > small.rmse && large.flip_mean > small.flip_mean && large.psnr < small.psnr);
+        assert!(compare(&Image::new(2, 2), &Image::new(3, 2)).is_err());
+    }
+}
