@@ -1,7 +1,7 @@
 //! Scene loading errors, each with the file and (where known) line and column.
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A position in a source file (1-based line and column).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -9,6 +9,46 @@ pub struct SourceLoc {
     pub file: PathBuf,
     pub line: Option<usize>,
     pub column: Option<usize>,
+}
+
+impl SourceLoc {
+    /// The whole file, no position (I/O errors, problems with no better place).
+    pub fn file(file: &Path) -> Self {
+        SourceLoc {
+            file: file.into(),
+            line: None,
+            column: None,
+        }
+    }
+
+    /// A 1-based line of `file`, no column (OBJ/MTL errors are per line).
+    pub fn line(file: &Path, line: usize) -> Self {
+        SourceLoc {
+            file: file.into(),
+            line: Some(line),
+            column: None,
+        }
+    }
+
+    /// The line and column of byte `offset` in `text` (the contents of
+    /// `file`). Columns count characters, not bytes, so they match what an
+    /// editor shows; an offset past the end points just after the last
+    /// character.
+    pub fn from_offset(file: &Path, text: &str, offset: usize) -> Self {
+        let mut offset = offset.min(text.len());
+        while !text.is_char_boundary(offset) {
+            offset -= 1;
+        }
+        let before = &text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let column = before[line_start..].chars().count() + 1;
+        SourceLoc {
+            file: file.into(),
+            line: Some(line),
+            column: Some(column),
+        }
+    }
 }
 
 impl fmt::Display for SourceLoc {
@@ -24,10 +64,31 @@ impl fmt::Display for SourceLoc {
     }
 }
 
-/// Why a scene or model could not be loaded.
+/// Why a scene or model could not be loaded. Displays as
+/// `file:line:column: message`, the form editors and terminals link to.
 #[derive(Debug, thiserror::Error)]
 #[error("{loc}: {message}")]
 pub struct SceneError {
     pub loc: SourceLoc,
     pub message: String,
+}
+
+impl SceneError {
+    /// An error at `loc`.
+    pub fn new(loc: SourceLoc, message: impl Into<String>) -> Self {
+        SceneError {
+            loc,
+            message: message.into(),
+        }
+    }
+
+    /// An error about `file` as a whole.
+    pub fn in_file(file: &Path, message: impl Into<String>) -> Self {
+        Self::new(SourceLoc::file(file), message)
+    }
+
+    /// An error on a 1-based line of `file`.
+    pub fn at_line(file: &Path, line: usize, message: impl Into<String>) -> Self {
+        Self::new(SourceLoc::line(file, line), message)
+    }
 }

@@ -1,23 +1,804 @@
-//! The TOML scene format.
+//! The TOML scene format (see `scenes/default.toml` for a commented example).
+//!
+//! Parsing happens in two layers so that every error can point at the exact
+//! key: the fixed tables (`[camera]`, `[image]`, `[render]`) deserialize
+//! straight from the document, while each material, light and object is
+//! dispatched on its `type` by hand and then deserialized from its own
+//! span-carrying sub-table. (serde's internally tagged enums buffer their
+//! input and lose the position of every error inside a variant.) Unknown
+//! keys are errors everywhere (`deny_unknown_fields`), so typos are caught.
 
-use super::{Scene, SceneError, SourceLoc};
-use std::path::Path;
+use super::obj::{quad_triangles, resolve};
+use super::{Camera, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError, SourceLoc};
+use super::{Sphere, Triangle, load_obj, scene_for_model};
+use crate::math::Vec3;
+use glam::Mat3;
+use serde::Deserialize;
+use serde::de::{self, DeserializeOwned, IgnoredAny, SeqAccess, Visitor};
+use std::collections::HashMap;
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
 
-/// Loads and validates a TOML scene file.
-pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    Err(SceneError {
-        loc: SourceLoc {
-            file: path.into(),
-            line: None,
-            column: None,
+/// Largest accepted image width or height, a guard against typos such as
+/// `width = 32000000`.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Largest accepted `light_samples` (k² samples per shading point per area
+/// light must stay a sane count).
+pub const MAX_LIGHT_SAMPLES: u32 = 256;
+
+/// Loads and validates a TOML scene file; meshes resolve relative to its
+/// directory.
+pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| SceneError::in_file(path, format!("cannot read scene file: {e}")))?;
+    parse_scene_str(&text, path)
+}
+
+/// Loads either a `.toml` scene or a lone `.obj` model (framed by
+/// [`scene_for_model`]), choosing by the file extension.
+pub fn load_scene_or_model(path: &Path) -> Result<LoadedScene, SceneError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("toml") => load_scene(path),
+        Some("obj") => scene_for_model(path),
+        _ => Err(SceneError::in_file(
+            path,
+            "unknown file type: expected a `.toml` scene or an `.obj` model",
+        )),
+    }
+}
+
+/// Parses scene text; `file` names it in errors and relative mesh paths
+/// resolve against its directory.
+pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneError> {
+    let cx = Cx { file, text };
+    let root = DeTable::parse(text).map_err(|e| cx.toml_err(e))?;
+    let top: RawTop = toml::from_str(text).map_err(|e| cx.toml_err(e))?;
+    let mut b = Builder {
+        cx,
+        root: &root,
+        materials: Vec::new(),
+        material_names: Vec::new(),
+        mesh_cache: HashMap::new(),
+        mesh_materials: HashMap::new(),
+        warnings: Vec::new(),
+    };
+    let camera = b.camera(&top.camera)?;
+    let settings = b.settings(&top.image, &top.render)?;
+    b.materials()?;
+    let lights = b.lights()?;
+    let (triangles, spheres) = b.objects()?;
+    if lights.is_empty() && settings.background == Vec3::ZERO {
+        b.warnings.push(format!(
+            "{}: the scene has no lights and a black background; the image will be black",
+            file.display()
+        ));
+    }
+    Ok(LoadedScene {
+        scene: Scene {
+            camera,
+            settings,
+            materials: b.materials,
+            material_names: b.material_names,
+            lights,
+            triangles,
+            spheres,
         },
-        message: "scene files are not supported yet".into(),
+        warnings: b.warnings,
     })
 }
 
-/// Parses scene text; `file` names it in errors and relative paths resolve
-/// against its directory.
-pub fn parse_scene_str(text: &str, file: &Path) -> Result<Scene, SceneError> {
-    let _ = text;
-    load_scene(file)
+// ---------------------------------------------------------------------------
+// Value types: finite numbers, 3-vectors, colours.
+
+/// A finite number (integers accepted). `nan` and `inf` are rejected where
+/// they are written.
+#[derive(Clone, Copy, Debug)]
+struct Num(f32);
+
+impl<'de> Deserialize<'de> for Num {
+    fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Num;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_f64<E: de::Error>(self, x: f64) -> Result<Num, E> {
+                let y = x as f32;
+                if y.is_finite() {
+                    Ok(Num(y))
+                } else {
+                    Err(E::custom(format!("expected a finite number, found {x}")))
+                }
+            }
+            fn visit_i64<E: de::Error>(self, x: i64) -> Result<Num, E> {
+                self.visit_f64(x as f64)
+            }
+            fn visit_u64<E: de::Error>(self, x: u64) -> Result<Num, E> {
+                self.visit_f64(x as f64)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+fn seq3<'de, A: SeqAccess<'de>>(mut seq: A) -> Result<Vec3, A::Error> {
+    let mut c = [0.0f32; 3];
+    for (i, slot) in c.iter_mut().enumerate() {
+        match seq.next_element::<Num>()? {
+            Some(Num(x)) => *slot = x,
+            None => return Err(de::Error::custom(format!("expected 3 numbers, found {i}"))),
+        }
+    }
+    if seq.next_element::<IgnoredAny>()?.is_some() {
+        return Err(de::Error::custom("expected 3 numbers, found more"));
+    }
+    Ok(Vec3::from(c))
+}
+
+/// A point or direction: `[x, y, z]`.
+#[derive(Clone, Copy, Debug)]
+struct V3(Vec3);
+
+impl<'de> Deserialize<'de> for V3 {
+    fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = V3;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an array of 3 numbers")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<V3, A::Error> {
+                seq3(seq).map(V3)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A colour or per-axis scale: `[r, g, b]`, or one number for all three.
+#[derive(Clone, Copy, Debug)]
+struct Splat3(Vec3);
+
+impl<'de> Deserialize<'de> for Splat3 {
+    fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Splat3;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number or an array of 3 numbers")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<Splat3, A::Error> {
+                seq3(seq).map(Splat3)
+            }
+            fn visit_f64<E: de::Error>(self, x: f64) -> Result<Splat3, E> {
+                Ok(Splat3(Vec3::splat(Num::deserialize(de::value::F64Deserializer::<E>::new(x))?.0)))
+            }
+            fn visit_i64<E: de::Error>(self, x: i64) -> Result<Splat3, E> {
+                self.visit_f64(x as f64)
+            }
+            fn visit_u64<E: de::Error>(self, x: u64) -> Result<Splat3, E> {
+                self.visit_f64(x as f64)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The fixed tables.
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTop {
+    camera: RawCamera,
+    #[serde(default)]
+    image: RawImage,
+    #[serde(default)]
+    render: RawRender,
+    // Checked and converted by hand, from the span-carrying document.
+    #[serde(default)]
+    #[allow(dead_code)]
+    materials: IgnoredAny,
+    #[serde(default)]
+    #[allow(dead_code)]
+    lights: IgnoredAny,
+    #[serde(default)]
+    #[allow(dead_code)]
+    objects: IgnoredAny,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    eye: V3,
+    look_at: V3,
+    up: Option<V3>,
+    fov: Option<Num>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawImage {
+    width: Option<u32>,
+    height: Option<u32>,
+    spp: Option<u32>,
+    max_depth: Option<u32>,
+    seed: Option<u32>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawRender {
+    light_samples: Option<u32>,
+    shadows_through_glass: Option<bool>,
+    background: Option<Splat3>,
+}
+
+// ---------------------------------------------------------------------------
+// The per-type fields of materials, lights and objects (`type` removed).
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DiffuseFields {
+    albedo: Splat3,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GlossyFields {
+    albedo: Splat3,
+    specular: Splat3,
+    exponent: Num,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MetalFields {
+    reflectance: Splat3,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GlassFields {
+    ior: Num,
+    tint: Option<Splat3>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointFields {
+    position: V3,
+    intensity: Splat3,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AreaFields {
+    corner: V3,
+    edge_u: V3,
+    edge_v: V3,
+    radiance: Splat3,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SphereFields {
+    center: V3,
+    radius: Num,
+    material: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MeshFields {
+    path: String,
+    material: Option<String>,
+    smooth: Option<bool>,
+    translate: Option<V3>,
+    rotate: Option<V3>,
+    scale: Option<Splat3>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct QuadFields {
+    corner: V3,
+    edge_u: V3,
+    edge_v: V3,
+    material: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TriangleFields {
+    vertices: [V3; 3],
+    material: Option<String>,
+}
+
+// ---------------------------------------------------------------------------
+
+type Node<'i> = Spanned<DeValue<'i>>;
+
+/// The file being parsed, for turning spans into locations.
+#[derive(Clone, Copy)]
+struct Cx<'a> {
+    file: &'a Path,
+    text: &'a str,
+}
+
+impl Cx<'_> {
+    fn loc(&self, span: &Range<usize>) -> SourceLoc {
+        SourceLoc::from_offset(self.file, self.text, span.start)
+    }
+
+    fn err(&self, span: &Range<usize>, msg: impl Into<String>) -> SceneError {
+        SceneError::new(self.loc(span), msg)
+    }
+
+    fn toml_err(&self, e: toml::de::Error) -> SceneError {
+        let loc = match e.span() {
+            Some(s) => self.loc(&s),
+            None => SourceLoc::file(self.file),
+        };
+        SceneError::new(loc, e.message().trim_end().to_owned())
+    }
+}
+
+/// Span of the value at `key` in table `node`, else of `node` itself.
+fn field_span(node: &Node<'_>, key: &str) -> Range<usize> {
+    match node.get_ref() {
+        DeValue::Table(t) => t.get(key).map_or_else(|| node.span(), |v| v.span()),
+        _ => node.span(),
+    }
+}
+
+fn check_unit(cx: &Cx, node: &Node<'_>, key: &str, c: Vec3) -> Result<Vec3, SceneError> {
+    if c.min_element() < 0.0 || c.max_element() > 1.0 {
+        return Err(cx.err(
+            &field_span(node, key),
+            format!("`{key}` components must be between 0 and 1 (got {c})"),
+        ));
+    }
+    Ok(c)
+}
+
+fn check_nonneg(cx: &Cx, node: &Node<'_>, key: &str, c: Vec3) -> Result<Vec3, SceneError> {
+    if c.min_element() < 0.0 {
+        return Err(cx.err(&field_span(node, key), format!("`{key}` must not be negative (got {c})")));
+    }
+    Ok(c)
+}
+
+struct Builder<'a, 'i> {
+    cx: Cx<'a>,
+    root: &'a Spanned<DeTable<'i>>,
+    materials: Vec<Material>,
+    material_names: Vec<String>,
+    /// Parsed OBJ files by (path, smooth, read MTL), so a mesh placed many
+    /// times is read once.
+    mesh_cache: HashMap<(PathBuf, bool, bool), ObjModel>,
+    /// Scene material indices of each OBJ file's MTL materials.
+    mesh_materials: HashMap<PathBuf, Vec<u32>>,
+    warnings: Vec<String>,
+}
+
+impl<'a, 'i> Builder<'a, 'i> {
+    fn top(&self, key: &str) -> Option<&'a Node<'i>> {
+        let root: &'a Spanned<DeTable<'i>> = self.root;
+        root.get_ref().get(key)
+    }
+
+    /// Span of `table.key` in the document, else of `table`, else the start.
+    fn span2(&self, table: &str, key: &str) -> Range<usize> {
+        self.top(table).map_or(0..0, |t| field_span(t, key))
+    }
+
+    fn camera(&self, raw: &RawCamera) -> Result<Camera, SceneError> {
+        let cx = self.cx;
+        let vfov_deg = raw.fov.map_or(40.0, |n| n.0);
+        if !(vfov_deg > 0.0 && vfov_deg < 180.0) {
+            return Err(cx.err(
+                &self.span2("camera", "fov"),
+                format!("camera `fov` must be between 0 and 180 degrees, exclusive (got {vfov_deg})"),
+            ));
+        }
+        let (eye, look_at) = (raw.eye.0, raw.look_at.0);
+        let forward = look_at - eye;
+        if forward.length() <= 1e-6 * eye.abs().max(look_at.abs()).max_element().max(1e-30) {
+            return Err(cx.err(
+                &self.span2("camera", "look_at"),
+                "camera `look_at` equals `eye`: there is no view direction",
+            ));
+        }
+        let up = raw.up.map_or(Vec3::Y, |u| u.0);
+        let f = forward.normalize();
+        if up.length() == 0.0 || f.cross(up.normalize()).length() < 1e-4 {
+            let (span, what) = match raw.up {
+                Some(_) => (self.span2("camera", "up"), "camera `up`"),
+                None => (self.span2("camera", "look_at"), "the default camera `up` (+y)"),
+            };
+            return Err(cx.err(&span, format!("{what} is zero or parallel to the view direction")));
+        }
+        Ok(Camera {
+            eye,
+            look_at,
+            up,
+            vfov_deg,
+        })
+    }
+
+    fn settings(&self, image: &RawImage, render: &RawRender) -> Result<RenderSettings, SceneError> {
+        let cx = self.cx;
+        let d = RenderSettings::default();
+        let ranged = |table: &str, key: &str, v: Option<u32>, default: u32, max: u32| -> Result<u32, SceneError> {
+            let v = v.unwrap_or(default);
+            if v == 0 || v > max {
+                let range = if max == u32::MAX {
+                    "at least 1".to_owned()
+                } else {
+                    format!("between 1 and {max}")
+                };
+                return Err(cx.err(&self.span2(table, key), format!("`{key}` must be {range} (got {v})")));
+            }
+            Ok(v)
+        };
+        let background = render.background.map_or(d.background, |c| c.0);
+        if background.min_element() < 0.0 {
+            return Err(cx.err(
+                &self.span2("render", "background"),
+                format!("`background` must not be negative (got {background})"),
+            ));
+        }
+        Ok(RenderSettings {
+            width: ranged("image", "width", image.width, d.width, MAX_IMAGE_SIDE)?,
+            height: ranged("image", "height", image.height, d.height, MAX_IMAGE_SIDE)?,
+            spp: ranged("image", "spp", image.spp, d.spp, u32::MAX)?,
+            max_depth: ranged("image", "max_depth", image.max_depth, d.max_depth, u32::MAX)?,
+            seed: image.seed.unwrap_or(d.seed),
+            light_samples: ranged(
+                "render",
+                "light_samples",
+                render.light_samples,
+                d.light_samples,
+                MAX_LIGHT_SAMPLES,
+            )?,
+            shadows_through_glass: render.shadows_through_glass.unwrap_or(d.shadows_through_glass),
+            background,
+        })
+    }
+
+    /// The `type` of a material, light or object table, checked against `kinds`.
+    fn kind<'n>(&self, node: &'n Node<'i>, what: &str, kinds: &[&str]) -> Result<&'n str, SceneError> {
+        let cx = self.cx;
+        let expected = kinds.join(", ");
+        let DeValue::Table(t) = node.get_ref() else {
+            return Err(cx.err(&node.span(), format!("each {what} must be a table")));
+        };
+        let Some(ty) = t.get("type") else {
+            return Err(cx.err(
+                &node.span(),
+                format!("{what} has no `type` (expected one of: {expected})"),
+            ));
+        };
+        match ty.get_ref().as_str() {
+            Some(k) if kinds.contains(&k) => Ok(k),
+            Some(k) => Err(cx.err(
+                &ty.span(),
+                format!("unknown {what} type `{k}` (expected one of: {expected})"),
+            )),
+            None => Err(cx.err(&ty.span(), format!("{what} `type` must be a string"))),
+        }
+    }
+
+    /// Deserializes a material/light/object table without its `type` key.
+    fn fields<T: DeserializeOwned>(&self, node: &Node<'i>) -> Result<T, SceneError> {
+        let DeValue::Table(t) = node.get_ref() else {
+            return Err(self.cx.err(&node.span(), "expected a table"));
+        };
+        let mut t = t.clone();
+        t.remove("type");
+        T::deserialize(toml::de::Deserializer::from(Spanned::new(node.span(), t))).map_err(|e| self.cx.toml_err(e))
+    }
+
+    /// The elements of a top-level array of tables (`[[lights]]`, `[[objects]]`).
+    fn array(&self, key: &str) -> Result<Vec<Node<'i>>, SceneError> {
+        match self.top(key) {
+            None => Ok(Vec::new()),
+            Some(n) => match n.get_ref().as_array() {
+                Some(a) => Ok(a.iter().cloned().collect()),
+                None => Err(self.cx.err(
+                    &n.span(),
+                    format!("`{key}` must be an array of tables (write `[[{key}]]` sections)"),
+                )),
+            },
+        }
+    }
+
+    fn materials(&mut self) -> Result<(), SceneError> {
+        let cx = self.cx;
+        let Some(node) = self.top("materials") else {
+            return Ok(());
+        };
+        let Some(table) = node.get_ref().as_table() else {
+            return Err(cx.err(
+                &node.span(),
+                "`materials` must be a table of named materials (write `[materials.NAME]` sections)",
+            ));
+        };
+        let kinds = ["diffuse", "glossy", "metal", "mirror", "glass"];
+        for (name, m) in table.iter() {
+            let material = match self.kind(m, "material", &kinds)? {
+                "diffuse" => {
+                    let f: DiffuseFields = self.fields(m)?;
+                    Material::Diffuse {
+                        albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
+                    }
+                }
+                "glossy" => {
+                    let f: GlossyFields = self.fields(m)?;
+                    if f.exponent.0 < 0.0 {
+                        return Err(cx.err(
+                            &field_span(m, "exponent"),
+                            format!("`exponent` must not be negative (got {})", f.exponent.0),
+                        ));
+                    }
+                    Material::Glossy {
+                        albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
+                        specular: check_unit(&cx, m, "specular", f.specular.0)?,
+                        exponent: f.exponent.0,
+                    }
+                }
+                k @ ("metal" | "mirror") => {
+                    let f: MetalFields = self.fields(m)?;
+                    Material::Metal {
+                        reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
+                        fresnel: k == "metal",
+                    }
+                }
+                _ => {
+                    let f: GlassFields = self.fields(m)?;
+                    if f.ior.0 <= 0.0 {
+                        return Err(cx.err(
+                            &field_span(m, "ior"),
+                            format!("glass `ior` must be positive (got {})", f.ior.0),
+                        ));
+                    }
+                    Material::Glass {
+                        ior: f.ior.0,
+                        tint: check_unit(&cx, m, "tint", f.tint.map_or(Vec3::ONE, |t| t.0))?,
+                    }
+                }
+            };
+            self.materials.push(material);
+            self.material_names.push(name.get_ref().to_string());
+        }
+        Ok(())
+    }
+
+    fn lights(&self) -> Result<Vec<Light>, SceneError> {
+        let cx = self.cx;
+        let mut lights = Vec::new();
+        for l in self.array("lights")? {
+            lights.push(match self.kind(&l, "light", &["point", "area"])? {
+                "point" => {
+                    let f: PointFields = self.fields(&l)?;
+                    Light::Point {
+                        position: f.position.0,
+                        intensity: check_nonneg(&cx, &l, "intensity", f.intensity.0)?,
+                    }
+                }
+                _ => {
+                    let f: AreaFields = self.fields(&l)?;
+                    if f.edge_u.0.cross(f.edge_v.0) == Vec3::ZERO {
+                        return Err(cx.err(
+                            &field_span(&l, "edge_v"),
+                            "area light `edge_u` and `edge_v` are zero or parallel: the light has no area",
+                        ));
+                    }
+                    Light::Area {
+                        corner: f.corner.0,
+                        edge_u: f.edge_u.0,
+                        edge_v: f.edge_v.0,
+                        radiance: check_nonneg(&cx, &l, "radiance", f.radiance.0)?,
+                    }
+                }
+            });
+        }
+        Ok(lights)
+    }
+
+    /// Index of the material an object names (or the default material when it
+    /// names none: a user material called `default`, else [`Material::DEFAULT`]).
+    fn material_ref(&mut self, node: &Node<'i>, name: Option<&str>) -> Result<u32, SceneError> {
+        let lookup = name.unwrap_or("default");
+        if let Some(i) = self.material_names.iter().position(|n| n == lookup) {
+            return Ok(i as u32);
+        }
+        let Some(name) = name else {
+            self.materials.push(Material::DEFAULT);
+            self.material_names.push("default".into());
+            return Ok((self.materials.len() - 1) as u32);
+        };
+        let defined = if self.materials.is_empty() {
+            "no materials are defined".to_owned()
+        } else {
+            let mut names: Vec<&str> = self.material_names.iter().map(String::as_str).collect();
+            names.sort_unstable();
+            format!("defined: {}", names.join(", "))
+        };
+        Err(self
+            .cx
+            .err(&field_span(node, "material"), format!("unknown material `{name}` ({defined})")))
+    }
+
+    fn objects(&mut self) -> Result<(Vec<Triangle>, Vec<Sphere>), SceneError> {
+        let cx = self.cx;
+        let mut triangles = Vec::new();
+        let mut spheres = Vec::new();
+        for o in self.array("objects")? {
+            match self.kind(&o, "object", &["sphere", "mesh", "quad", "triangle"])? {
+                "sphere" => {
+                    let f: SphereFields = self.fields(&o)?;
+                    if f.radius.0 <= 0.0 {
+                        return Err(cx.err(
+                            &field_span(&o, "radius"),
+                            format!("sphere `radius` must be positive (got {})", f.radius.0),
+                        ));
+                    }
+                    let material = self.material_ref(&o, f.material.as_deref())?;
+                    spheres.push(Sphere {
+                        center: f.center.0,
+                        radius: f.radius.0,
+                        material,
+                    });
+                }
+                "quad" => {
+                    let f: QuadFields = self.fields(&o)?;
+                    if f.edge_u.0.cross(f.edge_v.0) == Vec3::ZERO {
+                        return Err(cx.err(
+                            &field_span(&o, "edge_v"),
+                            "quad `edge_u` and `edge_v` are zero or parallel: the quad has no area",
+                        ));
+                    }
+                    let material = self.material_ref(&o, f.material.as_deref())?;
+                    triangles.extend(quad_triangles(f.corner.0, f.edge_u.0, f.edge_v.0, material));
+                }
+                "triangle" => {
+                    let f: TriangleFields = self.fields(&o)?;
+                    let v = f.vertices.map(|p| p.0);
+                    if (v[1] - v[0]).cross(v[2] - v[0]) == Vec3::ZERO {
+                        return Err(cx.err(
+                            &field_span(&o, "vertices"),
+                            "triangle `vertices` are collinear: the triangle has no area",
+                        ));
+                    }
+                    let material = self.material_ref(&o, f.material.as_deref())?;
+                    triangles.push(Triangle {
+                        v,
+                        normals: None,
+                        material,
+                    });
+                }
+                _ => self.mesh(&o, &mut triangles)?,
+            }
+        }
+        Ok((triangles, spheres))
+    }
+
+    fn mesh(&mut self, o: &Node<'i>, out: &mut Vec<Triangle>) -> Result<(), SceneError> {
+        let cx = self.cx;
+        let f: MeshFields = self.fields(o)?;
+        let xform = self.transform(o, &f)?;
+        let override_material = match &f.material {
+            Some(name) => Some(self.material_ref(o, Some(name))?),
+            None => None,
+        };
+        let opts = ObjOptions {
+            smooth: f.smooth.unwrap_or(true),
+            materials: override_material.is_none(),
+        };
+        let path = resolve(cx.file, &f.path);
+        if !path.is_file() {
+            return Err(cx.err(
+                &field_span(o, "path"),
+                format!("mesh file `{}` not found (looked for {})", f.path, path.display()),
+            ));
+        }
+        let key = (path.clone(), opts.smooth, opts.materials);
+        if !self.mesh_cache.contains_key(&key) {
+            let model = load_obj(&path, &opts)?;
+            self.warnings.extend(model.warnings.iter().cloned());
+            self.mesh_cache.insert(key.clone(), model);
+        }
+        let model = &self.mesh_cache[&key];
+        let remap: Vec<u32> = match override_material {
+            Some(m) => vec![m],
+            None => {
+                if !self.mesh_materials.contains_key(&path) {
+                    let stem = Path::new(&f.path)
+                        .file_stem()
+                        .map_or_else(|| f.path.clone(), |s| s.to_string_lossy().into_owned());
+                    let mut ids = Vec::new();
+                    for (m, n) in model.materials.iter().zip(&model.material_names) {
+                        self.materials.push(*m);
+                        self.material_names.push(format!("{stem}/{n}"));
+                        ids.push((self.materials.len() - 1) as u32);
+                    }
+                    self.mesh_materials.insert(path.clone(), ids);
+                }
+                self.mesh_materials[&path].clone()
+            }
+        };
+        let start = out.len();
+        out.extend(
+            self.mesh_cache[&key]
+                .triangles
+                .iter()
+                .map(|t| xform.apply(t, remap[t.material as usize])),
+        );
+        if out[start..].iter().any(|t| !t.v.iter().all(|p| p.is_finite())) {
+            return Err(cx.err(
+                &field_span(o, "scale"),
+                format!("mesh `{}` has non-finite coordinates after its transform", f.path),
+            ));
+        }
+        Ok(())
+    }
+
+    fn transform(&self, o: &Node<'i>, f: &MeshFields) -> Result<Xform, SceneError> {
+        let scale = f.scale.map_or(Vec3::ONE, |s| s.0);
+        if scale.abs().min_element() == 0.0 {
+            return Err(self.cx.err(
+                &field_span(o, "scale"),
+                format!("mesh `scale` components must be nonzero (got {scale})"),
+            ));
+        }
+        let r = f.rotate.map_or(Vec3::ZERO, |r| r.0);
+        let linear = Mat3::from_rotation_z(r.z.to_radians())
+            * Mat3::from_rotation_y(r.y.to_radians())
+            * Mat3::from_rotation_x(r.x.to_radians())
+            * Mat3::from_diagonal(scale);
+        Ok(Xform::new(linear, f.translate.map_or(Vec3::ZERO, |t| t.0)))
+    }
+}
+
+/// An affine mesh placement: `p ↦ linear·p + translate`.
+pub(super) struct Xform {
+    linear: Mat3,
+    /// Inverse transpose of `linear`, for normals.
+    normal: Mat3,
+    translate: Vec3,
+    /// `det(linear) < 0`: a mirroring transform, which reverses winding.
+    flips: bool,
+}
+
+impl Xform {
+    pub(super) fn new(linear: Mat3, translate: Vec3) -> Self {
+        Xform {
+            linear,
+            normal: linear.inverse().transpose(),
+            translate,
+            flips: linear.determinant() < 0.0,
+        }
+    }
+
+    /// The triangle in world space. Shading normals go through the inverse
+    /// transpose and are renormalized; a mirroring transform swaps two
+    /// vertices so the geometric normal keeps agreeing with them.
+    pub(super) fn apply(&self, t: &Triangle, material: u32) -> Triangle {
+        let mut v = t.v.map(|p| self.linear * p + self.translate);
+        let mut normals = t.normals.map(|ns| ns.map(|n| (self.normal * n).normalize()));
+        if self.flips {
+            v.swap(1, 2);
+            if let Some(ns) = normals.as_mut() {
+                ns.swap(1, 2);
+            }
+        }
+        Triangle { v, normals, material }
+    }
 }

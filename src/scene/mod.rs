@@ -9,8 +9,8 @@ mod file;
 mod obj;
 
 pub use error::{SceneError, SourceLoc};
-pub use file::{load_scene, parse_scene_str};
-pub use obj::{ObjOptions, load_obj, scene_for_model};
+pub use file::{load_scene, load_scene_or_model, parse_scene_str};
+pub use obj::{ObjModel, ObjOptions, load_obj, parse_obj_str, scene_for_model};
 
 use crate::math::{Aabb, Vec3};
 
@@ -174,6 +174,16 @@ impl Default for RenderSettings {
             background: Vec3::ZERO,
         }
     }
+}
+
+/// What the loaders return: the scene plus the problems that did not stop
+/// loading (a missing MTL file, an unknown `usemtl` name, dropped degenerate
+/// faces), each a one-line message naming the file and what was substituted.
+/// The CLI prints them; tests assert on them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoadedScene {
+    pub scene: Scene,
+    pub warnings: Vec<String>,
 }
 
 /// A loaded, validated scene in world space.

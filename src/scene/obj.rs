@@ -1,30 +1,621 @@
-//! Wavefront OBJ/MTL loading.
+//! Wavefront OBJ/MTL loading, and the automatic scene around a lone model.
+//!
+//! The parser is our own rather than `tobj`'s: every error must name its line
+//! (tobj reports most errors without one), no input may panic (tobj 4.0.5
+//! panics on an MTL line such as `Kd 0.5`), and a face without `vn` in a file
+//! that has normals must not silently borrow another vertex's normal.
+//!
+//! Supported: `v` (extra values such as vertex colours are ignored), `vn`,
+//! `vt` (counted for index checks only), `f` with `v`, `v/vt`, `v/vt/vn` and
+//! `v//vn` elements, positive and negative (relative) indices, polygons of any
+//! size (fan-triangulated, so they should be convex), `mtllib` and `usemtl`.
+//! Everything else (`o`, `g`, `s`, `l`, `p`, curves, …) is ignored.
 
-use super::{Scene, SceneError, SourceLoc};
-use std::path::Path;
+use super::{Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
+use crate::math::{Aabb, Vec3};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 /// How OBJ geometry is turned into triangles.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ObjOptions {
-    /// Compute smooth vertex normals when the file has none.
+    /// Smooth shading: use the file's `vn` normals, or compute area-weighted
+    /// vertex normals where a face has none. `false` gives flat shading
+    /// (`Triangle::normals == None`) even when the file has normals.
     pub smooth: bool,
+    /// Read `mtllib` files and honour `usemtl`. `false` puts every face on
+    /// material 0 (the caller's override) and reads no MTL file.
+    pub materials: bool,
 }
 
-/// Loads an OBJ file as a scene fragment (triangles and their materials).
-pub fn load_obj(path: &Path, opts: &ObjOptions) -> Result<Scene, SceneError> {
-    let _ = opts;
-    Err(SceneError {
-        loc: SourceLoc {
-            file: path.into(),
-            line: None,
-            column: None,
+impl Default for ObjOptions {
+    fn default() -> Self {
+        ObjOptions {
+            smooth: true,
+            materials: true,
+        }
+    }
+}
+
+/// An OBJ file's geometry in its own (object) space, with the materials its
+/// faces use. `Triangle::material` indexes `materials`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjModel {
+    pub triangles: Vec<Triangle>,
+    pub materials: Vec<Material>,
+    /// Names of `materials` (the MTL `newmtl` names; `"default"` for
+    /// [`Material::DEFAULT`], used by faces with no or an unknown material).
+    pub material_names: Vec<String>,
+    /// Problems that did not stop loading (missing MTL file, unknown
+    /// material, dropped degenerate faces), each a full sentence naming the
+    /// file and what was substituted.
+    pub warnings: Vec<String>,
+}
+
+/// Loads an OBJ file (and, with `opts.materials`, the MTL files it names,
+/// relative to its directory).
+pub fn load_obj(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
+    let bytes = std::fs::read(path).map_err(|e| SceneError::in_file(path, format!("cannot read OBJ file: {e}")))?;
+    parse_obj_str(&String::from_utf8_lossy(&bytes), path, opts)
+}
+
+/// Parses OBJ text; `file` names it in errors and MTL paths resolve against
+/// its directory.
+pub fn parse_obj_str(text: &str, file: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
+    ObjParser::new(file, opts).parse(text)
+}
+
+/// One parsed face corner: position index and optional normal index (0-based).
+#[derive(Clone, Copy)]
+struct Corner {
+    v: usize,
+    vn: Option<usize>,
+}
+
+struct ObjParser<'a> {
+    file: &'a Path,
+    opts: ObjOptions,
+    positions: Vec<Vec3>,
+    normals: Vec<Vec3>,
+    texcoords: usize,
+    /// Position indices, normal indices (all three or none), material.
+    faces: Vec<([usize; 3], Option<[usize; 3]>, u32)>,
+    /// Materials read from MTL files, by name.
+    library: HashMap<String, Material>,
+    materials: Vec<Material>,
+    material_names: Vec<String>,
+    current: Option<u32>,
+    warned_unknown: Vec<String>,
+    warnings: Vec<String>,
+}
+
+impl<'a> ObjParser<'a> {
+    fn new(file: &'a Path, opts: &ObjOptions) -> Self {
+        ObjParser {
+            file,
+            opts: *opts,
+            positions: Vec::new(),
+            normals: Vec::new(),
+            texcoords: 0,
+            faces: Vec::new(),
+            library: HashMap::new(),
+            materials: Vec::new(),
+            material_names: Vec::new(),
+            current: None,
+            warned_unknown: Vec::new(),
+            warnings: Vec::new(),
+        }
+    }
+
+    fn err(&self, line: usize, msg: impl Into<String>) -> SceneError {
+        SceneError::at_line(self.file, line, msg)
+    }
+
+    fn parse(mut self, text: &str) -> Result<ObjModel, SceneError> {
+        for (i, raw) in text.lines().enumerate() {
+            let line_no = i + 1;
+            let content = raw.split('#').next().unwrap_or("");
+            let mut words = content.split_whitespace();
+            let Some(keyword) = words.next() else { continue };
+            match keyword {
+                "v" => {
+                    let p = self.floats3(&mut words, line_no, "vertex")?;
+                    self.positions.push(p);
+                }
+                "vn" => {
+                    let n = self.floats3(&mut words, line_no, "normal")?;
+                    self.normals.push(n);
+                }
+                "vt" => self.texcoords += 1,
+                "f" => self.face(words, line_no)?,
+                "mtllib" if self.opts.materials => {
+                    let rest = content.trim_start()["mtllib".len()..].trim();
+                    self.mtllib(rest, line_no)?;
+                }
+                "usemtl" if self.opts.materials => {
+                    let name = content.trim_start()["usemtl".len()..].trim();
+                    if name.is_empty() {
+                        return Err(self.err(line_no, "`usemtl` needs a material name"));
+                    }
+                    self.usemtl(name, line_no);
+                }
+                _ => {}
+            }
+        }
+        self.finish()
+    }
+
+    fn floats3<'w>(
+        &self,
+        words: &mut impl Iterator<Item = &'w str>,
+        line: usize,
+        what: &str,
+    ) -> Result<Vec3, SceneError> {
+        let mut c = [0.0f32; 3];
+        for (k, slot) in c.iter_mut().enumerate() {
+            let Some(w) = words.next() else {
+                return Err(self.err(line, format!("{what} has {k} coordinates, expected 3")));
+            };
+            let x: f32 = w
+                .parse()
+                .map_err(|_| self.err(line, format!("{what} coordinate `{w}` is not a number")))?;
+            if !x.is_finite() {
+                return Err(self.err(line, format!("{what} coordinate `{w}` is not a finite number")));
+            }
+            *slot = x;
+        }
+        Ok(Vec3::from(c))
+    }
+
+    /// Resolves a 1-based (or negative, relative) OBJ index against `count`
+    /// elements defined so far.
+    fn index(&self, s: &str, count: usize, what: &str, line: usize) -> Result<usize, SceneError> {
+        let i: i64 = s
+            .parse()
+            .map_err(|_| self.err(line, format!("face {what} index `{s}` is not an integer")))?;
+        let resolved = match i {
+            0 => return Err(self.err(line, format!("face {what} index 0 is invalid (OBJ indices start at 1)"))),
+            i if i > 0 => i - 1,
+            i => count as i64 + i,
+        };
+        if resolved < 0 || resolved >= count as i64 {
+            return Err(self.err(
+                line,
+                format!("face {what} index {i} out of range ({count} {what}s defined so far)"),
+            ));
+        }
+        Ok(resolved as usize)
+    }
+
+    fn face<'w>(&mut self, words: impl Iterator<Item = &'w str>, line: usize) -> Result<(), SceneError> {
+        let mut corners = Vec::with_capacity(4);
+        for w in words {
+            let mut parts = w.split('/');
+            let v = self.index(parts.next().unwrap_or(""), self.positions.len(), "vertex", line)?;
+            if let Some(t) = parts.next()
+                && !t.is_empty()
+            {
+                self.index(t, self.texcoords, "texture coordinate", line)?;
+            }
+            let vn = match parts.next() {
+                Some(n) if !n.is_empty() => Some(self.index(n, self.normals.len(), "normal", line)?),
+                _ => None,
+            };
+            if parts.next().is_some() {
+                return Err(self.err(line, format!("face element `{w}` has more than 3 parts")));
+            }
+            corners.push(Corner { v, vn });
+        }
+        if corners.len() < 3 {
+            return Err(self.err(
+                line,
+                format!("face has {} vertices, at least 3 needed", corners.len()),
+            ));
+        }
+        let material = match self.current {
+            Some(m) => m,
+            None => self.default_material(),
+        };
+        for k in 1..corners.len() - 1 {
+            let tri = [corners[0], corners[k], corners[k + 1]];
+            let v = tri.map(|c| c.v);
+            let vn = match tri.map(|c| c.vn) {
+                [Some(a), Some(b), Some(c)] => Some([a, b, c]),
+                _ => None,
+            };
+            self.faces.push((v, vn, material));
+        }
+        Ok(())
+    }
+
+    /// Index of [`Material::DEFAULT`] in the model's list, adding it on first use.
+    fn default_material(&mut self) -> u32 {
+        self.material_index("default", Material::DEFAULT)
+    }
+
+    fn material_index(&mut self, name: &str, m: Material) -> u32 {
+        if let Some(i) = self.material_names.iter().position(|n| n == name) {
+            return i as u32;
+        }
+        self.materials.push(m);
+        self.material_names.push(name.to_owned());
+        (self.materials.len() - 1) as u32
+    }
+
+    fn usemtl(&mut self, name: &str, line: usize) {
+        self.current = Some(match self.library.get(name).copied() {
+            Some(m) => self.material_index(name, m),
+            None => {
+                if !self.warned_unknown.iter().any(|n| n == name) {
+                    self.warned_unknown.push(name.to_owned());
+                    self.warnings.push(format!(
+                        "{}:{line}: material `{name}` is not defined in any MTL file; using the default material",
+                        self.file.display()
+                    ));
+                }
+                self.default_material()
+            }
+        });
+    }
+
+    fn mtllib(&mut self, rest: &str, line: usize) -> Result<(), SceneError> {
+        if rest.is_empty() {
+            return Err(self.err(line, "`mtllib` needs a file name"));
+        }
+        let dir = self.file.parent().unwrap_or(Path::new(""));
+        // The name may contain spaces; if the whole rest of the line is not a
+        // file, treat it as the standard's whitespace-separated list.
+        let names: Vec<&str> = if dir.join(rest).is_file() {
+            vec![rest]
+        } else {
+            rest.split_whitespace().collect()
+        };
+        for name in names {
+            let path = dir.join(name);
+            match std::fs::read(&path) {
+                Ok(bytes) => {
+                    let (mats, warns) = parse_mtl_str(&String::from_utf8_lossy(&bytes), &path)?;
+                    self.warnings.extend(warns);
+                    for (n, m) in mats {
+                        self.library.insert(n, m);
+                    }
+                }
+                Err(e) => self.warnings.push(format!(
+                    "{}:{line}: cannot read material library {} ({e}); its materials are replaced by the default material",
+                    self.file.display(),
+                    path.display()
+                )),
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<ObjModel, SceneError> {
+        if self.faces.is_empty() {
+            return Err(SceneError::in_file(self.file, "OBJ file contains no faces"));
+        }
+        if !self.opts.materials {
+            self.materials = vec![Material::DEFAULT];
+            self.material_names = vec!["default".into()];
+        }
+        let smooth = self.opts.smooth;
+        let pos = &self.positions;
+        // Area-weighted vertex normals: the sum of the unnormalized face
+        // normals (twice the face area times the unit normal) around a vertex.
+        let mut computed = Vec::new();
+        if smooth && self.faces.iter().any(|f| f.1.is_none()) {
+            computed = vec![Vec3::ZERO; pos.len()];
+            for (v, _, _) in &self.faces {
+                let n = (pos[v[1]] - pos[v[0]]).cross(pos[v[2]] - pos[v[0]]);
+                if n.is_finite() {
+                    for &i in v {
+                        computed[i] += n;
+                    }
+                }
+            }
+        }
+        let unit_all = |ns: [Vec3; 3]| {
+            let ns = ns.map(|n| n.normalize_or_zero());
+            ns.iter().all(|n| *n != Vec3::ZERO).then_some(ns)
+        };
+        let mut degenerate = 0usize;
+        let mut triangles = Vec::with_capacity(self.faces.len());
+        for (v, vn, material) in &self.faces {
+            let p = v.map(|i| pos[i]);
+            let n_g = (p[1] - p[0]).cross(p[2] - p[0]);
+            if n_g == Vec3::ZERO || !n_g.is_finite() {
+                degenerate += 1;
+                continue;
+            }
+            let normals = if !smooth {
+                None
+            } else if let Some(vn) = vn {
+                unit_all(vn.map(|i| self.normals[i]))
+            } else {
+                unit_all(v.map(|i| computed[i]))
+            };
+            triangles.push(Triangle {
+                v: p,
+                normals,
+                material: if self.opts.materials { *material } else { 0 },
+            });
+        }
+        if degenerate > 0 {
+            self.warnings.push(format!(
+                "{}: dropped {degenerate} degenerate (zero-area) triangle{}",
+                self.file.display(),
+                if degenerate == 1 { "" } else { "s" }
+            ));
+        }
+        if triangles.is_empty() {
+            return Err(SceneError::in_file(self.file, "OBJ file contains only degenerate faces"));
+        }
+        Ok(ObjModel {
+            triangles,
+            materials: self.materials,
+            material_names: self.material_names,
+            warnings: self.warnings,
+        })
+    }
+}
+
+/// The MTL statements we read for one material.
+#[derive(Clone, Copy, Debug, Default)]
+struct MtlRaw {
+    kd: Option<Vec3>,
+    ks: Option<Vec3>,
+    tf: Option<Vec3>,
+    ns: Option<f32>,
+    ni: Option<f32>,
+    d: Option<f32>,
+    illum: Option<u32>,
+}
+
+/// Parses MTL text into named materials (mapped by [`mtl_material`]) plus
+/// warnings. Syntax errors (a non-numeric `Kd`, a property before `newmtl`)
+/// are errors naming the MTL file and line.
+fn parse_mtl_str(text: &str, file: &Path) -> Result<(Vec<(String, Material)>, Vec<String>), SceneError> {
+    let err = |line: usize, msg: String| SceneError::at_line(file, line, msg);
+    let mut out: Vec<(String, MtlRaw)> = Vec::new();
+    let mut warnings = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let content = raw.split('#').next().unwrap_or("");
+        let mut words = content.split_whitespace();
+        let Some(key) = words.next() else { continue };
+        if key == "newmtl" {
+            let name = content.trim_start()["newmtl".len()..].trim();
+            if name.is_empty() {
+                return Err(err(line, "`newmtl` needs a material name".into()));
+            }
+            out.push((name.to_owned(), MtlRaw::default()));
+            continue;
+        }
+        if !matches!(key, "Kd" | "Ks" | "Tf" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
+            continue; // Ka, Ke, texture maps, …: not used by the renderer
+        }
+        let Some((_, m)) = out.last_mut() else {
+            return Err(err(line, format!("`{key}` before any `newmtl`")));
+        };
+        let args: Vec<&str> = words.collect();
+        let number = |w: &str| -> Result<f32, SceneError> {
+            match w.parse::<f32>() {
+                Ok(x) if x.is_finite() => Ok(x),
+                _ => Err(err(line, format!("`{key}` value `{w}` is not a finite number"))),
+            }
+        };
+        let single = || -> Result<f32, SceneError> {
+            match args.as_slice() {
+                [w] => number(w),
+                _ => Err(err(line, format!("`{key}` needs exactly one number"))),
+            }
+        };
+        match key {
+            "Kd" | "Ks" | "Tf" => {
+                if matches!(args.first(), Some(&"spectral") | Some(&"xyz")) {
+                    warnings.push(format!(
+                        "{}:{line}: `{key} {}` colours are not supported; ignored",
+                        file.display(),
+                        args[0]
+                    ));
+                    continue;
+                }
+                // `Kd r [g b]`: a single value is grey.
+                let c = match args.as_slice() {
+                    [r] => Vec3::splat(number(r)?),
+                    [r, g, b] => Vec3::new(number(r)?, number(g)?, number(b)?),
+                    _ => return Err(err(line, format!("`{key}` needs 1 or 3 numbers"))),
+                };
+                let c = c.clamp(Vec3::ZERO, Vec3::ONE);
+                match key {
+                    "Kd" => m.kd = Some(c),
+                    "Ks" => m.ks = Some(c),
+                    _ => m.tf = Some(c),
+                }
+            }
+            "Ns" => m.ns = Some(single()?.max(0.0)),
+            "Ni" => m.ni = Some(single()?),
+            "d" => m.d = Some(single()?.clamp(0.0, 1.0)),
+            "Tr" => m.d = Some(1.0 - single()?.clamp(0.0, 1.0)),
+            _ => {
+                let [w] = args.as_slice() else {
+                    return Err(err(line, "`illum` needs exactly one integer".into()));
+                };
+                m.illum = Some(
+                    w.parse()
+                        .map_err(|_| err(line, format!("`illum` value `{w}` is not a non-negative integer")))?,
+                );
+            }
+        }
+    }
+    Ok((out.into_iter().map(|(n, r)| (n, mtl_material(&r))).collect(), warnings))
+}
+
+/// Maps MTL parameters onto our materials, first match wins:
+///
+/// 1. **Glass** if `illum` is 4, 6 or 7, or `d < 1` (or `Tr > 0`): `ior = Ni`
+///    (1.5 when absent or not positive), `tint = Tf`, else `Kd`, else white.
+/// 2. **Metal** (Schlick Fresnel, F0 = `Ks`) for `illum 5`; **mirror**
+///    (`fresnel: false`, reflectance `Ks`) for `illum 3`. When `Ks` is absent
+///    or black, `Kd` (else white) is the reflectance.
+/// 3. **Metal** for a "polished" material: `Ns ≥ 900` and `Ks ≥ 0.5` in
+///    every channel with `Kd` under 0.1 (a dark base under a strong mirror
+///    lobe is how exporters write metals); F0 = `Ks`.
+/// 4. **Glossy** if `Ks` is non-black, `Ns > 0` and `illum` is not 0 or 1
+///    (those models have no highlight): albedo `Kd`, specular `Ks`, exponent `Ns`.
+/// 5. **Diffuse** with albedo `Kd` (0.7 grey when absent).
+///
+/// All colours are clamped to `[0, 1]`.
+fn mtl_material(m: &MtlRaw) -> Material {
+    let kd = m.kd;
+    let ks = m.ks.unwrap_or(Vec3::ZERO);
+    let illum = m.illum.unwrap_or(2);
+    if matches!(illum, 4 | 6 | 7) || m.d.is_some_and(|d| d < 1.0) {
+        let ior = m.ni.filter(|&n| n > 0.0).unwrap_or(1.5);
+        return Material::Glass {
+            ior,
+            tint: m.tf.or(kd).unwrap_or(Vec3::ONE),
+        };
+    }
+    if matches!(illum, 3 | 5) {
+        let reflectance = if ks.max_element() > 0.0 {
+            ks
+        } else {
+            kd.unwrap_or(Vec3::ONE)
+        };
+        return Material::Metal {
+            reflectance,
+            fresnel: illum == 5,
+        };
+    }
+    let ns = m.ns.unwrap_or(0.0);
+    if ns >= 900.0 && ks.min_element() >= 0.5 && kd.unwrap_or(Vec3::ZERO).max_element() < 0.1 {
+        return Material::Metal {
+            reflectance: ks,
+            fresnel: true,
+        };
+    }
+    let albedo = kd.unwrap_or(Vec3::splat(0.7));
+    if ks.max_element() > 0.0 && ns > 0.0 && illum >= 2 {
+        return Material::Glossy {
+            albedo,
+            specular: ks,
+            exponent: ns,
+        };
+    }
+    Material::Diffuse { albedo }
+}
+
+/// A complete scene around one model, for `kdray render model.obj`:
+///
+/// - the model's own MTL materials where it has them, [`Material::DEFAULT`]
+///   otherwise; smooth shading;
+/// - a camera in front (+z) of the model's bounding sphere and slightly
+///   above, looking at its centre with a 40° vertical field of view, far
+///   enough that the sphere fills about 85% of the image height;
+/// - a grey ground quad at the model's lowest point, 16 radii across;
+/// - one square area light, one radius across, above and in front of the
+///   model, facing its centre, bright enough that a surface facing it
+///   renders mid-grey with the default material;
+/// - default [`RenderSettings`].
+///
+/// Everything is proportional to the bounding sphere, so models of any size
+/// and position frame the same way.
+pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
+    let model = load_obj(path, &ObjOptions::default())?;
+    let bounds = model.triangles.iter().fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
+    let center = bounds.center();
+    let radius = model
+        .triangles
+        .iter()
+        .flat_map(|t| t.v)
+        .map(|p| p.distance(center))
+        .fold(0.0f32, f32::max);
+    // A model flat on all axes would have a zero radius; give it a size.
+    let radius = if radius > 0.0 && radius.is_finite() {
+        radius
+    } else {
+        center.abs().max_element().max(1.0) * 1e-3
+    };
+
+    let vfov_deg = 40.0f32;
+    let distance = radius / (vfov_deg.to_radians() * 0.5).sin() / 0.85;
+    let camera = Camera {
+        eye: center + distance * Vec3::new(0.0, 0.35, 1.0).normalize(),
+        look_at: center,
+        up: Vec3::Y,
+        vfov_deg,
+    };
+
+    let mut materials = model.materials;
+    let mut material_names = model.material_names;
+    materials.push(Material::Diffuse {
+        albedo: Vec3::splat(0.5),
+    });
+    material_names.push("ground".into());
+    let ground_material = (materials.len() - 1) as u32;
+
+    let mut triangles = model.triangles;
+    let half = 8.0 * radius;
+    let corner = Vec3::new(center.x - half, bounds.min.y, center.z - half);
+    triangles.extend(quad_triangles(
+        corner,
+        Vec3::new(0.0, 0.0, 2.0 * half),
+        Vec3::new(2.0 * half, 0.0, 0.0),
+        ground_material,
+    ));
+
+    // Light: centre at c + r·(1, 3, 2), facing c, side r. Irradiance at the
+    // model's centre ≈ radiance · area / distance² (both cosines ≈ 1); aim
+    // for E ≈ 1.35 so a facing surface with albedo 0.7 reflects
+    // 0.7/π · E ≈ 0.3 (and ≈ 0.55 on the side nearest the light).
+    let light_center = center + radius * Vec3::new(1.0, 3.0, 2.0);
+    let n = (center - light_center).normalize();
+    let u = n.cross(Vec3::Y).normalize();
+    let v = n.cross(u);
+    let (edge_u, edge_v) = (radius * u, radius * v);
+    let d2 = light_center.distance_squared(center);
+    let radiance = Vec3::splat(1.35 * d2 / (radius * radius));
+    let lights = vec![Light::Area {
+        corner: light_center - 0.5 * (edge_u + edge_v),
+        edge_u,
+        edge_v,
+        radiance,
+    }];
+
+    Ok(LoadedScene {
+        scene: Scene {
+            camera,
+            settings: RenderSettings::default(),
+            materials,
+            material_names,
+            lights,
+            triangles,
+            spheres: Vec::new(),
         },
-        message: "OBJ loading is not supported yet".into(),
+        warnings: model.warnings,
     })
 }
 
-/// A complete scene around one model: camera framed on its bounding sphere,
-/// a ground plane, one area light, a default material.
-pub fn scene_for_model(path: &Path) -> Result<Scene, SceneError> {
-    load_obj(path, &ObjOptions { smooth: true })
+/// The two triangles of the parallelogram `corner + s·edge_u + t·edge_v`,
+/// wound so their geometric normal is along `edge_u × edge_v`.
+pub(super) fn quad_triangles(corner: Vec3, edge_u: Vec3, edge_v: Vec3, material: u32) -> [Triangle; 2] {
+    let (a, b, c, d) = (corner, corner + edge_u, corner + edge_u + edge_v, corner + edge_v);
+    [
+        Triangle {
+            v: [a, b, c],
+            normals: None,
+            material,
+        },
+        Triangle {
+            v: [a, c, d],
+            normals: None,
+            material,
+        },
+    ]
+}
+
+/// Where a mesh path in a scene file points: relative to the scene's directory.
+pub(super) fn resolve(scene_file: &Path, mesh: &str) -> PathBuf {
+    scene_file.parent().unwrap_or(Path::new("")).join(mesh)
 }
