@@ -2,7 +2,9 @@
 //! error messages (file, line, column, what is wrong).
 
 use kdray::math::Vec3;
-use kdray::scene::{Camera, Light, LoadedScene, Material, RenderSettings, Sphere, load_scene, load_scene_or_model, parse_scene_str};
+use kdray::scene::{
+    Camera, Light, LoadedScene, Material, RenderSettings, Sphere, load_scene, load_scene_or_model, parse_scene_str,
+};
 use std::path::{Path, PathBuf};
 
 fn data_file(name: &str) -> PathBuf {
@@ -129,18 +131,55 @@ material = "gold"
         }
     );
     let mat = |name: &str| {
-        let i = s.material_names.iter().position(|n| n == name).unwrap_or_else(|| panic!("{name}"));
+        let i = s
+            .material_names
+            .iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("{name}"));
         (i as u32, s.materials[i])
     };
-    assert_eq!(mat("red").1, Material::Diffuse { albedo: Vec3::new(0.8, 0.1, 0.1) });
+    assert_eq!(
+        mat("red").1,
+        Material::Diffuse {
+            albedo: Vec3::new(0.8, 0.1, 0.1)
+        }
+    );
     assert_eq!(
         mat("shiny").1,
-        Material::Glossy { albedo: Vec3::splat(0.4), specular: Vec3::new(0.2, 0.3, 0.4), exponent: 50.0 }
+        Material::Glossy {
+            albedo: Vec3::splat(0.4),
+            specular: Vec3::new(0.2, 0.3, 0.4),
+            exponent: 50.0
+        }
     );
-    assert_eq!(mat("gold").1, Material::Metal { reflectance: Vec3::new(1.0, 0.78, 0.34), fresnel: true });
-    assert_eq!(mat("m").1, Material::Metal { reflectance: Vec3::splat(0.95), fresnel: false });
-    assert_eq!(mat("glass").1, Material::Glass { ior: 1.5, tint: Vec3::new(1.0, 0.9, 0.8) });
-    assert_eq!(mat("clear").1, Material::Glass { ior: 1.33, tint: Vec3::ONE });
+    assert_eq!(
+        mat("gold").1,
+        Material::Metal {
+            reflectance: Vec3::new(1.0, 0.78, 0.34),
+            fresnel: true
+        }
+    );
+    assert_eq!(
+        mat("m").1,
+        Material::Metal {
+            reflectance: Vec3::splat(0.95),
+            fresnel: false
+        }
+    );
+    assert_eq!(
+        mat("glass").1,
+        Material::Glass {
+            ior: 1.5,
+            tint: Vec3::new(1.0, 0.9, 0.8)
+        }
+    );
+    assert_eq!(
+        mat("clear").1,
+        Material::Glass {
+            ior: 1.33,
+            tint: Vec3::ONE
+        }
+    );
     // The triangle names no material: the default one is added.
     assert_eq!(mat("default").1, Material::DEFAULT);
     assert_eq!(s.materials.len(), 7);
@@ -148,7 +187,10 @@ material = "gold"
     assert_eq!(
         s.lights,
         vec![
-            Light::Point { position: Vec3::new(1.0, 2.0, 3.0), intensity: Vec3::splat(5.0) },
+            Light::Point {
+                position: Vec3::new(1.0, 2.0, 3.0),
+                intensity: Vec3::splat(5.0)
+            },
             Light::Area {
                 corner: Vec3::new(-0.5, 2.0, -0.5),
                 edge_u: Vec3::X,
@@ -157,13 +199,23 @@ material = "gold"
             },
         ]
     );
-    assert_eq!(s.spheres, vec![Sphere { center: Vec3::new(0.0, 0.5, 0.0), radius: 0.5, material: mat("red").0 }]);
+    assert_eq!(
+        s.spheres,
+        vec![Sphere {
+            center: Vec3::new(0.0, 0.5, 0.0),
+            radius: 0.5,
+            material: mat("red").0
+        }]
+    );
     // quad (2) + triangle (1) + mesh (1)
     assert_eq!(s.triangles.len(), 4);
     let quad = &s.triangles[..2];
     assert!(quad.iter().all(|t| t.material == mat("shiny").0 && t.normals.is_none()));
     for t in quad {
-        assert!(close(t.geometric_normal().normalize(), Vec3::Y), "quad faces edge_u × edge_v");
+        assert!(
+            close(t.geometric_normal().normalize(), Vec3::Y),
+            "quad faces edge_u × edge_v"
+        );
     }
     let quad_area: f32 = quad.iter().map(|t| 0.5 * t.geometric_normal().length()).sum();
     assert!((quad_area - 4.0).abs() < 1e-5);
@@ -187,12 +239,21 @@ fn defaults() {
         "{CAMERA}[materials.default]\ntype = \"diffuse\"\nalbedo = 0.2\n[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\n"
     );
     let s = parse(&text).unwrap().scene;
-    assert_eq!(s.materials, vec![Material::Diffuse { albedo: Vec3::splat(0.2) }]);
+    assert_eq!(
+        s.materials,
+        vec![Material::Diffuse {
+            albedo: Vec3::splat(0.2)
+        }]
+    );
     assert_eq!(s.spheres[0].material, 0);
 }
 
 fn mesh_scene(extra: &str) -> kdray::scene::Scene {
-    parse(&format!("{CAMERA}[[objects]]\ntype = \"mesh\"\npath = \"tri.obj\"\n{extra}\n")).unwrap().scene
+    parse(&format!(
+        "{CAMERA}[[objects]]\ntype = \"mesh\"\npath = \"tri.obj\"\n{extra}\n"
+    ))
+    .unwrap()
+    .scene
 }
 
 #[test]
@@ -256,7 +317,11 @@ fn mesh_materials_come_from_mtl_unless_overridden() {
     let l = parse(&text).unwrap();
     let names: Vec<&str> = l.scene.material_names.iter().map(String::as_str).collect();
     assert_eq!(names, ["normals/red_plastic", "normals/chrome", "normals/default"]);
-    assert!(l.warnings.iter().any(|w| w.contains("no_such_material")), "OBJ warnings pass through: {:?}", l.warnings);
+    assert!(
+        l.warnings.iter().any(|w| w.contains("no_such_material")),
+        "OBJ warnings pass through: {:?}",
+        l.warnings
+    );
     // The same file twice shares its materials.
     let text = format!("{text}[[objects]]\ntype = \"mesh\"\npath = \"normals.obj\"\ntranslate = [2, 0, 0]\n");
     let s = parse(&text).unwrap().scene;
@@ -270,14 +335,24 @@ fn mesh_materials_come_from_mtl_unless_overridden() {
     let l = parse(&text).unwrap();
     assert_eq!(l.scene.materials.len(), 1);
     assert!(l.scene.triangles.iter().all(|t| t.material == 0));
-    assert!(l.warnings.iter().all(|w| !w.contains("does_not_exist")), "{:?}", l.warnings);
+    assert!(
+        l.warnings.iter().all(|w| !w.contains("does_not_exist")),
+        "{:?}",
+        l.warnings
+    );
 }
 
 #[test]
 fn missing_mtl_warning_reaches_the_scene() {
     let text = format!("{CAMERA}[[objects]]\ntype = \"mesh\"\npath = \"missing_mtl.obj\"\n");
     let l = parse(&text).unwrap();
-    assert!(l.warnings.iter().any(|w| w.contains("does_not_exist.mtl") && w.contains("default material")), "{:?}", l.warnings);
+    assert!(
+        l.warnings
+            .iter()
+            .any(|w| w.contains("does_not_exist.mtl") && w.contains("default material")),
+        "{:?}",
+        l.warnings
+    );
 }
 
 /// Asserts that `text` fails to parse with a message starting
@@ -286,7 +361,10 @@ fn missing_mtl_warning_reaches_the_scene() {
 fn assert_err(text: &str, line: usize, phrase: &str) {
     let e = parse(text).expect_err("should fail");
     let at = format!("test.toml:{line}:");
-    assert!(e.contains(&at) && e.contains(phrase), "expected `{at}` and `{phrase}` in:\n{e}");
+    assert!(
+        e.contains(&at) && e.contains(phrase),
+        "expected `{at}` and `{phrase}` in:\n{e}"
+    );
     assert!(e.lines().count() <= 2, "one or two lines: {e}");
 }
 
@@ -312,8 +390,16 @@ fn error_unknown_fields() {
         7,
         "unknown field `colour`",
     );
-    assert_err(&format!("{CAMERA}[[objects]]\ntype = \"sphre\"\n"), 5, "unknown object type `sphre`");
-    assert_err(&format!("{CAMERA}[[lights]]\nposition = [0, 0, 0]\n"), 4, "light has no `type`");
+    assert_err(
+        &format!("{CAMERA}[[objects]]\ntype = \"sphre\"\n"),
+        5,
+        "unknown object type `sphre`",
+    );
+    assert_err(
+        &format!("{CAMERA}[[lights]]\nposition = [0, 0, 0]\n"),
+        4,
+        "light has no `type`",
+    );
 }
 
 #[test]
@@ -352,9 +438,21 @@ fn error_semantic_values() {
         6,
         "finite number",
     );
-    assert_err("[camera]\neye = [1, 1, 1]\nlook_at = [1, 1, 1]\n", 3, "`look_at` equals `eye`");
-    assert_err("[camera]\neye = [0, 0, 0]\nlook_at = [0, 0, -1]\nup = [0, 0, 2]\n", 4, "`up` is zero or parallel");
-    assert_err("[camera]\neye = [0, 0, 0]\nlook_at = [0, -3, 0]\n", 3, "default camera `up` (+y)");
+    assert_err(
+        "[camera]\neye = [1, 1, 1]\nlook_at = [1, 1, 1]\n",
+        3,
+        "`look_at` equals `eye`",
+    );
+    assert_err(
+        "[camera]\neye = [0, 0, 0]\nlook_at = [0, 0, -1]\nup = [0, 0, 2]\n",
+        4,
+        "`up` is zero or parallel",
+    );
+    assert_err(
+        "[camera]\neye = [0, 0, 0]\nlook_at = [0, -3, 0]\n",
+        3,
+        "default camera `up` (+y)",
+    );
     for fov in ["0", "180", "-10", "200"] {
         assert_err(&format!("{CAMERA}fov = {fov}\n"), 4, "`fov` must be between 0 and 180");
     }
@@ -363,13 +461,29 @@ fn error_semantic_values() {
     assert_err(&image("max_depth = 0"), 5, "`max_depth` must be at least 1");
     assert_err(&image("width = 0"), 5, "`width` must be between 1 and 16384");
     assert_err(&image("height = 20000"), 5, "`height` must be between 1 and 16384");
-    assert_err(&format!("{CAMERA}[render]\nlight_samples = 0\n"), 5, "`light_samples` must be between 1 and 256");
-    assert_err(&format!("{CAMERA}[render]\nbackground = -1\n"), 5, "`background` must not be negative");
+    assert_err(
+        &format!("{CAMERA}[render]\nlight_samples = 0\n"),
+        5,
+        "`light_samples` must be between 1 and 256",
+    );
+    assert_err(
+        &format!("{CAMERA}[render]\nbackground = -1\n"),
+        5,
+        "`background` must not be negative",
+    );
     let material = |body: &str| format!("{CAMERA}[materials.m]\n{body}\n");
     assert_err(&material("type = \"glass\"\nior = 0"), 6, "`ior` must be positive");
     assert_err(&material("type = \"glass\"\nior = -1.5"), 6, "`ior` must be positive");
-    assert_err(&material("type = \"diffuse\"\nalbedo = [0.5, 1.5, 0.5]"), 6, "between 0 and 1");
-    assert_err(&material("type = \"glossy\"\nalbedo = 0.5\nspecular = 0.2\nexponent = -1"), 8, "`exponent` must not be negative");
+    assert_err(
+        &material("type = \"diffuse\"\nalbedo = [0.5, 1.5, 0.5]"),
+        6,
+        "between 0 and 1",
+    );
+    assert_err(
+        &material("type = \"glossy\"\nalbedo = 0.5\nspecular = 0.2\nexponent = -1"),
+        8,
+        "`exponent` must not be negative",
+    );
     assert_err(&material("type = \"metal\"\n"), 4, "missing field `reflectance`");
     assert_err(
         &format!("{CAMERA}[[lights]]\ntype = \"point\"\nposition = [0, 0, 0]\nintensity = -1\n"),
@@ -377,7 +491,9 @@ fn error_semantic_values() {
         "`intensity` must not be negative",
     );
     assert_err(
-        &format!("{CAMERA}[[lights]]\ntype = \"area\"\ncorner = [0, 0, 0]\nedge_u = [1, 0, 0]\nedge_v = [2, 0, 0]\nradiance = 1\n"),
+        &format!(
+            "{CAMERA}[[lights]]\ntype = \"area\"\ncorner = [0, 0, 0]\nedge_u = [1, 0, 0]\nedge_v = [2, 0, 0]\nradiance = 1\n"
+        ),
         8,
         "no area",
     );
@@ -402,15 +518,23 @@ fn error_mesh_files() {
         "mesh file `meshes/nope.obj` not found",
     );
     // Errors inside the OBJ name the OBJ file and its line.
-    let e = parse(&format!("{CAMERA}[[objects]]\ntype = \"mesh\"\npath = \"bad_index.obj\"\n")).unwrap_err();
+    let e = parse(&format!(
+        "{CAMERA}[[objects]]\ntype = \"mesh\"\npath = \"bad_index.obj\"\n"
+    ))
+    .unwrap_err();
     assert!(e.contains("bad_index.obj:6:") && e.contains("out of range"), "{e}");
 }
 
 #[test]
 fn load_scene_reports_unreadable_files() {
     let e = load_scene(&data_file("no_such_scene.toml")).unwrap_err().to_string();
-    assert!(e.contains("no_such_scene.toml") && e.contains("cannot read scene file"), "{e}");
-    let e = load_scene_or_model(&data_file("materials.mtl")).unwrap_err().to_string();
+    assert!(
+        e.contains("no_such_scene.toml") && e.contains("cannot read scene file"),
+        "{e}"
+    );
+    let e = load_scene_or_model(&data_file("materials.mtl"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("materials.mtl") && e.contains("unknown file type"), "{e}");
 }
 
@@ -426,7 +550,15 @@ fn never_panics_on_garbage() {
         }
         cut += 97;
     }
-    for text in ["", "\u{feff}", "camera = 3", "[camera]\neye = \"x\"", "[[camera]]", "materials = [1]", "lights = [[1]]"] {
+    for text in [
+        "",
+        "\u{feff}",
+        "camera = 3",
+        "[camera]\neye = \"x\"",
+        "[[camera]]",
+        "materials = [1]",
+        "lights = [[1]]",
+    ] {
         assert!(parse(text).is_err(), "{text:?}");
     }
 }
@@ -467,7 +599,11 @@ fn every_shipped_scene_parses() {
     assert_eq!(kinds, ["diffuse", "glossy", "metal", "mirror", "glass"]);
     assert!(matches!(s.lights[..], [Light::Area { .. }, Light::Point { .. }]));
     // The cow stands on the floor (y = 0).
-    let min_y = s.triangles[2..].iter().flat_map(|t| t.v).map(|p| p.y).fold(f32::INFINITY, f32::min);
+    let min_y = s.triangles[2..]
+        .iter()
+        .flat_map(|t| t.v)
+        .map(|p| p.y)
+        .fold(f32::INFINITY, f32::min);
     assert!(min_y.abs() < 1e-3, "{min_y}");
     // The area light faces down onto the scene.
     if let Light::Area { edge_u, edge_v, .. } = s.lights[0] {

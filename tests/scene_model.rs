@@ -43,11 +43,17 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
     assert!(n_model > 5000);
     assert_eq!(sc.settings, RenderSettings::default());
     let model = &sc.triangles[..n_model];
-    assert!(model.iter().all(|t| sc.materials[t.material as usize] == Material::DEFAULT));
+    assert!(
+        model
+            .iter()
+            .all(|t| sc.materials[t.material as usize] == Material::DEFAULT)
+    );
 
     // Bounding sphere of the model.
     let pts: Vec<Vec3> = model.iter().flat_map(|t| t.v).collect();
-    let (lo, hi) = pts.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(a, b), &p| (a.min(p), b.max(p)));
+    let (lo, hi) = pts
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(a, b), &p| (a.min(p), b.max(p)));
     let c = 0.5 * (lo + hi);
     let r = pts.iter().map(|p| p.distance(c)).fold(0.0, f32::max);
     let expect_c = Vec3::ZERO * s + o; // the cow's bounds are centred on the origin
@@ -63,7 +69,12 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
     assert!(f.eye.z > c.z + r && f.eye.y > c.y);
     // The whole bounding sphere is inside all four frustum planes.
     let v = c - f.eye;
-    for (t, axis) in [(f.tan_half_h, f.up), (f.tan_half_h, -f.up), (f.tan_half_w, f.right), (f.tan_half_w, -f.right)] {
+    for (t, axis) in [
+        (f.tan_half_h, f.up),
+        (f.tan_half_h, -f.up),
+        (f.tan_half_w, f.right),
+        (f.tan_half_w, -f.right),
+    ] {
         let inward = (t * f.forward - axis) / (1.0 + t * t).sqrt();
         let dist = v.dot(inward);
         assert!(dist >= r, "sphere crosses a frustum plane: {dist} < {r}");
@@ -81,7 +92,15 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
     }
 
     // One area light, about the model's size, facing it, above it.
-    let [Light::Area { corner, edge_u, edge_v, radiance }] = sc.lights[..] else {
+    let [
+        Light::Area {
+            corner,
+            edge_u,
+            edge_v,
+            radiance,
+        },
+    ] = sc.lights[..]
+    else {
         panic!("one area light expected: {:?}", sc.lights);
     };
     let lc = corner + 0.5 * (edge_u + edge_v);

@@ -66,10 +66,7 @@ fn file_normals_are_used_and_normalized_and_materials_read() {
 
     let names: Vec<&str> = m.material_names.iter().map(String::as_str).collect();
     assert_eq!(names, ["red_plastic", "chrome", "default"]);
-    assert_eq!(
-        m.triangles.iter().map(|t| t.material).collect::<Vec<_>>(),
-        [0, 1, 2]
-    );
+    assert_eq!(m.triangles.iter().map(|t| t.material).collect::<Vec<_>>(), [0, 1, 2]);
     assert_eq!(
         m.materials[0],
         Material::Glossy {
@@ -81,24 +78,64 @@ fn file_normals_are_used_and_normalized_and_materials_read() {
     // Unknown usemtl: a warning naming the file, line and substitute.
     assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
     let w = &m.warnings[0];
-    assert!(w.contains("normals.obj:15") && w.contains("no_such_material") && w.contains("default material"), "{w}");
+    assert!(
+        w.contains("normals.obj:15") && w.contains("no_such_material") && w.contains("default material"),
+        "{w}"
+    );
 }
 
 #[test]
 fn mtl_mapping() {
     let m = load_obj(&data("all_materials.obj"), &ObjOptions::default()).unwrap();
     let get = |name: &str| m.materials[m.material_names.iter().position(|n| n == name).unwrap()];
-    assert_eq!(get("matte"), Material::Diffuse { albedo: Vec3::new(0.6, 0.5, 0.4) });
+    assert_eq!(
+        get("matte"),
+        Material::Diffuse {
+            albedo: Vec3::new(0.6, 0.5, 0.4)
+        }
+    );
     assert!(matches!(get("red_plastic"), Material::Glossy { exponent: 80.0, .. }));
-    assert_eq!(get("chrome"), Material::Metal { reflectance: Vec3::splat(0.9), fresnel: false });
+    assert_eq!(
+        get("chrome"),
+        Material::Metal {
+            reflectance: Vec3::splat(0.9),
+            fresnel: false
+        }
+    );
     assert_eq!(
         get("fresnel_gold"),
-        Material::Metal { reflectance: Vec3::new(1.0, 0.78, 0.34), fresnel: true }
+        Material::Metal {
+            reflectance: Vec3::new(1.0, 0.78, 0.34),
+            fresnel: true
+        }
     );
-    assert_eq!(get("polished"), Material::Metal { reflectance: Vec3::splat(0.8), fresnel: true });
-    assert_eq!(get("window"), Material::Glass { ior: 1.45, tint: Vec3::new(0.8, 0.9, 1.0) });
-    assert_eq!(get("crystal"), Material::Glass { ior: 2.4, tint: Vec3::new(0.9, 1.0, 0.9) });
-    assert_eq!(get("grey"), Material::Diffuse { albedo: Vec3::splat(0.5) });
+    assert_eq!(
+        get("polished"),
+        Material::Metal {
+            reflectance: Vec3::splat(0.8),
+            fresnel: true
+        }
+    );
+    assert_eq!(
+        get("window"),
+        Material::Glass {
+            ior: 1.45,
+            tint: Vec3::new(0.8, 0.9, 1.0)
+        }
+    );
+    assert_eq!(
+        get("crystal"),
+        Material::Glass {
+            ior: 2.4,
+            tint: Vec3::new(0.9, 1.0, 0.9)
+        }
+    );
+    assert_eq!(
+        get("grey"),
+        Material::Diffuse {
+            albedo: Vec3::splat(0.5)
+        }
+    );
     assert!(m.warnings.is_empty(), "{:?}", m.warnings);
 }
 
@@ -119,7 +156,10 @@ fn missing_mtl_is_a_warning() {
     assert_eq!(m.triangles.len(), 1);
     assert_eq!(m.materials, vec![Material::DEFAULT]);
     let w = m.warnings.join("\n");
-    assert!(w.contains("missing_mtl.obj:1") && w.contains("does_not_exist.mtl") && w.contains("default material"), "{w}");
+    assert!(
+        w.contains("missing_mtl.obj:1") && w.contains("does_not_exist.mtl") && w.contains("default material"),
+        "{w}"
+    );
 }
 
 fn obj_err(name: &str) -> String {
@@ -129,13 +169,19 @@ fn obj_err(name: &str) -> String {
 #[test]
 fn index_out_of_range_names_the_line() {
     let e = obj_err("bad_index.obj");
-    assert!(e.contains("bad_index.obj:6:") && e.contains("index 7 out of range"), "{e}");
+    assert!(
+        e.contains("bad_index.obj:6:") && e.contains("index 7 out of range"),
+        "{e}"
+    );
 }
 
 #[test]
 fn non_numeric_vertex_names_the_line() {
     let e = obj_err("bad_vertex.obj");
-    assert!(e.contains("bad_vertex.obj:3:") && e.contains("`one` is not a number"), "{e}");
+    assert!(
+        e.contains("bad_vertex.obj:3:") && e.contains("`one` is not a number"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -147,7 +193,10 @@ fn empty_mesh_is_an_error() {
 #[test]
 fn bad_mtl_names_the_mtl_line() {
     let e = obj_err("bad_mtl.obj");
-    assert!(e.contains("bad.mtl:2:") && e.contains("`Kd` needs 1 or 3 numbers"), "{e}");
+    assert!(
+        e.contains("bad.mtl:2:") && e.contains("`Kd` needs 1 or 3 numbers"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -168,17 +217,36 @@ fn malformed_lines_are_errors_not_panics() {
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 1 2\n", 4, "out of range"),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n", 4, "at least 3"),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", 4, "not an integer"),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\n", 4, "normal index 1 out of range"),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/1\n", 4, "texture coordinate index 1 out of range"),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\n",
+            4,
+            "normal index 1 out of range",
+        ),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/1 3/1\n",
+            4,
+            "texture coordinate index 1 out of range",
+        ),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/// 2 3\n", 4, "more than 3 parts"),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 99999999999999999999 2 3\n", 4, "not an integer"),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -9223372036854775808 2 3\n", 4, "out of range"),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 99999999999999999999 2 3\n",
+            4,
+            "not an integer",
+        ),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -9223372036854775808 2 3\n",
+            4,
+            "out of range",
+        ),
         ("usemtl\n", 1, "needs a material name"),
         ("mtllib\n", 1, "needs a file name"),
     ];
     for (text, line, phrase) in cases {
         let e = parse_obj_str(text, f, &o).unwrap_err().to_string();
-        assert!(e.starts_with(&format!("inline.obj:{line}:")) && e.contains(phrase), "{text:?}: {e}");
+        assert!(
+            e.starts_with(&format!("inline.obj:{line}:")) && e.contains(phrase),
+            "{text:?}: {e}"
+        );
     }
 }
 
@@ -189,7 +257,8 @@ fn degenerate_faces_are_dropped_with_a_warning() {
     assert_eq!(m.triangles.len(), 1);
     assert!(m.warnings[0].contains("1 degenerate"), "{:?}", m.warnings);
     // Comments, CRLF line ends, unknown statements and vertex colours are fine.
-    let text = "# c\r\nv 0 0 0 1 0 0\r\nv 1 0 0 # trailing\r\nv 0 1 0\r\no thing\r\ng grp\r\ns 1\r\nl 1 2\r\nf 1 2 3\r\n";
+    let text =
+        "# c\r\nv 0 0 0 1 0 0\r\nv 1 0 0 # trailing\r\nv 0 1 0\r\no thing\r\ng grp\r\ns 1\r\nl 1 2\r\nf 1 2 3\r\n";
     let m = parse_obj_str(text, Path::new("c.obj"), &ObjOptions::default()).unwrap();
     assert_eq!(m.triangles.len(), 1);
 }
@@ -210,7 +279,13 @@ fn shipped_meshes_load() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes");
     for (name, tris) in [("cow.obj", 5804), ("dragknob.obj", 318), ("bunny00.obj", 75408)] {
         let m = load_obj(&dir.join(name), &ObjOptions::default()).unwrap();
-        assert!(m.triangles.len() <= tris && m.triangles.len() > tris * 99 / 100, "{name}");
-        assert!(m.triangles.iter().all(|t| t.normals.is_some_and(|ns| ns.iter().all(|n| (n.length() - 1.0).abs() < 1e-4))));
+        assert!(
+            m.triangles.len() <= tris && m.triangles.len() > tris * 99 / 100,
+            "{name}"
+        );
+        assert!(m.triangles.iter().all(|t| {
+            t.normals
+                .is_some_and(|ns| ns.iter().all(|n| (n.length() - 1.0).abs() < 1e-4))
+        }));
     }
 }

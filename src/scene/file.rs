@@ -32,8 +32,8 @@ pub const MAX_LIGHT_SAMPLES: u32 = 256;
 /// Loads and validates a TOML scene file; meshes resolve relative to its
 /// directory.
 pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| SceneError::in_file(path, format!("cannot read scene file: {e}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| SceneError::in_file(path, format!("cannot read scene file: {e}")))?;
     parse_scene_str(&text, path)
 }
 
@@ -176,7 +176,9 @@ impl<'de> Deserialize<'de> for Splat3 {
                 seq3(seq).map(Splat3)
             }
             fn visit_f64<E: de::Error>(self, x: f64) -> Result<Splat3, E> {
-                Ok(Splat3(Vec3::splat(Num::deserialize(de::value::F64Deserializer::<E>::new(x))?.0)))
+                Ok(Splat3(Vec3::splat(
+                    Num::deserialize(de::value::F64Deserializer::<E>::new(x))?.0,
+                )))
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> Result<Splat3, E> {
                 self.visit_f64(x as f64)
@@ -369,7 +371,10 @@ fn check_unit(cx: &Cx, node: &Node<'_>, key: &str, c: Vec3) -> Result<Vec3, Scen
 
 fn check_nonneg(cx: &Cx, node: &Node<'_>, key: &str, c: Vec3) -> Result<Vec3, SceneError> {
     if c.min_element() < 0.0 {
-        return Err(cx.err(&field_span(node, key), format!("`{key}` must not be negative (got {c})")));
+        return Err(cx.err(
+            &field_span(node, key),
+            format!("`{key}` must not be negative (got {c})"),
+        ));
     }
     Ok(c)
 }
@@ -495,14 +500,19 @@ impl<'a, 'i> Builder<'a, 'i> {
         }
     }
 
-    /// Deserializes a material/light/object table without its `type` key.
-    fn fields<T: DeserializeOwned>(&self, node: &Node<'i>) -> Result<T, SceneError> {
+    /// Deserializes a material/light/object table without its `type` key;
+    /// `what` ("sphere", "material `red`") prefixes error messages.
+    fn fields<T: DeserializeOwned>(&self, node: &Node<'i>, what: &str) -> Result<T, SceneError> {
         let DeValue::Table(t) = node.get_ref() else {
             return Err(self.cx.err(&node.span(), "expected a table"));
         };
         let mut t = t.clone();
         t.remove("type");
-        T::deserialize(toml::de::Deserializer::from(Spanned::new(node.span(), t))).map_err(|e| self.cx.toml_err(e))
+        T::deserialize(toml::de::Deserializer::from(Spanned::new(node.span(), t))).map_err(|e| {
+            let mut e = self.cx.toml_err(e);
+            e.message = format!("{what}: {}", e.message);
+            e
+        })
     }
 
     /// The elements of a top-level array of tables (`[[lights]]`, `[[objects]]`).
@@ -532,15 +542,16 @@ impl<'a, 'i> Builder<'a, 'i> {
         };
         let kinds = ["diffuse", "glossy", "metal", "mirror", "glass"];
         for (name, m) in table.iter() {
+            let what = format!("material `{}`", name.get_ref());
             let material = match self.kind(m, "material", &kinds)? {
                 "diffuse" => {
-                    let f: DiffuseFields = self.fields(m)?;
+                    let f: DiffuseFields = self.fields(m, &what)?;
                     Material::Diffuse {
                         albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
                     }
                 }
                 "glossy" => {
-                    let f: GlossyFields = self.fields(m)?;
+                    let f: GlossyFields = self.fields(m, &what)?;
                     if f.exponent.0 < 0.0 {
                         return Err(cx.err(
                             &field_span(m, "exponent"),
@@ -554,14 +565,14 @@ impl<'a, 'i> Builder<'a, 'i> {
                     }
                 }
                 k @ ("metal" | "mirror") => {
-                    let f: MetalFields = self.fields(m)?;
+                    let f: MetalFields = self.fields(m, &what)?;
                     Material::Metal {
                         reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
                         fresnel: k == "metal",
                     }
                 }
                 _ => {
-                    let f: GlassFields = self.fields(m)?;
+                    let f: GlassFields = self.fields(m, &what)?;
                     if f.ior.0 <= 0.0 {
                         return Err(cx.err(
                             &field_span(m, "ior"),
@@ -586,14 +597,14 @@ impl<'a, 'i> Builder<'a, 'i> {
         for l in self.array("lights")? {
             lights.push(match self.kind(&l, "light", &["point", "area"])? {
                 "point" => {
-                    let f: PointFields = self.fields(&l)?;
+                    let f: PointFields = self.fields(&l, "point light")?;
                     Light::Point {
                         position: f.position.0,
                         intensity: check_nonneg(&cx, &l, "intensity", f.intensity.0)?,
                     }
                 }
                 _ => {
-                    let f: AreaFields = self.fields(&l)?;
+                    let f: AreaFields = self.fields(&l, "area light")?;
                     if f.edge_u.0.cross(f.edge_v.0) == Vec3::ZERO {
                         return Err(cx.err(
                             &field_span(&l, "edge_v"),
@@ -631,9 +642,10 @@ impl<'a, 'i> Builder<'a, 'i> {
             names.sort_unstable();
             format!("defined: {}", names.join(", "))
         };
-        Err(self
-            .cx
-            .err(&field_span(node, "material"), format!("unknown material `{name}` ({defined})")))
+        Err(self.cx.err(
+            &field_span(node, "material"),
+            format!("unknown material `{name}` ({defined})"),
+        ))
     }
 
     fn objects(&mut self) -> Result<(Vec<Triangle>, Vec<Sphere>), SceneError> {
@@ -643,7 +655,7 @@ impl<'a, 'i> Builder<'a, 'i> {
         for o in self.array("objects")? {
             match self.kind(&o, "object", &["sphere", "mesh", "quad", "triangle"])? {
                 "sphere" => {
-                    let f: SphereFields = self.fields(&o)?;
+                    let f: SphereFields = self.fields(&o, "sphere")?;
                     if f.radius.0 <= 0.0 {
                         return Err(cx.err(
                             &field_span(&o, "radius"),
@@ -658,7 +670,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                     });
                 }
                 "quad" => {
-                    let f: QuadFields = self.fields(&o)?;
+                    let f: QuadFields = self.fields(&o, "quad")?;
                     if f.edge_u.0.cross(f.edge_v.0) == Vec3::ZERO {
                         return Err(cx.err(
                             &field_span(&o, "edge_v"),
@@ -669,7 +681,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                     triangles.extend(quad_triangles(f.corner.0, f.edge_u.0, f.edge_v.0, material));
                 }
                 "triangle" => {
-                    let f: TriangleFields = self.fields(&o)?;
+                    let f: TriangleFields = self.fields(&o, "triangle")?;
                     let v = f.vertices.map(|p| p.0);
                     if (v[1] - v[0]).cross(v[2] - v[0]) == Vec3::ZERO {
                         return Err(cx.err(
@@ -692,7 +704,7 @@ impl<'a, 'i> Builder<'a, 'i> {
 
     fn mesh(&mut self, o: &Node<'i>, out: &mut Vec<Triangle>) -> Result<(), SceneError> {
         let cx = self.cx;
-        let f: MeshFields = self.fields(o)?;
+        let f: MeshFields = self.fields(o, "mesh")?;
         let xform = self.transform(o, &f)?;
         let override_material = match &f.material {
             Some(name) => Some(self.material_ref(o, Some(name))?),

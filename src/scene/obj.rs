@@ -207,10 +207,7 @@ impl<'a> ObjParser<'a> {
             corners.push(Corner { v, vn });
         }
         if corners.len() < 3 {
-            return Err(self.err(
-                line,
-                format!("face has {} vertices, at least 3 needed", corners.len()),
-            ));
+            return Err(self.err(line, format!("face has {} vertices, at least 3 needed", corners.len())));
         }
         let material = match self.current {
             Some(m) => m,
@@ -348,7 +345,10 @@ impl<'a> ObjParser<'a> {
             ));
         }
         if triangles.is_empty() {
-            return Err(SceneError::in_file(self.file, "OBJ file contains only degenerate faces"));
+            return Err(SceneError::in_file(
+                self.file,
+                "OBJ file contains only degenerate faces",
+            ));
         }
         Ok(ObjModel {
             triangles,
@@ -371,10 +371,13 @@ struct MtlRaw {
     illum: Option<u32>,
 }
 
+/// Named materials read from one MTL file, plus its warnings.
+type MtlLibrary = (Vec<(String, Material)>, Vec<String>);
+
 /// Parses MTL text into named materials (mapped by [`mtl_material`]) plus
 /// warnings. Syntax errors (a non-numeric `Kd`, a property before `newmtl`)
 /// are errors naming the MTL file and line.
-fn parse_mtl_str(text: &str, file: &Path) -> Result<(Vec<(String, Material)>, Vec<String>), SceneError> {
+fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> {
     let err = |line: usize, msg: String| SceneError::at_line(file, line, msg);
     let mut out: Vec<(String, MtlRaw)> = Vec::new();
     let mut warnings = Vec::new();
