@@ -212,7 +212,9 @@ mod tests {
         let t0 = [q[0], q[1], q[2]];
         let t1 = [q[0], q[2], q[3]];
         let mut misses = 0;
-        for i in 0..=1000 {
+        // Interior points of the diagonal only: its end points are corners of
+        // the open quad, where a ray rounded a hair outside rightly misses.
+        for i in 1..1000 {
             let s = i as f32 / 1000.0;
             let target = q[0] + s * (q[2] - q[0]);
             for (k, d) in [
@@ -224,7 +226,7 @@ mod tests {
             .enumerate()
             {
                 let d = d.normalize();
-                let o = target - 3.0 * d + Vec3::splat(k as f32 * 0.0);
+                let o = target - (3.0 + k as f32) * d;
                 if tri_hit(o, d, &t0).is_none() && tri_hit(o, d, &t1).is_none() {
                     misses += 1;
                 }

@@ -6,8 +6,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use kdray::image::Image;
 use kdray::metrics;
 use kdray::render::{AccelKind, Backend, PreparedScene, RenderOutput, RenderStats};
-use kdray::scene::{self, Scene};
-use std::path::{Path, PathBuf};
+use kdray::scene;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -97,20 +97,6 @@ fn main() {
     }
 }
 
-/// Loads a `.toml` scene or builds a default scene around an `.obj` model.
-fn load_input(path: &Path) -> Result<Scene> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let scene = match ext.as_deref() {
-        Some("toml") => scene::load_scene(path)?,
-        Some("obj") => scene::scene_for_model(path)?,
-        _ => bail!(
-            "{}: unknown input type (expected a .toml scene or an .obj model)",
-            path.display()
-        ),
-    };
-    Ok(scene)
-}
-
 fn cmd_render(args: RenderArgs) -> Result<()> {
     let say = |s: String| {
         if !args.quiet {
@@ -118,7 +104,11 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         }
     };
     let t0 = Instant::now();
-    let mut scene = load_input(&args.input)?;
+    let loaded = scene::load_scene_or_model(&args.input)?;
+    for w in &loaded.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mut scene = loaded.scene;
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     {
         let s = &mut scene.settings;
