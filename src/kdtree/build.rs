@@ -1,7 +1,31 @@
-//! Tree construction. (Skeleton: a single leaf holding every primitive; the
-//! SAH builder replaces it.)
+//! SAH tree construction in O(N log N) after Wald & Havran, "On building fast
+//! kd-trees for ray tracing, and on doing that in O(N log N)" (2006).
+//!
+//! Outline:
+//! - Every primitive contributes, per axis, either a *start* and an *end*
+//!   event at its bounds or one *planar* event when it is flat on that axis.
+//!   Events are generated once and radix-sorted once per axis.
+//! - Each node owns three sorted event lists (one per axis). The best plane
+//!   is found by one linear sweep per axis (SAH with empty-space bonus;
+//!   primitives lying in the plane go to whichever side is cheaper).
+//! - Splitting classifies primitives as left-only, right-only or straddling
+//!   from the split axis' events alone (a flag array indexed by primitive),
+//!   then filters every list in order. Straddlers are clipped against each
+//!   child box ("perfect splits"): only the children they really overlap
+//!   get them, with their clipped bounds; their few new events are sorted
+//!   and merged into the filtered lists. Lists therefore stay sorted without
+//!   any per-node sort of the whole list.
+//! - A node becomes a leaf when no plane beats the leaf cost
+//!   `intersect_cost · N` (SAH termination); the depth bound is only a
+//!   safety net.
+//! - The build is iterative (explicit stack) and writes nodes directly in
+//!   depth-first order: the below child is the next node, the above child's
+//!   index is patched into the parent when that child is emitted.
+//!
+//! No binning is used: the exact sweep meets the time budget at every level.
 
-use super::{BuildOptions, BuildPrim, KdNode, KdTree};
+use super::clip::{prim_is_finite, split_prim_bounds};
+use super::{BuildOptions, BuildPrim, KdNode, KdTree, MAX_DEPTH};
 use crate::math::{Aabb, Vec3};
 
 /// Figures of a built tree (also reported by `--stats-json` and `kdray bench`).
@@ -14,8 +38,13 @@ pub struct BuildStats {
     /// are referenced once per leaf).
     pub prim_refs: usize,
     pub max_depth: u32,
-    /// SAH cost of the whole tree under the build's cost model.
+    /// Expected cost of a ray query under the SAH model, in units of one
+    /// primitive intersection (`intersect_cost`): Σ over leaves of
+    /// `P(leaf)·N(leaf)` plus Σ over interior nodes of
+    /// `P(node)·traversal_cost/intersect_cost`, with `P = SA(node)/SA(root)`.
+    /// A single leaf over `N` primitives costs `N`.
     pub sah_cost: f64,
+    /// Mean primitive count over non-empty leaves.
     pub mean_prims_per_leaf: f64,
 }
 
@@ -30,11 +59,561 @@ pub fn prim_bounds(p: &BuildPrim) -> Aabb {
     }
 }
 
+// ---- Events -------------------------------------------------------------
+//
+// One event is a `u64`:
+//   bits 32..64: position as an order-preserving `u32` key (see `pos_key`);
+//   bits 30..32: type, END = 0 < PLANAR = 1 < START = 2 (the order the sweep
+//                needs at equal positions);
+//   bits  0..30: primitive id.
+// Sorting the integers sorts by (position, type); the id only breaks ties.
+
+const END: u64 = 0;
+const PLANAR: u64 = 1;
+const START: u64 = 2;
+const PRIM_BITS: u32 = 30;
+const PRIM_MASK: u64 = (1 << PRIM_BITS) - 1;
+
+/// Order-preserving map `f32 → u32` (flip all bits of negatives, set the
+/// sign bit of positives). `-0.0` is folded onto `+0.0` so equal positions
+/// get equal keys.
+#[inline]
+fn pos_key(f: f32) -> u32 {
+    let f = if f == 0.0 { 0.0 } else { f };
+    let b = f.to_bits();
+    if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 }
+}
+
+#[inline]
+fn key_pos(k: u32) -> f32 {
+    f32::from_bits(if k & 0x8000_0000 != 0 { k & 0x7fff_ffff } else { !k })
+}
+
+#[inline]
+fn event(key: u32, ty: u64, prim: u32) -> u64 {
+    ((key as u64) << 32) | (ty << PRIM_BITS) | prim as u64
+}
+
+#[inline]
+fn ev_key(e: u64) -> u32 {
+    (e >> 32) as u32
+}
+
+#[inline]
+fn ev_type(e: u64) -> u64 {
+    (e >> PRIM_BITS) & 3
+}
+
+#[inline]
+fn ev_prim(e: u64) -> usize {
+    (e & PRIM_MASK) as usize
+}
+
+/// Appends the events of a primitive with bounds `b` to the three lists.
+#[inline]
+fn push_events(lists: &mut [Vec<u64>; 3], b: &Aabb, prim: u32) {
+    for (a, list) in lists.iter_mut().enumerate() {
+        let (lo, hi) = (pos_key(b.min[a]), pos_key(b.max[a]));
+        if lo == hi {
+            list.push(event(lo, PLANAR, prim));
+        } else {
+            list.push(event(lo, START, prim));
+            list.push(event(hi, END, prim));
+        }
+    }
+}
+
+/// LSD radix sort by bits 30..64 (position key and type; the id bits are
+/// don't-care), three passes of 11/11/12 bits. Passes where every event
+/// falls in one bucket are skipped.
+fn radix_sort_events(v: &mut Vec<u64>, tmp: &mut Vec<u64>) {
+    tmp.clear();
+    tmp.resize(v.len(), 0);
+    let mut count = vec![0usize; 1 << 12];
+    for (shift, bits) in [(30u32, 11u32), (41, 11), (52, 12)] {
+        let mask = (1u64 << bits) - 1;
+        let count = &mut count[..1 << bits];
+        count.fill(0);
+        for &e in v.iter() {
+            count[((e >> shift) & mask) as usize] += 1;
+        }
+        if count.contains(&v.len()) {
+            continue;
+        }
+        let mut sum = 0;
+        for c in count.iter_mut() {
+            let n = *c;
+            *c = sum;
+            sum += n;
+        }
+        for &e in v.iter() {
+            let d = ((e >> shift) & mask) as usize;
+            tmp[count[d]] = e;
+            count[d] += 1;
+        }
+        std::mem::swap(v, tmp);
+    }
+}
+
+/// Merges the sorted `new` into the sorted `v` in place, from the back:
+/// only the elements after the smallest new event move.
+fn merge_into(v: &mut Vec<u64>, new: &[u64]) {
+    if new.is_empty() {
+        return;
+    }
+    let old = v.len();
+    v.resize(old + new.len(), 0);
+    let (mut i, mut j, mut w) = (old, new.len(), old + new.len());
+    while j > 0 {
+        w -= 1;
+        if i > 0 && v[i - 1] > new[j - 1] {
+            v[w] = v[i - 1];
+            i -= 1;
+        } else {
+            v[w] = new[j - 1];
+            j -= 1;
+        }
+    }
+}
+
+// ---- Builder ----------------------------------------------------------------
+
+/// Classification of a primitive against the chosen plane (flag array).
+const LEFT: u8 = 0;
+const RIGHT: u8 = 1;
+const BOTH: u8 = 2;
+
+const NO_PARENT: u32 = u32::MAX;
+
+/// The empty-space bonus is granted only when the empty child spans at
+/// least this fraction of the node along the split axis. Without it the
+/// bonus makes cutting off an arbitrarily thin empty sliver cheaper than a
+/// leaf (`(1 - bonus)·(K_T + K_I·N·P) < K_I·N` for `P → 1`), and since
+/// perfect splits keep creating new positions just inside each child box
+/// the build would cascade down to `MAX_DEPTH` in slivers.
+const EMPTY_MIN_FRACTION: f32 = 0.1;
+
+/// Minimum improvement of the whole tree's expected cost a split must
+/// bring, in units of one primitive test in a leaf of typical size
+/// (`P ≈ 1/N_total`): a node splits only if
+/// `C_split < C_leaf - MIN_GAIN·K_I/(N_total·P(node))`.
+///
+/// Why: around a mesh vertex shared by k triangles the geometry is
+/// self-similar, so the plain SAH finds a profitable split through the
+/// vertex at *every* scale and subdivides down to ulp-sized cells (and
+/// `MAX_DEPTH`) at each of the mesh's vertices. Each such split saves about
+/// `P(node)`, which shrinks geometrically with depth. Measured on bunny00:
+/// without this rule the fans drive every branch to depth 40–63 and 0.8 M
+/// nodes; with `MIN_GAIN = 1` the tree has 0.32 M nodes, depth 33, and an
+/// SAH cost within 0.5 % of the 0.64 M-node tree that `MIN_GAIN = 0.01`
+/// gives, so the cut splits bought nothing.
+const MIN_GAIN: f64 = 1.0;
+
+/// A node waiting to be emitted: its box, depth, primitive count and its
+/// three sorted event lists. `parent` is the interior node whose above-child
+/// index must be patched when this node is emitted (`NO_PARENT` for the root
+/// and for below children, which need no patch).
+struct Task {
+    ev: [Vec<u64>; 3],
+    bounds: Aabb,
+    depth: u32,
+    n: u32,
+    parent: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Split {
+    cost: f32,
+    axis: usize,
+    key: u32,
+    planar_left: bool,
+}
+
+struct Builder<'a> {
+    prims: &'a [BuildPrim],
+    kt: f32,
+    ki: f32,
+    bonus: f32,
+    depth_limit: u32,
+    min_gain: f64,
+    side: Vec<u8>,
+    /// Recycled event vectors (keep their capacity: no per-node allocation
+    /// once the pool is warm).
+    pool: Vec<Vec<u64>>,
+    new_l: [Vec<u64>; 3],
+    new_r: [Vec<u64>; 3],
+    straddlers: Vec<u32>,
+}
+
+impl Builder<'_> {
+    fn take_vec(&mut self) -> Vec<u64> {
+        self.pool.pop().unwrap_or_default()
+    }
+
+    fn give_back(&mut self, mut v: Vec<u64>) {
+        v.clear();
+        self.pool.push(v);
+    }
+
+    /// Best SAH plane of a node, or `None` when no plane beats the leaf
+    /// cost. One sweep per axis over the sorted events: at each distinct
+    /// position `p`, with `pe`/`pp`/`ps` end/planar/start events there,
+    /// `N_R` drops by `pe + pp`, the plane is evaluated with `N_P = pp`
+    /// primitives in it, then `N_L` grows by `ps + pp`. Only planes strictly
+    /// inside the box are considered (a plane on a face cuts off nothing).
+    fn find_split(&self, t: &Task, area: f64) -> Option<Split> {
+        let b = &t.bounds;
+        let sa = b.surface_area();
+        if sa.is_nan() || sa <= 0.0 || !sa.is_finite() {
+            return None;
+        }
+        let inv_sa = 1.0 / sa;
+        let ext = b.max - b.min;
+        let n = t.n as f32;
+        let (kt, ki, bonus) = (self.kt, self.ki, self.bonus);
+        // SAH termination: a split must beat the leaf cost by at least
+        // `min_gain / P(node)` (see `MIN_GAIN`).
+        let margin = if area > 0.0 {
+            (self.min_gain / area).min(f32::MAX as f64) as f32
+        } else {
+            f32::MAX
+        };
+        let mut best = Split {
+            cost: ki * n - margin,
+            axis: 0,
+            key: 0,
+            planar_left: false,
+        };
+        let mut found = false;
+        for axis in 0..3 {
+            let (lo, hi) = (b.min[axis], b.max[axis]);
+            if hi <= lo {
+                continue;
+            }
+            let (klo, khi) = (pos_key(lo), pos_key(hi));
+            let min_gap = EMPTY_MIN_FRACTION * (hi - lo);
+            let (e1, e2) = (ext[(axis + 1) % 3], ext[(axis + 2) % 3]);
+            // SA(child) = 2·(d·(e1 + e2) + e1·e2) for extent d along `axis`.
+            let sum2 = 2.0 * (e1 + e2) * inv_sa;
+            let prod2 = 2.0 * e1 * e2 * inv_sa;
+            let list = &t.ev[axis];
+            let len = list.len();
+            let mut nl = 0u32;
+            let mut nr = t.n;
+            let mut i = 0;
+            while i < len {
+                let k = ev_key(list[i]);
+                let mut cnt = [0u32; 3];
+                while i < len && ev_key(list[i]) == k {
+                    cnt[ev_type(list[i]) as usize] += 1;
+                    i += 1;
+                }
+                let (pe, pp, ps) = (cnt[END as usize], cnt[PLANAR as usize], cnt[START as usize]);
+                nr -= pe + pp;
+                if k > klo && k < khi {
+                    let p = key_pos(k);
+                    let (dl, dr) = (p - lo, hi - p);
+                    let pl = dl * sum2 + prod2;
+                    let pr = dr * sum2 + prod2;
+                    let (fl, fr) = (nl as f32, nr as f32);
+                    let (gap_l, gap_r) = (dl >= min_gap, dr >= min_gap);
+                    if pp == 0 {
+                        let mut c = kt + ki * (pl * fl + pr * fr);
+                        if (nl == 0 && gap_l) || (nr == 0 && gap_r) {
+                            c *= bonus;
+                        }
+                        if c < best.cost {
+                            best = Split {
+                                cost: c,
+                                axis,
+                                key: k,
+                                planar_left: false,
+                            };
+                            found = true;
+                        }
+                    } else {
+                        // Planar primitives on the left, then on the right.
+                        let fp = pp as f32;
+                        let mut cl = kt + ki * (pl * (fl + fp) + pr * fr);
+                        if (nl + pp == 0 && gap_l) || (nr == 0 && gap_r) {
+                            cl *= bonus;
+                        }
+                        let mut cr = kt + ki * (pl * fl + pr * (fr + fp));
+                        if (nl == 0 && gap_l) || (nr + pp == 0 && gap_r) {
+                            cr *= bonus;
+                        }
+                        let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
+                        if c < best.cost {
+                            best = Split {
+                                cost: c,
+                                axis,
+                                key: k,
+                                planar_left,
+                            };
+                            found = true;
+                        }
+                    }
+                }
+                nl += ps + pp;
+            }
+        }
+        found.then_some(best)
+    }
+
+    /// Splits `t` at `s`, returning (below, above) child tasks. Consumes the
+    /// parent's event lists (they go back to the pool).
+    fn split(&mut self, t: Task, s: Split) -> (Task, Task) {
+        let axis = s.axis;
+        let kp = s.key;
+        let p = key_pos(kp);
+        // 1. Classify from the split axis alone. A START precedes its END
+        //    (strictly smaller position), so one pass suffices: START sets
+        //    RIGHT or BOTH, a later END at or before the plane turns it LEFT.
+        let mut n_left = 0u32;
+        let mut n_right = 0u32;
+        self.straddlers.clear();
+        for &e in &t.ev[axis] {
+            let k = ev_key(e);
+            let prim = ev_prim(e);
+            match ev_type(e) {
+                START => {
+                    if k >= kp {
+                        self.side[prim] = RIGHT;
+                        n_right += 1;
+                    } else {
+                        self.side[prim] = BOTH;
+                    }
+                }
+                END => {
+                    if k <= kp {
+                        self.side[prim] = LEFT;
+                        n_left += 1;
+                    } else if self.side[prim] == BOTH {
+                        self.straddlers.push(prim as u32);
+                    }
+                }
+                _ => {
+                    let left = k < kp || (k == kp && s.planar_left);
+                    self.side[prim] = if left { LEFT } else { RIGHT };
+                    if left {
+                        n_left += 1;
+                    } else {
+                        n_right += 1;
+                    }
+                }
+            }
+        }
+        // 2. Perfect splits: clip straddlers against the node box and split
+        //    the polygon at the plane; each child gets the part inside it.
+        let mut lb = t.bounds;
+        lb.max[axis] = p;
+        let mut rb = t.bounds;
+        rb.min[axis] = p;
+        for a in 0..3 {
+            self.new_l[a].clear();
+            self.new_r[a].clear();
+        }
+        for i in 0..self.straddlers.len() {
+            let prim = self.straddlers[i];
+            let (l, r) = split_prim_bounds(&self.prims[prim as usize], &t.bounds, axis, p);
+            if let Some(cb) = l {
+                push_events(&mut self.new_l, &cb, prim);
+                n_left += 1;
+            }
+            if let Some(cb) = r {
+                push_events(&mut self.new_r, &cb, prim);
+                n_right += 1;
+            }
+        }
+        for a in 0..3 {
+            self.new_l[a].sort_unstable();
+            self.new_r[a].sort_unstable();
+        }
+        // 3. Filter each list in order (branch-free: write to both outputs,
+        //    advance the one the primitive belongs to), then merge in the
+        //    straddlers' new events.
+        let Task { ev: parent_ev, .. } = t;
+        let mut left_ev: [Vec<u64>; 3] = [self.take_vec(), self.take_vec(), self.take_vec()];
+        let mut right_ev: [Vec<u64>; 3] = [self.take_vec(), self.take_vec(), self.take_vec()];
+        for (a, src) in parent_ev.into_iter().enumerate() {
+            let (l, r) = (&mut left_ev[a], &mut right_ev[a]);
+            l.resize(src.len(), 0);
+            r.resize(src.len(), 0);
+            let (mut il, mut ir) = (0usize, 0usize);
+            let side = &self.side[..];
+            for &e in &src {
+                let sd = side[ev_prim(e)];
+                l[il] = e;
+                r[ir] = e;
+                il += (sd == LEFT) as usize;
+                ir += (sd == RIGHT) as usize;
+            }
+            l.truncate(il);
+            r.truncate(ir);
+            merge_into(l, &self.new_l[a]);
+            merge_into(r, &self.new_r[a]);
+            self.give_back(src);
+        }
+        #[cfg(debug_assertions)]
+        for a in 0..3 {
+            let cl = left_ev[a].iter().filter(|&&e| ev_type(e) != END).count();
+            let cr = right_ev[a].iter().filter(|&&e| ev_type(e) != END).count();
+            debug_assert_eq!((cl, cr), (n_left as usize, n_right as usize), "axis {a}");
+        }
+        let below = Task {
+            ev: left_ev,
+            bounds: lb,
+            depth: t.depth + 1,
+            n: n_left,
+            parent: NO_PARENT,
+        };
+        let above = Task {
+            ev: right_ev,
+            bounds: rb,
+            depth: t.depth + 1,
+            n: n_right,
+            parent: NO_PARENT,
+        };
+        (below, above)
+    }
+}
+
 impl KdTree {
-    /// Builds the tree over `prims` (primitive id = index in the slice).
+    /// Builds the SAH tree over `prims` (primitive id = index in the slice).
+    ///
+    /// Primitives with non-finite coordinates are left out (no query can
+    /// return them). Degenerate ones (zero-area triangles, radius-0 spheres)
+    /// are kept; they cost a little and never hit.
+    ///
+    /// # Panics
+    /// If `prims.len() ≥ 2^30` (the event and node encodings hold 30 bits).
     pub fn build(prims: &[BuildPrim], opts: &BuildOptions) -> KdTree {
-        let _ = opts;
-        Self::single_leaf(prims)
+        assert!(prims.len() < (1 << PRIM_BITS), "too many primitives for the k-d tree");
+        let depth_limit = opts.max_depth.min(MAX_DEPTH);
+        let ki = if opts.intersect_cost > 0.0 {
+            opts.intersect_cost
+        } else {
+            1.0
+        };
+        let kt = opts.traversal_cost.max(0.0);
+        let bonus = 1.0 - opts.empty_bonus.clamp(0.0, 1.0);
+
+        // Root events.
+        let mut ev: [Vec<u64>; 3] = Default::default();
+        let mut bounds = Aabb::EMPTY;
+        let mut n = 0u32;
+        for l in ev.iter_mut() {
+            l.reserve(2 * prims.len());
+        }
+        for (i, p) in prims.iter().enumerate() {
+            if !prim_is_finite(p) {
+                continue;
+            }
+            let b = prim_bounds(p);
+            bounds = bounds.union(&b);
+            push_events(&mut ev, &b, i as u32);
+            n += 1;
+        }
+        let mut tmp = Vec::new();
+        for l in ev.iter_mut() {
+            radix_sort_events(l, &mut tmp);
+        }
+        tmp.clear();
+
+        let mut b = Builder {
+            prims,
+            kt,
+            ki,
+            bonus,
+            depth_limit,
+            min_gain: MIN_GAIN * ki as f64 / n.max(1) as f64,
+            side: vec![BOTH; prims.len()],
+            pool: vec![tmp],
+            new_l: Default::default(),
+            new_r: Default::default(),
+            straddlers: Vec::new(),
+        };
+        let root_sa = bounds.surface_area() as f64;
+        let inv_root_sa = if root_sa > 0.0 && root_sa.is_finite() {
+            1.0 / root_sa
+        } else {
+            0.0
+        };
+        let mut nodes: Vec<KdNode> = Vec::with_capacity(2 * n as usize / 3 + 1);
+        let mut prim_indices: Vec<u32> = Vec::with_capacity(2 * n as usize);
+        let mut stats = BuildStats::default();
+        let mut sah = 0.0f64;
+        let mut stack = vec![Task {
+            ev,
+            bounds,
+            depth: 0,
+            n,
+            parent: NO_PARENT,
+        }];
+        while let Some(mut t) = stack.pop() {
+            let idx = nodes.len() as u32;
+            if t.parent != NO_PARENT {
+                let pn = nodes[t.parent as usize];
+                nodes[t.parent as usize] = KdNode::interior(pn.axis() as u32, pn.split(), idx);
+            }
+            let area = if inv_root_sa > 0.0 {
+                t.bounds.surface_area() as f64 * inv_root_sa
+            } else {
+                1.0
+            };
+            let split = if t.n > 0 && t.depth < b.depth_limit {
+                b.find_split(&t, area)
+            } else {
+                None
+            };
+            match split {
+                Some(s) => {
+                    nodes.push(KdNode::interior(s.axis as u32, key_pos(s.key), 0));
+                    sah += area * (kt / ki) as f64;
+                    let (below, mut above) = b.split(t, s);
+                    above.parent = idx;
+                    stack.push(above);
+                    stack.push(below);
+                }
+                None => {
+                    let offset = prim_indices.len() as u32;
+                    // Each primitive has exactly one START or PLANAR event
+                    // per axis.
+                    prim_indices.extend(
+                        t.ev[0]
+                            .iter()
+                            .filter(|&&e| ev_type(e) != END)
+                            .map(|&e| ev_prim(e) as u32),
+                    );
+                    let count = prim_indices.len() as u32 - offset;
+                    debug_assert_eq!(count, t.n);
+                    nodes.push(KdNode::leaf(offset, count));
+                    stats.leaves += 1;
+                    stats.empty_leaves += (count == 0) as usize;
+                    stats.max_depth = stats.max_depth.max(t.depth);
+                    sah += area * count as f64;
+                    for v in std::mem::take(&mut t.ev) {
+                        b.give_back(v);
+                    }
+                }
+            }
+        }
+        stats.nodes = nodes.len();
+        stats.prim_refs = prim_indices.len();
+        stats.sah_cost = sah;
+        let full = stats.leaves - stats.empty_leaves;
+        stats.mean_prims_per_leaf = if full > 0 {
+            stats.prim_refs as f64 / full as f64
+        } else {
+            0.0
+        };
+        KdTree {
+            nodes,
+            prim_indices,
+            bounds,
+            max_depth: stats.max_depth,
+            stats,
+        }
     }
 
     /// A tree of one leaf holding every primitive: brute force through the
@@ -57,5 +636,63 @@ impl KdTree {
                 mean_prims_per_leaf: n as f64,
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pos_key_preserves_order() {
+        let xs = [-1e30f32, -2.0, -1.0, -1e-30, -0.0, 0.0, 1e-30, 1.0, 2.0, 1e30];
+        for w in xs.windows(2) {
+            assert!(pos_key(w[0]) <= pos_key(w[1]), "{w:?}");
+            assert_eq!(key_pos(pos_key(w[0])), w[0]);
+        }
+        assert_eq!(pos_key(-0.0), pos_key(0.0));
+    }
+
+    #[test]
+    fn radix_sort_sorts_by_position_and_type() {
+        let mut s = 1u64;
+        let mut v: Vec<u64> = (0..5000)
+            .map(|i| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1);
+                let pos = ((s >> 33) as f32 / 1e6) - 1000.0;
+                event(pos_key(pos), (s >> 20) % 3, i)
+            })
+            .collect();
+        let mut want: Vec<u64> = v.clone();
+        want.sort_by_key(|e| e >> PRIM_BITS);
+        radix_sort_events(&mut v, &mut Vec::new());
+        let strip = |x: &Vec<u64>| x.iter().map(|e| e >> PRIM_BITS).collect::<Vec<_>>();
+        assert_eq!(strip(&v), strip(&want));
+    }
+}
+#[cfg(test)]
+mod dbg {
+    use super::*;
+    #[test]
+    fn dbg_small() {
+        let prims = [
+            BuildPrim::Triangle([Vec3::ZERO, Vec3::X, Vec3::Y]),
+            BuildPrim::Triangle([Vec3::splat(5.0), Vec3::splat(5.0) + Vec3::X, Vec3::splat(5.0) + Vec3::Y]),
+        ];
+        let mut ev: [Vec<u64>; 3] = Default::default();
+        for (i, p) in prims.iter().enumerate() {
+            push_events(&mut ev, &prim_bounds(p), i as u32);
+        }
+        for l in ev.iter_mut() {
+            radix_sort_events(l, &mut Vec::new());
+            eprintln!(
+                "{:?}",
+                l.iter()
+                    .map(|&e| (key_pos(ev_key(e)), ev_type(e), ev_prim(e)))
+                    .collect::<Vec<_>>()
+            );
+        }
+        let t = KdTree::build(&prims, &BuildOptions::default());
+        eprintln!("{:?}", t);
     }
 }

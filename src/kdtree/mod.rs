@@ -4,12 +4,14 @@
 //!
 //! No wgpu and no scene types here: the builder sees only [`BuildPrim`]s.
 
+pub mod bench;
 mod build;
-mod clip;
+pub mod clip;
 mod traverse;
 mod validate;
 
-pub use build::BuildStats;
+pub use build::{BuildStats, prim_bounds};
+pub use traverse::TraversalStats;
 
 use crate::math::{Aabb, Vec3};
 use bytemuck::{Pod, Zeroable};

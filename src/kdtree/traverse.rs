@@ -2,13 +2,39 @@
 //! `shaders/kdtree.wgsl`).
 
 use super::{KdTree, MAX_DEPTH};
-use crate::math::{Ray, safe_inverse};
+use crate::math::{Aabb, MIN_DIR_COMPONENT, Ray, Vec3, safe_inverse};
 
 /// Per-ray traversal counters (for the heatmap debug view and benchmarks).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct TraversalStats {
     pub nodes_visited: u32,
     pub prims_tested: u32,
+}
+
+/// `1 + 2·gamma(3)`, the far-end widening of `Aabb::clip_ray`.
+const SLAB_WIDEN: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+
+/// The ray's interval inside the root box: `Aabb::clip_ray`, except that an
+/// axis the ray is parallel to (`|d| < MIN_DIR_COMPONENT`) only checks that
+/// the origin is inside that slab. (`clip_ray` multiplies `0 ·
+/// 1/MIN_DIR_COMPONENT` there, which gives `t_far = 0` for a ray lying
+/// exactly in a face plane of the box and loses the whole ray.)
+#[inline]
+fn clip_root(b: &Aabb, ray: &Ray, inv: Vec3, t_max: f32) -> Option<(f32, f32)> {
+    let (mut t0, mut t1) = (0.0f32, t_max);
+    for a in 0..3 {
+        if ray.dir[a].abs() < MIN_DIR_COMPONENT {
+            if ray.origin[a] < b.min[a] || ray.origin[a] > b.max[a] {
+                return None;
+            }
+            continue;
+        }
+        let ta = (b.min[a] - ray.origin[a]) * inv[a];
+        let tb = (b.max[a] - ray.origin[a]) * inv[a];
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb) * SLAB_WIDEN);
+    }
+    (t0 <= t1).then_some((t0, t1))
 }
 
 #[derive(Clone, Copy)]
@@ -30,11 +56,11 @@ impl KdTree {
         let mut best: Option<(u32, f32)> = None;
         let mut t_best = t_max;
         self.walk(ray, t_max, stats, |prim, _| {
-            if let Some(t) = test(prim, t_best) {
-                if t < t_best {
-                    t_best = t;
-                    best = Some((prim, t));
-                }
+            if let Some(t) = test(prim, t_best)
+                && t < t_best
+            {
+                t_best = t;
+                best = Some((prim, t));
             }
             t_best
         });
@@ -59,17 +85,36 @@ impl KdTree {
     }
 
     /// Visits leaves front to back. `visit(prim, t_best)` returns the new
-    /// closest distance; traversal stops once it is before the current
-    /// cell's entry (nothing behind can be closer) or negative (any-hit).
+    /// closest distance, or a negative value to stop (any-hit).
+    ///
+    /// Each stack entry is a subtree with the ray's parametric interval
+    /// `[t_min, t_max]` inside it. An entry is skipped (not the whole walk
+    /// ended) when its `t_min` is beyond the best hit: a hit found in one
+    /// leaf may lie beyond that leaf's interval (primitives straddle
+    /// leaves), so traversal only ever discards cells that start after it.
+    /// Skipping rather than returning matters because entries pushed for a
+    /// ray starting on a split plane share the same interval and are not in
+    /// front-to-back order with the cells below them.
+    ///
+    /// Interior node, split `s` on axis `a`, ray origin `o = origin[a]`:
+    /// - `o == s`: the ray starts on the plane. Visit the side its direction
+    ///   points to first, then the other over the same interval: a ray
+    ///   (nearly) parallel to the plane runs inside it and may hit
+    ///   primitives that only touch the plane from the other side.
+    /// - otherwise with `t = (s - o)/d[a]` (finite: `safe_inverse`): the
+    ///   origin side first; only it if the plane is behind (`t ≤ 0`) or past
+    ///   the interval, only the far side if `t < t_min`, else both, split
+    ///   at `t`.
     fn walk<V>(&self, ray: &Ray, t_max: f32, stats: &mut TraversalStats, mut visit: V)
     where
         V: FnMut(u32, f32) -> f32,
     {
         let inv = safe_inverse(ray.dir);
-        let Some((mut t_min, mut t_cell_max)) = self.bounds.clip_ray(ray.origin, inv, 0.0, t_max) else {
+        let Some((mut t_min, mut t_cell_max)) = clip_root(&self.bounds, ray, inv, t_max) else {
             return;
         };
         let mut t_best = t_max;
+        // Depth never exceeds MAX_DEPTH and each level pushes at most once.
         let mut stack = [StackEntry {
             node: 0,
             t_min: 0.0,
@@ -78,10 +123,6 @@ impl KdTree {
         let mut sp = 0usize;
         let mut node = 0u32;
         loop {
-            // Bail out if we found a hit closer than the current node.
-            if t_best < t_min {
-                return;
-            }
             stats.nodes_visited += 1;
             let n = self.nodes[node as usize];
             if !n.is_leaf() {
@@ -89,15 +130,21 @@ impl KdTree {
                 let split = n.split();
                 let o = ray.origin[axis];
                 let t_plane = (split - o) * inv[axis];
-                // The child holding the origin side comes first; a ray
-                // starting exactly on the plane goes by its direction.
                 let below_first = o < split || (o == split && ray.dir[axis] <= 0.0);
                 let (first, second) = if below_first {
                     (node + 1, n.above_child())
                 } else {
                     (n.above_child(), node + 1)
                 };
-                if t_plane > t_cell_max || t_plane <= 0.0 {
+                if o == split {
+                    stack[sp] = StackEntry {
+                        node: second,
+                        t_min,
+                        t_max: t_cell_max,
+                    };
+                    sp += 1;
+                    node = first;
+                } else if t_plane > t_cell_max || t_plane <= 0.0 {
                     node = first;
                 } else if t_plane < t_min {
                     node = second;
@@ -121,14 +168,20 @@ impl KdTree {
                     return;
                 }
             }
-            if sp == 0 {
-                return;
+            // Next entry that can still hold a closer hit.
+            loop {
+                if sp == 0 {
+                    return;
+                }
+                sp -= 1;
+                let e = stack[sp];
+                if e.t_min <= t_best {
+                    node = e.node;
+                    t_min = e.t_min;
+                    t_cell_max = e.t_max;
+                    break;
+                }
             }
-            sp -= 1;
-            let e = stack[sp];
-            node = e.node;
-            t_min = e.t_min;
-            t_cell_max = e.t_max;
         }
     }
 }
