@@ -22,7 +22,11 @@
 //!   depth-first order: the below child is the next node, the above child's
 //!   index is patched into the parent when that child is emitted.
 //!
-//! No binning is used: the exact sweep meets the time budget at every level.
+//! No binning is used anywhere: every node gets the exact sweep. Cost is
+//! O(N log N) (measured exponent ≈ 1.07 for 6k–2M triangles), but the
+//! constant is not yet at the 50 ms target for bunny00 (≈ 0.28 s
+//! single-threaded on the 2-core development machine); the time splits
+//! roughly 35 % sweep, 45 % classification/partition, 10 % clipping.
 
 use super::clip::{prim_is_finite, split_prim_bounds};
 use super::{BuildOptions, BuildPrim, KdNode, KdTree, MAX_DEPTH};
@@ -155,27 +159,6 @@ fn radix_sort_events(v: &mut Vec<u64>, tmp: &mut Vec<u64>) {
     }
 }
 
-/// Merges the sorted `new` into the sorted `v` in place, from the back:
-/// only the elements after the smallest new event move.
-fn merge_into(v: &mut Vec<u64>, new: &[u64]) {
-    if new.is_empty() {
-        return;
-    }
-    let old = v.len();
-    v.resize(old + new.len(), 0);
-    let (mut i, mut j, mut w) = (old, new.len(), old + new.len());
-    while j > 0 {
-        w -= 1;
-        if i > 0 && v[i - 1] > new[j - 1] {
-            v[w] = v[i - 1];
-            i -= 1;
-        } else {
-            v[w] = new[j - 1];
-            j -= 1;
-        }
-    }
-}
-
 // ---- Builder ----------------------------------------------------------------
 
 /// Classification of a primitive against the chosen plane (flag array).
@@ -303,12 +286,14 @@ impl Builder<'_> {
             let mut i = 0;
             while i < len {
                 let k = ev_key(list[i]);
-                let mut cnt = [0u32; 3];
+                let (mut pe, mut pp, mut ps) = (0u32, 0u32, 0u32);
                 while i < len && ev_key(list[i]) == k {
-                    cnt[ev_type(list[i]) as usize] += 1;
+                    let ty = ev_type(list[i]);
+                    pe += (ty == END) as u32;
+                    pp += (ty == PLANAR) as u32;
+                    ps += (ty == START) as u32;
                     i += 1;
                 }
-                let (pe, pp, ps) = (cnt[END as usize], cnt[PLANAR as usize], cnt[START as usize]);
                 nr -= pe + pp;
                 if k > klo && k < khi {
                     let p = key_pos(k);
@@ -428,30 +413,46 @@ impl Builder<'_> {
         for a in 0..3 {
             self.new_l[a].sort_unstable();
             self.new_r[a].sort_unstable();
+            // Sentinels: no event compares above u64::MAX.
+            self.new_l[a].push(u64::MAX);
+            self.new_r[a].push(u64::MAX);
         }
         // 3. Filter each list in order (branch-free: write to both outputs,
-        //    advance the one the primitive belongs to), then merge in the
-        //    straddlers' new events.
+        //    advance the one the primitive belongs to), merging in the
+        //    straddlers' new events on the way: a new event is emitted just
+        //    before the first parent event above it, so both stay sorted.
         let Task { ev: parent_ev, .. } = t;
         let mut left_ev: [Vec<u64>; 3] = [self.take_vec(), self.take_vec(), self.take_vec()];
         let mut right_ev: [Vec<u64>; 3] = [self.take_vec(), self.take_vec(), self.take_vec()];
         for (a, src) in parent_ev.into_iter().enumerate() {
             let (l, r) = (&mut left_ev[a], &mut right_ev[a]);
-            l.resize(src.len(), 0);
-            r.resize(src.len(), 0);
-            let (mut il, mut ir) = (0usize, 0usize);
+            let (nl, nr) = (&self.new_l[a][..], &self.new_r[a][..]);
+            l.resize(src.len() + nl.len(), 0);
+            r.resize(src.len() + nr.len(), 0);
+            let (mut il, mut ir, mut jl, mut jr) = (0usize, 0usize, 0usize, 0usize);
             let side = &self.side[..];
             for &e in &src {
+                while nl[jl] < e {
+                    l[il] = nl[jl];
+                    il += 1;
+                    jl += 1;
+                }
+                while nr[jr] < e {
+                    r[ir] = nr[jr];
+                    ir += 1;
+                    jr += 1;
+                }
                 let sd = side[ev_prim(e)];
                 l[il] = e;
                 r[ir] = e;
                 il += (sd == LEFT) as usize;
                 ir += (sd == RIGHT) as usize;
             }
-            l.truncate(il);
-            r.truncate(ir);
-            merge_into(l, &self.new_l[a]);
-            merge_into(r, &self.new_r[a]);
+            let (tl, tr) = (nl.len() - 1 - jl, nr.len() - 1 - jr);
+            l[il..il + tl].copy_from_slice(&nl[jl..nl.len() - 1]);
+            r[ir..ir + tr].copy_from_slice(&nr[jr..nr.len() - 1]);
+            l.truncate(il + tl);
+            r.truncate(ir + tr);
             self.give_back(src);
         }
         #[cfg(debug_assertions)]

@@ -36,7 +36,9 @@ pub struct BuildOptions {
     pub traversal_cost: f32,
     /// Cost of one primitive intersection test.
     pub intersect_cost: f32,
-    /// Fractional discount for splits with an empty child (pbrt: 0.5).
+    /// Fractional discount for splits with an empty child (pbrt: 0.5). The
+    /// builder grants it only when the empty child spans at least 10 % of
+    /// the node along the split axis (thin empty slivers get no bonus).
     pub empty_bonus: f32,
     /// Depth limit, clamped to [`MAX_DEPTH`].
     pub max_depth: u32,
