@@ -379,3 +379,61 @@ fn bunny_builds_fast_and_validates() {
     t.validate(&prims).unwrap();
     check_queries(&prims, &t, 3000, 17);
 }
+
+/// Hand-built tree: the root splits x at 0.5, the triangle lies in the above
+/// child with one edge in the plane. A ray lying in the plane x = 0.5 (which
+/// is also a face of the root box) must still reach it.
+#[test]
+fn ray_lying_in_split_plane_reaches_prims_touching_it() {
+    use kdray::kdtree::{BuildStats, KdNode};
+    let prims = [BuildPrim::Triangle([
+        Vec3::new(0.5, 0.5, -1.0),
+        Vec3::new(0.5, 0.5, 1.0),
+        Vec3::new(1.0, 0.5, 0.0),
+    ])];
+    let mut tree = KdTree::build(&prims, &BuildOptions::default());
+    tree.bounds.min.x = 0.0;
+    tree.nodes = vec![KdNode::interior(0, 0.5, 2), KdNode::leaf(0, 0), KdNode::leaf(0, 1)];
+    tree.prim_indices = vec![0];
+    tree.max_depth = 1;
+    tree.stats = BuildStats {
+        nodes: 3,
+        leaves: 2,
+        empty_leaves: 1,
+        prim_refs: 1,
+        max_depth: 1,
+        ..tree.stats
+    };
+    tree.validate(&prims).unwrap();
+    let on_face = KdTree::build(&prims, &BuildOptions::default());
+    for t in [&tree, &on_face] {
+        for d in [
+            Vec3::Y,
+            Vec3::new(0.0, 1.0, 0.3).normalize(),
+            Vec3::new(0.0, 1.0, -0.2).normalize(),
+        ] {
+            let ray = Ray::new(Vec3::new(0.5, 0.0, 0.0), d);
+            let want = brute(&prims, &ray, f32::MAX);
+            assert!(want.is_some(), "the edge hit is inclusive");
+            let wr = WatertightRay::new(&ray);
+            let got = t.intersect(&ray, f32::MAX, &mut TraversalStats::default(), |p, tb| {
+                hit(&prims[p as usize], &ray, &wr, tb)
+            });
+            assert_eq!(got.map(|g| g.1), want, "{ray:?}");
+        }
+    }
+    // Mirrored: the edge is on the root box's *max* x face.
+    let mirrored = [BuildPrim::Triangle([
+        Vec3::new(0.5, 0.5, -1.0),
+        Vec3::new(0.5, 0.5, 1.0),
+        Vec3::new(0.0, 0.5, 0.0),
+    ])];
+    let t = build_ok(&mirrored);
+    let ray = Ray::new(Vec3::new(0.5, 0.0, 0.0), Vec3::Y);
+    let wr = WatertightRay::new(&ray);
+    let got = t.intersect(&ray, f32::MAX, &mut TraversalStats::default(), |p, tb| {
+        hit(&mirrored[p as usize], &ray, &wr, tb)
+    });
+    assert_eq!(got.map(|g| g.1), brute(&mirrored, &ray, f32::MAX));
+    assert!(got.is_some());
+}
