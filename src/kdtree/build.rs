@@ -22,11 +22,17 @@
 //!   depth-first order: the below child is the next node, the above child's
 //!   index is patched into the parent when that child is emitted.
 //!
+//! - Empty-space cuts (the sweep puts no primitive on one side; about 58 %
+//!   of all splits on bunny00) move the parent's lists to the non-empty
+//!   child untouched.
+//!
 //! No binning is used anywhere: every node gets the exact sweep. Cost is
-//! O(N log N) (measured exponent ≈ 1.07 for 6k–2M triangles), but the
-//! constant is not yet at the 50 ms target for bunny00 (≈ 0.28 s
-//! single-threaded on the 2-core development machine); the time splits
-//! roughly 35 % sweep, 45 % classification/partition, 10 % clipping.
+//! O(N log N) (measured exponent ≈ 1.03 for 6k–1.2M triangles), but the
+//! constant is not at the 50 ms target for bunny00: ≈ 0.25 s single-threaded
+//! on the shared 2-core development machine, about 14 ns per event per
+//! node, split roughly 35 % sweep, 30 % classification/partition, 10 %
+//! clipping. Binning the few nodes above 64k primitives would not change
+//! that (the time is spread evenly over the ~33 levels).
 
 use super::clip::{prim_is_finite, split_prim_bounds};
 use super::{BuildOptions, BuildPrim, KdNode, KdTree, MAX_DEPTH};
@@ -210,6 +216,11 @@ struct Split {
     axis: usize,
     key: u32,
     planar_left: bool,
+    /// The sweep's counts for the chosen side of planar primitives (before
+    /// clipping: a straddler counts on both sides). One of them 0 means
+    /// an empty-space cut.
+    n_below: u32,
+    n_above: u32,
 }
 
 struct Builder<'a> {
@@ -234,8 +245,10 @@ impl Builder<'_> {
     }
 
     fn give_back(&mut self, mut v: Vec<u64>) {
-        v.clear();
-        self.pool.push(v);
+        if v.capacity() > 0 {
+            v.clear();
+            self.pool.push(v);
+        }
     }
 
     /// Best SAH plane of a node, or `None` when no plane beats the leaf
@@ -266,6 +279,8 @@ impl Builder<'_> {
             axis: 0,
             key: 0,
             planar_left: false,
+            n_below: 0,
+            n_above: 0,
         };
         let mut found = false;
         for axis in 0..3 {
@@ -313,6 +328,8 @@ impl Builder<'_> {
                                 axis,
                                 key: k,
                                 planar_left: false,
+                                n_below: nl,
+                                n_above: nr,
                             };
                             found = true;
                         }
@@ -329,11 +346,14 @@ impl Builder<'_> {
                         }
                         let (c, planar_left) = if cl <= cr { (cl, true) } else { (cr, false) };
                         if c < best.cost {
+                            let (n_below, n_above) = if planar_left { (nl + pp, nr) } else { (nl, nr + pp) };
                             best = Split {
                                 cost: c,
                                 axis,
                                 key: k,
                                 planar_left,
+                                n_below,
+                                n_above,
                             };
                             found = true;
                         }
@@ -351,6 +371,29 @@ impl Builder<'_> {
         let axis = s.axis;
         let kp = s.key;
         let p = key_pos(kp);
+        let mut lb = t.bounds;
+        lb.max[axis] = p;
+        let mut rb = t.bounds;
+        rb.min[axis] = p;
+        if s.n_below == 0 || s.n_above == 0 {
+            // Empty-space cut (about half of all splits on meshes): nothing
+            // straddles, every primitive keeps its events, so the parent's
+            // lists move to the non-empty child as they are.
+            let empty = || Task {
+                ev: Default::default(),
+                bounds: Aabb::EMPTY,
+                depth: t.depth + 1,
+                n: 0,
+                parent: NO_PARENT,
+            };
+            let (mut below, mut above) = (empty(), empty());
+            below.bounds = lb;
+            above.bounds = rb;
+            let full = if s.n_below == 0 { &mut above } else { &mut below };
+            full.n = t.n;
+            full.ev = t.ev;
+            return (below, above);
+        }
         // 1. Classify from the split axis alone. A START precedes its END
         //    (strictly smaller position), so one pass suffices: START sets
         //    RIGHT or BOTH, a later END at or before the plane turns it LEFT.
@@ -390,10 +433,6 @@ impl Builder<'_> {
         }
         // 2. Perfect splits: clip straddlers against the node box and split
         //    the polygon at the plane; each child gets the part inside it.
-        let mut lb = t.bounds;
-        lb.max[axis] = p;
-        let mut rb = t.bounds;
-        rb.min[axis] = p;
         for a in 0..3 {
             self.new_l[a].clear();
             self.new_r[a].clear();
