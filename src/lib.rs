@@ -7,6 +7,7 @@
 //! renderers → the `kdray` binary (CLI) on top.
 
 pub mod geometry;
+pub mod gpu;
 pub mod image;
 pub mod kdtree;
 pub mod math;

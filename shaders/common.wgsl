@@ -1,0 +1,166 @@
+// common.wgsl — GPU data layout, bindings and shared helpers.
+//
+// Every struct here has a `#[repr(C)]` twin with the SAME name and field
+// names in `src/gpu/layout.rs`; a unit test checks sizes and offsets with
+// naga. Rows are packed `vec3 + scalar` so each row is exactly 16 bytes.
+//
+// The composer (`src/gpu/shader.rs`) prepends a generated prelude defining
+// `KD_STACK_SIZE`, `WORKGROUP_X`, `WORKGROUP_Y` and the material / light
+// kind constants before this file.
+
+/// One flattened k-d node (see `KdNode` in src/kdtree/mod.rs).
+/// `flags` bits 0-1: split axis, or 3 for a leaf; bits 2-31: above-child
+/// index (interior) or primitive count (leaf). `data`: split f32 bits
+/// (interior) or first entry in `prim_indices` (leaf). Below child = node + 1.
+struct KdNode {
+    data: u32,
+    flags: u32,
+}
+
+/// A triangle: vertex positions, material index, and the index into
+/// `normals` of its per-vertex shading normals (`NO_NORMALS` when flat).
+struct GpuTriangle {
+    v0: vec3<f32>,
+    material: u32,
+    v1: vec3<f32>,
+    normals: u32,
+    v2: vec3<f32>,
+    flags: u32,
+}
+
+/// Per-vertex shading normals of one smooth triangle.
+struct GpuNormals {
+    n0: vec3<f32>,
+    pad0: u32,
+    n1: vec3<f32>,
+    pad1: u32,
+    n2: vec3<f32>,
+    pad2: u32,
+}
+
+struct GpuSphere {
+    center: vec3<f32>,
+    radius: f32,
+    material: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+/// `kind` is one of the MAT_* constants. `color` is albedo (diffuse,
+/// glossy), reflectance (metal, mirror) or tint (glass); `param` is the
+/// Blinn-Phong exponent (glossy) or the index of refraction (glass).
+struct GpuMaterial {
+    color: vec3<f32>,
+    kind: u32,
+    specular: vec3<f32>,
+    param: f32,
+}
+
+/// `kind` is LIGHT_POINT or LIGHT_AREA. Point: `position`, `emission` =
+/// intensity. Area: `position` = corner, edges, `emission` = radiance,
+/// `normal` = normalize(edge_u × edge_v) and `area` = |edge_u × edge_v|,
+/// both computed on the CPU exactly as the reference renderer does.
+struct GpuLight {
+    position: vec3<f32>,
+    kind: u32,
+    edge_u: vec3<f32>,
+    area: f32,
+    edge_v: vec3<f32>,
+    pad0: f32,
+    emission: vec3<f32>,
+    pad1: f32,
+    normal: vec3<f32>,
+    pad2: f32,
+}
+
+/// Per-submission constants (rewritten before every dispatch).
+struct Uniforms {
+    eye: vec3<f32>,
+    tan_half_w: f32,
+    forward: vec3<f32>,
+    tan_half_h: f32,
+    right: vec3<f32>,
+    width: u32,
+    up: vec3<f32>,
+    height: u32,
+    background: vec3<f32>,
+    spp: u32,
+    bounds_min: vec3<f32>,
+    sample_offset: u32,
+    bounds_max: vec3<f32>,
+    samples_in_pass: u32,
+    max_depth: u32,
+    seed: u32,
+    light_samples: u32,
+    shadows_through_glass: u32,
+    num_triangles: u32,
+    num_spheres: u32,
+    num_lights: u32,
+    num_materials: u32,
+    tile_x: u32,
+    tile_y: u32,
+    tile_w: u32,
+    tile_h: u32,
+}
+
+@group(0) @binding(0) var<uniform> U: Uniforms;
+@group(0) @binding(1) var<storage, read> nodes: array<KdNode>;
+@group(0) @binding(2) var<storage, read> prim_indices: array<u32>;
+@group(0) @binding(3) var<storage, read> triangles: array<GpuTriangle>;
+@group(0) @binding(4) var<storage, read> normals: array<GpuNormals>;
+@group(0) @binding(5) var<storage, read> spheres: array<GpuSphere>;
+@group(0) @binding(6) var<storage, read> materials: array<GpuMaterial>;
+@group(0) @binding(7) var<storage, read> lights: array<GpuLight>;
+/// rgb: sum of sample radiance; w: rays traced for this pixel.
+@group(0) @binding(8) var<storage, read_write> accum: array<vec4<f32>>;
+
+const PI: f32 = 3.14159265358979323846;
+const INV_PI: f32 = 0.318309886183790671538;
+/// Direction components below this are clamped (2^-80, `MIN_DIR_COMPONENT`).
+const MIN_DIR_COMPONENT: f32 = 8.271806e-25;
+/// `1 + 2·gamma(3)`, the slab-test widening of `Aabb::clip_ray`.
+const SLAB_WIDEN: f32 = 1.0000003576278687;
+/// The largest finite f32: "no upper bound" without relying on infinity.
+const F32_MAX: f32 = 3.40282347e38;
+
+/// Reciprocal with tiny components clamped to ±MIN_DIR_COMPONENT first (sign
+/// kept; +0 and -0 both go to +), so the result is always finite. Twin of
+/// `math::safe_inverse`: the sign test reads the bit pattern, as
+/// `is_sign_negative() && c != 0.0` does.
+fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(1.0 / clamp_component(d.x), 1.0 / clamp_component(d.y), 1.0 / clamp_component(d.z));
+}
+
+fn clamp_component(c: f32) -> f32 {
+    if (abs(c) < MIN_DIR_COMPONENT) {
+        let negative = (bitcast<u32>(c) & 0x80000000u) != 0u && c != 0.0;
+        return select(MIN_DIR_COMPONENT, -MIN_DIR_COMPONENT, negative);
+    }
+    return c;
+}
+
+/// Wächter & Binder offset, bit for bit as `math::offset_ray_origin`: move
+/// each coordinate by `i32(256·n)` ulps (towards the normal's side), or by
+/// `n/65536` absolutely when the coordinate is within 1/32 of zero.
+fn offset_ray(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
+    // WGSL f32 -> i32 conversion truncates towards zero like Rust's `as`.
+    let of_i = vec3<i32>(256.0 * n);
+    let bits = bitcast<vec3<i32>>(p);
+    // Wrapping i32 arithmetic (WGSL integer ops wrap).
+    let moved = select(bits + of_i, bits - of_i, p < vec3<f32>(0.0));
+    let p_i = bitcast<vec3<f32>>(moved);
+    let near_origin = abs(p) < vec3<f32>(1.0 / 32.0);
+    return select(p_i, p + (1.0 / 65536.0) * n, near_origin);
+}
+
+/// Triangle has no per-vertex normals (flat shading).
+const NO_NORMALS: u32 = 0xffffffffu;
+
+/// Pipeline-overridable knobs (set through
+/// `PipelineCompilationOptions::constants`; defaults are the spec's values).
+/// Shadow rays toward area lights stop at `distance · (1 - this)` so the
+/// light's own plane is excluded.
+override AREA_SHADOW_SHORTEN: f32 = 1e-4;
+/// With shadows_through_glass, the most glass surfaces a shadow ray crosses.
+override MAX_GLASS_LAYERS: u32 = 16u;

@@ -1,0 +1,153 @@
+// intersect.wgsl — ray/primitive tests, twins of src/geometry.rs.
+
+/// Per-ray constants of the Woop–Benthin–Wald watertight test. The axis
+/// permutation (kx, ky, kz) and the shear are folded into three row vectors
+/// so that `dot(a, row_x) == a[kx] - sx·a[kz]`, `dot(a, row_z) == sz·a[kz]`:
+/// the non-selected components are multiplied by exact zeros, so the values
+/// equal the permuted form without dynamically indexing a vec3.
+struct WatertightRay {
+    origin: vec3<f32>,
+    row_x: vec3<f32>,
+    row_y: vec3<f32>,
+    row_z: vec3<f32>,
+}
+
+fn unit_axis(k: u32) -> vec3<f32> {
+    return vec3<f32>(select(0.0, 1.0, k == 0u), select(0.0, 1.0, k == 1u), select(0.0, 1.0, k == 2u));
+}
+
+fn make_watertight_ray(o: vec3<f32>, d: vec3<f32>) -> WatertightRay {
+    let a = abs(d);
+    var kz = 2u;
+    if (a.x >= a.y && a.x >= a.z) {
+        kz = 0u;
+    } else if (a.y >= a.z) {
+        kz = 1u;
+    }
+    var kx = (kz + 1u) % 3u;
+    var ky = (kx + 1u) % 3u;
+    let dz = select(select(d.z, d.y, kz == 1u), d.x, kz == 0u);
+    // Keep the winding so that the sign of the determinant is stable.
+    if (dz < 0.0) {
+        let t = kx;
+        kx = ky;
+        ky = t;
+    }
+    let ex = unit_axis(kx);
+    let ey = unit_axis(ky);
+    let ez = unit_axis(kz);
+    let dx = dot(d, ex);
+    let dy = dot(d, ey);
+    // |dz| is the largest component of a unit direction: never zero.
+    let sx = dx / dz;
+    let sy = dy / dz;
+    let sz = 1.0 / dz;
+    var wr: WatertightRay;
+    wr.origin = o;
+    wr.row_x = ex - sx * ez;
+    wr.row_y = ey - sy * ez;
+    wr.row_z = sz * ez;
+    return wr;
+}
+
+/// A hit candidate: `t < 0` means none. `u`, `v` are the barycentrics of v1, v2.
+struct TriHit {
+    t: f32,
+    u: f32,
+    v: f32,
+}
+
+/// Watertight test with `tmin < t < tmax`; edges inclusive, degenerate
+/// triangles never hit, no division before the hit is known.
+fn intersect_triangle(wr: WatertightRay, v0: vec3<f32>, v1: vec3<f32>, v2: vec3<f32>, tmin: f32, tmax: f32) -> TriHit {
+    var miss: TriHit;
+    miss.t = -1.0;
+    let a = v0 - wr.origin;
+    let b = v1 - wr.origin;
+    let c = v2 - wr.origin;
+    let ax = dot(a, wr.row_x);
+    let ay = dot(a, wr.row_y);
+    let bx = dot(b, wr.row_x);
+    let by = dot(b, wr.row_y);
+    let cx = dot(c, wr.row_x);
+    let cy = dot(c, wr.row_y);
+    let u = cx * by - cy * bx;
+    let vv = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    if ((u < 0.0 || vv < 0.0 || w < 0.0) && (u > 0.0 || vv > 0.0 || w > 0.0)) {
+        return miss;
+    }
+    let det = u + vv + w;
+    if (det == 0.0) {
+        return miss;
+    }
+    let t_scaled = u * dot(a, wr.row_z) + vv * dot(b, wr.row_z) + w * dot(c, wr.row_z);
+    let neg = det < 0.0;
+    let ts = select(t_scaled, -t_scaled, neg);
+    let ds = select(det, -det, neg);
+    if (ts <= tmin * ds || ts >= tmax * ds) {
+        return miss;
+    }
+    let rcp = 1.0 / det;
+    var hit: TriHit;
+    hit.t = t_scaled * rcp;
+    hit.u = vv * rcp;
+    hit.v = w * rcp;
+    return hit;
+}
+
+/// Nearest sphere root in (tmin, tmax), or -1. Haines et al.'s stable form
+/// (`geometry::intersect_sphere`).
+fn intersect_sphere(o: vec3<f32>, d: vec3<f32>, center: vec3<f32>, radius: f32, tmin: f32, tmax: f32) -> f32 {
+    if (!(radius > 0.0)) {
+        return -1.0;
+    }
+    let f = o - center;
+    let a = dot(d, d);
+    let b = -dot(f, d);
+    let l = f + (b / a) * d;
+    let r2 = radius * radius;
+    let disc = a * (r2 - dot(l, l));
+    if (disc < 0.0) {
+        return -1.0;
+    }
+    let c = dot(f, f) - r2;
+    // copysign(sqrt(disc), b): b's sign bit, as Rust's copysign.
+    let sq = sqrt(disc);
+    let q = b + select(sq, -sq, (bitcast<u32>(b) & 0x80000000u) != 0u);
+    var t0 = 0.0;
+    var t1 = 0.0;
+    if (q != 0.0) {
+        let x = c / q;
+        let y = q / a;
+        t0 = min(x, y);
+        t1 = max(x, y);
+    }
+    if (t0 > tmin && t0 < tmax) {
+        return t0;
+    }
+    if (t1 > tmin && t1 < tmax) {
+        return t1;
+    }
+    return -1.0;
+}
+
+/// One-sided area-light rectangle `corner + s·edge_u + t·edge_v`: hit only
+/// from the front (`dot(d, normal) < 0`), with `0 < t < tmax`. Returns t or -1.
+fn intersect_area_light(o: vec3<f32>, d: vec3<f32>, light: GpuLight, tmax: f32) -> f32 {
+    let denom = dot(d, light.normal);
+    if (!(denom < 0.0)) {
+        return -1.0;
+    }
+    let t = dot(light.position - o, light.normal) / denom;
+    if (!(t > 0.0 && t < tmax)) {
+        return -1.0;
+    }
+    let rel = o + t * d - light.position;
+    let s = dot(rel, light.edge_u) / dot(light.edge_u, light.edge_u);
+    let r = dot(rel, light.edge_v) / dot(light.edge_v, light.edge_v);
+    if (s >= 0.0 && s <= 1.0 && r >= 0.0 && r <= 1.0) {
+        return t;
+    }
+    return -1.0;
+}

@@ -1,0 +1,191 @@
+// kdtree.wgsl — front-to-back stack traversal of the flattened k-d tree,
+// twin of `KdTree::walk` in src/kdtree/traverse.rs (closest hit and any hit).
+//
+// Stack bound: an entry is pushed only at an interior node, and the entries
+// on the stack are far children of distinct ancestors of the current node,
+// so the stack never holds more entries than the current node's depth. The
+// deepest interior node has depth `max_depth - 1`, hence `KD_STACK_SIZE =
+// max(tree.max_depth, 1)` (generated prelude) can never overflow; the push
+// is still guarded so an index can never leave the array.
+
+struct StackEntry {
+    node: u32,
+    t_min: f32,
+    t_max: f32,
+}
+
+const NO_HIT: u32 = 0xffffffffu;
+
+/// Closest hit: `prim == NO_HIT` when nothing is hit in (0, t_max).
+struct Hit {
+    t: f32,
+    prim: u32,
+    u: f32,
+    v: f32,
+}
+
+fn axis_component(v: vec3<f32>, axis: u32) -> f32 {
+    return select(select(v.z, v.y, axis == 1u), v.x, axis == 0u);
+}
+
+/// Slab test against the root bounds: (t0, t1), empty when t0 > t1.
+fn clip_root(o: vec3<f32>, inv: vec3<f32>, t_max: f32) -> vec2<f32> {
+    let t_lo = (U.bounds_min - o) * inv;
+    let t_hi = (U.bounds_max - o) * inv;
+    let t_near = min(t_lo, t_hi);
+    let t_far = max(t_lo, t_hi);
+    let t0 = max(0.0, max(t_near.x, max(t_near.y, t_near.z)));
+    let t1 = min(t_max, min(t_far.x, min(t_far.y, t_far.z)) * SLAB_WIDEN);
+    return vec2<f32>(t0, t1);
+}
+
+/// Tests primitive `prim` (triangles first, then spheres) against the ray in
+/// (0, t_best). Returns the hit with t < 0 on a miss.
+fn intersect_prim(prim: u32, wr: WatertightRay, o: vec3<f32>, d: vec3<f32>, t_best: f32) -> TriHit {
+    if (prim < U.num_triangles) {
+        let tri = triangles[prim];
+        return intersect_triangle(wr, tri.v0, tri.v1, tri.v2, 0.0, t_best);
+    }
+    let s = spheres[prim - U.num_triangles];
+    var h: TriHit;
+    h.t = intersect_sphere(o, d, s.center, s.radius, 0.0, t_best);
+    h.u = 0.0;
+    h.v = 0.0;
+    return h;
+}
+
+fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
+    var best: Hit;
+    best.t = t_max;
+    best.prim = NO_HIT;
+    best.u = 0.0;
+    best.v = 0.0;
+    if (U.num_triangles + U.num_spheres == 0u) {
+        return best;
+    }
+    let inv = safe_inverse(d);
+    let clip = clip_root(o, inv, t_max);
+    var t_min = clip.x;
+    var t_cell_max = clip.y;
+    if (t_min > t_cell_max) {
+        return best;
+    }
+    let wr = make_watertight_ray(o, d);
+    var stack: array<StackEntry, KD_STACK_SIZE>;
+    var sp = 0u;
+    var node = 0u;
+    loop {
+        if (best.t < t_min) {
+            break;
+        }
+        let n = nodes[node];
+        let axis = n.flags & 3u;
+        if (axis != 3u) {
+            let split = bitcast<f32>(n.data);
+            let oa = axis_component(o, axis);
+            let t_plane = (split - oa) * axis_component(inv, axis);
+            let below_first = oa < split || (oa == split && axis_component(d, axis) <= 0.0);
+            let above = n.flags >> 2u;
+            let first = select(above, node + 1u, below_first);
+            let second = select(node + 1u, above, below_first);
+            if (t_plane > t_cell_max || t_plane <= 0.0) {
+                node = first;
+            } else if (t_plane < t_min) {
+                node = second;
+            } else {
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_plane, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+                t_cell_max = t_plane;
+            }
+            continue;
+        }
+        let first_prim = n.data;
+        let count = n.flags >> 2u;
+        for (var i = 0u; i < count; i += 1u) {
+            let prim = prim_indices[first_prim + i];
+            let h = intersect_prim(prim, wr, o, d, best.t);
+            if (h.t > 0.0 && h.t < best.t) {
+                best.t = h.t;
+                best.prim = prim;
+                best.u = h.u;
+                best.v = h.v;
+            }
+        }
+        if (sp == 0u) {
+            break;
+        }
+        sp -= 1u;
+        let e = stack[sp];
+        node = e.node;
+        t_min = e.t_min;
+        t_cell_max = e.t_max;
+    }
+    return best;
+}
+
+/// True if any primitive is hit in (0, t_max); stops at the first.
+fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
+    if (U.num_triangles + U.num_spheres == 0u) {
+        return false;
+    }
+    let inv = safe_inverse(d);
+    let clip = clip_root(o, inv, t_max);
+    var t_min = clip.x;
+    var t_cell_max = clip.y;
+    if (t_min > t_cell_max) {
+        return false;
+    }
+    let wr = make_watertight_ray(o, d);
+    var stack: array<StackEntry, KD_STACK_SIZE>;
+    var sp = 0u;
+    var node = 0u;
+    loop {
+        if (t_max < t_min) {
+            return false;
+        }
+        let n = nodes[node];
+        let axis = n.flags & 3u;
+        if (axis != 3u) {
+            let split = bitcast<f32>(n.data);
+            let oa = axis_component(o, axis);
+            let t_plane = (split - oa) * axis_component(inv, axis);
+            let below_first = oa < split || (oa == split && axis_component(d, axis) <= 0.0);
+            let above = n.flags >> 2u;
+            let first = select(above, node + 1u, below_first);
+            let second = select(node + 1u, above, below_first);
+            if (t_plane > t_cell_max || t_plane <= 0.0) {
+                node = first;
+            } else if (t_plane < t_min) {
+                node = second;
+            } else {
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_plane, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+                t_cell_max = t_plane;
+            }
+            continue;
+        }
+        let first_prim = n.data;
+        let count = n.flags >> 2u;
+        for (var i = 0u; i < count; i += 1u) {
+            let h = intersect_prim(prim_indices[first_prim + i], wr, o, d, t_max);
+            if (h.t > 0.0) {
+                return true;
+            }
+        }
+        if (sp == 0u) {
+            return false;
+        }
+        sp -= 1u;
+        let e = stack[sp];
+        node = e.node;
+        t_min = e.t_min;
+        t_cell_max = e.t_max;
+    }
+    return false;
+}

@@ -1,0 +1,101 @@
+// main.wgsl — the compute entry point: one invocation per pixel of the
+// current tile, `samples_in_pass` camera samples starting at global sample
+// index `sample_offset`, accumulated into `accum`.
+
+/// Closest front-facing area-light hit nearer than `t_max`; returns the
+/// light index or NO_HIT.
+fn hit_area_light(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> u32 {
+    var best_t = t_max;
+    var best = NO_HIT;
+    for (var li = 0u; li < U.num_lights; li += 1u) {
+        let light = lights[li];
+        if (light.kind == LIGHT_AREA) {
+            let t = intersect_area_light(o, d, light, best_t);
+            if (t > 0.0) {
+                best_t = t;
+                best = li;
+            }
+        }
+    }
+    return best;
+}
+
+/// One camera sample (the explicit loop of docs/transport.md). Returns
+/// radiance in xyz and the number of rays traced in w.
+fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
+    var rng: Rng;
+    rng.pixel = y * U.width + x;
+    rng.sample = sample;
+    rng.dim = 0u;
+    let j = next_2d(&rng);
+    var o = U.eye;
+    var d = camera_direction(f32(x) + j.x, f32(y) + j.y);
+    var throughput = vec3<f32>(1.0);
+    var l = vec3<f32>(0.0);
+    var rays = 1u;
+    for (var segment = 0u; segment < U.max_depth; segment += 1u) {
+        let hit = trace_closest(o, d, F32_MAX);
+        let light = hit_area_light(o, d, hit.t);
+        if (light != NO_HIT) {
+            l += throughput * lights[light].emission;
+            break;
+        }
+        if (hit.prim == NO_HIT) {
+            l += throughput * U.background;
+            break;
+        }
+        let s = surface_at(o, d, hit);
+        let m = materials[s.material];
+        if (m.kind == MAT_DIFFUSE || m.kind == MAT_GLOSSY) {
+            l += throughput * direct_lighting(s, m, -d, &rng, &rays);
+            break;
+        }
+        if (m.kind == MAT_METAL || m.kind == MAT_MIRROR) {
+            let cos_i = -dot(d, s.n_s);
+            let f = select(m.color, schlick(m.color, cos_i), m.kind == MAT_METAL);
+            throughput *= f;
+            d = reflect_dir(d, s.n_s);
+            o = offset_ray(s.p, s.n_g);
+            rays += 1u;
+            continue;
+        }
+        // Glass.
+        let eta = select(m.param, 1.0 / m.param, s.front);
+        let n = s.n_s;
+        let cos_i = -dot(d, n);
+        let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+        if (sin2_t >= 1.0) {
+            d = reflect_dir(d, n);
+            o = offset_ray(s.p, s.n_g);
+        } else {
+            let cos_t = sqrt(1.0 - sin2_t);
+            let f = fresnel_dielectric(cos_i, cos_t, eta);
+            let xi = next_1d(&rng);
+            if (xi < f) {
+                d = reflect_dir(d, n);
+                o = offset_ray(s.p, s.n_g);
+            } else {
+                d = normalize(eta * d + (eta * cos_i - cos_t) * n);
+                o = offset_ray(s.p, -s.n_g);
+                throughput *= m.color;
+            }
+        }
+        rays += 1u;
+    }
+    return vec4<f32>(l, f32(rays));
+}
+
+@compute @workgroup_size(WORKGROUP_X, WORKGROUP_Y, 1)
+fn render(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x >= U.tile_w || gid.y >= U.tile_h) {
+        return;
+    }
+    let x = U.tile_x + gid.x;
+    let y = U.tile_y + gid.y;
+    var sum = vec4<f32>(0.0);
+    for (var s = 0u; s < U.samples_in_pass; s += 1u) {
+        sum += camera_sample(x, y, U.sample_offset + s);
+    }
+    let idx = y * U.width + x;
+    accum[idx] = accum[idx] + sum;
+}

@@ -1,0 +1,166 @@
+// shade.wgsl — surfaces, materials, Fresnel and direct lighting
+// (docs/transport.md, "Geometry" and "Direct lighting").
+
+/// Shading data at a hit. `n_g` and `n_s` already face the incoming ray.
+struct Surface {
+    p: vec3<f32>,
+    n_g: vec3<f32>,
+    n_s: vec3<f32>,
+    /// dot(d, unflipped n_g) < 0: the ray hit the front side (glass: entering).
+    front: bool,
+    material: u32,
+}
+
+fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
+    var s: Surface;
+    s.p = o + hit.t * d;
+    var n_g: vec3<f32>;
+    var n_s: vec3<f32>;
+    if (hit.prim < U.num_triangles) {
+        let tri = triangles[hit.prim];
+        n_g = normalize(cross(tri.v1 - tri.v0, tri.v2 - tri.v0));
+        n_s = n_g;
+        if (tri.normals != NO_NORMALS) {
+            let nn = normals[tri.normals];
+            let w = 1.0 - hit.u - hit.v;
+            let interp = w * nn.n0 + hit.u * nn.n1 + hit.v * nn.n2;
+            let len2 = dot(interp, interp);
+            if (len2 > 0.0) {
+                n_s = interp * inverseSqrt(len2);
+            }
+        }
+        s.material = tri.material;
+    } else {
+        let sp = spheres[hit.prim - U.num_triangles];
+        n_g = (s.p - sp.center) / sp.radius;
+        n_s = n_g;
+        s.material = sp.material;
+    }
+    s.front = dot(d, n_g) < 0.0;
+    if (!s.front) {
+        n_g = -n_g;
+    }
+    if (dot(n_s, d) > 0.0) {
+        n_s = -n_s;
+    }
+    if (dot(n_s, n_g) < 0.0) {
+        n_s = -n_s;
+    }
+    s.n_g = n_g;
+    s.n_s = n_s;
+    return s;
+}
+
+fn reflect_dir(d: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
+    return d - 2.0 * dot(d, n) * n;
+}
+
+fn schlick(f0: vec3<f32>, cos_i: f32) -> vec3<f32> {
+    let m = clamp(1.0 - cos_i, 0.0, 1.0);
+    let m2 = m * m;
+    return f0 + (vec3<f32>(1.0) - f0) * (m2 * m2 * m);
+}
+
+/// Unpolarized Fresnel reflectance of a smooth dielectric, `eta = n_i / n_t`.
+fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
+    let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    return 0.5 * (rs * rs + rp * rp);
+}
+
+/// BRDF of a diffuse or glossy material for unit wo, wi around n.
+fn brdf(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
+    var f = m.color * INV_PI;
+    if (m.kind == MAT_GLOSSY) {
+        let h = normalize(wi + wo);
+        let c = dot(n, h);
+        if (c > 0.0) {
+            f += m.specular * ((m.param + 8.0) / (8.0 * PI)) * pow(c, m.param);
+        }
+    }
+    return f;
+}
+
+/// Transmittance of the shadow segment from `o` along unit `d` up to
+/// `t_max` (0 or 1, or a product of glass tints with shadows_through_glass).
+/// `rays` is incremented once per traced shadow ray.
+fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f32> {
+    if (U.shadows_through_glass == 0u) {
+        return select(vec3<f32>(1.0), vec3<f32>(0.0), trace_any(o_in, d, t_max_in));
+    }
+    var o = o_in;
+    var t_max = t_max_in;
+    var tr = vec3<f32>(1.0);
+    for (var layer = 0u; layer <= MAX_GLASS_LAYERS; layer += 1u) {
+        let hit = trace_closest(o, d, t_max);
+        if (hit.prim == NO_HIT) {
+            return tr;
+        }
+        let s = surface_at(o, d, hit);
+        let m = materials[s.material];
+        if (m.kind != MAT_GLASS || layer == MAX_GLASS_LAYERS) {
+            return vec3<f32>(0.0);
+        }
+        tr *= m.color;
+        // Continue on the far side; n_g faces the incoming ray.
+        let o_next = offset_ray(s.p, -s.n_g);
+        t_max = t_max - dot(o_next - o, d);
+        o = o_next;
+        if (!(t_max > 0.0)) {
+            return tr;
+        }
+    }
+    return vec3<f32>(0.0);
+}
+
+/// Direct lighting at a diffuse/glossy surface: the sum over lights of
+/// docs/transport.md. Draws 2·k² numbers per area light from `rng`, and
+/// adds one to `rays` per traced shadow ray.
+fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>, rays: ptr<function, u32>) -> vec3<f32> {
+    var l = vec3<f32>(0.0);
+    let n = s.n_s;
+    for (var li = 0u; li < U.num_lights; li += 1u) {
+        let light = lights[li];
+        if (light.kind == LIGHT_POINT) {
+            let to_l = light.position - s.p;
+            let d2 = dot(to_l, to_l);
+            if (!(d2 > 0.0)) {
+                continue;
+            }
+            let dist = sqrt(d2);
+            let wi = to_l / dist;
+            let c = dot(n, wi);
+            if (c > 0.0) {
+                let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
+                *rays += 1u;
+                let tr = shadow_transmittance(offset_ray(s.p, n_off), wi, dist);
+                l += tr * brdf(m, n, wo, wi) * light.emission * (c / d2);
+            }
+        } else {
+            let k = U.light_samples;
+            let kf = f32(k);
+            for (var j = 0u; j < k; j += 1u) {
+                for (var i = 0u; i < k; i += 1u) {
+                    let xi = next_2d(rng);
+                    let q = light.position + ((f32(i) + xi.x) / kf) * light.edge_u + ((f32(j) + xi.y) / kf) * light.edge_v;
+                    let to_l = q - s.p;
+                    let d2 = dot(to_l, to_l);
+                    if (!(d2 > 0.0)) {
+                        continue;
+                    }
+                    let dist = sqrt(d2);
+                    let wi = to_l / dist;
+                    let c = dot(n, wi);
+                    let c_l = -dot(light.normal, wi);
+                    if (c > 0.0 && c_l > 0.0) {
+                        let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
+                        *rays += 1u;
+                        let tr = shadow_transmittance(offset_ray(s.p, n_off), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
+                        l += tr * brdf(m, n, wo, wi) * light.emission * (c * c_l * light.area / (d2 * kf * kf));
+                    }
+                }
+            }
+        }
+    }
+    return l;
+}

@@ -1,0 +1,166 @@
+//! Headless wgpu device setup (no window, no surface).
+
+use anyhow::{Result, anyhow, bail};
+use std::sync::{Arc, Mutex};
+
+/// Storage buffers bound by the kernel (nodes, prim_indices, triangles,
+/// normals, spheres, materials, lights, accum).
+pub const STORAGE_BUFFERS: u32 = 8;
+
+/// Environment variable that picks an adapter by (case-insensitive) name
+/// substring, e.g. `KDRAY_ADAPTER=llvmpipe`.
+pub const ADAPTER_ENV: &str = "KDRAY_ADAPTER";
+
+/// The error returned when no adapter exists at all.
+pub const NO_ADAPTER: &str = "no GPU adapter found; install Mesa's lavapipe: apt-get install mesa-vulkan-drivers";
+
+/// A device and queue on the chosen adapter, plus the sink that collects
+/// asynchronous errors (uncaptured validation errors, device loss) so that
+/// the renderer can turn them into `Err` instead of returning a black image.
+pub struct GpuContext {
+    pub instance: wgpu::Instance,
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    errors: ErrorSink,
+}
+
+fn instance() -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
+    // Vulkan first (real GPUs and lavapipe); WGPU_BACKEND may override.
+    if std::env::var_os("WGPU_BACKEND").is_none() {
+        desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
+    }
+    wgpu::Instance::new(desc)
+}
+
+fn all_adapters(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
+    pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
+}
+
+/// One line per adapter: name, backend, device type, driver.
+pub fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!(
+        "{} ({:?}, {:?}, driver: {} {})",
+        info.name, info.backend, info.device_type, info.driver, info.driver_info
+    )
+}
+
+/// Every adapter wgpu can see, described as by [`describe`] (for
+/// `kdray adapters`).
+pub fn list_adapters() -> Vec<String> {
+    let inst = instance();
+    let mut v: Vec<String> = all_adapters(&inst).iter().map(|a| describe(&a.get_info())).collect();
+    // Also list GL adapters, which the Vulkan-first instance leaves out.
+    let gl = wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends: wgpu::Backends::GL,
+        ..wgpu::InstanceDescriptor::new_without_display_handle()
+    });
+    v.extend(all_adapters(&gl).iter().map(|a| describe(&a.get_info())));
+    v
+}
+
+/// Preference order: a real GPU over a virtual one over a CPU (lavapipe).
+fn rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Cpu => 3,
+        wgpu::DeviceType::Other => 4,
+    }
+}
+
+impl GpuContext {
+    /// Picks the best adapter (real GPU, else lavapipe / another CPU
+    /// adapter; or the one named by `KDRAY_ADAPTER`) and opens a device with
+    /// the limits the kernel needs.
+    pub fn new() -> Result<GpuContext> {
+        let instance = instance();
+        let mut adapters = all_adapters(&instance);
+        if adapters.is_empty() {
+            bail!(NO_ADAPTER);
+        }
+        if let Ok(want) = std::env::var(ADAPTER_ENV) {
+            let want = want.to_lowercase();
+            adapters.retain(|a| a.get_info().name.to_lowercase().contains(&want));
+            if adapters.is_empty() {
+                bail!("{ADAPTER_ENV}={want}: no such adapter (available: {:?})", list_adapters());
+            }
+        }
+        adapters.sort_by_key(|a| rank(a.get_info().device_type));
+        let adapter = adapters.swap_remove(0);
+        let info = adapter.get_info();
+        let have = adapter.limits();
+        if have.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS {
+            bail!(
+                "adapter {} supports {} storage buffers per stage, kdray needs {STORAGE_BUFFERS}",
+                info.name,
+                have.max_storage_buffers_per_shader_stage
+            );
+        }
+        let mut limits = wgpu::Limits::downlevel_defaults();
+        limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
+        limits.max_storage_buffer_binding_size = have.max_storage_buffer_binding_size;
+        limits.max_buffer_size = have.max_buffer_size;
+        limits.max_compute_workgroups_per_dimension = have.max_compute_workgroups_per_dimension;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("kdray device"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits,
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| anyhow!("cannot open a device on {}: {e}", describe(&info)))?;
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            sink.lock().unwrap().push(format!("wgpu error: {e}"));
+        }));
+        let sink = errors.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            sink.lock().unwrap().push(format!("device lost ({reason:?}): {msg}"));
+        });
+        Ok(GpuContext {
+            instance,
+            adapter,
+            device,
+            queue,
+            info,
+            errors,
+        })
+    }
+
+    /// The chosen adapter, described as by [`describe`].
+    pub fn adapter_name(&self) -> String {
+        describe(&self.info)
+    }
+
+    /// Fails with every asynchronous error reported since the last call.
+    pub fn check_errors(&self) -> Result<()> {
+        drain_errors(&self.errors)
+    }
+
+    /// The shared sink of asynchronous errors (for renderers that outlive
+    /// a borrow of the context).
+    pub(crate) fn error_sink(&self) -> ErrorSink {
+        self.errors.clone()
+    }
+}
+
+/// Asynchronous error messages (uncaptured errors, device loss).
+pub(crate) type ErrorSink = Arc<Mutex<Vec<String>>>;
+
+/// Fails with, and clears, every message collected in `sink`.
+pub(crate) fn drain_errors(sink: &ErrorSink) -> Result<()> {
+    let mut e = sink.lock().unwrap_or_else(|p| p.into_inner());
+    if e.is_empty() {
+        Ok(())
+    } else {
+        let msg = e.join("; ");
+        e.clear();
+        Err(anyhow!(msg))
+    }
+}

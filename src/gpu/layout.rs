@@ -1,0 +1,374 @@
+//! GPU data layout: `#[repr(C)]` + `Pod` twins of the structs in
+//! `shaders/common.wgsl` (same struct and field names), and the conversion
+//! of a [`Scene`] into those arrays.
+//!
+//! Every struct is made of 16-byte rows (`vec3<f32>` + one 4-byte scalar),
+//! which is where WGSL's alignment rules put the members anyway, so the Rust
+//! `#[repr(C)]` layout and the WGSL layout coincide without hidden padding.
+//! `tests::wgsl_layouts_match_rust` checks every member offset with naga.
+
+use crate::kdtree::KdTree;
+use crate::math::Vec3;
+use crate::scene::{CameraFrame, Light, Material, RenderSettings, Scene};
+use bytemuck::{Pod, Zeroable};
+
+/// Material kinds (`GpuMaterial::kind`), emitted into the WGSL prelude.
+pub const MAT_DIFFUSE: u32 = 0;
+pub const MAT_GLOSSY: u32 = 1;
+/// Metal with Schlick Fresnel.
+pub const MAT_METAL: u32 = 2;
+/// Metal without Fresnel (constant reflectance).
+pub const MAT_MIRROR: u32 = 3;
+pub const MAT_GLASS: u32 = 4;
+/// Light kinds (`GpuLight::kind`).
+pub const LIGHT_POINT: u32 = 0;
+pub const LIGHT_AREA: u32 = 1;
+/// `GpuTriangle::normals` of a flat-shaded triangle.
+pub const NO_NORMALS: u32 = u32::MAX;
+/// `GpuTriangle::flags` bit 0: the triangle has per-vertex normals.
+pub const TRI_FLAG_SMOOTH: u32 = 1;
+
+/// A triangle. `normals` indexes the normals buffer ([`NO_NORMALS`] = flat).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuTriangle {
+    pub v0: [f32; 3],
+    pub material: u32,
+    pub v1: [f32; 3],
+    pub normals: u32,
+    pub v2: [f32; 3],
+    pub flags: u32,
+}
+
+/// Per-vertex shading normals of one smooth triangle.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuNormals {
+    pub n0: [f32; 3],
+    pub pad0: u32,
+    pub n1: [f32; 3],
+    pub pad1: u32,
+    pub n2: [f32; 3],
+    pub pad2: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuSphere {
+    pub center: [f32; 3],
+    pub radius: f32,
+    pub material: u32,
+    pub pad0: u32,
+    pub pad1: u32,
+    pub pad2: u32,
+}
+
+/// `color` = albedo / reflectance / tint; `param` = exponent or IOR.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuMaterial {
+    pub color: [f32; 3],
+    pub kind: u32,
+    pub specular: [f32; 3],
+    pub param: f32,
+}
+
+/// Point light (`position`, `emission` = intensity) or area light
+/// (`position` = corner, edges, `emission` = radiance, precomputed unit
+/// `normal` and `area`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuLight {
+    pub position: [f32; 3],
+    pub kind: u32,
+    pub edge_u: [f32; 3],
+    pub area: f32,
+    pub edge_v: [f32; 3],
+    pub pad0: f32,
+    pub emission: [f32; 3],
+    pub pad1: f32,
+    pub normal: [f32; 3],
+    pub pad2: f32,
+}
+
+/// The uniform block, rewritten before every dispatch (tile and sample
+/// range change; the rest is constant for a render).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct Uniforms {
+    pub eye: [f32; 3],
+    pub tan_half_w: f32,
+    pub forward: [f32; 3],
+    pub tan_half_h: f32,
+    pub right: [f32; 3],
+    pub width: u32,
+    pub up: [f32; 3],
+    pub height: u32,
+    pub background: [f32; 3],
+    pub spp: u32,
+    pub bounds_min: [f32; 3],
+    pub sample_offset: u32,
+    pub bounds_max: [f32; 3],
+    pub samples_in_pass: u32,
+    pub max_depth: u32,
+    pub seed: u32,
+    pub light_samples: u32,
+    pub shadows_through_glass: u32,
+    pub num_triangles: u32,
+    pub num_spheres: u32,
+    pub num_lights: u32,
+    pub num_materials: u32,
+    pub tile_x: u32,
+    pub tile_y: u32,
+    pub tile_w: u32,
+    pub tile_h: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
+const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
+const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuLight>() == 80);
+const _: () = assert!(std::mem::size_of::<Uniforms>() == 160);
+const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
+
+/// The scene as GPU arrays. Arrays are never empty: an empty array gets one
+/// zeroed dummy element (wgpu rejects zero-size bindings); the real counts
+/// travel in [`Uniforms`], and the shader never reads past them.
+pub struct SceneArrays {
+    pub triangles: Vec<GpuTriangle>,
+    pub normals: Vec<GpuNormals>,
+    pub spheres: Vec<GpuSphere>,
+    pub materials: Vec<GpuMaterial>,
+    pub lights: Vec<GpuLight>,
+    pub num_triangles: u32,
+    pub num_spheres: u32,
+    pub num_lights: u32,
+    pub num_materials: u32,
+}
+
+fn a3(v: Vec3) -> [f32; 3] {
+    v.to_array()
+}
+
+fn pad_nonempty<T: Pod>(mut v: Vec<T>) -> Vec<T> {
+    if v.is_empty() {
+        v.push(T::zeroed());
+    }
+    v
+}
+
+/// Converts one material.
+pub fn gpu_material(m: &Material) -> GpuMaterial {
+    let (color, kind, specular, param) = match *m {
+        Material::Diffuse { albedo } => (albedo, MAT_DIFFUSE, Vec3::ZERO, 0.0),
+        Material::Glossy {
+            albedo,
+            specular,
+            exponent,
+        } => (albedo, MAT_GLOSSY, specular, exponent),
+        Material::Metal { reflectance, fresnel } => {
+            (reflectance, if fresnel { MAT_METAL } else { MAT_MIRROR }, Vec3::ZERO, 0.0)
+        }
+        Material::Glass { ior, tint } => (tint, MAT_GLASS, Vec3::ZERO, ior),
+    };
+    GpuMaterial {
+        color: a3(color),
+        kind,
+        specular: a3(specular),
+        param,
+    }
+}
+
+/// Converts one light. A degenerate area light (zero area) gets a zero
+/// normal, so the shader's front-face test (`dot(d, n) < 0`) never hits it
+/// and its sampled contribution is zero: no NaN ever reaches the GPU.
+pub fn gpu_light(l: &Light) -> GpuLight {
+    match *l {
+        Light::Point { position, intensity } => GpuLight {
+            position: a3(position),
+            kind: LIGHT_POINT,
+            emission: a3(intensity),
+            ..GpuLight::zeroed()
+        },
+        Light::Area {
+            corner,
+            edge_u,
+            edge_v,
+            radiance,
+        } => {
+            let c = edge_u.cross(edge_v);
+            let area = c.length();
+            let normal = if area > 0.0 { c.normalize() } else { Vec3::ZERO };
+            GpuLight {
+                position: a3(corner),
+                kind: LIGHT_AREA,
+                edge_u: a3(edge_u),
+                area,
+                edge_v: a3(edge_v),
+                emission: a3(radiance),
+                normal: a3(normal),
+                ..GpuLight::zeroed()
+            }
+        }
+    }
+}
+
+impl SceneArrays {
+    /// Flattens the scene's primitives, materials and lights (primitive id =
+    /// triangle index, then `num_triangles + sphere index`, as in
+    /// [`Scene::primitive_count`]).
+    pub fn new(scene: &Scene) -> Self {
+        let mut normals = Vec::new();
+        let triangles: Vec<GpuTriangle> = scene
+            .triangles
+            .iter()
+            .map(|t| {
+                let (idx, flags) = match t.normals {
+                    Some(n) => {
+                        normals.push(GpuNormals {
+                            n0: a3(n[0]),
+                            n1: a3(n[1]),
+                            n2: a3(n[2]),
+                            ..GpuNormals::zeroed()
+                        });
+                        ((normals.len() - 1) as u32, TRI_FLAG_SMOOTH)
+                    }
+                    None => (NO_NORMALS, 0),
+                };
+                GpuTriangle {
+                    v0: a3(t.v[0]),
+                    material: t.material,
+                    v1: a3(t.v[1]),
+                    normals: idx,
+                    v2: a3(t.v[2]),
+                    flags,
+                }
+            })
+            .collect();
+        let spheres: Vec<GpuSphere> = scene
+            .spheres
+            .iter()
+            .map(|s| GpuSphere {
+                center: a3(s.center),
+                radius: s.radius,
+                material: s.material,
+                ..GpuSphere::zeroed()
+            })
+            .collect();
+        let materials: Vec<GpuMaterial> = scene.materials.iter().map(gpu_material).collect();
+        let lights: Vec<GpuLight> = scene.lights.iter().map(gpu_light).collect();
+        SceneArrays {
+            num_triangles: triangles.len() as u32,
+            num_spheres: spheres.len() as u32,
+            num_lights: lights.len() as u32,
+            num_materials: materials.len() as u32,
+            triangles: pad_nonempty(triangles),
+            normals: pad_nonempty(normals),
+            spheres: pad_nonempty(spheres),
+            materials: pad_nonempty(materials),
+            lights: pad_nonempty(lights),
+        }
+    }
+
+    /// Checks every index the shader will follow, so that no buffer access
+    /// can go out of bounds whatever the runtime-check setting: material
+    /// indices, normal indices, and (with [`check_tree`]) the tree's child
+    /// and primitive indices.
+    pub fn check_indices(&self) -> Result<(), String> {
+        let nm = self.num_materials;
+        for (i, t) in self.triangles[..self.num_triangles as usize].iter().enumerate() {
+            if t.material >= nm {
+                return Err(format!("triangle {i}: material {} out of range ({nm})", t.material));
+            }
+            if t.normals != NO_NORMALS && t.normals as usize >= self.normals.len() {
+                return Err(format!("triangle {i}: normal index {} out of range", t.normals));
+            }
+        }
+        for (i, s) in self.spheres[..self.num_spheres as usize].iter().enumerate() {
+            if s.material >= nm {
+                return Err(format!("sphere {i}: material {} out of range ({nm})", s.material));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks that every node index, leaf range and primitive id of `tree` is in
+/// bounds for `prim_count` primitives and that `max_depth` bounds the actual
+/// depth (which is what sizes the shader's traversal stack).
+pub fn check_tree(tree: &KdTree, prim_count: usize) -> Result<(), String> {
+    let n = tree.nodes.len();
+    if n == 0 {
+        return Err("k-d tree has no nodes".into());
+    }
+    if let Some(&p) = tree.prim_indices.iter().find(|&&p| p as usize >= prim_count) {
+        return Err(format!("k-d tree references primitive {p} of {prim_count}"));
+    }
+    // Depth-first walk with explicit depths.
+    let mut stack = vec![(0usize, 0u32)];
+    let mut visited = 0usize;
+    while let Some((i, depth)) = stack.pop() {
+        visited += 1;
+        if visited > n {
+            return Err("k-d tree has a cycle".into());
+        }
+        if depth > tree.max_depth {
+            return Err(format!("k-d node {i} at depth {depth} exceeds max_depth {}", tree.max_depth));
+        }
+        let node = tree.nodes[i];
+        if node.is_leaf() {
+            let end = node.prim_offset() as usize + node.prim_count() as usize;
+            if end > tree.prim_indices.len() {
+                return Err(format!("k-d leaf {i}: range ends at {end} > {}", tree.prim_indices.len()));
+            }
+        } else {
+            let above = node.above_child() as usize;
+            if i + 1 >= n || above >= n || above <= i {
+                return Err(format!("k-d node {i}: child index out of range"));
+            }
+            stack.push((i + 1, depth + 1));
+            stack.push((above, depth + 1));
+        }
+    }
+    Ok(())
+}
+
+/// The constant part of the uniform block for a render.
+pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &SceneArrays, tree: &KdTree) -> Uniforms {
+    // An empty tree has infinite (empty) bounds; the shader skips traversal
+    // when there are no primitives, so finite zeros stand in for them.
+    let (bmin, bmax) = if tree.bounds.is_empty() {
+        (Vec3::ZERO, Vec3::ZERO)
+    } else {
+        (tree.bounds.min, tree.bounds.max)
+    };
+    Uniforms {
+        eye: a3(frame.eye),
+        tan_half_w: frame.tan_half_w,
+        forward: a3(frame.forward),
+        tan_half_h: frame.tan_half_h,
+        right: a3(frame.right),
+        width: settings.width,
+        up: a3(frame.up),
+        height: settings.height,
+        background: a3(settings.background),
+        spp: settings.spp,
+        bounds_min: a3(bmin),
+        sample_offset: 0,
+        bounds_max: a3(bmax),
+        samples_in_pass: 0,
+        max_depth: settings.max_depth,
+        seed: settings.seed,
+        light_samples: settings.light_samples,
+        shadows_through_glass: settings.shadows_through_glass as u32,
+        num_triangles: arrays.num_triangles,
+        num_spheres: arrays.num_spheres,
+        num_lights: arrays.num_lights,
+        num_materials: arrays.num_materials,
+        tile_x: 0,
+        tile_y: 0,
+        tile_w: 0,
+        tile_h: 0,
+    }
+}

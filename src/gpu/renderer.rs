@@ -1,0 +1,435 @@
+//! The GPU renderer: scene buffers, the compute pipeline, progressive
+//! dispatch and the final read-back.
+//!
+//! A render is split into submissions of roughly [`RAYS_PER_SUBMISSION`]
+//! estimated rays (a pass of `samples_in_pass` samples over one tile of full
+//! rows), so each submission stays well under a second even on lavapipe and
+//! the progress callback fires regularly. Every sample's random numbers are
+//! a pure function of (pixel, sample, dim, seed), so the image does not
+//! depend on how the work is split.
+
+use super::context::GpuContext;
+use super::layout::{SceneArrays, Uniforms, base_uniforms, check_tree};
+use super::shader::{ComposedShader, ENTRY_POINT, ShaderConfig, WORKGROUP_X, WORKGROUP_Y};
+use crate::image::Image;
+use crate::kdtree::KdTree;
+use crate::math::Vec3;
+use crate::render::{PreparedScene, Progress, RenderOutput};
+use crate::scene::{Light, RenderSettings};
+use anyhow::{Context, Result, anyhow, bail};
+use std::borrow::Cow;
+use std::time::Instant;
+use wgpu::util::DeviceExt;
+
+/// Target work per submission (estimated rays).
+pub const RAYS_PER_SUBMISSION: u64 = 2_000_000;
+
+/// How the shader module is created: wgpu/naga's injected runtime checks
+/// (bounds checks on every buffer and array access, loop bounding, integer
+/// division guards) on or off.
+///
+/// Measured on lavapipe (Mesa 25, llvmpipe, 2 cores), see
+/// `tests/gpu_bounds_checks.rs`: the figures are in that test's output and
+/// in the module docs of this file's `DEFAULT_BOUNDS_CHECKS`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BoundsChecks {
+    /// `create_shader_module`: every access is checked (always safe).
+    Checked,
+    /// `create_shader_module_trusted` with `ShaderRuntimeChecks::unchecked()`.
+    /// Sound only because every index the kernel follows is validated on the
+    /// CPU first ([`check_tree`], [`SceneArrays::check_indices`]), the stack
+    /// index is guarded against `KD_STACK_SIZE`, the pixel index is bounded
+    /// by the tile test, and every loop terminates on validated data.
+    Unchecked,
+}
+
+/// The checks mode used by [`GpuRenderer::new`]. See the measurement notes
+/// on [`BoundsChecks`] and in the report of `tests/gpu_bounds_checks.rs`.
+pub const DEFAULT_BOUNDS_CHECKS: BoundsChecks = BoundsChecks::Checked;
+
+/// A scene uploaded to the GPU with its pipeline, ready to render.
+pub struct GpuRenderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    ctx_errors: GpuErrors,
+    pipeline: wgpu::ComputePipeline,
+    uniforms: wgpu::Buffer,
+    nodes: wgpu::Buffer,
+    prim_indices: wgpu::Buffer,
+    triangles: wgpu::Buffer,
+    normals: wgpu::Buffer,
+    spheres: wgpu::Buffer,
+    materials: wgpu::Buffer,
+    lights: wgpu::Buffer,
+    arrays_meta: SceneArrays,
+    tree: KdTree,
+    camera: crate::scene::Camera,
+    shadow_rays_per_hit: u64,
+    max_binding: u64,
+    adapter: String,
+}
+
+/// The context's asynchronous error sink, borrowed through a closure so the
+/// renderer does not hold a reference to the context.
+struct GpuErrors(Box<dyn Fn() -> Result<()> + Send + Sync>);
+
+impl GpuRenderer {
+    /// Uploads `prepared` and builds the pipeline with [`DEFAULT_BOUNDS_CHECKS`].
+    pub fn new(ctx: &GpuContext, prepared: &PreparedScene) -> Result<GpuRenderer> {
+        Self::with_checks(ctx, prepared, DEFAULT_BOUNDS_CHECKS)
+    }
+
+    /// As [`GpuRenderer::new`] with an explicit runtime-checks mode.
+    pub fn with_checks(ctx: &GpuContext, prepared: &PreparedScene, checks: BoundsChecks) -> Result<GpuRenderer> {
+        let scene = &prepared.scene;
+        let tree = match &prepared.tree {
+            Some(t) => t.clone(),
+            None => KdTree::single_leaf(&scene.build_prims()),
+        };
+        check_tree(&tree, scene.primitive_count()).map_err(|e| anyhow!("invalid k-d tree: {e}"))?;
+        let arrays = SceneArrays::new(scene);
+        arrays.check_indices().map_err(|e| anyhow!("invalid scene: {e}"))?;
+
+        let device = ctx.device.clone();
+        let limits = device.limits();
+        let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let sizes: [(&str, u64); 7] = [
+            ("k-d nodes", std::mem::size_of_val(tree.nodes.as_slice()) as u64),
+            ("k-d primitive indices", 4 * tree.prim_indices.len().max(1) as u64),
+            ("triangles", std::mem::size_of_val(arrays.triangles.as_slice()) as u64),
+            ("vertex normals", std::mem::size_of_val(arrays.normals.as_slice()) as u64),
+            ("spheres", std::mem::size_of_val(arrays.spheres.as_slice()) as u64),
+            ("materials", std::mem::size_of_val(arrays.materials.as_slice()) as u64),
+            ("lights", std::mem::size_of_val(arrays.lights.as_slice()) as u64),
+        ];
+        for (what, size) in sizes {
+            check_size(what, size, max_binding, &ctx.info.name)?;
+        }
+
+        let storage = |label: &str, contents: &[u8]| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+        };
+        let prim_indices_data: Vec<u32> = if tree.prim_indices.is_empty() {
+            vec![0]
+        } else {
+            tree.prim_indices.clone()
+        };
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let nodes = storage("kdray k-d nodes", bytemuck::cast_slice(&tree.nodes));
+        let prim_indices = storage("kdray k-d prim indices", bytemuck::cast_slice(&prim_indices_data));
+        let triangles = storage("kdray triangles", bytemuck::cast_slice(&arrays.triangles));
+        let normals = storage("kdray vertex normals", bytemuck::cast_slice(&arrays.normals));
+        let spheres = storage("kdray spheres", bytemuck::cast_slice(&arrays.spheres));
+        let materials = storage("kdray materials", bytemuck::cast_slice(&arrays.materials));
+        let lights = storage("kdray lights", bytemuck::cast_slice(&arrays.lights));
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("kdray uniforms"),
+            size: std::mem::size_of::<Uniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+
+        let shader = ComposedShader::compose(&ShaderConfig::for_tree_depth(tree.max_depth));
+        // Validate with naga first: errors then name the WGSL file and line.
+        shader.validate().map_err(|e| anyhow!("kdray shader: {e}"))?;
+        let desc = wgpu::ShaderModuleDescriptor {
+            label: Some("kdray render kernel"),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(&shader.source)),
+        };
+        let module = match checks {
+            BoundsChecks::Checked => device.create_shader_module(desc),
+            BoundsChecks::Unchecked => create_unchecked_module(&device, desc),
+        };
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("kdray render pipeline"),
+            layout: None,
+            module: &module,
+            entry_point: Some(ENTRY_POINT),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("AREA_SHADOW_SHORTEN", 1e-4), ("MAX_GLASS_LAYERS", 16.0)],
+                zero_initialize_workgroup_memory: false,
+            },
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!("cannot create GPU resources on {}: {e}", ctx.info.name);
+        }
+        ctx.check_errors()?;
+
+        let shadow_rays_per_hit: u64 = scene
+            .lights
+            .iter()
+            .map(|l| match l {
+                Light::Point { .. } => 1,
+                Light::Area { .. } => (scene.settings.light_samples as u64).pow(2),
+            })
+            .sum();
+        let errs = ctx_error_probe(ctx);
+        Ok(GpuRenderer {
+            device,
+            queue: ctx.queue.clone(),
+            ctx_errors: errs,
+            pipeline,
+            uniforms,
+            nodes,
+            prim_indices,
+            triangles,
+            normals,
+            spheres,
+            materials,
+            lights,
+            arrays_meta: arrays,
+            tree,
+            camera: scene.camera,
+            shadow_rays_per_hit,
+            max_binding,
+            adapter: ctx.adapter_name(),
+        })
+    }
+
+    /// The adapter this renderer runs on (name, backend, type, driver).
+    pub fn adapter(&self) -> &str {
+        &self.adapter
+    }
+
+    /// Renders `settings.spp` samples per pixel progressively and reads the
+    /// image back once at the end. `progress(done, total)` is called after
+    /// every completed submission, in pixel-samples (`total = w·h·spp`).
+    pub fn render(&mut self, settings: &RenderSettings, progress: Progress) -> Result<RenderOutput> {
+        let (w, h) = (settings.width, settings.height);
+        if w == 0 || h == 0 || settings.spp == 0 {
+            bail!("empty render: {w}×{h} at {} spp", settings.spp);
+        }
+        let pixels = w as u64 * h as u64;
+        let accum_size = pixels * 16;
+        check_size("accumulation buffer", accum_size, self.max_binding, &self.adapter)?;
+        let start = Instant::now();
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let accum = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("kdray accumulation"),
+            size: accum_size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("kdray read-back"),
+            size: accum_size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let entries: Vec<wgpu::BindGroupEntry> = [
+            &self.uniforms,
+            &self.nodes,
+            &self.prim_indices,
+            &self.triangles,
+            &self.normals,
+            &self.spheres,
+            &self.materials,
+            &self.lights,
+            &accum,
+        ]
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("kdray bind group"),
+            layout: &layout,
+            entries: &entries,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!("cannot create render buffers: {e}");
+        }
+
+        let frame = self.camera.frame(w, h);
+        let base = base_uniforms(&frame, settings, &self.arrays_meta, &self.tree);
+        let plan = plan_passes(w, h, settings.spp, 1 + self.shadow_rays_per_hit);
+        let total = pixels * settings.spp as u64;
+        let mut done = 0u64;
+        for pass in &plan {
+            let u = Uniforms {
+                sample_offset: pass.sample_offset,
+                samples_in_pass: pass.samples,
+                tile_x: 0,
+                tile_y: pass.y0,
+                tile_w: w,
+                tile_h: pass.rows,
+                ..base
+            };
+            self.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
+            let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("kdray render pass encoder"),
+            });
+            {
+                let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("kdray render pass"),
+                    timestamp_writes: None,
+                });
+                cpass.set_pipeline(&self.pipeline);
+                cpass.set_bind_group(0, &bind_group, &[]);
+                cpass.dispatch_workgroups(w.div_ceil(WORKGROUP_X), pass.rows.div_ceil(WORKGROUP_Y), 1);
+            }
+            self.queue.submit([enc.finish()]);
+            self.wait()?;
+            done += pass.samples as u64 * pass.rows as u64 * w as u64;
+            progress(done, total);
+        }
+
+        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("kdray read-back encoder"),
+        });
+        enc.copy_buffer_to_buffer(&accum, 0, &readback, 0, accum_size);
+        self.queue.submit([enc.finish()]);
+        let slice = readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .context("read-back callback dropped")?
+            .map_err(|e| anyhow!("cannot map the read-back buffer: {e}"))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| anyhow!("cannot read the mapped read-back buffer: {e}"))?;
+        let acc: &[[f32; 4]] = bytemuck::cast_slice(&data);
+        let inv = 1.0 / settings.spp as f32;
+        let mut rays = 0f64;
+        let mut image = Image::new(w, h);
+        for (p, a) in image.pixels.iter_mut().zip(acc) {
+            *p = Vec3::new(a[0], a[1], a[2]) * inv;
+            rays += a[3] as f64;
+        }
+        drop(data);
+        readback.unmap();
+        self.ctx_errors.check()?;
+        Ok(RenderOutput {
+            image,
+            rays: rays as u64,
+            render_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("GPU wait failed: {e}"))?;
+        self.ctx_errors.check()
+    }
+}
+
+impl GpuErrors {
+    fn check(&self) -> Result<()> {
+        (self.0)()
+    }
+}
+
+fn ctx_error_probe(ctx: &GpuContext) -> GpuErrors {
+    let sink = ctx.error_sink();
+    GpuErrors(Box::new(move || super::context::drain_errors(&sink)))
+}
+
+#[allow(unsafe_code)]
+fn create_unchecked_module(device: &wgpu::Device, desc: wgpu::ShaderModuleDescriptor) -> wgpu::ShaderModule {
+    // SAFETY: see `BoundsChecks::Unchecked`: every buffer index the kernel
+    // uses is validated on the CPU before upload (tree children, leaf
+    // ranges, primitive ids, material and normal indices), array indices are
+    // guarded (stack) or bounded by uniform counts, and all loops terminate.
+    unsafe { device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
+}
+
+fn check_size(what: &str, size: u64, max: u64, adapter: &str) -> Result<()> {
+    if size > max {
+        bail!(
+            "{what} need {:.1} MiB of GPU storage, more than the {:.1} MiB one binding may have on {adapter}",
+            size as f64 / 1048576.0,
+            max as f64 / 1048576.0
+        );
+    }
+    Ok(())
+}
+
+/// One submission: `samples` samples starting at `sample_offset`, over rows
+/// `y0 .. y0 + rows` of the full width.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pass {
+    pub sample_offset: u32,
+    pub samples: u32,
+    pub y0: u32,
+    pub rows: u32,
+}
+
+/// Splits a render into submissions of about [`RAYS_PER_SUBMISSION`]
+/// estimated rays (`rays_per_sample` per camera sample): several samples per
+/// pass for small images, tiles of whole rows (multiples of the workgroup
+/// height) when one sample of the full frame is already too much.
+pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64) -> Vec<Pass> {
+    let per_sample_frame = w as u64 * h as u64 * rays_per_sample.max(1);
+    let mut out = Vec::new();
+    if per_sample_frame <= RAYS_PER_SUBMISSION {
+        let k = (RAYS_PER_SUBMISSION / per_sample_frame).clamp(1, spp as u64) as u32;
+        let mut s = 0;
+        while s < spp {
+            let n = k.min(spp - s);
+            out.push(Pass {
+                sample_offset: s,
+                samples: n,
+                y0: 0,
+                rows: h,
+            });
+            s += n;
+        }
+    } else {
+        let per_row = w as u64 * rays_per_sample.max(1);
+        let rows = ((RAYS_PER_SUBMISSION / per_row) as u32 / WORKGROUP_Y * WORKGROUP_Y).max(WORKGROUP_Y);
+        for s in 0..spp {
+            let mut y = 0;
+            while y < h {
+                let r = rows.min(h - y);
+                out.push(Pass {
+                    sample_offset: s,
+                    samples: 1,
+                    y0: y,
+                    rows: r,
+                });
+                y += r;
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn covered(plan: &[Pass], w: u32, h: u32, spp: u32) -> bool {
+        let mut count = vec![0u32; (h * spp) as usize];
+        for p in plan {
+            for s in p.sample_offset..p.sample_offset + p.samples {
+                for y in p.y0..p.y0 + p.rows {
+                    count[(s * h + y) as usize] += 1;
+                }
+            }
+            let rays = p.samples as u64 * p.rows as u64 * w as u64;
+            assert!(rays <= RAYS_PER_SUBMISSION.max(w as u64 * WORKGROUP_Y as u64));
+        }
+        count.iter().all(|&c| c == 1)
+    }
+
+    #[test]
+    fn plans_cover_every_row_and_sample_once() {
+        for (w, h, spp, r) in [(64, 48, 4, 2), (320, 240, 16, 2), (1920, 1080, 3, 5), (7, 3, 100, 1)] {
+            let plan = plan_passes(w, h, spp, r);
+            assert!(covered(&plan, w, h, spp), "{w}x{h} {spp} spp: {plan:?}");
+        }
+    }
+}
