@@ -1,0 +1,80 @@
+//! GPU renderer tests on the real adapter (lavapipe in CI): they fail, not
+//! skip, when no adapter exists.
+
+mod gpu_scenes;
+
+use gpu_scenes::*;
+use kdray::render::AccelKind;
+
+#[test]
+fn renders_every_material_without_nan() {
+    let ctx = context();
+    let out = render_gpu(&ctx, materials_scene(settings(80, 60, 4)), AccelKind::Kd);
+    assert_eq!(out.image.non_finite_count(), 0);
+    let m = out.image.mean();
+    eprintln!("mean {m:?}, rays {}, {:.1} ms", out.rays, out.render_ms);
+    assert!(m.x > 0.02 && m.x < 2.0, "mean {m:?}");
+    // At least one camera ray per sample, plus shadow rays.
+    assert!(out.rays > 80 * 60 * 4);
+}
+
+/// Writes the test image when `KDRAY_TEST_OUT` names a directory (for eyes).
+#[test]
+fn dump_materials_image() {
+    let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") else { return };
+    let ctx = context();
+    let out = render_gpu(&ctx, materials_scene(settings(320, 240, 16)), AccelKind::Kd);
+    out.image.save(&std::path::Path::new(&dir).join("gpu_materials.png")).unwrap();
+}
+
+/// A diffuse floor under a point light, seen from straight above at one
+/// sample per pixel: every pixel must match `albedo/π · I · cos θ / d²`
+/// evaluated at the hit point of the jittered camera ray (same random
+/// numbers as the kernel), up to f32 rounding.
+#[test]
+fn point_lit_floor_matches_the_analytic_radiance() {
+    use kdray::math::Vec3;
+    use kdray::scene::{Camera, Light, Material};
+    let ctx = context();
+    let mut st = settings(48, 48, 1);
+    st.background = Vec3::ZERO;
+    st.max_depth = 1;
+    let mut s = base_scene(st);
+    s.camera = Camera {
+        eye: Vec3::new(0.0, 2.0, 0.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::new(0.0, 0.0, -1.0),
+        vfov_deg: 60.0,
+    };
+    let albedo = 0.6;
+    let m = add_material(&mut s, "grey", Material::Diffuse { albedo: Vec3::splat(albedo) });
+    add_quad(&mut s, Vec3::new(-5.0, 0.0, 5.0), Vec3::new(10.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -10.0), m);
+    let lp = Vec3::new(0.3, 1.0, -0.2);
+    s.lights.push(Light::Point {
+        position: lp,
+        intensity: Vec3::splat(2.0),
+    });
+    let frame = s.camera.frame(48, 48);
+    let out = render_gpu(&ctx, s, AccelKind::None);
+    assert_eq!(out.image.non_finite_count(), 0);
+    let mut worst = 0.0f32;
+    for y in 0..48 {
+        for x in 0..48 {
+            // The same jitter the renderers draw (dims 0, 1 of sample 0).
+            let mut rng = kdray::rng::SampleStream::new(y * 48 + x, 0, 7);
+            let (jx, jy) = rng.next_2d();
+            let d = frame.direction(x as f32 + jx, y as f32 + jy, 48, 48);
+            let p = frame.eye + d * (-frame.eye.y / d.y);
+            let to_l = lp - p;
+            let expect = albedo / std::f32::consts::PI * 2.0 * (to_l.normalize().y) / to_l.length_squared();
+            let got = out.image.get(x, y);
+            let rel = (got.x - expect).abs() / expect;
+            worst = worst.max(rel);
+            assert!(got.x == got.y && got.y == got.z);
+        }
+    }
+    eprintln!("worst relative error {worst}");
+    assert!(worst < 1e-4, "worst relative error {worst}");
+    // One camera ray and one shadow ray per pixel.
+    assert_eq!(out.rays, 2 * 48 * 48);
+}
