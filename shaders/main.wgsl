@@ -50,35 +50,48 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             l += throughput * direct_lighting(s, m, -d, &rng, &rays);
             break;
         }
+        let n = s.n_s;
+        let cos_i = clamp(-dot(d, n), 0.0, 1.0);
         if (m.kind == MAT_METAL || m.kind == MAT_MIRROR) {
-            let cos_i = -dot(d, s.n_s);
             let f = select(m.color, schlick(m.color, cos_i), m.kind == MAT_METAL);
+            let r = reflect_dir(d, n);
+            // A shading normal can send the ray below the surface: the path
+            // ends there (docs/transport.md).
+            if (dot(r, s.n_g) <= 0.0) {
+                return vec4<f32>(vec3<f32>(0.0), f32(rays));
+            }
             throughput *= f;
-            d = reflect_dir(d, s.n_s);
+            d = r;
             o = offset_ray(s.p, s.n_g);
             rays += 1u;
             continue;
         }
         // Glass.
         let eta = select(m.param, 1.0 / m.param, s.front);
-        let n = s.n_s;
-        let cos_i = -dot(d, n);
         let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-        if (sin2_t >= 1.0) {
-            d = reflect_dir(d, n);
-            o = offset_ray(s.p, s.n_g);
-        } else {
+        var reflect_it = true;
+        // Total internal reflection (sin2_t >= 1) draws no number.
+        if (sin2_t < 1.0) {
             let cos_t = sqrt(1.0 - sin2_t);
             let f = fresnel_dielectric(cos_i, cos_t, eta);
-            let xi = next_1d(&rng);
-            if (xi < f) {
-                d = reflect_dir(d, n);
-                o = offset_ray(s.p, s.n_g);
-            } else {
-                d = normalize(eta * d + (eta * cos_i - cos_t) * n);
-                o = offset_ray(s.p, -s.n_g);
+            if (next_1d(&rng) >= f) {
+                reflect_it = false;
+                let t = eta * d + (eta * cos_i - cos_t) * n;
+                if (dot(t, s.n_g) >= 0.0) {
+                    return vec4<f32>(vec3<f32>(0.0), f32(rays));
+                }
                 throughput *= m.color;
+                d = normalize(t);
+                o = offset_ray(s.p, -s.n_g);
             }
+        }
+        if (reflect_it) {
+            let r = reflect_dir(d, n);
+            if (dot(r, s.n_g) <= 0.0) {
+                return vec4<f32>(vec3<f32>(0.0), f32(rays));
+            }
+            d = r;
+            o = offset_ray(s.p, s.n_g);
         }
         rays += 1u;
     }

@@ -32,7 +32,8 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
         s.material = tri.material;
     } else {
         let sp = spheres[hit.prim - U.num_triangles];
-        n_g = (s.p - sp.center) / sp.radius;
+        // As the reference: divide by r, then renormalize.
+        n_g = normalize((s.p - sp.center) / sp.radius);
         n_s = n_g;
         s.material = sp.material;
     }
@@ -40,9 +41,7 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
     if (!s.front) {
         n_g = -n_g;
     }
-    if (dot(n_s, d) > 0.0) {
-        n_s = -n_s;
-    }
+    // The shading normal goes to the side of the (flipped) geometric one.
     if (dot(n_s, n_g) < 0.0) {
         n_s = -n_s;
     }
@@ -55,25 +54,30 @@ fn reflect_dir(d: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
     return d - 2.0 * dot(d, n) * n;
 }
 
+/// Schlick with tinted F0; `cos_i` already clamped to [0, 1].
 fn schlick(f0: vec3<f32>, cos_i: f32) -> vec3<f32> {
-    let m = clamp(1.0 - cos_i, 0.0, 1.0);
-    let m2 = m * m;
-    return f0 + (vec3<f32>(1.0) - f0) * (m2 * m2 * m);
+    let m = 1.0 - cos_i;
+    let m5 = (m * m) * (m * m) * m;
+    return f0 + (vec3<f32>(1.0) - f0) * m5;
 }
 
 /// Unpolarized Fresnel reflectance of a smooth dielectric, `eta = n_i / n_t`.
 fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
     let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
     let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    return 0.5 * (rs * rs + rp * rp);
+    // Both denominators are > 0: cos_i >= 0 (clamped) and cos_t > 0 (no
+    // TIR here), so no division by zero; clamp as the reference does.
+    return clamp(0.5 * (rs * rs + rp * rp), 0.0, 1.0);
 }
 
 /// BRDF of a diffuse or glossy material for unit wo, wi around n.
 fn brdf(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
     var f = m.color * INV_PI;
     if (m.kind == MAT_GLOSSY) {
-        let h = normalize(wi + wo);
-        let c = dot(n, h);
+        // normalize_or_zero(wi + wo), as the reference.
+        let hv = wi + wo;
+        let len2 = dot(hv, hv);
+        let c = select(0.0, dot(n, hv * inverseSqrt(max(len2, 1e-30))), len2 > 0.0);
         if (c > 0.0) {
             f += m.specular * ((m.param + 8.0) / (8.0 * PI)) * pow(c, m.param);
         }
@@ -88,27 +92,25 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
     if (U.shadows_through_glass == 0u) {
         return select(vec3<f32>(1.0), vec3<f32>(0.0), trace_any(o_in, d, t_max_in));
     }
+    // As `cpu::Integrator::shadow`: up to MAX_GLASS_LAYERS glass surfaces,
+    // each multiplying the tint; a further hit (of anything) blocks.
     var o = o_in;
-    var t_max = t_max_in;
+    var remaining = t_max_in;
     var tr = vec3<f32>(1.0);
-    for (var layer = 0u; layer <= MAX_GLASS_LAYERS; layer += 1u) {
-        let hit = trace_closest(o, d, t_max);
+    for (var layer = 0u; layer < MAX_GLASS_LAYERS; layer += 1u) {
+        let hit = trace_closest(o, d, remaining);
         if (hit.prim == NO_HIT) {
             return tr;
         }
         let s = surface_at(o, d, hit);
         let m = materials[s.material];
-        if (m.kind != MAT_GLASS || layer == MAX_GLASS_LAYERS) {
+        if (m.kind != MAT_GLASS) {
             return vec3<f32>(0.0);
         }
         tr *= m.color;
+        remaining -= hit.t;
         // Continue on the far side; n_g faces the incoming ray.
-        let o_next = offset_ray(s.p, -s.n_g);
-        t_max = t_max - dot(o_next - o, d);
-        o = o_next;
-        if (!(t_max > 0.0)) {
-            return tr;
-        }
+        o = offset_ray(s.p, -s.n_g);
     }
     return vec3<f32>(0.0);
 }
@@ -124,6 +126,8 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
         if (light.kind == LIGHT_POINT) {
             let to_l = light.position - s.p;
             let d2 = dot(to_l, to_l);
+            // A light exactly on the surface contributes nothing (the
+            // reference would divide by zero).
             if (!(d2 > 0.0)) {
                 continue;
             }
@@ -139,6 +143,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
         } else {
             let k = U.light_samples;
             let kf = f32(k);
+            let scale = light.area / f32(k * k);
             for (var j = 0u; j < k; j += 1u) {
                 for (var i = 0u; i < k; i += 1u) {
                     let xi = next_2d(rng);
@@ -156,7 +161,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                         let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                         *rays += 1u;
                         let tr = shadow_transmittance(offset_ray(s.p, n_off), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
-                        l += tr * brdf(m, n, wo, wi) * light.emission * (c * c_l * light.area / (d2 * kf * kf));
+                        l += tr * brdf(m, n, wo, wi) * light.emission * (c * c_l * scale / d2);
                     }
                 }
             }

@@ -199,7 +199,8 @@ pub fn gpu_light(l: &Light) -> GpuLight {
         } => {
             let c = edge_u.cross(edge_v);
             let area = c.length();
-            let normal = if area > 0.0 { c.normalize() } else { Vec3::ZERO };
+            // `cross / area`, exactly as the reference's direct lighting.
+            let normal = if area > 0.0 { c / area } else { Vec3::ZERO };
             GpuLight {
                 position: a3(corner),
                 kind: LIGHT_AREA,

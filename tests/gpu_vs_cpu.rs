@@ -1,0 +1,143 @@
+//! GPU kernel vs the CPU reference renderer at equal spp and seed: both draw
+//! the same random numbers, so the images agree up to f32 rounding (and the
+//! rare path that rounding sends another way). Mean FLIP must stay ≤ 0.01.
+
+mod gpu_scenes;
+
+use gpu_scenes::*;
+use kdray::math::Vec3;
+use kdray::render::{AccelKind, PreparedScene};
+use kdray::scene::{Camera, Light, Material, Scene, Sphere};
+
+/// Renders `scene` on both backends and checks FLIP, RMSE and NaNs.
+fn agree(name: &str, scene: Scene, accel: AccelKind) {
+    let ctx = context();
+    let settings = scene.settings.clone();
+    let prepared = PreparedScene::new(scene, accel);
+    let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    let g = gpu.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+    let c = kdray::cpu::render(&prepared, &settings, None);
+    let (m, _) = kdray::metrics::compare(&g.image, &c.image).unwrap();
+    let mean = c.image.mean();
+    let rel_rmse = m.rmse / ((mean.x + mean.y + mean.z) as f64 / 3.0).max(1e-6);
+    eprintln!(
+        "{name}: {}×{} {} spp: FLIP mean {:.5} (p99 {:.4}), RMSE {:.2e}, relative RMSE {:.2e}, \
+         rays gpu {} cpu {}, gpu {:.1} ms, cpu {:.1} ms",
+        settings.width,
+        settings.height,
+        settings.spp,
+        m.flip_mean,
+        m.flip_p99,
+        m.rmse,
+        rel_rmse,
+        g.rays,
+        c.rays,
+        g.render_ms,
+        c.render_ms
+    );
+    if let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") {
+        let dir = std::path::Path::new(&dir);
+        g.image.save(&dir.join(format!("{name}_gpu.png"))).unwrap();
+        c.image.save(&dir.join(format!("{name}_cpu.png"))).unwrap();
+    }
+    assert_eq!(g.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the GPU");
+    assert_eq!(c.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the CPU");
+    assert!(m.flip_mean <= 0.01, "{name}: FLIP mean {} > 0.01", m.flip_mean);
+    assert!(rel_rmse < 0.05, "{name}: relative RMSE {rel_rmse}");
+    // Ray counts differ only where rounding changed a path.
+    let dr = (g.rays as f64 - c.rays as f64).abs() / c.rays as f64;
+    assert!(dr < 0.01, "{name}: ray counts gpu {} cpu {}", g.rays, c.rays);
+}
+
+#[test]
+fn spheres_of_every_material() {
+    agree("materials", materials_scene(settings(96, 72, 4)), AccelKind::Kd);
+}
+
+#[test]
+fn brute_force_matches_too() {
+    agree("materials_brute", materials_scene(settings(64, 48, 2)), AccelKind::None);
+}
+
+#[test]
+fn smooth_mesh_with_soft_shadows() {
+    let mut st = settings(96, 72, 4);
+    st.light_samples = 2;
+    let mut s = base_scene(st);
+    room(&mut s);
+    let m = add_material(&mut s, "mesh", Material::Diffuse { albedo: Vec3::new(0.8, 0.6, 0.3) });
+    let g = add_material(
+        &mut s,
+        "glossy",
+        Material::Glossy {
+            albedo: Vec3::new(0.2, 0.3, 0.6),
+            specular: Vec3::splat(0.6),
+            exponent: 20.0,
+        },
+    );
+    // ~600 smooth triangles.
+    add_mesh_sphere(&mut s, Vec3::new(-0.6, 0.7, 0.0), 0.7, 14, 24, m);
+    add_mesh_sphere(&mut s, Vec3::new(0.9, 0.5, 0.4), 0.5, 8, 12, g);
+    agree("mesh", s, AccelKind::Kd);
+}
+
+#[test]
+fn glass_with_total_internal_reflection() {
+    let mut st = settings(80, 60, 4);
+    st.max_depth = 10;
+    let mut s = base_scene(st);
+    room(&mut s);
+    let glass = add_material(
+        &mut s,
+        "glass",
+        Material::Glass {
+            ior: 1.6,
+            tint: Vec3::new(0.9, 0.95, 1.0),
+        },
+    );
+    s.spheres.push(Sphere {
+        center: Vec3::new(0.0, 0.8, 0.5),
+        radius: 0.8,
+        material: glass,
+    });
+    // A closed 45° glass prism (outward normals): rays inside meet the
+    // hypotenuse and bottom beyond the critical angle (38.7° at ior 1.6) and
+    // are totally internally reflected.
+    add_prism(&mut s, glass);
+    s.camera = Camera {
+        eye: Vec3::new(0.3, 1.4, 3.5),
+        look_at: Vec3::new(-0.2, 0.5, 0.0),
+        up: Vec3::Y,
+        vfov_deg: 50.0,
+    };
+    agree("glass", s.clone(), AccelKind::Kd);
+    // Shadows through glass, same scene.
+    s.settings.shadows_through_glass = true;
+    s.lights.push(Light::Point {
+        position: Vec3::new(0.5, 2.5, 2.0),
+        intensity: Vec3::splat(4.0),
+    });
+    agree("glass_shadows", s, AccelKind::Kd);
+}
+
+/// Right prism: cross-section A(-1.9, 0.02), B(-0.7, 0.02), C(-1.9, 1.22) in
+/// x-y (lifted off the floor: coplanar faces would make the hit a tie),
+/// extruded over z ∈ [-0.3, 0.9]; every face wound to point outward.
+fn add_prism(s: &mut Scene, material: u32) {
+    use kdray::scene::Triangle;
+    let (z0, z1) = (-0.3, 0.9);
+    let a = |z: f32| Vec3::new(-1.9, 0.02, z);
+    let b = |z: f32| Vec3::new(-0.7, 0.02, z);
+    let c = |z: f32| Vec3::new(-1.9, 1.22, z);
+    let depth = Vec3::new(0.0, 0.0, z1 - z0);
+    add_quad(s, a(z0), Vec3::new(1.2, 0.0, 0.0), depth, material); // bottom, -y
+    add_quad(s, a(z0), depth, Vec3::new(0.0, 1.2, 0.0), material); // left, -x
+    add_quad(s, b(z0), c(z0) - b(z0), depth, material); // hypotenuse, +x+y
+    for v in [[a(z1), b(z1), c(z1)], [a(z0), c(z0), b(z0)]] {
+        s.triangles.push(Triangle {
+            v,
+            normals: None,
+            material,
+        });
+    }
+}
