@@ -146,3 +146,105 @@ pub fn render_gpu(ctx: &GpuContext, scene: Scene, accel: AccelKind) -> RenderOut
     let mut r = GpuRenderer::new(ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
     r.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"))
 }
+
+/// Reads the `v`/`f` lines of an OBJ file (faces fanned into triangles) and
+/// adds it with area-weighted vertex normals, translated by `offset`.
+pub fn add_obj(s: &mut Scene, path: &std::path::Path, offset: Vec3, material: u32) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut verts = Vec::new();
+    let mut faces = Vec::new();
+    for line in text.lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let c: Vec<f32> = it.take(3).map(|x| x.parse().unwrap()).collect();
+                verts.push(Vec3::new(c[0], c[1], c[2]) + offset);
+            }
+            Some("f") => {
+                let idx: Vec<usize> = it
+                    .map(|x| x.split('/').next().unwrap().parse::<usize>().unwrap() - 1)
+                    .collect();
+                for k in 1..idx.len() - 1 {
+                    faces.push([idx[0], idx[k], idx[k + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut normals = vec![Vec3::ZERO; verts.len()];
+    for f in &faces {
+        let n = (verts[f[1]] - verts[f[0]]).cross(verts[f[2]] - verts[f[0]]);
+        for &i in f {
+            normals[i] += n;
+        }
+    }
+    for f in faces {
+        s.triangles.push(Triangle {
+            v: f.map(|i| verts[i]),
+            normals: Some(f.map(|i| normals[i].normalize_or_zero())),
+            material,
+        });
+    }
+}
+
+/// A spatial-median k-d tree (longest axis, leaves of ≤ 8 primitives, depth
+/// ≤ 24): a stand-in with realistic shape for measuring the kernel while the
+/// SAH builder is a single leaf. Primitives go to every child their bounding
+/// box touches, so the tree is exact.
+pub fn median_tree(scene: &Scene) -> kdray::kdtree::KdTree {
+    use kdray::kdtree::{KdNode, KdTree};
+    use kdray::math::Aabb;
+    let prims = scene.build_prims();
+    let boxes: Vec<Aabb> = prims
+        .iter()
+        .map(|p| match *p {
+            kdray::kdtree::BuildPrim::Triangle(v) => Aabb::from_points(&v),
+            kdray::kdtree::BuildPrim::Sphere { center, radius } => {
+                Aabb::new(center - Vec3::splat(radius), center + Vec3::splat(radius))
+            }
+        })
+        .collect();
+    let bounds = boxes.iter().fold(Aabb::EMPTY, |b, x| b.union(x));
+    let mut tree = KdTree::single_leaf(&prims);
+    tree.nodes.clear();
+    tree.prim_indices.clear();
+    tree.max_depth = 0;
+    fn build(t: &mut KdTree, boxes: &[Aabb], ids: Vec<u32>, b: Aabb, depth: u32) {
+        t.max_depth = t.max_depth.max(depth);
+        let me = t.nodes.len();
+        if ids.len() > 8 && depth < 24 {
+            let axis = b.longest_axis();
+            let split = b.center()[axis];
+            let below: Vec<u32> = ids.iter().copied().filter(|&i| boxes[i as usize].min[axis] <= split).collect();
+            let above: Vec<u32> = ids.iter().copied().filter(|&i| boxes[i as usize].max[axis] >= split).collect();
+            if below.len() < ids.len() || above.len() < ids.len() {
+                t.nodes.push(KdNode::interior(axis as u32, split, 0));
+                let (mut bb, mut ba) = (b, b);
+                bb.max[axis] = split;
+                ba.min[axis] = split;
+                build(t, boxes, below, bb, depth + 1);
+                let above_index = t.nodes.len() as u32;
+                t.nodes[me] = KdNode::interior(axis as u32, split, above_index);
+                build(t, boxes, above, ba, depth + 1);
+                return;
+            }
+        }
+        t.nodes.push(KdNode::leaf(t.prim_indices.len() as u32, ids.len() as u32));
+        t.prim_indices.extend(ids);
+    }
+    build(&mut tree, &boxes, (0..prims.len() as u32).collect(), bounds, 0);
+    tree.bounds = bounds;
+    tree
+}
+
+/// The scene's own k-d tree when the builder produces a real one, else
+/// [`median_tree`] (the builder is still the single-leaf skeleton).
+pub fn prepare_with_tree(scene: Scene) -> PreparedScene {
+    let mut p = PreparedScene::new(scene, AccelKind::Kd);
+    let single_leaf = p.tree.as_ref().is_some_and(|t| t.nodes.len() == 1);
+    if single_leaf && p.scene.primitive_count() > 64 {
+        eprintln!("k-d builder returned one leaf: using the median-split stand-in tree");
+        p.tree = Some(median_tree(&p.scene));
+    }
+    p
+}

@@ -1,0 +1,111 @@
+//! The performance scene of the brief: the 75k-triangle bunny at 320×240,
+//! one area light, direct lighting, 16 spp. By default a reduced run (CI
+//! time on lavapipe); `KDRAY_GPU_BENCH=1` renders the full configuration
+//! and prints the figures (`cargo test --release --test gpu_perf -- --nocapture`).
+
+mod gpu_scenes;
+
+use gpu_scenes::*;
+use kdray::gpu::{BoundsChecks, GpuRenderer};
+use kdray::math::Vec3;
+use kdray::scene::{Camera, Light, Material};
+
+fn bunny_scene(width: u32, height: u32, spp: u32, light_samples: u32) -> kdray::scene::Scene {
+    let mut st = settings(width, height, spp);
+    st.light_samples = light_samples;
+    st.max_depth = 1;
+    st.background = Vec3::splat(0.04);
+    let mut s = base_scene(st);
+    s.camera = Camera {
+        eye: Vec3::new(0.3, 1.1, 3.0),
+        look_at: Vec3::new(0.0, 0.45, 0.0),
+        up: Vec3::Y,
+        vfov_deg: 38.0,
+    };
+    let ground = add_material(&mut s, "ground", Material::Diffuse { albedo: Vec3::splat(0.5) });
+    let bunny = add_material(
+        &mut s,
+        "bunny",
+        Material::Glossy {
+            albedo: Vec3::new(0.7, 0.62, 0.5),
+            specular: Vec3::splat(0.15),
+            exponent: 30.0,
+        },
+    );
+    add_quad(&mut s, Vec3::new(-5.0, 0.0, -5.0), Vec3::new(0.0, 0.0, 10.0), Vec3::new(10.0, 0.0, 0.0), ground);
+    // The shipped bunny (scenes/meshes, or KDRAY_BUNNY=path); without it a
+    // generated smooth sphere of about the same triangle count (75.6k).
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/bunny00.obj");
+    let mesh = std::env::var_os("KDRAY_BUNNY").map(std::path::PathBuf::from).or(shipped.exists().then_some(shipped));
+    match mesh {
+        Some(path) => add_obj(&mut s, &path, Vec3::new(0.0, 0.4934, -0.2), bunny),
+        None => {
+            eprintln!("bunny00.obj not found: using a generated 75k-triangle sphere");
+            add_mesh_sphere(&mut s, Vec3::new(0.0, 0.45, -0.2), 0.45, 137, 276, bunny);
+        }
+    }
+    s.lights.push(Light::Area {
+        corner: Vec3::new(-0.6, 2.6, -0.2),
+        edge_u: Vec3::new(1.2, 0.0, 0.0),
+        edge_v: Vec3::new(0.0, 0.0, 1.2),
+        radiance: Vec3::splat(5.0),
+    });
+    s
+}
+
+#[test]
+fn bunny_direct_lighting() {
+    let bench = std::env::var_os("KDRAY_GPU_BENCH").is_some();
+    let ctx = context();
+    let (w, h, spp) = if bench { (320, 240, 16) } else { (64, 48, 1) };
+    let scene = bunny_scene(w, h, spp, 1);
+    let settings = scene.settings.clone();
+    let prepared = prepare_with_tree(scene);
+    let tree = prepared.tree.as_ref().unwrap();
+    eprintln!(
+        "{} triangles, tree: {} nodes, max depth {}, {} prim refs",
+        prepared.scene.triangles.len(),
+        tree.nodes.len(),
+        tree.max_depth,
+        tree.prim_indices.len()
+    );
+    let modes: &[BoundsChecks] = if bench {
+        &[BoundsChecks::Checked, BoundsChecks::Unchecked]
+    } else {
+        &[BoundsChecks::Checked]
+    };
+    for &checks in modes {
+        let t = std::time::Instant::now();
+        let mut r = GpuRenderer::with_checks(&ctx, &prepared, checks).unwrap_or_else(|e| panic!("{e:#}"));
+        let setup_ms = t.elapsed().as_secs_f64() * 1e3;
+        let mut best = f64::MAX;
+        let runs = if bench { 5 } else { 1 };
+        let mut out = None;
+        for _ in 0..runs {
+            let o = r.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+            best = best.min(o.render_ms);
+            out = Some(o);
+        }
+        let out = out.unwrap();
+        assert_eq!(out.image.non_finite_count(), 0);
+        assert!(out.image.mean().x > 0.01, "bunny scene is lit");
+        eprintln!(
+            "{checks:?}: {w}×{h} {spp} spp: best of {runs} {best:.1} ms ({:.2} Mrays/s, {} rays), setup {setup_ms:.0} ms",
+            out.rays as f64 / best / 1e3,
+            out.rays
+        );
+        if bench && checks == BoundsChecks::Checked {
+            let c = kdray::cpu::render(&prepared, &settings, None);
+            let (m, _) = kdray::metrics::compare(&out.image, &c.image).unwrap();
+            eprintln!(
+                "CPU reference: {:.1} ms ({:.2} Mrays/s); GPU vs CPU FLIP mean {:.5}",
+                c.render_ms,
+                c.rays as f64 / c.render_ms / 1e3,
+                m.flip_mean
+            );
+        }
+        if let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") {
+            out.image.save(&std::path::Path::new(&dir).join("bunny_gpu.png")).unwrap();
+        }
+    }
+}
