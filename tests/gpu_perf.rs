@@ -69,43 +69,60 @@ fn bunny_direct_lighting() {
         tree.max_depth,
         tree.prim_indices.len()
     );
-    let modes: &[BoundsChecks] = if bench {
+    // KDRAY_GPU_BENCH_QUICK=1: only the default mode, no CPU comparison.
+    let quick = std::env::var_os("KDRAY_GPU_BENCH_QUICK").is_some();
+    let modes: &[BoundsChecks] = if quick {
+        &[kdray::gpu::renderer::DEFAULT_BOUNDS_CHECKS]
+    } else if bench {
         &[BoundsChecks::Checked, BoundsChecks::Unchecked]
     } else {
         &[BoundsChecks::Checked]
     };
-    for &checks in modes {
-        let t = std::time::Instant::now();
-        let mut r = GpuRenderer::with_checks(&ctx, &prepared, checks).unwrap_or_else(|e| panic!("{e:#}"));
-        let setup_ms = t.elapsed().as_secs_f64() * 1e3;
-        let mut best = f64::MAX;
-        let runs = if bench { 5 } else { 1 };
-        let mut out = None;
-        for _ in 0..runs {
+    // Renderers for every mode first, then the runs interleaved (A B A B
+    // ...) so that load from other processes hits every mode alike.
+    let mut renderers: Vec<(BoundsChecks, GpuRenderer, f64)> = modes
+        .iter()
+        .map(|&checks| {
+            let t = std::time::Instant::now();
+            let r = GpuRenderer::with_checks(&ctx, &prepared, checks).unwrap_or_else(|e| panic!("{e:#}"));
+            (checks, r, t.elapsed().as_secs_f64() * 1e3)
+        })
+        .collect();
+    let runs = if bench { 5 } else { 1 };
+    let mut best = vec![f64::MAX; renderers.len()];
+    let mut outs = Vec::new();
+    for run in 0..runs {
+        for (k, (_, r, _)) in renderers.iter_mut().enumerate() {
             let o = r.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
-            best = best.min(o.render_ms);
-            out = Some(o);
+            best[k] = best[k].min(o.render_ms);
+            if run == runs - 1 {
+                outs.push(o);
+            }
         }
-        let out = out.unwrap();
+    }
+    for (k, ((checks, _, setup_ms), out)) in renderers.iter().zip(&outs).enumerate() {
         assert_eq!(out.image.non_finite_count(), 0);
         assert!(out.image.mean().x > 0.01, "bunny scene is lit");
         eprintln!(
-            "{checks:?}: {w}×{h} {spp} spp: best of {runs} {best:.1} ms ({:.2} Mrays/s, {} rays), setup {setup_ms:.0} ms",
-            out.rays as f64 / best / 1e3,
+            "{checks:?}: {w}×{h} {spp} spp: best of {runs} {:.1} ms ({:.2} Mrays/s, {} rays), setup {setup_ms:.0} ms",
+            best[k],
+            out.rays as f64 / best[k] / 1e3,
             out.rays
         );
-        if bench && checks == BoundsChecks::Checked {
-            let c = kdray::cpu::render(&prepared, &settings, None);
-            let (m, _) = kdray::metrics::compare(&out.image, &c.image).unwrap();
-            eprintln!(
-                "CPU reference: {:.1} ms ({:.2} Mrays/s); GPU vs CPU FLIP mean {:.5}",
-                c.render_ms,
-                c.rays as f64 / c.render_ms / 1e3,
-                m.flip_mean
-            );
-        }
-        if let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") {
-            out.image.save(&std::path::Path::new(&dir).join("bunny_gpu.png")).unwrap();
-        }
+    }
+    assert!(outs.windows(2).all(|p| p[0].image == p[1].image), "modes disagree");
+    let out = &outs[0];
+    if bench && !quick {
+        let c = kdray::cpu::render(&prepared, &settings, None);
+        let (m, _) = kdray::metrics::compare(&out.image, &c.image).unwrap();
+        eprintln!(
+            "CPU reference: {:.1} ms ({:.2} Mrays/s); GPU vs CPU FLIP mean {:.5}",
+            c.render_ms,
+            c.rays as f64 / c.render_ms / 1e3,
+            m.flip_mean
+        );
+    }
+    if let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") {
+        out.image.save(&std::path::Path::new(&dir).join("bunny_gpu.png")).unwrap();
     }
 }

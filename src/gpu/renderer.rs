@@ -45,7 +45,7 @@ pub enum BoundsChecks {
 
 /// The checks mode used by [`GpuRenderer::new`]. See the measurement notes
 /// on [`BoundsChecks`] and in the report of `tests/gpu_bounds_checks.rs`.
-pub const DEFAULT_BOUNDS_CHECKS: BoundsChecks = BoundsChecks::Checked;
+pub const DEFAULT_BOUNDS_CHECKS: BoundsChecks = BoundsChecks::Unchecked;
 
 /// A scene uploaded to the GPU with its pipeline, ready to render.
 pub struct GpuRenderer {
