@@ -78,3 +78,54 @@ fn point_lit_floor_matches_the_analytic_radiance() {
     // One camera ray and one shadow ray per pixel.
     assert_eq!(out.rays, 2 * 48 * 48);
 }
+
+/// However the render is split into submissions (many small passes and
+/// tiles of rows, or one pass), the image and ray count are identical, and
+/// progress is reported after every submission up to the total.
+#[test]
+fn submission_split_does_not_change_the_image() {
+    use kdray::gpu::GpuRenderer;
+    use kdray::render::PreparedScene;
+    use std::sync::Mutex;
+    let ctx = context();
+    let st = settings(40, 30, 3);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    let one = r.render(&st, &|_, _| {}).unwrap();
+    // Estimated 3 rays per sample (two lights): 1000 rays makes tiles of 8
+    // rows, 4 tiles per sample, one sample per pass.
+    r.rays_per_submission = 1000;
+    let calls = Mutex::new(Vec::new());
+    let split = r
+        .render(&st, &|done, total| calls.lock().unwrap().push((done, total)))
+        .unwrap();
+    let calls = calls.into_inner().unwrap();
+    assert!(calls.len() >= 12, "{} submissions", calls.len());
+    let total = 40 * 30 * 3;
+    assert!(calls.iter().all(|&(_, t)| t == total));
+    assert!(calls.windows(2).all(|c| c[0].0 < c[1].0), "progress must increase");
+    assert_eq!(calls.last().unwrap().0, total);
+    assert!(one.image == split.image, "split render differs");
+    assert_eq!(one.rays, split.rays);
+}
+
+/// Buffers beyond the adapter's binding limit are refused with the estimate,
+/// before anything is allocated.
+#[test]
+fn oversized_frames_are_an_error_not_a_black_image() {
+    use kdray::gpu::GpuRenderer;
+    use kdray::render::PreparedScene;
+    let ctx = context();
+    let st = settings(16, 16, 1);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    let mut huge = st.clone();
+    huge.width = 30_000;
+    huge.height = 30_000;
+    let err = r.render(&huge, &|_, _| {}).err().expect("must fail");
+    let msg = format!("{err:#}");
+    assert!(msg.contains("accumulation buffer") && msg.contains("MiB"), "{msg}");
+    // The renderer still works afterwards.
+    let ok = r.render(&st, &|_, _| {}).unwrap();
+    assert_eq!(ok.image.non_finite_count(), 0);
+}

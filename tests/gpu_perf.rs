@@ -90,10 +90,13 @@ fn bunny_direct_lighting() {
         .collect();
     let runs = if bench { 5 } else { 1 };
     let mut best = vec![f64::MAX; renderers.len()];
+    let mut best_cpu = vec![f64::MAX; renderers.len()];
     let mut outs = Vec::new();
     for run in 0..runs {
         for (k, (_, r, _)) in renderers.iter_mut().enumerate() {
+            let c0 = process_cpu_ms();
             let o = r.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+            best_cpu[k] = best_cpu[k].min(process_cpu_ms() - c0);
             best[k] = best[k].min(o.render_ms);
             if run == runs - 1 {
                 outs.push(o);
@@ -104,10 +107,12 @@ fn bunny_direct_lighting() {
         assert_eq!(out.image.non_finite_count(), 0);
         assert!(out.image.mean().x > 0.01, "bunny scene is lit");
         eprintln!(
-            "{checks:?}: {w}×{h} {spp} spp: best of {runs} {:.1} ms ({:.2} Mrays/s, {} rays), setup {setup_ms:.0} ms",
+            "{checks:?}: {w}×{h} {spp} spp: best of {runs} {:.1} ms ({:.2} Mrays/s, {} rays), \
+             process CPU time {:.0} ms, setup {setup_ms:.0} ms",
             best[k],
             out.rays as f64 / best[k] / 1e3,
-            out.rays
+            out.rays,
+            best_cpu[k]
         );
     }
     assert!(outs.windows(2).all(|p| p[0].image == p[1].image), "modes disagree");
@@ -125,4 +130,20 @@ fn bunny_direct_lighting() {
     if let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") {
         out.image.save(&std::path::Path::new(&dir).join("bunny_gpu.png")).unwrap();
     }
+}
+
+/// User + system CPU time of this process so far (Linux `/proc/self/stat`,
+/// 10 ms ticks; 0 elsewhere). Less sensitive than wall time to other load on
+/// the machine, since lavapipe's worker threads are part of the process.
+fn process_cpu_ms() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the parenthesised command name; utime and stime are the
+    // 14th and 15th fields overall.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0)
+        + f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    ticks * 10.0
 }

@@ -67,6 +67,10 @@ pub struct GpuRenderer {
     shadow_rays_per_hit: u64,
     max_binding: u64,
     adapter: String,
+    /// Target estimated rays per submission (default
+    /// [`RAYS_PER_SUBMISSION`]); smaller values give more frequent progress
+    /// callbacks (an interactive viewer), never a different image.
+    pub rays_per_submission: u64,
 }
 
 /// The context's asynchronous error sink, borrowed through a closure so the
@@ -188,6 +192,7 @@ impl GpuRenderer {
             shadow_rays_per_hit,
             max_binding,
             adapter: ctx.adapter_name(),
+            rays_per_submission: RAYS_PER_SUBMISSION,
         })
     }
 
@@ -251,7 +256,7 @@ impl GpuRenderer {
 
         let frame = self.camera.frame(w, h);
         let base = base_uniforms(&frame, settings, &self.arrays_meta, &self.tree);
-        let plan = plan_passes(w, h, settings.spp, 1 + self.shadow_rays_per_hit);
+        let plan = plan_passes(w, h, settings.spp, 1 + self.shadow_rays_per_hit, self.rays_per_submission);
         let total = pixels * settings.spp as u64;
         let mut done = 0u64;
         for pass in &plan {
@@ -367,15 +372,16 @@ pub struct Pass {
     pub rows: u32,
 }
 
-/// Splits a render into submissions of about [`RAYS_PER_SUBMISSION`]
-/// estimated rays (`rays_per_sample` per camera sample): several samples per
+/// Splits a render into submissions of about `target` estimated rays
+/// (`rays_per_sample` per camera sample): several samples per
 /// pass for small images, tiles of whole rows (multiples of the workgroup
 /// height) when one sample of the full frame is already too much.
-pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64) -> Vec<Pass> {
+pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64, target: u64) -> Vec<Pass> {
+    let target = target.max(1);
     let per_sample_frame = w as u64 * h as u64 * rays_per_sample.max(1);
     let mut out = Vec::new();
-    if per_sample_frame <= RAYS_PER_SUBMISSION {
-        let k = (RAYS_PER_SUBMISSION / per_sample_frame).clamp(1, spp as u64) as u32;
+    if per_sample_frame <= target {
+        let k = (target / per_sample_frame).clamp(1, spp as u64) as u32;
         let mut s = 0;
         while s < spp {
             let n = k.min(spp - s);
@@ -389,7 +395,7 @@ pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64) -> Vec<Pass> 
         }
     } else {
         let per_row = w as u64 * rays_per_sample.max(1);
-        let rows = ((RAYS_PER_SUBMISSION / per_row) as u32 / WORKGROUP_Y * WORKGROUP_Y).max(WORKGROUP_Y);
+        let rows = ((target / per_row).min(h as u64) as u32 / WORKGROUP_Y * WORKGROUP_Y).max(WORKGROUP_Y);
         for s in 0..spp {
             let mut y = 0;
             while y < h {
@@ -411,7 +417,7 @@ pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64) -> Vec<Pass> 
 mod tests {
     use super::*;
 
-    fn covered(plan: &[Pass], w: u32, h: u32, spp: u32) -> bool {
+    fn covered(plan: &[Pass], w: u32, h: u32, spp: u32, r: u64, target: u64) -> bool {
         let mut count = vec![0u32; (h * spp) as usize];
         for p in plan {
             for s in p.sample_offset..p.sample_offset + p.samples {
@@ -419,17 +425,25 @@ mod tests {
                     count[(s * h + y) as usize] += 1;
                 }
             }
-            let rays = p.samples as u64 * p.rows as u64 * w as u64;
-            assert!(rays <= RAYS_PER_SUBMISSION.max(w as u64 * WORKGROUP_Y as u64));
+            // Within the target, unless one block of workgroup rows alone exceeds it.
+            let rays = p.samples as u64 * p.rows as u64 * w as u64 * r;
+            assert!(rays <= target.max(w as u64 * WORKGROUP_Y as u64 * r), "{p:?}");
         }
         count.iter().all(|&c| c == 1)
     }
 
     #[test]
     fn plans_cover_every_row_and_sample_once() {
-        for (w, h, spp, r) in [(64, 48, 4, 2), (320, 240, 16, 2), (1920, 1080, 3, 5), (7, 3, 100, 1)] {
-            let plan = plan_passes(w, h, spp, r);
-            assert!(covered(&plan, w, h, spp), "{w}x{h} {spp} spp: {plan:?}");
+        for (w, h, spp, r, target) in [
+            (64, 48, 4, 2, RAYS_PER_SUBMISSION),
+            (320, 240, 16, 2, RAYS_PER_SUBMISSION),
+            (1920, 1080, 3, 5, RAYS_PER_SUBMISSION),
+            (7, 3, 100, 1, RAYS_PER_SUBMISSION),
+            (64, 48, 5, 3, 5000),
+            (64, 48, 5, 3, 1),
+        ] {
+            let plan = plan_passes(w, h, spp, r, target);
+            assert!(covered(&plan, w, h, spp, r, target), "{w}x{h} {spp} spp: {plan:?}");
         }
     }
 }
