@@ -112,7 +112,9 @@ struct Uniforms {
 @group(0) @binding(5) var<storage, read> spheres: array<GpuSphere>;
 @group(0) @binding(6) var<storage, read> materials: array<GpuMaterial>;
 @group(0) @binding(7) var<storage, read> lights: array<GpuLight>;
-/// rgb: sum of sample radiance; w: rays traced for this pixel.
+/// rgb: sum of sample radiance; w: rays traced for this pixel. One extra
+/// element after the last pixel holds the status: x != 0 when some
+/// invocation exceeded LOOP_BUDGET.
 @group(0) @binding(8) var<storage, read_write> accum: array<vec4<f32>>;
 
 const PI: f32 = 3.14159265358979323846;
@@ -164,3 +166,6 @@ const NO_NORMALS: u32 = 0xffffffffu;
 override AREA_SHADOW_SHORTEN: f32 = 1e-4;
 /// With shadows_through_glass, the most glass surfaces a shadow ray crosses.
 override MAX_GLASS_LAYERS: u32 = 16u;
+/// Per-invocation traversal-iteration budget (u32 max = unlimited); set
+/// for llvmpipe by the renderer (`LavapipeLimits`).
+override LOOP_BUDGET: u32 = 0xffffffffu;

@@ -16,6 +16,12 @@ struct StackEntry {
 
 const NO_HIT: u32 = 0xffffffffu;
 
+/// Traversal loop iterations of this invocation (node steps and primitive
+/// tests), checked against LOOP_BUDGET by the entry point (see
+/// `LavapipeLimits` in src/gpu/renderer.rs: llvmpipe silently ends loops
+/// past a shared iteration limit).
+var<private> loop_iterations: u32 = 0u;
+
 /// Closest hit: `prim == NO_HIT` when nothing is hit in (0, t_max).
 struct Hit {
     t: f32,
@@ -75,6 +81,7 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
     var sp = 0u;
     var node = 0u;
     loop {
+        loop_iterations += 1u;
         if (best.t < t_min) {
             break;
         }
@@ -104,6 +111,7 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
         }
         let first_prim = n.data;
         let count = n.flags >> 2u;
+        loop_iterations += count;
         for (var i = 0u; i < count; i += 1u) {
             let prim = prim_indices[first_prim + i];
             let h = intersect_prim(prim, wr, o, d, best.t);
@@ -127,6 +135,13 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
 }
 
 /// True if any primitive is hit in (0, t_max); stops at the first.
+///
+/// Written without `return` inside loops (flags and `break` instead): Mesa
+/// 22.3's llvmpipe miscompiles an early return from a loop in a function
+/// that is inlined into a caller's loop (the lane stays masked off for the
+/// rest of the caller's loop: a light was silently skipped after an occluded
+/// shadow ray). `tests/gpu_vs_cpu.rs::shipped_default_and_transforms_scenes`
+/// caught it.
 fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
     if (U.num_triangles + U.num_spheres == 0u) {
         return false;
@@ -142,9 +157,11 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
     var stack: array<StackEntry, KD_STACK_SIZE>;
     var sp = 0u;
     var node = 0u;
+    var found = false;
     loop {
+        loop_iterations += 1u;
         if (t_max < t_min) {
-            return false;
+            break;
         }
         let n = nodes[node];
         let axis = n.flags & 3u;
@@ -172,14 +189,16 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
         }
         let first_prim = n.data;
         let count = n.flags >> 2u;
+        loop_iterations += count;
         for (var i = 0u; i < count; i += 1u) {
             let h = intersect_prim(prim_indices[first_prim + i], wr, o, d, t_max);
             if (h.t > 0.0) {
-                return true;
+                found = true;
+                break;
             }
         }
-        if (sp == 0u) {
-            return false;
+        if (found || sp == 0u) {
+            break;
         }
         sp -= 1u;
         let e = stack[sp];
@@ -187,5 +206,5 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
         t_min = e.t_min;
         t_cell_max = e.t_max;
     }
-    return false;
+    return found;
 }

@@ -56,9 +56,10 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             let f = select(m.color, schlick(m.color, cos_i), m.kind == MAT_METAL);
             let r = reflect_dir(d, n);
             // A shading normal can send the ray below the surface: the path
-            // ends there (docs/transport.md).
+            // ends there, adding nothing (docs/transport.md). `break`, not
+            // `return`: see `trace_any` on llvmpipe and returns in loops.
             if (dot(r, s.n_g) <= 0.0) {
-                return vec4<f32>(vec3<f32>(0.0), f32(rays));
+                break;
             }
             throughput *= f;
             d = r;
@@ -70,6 +71,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
         let eta = select(m.param, 1.0 / m.param, s.front);
         let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
         var reflect_it = true;
+        var terminated = false;
         // Total internal reflection (sin2_t >= 1) draws no number.
         if (sin2_t < 1.0) {
             let cos_t = sqrt(1.0 - sin2_t);
@@ -78,17 +80,22 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
                 reflect_it = false;
                 let t = eta * d + (eta * cos_i - cos_t) * n;
                 if (dot(t, s.n_g) >= 0.0) {
-                    return vec4<f32>(vec3<f32>(0.0), f32(rays));
+                    terminated = true;
                 }
-                throughput *= m.color;
-                d = normalize(t);
-                o = offset_ray(s.p, -s.n_g);
+                if (!terminated) {
+                    throughput *= m.color;
+                    d = normalize(t);
+                    o = offset_ray(s.p, -s.n_g);
+                }
             }
+        }
+        if (terminated) {
+            break;
         }
         if (reflect_it) {
             let r = reflect_dir(d, n);
             if (dot(r, s.n_g) <= 0.0) {
-                return vec4<f32>(vec3<f32>(0.0), f32(rays));
+                break;
             }
             d = r;
             o = offset_ray(s.p, s.n_g);
@@ -111,4 +118,8 @@ fn render(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let idx = y * U.width + x;
     accum[idx] = accum[idx] + sum;
+    if (loop_iterations > LOOP_BUDGET) {
+        // Every writer stores the same value: no race on the outcome.
+        accum[U.width * U.height] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+    }
 }

@@ -97,22 +97,25 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
     var o = o_in;
     var remaining = t_max_in;
     var tr = vec3<f32>(1.0);
+    // No `return` inside the loop (see `trace_any`): `blocked` and `break`.
+    var blocked = true;
     for (var layer = 0u; layer < MAX_GLASS_LAYERS; layer += 1u) {
         let hit = trace_closest(o, d, remaining);
         if (hit.prim == NO_HIT) {
-            return tr;
+            blocked = false;
+            break;
         }
         let s = surface_at(o, d, hit);
         let m = materials[s.material];
         if (m.kind != MAT_GLASS) {
-            return vec3<f32>(0.0);
+            break;
         }
         tr *= m.color;
         remaining -= hit.t;
         // Continue on the far side; n_g faces the incoming ray.
         o = offset_ray(s.p, -s.n_g);
     }
-    return vec3<f32>(0.0);
+    return select(tr, vec3<f32>(0.0), blocked);
 }
 
 /// Direct lighting at a diffuse/glossy surface: the sum over lights of

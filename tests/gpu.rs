@@ -21,10 +21,14 @@ fn renders_every_material_without_nan() {
 /// Writes the test image when `KDRAY_TEST_OUT` names a directory (for eyes).
 #[test]
 fn dump_materials_image() {
-    let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") else { return };
+    let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") else {
+        return;
+    };
     let ctx = context();
     let out = render_gpu(&ctx, materials_scene(settings(320, 240, 16)), AccelKind::Kd);
-    out.image.save(&std::path::Path::new(&dir).join("gpu_materials.png")).unwrap();
+    out.image
+        .save(&std::path::Path::new(&dir).join("gpu_materials.png"))
+        .unwrap();
 }
 
 /// A diffuse floor under a point light, seen from straight above at one
@@ -47,8 +51,20 @@ fn point_lit_floor_matches_the_analytic_radiance() {
         vfov_deg: 60.0,
     };
     let albedo = 0.6;
-    let m = add_material(&mut s, "grey", Material::Diffuse { albedo: Vec3::splat(albedo) });
-    add_quad(&mut s, Vec3::new(-5.0, 0.0, 5.0), Vec3::new(10.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -10.0), m);
+    let m = add_material(
+        &mut s,
+        "grey",
+        Material::Diffuse {
+            albedo: Vec3::splat(albedo),
+        },
+    );
+    add_quad(
+        &mut s,
+        Vec3::new(-5.0, 0.0, 5.0),
+        Vec3::new(10.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -10.0),
+        m,
+    );
     let lp = Vec3::new(0.3, 1.0, -0.2);
     s.lights.push(Light::Point {
         position: lp,

@@ -17,13 +17,27 @@ fn checked_and_unchecked_modules_agree_and_are_timed() {
     let ctx = context();
     // Tiny by default (CI time); KDRAY_GPU_BENCH=1 gives the measurement size.
     let bench = std::env::var_os("KDRAY_GPU_BENCH").is_some();
-    let st = if bench { settings(160, 120, 4) } else { settings(40, 30, 1) };
+    let st = if bench {
+        settings(160, 120, 4)
+    } else {
+        settings(40, 30, 1)
+    };
     let runs = if bench { 3 } else { 1 };
     let mut s = materials_scene(st.clone());
-    let m = add_material(&mut s, "mesh", Material::Diffuse { albedo: Vec3::new(0.6, 0.5, 0.4) });
+    let m = add_material(
+        &mut s,
+        "mesh",
+        Material::Diffuse {
+            albedo: Vec3::new(0.6, 0.5, 0.4),
+        },
+    );
     let (rings, segments) = if bench { (24, 48) } else { (8, 12) };
     add_mesh_sphere(&mut s, Vec3::new(0.0, 1.6, -0.5), 0.6, rings, segments, m);
-    let accel = if std::env::var_os("KDRAY_BRUTE").is_some() { AccelKind::None } else { AccelKind::Kd };
+    let accel = if std::env::var_os("KDRAY_BRUTE").is_some() {
+        AccelKind::None
+    } else {
+        AccelKind::Kd
+    };
     let prepared = PreparedScene::new(s, accel);
     let mut images = Vec::new();
     for checks in [BoundsChecks::Checked, BoundsChecks::Unchecked] {

@@ -46,7 +46,13 @@ fn maximum_depth_tree_renders_like_brute_force() {
         up: Vec3::Y,
         vfov_deg: 60.0,
     };
-    let diffuse = add_material(&mut s, "d", Material::Diffuse { albedo: Vec3::splat(0.7) });
+    let diffuse = add_material(
+        &mut s,
+        "d",
+        Material::Diffuse {
+            albedo: Vec3::splat(0.7),
+        },
+    );
     let mirror = add_material(
         &mut s,
         "m",
@@ -68,7 +74,9 @@ fn maximum_depth_tree_renders_like_brute_force() {
         intensity: Vec3::splat(8.0),
     });
     let prims = s.primitive_count() as u32;
-    let bounds = s.bounds().union(&Aabb::new(Vec3::new(-3.0, -1.0, -2.0), Vec3::new(2.0, 2.0, 2.0)));
+    let bounds = s
+        .bounds()
+        .union(&Aabb::new(Vec3::new(-3.0, -1.0, -2.0), Vec3::new(2.0, 2.0, 2.0)));
     let tree = chain_tree(MAX_DEPTH, prims, bounds);
 
     let brute = render_gpu(&ctx, s.clone(), AccelKind::None);
@@ -79,9 +87,15 @@ fn maximum_depth_tree_renders_like_brute_force() {
     };
     let t = std::time::Instant::now();
     let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
-    eprintln!("pipeline for depth {MAX_DEPTH}: {:.0} ms", t.elapsed().as_secs_f64() * 1e3);
+    eprintln!(
+        "pipeline for depth {MAX_DEPTH}: {:.0} ms",
+        t.elapsed().as_secs_f64() * 1e3
+    );
     let deep = r.render(&st, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
-    eprintln!("deep render {:.0} ms, brute force {:.0} ms", deep.render_ms, brute.render_ms);
+    eprintln!(
+        "deep render {:.0} ms, brute force {:.0} ms",
+        deep.render_ms, brute.render_ms
+    );
     assert_eq!(deep.image.non_finite_count(), 0);
     assert!(brute.image.mean().x > 0.01, "scene is lit");
     let differing = brute
@@ -91,7 +105,10 @@ fn maximum_depth_tree_renders_like_brute_force() {
         .zip(&deep.image.pixels)
         .filter(|(a, b)| a != b)
         .count();
-    assert_eq!(differing, 0, "deep tree image differs from brute force in {differing} pixels");
+    assert_eq!(
+        differing, 0,
+        "deep tree image differs from brute force in {differing} pixels"
+    );
     assert_eq!(deep.rays, brute.rays);
 }
 

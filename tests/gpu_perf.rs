@@ -22,7 +22,13 @@ fn bunny_scene(width: u32, height: u32, spp: u32, light_samples: u32) -> kdray::
         up: Vec3::Y,
         vfov_deg: 38.0,
     };
-    let ground = add_material(&mut s, "ground", Material::Diffuse { albedo: Vec3::splat(0.5) });
+    let ground = add_material(
+        &mut s,
+        "ground",
+        Material::Diffuse {
+            albedo: Vec3::splat(0.5),
+        },
+    );
     let bunny = add_material(
         &mut s,
         "bunny",
@@ -32,11 +38,19 @@ fn bunny_scene(width: u32, height: u32, spp: u32, light_samples: u32) -> kdray::
             exponent: 30.0,
         },
     );
-    add_quad(&mut s, Vec3::new(-5.0, 0.0, -5.0), Vec3::new(0.0, 0.0, 10.0), Vec3::new(10.0, 0.0, 0.0), ground);
+    add_quad(
+        &mut s,
+        Vec3::new(-5.0, 0.0, -5.0),
+        Vec3::new(0.0, 0.0, 10.0),
+        Vec3::new(10.0, 0.0, 0.0),
+        ground,
+    );
     // The shipped bunny (scenes/meshes, or KDRAY_BUNNY=path); without it a
     // generated smooth sphere of about the same triangle count (75.6k).
     let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/bunny00.obj");
-    let mesh = std::env::var_os("KDRAY_BUNNY").map(std::path::PathBuf::from).or(shipped.exists().then_some(shipped));
+    let mesh = std::env::var_os("KDRAY_BUNNY")
+        .map(std::path::PathBuf::from)
+        .or(shipped.exists().then_some(shipped));
     match mesh {
         Some(path) => add_obj(&mut s, &path, Vec3::new(0.0, 0.4934, -0.2), bunny),
         None => {
@@ -128,7 +142,9 @@ fn bunny_direct_lighting() {
         );
     }
     if let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") {
-        out.image.save(&std::path::Path::new(&dir).join("bunny_gpu.png")).unwrap();
+        out.image
+            .save(&std::path::Path::new(&dir).join("bunny_gpu.png"))
+            .unwrap();
     }
 }
 
@@ -143,7 +159,7 @@ fn process_cpu_ms() -> f64 {
     // 14th and 15th fields overall.
     let rest = stat.rsplit(')').next().unwrap_or("");
     let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0)
-        + f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    let ticks: f64 =
+        f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0) + f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
     ticks * 10.0
 }

@@ -11,9 +11,12 @@ use kdray::scene::{Camera, Light, Material, Scene, Sphere};
 
 /// Renders `scene` on both backends and checks FLIP, RMSE and NaNs.
 fn agree(name: &str, scene: Scene, accel: AccelKind) {
+    agree_prepared(name, PreparedScene::new(scene, accel));
+}
+
+fn agree_prepared(name: &str, prepared: PreparedScene) {
     let ctx = context();
-    let settings = scene.settings.clone();
-    let prepared = PreparedScene::new(scene, accel);
+    let settings = prepared.scene.settings.clone();
     let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
     let g = gpu.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
     let c = kdray::cpu::render(&prepared, &settings, None);
@@ -65,7 +68,13 @@ fn smooth_mesh_with_soft_shadows() {
     st.light_samples = 2;
     let mut s = base_scene(st);
     room(&mut s);
-    let m = add_material(&mut s, "mesh", Material::Diffuse { albedo: Vec3::new(0.8, 0.6, 0.3) });
+    let m = add_material(
+        &mut s,
+        "mesh",
+        Material::Diffuse {
+            albedo: Vec3::new(0.8, 0.6, 0.3),
+        },
+    );
     let g = add_material(
         &mut s,
         "glossy",
@@ -140,4 +149,55 @@ fn add_prism(s: &mut Scene, material: u32) {
             material,
         });
     }
+}
+
+/// The shipped scene files, small and at few samples.
+fn shipped(name: &str, width: u32, height: u32, spp: u32) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name);
+    let mut s = kdray::scene::load_scene(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .scene;
+    s.settings.width = width;
+    s.settings.height = height;
+    s.settings.spp = spp;
+    s
+}
+
+#[test]
+fn shipped_default_and_transforms_scenes() {
+    // A real tree (median stand-in while the SAH builder is a single leaf):
+    // brute force over the 5.8k-triangle cow exceeds llvmpipe's loop limit.
+    agree_prepared("default", prepare_with_tree(shipped("default.toml", 80, 60, 2)));
+    agree_prepared("transforms", prepare_with_tree(shipped("transforms.toml", 80, 60, 2)));
+}
+
+/// Brute force over thousands of triangles: on llvmpipe the kernel would
+/// exceed the driver's loop limit and must fail, not return a wrong image;
+/// on other adapters it must agree with the CPU.
+#[test]
+fn brute_force_beyond_the_llvmpipe_loop_limit() {
+    let s = shipped("default.toml", 32, 24, 1);
+    let ctx = context();
+    if ctx.info.name.contains("llvmpipe") {
+        let prepared = PreparedScene::new(s, AccelKind::None);
+        let mut r = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap();
+        let err = r
+            .render(&prepared.scene.settings, &|_, _| {})
+            .err()
+            .expect("must fail on llvmpipe");
+        assert!(format!("{err:#}").contains("loop"), "{err:#}");
+    } else {
+        agree("default_brute", s, AccelKind::None);
+    }
+}
+
+#[test]
+fn shipped_bunny_scene() {
+    // 75k triangles: needs a real tree on both sides (median stand-in while
+    // the SAH builder is the single-leaf skeleton).
+    let s = shipped("bunny.toml", 64, 48, 1);
+    let p = prepare_with_tree(s);
+    agree_prepared("bunny", p);
 }

@@ -86,7 +86,10 @@ impl GpuContext {
             let want = want.to_lowercase();
             adapters.retain(|a| a.get_info().name.to_lowercase().contains(&want));
             if adapters.is_empty() {
-                bail!("{ADAPTER_ENV}={want}: no such adapter (available: {:?})", list_adapters());
+                bail!(
+                    "{ADAPTER_ENV}={want}: no such adapter (available: {:?})",
+                    list_adapters()
+                );
             }
         }
         adapters.sort_by_key(|a| rank(a.get_info().device_type));

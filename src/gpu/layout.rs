@@ -167,9 +167,12 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
             specular,
             exponent,
         } => (albedo, MAT_GLOSSY, specular, exponent),
-        Material::Metal { reflectance, fresnel } => {
-            (reflectance, if fresnel { MAT_METAL } else { MAT_MIRROR }, Vec3::ZERO, 0.0)
-        }
+        Material::Metal { reflectance, fresnel } => (
+            reflectance,
+            if fresnel { MAT_METAL } else { MAT_MIRROR },
+            Vec3::ZERO,
+            0.0,
+        ),
         Material::Glass { ior, tint } => (tint, MAT_GLASS, Vec3::ZERO, ior),
     };
     GpuMaterial {
@@ -315,13 +318,19 @@ pub fn check_tree(tree: &KdTree, prim_count: usize) -> Result<(), String> {
             return Err("k-d tree has a cycle".into());
         }
         if depth > tree.max_depth {
-            return Err(format!("k-d node {i} at depth {depth} exceeds max_depth {}", tree.max_depth));
+            return Err(format!(
+                "k-d node {i} at depth {depth} exceeds max_depth {}",
+                tree.max_depth
+            ));
         }
         let node = tree.nodes[i];
         if node.is_leaf() {
             let end = node.prim_offset() as usize + node.prim_count() as usize;
             if end > tree.prim_indices.len() {
-                return Err(format!("k-d leaf {i}: range ends at {end} > {}", tree.prim_indices.len()));
+                return Err(format!(
+                    "k-d leaf {i}: range ends at {end} > {}",
+                    tree.prim_indices.len()
+                ));
             }
         } else {
             let above = node.above_child() as usize;

@@ -24,6 +24,52 @@ use wgpu::util::DeviceExt;
 /// Target work per submission (estimated rays).
 pub const RAYS_PER_SUBMISSION: u64 = 2_000_000;
 
+/// Most dispatches (uniform blocks) in one submission.
+pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
+
+/// Work limits that keep llvmpipe (lavapipe) correct.
+///
+/// llvmpipe's shader compiler (gallivm) ends *every* loop of a shader once
+/// one shared counter of loop iterations reaches
+/// `LP_MAX_TGSI_LOOP_ITERATIONS = 65535` (Mesa `lp_bld_limits.h`; the counter
+/// is per SIMD group of invocations, counting an iteration whenever any lane
+/// runs one). Past it the kernel silently skips lights and truncates
+/// traversals: found by `tests/gpu_vs_cpu.rs` on the brute-force cow scene,
+/// where images at 2 spp per invocation were visibly wrong. So on llvmpipe
+/// an invocation traces one camera sample per dispatch, and the shader counts
+/// its own traversal iterations against `LOOP_BUDGET` (65535 / SIMD lanes, a
+/// bound on what the shared counter can reach) and flags the render, which
+/// then fails instead of returning a wrong image. Other adapters have no
+/// such limit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LavapipeLimits {
+    pub samples_per_invocation: u32,
+    pub loop_budget: u32,
+}
+
+impl LavapipeLimits {
+    /// The limits for `info`'s adapter.
+    pub fn of(info: &wgpu::AdapterInfo) -> Self {
+        if !info.name.contains("llvmpipe") {
+            return LavapipeLimits {
+                samples_per_invocation: 4,
+                loop_budget: u32::MAX,
+            };
+        }
+        // "llvmpipe (LLVM 15.0.6, 256 bits)": the SIMD width in f32 lanes.
+        let bits = info
+            .name
+            .split(|c: char| !c.is_ascii_digit())
+            .filter_map(|t| t.parse::<u32>().ok())
+            .rfind(|&b| b >= 128 && b % 32 == 0)
+            .unwrap_or(512);
+        LavapipeLimits {
+            samples_per_invocation: 1,
+            loop_budget: 65_535 / (bits / 32),
+        }
+    }
+}
+
 /// How the shader module is created: wgpu/naga's injected runtime checks
 /// (bounds checks on every buffer and array access, loop bounding, integer
 /// division guards) on or off.
@@ -67,6 +113,10 @@ pub struct GpuRenderer {
     shadow_rays_per_hit: u64,
     max_binding: u64,
     adapter: String,
+    /// Bytes between per-dispatch uniform blocks (dynamic offsets).
+    uniform_stride: u64,
+    /// Camera samples one invocation traces per dispatch.
+    samples_per_invocation: u32,
     /// Target estimated rays per submission (default
     /// [`RAYS_PER_SUBMISSION`]); smaller values give more frequent progress
     /// callbacks (an interactive viewer), never a different image.
@@ -101,7 +151,10 @@ impl GpuRenderer {
             ("k-d nodes", std::mem::size_of_val(tree.nodes.as_slice()) as u64),
             ("k-d primitive indices", 4 * tree.prim_indices.len().max(1) as u64),
             ("triangles", std::mem::size_of_val(arrays.triangles.as_slice()) as u64),
-            ("vertex normals", std::mem::size_of_val(arrays.normals.as_slice()) as u64),
+            (
+                "vertex normals",
+                std::mem::size_of_val(arrays.normals.as_slice()) as u64,
+            ),
             ("spheres", std::mem::size_of_val(arrays.spheres.as_slice()) as u64),
             ("materials", std::mem::size_of_val(arrays.materials.as_slice()) as u64),
             ("lights", std::mem::size_of_val(arrays.lights.as_slice()) as u64),
@@ -130,11 +183,47 @@ impl GpuRenderer {
         let spheres = storage("kdray spheres", bytemuck::cast_slice(&arrays.spheres));
         let materials = storage("kdray materials", bytemuck::cast_slice(&arrays.materials));
         let lights = storage("kdray lights", bytemuck::cast_slice(&arrays.lights));
+        // One uniform block per dispatch of a submission, selected with a
+        // dynamic offset (several dispatches share one command buffer).
+        let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
+        let uniform_stride = (std::mem::size_of::<Uniforms>() as u64).div_ceil(align) * align;
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("kdray uniforms"),
-            size: std::mem::size_of::<Uniforms>() as u64,
+            size: uniform_stride * MAX_DISPATCHES_PER_SUBMISSION as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
+        });
+        let lavapipe = LavapipeLimits::of(&ctx.info);
+        let storage_entry = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let mut layout_entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: true,
+                min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+            },
+            count: None,
+        }];
+        layout_entries.extend((1..=7).map(|b| storage_entry(b, true)));
+        layout_entries.push(storage_entry(8, false));
+        let bind_group_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("kdray bind group layout"),
+            entries: &layout_entries,
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("kdray pipeline layout"),
+            bind_group_layouts: &[Some(&bind_group_layout)],
+            immediate_size: 0,
         });
 
         let shader = ComposedShader::compose(&ShaderConfig::for_tree_depth(tree.max_depth));
@@ -150,11 +239,15 @@ impl GpuRenderer {
         };
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("kdray render pipeline"),
-            layout: None,
+            layout: Some(&pipeline_layout),
             module: &module,
             entry_point: Some(ENTRY_POINT),
             compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &[("AREA_SHADOW_SHORTEN", 1e-4), ("MAX_GLASS_LAYERS", 16.0)],
+                constants: &[
+                    ("AREA_SHADOW_SHORTEN", 1e-4),
+                    ("MAX_GLASS_LAYERS", 16.0),
+                    ("LOOP_BUDGET", lavapipe.loop_budget as f64),
+                ],
                 zero_initialize_workgroup_memory: false,
             },
             cache: None,
@@ -192,6 +285,8 @@ impl GpuRenderer {
             shadow_rays_per_hit,
             max_binding,
             adapter: ctx.adapter_name(),
+            uniform_stride,
+            samples_per_invocation: lavapipe.samples_per_invocation,
             rays_per_submission: RAYS_PER_SUBMISSION,
         })
     }
@@ -210,7 +305,8 @@ impl GpuRenderer {
             bail!("empty render: {w}×{h} at {} spp", settings.spp);
         }
         let pixels = w as u64 * h as u64;
-        let accum_size = pixels * 16;
+        // One vec4 per pixel plus one status element (the loop-budget flag).
+        let accum_size = (pixels + 1) * 16;
         check_size("accumulation buffer", accum_size, self.max_binding, &self.adapter)?;
         let start = Instant::now();
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -227,24 +323,32 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         let layout = self.pipeline.get_bind_group_layout(0);
-        let entries: Vec<wgpu::BindGroupEntry> = [
-            &self.uniforms,
-            &self.nodes,
-            &self.prim_indices,
-            &self.triangles,
-            &self.normals,
-            &self.spheres,
-            &self.materials,
-            &self.lights,
-            &accum,
-        ]
-        .iter()
-        .enumerate()
-        .map(|(i, b)| wgpu::BindGroupEntry {
-            binding: i as u32,
-            resource: b.as_entire_binding(),
-        })
-        .collect();
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &self.uniforms,
+                offset: 0,
+                size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+            }),
+        }];
+        entries.extend(
+            [
+                &self.nodes,
+                &self.prim_indices,
+                &self.triangles,
+                &self.normals,
+                &self.spheres,
+                &self.materials,
+                &self.lights,
+                &accum,
+            ]
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32 + 1,
+                resource: b.as_entire_binding(),
+            }),
+        );
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("kdray bind group"),
             layout: &layout,
@@ -256,20 +360,40 @@ impl GpuRenderer {
 
         let frame = self.camera.frame(w, h);
         let base = base_uniforms(&frame, settings, &self.arrays_meta, &self.tree);
-        let plan = plan_passes(w, h, settings.spp, 1 + self.shadow_rays_per_hit, self.rays_per_submission);
+        let max_pass_samples = self.samples_per_invocation * MAX_DISPATCHES_PER_SUBMISSION;
+        let plan = plan_passes(
+            w,
+            h,
+            settings.spp,
+            1 + self.shadow_rays_per_hit,
+            self.rays_per_submission,
+            max_pass_samples,
+        );
         let total = pixels * settings.spp as u64;
         let mut done = 0u64;
         for pass in &plan {
-            let u = Uniforms {
-                sample_offset: pass.sample_offset,
-                samples_in_pass: pass.samples,
-                tile_x: 0,
-                tile_y: pass.y0,
-                tile_w: w,
-                tile_h: pass.rows,
-                ..base
-            };
-            self.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
+            // One dispatch per `samples_per_invocation` samples, each with
+            // its own uniform block.
+            let mut blocks = Vec::new();
+            let mut s = 0;
+            while s < pass.samples {
+                let n = self.samples_per_invocation.min(pass.samples - s);
+                let u = Uniforms {
+                    sample_offset: pass.sample_offset + s,
+                    samples_in_pass: n,
+                    tile_x: 0,
+                    tile_y: pass.y0,
+                    tile_w: w,
+                    tile_h: pass.rows,
+                    ..base
+                };
+                let mut block = bytemuck::bytes_of(&u).to_vec();
+                block.resize(self.uniform_stride as usize, 0);
+                blocks.extend(block);
+                s += n;
+            }
+            let dispatches = blocks.len() as u64 / self.uniform_stride;
+            self.queue.write_buffer(&self.uniforms, 0, &blocks);
             let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("kdray render pass encoder"),
             });
@@ -279,8 +403,10 @@ impl GpuRenderer {
                     timestamp_writes: None,
                 });
                 cpass.set_pipeline(&self.pipeline);
-                cpass.set_bind_group(0, &bind_group, &[]);
-                cpass.dispatch_workgroups(w.div_ceil(WORKGROUP_X), pass.rows.div_ceil(WORKGROUP_Y), 1);
+                for k in 0..dispatches {
+                    cpass.set_bind_group(0, &bind_group, &[(k * self.uniform_stride) as u32]);
+                    cpass.dispatch_workgroups(w.div_ceil(WORKGROUP_X), pass.rows.div_ceil(WORKGROUP_Y), 1);
+                }
             }
             self.queue.submit([enc.finish()]);
             self.wait()?;
@@ -308,6 +434,7 @@ impl GpuRenderer {
         let acc: &[[f32; 4]] = bytemuck::cast_slice(&data);
         let inv = 1.0 / settings.spp as f32;
         let mut rays = 0f64;
+        let budget_exceeded = acc[pixels as usize][0] != 0.0;
         let mut image = Image::new(w, h);
         for (p, a) in image.pixels.iter_mut().zip(acc) {
             *p = Vec3::new(a[0], a[1], a[2]) * inv;
@@ -316,6 +443,14 @@ impl GpuRenderer {
         drop(data);
         readback.unmap();
         self.ctx_errors.check()?;
+        if budget_exceeded {
+            bail!(
+                "{}: a shader invocation ran more loop iterations than llvmpipe allows \
+                 (it silently cuts loops off after 65535 per invocation), so the image would \
+                 be wrong; use the k-d tree instead of brute force, or fewer light samples",
+                self.adapter
+            );
+        }
         Ok(RenderOutput {
             image,
             rays: rays as u64,
@@ -376,12 +511,12 @@ pub struct Pass {
 /// (`rays_per_sample` per camera sample): several samples per
 /// pass for small images, tiles of whole rows (multiples of the workgroup
 /// height) when one sample of the full frame is already too much.
-pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64, target: u64) -> Vec<Pass> {
+pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64, target: u64, max_samples: u32) -> Vec<Pass> {
     let target = target.max(1);
     let per_sample_frame = w as u64 * h as u64 * rays_per_sample.max(1);
     let mut out = Vec::new();
     if per_sample_frame <= target {
-        let k = (target / per_sample_frame).clamp(1, spp as u64) as u32;
+        let k = (target / per_sample_frame).clamp(1, spp.min(max_samples.max(1)) as u64) as u32;
         let mut s = 0;
         while s < spp {
             let n = k.min(spp - s);
@@ -442,7 +577,8 @@ mod tests {
             (64, 48, 5, 3, 5000),
             (64, 48, 5, 3, 1),
         ] {
-            let plan = plan_passes(w, h, spp, r, target);
+            let plan = plan_passes(w, h, spp, r, target, 64);
+            assert!(plan.iter().all(|p| p.samples <= 64));
             assert!(covered(&plan, w, h, spp, r, target), "{w}x{h} {spp} spp: {plan:?}");
         }
     }

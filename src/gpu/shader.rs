@@ -133,8 +133,13 @@ impl ComposedShader {
     /// Parses and validates the module with naga (no GPU needed). Errors
     /// name the original file and line.
     pub fn validate(&self) -> Result<naga::Module, String> {
-        let module = naga::front::wgsl::parse_str(&self.source)
-            .map_err(|e| format!("{}: WGSL parse error: {}", self.at(e.location(&self.source)), e.message()))?;
+        let module = naga::front::wgsl::parse_str(&self.source).map_err(|e| {
+            format!(
+                "{}: WGSL parse error: {}",
+                self.at(e.location(&self.source)),
+                e.message()
+            )
+        })?;
         let mut validator = naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
             naga::valid::Capabilities::default(),
@@ -178,7 +183,10 @@ mod tests {
     fn errors_map_back_to_file_and_line() {
         let shader = ComposedShader::from_parts(vec![
             ("a.wgsl", "const A: u32 = 1u;\n".to_string()),
-            ("b.wgsl", "const B: u32 = 2u;\nfn f() -> u32 { return C; }\n".to_string()),
+            (
+                "b.wgsl",
+                "const B: u32 = 2u;\nfn f() -> u32 { return C; }\n".to_string(),
+            ),
         ]);
         assert_eq!(shader.locate(1), ("a.wgsl", 1));
         assert_eq!(shader.locate(3), ("b.wgsl", 2));
@@ -229,7 +237,11 @@ mod tests {
             assert_eq!(wgsl.len(), members.len(), "{name}: member count");
             for ((rn, ro), wm) in members.iter().zip(wgsl) {
                 assert_eq!(wm.name.as_deref(), Some(*rn), "{name}: member order/name");
-                assert_eq!(wm.offset as usize, *ro, "{name}.{rn}: WGSL offset {} vs Rust {ro}", wm.offset);
+                assert_eq!(
+                    wm.offset as usize, *ro,
+                    "{name}.{rn}: WGSL offset {} vs Rust {ro}",
+                    wm.offset
+                );
             }
         }
     }

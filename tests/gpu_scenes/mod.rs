@@ -88,10 +88,34 @@ pub fn add_mesh_sphere(s: &mut Scene, c: Vec3, r: f32, rings: u32, segments: u32
 
 /// A floor, a back wall, one area light above.
 pub fn room(s: &mut Scene) {
-    let white = add_material(s, "white", Material::Diffuse { albedo: Vec3::splat(0.75) });
-    let red = add_material(s, "red", Material::Diffuse { albedo: Vec3::new(0.7, 0.15, 0.1) });
-    add_quad(s, Vec3::new(-3.0, 0.0, 3.0), Vec3::new(6.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -6.0), white);
-    add_quad(s, Vec3::new(-3.0, 0.0, -2.0), Vec3::new(6.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0), red);
+    let white = add_material(
+        s,
+        "white",
+        Material::Diffuse {
+            albedo: Vec3::splat(0.75),
+        },
+    );
+    let red = add_material(
+        s,
+        "red",
+        Material::Diffuse {
+            albedo: Vec3::new(0.7, 0.15, 0.1),
+        },
+    );
+    add_quad(
+        s,
+        Vec3::new(-3.0, 0.0, 3.0),
+        Vec3::new(6.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -6.0),
+        white,
+    );
+    add_quad(
+        s,
+        Vec3::new(-3.0, 0.0, -2.0),
+        Vec3::new(6.0, 0.0, 0.0),
+        Vec3::new(0.0, 4.0, 0.0),
+        red,
+    );
     s.lights.push(Light::Area {
         corner: Vec3::new(-0.75, 3.0, -0.5),
         // edge_u × edge_v points down (-y), towards the room.
@@ -106,7 +130,9 @@ pub fn materials_scene(settings: RenderSettings) -> Scene {
     let mut s = base_scene(settings);
     room(&mut s);
     let mats = [
-        Material::Diffuse { albedo: Vec3::new(0.2, 0.6, 0.3) },
+        Material::Diffuse {
+            albedo: Vec3::new(0.2, 0.6, 0.3),
+        },
         Material::Glossy {
             albedo: Vec3::new(0.3, 0.3, 0.7),
             specular: Vec3::splat(0.5),
@@ -215,8 +241,16 @@ pub fn median_tree(scene: &Scene) -> kdray::kdtree::KdTree {
         if ids.len() > 8 && depth < 24 {
             let axis = b.longest_axis();
             let split = b.center()[axis];
-            let below: Vec<u32> = ids.iter().copied().filter(|&i| boxes[i as usize].min[axis] <= split).collect();
-            let above: Vec<u32> = ids.iter().copied().filter(|&i| boxes[i as usize].max[axis] >= split).collect();
+            let below: Vec<u32> = ids
+                .iter()
+                .copied()
+                .filter(|&i| boxes[i as usize].min[axis] <= split)
+                .collect();
+            let above: Vec<u32> = ids
+                .iter()
+                .copied()
+                .filter(|&i| boxes[i as usize].max[axis] >= split)
+                .collect();
             if below.len() < ids.len() || above.len() < ids.len() {
                 t.nodes.push(KdNode::interior(axis as u32, split, 0));
                 let (mut bb, mut ba) = (b, b);
@@ -229,7 +263,8 @@ pub fn median_tree(scene: &Scene) -> kdray::kdtree::KdTree {
                 return;
             }
         }
-        t.nodes.push(KdNode::leaf(t.prim_indices.len() as u32, ids.len() as u32));
+        t.nodes
+            .push(KdNode::leaf(t.prim_indices.len() as u32, ids.len() as u32));
         t.prim_indices.extend(ids);
     }
     build(&mut tree, &boxes, (0..prims.len() as u32).collect(), bounds, 0);
