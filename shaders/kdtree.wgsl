@@ -1,9 +1,10 @@
 // kdtree.wgsl — front-to-back stack traversal of the flattened k-d tree,
 // twin of `KdTree::walk` in src/kdtree/traverse.rs (closest hit and any hit).
 //
-// Stack bound: an entry is pushed only at an interior node, and the entries
-// on the stack are far children of distinct ancestors of the current node,
-// so the stack never holds more entries than the current node's depth. The
+// Stack bound: an entry is pushed only at an interior node, at most one per
+// node, and the entries on the stack are far children of distinct ancestors
+// of the current node, so the stack never holds more entries than the
+// current node's depth. The
 // deepest interior node has depth `max_depth - 1`, hence `KD_STACK_SIZE =
 // max(tree.max_depth, 1)` (generated prelude) can never overflow; the push
 // is still guarded so an index can never leave the array.
@@ -34,14 +35,23 @@ fn axis_component(v: vec3<f32>, axis: u32) -> f32 {
     return select(select(v.z, v.y, axis == 1u), v.x, axis == 0u);
 }
 
-/// Slab test against the root bounds: (t0, t1), empty when t0 > t1.
-fn clip_root(o: vec3<f32>, inv: vec3<f32>, t_max: f32) -> vec2<f32> {
+/// The ray's interval inside the root box, (t0, t1), empty when t0 > t1.
+/// As `clip_root` in src/kdtree/traverse.rs: `Aabb::clip_ray`, except that
+/// an axis the ray is parallel to (`|d| < MIN_DIR_COMPONENT`) only checks
+/// that the origin lies inside that slab. min/max are exact, so taking them
+/// over a vector instead of axis by axis gives the same bits.
+fn clip_root(o: vec3<f32>, d: vec3<f32>, inv: vec3<f32>, t_max: f32) -> vec2<f32> {
+    let parallel = abs(d) < vec3<f32>(MIN_DIR_COMPONENT);
+    let outside = parallel & ((o < U.bounds_min) | (o > U.bounds_max));
+    if (any(outside)) {
+        return vec2<f32>(1.0, 0.0);
+    }
     let t_lo = (U.bounds_min - o) * inv;
     let t_hi = (U.bounds_max - o) * inv;
-    let t_near = min(t_lo, t_hi);
-    let t_far = max(t_lo, t_hi);
+    let t_near = select(min(t_lo, t_hi), vec3<f32>(0.0), parallel);
+    let t_far = select(max(t_lo, t_hi) * SLAB_WIDEN, vec3<f32>(F32_MAX), parallel);
     let t0 = max(0.0, max(t_near.x, max(t_near.y, t_near.z)));
-    let t1 = min(t_max, min(t_far.x, min(t_far.y, t_far.z)) * SLAB_WIDEN);
+    let t1 = min(t_max, min(t_far.x, min(t_far.y, t_far.z)));
     return vec2<f32>(t0, t1);
 }
 
@@ -70,7 +80,7 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
         return best;
     }
     let inv = safe_inverse(d);
-    let clip = clip_root(o, inv, t_max);
+    let clip = clip_root(o, d, inv, t_max);
     var t_min = clip.x;
     var t_cell_max = clip.y;
     if (t_min > t_cell_max) {
@@ -82,9 +92,6 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
     var node = 0u;
     loop {
         loop_iterations += 1u;
-        if (best.t < t_min) {
-            break;
-        }
         let n = nodes[node];
         let axis = n.flags & 3u;
         if (axis != 3u) {
@@ -95,7 +102,16 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
             let above = n.flags >> 2u;
             let first = select(above, node + 1u, below_first);
             let second = select(node + 1u, above, below_first);
-            if (t_plane > t_cell_max || t_plane <= 0.0) {
+            if (oa == split) {
+                // Starting on the plane: the side the direction points to
+                // first, then the other over the same interval (a ray in the
+                // plane may hit primitives touching it from either side).
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_min, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+            } else if (t_plane > t_cell_max || t_plane <= 0.0) {
                 node = first;
             } else if (t_plane < t_min) {
                 node = second;
@@ -122,14 +138,27 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
                 best.v = h.v;
             }
         }
-        if (sp == 0u) {
+        // Next entry that can still hold a closer hit (skip, don't stop:
+        // entries pushed for a ray on a split plane share one interval).
+        var done = true;
+        loop {
+            loop_iterations += 1u;
+            if (sp == 0u) {
+                break;
+            }
+            sp -= 1u;
+            let e = stack[sp];
+            if (e.t_min <= best.t) {
+                node = e.node;
+                t_min = e.t_min;
+                t_cell_max = e.t_max;
+                done = false;
+                break;
+            }
+        }
+        if (done) {
             break;
         }
-        sp -= 1u;
-        let e = stack[sp];
-        node = e.node;
-        t_min = e.t_min;
-        t_cell_max = e.t_max;
     }
     return best;
 }
@@ -147,7 +176,7 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
         return false;
     }
     let inv = safe_inverse(d);
-    let clip = clip_root(o, inv, t_max);
+    let clip = clip_root(o, d, inv, t_max);
     var t_min = clip.x;
     var t_cell_max = clip.y;
     if (t_min > t_cell_max) {
@@ -160,9 +189,6 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
     var found = false;
     loop {
         loop_iterations += 1u;
-        if (t_max < t_min) {
-            break;
-        }
         let n = nodes[node];
         let axis = n.flags & 3u;
         if (axis != 3u) {
@@ -173,7 +199,16 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
             let above = n.flags >> 2u;
             let first = select(above, node + 1u, below_first);
             let second = select(node + 1u, above, below_first);
-            if (t_plane > t_cell_max || t_plane <= 0.0) {
+            if (oa == split) {
+                // Starting on the plane: the side the direction points to
+                // first, then the other over the same interval (a ray in the
+                // plane may hit primitives touching it from either side).
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_min, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+            } else if (t_plane > t_cell_max || t_plane <= 0.0) {
                 node = first;
             } else if (t_plane < t_min) {
                 node = second;
@@ -197,14 +232,28 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
                 break;
             }
         }
-        if (found || sp == 0u) {
+        if (found) {
             break;
         }
-        sp -= 1u;
-        let e = stack[sp];
-        node = e.node;
-        t_min = e.t_min;
-        t_cell_max = e.t_max;
+        var done = true;
+        loop {
+            loop_iterations += 1u;
+            if (sp == 0u) {
+                break;
+            }
+            sp -= 1u;
+            let e = stack[sp];
+            if (e.t_min <= t_max) {
+                node = e.node;
+                t_min = e.t_min;
+                t_cell_max = e.t_max;
+                done = false;
+                break;
+            }
+        }
+        if (done) {
+            break;
+        }
     }
     return found;
 }
