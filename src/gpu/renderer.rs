@@ -2,9 +2,12 @@
 //! dispatch and the final read-back.
 //!
 //! A render is split into submissions of roughly [`RAYS_PER_SUBMISSION`]
-//! estimated rays (a pass of `samples_in_pass` samples over one tile of full
-//! rows), so each submission stays well under a second even on lavapipe and
-//! the progress callback fires regularly. Every sample's random numbers are
+//! estimated rays (a pass of several samples over one tile of full rows), so
+//! each submission stays well under a second even on lavapipe and the
+//! progress callback fires regularly. A pass is one or more dispatches in a
+//! single command buffer, each with its own uniform block (dynamic offset),
+//! so the samples one invocation traces per dispatch can be bounded
+//! ([`LavapipeLimits`]). Every sample's random numbers are
 //! a pure function of (pixel, sample, dim, seed), so the image does not
 //! depend on how the work is split.
 
@@ -36,11 +39,12 @@ pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
 /// runs one). Past it the kernel silently skips lights and truncates
 /// traversals: found by `tests/gpu_vs_cpu.rs` on the brute-force cow scene,
 /// where images at 2 spp per invocation were visibly wrong. So on llvmpipe
-/// an invocation traces one camera sample per dispatch, and the shader counts
-/// its own traversal iterations against `LOOP_BUDGET` (65535 / SIMD lanes, a
-/// bound on what the shared counter can reach) and flags the render, which
-/// then fails instead of returning a wrong image. Other adapters have no
-/// such limit.
+/// the shader counts its own traversal iterations against `LOOP_BUDGET`
+/// (65535 / SIMD lanes, a bound on what the shared counter can reach) and
+/// flags the render. A flagged render is redone with one sample per
+/// invocation per dispatch (1.45× slower on the bunny: 2.8 s against 1.9 s
+/// with 8–16), and fails if even that exceeds the budget, instead of
+/// returning a wrong image. Other adapters have no such limit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LavapipeLimits {
     pub samples_per_invocation: u32,
@@ -64,7 +68,7 @@ impl LavapipeLimits {
             .rfind(|&b| b >= 128 && b % 32 == 0)
             .unwrap_or(512);
         LavapipeLimits {
-            samples_per_invocation: 1,
+            samples_per_invocation: 8,
             loop_budget: 65_535 / (bits / 32),
         }
     }
@@ -74,9 +78,19 @@ impl LavapipeLimits {
 /// (bounds checks on every buffer and array access, loop bounding, integer
 /// division guards) on or off.
 ///
-/// Measured on lavapipe (Mesa 25, llvmpipe, 2 cores), see
-/// `tests/gpu_bounds_checks.rs`: the figures are in that test's output and
-/// in the module docs of this file's `DEFAULT_BOUNDS_CHECKS`.
+/// Measured on lavapipe (Mesa 22.3.6, llvmpipe LLVM 15, 256-bit, 2 shared
+/// cores under load ≈ 3–4 from other builds), the 75k-triangle bunny at
+/// 320×240, 16 spp, one area light, direct lighting (1.97 M rays), the two
+/// modes interleaved, best of 5 (`KDRAY_GPU_BENCH=1 cargo test --test
+/// gpu_perf -- --nocapture`):
+/// - SAH tree of the `kdtree` branch (58,689 nodes, depth 28): checked
+///   2049 ms, unchecked 2017 ms (1.6 %);
+/// - median-split stand-in tree (32,329 nodes, depth 24): checked 3013 ms,
+///   unchecked 2830 ms (6 %).
+///
+/// The gain is at the level of the run-to-run noise on this machine, so the
+/// default stays [`BoundsChecks::Checked`]: no `unsafe`, and no proof to
+/// keep true whenever the kernel changes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BoundsChecks {
     /// `create_shader_module`: every access is checked (always safe).
@@ -89,9 +103,9 @@ pub enum BoundsChecks {
     Unchecked,
 }
 
-/// The checks mode used by [`GpuRenderer::new`]. See the measurement notes
-/// on [`BoundsChecks`] and in the report of `tests/gpu_bounds_checks.rs`.
-pub const DEFAULT_BOUNDS_CHECKS: BoundsChecks = BoundsChecks::Unchecked;
+/// The checks mode used by [`GpuRenderer::new`] (see the measurements on
+/// [`BoundsChecks`]).
+pub const DEFAULT_BOUNDS_CHECKS: BoundsChecks = BoundsChecks::Checked;
 
 /// A scene uploaded to the GPU with its pipeline, ready to render.
 pub struct GpuRenderer {
@@ -299,7 +313,41 @@ impl GpuRenderer {
     /// Renders `settings.spp` samples per pixel progressively and reads the
     /// image back once at the end. `progress(done, total)` is called after
     /// every completed submission, in pixel-samples (`total = w·h·spp`).
+    ///
+    /// On llvmpipe a render whose invocations would exceed the driver's loop
+    /// limit is redone with one sample per invocation (progress then starts
+    /// again from 0), and fails if it still would (see [`LavapipeLimits`]).
     pub fn render(&mut self, settings: &RenderSettings, progress: Progress) -> Result<RenderOutput> {
+        let start = Instant::now();
+        let spi = self.samples_per_invocation;
+        let (out, over_budget) = self.render_attempt(settings, progress, spi)?;
+        if !over_budget {
+            return Ok(out);
+        }
+        if spi > 1 {
+            let (mut out, over_budget) = self.render_attempt(settings, progress, 1)?;
+            if !over_budget {
+                // The time of both attempts: what the caller waited.
+                out.render_ms = start.elapsed().as_secs_f64() * 1e3;
+                return Ok(out);
+            }
+        }
+        bail!(
+            "{}: a shader invocation ran more loop iterations than llvmpipe allows \
+             (it silently cuts loops off after 65535 per invocation), so the image would \
+             be wrong; use the k-d tree instead of brute force, or fewer light samples",
+            self.adapter
+        )
+    }
+
+    /// One render with `spi` samples per invocation per dispatch; also
+    /// returns whether any invocation exceeded the loop budget.
+    fn render_attempt(
+        &mut self,
+        settings: &RenderSettings,
+        progress: Progress,
+        spi: u32,
+    ) -> Result<(RenderOutput, bool)> {
         let (w, h) = (settings.width, settings.height);
         if w == 0 || h == 0 || settings.spp == 0 {
             bail!("empty render: {w}×{h} at {} spp", settings.spp);
@@ -360,7 +408,7 @@ impl GpuRenderer {
 
         let frame = self.camera.frame(w, h);
         let base = base_uniforms(&frame, settings, &self.arrays_meta, &self.tree);
-        let max_pass_samples = self.samples_per_invocation * MAX_DISPATCHES_PER_SUBMISSION;
+        let max_pass_samples = spi * MAX_DISPATCHES_PER_SUBMISSION;
         let plan = plan_passes(
             w,
             h,
@@ -372,12 +420,12 @@ impl GpuRenderer {
         let total = pixels * settings.spp as u64;
         let mut done = 0u64;
         for pass in &plan {
-            // One dispatch per `samples_per_invocation` samples, each with
+            // One dispatch per `spi` samples, each with
             // its own uniform block.
             let mut blocks = Vec::new();
             let mut s = 0;
             while s < pass.samples {
-                let n = self.samples_per_invocation.min(pass.samples - s);
+                let n = spi.min(pass.samples - s);
                 let u = Uniforms {
                     sample_offset: pass.sample_offset + s,
                     samples_in_pass: n,
@@ -443,19 +491,14 @@ impl GpuRenderer {
         drop(data);
         readback.unmap();
         self.ctx_errors.check()?;
-        if budget_exceeded {
-            bail!(
-                "{}: a shader invocation ran more loop iterations than llvmpipe allows \
-                 (it silently cuts loops off after 65535 per invocation), so the image would \
-                 be wrong; use the k-d tree instead of brute force, or fewer light samples",
-                self.adapter
-            );
-        }
-        Ok(RenderOutput {
-            image,
-            rays: rays as u64,
-            render_ms: start.elapsed().as_secs_f64() * 1e3,
-        })
+        Ok((
+            RenderOutput {
+                image,
+                rays: rays as u64,
+                render_ms: start.elapsed().as_secs_f64() * 1e3,
+            },
+            budget_exceeded,
+        ))
     }
 
     fn wait(&self) -> Result<()> {
