@@ -8,6 +8,7 @@
 
 pub mod cpu;
 pub mod geometry;
+pub mod gpu;
 pub mod image;
 pub mod kdtree;
 pub mod math;

@@ -1,0 +1,259 @@
+// kdtree.wgsl — front-to-back stack traversal of the flattened k-d tree,
+// twin of `KdTree::walk` in src/kdtree/traverse.rs (closest hit and any hit).
+//
+// Stack bound: an entry is pushed only at an interior node, at most one per
+// node, and the entries on the stack are far children of distinct ancestors
+// of the current node, so the stack never holds more entries than the
+// current node's depth. The
+// deepest interior node has depth `max_depth - 1`, hence `KD_STACK_SIZE =
+// max(tree.max_depth, 1)` (generated prelude) can never overflow; the push
+// is still guarded so an index can never leave the array.
+
+struct StackEntry {
+    node: u32,
+    t_min: f32,
+    t_max: f32,
+}
+
+const NO_HIT: u32 = 0xffffffffu;
+
+/// Traversal loop iterations of this invocation (node steps and primitive
+/// tests), checked against LOOP_BUDGET by the entry point (see
+/// `LavapipeLimits` in src/gpu/renderer.rs: llvmpipe silently ends loops
+/// past a shared iteration limit).
+var<private> loop_iterations: u32 = 0u;
+
+/// Closest hit: `prim == NO_HIT` when nothing is hit in (0, t_max).
+struct Hit {
+    t: f32,
+    prim: u32,
+    u: f32,
+    v: f32,
+}
+
+fn axis_component(v: vec3<f32>, axis: u32) -> f32 {
+    return select(select(v.z, v.y, axis == 1u), v.x, axis == 0u);
+}
+
+/// The ray's interval inside the root box, (t0, t1), empty when t0 > t1.
+/// As `clip_root` in src/kdtree/traverse.rs: `Aabb::clip_ray`, except that
+/// an axis the ray is parallel to (`|d| < MIN_DIR_COMPONENT`) only checks
+/// that the origin lies inside that slab. min/max are exact, so taking them
+/// over a vector instead of axis by axis gives the same bits.
+fn clip_root(o: vec3<f32>, d: vec3<f32>, inv: vec3<f32>, t_max: f32) -> vec2<f32> {
+    let parallel = abs(d) < vec3<f32>(MIN_DIR_COMPONENT);
+    let outside = parallel & ((o < U.bounds_min) | (o > U.bounds_max));
+    if (any(outside)) {
+        return vec2<f32>(1.0, 0.0);
+    }
+    let t_lo = (U.bounds_min - o) * inv;
+    let t_hi = (U.bounds_max - o) * inv;
+    let t_near = select(min(t_lo, t_hi), vec3<f32>(0.0), parallel);
+    let t_far = select(max(t_lo, t_hi) * SLAB_WIDEN, vec3<f32>(F32_MAX), parallel);
+    let t0 = max(0.0, max(t_near.x, max(t_near.y, t_near.z)));
+    let t1 = min(t_max, min(t_far.x, min(t_far.y, t_far.z)));
+    return vec2<f32>(t0, t1);
+}
+
+/// Tests primitive `prim` (triangles first, then spheres) against the ray in
+/// (0, t_best). Returns the hit with t < 0 on a miss.
+fn intersect_prim(prim: u32, wr: WatertightRay, o: vec3<f32>, d: vec3<f32>, t_best: f32) -> TriHit {
+    if (prim < U.num_triangles) {
+        let tri = triangles[prim];
+        return intersect_triangle(wr, tri.v0, tri.v1, tri.v2, 0.0, t_best);
+    }
+    let s = spheres[prim - U.num_triangles];
+    var h: TriHit;
+    h.t = intersect_sphere(o, d, s.center, s.radius, 0.0, t_best);
+    h.u = 0.0;
+    h.v = 0.0;
+    return h;
+}
+
+fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
+    var best: Hit;
+    best.t = t_max;
+    best.prim = NO_HIT;
+    best.u = 0.0;
+    best.v = 0.0;
+    if (U.num_triangles + U.num_spheres == 0u) {
+        return best;
+    }
+    let inv = safe_inverse(d);
+    let clip = clip_root(o, d, inv, t_max);
+    var t_min = clip.x;
+    var t_cell_max = clip.y;
+    if (t_min > t_cell_max) {
+        return best;
+    }
+    let wr = make_watertight_ray(o, d);
+    var stack: array<StackEntry, KD_STACK_SIZE>;
+    var sp = 0u;
+    var node = 0u;
+    loop {
+        loop_iterations += 1u;
+        let n = nodes[node];
+        let axis = n.flags & 3u;
+        if (axis != 3u) {
+            let split = bitcast<f32>(n.data);
+            let oa = axis_component(o, axis);
+            let t_plane = (split - oa) * axis_component(inv, axis);
+            let below_first = oa < split || (oa == split && axis_component(d, axis) <= 0.0);
+            let above = n.flags >> 2u;
+            let first = select(above, node + 1u, below_first);
+            let second = select(node + 1u, above, below_first);
+            if (oa == split) {
+                // Starting on the plane: the side the direction points to
+                // first, then the other over the same interval (a ray in the
+                // plane may hit primitives touching it from either side).
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_min, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+            } else if (t_plane > t_cell_max || t_plane <= 0.0) {
+                node = first;
+            } else if (t_plane < t_min) {
+                node = second;
+            } else {
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_plane, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+                t_cell_max = t_plane;
+            }
+            continue;
+        }
+        let first_prim = n.data;
+        let count = n.flags >> 2u;
+        loop_iterations += count;
+        for (var i = 0u; i < count; i += 1u) {
+            let prim = prim_indices[first_prim + i];
+            let h = intersect_prim(prim, wr, o, d, best.t);
+            if (h.t > 0.0 && h.t < best.t) {
+                best.t = h.t;
+                best.prim = prim;
+                best.u = h.u;
+                best.v = h.v;
+            }
+        }
+        // Next entry that can still hold a closer hit (skip, don't stop:
+        // entries pushed for a ray on a split plane share one interval).
+        var done = true;
+        loop {
+            loop_iterations += 1u;
+            if (sp == 0u) {
+                break;
+            }
+            sp -= 1u;
+            let e = stack[sp];
+            if (e.t_min <= best.t) {
+                node = e.node;
+                t_min = e.t_min;
+                t_cell_max = e.t_max;
+                done = false;
+                break;
+            }
+        }
+        if (done) {
+            break;
+        }
+    }
+    return best;
+}
+
+/// True if any primitive is hit in (0, t_max); stops at the first.
+///
+/// Written without `return` inside loops (flags and `break` instead): Mesa
+/// 22.3's llvmpipe miscompiles an early return from a loop in a function
+/// that is inlined into a caller's loop (the lane stays masked off for the
+/// rest of the caller's loop: a light was silently skipped after an occluded
+/// shadow ray). `tests/gpu_vs_cpu.rs::shipped_default_and_transforms_scenes`
+/// caught it.
+fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
+    if (U.num_triangles + U.num_spheres == 0u) {
+        return false;
+    }
+    let inv = safe_inverse(d);
+    let clip = clip_root(o, d, inv, t_max);
+    var t_min = clip.x;
+    var t_cell_max = clip.y;
+    if (t_min > t_cell_max) {
+        return false;
+    }
+    let wr = make_watertight_ray(o, d);
+    var stack: array<StackEntry, KD_STACK_SIZE>;
+    var sp = 0u;
+    var node = 0u;
+    var found = false;
+    loop {
+        loop_iterations += 1u;
+        let n = nodes[node];
+        let axis = n.flags & 3u;
+        if (axis != 3u) {
+            let split = bitcast<f32>(n.data);
+            let oa = axis_component(o, axis);
+            let t_plane = (split - oa) * axis_component(inv, axis);
+            let below_first = oa < split || (oa == split && axis_component(d, axis) <= 0.0);
+            let above = n.flags >> 2u;
+            let first = select(above, node + 1u, below_first);
+            let second = select(node + 1u, above, below_first);
+            if (oa == split) {
+                // Starting on the plane: the side the direction points to
+                // first, then the other over the same interval (a ray in the
+                // plane may hit primitives touching it from either side).
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_min, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+            } else if (t_plane > t_cell_max || t_plane <= 0.0) {
+                node = first;
+            } else if (t_plane < t_min) {
+                node = second;
+            } else {
+                if (sp < KD_STACK_SIZE) {
+                    stack[sp] = StackEntry(second, t_plane, t_cell_max);
+                    sp += 1u;
+                }
+                node = first;
+                t_cell_max = t_plane;
+            }
+            continue;
+        }
+        let first_prim = n.data;
+        let count = n.flags >> 2u;
+        loop_iterations += count;
+        for (var i = 0u; i < count; i += 1u) {
+            let h = intersect_prim(prim_indices[first_prim + i], wr, o, d, t_max);
+            if (h.t > 0.0) {
+                found = true;
+                break;
+            }
+        }
+        if (found) {
+            break;
+        }
+        var done = true;
+        loop {
+            loop_iterations += 1u;
+            if (sp == 0u) {
+                break;
+            }
+            sp -= 1u;
+            let e = stack[sp];
+            if (e.t_min <= t_max) {
+                node = e.node;
+                t_min = e.t_min;
+                t_cell_max = e.t_max;
+                done = false;
+                break;
+            }
+        }
+        if (done) {
+            break;
+        }
+    }
+    return found;
+}
