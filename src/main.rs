@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::image::Image;
 use kdray::metrics;
 use kdray::render::{AccelKind, Backend, PreparedScene, RenderOutput, RenderStats};
@@ -28,6 +29,8 @@ enum Command {
     Render(RenderArgs),
     /// Compare two images (PNG or EXR): RMSE, relative MSE, PSNR, FLIP.
     Diff(DiffArgs),
+    /// List the GPU adapters wgpu sees (the first is the one `render` uses).
+    Adapters,
 }
 
 #[derive(Args)]
@@ -90,6 +93,7 @@ fn main() {
     let result = match cli.command {
         Command::Render(args) => cmd_render(args),
         Command::Diff(args) => cmd_diff(args),
+        Command::Adapters => cmd_adapters(),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -246,14 +250,38 @@ fn render_with(
     backend: Option<Backend>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<(Backend, Option<String>, RenderOutput)> {
-    match backend {
-        Some(Backend::Cpu) | None => Ok((
+    let cpu = || {
+        (
             Backend::Cpu,
             None,
             kdray::cpu::render(prepared, settings, Some(progress)),
-        )),
-        Some(Backend::Gpu) => bail!("the GPU backend is not available in this build"),
+        )
+    };
+    let ctx = match backend {
+        Some(Backend::Cpu) => return Ok(cpu()),
+        Some(Backend::Gpu) => GpuContext::new()?,
+        None => match GpuContext::new() {
+            Ok(ctx) => ctx,
+            Err(e) => {
+                eprintln!("warning: {e}; rendering on the CPU instead");
+                return Ok(cpu());
+            }
+        },
+    };
+    let mut renderer = GpuRenderer::new(&ctx, prepared)?;
+    let out = renderer.render(settings, progress)?;
+    Ok((Backend::Gpu, Some(renderer.adapter().to_string()), out))
+}
+
+fn cmd_adapters() -> Result<()> {
+    let adapters = kdray::gpu::list_adapters();
+    if adapters.is_empty() {
+        bail!(kdray::gpu::NO_ADAPTER);
     }
+    for a in adapters {
+        println!("{a}");
+    }
+    Ok(())
 }
 
 fn cmd_diff(args: DiffArgs) -> Result<()> {
