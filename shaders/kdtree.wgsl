@@ -58,15 +58,18 @@ fn clip_root(o: vec3<f32>, d: vec3<f32>, inv: vec3<f32>, t_max: f32) -> vec2<f32
 /// Tests primitive `prim` (triangles first, then spheres) against the ray in
 /// (0, t_best). Returns the hit with t < 0 on a miss.
 fn intersect_prim(prim: u32, wr: WatertightRay, o: vec3<f32>, d: vec3<f32>, t_best: f32) -> TriHit {
-    if (prim < U.num_triangles) {
-        let tri = triangles[prim];
-        return intersect_triangle(wr, tri.v0, tri.v1, tri.v2, 0.0, t_best);
-    }
-    let s = spheres[prim - U.num_triangles];
+    // HAS_* (prelude): feature constants, code for absent kinds folds away.
     var h: TriHit;
-    h.t = intersect_sphere(o, d, s.center, s.radius, 0.0, t_best);
+    h.t = -1.0;
     h.u = 0.0;
     h.v = 0.0;
+    if (HAS_TRIANGLES && (!HAS_SPHERES || prim < U.num_triangles)) {
+        let tri = triangles[prim];
+        h = intersect_triangle(wr, tri.v0, tri.v1, tri.v2, 0.0, t_best);
+    } else if (HAS_SPHERES) {
+        let s = spheres[prim - U.num_triangles];
+        h.t = intersect_sphere(o, d, s.center, s.radius, 0.0, t_best);
+    }
     return h;
 }
 
@@ -87,7 +90,6 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
         return best;
     }
     let wr = make_watertight_ray(o, d);
-    var stack: array<StackEntry, KD_STACK_SIZE>;
     var sp = 0u;
     var node = 0u;
     loop {
@@ -107,7 +109,7 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
                 // first, then the other over the same interval (a ray in the
                 // plane may hit primitives touching it from either side).
                 if (sp < KD_STACK_SIZE) {
-                    stack[sp] = StackEntry(second, t_min, t_cell_max);
+                    stack_store(sp, StackEntry(second, t_min, t_cell_max));
                     sp += 1u;
                 }
                 node = first;
@@ -117,7 +119,7 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
                 node = second;
             } else {
                 if (sp < KD_STACK_SIZE) {
-                    stack[sp] = StackEntry(second, t_plane, t_cell_max);
+                    stack_store(sp, StackEntry(second, t_plane, t_cell_max));
                     sp += 1u;
                 }
                 node = first;
@@ -147,7 +149,7 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
                 break;
             }
             sp -= 1u;
-            let e = stack[sp];
+            let e = stack_load(sp);
             if (e.t_min <= best.t) {
                 node = e.node;
                 t_min = e.t_min;
@@ -183,7 +185,6 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
         return false;
     }
     let wr = make_watertight_ray(o, d);
-    var stack: array<StackEntry, KD_STACK_SIZE>;
     var sp = 0u;
     var node = 0u;
     var found = false;
@@ -204,7 +205,7 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
                 // first, then the other over the same interval (a ray in the
                 // plane may hit primitives touching it from either side).
                 if (sp < KD_STACK_SIZE) {
-                    stack[sp] = StackEntry(second, t_min, t_cell_max);
+                    stack_store(sp, StackEntry(second, t_min, t_cell_max));
                     sp += 1u;
                 }
                 node = first;
@@ -214,7 +215,7 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
                 node = second;
             } else {
                 if (sp < KD_STACK_SIZE) {
-                    stack[sp] = StackEntry(second, t_plane, t_cell_max);
+                    stack_store(sp, StackEntry(second, t_plane, t_cell_max));
                     sp += 1u;
                 }
                 node = first;
@@ -242,7 +243,7 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
                 break;
             }
             sp -= 1u;
-            let e = stack[sp];
+            let e = stack_load(sp);
             if (e.t_min <= t_max) {
                 node = e.node;
                 t_min = e.t_min;

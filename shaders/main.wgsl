@@ -7,6 +7,9 @@
 fn hit_area_light(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> u32 {
     var best_t = t_max;
     var best = NO_HIT;
+    if (!HAS_AREA_LIGHTS) {
+        return best;
+    }
     for (var li = 0u; li < U.num_lights; li += 1u) {
         let light = lights[li];
         if (light.kind == LIGHT_AREA) {
@@ -33,7 +36,9 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     var throughput = vec3<f32>(1.0);
     var l = vec3<f32>(0.0);
     var rays = 1u;
-    for (var segment = 0u; segment < U.max_depth; segment += 1u) {
+    // Without secondary rays the loop runs at most once (max_depth <= 1).
+    let segments = select(min(U.max_depth, 1u), U.max_depth, HAS_SECONDARY_RAYS);
+    for (var segment = 0u; segment < segments; segment += 1u) {
         let hit = trace_closest(o, d, F32_MAX);
         let light = hit_area_light(o, d, hit.t);
         if (light != NO_HIT) {
@@ -46,13 +51,13 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
         }
         let s = surface_at(o, d, hit);
         let m = materials[s.material];
-        if (m.kind == MAT_DIFFUSE || m.kind == MAT_GLOSSY) {
+        if ((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY)) {
             l += throughput * direct_lighting(s, m, -d, &rng, &rays);
             break;
         }
         let n = s.n_s;
         let cos_i = clamp(-dot(d, n), 0.0, 1.0);
-        if (m.kind == MAT_METAL || m.kind == MAT_MIRROR) {
+        if ((HAS_METAL && m.kind == MAT_METAL) || (HAS_MIRROR && m.kind == MAT_MIRROR)) {
             let f = select(m.color, schlick(m.color, cos_i), m.kind == MAT_METAL);
             let r = reflect_dir(d, n);
             // A shading normal can send the ray below the surface: the path
@@ -66,6 +71,9 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             o = offset_ray(s.p, s.n_g);
             rays += 1u;
             continue;
+        }
+        if (!HAS_GLASS) {
+            break;
         }
         // Glass.
         let eta = select(m.param, 1.0 / m.param, s.front);
@@ -106,7 +114,8 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
 }
 
 @compute @workgroup_size(WORKGROUP_X, WORKGROUP_Y, 1)
-fn render(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn render(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    stack_init(lid);
     if (gid.x >= U.tile_w || gid.y >= U.tile_h) {
         return;
     }

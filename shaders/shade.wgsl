@@ -16,11 +16,13 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
     s.p = o + hit.t * d;
     var n_g: vec3<f32>;
     var n_s: vec3<f32>;
-    if (hit.prim < U.num_triangles) {
+    n_g = vec3<f32>(0.0, 0.0, 1.0);
+    s.material = 0u;
+    if (HAS_TRIANGLES && (!HAS_SPHERES || hit.prim < U.num_triangles)) {
         let tri = triangles[hit.prim];
         n_g = normalize(cross(tri.v1 - tri.v0, tri.v2 - tri.v0));
         n_s = n_g;
-        if (tri.normals != NO_NORMALS) {
+        if (HAS_SMOOTH_NORMALS && tri.normals != NO_NORMALS) {
             let nn = normals[tri.normals];
             let w = 1.0 - hit.u - hit.v;
             let interp = w * nn.n0 + hit.u * nn.n1 + hit.v * nn.n2;
@@ -30,7 +32,7 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
             }
         }
         s.material = tri.material;
-    } else {
+    } else if (HAS_SPHERES) {
         let sp = spheres[hit.prim - U.num_triangles];
         // As the reference: divide by r, then renormalize.
         n_g = normalize((s.p - sp.center) / sp.radius);
@@ -73,7 +75,7 @@ fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
 /// BRDF of a diffuse or glossy material for unit wo, wi around n.
 fn brdf(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
     var f = m.color * INV_PI;
-    if (m.kind == MAT_GLOSSY) {
+    if (HAS_GLOSSY && m.kind == MAT_GLOSSY) {
         // normalize_or_zero(wi + wo), as the reference.
         let hv = wi + wo;
         let len2 = dot(hv, hv);
@@ -89,7 +91,7 @@ fn brdf(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32>
 /// `t_max` (0 or 1, or a product of glass tints with shadows_through_glass).
 /// `rays` is incremented once per traced shadow ray.
 fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f32> {
-    if (U.shadows_through_glass == 0u) {
+    if (!HAS_GLASS_SHADOWS || U.shadows_through_glass == 0u) {
         return select(vec3<f32>(1.0), vec3<f32>(0.0), trace_any(o_in, d, t_max_in));
     }
     // As `cpu::Integrator::shadow`: up to MAX_GLASS_LAYERS glass surfaces,
@@ -126,7 +128,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
     let n = s.n_s;
     for (var li = 0u; li < U.num_lights; li += 1u) {
         let light = lights[li];
-        if (light.kind == LIGHT_POINT) {
+        if (HAS_POINT_LIGHTS && (!HAS_AREA_LIGHTS || light.kind == LIGHT_POINT)) {
             let to_l = light.position - s.p;
             let d2 = dot(to_l, to_l);
             // A light exactly on the surface contributes nothing (the
@@ -143,7 +145,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                 let tr = shadow_transmittance(offset_ray(s.p, n_off), wi, dist);
                 l += tr * brdf(m, n, wo, wi) * light.emission * (c / d2);
             }
-        } else {
+        } else if (HAS_AREA_LIGHTS) {
             let k = U.light_samples;
             let kf = f32(k);
             let scale = light.area / f32(k * k);

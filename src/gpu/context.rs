@@ -26,14 +26,24 @@ pub struct GpuContext {
     errors: ErrorSink,
 }
 
+/// The instance every kdray device and adapter list comes from: Vulkan
+/// (real GPUs and lavapipe), Metal and DX12 only. GL is left out on
+/// purpose: its EGL probe prints "XDG_RUNTIME_DIR is invalid" noise to stderr
+/// on headless machines, and the kernel's storage-buffer needs are met by
+/// lavapipe on Vulkan anyway. `WGPU_BACKEND` (e.g. `WGPU_BACKEND=gl`) still
+/// overrides the choice for debugging.
 fn instance() -> wgpu::Instance {
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
-    // Vulkan first (real GPUs and lavapipe); WGPU_BACKEND may override.
     if std::env::var_os("WGPU_BACKEND").is_none() {
-        desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
+        desc.backends = DEFAULT_BACKENDS;
     }
     wgpu::Instance::new(desc)
 }
+
+/// Backends of [`instance`] unless `WGPU_BACKEND` says otherwise.
+pub const DEFAULT_BACKENDS: wgpu::Backends = wgpu::Backends::VULKAN
+    .union(wgpu::Backends::METAL)
+    .union(wgpu::Backends::DX12);
 
 fn all_adapters(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
     pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
@@ -47,18 +57,13 @@ pub fn describe(info: &wgpu::AdapterInfo) -> String {
     )
 }
 
-/// Every adapter wgpu can see, described as by [`describe`] (for
-/// `kdray adapters`).
+/// Every adapter of the [`DEFAULT_BACKENDS`] instance (every adapter kdray
+/// can render on), described as by [`describe`] (for `kdray adapters`).
 pub fn list_adapters() -> Vec<String> {
-    let inst = instance();
-    let mut v: Vec<String> = all_adapters(&inst).iter().map(|a| describe(&a.get_info())).collect();
-    // Also list GL adapters, which the Vulkan-first instance leaves out.
-    let gl = wgpu::Instance::new(wgpu::InstanceDescriptor {
-        backends: wgpu::Backends::GL,
-        ..wgpu::InstanceDescriptor::new_without_display_handle()
-    });
-    v.extend(all_adapters(&gl).iter().map(|a| describe(&a.get_info())));
-    v
+    all_adapters(&instance())
+        .iter()
+        .map(|a| describe(&a.get_info()))
+        .collect()
 }
 
 /// Preference order: a real GPU over a virtual one over a CPU (lavapipe).
@@ -108,6 +113,9 @@ impl GpuContext {
         limits.max_storage_buffer_binding_size = have.max_storage_buffer_binding_size;
         limits.max_buffer_size = have.max_buffer_size;
         limits.max_compute_workgroups_per_dimension = have.max_compute_workgroups_per_dimension;
+        // The workgroup-memory traversal stack (`StackKind::Workgroup`)
+        // uses as much as the adapter has when the tree is deep.
+        limits.max_compute_workgroup_storage_size = have.max_compute_workgroup_storage_size;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("kdray device"),
             required_features: wgpu::Features::empty(),

@@ -7,10 +7,13 @@
 //! - [`shader`]: the WGSL composer and naga validation.
 //! - [`renderer`]: buffers, pipeline, progressive dispatch, read-back.
 
+pub mod bench;
 pub mod context;
 pub mod layout;
 pub mod renderer;
 pub mod shader;
 
+pub use bench::{SpecializationFigures, bench_specialization};
 pub use context::{GpuContext, NO_ADAPTER, list_adapters};
-pub use renderer::{BoundsChecks, GpuRenderer};
+pub use renderer::{BoundsChecks, BuildTimes, GpuRenderer};
+pub use shader::{FeatureSet, StackKind};

@@ -13,7 +13,7 @@
 
 use super::context::GpuContext;
 use super::layout::{SceneArrays, Uniforms, base_uniforms, check_tree};
-use super::shader::{ComposedShader, ENTRY_POINT, ShaderConfig, WORKGROUP_X, WORKGROUP_Y};
+use super::shader::{ComposedShader, ENTRY_POINT, FeatureSet, ShaderConfig, StackKind, WORKGROUP_X, WORKGROUP_Y};
 use crate::image::Image;
 use crate::kdtree::KdTree;
 use crate::math::Vec3;
@@ -21,6 +21,7 @@ use crate::render::{PreparedScene, Progress, RenderOutput};
 use crate::scene::{Light, RenderSettings};
 use anyhow::{Context, Result, anyhow, bail};
 use std::borrow::Cow;
+use std::collections::HashMap;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
@@ -112,7 +113,20 @@ pub struct GpuRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     ctx_errors: GpuErrors,
+    /// The pipeline of `features` (a clone of the entry in `pipelines`).
     pipeline: wgpu::ComputePipeline,
+    /// Every pipeline built so far, per feature set: switching back to a
+    /// set (a material edit in the viewer) does not recompile.
+    pipelines: HashMap<FeatureSet, wgpu::ComputePipeline>,
+    /// What the active pipeline supports (a superset of `required`).
+    features: FeatureSet,
+    /// What the uploaded scene needs.
+    required: FeatureSet,
+    pipeline_layout: wgpu::PipelineLayout,
+    checks: BoundsChecks,
+    stack: StackKind,
+    kd_stack_size: u32,
+    loop_budget: u32,
     uniforms: wgpu::Buffer,
     nodes: wgpu::Buffer,
     prim_indices: wgpu::Buffer,
@@ -240,32 +254,25 @@ impl GpuRenderer {
             immediate_size: 0,
         });
 
-        let shader = ComposedShader::compose(&ShaderConfig::for_tree_depth(tree.max_depth));
-        // Validate with naga first: errors then name the WGSL file and line.
-        shader.validate().map_err(|e| anyhow!("kdray shader: {e}"))?;
-        let desc = wgpu::ShaderModuleDescriptor {
-            label: Some("kdray render kernel"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(&shader.source)),
+        let kd_stack_size = ShaderConfig::for_tree_depth(tree.max_depth).kd_stack_size;
+        let stack = choose_stack(kd_stack_size, limits.max_compute_workgroup_storage_size);
+        let required = FeatureSet::of_scene(scene);
+        let features = if std::env::var_os(ALL_FEATURES_ENV).is_some() {
+            FeatureSet::ALL
+        } else {
+            required
         };
-        let module = match checks {
-            BoundsChecks::Checked => device.create_shader_module(desc),
-            BoundsChecks::Unchecked => create_unchecked_module(&device, desc),
-        };
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("kdray render pipeline"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some(ENTRY_POINT),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &[
-                    ("AREA_SHADOW_SHORTEN", 1e-4),
-                    ("MAX_GLASS_LAYERS", 16.0),
-                    ("LOOP_BUDGET", lavapipe.loop_budget as f64),
-                ],
-                zero_initialize_workgroup_memory: false,
+        let (pipeline, _) = build_pipeline(
+            &device,
+            &pipeline_layout,
+            &ShaderConfig {
+                kd_stack_size,
+                stack,
+                features,
             },
-            cache: None,
-        });
+            checks,
+            lavapipe.loop_budget,
+        )?;
         if let Some(e) = pollster::block_on(scope.pop()) {
             bail!("cannot create GPU resources on {}: {e}", ctx.info.name);
         }
@@ -284,7 +291,15 @@ impl GpuRenderer {
             device,
             queue: ctx.queue.clone(),
             ctx_errors: errs,
+            pipelines: HashMap::from([(features, pipeline.clone())]),
             pipeline,
+            features,
+            required,
+            pipeline_layout,
+            checks,
+            stack,
+            kd_stack_size,
+            loop_budget: lavapipe.loop_budget,
             uniforms,
             nodes,
             prim_indices,
@@ -305,6 +320,79 @@ impl GpuRenderer {
         })
     }
 
+    /// The features the active pipeline supports (what the CLI writes to
+    /// `--stats-json`): the scene's own [`FeatureSet`] unless a render's
+    /// settings or [`GpuRenderer::set_features`] asked for more.
+    pub fn features(&self) -> FeatureSet {
+        self.features
+    }
+
+    /// Where the traversal stack lives in this renderer's kernel.
+    pub fn stack_kind(&self) -> StackKind {
+        self.stack
+    }
+
+    /// Switches to the pipeline for `features`, building it unless it was
+    /// built before (pipelines are cached per feature set). Fails if
+    /// `features` lacks something the uploaded scene uses: that kernel would
+    /// render a wrong image.
+    pub fn set_features(&mut self, features: FeatureSet) -> Result<()> {
+        if !features.covers(&self.required) {
+            bail!(
+                "feature set {features:?} lacks features the scene uses ({:?})",
+                self.required
+            );
+        }
+        if let Some(p) = self.pipelines.get(&features) {
+            self.pipeline = p.clone();
+        } else {
+            let cfg = ShaderConfig {
+                kd_stack_size: self.kd_stack_size,
+                stack: self.stack,
+                features,
+            };
+            let (p, _) = build_pipeline(&self.device, &self.pipeline_layout, &cfg, self.checks, self.loop_budget)?;
+            self.ctx_errors.check()?;
+            self.pipelines.insert(features, p.clone());
+            self.pipeline = p;
+        }
+        self.features = features;
+        Ok(())
+    }
+
+    /// Builds the pipeline for `features` afresh (replacing any cached one),
+    /// makes it active and returns how long the build took (for
+    /// [`super::bench::bench_specialization`]).
+    pub fn rebuild_timed(&mut self, features: FeatureSet) -> Result<BuildTimes> {
+        if !features.covers(&self.required) {
+            bail!(
+                "feature set {features:?} lacks features the scene uses ({:?})",
+                self.required
+            );
+        }
+        let cfg = ShaderConfig {
+            kd_stack_size: self.kd_stack_size,
+            stack: self.stack,
+            features,
+        };
+        let (p, times) = build_pipeline(&self.device, &self.pipeline_layout, &cfg, self.checks, self.loop_budget)?;
+        self.ctx_errors.check()?;
+        self.pipelines.insert(features, p.clone());
+        self.pipeline = p;
+        self.features = features;
+        Ok(times)
+    }
+
+    /// The features the uploaded scene uses ([`FeatureSet::of_scene`]).
+    pub fn required_features(&self) -> FeatureSet {
+        self.required
+    }
+
+    /// Pipelines built so far (one per feature set used).
+    pub fn cached_pipelines(&self) -> usize {
+        self.pipelines.len()
+    }
+
     /// The adapter this renderer runs on (name, backend, type, driver).
     pub fn adapter(&self) -> &str {
         &self.adapter
@@ -319,6 +407,14 @@ impl GpuRenderer {
     /// again from 0), and fails if it still would (see [`LavapipeLimits`]).
     pub fn render(&mut self, settings: &RenderSettings, progress: Progress) -> Result<RenderOutput> {
         let start = Instant::now();
+        // Settings may ask for more than the scene's own (a deeper
+        // max_depth, shadows through glass): widen the kernel if so.
+        let mut need = self.features;
+        need.secondary_rays |= settings.max_depth > 1;
+        need.glass_shadows |= need.glass && settings.shadows_through_glass;
+        if need != self.features {
+            self.set_features(need)?;
+        }
         let spi = self.samples_per_invocation;
         let (out, over_budget) = self.render_attempt(settings, progress, spi)?;
         if !over_budget {
@@ -518,6 +614,97 @@ impl GpuErrors {
 fn ctx_error_probe(ctx: &GpuContext) -> GpuErrors {
     let sink = ctx.error_sink();
     GpuErrors(Box::new(move || super::context::drain_errors(&sink)))
+}
+
+/// Setting this environment variable makes [`GpuRenderer::new`] build the
+/// all-features kernel instead of the scene's specialized one (for
+/// comparisons).
+pub const ALL_FEATURES_ENV: &str = "KDRAY_GPU_ALL_FEATURES";
+
+/// `KDRAY_GPU_STACK=workgroup` selects the workgroup-memory traversal stack.
+pub const STACK_ENV: &str = "KDRAY_GPU_STACK";
+
+/// The private stack unless `KDRAY_GPU_STACK=workgroup` asks for the
+/// workgroup-memory one and the adapter's workgroup memory holds it.
+///
+/// Measured on lavapipe (Mesa 22.3.6, 256-bit, 2 cores at load ≈ 12.5),
+/// `kdray render scenes/bunny.toml` (320×240, 16 spp, 3×3 light samples,
+/// 7.32 M rays), one run each: private 13.47 s / workgroup 14.09 s with the
+/// all-features kernel, 10.28 s / 11.21 s specialized. The workgroup stack
+/// did not help, so private stays the default.
+fn choose_stack(kd_stack_size: u32, max_workgroup_bytes: u32) -> StackKind {
+    match std::env::var(STACK_ENV).as_deref() {
+        Ok("workgroup") if StackKind::Workgroup.workgroup_bytes(kd_stack_size) <= max_workgroup_bytes => {
+            StackKind::Workgroup
+        }
+        _ => StackKind::Private,
+    }
+}
+
+/// Times of one pipeline build (see [`build_pipeline`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct BuildTimes {
+    /// Composing the WGSL and validating it with naga.
+    pub compose_ms: f64,
+    /// `create_shader_module` (wgpu's own naga front end and validation).
+    pub module_ms: f64,
+    /// `create_compute_pipeline` (translation to SPIR-V and the driver's
+    /// compile: LLVM on lavapipe), up to the device being idle again.
+    pub pipeline_ms: f64,
+}
+
+/// Composes, validates and builds the kernel for `cfg`.
+fn build_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    cfg: &ShaderConfig,
+    checks: BoundsChecks,
+    loop_budget: u32,
+) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
+    let t0 = Instant::now();
+    let shader = ComposedShader::compose(cfg);
+    // Validate with naga first: errors then name the WGSL file and line.
+    shader.validate().map_err(|e| anyhow!("kdray shader: {e}"))?;
+    let t1 = Instant::now();
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let desc = wgpu::ShaderModuleDescriptor {
+        label: Some("kdray render kernel"),
+        source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(&shader.source)),
+    };
+    let module = match checks {
+        BoundsChecks::Checked => device.create_shader_module(desc),
+        BoundsChecks::Unchecked => create_unchecked_module(device, desc),
+    };
+    let t2 = Instant::now();
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("kdray render pipeline"),
+        layout: Some(layout),
+        module: &module,
+        entry_point: Some(ENTRY_POINT),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants: &[
+                ("AREA_SHADOW_SHORTEN", 1e-4),
+                ("MAX_GLASS_LAYERS", 16.0),
+                ("LOOP_BUDGET", loop_budget as f64),
+            ],
+            zero_initialize_workgroup_memory: false,
+        },
+        cache: None,
+    });
+    let _ = device.poll(wgpu::PollType::wait_indefinitely());
+    let t3 = Instant::now();
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        bail!("cannot create the render pipeline: {e}");
+    }
+    let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+    Ok((
+        pipeline,
+        BuildTimes {
+            compose_ms: ms(t0, t1),
+            module_ms: ms(t1, t2),
+            pipeline_ms: ms(t2, t3),
+        },
+    ))
 }
 
 #[allow(unsafe_code)]

@@ -18,9 +18,209 @@ pub const SHADER_FILES: &[(&str, &str)] = &[
     ("shaders/camera.wgsl", include_str!("../../shaders/camera.wgsl")),
     ("shaders/intersect.wgsl", include_str!("../../shaders/intersect.wgsl")),
     ("shaders/kdtree.wgsl", include_str!("../../shaders/kdtree.wgsl")),
+    // One of STACK_FILES is inserted here (see `StackKind`).
     ("shaders/shade.wgsl", include_str!("../../shaders/shade.wgsl")),
     ("shaders/main.wgsl", include_str!("../../shaders/main.wgsl")),
 ];
+
+/// The traversal-stack implementations, one of which is composed after
+/// `kdtree.wgsl`: indexed by [`StackKind`].
+pub const STACK_FILES: [(&str, &str); 2] = [
+    (
+        "shaders/stack_private.wgsl",
+        include_str!("../../shaders/stack_private.wgsl"),
+    ),
+    (
+        "shaders/stack_workgroup.wgsl",
+        include_str!("../../shaders/stack_workgroup.wgsl"),
+    ),
+];
+
+/// Where the k-d traversal stack lives.
+///
+/// The hypothesis was that a per-lane-indexed private array is slow on
+/// llvmpipe; the workgroup layout measured no faster on the bunny (figures
+/// at `choose_stack` in `src/gpu/renderer.rs`), so it is opt-in. It needs `KD_STACK_SIZE · 64 · 12` bytes of workgroup memory, so it is
+/// used only where the adapter allows that much.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StackKind {
+    /// `var<private> array<StackEntry, KD_STACK_SIZE>` per invocation.
+    Private,
+    /// One `var<workgroup>` array holding every invocation's stack.
+    Workgroup,
+}
+
+impl StackKind {
+    /// Bytes of workgroup memory the stack needs for `kd_stack_size` entries.
+    pub fn workgroup_bytes(self, kd_stack_size: u32) -> u32 {
+        match self {
+            StackKind::Private => 0,
+            StackKind::Workgroup => kd_stack_size * WORKGROUP_X * WORKGROUP_Y * 12,
+        }
+    }
+}
+
+/// What a scene uses, so the composed kernel can leave the rest out (issue
+/// 8): each `false` becomes a `const` in the prelude and the code it guards
+/// is removed by the driver's constant folding. [`FeatureSet::ALL`] is the
+/// general kernel that renders every scene. Serializable so the CLI can put
+/// it into `--stats-json`; hashable so pipelines can be cached per set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+pub struct FeatureSet {
+    pub triangles: bool,
+    pub spheres: bool,
+    /// Some triangle has per-vertex shading normals.
+    pub smooth_normals: bool,
+    pub diffuse: bool,
+    pub glossy: bool,
+    /// Metal with Schlick Fresnel.
+    pub metal: bool,
+    /// Metal without Fresnel.
+    pub mirror: bool,
+    pub glass: bool,
+    pub point_lights: bool,
+    pub area_lights: bool,
+    /// `max_depth > 1`: reflected / refracted rays are traced.
+    pub secondary_rays: bool,
+    /// Shadow rays pass through glass (`shadows_through_glass` with glass
+    /// present).
+    pub glass_shadows: bool,
+}
+
+impl FeatureSet {
+    /// Every feature: the kernel that renders any scene.
+    pub const ALL: FeatureSet = FeatureSet {
+        triangles: true,
+        spheres: true,
+        smooth_normals: true,
+        diffuse: true,
+        glossy: true,
+        metal: true,
+        mirror: true,
+        glass: true,
+        point_lights: true,
+        area_lights: true,
+        secondary_rays: true,
+        glass_shadows: true,
+    };
+
+    /// No feature at all (an empty scene still gets a valid kernel).
+    pub const NONE: FeatureSet = FeatureSet {
+        triangles: false,
+        spheres: false,
+        smooth_normals: false,
+        diffuse: false,
+        glossy: false,
+        metal: false,
+        mirror: false,
+        glass: false,
+        point_lights: false,
+        area_lights: false,
+        secondary_rays: false,
+        glass_shadows: false,
+    };
+
+    /// The features `scene` uses: primitive kinds present, kinds of the
+    /// materials some primitive refers to, light kinds, smooth normals, and
+    /// from the settings whether secondary rays and glass shadows can occur.
+    pub fn of_scene(scene: &crate::scene::Scene) -> FeatureSet {
+        use crate::scene::{Light, Material};
+        let mut f = FeatureSet::NONE;
+        f.triangles = !scene.triangles.is_empty();
+        f.spheres = !scene.spheres.is_empty();
+        f.smooth_normals = scene.triangles.iter().any(|t| t.normals.is_some());
+        let used = scene
+            .triangles
+            .iter()
+            .map(|t| t.material)
+            .chain(scene.spheres.iter().map(|s| s.material));
+        let mut seen = vec![false; scene.materials.len()];
+        for m in used {
+            if let Some(s) = seen.get_mut(m as usize) {
+                *s = true;
+            }
+        }
+        for (m, _) in scene.materials.iter().zip(&seen).filter(|(_, s)| **s) {
+            match m {
+                Material::Diffuse { .. } => f.diffuse = true,
+                Material::Glossy { .. } => f.glossy = true,
+                Material::Metal { fresnel: true, .. } => f.metal = true,
+                Material::Metal { fresnel: false, .. } => f.mirror = true,
+                Material::Glass { .. } => f.glass = true,
+            }
+        }
+        for l in &scene.lights {
+            match l {
+                Light::Point { .. } => f.point_lights = true,
+                Light::Area { .. } => f.area_lights = true,
+            }
+        }
+        f.secondary_rays = scene.settings.max_depth > 1;
+        f.glass_shadows = f.glass && scene.settings.shadows_through_glass;
+        f
+    }
+
+    /// True when every feature of `other` is also in `self`.
+    pub fn covers(&self, other: &FeatureSet) -> bool {
+        let (mut a, mut b) = (*self, *other);
+        a.flags_mut().iter().zip(b.flags_mut().iter()).all(|(x, y)| **x || !**y)
+    }
+
+    /// Each feature as a mutable flag, in a fixed order.
+    fn flags_mut(&mut self) -> [&mut bool; 12] {
+        [
+            &mut self.triangles,
+            &mut self.spheres,
+            &mut self.smooth_normals,
+            &mut self.diffuse,
+            &mut self.glossy,
+            &mut self.metal,
+            &mut self.mirror,
+            &mut self.glass,
+            &mut self.point_lights,
+            &mut self.area_lights,
+            &mut self.secondary_rays,
+            &mut self.glass_shadows,
+        ]
+    }
+
+    /// A covering set for composition tests (all 2^12 would take minutes
+    /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
+    /// with exactly one feature, and every set with all but one. Each guard
+    /// in the WGSL tests one or two flags, so both values of each flag are
+    /// seen with every other flag on and with every other flag off.
+    pub fn covering() -> Vec<FeatureSet> {
+        let mut v = vec![FeatureSet::ALL, FeatureSet::NONE];
+        for i in 0..12 {
+            let mut only = FeatureSet::NONE;
+            *only.flags_mut()[i] = true;
+            let mut but = FeatureSet::ALL;
+            *but.flags_mut()[i] = false;
+            v.push(only);
+            v.push(but);
+        }
+        v
+    }
+
+    /// The prelude constants (`const HAS_…: bool`).
+    fn wgsl_consts(&self) -> String {
+        let items = [
+            ("HAS_TRIANGLES", self.triangles),
+            ("HAS_SPHERES", self.spheres),
+            ("HAS_SMOOTH_NORMALS", self.smooth_normals),
+            ("HAS_DIFFUSE", self.diffuse),
+            ("HAS_GLOSSY", self.glossy),
+            ("HAS_METAL", self.metal),
+            ("HAS_MIRROR", self.mirror),
+            ("HAS_GLASS", self.glass),
+            ("HAS_POINT_LIGHTS", self.point_lights),
+            ("HAS_AREA_LIGHTS", self.area_lights),
+            ("HAS_SECONDARY_RAYS", self.secondary_rays),
+            ("HAS_GLASS_SHADOWS", self.glass_shadows),
+        ];
+        items.iter().map(|(n, v)| format!("const {n}: bool = {v};\n")).collect()
+    }
+}
 
 /// Compute workgroup size (8×8 = 64 invocations).
 pub const WORKGROUP_X: u32 = 8;
@@ -34,13 +234,20 @@ pub struct ShaderConfig {
     /// Traversal stack entries: `max(tree.max_depth, 1)` (see the bound in
     /// `shaders/kdtree.wgsl`).
     pub kd_stack_size: u32,
+    /// Where the traversal stack lives.
+    pub stack: StackKind,
+    /// What the kernel supports.
+    pub features: FeatureSet,
 }
 
 impl ShaderConfig {
-    /// The configuration for a tree of depth `max_depth`.
+    /// The all-features, private-stack configuration for a tree of depth
+    /// `max_depth`.
     pub fn for_tree_depth(max_depth: u32) -> Self {
         ShaderConfig {
             kd_stack_size: max_depth.max(1),
+            stack: StackKind::Private,
+            features: FeatureSet::ALL,
         }
     }
 }
@@ -70,7 +277,7 @@ fn prelude(cfg: &ShaderConfig) -> String {
          const MAT_MIRROR: u32 = {}u;\n\
          const MAT_GLASS: u32 = {}u;\n\
          const LIGHT_POINT: u32 = {}u;\n\
-         const LIGHT_AREA: u32 = {}u;\n",
+         const LIGHT_AREA: u32 = {}u;\n{}",
         cfg.kd_stack_size,
         layout::MAT_DIFFUSE,
         layout::MAT_GLOSSY,
@@ -79,6 +286,7 @@ fn prelude(cfg: &ShaderConfig) -> String {
         layout::MAT_GLASS,
         layout::LIGHT_POINT,
         layout::LIGHT_AREA,
+        cfg.features.wgsl_consts(),
     )
 }
 
@@ -86,7 +294,13 @@ impl ComposedShader {
     /// Prelude + every file of [`SHADER_FILES`], in order.
     pub fn compose(cfg: &ShaderConfig) -> Self {
         let mut parts: Vec<(&'static str, String)> = vec![("<prelude>", prelude(cfg))];
-        parts.extend(SHADER_FILES.iter().map(|&(n, s)| (n, s.to_string())));
+        for &(n, s) in SHADER_FILES {
+            parts.push((n, s.to_string()));
+            if n == "shaders/kdtree.wgsl" {
+                let (sn, ss) = STACK_FILES[cfg.stack as usize];
+                parts.push((sn, ss.to_string()));
+            }
+        }
         Self::from_parts(parts)
     }
 
@@ -164,9 +378,31 @@ mod tests {
     #[test]
     fn composed_module_validates() {
         for depth in [0, 1, 20, crate::kdtree::MAX_DEPTH] {
-            let shader = ComposedShader::compose(&ShaderConfig::for_tree_depth(depth));
-            if let Err(e) = shader.validate() {
-                panic!("depth {depth}: {e}");
+            for stack in [StackKind::Private, StackKind::Workgroup] {
+                let cfg = ShaderConfig {
+                    stack,
+                    ..ShaderConfig::for_tree_depth(depth)
+                };
+                if let Err(e) = ComposedShader::compose(&cfg).validate() {
+                    panic!("depth {depth} {stack:?}: {e}");
+                }
+            }
+        }
+    }
+
+    /// Every feature set of the covering set composes into a valid module.
+    #[test]
+    fn covering_feature_sets_validate() {
+        for features in FeatureSet::covering() {
+            for stack in [StackKind::Private, StackKind::Workgroup] {
+                let cfg = ShaderConfig {
+                    kd_stack_size: 24,
+                    stack,
+                    features,
+                };
+                if let Err(e) = ComposedShader::compose(&cfg).validate() {
+                    panic!("{features:?} {stack:?}: {e}");
+                }
             }
         }
     }

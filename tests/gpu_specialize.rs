@@ -1,0 +1,100 @@
+//! Issue 8: the kernel specialized to a scene's features renders the same
+//! image as the all-features kernel, pipelines are cached per feature set,
+//! and a feature set that lacks something the scene uses is refused.
+
+mod gpu_scenes;
+
+use gpu_scenes::*;
+use kdray::gpu::{FeatureSet, GpuRenderer};
+use kdray::math::Vec3;
+use kdray::render::{AccelKind, PreparedScene};
+use kdray::scene::{Light, Material, Scene};
+
+fn shipped(name: &str, width: u32, height: u32, spp: u32) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name);
+    let mut s = kdray::scene::load_scene(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .scene;
+    s.settings.width = width;
+    s.settings.height = height;
+    s.settings.spp = spp;
+    s
+}
+
+/// Renders with the scene's own kernel and the all-features kernel.
+fn same_image(name: &str, prepared: PreparedScene) {
+    let ctx = context();
+    let settings = prepared.scene.settings.clone();
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    let features = r.features();
+    assert_eq!(features, FeatureSet::of_scene(&prepared.scene));
+    let s = r.render(&settings, &|_, _| {}).unwrap();
+    r.set_features(FeatureSet::ALL).unwrap();
+    let a = r.render(&settings, &|_, _| {}).unwrap();
+    let (m, _) = kdray::metrics::compare(&s.image, &a.image).unwrap();
+    eprintln!(
+        "{name}: {features:?}: FLIP {:.6}, rays {} / {}",
+        m.flip_mean, s.rays, a.rays
+    );
+    assert!(m.flip_mean <= 0.001, "{name}: FLIP {}", m.flip_mean);
+    assert_eq!(s.rays, a.rays, "{name}: ray counts");
+    // Back to the specialized kernel: cached, not rebuilt.
+    r.set_features(features).unwrap();
+    assert_eq!(r.cached_pipelines(), if features == FeatureSet::ALL { 1 } else { 2 });
+}
+
+#[test]
+fn specialized_matches_all_features_on_shipped_scenes() {
+    same_image("default", prepare_with_tree(shipped("default.toml", 64, 48, 2)));
+    same_image("transforms", prepare_with_tree(shipped("transforms.toml", 64, 48, 2)));
+    same_image("bunny", prepare_with_tree(shipped("bunny.toml", 48, 36, 1)));
+}
+
+#[test]
+fn specialized_matches_all_features_on_small_scenes() {
+    // Every material on spheres, with secondary rays.
+    same_image(
+        "materials",
+        PreparedScene::new(materials_scene(settings(48, 36, 2)), AccelKind::Kd),
+    );
+    // Diffuse only, flat triangles, one point light, direct lighting.
+    let mut st = settings(48, 36, 2);
+    st.max_depth = 1;
+    let mut s = base_scene(st);
+    let m = add_material(
+        &mut s,
+        "grey",
+        Material::Diffuse {
+            albedo: Vec3::splat(0.6),
+        },
+    );
+    add_quad(
+        &mut s,
+        Vec3::new(-2.0, -1.0, -2.0),
+        Vec3::new(0.0, 0.0, 4.0),
+        Vec3::new(4.0, 0.0, 0.0),
+        m,
+    );
+    s.lights.clear();
+    s.lights.push(Light::Point {
+        position: Vec3::new(0.0, 2.0, 0.0),
+        intensity: Vec3::splat(4.0),
+    });
+    let f = FeatureSet::of_scene(&s);
+    assert!(f.triangles && !f.spheres && !f.smooth_normals && f.diffuse && !f.glossy);
+    assert!(f.point_lights && !f.area_lights && !f.secondary_rays);
+    same_image("diffuse_point", PreparedScene::new(s, AccelKind::Kd));
+}
+
+#[test]
+fn a_feature_set_missing_a_used_feature_is_refused() {
+    let ctx = context();
+    let prepared = PreparedScene::new(materials_scene(settings(16, 12, 1)), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    let mut f = r.features();
+    assert!(f.glass);
+    f.glass = false;
+    assert!(r.set_features(f).is_err());
+}
