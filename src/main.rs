@@ -158,7 +158,12 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         }
         bar.set_position(done);
     };
-    let (backend, adapter, out) = render_with(&prepared, &settings, args.backend, &progress)?;
+    let RenderRun {
+        backend,
+        adapter,
+        features,
+        out,
+    } = render_with(&prepared, &settings, args.backend, &progress)?;
     bar.finish_and_clear();
 
     let nan_pixels = out.image.non_finite_count();
@@ -216,6 +221,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             width: settings.width,
             height: settings.height,
             nan_pixels,
+            features,
         };
         let json = serde_json::to_string_pretty(&stats)?;
         std::fs::write(path, json + "\n").with_context(|| format!("{}: cannot write stats", path.display()))?;
@@ -249,13 +255,12 @@ fn render_with(
     settings: &kdray::scene::RenderSettings,
     backend: Option<Backend>,
     progress: &(dyn Fn(u64, u64) + Sync),
-) -> Result<(Backend, Option<String>, RenderOutput)> {
-    let cpu = || {
-        (
-            Backend::Cpu,
-            None,
-            kdray::cpu::render(prepared, settings, Some(progress)),
-        )
+) -> Result<RenderRun> {
+    let cpu = || RenderRun {
+        backend: Backend::Cpu,
+        adapter: None,
+        features: None,
+        out: kdray::cpu::render(prepared, settings, Some(progress)),
     };
     let ctx = match backend {
         Some(Backend::Cpu) => return Ok(cpu()),
@@ -270,7 +275,20 @@ fn render_with(
     };
     let mut renderer = GpuRenderer::new(&ctx, prepared)?;
     let out = renderer.render(settings, progress)?;
-    Ok((Backend::Gpu, Some(renderer.adapter().to_string()), out))
+    Ok(RenderRun {
+        backend: Backend::Gpu,
+        adapter: Some(renderer.adapter().to_string()),
+        features: Some(serde_json::to_value(renderer.features())?),
+        out,
+    })
+}
+
+/// What [`render_with`] ran, and its result.
+struct RenderRun {
+    backend: Backend,
+    adapter: Option<String>,
+    features: Option<serde_json::Value>,
+    out: RenderOutput,
 }
 
 fn cmd_adapters() -> Result<()> {

@@ -85,4 +85,7 @@ pub struct RenderStats {
     pub width: u32,
     pub height: u32,
     pub nan_pixels: usize,
+    /// GPU only: the shader features the specialized kernel was built with
+    /// (`gpu::FeatureSet`); what a scene does not use is left out.
+    pub features: Option<serde_json::Value>,
 }
