@@ -366,7 +366,7 @@ fn deep_trees_and_the_depth_bound() {
 /// mesh is missing.
 #[test]
 fn bunny_builds_fast_and_validates() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes/bunny00.obj");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/bunny00.obj");
     let prims = read_obj_triangles(&path).unwrap_or_else(|e| panic!("bunny00 is required: {e}"));
     assert_eq!(prims.len(), 75_408);
     let (t, dt) = time_build(&prims, &BuildOptions::default(), 3);
