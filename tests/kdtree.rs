@@ -362,8 +362,8 @@ fn deep_trees_and_the_depth_bound() {
     check_queries(&slivers, &t, 300, 19);
 }
 
-/// The one test on the large mesh; it must fail, not skip, if the shared
-/// mesh is missing.
+/// The one test on the large mesh (the repo's `scenes/meshes/bunny00.obj`);
+/// it fails, never skips, if the mesh is missing.
 #[test]
 fn bunny_builds_fast_and_validates() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/bunny00.obj");
