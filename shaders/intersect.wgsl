@@ -57,6 +57,17 @@ struct TriHit {
     v: f32,
 }
 
+/// `a·b − c·d` with one rounding's worth of error (Kahan's algorithm:
+/// `err` is the exact rounding error of `c·d`, recovered by fma), so its
+/// sign is the exact sign. Where an implementation does not fuse `fma`, this
+/// degrades to the plain expression.
+fn diff_of_products(a: f32, b: f32, c: f32, d: f32) -> f32 {
+    let cd = c * d;
+    let err = fma(-c, d, cd);
+    let dop = fma(a, b, -cd);
+    return dop + err;
+}
+
 /// Watertight test with `tmin < t < tmax`; edges inclusive, degenerate
 /// triangles never hit, no division before the hit is known.
 fn intersect_triangle(wr: WatertightRay, v0: vec3<f32>, v1: vec3<f32>, v2: vec3<f32>, tmin: f32, tmax: f32) -> TriHit {
@@ -71,9 +82,13 @@ fn intersect_triangle(wr: WatertightRay, v0: vec3<f32>, v1: vec3<f32>, v2: vec3<
     let by = dot(b, wr.row_y);
     let cx = dot(c, wr.row_x);
     let cy = dot(c, wr.row_y);
-    let u = cx * by - cy * bx;
-    let vv = ax * cy - ay * cx;
-    let w = bx * ay - by * ax;
+    // Edge functions with a correctly signed a·b − c·d (see
+    // `diff_of_products`): two of them rounding to 0 on a tiny triangle far
+    // from the origin would otherwise read as a vertex hit
+    // (`geometry::intersect_triangle` does the same in f64).
+    let u = diff_of_products(cx, by, cy, bx);
+    let vv = diff_of_products(ax, cy, ay, cx);
+    let w = diff_of_products(bx, ay, by, ax);
     if ((u < 0.0 || vv < 0.0 || w < 0.0) && (u > 0.0 || vv > 0.0 || w > 0.0)) {
         return miss;
     }

@@ -77,7 +77,16 @@ pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f3
     let by = b[ky] - wr.sy * b[kz];
     let cx = c[kx] - wr.sx * c[kz];
     let cy = c[ky] - wr.sy * c[kz];
-    // Scaled barycentrics: 2D edge functions in the sheared space.
+    // Scaled barycentrics: 2D edge functions in the sheared space, in f64.
+    // The product of two f32 is exact in f64 and the difference rounds once,
+    // so each sign is the exact sign for the sheared f32 vertices. In f32 a
+    // tiny triangle far from the ray origin (its sheared vertices a few ulps
+    // apart) can round two edge functions to 0 and leave the third with
+    // either sign, which reads as a hit on a vertex: a "hit" metres away
+    // from the triangle. This is Woop et al.'s double-precision fallback
+    // taken always (it is cheap on the CPU); the WGSL twin uses an
+    // fma-based difference of products.
+    let (ax, ay, bx, by, cx, cy) = (ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64);
     let u = cx * by - cy * bx;
     let vv = ax * cy - ay * cx;
     let w = bx * ay - by * ax;
@@ -88,20 +97,20 @@ pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f3
     if det == 0.0 {
         return None;
     }
-    let az = wr.sz * a[kz];
-    let bz = wr.sz * b[kz];
-    let cz = wr.sz * c[kz];
+    let az = (wr.sz * a[kz]) as f64;
+    let bz = (wr.sz * b[kz]) as f64;
+    let cz = (wr.sz * c[kz]) as f64;
     let t_scaled = u * az + vv * bz + w * cz;
     // Compare in the scaled domain (sign of det folded in) before dividing.
     let (ts, ds) = if det < 0.0 { (-t_scaled, -det) } else { (t_scaled, det) };
-    if ts <= tmin * ds || ts >= tmax * ds {
+    if ts <= tmin as f64 * ds || ts >= tmax as f64 * ds {
         return None;
     }
     let rcp = 1.0 / det;
     Some(TriHit {
-        t: t_scaled * rcp,
-        u: vv * rcp,
-        v: w * rcp,
+        t: (t_scaled * rcp) as f32,
+        u: (vv * rcp) as f32,
+        v: (w * rcp) as f32,
     })
 }
 
@@ -183,6 +192,29 @@ mod tests {
         }
         assert!(tri_hit(Vec3::new(0.51, 0.51, 1.0), -Vec3::Z, &TRI).is_none());
         assert!(tri_hit(Vec3::new(-0.01, 0.5, 1.0), -Vec3::Z, &TRI).is_none());
+    }
+
+    /// A 2.4e-6 triangle near the origin, seen almost edge-on by a ray from
+    /// (1, 1, 1.1) that passes 2.4 units away from it. Its sheared vertices
+    /// are a few ulps apart; in f32 two edge functions round to exactly 0
+    /// and the third is negative, which the sign test reads as a vertex hit
+    /// at t = 1.372. (Found by the k-d tree's brute-force comparison; the
+    /// f32 edge functions failed this test before the f64 fix.)
+    #[test]
+    fn tiny_far_triangle_is_not_hit_by_rounding() {
+        let v = [
+            Vec3::new(0.000_172_089_03, 0.000_197_880_81, 0.000_207_338_5),
+            Vec3::new(0.000_174_530_43, 0.000_197_880_81, 0.000_207_338_5),
+            Vec3::new(0.000_172_089_03, 0.000_200_322_22, 0.000_209_779_9),
+        ];
+        let o = Vec3::new(0.971_496_34, 0.980_199_3, 1.099_377_8);
+        let d = Vec3::new(-0.707_893_13, 0.473_197_5, 0.524_377_1);
+        assert_eq!(tri_hit(o, d, &v), None);
+        // The same triangle is still hit head-on at its centroid.
+        let c = (v[0] + v[1] + v[2]) / 3.0;
+        let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+        let h = tri_hit(c + 1e-3 * n, -n, &v).expect("head-on ray must hit");
+        assert!((h.t - 1e-3).abs() < 1e-8, "{h:?}");
     }
 
     #[test]
