@@ -69,6 +69,21 @@ pub fn compare(test: &Image, reference: &Image) -> Result<(ErrorMetrics, Vec<u8>
     Ok((metrics, colours))
 }
 
+/// An image of sRGB8 RGB bytes (such as [`compare`]'s error map), decoded
+/// to linear so that saving it as PNG writes the same bytes back.
+pub fn srgb8_image(width: u32, height: u32, rgb: &[u8]) -> Image {
+    assert_eq!(rgb.len(), width as usize * height as usize * 3, "buffer size");
+    let f = crate::image::srgb8_to_linear;
+    Image {
+        width,
+        height,
+        pixels: rgb
+            .chunks_exact(3)
+            .map(|c| crate::math::Vec3::new(f(c[0]), f(c[1]), f(c[2])))
+            .collect(),
+    }
+}
+
 impl std::fmt::Display for ErrorMetrics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(

@@ -1,0 +1,207 @@
+//! Statistical regression test for a noisy render (in the style of Mitsuba
+//! 3's `chi2`/per-pixel z-tests): instead of asking a low-spp render to match
+//! a golden bit for bit, ask whether it is a plausible sample of the right
+//! distribution.
+//!
+//! ## The statistics
+//!
+//! A pixel of an `spp`-sample render is the mean `X̄ = (1/spp) Σ Xᵢ` of
+//! independent camera samples `Xᵢ` (each draws its own random numbers, keyed
+//! by pixel, sample index and seed; docs/transport.md). By the central limit
+//! theorem `X̄` is close to normal with mean `μ` (the converged pixel) and
+//! variance `σ²/spp`, where `σ²` is the variance of one sample.
+//!
+//! The reference (`tests/golden/stats_cornell-{mean,var}.exr`) is made by the
+//! CPU renderer from `K` independent renders at `spp` samples each (seeds
+//! `REF_SEED0 + k`): per pixel and channel it stores their mean `μ̂` (a
+//! `K·spp`-sample estimate of `μ`) and their unbiased sample variance `v̂`,
+//! which estimates `Var(X̄) = σ²/spp` directly. Estimating the variance of
+//! the *`spp`-sample mean* rather than of one sample keeps the test right
+//! even though samples inside a pixel are correlated by stratification.
+//!
+//! The test renders once more at `spp` with a seed the reference did not use.
+//! Then `X̄ − μ̂` has variance `Var(X̄) + Var(μ̂) = v·(1 + 1/K)`, and
+//!
+//! ```text
+//! z = (X̄ − μ̂) / sqrt(v̂ · (1 + 1/K))
+//! ```
+//!
+//! is approximately standard normal under the hypothesis "the renderer is
+//! unchanged". With `n = width·height·3` such tests, a per-test level `α₁`
+//! gives a family-wise false-alarm probability of `1 − (1 − α₁)ⁿ`; the
+//! Šidák correction chooses `α₁ = 1 − (1 − α)^(1/n)` so that the whole image
+//! raises a false alarm with probability `α` only, and a channel fails when
+//! `|z| > Φ⁻¹(1 − α₁/2)` (about 4.6 for n = 2,304 and α = 1 %).
+//!
+//! The central limit theorem is only approximate at `spp = 8` (a glass
+//! pixel's Fresnel coin flip is two-valued; an edge pixel is a mixture), and
+//! `v̂` is itself noisy (`K = 64` gives it a relative standard deviation of
+//! `sqrt(2/(K−1)) ≈ 18 %`), so instead of demanding that every pixel pass we
+//! pass the image when at least 99.5 % of its pixels pass (all three
+//! channels). A real regression (a flipped normal, a wrong light pdf, a
+//! missing bounce) moves hundreds of pixels by many standard deviations.
+//!
+//! Pixels with `v̂ = 0` (no noise: background, or light seen directly) must
+//! match `μ̂` to a relative 1e-4.
+//!
+//! Regenerate the reference with `UPDATE_GOLDEN=1 cargo test --test
+//! golden_stats` (it takes a few seconds of CPU); a missing reference fails.
+
+#[path = "golden/util.rs"]
+mod util;
+
+use kdray::image::Image;
+use kdray::math::Vec3;
+use util::*;
+
+const W: u32 = 32;
+const H: u32 = 24;
+const SPP: u32 = 8;
+/// Independent renders averaged into the reference.
+const K: u32 = 64;
+const REF_SEED0: u32 = 1000;
+/// The test render's seed (not among the reference's).
+const TEST_SEED: u32 = 3;
+/// Family-wise false-alarm probability over all pixels and channels.
+const ALPHA: f64 = 0.01;
+/// Fraction of pixels that must pass.
+const MIN_PASS: f64 = 0.995;
+
+/// Complementary error function (Numerical Recipes `erfcc`, relative error
+/// below 1.2e-7 everywhere).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 { r } else { 2.0 - r }
+}
+
+/// The two-sided critical value: `z` with `P(|N(0,1)| > z) = p`, by
+/// bisection on `erfc(z/√2) = p`.
+fn two_sided_critical(p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 40.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if erfc(mid / std::f64::consts::SQRT_2) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Šidák-corrected per-test level for `n` tests at family-wise level `alpha`.
+fn sidak(alpha: f64, n: usize) -> f64 {
+    // 1 − (1 − α)^(1/n), computed without cancellation.
+    -((1.0 - alpha).ln() / n as f64).exp_m1()
+}
+
+fn reference() -> (Image, Image) {
+    let (mean_path, var_path) = (golden_path("stats_cornell-mean.exr"), golden_path("stats_cornell-var.exr"));
+    if update_golden() {
+        let mut sum = vec![glam::DVec3::ZERO; (W * H) as usize];
+        let mut sum2 = sum.clone();
+        for k in 0..K {
+            let p = load("cornell.toml", W, H, SPP, REF_SEED0 + k);
+            let out = kdray::cpu::render(&p, &p.scene.settings, None);
+            for (i, px) in out.image.pixels.iter().enumerate() {
+                let d = px.as_dvec3();
+                sum[i] += d;
+                sum2[i] += d * d;
+            }
+        }
+        let kf = K as f64;
+        let mut mean = Image::new(W, H);
+        let mut var = Image::new(W, H);
+        for i in 0..sum.len() {
+            let m = sum[i] / kf;
+            mean.pixels[i] = m.as_vec3();
+            // Unbiased sample variance of the K spp-sample means.
+            var.pixels[i] = ((sum2[i] - sum[i] * m) / (kf - 1.0)).max(glam::DVec3::ZERO).as_vec3();
+        }
+        mean.save(&mean_path).unwrap();
+        var.save(&var_path).unwrap();
+        // A viewable copy of the converged reference (not used by the test).
+        mean.save(&output_dir().join("stats_cornell-reference.png")).unwrap();
+    }
+    (load_golden(&mean_path), load_golden(&var_path))
+}
+
+/// Runs the per-pixel z-test of `img` against the reference; returns the
+/// fraction of pixels passing and writes a map of the failing pixels.
+fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> f64 {
+    let n = (W * H * 3) as usize;
+    let alpha1 = sidak(ALPHA, n);
+    let z_crit = two_sided_critical(alpha1);
+    let kf = K as f64;
+    let mut fail_map = Image::new(W, H);
+    let mut passed = 0usize;
+    let mut worst = 0.0f64;
+    for i in 0..img.pixels.len() {
+        let (x, m, v) = (img.pixels[i], mean.pixels[i], var.pixels[i]);
+        let mut ok = true;
+        for c in 0..3 {
+            let (x, m, v) = (x[c] as f64, m[c] as f64, v[c] as f64);
+            if v > 0.0 {
+                let z = (x - m) / (v * (1.0 + 1.0 / kf)).sqrt();
+                worst = worst.max(z.abs());
+                ok &= z.abs() <= z_crit;
+            } else {
+                ok &= (x - m).abs() <= 1e-4 * m.abs().max(1.0);
+            }
+        }
+        if ok {
+            passed += 1;
+        } else {
+            fail_map.pixels[i] = Vec3::new(1.0, 0.0, 0.0);
+        }
+    }
+    let dir = output_dir();
+    img.save(&dir.join(format!("stats_cornell-{backend}-actual.png"))).unwrap();
+    fail_map
+        .save(&dir.join(format!("stats_cornell-{backend}-failing.png")))
+        .unwrap();
+    let frac = passed as f64 / img.pixels.len() as f64;
+    eprintln!(
+        "stats_cornell {backend}: {:.2} % of pixels pass (Šidák α₁ = {alpha1:.2e}, |z| ≤ {z_crit:.3}; worst |z| {worst:.2})",
+        100.0 * frac
+    );
+    frac
+}
+
+#[test]
+fn critical_values_are_right() {
+    // Φ⁻¹(0.975) = 1.959964, Φ⁻¹(0.9995) = 3.290527.
+    assert!((two_sided_critical(0.05) - 1.959_964).abs() < 1e-5);
+    assert!((two_sided_critical(0.001) - 3.290_527).abs() < 1e-5);
+    // Šidák: n tests at α₁ give family-wise α back.
+    let a1 = sidak(0.01, 2304);
+    assert!((1.0 - (1.0 - a1).powi(2304) - 0.01).abs() < 1e-12);
+}
+
+#[test]
+fn cornell_low_spp_is_a_sample_of_the_reference() {
+    let (mean, var) = reference();
+    let p = load("cornell.toml", W, H, SPP, TEST_SEED);
+    let settings = p.scene.settings.clone();
+    let cpu = kdray::cpu::render(&p, &settings, None);
+    let cpu_frac = z_test("cpu", &cpu.image, &mean, &var);
+
+    let ctx = context();
+    let mut renderer = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
+    let gpu = renderer.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+    let gpu_frac = z_test("gpu", &gpu.image, &mean, &var);
+
+    let dir = output_dir().display().to_string();
+    assert!(cpu_frac >= MIN_PASS, "CPU: only {:.2} % pass (failing pixels: {dir})", 100.0 * cpu_frac);
+    assert!(gpu_frac >= MIN_PASS, "GPU: only {:.2} % pass (failing pixels: {dir})", 100.0 * gpu_frac);
+}
