@@ -28,6 +28,8 @@ use util::*;
 struct Limits {
     flip_mean: f64,
     flip_p99: f64,
+    /// Max RMSE on the 8-bit image; for EXR goldens also the max RMSE
+    /// relative to the golden's mean radiance.
     rmse: f64,
     psnr_min: f64,
 }
