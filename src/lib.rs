@@ -6,6 +6,7 @@
 //! → `kdtree` (build, flatten, CPU traversal; no wgpu) → `cpu` and `gpu`
 //! renderers → the `kdray` binary (CLI) on top.
 
+pub mod bench;
 pub mod cpu;
 pub mod geometry;
 pub mod gpu;

@@ -31,6 +31,54 @@ enum Command {
     Diff(DiffArgs),
     /// List the GPU adapters wgpu sees (the first is the one `render` uses).
     Adapters,
+    /// Run the benchmark suite: build/render tables, ray throughput, targets.
+    Bench(BenchArgs),
+    /// Render progressively and record error against a reference vs time.
+    Converge(ConvergeArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Small sizes, one run (a smoke test, well under 2 minutes).
+    #[arg(long)]
+    quick: bool,
+    /// Output folder for report.md, CSV files and SVG plots.
+    #[arg(long, default_value = "target/bench")]
+    out: PathBuf,
+    /// Timed repetitions per figure (default 3, 1 with --quick).
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Compare with peer libraries (obvhs).
+    #[arg(long)]
+    peers: bool,
+}
+
+#[derive(Args)]
+struct ConvergeArgs {
+    /// Scene file (.toml) or model (.obj).
+    scene: PathBuf,
+    /// Reference image (EXR/PNG); without it one is rendered on the CPU.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    /// Backends to measure.
+    #[arg(long, value_parser = ["gpu", "cpu", "both"], default_value = "both")]
+    backend: String,
+    /// Render-time budget per backend, in seconds.
+    #[arg(long, default_value_t = 10.0)]
+    time_budget: f64,
+    /// Most samples per pixel per backend.
+    #[arg(long, default_value_t = 4096)]
+    max_spp: u32,
+    /// Samples per pixel of a self-rendered reference.
+    #[arg(long, default_value_t = 256)]
+    reference_spp: u32,
+    #[arg(long)]
+    width: Option<u32>,
+    #[arg(long)]
+    height: Option<u32>,
+    /// Output folder for converge.csv and converge.svg.
+    #[arg(long, default_value = "target/converge")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -94,6 +142,8 @@ fn main() {
         Command::Render(args) => cmd_render(args),
         Command::Diff(args) => cmd_diff(args),
         Command::Adapters => cmd_adapters(),
+        Command::Bench(args) => cmd_bench(args),
+        Command::Converge(args) => cmd_converge(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -311,5 +361,48 @@ fn cmd_diff(args: DiffArgs) -> Result<()> {
         eprintln!("FLIP mean {:.4} exceeds --max-flip {max}", m.flip_mean);
         std::process::exit(1);
     }
+    Ok(())
+}
+
+fn cmd_bench(args: BenchArgs) -> Result<()> {
+    let mut opts = kdray::bench::BenchOptions::new(args.quick, args.out);
+    opts.runs = args.runs.unwrap_or(opts.runs).max(1);
+    opts.peers = args.peers;
+    let report = kdray::bench::run_bench(&opts)?;
+    println!("wrote     {}", report.display());
+    Ok(())
+}
+
+fn cmd_converge(args: ConvergeArgs) -> Result<()> {
+    let backends = match args.backend.as_str() {
+        "gpu" => vec![Backend::Gpu],
+        "cpu" => vec![Backend::Cpu],
+        _ => vec![Backend::Gpu, Backend::Cpu],
+    };
+    let opts = kdray::bench::ConvergeOptions {
+        scene: args.scene,
+        reference: args.reference,
+        backends,
+        time_budget_s: args.time_budget,
+        max_spp: args.max_spp,
+        reference_spp: args.reference_spp,
+        width: args.width,
+        height: args.height,
+        out: args.out,
+    };
+    let (curves, note) = kdray::bench::run_converge(&opts)?;
+    println!("{note}");
+    for c in &curves {
+        let fmt = |s: Option<f64>| s.map_or("n/a".to_string(), |v| format!("{v:.3}"));
+        println!(
+            "{:?}: {} checkpoints, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
+            c.backend,
+            c.points.len(),
+            fmt(c.rmse_slope),
+            fmt(c.rel_mse_slope)
+        );
+    }
+    println!("wrote     {}", opts.out.join("converge.csv").display());
+    println!("wrote     {}", opts.out.join("converge.svg").display());
     Ok(())
 }

@@ -1,0 +1,241 @@
+//! `kdray converge`: progressive rendering with error-versus-time
+//! checkpoints at 1, 2, 4, … samples per pixel.
+//!
+//! Neither renderer takes a sample offset, so progress is made of
+//! independent batches (1, 1, 2, 4, 8, … spp) with distinct seeds, averaged
+//! with weights equal to their sample counts. For an unbiased Monte Carlo
+//! estimator this is the same as continuing one sequence: every batch's
+//! samples are independent draws of the same per-pixel distribution.
+
+use super::stats::fit_loglog;
+use super::svg::{LogLogPlot, Series, guide_through};
+use crate::gpu::{GpuContext, GpuRenderer};
+use crate::image::Image;
+use crate::math::Vec3;
+use crate::metrics;
+use crate::render::{AccelKind, Backend, PreparedScene};
+use crate::scene::RenderSettings;
+use anyhow::{Context, Result, bail};
+use std::fmt::Write;
+use std::path::PathBuf;
+
+/// What `kdray converge` runs.
+#[derive(Clone, Debug)]
+pub struct ConvergeOptions {
+    /// Scene file (.toml) or model (.obj).
+    pub scene: PathBuf,
+    /// Reference image; `None` renders one on the CPU at `reference_spp`.
+    pub reference: Option<PathBuf>,
+    /// Backends to measure, each a curve.
+    pub backends: Vec<Backend>,
+    /// Stop a backend once its accumulated render time passes this.
+    pub time_budget_s: f64,
+    /// Stop a backend at this many samples per pixel even within budget.
+    pub max_spp: u32,
+    /// Samples per pixel of a self-rendered reference.
+    pub reference_spp: u32,
+    /// Image size overrides.
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    /// Output folder (created).
+    pub out: PathBuf,
+}
+
+/// One checkpoint of a curve.
+#[derive(Clone, Copy, Debug)]
+pub struct Checkpoint {
+    /// Accumulated samples per pixel.
+    pub spp: u32,
+    /// Accumulated render time (seconds), error computation excluded.
+    pub elapsed_s: f64,
+    pub rmse: f64,
+    pub rel_mse: f64,
+    pub flip_mean: f64,
+}
+
+/// The checkpoints of one backend and the fitted log-log slopes against time.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    pub backend: Backend,
+    pub points: Vec<Checkpoint>,
+    /// Slope of log RMSE vs log time (−0.5 expected).
+    pub rmse_slope: Option<f64>,
+    /// Slope of log relMSE vs log time (−1 expected).
+    pub rel_mse_slope: Option<f64>,
+}
+
+/// Seed of progressive batch `i` (distinct from the reference's).
+fn batch_seed(base: u32, i: u32) -> u32 {
+    base.wrapping_add(0x9E37_79B9u32.wrapping_mul(i + 1))
+}
+
+/// Seed of the self-rendered reference.
+fn reference_seed(base: u32) -> u32 {
+    base ^ 0x5A5A_C3C3
+}
+
+fn backend_name(b: Backend) -> &'static str {
+    match b {
+        Backend::Gpu => "gpu",
+        Backend::Cpu => "cpu",
+    }
+}
+
+/// Runs the measurement, writes `converge.csv` and `converge.svg` into
+/// `opts.out`, and returns the curves and a note on the reference.
+pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    let loaded = crate::scene::load_scene_or_model(&opts.scene)?;
+    let mut scene = loaded.scene;
+    scene.settings.width = opts.width.unwrap_or(scene.settings.width);
+    scene.settings.height = opts.height.unwrap_or(scene.settings.height);
+    let prepared = PreparedScene::new(scene, AccelKind::Kd);
+    let base = prepared.scene.settings.clone();
+
+    let (reference, note) = match &opts.reference {
+        Some(p) => (Image::load(p)?, format!("reference: {}", p.display())),
+        None => {
+            let s = RenderSettings {
+                spp: opts.reference_spp,
+                seed: reference_seed(base.seed),
+                ..base.clone()
+            };
+            eprintln!(
+                "no --reference: rendering one on the CPU at {} spp (seed {:#x}); its own noise puts a floor under the error",
+                s.spp, s.seed
+            );
+            let r = crate::cpu::render(&prepared, &s, None);
+            let path = opts.out.join("reference.exr");
+            r.image.save(&path)?;
+            (
+                r.image,
+                format!(
+                    "reference: rendered by this run on the CPU at {} spp in {:.1} s (saved as {})",
+                    s.spp,
+                    r.render_ms / 1e3,
+                    path.display()
+                ),
+            )
+        }
+    };
+    if (reference.width, reference.height) != (base.width, base.height) {
+        bail!(
+            "reference is {}×{}, the render {}×{}",
+            reference.width,
+            reference.height,
+            base.width,
+            base.height
+        );
+    }
+
+    let mut curves = Vec::new();
+    let ctx = if opts.backends.contains(&Backend::Gpu) {
+        Some(GpuContext::new()?)
+    } else {
+        None
+    };
+    for &backend in &opts.backends {
+        let mut gpu = match (backend, &ctx) {
+            (Backend::Gpu, Some(c)) => Some(GpuRenderer::new(c, &prepared)?),
+            _ => None,
+        };
+        let mut acc: Vec<Vec3> = vec![Vec3::ZERO; reference.pixels.len()];
+        let (mut spp, mut elapsed, mut batch) = (0u32, 0.0f64, 0u32);
+        let mut points = Vec::new();
+        while spp < opts.max_spp.max(1) && (elapsed < opts.time_budget_s || spp == 0) {
+            let n = spp.max(1);
+            let s = RenderSettings {
+                spp: n,
+                seed: batch_seed(base.seed, batch),
+                ..base.clone()
+            };
+            let out = match gpu.as_mut() {
+                Some(r) => r.render(&s, &|_, _| {})?,
+                None => crate::cpu::render(&prepared, &s, None),
+            };
+            elapsed += out.render_ms / 1e3;
+            let w_new = n as f32 / (spp + n) as f32;
+            for (a, p) in acc.iter_mut().zip(&out.image.pixels) {
+                *a += (*p - *a) * w_new;
+            }
+            spp += n;
+            batch += 1;
+            let img = Image {
+                width: base.width,
+                height: base.height,
+                pixels: acc.clone(),
+            };
+            let (m, _) = metrics::compare(&img, &reference)?;
+            eprintln!(
+                "{} {spp:5} spp {elapsed:8.3} s  RMSE {:.5}  relMSE {:.5}  FLIP {:.4}",
+                backend_name(backend),
+                m.rmse,
+                m.rel_mse,
+                m.flip_mean
+            );
+            points.push(Checkpoint {
+                spp,
+                elapsed_s: elapsed,
+                rmse: m.rmse,
+                rel_mse: m.rel_mse,
+                flip_mean: m.flip_mean,
+            });
+        }
+        let fit = |f: &dyn Fn(&Checkpoint) -> f64| {
+            fit_loglog(&points.iter().map(|p| (p.elapsed_s, f(p))).collect::<Vec<_>>()).map(|x| x.0)
+        };
+        curves.push(Curve {
+            backend,
+            rmse_slope: fit(&|p| p.rmse),
+            rel_mse_slope: fit(&|p| p.rel_mse),
+            points,
+        });
+    }
+
+    let mut csv = String::from("backend,spp,elapsed_s,rmse,rel_mse,flip_mean\n");
+    for c in &curves {
+        for p in &c.points {
+            let _ = writeln!(
+                csv,
+                "{},{},{:.6},{:.6e},{:.6e},{:.6}",
+                backend_name(c.backend),
+                p.spp,
+                p.elapsed_s,
+                p.rmse,
+                p.rel_mse,
+                p.flip_mean
+            );
+        }
+    }
+    std::fs::write(opts.out.join("converge.csv"), csv)?;
+    let mut series: Vec<Series> = curves
+        .iter()
+        .map(|c| {
+            Series::data(
+                format!(
+                    "{} RMSE (slope {})",
+                    backend_name(c.backend),
+                    c.rmse_slope.map_or("n/a".into(), |s| format!("{s:.2}"))
+                ),
+                c.points.iter().map(|p| (p.elapsed_s, p.rmse)).collect(),
+            )
+        })
+        .collect();
+    let all: Vec<&Checkpoint> = curves.iter().flat_map(|c| &c.points).collect();
+    if let Some(first) = curves.first().and_then(|c| c.points.first()) {
+        let tmin = all.iter().map(|p| p.elapsed_s).fold(f64::MAX, f64::min);
+        let tmax = all.iter().map(|p| p.elapsed_s).fold(0.0, f64::max);
+        series.push(Series::guide(
+            "slope −1/2",
+            guide_through(|t| t.powf(-0.5), tmin, tmax, first.elapsed_s, first.rmse),
+        ));
+    }
+    let plot = LogLogPlot {
+        title: format!("Convergence: {}", opts.scene.display()),
+        x_label: "render time (s)".into(),
+        y_label: "RMSE vs reference".into(),
+        series,
+    };
+    std::fs::write(opts.out.join("converge.svg"), plot.to_svg())?;
+    Ok((curves, note))
+}

@@ -1,0 +1,858 @@
+//! `kdray bench`: the size series (build and render tables, brute-force
+//! comparison), ray throughput and the targets, written as `report.md`,
+//! CSV files and SVG plots.
+
+use super::machine::{Machine, command_line, loadavg};
+use super::rays::{ray_sets, row_kernel, time_intersect, time_occluded};
+use super::scenes::{BenchScene, grid_scene, mesh_scene};
+use super::stats::{Summary, fit_loglog};
+use super::svg::{LogLogPlot, Series, guide_through};
+use crate::cpu::SceneQuery;
+use crate::gpu::{GpuContext, GpuRenderer};
+use crate::kdtree::BuildOptions;
+use crate::kdtree::bench::time_build;
+use crate::math::{Aabb, Vec3};
+use crate::render::{AccelKind, PreparedScene};
+use crate::scene::{Light, RenderSettings};
+use anyhow::{Context, Result};
+use std::fmt::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What `kdray bench` runs.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// Small sizes and one run: a smoke test (well under 2 minutes).
+    pub quick: bool,
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// Timed repetitions per figure (median and min–max are reported).
+    pub runs: usize,
+    /// Samples per pixel of the size-series renders.
+    pub spp: u32,
+    /// Compare with peer libraries (needs the `peers` cargo feature).
+    pub peers: bool,
+}
+
+impl BenchOptions {
+    /// The defaults for a full or a `--quick` run.
+    pub fn new(quick: bool, out: PathBuf) -> Self {
+        BenchOptions {
+            quick,
+            out,
+            runs: if quick { 1 } else { 3 },
+            spp: if quick { 1 } else { 4 },
+            peers: false,
+        }
+    }
+}
+
+const W: u32 = 320;
+const H: u32 = 240;
+
+/// Brute force's outcome for one backend.
+#[derive(Clone, Debug)]
+enum Outcome {
+    Ms(Summary),
+    NotRun(String),
+}
+
+impl Outcome {
+    fn cell(&self, digits: usize) -> String {
+        match self {
+            Outcome::Ms(s) => s.fmt(digits),
+            Outcome::NotRun(why) => why.clone(),
+        }
+    }
+    fn median(&self) -> Option<f64> {
+        match self {
+            Outcome::Ms(s) => Some(s.median),
+            Outcome::NotRun(_) => None,
+        }
+    }
+}
+
+/// One scene of the size series.
+struct Row {
+    name: String,
+    source: String,
+    prims: usize,
+    build_ms: Summary,
+    nodes: usize,
+    leaves: usize,
+    depth: u32,
+    sah: f64,
+    prims_per_leaf: f64,
+    gpu_ms: Outcome,
+    cpu_ms: Summary,
+    gpu_brute_ms: Outcome,
+    /// Kernel (primary + 1 shadow ray per pixel) on every `row_step`-th row,
+    /// extrapolated to the full frame: k-d tree and brute force.
+    row_step: u32,
+    kernel_kd_ms: Summary,
+    kernel_brute_ms: Summary,
+}
+
+fn ms_summary(xs: &[f64]) -> Summary {
+    Summary::of(xs).unwrap_or(Summary {
+        median: f64::NAN,
+        min: f64::NAN,
+        max: f64::NAN,
+        n: 0,
+    })
+}
+
+fn gpu_error_cell(e: &anyhow::Error) -> String {
+    let s = format!("{e:#}");
+    if s.contains("loop") {
+        "n/a (driver loop limit)".into()
+    } else {
+        format!("n/a ({})", s.lines().next().unwrap_or("error"))
+    }
+}
+
+/// Runs the suite and writes the report; returns the report's path.
+pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
+    let started = Instant::now();
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    let machine = Machine::detect();
+    let cmd = command_line();
+    let gpu = GpuContext::new();
+    let (adapter, ctx) = match gpu {
+        Ok(c) => (c.adapter_name(), Some(c)),
+        Err(e) => (format!("none ({e})"), None),
+    };
+    let llvmpipe = adapter.to_lowercase().contains("llvmpipe");
+    let say = |s: &str| eprintln!("[bench {:6.1}s] {s}", started.elapsed().as_secs_f64());
+    say(&format!("adapter: {adapter}"));
+
+    // --- size series ---
+    let files: &[&str] = if opts.quick {
+        &["dragknob.obj", "cow.obj"]
+    } else {
+        &[
+            "dragknob.obj",
+            "cow.obj",
+            "bear.obj",
+            "man.obj",
+            "bunny00.obj",
+            "refined_elephant.obj",
+        ]
+    };
+    let mut scenes: Vec<BenchScene> = Vec::new();
+    let mut skipped = Vec::new();
+    for f in files {
+        match mesh_scene(f) {
+            Ok(s) => scenes.push(s),
+            Err(e) => skipped.push(format!("{f}: {e:#}")),
+        }
+    }
+    if !opts.quick {
+        if let Some(b) = scenes.iter().find(|s| s.name == "bunny00") {
+            let g = grid_scene(b, 4);
+            scenes.push(g);
+        } else {
+            skipped.push("bunny00 4×4 grid: bunny00.obj not found".into());
+        }
+    }
+    let budget_s = if opts.quick { 1.0 } else { 8.0 };
+    let gpu_brute_max = if opts.quick { 1_000 } else { 6_000 };
+    let mut rows = Vec::new();
+    for bs in &scenes {
+        let prims = bs.scene.build_prims();
+        say(&format!("{}: {} primitives", bs.name, prims.len()));
+        let mut builds = Vec::new();
+        let mut tree = None;
+        for _ in 0..opts.runs {
+            let (t, d) = time_build(&prims, &BuildOptions::default(), 1);
+            builds.push(d.as_secs_f64() * 1e3);
+            tree = Some(t);
+        }
+        let tree = tree.expect("runs ≥ 1");
+        let mut scene = bs.scene.clone();
+        scene.settings = RenderSettings {
+            width: W,
+            height: H,
+            spp: opts.spp,
+            ..scene.settings
+        };
+        let settings = scene.settings.clone();
+        let st = tree.stats.clone();
+        let depth = tree.max_depth;
+        let kd = PreparedScene {
+            scene: scene.clone(),
+            tree: Some(tree),
+            build_ms: builds[0],
+        };
+        let brute = PreparedScene {
+            scene,
+            tree: None,
+            build_ms: 0.0,
+        };
+        // GPU, k-d tree.
+        let gpu_ms = match &ctx {
+            None => Outcome::NotRun("n/a (no adapter)".into()),
+            Some(ctx) => match GpuRenderer::new(ctx, &kd).and_then(|mut r| {
+                (0..opts.runs)
+                    .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
+                    .collect::<Result<Vec<_>>>()
+            }) {
+                Ok(v) => Outcome::Ms(ms_summary(&v)),
+                Err(e) => Outcome::NotRun(gpu_error_cell(&e)),
+            },
+        };
+        say(&format!("  gpu {}", gpu_ms.cell(1)));
+        let cpu: Vec<f64> = (0..opts.runs)
+            .map(|_| crate::cpu::render(&kd, &settings, None).render_ms)
+            .collect();
+        let cpu_ms = ms_summary(&cpu);
+        say(&format!("  cpu {}", cpu_ms.fmt(1)));
+        let n = prims.len();
+        let gpu_brute_ms = match &ctx {
+            None => Outcome::NotRun("n/a (no adapter)".into()),
+            Some(_) if llvmpipe && n > 65_535 => Outcome::NotRun("n/a (driver loop limit)".into()),
+            Some(_) if n > gpu_brute_max => Outcome::NotRun(format!("not run (> {gpu_brute_max} prims)")),
+            Some(ctx) => match GpuRenderer::new(ctx, &brute).and_then(|mut r| {
+                (0..opts.runs)
+                    .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
+                    .collect::<Result<Vec<_>>>()
+            }) {
+                Ok(v) => Outcome::Ms(ms_summary(&v)),
+                Err(e) => Outcome::NotRun(gpu_error_cell(&e)),
+            },
+        };
+        say(&format!("  gpu brute {}", gpu_brute_ms.cell(1)));
+        // Brute-force kernel: calibrate on the middle row, then pick a row
+        // step that fits the budget; time the k-d tree on the same rows.
+        let (t_row, _) = row_kernel(&brute, W, H, &[H / 2]);
+        let step = ((t_row * H as f64 * opts.runs as f64 / budget_s).ceil() as u32).clamp(1, H);
+        let rows_sel: Vec<u32> = (step / 2..H).step_by(step as usize).collect();
+        let scale = H as f64 / rows_sel.len() as f64;
+        let kb: Vec<f64> = (0..opts.runs)
+            .map(|_| row_kernel(&brute, W, H, &rows_sel).0 * 1e3 * scale)
+            .collect();
+        let kk: Vec<f64> = (0..opts.runs)
+            .map(|_| row_kernel(&kd, W, H, &rows_sel).0 * 1e3 * scale)
+            .collect();
+        let (kernel_brute_ms, kernel_kd_ms) = (ms_summary(&kb), ms_summary(&kk));
+        say(&format!(
+            "  kernel every {step}th row: brute {} kd {}",
+            kernel_brute_ms.fmt(1),
+            kernel_kd_ms.fmt(2)
+        ));
+        rows.push(Row {
+            name: bs.name.clone(),
+            source: bs.source.clone(),
+            prims: n,
+            build_ms: ms_summary(&builds),
+            nodes: st.nodes,
+            leaves: st.leaves,
+            depth,
+            sah: st.sah_cost as f64,
+            prims_per_leaf: st.mean_prims_per_leaf as f64,
+            gpu_ms,
+            cpu_ms,
+            gpu_brute_ms,
+            row_step: step,
+            kernel_kd_ms,
+            kernel_brute_ms,
+        });
+    }
+
+    // --- ray throughput ---
+    let tp_name = if opts.quick { "cow.obj" } else { "bunny00.obj" };
+    let throughput = match mesh_scene(tp_name) {
+        Ok(bs) => Some(throughput(&bs, ctx.as_ref(), opts, &say)?),
+        Err(e) => {
+            skipped.push(format!("throughput: {e:#}"));
+            None
+        }
+    };
+
+    // --- GPU bunny target: scenes/bunny.toml as shipped (320×240, 16 spp) ---
+    let bunny_target = if opts.quick {
+        None
+    } else {
+        gpu_bunny_target(ctx.as_ref(), opts.runs, &say)
+    };
+
+    let end_load = loadavg();
+    write_outputs(
+        opts,
+        &Header {
+            machine: &machine,
+            cmd: &cmd,
+            adapter: &adapter,
+            end_load: &end_load,
+            total_s: started.elapsed().as_secs_f64(),
+        },
+        &rows,
+        throughput.as_ref(),
+        bunny_target.as_ref(),
+        &skipped,
+    )
+}
+
+struct Header<'a> {
+    machine: &'a Machine,
+    cmd: &'a str,
+    adapter: &'a str,
+    end_load: &'a str,
+    total_s: f64,
+}
+
+/// Rays per second of each kind, per backend.
+struct Throughput {
+    scene: String,
+    prims: usize,
+    image: (u32, u32),
+    cpu_primary: Summary,
+    cpu_shadow: Summary,
+    cpu_random: Summary,
+    counts: (usize, usize, usize),
+    /// GPU: (primary-only Mrays/s, primary+shadow Mrays/s, shadow estimate).
+    gpu: Result<(Summary, Summary, Option<f64>), String>,
+    gpu_spp: u32,
+}
+
+fn throughput(
+    bs: &BenchScene,
+    ctx: Option<&GpuContext>,
+    opts: &BenchOptions,
+    say: &dyn Fn(&str),
+) -> Result<Throughput> {
+    let prepared = PreparedScene::new(bs.scene.clone(), AccelKind::Kd);
+    let model_bounds = bs.scene.triangles[..bs.model_triangles]
+        .iter()
+        .fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
+    let (w, h) = if opts.quick { (320, 240) } else { (640, 480) };
+    let sets = ray_sets(&prepared, w, h, model_bounds);
+    let q = SceneQuery::new(&prepared);
+    let rate = |n: usize, secs: Vec<f64>| ms_summary(&secs.iter().map(|s| n as f64 / s / 1e6).collect::<Vec<_>>());
+    let runs = opts.runs.max(3);
+    let cpu_primary = rate(
+        sets.primary.len(),
+        (0..runs).map(|_| time_intersect(&q, &sets.primary)).collect(),
+    );
+    let cpu_shadow = rate(
+        sets.shadow.len(),
+        (0..runs).map(|_| time_occluded(&q, &sets.shadow)).collect(),
+    );
+    let cpu_random = rate(
+        sets.random.len(),
+        (0..runs).map(|_| time_intersect(&q, &sets.random)).collect(),
+    );
+    say(&format!(
+        "throughput cpu: primary {} shadow {} random {} Mrays/s",
+        cpu_primary.fmt(2),
+        cpu_shadow.fmt(2),
+        cpu_random.fmt(2)
+    ));
+    // GPU: primary only (no lights, max_depth 1) vs one point light at the
+    // area light's centre (primary + one shadow ray per hit).
+    let gpu_spp = if opts.quick { 1 } else { 4 };
+    let gpu = match ctx {
+        None => Err("n/a (no adapter)".to_string()),
+        Some(ctx) => {
+            let mut settings = RenderSettings {
+                width: 320,
+                height: 240,
+                spp: gpu_spp,
+                max_depth: 1,
+                light_samples: 1,
+                ..prepared.scene.settings.clone()
+            };
+            settings.seed = 7;
+            let measure = |lights: Vec<Light>| -> Result<(Vec<f64>, u64, f64)> {
+                let mut scene = prepared.scene.clone();
+                scene.lights = lights;
+                let p = PreparedScene {
+                    scene,
+                    tree: prepared.tree.clone(),
+                    build_ms: 0.0,
+                };
+                let mut r = GpuRenderer::new(ctx, &p)?;
+                let mut rates = Vec::new();
+                let (mut rays, mut ms) = (0, 0.0);
+                for _ in 0..runs {
+                    let o = r.render(&settings, &|_, _| {})?;
+                    rates.push(o.rays as f64 / (o.render_ms / 1e3) / 1e6);
+                    rays = o.rays;
+                    ms = o.render_ms;
+                }
+                Ok((rates, rays, ms))
+            };
+            let target = super::scenes::light_target(&prepared.scene).unwrap_or(Vec3::Y);
+            let point = Light::Point {
+                position: target,
+                intensity: Vec3::ONE,
+            };
+            match (measure(Vec::new()), measure(vec![point])) {
+                (Ok(a), Ok(b)) => {
+                    // Shadow-ray estimate from the last runs' differences.
+                    let shadow = (b.2 > a.2).then(|| (b.1 - a.1) as f64 / ((b.2 - a.2) / 1e3) / 1e6);
+                    Ok((ms_summary(&a.0), ms_summary(&b.0), shadow))
+                }
+                (Err(e), _) | (_, Err(e)) => Err(gpu_error_cell(&e)),
+            }
+        }
+    };
+    Ok(Throughput {
+        scene: bs.name.clone(),
+        prims: bs.scene.primitive_count(),
+        image: (w, h),
+        cpu_primary,
+        cpu_shadow,
+        cpu_random,
+        counts: (sets.primary.len(), sets.shadow.len(), sets.random.len()),
+        gpu,
+        gpu_spp,
+    })
+}
+
+/// `scenes/bunny.toml` on the GPU: build ms and render ms summaries.
+fn gpu_bunny_target(
+    ctx: Option<&GpuContext>,
+    runs: usize,
+    say: &dyn Fn(&str),
+) -> Option<Result<(f64, Summary), String>> {
+    let path = [
+        PathBuf::from("scenes/bunny.toml"),
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bunny.toml"),
+    ]
+    .into_iter()
+    .find(|p| p.is_file())?;
+    let ctx = match ctx {
+        Some(c) => c,
+        None => return Some(Err("n/a (no adapter)".into())),
+    };
+    let run = || -> Result<(f64, Summary)> {
+        let loaded = crate::scene::load_scene_or_model(&path)?;
+        let p = PreparedScene::new(loaded.scene, AccelKind::Kd);
+        let settings = p.scene.settings.clone();
+        let mut r = GpuRenderer::new(ctx, &p)?;
+        let v: Vec<f64> = (0..runs.max(3))
+            .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
+            .collect::<Result<_>>()?;
+        Ok((p.build_ms, ms_summary(&v)))
+    };
+    let res = run().map_err(|e| gpu_error_cell(&e));
+    if let Ok((_, s)) = &res {
+        say(&format!("gpu bunny.toml 16 spp: {} ms", s.fmt(1)));
+    }
+    Some(res)
+}
+
+fn fmt_int(n: usize) -> String {
+    let s = n.to_string();
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+fn csv_num(x: Option<f64>) -> String {
+    x.map_or(String::new(), |v| format!("{v:.4}"))
+}
+
+fn write_outputs(
+    opts: &BenchOptions,
+    hd: &Header,
+    rows: &[Row],
+    tp: Option<&Throughput>,
+    bunny: Option<&Result<(f64, Summary), String>>,
+    skipped: &[String],
+) -> Result<PathBuf> {
+    let out = &opts.out;
+    let write = |name: &str, text: &str| -> Result<()> {
+        let p = out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
+    };
+    // CSV.
+    let mut csv = String::from(
+        "scene,prims,build_ms_median,build_ms_min,build_ms_max,nodes,leaves,max_depth,sah_cost,prims_per_leaf\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{:.4},{:.4},{:.4},{},{},{},{:.4},{:.4}",
+            r.name,
+            r.prims,
+            r.build_ms.median,
+            r.build_ms.min,
+            r.build_ms.max,
+            r.nodes,
+            r.leaves,
+            r.depth,
+            r.sah,
+            r.prims_per_leaf
+        );
+    }
+    write("build.csv", &csv)?;
+    let mut csv = String::from(
+        "scene,prims,width,height,spp,gpu_ms,cpu_ms,gpu_brute_ms,row_step,kernel_kd_ms,kernel_brute_ms,speedup\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{W},{H},{},{},{:.4},{},{},{:.4},{:.4},{:.4}",
+            r.name,
+            r.prims,
+            opts.spp,
+            csv_num(r.gpu_ms.median()),
+            r.cpu_ms.median,
+            csv_num(r.gpu_brute_ms.median()),
+            r.row_step,
+            r.kernel_kd_ms.median,
+            r.kernel_brute_ms.median,
+            r.kernel_brute_ms.median / r.kernel_kd_ms.median
+        );
+    }
+    write("render.csv", &csv)?;
+    if let Some(t) = tp {
+        let mut csv = String::from("backend,kind,mrays_per_s_median,min,max\n");
+        for (k, s) in [
+            ("primary", &t.cpu_primary),
+            ("shadow", &t.cpu_shadow),
+            ("random", &t.cpu_random),
+        ] {
+            let _ = writeln!(csv, "cpu,{k},{:.4},{:.4},{:.4}", s.median, s.min, s.max);
+        }
+        if let Ok((a, b, _)) = &t.gpu {
+            let _ = writeln!(csv, "gpu,primary_render,{:.4},{:.4},{:.4}", a.median, a.min, a.max);
+            let _ = writeln!(
+                csv,
+                "gpu,primary_shadow_render,{:.4},{:.4},{:.4}",
+                b.median, b.min, b.max
+            );
+        }
+        write("throughput.csv", &csv)?;
+    }
+
+    // Plots.
+    let pts = |f: &dyn Fn(&Row) -> Option<f64>| -> Vec<(f64, f64)> {
+        rows.iter().filter_map(|r| f(r).map(|y| (r.prims as f64, y))).collect()
+    };
+    let (nmin, nmax) = (
+        rows.iter().map(|r| r.prims).min().unwrap_or(1) as f64,
+        rows.iter().map(|r| r.prims).max().unwrap_or(10) as f64,
+    );
+    let build_pts = pts(&|r| Some(r.build_ms.median));
+    let mut series = vec![Series::data("k-d tree build (median)", build_pts.clone())];
+    if let Some(&(x, y)) = build_pts.last() {
+        series.push(Series::guide(
+            "N log N",
+            guide_through(|n| n * n.ln(), nmin, nmax, x, y),
+        ));
+        series.push(Series::guide("N", guide_through(|n| n, nmin, nmax, x, y)));
+    }
+    let plot = LogLogPlot {
+        title: "SAH k-d tree build time".into(),
+        x_label: "primitives".into(),
+        y_label: "build time (ms)".into(),
+        series,
+    };
+    write("build_time.svg", &plot.to_svg())?;
+    let mut series = vec![
+        Series::data("GPU render (k-d)", pts(&|r| r.gpu_ms.median())),
+        Series::data("CPU render (k-d)", pts(&|r| Some(r.cpu_ms.median))),
+        Series::data("CPU kernel k-d", pts(&|r| Some(r.kernel_kd_ms.median))),
+        Series::data("CPU kernel brute force", pts(&|r| Some(r.kernel_brute_ms.median))),
+        Series::data("GPU render brute force", pts(&|r| r.gpu_brute_ms.median())),
+    ];
+    if let Some(r) = rows.last() {
+        series.push(Series::guide(
+            "N log N",
+            guide_through(|n| n * n.ln(), nmin, nmax, r.prims as f64, r.kernel_brute_ms.median),
+        ));
+    }
+    let plot = LogLogPlot {
+        title: format!("Render time, {W}×{H}"),
+        x_label: "primitives".into(),
+        y_label: "time (ms)".into(),
+        series,
+    };
+    write("render_time.svg", &plot.to_svg())?;
+    let plot = LogLogPlot {
+        title: "Speed-up of the k-d tree over brute force".into(),
+        x_label: "primitives".into(),
+        y_label: "speed-up (×)".into(),
+        series: vec![
+            Series::data(
+                "CPU kernel",
+                pts(&|r| Some(r.kernel_brute_ms.median / r.kernel_kd_ms.median)),
+            ),
+            Series::data(
+                "GPU render",
+                pts(&|r| Some(r.gpu_brute_ms.median()? / r.gpu_ms.median()?)),
+            ),
+        ],
+    };
+    write("speedup.svg", &plot.to_svg())?;
+
+    // Report.
+    let m = hd.machine;
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# kdray benchmark report{}\n",
+        if opts.quick { " (--quick)" } else { "" }
+    );
+    let _ = writeln!(md, "- command: `{}`", hd.cmd);
+    let _ = writeln!(md, "- CPU: {} ({} logical cores), {}", m.cpu_model, m.cores, m.os);
+    let _ = writeln!(
+        md,
+        "- load average (1/5/15 min): {} at start, {} at end — other processes share these cores, so timings are noisy",
+        m.loadavg, hd.end_load
+    );
+    let _ = writeln!(md, "- GPU adapter (name, backend, type, driver): {}", hd.adapter);
+    let _ = writeln!(
+        md,
+        "- {} run(s) per figure: median (min–max); total wall time {:.1} s",
+        opts.runs, hd.total_s
+    );
+    for s in skipped {
+        let _ = writeln!(md, "- skipped: {s}");
+    }
+    let _ = writeln!(md, "\n## Build (single-threaded, default SAH options)\n");
+    let _ = writeln!(
+        md,
+        "Primitives include the 2 ground triangles of the OBJ loader's default scene.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | primitives | build ms | nodes | leaves | max depth | SAH cost | prims/leaf | µs/prim |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {:.1} | {:.2} | {:.2} |",
+            r.name,
+            fmt_int(r.prims),
+            r.build_ms.fmt(1),
+            fmt_int(r.nodes),
+            fmt_int(r.leaves),
+            r.depth,
+            r.sah,
+            r.prims_per_leaf,
+            r.build_ms.median * 1e3 / r.prims as f64
+        );
+    }
+    let big: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.prims >= 10_000)
+        .map(|r| (r.prims as f64, r.build_ms.median))
+        .collect();
+    let exponent = fit_loglog(&big).map(|f| f.0);
+    if let Some(e) = exponent {
+        let _ = writeln!(
+            md,
+            "\nBuild time exponent (least squares, log-log, scenes with ≥ 10k primitives): **{e:.3}**"
+        );
+    }
+    let _ = writeln!(md, "\n![build time](build_time.svg)\n");
+
+    let _ = writeln!(md, "## Render, {W}×{H}, {} spp\n", opts.spp);
+    let _ = writeln!(
+        md,
+        "GPU and CPU: the full renderers (default scene settings: max depth 8, 1 light sample), time of \
+         `render()` only (the GPU's includes upload of the image buffers and read-back, not the scene upload).  \n\
+         Brute force on the CPU is measured with a **ray kernel**, not the full renderer: one primary ray per \
+         pixel centre plus one shadow ray to the light's centre per hit, on every k-th image row (column \"rows\"), \
+         extrapolated to the full frame (× 240 / rows traced). The same kernel on the same rows with the k-d tree \
+         gives the speed-up. GPU brute force is the full renderer with `--accel none`.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | primitives | GPU ms | CPU ms | GPU brute ms | rows | CPU kernel k-d ms | CPU kernel brute ms (extrap.) | speed-up | brute µs/prim | k-d ns/prim |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for r in rows {
+        let traced = (r.row_step / 2..H).step_by(r.row_step as usize).count();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.0}× | {:.2} | {:.2} |",
+            r.name,
+            fmt_int(r.prims),
+            r.gpu_ms.cell(1),
+            r.cpu_ms.fmt(1),
+            r.gpu_brute_ms.cell(1),
+            if r.row_step == 1 {
+                "all".to_string()
+            } else {
+                format!("{traced} (every {})", r.row_step)
+            },
+            r.kernel_kd_ms.fmt(2),
+            r.kernel_brute_ms.fmt(1),
+            r.kernel_brute_ms.median / r.kernel_kd_ms.median,
+            r.kernel_brute_ms.median * 1e3 / r.prims as f64,
+            r.kernel_kd_ms.median * 1e6 / r.prims as f64
+        );
+    }
+    let _ = writeln!(md, "\n![render time](render_time.svg)\n\n![speed-up](speedup.svg)\n");
+
+    let _ = writeln!(md, "## Against the original report\n");
+    let _ = writeln!(
+        md,
+        "The original report's figures (its own machine and scenes; different renderer settings) next to the closest scene here.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| original scene | original figures | here | build ms | GPU ms | CPU ms |"
+    );
+    let _ = writeln!(md, "|---|---|---|---:|---:|---:|");
+    for (orig, figs, ours) in [
+        (
+            "humanoid (106 objects)",
+            "build 95 ms, render 37 s, unaccelerated 79 s",
+            "dragknob",
+        ),
+        ("teddy (3,203)", "unaccelerated 2181 s", "cow"),
+        ("bunny (69,676)", "build 4.6 s, render 49.9 s", "bunny00"),
+        ("dragon (100k)", "build 10.9 s, render 139 s", "refined_elephant"),
+    ] {
+        if let Some(r) = rows.iter().find(|r| r.name == ours) {
+            let _ = writeln!(
+                md,
+                "| {orig} | {figs} | {ours} ({}) | {:.1} | {} | {:.1} |",
+                fmt_int(r.prims),
+                r.build_ms.median,
+                r.gpu_ms.cell(1),
+                r.cpu_ms.median
+            );
+        }
+    }
+
+    if let Some(t) = tp {
+        let _ = writeln!(
+            md,
+            "\n## Ray throughput ({}, {} primitives)\n",
+            t.scene,
+            fmt_int(t.prims)
+        );
+        let _ = writeln!(
+            md,
+            "CPU: `SceneQuery::intersect`/`occluded` over rayon on all cores, prebuilt ray sets: {} jittered \
+             primary rays ({}×{}), {} shadow rays (primary hits → light centre, any-hit), {} random rays \
+             (origins uniform in the model's bounds, uniform directions; closest hit).\n",
+            fmt_int(t.counts.0),
+            t.image.0,
+            t.image.1,
+            fmt_int(t.counts.1),
+            fmt_int(t.counts.2)
+        );
+        let _ = writeln!(md, "| backend | rays | Mrays/s |");
+        let _ = writeln!(md, "|---|---|---:|");
+        let _ = writeln!(md, "| CPU | primary | {} |", t.cpu_primary.fmt(2));
+        let _ = writeln!(md, "| CPU | shadow | {} |", t.cpu_shadow.fmt(2));
+        let _ = writeln!(md, "| CPU | random | {} |", t.cpu_random.fmt(2));
+        match &t.gpu {
+            Ok((a, b, s)) => {
+                let _ = writeln!(md, "| GPU | primary only (render, no lights) | {} |", a.fmt(2));
+                let _ = writeln!(md, "| GPU | primary + shadow (render, 1 point light) | {} |", b.fmt(2));
+                let _ = writeln!(
+                    md,
+                    "| GPU | shadow (estimate: Δrays / Δtime of the two) | {} |",
+                    s.map_or("n/a".into(), |v| format!("{v:.2}"))
+                );
+                let _ = writeln!(
+                    md,
+                    "\nGPU: there is no ray-throughput kernel; these are full renders at 320×240, {} spp, max depth 1 \
+                     (rays counted by the renderer / `render()` time, including dispatch and read-back overhead). \
+                     No random-ray figure on the GPU.",
+                    t.gpu_spp
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(md, "| GPU | all | {e} |");
+            }
+        }
+    }
+
+    let _ = writeln!(md, "\n## Targets\n");
+    let _ = writeln!(md, "| target | measured | met? |");
+    let _ = writeln!(md, "|---|---|---|");
+    match rows.iter().find(|r| r.name == "bunny00") {
+        Some(r) => {
+            let _ = writeln!(
+                md,
+                "| bunny00 build ≤ 50 ms single-threaded | {} ms | {} |",
+                r.build_ms.fmt(1),
+                yes_no(r.build_ms.median <= 50.0)
+            );
+        }
+        None => {
+            let _ = writeln!(
+                md,
+                "| bunny00 build ≤ 50 ms single-threaded | not measured in this run | — |"
+            );
+        }
+    }
+    let _ = writeln!(
+        md,
+        "| CPU primary-ray throughput ≥ obvhs BVH on the same rays | {} | — |",
+        if opts.peers {
+            "peers comparison not implemented in this build"
+        } else {
+            "not measured (no `--peers`)"
+        }
+    );
+    match exponent {
+        Some(e) if rows.iter().any(|r| r.prims >= 1_000_000) => {
+            let _ = writeln!(
+                md,
+                "| build time exponent ≤ 1.15 over 10k–1.2M | {e:.3} | {} |",
+                yes_no(e <= 1.15)
+            );
+        }
+        Some(e) => {
+            let _ = writeln!(
+                md,
+                "| build time exponent ≤ 1.15 over 10k–1.2M | {e:.3} (no 1.2M scene in this run) | — |"
+            );
+        }
+        None => {
+            let _ = writeln!(
+                md,
+                "| build time exponent ≤ 1.15 over 10k–1.2M | not measured in this run | — |"
+            );
+        }
+    }
+    match bunny {
+        Some(Ok((_, s))) => {
+            let _ = writeln!(
+                md,
+                "| GPU bunny 320×240 16 spp ≤ 0.12 s (`scenes/bunny.toml` as shipped: max depth 8, 3×3 light samples) | {} ms | {} |",
+                s.fmt(1),
+                yes_no(s.median <= 120.0)
+            );
+        }
+        Some(Err(e)) => {
+            let _ = writeln!(md, "| GPU bunny 320×240 16 spp ≤ 0.12 s | {e} | — |");
+        }
+        None => {
+            let _ = writeln!(
+                md,
+                "| GPU bunny 320×240 16 spp ≤ 0.12 s | not measured in this run | — |"
+            );
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nFiles: build.csv, render.csv, throughput.csv, build_time.svg, render_time.svg, speedup.svg."
+    );
+    if let Some(r) = rows.first() {
+        let _ = writeln!(md, "\nMesh sources: {} …", r.source);
+    }
+    write("report.md", &md)?;
+    Ok(out.join("report.md"))
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b { "yes" } else { "**no**" }
+}
