@@ -193,6 +193,8 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
         let gpu_ms = match &ctx {
             None => Outcome::NotRun("n/a (no adapter)".into()),
             Some(ctx) => match GpuRenderer::new(ctx, &kd).and_then(|mut r| {
+                // One untimed warm-up render (pipeline compilation on first use).
+                r.render(&settings, &|_, _| {})?;
                 (0..opts.runs)
                     .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
                     .collect::<Result<Vec<_>>>()

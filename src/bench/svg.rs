@@ -184,7 +184,7 @@ impl LogLogPlot {
             if pts.len() > 1 {
                 let _ = writeln!(
                     s,
-                    r#"<polyline clip-path="url(#plot)" fill="none" stroke="{color}" stroke-width="2"{dash} points="{}"/>"#,
+                    r#"<polyline fill="none" stroke="{color}" stroke-width="2"{dash} points="{}"/>"#,
                     pts.join(" ")
                 );
             }
