@@ -16,3 +16,4 @@ pub mod metrics;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod viewer;

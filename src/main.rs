@@ -31,6 +31,45 @@ enum Command {
     Diff(DiffArgs),
     /// List the GPU adapters wgpu sees (the first is the one `render` uses).
     Adapters,
+    /// Interactive viewer: progressive GPU render, camera control, debug views.
+    View(ViewArgs),
+}
+
+#[derive(Args)]
+struct ViewArgs {
+    /// Scene file (.toml) or OBJ model; without one, the last scene viewed.
+    input: Option<PathBuf>,
+    /// Image width at 100 % resolution (default: the scene's).
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height at 100 % resolution (default: the scene's).
+    #[arg(long)]
+    height: Option<u32>,
+    /// Renderer (default: the last one used, GPU at first).
+    #[arg(long, value_enum)]
+    backend: Option<Backend>,
+    /// Start in a debug view.
+    #[arg(long, value_enum)]
+    mode: Option<ViewModeArg>,
+    /// Automated runs: quit after this many samples per pixel (state is not persisted).
+    #[arg(long)]
+    frames: Option<u32>,
+    /// With --frames: save the accumulated image (PNG) here before quitting.
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
+    /// With --frames: fail after this many seconds.
+    #[arg(long, default_value_t = 120)]
+    timeout: u64,
+}
+
+/// Debug views of `kdray view --mode`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ViewModeArg {
+    Render,
+    Normals,
+    Depth,
+    HeatNodes,
+    HeatPrims,
 }
 
 #[derive(Args)]
@@ -94,6 +133,7 @@ fn main() {
         Command::Render(args) => cmd_render(args),
         Command::Diff(args) => cmd_diff(args),
         Command::Adapters => cmd_adapters(),
+        Command::View(args) => cmd_view(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -271,6 +311,29 @@ fn render_with(
     let mut renderer = GpuRenderer::new(&ctx, prepared)?;
     let out = renderer.render(settings, progress)?;
     Ok((Backend::Gpu, Some(renderer.adapter().to_string()), out))
+}
+
+fn cmd_view(a: ViewArgs) -> Result<()> {
+    use kdray::viewer::{ViewBackend, ViewMode, ViewOptions};
+    kdray::viewer::run(ViewOptions {
+        input: a.input,
+        width: a.width,
+        height: a.height,
+        backend: a.backend.map(|b| match b {
+            Backend::Gpu => ViewBackend::Gpu,
+            Backend::Cpu => ViewBackend::Cpu,
+        }),
+        mode: a.mode.map(|m| match m {
+            ViewModeArg::Render => ViewMode::Render,
+            ViewModeArg::Normals => ViewMode::Normals,
+            ViewModeArg::Depth => ViewMode::Depth,
+            ViewModeArg::HeatNodes => ViewMode::HeatNodes,
+            ViewModeArg::HeatPrims => ViewMode::HeatPrims,
+        }),
+        frames: a.frames,
+        screenshot: a.screenshot,
+        timeout_s: a.timeout,
+    })
 }
 
 fn cmd_adapters() -> Result<()> {

@@ -136,6 +136,61 @@ impl GpuContext {
         })
     }
 
+    /// The limits kdray's kernel needs on `adapter` (what [`GpuContext::new`]
+    /// requests), for callers that open the device themselves, e.g. the
+    /// viewer asking eframe for a device it can share with the tracer.
+    /// Fails when the adapter has too few storage buffers per stage.
+    pub fn required_limits(adapter: &wgpu::Adapter) -> Result<wgpu::Limits> {
+        let have = adapter.limits();
+        if have.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS {
+            bail!(
+                "adapter {} supports {} storage buffers per stage, kdray needs {STORAGE_BUFFERS}",
+                adapter.get_info().name,
+                have.max_storage_buffers_per_shader_stage
+            );
+        }
+        let mut limits = wgpu::Limits::downlevel_defaults();
+        limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
+        limits.max_storage_buffer_binding_size = have.max_storage_buffer_binding_size;
+        limits.max_buffer_size = have.max_buffer_size;
+        limits.max_compute_workgroups_per_dimension = have.max_compute_workgroups_per_dimension;
+        Ok(limits)
+    }
+
+    /// Wraps a device someone else opened (the viewer shares eframe's), so
+    /// the tracer renders on it. The device must have been requested with
+    /// at least [`GpuContext::required_limits`]. Installs the same
+    /// asynchronous error sink as [`GpuContext::new`] (replacing any
+    /// uncaptured-error handler the device had).
+    pub fn from_device(
+        instance: wgpu::Instance,
+        adapter: wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> Result<GpuContext> {
+        let info = adapter.get_info();
+        let have = device.limits().max_storage_buffers_per_shader_stage;
+        if have < STORAGE_BUFFERS {
+            bail!(
+                "the shared device on {} allows {have} storage buffers per stage, kdray needs {STORAGE_BUFFERS}",
+                info.name
+            );
+        }
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            sink.lock().unwrap().push(format!("wgpu error: {e}"));
+        }));
+        Ok(GpuContext {
+            instance,
+            adapter,
+            device,
+            queue,
+            info,
+            errors,
+        })
+    }
+
     /// The chosen adapter, described as by [`describe`].
     pub fn adapter_name(&self) -> String {
         describe(&self.info)

@@ -181,7 +181,9 @@ impl GpuRenderer {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
                 contents,
-                usage: wgpu::BufferUsages::STORAGE,
+                // COPY_DST: materials and lights are rewritten by
+                // `update_materials_and_lights`.
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             })
         };
         let prim_indices_data: Vec<u32> = if tree.prim_indices.is_empty() {
@@ -308,6 +310,29 @@ impl GpuRenderer {
     /// The adapter this renderer runs on (name, backend, type, driver).
     pub fn adapter(&self) -> &str {
         &self.adapter
+    }
+
+    /// Sets the camera of later renders (the viewer moves it between
+    /// progressive passes; nothing is re-uploaded).
+    pub fn set_camera(&mut self, camera: crate::scene::Camera) {
+        self.camera = camera;
+    }
+
+    /// Re-uploads the materials and lights of `scene`, which must be the
+    /// uploaded scene with only material and light parameters changed
+    /// (same counts and kinds; the viewer's material and light editors).
+    pub fn update_materials_and_lights(&mut self, scene: &crate::scene::Scene) -> Result<()> {
+        let arrays = SceneArrays::new(scene);
+        if arrays.materials.len() != self.arrays_meta.materials.len()
+            || arrays.lights.len() != self.arrays_meta.lights.len()
+        {
+            bail!("material or light count changed; build a new renderer instead");
+        }
+        self.queue
+            .write_buffer(&self.materials, 0, bytemuck::cast_slice(&arrays.materials));
+        self.queue.write_buffer(&self.lights, 0, bytemuck::cast_slice(&arrays.lights));
+        self.arrays_meta = arrays;
+        self.ctx_errors.check()
     }
 
     /// Renders `settings.spp` samples per pixel progressively and reads the

@@ -1,0 +1,676 @@
+//! The eframe application: UI code only. Rendering happens on the
+//! [`Worker`] thread; this module turns input into [`RenderParams`] and
+//! shows the latest accumulated frame.
+
+use super::camera::{OrbitCamera, camera_toml, write_camera};
+use super::session::{self, RenderParams, ViewBackend, ViewMode, Worker, WorkerFrame, heat_color};
+use super::state::ViewerSettings;
+use super::ViewOptions;
+use crate::gpu::GpuContext;
+use crate::math::Vec3;
+use crate::render::PreparedScene;
+use crate::scene::{Light, Material};
+use eframe::egui;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How long after the last camera input the view counts as moving
+/// (rendered at the reduced resolution).
+const MOVING_GRACE: Duration = Duration::from_millis(250);
+
+/// The scene currently shown and everything derived from it at runtime.
+struct Loaded {
+    path: PathBuf,
+    /// The UI's copy (facts, picking); the worker has its own.
+    prepared: Arc<PreparedScene>,
+    warnings: Vec<String>,
+    orbit: OrbitCamera,
+    materials: Vec<Material>,
+    /// Lights as loaded, scaled by `light_scale` for rendering.
+    lights: Vec<Light>,
+    light_scale: Vec<f32>,
+    selected: Option<u32>,
+    worker: Worker,
+}
+
+/// The viewer application.
+pub struct ViewerApp {
+    settings: ViewerSettings,
+    options: ViewOptions,
+    gpu: Option<Arc<GpuContext>>,
+    gpu_note: Option<String>,
+    scene: Option<Loaded>,
+    texture: Option<egui::TextureHandle>,
+    shown: Option<WorkerFrame>,
+    messages: Vec<String>,
+    last_move: Option<Instant>,
+    fly: bool,
+    started: Instant,
+    /// Set when `--frames` mode ends; read by [`super::run`].
+    outcome: Arc<Mutex<Option<Result<(), String>>>>,
+}
+
+impl ViewerApp {
+    /// Builds the app: shares eframe's wgpu device for the tracer when it
+    /// can, else opens its own, else renders on the CPU.
+    pub fn new(
+        cc: &eframe::CreationContext<'_>,
+        options: ViewOptions,
+        outcome: Arc<Mutex<Option<Result<(), String>>>>,
+    ) -> Self {
+        let mut settings: ViewerSettings = if options.frames.is_none() {
+            cc.storage
+                .and_then(|s| eframe::get_value(s, eframe::APP_KEY))
+                .unwrap_or_default()
+        } else {
+            ViewerSettings::default()
+        };
+        if let Some(b) = options.backend {
+            settings.backend = b;
+        }
+        if let Some(m) = options.mode {
+            settings.mode = m;
+        }
+        let mut gpu_note = None;
+        let gpu = match &cc.wgpu_render_state {
+            Some(rs) => GpuContext::from_device(
+                rs.instance.clone(),
+                rs.adapter.clone(),
+                rs.device.clone(),
+                rs.queue.clone(),
+            )
+            .map(|c| {
+                gpu_note = Some("tracer shares the UI's wgpu device".into());
+                c
+            }),
+            None => Err(anyhow::anyhow!("eframe has no wgpu device")),
+        }
+        .or_else(|e| {
+            gpu_note = Some(format!("{e:#}; tracer uses its own device"));
+            GpuContext::new()
+        });
+        let gpu = match gpu {
+            Ok(c) => Some(Arc::new(c)),
+            Err(e) => {
+                gpu_note = Some(format!("no GPU for the tracer ({e:#}); CPU only"));
+                settings.backend = ViewBackend::Cpu;
+                None
+            }
+        };
+        let mut app = ViewerApp {
+            settings,
+            options,
+            gpu,
+            gpu_note,
+            scene: None,
+            texture: None,
+            shown: None,
+            messages: Vec::new(),
+            last_move: None,
+            fly: false,
+            started: Instant::now(),
+            outcome,
+        };
+        let path = app.options.input.clone().or_else(|| app.settings.last_scene.clone());
+        if let Some(p) = path {
+            app.open(&p, &cc.egui_ctx);
+        }
+        app
+    }
+
+    /// Loads `path`, replacing the current scene; errors go to the message
+    /// list (the current scene stays).
+    fn open(&mut self, path: &Path, ctx: &egui::Context) {
+        match session::load(path) {
+            Ok((mut prepared, warnings)) => {
+                if let Some(w) = self.options.width {
+                    prepared.scene.settings.width = w.max(8);
+                }
+                if let Some(h) = self.options.height {
+                    prepared.scene.settings.height = h.max(8);
+                }
+                let worker_copy = PreparedScene {
+                    scene: prepared.scene.clone(),
+                    tree: prepared.tree.clone(),
+                    build_ms: prepared.build_ms,
+                };
+                let orbit = OrbitCamera::from_camera(&prepared.scene.camera);
+                let materials = prepared.scene.materials.clone();
+                let lights = prepared.scene.lights.clone();
+                let light_scale = vec![1.0; lights.len()];
+                let prepared = Arc::new(prepared);
+                self.scene = None; // stop the old worker first
+                let c = ctx.clone();
+                let params = RenderParams::of_scene(&prepared);
+                let worker = Worker::spawn(worker_copy, self.gpu.clone(), params, Arc::new(move || c.request_repaint()));
+                self.scene = Some(Loaded {
+                    path: path.to_path_buf(),
+                    prepared,
+                    warnings,
+                    orbit,
+                    materials,
+                    lights,
+                    light_scale,
+                    selected: None,
+                    worker,
+                });
+                self.shown = None;
+                self.settings.last_scene = std::fs::canonicalize(path).ok().or(Some(path.to_path_buf()));
+            }
+            Err(e) => self.messages.push(format!("{}: {e:#}", path.display())),
+        }
+    }
+
+    /// The parameters the UI wants rendered now.
+    fn params(&self, moving: bool) -> Option<RenderParams> {
+        let l = self.scene.as_ref()?;
+        let s = &l.prepared.scene;
+        let lights = l
+            .lights
+            .iter()
+            .zip(&l.light_scale)
+            .map(|(light, &k)| match *light {
+                Light::Point { position, intensity } => Light::Point {
+                    position,
+                    intensity: intensity * k,
+                },
+                Light::Area {
+                    corner,
+                    edge_u,
+                    edge_v,
+                    radiance,
+                } => Light::Area {
+                    corner,
+                    edge_u,
+                    edge_v,
+                    radiance: radiance * k,
+                },
+            })
+            .collect();
+        let scale = self.settings.resolution_scale * if moving { self.settings.moving_scale } else { 1.0 };
+        Some(RenderParams {
+            camera: l.orbit.camera(),
+            materials: l.materials.clone(),
+            lights,
+            width: s.settings.width,
+            height: s.settings.height,
+            scale,
+            spp_per_pass: self.settings.spp_per_pass.max(1),
+            max_depth: self.settings.max_depth.unwrap_or(s.settings.max_depth),
+            backend: self.settings.backend,
+            mode: self.settings.mode,
+            max_samples: self.settings.max_samples.max(1),
+        })
+    }
+
+    /// Saves the accumulated image (not the UI) as PNG.
+    fn screenshot(&mut self, path: Option<PathBuf>) {
+        let Some(frame) = &self.shown else {
+            self.messages.push("nothing rendered yet".into());
+            return;
+        };
+        let path = path.unwrap_or_else(|| {
+            let stem = self
+                .scene
+                .as_ref()
+                .and_then(|l| l.path.file_stem())
+                .map_or("kdray".into(), |s| s.to_string_lossy().into_owned());
+            PathBuf::from(format!("{stem}-{}spp.png", frame.samples))
+        });
+        match frame.image.save(&path) {
+            Ok(()) => self.messages.push(format!("saved {}", path.display())),
+            Err(e) => self.messages.push(format!("screenshot failed: {e:#}")),
+        }
+    }
+
+    fn handle_input(&mut self, ctx: &egui::Context) {
+        let dropped: Vec<PathBuf> = ctx.input(|i| i.raw.dropped_files.iter().map(|f| f.path().to_path_buf()).collect());
+        if let Some(p) = dropped.last() {
+            self.open(p, ctx);
+        }
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        let (ctrl_s, s, f, g, dt) = ctx.input(|i| {
+            (
+                i.modifiers.command && i.key_pressed(egui::Key::S),
+                !i.modifiers.command && i.key_pressed(egui::Key::S),
+                i.key_pressed(egui::Key::F),
+                i.key_pressed(egui::Key::G),
+                i.stable_dt.min(0.1),
+            )
+        });
+        if ctrl_s || (s && !self.fly) {
+            self.screenshot(None);
+        }
+        if g {
+            self.fly = !self.fly;
+        }
+        let Some(l) = self.scene.as_mut() else { return };
+        if f {
+            l.orbit.frame_all(&l.prepared.scene.bounds());
+            self.last_move = Some(Instant::now());
+        }
+        if self.fly {
+            let key = |k| ctx.input(|i| i.key_down(k) && !i.modifiers.command) as i32 as f32;
+            let fwd = key(egui::Key::W) - key(egui::Key::S);
+            let right = key(egui::Key::D) - key(egui::Key::A);
+            let up = key(egui::Key::E) - key(egui::Key::Q);
+            if fwd != 0.0 || right != 0.0 || up != 0.0 {
+                let step = self.settings.fly_speed * l.orbit.distance * dt;
+                l.orbit.fly(fwd * step, right * step, up * step);
+                self.last_move = Some(Instant::now());
+                ctx.request_repaint();
+            }
+        }
+    }
+
+    fn side_panel(&mut self, ui: &mut egui::Ui) {
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            if !self.messages.is_empty() {
+                for m in &self.messages {
+                    ui.colored_label(egui::Color32::from_rgb(255, 120, 100), m);
+                }
+                if ui.small_button("clear messages").clicked() {
+                    self.messages.clear();
+                }
+                ui.separator();
+            }
+            if let Some(frame) = &self.shown
+                && let Some(e) = &frame.error
+            {
+                ui.colored_label(egui::Color32::from_rgb(255, 120, 100), format!("render failed: {e}"));
+            }
+            self.scene_facts(ui);
+            self.live_stats(ui);
+            self.render_settings(ui);
+            self.camera_ui(ui);
+            self.lights_ui(ui);
+            self.material_ui(ui);
+            ui.separator();
+            ui.label(
+                "Left drag: orbit · right/middle drag: pan · wheel: zoom · click: pick\n\
+                 F: frame all · G: fly mode (WASD, Q/E down/up) · S or Ctrl+S: screenshot\n\
+                 Drop an .obj/.toml file to open it",
+            );
+        });
+    }
+
+    fn scene_facts(&self, ui: &mut egui::Ui) {
+        ui.heading("Scene");
+        let Some(l) = &self.scene else {
+            ui.label("no scene: drop an .obj or .toml file here");
+            return;
+        };
+        let s = &l.prepared.scene;
+        egui::Grid::new("facts").num_columns(2).show(ui, |ui| {
+            ui.label("file");
+            ui.label(l.path.display().to_string());
+            ui.end_row();
+            ui.label("primitives");
+            ui.label(format!("{} triangles, {} spheres", s.triangles.len(), s.spheres.len()));
+            ui.end_row();
+            if let Some(t) = &l.prepared.tree {
+                ui.label("k-d tree");
+                ui.label(format!(
+                    "{} nodes, {} leaves, depth {}",
+                    t.stats.nodes, t.stats.leaves, t.max_depth
+                ));
+                ui.end_row();
+            }
+            ui.label("build");
+            ui.label(format!("{:.1} ms", l.prepared.build_ms));
+            ui.end_row();
+            let info = l.worker.info();
+            ui.label("adapter");
+            ui.label(match (&info.adapter, &info.gpu_error, info.ready) {
+                (_, _, false) => "building GPU pipeline…".to_string(),
+                (Some(a), _, _) => a.clone(),
+                (None, Some(e), _) => format!("none ({e})"),
+                (None, None, _) => "none".into(),
+            });
+            ui.end_row();
+        });
+        if let Some(n) = &self.gpu_note {
+            ui.small(n);
+        }
+        for w in &l.warnings {
+            ui.small(format!("warning: {w}"));
+        }
+    }
+
+    fn live_stats(&self, ui: &mut egui::Ui) {
+        ui.separator();
+        ui.heading("Progress");
+        match &self.shown {
+            Some(f) => {
+                let (w, h) = (f.image.width, f.image.height);
+                ui.label(format!("{} spp accumulated at {w}×{h}", f.samples));
+                ui.label(format!(
+                    "{:.1} ms per pass, {:.2} M rays/s",
+                    f.stats.ms,
+                    f.stats.rays_per_s / 1e6
+                ));
+            }
+            None => {
+                ui.label("waiting for the first pass…");
+            }
+        }
+    }
+
+    fn render_settings(&mut self, ui: &mut egui::Ui) {
+        ui.separator();
+        ui.heading("Render");
+        let st = &mut self.settings;
+        egui::ComboBox::from_label("view")
+            .selected_text(st.mode.label())
+            .show_ui(ui, |ui| {
+                for m in ViewMode::ALL {
+                    ui.selectable_value(&mut st.mode, m, m.label());
+                }
+            });
+        ui.horizontal(|ui| {
+            ui.label("backend");
+            ui.selectable_value(&mut st.backend, ViewBackend::Gpu, "GPU");
+            ui.selectable_value(&mut st.backend, ViewBackend::Cpu, "CPU");
+        });
+        ui.add(egui::Slider::new(&mut st.spp_per_pass, 1..=16).text("spp per pass"));
+        let scene_depth = self.scene.as_ref().map_or(8, |l| l.prepared.scene.settings.max_depth);
+        let mut depth = st.max_depth.unwrap_or(scene_depth);
+        if ui.add(egui::Slider::new(&mut depth, 1..=16).text("max depth")).changed() {
+            st.max_depth = Some(depth);
+        }
+        ui.add(egui::Slider::new(&mut st.resolution_scale, 0.1..=1.0).text("resolution scale"));
+        ui.add(egui::Slider::new(&mut st.moving_scale, 0.1..=1.0).text("scale while moving"));
+        ui.add(egui::Slider::new(&mut st.max_samples, 1..=16384).logarithmic(true).text("max spp"));
+        if ui.button("Save screenshot (S)").clicked() {
+            self.screenshot(None);
+        }
+        if self.settings.mode.is_heatmap()
+            && let Some(f) = &self.shown
+        {
+            heat_legend(ui, f.heat_max, self.settings.mode);
+        }
+    }
+
+    fn camera_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(l) = self.scene.as_mut() else { return };
+        ui.separator();
+        ui.heading("Camera");
+        if ui
+            .add(egui::Slider::new(&mut l.orbit.vfov_deg, 5.0..=120.0).text("field of view"))
+            .changed()
+        {
+            self.last_move = Some(Instant::now());
+        }
+        ui.checkbox(&mut self.fly, "fly mode (G)");
+        ui.add(egui::Slider::new(&mut self.settings.fly_speed, 0.05..=4.0).logarithmic(true).text("fly speed"));
+        ui.horizontal(|ui| {
+            if ui.button("Frame all (F)").clicked() {
+                l.orbit.frame_all(&l.prepared.scene.bounds());
+                self.last_move = Some(Instant::now());
+            }
+            if ui.button("Reset").clicked() {
+                l.orbit = OrbitCamera::from_camera(&l.prepared.scene.camera);
+            }
+        });
+        let cam = l.orbit.camera();
+        ui.horizontal(|ui| {
+            if ui.button("Copy as TOML").clicked() {
+                ui.ctx().copy_text(camera_toml(&cam));
+                self.messages.push("camera copied to the clipboard".into());
+            }
+            let is_toml = l.path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+            if ui
+                .add_enabled(is_toml, egui::Button::new("Write to scene file"))
+                .clicked()
+            {
+                match write_camera(&l.path, &cam) {
+                    Ok(()) => self.messages.push(format!("camera written to {}", l.path.display())),
+                    Err(e) => self.messages.push(format!("{e:#}")),
+                }
+            }
+        });
+        ui.small(camera_toml(&cam));
+    }
+
+    fn lights_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(l) = self.scene.as_mut() else { return };
+        if l.lights.is_empty() {
+            return;
+        }
+        ui.separator();
+        ui.heading("Lights");
+        for (i, (light, k)) in l.lights.iter().zip(l.light_scale.iter_mut()).enumerate() {
+            let kind = match light {
+                Light::Point { .. } => "point",
+                Light::Area { .. } => "area",
+            };
+            ui.add(egui::Slider::new(k, 0.0..=10.0).text(format!("light {i} ({kind}) ×")));
+        }
+    }
+
+    fn material_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(l) = self.scene.as_mut() else { return };
+        ui.separator();
+        ui.heading("Material");
+        let names = &l.prepared.scene.material_names;
+        let name = |i: u32| names.get(i as usize).cloned().unwrap_or_else(|| format!("#{i}"));
+        egui::ComboBox::from_label("selected")
+            .selected_text(l.selected.map_or("(click the image)".into(), name))
+            .show_ui(ui, |ui| {
+                for i in 0..l.materials.len() as u32 {
+                    ui.selectable_value(&mut l.selected, Some(i), name(i));
+                }
+            });
+        let Some(sel) = l.selected else { return };
+        let Some(m) = l.materials.get_mut(sel as usize) else { return };
+        let color = |ui: &mut egui::Ui, label: &str, v: &mut Vec3| {
+            ui.horizontal(|ui| {
+                let mut c = v.to_array();
+                ui.color_edit_button_rgb(&mut c);
+                ui.label(label);
+                *v = Vec3::from(c);
+            });
+        };
+        match m {
+            Material::Diffuse { albedo } => {
+                ui.label("diffuse");
+                color(ui, "albedo", albedo);
+            }
+            Material::Glossy {
+                albedo,
+                specular,
+                exponent,
+            } => {
+                ui.label("glossy");
+                color(ui, "albedo", albedo);
+                color(ui, "specular", specular);
+                ui.add(egui::Slider::new(exponent, 1.0..=2000.0).logarithmic(true).text("exponent"));
+            }
+            Material::Metal { reflectance, fresnel } => {
+                ui.label(if *fresnel { "metal" } else { "mirror" });
+                color(ui, "reflectance", reflectance);
+            }
+            Material::Glass { ior, tint } => {
+                ui.label("glass");
+                ui.add(egui::Slider::new(ior, 1.0..=3.0).text("IOR"));
+                color(ui, "tint", tint);
+            }
+        }
+    }
+
+    fn image_view(&mut self, ui: &mut egui::Ui) {
+        let Some(frame) = &self.shown else {
+            ui.centered_and_justified(|ui| {
+                ui.label(if self.scene.is_some() {
+                    "rendering…"
+                } else {
+                    "drop an .obj or .toml file here"
+                })
+            });
+            return;
+        };
+        let img = &frame.image;
+        let tex = match &mut self.texture {
+            Some(t) => t,
+            None => return,
+        };
+        let avail = ui.available_size();
+        let (fw, fh) = (frame.params.width as f32, frame.params.height as f32);
+        let k = (avail.x / fw).min(avail.y / fh).max(0.01);
+        let size = egui::vec2(fw * k, fh * k);
+        let _ = img;
+        let resp = ui
+            .centered_and_justified(|ui| {
+                ui.add(egui::Image::new((tex.id(), size)).sense(egui::Sense::click_and_drag()))
+            })
+            .inner;
+        let Some(l) = self.scene.as_mut() else { return };
+        let mut moved = false;
+        if resp.dragged_by(egui::PointerButton::Primary) && !ui.input(|i| i.modifiers.shift) {
+            let d = resp.drag_delta();
+            l.orbit.orbit(d.x * 0.01, d.y * 0.01);
+            moved = d != egui::Vec2::ZERO;
+        }
+        if resp.dragged_by(egui::PointerButton::Secondary)
+            || resp.dragged_by(egui::PointerButton::Middle)
+            || (resp.dragged_by(egui::PointerButton::Primary) && ui.input(|i| i.modifiers.shift))
+        {
+            let d = resp.drag_delta();
+            l.orbit.pan(d.x / size.y, d.y / size.y);
+            moved = d != egui::Vec2::ZERO;
+        }
+        if resp.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                l.orbit.zoom((-scroll * 0.002).exp());
+                moved = true;
+            }
+        }
+        if resp.clicked()
+            && let Some(p) = resp.interact_pointer_pos()
+        {
+            let u = (p.x - resp.rect.min.x) / resp.rect.width();
+            let v = (p.y - resp.rect.min.y) / resp.rect.height();
+            let s = &l.prepared.scene.settings;
+            match session::pick(&l.prepared, &l.orbit.camera(), u, v, s.width, s.height) {
+                Some((_, mat)) => l.selected = Some(mat),
+                None => l.selected = None,
+            }
+        }
+        if moved {
+            self.last_move = Some(Instant::now());
+        }
+    }
+
+    /// `--frames N`: saves the screenshot and closes once N samples per
+    /// pixel of the still view are accumulated (or fails after a timeout).
+    fn frames_mode(&mut self, ctx: &egui::Context) {
+        let Some(n) = self.options.frames else { return };
+        if self.outcome.lock().unwrap_or_else(|e| e.into_inner()).is_some() {
+            return;
+        }
+        let want = self.params(false);
+        let finished = match (&self.shown, &want) {
+            (Some(f), Some(p)) => f.params == *p && f.samples >= n.min(p.max_samples),
+            _ => false,
+        };
+        let result = if finished {
+            if let Some(e) = self.shown.as_ref().and_then(|f| f.error.clone()) {
+                Some(Err(e))
+            } else {
+                if let Some(path) = self.options.screenshot.clone() {
+                    self.screenshot(Some(path));
+                }
+                Some(Ok(()))
+            }
+        } else if let Some(e) = self.shown.as_ref().and_then(|f| f.error.clone()) {
+            Some(Err(e))
+        } else if self.scene.is_none() && !self.messages.is_empty() {
+            Some(Err(self.messages.join("; ")))
+        } else if self.started.elapsed() > Duration::from_secs(self.options.timeout_s) {
+            Some(Err(format!("--frames {n}: timed out after {} s", self.options.timeout_s)))
+        } else {
+            None
+        };
+        if let Some(r) = result {
+            for m in &self.messages {
+                eprintln!("{m}");
+            }
+            *self.outcome.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+        ctx.request_repaint_after(Duration::from_millis(50));
+    }
+}
+
+/// The heatmap's colour ramp with its scale.
+fn heat_legend(ui: &mut egui::Ui, max: u32, mode: ViewMode) {
+    let what = if mode == ViewMode::HeatNodes {
+        "nodes visited"
+    } else {
+        "primitives tested"
+    };
+    ui.label(format!("{what} per primary ray"));
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 16.0), egui::Sense::hover());
+    let n = 64;
+    for i in 0..n {
+        let t = i as f32 / (n - 1) as f32;
+        let c = heat_color(t);
+        let srgb = |x: f32| (crate::image::linear_to_srgb(x) * 255.0).round() as u8;
+        let x0 = rect.min.x + rect.width() * i as f32 / n as f32;
+        let x1 = rect.min.x + rect.width() * (i + 1) as f32 / n as f32;
+        ui.painter().rect_filled(
+            egui::Rect::from_min_max(egui::pos2(x0, rect.min.y), egui::pos2(x1 + 0.5, rect.max.y)),
+            0.0,
+            egui::Color32::from_rgb(srgb(c.x), srgb(c.y), srgb(c.z)),
+        );
+    }
+    ui.horizontal(|ui| {
+        ui.label("0");
+        ui.add_space((rect.width() - 60.0).max(0.0));
+        ui.label(format!("{max}"));
+    });
+}
+
+impl eframe::App for ViewerApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        self.handle_input(&ctx);
+        // Pick up the newest frame and upload it.
+        if let Some(l) = &self.scene
+            && let Some(f) = l.worker.latest()
+            && self.shown.as_ref().is_none_or(|s| s.serial != f.serial)
+        {
+            let rgb = f.image.to_srgb8();
+            let ci = egui::ColorImage::from_rgb([f.image.width as usize, f.image.height as usize], &rgb);
+            match &mut self.texture {
+                Some(t) => t.set(ci, egui::TextureOptions::LINEAR),
+                None => self.texture = Some(ctx.load_texture("kdray-render", ci, egui::TextureOptions::LINEAR)),
+            }
+            self.shown = Some(f);
+        }
+        egui::Panel::right("kdray-panel")
+            .default_size(320.0)
+            .resizable(true)
+            .show(ui, |ui| self.side_panel(ui));
+        egui::CentralPanel::default().show(ui, |ui| self.image_view(ui));
+        // Send the current parameters (the worker ignores repeats).
+        let moving = self.last_move.is_some_and(|t| t.elapsed() < MOVING_GRACE);
+        if let (Some(l), Some(p)) = (&self.scene, self.params(moving)) {
+            l.worker.set_params(p);
+        }
+        if moving {
+            ctx.request_repaint_after(MOVING_GRACE);
+        }
+        self.frames_mode(&ctx);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.options.frames.is_none() {
+            eframe::set_value(storage, eframe::APP_KEY, &self.settings);
+        }
+    }
+}

@@ -1,0 +1,565 @@
+//! The viewer's runtime core, free of UI code: a [`Session`] owns a
+//! prepared scene and a backend, renders small progressive passes of the
+//! current view and accumulates them, and restarts whenever the
+//! [`RenderParams`] change. [`Worker`] runs a session on its own thread so
+//! the UI never waits for a pass. Debug views (normals, depth, k-d tree
+//! heatmaps) and picking are computed on the CPU with [`SceneQuery`].
+
+use crate::cpu::SceneQuery;
+use crate::gpu::{GpuContext, GpuRenderer};
+use crate::image::Image;
+use crate::kdtree::TraversalStats;
+use crate::math::{Ray, Vec3};
+use crate::render::PreparedScene;
+use crate::scene::{Camera, Light, Material};
+use anyhow::{Result, anyhow, bail};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Which renderer traces the passes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ViewBackend {
+    /// The WGSL kernel on the (shared) GPU device.
+    #[default]
+    Gpu,
+    /// The Rust reference renderer.
+    Cpu,
+}
+
+/// What the image shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ViewMode {
+    /// The progressive path-traced render.
+    #[default]
+    Render,
+    /// Shading normals of the first hit, mapped `n·0.5 + 0.5`.
+    Normals,
+    /// Distance to the first hit, near = white, far = black.
+    Depth,
+    /// k-d tree nodes visited per primary ray (heatmap).
+    HeatNodes,
+    /// Primitives tested per primary ray (heatmap).
+    HeatPrims,
+}
+
+impl ViewMode {
+    /// Every mode, in menu order.
+    pub const ALL: [ViewMode; 5] = [
+        ViewMode::Render,
+        ViewMode::Normals,
+        ViewMode::Depth,
+        ViewMode::HeatNodes,
+        ViewMode::HeatPrims,
+    ];
+
+    /// Menu label.
+    pub fn label(self) -> &'static str {
+        match self {
+            ViewMode::Render => "Render",
+            ViewMode::Normals => "Normals",
+            ViewMode::Depth => "Depth",
+            ViewMode::HeatNodes => "Heatmap: nodes visited",
+            ViewMode::HeatPrims => "Heatmap: primitives tested",
+        }
+    }
+
+    /// Whether this is one of the heatmaps (which have a legend).
+    pub fn is_heatmap(self) -> bool {
+        matches!(self, ViewMode::HeatNodes | ViewMode::HeatPrims)
+    }
+}
+
+/// Everything a pass depends on; any change restarts accumulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderParams {
+    pub camera: Camera,
+    pub materials: Vec<Material>,
+    pub lights: Vec<Light>,
+    /// Full-scale image size (the scene's `[image]` size).
+    pub width: u32,
+    pub height: u32,
+    /// Fraction of `width × height` actually rendered (0.1 to 1).
+    pub scale: f32,
+    /// Samples per pixel of one pass.
+    pub spp_per_pass: u32,
+    pub max_depth: u32,
+    pub backend: ViewBackend,
+    pub mode: ViewMode,
+    /// Stop accumulating after this many samples per pixel.
+    pub max_samples: u32,
+}
+
+impl RenderParams {
+    /// The parameters of `prepared`'s scene as loaded.
+    pub fn of_scene(prepared: &PreparedScene) -> Self {
+        let s = &prepared.scene;
+        RenderParams {
+            camera: s.camera,
+            materials: s.materials.clone(),
+            lights: s.lights.clone(),
+            width: s.settings.width,
+            height: s.settings.height,
+            scale: 1.0,
+            spp_per_pass: 1,
+            max_depth: s.settings.max_depth,
+            backend: ViewBackend::Gpu,
+            mode: ViewMode::Render,
+            max_samples: 4096,
+        }
+    }
+
+    /// The size actually rendered: the full size times `scale`, at least
+    /// 8 pixels on the shorter side.
+    pub fn scaled_size(&self) -> (u32, u32) {
+        let s = self.scale.clamp(0.05, 1.0);
+        let w = ((self.width as f32 * s).round() as u32).max(8).min(self.width.max(8));
+        let h = ((self.height as f32 * s).round() as u32).max(8).min(self.height.max(8));
+        (w, h)
+    }
+}
+
+/// Figures of the latest pass.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PassStats {
+    pub ms: f64,
+    pub rays: u64,
+    pub rays_per_s: f64,
+}
+
+/// A progressive render of one scene.
+pub struct Session {
+    prepared: PreparedScene,
+    gpu: Option<GpuRenderer>,
+    gpu_error: Option<String>,
+    params: RenderParams,
+    sum: Vec<Vec3>,
+    size: (u32, u32),
+    samples: u32,
+    passes: u32,
+    stats: PassStats,
+    heat_max: u32,
+    /// Scene materials/lights the GPU buffers hold.
+    uploaded: (Vec<Material>, Vec<Light>),
+}
+
+impl Session {
+    /// A session on `prepared`; with `gpu`, builds the GPU renderer on that
+    /// context (a failure is kept and reported when the GPU backend is used).
+    pub fn new(prepared: PreparedScene, gpu: Option<&GpuContext>) -> Self {
+        let (gpu, gpu_error) = match gpu.map(|ctx| GpuRenderer::new(ctx, &prepared)) {
+            Some(Ok(mut r)) => {
+                // Small submissions keep each pass short on lavapipe.
+                r.rays_per_submission = 500_000;
+                (Some(r), None)
+            }
+            Some(Err(e)) => (None, Some(format!("{e:#}"))),
+            None => (None, Some("no GPU context".into())),
+        };
+        let params = RenderParams::of_scene(&prepared);
+        let uploaded = (params.materials.clone(), params.lights.clone());
+        Session {
+            prepared,
+            gpu,
+            gpu_error,
+            params,
+            sum: Vec::new(),
+            size: (0, 0),
+            samples: 0,
+            passes: 0,
+            stats: PassStats::default(),
+            heat_max: 0,
+            uploaded,
+        }
+    }
+
+    /// The scene being rendered (with the current parameters applied).
+    pub fn prepared(&self) -> &PreparedScene {
+        &self.prepared
+    }
+
+    /// The parameters of the current accumulation.
+    pub fn params(&self) -> &RenderParams {
+        &self.params
+    }
+
+    /// Why the GPU backend is unavailable, if it is.
+    pub fn gpu_error(&self) -> Option<&str> {
+        self.gpu_error.as_deref()
+    }
+
+    /// The GPU adapter, when the GPU renderer exists.
+    pub fn adapter(&self) -> Option<&str> {
+        self.gpu.as_ref().map(|g| g.adapter())
+    }
+
+    /// Sets the parameters; restarts accumulation when they differ.
+    pub fn set_params(&mut self, p: RenderParams) {
+        if p != self.params {
+            self.params = p;
+            self.reset();
+        }
+    }
+
+    /// Drops the accumulated samples.
+    pub fn reset(&mut self) {
+        self.samples = 0;
+        self.passes = 0;
+        self.sum.clear();
+    }
+
+    /// Samples per pixel accumulated so far.
+    pub fn samples(&self) -> u32 {
+        self.samples
+    }
+
+    /// Figures of the latest pass.
+    pub fn stats(&self) -> PassStats {
+        self.stats
+    }
+
+    /// The largest count in the current heatmap (its legend's top).
+    pub fn heat_max(&self) -> u32 {
+        self.heat_max
+    }
+
+    /// True when nothing is left to do until the parameters change (a debug
+    /// view is done, or `max_samples` are accumulated).
+    pub fn is_done(&self) -> bool {
+        match self.params.mode {
+            ViewMode::Render => self.samples >= self.params.max_samples,
+            _ => self.samples > 0,
+        }
+    }
+
+    /// Renders one pass of the current view and adds it to the accumulation.
+    pub fn step(&mut self) -> Result<()> {
+        if self.is_done() {
+            return Ok(());
+        }
+        self.apply_params();
+        let (w, h) = self.params.scaled_size();
+        let start = Instant::now();
+        let (image, rays, spp) = match self.params.mode {
+            ViewMode::Render => self.trace_pass(w, h)?,
+            mode => {
+                let (img, max) = debug_view(&self.prepared, mode, w, h);
+                self.heat_max = max;
+                (img, (w * h) as u64, 1)
+            }
+        };
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        self.stats = PassStats {
+            ms,
+            rays,
+            rays_per_s: rays as f64 / (ms / 1e3).max(1e-9),
+        };
+        if self.size != (w, h) || self.sum.len() != image.pixels.len() {
+            self.sum = vec![Vec3::ZERO; image.pixels.len()];
+            self.size = (w, h);
+            self.samples = 0;
+        }
+        let k = spp as f32;
+        for (s, p) in self.sum.iter_mut().zip(&image.pixels) {
+            // Guard the accumulation against the odd non-finite sample.
+            if p.is_finite() {
+                *s += *p * k;
+            }
+        }
+        self.samples += spp;
+        self.passes += 1;
+        Ok(())
+    }
+
+    fn apply_params(&mut self) {
+        let s = &mut self.prepared.scene;
+        s.camera = self.params.camera;
+        s.materials.clone_from(&self.params.materials);
+        s.lights.clone_from(&self.params.lights);
+    }
+
+    fn trace_pass(&mut self, w: u32, h: u32) -> Result<(Image, u64, u32)> {
+        let mut settings = self.prepared.scene.settings.clone();
+        settings.width = w;
+        settings.height = h;
+        settings.spp = self.params.spp_per_pass.max(1);
+        settings.max_depth = self.params.max_depth.max(1);
+        // A new seed per pass: independent samples that average out.
+        settings.seed = settings.seed.wrapping_add(self.passes.wrapping_mul(0x9E37_79B9));
+        let out = match self.params.backend {
+            ViewBackend::Cpu => crate::cpu::render(&self.prepared, &settings, None),
+            ViewBackend::Gpu => {
+                let Some(gpu) = self.gpu.as_mut() else {
+                    bail!(
+                        "GPU backend unavailable: {}",
+                        self.gpu_error.as_deref().unwrap_or("unknown error")
+                    );
+                };
+                let scene = &self.prepared.scene;
+                if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights {
+                    gpu.update_materials_and_lights(scene)?;
+                    self.uploaded = (scene.materials.clone(), scene.lights.clone());
+                }
+                gpu.set_camera(scene.camera);
+                gpu.render(&settings, &|_, _| {})?
+            }
+        };
+        Ok((out.image, out.rays, settings.spp))
+    }
+
+    /// The accumulated image (mean of all samples); black before the first
+    /// pass.
+    pub fn image(&self) -> Image {
+        let (w, h) = if self.sum.is_empty() { self.params.scaled_size() } else { self.size };
+        let mut img = Image::new(w, h);
+        if self.samples > 0 {
+            let inv = 1.0 / self.samples as f32;
+            for (p, s) in img.pixels.iter_mut().zip(&self.sum) {
+                *p = *s * inv;
+            }
+        }
+        img
+    }
+}
+
+/// The primary ray through `(u, v)` (fractions of the image, from the
+/// top-left) of a `width × height` view of `camera`.
+pub fn primary_ray(camera: &Camera, u: f32, v: f32, width: u32, height: u32) -> Ray {
+    let f = camera.frame(width, height);
+    Ray::new(f.eye, f.direction(u * width as f32, v * height as f32, width, height))
+}
+
+/// What a click at `(u, v)` hits: the primitive id and its material index.
+pub fn pick(prepared: &PreparedScene, camera: &Camera, u: f32, v: f32, width: u32, height: u32) -> Option<(u32, u32)> {
+    let ray = primary_ray(camera, u, v, width, height);
+    SceneQuery::new(prepared)
+        .intersect(&ray, f32::INFINITY)
+        .map(|h| (h.prim, h.material))
+}
+
+/// The heatmap colour ramp (black → blue → magenta → orange → white) at
+/// `t ∈ [0, 1]`, in linear RGB.
+pub fn heat_color(t: f32) -> Vec3 {
+    const STOPS: [[f32; 3]; 5] = [
+        [0.0, 0.0, 0.0],
+        [0.05, 0.05, 0.6],
+        [0.7, 0.05, 0.5],
+        [1.0, 0.45, 0.0],
+        [1.0, 1.0, 0.9],
+    ];
+    let x = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f32;
+    let i = (x.floor() as usize).min(STOPS.len() - 2);
+    let f = x - i as f32;
+    let a = Vec3::from(STOPS[i]);
+    let b = Vec3::from(STOPS[i + 1]);
+    a + (b - a) * f
+}
+
+/// A CPU-computed debug image of `mode` (not [`ViewMode::Render`]) at
+/// `w × h`, one ray per pixel centre, and the largest heat count (0 for
+/// normals and depth).
+pub fn debug_view(prepared: &PreparedScene, mode: ViewMode, w: u32, h: u32) -> (Image, u32) {
+    let query = SceneQuery::new(prepared);
+    let frame = prepared.scene.camera.frame(w, h);
+    let per_pixel: Vec<(Option<(f32, Vec3)>, TraversalStats)> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let ray = Ray::new(frame.eye, frame.direction(x as f32 + 0.5, y as f32 + 0.5, w, h));
+            let mut st = TraversalStats::default();
+            let hit = query.intersect_counted(&ray, f32::INFINITY, &mut st);
+            (hit.map(|h| (h.t, h.n_shading)), st)
+        })
+        .collect();
+    let count = |st: &TraversalStats| match mode {
+        ViewMode::HeatPrims => st.prims_tested,
+        _ => st.nodes_visited,
+    };
+    let heat_max = per_pixel.iter().map(|(_, st)| count(st)).max().unwrap_or(0);
+    let (t_min, t_max) = per_pixel
+        .iter()
+        .filter_map(|(h, _)| h.map(|h| h.0))
+        .fold((f32::INFINITY, 0.0f32), |(a, b), t| (a.min(t), b.max(t)));
+    let mut img = Image::new(w, h);
+    for (p, (hit, st)) in img.pixels.iter_mut().zip(&per_pixel) {
+        *p = match mode {
+            ViewMode::Normals => hit.map_or(Vec3::ZERO, |(_, n)| n * 0.5 + Vec3::splat(0.5)),
+            ViewMode::Depth => hit.map_or(Vec3::ZERO, |(t, _)| {
+                let d = if t_max > t_min { (t - t_min) / (t_max - t_min) } else { 0.0 };
+                Vec3::splat(1.0 - 0.9 * d)
+            }),
+            _ => heat_color(count(st) as f32 / heat_max.max(1) as f32),
+        };
+    }
+    let reported = if mode.is_heatmap() { heat_max } else { 0 };
+    (img, reported)
+}
+
+/// The latest result a [`Worker`] published.
+#[derive(Clone)]
+pub struct WorkerFrame {
+    /// The accumulated image so far.
+    pub image: Arc<Image>,
+    pub samples: u32,
+    pub stats: PassStats,
+    pub heat_max: u32,
+    /// Set while the current parameters fail to render.
+    pub error: Option<String>,
+    /// The parameters `image` was rendered with.
+    pub params: RenderParams,
+    /// Counts published frames (a new number means a new image).
+    pub serial: u64,
+}
+
+/// What the worker tells the UI besides frames.
+#[derive(Clone, Debug, Default)]
+pub struct WorkerInfo {
+    /// The GPU adapter, once the GPU renderer is built.
+    pub adapter: Option<String>,
+    /// Why the GPU renderer could not be built.
+    pub gpu_error: Option<String>,
+    /// Whether the renderers are built (the GPU pipeline takes a while).
+    pub ready: bool,
+}
+
+enum Msg {
+    Params(RenderParams),
+    Quit,
+}
+
+/// A [`Session`] on a background thread: the UI sends parameters and picks
+/// up the latest accumulated frame, never blocking on a pass.
+pub struct Worker {
+    tx: Sender<Msg>,
+    latest: Arc<Mutex<Option<WorkerFrame>>>,
+    info: Arc<Mutex<WorkerInfo>>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Worker {
+    /// Starts a worker for `prepared` (the GPU renderer is built on the
+    /// worker thread); `repaint` is called after each published frame.
+    pub fn spawn(
+        prepared: PreparedScene,
+        gpu: Option<Arc<GpuContext>>,
+        params: RenderParams,
+        repaint: Arc<dyn Fn() + Send + Sync>,
+    ) -> Worker {
+        let (tx, rx) = channel();
+        let latest = Arc::new(Mutex::new(None));
+        let info = Arc::new(Mutex::new(WorkerInfo::default()));
+        let (l, i) = (latest.clone(), info.clone());
+        let handle = std::thread::Builder::new()
+            .name("kdray-view-render".into())
+            .spawn(move || worker_loop(prepared, gpu, params, rx, l, i, repaint))
+            .expect("spawn the render thread");
+        Worker {
+            tx,
+            latest,
+            info,
+            handle: Some(handle),
+        }
+    }
+
+    /// Replaces the parameters (accumulation restarts if they changed).
+    pub fn set_params(&self, p: RenderParams) {
+        let _ = self.tx.send(Msg::Params(p));
+    }
+
+    /// The latest published frame.
+    pub fn latest(&self) -> Option<WorkerFrame> {
+        self.latest.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// Adapter and readiness.
+    pub fn info(&self) -> WorkerInfo {
+        self.info.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        let _ = self.tx.send(Msg::Quit);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+fn worker_loop(
+    prepared: PreparedScene,
+    gpu: Option<Arc<GpuContext>>,
+    params: RenderParams,
+    rx: Receiver<Msg>,
+    latest: Arc<Mutex<Option<WorkerFrame>>>,
+    info: Arc<Mutex<WorkerInfo>>,
+    repaint: Arc<dyn Fn() + Send + Sync>,
+) {
+    let mut session = Session::new(prepared, gpu.as_deref());
+    session.set_params(params);
+    {
+        let mut i = info.lock().unwrap_or_else(|e| e.into_inner());
+        i.adapter = session.adapter().map(str::to_string);
+        i.gpu_error = session.gpu_error().map(str::to_string);
+        i.ready = true;
+    }
+    repaint();
+    let mut serial = 0u64;
+    let mut failed = false;
+    loop {
+        // Idle (done or failed): wait for new parameters; else just drain.
+        let mut next = None;
+        if session.is_done() || failed {
+            match rx.recv_timeout(Duration::from_millis(200)) {
+                Ok(m) => next = Some(m),
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        }
+        let mut newest = None;
+        for m in next.into_iter().chain(rx.try_iter()) {
+            match m {
+                Msg::Quit => return,
+                Msg::Params(p) => newest = Some(p),
+            }
+        }
+        if let Some(p) = newest {
+            if p != *session.params() {
+                failed = false;
+            }
+            session.set_params(p);
+        }
+        if session.is_done() || failed {
+            continue;
+        }
+        let error = match session.step() {
+            Ok(()) => None,
+            Err(e) => {
+                failed = true;
+                Some(format!("{e:#}"))
+            }
+        };
+        serial += 1;
+        let frame = WorkerFrame {
+            image: Arc::new(session.image()),
+            samples: session.samples(),
+            stats: session.stats(),
+            heat_max: session.heat_max(),
+            error,
+            params: session.params().clone(),
+            serial,
+        };
+        *latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame);
+        repaint();
+    }
+}
+
+/// Loads a scene file or OBJ model and builds its k-d tree, for the viewer
+/// (warnings are returned, not printed).
+pub fn load(path: &std::path::Path) -> Result<(PreparedScene, Vec<String>)> {
+    let loaded = crate::scene::load_scene_or_model(path).map_err(|e| anyhow!("{e}"))?;
+    let prepared = PreparedScene::new(loaded.scene, crate::render::AccelKind::Kd);
+    Ok((prepared, loaded.warnings))
+}

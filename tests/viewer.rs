@@ -1,0 +1,183 @@
+//! The viewer, driven headlessly: the progressive session (GPU on lavapipe
+//! and CPU) converges, picking finds the object under the cursor, material
+//! edits change the image, debug views render, and the real window runs
+//! under Xvfb (`kdray view --frames N --screenshot FILE`).
+
+use kdray::gpu::GpuContext;
+use kdray::image::Image;
+use kdray::render::PreparedScene;
+use kdray::scene::Material;
+use kdray::viewer::session::{self, RenderParams, Session, ViewBackend, ViewMode};
+use std::path::Path;
+
+const W: u32 = 48;
+const H: u32 = 36;
+
+fn prepared() -> PreparedScene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    session::load(&path).expect("default scene loads").0
+}
+
+fn params(p: &PreparedScene, backend: ViewBackend) -> RenderParams {
+    RenderParams {
+        width: W,
+        height: H,
+        backend,
+        ..RenderParams::of_scene(p)
+    }
+}
+
+fn rms(a: &Image, b: &Image) -> f64 {
+    assert_eq!((a.width, a.height), (b.width, b.height));
+    let s: f64 = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .map(|(x, y)| (*x - *y).length_squared() as f64)
+        .sum();
+    (s / a.pixels.len() as f64).sqrt()
+}
+
+/// Successive accumulated images must get closer: `d(k) = rms(I_{k+1} - I_k)`
+/// falls like `1/k`.
+fn assert_converges(session: &mut Session, passes: usize) {
+    let mut images = Vec::new();
+    for _ in 0..passes {
+        session.step().expect("pass renders");
+        images.push(session.image());
+    }
+    assert_eq!(session.samples() as usize, passes);
+    let d: Vec<f64> = images.windows(2).map(|w| rms(&w[0], &w[1])).collect();
+    let early = (d[0] + d[1] + d[2]) / 3.0;
+    let late = (d[d.len() - 1] + d[d.len() - 2] + d[d.len() - 3]) / 3.0;
+    assert!(early > 0.0, "successive images are identical: {d:?}");
+    assert!(late * 3.0 < early, "no convergence: successive differences {d:?}");
+    assert!(images.last().unwrap().mean().length() > 0.01, "image is black");
+}
+
+#[test]
+fn gpu_session_converges_and_restarts_on_change() {
+    let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
+    let p = prepared();
+    let mut s = Session::new(p, Some(&ctx));
+    assert!(s.gpu_error().is_none(), "{:?}", s.gpu_error());
+    let params = params(s.prepared(), ViewBackend::Gpu);
+    s.set_params(params.clone());
+    assert_converges(&mut s, 12);
+    // Any change (here the field of view) restarts the accumulation.
+    let mut moved = params;
+    moved.camera.vfov_deg += 5.0;
+    s.set_params(moved);
+    assert_eq!(s.samples(), 0);
+    s.step().unwrap();
+    assert_eq!(s.samples(), 1);
+}
+
+#[test]
+fn cpu_session_converges() {
+    let p = prepared();
+    let mut s = Session::new(p, None);
+    let params = params(s.prepared(), ViewBackend::Cpu);
+    s.set_params(params);
+    assert_converges(&mut s, 10);
+}
+
+#[test]
+fn picking_and_material_edit_change_the_image() {
+    let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
+    let p = prepared();
+    let names = p.scene.material_names.clone();
+    // The cow stands in the middle of the default view.
+    let (_, mat) = session::pick(&p, &p.scene.camera, 0.5, 0.55, W, H).expect("something under the centre");
+    assert_eq!(names[mat as usize], "cow");
+    // The sky above is empty.
+    assert!(session::pick(&p, &p.scene.camera, 0.5, 0.02, W, H).is_none());
+
+    let mut s = Session::new(p, Some(&ctx));
+    let mut params = params(s.prepared(), ViewBackend::Gpu);
+    params.spp_per_pass = 4;
+    s.set_params(params.clone());
+    s.step().unwrap();
+    let before = s.image();
+    params.materials[mat as usize] = Material::Diffuse {
+        albedo: kdray::math::Vec3::new(0.9, 0.05, 0.05),
+    };
+    s.set_params(params);
+    assert_eq!(s.samples(), 0, "a material edit restarts accumulation");
+    s.step().unwrap();
+    let after = s.image();
+    let (mb, ma) = (before.mean(), after.mean());
+    // The cow turned red: less green and blue overall, red about the same.
+    assert!(ma.y < mb.y * 0.9 && ma.z < mb.z * 0.9, "before {mb:?} after {ma:?}");
+    assert!(rms(&before, &after) > 0.02);
+}
+
+#[test]
+fn debug_views_render() {
+    let p = prepared();
+    let (normals, _) = session::debug_view(&p, ViewMode::Normals, W, H);
+    assert!(normals.mean().length() > 0.1);
+    let (depth, _) = session::debug_view(&p, ViewMode::Depth, W, H);
+    assert!(depth.mean().length() > 0.05);
+    let (heat, max_nodes) = session::debug_view(&p, ViewMode::HeatNodes, W, H);
+    assert!(max_nodes > 1, "a k-d tree traversal visits several nodes");
+    assert!(heat.mean().length() > 0.01);
+    let (_, max_prims) = session::debug_view(&p, ViewMode::HeatPrims, W, H);
+    assert!(max_prims >= 1);
+    // The session shows debug views as one finished pass.
+    let mut s = Session::new(prepared(), None);
+    let mut params = params(s.prepared(), ViewBackend::Cpu);
+    params.mode = ViewMode::HeatNodes;
+    s.set_params(params);
+    s.step().unwrap();
+    assert!(s.is_done() && s.heat_max() > 1);
+}
+
+/// The real window under a virtual X server: it must open, accumulate the
+/// requested samples, save the render and exit cleanly; a bad file must be
+/// reported, not crash.
+#[test]
+fn window_runs_under_xvfb() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("viewer");
+    std::fs::create_dir_all(&dir).unwrap();
+    let shot = dir.join("view.png");
+    let _ = std::fs::remove_file(&shot);
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let run = |args: &[&std::ffi::OsStr]| {
+        std::process::Command::new("xvfb-run")
+            .arg("-a")
+            .arg(env!("CARGO_BIN_EXE_kdray"))
+            .arg("view")
+            .args(args)
+            .env("HOME", &dir) // no persisted state from elsewhere
+            .output()
+            .expect("xvfb-run (apt-get install xvfb)")
+    };
+    let out = run(&[
+        scene.as_os_str(),
+        "--width".as_ref(),
+        "48".as_ref(),
+        "--height".as_ref(),
+        "36".as_ref(),
+        "--frames".as_ref(),
+        "4".as_ref(),
+        "--screenshot".as_ref(),
+        shot.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "kdray view failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = Image::load(&shot).expect("screenshot written");
+    assert_eq!((img.width, img.height), (W, H));
+    assert!(img.mean().length() > 0.01, "screenshot is black");
+
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[camera\n").unwrap();
+    let out = run(&[bad.as_os_str(), "--frames".as_ref(), "1".as_ref(), "--timeout".as_ref(), "60".as_ref()]);
+    assert!(!out.status.success(), "a bad scene must fail the --frames run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml"), "error names the file: {err}");
+}
