@@ -176,7 +176,13 @@ fn window_runs_under_xvfb() {
 
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[camera\n").unwrap();
-    let out = run(&[bad.as_os_str(), "--frames".as_ref(), "1".as_ref(), "--timeout".as_ref(), "60".as_ref()]);
+    let out = run(&[
+        bad.as_os_str(),
+        "--frames".as_ref(),
+        "1".as_ref(),
+        "--timeout".as_ref(),
+        "60".as_ref(),
+    ]);
     assert!(!out.status.success(), "a bad scene must fail the --frames run");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.toml"), "error names the file: {err}");

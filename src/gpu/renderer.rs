@@ -330,7 +330,8 @@ impl GpuRenderer {
         }
         self.queue
             .write_buffer(&self.materials, 0, bytemuck::cast_slice(&arrays.materials));
-        self.queue.write_buffer(&self.lights, 0, bytemuck::cast_slice(&arrays.lights));
+        self.queue
+            .write_buffer(&self.lights, 0, bytemuck::cast_slice(&arrays.lights));
         self.arrays_meta = arrays;
         self.ctx_errors.check()
     }

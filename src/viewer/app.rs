@@ -2,10 +2,10 @@
 //! [`Worker`] thread; this module turns input into [`RenderParams`] and
 //! shows the latest accumulated frame.
 
+use super::ViewOptions;
 use super::camera::{OrbitCamera, camera_toml, write_camera};
 use super::session::{self, RenderParams, ViewBackend, ViewMode, Worker, WorkerFrame, heat_color};
 use super::state::ViewerSettings;
-use super::ViewOptions;
 use crate::gpu::GpuContext;
 use crate::math::Vec3;
 use crate::render::PreparedScene;
@@ -143,7 +143,12 @@ impl ViewerApp {
                 self.scene = None; // stop the old worker first
                 let c = ctx.clone();
                 let params = RenderParams::of_scene(&prepared);
-                let worker = Worker::spawn(worker_copy, self.gpu.clone(), params, Arc::new(move || c.request_repaint()));
+                let worker = Worker::spawn(
+                    worker_copy,
+                    self.gpu.clone(),
+                    params,
+                    Arc::new(move || c.request_repaint()),
+                );
                 self.scene = Some(Loaded {
                     path: path.to_path_buf(),
                     prepared,
@@ -378,12 +383,19 @@ impl ViewerApp {
         ui.add(egui::Slider::new(&mut st.spp_per_pass, 1..=16).text("spp per pass"));
         let scene_depth = self.scene.as_ref().map_or(8, |l| l.prepared.scene.settings.max_depth);
         let mut depth = st.max_depth.unwrap_or(scene_depth);
-        if ui.add(egui::Slider::new(&mut depth, 1..=16).text("max depth")).changed() {
+        if ui
+            .add(egui::Slider::new(&mut depth, 1..=16).text("max depth"))
+            .changed()
+        {
             st.max_depth = Some(depth);
         }
         ui.add(egui::Slider::new(&mut st.resolution_scale, 0.1..=1.0).text("resolution scale"));
         ui.add(egui::Slider::new(&mut st.moving_scale, 0.1..=1.0).text("scale while moving"));
-        ui.add(egui::Slider::new(&mut st.max_samples, 1..=16384).logarithmic(true).text("max spp"));
+        ui.add(
+            egui::Slider::new(&mut st.max_samples, 1..=16384)
+                .logarithmic(true)
+                .text("max spp"),
+        );
         if ui.button("Save screenshot (S)").clicked() {
             self.screenshot(None);
         }
@@ -405,7 +417,11 @@ impl ViewerApp {
             self.last_move = Some(Instant::now());
         }
         ui.checkbox(&mut self.fly, "fly mode (G)");
-        ui.add(egui::Slider::new(&mut self.settings.fly_speed, 0.05..=4.0).logarithmic(true).text("fly speed"));
+        ui.add(
+            egui::Slider::new(&mut self.settings.fly_speed, 0.05..=4.0)
+                .logarithmic(true)
+                .text("fly speed"),
+        );
         ui.horizontal(|ui| {
             if ui.button("Frame all (F)").clicked() {
                 l.orbit.frame_all(&l.prepared.scene.bounds());
@@ -465,7 +481,9 @@ impl ViewerApp {
                 }
             });
         let Some(sel) = l.selected else { return };
-        let Some(m) = l.materials.get_mut(sel as usize) else { return };
+        let Some(m) = l.materials.get_mut(sel as usize) else {
+            return;
+        };
         let color = |ui: &mut egui::Ui, label: &str, v: &mut Vec3| {
             ui.horizontal(|ui| {
                 let mut c = v.to_array();
@@ -487,7 +505,11 @@ impl ViewerApp {
                 ui.label("glossy");
                 color(ui, "albedo", albedo);
                 color(ui, "specular", specular);
-                ui.add(egui::Slider::new(exponent, 1.0..=2000.0).logarithmic(true).text("exponent"));
+                ui.add(
+                    egui::Slider::new(exponent, 1.0..=2000.0)
+                        .logarithmic(true)
+                        .text("exponent"),
+                );
             }
             Material::Metal { reflectance, fresnel } => {
                 ui.label(if *fresnel { "metal" } else { "mirror" });
@@ -591,7 +613,10 @@ impl ViewerApp {
         } else if self.scene.is_none() && !self.messages.is_empty() {
             Some(Err(self.messages.join("; ")))
         } else if self.started.elapsed() > Duration::from_secs(self.options.timeout_s) {
-            Some(Err(format!("--frames {n}: timed out after {} s", self.options.timeout_s)))
+            Some(Err(format!(
+                "--frames {n}: timed out after {} s",
+                self.options.timeout_s
+            )))
         } else {
             None
         };

@@ -173,7 +173,10 @@ mod tests {
             vfov_deg: 40.0,
         };
         let out = replace_camera_table(text, &cam);
-        assert!(out.starts_with("# c\n[camera]\neye = [1.0000, 2.0000, 3.0000]"), "{out}");
+        assert!(
+            out.starts_with("# c\n[camera]\neye = [1.0000, 2.0000, 3.0000]"),
+            "{out}"
+        );
         assert!(out.contains("[image]\nwidth = 8\n"), "{out}");
         assert_eq!(out.matches("[camera]").count(), 1);
     }

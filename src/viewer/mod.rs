@@ -67,9 +67,12 @@ pub fn run(options: ViewOptions) -> Result<()> {
             let mut desc = base(adapter);
             if let Ok(need) = GpuContext::required_limits(adapter) {
                 let l = &mut desc.required_limits;
-                l.max_storage_buffers_per_shader_stage =
-                    l.max_storage_buffers_per_shader_stage.max(need.max_storage_buffers_per_shader_stage);
-                l.max_storage_buffer_binding_size = l.max_storage_buffer_binding_size.max(need.max_storage_buffer_binding_size);
+                l.max_storage_buffers_per_shader_stage = l
+                    .max_storage_buffers_per_shader_stage
+                    .max(need.max_storage_buffers_per_shader_stage);
+                l.max_storage_buffer_binding_size = l
+                    .max_storage_buffer_binding_size
+                    .max(need.max_storage_buffer_binding_size);
                 l.max_buffer_size = l.max_buffer_size.max(need.max_buffer_size);
                 l.max_compute_workgroups_per_dimension = l
                     .max_compute_workgroups_per_dimension

@@ -312,7 +312,11 @@ impl Session {
     /// The accumulated image (mean of all samples); black before the first
     /// pass.
     pub fn image(&self) -> Image {
-        let (w, h) = if self.sum.is_empty() { self.params.scaled_size() } else { self.size };
+        let (w, h) = if self.sum.is_empty() {
+            self.params.scaled_size()
+        } else {
+            self.size
+        };
         let mut img = Image::new(w, h);
         if self.samples > 0 {
             let inv = 1.0 / self.samples as f32;
@@ -387,7 +391,11 @@ pub fn debug_view(prepared: &PreparedScene, mode: ViewMode, w: u32, h: u32) -> (
         *p = match mode {
             ViewMode::Normals => hit.map_or(Vec3::ZERO, |(_, n)| n * 0.5 + Vec3::splat(0.5)),
             ViewMode::Depth => hit.map_or(Vec3::ZERO, |(t, _)| {
-                let d = if t_max > t_min { (t - t_min) / (t_max - t_min) } else { 0.0 };
+                let d = if t_max > t_min {
+                    (t - t_min) / (t_max - t_min)
+                } else {
+                    0.0
+                };
                 Vec3::splat(1.0 - 0.9 * d)
             }),
             _ => heat_color(count(st) as f32 / heat_max.max(1) as f32),
