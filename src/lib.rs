@@ -17,3 +17,4 @@ pub mod metrics;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod viewer;
