@@ -87,9 +87,12 @@ fn picking_and_material_edit_change_the_image() {
     let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
     let p = prepared();
     let names = p.scene.material_names.clone();
-    // The cow stands in the middle of the default view.
-    let (_, mat) = session::pick(&p, &p.scene.camera, 0.5, 0.55, W, H).expect("something under the centre");
+    // The cow stands in the middle of the default view, behind the gold
+    // sphere in the front row.
+    let (_, mat) = session::pick(&p, &p.scene.camera, 0.5, 0.45, W, H).expect("something under the centre");
     assert_eq!(names[mat as usize], "cow");
+    let (_, gold) = session::pick(&p, &p.scene.camera, 0.5, 0.65, W, H).expect("the front row");
+    assert_eq!(names[gold as usize], "gold");
     // The sky above is empty.
     assert!(session::pick(&p, &p.scene.camera, 0.5, 0.02, W, H).is_none());
 
@@ -106,10 +109,21 @@ fn picking_and_material_edit_change_the_image() {
     assert_eq!(s.samples(), 0, "a material edit restarts accumulation");
     s.step().unwrap();
     let after = s.image();
-    let (mb, ma) = (before.mean(), after.mean());
-    // The cow turned red: less green and blue overall, red about the same.
-    assert!(ma.y < mb.y * 0.9 && ma.z < mb.z * 0.9, "before {mb:?} after {ma:?}");
-    assert!(rms(&before, &after) > 0.02);
+    // Where the cow is seen directly it turned red: green and blue fall by
+    // far more than the noise of 4 spp, red stays.
+    let cow: Vec<usize> = (0..W * H)
+        .filter(|&i| {
+            let (x, y) = (i % W, i / W);
+            let (u, v) = ((x as f32 + 0.5) / W as f32, (y as f32 + 0.5) / H as f32);
+            session::pick(s.prepared(), &s.prepared().scene.camera, u, v, W, H).map(|(_, m)| m) == Some(mat)
+        })
+        .map(|i| i as usize)
+        .collect();
+    assert!(cow.len() > 20, "the cow covers {} pixels", cow.len());
+    let mean = |img: &Image| cow.iter().map(|&i| img.pixels[i]).sum::<kdray::math::Vec3>() / cow.len() as f32;
+    let (mb, ma) = (mean(&before), mean(&after));
+    assert!(ma.y < mb.y * 0.5 && ma.z < mb.z * 0.5, "cow pixels before {mb:?} after {ma:?}");
+    assert!(ma.x > mb.x * 0.5, "cow pixels before {mb:?} after {ma:?}");
 }
 
 #[test]
