@@ -71,8 +71,9 @@ struct ConvergeArgs {
     /// Most samples per pixel per backend.
     #[arg(long, default_value_t = 4096)]
     max_spp: u32,
-    /// Samples per pixel of a self-rendered reference.
-    #[arg(long, default_value_t = 256)]
+    /// Samples per pixel of a self-rendered reference (checkpoints stop at a
+    /// quarter of it; its own noise is estimated and subtracted).
+    #[arg(long, default_value_t = 1024)]
     reference_spp: u32,
     #[arg(long)]
     width: Option<u32>,

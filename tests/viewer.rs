@@ -122,7 +122,10 @@ fn picking_and_material_edit_change_the_image() {
     assert!(cow.len() > 20, "the cow covers {} pixels", cow.len());
     let mean = |img: &Image| cow.iter().map(|&i| img.pixels[i]).sum::<kdray::math::Vec3>() / cow.len() as f32;
     let (mb, ma) = (mean(&before), mean(&after));
-    assert!(ma.y < mb.y * 0.5 && ma.z < mb.z * 0.5, "cow pixels before {mb:?} after {ma:?}");
+    assert!(
+        ma.y < mb.y * 0.5 && ma.z < mb.z * 0.5,
+        "cow pixels before {mb:?} after {ma:?}"
+    );
     assert!(ma.x > mb.x * 0.5, "cow pixels before {mb:?} after {ma:?}");
 }
 

@@ -6,6 +6,15 @@
 //! with weights equal to their sample counts. For an unbiased Monte Carlo
 //! estimator this is the same as continuing one sequence: every batch's
 //! samples are independent draws of the same per-pixel distribution.
+//!
+//! A self-rendered reference `R` has noise of its own, which puts a floor
+//! under the measured error: for a render `X` independent of it,
+//! `E‖X − R‖² = MSE(X) + Var(R)`. The reference is therefore rendered as
+//! two independent halves `R₁`, `R₂` (`R = (R₁ + R₂)/2`), and
+//! `(R₁ − R₂)²/4` is an unbiased per-pixel estimate of `Var(R)`, which is
+//! subtracted: the reported RMSE and relative MSE estimate the error
+//! against the converged image, not against the reference's noise. FLIP is
+//! a perceptual, non-additive metric and is reported uncorrected.
 
 use super::stats::fit_loglog;
 use super::svg::{LogLogPlot, Series, guide_through};
@@ -32,7 +41,8 @@ pub struct ConvergeOptions {
     pub time_budget_s: f64,
     /// Stop a backend at this many samples per pixel even within budget.
     pub max_spp: u32,
-    /// Samples per pixel of a self-rendered reference.
+    /// Samples per pixel of a self-rendered reference (two halves, see the
+    /// module notes); checkpoints then stop at a quarter of it.
     pub reference_spp: u32,
     /// Image size overrides.
     pub width: Option<u32>,
@@ -48,9 +58,30 @@ pub struct Checkpoint {
     pub spp: u32,
     /// Accumulated render time (seconds), error computation excluded.
     pub elapsed_s: f64,
+    /// Error against the converged image: the reference's own variance is
+    /// subtracted when it was self-rendered (module notes).
     pub rmse: f64,
     pub rel_mse: f64,
+    /// Uncorrected RMSE against the reference.
+    pub rmse_raw: f64,
     pub flip_mean: f64,
+}
+
+/// Per-pixel estimate of a self-rendered reference's variance, averaged as
+/// `metrics::compare` averages squared errors: `(mse, rel_mse)` terms.
+fn reference_variance_terms(r1: &Image, r2: &Image) -> (f64, f64) {
+    let n = (r1.pixels.len() * 3).max(1) as f64;
+    let (mut v, mut rel) = (0.0f64, 0.0f64);
+    for (a, b) in r1.pixels.iter().zip(&r2.pixels) {
+        for c in 0..3 {
+            let (x, y) = (a[c] as f64, b[c] as f64);
+            let var = (x - y) * (x - y) / 4.0;
+            let m = 0.5 * (x + y);
+            v += var;
+            rel += var / (m * m + 0.01);
+        }
+    }
+    (v / n, rel / n)
 }
 
 /// The checkpoints of one backend and the fitted log-log slopes against time.
@@ -92,31 +123,61 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
     let prepared = PreparedScene::new(scene, AccelKind::Kd);
     let base = prepared.scene.settings.clone();
 
-    let (reference, note) = match &opts.reference {
-        Some(p) => (Image::load(p)?, format!("reference: {}", p.display())),
+    let (reference, ref_var, note) = match &opts.reference {
+        Some(p) => (
+            Image::load(p)?,
+            (0.0, 0.0),
+            format!("reference: {} (taken as converged)", p.display()),
+        ),
         None => {
-            let s = RenderSettings {
-                spp: opts.reference_spp,
-                seed: reference_seed(base.seed),
-                ..base.clone()
-            };
+            let half = (opts.reference_spp / 2).max(1);
             eprintln!(
-                "no --reference: rendering one on the CPU at {} spp (seed {:#x}); its own noise puts a floor under the error",
-                s.spp, s.seed
+                "no --reference: rendering one on the CPU at {} spp, as two independent halves \
+                 whose difference estimates its own noise (subtracted from the error)",
+                2 * half
             );
-            let r = crate::cpu::render(&prepared, &s, None);
+            let render_half = |k: u32| {
+                let s = RenderSettings {
+                    spp: half,
+                    seed: reference_seed(base.seed).wrapping_add(k),
+                    ..base.clone()
+                };
+                crate::cpu::render(&prepared, &s, None)
+            };
+            let (r1, r2) = (render_half(0), render_half(1));
+            let var = reference_variance_terms(&r1.image, &r2.image);
+            let image = Image {
+                width: r1.image.width,
+                height: r1.image.height,
+                pixels: r1
+                    .image
+                    .pixels
+                    .iter()
+                    .zip(&r2.image.pixels)
+                    .map(|(a, b)| 0.5 * (*a + *b))
+                    .collect(),
+            };
             let path = opts.out.join("reference.exr");
-            r.image.save(&path)?;
-            (
-                r.image,
-                format!(
-                    "reference: rendered by this run on the CPU at {} spp in {:.1} s (saved as {})",
-                    s.spp,
-                    r.render_ms / 1e3,
-                    path.display()
-                ),
-            )
+            image.save(&path)?;
+            let note = format!(
+                "reference: rendered by this run on the CPU at {} spp in {:.1} s (saved as {}); \
+                 its estimated variance (RMSE {:.2e}) is subtracted from each checkpoint's MSE",
+                2 * half,
+                (r1.render_ms + r2.render_ms) / 1e3,
+                path.display(),
+                var.0.sqrt()
+            );
+            (image, var, note)
         }
+    };
+    // Against a self-rendered reference, checkpoints stop at a quarter of
+    // its sample count: beyond that its variance is most of the measured
+    // MSE, and the subtracted estimate (noisy itself, heavy-tailed at edges
+    // and highlights) would dominate the result.
+    let max_spp = if opts.reference.is_none() {
+        opts.max_spp.min((opts.reference_spp / 4).max(1))
+    } else {
+        opts.max_spp
     };
     if (reference.width, reference.height) != (base.width, base.height) {
         bail!(
@@ -142,7 +203,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
         let mut acc: Vec<Vec3> = vec![Vec3::ZERO; reference.pixels.len()];
         let (mut spp, mut elapsed, mut batch) = (0u32, 0.0f64, 0u32);
         let mut points = Vec::new();
-        while spp < opts.max_spp.max(1) && (elapsed < opts.time_budget_s || spp == 0) {
+        while spp < max_spp.max(1) && (elapsed < opts.time_budget_s || spp == 0) {
             let n = spp.max(1);
             let s = RenderSettings {
                 spp: n,
@@ -166,18 +227,20 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
                 pixels: acc.clone(),
             };
             let (m, _) = metrics::compare(&img, &reference)?;
+            let rmse = (m.rmse * m.rmse - ref_var.0).max(0.0).sqrt();
+            let rel_mse = (m.rel_mse - ref_var.1).max(0.0);
             eprintln!(
-                "{} {spp:5} spp {elapsed:8.3} s  RMSE {:.5}  relMSE {:.5}  FLIP {:.4}",
+                "{} {spp:5} spp {elapsed:8.3} s  RMSE {rmse:.5} (raw {:.5})  relMSE {rel_mse:.5}  FLIP {:.4}",
                 backend_name(backend),
                 m.rmse,
-                m.rel_mse,
                 m.flip_mean
             );
             points.push(Checkpoint {
                 spp,
                 elapsed_s: elapsed,
-                rmse: m.rmse,
-                rel_mse: m.rel_mse,
+                rmse,
+                rel_mse,
+                rmse_raw: m.rmse,
                 flip_mean: m.flip_mean,
             });
         }
@@ -192,17 +255,18 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
         });
     }
 
-    let mut csv = String::from("backend,spp,elapsed_s,rmse,rel_mse,flip_mean\n");
+    let mut csv = String::from("backend,spp,elapsed_s,rmse,rel_mse,rmse_raw,flip_mean\n");
     for c in &curves {
         for p in &c.points {
             let _ = writeln!(
                 csv,
-                "{},{},{:.6},{:.6e},{:.6e},{:.6}",
+                "{},{},{:.6},{:.6e},{:.6e},{:.6e},{:.6}",
                 backend_name(c.backend),
                 p.spp,
                 p.elapsed_s,
                 p.rmse,
                 p.rel_mse,
+                p.rmse_raw,
                 p.flip_mean
             );
         }
@@ -233,7 +297,11 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
     let plot = LogLogPlot {
         title: format!("Convergence: {}", opts.scene.display()),
         x_label: "render time (s)".into(),
-        y_label: "RMSE vs reference".into(),
+        y_label: if opts.reference.is_some() {
+            "RMSE vs reference".into()
+        } else {
+            "RMSE (reference noise subtracted)".into()
+        },
         series,
     };
     std::fs::write(opts.out.join("converge.svg"), plot.to_svg())?;
