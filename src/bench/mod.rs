@@ -4,6 +4,8 @@
 
 pub mod converge;
 pub mod machine;
+#[cfg(feature = "peers")]
+pub mod peers;
 pub mod rays;
 pub mod scenes;
 pub mod stats;

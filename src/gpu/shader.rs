@@ -120,6 +120,28 @@ impl FeatureSet {
         glass_shadows: false,
     };
 
+    /// The names of the features that are on (for reports and logs).
+    pub fn names(&self) -> Vec<&'static str> {
+        let f = self;
+        [
+            (f.triangles, "triangles"),
+            (f.spheres, "spheres"),
+            (f.smooth_normals, "smooth_normals"),
+            (f.diffuse, "diffuse"),
+            (f.glossy, "glossy"),
+            (f.metal, "metal"),
+            (f.mirror, "mirror"),
+            (f.glass, "glass"),
+            (f.point_lights, "point_lights"),
+            (f.area_lights, "area_lights"),
+            (f.secondary_rays, "secondary_rays"),
+            (f.glass_shadows, "glass_shadows"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect()
+    }
+
     /// The features `scene` uses: primitive kinds present, kinds of the
     /// materials some primitive refers to, light kinds, smooth normals, and
     /// from the settings whether secondary rays and glass shadows can occur.
@@ -374,6 +396,24 @@ impl ComposedShader {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `names()` lists exactly the serialized fields that are on, in order.
+    #[test]
+    fn feature_names_match_the_fields() {
+        let v = serde_json::to_value(FeatureSet::ALL).unwrap();
+        let fields: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        let mut names = FeatureSet::ALL.names();
+        let mut sorted = fields.clone();
+        sorted.sort_unstable();
+        names.sort_unstable();
+        assert_eq!(names, sorted);
+        assert!(FeatureSet::NONE.names().is_empty());
+        let only = FeatureSet {
+            glass: true,
+            ..FeatureSet::NONE
+        };
+        assert_eq!(only.names(), ["glass"]);
+    }
 
     #[test]
     fn composed_module_validates() {
