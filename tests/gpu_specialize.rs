@@ -98,3 +98,66 @@ fn a_feature_set_missing_a_used_feature_is_refused() {
     f.glass = false;
     assert!(r.set_features(f).is_err());
 }
+
+/// A material edit that changes a material's kind (diffuse → glass) widens
+/// the specialized kernel: the image equals a fresh renderer's of the
+/// edited scene, never the diffuse kernel's guess at a glass material.
+#[test]
+fn a_material_kind_edit_widens_the_kernel() {
+    let ctx = context();
+    let mut st = settings(32, 24, 2);
+    st.max_depth = 4;
+    let mut s = base_scene(st);
+    let floor = add_material(
+        &mut s,
+        "floor",
+        Material::Diffuse {
+            albedo: Vec3::splat(0.6),
+        },
+    );
+    let ball = add_material(
+        &mut s,
+        "ball",
+        Material::Diffuse {
+            albedo: Vec3::new(0.8, 0.2, 0.2),
+        },
+    );
+    add_quad(
+        &mut s,
+        Vec3::new(-2.0, -1.0, -2.0),
+        Vec3::new(0.0, 0.0, 4.0),
+        Vec3::new(4.0, 0.0, 0.0),
+        floor,
+    );
+    s.spheres.push(kdray::scene::Sphere {
+        center: Vec3::new(0.0, -0.3, 0.0),
+        radius: 0.7,
+        material: ball,
+    });
+    let prepared = PreparedScene::new(s.clone(), AccelKind::Kd);
+    let settings = prepared.scene.settings.clone();
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    assert!(!r.features().glass);
+    let before = r.render(&settings, &|_, _| {}).unwrap();
+
+    let mut edited = s;
+    edited.materials[ball as usize] = Material::Glass {
+        ior: 1.5,
+        tint: Vec3::ONE,
+    };
+    r.update_materials_and_lights(&edited).unwrap();
+    assert!(r.features().glass, "the kernel was not widened");
+    let after = r.render(&settings, &|_, _| {}).unwrap();
+    let fresh = GpuRenderer::new(&ctx, &PreparedScene::new(edited, AccelKind::Kd))
+        .unwrap()
+        .render(&settings, &|_, _| {})
+        .unwrap();
+    let (m, _) = kdray::metrics::compare(&after.image, &fresh.image).unwrap();
+    assert!(m.flip_mean <= 0.001, "edited vs fresh: FLIP {}", m.flip_mean);
+    let (d, _) = kdray::metrics::compare(&before.image, &after.image).unwrap();
+    assert!(
+        d.flip_mean > 0.01,
+        "the edit did not change the image: FLIP {}",
+        d.flip_mean
+    );
+}

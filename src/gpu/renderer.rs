@@ -407,14 +407,24 @@ impl GpuRenderer {
     }
 
     /// Re-uploads the materials and lights of `scene`, which must be the
-    /// uploaded scene with only material and light parameters changed
-    /// (same counts and kinds; the viewer's material and light editors).
+    /// uploaded scene with only material and light parameters changed (same
+    /// counts; the viewer's material and light editors). A material whose
+    /// kind changed widens the kernel's feature set.
     pub fn update_materials_and_lights(&mut self, scene: &crate::scene::Scene) -> Result<()> {
         let arrays = SceneArrays::new(scene);
         if arrays.materials.len() != self.arrays_meta.materials.len()
             || arrays.lights.len() != self.arrays_meta.lights.len()
         {
             bail!("material or light count changed; build a new renderer instead");
+        }
+        // A material may have changed kind (diffuse → glass, say): widen the
+        // kernel first, so the specialized one never meets a material it
+        // was compiled without (a cached pipeline makes the switch cheap).
+        let required = FeatureSet::of_scene(scene);
+        if !self.features.covers(&required) {
+            let widened = self.features.union(&required);
+            self.required = self.required.union(&required);
+            self.set_features(widened)?;
         }
         self.queue
             .write_buffer(&self.materials, 0, bytemuck::cast_slice(&arrays.materials));

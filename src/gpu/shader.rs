@@ -182,6 +182,15 @@ impl FeatureSet {
         f
     }
 
+    /// The features of either set.
+    pub fn union(&self, other: &FeatureSet) -> FeatureSet {
+        let (mut a, mut b) = (*self, *other);
+        for (x, y) in a.flags_mut().into_iter().zip(b.flags_mut()) {
+            *x |= *y;
+        }
+        a
+    }
+
     /// True when every feature of `other` is also in `self`.
     pub fn covers(&self, other: &FeatureSet) -> bool {
         let (mut a, mut b) = (*self, *other);
