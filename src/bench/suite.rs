@@ -672,11 +672,12 @@ fn write_outputs(
         Series::data("CPU kernel brute force", pts(&|r| Some(r.kernel_brute_ms.median))),
         Series::data("GPU render brute force", pts(&|r| r.gpu_brute_ms.median())),
     ];
+    // Guides through the largest brute-force figure: brute force is linear
+    // in N per ray; N log N is drawn as the reference.
     if let Some(r) = rows.last() {
-        series.push(Series::guide(
-            "N log N",
-            guide_through(|n| n * n.ln(), nmin, nmax, r.prims as f64, r.kernel_brute_ms.median),
-        ));
+        let (x, y) = (r.prims as f64, r.kernel_brute_ms.median);
+        series.push(Series::guide("N log N", guide_through(|n| n * n.ln(), nmin, nmax, x, y)));
+        series.push(Series::guide("N", guide_through(|n| n, nmin, nmax, x, y)));
     }
     let plot = LogLogPlot {
         title: format!("Render time, {W}×{H}"),
