@@ -27,7 +27,12 @@ fn bench_quick_writes_report_csv_and_svg() {
             let f: Vec<&str> = r.split(',').collect();
             assert_eq!(f.len(), cols, "{file}: {r}");
             assert!(f[1].parse::<usize>().unwrap() > 0, "{file}: {r}");
-            assert!(f[2].parse::<f64>().is_ok(), "{file}: {r}");
+            // Every numeric column is finite (a NaN median parses as f64).
+            for x in &f[1..] {
+                if let Ok(v) = x.parse::<f64>() {
+                    assert!(v.is_finite(), "{file}: non-finite figure in {r}");
+                }
+            }
         }
     }
     for svg in ["build_time.svg", "render_time.svg", "speedup.svg"] {

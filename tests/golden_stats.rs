@@ -38,8 +38,14 @@
 //! `v̂` is itself noisy (`K = 64` gives it a relative standard deviation of
 //! `sqrt(2/(K−1)) ≈ 18 %`), so instead of demanding that every pixel pass we
 //! pass the image when at least 99.5 % of its pixels pass (all three
-//! channels). A real regression (a flipped normal, a wrong light pdf, a
-//! missing bounce) moves hundreds of pixels by many standard deviations.
+//! channels); the family-wise α above is therefore the design level of the
+//! per-channel threshold, not the false-alarm rate of the whole rule. A
+//! real regression (a flipped normal, a wrong light pdf, a missing bounce)
+//! moves hundreds of pixels by many standard deviations. A small bias
+//! spread over every pixel can hide under the per-pixel threshold, so a
+//! global statistic is checked too: `S = Σ z/√m` over the green channel of
+//! the `m` noisy pixels, ≈ N(0, 1) under the hypothesis, must stay within
+//! ±4.
 //!
 //! Pixels with `v̂ = 0` (no noise: background, or light seen directly) must
 //! match `μ̂` to a relative 1e-4.
@@ -66,6 +72,12 @@ const TEST_SEED: u32 = 3;
 const ALPHA: f64 = 0.01;
 /// Fraction of pixels that must pass.
 const MIN_PASS: f64 = 0.995;
+/// Bound on the global bias statistic `S = Σ z / √m` over the green channel
+/// of the `m` noisy pixels (independent pixels: `S ≈ N(0, 1)` under the
+/// hypothesis; `P(|S| > 4) ≈ 6e-5`). The per-pixel test alone lets a small
+/// bias spread over the whole image through (each pixel moves by a fraction
+/// of σ); `S` adds them up: a 10 % energy change at 8 spp moves it by tens.
+const MAX_BIAS_Z: f64 = 4.0;
 
 /// Complementary error function (Numerical Recipes `erfcc`, relative error
 /// below 1.2e-7 everywhere).
@@ -141,8 +153,9 @@ fn reference() -> (Image, Image) {
 }
 
 /// Runs the per-pixel z-test of `img` against the reference; returns the
-/// fraction of pixels passing and writes a map of the failing pixels.
-fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> f64 {
+/// fraction of pixels passing and the global bias statistic `S` (see
+/// [`MAX_BIAS_Z`]), and writes a map of the failing pixels.
+fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> (f64, f64) {
     let n = (W * H * 3) as usize;
     let alpha1 = sidak(ALPHA, n);
     let z_crit = two_sided_critical(alpha1);
@@ -150,6 +163,7 @@ fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> f64 {
     let mut fail_map = Image::new(W, H);
     let mut passed = 0usize;
     let mut worst = 0.0f64;
+    let (mut z_sum, mut z_count) = (0.0f64, 0usize);
     for i in 0..img.pixels.len() {
         let (x, m, v) = (img.pixels[i], mean.pixels[i], var.pixels[i]);
         let mut ok = true;
@@ -158,6 +172,10 @@ fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> f64 {
             if v > 0.0 {
                 let z = (x - m) / (v * (1.0 + 1.0 / kf)).sqrt();
                 worst = worst.max(z.abs());
+                if c == 1 {
+                    z_sum += z;
+                    z_count += 1;
+                }
                 ok &= z.abs() <= z_crit;
             } else {
                 ok &= (x - m).abs() <= 1e-4 * m.abs().max(1.0);
@@ -176,11 +194,13 @@ fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> f64 {
         .save(&dir.join(format!("stats_cornell-{backend}-failing.png")))
         .unwrap();
     let frac = passed as f64 / img.pixels.len() as f64;
+    let bias = z_sum / (z_count.max(1) as f64).sqrt();
     eprintln!(
-        "stats_cornell {backend}: {:.2} % of pixels pass (Šidák α₁ = {alpha1:.2e}, |z| ≤ {z_crit:.3}; worst |z| {worst:.2})",
+        "stats_cornell {backend}: {:.2} % of pixels pass (Šidák α₁ = {alpha1:.2e}, |z| ≤ {z_crit:.3}; worst |z| {worst:.2}); \
+         bias S = {bias:.2} over {z_count} pixels",
         100.0 * frac
     );
-    frac
+    (frac, bias)
 }
 
 #[test]
@@ -199,14 +219,14 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
     let p = load("cornell.toml", W, H, SPP, TEST_SEED);
     let settings = p.scene.settings.clone();
     let cpu = kdray::cpu::render(&p, &settings, None);
-    let cpu_frac = z_test("cpu", &cpu.image, &mean, &var);
+    let (cpu_frac, cpu_bias) = z_test("cpu", &cpu.image, &mean, &var);
 
     let ctx = context();
     let mut renderer = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
     let gpu = renderer
         .render(&settings, &|_, _| {})
         .unwrap_or_else(|e| panic!("{e:#}"));
-    let gpu_frac = z_test("gpu", &gpu.image, &mean, &var);
+    let (gpu_frac, gpu_bias) = z_test("gpu", &gpu.image, &mean, &var);
 
     let dir = output_dir().display().to_string();
     assert!(
@@ -219,4 +239,6 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
         "GPU: only {:.2} % pass (failing pixels: {dir})",
         100.0 * gpu_frac
     );
+    assert!(cpu_bias.abs() <= MAX_BIAS_Z, "CPU: global bias S = {cpu_bias:.2}");
+    assert!(gpu_bias.abs() <= MAX_BIAS_Z, "GPU: global bias S = {gpu_bias:.2}");
 }

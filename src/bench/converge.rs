@@ -204,7 +204,8 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
         let (mut spp, mut elapsed, mut batch) = (0u32, 0.0f64, 0u32);
         let mut points = Vec::new();
         while spp < max_spp.max(1) && (elapsed < opts.time_budget_s || spp == 0) {
-            let n = spp.max(1);
+            // Doubling, but never past the cap.
+            let n = spp.max(1).min(max_spp.max(1) - spp);
             let s = RenderSettings {
                 spp: n,
                 seed: batch_seed(base.seed, batch),

@@ -20,27 +20,27 @@ fn shadow_ray(p: Vec3, n_geom: Vec3, target: Vec3) -> (Ray, f32) {
 
 /// Traces, for every pixel of the given image rows, one primary ray through
 /// the pixel centre and, if it hits, one shadow ray to the first light's
-/// centre. Returns (seconds, rays traced).
+/// centre. Parallel over the pixels (not the rows), so a single row keeps
+/// every core busy. Returns (seconds, rays traced).
 pub fn row_kernel(prepared: &PreparedScene, width: u32, height: u32, rows: &[u32]) -> (f64, u64) {
     let q = SceneQuery::new(prepared);
     let frame = prepared.scene.camera.frame(width, height);
     let target = light_target(&prepared.scene);
+    let pixels: Vec<(u32, u32)> = rows.iter().flat_map(|&y| (0..width).map(move |x| (x, y))).collect();
     let t0 = Instant::now();
-    let rays: u64 = rows
+    let rays: u64 = pixels
         .par_iter()
-        .map(|&y| {
-            let mut n = 0u64;
-            for x in 0..width {
-                let dir = frame.direction(x as f32 + 0.5, y as f32 + 0.5, width, height);
-                let ray = Ray::new(frame.eye, dir);
-                n += 1;
-                if let (Some(h), Some(t)) = (q.intersect(&ray, f32::MAX), target) {
-                    let (s, tmax) = shadow_ray(ray.at(h.t), h.n_geom, t);
-                    std::hint::black_box(q.occluded(&s, tmax));
-                    n += 1;
-                }
+        .with_min_len(16)
+        .map(|&(x, y)| {
+            let dir = frame.direction(x as f32 + 0.5, y as f32 + 0.5, width, height);
+            let ray = Ray::new(frame.eye, dir);
+            if let (Some(h), Some(t)) = (q.intersect(&ray, f32::MAX), target) {
+                let (s, tmax) = shadow_ray(ray.at(h.t), h.n_geom, t);
+                std::hint::black_box(q.occluded(&s, tmax));
+                2
+            } else {
+                1
             }
-            n
         })
         .sum();
     (t0.elapsed().as_secs_f64(), rays)
@@ -48,6 +48,8 @@ pub fn row_kernel(prepared: &PreparedScene, width: u32, height: u32, rows: &[u32
 
 /// The three ray sets of the throughput benchmark.
 pub struct RaySets {
+    /// Image width of `primary` (row-major).
+    pub width: u32,
     /// Jittered camera rays, one per pixel of a `w×h` image.
     pub primary: Vec<Ray>,
     /// From every primary hit towards the first light (with `t_max`).
@@ -93,6 +95,7 @@ pub fn ray_sets(prepared: &PreparedScene, w: u32, h: u32, model_bounds: crate::m
         })
         .collect();
     RaySets {
+        width: w,
         primary,
         shadow,
         random,

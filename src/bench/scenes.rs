@@ -70,11 +70,11 @@ pub fn grid_scene(base: &BenchScene, k: usize) -> BenchScene {
     let mut materials = base.scene.materials.clone();
     let mut names = base.scene.material_names.clone();
     // The base's ground material is last; reuse it.
-    let ground = (materials.len() - 1) as u32;
     if materials.is_empty() {
         materials.push(Material::DEFAULT);
         names.push("default".into());
     }
+    let ground = (materials.len() - 1) as u32;
     let n = tris.len();
     let scene = frame(tris, materials, names, ground);
     BenchScene {

@@ -86,8 +86,9 @@ struct Row {
     gpu_ms: Outcome,
     cpu_ms: Summary,
     gpu_brute_ms: Outcome,
-    /// Kernel (primary + 1 shadow ray per pixel) on every `row_step`-th row,
-    /// extrapolated to the full frame: k-d tree and brute force.
+    /// Kernel (primary + 1 shadow ray per pixel): brute force on every
+    /// `row_step`-th row, extrapolated to the full frame; the k-d tree on
+    /// the whole frame.
     row_step: u32,
     kernel_kd_ms: Summary,
     kernel_brute_ms: Summary,
@@ -104,8 +105,8 @@ fn ms_summary(xs: &[f64]) -> Summary {
 
 fn gpu_error_cell(e: &anyhow::Error) -> String {
     let s = format!("{e:#}");
-    if s.contains("loop") {
-        "n/a (driver loop limit)".into()
+    if s.contains("loop iterations than llvmpipe allows") {
+        "n/a (exceeds llvmpipe's loop limit)".into()
     } else {
         format!("n/a ({})", s.lines().next().unwrap_or("error"))
     }
@@ -212,9 +213,14 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
         let n = prims.len();
         let gpu_brute_ms = match &ctx {
             None => Outcome::NotRun("n/a (no adapter)".into()),
-            Some(_) if llvmpipe && n > 65_535 => Outcome::NotRun("n/a (driver loop limit)".into()),
+            // One ray testing every primitive exceeds llvmpipe's 65,535
+            // iterations per loop: not run (the renderer would refuse it).
+            Some(_) if llvmpipe && n > 65_535 => {
+                Outcome::NotRun("not run (> llvmpipe's 65,535-iteration loop limit)".into())
+            }
             Some(_) if n > gpu_brute_max => Outcome::NotRun(format!("not run (> {gpu_brute_max} prims)")),
             Some(ctx) => match GpuRenderer::new(ctx, &brute).and_then(|mut r| {
+                r.render(&settings, &|_, _| {})?; // untimed warm-up
                 (0..opts.runs)
                     .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
                     .collect::<Result<Vec<_>>>()
@@ -233,8 +239,11 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
         let kb: Vec<f64> = (0..opts.runs)
             .map(|_| row_kernel(&brute, W, H, &rows_sel).0 * 1e3 * scale)
             .collect();
+        // The k-d tree is fast enough to trace the whole frame: no
+        // extrapolation on that side.
+        let all_rows: Vec<u32> = (0..H).collect();
         let kk: Vec<f64> = (0..opts.runs)
-            .map(|_| row_kernel(&kd, W, H, &rows_sel).0 * 1e3 * scale)
+            .map(|_| row_kernel(&kd, W, H, &all_rows).0 * 1e3)
             .collect();
         let (kernel_brute_ms, kernel_kd_ms) = (ms_summary(&kb), ms_summary(&kk));
         say(&format!(
@@ -340,13 +349,18 @@ fn peer_figures(
     say: &dyn Fn(&str),
 ) -> Result<PeerTable, String> {
     let tris: Vec<[Vec3; 3]> = bs.scene.triangles[..bs.model_triangles].iter().map(|t| t.v).collect();
-    let n = 320 * 240;
-    let f = super::peers::compare(
-        &tris,
-        &sets.primary[..n.min(sets.primary.len())],
-        &sets.random[..n.min(sets.random.len())],
-        runs,
-    );
+    // Every other pixel in x and y of the (640×480) primary set: the whole
+    // view at 320×240, not its top rows; the same number of random rays.
+    let w = sets.width as usize;
+    let primary: Vec<crate::math::Ray> = sets
+        .primary
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| (i % w) % 2 == 0 && (i / w) % 2 == 0)
+        .map(|(_, r)| *r)
+        .collect();
+    let random = &sets.random[..primary.len().min(sets.random.len())];
+    let f = super::peers::compare(&tris, &primary, random, runs);
     for r in &f.rows {
         say(&format!(
             "peers {}: build {:.1} ms, primary {:.2}, random {:.2} Mrays/s",
@@ -418,15 +432,18 @@ fn throughput(
                     build_ms: 0.0,
                 };
                 let mut r = GpuRenderer::new(ctx, &p)?;
+                // One untimed warm-up render (first-use costs).
+                r.render(&settings, &|_, _| {})?;
                 let mut rates = Vec::new();
-                let (mut rays, mut ms) = (0, 0.0);
+                let mut times = Vec::new();
+                let mut rays = 0;
                 for _ in 0..runs {
                     let o = r.render(&settings, &|_, _| {})?;
                     rates.push(o.rays as f64 / (o.render_ms / 1e3) / 1e6);
+                    times.push(o.render_ms);
                     rays = o.rays;
-                    ms = o.render_ms;
                 }
-                Ok((rates, rays, ms))
+                Ok((rates, rays, ms_summary(&times).median))
             };
             let target = super::scenes::light_target(&prepared.scene).unwrap_or(Vec3::Y);
             let point = Light::Point {
@@ -435,16 +452,21 @@ fn throughput(
             };
             match (measure(Vec::new()), measure(vec![point])) {
                 (Ok(a), Ok(b)) => {
-                    // Shadow-ray estimate from the last runs' differences.
-                    let shadow = (b.2 > a.2).then(|| (b.1 - a.1) as f64 / ((b.2 - a.2) / 1e3) / 1e6);
+                    // Shadow-ray estimate from the difference of the median
+                    // times (rays are the same every run). The two kernels
+                    // also differ by the point-light code, which is in Δt.
+                    let shadow = match b.1.checked_sub(a.1) {
+                        Some(d) if d > 0 && b.2 > a.2 => Some(d as f64 / ((b.2 - a.2) / 1e3) / 1e6),
+                        _ => None,
+                    };
                     Ok((ms_summary(&a.0), ms_summary(&b.0), shadow))
                 }
                 (Err(e), _) | (_, Err(e)) => Err(gpu_error_cell(&e)),
             }
         }
     };
-    // Peers: the model's triangles and a 320×240 subset of the same rays,
-    // single-threaded on both sides.
+    // Peers: the model's triangles and a 320×240 subsample of the same
+    // rays, single-threaded on both sides.
     let peers = if !opts.peers {
         Err("not measured (no `--peers`)".to_string())
     } else {
@@ -538,6 +560,7 @@ fn gpu_scene_target(
         let p = PreparedScene::new(loaded.scene, AccelKind::Kd);
         let settings = p.scene.settings.clone();
         let mut r = GpuRenderer::new(ctx, &p)?;
+        r.render(&settings, &|_, _| {})?; // untimed warm-up
         let v: Vec<f64> = (0..runs.max(3))
             .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
             .collect::<Result<_>>()?;
@@ -669,14 +692,20 @@ fn write_outputs(
         Series::data("GPU render (k-d)", pts(&|r| r.gpu_ms.median())),
         Series::data("CPU render (k-d)", pts(&|r| Some(r.cpu_ms.median))),
         Series::data("CPU kernel k-d", pts(&|r| Some(r.kernel_kd_ms.median))),
-        Series::data("CPU kernel brute force", pts(&|r| Some(r.kernel_brute_ms.median))),
+        Series::data(
+            "CPU kernel brute force (extrapolated)",
+            pts(&|r| Some(r.kernel_brute_ms.median)),
+        ),
         Series::data("GPU render brute force", pts(&|r| r.gpu_brute_ms.median())),
     ];
     // Guides through the largest brute-force figure: brute force is linear
     // in N per ray; N log N is drawn as the issue's reference.
     if let Some(r) = rows.last() {
         let (x, y) = (r.prims as f64, r.kernel_brute_ms.median);
-        series.push(Series::guide("N log N", guide_through(|n| n * n.ln(), nmin, nmax, x, y)));
+        series.push(Series::guide(
+            "N log N",
+            guide_through(|n| n * n.ln(), nmin, nmax, x, y),
+        ));
         series.push(Series::guide("N", guide_through(|n| n, nmin, nmax, x, y)));
     }
     let plot = LogLogPlot {
@@ -773,12 +802,14 @@ fn write_outputs(
          `render()` only (the GPU's includes upload of the image buffers and read-back, not the scene upload).  \n\
          Brute force on the CPU is measured with a **ray kernel**, not the full renderer: one primary ray per \
          pixel centre plus one shadow ray to the light's centre per hit, on every k-th image row (column \"rows\"), \
-         extrapolated to the full frame (× 240 / rows traced). The same kernel on the same rows with the k-d tree \
-         gives the speed-up. GPU brute force is the full renderer with `--accel none`.\n"
+         extrapolated to the full frame (× 240 / rows traced; parallel over the pixels). The same kernel over the \
+         whole frame with the k-d tree gives the speed-up. GPU brute force is the full renderer with \
+         `--accel none`. Per-ray columns: brute force in ns per pixel and primitive (the cost of one \
+         ray–primitive test, shadow ray included), the k-d tree in µs per pixel.\n"
     );
     let _ = writeln!(
         md,
-        "| scene | primitives | GPU ms | CPU ms | GPU brute ms | rows | CPU kernel k-d ms | CPU kernel brute ms (extrap.) | speed-up | brute µs/prim | k-d ns/prim |"
+        "| scene | primitives | GPU ms | CPU ms | GPU brute ms | rows | CPU kernel k-d ms | CPU kernel brute ms (extrap.) | speed-up | brute ns/(pixel·prim) | k-d µs/pixel |"
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
@@ -799,8 +830,8 @@ fn write_outputs(
             r.kernel_kd_ms.fmt(2),
             r.kernel_brute_ms.fmt(1),
             r.kernel_brute_ms.median / r.kernel_kd_ms.median,
-            r.kernel_brute_ms.median * 1e3 / r.prims as f64,
-            r.kernel_kd_ms.median * 1e6 / r.prims as f64
+            r.kernel_brute_ms.median * 1e6 / (W as f64 * H as f64 * r.prims as f64),
+            r.kernel_kd_ms.median * 1e3 / (W as f64 * H as f64)
         );
     }
     let _ = writeln!(md, "\n![render time](render_time.svg)\n\n![speed-up](speedup.svg)\n");
@@ -866,7 +897,7 @@ fn write_outputs(
                 let _ = writeln!(md, "| GPU | primary + shadow (render, 1 point light) | {} |", b.fmt(2));
                 let _ = writeln!(
                     md,
-                    "| GPU | shadow (estimate: Δrays / Δtime of the two) | {} |",
+                    "| GPU | shadow (estimate: Δrays / Δ median time of the two; Δt includes the point-light code) | {} |",
                     s.map_or("n/a".into(), |v| format!("{v:.2}"))
                 );
                 let _ = writeln!(
@@ -994,8 +1025,8 @@ fn write_peers(md: &mut String, tp: Option<&Throughput>) {
     };
     let _ = writeln!(
         md,
-        "\n## Peers ({} triangles, single-threaded)\n\nThe model's triangles only and the first 76,800 rays of the \
-         primary and random sets above, closest hit, one thread on each side; best of the runs. \
+        "\n## Peers ({} triangles, single-threaded)\n\nThe model's triangles only; the primary rays above at every other \
+         pixel in x and y (the whole view at half resolution) and as many of the random rays, closest hit, one thread on each side; best of the runs. \
          Agreement (hit/miss and distance within 1e-4 relative): {} of {} rays ({:.3} %); the triangle tests differ on \
          exact edge hits.\n",
         f.triangles,

@@ -167,11 +167,6 @@ impl LogLogPlot {
             mt + ph / 2.0,
             escape(&self.y_label)
         );
-        // Clip curves to the plot area.
-        let _ = writeln!(
-            s,
-            r#"<clipPath id="plot"><rect x="{ml}" y="{mt}" width="{pw}" height="{ph}"/></clipPath>"#
-        );
         for (i, ser) in self.series.iter().enumerate() {
             let color = if ser.guide { "#555" } else { COLORS[i % COLORS.len()] };
             let pts: Vec<String> = ser

@@ -487,12 +487,16 @@ impl Worker {
     }
 }
 
+/// Dropping a worker asks its thread to quit and does not wait for it:
+/// the UI thread drops the old worker when a new scene opens, and joining
+/// there would freeze the window until the current pass (seconds on
+/// lavapipe, or a pipeline build) finished. The thread owns everything it
+/// uses (its session and an `Arc` of the GPU context), so it can finish its
+/// pass and exit on its own.
 impl Drop for Worker {
     fn drop(&mut self) {
         let _ = self.tx.send(Msg::Quit);
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
-        }
+        drop(self.handle.take());
     }
 }
 
