@@ -142,18 +142,19 @@ fn clamp_component(c: f32) -> f32 {
     return c;
 }
 
-/// Wächter & Binder offset, bit for bit as `math::offset_ray_origin`: move
-/// each coordinate by `i32(256·n)` ulps (towards the normal's side), or by
-/// `n/65536` absolutely when the coordinate is within 1/32 of zero.
-fn offset_ray(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
-    // WGSL f32 -> i32 conversion truncates towards zero like Rust's `as`.
-    let of_i = vec3<i32>(256.0 * n);
-    let bits = bitcast<vec3<i32>>(p);
-    // Wrapping i32 arithmetic (WGSL integer ops wrap).
-    let moved = select(bits + of_i, bits - of_i, p < vec3<f32>(0.0));
-    let p_i = bitcast<vec3<f32>>(moved);
-    let near_origin = abs(p) < vec3<f32>(1.0 / 32.0);
-    return select(p_i, p + (1.0 / 65536.0) * n, near_origin);
+/// `math::HIT_ERROR_SCALE` (2^-21): the hit-point error bound is this times
+/// the largest coordinate magnitude involved (`surface_at`).
+const HIT_ERROR_SCALE: f32 = 4.7683716e-7;
+
+/// As `math::offset_ray_origin`: move `p` by the hit point's error bound
+/// `err` along the unit normal `n` (the side the new ray leaves from).
+fn offset_ray(p: vec3<f32>, n: vec3<f32>, err: f32) -> vec3<f32> {
+    return p + err * n;
+}
+
+fn max_abs3(v: vec3<f32>) -> f32 {
+    let a = abs(v);
+    return max(max(a.x, a.y), a.z);
 }
 
 /// Triangle has no per-vertex normals (flat shading).

@@ -68,7 +68,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             }
             throughput *= f;
             d = r;
-            o = offset_ray(s.p, s.n_g);
+            o = offset_ray(s.p, s.n_g, s.p_err);
             rays += 1u;
             continue;
         }
@@ -93,7 +93,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
                 if (!terminated) {
                     throughput *= m.color;
                     d = normalize(t);
-                    o = offset_ray(s.p, -s.n_g);
+                    o = offset_ray(s.p, -s.n_g, s.p_err);
                 }
             }
         }
@@ -106,7 +106,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
                 break;
             }
             d = r;
-            o = offset_ray(s.p, s.n_g);
+            o = offset_ray(s.p, s.n_g, s.p_err);
         }
         rays += 1u;
     }

@@ -9,6 +9,8 @@ struct Surface {
     /// dot(d, unflipped n_g) < 0: the ray hit the front side (glass: entering).
     front: bool,
     material: u32,
+    /// Bound on the distance of `p` from the surface (`math::hit_point_error`).
+    p_err: f32,
 }
 
 fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
@@ -18,6 +20,7 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
     var n_s: vec3<f32>;
     n_g = vec3<f32>(0.0, 0.0, 1.0);
     s.material = 0u;
+    var magnitude = 0.0;
     if (HAS_TRIANGLES && (!HAS_SPHERES || hit.prim < U.num_triangles)) {
         let tri = triangles[hit.prim];
         n_g = normalize(cross(tri.v1 - tri.v0, tri.v2 - tri.v0));
@@ -32,13 +35,16 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
             }
         }
         s.material = tri.material;
+        magnitude = max_abs3(max(max(abs(tri.v0), abs(tri.v1)), abs(tri.v2)));
     } else if (HAS_SPHERES) {
         let sp = spheres[hit.prim - U.num_triangles];
         // As the reference: divide by r, then renormalize.
         n_g = normalize((s.p - sp.center) / sp.radius);
         n_s = n_g;
         s.material = sp.material;
+        magnitude = max_abs3(sp.center) + sp.radius;
     }
+    s.p_err = HIT_ERROR_SCALE * ((max_abs3(o) + hit.t * max_abs3(d)) + magnitude);
     s.front = dot(d, n_g) < 0.0;
     if (!s.front) {
         n_g = -n_g;
@@ -115,7 +121,7 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
         tr *= m.color;
         remaining -= hit.t;
         // Continue on the far side; n_g faces the incoming ray.
-        o = offset_ray(s.p, -s.n_g);
+        o = offset_ray(s.p, -s.n_g, s.p_err);
     }
     return select(tr, vec3<f32>(0.0), blocked);
 }
@@ -142,7 +148,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
             if (c > 0.0) {
                 let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                 *rays += 1u;
-                let tr = shadow_transmittance(offset_ray(s.p, n_off), wi, dist);
+                let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist);
                 l += tr * brdf(m, n, wo, wi) * light.emission * (c / d2);
             }
         } else if (HAS_AREA_LIGHTS) {
@@ -165,7 +171,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                     if (c > 0.0 && c_l > 0.0) {
                         let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                         *rays += 1u;
-                        let tr = shadow_transmittance(offset_ray(s.p, n_off), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
+                        let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
                         l += tr * brdf(m, n, wo, wi) * light.emission * (c * c_l * scale / d2);
                     }
                 }

@@ -142,36 +142,42 @@ pub fn safe_inverse(d: Vec3) -> Vec3 {
     Vec3::new(1.0 / clamp(d.x), 1.0 / clamp(d.y), 1.0 / clamp(d.z))
 }
 
+/// Relative size of the hit-point error bound, `2^-21` (8 units of f32
+/// roundoff): see [`hit_point_error`].
+pub const HIT_ERROR_SCALE: f32 = 4.768_371_6e-7; // 2^-21
+
+/// A bound on how far the computed hit point `origin + t·dir` can lie from
+/// the true surface, for a primitive whose coordinates are at most
+/// `prim_magnitude` in absolute value (triangles: the largest vertex
+/// coordinate; spheres: `max|centre| + radius`).
+///
+/// Every quantity the intersection tests round is a difference or a sum of
+/// coordinates of the ray origin, the hit (`t·dir`) and the primitive, so
+/// the absolute error of the hit point along the normal is a few units of
+/// roundoff of the largest of them (pbrt-v4 §6.8 bounds the same terms
+/// separately). The bound is *absolute* and *scale-covariant*: a scene
+/// scaled by `s` gets `s` times the bound, and a coordinate that happens to
+/// be 0 (a floor through the origin seen from 10⁵ away) still gets the
+/// bound of the numbers that produced it. The WGSL twin is in
+/// `surface_at` (`shaders/shade.wgsl`), evaluated in the same order.
+pub fn hit_point_error(origin: Vec3, dir: Vec3, t: f32, prim_magnitude: f32) -> f32 {
+    HIT_ERROR_SCALE * ((origin.abs().max_element() + t * dir.abs().max_element()) + prim_magnitude)
+}
+
 /// Moves a surface point off the surface along the geometric normal `n`
-/// (facing the side the new ray leaves from) so the new ray cannot hit the
-/// surface it starts on. Wächter & Binder, "A Fast and Robust Method for
-/// Avoiding Self-Intersection", Ray Tracing Gems ch. 6: the offset is a fixed
-/// number of ulps of each coordinate, so it scales with the coordinate's
-/// magnitude (no scene-size epsilon), plus a tiny absolute offset near 0.
-/// The WGSL twin is `offset_ray` in `shaders/common.wgsl`.
-pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
-    let of_i = [
-        (INT_SCALE * n.x) as i32,
-        (INT_SCALE * n.y) as i32,
-        (INT_SCALE * n.z) as i32,
-    ];
-    let pi = |c: f32, o: i32| {
-        let bits = c.to_bits() as i32;
-        let moved = if c < 0.0 {
-            bits.wrapping_sub(o)
-        } else {
-            bits.wrapping_add(o)
-        };
-        f32::from_bits(moved as u32)
-    };
-    let p_i = Vec3::new(pi(p.x, of_i[0]), pi(p.y, of_i[1]), pi(p.z, of_i[2]));
-    let pick = |c: f32, ci: f32, nc: f32| {
-        if c.abs() < ORIGIN { c + FLOAT_SCALE * nc } else { ci }
-    };
-    Vec3::new(pick(p.x, p_i.x, n.x), pick(p.y, p_i.y, n.y), pick(p.z, p_i.z, n.z))
+/// (unit, facing the side the new ray leaves from) by the hit point's error
+/// bound `err` ([`hit_point_error`]), so the new ray cannot hit the surface
+/// it starts on. The WGSL twin is `offset_ray` in `shaders/common.wgsl`.
+///
+/// This replaces Wächter & Binder's per-coordinate offsets (Ray Tracing
+/// Gems ch. 6: 256 ulps of each coordinate, or 1/65536 absolute within 1/32
+/// of 0), which are not scale-invariant: a unit-size scene translated to
+/// 10⁵ got offsets of 2 units (contact shadows vanished), a scene scaled
+/// by 10⁵ whose floor lies in y = 0 got 1.5e-5 against a hit-point error of
+/// 8e-3 (acne over the whole floor), and a scene scaled by 10⁻⁴ got offsets
+/// of 15 % of its size (tests/extreme_scale.rs, docs/robustness.md).
+pub fn offset_ray_origin(p: Vec3, n: Vec3, err: f32) -> Vec3 {
+    p + err * n
 }
 
 /// Builds an orthonormal basis around unit `n` (Duff et al. 2017, branchless).
@@ -205,12 +211,13 @@ mod tests {
         let n = Vec3::new(0.0, 1.0, 0.0);
         for &s in &[1e-6f32, 1e-3, 1.0, 1e3, 1e6] {
             let p = Vec3::new(s, s, -s);
-            let q = offset_ray_origin(p, n);
+            let err = hit_point_error(Vec3::splat(2.0 * s), Vec3::Y, s, s);
+            let q = offset_ray_origin(p, n, err);
             assert!(q.y > p.y, "scale {s}: {q:?} not above {p:?}");
             assert_eq!(q.x, p.x);
             assert_eq!(q.z, p.z);
-            // Offset is small relative to the coordinate.
-            assert!((q.y - p.y) / p.y.abs().max(1.0) < 1e-3);
+            // The offset scales with the scene: a few ulps of its coordinates.
+            assert!((q.y - p.y) / s < 1e-5, "scale {s}: offset {}", q.y - p.y);
         }
     }
 

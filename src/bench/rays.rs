@@ -11,8 +11,8 @@ use rayon::prelude::*;
 use std::time::Instant;
 
 /// Shadow ray from a hit point towards `target`, stopping just short of it.
-fn shadow_ray(p: Vec3, n_geom: Vec3, target: Vec3) -> (Ray, f32) {
-    let o = offset_ray_origin(p, n_geom);
+fn shadow_ray(p: Vec3, n_geom: Vec3, p_err: f32, target: Vec3) -> (Ray, f32) {
+    let o = offset_ray_origin(p, n_geom, p_err);
     let d = target - o;
     let dist = d.length();
     (Ray::new(o, d / dist.max(1e-20)), dist * 0.999)
@@ -35,7 +35,7 @@ pub fn row_kernel(prepared: &PreparedScene, width: u32, height: u32, rows: &[u32
                 let ray = Ray::new(frame.eye, dir);
                 n += 1;
                 if let (Some(h), Some(t)) = (q.intersect(&ray, f32::MAX), target) {
-                    let (s, tmax) = shadow_ray(ray.at(h.t), h.n_geom, t);
+                    let (s, tmax) = shadow_ray(ray.at(h.t), h.n_geom, h.p_err, t);
                     std::hint::black_box(q.occluded(&s, tmax));
                     n += 1;
                 }
@@ -75,7 +75,10 @@ pub fn ray_sets(prepared: &PreparedScene, w: u32, h: u32, model_bounds: crate::m
     let shadow: Vec<(Ray, f32)> = match target {
         Some(t) => primary
             .par_iter()
-            .filter_map(|r| q.intersect(r, f32::MAX).map(|h| shadow_ray(r.at(h.t), h.n_geom, t)))
+            .filter_map(|r| {
+                q.intersect(r, f32::MAX)
+                    .map(|h| shadow_ray(r.at(h.t), h.n_geom, h.p_err, t))
+            })
             .collect(),
         None => Vec::new(),
     };

@@ -141,7 +141,7 @@ impl Integrator<'_> {
                         return (Vec3::ZERO, rays);
                     }
                     throughput *= f;
-                    ray = Ray::new(offset_ray_origin(p, hit.n_geom), r);
+                    ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
                 }
                 Material::Glass { ior, tint } => {
                     let n = hit.n_shading;
@@ -161,7 +161,7 @@ impl Integrator<'_> {
                                 return (Vec3::ZERO, rays);
                             }
                             throughput *= tint;
-                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom), t.normalize());
+                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), t.normalize());
                             rays += 1;
                             continue;
                         }
@@ -171,7 +171,7 @@ impl Integrator<'_> {
                         if r.dot(hit.n_geom) <= 0.0 {
                             return (Vec3::ZERO, rays);
                         }
-                        ray = Ray::new(offset_ray_origin(p, hit.n_geom), r);
+                        ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
                     }
                 }
             }
@@ -198,7 +198,7 @@ impl Integrator<'_> {
                     let cos = n.dot(wi);
                     if cos > 0.0 {
                         rays += 1;
-                        let tr = self.shadow(p, hit.n_geom, wi, dist);
+                        let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist);
                         if tr != Vec3::ZERO {
                             l += tr * brdf(&material, n, wo, wi) * intensity * (cos / dist2);
                         }
@@ -228,7 +228,7 @@ impl Integrator<'_> {
                             let cos_l = -n_l.dot(wi);
                             if cos > 0.0 && cos_l > 0.0 {
                                 rays += 1;
-                                let tr = self.shadow(p, hit.n_geom, wi, dist * (1.0 - 1e-4));
+                                let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - 1e-4));
                                 if tr != Vec3::ZERO {
                                     l += tr * brdf(&material, n, wo, wi) * radiance * (cos * cos_l * scale / dist2);
                                 }
@@ -244,9 +244,9 @@ impl Integrator<'_> {
     /// Transmittance of the shadow ray from `p` towards `wi` over `dist`:
     /// 1 if unoccluded, 0 if blocked, the product of glass tints when
     /// `shadows_through_glass` lets it pass through glass.
-    fn shadow(&self, p: Vec3, n_geom: Vec3, wi: Vec3, dist: f32) -> Vec3 {
+    fn shadow(&self, p: Vec3, n_geom: Vec3, p_err: f32, wi: Vec3, dist: f32) -> Vec3 {
         let n_off = if n_geom.dot(wi) >= 0.0 { n_geom } else { -n_geom };
-        let origin = offset_ray_origin(p, n_off);
+        let origin = offset_ray_origin(p, n_off, p_err);
         let ray = Ray::new(origin, wi);
         if !self.settings.shadows_through_glass {
             return if self.query.occluded(&ray, dist) {
@@ -268,7 +268,7 @@ impl Integrator<'_> {
             tr *= tint;
             remaining -= h.t;
             let q = ray.at(h.t);
-            ray = Ray::new(offset_ray_origin(q, -h.n_geom), wi);
+            ray = Ray::new(offset_ray_origin(q, -h.n_geom, h.p_err), wi);
         }
         Vec3::ZERO
     }

@@ -3,7 +3,7 @@
 
 use crate::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
 use crate::kdtree::{KdTree, TraversalStats};
-use crate::math::{Ray, Vec3};
+use crate::math::{Ray, Vec3, hit_point_error};
 use crate::render::PreparedScene;
 use crate::scene::{Light, Scene};
 
@@ -20,6 +20,9 @@ pub struct SceneHit {
     /// True when the ray hit the outside (triangles: the side their winding
     /// normal points to).
     pub front_face: bool,
+    /// Bound on the distance of `ray.at(t)` from the surface
+    /// ([`hit_point_error`]): new rays start this far off it.
+    pub p_err: f32,
 }
 
 /// Closest-hit and any-hit queries over one prepared scene.
@@ -87,8 +90,9 @@ impl<'a> SceneQuery<'a> {
 
     fn hit_record(&self, ray: &Ray, wr: &WatertightRay, prim: u32, t: f32) -> SceneHit {
         let nt = self.scene.triangles.len() as u32;
-        let (outward, shading, material) = if prim < nt {
+        let (outward, shading, material, magnitude) = if prim < nt {
             let tri = &self.scene.triangles[prim as usize];
+            let magnitude = tri.v[0].abs().max(tri.v[1].abs()).max(tri.v[2].abs()).max_element();
             let n_g = tri.geometric_normal().normalize();
             let n_s = match tri.normals {
                 Some(n) => {
@@ -99,11 +103,11 @@ impl<'a> SceneQuery<'a> {
                 }
                 None => n_g,
             };
-            (n_g, n_s, tri.material)
+            (n_g, n_s, tri.material, magnitude)
         } else {
             let s = &self.scene.spheres[(prim - nt) as usize];
             let n = ((ray.at(t) - s.center) / s.radius).normalize_or(Vec3::Z);
-            (n, n, s.material)
+            (n, n, s.material, s.center.abs().max_element() + s.radius)
         };
         let front_face = ray.dir.dot(outward) < 0.0;
         let n_geom = if front_face { outward } else { -outward };
@@ -115,6 +119,7 @@ impl<'a> SceneQuery<'a> {
             n_geom,
             n_shading,
             front_face,
+            p_err: hit_point_error(ray.origin, ray.dir, t, magnitude),
         }
     }
 
