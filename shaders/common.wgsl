@@ -123,6 +123,8 @@ const INV_PI: f32 = 0.318309886183790671538;
 const MIN_DIR_COMPONENT: f32 = 8.271806e-25;
 /// `1 + 2·gamma(3)`, the slab-test widening of `Aabb::clip_ray`.
 const SLAB_WIDEN: f32 = 1.0000003576278687;
+/// `2 - SLAB_WIDEN`, for near ends (src/kdtree/traverse.rs, SLAB_SHRINK).
+const SLAB_SHRINK: f32 = 0.9999996423721313;
 /// The largest finite f32: "no upper bound" without relying on infinity.
 const F32_MAX: f32 = 3.40282347e38;
 

@@ -48,7 +48,7 @@ fn clip_root(o: vec3<f32>, d: vec3<f32>, inv: vec3<f32>, t_max: f32) -> vec2<f32
     }
     let t_lo = (U.bounds_min - o) * inv;
     let t_hi = (U.bounds_max - o) * inv;
-    let t_near = select(min(t_lo, t_hi), vec3<f32>(0.0), parallel);
+    let t_near = select(min(t_lo, t_hi) * SLAB_SHRINK, vec3<f32>(0.0), parallel);
     let t_far = select(max(t_lo, t_hi) * SLAB_WIDEN, vec3<f32>(F32_MAX), parallel);
     let t0 = max(0.0, max(t_near.x, max(t_near.y, t_near.z)));
     let t1 = min(t_max, min(t_far.x, min(t_far.y, t_far.z)));
@@ -113,17 +113,19 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
                     sp += 1u;
                 }
                 node = first;
-            } else if (t_plane > t_cell_max || t_plane <= 0.0) {
+            } else if (t_plane <= 0.0 || t_plane * SLAB_SHRINK > t_cell_max) {
                 node = first;
-            } else if (t_plane < t_min) {
+            } else if (t_plane * SLAB_WIDEN < t_min) {
                 node = second;
             } else {
+                // Both children, over intervals overlapping by the rounding
+                // error of t_plane (as traverse.rs, SLAB_SHRINK).
                 if (sp < KD_STACK_SIZE) {
-                    stack_store(sp, StackEntry(second, t_plane, t_cell_max));
+                    stack_store(sp, StackEntry(second, max(t_min, t_plane * SLAB_SHRINK), t_cell_max));
                     sp += 1u;
                 }
                 node = first;
-                t_cell_max = t_plane;
+                t_cell_max = min(t_cell_max, t_plane * SLAB_WIDEN);
             }
             continue;
         }
@@ -209,17 +211,19 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
                     sp += 1u;
                 }
                 node = first;
-            } else if (t_plane > t_cell_max || t_plane <= 0.0) {
+            } else if (t_plane <= 0.0 || t_plane * SLAB_SHRINK > t_cell_max) {
                 node = first;
-            } else if (t_plane < t_min) {
+            } else if (t_plane * SLAB_WIDEN < t_min) {
                 node = second;
             } else {
+                // Both children, over intervals overlapping by the rounding
+                // error of t_plane (as traverse.rs, SLAB_SHRINK).
                 if (sp < KD_STACK_SIZE) {
-                    stack_store(sp, StackEntry(second, t_plane, t_cell_max));
+                    stack_store(sp, StackEntry(second, max(t_min, t_plane * SLAB_SHRINK), t_cell_max));
                     sp += 1u;
                 }
                 node = first;
-                t_cell_max = t_plane;
+                t_cell_max = min(t_cell_max, t_plane * SLAB_WIDEN);
             }
             continue;
         }

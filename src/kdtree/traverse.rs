@@ -13,6 +13,16 @@ pub struct TraversalStats {
 
 /// `1 + 2·gamma(3)`, the far-end widening of `Aabb::clip_ray`.
 const SLAB_WIDEN: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+/// `2 - SLAB_WIDEN` (exact): the matching factor for near ends. Computed
+/// plane distances are within `SLAB_WIDEN` of the exact ones, so cell
+/// intervals widened by both factors contain the ray's exact interval in the
+/// cell: a ray passing within rounding of the line or point where several
+/// split planes meet (a vertex shared by many triangles lies in every plane
+/// the SAH puts through it) visits every cell it may really be in, not the
+/// sequence the rounded distances happen to order. Before this, 88 of 17,000
+/// rays aimed at the hub of a 5,000-triangle fan found no hit through the
+/// tree while brute force found one (tests/extreme_watertight.rs).
+const SLAB_SHRINK: f32 = 2.0 - SLAB_WIDEN;
 
 /// The ray's interval inside the root box: `Aabb::clip_ray`, except that an
 /// axis the ray is parallel to (`|d| < MIN_DIR_COMPONENT`) only checks that
@@ -31,7 +41,7 @@ fn clip_root(b: &Aabb, ray: &Ray, inv: Vec3, t_max: f32) -> Option<(f32, f32)> {
         }
         let ta = (b.min[a] - ray.origin[a]) * inv[a];
         let tb = (b.max[a] - ray.origin[a]) * inv[a];
-        t0 = t0.max(ta.min(tb));
+        t0 = t0.max(ta.min(tb) * SLAB_SHRINK);
         t1 = t1.min(ta.max(tb) * SLAB_WIDEN);
     }
     (t0 <= t1).then_some((t0, t1))
@@ -104,7 +114,9 @@ impl KdTree {
     /// - otherwise with `t = (s - o)/d[a]` (finite: `safe_inverse`): the
     ///   origin side first; only it if the plane is behind (`t ≤ 0`) or past
     ///   the interval, only the far side if `t < t_min`, else both, split
-    ///   at `t`.
+    ///   at `t`; every comparison and split widened by `t`'s rounding error
+    ///   (`SLAB_WIDEN`, `SLAB_SHRINK`), so the cell intervals contain the
+    ///   exact ones.
     fn walk<V>(&self, ray: &Ray, t_max: f32, stats: &mut TraversalStats, mut visit: V)
     where
         V: FnMut(u32, f32) -> f32,
@@ -144,19 +156,21 @@ impl KdTree {
                     };
                     sp += 1;
                     node = first;
-                } else if t_plane > t_cell_max || t_plane <= 0.0 {
+                } else if t_plane <= 0.0 || t_plane * SLAB_SHRINK > t_cell_max {
                     node = first;
-                } else if t_plane < t_min {
+                } else if t_plane * SLAB_WIDEN < t_min {
                     node = second;
                 } else {
+                    // Both children, over intervals that overlap by the
+                    // rounding error of `t_plane` (see SLAB_SHRINK).
                     stack[sp] = StackEntry {
                         node: second,
-                        t_min: t_plane,
+                        t_min: t_min.max(t_plane * SLAB_SHRINK),
                         t_max: t_cell_max,
                     };
                     sp += 1;
                     node = first;
-                    t_cell_max = t_plane;
+                    t_cell_max = t_cell_max.min(t_plane * SLAB_WIDEN);
                 }
                 continue;
             }
