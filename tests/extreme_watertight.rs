@@ -88,10 +88,13 @@ fn add_grid_cube(s: &mut Scene, c: Vec3, h: f32, n: usize) {
 }
 
 /// A fan of `n` triangles around `hub` in the plane spanned by `u`, `v`,
-/// at sorted random angles (slivers down to a few 1e-5 rad), closed.
+/// at random angles (thin slivers where neighbours nearly coincide), closed.
 fn add_fan(s: &mut Scene, hub: Vec3, u: Vec3, v: Vec3, n: usize, rng: &mut Rng) -> Vec<Vec3> {
-    let mut angles: Vec<f32> = (0..n).map(|_| rng.f() * std::f32::consts::TAU).collect();
-    angles.sort_by(f32::total_cmp);
+    // Stratified (one angle per 1/n of the circle) so no gap reaches π and
+    // the fan covers its hub all round; within the strata they are random.
+    let angles: Vec<f32> = (0..n)
+        .map(|k| (k as f32 + rng.f()) / n as f32 * std::f32::consts::TAU)
+        .collect();
     let rim: Vec<Vec3> = angles.iter().map(|a| hub + a.cos() * u + a.sin() * v).collect();
     for k in 0..n {
         push(s, [hub, rim[k], rim[(k + 1) % n]]);
