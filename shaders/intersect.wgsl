@@ -57,6 +57,11 @@ struct TriHit {
     v: f32,
 }
 
+/// pbrt's gamma(n) = n·u/(1 − n·u), u = 2^-24 (geometry.rs GAMMA*).
+const GAMMA2: f32 = 1.1920930376163766e-7;
+const GAMMA3: f32 = 1.788139663006007e-7;
+const GAMMA5: f32 = 2.9802331269482156e-7;
+
 /// `a·b − c·d` with one rounding's worth of error (Kahan's algorithm:
 /// `err` is the exact rounding error of `c·d`, recovered by fma), so its
 /// sign is the exact sign. Where an implementation does not fuse `fma`, this
@@ -96,7 +101,10 @@ fn intersect_triangle(wr: WatertightRay, v0: vec3<f32>, v1: vec3<f32>, v2: vec3<
     if (det == 0.0) {
         return miss;
     }
-    let t_scaled = u * dot(a, wr.row_z) + vv * dot(b, wr.row_z) + w * dot(c, wr.row_z);
+    let az = dot(a, wr.row_z);
+    let bz = dot(b, wr.row_z);
+    let cz = dot(c, wr.row_z);
+    let t_scaled = u * az + vv * bz + w * cz;
     let neg = det < 0.0;
     let ts = select(t_scaled, -t_scaled, neg);
     let ds = select(det, -det, neg);
@@ -104,8 +112,23 @@ fn intersect_triangle(wr: WatertightRay, v0: vec3<f32>, v1: vec3<f32>, v2: vec3<
         return miss;
     }
     let rcp = 1.0 / det;
+    let t = t_scaled * rcp;
+    // pbrt-v3 §3.9.6, as geometry::intersect_triangle: no hit closer than
+    // the rounding-error bound of t (a ray starting in the plane).
+    let xs = max(abs(ax), max(abs(bx), abs(cx)));
+    let ys = max(abs(ay), max(abs(by), abs(cy)));
+    let zs = max(abs(az), max(abs(bz), abs(cz)));
+    let delta_z = GAMMA3 * zs;
+    let delta_x = GAMMA5 * (xs + zs);
+    let delta_y = GAMMA5 * (ys + zs);
+    let delta_e = 2.0 * (GAMMA2 * xs * ys + delta_y * xs + delta_x * ys);
+    let max_e = max(abs(u), max(abs(vv), abs(w)));
+    let delta_t = 3.0 * (GAMMA3 * max_e * zs + delta_e * zs + delta_z * max_e) * abs(rcp);
+    if (t <= delta_t) {
+        return miss;
+    }
     var hit: TriHit;
-    hit.t = t_scaled * rcp;
+    hit.t = t;
     hit.u = vv * rcp;
     hit.v = w * rcp;
     return hit;

@@ -59,7 +59,15 @@ pub struct TriHit {
     pub v: f32,
 }
 
-/// Watertight ray–triangle test. Returns the hit with `tmin < t < tmax`.
+/// `gamma(n) = n·u / (1 - n·u)` for f32 (`u = 2^-24`), pbrt's rounding-error
+/// factors; the same values as `GAMMA*` in `shaders/intersect.wgsl`.
+const U: f64 = 5.960_464_477_539_063e-8;
+const GAMMA2: f64 = 2.0 * U / (1.0 - 2.0 * U);
+const GAMMA3: f64 = 3.0 * U / (1.0 - 3.0 * U);
+const GAMMA5: f64 = 5.0 * U / (1.0 - 5.0 * U);
+
+/// Watertight ray–triangle test. Returns the hit with `tmin < t < tmax`
+/// and `t` above its own rounding-error bound.
 ///
 /// Edges and vertices are inclusive (a ray through a shared edge hits both
 /// triangles; the closer-hit logic keeps one), so closed meshes have no
@@ -107,8 +115,28 @@ pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f3
         return None;
     }
     let rcp = 1.0 / det;
+    // pbrt-v3 §3.9.6: reject hits closer than the error bound of `t`, so a
+    // ray starting on the triangle's plane (an eye exactly in a floor plane,
+    // a ray grazing along it) does not hit it at a rounding-sized `t`. The
+    // bound is that of the f32 shear (deltaX/Y/Z) and edge functions; ours
+    // are exact-signed, which only makes it more conservative.
+    let t = t_scaled * rcp;
+    let (xs, ys) = (
+        ax.abs().max(bx.abs()).max(cx.abs()),
+        ay.abs().max(by.abs()).max(cy.abs()),
+    );
+    let zs = az.abs().max(bz.abs()).max(cz.abs());
+    let delta_z = GAMMA3 * zs;
+    let delta_x = GAMMA5 * (xs + zs);
+    let delta_y = GAMMA5 * (ys + zs);
+    let delta_e = 2.0 * (GAMMA2 * xs * ys + delta_y * xs + delta_x * ys);
+    let max_e = u.abs().max(vv.abs()).max(w.abs());
+    let delta_t = 3.0 * (GAMMA3 * max_e * zs + delta_e * zs + delta_z * max_e) * rcp.abs();
+    if t <= delta_t {
+        return None;
+    }
     Some(TriHit {
-        t: (t_scaled * rcp) as f32,
+        t: t as f32,
         u: (vv * rcp) as f32,
         v: (w * rcp) as f32,
     })
