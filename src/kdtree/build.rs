@@ -184,8 +184,8 @@ const EMPTY_MIN_FRACTION: f32 = 0.1;
 
 /// Minimum improvement of the whole tree's expected cost a split must
 /// bring, in units of one primitive test in a leaf of typical size
-/// (`P ≈ 1/N_total`): a node splits only if
-/// `C_split < C_leaf - MIN_GAIN·K_I/(N_total·P(node))`.
+/// (`P ≈ 1/N_total`, or the median primitive box's probability if smaller):
+/// a node splits only if `C_split < C_leaf - MIN_GAIN·K_I·P_typical/P(node)`.
 ///
 /// Why: around a mesh vertex shared by k triangles the geometry is
 /// self-similar, so the plain SAH finds a profitable split through the
@@ -545,6 +545,7 @@ impl KdTree {
         for l in ev.iter_mut() {
             l.reserve(2 * prims.len());
         }
+        let mut prim_areas = Vec::with_capacity(prims.len());
         for (i, p) in prims.iter().enumerate() {
             if !prim_is_finite(p) {
                 continue;
@@ -553,7 +554,32 @@ impl KdTree {
             bounds = bounds.union(&b);
             push_events(&mut ev, &b, i as u32);
             n += 1;
+            let a = b.surface_area();
+            if a > 0.0 && a.is_finite() {
+                prim_areas.push(a);
+            }
         }
+        let root_sa = bounds.surface_area() as f64;
+        let inv_root_sa = if root_sa > 0.0 && root_sa.is_finite() {
+            1.0 / root_sa
+        } else {
+            0.0
+        };
+        // The probability of a typical leaf, the unit of MIN_GAIN: 1/N, or
+        // the median primitive's box relative to the root box where that is
+        // smaller. 1/N alone assumes the primitives tile the root box; one
+        // huge primitive (a ground sphere of radius 1e6 under a 1 m scene)
+        // makes every other node's probability ~1e-12 and the margin so
+        // large that nothing splits: 6,600 primitives in 6 leaves,
+        // tests/extreme_degenerate.rs.
+        let typical_p = if prim_areas.is_empty() {
+            1.0 / n.max(1) as f64
+        } else {
+            let mid = prim_areas.len() / 2;
+            let (_, median, _) = prim_areas.select_nth_unstable_by(mid, f32::total_cmp);
+            (1.0 / n.max(1) as f64).min(*median as f64 * inv_root_sa)
+        };
+        drop(prim_areas);
         let mut tmp = Vec::new();
         for l in ev.iter_mut() {
             radix_sort_events(l, &mut tmp);
@@ -566,18 +592,12 @@ impl KdTree {
             ki,
             bonus,
             depth_limit,
-            min_gain: MIN_GAIN * ki as f64 / n.max(1) as f64,
+            min_gain: MIN_GAIN * ki as f64 * typical_p,
             side: vec![BOTH; prims.len()],
             pool: vec![tmp],
             new_l: Default::default(),
             new_r: Default::default(),
             straddlers: Vec::new(),
-        };
-        let root_sa = bounds.surface_area() as f64;
-        let inv_root_sa = if root_sa > 0.0 && root_sa.is_finite() {
-            1.0 / root_sa
-        } else {
-            0.0
         };
         let mut nodes: Vec<KdNode> = Vec::with_capacity(2 * n as usize / 3 + 1);
         let mut prim_indices: Vec<u32> = Vec::with_capacity(2 * n as usize);
