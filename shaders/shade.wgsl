@@ -145,7 +145,10 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
             let dist = sqrt(d2);
             let wi = to_l / dist;
             let c = dot(n, wi);
-            if (c > 0.0) {
+            // A light within the hit point's error bound of the surface
+            // plane is in the plane as far as f32 can tell: no light (as
+            // cpu::Integrator::direct_lighting).
+            if (c > 0.0 && abs(dot(s.n_g, to_l)) > s.p_err) {
                 let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                 *rays += 1u;
                 let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist);
@@ -168,7 +171,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                     let wi = to_l / dist;
                     let c = dot(n, wi);
                     let c_l = -dot(light.normal, wi);
-                    if (c > 0.0 && c_l > 0.0) {
+                    if (c > 0.0 && c_l > 0.0 && abs(dot(s.n_g, to_l)) > s.p_err) {
                         let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                         *rays += 1u;
                         let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));

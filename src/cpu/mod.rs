@@ -196,7 +196,11 @@ impl Integrator<'_> {
                     let dist = dist2.sqrt();
                     let wi = to / dist;
                     let cos = n.dot(wi);
-                    if cos > 0.0 {
+                    // A light within the hit point's error bound of the
+                    // surface plane is in the plane as far as f32 can tell
+                    // (a point light on a floor): no light, rather than
+                    // rounding-sized cosines over distances near 0.
+                    if cos > 0.0 && in_front(hit, to) {
                         rays += 1;
                         let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist);
                         if tr != Vec3::ZERO {
@@ -226,7 +230,7 @@ impl Integrator<'_> {
                             let wi = to / dist;
                             let cos = n.dot(wi);
                             let cos_l = -n_l.dot(wi);
-                            if cos > 0.0 && cos_l > 0.0 {
+                            if cos > 0.0 && cos_l > 0.0 && in_front(hit, to) {
                                 rays += 1;
                                 let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - 1e-4));
                                 if tr != Vec3::ZERO {
@@ -272,6 +276,14 @@ impl Integrator<'_> {
         }
         Vec3::ZERO
     }
+}
+
+/// True when the light point at offset `to` from the hit lies farther from
+/// the surface plane than the hit point's error bound (either side: the
+/// shading normal decides which side is lit).
+#[inline]
+fn in_front(hit: &SceneHit, to: Vec3) -> bool {
+    hit.n_geom.dot(to).abs() > hit.p_err
 }
 
 /// BRDF of a diffuse or glossy material (0 for delta materials, which are
