@@ -8,7 +8,6 @@ mod extreme_support;
 use extreme_support::*;
 use kdray::image::Image;
 use kdray::math::Vec3;
-use kdray::render::{AccelKind, PreparedScene};
 use kdray::scene::{Light, Material, Scene};
 
 /// (name, scale, translation) of every variant. A unit-size scene at 1e6
