@@ -296,3 +296,72 @@ fn rays_inside_spheres_see_a_uniform_wall() {
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+/// Every camera ray exactly (0, 1, 0) (vfov 0), lying in the root split
+/// plane x = 0.5 of a hand-built tree whose only triangle touches that
+/// plane with an edge from the *above* side: the ray is below-first by the
+/// tie rule, and only the "ray starts on the plane: visit both sides over
+/// the same interval" rule reaches the triangle. Every pixel must see it,
+/// on both backends (tests/kdtree.rs
+/// `ray_lying_in_split_plane_reaches_prims_touching_it` is the CPU query
+/// version).
+#[test]
+fn rays_lying_in_a_split_plane_reach_its_other_side() {
+    use kdray::kdtree::{BuildOptions, BuildStats, KdNode, KdTree};
+    let ctx = context();
+    let mut s = scene(
+        Camera {
+            eye: Vec3::new(0.5, 0.0, 0.0),
+            look_at: Vec3::new(0.5, 1.0, 0.0),
+            up: Vec3::Z,
+            vfov_deg: 0.0,
+        },
+        settings(16, 12, 1),
+    );
+    s.triangles.push(kdray::scene::Triangle {
+        v: [
+            Vec3::new(0.5, 0.5, -1.0),
+            Vec3::new(0.5, 0.5, 1.0),
+            Vec3::new(1.0, 0.5, 0.0),
+        ],
+        normals: None,
+        material: 0,
+    });
+    s.lights.push(Light::Point {
+        position: Vec3::new(0.7, -1.0, 0.0),
+        intensity: Vec3::splat(2.0),
+    });
+    let prims = s.build_prims();
+    let mut tree = KdTree::build(&prims, &BuildOptions::default());
+    tree.bounds.min.x = 0.0;
+    tree.nodes = vec![KdNode::interior(0, 0.5, 2), KdNode::leaf(0, 0), KdNode::leaf(0, 1)];
+    tree.prim_indices = vec![0];
+    tree.max_depth = 1;
+    tree.stats = BuildStats {
+        nodes: 3,
+        leaves: 2,
+        empty_leaves: 1,
+        prim_refs: 1,
+        max_depth: 1,
+        ..tree.stats
+    };
+    tree.validate(&prims).unwrap();
+    let bg = s.settings.background;
+    let prepared = PreparedScene {
+        scene: s,
+        tree: Some(tree),
+        build_ms: 0.0,
+    };
+    for (backend, img) in [
+        ("cpu", cpu("in_split_plane", &prepared)),
+        ("gpu", gpu(&ctx, "in_split_plane", &prepared)),
+    ] {
+        let missed = img.pixels.iter().filter(|p| **p == bg).count();
+        eprintln!("rays in the split plane, {backend}: {missed} of 192 pixels missed the triangle");
+        assert_eq!(
+            missed, 0,
+            "{backend}: rays in the split plane missed the triangle beyond it"
+        );
+        assert!(img.pixels[0].x > 0.0, "{backend}: the triangle is not lit");
+    }
+}
