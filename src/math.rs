@@ -1,7 +1,7 @@
 //! Small geometric types shared by the tree builder, both renderers and the
 //! scene loader: axis-aligned boxes, rays, and the two robustness helpers
 //! (safe reciprocal directions and self-intersection-free ray origins) that
-//! the WGSL side reproduces bit for bit.
+//! the WGSL side reproduces in the same order of operations.
 
 pub use glam::Vec3;
 
