@@ -335,6 +335,33 @@ fn camera_rays_through_shared_vertices_and_edges_both_backends() {
             }
         }
     }
+    // The dense random fan on the GPU too: 5,000 triangles around a hub,
+    // viewed through a 1e-4° field of view centred on the hub, so every
+    // camera ray lands within ~3e-6 of it, where all 5,000 slivers meet.
+    {
+        let n_fan = Vec3::new(0.3, 0.5, 0.8).normalize();
+        let u = n_fan.cross(Vec3::X).normalize();
+        let v = n_fan.cross(u);
+        let hub = Vec3::new(0.1, 0.2, -0.3);
+        let mut s = empty_scene(
+            Camera {
+                eye: hub + 3.0 * (n_fan + 0.3 * u).normalize(),
+                look_at: hub,
+                up: v,
+                vfov_deg: 1e-4,
+            },
+            crack_settings(48, 36, 2),
+        );
+        add_fan(&mut s, hub, u, v, 5000, &mut rng);
+        let imgs = both(&ctx, "watertight_dense_fan", s);
+        for (backend, img) in [("cpu", &imgs[0]), ("gpu", &imgs[1])] {
+            let c = cracks(img);
+            eprintln!("watertight_dense_fan {backend}: {} rays, {c} cracks", 48 * 36 * 2);
+            if c > 0 {
+                failures.push(format!("watertight_dense_fan {backend}: {c} cracks"));
+            }
+        }
+    }
     // Camera inside closed meshes: every ray must hit.
     for (name, scene) in [
         ("inside_cube", {
