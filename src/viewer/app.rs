@@ -80,7 +80,7 @@ impl ViewerApp {
                 rs.device.clone(),
                 rs.queue.clone(),
             )
-            .inspect(|_c| {
+            .inspect(|_| {
                 gpu_note = Some("tracer shares the UI's wgpu device".into());
             }),
             None => Err(anyhow::anyhow!("eframe has no wgpu device")),
