@@ -161,3 +161,138 @@ fn a_material_kind_edit_widens_the_kernel() {
         d.flip_mean
     );
 }
+
+/// The smallest scene whose feature set is `want` made realizable: a
+/// material kind needs a primitive to carry it (triangles when `want` has
+/// no primitive kind), smooth normals need triangles, glass shadows need
+/// glass. Primitives cycle through the wanted material kinds so every kind
+/// is used; each wanted light kind gets one light.
+fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
+    let mut f = want;
+    let has_material = f.diffuse || f.glossy || f.metal || f.mirror || f.glass;
+    f.glass |= f.glass_shadows;
+    f.triangles |= f.smooth_normals || ((f.diffuse || f.glossy || f.metal || f.mirror || f.glass) && !f.spheres);
+    if (f.triangles || f.spheres) && !has_material && !f.glass {
+        f.diffuse = true;
+    }
+    let mut st = settings(24, 18, 1);
+    st.max_depth = if f.secondary_rays { 4 } else { 1 };
+    st.shadows_through_glass = f.glass_shadows;
+    let mut s = base_scene(st);
+    let mut mats = Vec::new();
+    let kinds = [
+        (
+            f.diffuse,
+            Material::Diffuse {
+                albedo: Vec3::splat(0.6),
+            },
+        ),
+        (
+            f.glossy,
+            Material::Glossy {
+                albedo: Vec3::new(0.5, 0.3, 0.2),
+                specular: Vec3::splat(0.3),
+                exponent: 8.0,
+            },
+        ),
+        (
+            f.metal,
+            Material::Metal {
+                reflectance: Vec3::new(0.9, 0.6, 0.5),
+                fresnel: true,
+            },
+        ),
+        (
+            f.mirror,
+            Material::Metal {
+                reflectance: Vec3::splat(0.9),
+                fresnel: false,
+            },
+        ),
+        (
+            f.glass,
+            Material::Glass {
+                ior: 1.5,
+                tint: Vec3::ONE,
+            },
+        ),
+    ];
+    for (i, (on, m)) in kinds.into_iter().enumerate() {
+        if on {
+            mats.push(add_material(&mut s, &format!("m{i}"), m));
+        }
+    }
+    for (k, &m) in mats.iter().enumerate() {
+        let x = -1.5 + k as f32 * 0.8;
+        if f.triangles {
+            add_quad(
+                &mut s,
+                Vec3::new(x, -1.0, -1.0),
+                Vec3::new(0.6, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, 2.0),
+                m,
+            );
+        }
+        if f.spheres {
+            s.spheres.push(kdray::scene::Sphere {
+                center: Vec3::new(x + 0.3, 0.0, 0.0),
+                radius: 0.3,
+                material: m,
+            });
+        }
+    }
+    if f.smooth_normals {
+        let t = s.triangles.last_mut().expect("smooth normals imply triangles");
+        t.normals = Some([Vec3::Y, Vec3::new(0.1, 1.0, 0.0).normalize(), Vec3::Y]);
+    }
+    s.lights.clear();
+    if f.point_lights {
+        s.lights.push(Light::Point {
+            position: Vec3::new(0.0, 2.0, 1.0),
+            intensity: Vec3::splat(4.0),
+        });
+    }
+    if f.area_lights {
+        s.lights.push(Light::Area {
+            corner: Vec3::new(-0.5, 2.0, -0.5),
+            edge_u: Vec3::new(1.0, 0.0, 0.0),
+            edge_v: Vec3::new(0.0, 0.0, 1.0),
+            radiance: Vec3::splat(3.0),
+        });
+    }
+    (s, f)
+}
+
+/// Every feature set of `FeatureSet::covering()` (all, none, each feature
+/// alone, all but each one; see its doc), each made realizable by
+/// `scene_with`: the scene has exactly that feature set, and its
+/// specialized kernel renders the all-features kernel's image.
+#[test]
+fn covering_feature_sets_render_like_all_features() {
+    let ctx = context();
+    for want in FeatureSet::covering() {
+        let (scene, expect) = scene_with(want);
+        assert_eq!(FeatureSet::of_scene(&scene), expect, "scene for {want:?}");
+        let prepared = PreparedScene::new(scene, AccelKind::Kd);
+        let settings = prepared.scene.settings.clone();
+        let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{expect:?}: {e:#}"));
+        assert_eq!(r.features(), expect);
+        let spec = r.render(&settings, &|_, _| {}).unwrap();
+        r.set_features(FeatureSet::ALL).unwrap();
+        let all = r.render(&settings, &|_, _| {}).unwrap();
+        assert_eq!(spec.image.non_finite_count(), 0, "{expect:?}");
+        let (m, _) = kdray::metrics::compare(&spec.image, &all.image).unwrap();
+        assert!(m.flip_mean <= 0.001, "{:?}: FLIP {}", expect.names(), m.flip_mean);
+        // Leaving code out must not change a single pixel beyond rounding
+        // (FLIP alone would let a missing highlight on a few pixels by).
+        let worst = spec
+            .image
+            .pixels
+            .iter()
+            .zip(&all.image.pixels)
+            .map(|(a, b)| ((*a - *b).abs() / b.abs().max(Vec3::ONE)).max_element())
+            .fold(0.0f32, f32::max);
+        assert!(worst <= 1e-5, "{:?}: a pixel differs by {worst}", expect.names());
+        assert_eq!(spec.rays, all.rays, "{:?}: ray counts", expect.names());
+    }
+}
