@@ -107,8 +107,14 @@ pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f3
         return None;
     }
     let rcp = 1.0 / det;
+    let t = (t_scaled * rcp) as f32;
+    // A hit a few f64 ulps beyond `tmin` can round onto it in f32 (a ray
+    // starting on the triangle's plane): keep the interval open.
+    if t <= tmin {
+        return None;
+    }
     Some(TriHit {
-        t: (t_scaled * rcp) as f32,
+        t,
         u: (vv * rcp) as f32,
         v: (w * rcp) as f32,
     })

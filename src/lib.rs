@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod cpu;
+pub mod fuzz;
 pub mod geometry;
 pub mod gpu;
 pub mod image;

@@ -156,6 +156,12 @@ struct RenderArgs {
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+    /// On Ctrl-C, stop at the next pass and write the samples accumulated
+    /// so far (each pixel normalized by its own sample count). Without it,
+    /// Ctrl-C leaves the output file untouched. Either way the exit status
+    /// is 130; a second Ctrl-C exits at once.
+    #[arg(long)]
+    save_partial: bool,
 }
 
 #[derive(Args)]
@@ -191,12 +197,91 @@ fn main() {
     }
 }
 
+/// Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+const EXIT_INTERRUPTED: i32 = 130;
+
+/// Set by the first Ctrl-C during `kdray render`; renderers poll it between
+/// passes.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Routes Ctrl-C to [`INTERRUPTED`]; a second Ctrl-C exits at once (a GPU
+/// wait that never returns must not make the process unkillable).
+fn install_interrupt_handler() -> Result<()> {
+    ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+            eprintln!("\ninterrupted again: exiting without writing anything");
+            std::process::exit(EXIT_INTERRUPTED);
+        }
+        eprintln!("\ninterrupted: stopping at the next pass (Ctrl-C again to exit at once)");
+    })
+    .context("cannot install the Ctrl-C handler")
+}
+
+/// Fails unless `path` can receive an image: a `.png` or `.exr` name in an
+/// existing directory, and not itself a directory. Checked before loading
+/// and rendering, so a typo does not cost a whole render.
+fn check_output_path(path: &std::path::Path) -> Result<()> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("png" | "exr")) {
+        bail!("{}: unsupported output format (use .png or .exr)", path.display());
+    }
+    if path.is_dir() {
+        bail!("{}: the output path is a directory", path.display());
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{}: cannot write the output: directory {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// Host memory a render needs beyond the scene: per pixel, the running
+/// sums, the final image and the encoded output (or the GPU read-back).
+fn host_image_bytes(width: u32, height: u32) -> u64 {
+    width as u64 * height as u64 * (12 + 12 + 16)
+}
+
+/// Available memory from `/proc/meminfo` (Linux), if it can be read.
+fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Refuses, stating the estimate, a render whose image buffers would not fit
+/// in the available memory.
+fn check_memory(s: &kdray::scene::RenderSettings) -> Result<()> {
+    let need = host_image_bytes(s.width, s.height);
+    if let Some(avail) = available_memory()
+        && need > avail
+    {
+        bail!(
+            "a {}×{} render needs about {:.1} GiB of memory for its image buffers, more than the {:.1} GiB available",
+            s.width,
+            s.height,
+            need as f64 / (1u64 << 30) as f64,
+            avail as f64 / (1u64 << 30) as f64
+        );
+    }
+    Ok(())
+}
+
 fn cmd_render(args: RenderArgs) -> Result<()> {
     let say = |s: String| {
         if !args.quiet {
             println!("{s}");
         }
     };
+    check_output_path(&args.output)?;
+    install_interrupt_handler()?;
     let t0 = Instant::now();
     let loaded = scene::load_scene_or_model(&args.input)?;
     for w in &loaded.warnings {
@@ -212,6 +297,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         s.seed = args.seed.unwrap_or(s.seed);
         s.max_depth = args.max_depth.unwrap_or(s.max_depth);
         check_settings(s)?;
+        check_memory(s)?;
     }
     say(format!(
         "scene     {}: {} triangles, {} spheres, {} lights (load {load_ms:.1} ms)",
@@ -255,6 +341,26 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         out,
     } = render_with(&prepared, &settings, args.backend, &progress)?;
     bar.finish_and_clear();
+    if out.cancelled {
+        if !args.save_partial {
+            eprintln!(
+                "interrupted after {} of {} samples per pixel; {} was not written (--save-partial keeps the samples so far)",
+                out.spp_done,
+                settings.spp,
+                args.output.display()
+            );
+            std::process::exit(EXIT_INTERRUPTED);
+        }
+        out.image.save(&args.output)?;
+        eprintln!(
+            "interrupted after {} of {} samples per pixel ({:.1} ms): wrote the partial image to {}",
+            out.spp_done,
+            settings.spp,
+            out.render_ms,
+            args.output.display()
+        );
+        std::process::exit(EXIT_INTERRUPTED);
+    }
 
     let nan_pixels = out.image.non_finite_count();
     let rays_per_s = out.rays as f64 / (out.render_ms / 1e3).max(1e-9);
@@ -350,7 +456,7 @@ fn render_with(
         backend: Backend::Cpu,
         adapter: None,
         features: None,
-        out: kdray::cpu::render(prepared, settings, Some(progress)),
+        out: kdray::cpu::render_cancellable(prepared, settings, Some(progress), Some(&INTERRUPTED)),
     };
     let ctx = match backend {
         Some(Backend::Cpu) => return Ok(cpu()),
@@ -363,8 +469,9 @@ fn render_with(
             }
         },
     };
+    kdray::gpu::check_image_fits(&ctx, settings.width, settings.height)?;
     let mut renderer = GpuRenderer::new(&ctx, prepared)?;
-    let out = renderer.render(settings, progress)?;
+    let out = renderer.render_cancellable(settings, progress, Some(&INTERRUPTED))?;
     Ok(RenderRun {
         backend: Backend::Gpu,
         adapter: Some(renderer.adapter().to_string()),

@@ -60,6 +60,12 @@ pub struct RenderOutput {
     /// Rays traced (camera, secondary and shadow rays).
     pub rays: u64,
     pub render_ms: f64,
+    /// Samples per pixel in `image`: the requested count, or after a
+    /// cancelled render the fewest any pixel got (each pixel is normalized
+    /// by its own count).
+    pub spp_done: u32,
+    /// The render was stopped before every pixel had all its samples.
+    pub cancelled: bool,
 }
 
 /// Machine-readable figures of one render (`--stats-json`).

@@ -65,9 +65,17 @@ fn json_parses_and_agrees_with_the_library() {
     assert!(o.status.success(), "{o:?}");
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("valid JSON");
     let (m, _) = kdray::metrics::compare(&Image::load(&a).unwrap(), &Image::load(&b).unwrap()).unwrap();
-    for (key, want) in [("rmse", m.rmse), ("psnr", m.psnr), ("flip_mean", m.flip_mean), ("flip_p99", m.flip_p99)] {
+    for (key, want) in [
+        ("rmse", m.rmse),
+        ("psnr", m.psnr),
+        ("flip_mean", m.flip_mean),
+        ("flip_p99", m.flip_p99),
+    ] {
         let got = v[key].as_f64().unwrap_or_else(|| panic!("no number {key} in {v}"));
-        assert!((got - want).abs() <= 1e-9 * want.abs().max(1.0), "{key}: {got} vs {want}");
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{key}: {got} vs {want}"
+        );
     }
     assert!(m.flip_mean > 0.01, "the images differ visibly: {m}");
 }
@@ -83,7 +91,10 @@ fn out_writes_the_error_map() {
     assert_eq!((img.width, img.height), (64, 48));
     // Magma: black-ish where equal (the ramp), bright where the square differs.
     let (same, differs) = (img.get(5, 5), img.get(30, 24));
-    assert!(differs.x + differs.y + differs.z > 5.0 * (same.x + same.y + same.z) + 0.05, "{same:?} {differs:?}");
+    assert!(
+        differs.x + differs.y + differs.z > 5.0 * (same.x + same.y + same.z) + 0.05,
+        "{same:?} {differs:?}"
+    );
 }
 
 #[test]

@@ -84,7 +84,9 @@ fn golden(name: &str, scene: &str, (w, h, spp): (u32, u32, u32), exr: bool, cpu:
 
     let ctx = context();
     let mut renderer = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
-    let g = renderer.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+    let g = renderer
+        .render(&settings, &|_, _| {})
+        .unwrap_or_else(|e| panic!("{e:#}"));
     eprintln!("{name}: gpu {:.0} ms", g.render_ms);
     assert_eq!(g.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the GPU");
     check(name, "gpu", &quantize(&g.image), &golden_png, gpu);
@@ -99,8 +101,18 @@ fn check(name: &str, backend: &str, actual: &kdray::image::Image, golden: &kdray
     let m = compare_and_write(name, backend, actual, golden);
     eprintln!("{name} {backend}: {m}");
     let what = format!("{name} {backend} vs golden (see {})", output_dir().display());
-    assert!(m.flip_mean <= l.flip_mean, "{what}: FLIP mean {} > {}", m.flip_mean, l.flip_mean);
-    assert!(m.flip_p99 <= l.flip_p99, "{what}: FLIP p99 {} > {}", m.flip_p99, l.flip_p99);
+    assert!(
+        m.flip_mean <= l.flip_mean,
+        "{what}: FLIP mean {} > {}",
+        m.flip_mean,
+        l.flip_mean
+    );
+    assert!(
+        m.flip_p99 <= l.flip_p99,
+        "{what}: FLIP p99 {} > {}",
+        m.flip_p99,
+        l.flip_p99
+    );
     assert!(m.rmse <= l.rmse, "{what}: RMSE {} > {}", m.rmse, l.rmse);
     assert!(m.psnr >= l.psnr_min, "{what}: PSNR {} < {}", m.psnr, l.psnr_min);
 }
@@ -111,7 +123,10 @@ fn check_hdr(name: &str, backend: &str, actual: &kdray::image::Image, golden: &k
     let mean = golden.mean();
     let rel = m.rmse / ((mean.x + mean.y + mean.z) as f64 / 3.0).max(1e-6);
     eprintln!("{name} {backend} EXR: RMSE {:.3e}, relative {rel:.3e}", m.rmse);
-    assert!(rel <= max_rel_rmse, "{name} {backend} vs golden EXR: relative RMSE {rel} > {max_rel_rmse}");
+    assert!(
+        rel <= max_rel_rmse,
+        "{name} {backend} vs golden EXR: relative RMSE {rel} > {max_rel_rmse}"
+    );
 }
 
 // ---- the scene library, small -------------------------------------------
@@ -132,7 +147,14 @@ fn glass() {
 /// 16 point lights and 4 area lights.
 #[test]
 fn many_lights() {
-    golden("many_lights", "many_lights.toml", (96, 72, 4), false, CPU_EXACT, GPU_AGREE);
+    golden(
+        "many_lights",
+        "many_lights.toml",
+        (96, 72, 4),
+        false,
+        CPU_EXACT,
+        GPU_AGREE,
+    );
 }
 
 /// The default scene (cow and spheres).
@@ -174,5 +196,12 @@ fn elephant() {
 /// Mesh and sphere transforms.
 #[test]
 fn transforms() {
-    golden("transforms", "transforms.toml", (80, 60, 4), false, CPU_EXACT, GPU_AGREE);
+    golden(
+        "transforms",
+        "transforms.toml",
+        (80, 60, 4),
+        false,
+        CPU_EXACT,
+        GPU_AGREE,
+    );
 }

@@ -79,7 +79,8 @@ fn erfc(x: f64) -> f64 {
                     + t * (0.096_784_18
                         + t * (-0.186_288_06
                             + t * (0.278_868_07
-                                + t * (-1.135_203_98 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
             .exp();
     if x >= 0.0 { r } else { 2.0 - r }
 }
@@ -106,7 +107,10 @@ fn sidak(alpha: f64, n: usize) -> f64 {
 }
 
 fn reference() -> (Image, Image) {
-    let (mean_path, var_path) = (golden_path("stats_cornell-mean.exr"), golden_path("stats_cornell-var.exr"));
+    let (mean_path, var_path) = (
+        golden_path("stats_cornell-mean.exr"),
+        golden_path("stats_cornell-var.exr"),
+    );
     if update_golden() {
         let mut sum = vec![glam::DVec3::ZERO; (W * H) as usize];
         let mut sum2 = sum.clone();
@@ -166,7 +170,8 @@ fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> f64 {
         }
     }
     let dir = output_dir();
-    img.save(&dir.join(format!("stats_cornell-{backend}-actual.png"))).unwrap();
+    img.save(&dir.join(format!("stats_cornell-{backend}-actual.png")))
+        .unwrap();
     fail_map
         .save(&dir.join(format!("stats_cornell-{backend}-failing.png")))
         .unwrap();
@@ -198,10 +203,20 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
 
     let ctx = context();
     let mut renderer = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
-    let gpu = renderer.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+    let gpu = renderer
+        .render(&settings, &|_, _| {})
+        .unwrap_or_else(|e| panic!("{e:#}"));
     let gpu_frac = z_test("gpu", &gpu.image, &mean, &var);
 
     let dir = output_dir().display().to_string();
-    assert!(cpu_frac >= MIN_PASS, "CPU: only {:.2} % pass (failing pixels: {dir})", 100.0 * cpu_frac);
-    assert!(gpu_frac >= MIN_PASS, "GPU: only {:.2} % pass (failing pixels: {dir})", 100.0 * gpu_frac);
+    assert!(
+        cpu_frac >= MIN_PASS,
+        "CPU: only {:.2} % pass (failing pixels: {dir})",
+        100.0 * cpu_frac
+    );
+    assert!(
+        gpu_frac >= MIN_PASS,
+        "GPU: only {:.2} % pass (failing pixels: {dir})",
+        100.0 * gpu_frac
+    );
 }

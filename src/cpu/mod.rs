@@ -16,7 +16,7 @@ use crate::rng::SampleStream;
 use crate::scene::{CameraFrame, Light, Material, RenderSettings};
 use rayon::prelude::*;
 use std::f32::consts::FRAC_1_PI;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 /// Edge length of the square tiles handed to worker threads.
@@ -24,6 +24,42 @@ const TILE: u32 = 16;
 
 /// Renders `prepared` with `settings` on all CPU cores.
 pub fn render(prepared: &PreparedScene, settings: &RenderSettings, progress: Option<Progress>) -> RenderOutput {
+    render_cancellable(prepared, settings, progress, None)
+}
+
+/// How long one pass over the image should take: the granularity at which
+/// a cancelled render stops.
+const PASS_TARGET_S: f64 = 0.25;
+
+/// One tile's running sums across passes.
+struct TileAcc {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+    /// Radiance sums, row-major within the tile.
+    sum: Vec<Vec3>,
+    /// Samples per pixel accumulated in `sum`.
+    samples: u32,
+    rays: u64,
+}
+
+/// [`render`], stoppable: the image is rendered in passes of a few samples
+/// per pixel over all tiles, and once `cancel` is set no further tile is
+/// started (every tile still gets its first pass, so no pixel is left
+/// without samples). Each pixel is normalized by the samples it actually
+/// got; [`RenderOutput::spp_done`] says how many that is (the fewest of any
+/// tile) and [`RenderOutput::cancelled`] whether the render stopped early.
+///
+/// Pass boundaries do not change the result: every pixel's samples are
+/// summed in sample order, so an uncancelled render is bit-identical to a
+/// single pass.
+pub fn render_cancellable(
+    prepared: &PreparedScene,
+    settings: &RenderSettings,
+    progress: Option<Progress>,
+    cancel: Option<&AtomicBool>,
+) -> RenderOutput {
     let start = Instant::now();
     let (w, h) = (settings.width, settings.height);
     let query = SceneQuery::new(prepared);
@@ -33,49 +69,78 @@ pub fn render(prepared: &PreparedScene, settings: &RenderSettings, progress: Opt
         settings,
         frame,
     };
+    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
 
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
+    let mut tiles: Vec<TileAcc> = (0..h.div_ceil(TILE))
         .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty)))
+        .map(|(tx, ty)| {
+            let (x0, y0) = (tx * TILE, ty * TILE);
+            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            TileAcc {
+                x0,
+                y0,
+                x1,
+                y1,
+                sum: vec![Vec3::ZERO; ((x1 - x0) * (y1 - y0)) as usize],
+                samples: 0,
+                rays: 0,
+            }
+        })
         .collect();
     let done = AtomicU64::new(0);
     let total = w as u64 * h as u64 * settings.spp as u64;
-    let results: Vec<(u32, u32, Vec<Vec3>, u64)> = tiles
-        .par_iter()
-        .map(|&(tx, ty)| {
-            let (x0, y0) = (tx * TILE, ty * TILE);
-            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-            let mut pixels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-            let mut rays = 0u64;
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let (l, r) = integrator.pixel(x, y);
-                    pixels.push(l);
-                    rays += r;
+    let mut first = 0u32;
+    let mut per_pass = 1u32;
+    while first < settings.spp && !(first > 0 && cancelled()) {
+        let n = per_pass.min(settings.spp - first);
+        let pass_start = Instant::now();
+        tiles.par_iter_mut().for_each(|t| {
+            if t.samples > 0 && cancelled() {
+                return;
+            }
+            let mut i = 0;
+            for y in t.y0..t.y1 {
+                for x in t.x0..t.x1 {
+                    for sample in first..first + n {
+                        let (l, r) = integrator.sample(x, y, sample);
+                        t.sum[i] += l;
+                        t.rays += r as u64;
+                    }
+                    i += 1;
                 }
             }
+            t.samples += n;
             if let Some(p) = progress {
-                let n = (x1 - x0) as u64 * (y1 - y0) as u64 * settings.spp as u64;
-                p(done.fetch_add(n, Ordering::Relaxed) + n, total);
+                let k = i as u64 * n as u64;
+                p(done.fetch_add(k, Ordering::Relaxed) + k, total);
             }
-            (tx, ty, pixels, rays)
-        })
-        .collect();
+        });
+        first += n;
+        // Aim the next pass at PASS_TARGET_S, growing at most 2× a pass.
+        let took = pass_start.elapsed().as_secs_f64().max(1e-6);
+        let ideal = (n as f64 * PASS_TARGET_S / took).clamp(1.0, 2.0 * n as f64);
+        per_pass = ideal as u32;
+    }
 
     let mut image = Image::new(w, h);
     let mut rays = 0;
-    for (tx, ty, pixels, r) in results {
-        rays += r;
-        let (x0, y0) = (tx * TILE, ty * TILE);
-        let tw = (x0 + TILE).min(w) - x0;
-        for (i, p) in pixels.into_iter().enumerate() {
-            let (x, y) = (x0 + i as u32 % tw, y0 + i as u32 / tw);
-            image.pixels[(y * w + x) as usize] = p;
+    let mut spp_done = settings.spp;
+    for t in tiles {
+        rays += t.rays;
+        spp_done = spp_done.min(t.samples);
+        let tw = t.x1 - t.x0;
+        let inv = t.samples.max(1) as f32;
+        for (i, sum) in t.sum.into_iter().enumerate() {
+            let (x, y) = (t.x0 + i as u32 % tw, t.y0 + i as u32 / tw);
+            image.pixels[(y * w + x) as usize] = sum / inv;
         }
     }
     RenderOutput {
         image,
         rays,
         render_ms: start.elapsed().as_secs_f64() * 1e3,
+        spp_done,
+        cancelled: spp_done < settings.spp,
     }
 }
 
@@ -90,21 +155,15 @@ struct Integrator<'a> {
 }
 
 impl Integrator<'_> {
-    /// Mean radiance of pixel `(x, y)` over all samples, and the rays traced.
-    fn pixel(&self, x: u32, y: u32) -> (Vec3, u64) {
+    /// Radiance of camera sample `sample` of pixel `(x, y)`, and the rays
+    /// traced for it.
+    fn sample(&self, x: u32, y: u32, sample: u32) -> (Vec3, u32) {
         let s = self.settings;
         let pixel = y * s.width + x;
-        let mut sum = Vec3::ZERO;
-        let mut rays = 0u64;
-        for sample in 0..s.spp {
-            let mut rng = SampleStream::new(pixel, sample, s.seed);
-            let (jx, jy) = rng.next_2d();
-            let dir = self.frame.direction(x as f32 + jx, y as f32 + jy, s.width, s.height);
-            let (l, r) = self.trace(Ray::new(self.frame.eye, dir), &mut rng);
-            sum += l;
-            rays += r as u64;
-        }
-        (sum / s.spp as f32, rays)
+        let mut rng = SampleStream::new(pixel, sample, s.seed);
+        let (jx, jy) = rng.next_2d();
+        let dir = self.frame.direction(x as f32 + jx, y as f32 + jy, s.width, s.height);
+        self.trace(Ray::new(self.frame.eye, dir), &mut rng)
     }
 
     /// One camera sample: the explicit specular loop of `docs/transport.md`.

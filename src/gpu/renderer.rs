@@ -22,6 +22,7 @@ use crate::scene::{Light, RenderSettings};
 use anyhow::{Context, Result, anyhow, bail};
 use std::borrow::Cow;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
@@ -432,6 +433,19 @@ impl GpuRenderer {
     /// limit is redone with one sample per invocation (progress then starts
     /// again from 0), and fails if it still would (see [`LavapipeLimits`]).
     pub fn render(&mut self, settings: &RenderSettings, progress: Progress) -> Result<RenderOutput> {
+        self.render_cancellable(settings, progress, None)
+    }
+
+    /// [`GpuRenderer::render`], stoppable between submissions: once `cancel`
+    /// is set no further submission is made (the first always is), and the
+    /// image holds what accumulated, each row normalized by the samples it
+    /// got ([`RenderOutput::spp_done`] is the fewest of any row).
+    pub fn render_cancellable(
+        &mut self,
+        settings: &RenderSettings,
+        progress: Progress,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RenderOutput> {
         let start = Instant::now();
         // Settings may ask for more than the scene's own (a deeper
         // max_depth, shadows through glass): widen the kernel if so.
@@ -442,12 +456,12 @@ impl GpuRenderer {
             self.set_features(need)?;
         }
         let spi = self.samples_per_invocation;
-        let (out, over_budget) = self.render_attempt(settings, progress, spi)?;
+        let (out, over_budget) = self.render_attempt(settings, progress, spi, cancel)?;
         if !over_budget {
             return Ok(out);
         }
-        if spi > 1 {
-            let (mut out, over_budget) = self.render_attempt(settings, progress, 1)?;
+        if spi > 1 && !out.cancelled {
+            let (mut out, over_budget) = self.render_attempt(settings, progress, 1, cancel)?;
             if !over_budget {
                 // The time of both attempts: what the caller waited.
                 out.render_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -469,14 +483,14 @@ impl GpuRenderer {
         settings: &RenderSettings,
         progress: Progress,
         spi: u32,
+        cancel: Option<&AtomicBool>,
     ) -> Result<(RenderOutput, bool)> {
         let (w, h) = (settings.width, settings.height);
         if w == 0 || h == 0 || settings.spp == 0 {
             bail!("empty render: {w}×{h} at {} spp", settings.spp);
         }
         let pixels = w as u64 * h as u64;
-        // One vec4 per pixel plus one status element (the loop-budget flag).
-        let accum_size = (pixels + 1) * 16;
+        let accum_size = accumulation_bytes(w, h);
         check_size("accumulation buffer", accum_size, self.max_binding, &self.adapter)?;
         let start = Instant::now();
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -541,7 +555,13 @@ impl GpuRenderer {
         );
         let total = pixels * settings.spp as u64;
         let mut done = 0u64;
-        for pass in &plan {
+        // Samples accumulated per row (a cancelled render stops between
+        // passes, which may cover only some rows).
+        let mut row_samples = vec![0u32; h as usize];
+        for (i, pass) in plan.iter().enumerate() {
+            if i > 0 && cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                break;
+            }
             // One dispatch per `spi` samples, each with
             // its own uniform block.
             let mut blocks = Vec::new();
@@ -581,6 +601,9 @@ impl GpuRenderer {
             self.queue.submit([enc.finish()]);
             self.wait()?;
             done += pass.samples as u64 * pass.rows as u64 * w as u64;
+            for r in &mut row_samples[pass.y0 as usize..(pass.y0 + pass.rows) as usize] {
+                *r += pass.samples;
+            }
             progress(done, total);
         }
 
@@ -602,14 +625,15 @@ impl GpuRenderer {
             .get_mapped_range()
             .map_err(|e| anyhow!("cannot read the mapped read-back buffer: {e}"))?;
         let acc: &[[f32; 4]] = bytemuck::cast_slice(&data);
-        let inv = 1.0 / settings.spp as f32;
         let mut rays = 0f64;
         let budget_exceeded = acc[pixels as usize][0] != 0.0;
         let mut image = Image::new(w, h);
-        for (p, a) in image.pixels.iter_mut().zip(acc) {
+        for (i, (p, a)) in image.pixels.iter_mut().zip(acc).enumerate() {
+            let inv = 1.0 / row_samples[i / w as usize].max(1) as f32;
             *p = Vec3::new(a[0], a[1], a[2]) * inv;
             rays += a[3] as f64;
         }
+        let spp_done = row_samples.iter().copied().min().unwrap_or(0);
         drop(data);
         readback.unmap();
         self.ctx_errors.check()?;
@@ -618,6 +642,8 @@ impl GpuRenderer {
                 image,
                 rays: rays as u64,
                 render_ms: start.elapsed().as_secs_f64() * 1e3,
+                spp_done,
+                cancelled: spp_done < settings.spp,
             },
             budget_exceeded,
         ))
@@ -745,12 +771,29 @@ fn create_unchecked_module(device: &wgpu::Device, desc: wgpu::ShaderModuleDescri
 fn check_size(what: &str, size: u64, max: u64, adapter: &str) -> Result<()> {
     if size > max {
         bail!(
-            "{what} need {:.1} MiB of GPU storage, more than the {:.1} MiB one binding may have on {adapter}",
+            "the {what} needs {:.1} MiB of GPU storage, more than the {:.1} MiB one buffer binding may have \
+             on {adapter} (kdray does not split buffers): render a smaller image or scene, or use --backend cpu",
             size as f64 / 1048576.0,
             max as f64 / 1048576.0
         );
     }
     Ok(())
+}
+
+/// Bytes of the GPU accumulation buffer for a `w × h` image: one `vec4<f32>`
+/// per pixel plus one status element (the loop-budget flag).
+pub fn accumulation_bytes(w: u32, h: u32) -> u64 {
+    (w as u64 * h as u64 + 1) * 16
+}
+
+/// Fails, stating the estimate, when a `w × h` render's accumulation buffer
+/// (and its read-back twin) cannot exist on `ctx`'s device: checked before
+/// the scene is uploaded and the kernel compiled, so a giant image is
+/// refused at once.
+pub fn check_image_fits(ctx: &GpuContext, w: u32, h: u32) -> Result<()> {
+    let limits = ctx.device.limits();
+    let max = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    check_size("accumulation buffer", accumulation_bytes(w, h), max, &ctx.info.name)
 }
 
 /// One submission: `samples` samples starting at `sample_offset`, over rows

@@ -92,3 +92,54 @@ impl SceneError {
         Self::new(SourceLoc::line(file, line), message)
     }
 }
+
+/// Largest scene (TOML) file read: scene files are short; anything this big
+/// is a wrong path (a mesh, an image, a device).
+pub const MAX_SCENE_FILE_BYTES: u64 = 16 << 20;
+
+/// Reads a whole input file after checking that it is a regular file (a
+/// directory, FIFO or device such as `/dev/zero` is refused up front rather
+/// than blocking or reading forever) of at most `max_bytes`. `what` names
+/// the kind of file in messages ("scene file", "OBJ file").
+pub(crate) fn read_input(path: &Path, what: &str, max_bytes: u64) -> Result<Vec<u8>, SceneError> {
+    let meta = std::fs::metadata(path).map_err(|e| SceneError::in_file(path, format!("cannot read {what}: {e}")))?;
+    if meta.is_dir() {
+        return Err(SceneError::in_file(
+            path,
+            format!("cannot read {what}: it is a directory"),
+        ));
+    }
+    if !meta.is_file() {
+        return Err(SceneError::in_file(
+            path,
+            format!("cannot read {what}: it is not a regular file (a device, FIFO or socket)"),
+        ));
+    }
+    if meta.len() > max_bytes {
+        return Err(SceneError::in_file(
+            path,
+            format!(
+                "{what} is {:.1} MiB, more than the {:.0} MiB accepted",
+                meta.len() as f64 / 1048576.0,
+                max_bytes as f64 / 1048576.0
+            ),
+        ));
+    }
+    std::fs::read(path).map_err(|e| SceneError::in_file(path, format!("cannot read {what}: {e}")))
+}
+
+/// The position of the first NUL byte in `bytes`, as an error saying the
+/// file is binary, not text.
+pub(crate) fn reject_binary(path: &Path, bytes: &[u8], what: &str) -> Result<(), SceneError> {
+    match bytes.iter().position(|&b| b == 0) {
+        None => Ok(()),
+        Some(i) => {
+            let line = bytes[..i].iter().filter(|&&b| b == b'\n').count() + 1;
+            Err(SceneError::at_line(
+                path,
+                line,
+                format!("binary data (a NUL byte): this is not a text {what}"),
+            ))
+        }
+    }
+}

@@ -10,7 +10,7 @@
 
 use super::obj::{quad_triangles, resolve};
 use super::{Camera, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError, SourceLoc};
-use super::{Sphere, Triangle, load_obj, scene_for_model};
+use super::{MAX_MAGNITUDE, Sphere, Triangle, load_obj, scene_for_model};
 use crate::math::Vec3;
 use glam::Mat3;
 use serde::Deserialize;
@@ -32,8 +32,20 @@ pub const MAX_LIGHT_SAMPLES: u32 = 256;
 /// Loads and validates a TOML scene file; meshes resolve relative to its
 /// directory.
 pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| SceneError::in_file(path, format!("cannot read scene file: {e}")))?;
+    let bytes = super::error::read_input(path, "scene file", super::MAX_SCENE_FILE_BYTES)?;
+    let text = match String::from_utf8(bytes) {
+        Ok(t) => t,
+        Err(e) => {
+            let valid = e.utf8_error().valid_up_to();
+            let text = String::from_utf8_lossy(e.as_bytes());
+            // The lossy text has the same prefix, so the offset maps to it.
+            return Err(SceneError::new(
+                SourceLoc::from_offset(path, &text, valid),
+                "invalid UTF-8: a scene file must be UTF-8 text",
+            ));
+        }
+    };
+    super::error::reject_binary(path, text.as_bytes(), "TOML scene file")?;
     parse_scene_str(&text, path)
 }
 
@@ -94,8 +106,9 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
 // ---------------------------------------------------------------------------
 // Value types: finite numbers, 3-vectors, colours.
 
-/// A finite number (integers accepted). `nan` and `inf` are rejected where
-/// they are written.
+/// A finite number of magnitude at most [`MAX_MAGNITUDE`] (integers
+/// accepted). `nan`, `inf` and huge values are rejected where they are
+/// written.
 #[derive(Clone, Copy, Debug)]
 struct Num(f32);
 
@@ -109,10 +122,14 @@ impl<'de> Deserialize<'de> for Num {
             }
             fn visit_f64<E: de::Error>(self, x: f64) -> Result<Num, E> {
                 let y = x as f32;
-                if y.is_finite() {
-                    Ok(Num(y))
-                } else {
+                if !y.is_finite() {
                     Err(E::custom(format!("expected a finite number, found {x}")))
+                } else if y.abs() > MAX_MAGNITUDE {
+                    Err(E::custom(format!(
+                        "number {x} is too large (the limit is {MAX_MAGNITUDE:e} in magnitude)"
+                    )))
+                } else {
+                    Ok(Num(y))
                 }
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> Result<Num, E> {
@@ -120,6 +137,40 @@ impl<'de> Deserialize<'de> for Num {
             }
             fn visit_u64<E: de::Error>(self, x: u64) -> Result<Num, E> {
                 self.visit_f64(x as f64)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A whole number from 0 to `u32::MAX` (`width`, `spp`, `seed`, …), with
+/// an error that says so in words rather than serde's "expected u32".
+#[derive(Clone, Copy, Debug)]
+struct Count(u32);
+
+impl<'de> Deserialize<'de> for Count {
+    fn deserialize<D: de::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Count;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a whole number from 0 to 4294967295")
+            }
+            fn visit_i64<E: de::Error>(self, x: i64) -> Result<Count, E> {
+                u32::try_from(x).map(Count).map_err(|_| {
+                    E::custom(format!(
+                        "{x} is out of range: expected a whole number from 0 to {}",
+                        u32::MAX
+                    ))
+                })
+            }
+            fn visit_u64<E: de::Error>(self, x: u64) -> Result<Count, E> {
+                u32::try_from(x).map(Count).map_err(|_| {
+                    E::custom(format!(
+                        "{x} is out of range: expected a whole number from 0 to {}",
+                        u32::MAX
+                    ))
+                })
             }
         }
         d.deserialize_any(V)
@@ -226,17 +277,17 @@ struct RawCamera {
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawImage {
-    width: Option<u32>,
-    height: Option<u32>,
-    spp: Option<u32>,
-    max_depth: Option<u32>,
-    seed: Option<u32>,
+    width: Option<Count>,
+    height: Option<Count>,
+    spp: Option<Count>,
+    max_depth: Option<Count>,
+    seed: Option<Count>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawRender {
-    light_samples: Option<u32>,
+    light_samples: Option<Count>,
     shadows_through_glass: Option<bool>,
     background: Option<Splat3>,
 }
@@ -440,8 +491,8 @@ impl<'a, 'i> Builder<'a, 'i> {
     fn settings(&self, image: &RawImage, render: &RawRender) -> Result<RenderSettings, SceneError> {
         let cx = self.cx;
         let d = RenderSettings::default();
-        let ranged = |table: &str, key: &str, v: Option<u32>, default: u32, max: u32| -> Result<u32, SceneError> {
-            let v = v.unwrap_or(default);
+        let ranged = |table: &str, key: &str, v: Option<Count>, default: u32, max: u32| -> Result<u32, SceneError> {
+            let v = v.map_or(default, |c| c.0);
             if v == 0 || v > max {
                 let range = if max == u32::MAX {
                     "at least 1".to_owned()
@@ -464,7 +515,7 @@ impl<'a, 'i> Builder<'a, 'i> {
             height: ranged("image", "height", image.height, d.height, MAX_IMAGE_SIDE)?,
             spp: ranged("image", "spp", image.spp, d.spp, u32::MAX)?,
             max_depth: ranged("image", "max_depth", image.max_depth, d.max_depth, u32::MAX)?,
-            seed: image.seed.unwrap_or(d.seed),
+            seed: image.seed.map_or(d.seed, |c| c.0),
             light_samples: ranged(
                 "render",
                 "light_samples",
@@ -715,10 +766,17 @@ impl<'a, 'i> Builder<'a, 'i> {
             materials: override_material.is_none(),
         };
         let path = resolve(cx.file, &f.path);
-        if !path.is_file() {
+        let problem = match std::fs::metadata(&path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Some("not found"),
+            Err(_) => Some("cannot be read"),
+            Ok(m) if m.is_dir() => Some("is a directory"),
+            Ok(m) if !m.is_file() => Some("is not a regular file"),
+            Ok(_) => None,
+        };
+        if let Some(problem) = problem {
             return Err(cx.err(
                 &field_span(o, "path"),
-                format!("mesh file `{}` not found (looked for {})", f.path, path.display()),
+                format!("mesh file `{}` {problem} (looked for {})", f.path, path.display()),
             ));
         }
         let key = (path.clone(), opts.smooth, opts.materials);
@@ -753,10 +811,16 @@ impl<'a, 'i> Builder<'a, 'i> {
                 .iter()
                 .map(|t| xform.apply(t, remap[t.material as usize])),
         );
-        if out[start..].iter().any(|t| !t.v.iter().all(|p| p.is_finite())) {
+        if out[start..].iter().any(|t| {
+            !t.v.iter()
+                .all(|p| p.is_finite() && p.abs().max_element() <= MAX_MAGNITUDE)
+        }) {
             return Err(cx.err(
                 &field_span(o, "scale"),
-                format!("mesh `{}` has non-finite coordinates after its transform", f.path),
+                format!(
+                    "mesh `{}` has coordinates beyond {MAX_MAGNITUDE:e} (or non-finite) after its transform",
+                    f.path
+                ),
             ));
         }
         Ok(())

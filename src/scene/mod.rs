@@ -8,11 +8,18 @@ mod error;
 mod file;
 mod obj;
 
-pub use error::{SceneError, SourceLoc};
+pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{load_scene, load_scene_or_model, parse_scene_str};
-pub use obj::{ObjModel, ObjOptions, load_obj, parse_obj_str, scene_for_model};
+pub use obj::{MtlLibrary, ObjModel, ObjOptions, frame_model, load_obj, parse_mtl_str, parse_obj_str, scene_for_model};
 
 use crate::math::{Aabb, Vec3};
+
+/// Largest magnitude accepted for any number in a scene or model
+/// (coordinates, radii, colours, …). Ray arithmetic squares distances in
+/// `f32`, which overflows past about 1.8e19, so larger values could only
+/// give a NaN camera or a black image; loaders reject them with an error
+/// instead.
+pub const MAX_MAGNITUDE: f32 = 1e15;
 
 /// Pinhole camera. `vfov_deg` is the full vertical field of view.
 #[derive(Clone, Copy, Debug, PartialEq)]

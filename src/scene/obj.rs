@@ -11,7 +11,7 @@
 //! size (fan-triangulated, so they should be convex), `mtllib` and `usemtl`.
 //! Everything else (`o`, `g`, `s`, `l`, `p`, curves, …) is ignored.
 
-use super::{Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
+use super::{Camera, Light, LoadedScene, MAX_MAGNITUDE, Material, RenderSettings, Scene, SceneError, Triangle};
 use crate::math::{Aabb, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -55,7 +55,8 @@ pub struct ObjModel {
 /// Loads an OBJ file (and, with `opts.materials`, the MTL files it names,
 /// relative to its directory).
 pub fn load_obj(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
-    let bytes = std::fs::read(path).map_err(|e| SceneError::in_file(path, format!("cannot read OBJ file: {e}")))?;
+    let bytes = super::error::read_input(path, "OBJ file", u64::MAX)?;
+    super::error::reject_binary(path, &bytes, "OBJ file")?;
     parse_obj_str(&String::from_utf8_lossy(&bytes), path, opts)
 }
 
@@ -162,6 +163,12 @@ impl<'a> ObjParser<'a> {
             if !x.is_finite() {
                 return Err(self.err(line, format!("{what} coordinate `{w}` is not a finite number")));
             }
+            if x.abs() > MAX_MAGNITUDE {
+                return Err(self.err(
+                    line,
+                    format!("{what} coordinate `{w}` is too large (the limit is {MAX_MAGNITUDE:e} in magnitude)"),
+                ));
+            }
             *slot = x;
         }
         Ok(Vec3::from(c))
@@ -170,9 +177,17 @@ impl<'a> ObjParser<'a> {
     /// Resolves a 1-based (or negative, relative) OBJ index against `count`
     /// elements defined so far.
     fn index(&self, s: &str, count: usize, what: &str, line: usize) -> Result<usize, SceneError> {
-        let i: i64 = s
-            .parse()
-            .map_err(|_| self.err(line, format!("face {what} index `{s}` is not an integer")))?;
+        let i: i64 = match s.parse() {
+            Ok(i) => i,
+            // Too many digits for i64: out of range rather than "not an integer".
+            Err(_) if s.strip_prefix('-').unwrap_or(s).bytes().all(|b| b.is_ascii_digit()) && s.len() > 1 => {
+                return Err(self.err(
+                    line,
+                    format!("face {what} index {s} out of range ({count} {what}s defined so far)"),
+                ));
+            }
+            Err(_) => return Err(self.err(line, format!("face {what} index `{s}` is not an integer"))),
+        };
         let resolved = match i {
             0 => return Err(self.err(line, format!("face {what} index 0 is invalid (OBJ indices start at 1)"))),
             i if i > 0 => i - 1,
@@ -269,7 +284,7 @@ impl<'a> ObjParser<'a> {
         };
         for name in names {
             let path = dir.join(name);
-            match std::fs::read(&path) {
+            match super::error::read_input(&path, "material library", u64::MAX) {
                 Ok(bytes) => {
                     let (mats, warns) = parse_mtl_str(&String::from_utf8_lossy(&bytes), &path)?;
                     self.warnings.extend(warns);
@@ -278,9 +293,9 @@ impl<'a> ObjParser<'a> {
                     }
                 }
                 Err(e) => self.warnings.push(format!(
-                    "{}:{line}: cannot read material library {} ({e}); its materials are replaced by the default material",
+                    "{}:{line}: {}; its materials are replaced by the default material",
                     self.file.display(),
-                    path.display()
+                    e
                 )),
             }
         }
@@ -372,15 +387,17 @@ struct MtlRaw {
 }
 
 /// Named materials read from one MTL file, plus its warnings.
-type MtlLibrary = (Vec<(String, Material)>, Vec<String>);
+pub type MtlLibrary = (Vec<(String, Material)>, Vec<String>);
 
 /// Parses MTL text into named materials (mapped by [`mtl_material`]) plus
 /// warnings. Syntax errors (a non-numeric `Kd`, a property before `newmtl`)
-/// are errors naming the MTL file and line.
-fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> {
+/// are errors naming the MTL file and line. `file` only names the text in
+/// messages; nothing is read.
+pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> {
     let err = |line: usize, msg: String| SceneError::at_line(file, line, msg);
     let mut out: Vec<(String, MtlRaw)> = Vec::new();
     let mut warnings = Vec::new();
+    let mut warned_texture = false;
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let content = raw.split('#').next().unwrap_or("");
@@ -394,8 +411,28 @@ fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> {
             out.push((name.to_owned(), MtlRaw::default()));
             continue;
         }
+        if key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl" | "norm") {
+            // Texture maps are not rendered: say so once per file, naming
+            // what replaces them, whether or not the image exists.
+            if !warned_texture {
+                warned_texture = true;
+                let image = content.split_whitespace().last().unwrap_or("");
+                let image_path = file.parent().unwrap_or(Path::new("")).join(image);
+                let missing = if image_path.is_file() {
+                    ""
+                } else {
+                    " (and the file is missing)"
+                };
+                warnings.push(format!(
+                    "{}:{line}: texture maps such as `{key} {image}`{missing} are not supported; \
+                     materials use their constant colours (Kd, Ks) instead",
+                    file.display()
+                ));
+            }
+            continue;
+        }
         if !matches!(key, "Kd" | "Ks" | "Tf" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
-            continue; // Ka, Ke, texture maps, …: not used by the renderer
+            continue; // Ka, Ke, …: not used by the renderer
         }
         let Some((_, m)) = out.last_mut() else {
             return Err(err(line, format!("`{key}` before any `newmtl`")));
@@ -525,7 +562,12 @@ fn mtl_material(m: &MtlRaw) -> Material {
 /// Everything is proportional to the bounding sphere, so models of any size
 /// and position frame the same way.
 pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
-    let model = load_obj(path, &ObjOptions::default())?;
+    Ok(frame_model(load_obj(path, &ObjOptions::default())?))
+}
+
+/// The scene of [`scene_for_model`] around an already parsed model (for
+/// callers that hold the OBJ text rather than a file, such as the fuzzers).
+pub fn frame_model(model: ObjModel) -> LoadedScene {
     let bounds = model.triangles.iter().fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
     let center = bounds.center();
     let radius = model
@@ -534,9 +576,12 @@ pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
         .flat_map(|t| t.v)
         .map(|p| p.distance(center))
         .fold(0.0f32, f32::max);
-    // A model flat on all axes would have a zero radius; give it a size.
-    let radius = if radius > 0.0 && radius.is_finite() {
-        radius
+    // A model flat on all axes would have a zero radius, and one tiny
+    // against its distance from the origin would put the camera on the
+    // model's centre in f32: give it a size (coordinates are at most
+    // MAX_MAGNITUDE, so everything below stays finite).
+    let radius = if radius.is_finite() {
+        radius.max(center.abs().max_element() * 1e-4).max(1e-12)
     } else {
         center.abs().max_element().max(1.0) * 1e-3
     };
@@ -577,8 +622,8 @@ pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
     let u = n.cross(Vec3::Y).normalize();
     let v = n.cross(u);
     let (edge_u, edge_v) = (radius * u, radius * v);
-    let d2 = light_center.distance_squared(center);
-    let radiance = Vec3::splat(1.35 * d2 / (radius * radius));
+    // (d/r)², not d²/r²: both squares underflow for tiny models.
+    let radiance = Vec3::splat(1.35 * (light_center.distance(center) / radius).powi(2));
     let lights = vec![Light::Area {
         corner: light_center - 0.5 * (edge_u + edge_v),
         edge_u,
@@ -586,7 +631,7 @@ pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
         radiance,
     }];
 
-    Ok(LoadedScene {
+    LoadedScene {
         scene: Scene {
             camera,
             settings: RenderSettings::default(),
@@ -597,7 +642,7 @@ pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
             spheres: Vec::new(),
         },
         warnings: model.warnings,
-    })
+    }
 }
 
 /// The two triangles of the parallelogram `corner + s·edge_u + t·edge_v`,
