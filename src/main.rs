@@ -256,19 +256,37 @@ fn available_memory() -> Option<u64> {
     Some(kib * 1024)
 }
 
+/// Environment variable capping the memory `kdray render` may plan to use,
+/// in MiB (below what the system has available, e.g. on shared machines).
+const MEMORY_LIMIT_ENV: &str = "KDRAY_MEMORY_LIMIT_MIB";
+
 /// Refuses, stating the estimate, a render whose image buffers would not fit
-/// in the available memory.
+/// in the available memory (or under `KDRAY_MEMORY_LIMIT_MIB`).
 fn check_memory(s: &kdray::scene::RenderSettings) -> Result<()> {
     let need = host_image_bytes(s.width, s.height);
-    if let Some(avail) = available_memory()
-        && need > avail
-    {
+    let cap = match std::env::var(MEMORY_LIMIT_ENV) {
+        Ok(v) => Some(
+            v.trim()
+                .parse::<u64>()
+                .with_context(|| format!("{MEMORY_LIMIT_ENV}={v}: expected a whole number of MiB"))?
+                .saturating_mul(1 << 20),
+        ),
+        Err(_) => None,
+    };
+    let (limit, what) = match (available_memory(), cap) {
+        (Some(a), Some(c)) if c < a => (c, format!("the {MEMORY_LIMIT_ENV} limit")),
+        (None, Some(c)) => (c, format!("the {MEMORY_LIMIT_ENV} limit")),
+        (Some(a), _) => (a, "the memory available".to_owned()),
+        (None, None) => return Ok(()),
+    };
+    if need > limit {
         bail!(
-            "a {}×{} render needs about {:.1} GiB of memory for its image buffers, more than the {:.1} GiB available",
+            "a {}×{} render needs about {:.1} MiB of memory for its image buffers, more than {what} ({:.1} MiB): \
+             render a smaller image",
             s.width,
             s.height,
-            need as f64 / (1u64 << 30) as f64,
-            avail as f64 / (1u64 << 30) as f64
+            need as f64 / 1048576.0,
+            limit as f64 / 1048576.0
         );
     }
     Ok(())

@@ -1,0 +1,552 @@
+//! The malformed and hostile input corpus (`tests/bad_input/`): every file
+//! must fail to load with an error naming the file, the line (and column
+//! where known) and the problem, and `kdray render` must exit with status 2
+//! and that one-line message within a second. Also: inputs that can only be
+//! made at test time (FIFOs, unreadable files), bad command-line values,
+//! inputs that load with a warning, and the fuzzers' crash inputs.
+
+use kdray::scene::load_scene_or_model;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// Corpus file, expected location after the file name (`":4"`, `":2:13"`,
+/// or `""` for the file as a whole), and a piece of the message.
+const CASES: &[(&str, &str, &str)] = &[
+    // TOML: syntax, truncation, encoding.
+    ("empty.toml", ":1:1", "missing field `camera`"),
+    ("whitespace_only.toml", ":1:1", "missing field `camera`"),
+    ("missing_camera.toml", ":1:1", "missing field `camera`"),
+    ("truncated_array.toml", ":2:13", "unclosed array"),
+    ("truncated_table_header.toml", ":4:7", "unclosed array table"),
+    ("truncated_string.toml", ":9:12", "invalid basic string"),
+    ("binary_garbage.toml", ":1:1", "invalid UTF-8"),
+    ("invalid_utf8.toml", ":4:6", "invalid UTF-8"),
+    ("nul_bytes.toml", ":4", "binary data (a NUL byte)"),
+    ("duplicate_key.toml", ":3:1", "duplicate key"),
+    ("deeply_nested_arrays.toml", ":4:", "max recursion depth"),
+    ("deeply_nested_tables.toml", ":4:", "max recursion depth"),
+    (
+        "many_objects_last_bad.toml",
+        ":3211:10",
+        "sphere `radius` must be positive (got -0.4)",
+    ),
+    ("scene.txt", "", "unknown file type"),
+    ("directory.toml", "", "cannot read scene file: it is a directory"),
+    ("bad_value.mtl", "", "unknown file type"),
+    ("before_newmtl.mtl", "", "unknown file type"),
+    ("nan.mtl", "", "unknown file type"),
+    // TOML: structure and types.
+    ("unknown_key.toml", ":11:1", "unknown field `radious`"),
+    ("object_without_type.toml", ":8:1", "object has no `type`"),
+    ("unknown_object_type.toml", ":9:8", "unknown object type `cube`"),
+    ("unknown_material_type.toml", ":9:8", "unknown material type `velvet`"),
+    (
+        "unknown_material.toml",
+        ":16:12",
+        "unknown material `rde` (defined: red)",
+    ),
+    (
+        "objects_not_an_array.toml",
+        ":1:11",
+        "`objects` must be an array of tables",
+    ),
+    ("materials_not_a_table.toml", ":1:13", "`materials` must be a table"),
+    ("camera_two_components.toml", ":2:7", "expected 3 numbers, found 2"),
+    ("camera_eye_string.toml", ":2:7", "expected an array of 3 numbers"),
+    // TOML: invalid values.
+    (
+        "camera_eye_equals_look_at.toml",
+        ":3:11",
+        "camera `look_at` equals `eye`",
+    ),
+    ("camera_up_parallel.toml", ":4:6", "parallel to the view direction"),
+    ("camera_up_zero.toml", ":4:6", "camera `up` is zero"),
+    ("camera_fov_zero.toml", ":4:7", "`fov` must be between 0 and 180"),
+    ("camera_fov_180.toml", ":4:7", "`fov` must be between 0 and 180"),
+    ("nan_coordinate.toml", ":2:8", "expected a finite number, found NaN"),
+    ("inf_radius.toml", ":11:10", "expected a finite number, found inf"),
+    ("huge_coordinate.toml", ":10:11", "is too large (the limit is 1e15"),
+    (
+        "negative_radius.toml",
+        ":11:10",
+        "sphere `radius` must be positive (got -1)",
+    ),
+    ("zero_radius.toml", ":11:10", "sphere `radius` must be positive (got 0)"),
+    ("ior_zero.toml", ":10:7", "glass `ior` must be positive (got 0)"),
+    ("ior_negative.toml", ":10:7", "glass `ior` must be positive (got -1.5)"),
+    (
+        "albedo_out_of_range.toml",
+        ":10:10",
+        "`albedo` components must be between 0 and 1",
+    ),
+    ("negative_intensity.toml", ":7:13", "`intensity` must not be negative"),
+    ("area_light_no_area.toml", ":8:10", "the light has no area"),
+    ("triangle_collinear.toml", ":10:12", "collinear"),
+    ("width_zero.toml", ":5:9", "`width` must be between 1 and 16384 (got 0)"),
+    (
+        "giant_image.toml",
+        ":5:9",
+        "`width` must be between 1 and 16384 (got 1000000)",
+    ),
+    ("width_overflows_u32.toml", ":5:9", "4294967296 is out of range"),
+    ("spp_zero.toml", ":5:7", "`spp` must be at least 1 (got 0)"),
+    ("spp_negative.toml", ":5:7", "-1 is out of range"),
+    ("max_depth_zero.toml", ":5:13", "`max_depth` must be at least 1"),
+    (
+        "light_samples_huge.toml",
+        ":5:17",
+        "`light_samples` must be between 1 and 256",
+    ),
+    // TOML: meshes.
+    ("mesh_missing.toml", ":10:8", "mesh file `no_such_mesh.obj` not found"),
+    ("mesh_is_directory.toml", ":10:8", "mesh file `.` is a directory"),
+    (
+        "mesh_is_device.toml",
+        ":10:8",
+        "mesh file `/dev/zero` is not a regular file",
+    ),
+    (
+        "mesh_scale_zero.toml",
+        ":11:9",
+        "mesh `scale` components must be nonzero",
+    ),
+    ("mesh_scale_overflow.toml", ":11:9", "coordinates beyond 1e15"),
+    // OBJ.
+    ("empty.obj", "", "OBJ file contains no faces"),
+    ("comments_only.obj", "", "OBJ file contains no faces"),
+    ("no_faces.obj", "", "OBJ file contains no faces"),
+    ("binary_garbage.obj", "", "OBJ file contains no faces"),
+    (
+        "png_renamed.obj",
+        ":3",
+        "binary data (a NUL byte): this is not a text OBJ file",
+    ),
+    ("directory.obj", "", "cannot read OBJ file: it is a directory"),
+    ("truncated_vertex.obj", ":4", "vertex has 2 coordinates, expected 3"),
+    ("truncated_face.obj", ":4", "face has 2 vertices, at least 3 needed"),
+    (
+        "index_out_of_range.obj",
+        ":4",
+        "face vertex index 4 out of range (3 vertexs defined so far)",
+    ),
+    ("index_zero.obj", ":4", "face vertex index 0 is invalid"),
+    (
+        "index_negative_out_of_range.obj",
+        ":4",
+        "face vertex index -4 out of range",
+    ),
+    (
+        "index_enormous.obj",
+        ":4",
+        "face vertex index 99999999999999999999999999 out of range",
+    ),
+    (
+        "billion_vertices.obj",
+        ":5",
+        "face vertex index 1000000000 out of range",
+    ),
+    (
+        "index_not_a_number.obj",
+        ":4",
+        "face vertex index `three` is not an integer",
+    ),
+    (
+        "texcoord_index_out_of_range.obj",
+        ":5",
+        "face texture coordinate index 2 out of range",
+    ),
+    (
+        "normal_index_out_of_range.obj",
+        ":5",
+        "face normal index 7 out of range",
+    ),
+    (
+        "face_element_four_parts.obj",
+        ":6",
+        "face element `1/1/1/1` has more than 3 parts",
+    ),
+    ("crlf_bad_index.obj", ":4", "face vertex index 9 out of range"),
+    ("nan_vertex.obj", ":1", "vertex coordinate `nan` is not a finite number"),
+    ("inf_vertex.obj", ":2", "vertex coordinate `inf` is not a finite number"),
+    ("huge_vertex.obj", ":3", "vertex coordinate `3.4e38` is too large"),
+    (
+        "vertex_not_a_number.obj",
+        ":2",
+        "vertex coordinate `zero` is not a number",
+    ),
+    (
+        "only_degenerate_faces.obj",
+        "",
+        "OBJ file contains only degenerate faces",
+    ),
+    ("usemtl_without_name.obj", ":4", "`usemtl` needs a material name"),
+    ("mtllib_without_name.obj", ":1", "`mtllib` needs a file name"),
+];
+
+/// Corpus files whose error is reported in another file (a mesh or MTL
+/// file they name): `(file, the file the error names, location, message)`.
+const INDIRECT: &[(&str, &str, &str, &str)] = &[
+    (
+        "mesh_with_bad_index.toml",
+        "index_out_of_range.obj",
+        ":4",
+        "face vertex index 4 out of range",
+    ),
+    ("bad_mtl_value.obj", "bad_value.mtl", ":2", "`Kd` needs 1 or 3 numbers"),
+    (
+        "mtl_property_before_newmtl.obj",
+        "before_newmtl.mtl",
+        ":2",
+        "`Kd` before any `newmtl`",
+    ),
+    (
+        "mtl_nan.obj",
+        "nan.mtl",
+        ":2",
+        "`Ns` value `nan` is not a finite number",
+    ),
+];
+
+fn corpus() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_input")
+}
+
+/// Every case: (input path, the path its error names, location, message).
+fn all_cases() -> Vec<(PathBuf, PathBuf, &'static str, &'static str)> {
+    let dir = corpus();
+    CASES
+        .iter()
+        .map(|&(f, loc, msg)| (dir.join(f), dir.join(f), loc, msg))
+        .chain(
+            INDIRECT
+                .iter()
+                .map(|&(f, named, loc, msg)| (dir.join(f), dir.join(named), loc, msg)),
+        )
+        .collect()
+}
+
+/// Asserts `err` is `named{loc}: …msg…` on one line.
+fn assert_error(err: &str, named: &Path, loc: &str, msg: &str) {
+    let prefix = format!("{}{loc}", named.display());
+    assert!(err.starts_with(&prefix), "expected `{prefix}…`, got: {err}");
+    let rest = &err[prefix.len()..];
+    assert!(
+        rest.starts_with(": ") || (loc.ends_with(':') && rest.split_once(": ").is_some()),
+        "no `: ` after the location in: {err}"
+    );
+    assert!(err.contains(msg), "expected `{msg}` in: {err}");
+    assert!(!err.trim_end().contains('\n'), "more than one line: {err}");
+}
+
+#[test]
+fn every_corpus_file_has_a_case() {
+    let listed: BTreeSet<String> = CASES
+        .iter()
+        .map(|c| c.0)
+        .chain(INDIRECT.iter().map(|c| c.0))
+        .map(str::to_owned)
+        .collect();
+    let on_disk: BTreeSet<String> = std::fs::read_dir(corpus())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !matches!(n.as_str(), ".gitattributes" | "README.md" | "warn" | "fuzz"))
+        .collect();
+    assert_eq!(listed, on_disk, "tests/bad_input and CASES/INDIRECT differ");
+    assert!(listed.len() >= 40, "only {} corpus inputs", listed.len());
+}
+
+#[test]
+fn loader_names_file_line_and_problem() {
+    for (input, named, loc, msg) in all_cases() {
+        let err = match load_scene_or_model(&input) {
+            Ok(_) => panic!("{} loaded", input.display()),
+            Err(e) => e.to_string(),
+        };
+        assert_error(&err, &named, loc, msg);
+    }
+}
+
+/// Runs the binary with `args`, failing if it takes longer than `limit`.
+fn run_kdray(args: &[&std::ffi::OsStr], envs: &[(&str, &str)], limit: Duration) -> (Output, Duration) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_kdray"));
+    cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+    for (k, v) in envs {
+        cmd.env(k, v);
+    }
+    let start = Instant::now();
+    let mut child = cmd.spawn().unwrap();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "kdray {args:?} still running after {limit:?}; stderr: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let took = start.elapsed();
+    (child.wait_with_output().unwrap(), took)
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kdray-bad-input-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `kdray render FILE` fails within a second with exit status 2 and one
+/// line `error: FILE:LINE:COL: message`, writing nothing.
+fn assert_render_fails(input: &Path, named: &Path, loc: &str, msg: &str, out_dir: &Path) {
+    let out_png = out_dir.join("out.png");
+    let (out, took) = run_kdray(
+        &[
+            "render".as_ref(),
+            input.as_os_str(),
+            "--backend".as_ref(),
+            "cpu".as_ref(),
+            "-o".as_ref(),
+            out_png.as_os_str(),
+        ],
+        &[],
+        Duration::from_secs(1),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{}: {stderr}", input.display());
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let line = stderr.trim_end();
+    let err = line
+        .strip_prefix("error: ")
+        .unwrap_or_else(|| panic!("stderr is not `error: …`: {stderr}"));
+    assert_error(err, named, loc, msg);
+    assert!(!out_png.exists(), "{} wrote an image", input.display());
+    assert!(took < Duration::from_secs(1), "{}: {took:?}", input.display());
+}
+
+#[test]
+fn binary_fails_fast_and_clearly_on_every_corpus_file() {
+    let dir = temp_dir("corpus");
+    let cases = all_cases();
+    for (input, named, loc, msg) in &cases {
+        assert_render_fails(input, named, loc, msg, &dir);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Inputs git cannot hold: made here, each must fail fast with a clear error.
+#[cfg(unix)]
+#[test]
+fn fifos_unreadable_and_missing_files_fail_fast() {
+    let dir = temp_dir("special");
+    // A FIFO named like a scene: reading it would block forever.
+    let fifo = dir.join("pipe.toml");
+    let status = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo runs");
+    assert!(status.success());
+    assert_render_fails(&fifo, &fifo, "", "is not a regular file", &dir);
+    let fifo_obj = dir.join("pipe.obj");
+    assert!(Command::new("mkfifo").arg(&fifo_obj).status().unwrap().success());
+    assert_render_fails(&fifo_obj, &fifo_obj, "", "is not a regular file", &dir);
+    // A file that exists but cannot be read. Permission bits do not stop
+    // root, so use a file whose reads fail for everyone: /proc/self/mem
+    // at offset 0 (unmapped) gives EIO.
+    #[cfg(target_os = "linux")]
+    {
+        let unreadable = dir.join("unreadable.obj");
+        std::os::unix::fs::symlink("/proc/self/mem", &unreadable).unwrap();
+        assert_render_fails(&unreadable, &unreadable, "", "cannot read OBJ file", &dir);
+        let unreadable_toml = dir.join("unreadable.toml");
+        std::os::unix::fs::symlink("/proc/self/mem", &unreadable_toml).unwrap();
+        assert_render_fails(&unreadable_toml, &unreadable_toml, "", "cannot read scene file", &dir);
+    }
+    // A dangling symlink, a missing file, a path through a file.
+    let dangling = dir.join("dangling.toml");
+    std::os::unix::fs::symlink(dir.join("nowhere.toml"), &dangling).unwrap();
+    assert_render_fails(&dangling, &dangling, "", "No such file", &dir);
+    let missing = dir.join("missing.obj");
+    assert_render_fails(&missing, &missing, "", "cannot read OBJ file: No such file", &dir);
+    let through = corpus().join("empty.toml").join("scene.toml");
+    assert_render_fails(&through, &through, "", "cannot read scene file: Not a directory", &dir);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Bad command-line values are refused before anything is rendered.
+#[test]
+fn bad_render_options_are_refused_up_front() {
+    let dir = temp_dir("options");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
+    let out_png = dir.join("out.png");
+    let cases: Vec<(Vec<std::ffi::OsString>, Vec<(&str, &str)>, &str)> = vec![
+        (vec!["--spp".into(), "0".into()], vec![], "--spp must be at least 1"),
+        (
+            vec!["--width".into(), "0".into()],
+            vec![],
+            "image size 0×240 is out of range",
+        ),
+        (
+            vec!["--height".into(), "20000".into()],
+            vec![],
+            "image size 320×20000 is out of range (1 to 16384 per side)",
+        ),
+        (
+            vec!["--max-depth".into(), "0".into()],
+            vec![],
+            "--max-depth must be at least 1",
+        ),
+        (
+            vec!["-o".into(), dir.join("out.bmp").into()],
+            vec![],
+            "unsupported output format (use .png or .exr)",
+        ),
+        (
+            vec!["-o".into(), dir.join("no/such/dir/out.png").into()],
+            vec![],
+            "does not exist",
+        ),
+        (
+            vec!["-o".into(), dir.join("is_a_dir.png").into()],
+            vec![],
+            "the output path is a directory",
+        ),
+        (
+            vec!["--width".into(), "16384".into(), "--height".into(), "16384".into()],
+            vec![("KDRAY_MEMORY_LIMIT_MIB", "1024")],
+            "a 16384×16384 render needs about 10240.0 MiB of memory for its image buffers, \
+             more than the KDRAY_MEMORY_LIMIT_MIB limit (1024.0 MiB)",
+        ),
+    ];
+    std::fs::create_dir_all(dir.join("is_a_dir.png")).unwrap();
+    for (extra, envs, msg) in cases {
+        let mut args: Vec<std::ffi::OsString> = vec!["render".into(), scene.clone().into()];
+        args.extend(["--backend".into(), "cpu".into()]);
+        if !extra.iter().any(|a| a == "-o") {
+            args.extend(["-o".into(), out_png.clone().into()]);
+        }
+        args.extend(extra.iter().cloned());
+        let argv: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+        let (out, _) = run_kdray(&argv, &envs, Duration::from_secs(5));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {stderr}");
+        assert!(
+            stderr.starts_with("error: ") && stderr.contains(msg),
+            "{extra:?}: expected `{msg}` in {stderr}"
+        );
+        assert!(!out_png.exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Missing MTL files, unknown materials and texture maps load with a
+/// warning saying what was substituted, and render.
+#[test]
+fn missing_materials_and_textures_are_warnings() {
+    let dir = corpus().join("warn");
+    let cases: &[(&str, &[&str])] = &[
+        (
+            "missing_mtl.obj",
+            &[
+                "missing_mtl.obj:1: ",
+                "missing.mtl: cannot read material library: ",
+                "its materials are replaced by the default material",
+                "missing_mtl.obj:5: material `red` is not defined in any MTL file; using the default material",
+            ],
+        ),
+        (
+            "mtllib_is_directory.obj",
+            &[
+                "mtllib_is_directory.obj:1: ",
+                "cannot read material library: it is a directory",
+            ],
+        ),
+        (
+            "texture_and_unknown_material.obj",
+            &[
+                "textured.mtl:3: texture maps such as `map_Kd wood_diffuse.png` (and the file is missing) \
+                 are not supported; materials use their constant colours (Kd, Ks) instead",
+                "texture_and_unknown_material.obj:7: material `marble` is not defined in any MTL file; \
+                 using the default material",
+            ],
+        ),
+    ];
+    let out_dir = temp_dir("warn");
+    for (file, expected) in cases {
+        let path = dir.join(file);
+        let loaded = load_scene_or_model(&path).unwrap_or_else(|e| panic!("{e}"));
+        let all = loaded.warnings.join("\n");
+        for w in *expected {
+            assert!(all.contains(w), "{file}: expected `{w}` in:\n{all}");
+        }
+        let out_png = out_dir.join("w.png");
+        let (out, _) = run_kdray(
+            &[
+                "render".as_ref(),
+                path.as_os_str(),
+                "--backend".as_ref(),
+                "cpu".as_ref(),
+                "--width".as_ref(),
+                "8".as_ref(),
+                "--height".as_ref(),
+                "8".as_ref(),
+                "--spp".as_ref(),
+                "1".as_ref(),
+                "-o".as_ref(),
+                out_png.as_os_str(),
+            ],
+            &[],
+            Duration::from_secs(10),
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{file}: {stderr}");
+        for w in *expected {
+            assert!(stderr.contains(w), "{file}: expected `{w}` on stderr:\n{stderr}");
+        }
+        assert!(stderr.lines().all(|l| l.starts_with("warning: ")), "{stderr}");
+        assert!(out_png.is_file());
+    }
+    std::fs::remove_dir_all(&out_dir).unwrap();
+}
+
+/// The fuzzers' crash inputs (`tests/bad_input/fuzz/TARGET/`) stay fixed.
+#[test]
+fn fuzz_crash_inputs_do_not_panic() {
+    let mut n = 0;
+    for (target, run) in [
+        ("scene_toml", kdray::fuzz::fuzz_scene_toml as fn(&[u8])),
+        ("obj_mtl", kdray::fuzz::fuzz_obj_mtl),
+        ("kdtree_build", kdray::fuzz::fuzz_kdtree_build),
+    ] {
+        let Ok(entries) = std::fs::read_dir(corpus().join("fuzz").join(target)) else {
+            continue;
+        };
+        for e in entries {
+            let path = e.unwrap().path();
+            run(&std::fs::read(&path).unwrap());
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "only {n} fuzz regression inputs");
+}
+
+/// The regression inputs that once crashed fail (or load) the way they
+/// should now: huge coordinates are refused with their line.
+#[test]
+fn huge_obj_coordinates_from_the_fuzzer_are_errors() {
+    let dir = corpus().join("fuzz/obj_mtl");
+    for (file, line) in [
+        ("crash-209558aa1b6613ba", 4),
+        ("crash-6f6604b768afd117", 3),
+        ("crash-825c71e2f83dce2a", 4),
+    ] {
+        let text = std::fs::read_to_string(dir.join(file)).unwrap();
+        let path = Path::new("/nowhere/m.obj");
+        let err = kdray::scene::parse_obj_str(&text, path, &Default::default()).unwrap_err();
+        assert_eq!(err.loc.line, Some(line), "{err}");
+        assert!(err.message.contains("is too large"), "{err}");
+    }
+}
