@@ -50,7 +50,19 @@ impl Image {
     /// `path`. The file is written to a temporary sibling and renamed into
     /// place, so a failed write never leaves a truncated file or destroys an
     /// existing one.
+    ///
+    /// Fails (without touching the disk) on an image whose pixel buffer does
+    /// not match its size.
     pub fn save(&self, path: &Path) -> Result<()> {
+        if self.pixels.len() as u64 != self.width as u64 * self.height as u64 || self.width == 0 || self.height == 0 {
+            bail!(
+                "{}: cannot write a {}×{} image with {} pixels",
+                path.display(),
+                self.width,
+                self.height,
+                self.pixels.len()
+            );
+        }
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
         let tmp = temp_sibling(path);
         let result = match ext.as_deref() {
@@ -64,9 +76,10 @@ impl Image {
             ),
             Some("exr") => {
                 let data: Vec<f32> = self.pixels.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-                image::Rgb32FImage::from_raw(self.width, self.height, data)
-                    .expect("buffer size matches")
-                    .save_with_format(&tmp, image::ImageFormat::OpenExr)
+                match image::Rgb32FImage::from_raw(self.width, self.height, data) {
+                    Some(buf) => buf.save_with_format(&tmp, image::ImageFormat::OpenExr),
+                    None => bail!("{}: image buffer does not match its size", path.display()),
+                }
             }
             _ => bail!("{}: unsupported output format (use .png or .exr)", path.display()),
         };
@@ -74,8 +87,10 @@ impl Image {
             let _ = std::fs::remove_file(&tmp);
             return Err(e).with_context(|| format!("{}: cannot write image", path.display()));
         }
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("{}: cannot move {} into place", path.display(), tmp.display()))
+        std::fs::rename(&tmp, path).map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            anyhow::Error::new(e).context(format!("{}: cannot move {} into place", path.display(), tmp.display()))
+        })
     }
 
     /// Reads a PNG (decoded from sRGB to linear) or an EXR (linear).

@@ -1,0 +1,229 @@
+//! Nothing lost: Ctrl-C (SIGINT) during `kdray render` writes the samples so
+//! far with `--save-partial` and leaves the output untouched without it;
+//! cancelled renders are normalized by the samples actually taken; image
+//! files are replaced atomically.
+
+use kdray::image::Image;
+use kdray::render::{AccelKind, PreparedScene};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kdray-interrupt-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scene_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml")
+}
+
+/// Starts a CPU render long enough to interrupt (64×48 at 1,000,000 spp),
+/// waits until it is rendering, sends SIGINT and returns (exit code,
+/// stderr, seconds from signal to exit).
+fn interrupted_render(out: &Path, save_partial: bool) -> (Option<i32>, String, f64) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_kdray"));
+    cmd.args([
+        "render",
+        "--backend",
+        "cpu",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--spp",
+        "1000000",
+    ])
+    .arg(scene_path())
+    .arg("-o")
+    .arg(out)
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    if save_partial {
+        cmd.arg("--save-partial");
+    }
+    let mut child = cmd.spawn().unwrap();
+    // The handler is installed before the scene is loaded; the k-d tree line
+    // comes just before rendering starts.
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    loop {
+        line.clear();
+        assert!(
+            stdout.read_line(&mut line).unwrap() > 0,
+            "kdray exited before rendering"
+        );
+        if line.starts_with("k-d tree") {
+            break;
+        }
+    }
+    std::thread::sleep(Duration::from_millis(700));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the render finished before the signal"
+    );
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let sent = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if sent.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            panic!("kdray did not stop within 20 s of SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let took = sent.elapsed().as_secs_f64();
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        took,
+    )
+}
+
+fn no_temp_files(dir: &Path) {
+    let left: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp."))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+}
+
+#[test]
+fn sigint_with_save_partial_writes_the_samples_so_far() {
+    let dir = temp_dir("partial");
+    let out = dir.join("partial.png");
+    let (code, stderr, took) = interrupted_render(&out, true);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(took < 5.0, "took {took} s to stop");
+    let msg = stderr
+        .lines()
+        .find(|l| l.starts_with("interrupted after "))
+        .unwrap_or_else(|| panic!("no partial-save message in: {stderr}"));
+    assert!(
+        msg.contains("of 1000000 samples per pixel") && msg.contains("wrote the partial image to"),
+        "{msg}"
+    );
+    let spp: u32 = msg["interrupted after ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((1..1_000_000).contains(&spp), "{msg}");
+    let img = Image::load(&out).unwrap();
+    assert_eq!((img.width, img.height), (64, 48));
+    // The Cornell box is lit: a normalized partial image is not black
+    // (and not blown out, as an unnormalized sum would be).
+    let mean = img.mean();
+    assert!(mean.max_element() > 0.02 && mean.max_element() < 0.9, "mean {mean}");
+    no_temp_files(&dir);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sigint_without_save_partial_leaves_the_output_alone() {
+    let dir = temp_dir("discard");
+    let out = dir.join("keep.png");
+    std::fs::write(&out, b"the previous image").unwrap();
+    let (code, stderr, took) = interrupted_render(&out, false);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(took < 5.0, "took {took} s to stop");
+    assert!(
+        stderr.contains("was not written (--save-partial keeps the samples so far)"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), b"the previous image");
+    no_temp_files(&dir);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A render cancelled before it starts still does its first pass (one
+/// sample per pixel) and is exactly the 1-spp render: partial images are
+/// normalized by the samples taken, not the samples asked for.
+#[test]
+fn cancelled_cpu_render_is_normalized_by_samples_taken() {
+    let scene = kdray::scene::load_scene(&scene_path()).unwrap().scene;
+    let prepared = PreparedScene::new(scene, AccelKind::Kd);
+    let mut settings = prepared.scene.settings.clone();
+    settings.width = 40;
+    settings.height = 30;
+    settings.spp = 64;
+    let cancel = AtomicBool::new(true);
+    let partial = kdray::cpu::render_cancellable(&prepared, &settings, None, Some(&cancel));
+    assert!(partial.cancelled);
+    assert_eq!(partial.spp_done, 1);
+    let one = kdray::cpu::render(
+        &prepared,
+        &kdray::scene::RenderSettings {
+            spp: 1,
+            ..settings.clone()
+        },
+        None,
+    );
+    assert!(!one.cancelled);
+    assert_eq!(one.spp_done, 1);
+    assert_eq!(partial.image, one.image);
+    // Not cancelled: every sample, flagged complete.
+    let full = kdray::cpu::render_cancellable(&prepared, &settings, None, Some(&AtomicBool::new(false)));
+    assert!(!full.cancelled);
+    assert_eq!(full.spp_done, 64);
+}
+
+/// `Image::save` writes a temporary sibling and renames it: a failed save
+/// leaves the previous file intact and no temporary file behind, and a
+/// successful one replaces it whole.
+#[test]
+fn image_save_is_atomic() {
+    let dir = temp_dir("atomic");
+    let path = dir.join("img.png");
+    let mut img = Image::new(8, 4);
+    img.pixels[0] = kdray::math::Vec3::ONE;
+    img.save(&path).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    // An image whose pixel buffer does not match its size is refused
+    // before anything is written.
+    let broken = Image {
+        width: 1 << 20,
+        height: 1 << 20,
+        pixels: vec![],
+    };
+    let e = broken.save(&path).unwrap_err().to_string();
+    assert!(e.contains("cannot write a 1048576×1048576 image with 0 pixels"), "{e}");
+    assert_eq!(std::fs::read(&path).unwrap(), before, "the previous image was touched");
+    // A failure after the temporary file is written (the rename onto a
+    // non-empty directory fails) removes the temporary file and leaves the
+    // target alone.
+    let target = dir.join("occupied.png");
+    std::fs::create_dir_all(&target).unwrap();
+    std::fs::write(target.join("inside"), b"x").unwrap();
+    let e = format!("{:#}", img.save(&target).unwrap_err());
+    assert!(e.contains("cannot move") && e.contains("into place"), "{e}");
+    assert_eq!(std::fs::read(target.join("inside")).unwrap(), b"x");
+    no_temp_files(&dir);
+    // The EXR path too.
+    let exr = dir.join("img.exr");
+    img.save(&exr).unwrap();
+    let exr_before = std::fs::read(&exr).unwrap();
+    assert!(broken.save(&exr).is_err());
+    assert_eq!(std::fs::read(&exr).unwrap(), exr_before);
+    assert!(img.save(&dir.join("occupied.exr")).is_ok());
+    no_temp_files(&dir);
+    // A successful save replaces the file.
+    img.pixels[1] = kdray::math::Vec3::ONE;
+    img.save(&path).unwrap();
+    assert_eq!(Image::load(&path).unwrap().get(1, 0), kdray::math::Vec3::ONE);
+    assert_ne!(std::fs::read(&path).unwrap(), before);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
