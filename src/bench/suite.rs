@@ -177,7 +177,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             ..scene.settings
         };
         let settings = scene.settings.clone();
-        let st = tree.stats.clone();
+        let st = tree.stats;
         let depth = tree.max_depth;
         let kd = PreparedScene {
             scene: scene.clone(),
@@ -250,8 +250,8 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             nodes: st.nodes,
             leaves: st.leaves,
             depth,
-            sah: st.sah_cost as f64,
-            prims_per_leaf: st.mean_prims_per_leaf as f64,
+            sah: st.sah_cost,
+            prims_per_leaf: st.mean_prims_per_leaf,
             gpu_ms,
             cpu_ms,
             gpu_brute_ms,
@@ -449,7 +449,7 @@ fn fmt_int(n: usize) -> String {
     let s = n.to_string();
     let mut out = String::new();
     for (i, c) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i) % 3 == 0 {
+        if i > 0 && (s.len() - i).is_multiple_of(3) {
             out.push(',');
         }
         out.push(c);

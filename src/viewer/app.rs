@@ -80,9 +80,8 @@ impl ViewerApp {
                 rs.device.clone(),
                 rs.queue.clone(),
             )
-            .map(|c| {
+            .inspect(|_| {
                 gpu_note = Some("tracer shares the UI's wgpu device".into());
-                c
             }),
             None => Err(anyhow::anyhow!("eframe has no wgpu device")),
         }
