@@ -317,7 +317,8 @@ fn fuzz_stable() {
     let entry: fn(&[u8]) = match target.as_str() {
         "scene_toml" => kdray::fuzz::fuzz_scene_toml,
         "obj_mtl" => kdray::fuzz::fuzz_obj_mtl,
-        _ => kdray::fuzz::fuzz_kdtree_build,
+        "kdtree_build" => kdray::fuzz::fuzz_kdtree_build,
+        t => panic!("unknown KDRAY_FUZZ_TARGET `{t}`"),
     };
     // Reproduce one saved input, with the default panic message.
     if let Ok(path) = std::env::var("KDRAY_FUZZ_REPRO") {
@@ -325,27 +326,31 @@ fn fuzz_stable() {
         println!("{path}: no panic");
         return;
     }
-    let (run, mut corpus): (fn(&[u8]), Vec<Vec<u8>>) = match target.as_str() {
-        "scene_toml" => (
-            kdray::fuzz::fuzz_scene_toml,
-            read_seeds(&["scenes", "tests/bad_input", "tests/golden"], &["toml"]),
+    let mut corpus: Vec<Vec<u8>> = match target.as_str() {
+        "scene_toml" => read_seeds(
+            &["scenes", "tests/bad_input", "tests/bad_input/fuzz/scene_toml"],
+            &["toml", ""],
         ),
-        "obj_mtl" => (
-            kdray::fuzz::fuzz_obj_mtl,
-            read_seeds(&["tests/data", "tests/bad_input", "scenes/meshes"], &["obj", "mtl"]),
+        "obj_mtl" => read_seeds(
+            &[
+                "tests/data",
+                "tests/bad_input",
+                "tests/bad_input/warn",
+                "tests/bad_input/fuzz/obj_mtl",
+                "scenes/meshes",
+            ],
+            &["obj", "mtl", ""],
         ),
-        "kdtree_build" => {
+        _ => {
             let mut rng = Rng(seed);
-            let seeds = (0..16)
+            (0..16)
                 .map(|k| {
                     (0..(k + 1) * 40)
                         .map(|_| rng.next() as u8 & if k % 2 == 0 { 0x3d } else { 0xff })
                         .collect()
                 })
-                .collect();
-            (kdray::fuzz::fuzz_kdtree_build, seeds)
+                .collect()
         }
-        t => panic!("unknown KDRAY_FUZZ_TARGET `{t}`"),
     };
     assert!(!corpus.is_empty(), "no seeds for {target}");
     println!("fuzz_stable {target}: {} seeds, {secs} s, seed {seed}", corpus.len());
@@ -399,7 +404,7 @@ fn fuzz_stable() {
         *current.lock().unwrap() = input.clone();
         let t0 = Instant::now();
         started_ms.store(epoch.elapsed().as_millis() as u64, Ordering::Relaxed);
-        let result = catch_unwind(AssertUnwindSafe(|| run(&input)));
+        let result = catch_unwind(AssertUnwindSafe(|| entry(&input)));
         started_ms.store(u64::MAX, Ordering::Relaxed);
         slowest = slowest.max(t0.elapsed());
         execs += 1;
