@@ -376,13 +376,16 @@ fn fifos_unreadable_and_missing_files_fail_fast() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Extra `kdray render` arguments, environment, expected message.
+type OptionCase = (Vec<std::ffi::OsString>, Vec<(&'static str, &'static str)>, &'static str);
+
 /// Bad command-line values are refused before anything is rendered.
 #[test]
 fn bad_render_options_are_refused_up_front() {
     let dir = temp_dir("options");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
     let out_png = dir.join("out.png");
-    let cases: Vec<(Vec<std::ffi::OsString>, Vec<(&str, &str)>, &str)> = vec![
+    let cases: Vec<OptionCase> = vec![
         (vec!["--spp".into(), "0".into()], vec![], "--spp must be at least 1"),
         (
             vec!["--width".into(), "0".into()],

@@ -145,3 +145,43 @@ fn oversized_frames_are_an_error_not_a_black_image() {
     let ok = r.render(&st, &|_, _| {}).unwrap();
     assert_eq!(ok.image.non_finite_count(), 0);
 }
+
+/// A giant image is refused by the up-front check (before the scene is
+/// uploaded or the kernel compiled), stating the estimate: 16384² pixels
+/// need a 4 GiB accumulation buffer, beyond any adapter's binding limit
+/// (a `u32` byte count).
+#[test]
+fn giant_images_are_refused_up_front_with_the_estimate() {
+    let ctx = context();
+    let err = kdray::gpu::check_image_fits(&ctx, 16384, 16384).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(
+        msg.contains("the accumulation buffer needs 4096.0 MiB of GPU storage")
+            && msg.contains("render a smaller image"),
+        "{msg}"
+    );
+    kdray::gpu::check_image_fits(&ctx, 64, 64).unwrap();
+}
+
+/// A lost device (here: destroyed under the renderer) makes the render fail
+/// with an error; it never comes back as a black image.
+#[test]
+fn device_loss_is_an_error_not_a_black_image() {
+    use kdray::gpu::GpuRenderer;
+    use kdray::render::PreparedScene;
+    let ctx = context();
+    let st = settings(32, 24, 2);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    let ok = r.render(&st, &|_, _| {}).unwrap();
+    assert!(ok.image.mean().max_element() > 0.0);
+    ctx.device.destroy();
+    let result = r.render(&st, &|_, _| {});
+    match result {
+        Ok(out) => panic!(
+            "render on a destroyed device returned an image (mean {:?})",
+            out.image.mean()
+        ),
+        Err(e) => eprintln!("render after device loss: {e:#}"),
+    }
+}
