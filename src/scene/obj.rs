@@ -581,7 +581,7 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
     // model's centre in f32: give it a size (coordinates are at most
     // MAX_MAGNITUDE, so everything below stays finite).
     let radius = if radius.is_finite() {
-        radius.max(center.abs().max_element() * 1e-4).max(1e-12)
+        radius.max(center.abs().max_element() * 1e-6).max(1e-12)
     } else {
         center.abs().max_element().max(1.0) * 1e-3
     };
