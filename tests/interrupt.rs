@@ -66,8 +66,9 @@ fn interrupted_render(out: &Path, save_partial: bool) -> (Option<i32>, String, f
         child.try_wait().unwrap().is_none(),
         "the render finished before the signal"
     );
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+    // The shell's `kill` builtin: minimal systems may lack /usr/bin/kill.
+    let status = Command::new("sh")
+        .args(["-c", &format!("kill -INT {}", child.id())])
         .status()
         .unwrap();
     assert!(status.success());

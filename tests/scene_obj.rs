@@ -231,7 +231,7 @@ fn malformed_lines_are_errors_not_panics() {
         (
             "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 99999999999999999999 2 3\n",
             4,
-            "not an integer",
+            "index 99999999999999999999 out of range",
         ),
         (
             "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -9223372036854775808 2 3\n",
