@@ -185,3 +185,32 @@ fn device_loss_is_an_error_not_a_black_image() {
         Err(e) => eprintln!("render after device loss: {e:#}"),
     }
 }
+
+/// A GPU render cancelled before it starts makes only its first
+/// submission, says so, and is normalized by the samples it took: it equals
+/// an uncancelled render with that many samples.
+#[test]
+fn cancelled_gpu_render_is_normalized_by_samples_taken() {
+    use kdray::gpu::GpuRenderer;
+    use kdray::render::PreparedScene;
+    let ctx = context();
+    let st = settings(16, 16, 4096);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    let cancel = std::sync::atomic::AtomicBool::new(true);
+    let partial = r.render_cancellable(&st, &|_, _| {}, Some(&cancel)).unwrap();
+    assert!(partial.cancelled, "4096 spp fit one submission");
+    let k = partial.spp_done;
+    assert!((1..4096).contains(&k), "{k} samples");
+    let full_k = r
+        .render(&kdray::scene::RenderSettings { spp: k, ..st.clone() }, &|_, _| {})
+        .unwrap();
+    assert!(!full_k.cancelled);
+    assert_eq!(full_k.spp_done, k);
+    for (a, b) in partial.image.pixels.iter().zip(&full_k.image.pixels) {
+        assert!(
+            (*a - *b).abs().max_element() <= 1e-5 * b.abs().max_element().max(1.0),
+            "{a} vs {b}"
+        );
+    }
+}

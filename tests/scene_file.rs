@@ -406,7 +406,11 @@ fn error_unknown_fields() {
 fn error_wrong_types() {
     assert_err(&format!("{CAMERA}fov = \"wide\"\n"), 4, "invalid type");
     assert_err("[camera]\neye = [0, 1]\nlook_at = [0, 0, 0]\n", 2, "expected 3 numbers");
-    assert_err(&format!("{CAMERA}[image]\nwidth = -5\n"), 5, "-5 is out of range: expected a whole number from 0 to 4294967295");
+    assert_err(
+        &format!("{CAMERA}[image]\nwidth = -5\n"),
+        5,
+        "-5 is out of range: expected a whole number from 0 to 4294967295",
+    );
     assert_err(
         &format!("{CAMERA}[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nmaterial = 3\n"),
         8,
