@@ -93,8 +93,8 @@ impl SceneError {
     }
 }
 
-/// Largest scene (TOML) file read: scene files are short; anything this big
-/// is a wrong path (a mesh, an image, a device).
+/// Largest scene (TOML) or material library (MTL) file read: both are
+/// short; anything this big is a wrong path (a mesh, an image, a device).
 pub const MAX_SCENE_FILE_BYTES: u64 = 16 << 20;
 
 /// Reads a whole input file after checking that it is a regular file (a

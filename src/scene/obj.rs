@@ -284,7 +284,7 @@ impl<'a> ObjParser<'a> {
         };
         for name in names {
             let path = dir.join(name);
-            match super::error::read_input(&path, "material library", u64::MAX) {
+            match super::error::read_input(&path, "material library", super::MAX_SCENE_FILE_BYTES) {
                 Ok(bytes) => {
                     let (mats, warns) = parse_mtl_str(&String::from_utf8_lossy(&bytes), &path)?;
                     self.warnings.extend(warns);
