@@ -356,7 +356,7 @@ fn peer_figures(
         .primary
         .iter()
         .enumerate()
-        .filter(|(i, _)| (i % w) % 2 == 0 && (i / w) % 2 == 0)
+        .filter(|(i, _)| (i % w).is_multiple_of(2) && (i / w).is_multiple_of(2))
         .map(|(_, r)| *r)
         .collect();
     let random = &sets.random[..primary.len().min(sets.random.len())];
