@@ -10,19 +10,6 @@ use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
 use kdray::scene::{Light, Material, Scene};
 
-fn shipped(name: &str, width: u32, height: u32, spp: u32) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("scenes")
-        .join(name);
-    let mut s = kdray::scene::load_scene(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .scene;
-    s.settings.width = width;
-    s.settings.height = height;
-    s.settings.spp = spp;
-    s
-}
-
 /// Renders with the scene's own kernel and the all-features kernel.
 fn same_image(name: &str, prepared: PreparedScene) {
     let ctx = context();

@@ -151,20 +151,6 @@ fn add_prism(s: &mut Scene, material: u32) {
     }
 }
 
-/// The shipped scene files, small and at few samples.
-fn shipped(name: &str, width: u32, height: u32, spp: u32) -> Scene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("scenes")
-        .join(name);
-    let mut s = kdray::scene::load_scene(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .scene;
-    s.settings.width = width;
-    s.settings.height = height;
-    s.settings.spp = spp;
-    s
-}
-
 #[test]
 fn shipped_default_and_transforms_scenes() {
     // A real tree (median stand-in while the SAH builder is a single leaf):

@@ -2,7 +2,7 @@
 //! default scene, and a 4×4 grid of bunnies for the million-triangle size.
 
 use crate::math::{Aabb, Vec3};
-use crate::scene::{self, Camera, Light, Material, RenderSettings, Scene, Triangle};
+use crate::scene::{self, Light, Scene, Triangle};
 use anyhow::{Result, anyhow};
 use std::path::{Path, PathBuf};
 
@@ -67,72 +67,22 @@ pub fn grid_scene(base: &BenchScene, k: usize) -> BenchScene {
             }));
         }
     }
-    let mut materials = base.scene.materials.clone();
-    let mut names = base.scene.material_names.clone();
-    // The base's ground material is last; reuse it.
-    if materials.is_empty() {
-        materials.push(Material::DEFAULT);
-        names.push("default".into());
-    }
-    let ground = (materials.len() - 1) as u32;
+    // The base's materials without its ground (the last one): the loader's
+    // framing adds its own.
+    let keep = base.scene.materials.len().saturating_sub(1);
     let n = tris.len();
-    let scene = frame(tris, materials, names, ground);
+    let scene = scene::frame_model(scene::ObjModel {
+        triangles: tris,
+        materials: base.scene.materials[..keep].to_vec(),
+        material_names: base.scene.material_names[..keep].to_vec(),
+        warnings: Vec::new(),
+    })
+    .scene;
     BenchScene {
         name: format!("{} {k}×{k}", base.name),
         source: format!("{}×{} grid of {}", k, k, base.source),
         model_triangles: n,
         scene,
-    }
-}
-
-/// The framing of `scene_for_model`: camera on +z, slightly above, the
-/// bounding sphere filling ~85% of the height; ground quad; one area light.
-fn frame(mut triangles: Vec<Triangle>, materials: Vec<Material>, material_names: Vec<String>, ground: u32) -> Scene {
-    let bounds = triangles.iter().fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
-    let center = bounds.center();
-    let radius = triangles
-        .iter()
-        .flat_map(|t| t.v)
-        .map(|p| p.distance(center))
-        .fold(0.0f32, f32::max)
-        .max(1e-3);
-    let vfov_deg = 40.0f32;
-    let distance = radius / (vfov_deg.to_radians() * 0.5).sin() / 0.85;
-    let camera = Camera {
-        eye: center + distance * Vec3::new(0.0, 0.35, 1.0).normalize(),
-        look_at: center,
-        up: Vec3::Y,
-        vfov_deg,
-    };
-    let half = 8.0 * radius;
-    let c = Vec3::new(center.x - half, bounds.min.y, center.z - half);
-    let (eu, ev) = (Vec3::new(0.0, 0.0, 2.0 * half), Vec3::new(2.0 * half, 0.0, 0.0));
-    for v in [[c, c + eu, c + eu + ev], [c, c + eu + ev, c + ev]] {
-        triangles.push(Triangle {
-            v,
-            normals: None,
-            material: ground,
-        });
-    }
-    let light_center = center + radius * Vec3::new(1.0, 3.0, 2.0);
-    let n = (center - light_center).normalize();
-    let u = n.cross(Vec3::Y).normalize();
-    let v = n.cross(u);
-    let (edge_u, edge_v) = (radius * u, radius * v);
-    let d2 = light_center.distance_squared(center);
-    Scene {
-        camera,
-        settings: RenderSettings::default(),
-        materials,
-        material_names,
-        lights: vec![Light::Area {
-            corner: light_center - 0.5 * (edge_u + edge_v),
-            edge_u,
-            edge_v,
-            radiance: Vec3::splat(1.35 * d2 / (radius * radius)),
-        }],
-        triangles,
-        spheres: Vec::new(),
     }
 }
 

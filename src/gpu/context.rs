@@ -100,22 +100,7 @@ impl GpuContext {
         adapters.sort_by_key(|a| rank(a.get_info().device_type));
         let adapter = adapters.swap_remove(0);
         let info = adapter.get_info();
-        let have = adapter.limits();
-        if have.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS {
-            bail!(
-                "adapter {} supports {} storage buffers per stage, kdray needs {STORAGE_BUFFERS}",
-                info.name,
-                have.max_storage_buffers_per_shader_stage
-            );
-        }
-        let mut limits = wgpu::Limits::downlevel_defaults();
-        limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
-        limits.max_storage_buffer_binding_size = have.max_storage_buffer_binding_size;
-        limits.max_buffer_size = have.max_buffer_size;
-        limits.max_compute_workgroups_per_dimension = have.max_compute_workgroups_per_dimension;
-        // The workgroup-memory traversal stack (`StackKind::Workgroup`)
-        // uses as much as the adapter has when the tree is deep.
-        limits.max_compute_workgroup_storage_size = have.max_compute_workgroup_storage_size;
+        let limits = Self::required_limits(&adapter)?;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("kdray device"),
             required_features: wgpu::Features::empty(),
@@ -162,6 +147,9 @@ impl GpuContext {
         limits.max_storage_buffer_binding_size = have.max_storage_buffer_binding_size;
         limits.max_buffer_size = have.max_buffer_size;
         limits.max_compute_workgroups_per_dimension = have.max_compute_workgroups_per_dimension;
+        // The workgroup-memory traversal stack (`StackKind::Workgroup`)
+        // uses as much as the adapter has when the tree is deep.
+        limits.max_compute_workgroup_storage_size = have.max_compute_workgroup_storage_size;
         Ok(limits)
     }
 

@@ -283,3 +283,17 @@ pub fn prepare_with_tree(scene: Scene) -> PreparedScene {
     }
     p
 }
+
+/// A shipped scene file of `scenes/`, at a small size and few samples.
+pub fn shipped(name: &str, width: u32, height: u32, spp: u32) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name);
+    let mut s = kdray::scene::load_scene(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .scene;
+    s.settings.width = width;
+    s.settings.height = height;
+    s.settings.spp = spp;
+    s
+}
