@@ -57,13 +57,35 @@ fn transform(prims: &[BuildPrim], scale: f32, offset: Vec3) -> Vec<BuildPrim> {
         .collect()
 }
 
+/// Builds with the default options (binned SAH) and returns that tree, after
+/// also building with the exact sweep everywhere and with the hybrid (binned
+/// above 16 primitives, exact below): each of the three must validate, and
+/// the other two answer 200 random queries as brute force does (where
+/// anything can be hit).
 fn build_ok(prims: &[BuildPrim]) -> KdTree {
-    let tree = KdTree::build(prims, &BuildOptions::default());
-    if let Err(e) = tree.validate(prims) {
-        panic!("validate failed: {e}\nstats: {:?}", tree.stats);
+    let build = |binned_above: u32| {
+        let opts = BuildOptions {
+            binned_above,
+            ..Default::default()
+        };
+        let tree = KdTree::build(prims, &opts);
+        if let Err(e) = tree.validate(prims) {
+            panic!(
+                "validate failed (binned_above {binned_above}): {e}\nstats: {:?}",
+                tree.stats
+            );
+        }
+        assert!(tree.max_depth <= MAX_DEPTH);
+        tree
+    };
+    let hittable = prims.iter().any(|p| !kdray::kdtree::clip::prim_is_degenerate(p));
+    for binned_above in [u32::MAX, 16] {
+        let tree = build(binned_above);
+        if hittable {
+            check_queries(prims, &tree, 200, 99);
+        }
     }
-    assert!(tree.max_depth <= MAX_DEPTH);
-    tree
+    build(BuildOptions::default().binned_above)
 }
 
 fn hit(p: &BuildPrim, ray: &Ray, wr: &WatertightRay, t_max: f32) -> Option<f32> {
@@ -299,7 +321,9 @@ fn cow_queries_and_sah_quality() {
         s.sah_cost,
         leaf.stats.sah_cost
     );
-    assert!(s.mean_prims_per_leaf < 6.0, "{s:?}");
+    // 6.7 with the default min_gain (4) and binning; 4.7 with min_gain 1
+    // and the exact sweep.
+    assert!(s.mean_prims_per_leaf < 8.0, "{s:?}");
     assert!(s.empty_leaves > 0 && s.leaves > 500, "{s:?}");
     assert!(s.prim_refs < 4 * prims.len(), "{s:?}");
     assert!(t.max_depth > 10 && t.max_depth < 40, "{s:?}");

@@ -1,10 +1,15 @@
-//! SAH tree construction in O(N log N) after Wald & Havran, "On building fast
-//! kd-trees for ray tracing, and on doing that in O(N log N)" (2006).
+//! SAH tree construction in O(N log N): binned SAH (`binned.rs`) for nodes
+//! above [`BuildOptions::binned_above`] primitives, and for the rest the
+//! exact sweep of Wald & Havran, "On building fast kd-trees for ray tracing,
+//! and on doing that in O(N log N)" (2006). The default bins every node
+//! (measurements on [`super::DEFAULT_BINNED_ABOVE`]); `binned_above =
+//! u32::MAX` gives the exact build everywhere.
 //!
-//! Outline:
+//! Exact sweep, outline:
 //! - Every primitive contributes, per axis, either a *start* and an *end*
 //!   event at its bounds or one *planar* event when it is flat on that axis.
-//!   Events are generated once and radix-sorted once per axis.
+//!   Events are generated once (at the root, or when a binned node becomes
+//!   small enough) and sorted once per axis.
 //! - Each node owns three sorted event lists (one per axis). The best plane
 //!   is found by one linear sweep per axis (SAH with empty-space bonus;
 //!   primitives lying in the plane go to whichever side is cheaper).
@@ -15,25 +20,26 @@
 //!   get them, with their clipped bounds; their few new events are sorted
 //!   and merged into the filtered lists. Lists therefore stay sorted without
 //!   any per-node sort of the whole list.
-//! - A node becomes a leaf when no plane beats the leaf cost
-//!   `intersect_cost · N` (SAH termination); the depth bound is only a
-//!   safety net.
-//! - The build is iterative (explicit stack) and writes nodes directly in
-//!   depth-first order: the below child is the next node, the above child's
-//!   index is patched into the parent when that child is emitted.
-//!
 //! - Empty-space cuts (the sweep puts no primitive on one side; about 58 %
 //!   of all splits on bunny00) move the parent's lists to the non-empty
 //!   child untouched.
 //!
-//! No binning is used anywhere: every node gets the exact sweep. Cost is
-//! O(N log N) (measured exponent ≈ 1.03 for 6k–1.2M triangles), but the
-//! constant is not at the 50 ms target for bunny00: ≈ 0.25 s single-threaded
-//! on the shared 2-core development machine, about 14 ns per event per
-//! node, split roughly 35 % sweep, 30 % classification/partition, 10 %
-//! clipping. Binning the few nodes above 64k primitives would not change
-//! that (the time is spread evenly over the ~33 levels).
+//! Both kinds of node:
+//! - A node becomes a leaf when no plane beats the leaf cost
+//!   `intersect_cost · N` by the `min_gain` margin (SAH termination); the
+//!   depth bound is only a safety net.
+//! - The build is iterative (explicit stack) and writes nodes directly in
+//!   depth-first order: the below child is the next node, the above child's
+//!   index is patched into the parent when that child is emitted.
+//!
+//! Cost: O(N log N) either way (measured exponent ≈ 1.04 for 10k–1.2M
+//! triangles, `kdray bench`), but not at the 50 ms target for bunny00 on
+//! the 2-core development machine. The time is spread evenly over the ~30
+//! levels, not concentrated in the few large nodes; per node it goes to the
+//! split search (binning or sweep), the partition, and clipping straddlers
+//! (about a quarter of the binned build).
 
+use super::binned::{PrimRef, tight_bounds};
 use super::clip::{prim_is_finite, split_prim_bounds};
 use super::{BuildOptions, BuildPrim, KdNode, KdTree, MAX_DEPTH};
 use crate::math::{Aabb, Vec3};
@@ -88,14 +94,14 @@ const PRIM_MASK: u64 = (1 << PRIM_BITS) - 1;
 /// sign bit of positives). `-0.0` is folded onto `+0.0` so equal positions
 /// get equal keys.
 #[inline]
-fn pos_key(f: f32) -> u32 {
+pub(super) fn pos_key(f: f32) -> u32 {
     let f = if f == 0.0 { 0.0 } else { f };
     let b = f.to_bits();
     if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 }
 }
 
 #[inline]
-fn key_pos(k: u32) -> f32 {
+pub(super) fn key_pos(k: u32) -> f32 {
     f32::from_bits(if k & 0x8000_0000 != 0 { k & 0x7fff_ffff } else { !k })
 }
 
@@ -180,54 +186,51 @@ const NO_PARENT: u32 = u32::MAX;
 /// leaf (`(1 - bonus)·(K_T + K_I·N·P) < K_I·N` for `P → 1`), and since
 /// perfect splits keep creating new positions just inside each child box
 /// the build would cascade down to `MAX_DEPTH` in slivers.
-const EMPTY_MIN_FRACTION: f32 = 0.1;
+pub(super) const EMPTY_MIN_FRACTION: f32 = 0.1;
 
-/// Minimum improvement of the whole tree's expected cost a split must
-/// bring, in units of one primitive test in a leaf of typical size
-/// (`P ≈ 1/N_total`, or the median primitive box's probability if smaller):
-/// a node splits only if `C_split < C_leaf - MIN_GAIN·K_I·P_typical/P(node)`.
-///
-/// Why: around a mesh vertex shared by k triangles the geometry is
-/// self-similar, so the plain SAH finds a profitable split through the
-/// vertex at *every* scale and subdivides down to ulp-sized cells (and
-/// `MAX_DEPTH`) at each of the mesh's vertices. Each such split saves about
-/// `P(node)`, which shrinks geometrically with depth. Measured on bunny00:
-/// without this rule the fans drive every branch to depth 40–63 and 0.8 M
-/// nodes; with `MIN_GAIN = 1` the tree has 0.32 M nodes, depth 33, and an
-/// SAH cost within 0.5 % of the 0.64 M-node tree that `MIN_GAIN = 0.01`
-/// gives, so the cut splits bought nothing.
-const MIN_GAIN: f64 = 1.0;
+/// A node's event lists and primitive count.
+type EventLists = ([Vec<u64>; 3], u32);
 
 /// A node waiting to be emitted: its box, depth, primitive count and its
 /// three sorted event lists. `parent` is the interior node whose above-child
 /// index must be patched when this node is emitted (`NO_PARENT` for the root
 /// and for below children, which need no patch).
 struct Task {
-    ev: [Vec<u64>; 3],
+    prims: NodePrims,
     bounds: Aabb,
     depth: u32,
     n: u32,
     parent: u32,
 }
 
+/// The primitives of a node waiting to be emitted.
+enum NodePrims {
+    /// Three event lists sorted by (position, type), one per axis (the
+    /// exact sweep).
+    Events([Vec<u64>; 3]),
+    /// References with clipped bounds, and their union (binned SAH: nodes
+    /// with more than `binned_above` primitives).
+    Refs(Vec<PrimRef>, Aabb),
+}
+
 #[derive(Clone, Copy, Debug)]
-struct Split {
-    cost: f32,
-    axis: usize,
-    key: u32,
-    planar_left: bool,
+pub(super) struct Split {
+    pub cost: f32,
+    pub axis: usize,
+    pub key: u32,
+    pub planar_left: bool,
     /// The sweep's counts for the chosen side of planar primitives (before
     /// clipping: a straddler counts on both sides). One of them 0 means
     /// an empty-space cut.
-    n_below: u32,
-    n_above: u32,
+    pub n_below: u32,
+    pub n_above: u32,
 }
 
-struct Builder<'a> {
-    prims: &'a [BuildPrim],
-    kt: f32,
-    ki: f32,
-    bonus: f32,
+pub(super) struct Builder<'a> {
+    pub prims: &'a [BuildPrim],
+    pub kt: f32,
+    pub ki: f32,
+    pub bonus: f32,
     depth_limit: u32,
     min_gain: f64,
     side: Vec<u8>,
@@ -237,9 +240,22 @@ struct Builder<'a> {
     new_l: [Vec<u64>; 3],
     new_r: [Vec<u64>; 3],
     straddlers: Vec<u32>,
+    binned_above: u32,
+    /// Recycled reference arrays of binned nodes.
+    pub ref_pool: Vec<Vec<PrimRef>>,
 }
 
 impl Builder<'_> {
+    /// SAH termination: a split must beat the leaf cost by at least
+    /// `min_gain / P(node)` (see `BuildOptions::min_gain`); `area` is `P(node)`.
+    pub(super) fn margin(&self, area: f64) -> f32 {
+        if area > 0.0 {
+            (self.min_gain / area).min(f32::MAX as f64) as f32
+        } else {
+            f32::MAX
+        }
+    }
+
     fn take_vec(&mut self) -> Vec<u64> {
         self.pool.pop().unwrap_or_default()
     }
@@ -257,25 +273,17 @@ impl Builder<'_> {
     /// `N_R` drops by `pe + pp`, the plane is evaluated with `N_P = pp`
     /// primitives in it, then `N_L` grows by `ps + pp`. Only planes strictly
     /// inside the box are considered (a plane on a face cuts off nothing).
-    fn find_split(&self, t: &Task, area: f64) -> Option<Split> {
-        let b = &t.bounds;
+    fn find_split(&self, ev: &[Vec<u64>; 3], b: &Aabb, n_prims: u32, area: f64) -> Option<Split> {
         let sa = b.surface_area();
         if sa.is_nan() || sa <= 0.0 || !sa.is_finite() {
             return None;
         }
         let inv_sa = 1.0 / sa;
         let ext = b.max - b.min;
-        let n = t.n as f32;
+        let n = n_prims as f32;
         let (kt, ki, bonus) = (self.kt, self.ki, self.bonus);
-        // SAH termination: a split must beat the leaf cost by at least
-        // `min_gain / P(node)` (see `MIN_GAIN`).
-        let margin = if area > 0.0 {
-            (self.min_gain / area).min(f32::MAX as f64) as f32
-        } else {
-            f32::MAX
-        };
         let mut best = Split {
-            cost: ki * n - margin,
+            cost: ki * n - self.margin(area),
             axis: 0,
             key: 0,
             planar_left: false,
@@ -294,10 +302,10 @@ impl Builder<'_> {
             // SA(child) = 2·(d·(e1 + e2) + e1·e2) for extent d along `axis`.
             let sum2 = 2.0 * (e1 + e2) * inv_sa;
             let prod2 = 2.0 * e1 * e2 * inv_sa;
-            let list = &t.ev[axis];
+            let list = &ev[axis];
             let len = list.len();
             let mut nl = 0u32;
-            let mut nr = t.n;
+            let mut nr = n_prims;
             let mut i = 0;
             while i < len {
                 let k = ev_key(list[i]);
@@ -365,34 +373,20 @@ impl Builder<'_> {
         found.then_some(best)
     }
 
-    /// Splits `t` at `s`, returning (below, above) child tasks. Consumes the
-    /// parent's event lists (they go back to the pool).
-    fn split(&mut self, t: Task, s: Split) -> (Task, Task) {
+    /// Splits a node with box `bounds`, `n` primitives and event lists `ev`
+    /// at `s`, returning the (below, above) lists and counts. Consumes the
+    /// parent's lists (they go back to the pool or move to a child).
+    fn split(&mut self, ev: [Vec<u64>; 3], bounds: &Aabb, n: u32, s: Split) -> (EventLists, EventLists) {
         let axis = s.axis;
         let kp = s.key;
         let p = key_pos(kp);
-        let mut lb = t.bounds;
-        lb.max[axis] = p;
-        let mut rb = t.bounds;
-        rb.min[axis] = p;
         if s.n_below == 0 || s.n_above == 0 {
             // Empty-space cut (about half of all splits on meshes): nothing
             // straddles, every primitive keeps its events, so the parent's
             // lists move to the non-empty child as they are.
-            let empty = || Task {
-                ev: Default::default(),
-                bounds: Aabb::EMPTY,
-                depth: t.depth + 1,
-                n: 0,
-                parent: NO_PARENT,
-            };
-            let (mut below, mut above) = (empty(), empty());
-            below.bounds = lb;
-            above.bounds = rb;
-            let full = if s.n_below == 0 { &mut above } else { &mut below };
-            full.n = t.n;
-            full.ev = t.ev;
-            return (below, above);
+            let full = (ev, n);
+            let empty = (Default::default(), 0);
+            return if s.n_below == 0 { (empty, full) } else { (full, empty) };
         }
         // 1. Classify from the split axis alone. A START precedes its END
         //    (strictly smaller position), so one pass suffices: START sets
@@ -400,7 +394,7 @@ impl Builder<'_> {
         let mut n_left = 0u32;
         let mut n_right = 0u32;
         self.straddlers.clear();
-        for &e in &t.ev[axis] {
+        for &e in &ev[axis] {
             let k = ev_key(e);
             let prim = ev_prim(e);
             match ev_type(e) {
@@ -439,7 +433,7 @@ impl Builder<'_> {
         }
         for i in 0..self.straddlers.len() {
             let prim = self.straddlers[i];
-            let (l, r) = split_prim_bounds(&self.prims[prim as usize], &t.bounds, axis, p);
+            let (l, r) = split_prim_bounds(&self.prims[prim as usize], bounds, axis, p);
             if let Some(cb) = l {
                 push_events(&mut self.new_l, &cb, prim);
                 n_left += 1;
@@ -460,7 +454,7 @@ impl Builder<'_> {
         //    advance the one the primitive belongs to), merging in the
         //    straddlers' new events on the way: a new event is emitted just
         //    before the first parent event above it, so both stay sorted.
-        let Task { ev: parent_ev, .. } = t;
+        let parent_ev = ev;
         let mut left_ev: [Vec<u64>; 3] = [self.take_vec(), self.take_vec(), self.take_vec()];
         let mut right_ev: [Vec<u64>; 3] = [self.take_vec(), self.take_vec(), self.take_vec()];
         for (a, src) in parent_ev.into_iter().enumerate() {
@@ -500,21 +494,26 @@ impl Builder<'_> {
             let cr = right_ev[a].iter().filter(|&&e| ev_type(e) != END).count();
             debug_assert_eq!((cl, cr), (n_left as usize, n_right as usize), "axis {a}");
         }
-        let below = Task {
-            ev: left_ev,
-            bounds: lb,
-            depth: t.depth + 1,
-            n: n_left,
-            parent: NO_PARENT,
-        };
-        let above = Task {
-            ev: right_ev,
-            bounds: rb,
-            depth: t.depth + 1,
-            n: n_right,
-            parent: NO_PARENT,
-        };
-        (below, above)
+        ((left_ev, n_left), (right_ev, n_right))
+    }
+
+    /// The sorted event lists of a node's references (the switch from
+    /// binning to the exact sweep).
+    fn events_of(&mut self, refs: &[PrimRef]) -> [Vec<u64>; 3] {
+        let mut ev = [self.take_vec(), self.take_vec(), self.take_vec()];
+        for r in refs {
+            push_events(&mut ev, &r.bounds, r.prim);
+        }
+        let mut tmp = self.take_vec();
+        for l in ev.iter_mut() {
+            if l.len() > 1024 {
+                radix_sort_events(l, &mut tmp);
+            } else {
+                l.sort_unstable();
+            }
+        }
+        self.give_back(tmp);
+        ev
     }
 }
 
@@ -538,13 +537,9 @@ impl KdTree {
         let kt = opts.traversal_cost.max(0.0);
         let bonus = 1.0 - opts.empty_bonus.clamp(0.0, 1.0);
 
-        // Root events.
-        let mut ev: [Vec<u64>; 3] = Default::default();
+        // Root references.
+        let mut refs = Vec::with_capacity(prims.len());
         let mut bounds = Aabb::EMPTY;
-        let mut n = 0u32;
-        for l in ev.iter_mut() {
-            l.reserve(2 * prims.len());
-        }
         let mut prim_areas = Vec::with_capacity(prims.len());
         for (i, p) in prims.iter().enumerate() {
             if !prim_is_finite(p) {
@@ -552,20 +547,23 @@ impl KdTree {
             }
             let b = prim_bounds(p);
             bounds = bounds.union(&b);
-            push_events(&mut ev, &b, i as u32);
-            n += 1;
+            refs.push(PrimRef {
+                bounds: b,
+                prim: i as u32,
+            });
             let a = b.surface_area();
             if a > 0.0 && a.is_finite() {
                 prim_areas.push(a);
             }
         }
+        let n = refs.len() as u32;
         let root_sa = bounds.surface_area() as f64;
         let inv_root_sa = if root_sa > 0.0 && root_sa.is_finite() {
             1.0 / root_sa
         } else {
             0.0
         };
-        // The probability of a typical leaf, the unit of MIN_GAIN: 1/N, or
+        // The probability of a typical leaf, the unit of `min_gain`: 1/N, or
         // the median primitive's box relative to the root box where that is
         // smaller. 1/N alone assumes the primitives tile the root box; one
         // huge primitive (a ground sphere of radius 1e6 under a 1 m scene)
@@ -580,11 +578,6 @@ impl KdTree {
             (1.0 / n.max(1) as f64).min(*median as f64 * inv_root_sa)
         };
         drop(prim_areas);
-        let mut tmp = Vec::new();
-        for l in ev.iter_mut() {
-            radix_sort_events(l, &mut tmp);
-        }
-        tmp.clear();
 
         let mut b = Builder {
             prims,
@@ -592,19 +585,27 @@ impl KdTree {
             ki,
             bonus,
             depth_limit,
-            min_gain: MIN_GAIN * ki as f64 * typical_p,
+            min_gain: opts.min_gain.max(0.0) as f64 * ki as f64 * typical_p,
             side: vec![BOTH; prims.len()],
-            pool: vec![tmp],
+            pool: Vec::new(),
             new_l: Default::default(),
             new_r: Default::default(),
             straddlers: Vec::new(),
+            ref_pool: Vec::new(),
+            binned_above: opts.binned_above,
         };
         let mut nodes: Vec<KdNode> = Vec::with_capacity(2 * n as usize / 3 + 1);
         let mut prim_indices: Vec<u32> = Vec::with_capacity(2 * n as usize);
         let mut stats = BuildStats::default();
         let mut sah = 0.0f64;
+        let root = if n > b.binned_above {
+            let tight = tight_bounds(&refs);
+            NodePrims::Refs(refs, tight)
+        } else {
+            NodePrims::Events(b.events_of(&refs))
+        };
         let mut stack = vec![Task {
-            ev,
+            prims: root,
             bounds,
             depth: 0,
             n,
@@ -616,13 +617,24 @@ impl KdTree {
                 let pn = nodes[t.parent as usize];
                 nodes[t.parent as usize] = KdNode::interior(pn.axis() as u32, pn.split(), idx);
             }
+            if let NodePrims::Refs(refs, _) = &t.prims
+                && t.n <= b.binned_above
+            {
+                let ev = b.events_of(refs);
+                if let NodePrims::Refs(refs, _) = std::mem::replace(&mut t.prims, NodePrims::Events(ev)) {
+                    b.give_back_refs(refs);
+                }
+            }
             let area = if inv_root_sa > 0.0 {
                 t.bounds.surface_area() as f64 * inv_root_sa
             } else {
                 1.0
             };
             let split = if t.n > 0 && t.depth < b.depth_limit {
-                b.find_split(&t, area)
+                match &t.prims {
+                    NodePrims::Events(ev) => b.find_split(ev, &t.bounds, t.n, area),
+                    NodePrims::Refs(refs, tight) => b.find_split_binned(refs, &t.bounds, tight, area),
+                }
             } else {
                 None
             };
@@ -630,21 +642,47 @@ impl KdTree {
                 Some(s) => {
                     nodes.push(KdNode::interior(s.axis as u32, key_pos(s.key), 0));
                     sah += area * (kt / ki) as f64;
-                    let (below, mut above) = b.split(t, s);
-                    above.parent = idx;
-                    stack.push(above);
-                    stack.push(below);
+                    let (mut lb, mut rb) = (t.bounds, t.bounds);
+                    lb.max[s.axis] = key_pos(s.key);
+                    rb.min[s.axis] = key_pos(s.key);
+                    let (below, above) = match t.prims {
+                        NodePrims::Events(ev) => {
+                            let ((l, nl), (r, nr)) = b.split(ev, &t.bounds, t.n, s);
+                            ((NodePrims::Events(l), nl), (NodePrims::Events(r), nr))
+                        }
+                        NodePrims::Refs(refs, _) => {
+                            let ((l, tl), (r, tr)) = b.split_binned(refs, &t.bounds, &s);
+                            let (nl, nr) = (l.len() as u32, r.len() as u32);
+                            ((NodePrims::Refs(l, tl), nl), (NodePrims::Refs(r, tr), nr))
+                        }
+                    };
+                    let child = |(prims, n): (NodePrims, u32), bounds: Aabb, parent: u32| Task {
+                        prims,
+                        bounds,
+                        depth: t.depth + 1,
+                        n,
+                        parent,
+                    };
+                    stack.push(child(above, rb, idx));
+                    stack.push(child(below, lb, NO_PARENT));
                 }
                 None => {
                     let offset = prim_indices.len() as u32;
-                    // Each primitive has exactly one START or PLANAR event
-                    // per axis.
-                    prim_indices.extend(
-                        t.ev[0]
-                            .iter()
-                            .filter(|&&e| ev_type(e) != END)
-                            .map(|&e| ev_prim(e) as u32),
-                    );
+                    match t.prims {
+                        NodePrims::Events(ev) => {
+                            // Each primitive has exactly one START or
+                            // PLANAR event per axis.
+                            prim_indices
+                                .extend(ev[0].iter().filter(|&&e| ev_type(e) != END).map(|&e| ev_prim(e) as u32));
+                            for v in ev {
+                                b.give_back(v);
+                            }
+                        }
+                        NodePrims::Refs(refs, _) => {
+                            prim_indices.extend(refs.iter().map(|r| r.prim));
+                            b.give_back_refs(refs);
+                        }
+                    }
                     let count = prim_indices.len() as u32 - offset;
                     debug_assert_eq!(count, t.n);
                     nodes.push(KdNode::leaf(offset, count));
@@ -652,9 +690,6 @@ impl KdTree {
                     stats.empty_leaves += (count == 0) as usize;
                     stats.max_depth = stats.max_depth.max(t.depth);
                     sah += area * count as f64;
-                    for v in std::mem::take(&mut t.ev) {
-                        b.give_back(v);
-                    }
                 }
             }
         }
@@ -728,31 +763,5 @@ mod tests {
         radix_sort_events(&mut v, &mut Vec::new());
         let strip = |x: &Vec<u64>| x.iter().map(|e| e >> PRIM_BITS).collect::<Vec<_>>();
         assert_eq!(strip(&v), strip(&want));
-    }
-}
-#[cfg(test)]
-mod dbg {
-    use super::*;
-    #[test]
-    fn dbg_small() {
-        let prims = [
-            BuildPrim::Triangle([Vec3::ZERO, Vec3::X, Vec3::Y]),
-            BuildPrim::Triangle([Vec3::splat(5.0), Vec3::splat(5.0) + Vec3::X, Vec3::splat(5.0) + Vec3::Y]),
-        ];
-        let mut ev: [Vec<u64>; 3] = Default::default();
-        for (i, p) in prims.iter().enumerate() {
-            push_events(&mut ev, &prim_bounds(p), i as u32);
-        }
-        for l in ev.iter_mut() {
-            radix_sort_events(l, &mut Vec::new());
-            eprintln!(
-                "{:?}",
-                l.iter()
-                    .map(|&e| (key_pos(ev_key(e)), ev_type(e), ev_prim(e)))
-                    .collect::<Vec<_>>()
-            );
-        }
-        let t = KdTree::build(&prims, &BuildOptions::default());
-        eprintln!("{:?}", t);
     }
 }

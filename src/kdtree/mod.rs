@@ -5,6 +5,7 @@
 //! No wgpu and no scene types here: the builder sees only [`BuildPrim`]s.
 
 pub mod bench;
+mod binned;
 mod build;
 pub mod clip;
 mod traverse;
@@ -21,6 +22,35 @@ use bytemuck::{Pod, Zeroable};
 /// becomes a leaf whatever its cost. Traversal stacks are sized from the
 /// tree's actual [`KdTree::max_depth`], which never exceeds this.
 pub const MAX_DEPTH: u32 = 64;
+
+/// Default [`BuildOptions::binned_above`]: binned SAH for every node.
+///
+/// Measured on bunny00 (75,408 triangles, single-threaded, this 2-core
+/// machine, `cargo run --release --example kd_build -- MESH 7 B`, with
+/// `min_gain` 1): exact sweep everywhere (`B = u32::MAX`) 218 ms, SAH cost
+/// 42.9; exact below 8 / 32 / 256 references 198–204 ms (the exact sweep's
+/// per-node cost is highest in the many small nodes, so binning only the
+/// large ones saves nothing); binned everywhere 152 ms, SAH cost 45.0 (+5 %).
+/// Rendering `scenes/bunny_direct.toml` on the CPU at 64 spp with the two
+/// trees took 567–591 ms (exact) and 578–591 ms (binned): within the noise.
+pub const DEFAULT_BINNED_ABOVE: u32 = 0;
+
+/// Default [`BuildOptions::min_gain`].
+///
+/// Why a minimum gain: around a mesh vertex shared by k triangles the
+/// geometry is self-similar, so the plain SAH finds a profitable split
+/// through the vertex at *every* scale and subdivides down to ulp-sized
+/// cells (and `MAX_DEPTH`) at each of the mesh's vertices. Each such split
+/// saves about `P(node)`, which shrinks geometrically with depth. Without
+/// the rule bunny00's fans drive every branch to depth 40–63 and 0.8 M nodes.
+///
+/// Why 4: `scenes/bunny_direct.toml` (bunny00 on a floor) rendered on the
+/// CPU at 64 spp (7.84 M rays) with exact-sweep trees took 567–571 ms at
+/// `min_gain` 1 (227 k nodes), 577–581 ms at 4 (124 k), 579 ms at 8 (89 k),
+/// and on lavapipe at 16 spp 524 / 520 / 585 ms (second of two rounds): the
+/// extra nodes of small gains buy nothing measurable, and cost build time
+/// (exact sweep 213 → 172 ms from 1 to 4) and memory.
+pub const DEFAULT_MIN_GAIN: f32 = 4.0;
 
 /// A primitive as the builder sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -42,6 +72,16 @@ pub struct BuildOptions {
     pub empty_bonus: f32,
     /// Depth limit, clamped to [`MAX_DEPTH`].
     pub max_depth: u32,
+    /// Nodes with more primitives than this choose their plane by binned
+    /// SAH (`binned.rs`); smaller ones by the exact event sweep. `u32::MAX`
+    /// gives the exact Wald–Havran build everywhere.
+    pub binned_above: u32,
+    /// SAH termination margin: a node splits only if the split lowers the
+    /// whole tree's expected cost by at least this many primitive tests in
+    /// a leaf of typical size (`C_split < C_leaf − min_gain·K_I·P_typical /
+    /// P(node)`, `P_typical` = 1/N or the median primitive box's
+    /// probability if smaller). See [`DEFAULT_MIN_GAIN`].
+    pub min_gain: f32,
 }
 
 impl Default for BuildOptions {
@@ -51,6 +91,8 @@ impl Default for BuildOptions {
             intersect_cost: 1.5,
             empty_bonus: 0.2,
             max_depth: MAX_DEPTH,
+            binned_above: DEFAULT_BINNED_ABOVE,
+            min_gain: DEFAULT_MIN_GAIN,
         }
     }
 }
