@@ -7,7 +7,8 @@
 // current node's depth. The
 // deepest interior node has depth `max_depth - 1`, hence `KD_STACK_SIZE =
 // max(tree.max_depth, 1)` (generated prelude) can never overflow; the push
-// is still guarded so an index can never leave the array.
+// is still guarded so an index can never leave the array (which has one
+// more entry, see `kd_descend`).
 
 struct StackEntry {
     node: u32,
@@ -73,6 +74,88 @@ fn intersect_prim(prim: u32, wr: WatertightRay, o: vec3<f32>, d: vec3<f32>, t_be
     return h;
 }
 
+/// Traversal state of one ray: the current node, the ray interval inside
+/// it, and the depth of the stack of far children still to visit.
+struct KdCursor {
+    node: u32,
+    t_min: f32,
+    t_max: f32,
+    sp: u32,
+}
+
+/// Walks down from `c.node` to a leaf and returns that leaf, pushing the far
+/// child wherever the ray's interval reaches both children.
+///
+/// Each step is one straight-line block of selects: llvmpipe runs every
+/// side of a branch for the whole SIMD group (inactive lanes masked), so a
+/// step costs the same whichever case a lane is in. Descending in a loop of
+/// its own ("while-while", Aila & Laine 2009) keeps the leaf tests and the
+/// stack pop out of the per-node iterations: a group pays for them once per
+/// leaf, not once per node.
+///
+/// The cases (as `KdTree::walk` in src/kdtree/traverse.rs):
+/// - origin on the plane: the side the direction points to first, then the
+///   other over the same interval (a ray in the plane may hit primitives
+///   touching it from either side);
+/// - the plane behind the origin or beyond the interval: the near child;
+/// - the plane before the interval: the far child;
+/// - otherwise both, over intervals overlapping by the rounding error of
+///   t_plane (SLAB_SHRINK / SLAB_WIDEN).
+fn kd_descend(c: ptr<function, KdCursor>, o: vec3<f32>, d: vec3<f32>, inv: vec3<f32>) -> KdNode {
+    var n = nodes[(*c).node];
+    loop {
+        loop_iterations += 1u;
+        let axis = n.flags & 3u;
+        if (axis == 3u) {
+            break;
+        }
+        let split = bitcast<f32>(n.data);
+        let oa = axis_component(o, axis);
+        let t_plane = (split - oa) * axis_component(inv, axis);
+        let on_plane = oa == split;
+        let below_first = oa < split || (on_plane && axis_component(d, axis) <= 0.0);
+        let above = n.flags >> 2u;
+        let first = select(above, (*c).node + 1u, below_first);
+        let second = select((*c).node + 1u, above, below_first);
+        let near_only = !on_plane && (t_plane <= 0.0 || t_plane * SLAB_SHRINK > (*c).t_max);
+        let far_only = !on_plane && !near_only && t_plane * SLAB_WIDEN < (*c).t_min;
+        let both = !near_only && !far_only;
+        // The far child is written just above the top of the stack whether
+        // or not it is pushed (no branch); only a push moves the top past
+        // it. The arrays hold KD_STACK_SIZE + 1 entries for that slot.
+        let far_min = select(max((*c).t_min, t_plane * SLAB_SHRINK), (*c).t_min, on_plane);
+        stack_store(min((*c).sp, KD_STACK_SIZE), StackEntry(second, far_min, (*c).t_max));
+        (*c).sp += select(0u, 1u, both && (*c).sp < KD_STACK_SIZE);
+        (*c).t_max = select((*c).t_max, min((*c).t_max, t_plane * SLAB_WIDEN), both && !on_plane);
+        (*c).node = select(first, second, far_only);
+        n = nodes[(*c).node];
+    }
+    return n;
+}
+
+/// Moves `c` to the next stacked entry whose interval starts at or before
+/// `t_limit` (skip, don't stop: entries pushed for a ray on a split plane
+/// share one interval); false when the stack is exhausted.
+fn kd_pop(c: ptr<function, KdCursor>, t_limit: f32) -> bool {
+    var found = false;
+    loop {
+        loop_iterations += 1u;
+        if ((*c).sp == 0u) {
+            break;
+        }
+        (*c).sp -= 1u;
+        let e = stack_load((*c).sp);
+        if (e.t_min <= t_limit) {
+            (*c).node = e.node;
+            (*c).t_min = e.t_min;
+            (*c).t_max = e.t_max;
+            found = true;
+            break;
+        }
+    }
+    return found;
+}
+
 fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
     var best: Hit;
     best.t = t_max;
@@ -84,53 +167,15 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
     }
     let inv = safe_inverse(d);
     let clip = clip_root(o, d, inv, t_max);
-    var t_min = clip.x;
-    var t_cell_max = clip.y;
-    if (t_min > t_cell_max) {
+    if (clip.x > clip.y) {
         return best;
     }
     let wr = make_watertight_ray(o, d);
-    var sp = 0u;
-    var node = 0u;
+    var c = KdCursor(0u, clip.x, clip.y, 0u);
     loop {
-        loop_iterations += 1u;
-        let n = nodes[node];
-        let axis = n.flags & 3u;
-        if (axis != 3u) {
-            let split = bitcast<f32>(n.data);
-            let oa = axis_component(o, axis);
-            let t_plane = (split - oa) * axis_component(inv, axis);
-            let below_first = oa < split || (oa == split && axis_component(d, axis) <= 0.0);
-            let above = n.flags >> 2u;
-            let first = select(above, node + 1u, below_first);
-            let second = select(node + 1u, above, below_first);
-            if (oa == split) {
-                // Starting on the plane: the side the direction points to
-                // first, then the other over the same interval (a ray in the
-                // plane may hit primitives touching it from either side).
-                if (sp < KD_STACK_SIZE) {
-                    stack_store(sp, StackEntry(second, t_min, t_cell_max));
-                    sp += 1u;
-                }
-                node = first;
-            } else if (t_plane <= 0.0 || t_plane * SLAB_SHRINK > t_cell_max) {
-                node = first;
-            } else if (t_plane * SLAB_WIDEN < t_min) {
-                node = second;
-            } else {
-                // Both children, over intervals overlapping by the rounding
-                // error of t_plane (as traverse.rs, SLAB_SHRINK).
-                if (sp < KD_STACK_SIZE) {
-                    stack_store(sp, StackEntry(second, max(t_min, t_plane * SLAB_SHRINK), t_cell_max));
-                    sp += 1u;
-                }
-                node = first;
-                t_cell_max = min(t_cell_max, t_plane * SLAB_WIDEN);
-            }
-            continue;
-        }
-        let first_prim = n.data;
-        let count = n.flags >> 2u;
+        let leaf = kd_descend(&c, o, d, inv);
+        let first_prim = leaf.data;
+        let count = leaf.flags >> 2u;
         loop_iterations += count;
         for (var i = 0u; i < count; i += 1u) {
             let prim = prim_indices[first_prim + i];
@@ -142,25 +187,7 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
                 best.v = h.v;
             }
         }
-        // Next entry that can still hold a closer hit (skip, don't stop:
-        // entries pushed for a ray on a split plane share one interval).
-        var done = true;
-        loop {
-            loop_iterations += 1u;
-            if (sp == 0u) {
-                break;
-            }
-            sp -= 1u;
-            let e = stack_load(sp);
-            if (e.t_min <= best.t) {
-                node = e.node;
-                t_min = e.t_min;
-                t_cell_max = e.t_max;
-                done = false;
-                break;
-            }
-        }
-        if (done) {
+        if (!kd_pop(&c, best.t)) {
             break;
         }
     }
@@ -181,54 +208,16 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
     }
     let inv = safe_inverse(d);
     let clip = clip_root(o, d, inv, t_max);
-    var t_min = clip.x;
-    var t_cell_max = clip.y;
-    if (t_min > t_cell_max) {
+    if (clip.x > clip.y) {
         return false;
     }
     let wr = make_watertight_ray(o, d);
-    var sp = 0u;
-    var node = 0u;
+    var c = KdCursor(0u, clip.x, clip.y, 0u);
     var found = false;
     loop {
-        loop_iterations += 1u;
-        let n = nodes[node];
-        let axis = n.flags & 3u;
-        if (axis != 3u) {
-            let split = bitcast<f32>(n.data);
-            let oa = axis_component(o, axis);
-            let t_plane = (split - oa) * axis_component(inv, axis);
-            let below_first = oa < split || (oa == split && axis_component(d, axis) <= 0.0);
-            let above = n.flags >> 2u;
-            let first = select(above, node + 1u, below_first);
-            let second = select(node + 1u, above, below_first);
-            if (oa == split) {
-                // Starting on the plane: the side the direction points to
-                // first, then the other over the same interval (a ray in the
-                // plane may hit primitives touching it from either side).
-                if (sp < KD_STACK_SIZE) {
-                    stack_store(sp, StackEntry(second, t_min, t_cell_max));
-                    sp += 1u;
-                }
-                node = first;
-            } else if (t_plane <= 0.0 || t_plane * SLAB_SHRINK > t_cell_max) {
-                node = first;
-            } else if (t_plane * SLAB_WIDEN < t_min) {
-                node = second;
-            } else {
-                // Both children, over intervals overlapping by the rounding
-                // error of t_plane (as traverse.rs, SLAB_SHRINK).
-                if (sp < KD_STACK_SIZE) {
-                    stack_store(sp, StackEntry(second, max(t_min, t_plane * SLAB_SHRINK), t_cell_max));
-                    sp += 1u;
-                }
-                node = first;
-                t_cell_max = min(t_cell_max, t_plane * SLAB_WIDEN);
-            }
-            continue;
-        }
-        let first_prim = n.data;
-        let count = n.flags >> 2u;
+        let leaf = kd_descend(&c, o, d, inv);
+        let first_prim = leaf.data;
+        let count = leaf.flags >> 2u;
         loop_iterations += count;
         for (var i = 0u; i < count; i += 1u) {
             let h = intersect_prim(prim_indices[first_prim + i], wr, o, d, t_max);
@@ -237,26 +226,7 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
                 break;
             }
         }
-        if (found) {
-            break;
-        }
-        var done = true;
-        loop {
-            loop_iterations += 1u;
-            if (sp == 0u) {
-                break;
-            }
-            sp -= 1u;
-            let e = stack_load(sp);
-            if (e.t_min <= t_max) {
-                node = e.node;
-                t_min = e.t_min;
-                t_cell_max = e.t_max;
-                done = false;
-                break;
-            }
-        }
-        if (done) {
+        if (found || !kd_pop(&c, t_max)) {
             break;
         }
     }

@@ -40,11 +40,12 @@ pub const STACK_FILES: [(&str, &str); 2] = [
 ///
 /// The hypothesis was that a per-lane-indexed private array is slow on
 /// llvmpipe; the workgroup layout measured no faster on the bunny (figures
-/// at `choose_stack` in `src/gpu/renderer.rs`), so it is opt-in. It needs `KD_STACK_SIZE · 64 · 12` bytes of workgroup memory, so it is
-/// used only where the adapter allows that much.
+/// at `choose_stack` in `src/gpu/renderer.rs`), so it is opt-in. It needs
+/// `(KD_STACK_SIZE + 1) · 64 · 12` bytes of workgroup memory, so it is used
+/// only where the adapter allows that much.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum StackKind {
-    /// `var<private> array<StackEntry, KD_STACK_SIZE>` per invocation.
+    /// `var<private> array<StackEntry, KD_STACK_SIZE + 1>` per invocation.
     Private,
     /// One `var<workgroup>` array holding every invocation's stack.
     Workgroup,
@@ -55,7 +56,8 @@ impl StackKind {
     pub fn workgroup_bytes(self, kd_stack_size: u32) -> u32 {
         match self {
             StackKind::Private => 0,
-            StackKind::Workgroup => kd_stack_size * WORKGROUP_X * WORKGROUP_Y * 12,
+            // One entry more than the depth bound (see `kd_descend`).
+            StackKind::Workgroup => (kd_stack_size + 1) * WORKGROUP_X * WORKGROUP_Y * 12,
         }
     }
 }
