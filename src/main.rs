@@ -357,6 +357,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         backend,
         adapter,
         features,
+        setup_ms,
         out,
     } = render_with(&prepared, &settings, args.backend, &progress)?;
     bar.finish_and_clear();
@@ -382,6 +383,9 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     }
 
     let nan_pixels = out.image.non_finite_count();
+    if backend == Backend::Gpu {
+        say(format!("gpu setup {setup_ms:.1} ms (device, uploads, kernel compile)"));
+    }
     let rays_per_s = out.rays as f64 / (out.render_ms / 1e3).max(1e-9);
     say(format!(
         "render    {}{}, {}×{}, {} spp: {:.1} ms, {:.2} M rays ({:.2} M rays/s)",
@@ -429,6 +433,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             sah_cost: tree.map_or(0.0, |t| t.stats.sah_cost),
             load_ms,
             build_ms: prepared.build_ms,
+            setup_ms,
             render_ms: out.render_ms,
             rays: out.rays,
             rays_per_s,
@@ -471,10 +476,12 @@ fn render_with(
     backend: Option<Backend>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<RenderRun> {
+    let setup_start = Instant::now();
     let cpu = || RenderRun {
         backend: Backend::Cpu,
         adapter: None,
         features: None,
+        setup_ms: 0.0,
         out: kdray::cpu::render_cancellable(prepared, settings, Some(progress), Some(&INTERRUPTED)),
     };
     let ctx = match backend {
@@ -490,11 +497,13 @@ fn render_with(
     };
     kdray::gpu::check_image_fits(&ctx, settings.width, settings.height)?;
     let mut renderer = GpuRenderer::new(&ctx, prepared)?;
+    let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
     let out = renderer.render_cancellable(settings, progress, Some(&INTERRUPTED))?;
     Ok(RenderRun {
         backend: Backend::Gpu,
         adapter: Some(renderer.adapter().to_string()),
         features: Some(serde_json::to_value(renderer.features())?),
+        setup_ms,
         out,
     })
 }
@@ -504,6 +513,9 @@ struct RenderRun {
     backend: Backend,
     adapter: Option<String>,
     features: Option<serde_json::Value>,
+    /// GPU device, uploads and pipeline (the driver's compile included):
+    /// the time before the first sample, not part of `out.render_ms`.
+    setup_ms: f64,
     out: RenderOutput,
 }
 

@@ -84,6 +84,10 @@ pub struct RenderStats {
     pub sah_cost: f64,
     pub load_ms: f64,
     pub build_ms: f64,
+    /// GPU only (0 on the CPU): device creation, buffer uploads and the
+    /// kernel's pipeline including the driver's compile, before rendering.
+    pub setup_ms: f64,
+    /// Tracing the samples and reading the image back; no setup.
     pub render_ms: f64,
     pub rays: u64,
     pub rays_per_s: f64,

@@ -90,6 +90,10 @@ impl LavapipeLimits {
 /// - median-split stand-in tree (32,329 nodes, depth 24): checked 3013 ms,
 ///   unchecked 2830 ms (6 %).
 ///
+/// Again with the while-while traversal and the binned tree (129,709
+/// nodes), best of 3 after a warm-up, quiet machine: checked 367 ms,
+/// unchecked 355 ms (3 %).
+///
 /// The gain is at the level of the run-to-run noise on this machine, so the
 /// default stays [`BoundsChecks::Checked`]: no `unsafe`, and no proof to
 /// keep true whenever the kernel changes.
@@ -267,6 +271,7 @@ impl GpuRenderer {
         };
         let (pipeline, _) = build_pipeline(
             &device,
+            &ctx.queue,
             &pipeline_layout,
             &ShaderConfig {
                 kd_stack_size,
@@ -354,7 +359,14 @@ impl GpuRenderer {
                 stack: self.stack,
                 features,
             };
-            let (p, _) = build_pipeline(&self.device, &self.pipeline_layout, &cfg, self.checks, self.loop_budget)?;
+            let (p, _) = build_pipeline(
+                &self.device,
+                &self.queue,
+                &self.pipeline_layout,
+                &cfg,
+                self.checks,
+                self.loop_budget,
+            )?;
             self.ctx_errors.check()?;
             self.pipelines.insert(features, p.clone());
             self.pipeline = p;
@@ -378,7 +390,14 @@ impl GpuRenderer {
             stack: self.stack,
             features,
         };
-        let (p, times) = build_pipeline(&self.device, &self.pipeline_layout, &cfg, self.checks, self.loop_budget)?;
+        let (p, times) = build_pipeline(
+            &self.device,
+            &self.queue,
+            &self.pipeline_layout,
+            &cfg,
+            self.checks,
+            self.loop_budget,
+        )?;
         self.ctx_errors.check()?;
         self.pipelines.insert(features, p.clone());
         self.pipeline = p;
@@ -711,13 +730,16 @@ pub struct BuildTimes {
     /// `create_shader_module` (wgpu's own naga front end and validation).
     pub module_ms: f64,
     /// `create_compute_pipeline` (translation to SPIR-V and the driver's
-    /// compile: LLVM on lavapipe), up to the device being idle again.
+    /// compile) and one empty dispatch, up to the device being idle again:
+    /// llvmpipe compiles the kernel with LLVM at its first dispatch, not at
+    /// pipeline creation (see [`warm_up`]).
     pub pipeline_ms: f64,
 }
 
 /// Composes, validates and builds the kernel for `cfg`.
 fn build_pipeline(
     device: &wgpu::Device,
+    queue: &wgpu::Queue,
     layout: &wgpu::PipelineLayout,
     cfg: &ShaderConfig,
     checks: BoundsChecks,
@@ -753,6 +775,7 @@ fn build_pipeline(
         },
         cache: None,
     });
+    warm_up(device, queue, &pipeline);
     let _ = device.poll(wgpu::PollType::wait_indefinitely());
     let t3 = Instant::now();
     if let Some(e) = pollster::block_on(scope.pop()) {
@@ -767,6 +790,66 @@ fn build_pipeline(
             pipeline_ms: ms(t2, t3),
         },
     ))
+}
+
+/// Dispatches `pipeline` once over an empty tile (all-zero uniforms:
+/// `tile_w = 0`, so every invocation returns at once) with placeholder
+/// buffers.
+///
+/// llvmpipe JIT-compiles a compute kernel at its first dispatch (Mesa keeps
+/// the result in its on-disk shader cache): about 0.35 s for the bunny's
+/// kernel, measured as a first render of 740 ms against 370 ms once cached.
+/// Doing it here puts that time in the pipeline build, so a render's time
+/// does not depend on the state of the driver's cache.
+fn warm_up(device: &wgpu::Device, queue: &wgpu::Queue, pipeline: &wgpu::ComputePipeline) {
+    let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("kdray warm-up uniforms"),
+        contents: &[0u8; std::mem::size_of::<Uniforms>()],
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    // Large enough for one element of every array the kernel binds.
+    let placeholder = |label: &str| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: 256,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        })
+    };
+    let (read_only, accum) = (
+        placeholder("kdray warm-up inputs"),
+        placeholder("kdray warm-up accumulation"),
+    );
+    let mut entries = vec![wgpu::BindGroupEntry {
+        binding: 0,
+        resource: uniforms.as_entire_binding(),
+    }];
+    entries.extend((1..=7).map(|binding| wgpu::BindGroupEntry {
+        binding,
+        resource: read_only.as_entire_binding(),
+    }));
+    entries.push(wgpu::BindGroupEntry {
+        binding: 8,
+        resource: accum.as_entire_binding(),
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("kdray warm-up bind group"),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &entries,
+    });
+    let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+        label: Some("kdray warm-up encoder"),
+    });
+    {
+        let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("kdray warm-up pass"),
+            timestamp_writes: None,
+        });
+        cpass.set_pipeline(pipeline);
+        cpass.set_bind_group(0, &bind_group, &[0]);
+        cpass.dispatch_workgroups(1, 1, 1);
+    }
+    queue.submit([enc.finish()]);
 }
 
 #[allow(unsafe_code)]

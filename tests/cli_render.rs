@@ -1,0 +1,100 @@
+//! `kdray render SCENE -o OUT --stats-json FILE` run as a user would (the
+//! built binary), on both backends: the JSON has the documented fields with
+//! values that agree with the arguments, with each other and with the image.
+//! The GPU run needs an adapter (lavapipe in CI) and fails without one.
+
+use kdray::image::Image;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn dir() -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_render");
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Renders the default scene at 40×30, 2 spp on `backend`; returns the
+/// stats and the image.
+fn render(backend: &str) -> (Value, Image) {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let (png, json) = (
+        dir().join(format!("{backend}.png")),
+        dir().join(format!("{backend}.json")),
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--backend",
+            backend,
+            "--width",
+            "40",
+            "--height",
+            "30",
+            "--spp",
+            "2",
+            "--quiet",
+        ])
+        .arg("-o")
+        .arg(&png)
+        .arg("--stats-json")
+        .arg(&json)
+        .output()
+        .expect("run kdray");
+    assert!(
+        out.status.success(),
+        "kdray render --backend {backend} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    (stats, Image::load(&png).unwrap())
+}
+
+fn num(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing or not a number in {v}"))
+}
+
+fn check_common(s: &Value, img: &Image, backend: &str) {
+    assert_eq!(s["backend"], backend);
+    assert_eq!((num(s, "width"), num(s, "height"), num(s, "spp")), (40.0, 30.0, 2.0));
+    assert_eq!((img.width, img.height), (40, 30));
+    // The cow on a floor quad, and spheres.
+    assert!(num(s, "triangles") > 5800.0 && num(s, "spheres") > 0.0, "{s}");
+    assert!(
+        num(s, "nodes") > 1.0 && num(s, "leaves") > 1.0 && num(s, "max_depth") > 0.0,
+        "{s}"
+    );
+    assert!(num(s, "build_ms") > 0.0 && num(s, "render_ms") > 0.0, "{s}");
+    // At least one camera ray per sample, and the rate is rays over time.
+    let (rays, ms) = (num(s, "rays"), num(s, "render_ms"));
+    assert!(rays >= 40.0 * 30.0 * 2.0, "{s}");
+    let rate = rays / (ms / 1e3);
+    assert!((num(s, "rays_per_s") - rate).abs() <= 1e-6 * rate, "{s}");
+    assert_eq!(num(s, "nan_pixels"), 0.0);
+    assert_eq!(img.non_finite_count(), 0);
+}
+
+#[test]
+fn cpu_render_writes_stats_json() {
+    let (s, img) = render("cpu");
+    check_common(&s, &img, "cpu");
+    assert_eq!(num(&s, "setup_ms"), 0.0, "{s}");
+    assert!(s["features"].is_null() && s["adapter"].is_null(), "{s}");
+}
+
+#[test]
+fn gpu_render_writes_stats_json() {
+    let (s, img) = render("gpu");
+    check_common(&s, &img, "gpu");
+    // Setup (device, uploads, compile) is measured apart from the render.
+    assert!(num(&s, "setup_ms") > 0.0, "{s}");
+    assert!(s["adapter"].as_str().is_some_and(|a| !a.is_empty()), "{s}");
+    // The specialized kernel's features: the default scene has all three.
+    let f = &s["features"];
+    for key in ["spheres", "triangles", "glass"] {
+        assert_eq!(f[key].as_bool(), Some(true), "{key}: {s}");
+    }
+}
