@@ -105,7 +105,11 @@ struct Uniforms {
 }
 
 @group(0) @binding(0) var<uniform> U: Uniforms;
-@group(0) @binding(1) var<storage, read> nodes: array<KdNode>;
+/// The nodes as `vec2<u32>` (data, flags) rather than `array<KdNode>`, read
+/// through `load_node`: llvmpipe turns every load of a per-lane address into
+/// a scalar loop over the SIMD lanes, one loop per load instruction, and a
+/// struct load is one instruction per member while a vector is one.
+@group(0) @binding(1) var<storage, read> nodes: array<vec2<u32>>;
 @group(0) @binding(2) var<storage, read> prim_indices: array<u32>;
 @group(0) @binding(3) var<storage, read> triangles: array<GpuTriangle>;
 @group(0) @binding(4) var<storage, read> normals: array<GpuNormals>;

@@ -74,6 +74,12 @@ fn intersect_prim(prim: u32, wr: WatertightRay, o: vec3<f32>, d: vec3<f32>, t_be
     return h;
 }
 
+/// Node `i` (one vector load, see the `nodes` binding).
+fn load_node(i: u32) -> KdNode {
+    let v = nodes[i];
+    return KdNode(v.x, v.y);
+}
+
 /// Traversal state of one ray: the current node, the ray interval inside
 /// it, and the depth of the stack of far children still to visit.
 struct KdCursor {
@@ -102,7 +108,7 @@ struct KdCursor {
 /// - otherwise both, over intervals overlapping by the rounding error of
 ///   t_plane (SLAB_SHRINK / SLAB_WIDEN).
 fn kd_descend(c: ptr<function, KdCursor>, o: vec3<f32>, d: vec3<f32>, inv: vec3<f32>) -> KdNode {
-    var n = nodes[(*c).node];
+    var n = load_node((*c).node);
     loop {
         loop_iterations += 1u;
         let axis = n.flags & 3u;
@@ -128,7 +134,7 @@ fn kd_descend(c: ptr<function, KdCursor>, o: vec3<f32>, d: vec3<f32>, inv: vec3<
         (*c).sp += select(0u, 1u, both && (*c).sp < KD_STACK_SIZE);
         (*c).t_max = select((*c).t_max, min((*c).t_max, t_plane * SLAB_WIDEN), both && !on_plane);
         (*c).node = select(first, second, far_only);
-        n = nodes[(*c).node];
+        n = load_node((*c).node);
     }
     return n;
 }
