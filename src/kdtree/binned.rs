@@ -1,21 +1,21 @@
-//! Binned SAH for the large nodes at the top of the tree.
+//! Binned SAH split search (the default for every node).
 //!
 //! A node with more than [`BuildOptions::binned_above`] primitives holds a
 //! plain array of primitive references (id + bounds clipped to the node)
 //! instead of three sorted event lists. Its plane is the best of:
-//! - [`BINS`]` - 1` equally spaced planes per axis across the references'
-//!   tight bounds, costed from two histograms (reference minima and maxima),
-//!   one pass over the array for all three axes;
+//! - equally spaced planes per axis across the references' tight bounds
+//!   (4 to [`BINS`] bins: about n/16, at least min(n, 32)), costed from two
+//!   histograms (reference minima and maxima) filled in one pass over the
+//!   array for all three axes;
 //! - the two empty-space cuts at the tight bounds themselves (the planes
 //!   that cut exactly down to the geometry, which binning alone would only
 //!   approximate).
 //!
-//! Both cost O(N) per node, so the top of the tree needs no global sort and
-//! no sorted-list bookkeeping. Partitioning is exact (float comparisons
-//! against the chosen plane; straddlers are clipped, "perfect splits"), so
-//! the SAH estimate is the only approximate part. Once a node is small
-//! enough its references become sorted event lists and the exact sweep of
-//! `build.rs` takes over for the whole subtree.
+//! Both cost O(N) per node: no global sort and no sorted-list bookkeeping.
+//! Partitioning is exact (float comparisons against the chosen plane;
+//! straddlers are clipped, "perfect splits"), so the SAH estimate is the
+//! only approximate part. With `binned_above > 0`, a node that small gets
+//! sorted event lists and the exact sweep of `build.rs` for its subtree.
 //!
 //! [`BuildOptions::binned_above`]: super::BuildOptions::binned_above
 
