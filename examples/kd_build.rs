@@ -1,20 +1,26 @@
 //! Times the k-d tree build of an OBJ mesh, single-threaded:
-//! `cargo run --release --example kd_build -- MESH.obj [REPS] [BINNED_ABOVE] [MIN_GAIN]`.
+//! `cargo run --release --example kd_build -- MESH.obj [REPS] [exact|binned] [MIN_GAIN]`.
 //! Prints the fastest and the median of REPS builds with the tree's figures.
 
-use kdray::kdtree::{BuildOptions, KdTree, bench::read_obj_triangles};
+use kdray::kdtree::{BuildMethod, BuildOptions, KdTree, bench::read_obj_triangles};
 use std::time::Instant;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let Some(path) = args.get(1) else {
-        eprintln!("usage: kd_build MESH.obj [REPS] [BINNED_ABOVE] [MIN_GAIN]");
+        eprintln!("usage: kd_build MESH.obj [REPS] [exact|binned] [MIN_GAIN]");
         std::process::exit(2);
     };
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(9);
     let mut opts = BuildOptions::default();
-    if let Some(b) = args.get(3).and_then(|s| s.parse().ok()) {
-        opts.binned_above = b;
+    match args.get(3).map(String::as_str) {
+        Some("exact") => opts.method = BuildMethod::Exact,
+        Some("binned") => opts.method = BuildMethod::Binned,
+        None => {}
+        Some(other) => {
+            eprintln!("unknown method {other:?}: exact or binned");
+            std::process::exit(2);
+        }
     }
     if let Some(g) = args.get(4).and_then(|s| s.parse().ok()) {
         opts.min_gain = g;
@@ -41,10 +47,10 @@ fn main() {
     }
     let s = t.stats;
     println!(
-        "{path}: {} triangles, binned_above {}, min_gain {}: build min {:.1} ms, median {:.1} ms ({} runs); \
+        "{path}: {} triangles, {:?}, min_gain {}: build min {:.1} ms, median {:.1} ms ({} runs); \
          {} nodes, {} leaves, depth {}, SAH cost {:.3}, {:.2} prims/leaf",
         prims.len(),
-        opts.binned_above,
+        opts.method,
         opts.min_gain,
         times[0],
         times[times.len() / 2],

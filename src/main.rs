@@ -148,6 +148,11 @@ struct RenderArgs {
     /// Acceleration structure (`none` = brute force, for comparisons).
     #[arg(long, value_enum, default_value = "kd")]
     accel: AccelKind,
+    /// How the k-d tree chooses its planes: the exact SAH sweep (best
+    /// trees) or binned SAH (about a third faster to build on large scenes,
+    /// trees a few per cent worse).
+    #[arg(long, value_enum, default_value = "exact")]
+    kd_build: kdray::kdtree::BuildMethod,
     /// Write the render's figures as JSON to this file.
     #[arg(long)]
     stats_json: Option<PathBuf>,
@@ -325,7 +330,11 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         scene.spheres.len(),
         scene.lights.len()
     ));
-    let prepared = PreparedScene::new(scene, args.accel);
+    let build_opts = kdray::kdtree::BuildOptions {
+        method: args.kd_build,
+        ..Default::default()
+    };
+    let prepared = PreparedScene::with_options(scene, args.accel, &build_opts);
     if let Some(tree) = &prepared.tree {
         let st = &tree.stats;
         say(format!(
@@ -431,6 +440,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             leaves: tree.map_or(0, |t| t.stats.leaves),
             max_depth: tree.map_or(0, |t| t.max_depth),
             sah_cost: tree.map_or(0.0, |t| t.stats.sah_cost),
+            kd_build: tree.map(|_| args.kd_build),
             load_ms,
             build_ms: prepared.build_ms,
             setup_ms,

@@ -38,11 +38,18 @@ pub struct PreparedScene {
 }
 
 impl PreparedScene {
-    /// Builds the acceleration structure for `scene`.
+    /// Builds the acceleration structure for `scene` with the default
+    /// [`BuildOptions`].
     pub fn new(scene: Scene, accel: AccelKind) -> Self {
+        Self::with_options(scene, accel, &BuildOptions::default())
+    }
+
+    /// Builds the acceleration structure for `scene` with `opts` (k-d tree
+    /// only).
+    pub fn with_options(scene: Scene, accel: AccelKind, opts: &BuildOptions) -> Self {
         let start = Instant::now();
         let tree = match accel {
-            AccelKind::Kd => Some(KdTree::build(&scene.build_prims(), &BuildOptions::default())),
+            AccelKind::Kd => Some(KdTree::build(&scene.build_prims(), opts)),
             AccelKind::None => None,
         };
         let build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -82,6 +89,8 @@ pub struct RenderStats {
     pub leaves: usize,
     pub max_depth: u32,
     pub sah_cost: f64,
+    /// How the k-d tree's planes were chosen (`--kd-build`); null without one.
+    pub kd_build: Option<crate::kdtree::BuildMethod>,
     pub load_ms: f64,
     pub build_ms: f64,
     /// GPU only (0 on the CPU): device creation, buffer uploads and the

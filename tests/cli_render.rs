@@ -14,14 +14,12 @@ fn dir() -> PathBuf {
     d
 }
 
-/// Renders the default scene at 40×30, 2 spp on `backend`; returns the
-/// stats and the image.
-fn render(backend: &str) -> (Value, Image) {
+/// Renders the default scene at 40×30, 2 spp on `backend` with `extra`
+/// arguments, into files named after `tag` (unique per call: tests run in
+/// parallel); returns the stats and the image.
+fn render(tag: &str, backend: &str, extra: &[&str]) -> (Value, Image) {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
-    let (png, json) = (
-        dir().join(format!("{backend}.png")),
-        dir().join(format!("{backend}.json")),
-    );
+    let (png, json) = (dir().join(format!("{tag}.png")), dir().join(format!("{tag}.json")));
     let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
         .arg("render")
         .arg(&scene)
@@ -36,6 +34,7 @@ fn render(backend: &str) -> (Value, Image) {
             "2",
             "--quiet",
         ])
+        .args(extra)
         .arg("-o")
         .arg(&png)
         .arg("--stats-json")
@@ -79,15 +78,16 @@ fn check_common(s: &Value, img: &Image, backend: &str) {
 
 #[test]
 fn cpu_render_writes_stats_json() {
-    let (s, img) = render("cpu");
+    let (s, img) = render("cpu", "cpu", &[]);
     check_common(&s, &img, "cpu");
+    assert_eq!(s["kd_build"], "exact", "{s}");
     assert_eq!(num(&s, "setup_ms"), 0.0, "{s}");
     assert!(s["features"].is_null() && s["adapter"].is_null(), "{s}");
 }
 
 #[test]
 fn gpu_render_writes_stats_json() {
-    let (s, img) = render("gpu");
+    let (s, img) = render("gpu", "gpu", &[]);
     check_common(&s, &img, "gpu");
     // Setup (device, uploads, compile) is measured apart from the render.
     assert!(num(&s, "setup_ms") > 0.0, "{s}");
@@ -97,4 +97,19 @@ fn gpu_render_writes_stats_json() {
     for key in ["spheres", "triangles", "glass"] {
         assert_eq!(f[key].as_bool(), Some(true), "{key}: {s}");
     }
+}
+
+/// `--kd-build binned` builds another tree (recorded in the stats) of the
+/// same scene, rendering the same picture.
+#[test]
+fn kd_build_binned_is_recorded_and_renders_the_same_scene() {
+    let (exact, a) = render("exact", "cpu", &[]);
+    let (binned, b) = render("binned", "cpu", &["--kd-build", "binned"]);
+    check_common(&binned, &b, "cpu");
+    assert_eq!(binned["kd_build"], "binned", "{binned}");
+    assert_ne!(num(&exact, "nodes"), num(&binned, "nodes"), "two different trees");
+    // Same rays and seed: only rounding at different cell boundaries can
+    // differ, never a primitive.
+    let (m, _) = kdray::metrics::compare(&a, &b).unwrap();
+    assert!(m.flip_mean < 1e-3, "{m:?}");
 }

@@ -2,7 +2,7 @@
 
 use kdray::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
 use kdray::kdtree::bench::{read_obj_triangles, time_build};
-use kdray::kdtree::{BuildOptions, BuildPrim, KdTree, MAX_DEPTH, TraversalStats};
+use kdray::kdtree::{BuildMethod, BuildOptions, BuildPrim, KdTree, MAX_DEPTH, TraversalStats};
 use kdray::math::{Ray, Vec3};
 use std::path::Path;
 
@@ -57,35 +57,29 @@ fn transform(prims: &[BuildPrim], scale: f32, offset: Vec3) -> Vec<BuildPrim> {
         .collect()
 }
 
-/// Builds with the default options (binned SAH) and returns that tree, after
-/// also building with the exact sweep everywhere and with the hybrid (binned
-/// above 16 primitives, exact below): each of the three must validate, and
-/// the other two answer 200 random queries as brute force does (where
-/// anything can be hit).
+/// Builds with the default options (the exact sweep) and returns that tree,
+/// after also building with binned SAH: both must validate, and the binned
+/// tree answer 200 random queries as brute force does (where anything can
+/// be hit).
 fn build_ok(prims: &[BuildPrim]) -> KdTree {
-    let build = |binned_above: u32| {
+    let build = |method: BuildMethod| {
         let opts = BuildOptions {
-            binned_above,
+            method,
             ..Default::default()
         };
         let tree = KdTree::build(prims, &opts);
         if let Err(e) = tree.validate(prims) {
-            panic!(
-                "validate failed (binned_above {binned_above}): {e}\nstats: {:?}",
-                tree.stats
-            );
+            panic!("validate failed ({method:?}): {e}\nstats: {:?}", tree.stats);
         }
         assert!(tree.max_depth <= MAX_DEPTH);
         tree
     };
     let hittable = prims.iter().any(|p| !kdray::kdtree::clip::prim_is_degenerate(p));
-    for binned_above in [u32::MAX, 16] {
-        let tree = build(binned_above);
-        if hittable {
-            check_queries(prims, &tree, 200, 99);
-        }
+    let binned = build(BuildMethod::Binned);
+    if hittable {
+        check_queries(prims, &binned, 200, 99);
     }
-    build(BuildOptions::default().binned_above)
+    build(BuildMethod::default())
 }
 
 fn hit(p: &BuildPrim, ray: &Ray, wr: &WatertightRay, t_max: f32) -> Option<f32> {
@@ -321,13 +315,41 @@ fn cow_queries_and_sah_quality() {
         s.sah_cost,
         leaf.stats.sah_cost
     );
-    // 6.7 with the default min_gain (4) and binning; 4.7 with min_gain 1
-    // and the exact sweep.
-    assert!(s.mean_prims_per_leaf < 8.0, "{s:?}");
+    assert!(s.mean_prims_per_leaf < 6.0, "{s:?}");
     assert!(s.empty_leaves > 0 && s.leaves > 500, "{s:?}");
     assert!(s.prim_refs < 4 * prims.len(), "{s:?}");
     assert!(t.max_depth > 10 && t.max_depth < 40, "{s:?}");
     check_queries(&prims, &t, 6000, 13);
+    // Binning trades tree quality for build time, most on a model on a
+    // floor ten times its size (as the shipped scenes): measured +9 % here.
+    // A broken binned search (wrong counts or costs) does far worse.
+    let mut on_floor = prims.clone();
+    let b = on_floor.iter().fold(kdray::math::Aabb::EMPTY, |b, p| match p {
+        BuildPrim::Triangle(v) => b.union(&kdray::math::Aabb::from_points(v)),
+        _ => b,
+    });
+    let (c, r) = ((b.min + b.max) * 0.5, 5.0 * b.extent().max_element());
+    let corner = |x: f32, z: f32| Vec3::new(c.x + x * r, b.min.y, c.z + z * r);
+    on_floor.push(BuildPrim::Triangle([
+        corner(-1.0, -1.0),
+        corner(1.0, -1.0),
+        corner(1.0, 1.0),
+    ]));
+    on_floor.push(BuildPrim::Triangle([
+        corner(-1.0, -1.0),
+        corner(1.0, 1.0),
+        corner(-1.0, 1.0),
+    ]));
+    let sah = |method| {
+        let opts = BuildOptions {
+            method,
+            ..Default::default()
+        };
+        KdTree::build(&on_floor, &opts).stats.sah_cost
+    };
+    let (exact, binned) = (sah(BuildMethod::Exact), sah(BuildMethod::Binned));
+    eprintln!("cow on a floor: SAH cost exact {exact:.3}, binned {binned:.3}");
+    assert!(binned <= 1.15 * exact, "binned SAH cost {binned} vs exact {exact}");
     // Traversal really prunes: far fewer tests than brute force.
     let mut rng = Rng(14);
     let mut st = TraversalStats::default();

@@ -9,8 +9,8 @@ use super::stats::{Summary, fit_loglog};
 use super::svg::{LogLogPlot, Series, guide_through};
 use crate::cpu::SceneQuery;
 use crate::gpu::{GpuContext, GpuRenderer, SpecializationFigures};
-use crate::kdtree::BuildOptions;
 use crate::kdtree::bench::time_build;
+use crate::kdtree::{BuildMethod, BuildOptions};
 use crate::math::{Aabb, Vec3};
 use crate::render::{AccelKind, PreparedScene};
 use crate::scene::{Light, RenderSettings};
@@ -78,6 +78,9 @@ struct Row {
     source: String,
     prims: usize,
     build_ms: Summary,
+    /// The same build with [`BuildMethod::Binned`], and its SAH cost.
+    binned_ms: Summary,
+    binned_sah: f64,
     nodes: usize,
     leaves: usize,
     depth: u32,
@@ -170,6 +173,17 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             tree = Some(t);
         }
         let tree = tree.expect("runs ≥ 1");
+        let binned_opts = BuildOptions {
+            method: BuildMethod::Binned,
+            ..Default::default()
+        };
+        let mut binned_builds = Vec::new();
+        let mut binned_sah = f64::NAN;
+        for _ in 0..opts.runs {
+            let (t, d) = time_build(&prims, &binned_opts, 1);
+            binned_builds.push(d.as_secs_f64() * 1e3);
+            binned_sah = t.stats.sah_cost;
+        }
         let mut scene = bs.scene.clone();
         scene.settings = RenderSettings {
             width: W,
@@ -256,6 +270,8 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             source: bs.source.clone(),
             prims: n,
             build_ms: ms_summary(&builds),
+            binned_ms: ms_summary(&binned_builds),
+            binned_sah,
             nodes: st.nodes,
             leaves: st.leaves,
             depth,
@@ -605,12 +621,12 @@ fn write_outputs(
     };
     // CSV.
     let mut csv = String::from(
-        "scene,prims,build_ms_median,build_ms_min,build_ms_max,nodes,leaves,max_depth,sah_cost,prims_per_leaf\n",
+        "scene,prims,build_ms_median,build_ms_min,build_ms_max,nodes,leaves,max_depth,sah_cost,prims_per_leaf,binned_build_ms_median,binned_sah_cost\n",
     );
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{:.4},{:.4},{:.4},{},{},{},{:.4},{:.4}",
+            "{},{},{:.4},{:.4},{:.4},{},{},{},{:.4},{:.4},{:.4},{:.4}",
             r.name,
             r.prims,
             r.build_ms.median,
@@ -620,7 +636,9 @@ fn write_outputs(
             r.leaves,
             r.depth,
             r.sah,
-            r.prims_per_leaf
+            r.prims_per_leaf,
+            r.binned_ms.median,
+            r.binned_sah
         );
     }
     write("build.csv", &csv)?;
@@ -673,7 +691,10 @@ fn write_outputs(
         rows.iter().map(|r| r.prims).max().unwrap_or(10) as f64,
     );
     let build_pts = pts(&|r| Some(r.build_ms.median));
-    let mut series = vec![Series::data("k-d tree build (median)", build_pts.clone())];
+    let mut series = vec![
+        Series::data("k-d tree build, exact (median)", build_pts.clone()),
+        Series::data("k-d tree build, binned (median)", pts(&|r| Some(r.binned_ms.median))),
+    ];
     if let Some(&(x, y)) = build_pts.last() {
         series.push(Series::guide(
             "N log N",
@@ -763,13 +784,13 @@ fn write_outputs(
     );
     let _ = writeln!(
         md,
-        "| scene | primitives | build ms | nodes | leaves | max depth | SAH cost | prims/leaf | µs/prim |"
+        "| scene | primitives | build ms | nodes | leaves | max depth | SAH cost | prims/leaf | µs/prim | binned build ms | binned SAH cost |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {:.1} | {:.2} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} | {:.2} |",
             r.name,
             fmt_int(r.prims),
             r.build_ms.fmt(1),
@@ -778,9 +799,15 @@ fn write_outputs(
             r.depth,
             r.sah,
             r.prims_per_leaf,
-            r.build_ms.median * 1e3 / r.prims as f64
+            r.build_ms.median * 1e3 / r.prims as f64,
+            r.binned_ms.fmt(1),
+            r.binned_sah
         );
     }
+    let _ = writeln!(
+        md,
+        "\nThe default build is the exact SAH sweep; the last two columns are `--kd-build binned` (binned SAH at every node, see `BuildMethod::Binned`)."
+    );
     let big: Vec<(f64, f64)> = rows
         .iter()
         .filter(|r| r.prims >= 10_000)
@@ -922,8 +949,9 @@ fn write_outputs(
         Some(r) => {
             let _ = writeln!(
                 md,
-                "| bunny00 build ≤ 50 ms single-threaded | {} ms | {} |",
+                "| bunny00 build ≤ 50 ms single-threaded | {} ms (binned: {} ms) | {} |",
                 r.build_ms.fmt(1),
+                r.binned_ms.fmt(1),
                 yes_no(r.build_ms.median <= 50.0)
             );
         }

@@ -1,8 +1,8 @@
-//! Binned SAH split search (the default for every node).
+//! Binned SAH split search ([`BuildMethod::Binned`]).
 //!
-//! A node with more than [`BuildOptions::binned_above`] primitives holds a
-//! plain array of primitive references (id + bounds clipped to the node)
-//! instead of three sorted event lists. Its plane is the best of:
+//! A binned build keeps, per node, a plain array of primitive references
+//! (id + bounds clipped to the node) instead of three sorted event lists.
+//! A node's plane is the best of:
 //! - equally spaced planes per axis across the references' tight bounds
 //!   (4 to [`BINS`] bins: about n/16, at least min(n, 32)), costed from two
 //!   histograms (reference minima and maxima) filled in one pass over the
@@ -14,18 +14,17 @@
 //! Both cost O(N) per node: no global sort and no sorted-list bookkeeping.
 //! Partitioning is exact (float comparisons against the chosen plane;
 //! straddlers are clipped, "perfect splits"), so the SAH estimate is the
-//! only approximate part. With `binned_above > 0`, a node that small gets
-//! sorted event lists and the exact sweep of `build.rs` for its subtree.
+//! only approximate part (figures on [`BuildMethod::Binned`]).
 //!
-//! [`BuildOptions::binned_above`]: super::BuildOptions::binned_above
+//! [`BuildMethod::Binned`]: super::BuildMethod::Binned
 
 use super::BuildPrim;
 use super::build::{Builder, EMPTY_MIN_FRACTION, Split, pos_key};
 use super::clip::split_prim_bounds;
 use crate::math::{Aabb, Vec3};
 
-/// Most bins per axis (nodes of 4096 or more references).
-pub const BINS: usize = 256;
+/// Most bins per axis (nodes of 65,536 or more references).
+pub const BINS: usize = 4096;
 
 /// Bins per axis of nodes up to 512 references.
 const SMALL_BINS: usize = 32;
@@ -58,8 +57,12 @@ impl Builder<'_> {
         // stack, sized for the common case of small nodes.
         let n = refs.len();
         let bins = (n / 16).clamp(n.clamp(4, SMALL_BINS), BINS);
+        // Histogram arrays sized to the tier (zeroing 96 KB per node for
+        // the largest would show in the build time).
         if bins <= SMALL_BINS {
             self.find_split_bins::<SMALL_BINS>(refs, b, tight, area, bins)
+        } else if bins <= 256 {
+            self.find_split_bins::<256>(refs, b, tight, area, bins)
         } else {
             self.find_split_bins::<BINS>(refs, b, tight, area, bins)
         }

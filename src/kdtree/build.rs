@@ -1,9 +1,7 @@
-//! SAH tree construction in O(N log N): binned SAH (`binned.rs`) for nodes
-//! above [`BuildOptions::binned_above`] primitives, and for the rest the
-//! exact sweep of Wald & Havran, "On building fast kd-trees for ray tracing,
-//! and on doing that in O(N log N)" (2006). The default bins every node
-//! (measurements on [`super::DEFAULT_BINNED_ABOVE`]); `binned_above =
-//! u32::MAX` gives the exact build everywhere.
+//! SAH tree construction in O(N log N), by one of two split searches
+//! ([`super::BuildMethod`]): the exact sweep of Wald & Havran, "On building
+//! fast kd-trees for ray tracing, and on doing that in O(N log N)" (2006),
+//! or binned SAH (`binned.rs`). The exact sweep is the default.
 //!
 //! Exact sweep, outline:
 //! - Every primitive contributes, per axis, either a *start* and an *end*
@@ -41,7 +39,7 @@
 
 use super::binned::{PrimRef, tight_bounds};
 use super::clip::{prim_is_finite, split_prim_bounds};
-use super::{BuildOptions, BuildPrim, KdNode, KdTree, MAX_DEPTH};
+use super::{BuildMethod, BuildOptions, BuildPrim, KdNode, KdTree, MAX_DEPTH};
 use crate::math::{Aabb, Vec3};
 
 /// Figures of a built tree (also reported by `--stats-json` and `kdray bench`).
@@ -208,8 +206,7 @@ enum NodePrims {
     /// Three event lists sorted by (position, type), one per axis (the
     /// exact sweep).
     Events([Vec<u64>; 3]),
-    /// References with clipped bounds, and their union (binned SAH: nodes
-    /// with more than `binned_above` primitives).
+    /// References with clipped bounds, and their union (binned SAH).
     Refs(Vec<PrimRef>, Aabb),
 }
 
@@ -240,7 +237,6 @@ pub(super) struct Builder<'a> {
     new_l: [Vec<u64>; 3],
     new_r: [Vec<u64>; 3],
     straddlers: Vec<u32>,
-    binned_above: u32,
     /// Recycled reference arrays of binned nodes.
     pub ref_pool: Vec<Vec<PrimRef>>,
 }
@@ -497,8 +493,7 @@ impl Builder<'_> {
         ((left_ev, n_left), (right_ev, n_right))
     }
 
-    /// The sorted event lists of a node's references (the switch from
-    /// binning to the exact sweep).
+    /// The sorted event lists of references (the root of an exact build).
     fn events_of(&mut self, refs: &[PrimRef]) -> [Vec<u64>; 3] {
         let mut ev = [self.take_vec(), self.take_vec(), self.take_vec()];
         for r in refs {
@@ -592,13 +587,12 @@ impl KdTree {
             new_r: Default::default(),
             straddlers: Vec::new(),
             ref_pool: Vec::new(),
-            binned_above: opts.binned_above,
         };
         let mut nodes: Vec<KdNode> = Vec::with_capacity(2 * n as usize / 3 + 1);
         let mut prim_indices: Vec<u32> = Vec::with_capacity(2 * n as usize);
         let mut stats = BuildStats::default();
         let mut sah = 0.0f64;
-        let root = if n > b.binned_above {
+        let root = if opts.method == BuildMethod::Binned {
             let tight = tight_bounds(&refs);
             NodePrims::Refs(refs, tight)
         } else {
@@ -611,19 +605,11 @@ impl KdTree {
             n,
             parent: NO_PARENT,
         }];
-        while let Some(mut t) = stack.pop() {
+        while let Some(t) = stack.pop() {
             let idx = nodes.len() as u32;
             if t.parent != NO_PARENT {
                 let pn = nodes[t.parent as usize];
                 nodes[t.parent as usize] = KdNode::interior(pn.axis() as u32, pn.split(), idx);
-            }
-            if let NodePrims::Refs(refs, _) = &t.prims
-                && t.n <= b.binned_above
-            {
-                let ev = b.events_of(refs);
-                if let NodePrims::Refs(refs, _) = std::mem::replace(&mut t.prims, NodePrims::Events(ev)) {
-                    b.give_back_refs(refs);
-                }
             }
             let area = if inv_root_sa > 0.0 {
                 t.bounds.surface_area() as f64 * inv_root_sa

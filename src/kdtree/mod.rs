@@ -23,17 +23,39 @@ use bytemuck::{Pod, Zeroable};
 /// tree's actual [`KdTree::max_depth`], which never exceeds this.
 pub const MAX_DEPTH: u32 = 64;
 
-/// Default [`BuildOptions::binned_above`]: binned SAH for every node.
-///
-/// Measured on bunny00 (75,408 triangles, single-threaded, this 2-core
-/// machine, `cargo run --release --example kd_build -- MESH 7 B`, with
-/// `min_gain` 1): exact sweep everywhere (`B = u32::MAX`) 218 ms, SAH cost
-/// 42.9; exact below 8 / 32 / 256 references 198–204 ms (the exact sweep's
-/// per-node cost is highest in the many small nodes, so binning only the
-/// large ones saves nothing); binned everywhere 152 ms, SAH cost 45.0 (+5 %).
-/// Rendering `scenes/bunny_direct.toml` on the CPU at 64 spp with the two
-/// trees took 567–591 ms (exact) and 578–591 ms (binned): within the noise.
-pub const DEFAULT_BINNED_ABOVE: u32 = 0;
+/// How the builder chooses split planes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BuildMethod {
+    /// The exact SAH event sweep of Wald & Havran at every node (`build.rs`):
+    /// the best trees, and the default.
+    #[default]
+    Exact,
+    /// Binned SAH at every node (`binned.rs`): a third faster on large
+    /// scenes, trees with a higher SAH cost, by an amount that varies from
+    /// scene to scene.
+    ///
+    /// Measured (single-threaded build on this 2-core machine; SAH cost
+    /// from `--stats-json`; renders `kdray render scenes/NAME.toml
+    /// --backend cpu` at each scene's own settings, best of 3, interleaved):
+    /// - bunny00 alone (`cargo run --release --example kd_build --
+    ///   MESH.obj 7 exact|binned`): build 224 → 151 ms, SAH cost 42.9 → 45.2;
+    /// - bunny_direct (75k): build 214 → 142 ms, SAH cost 5.0 → 5.1,
+    ///   render 156.6 → 156.3 ms;
+    /// - elephant (89k): build 237 → 164 ms, SAH cost 5.55 → 5.6, render
+    ///   611 → 601 ms;
+    /// - cow (5.8k): build 16 → 10 ms, SAH cost 5.8 → 5.9, render 549 →
+    ///   563 ms;
+    /// - dragknob (318): build 1.2 → 0.5 ms, SAH cost 5.3 → 5.5, render
+    ///   576 → 635 ms (+10 %);
+    /// - the cow on a floor ten times its size (`tests/kdtree.rs`): SAH
+    ///   cost 4.45 → 4.86 (+9 %).
+    ///
+    /// A greedy top-down build is sensitive to the candidate planes: with
+    /// at most 256 bins instead of 4096 the elephant scene got 6.6 and the
+    /// cow on a floor 4.41. Hence opt-in (`kdray render --kd-build binned`).
+    Binned,
+}
 
 /// Default [`BuildOptions::min_gain`].
 ///
@@ -44,13 +66,12 @@ pub const DEFAULT_BINNED_ABOVE: u32 = 0;
 /// saves about `P(node)`, which shrinks geometrically with depth. Without
 /// the rule bunny00's fans drive every branch to depth 40–63 and 0.8 M nodes.
 ///
-/// Why 4: `scenes/bunny_direct.toml` (bunny00 on a floor) rendered on the
-/// CPU at 64 spp (7.84 M rays) with exact-sweep trees took 567–571 ms at
-/// `min_gain` 1 (227 k nodes), 577–581 ms at 4 (124 k), 579 ms at 8 (89 k),
-/// and on lavapipe at 16 spp 524 / 520 / 585 ms (second of two rounds): the
-/// extra nodes of small gains buy nothing measurable, and cost build time
-/// (exact sweep 213 → 172 ms from 1 to 4) and memory.
-pub const DEFAULT_MIN_GAIN: f32 = 4.0;
+/// Why 1: larger gains cut nodes (bunny00 on a floor: 227 k nodes at 1,
+/// 124 k at 4, 89 k at 8) and build time (exact sweep 213 → 172 ms from 1
+/// to 4) at no cost measurable on bunny_direct, but made the small
+/// dragknob scene render 7–12 % slower on the CPU at 4 (`kdray render
+/// scenes/dragknob.toml --backend cpu`, 568–573 against 611–645 ms).
+pub const DEFAULT_MIN_GAIN: f32 = 1.0;
 
 /// A primitive as the builder sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,10 +93,8 @@ pub struct BuildOptions {
     pub empty_bonus: f32,
     /// Depth limit, clamped to [`MAX_DEPTH`].
     pub max_depth: u32,
-    /// Nodes with more primitives than this choose their plane by binned
-    /// SAH (`binned.rs`); smaller ones by the exact event sweep. `u32::MAX`
-    /// gives the exact Wald–Havran build everywhere.
-    pub binned_above: u32,
+    /// Exact sweep or binned SAH (see [`BuildMethod`]).
+    pub method: BuildMethod,
     /// SAH termination margin: a node splits only if the split lowers the
     /// whole tree's expected cost by at least this many primitive tests in
     /// a leaf of typical size (`C_split < C_leaf − min_gain·K_I·P_typical /
@@ -91,7 +110,7 @@ impl Default for BuildOptions {
             intersect_cost: 1.5,
             empty_bonus: 0.2,
             max_depth: MAX_DEPTH,
-            binned_above: DEFAULT_BINNED_ABOVE,
+            method: BuildMethod::Exact,
             min_gain: DEFAULT_MIN_GAIN,
         }
     }
