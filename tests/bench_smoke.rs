@@ -17,7 +17,7 @@ fn bench_quick_writes_report_csv_and_svg() {
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("## Build") && report.contains("## Targets"), "{report}");
     assert!(report.contains("load average"), "{report}");
-    for (file, cols) in [("build.csv", 10), ("render.csv", 12)] {
+    for (file, cols) in [("build.csv", 12), ("render.csv", 12)] {
         let text = std::fs::read_to_string(out.join(file)).expect(file);
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap().split(',').count(), cols, "{file} header");
