@@ -189,6 +189,9 @@ struct DiffArgs {
 
 fn main() {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Bench(_)) {
+        disable_driver_shader_cache();
+    }
     let result = match cli.command {
         Command::Render(args) => cmd_render(args),
         Command::Diff(args) => cmd_diff(args),
@@ -591,6 +594,21 @@ fn cmd_diff(args: DiffArgs) -> Result<()> {
         std::process::exit(1);
     }
     Ok(())
+}
+
+/// Turns off Mesa's on-disk shader cache for this process (unless the user
+/// set `MESA_SHADER_CACHE_DISABLE` themselves), so that the bench's pipeline
+/// build times include the driver's compile every time: with the cache, a
+/// kernel compiled by an earlier run builds in ~60 ms instead of ~1 s, and
+/// the specialization table compared cache states rather than kernels.
+#[allow(unsafe_code)]
+fn disable_driver_shader_cache() {
+    if std::env::var_os("MESA_SHADER_CACHE_DISABLE").is_none() {
+        // SAFETY: called first thing in `main`, before any other thread
+        // exists (no GPU instance, no rayon pool yet), so nothing reads the
+        // environment concurrently.
+        unsafe { std::env::set_var("MESA_SHADER_CACHE_DISABLE", "true") };
+    }
 }
 
 fn cmd_bench(args: BenchArgs) -> Result<()> {

@@ -1098,7 +1098,9 @@ fn write_specialization(md: &mut String, special: &Result<Vec<SpecializationFigu
         md,
         "Each scene's own kernel (only the features it uses, `FeatureSet`) against the all-features kernel, \
          same scene, same settings. Build times are from scratch: compose + naga validation, \
-         `create_shader_module`, `create_compute_pipeline` (the driver's compile). Render: best of the runs, \
+         `create_shader_module`, `create_compute_pipeline` and one empty dispatch (the driver's compile: \
+         llvmpipe compiles at the first dispatch; `kdray bench` turns Mesa's shader cache off unless \
+         `MESA_SHADER_CACHE_DISABLE` is set). Render: best of the runs, \
          the two kernels interleaved. *max |Δ|*: largest per-channel difference between the two images.\n"
     );
     let _ = writeln!(
