@@ -189,9 +189,10 @@ struct DiffArgs {
 
 fn main() {
     let cli = Cli::parse();
-    if matches!(cli.command, Command::Bench(_)) {
-        disable_driver_shader_cache();
-    }
+    let bench_cache = match cli.command {
+        Command::Bench(_) => fresh_driver_shader_cache(),
+        _ => None,
+    };
     let result = match cli.command {
         Command::Render(args) => cmd_render(args),
         Command::Diff(args) => cmd_diff(args),
@@ -200,6 +201,9 @@ fn main() {
         Command::Converge(args) => cmd_converge(args),
         Command::View(args) => cmd_view(args),
     };
+    if let Some(dir) = bench_cache {
+        let _ = std::fs::remove_dir_all(dir);
+    }
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(2);
@@ -596,19 +600,27 @@ fn cmd_diff(args: DiffArgs) -> Result<()> {
     Ok(())
 }
 
-/// Turns off Mesa's on-disk shader cache for this process (unless the user
-/// set `MESA_SHADER_CACHE_DISABLE` themselves), so that the bench's pipeline
-/// build times include the driver's compile every time: with the cache, a
-/// kernel compiled by an earlier run builds in ~60 ms instead of ~1 s, and
-/// the specialization table compared cache states rather than kernels.
+/// Points Mesa's on-disk shader cache at a fresh, empty folder for this
+/// process (unless the user set `MESA_SHADER_CACHE_DIR` themselves), so that
+/// the bench's pipeline build times include the driver's compile: with a
+/// warm cache a kernel compiled by an earlier run builds in ~60 ms instead
+/// of ~0.5–1 s, and the specialization table compared cache states. Returns
+/// the folder to remove afterwards.
+///
+/// Not `MESA_SHADER_CACHE_DISABLE`: with it llvmpipe recompiles kernels
+/// while rendering (measured: `scenes/cornell.toml` 5.1 s instead of 1.4 s,
+/// 56 % of the time in LLVM), which would falsify every render figure.
 #[allow(unsafe_code)]
-fn disable_driver_shader_cache() {
-    if std::env::var_os("MESA_SHADER_CACHE_DISABLE").is_none() {
-        // SAFETY: called first thing in `main`, before any other thread
-        // exists (no GPU instance, no rayon pool yet), so nothing reads the
-        // environment concurrently.
-        unsafe { std::env::set_var("MESA_SHADER_CACHE_DISABLE", "true") };
+fn fresh_driver_shader_cache() -> Option<PathBuf> {
+    if std::env::var_os("MESA_SHADER_CACHE_DIR").is_some() {
+        return None;
     }
+    let dir = std::env::temp_dir().join(format!("kdray-bench-mesa-cache-{}", std::process::id()));
+    // SAFETY: called first thing in `main`, before any other thread
+    // exists (no GPU instance, no rayon pool yet), so nothing reads the
+    // environment concurrently.
+    unsafe { std::env::set_var("MESA_SHADER_CACHE_DIR", &dir) };
+    Some(dir)
 }
 
 fn cmd_bench(args: BenchArgs) -> Result<()> {

@@ -1099,8 +1099,8 @@ fn write_specialization(md: &mut String, special: &Result<Vec<SpecializationFigu
         "Each scene's own kernel (only the features it uses, `FeatureSet`) against the all-features kernel, \
          same scene, same settings. Build times are from scratch: compose + naga validation, \
          `create_shader_module`, `create_compute_pipeline` and one empty dispatch (the driver's compile: \
-         llvmpipe compiles at the first dispatch; `kdray bench` turns Mesa's shader cache off unless \
-         `MESA_SHADER_CACHE_DISABLE` is set). Render: best of the runs, \
+         llvmpipe compiles at the first dispatch; `kdray bench` starts Mesa's shader cache empty unless \
+         `MESA_SHADER_CACHE_DIR` is set). Render: best of the runs, \
          the two kernels interleaved. *max |Δ|*: largest per-channel difference between the two images.\n"
     );
     let _ = writeln!(

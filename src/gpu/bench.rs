@@ -54,8 +54,10 @@ pub fn bench_specialization(
         let settings = prepared.scene.settings.clone();
         let mut r = GpuRenderer::new(ctx, prepared)?;
         let features = r.required_features();
-        let specialized_build = r.rebuild_timed(features)?;
-        let all_build = r.rebuild_timed(FeatureSet::ALL)?;
+        let specialized_build = r.time_pipeline_build(features)?;
+        let all_build = r.time_pipeline_build(FeatureSet::ALL)?;
+        // Build (untimed) the all-features pipeline the renders below use.
+        r.set_features(FeatureSet::ALL)?;
         let (mut best_s, mut best_a) = (f64::MAX, f64::MAX);
         let (mut img_s, mut img_a, mut rays) = (None, None, 0);
         for _ in 0..repeats.max(1) {

@@ -150,6 +150,8 @@ pub struct GpuRenderer {
     uniform_stride: u64,
     /// Camera samples one invocation traces per dispatch.
     samples_per_invocation: u32,
+    /// Kernels built by [`GpuRenderer::time_pipeline_build`] so far.
+    timed_builds: u32,
     /// Target estimated rays per submission (default
     /// [`RAYS_PER_SUBMISSION`]); smaller values give more frequent progress
     /// callbacks (an interactive viewer), never a different image.
@@ -324,6 +326,7 @@ impl GpuRenderer {
             adapter: ctx.adapter_name(),
             uniform_stride,
             samples_per_invocation: lavapipe.samples_per_invocation,
+            timed_builds: 0,
             rays_per_submission: RAYS_PER_SUBMISSION,
         })
     }
@@ -375,22 +378,23 @@ impl GpuRenderer {
         Ok(())
     }
 
-    /// Builds the pipeline for `features` afresh (replacing any cached one),
-    /// makes it active and returns how long the build took (for
-    /// [`super::bench::bench_specialization`]).
-    pub fn rebuild_timed(&mut self, features: FeatureSet) -> Result<BuildTimes> {
-        if !features.covers(&self.required) {
-            bail!(
-                "feature set {features:?} lacks features the scene uses ({:?})",
-                self.required
-            );
-        }
+    /// Times a from-scratch build of the kernel for `features` (for
+    /// [`super::bench::bench_specialization`]) and throws the pipeline away;
+    /// the renderer's state does not change.
+    ///
+    /// "From scratch" includes the driver's compile, which Mesa caches on
+    /// disk by SPIR-V: the timed kernel gets a traversal stack one entry
+    /// larger per call than any pipeline this renderer built (harmless, and
+    /// a different SPIR-V), so neither an earlier build here nor an earlier
+    /// timing can make it a cache hit.
+    pub fn time_pipeline_build(&mut self, features: FeatureSet) -> Result<BuildTimes> {
+        self.timed_builds += 1;
         let cfg = ShaderConfig {
-            kd_stack_size: self.kd_stack_size,
+            kd_stack_size: self.kd_stack_size + self.timed_builds,
             stack: self.stack,
             features,
         };
-        let (p, times) = build_pipeline(
+        let (_, times) = build_pipeline(
             &self.device,
             &self.queue,
             &self.pipeline_layout,
@@ -399,9 +403,6 @@ impl GpuRenderer {
             self.loop_budget,
         )?;
         self.ctx_errors.check()?;
-        self.pipelines.insert(features, p.clone());
-        self.pipeline = p;
-        self.features = features;
         Ok(times)
     }
 
