@@ -150,8 +150,6 @@ pub struct GpuRenderer {
     uniform_stride: u64,
     /// Camera samples one invocation traces per dispatch.
     samples_per_invocation: u32,
-    /// Kernels built by [`GpuRenderer::time_pipeline_build`] so far.
-    timed_builds: u32,
     /// Target estimated rays per submission (default
     /// [`RAYS_PER_SUBMISSION`]); smaller values give more frequent progress
     /// callbacks (an interactive viewer), never a different image.
@@ -326,7 +324,6 @@ impl GpuRenderer {
             adapter: ctx.adapter_name(),
             uniform_stride,
             samples_per_invocation: lavapipe.samples_per_invocation,
-            timed_builds: 0,
             rays_per_submission: RAYS_PER_SUBMISSION,
         })
     }
@@ -383,14 +380,15 @@ impl GpuRenderer {
     /// the renderer's state does not change.
     ///
     /// "From scratch" includes the driver's compile, which Mesa caches on
-    /// disk by SPIR-V: the timed kernel gets a traversal stack one entry
-    /// larger per call than any pipeline this renderer built (harmless, and
-    /// a different SPIR-V), so neither an earlier build here nor an earlier
-    /// timing can make it a cache hit.
-    pub fn time_pipeline_build(&mut self, features: FeatureSet) -> Result<BuildTimes> {
-        self.timed_builds += 1;
+    /// disk by SPIR-V: the timed kernel's traversal stack is sized past
+    /// [`crate::kdtree::MAX_DEPTH`] (no real kernel's is) and differently on
+    /// every call in the process, so its SPIR-V is new and the compile is
+    /// never a cache hit. A larger stack changes nothing else.
+    pub fn time_pipeline_build(&self, features: FeatureSet) -> Result<BuildTimes> {
+        static TIMED_BUILDS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let nth = TIMED_BUILDS.fetch_add(1, Ordering::Relaxed) + 1;
         let cfg = ShaderConfig {
-            kd_stack_size: self.kd_stack_size + self.timed_builds,
+            kd_stack_size: crate::kdtree::MAX_DEPTH + nth,
             stack: self.stack,
             features,
         };
