@@ -63,7 +63,6 @@ fn main() {
     );
 }
 
-#[allow(dead_code)]
 fn profile(t: &KdTree) {
     // (refs in subtree, depth) per node, iteratively.
     let nodes = &t.nodes;
@@ -76,7 +75,7 @@ fn profile(t: &KdTree) {
             refs[i + 1] + refs[n.above_child() as usize]
         };
     }
-    let mut hist = [(0u64, 0u64); 24];
+    let mut hist = [(0u64, 0u64); 65];
     for i in 0..nodes.len() {
         if !nodes[i].is_leaf() {
             let b = (64 - refs[i].max(1).leading_zeros()) as usize;

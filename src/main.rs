@@ -148,9 +148,9 @@ struct RenderArgs {
     /// Acceleration structure (`none` = brute force, for comparisons).
     #[arg(long, value_enum, default_value = "kd")]
     accel: AccelKind,
-    /// How the k-d tree chooses its planes: the exact SAH sweep (best
-    /// trees) or binned SAH (about a third faster to build on large scenes,
-    /// trees a few per cent worse).
+    /// How the k-d tree chooses its planes: the exact SAH sweep (usually the
+    /// better trees) or binned SAH (about a third faster to build on large
+    /// scenes, trees usually a few per cent worse).
     #[arg(long, value_enum, default_value = "exact")]
     kd_build: kdray::kdtree::BuildMethod,
     /// Write the render's figures as JSON to this file.
@@ -615,7 +615,12 @@ fn fresh_driver_shader_cache() -> Option<PathBuf> {
     if std::env::var_os("MESA_SHADER_CACHE_DIR").is_some() {
         return None;
     }
-    let dir = std::env::temp_dir().join(format!("kdray-bench-mesa-cache-{}", std::process::id()));
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let dir = std::env::temp_dir().join(format!("kdray-bench-mesa-cache-{}-{nanos}", std::process::id()));
+    // A folder of that name can only be a leftover: it must not be reused.
+    let _ = std::fs::remove_dir_all(&dir);
     // SAFETY: called first thing in `main`, before any other thread
     // exists (no GPU instance, no rayon pool yet), so nothing reads the
     // environment concurrently.

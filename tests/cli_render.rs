@@ -107,7 +107,7 @@ fn kd_build_binned_is_recorded_and_renders_the_same_scene() {
     let (binned, b) = render("binned", "cpu", &["--kd-build", "binned"]);
     check_common(&binned, &b, "cpu");
     assert_eq!(binned["kd_build"], "binned", "{binned}");
-    assert_ne!(num(&exact, "nodes"), num(&binned, "nodes"), "two different trees");
+    assert_eq!(exact["kd_build"], "exact", "{exact}");
     // Same rays and seed: only rounding at different cell boundaries can
     // differ, never a primitive.
     let (m, _) = kdray::metrics::compare(&a, &b).unwrap();

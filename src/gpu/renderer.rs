@@ -90,9 +90,9 @@ impl LavapipeLimits {
 /// - median-split stand-in tree (32,329 nodes, depth 24): checked 3013 ms,
 ///   unchecked 2830 ms (6 %).
 ///
-/// Again with the while-while traversal and the binned tree (129,709
-/// nodes), best of 3 after a warm-up, quiet machine: checked 367 ms,
-/// unchecked 355 ms (3 %).
+/// Again with the while-while traversal, on a binned tree of 129,709 nodes
+/// (`min_gain` 4, an experiment), best of 3 after a warm-up, quiet machine:
+/// checked 367 ms, unchecked 355 ms (3 %).
 ///
 /// The gain is at the level of the run-to-run noise on this machine, so the
 /// default stays [`BoundsChecks::Checked`]: no `unsafe`, and no proof to
@@ -383,13 +383,17 @@ impl GpuRenderer {
     /// disk by SPIR-V: the timed kernel's traversal stack is sized past
     /// [`crate::kdtree::MAX_DEPTH`] (no real kernel's is) and differently on
     /// every call in the process, so its SPIR-V is new and the compile is
-    /// never a cache hit. A larger stack changes nothing else.
+    /// never a cache hit. The kernel's code is otherwise the same. A
+    /// workgroup-memory stack that large may not fit: the timed kernel then
+    /// uses the private stack.
     pub fn time_pipeline_build(&self, features: FeatureSet) -> Result<BuildTimes> {
         static TIMED_BUILDS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let nth = TIMED_BUILDS.fetch_add(1, Ordering::Relaxed) + 1;
+        let kd_stack_size = crate::kdtree::MAX_DEPTH + nth;
+        let fits = self.stack.workgroup_bytes(kd_stack_size) <= self.device.limits().max_compute_workgroup_storage_size;
         let cfg = ShaderConfig {
-            kd_stack_size: crate::kdtree::MAX_DEPTH + nth,
-            stack: self.stack,
+            kd_stack_size,
+            stack: if fits { self.stack } else { StackKind::Private },
             features,
         };
         let (_, times) = build_pipeline(

@@ -4,7 +4,7 @@
 //! (id + bounds clipped to the node) instead of three sorted event lists.
 //! A node's plane is the best of:
 //! - equally spaced planes per axis across the references' tight bounds
-//!   (4 to [`BINS`] bins: about n/16, at least min(n, 32)), costed from two
+//!   (4 to [`BINS`] bins: about n/16, at least max(4, min(n, 32))), costed from two
 //!   histograms (reference minima and maxima) filled in one pass over the
 //!   array for all three axes;
 //! - the two empty-space cuts at the tight bounds themselves (the planes
@@ -26,7 +26,7 @@ use crate::math::{Aabb, Vec3};
 /// Most bins per axis (nodes of 65,536 or more references).
 pub const BINS: usize = 4096;
 
-/// Bins per axis of nodes up to 512 references.
+/// Most bins per axis of nodes up to 512 references (`max(4, n)` below 32).
 const SMALL_BINS: usize = 32;
 
 /// A primitive reference of a binned node: the part of the primitive inside
@@ -51,7 +51,7 @@ impl Builder<'_> {
     /// `min_gain` margin ([`Builder::margin`]). Costs are those of the exact sweep
     /// ([`Builder::find_split`]) for the same counts.
     pub(super) fn find_split_binned(&self, refs: &[PrimRef], b: &Aabb, tight: &Aabb, area: f64) -> Option<Split> {
-        // Fewer bins than references would mostly evaluate empty bins;
+        // More bins than references would mostly evaluate empty bins;
         // large nodes get up to `BINS` (n/16, so evaluating the boundaries
         // stays cheaper than the binning pass). The histograms live on the
         // stack, sized for the common case of small nodes.

@@ -6,8 +6,7 @@
 //! Exact sweep, outline:
 //! - Every primitive contributes, per axis, either a *start* and an *end*
 //!   event at its bounds or one *planar* event when it is flat on that axis.
-//!   Events are generated once (at the root, or when a binned node becomes
-//!   small enough) and sorted once per axis.
+//!   Events are generated and sorted once per axis, at the root.
 //! - Each node owns three sorted event lists (one per axis). The best plane
 //!   is found by one linear sweep per axis (SAH with empty-space bonus;
 //!   primitives lying in the plane go to whichever side is cheaper).
@@ -30,7 +29,7 @@
 //!   depth-first order: the below child is the next node, the above child's
 //!   index is patched into the parent when that child is emitted.
 //!
-//! Cost: O(N log N) either way (measured exponent ≈ 1.04 for 10k–1.2M
+//! Cost: O(N log N) either way (measured exponent ≈ 1.05 for 10k–1.2M
 //! triangles, `kdray bench`), but not at the 50 ms target for bunny00 on
 //! the 2-core development machine. The time is spread evenly over the ~30
 //! levels, not concentrated in the few large nodes; per node it goes to the
@@ -217,8 +216,9 @@ pub(super) struct Split {
     pub key: u32,
     pub planar_left: bool,
     /// The sweep's counts for the chosen side of planar primitives (before
-    /// clipping: a straddler counts on both sides). One of them 0 means
-    /// an empty-space cut.
+    /// clipping: a straddler counts on both sides); for a binned node the
+    /// histogram estimates, exact only at the tight-bound cuts. One of them
+    /// 0 means an empty-space cut (binning only reports 0 for those cuts).
     pub n_below: u32,
     pub n_above: u32,
 }

@@ -28,12 +28,12 @@ pub const MAX_DEPTH: u32 = 64;
 #[serde(rename_all = "lowercase")]
 pub enum BuildMethod {
     /// The exact SAH event sweep of Wald & Havran at every node (`build.rs`):
-    /// the best trees, and the default.
+    /// usually the better trees, and the default.
     #[default]
     Exact,
     /// Binned SAH at every node (`binned.rs`): a third faster on large
-    /// scenes, trees with a higher SAH cost, by an amount that varies from
-    /// scene to scene.
+    /// scenes; trees with a higher SAH cost on most scenes, by an amount
+    /// that varies from scene to scene (lower on a few: `docs/bench`).
     ///
     /// Measured (single-threaded build on this 2-core machine; SAH cost
     /// from `--stats-json`; renders `kdray render scenes/NAME.toml
