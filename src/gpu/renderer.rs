@@ -359,15 +359,7 @@ impl GpuRenderer {
                 stack: self.stack,
                 features,
             };
-            let (p, _) = build_pipeline(
-                &self.device,
-                &self.queue,
-                &self.pipeline_layout,
-                &cfg,
-                self.checks,
-                self.loop_budget,
-            )?;
-            self.ctx_errors.check()?;
+            let (p, _) = self.build(&cfg)?;
             self.pipelines.insert(features, p.clone());
             self.pipeline = p;
         }
@@ -396,16 +388,23 @@ impl GpuRenderer {
             stack: if fits { self.stack } else { StackKind::Private },
             features,
         };
-        let (_, times) = build_pipeline(
+        let (_, times) = self.build(&cfg)?;
+        Ok(times)
+    }
+
+    /// [`build_pipeline`] with this renderer's device, layout, checks and
+    /// loop budget, then the device's error check.
+    fn build(&self, cfg: &ShaderConfig) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
+        let built = build_pipeline(
             &self.device,
             &self.queue,
             &self.pipeline_layout,
-            &cfg,
+            cfg,
             self.checks,
             self.loop_budget,
         )?;
         self.ctx_errors.check()?;
-        Ok(times)
+        Ok(built)
     }
 
     /// The features the uploaded scene uses ([`FeatureSet::of_scene`]).

@@ -86,14 +86,7 @@ impl Builder<'_> {
         let inv_sa = 1.0 / sa;
         let ext = b.max - b.min;
         let (kt, ki, bonus) = (self.kt, self.ki, self.bonus);
-        let mut best = Split {
-            cost: ki * n as f32 - self.margin(area),
-            axis: 0,
-            key: 0,
-            planar_left: false,
-            n_below: 0,
-            n_above: 0,
-        };
+        let mut best = self.leaf_bar(n, area);
         let mut found = false;
 
         // Histograms of reference minima and maxima per axis, one pass.

@@ -252,6 +252,19 @@ impl Builder<'_> {
         }
     }
 
+    /// The cost a split of a node with `n` primitives and probability
+    /// `area` must beat (leaf cost less the margin), as a placeholder split.
+    pub(super) fn leaf_bar(&self, n: u32, area: f64) -> Split {
+        Split {
+            cost: self.ki * n as f32 - self.margin(area),
+            axis: 0,
+            key: 0,
+            planar_left: false,
+            n_below: 0,
+            n_above: 0,
+        }
+    }
+
     fn take_vec(&mut self) -> Vec<u64> {
         self.pool.pop().unwrap_or_default()
     }
@@ -276,16 +289,8 @@ impl Builder<'_> {
         }
         let inv_sa = 1.0 / sa;
         let ext = b.max - b.min;
-        let n = n_prims as f32;
         let (kt, ki, bonus) = (self.kt, self.ki, self.bonus);
-        let mut best = Split {
-            cost: ki * n - self.margin(area),
-            axis: 0,
-            key: 0,
-            planar_left: false,
-            n_below: 0,
-            n_above: 0,
-        };
+        let mut best = self.leaf_bar(n_prims, area);
         let mut found = false;
         for axis in 0..3 {
             let (lo, hi) = (b.min[axis], b.max[axis]);
