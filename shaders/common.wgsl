@@ -102,6 +102,10 @@ struct Uniforms {
     tile_y: u32,
     tile_w: u32,
     tile_h: u32,
+    row_stride: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> U: Uniforms;

@@ -114,13 +114,25 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
 }
 
 @compute @workgroup_size(WORKGROUP_X, WORKGROUP_Y, 1)
-fn render(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn render(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_id) local: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
     stack_init(lid);
-    if (gid.x >= U.tile_w || gid.y >= U.tile_h) {
+    // Workgroup rows are permuted so that each llvmpipe worker thread's
+    // contiguous block of workgroups covers the whole image
+    // (`workgroup_row_stride` in src/gpu/layout.rs). The product stays far
+    // below 2^32: both factors are below the number of tile rows.
+    let tile_rows = max((U.tile_h + WORKGROUP_Y - 1u) / WORKGROUP_Y, 1u);
+    let row = (wg.y * U.row_stride) % tile_rows;
+    let gx = wg.x * WORKGROUP_X + local.x;
+    let gy = row * WORKGROUP_Y + local.y;
+    if (gx >= U.tile_w || gy >= U.tile_h) {
         return;
     }
-    let x = U.tile_x + gid.x;
-    let y = U.tile_y + gid.y;
+    let x = U.tile_x + gx;
+    let y = U.tile_y + gy;
     var sum = vec4<f32>(0.0);
     for (var s = 0u; s < U.samples_in_pass; s += 1u) {
         sum += camera_sample(x, y, U.sample_offset + s);

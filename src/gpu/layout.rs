@@ -122,6 +122,12 @@ pub struct Uniforms {
     pub tile_y: u32,
     pub tile_w: u32,
     pub tile_h: u32,
+    /// Workgroup row `r` of a dispatch shades tile row
+    /// `(r * row_stride) % tile_rows` ([`workgroup_row_stride`]).
+    pub row_stride: u32,
+    pub pad0: u32,
+    pub pad1: u32,
+    pub pad2: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
@@ -129,7 +135,7 @@ const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuLight>() == 80);
-const _: () = assert!(std::mem::size_of::<Uniforms>() == 160);
+const _: () = assert!(std::mem::size_of::<Uniforms>() == 176);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
 
 /// The scene as GPU arrays. Arrays are never empty: an empty array gets one
@@ -344,6 +350,35 @@ pub fn check_tree(tree: &KdTree, prim_count: usize) -> Result<(), String> {
     Ok(())
 }
 
+/// The multiplier that permutes the `rows` workgroup rows of a dispatch:
+/// workgroup row `r` shades tile row `(r * stride) % rows`.
+///
+/// llvmpipe splits a dispatch into one contiguous block of workgroups per
+/// worker thread (`lp_cs_tpool`: `iter_per_thread = iters / threads`, no
+/// work stealing). Unpermuted, the first thread on two cores gets the top
+/// half of the image and the other the bottom, and a cheap sky above an
+/// expensive model leaves one core idle for much of each dispatch. A stride
+/// near `rows / φ` (the golden-ratio sequence) spreads every contiguous
+/// block of workgroup rows evenly over the image. It is coprime with `rows`,
+/// so the map is a bijection; on GPUs with many cores it only reorders.
+pub fn workgroup_row_stride(rows: u32) -> u32 {
+    if rows <= 2 {
+        return 1;
+    }
+    fn gcd(mut a: u32, mut b: u32) -> u32 {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    }
+    // The coprime stride nearest to rows / φ (1 is coprime with anything).
+    let ideal = rows as f64 * 0.618_034;
+    (1..rows)
+        .filter(|&s| gcd(s, rows) == 1)
+        .min_by(|&a, &b| (a as f64 - ideal).abs().total_cmp(&(b as f64 - ideal).abs()))
+        .unwrap_or(1)
+}
+
 /// The constant part of the uniform block for a render.
 pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &SceneArrays, tree: &KdTree) -> Uniforms {
     // An empty tree has infinite (empty) bounds; the shader skips traversal
@@ -380,5 +415,50 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         tile_y: 0,
         tile_w: 0,
         tile_h: 0,
+        row_stride: 0,
+        pad0: 0,
+        pad1: 0,
+        pad2: 0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::workgroup_row_stride;
+
+    /// The row permutation is a bijection, and every half and quarter of the
+    /// workgroup rows (what llvmpipe gives one of 2 or 4 threads) reaches
+    /// into every part of the image, not one band of it.
+    #[test]
+    fn row_permutation_is_a_bijection_that_spreads_each_block() {
+        for rows in 1..=700u32 {
+            let s = workgroup_row_stride(rows);
+            let mut seen = vec![false; rows as usize];
+            for r in 0..rows {
+                let t = (r as u64 * s as u64 % rows as u64) as usize;
+                assert!(!seen[t], "rows {rows}, stride {s}: tile row {t} twice");
+                seen[t] = true;
+            }
+            if rows < 16 {
+                continue;
+            }
+            for threads in [2u32, 4] {
+                let block = rows / threads;
+                for k in 0..threads {
+                    // Mean tile row of the block, as a fraction of the image.
+                    let mean = (k * block..(k + 1) * block)
+                        .map(|r| (r as u64 * s as u64 % rows as u64) as f64)
+                        .sum::<f64>()
+                        / block as f64
+                        / rows as f64;
+                    // Unpermuted, block 0 of 2 has mean 0.25 and of 4, 0.125.
+                    let tol = 0.5 / (block as f64).sqrt();
+                    assert!(
+                        (mean - 0.5).abs() < tol,
+                        "rows {rows}, {threads} threads, block {k}: mean {mean}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -12,7 +12,7 @@
 //! depend on how the work is split.
 
 use super::context::GpuContext;
-use super::layout::{SceneArrays, Uniforms, base_uniforms, check_tree};
+use super::layout::{SceneArrays, Uniforms, base_uniforms, check_tree, workgroup_row_stride};
 use super::shader::{ComposedShader, ENTRY_POINT, FeatureSet, ShaderConfig, StackKind, WORKGROUP_X, WORKGROUP_Y};
 use crate::image::Image;
 use crate::kdtree::KdTree;
@@ -606,6 +606,7 @@ impl GpuRenderer {
                     tile_y: pass.y0,
                     tile_w: w,
                     tile_h: pass.rows,
+                    row_stride: workgroup_row_stride(pass.rows.div_ceil(WORKGROUP_Y)),
                     ..base
                 };
                 let mut block = bytemuck::bytes_of(&u).to_vec();

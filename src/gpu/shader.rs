@@ -505,7 +505,7 @@ mod tests {
             fields!(Uniforms; eye, tan_half_w, forward, tan_half_h, right, width, up, height,
                 background, spp, bounds_min, sample_offset, bounds_max, samples_in_pass,
                 max_depth, seed, light_samples, shadows_through_glass, num_triangles,
-                num_spheres, num_lights, num_materials, tile_x, tile_y, tile_w, tile_h),
+                num_spheres, num_lights, num_materials, tile_x, tile_y, tile_w, tile_h, row_stride, pad0, pad1, pad2),
         ];
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).unwrap();
