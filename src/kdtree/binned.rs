@@ -11,6 +11,10 @@
 //!   that cut exactly down to the geometry, which binning alone would only
 //!   approximate).
 //!
+//! The child of an empty-space cut has its parent's references and reuses
+//! its histograms ([`Histograms`]): about a fifth of the build time on
+//! bunny00.
+//!
 //! Both cost O(N) per node: no global sort and no sorted-list bookkeeping.
 //! Partitioning is exact (float comparisons against the chosen plane;
 //! straddlers are clipped, "perfect splits"), so the SAH estimate is the
@@ -45,68 +49,107 @@ pub(super) fn tight_bounds(refs: &[PrimRef]) -> Aabb {
     refs.iter().fold(Aabb::EMPTY, |b, r| b.union(&r.bounds))
 }
 
-impl Builder<'_> {
-    /// Best binned SAH plane of a node with box `b` over `refs` (their union
-    /// is `tight`), or `None` when no candidate beats the leaf cost less the
-    /// `min_gain` margin ([`Builder::margin`]). Costs are those of the exact sweep
-    /// ([`Builder::find_split`]) for the same counts.
-    pub(super) fn find_split_binned(&self, refs: &[PrimRef], b: &Aabb, tight: &Aabb, area: f64) -> Option<Split> {
-        // More bins than references would mostly evaluate empty bins;
-        // large nodes get up to `BINS` (n/16, so evaluating the boundaries
-        // stays cheaper than the binning pass). The histograms live on the
-        // stack, sized for the common case of small nodes.
-        let n = refs.len();
-        let bins = (n / 16).clamp(n.clamp(4, SMALL_BINS), BINS);
-        // Histogram arrays sized to the tier (zeroing 96 KB per node for
-        // the largest would show in the build time).
-        if bins <= SMALL_BINS {
-            self.find_split_bins::<SMALL_BINS>(refs, b, tight, area, bins)
-        } else if bins <= 256 {
-            self.find_split_bins::<256>(refs, b, tight, area, bins)
-        } else {
-            self.find_split_bins::<BINS>(refs, b, tight, area, bins)
+/// The per-axis histograms of reference minima (`starts`) and maxima
+/// (`ends`) of the node the builder binned last. A node made by an
+/// empty-space cut has exactly its parent's references, hence the same tight
+/// bounds, bin count and histograms (binning depends on those alone, not on
+/// the node box): it reuses them instead of binning again. Empty-space cuts
+/// are about half of all splits, and a node is often trimmed on several
+/// sides in a row.
+#[derive(Default)]
+pub(super) struct Histograms {
+    /// `starts` of axis `a` at `[2·a·BINS..]`, `ends` at `[(2·a + 1)·BINS..]`.
+    counts: Vec<u32>,
+    bins: usize,
+    /// The node (index in the node array) whose references they count.
+    node: u32,
+}
+
+impl Histograms {
+    pub(super) fn new() -> Self {
+        Histograms {
+            counts: vec![0; 6 * BINS],
+            bins: 0,
+            node: u32::MAX,
         }
     }
+}
 
-    /// [`Builder::find_split_binned`] with `bins ≤ B` bins per axis.
-    #[inline(always)]
-    fn find_split_bins<const B: usize>(
-        &self,
+/// Fills the histograms of `refs` over `bins` bins per axis spanning
+/// `tight` (`scale` = bins / extent, 0 on a flat axis) into `counts`
+/// (layout of [`Histograms::counts`]).
+#[inline(always)]
+fn bin_refs(counts: &mut [u32], refs: &[PrimRef], tight: &Aabb, scale: Vec3, bins: usize) {
+    let counts = &mut counts[..6 * BINS];
+    for i in 0..6 {
+        counts[i * BINS..i * BINS + bins].fill(0);
+    }
+    let offset = -tight.min;
+    let top = (bins - 1) as i32;
+    for r in refs {
+        let lo = (r.bounds.min + offset) * scale;
+        let hi = (r.bounds.max + offset) * scale;
+        // `as i32` saturates (NaN → 0) and the clamp keeps the bin in range
+        // (`% BINS`, a mask, lets the compiler drop the bounds checks).
+        for a in 0..3 {
+            counts[2 * a * BINS + (lo[a] as i32).clamp(0, top) as usize % BINS] += 1;
+            counts[(2 * a + 1) * BINS + (hi[a] as i32).clamp(0, top) as usize % BINS] += 1;
+        }
+    }
+}
+
+impl Builder<'_> {
+    /// Best binned SAH plane of node `node` with box `b` over `refs` (their
+    /// union is `tight`), or `None` when no candidate beats the leaf cost less
+    /// the `min_gain` margin ([`Builder::margin`]). Costs are those of the
+    /// exact sweep ([`Builder::find_split`]) for the same counts.
+    /// `same_refs_as` is the node whose references `refs` are unchanged
+    /// (the parent of an empty-space cut), or `u32::MAX`.
+    pub(super) fn find_split_binned(
+        &mut self,
         refs: &[PrimRef],
         b: &Aabb,
         tight: &Aabb,
         area: f64,
-        bins: usize,
+        node: u32,
+        same_refs_as: u32,
     ) -> Option<Split> {
         let sa = b.surface_area();
         if sa.is_nan() || sa <= 0.0 || !sa.is_finite() {
             return None;
         }
-        let n = refs.len() as u32;
+        // More bins than references would mostly evaluate empty bins;
+        // large nodes get up to `BINS` (n/16, so evaluating the boundaries
+        // stays cheaper than the binning pass).
+        let n = refs.len();
+        let bins = (n / 16).clamp(n.clamp(4, SMALL_BINS), BINS);
+        let width = tight.max - tight.min;
+        let scale = Vec3::select(width.cmpgt(Vec3::ZERO), bins as f32 / width, Vec3::ZERO);
+        let h = &mut self.hist;
+        if same_refs_as != u32::MAX && h.node == same_refs_as && h.bins == bins {
+            // The parent's histograms (see `Histograms`); checked in debug
+            // builds, which is every test build.
+            #[cfg(debug_assertions)]
+            {
+                let mut fresh = vec![0; 6 * BINS];
+                bin_refs(&mut fresh, refs, tight, scale, bins);
+                debug_assert!(
+                    (0..6).all(|i| fresh[i * BINS..i * BINS + bins] == h.counts[i * BINS..i * BINS + bins]),
+                    "stale histograms reused"
+                );
+            }
+        } else {
+            bin_refs(&mut h.counts, refs, tight, scale, bins);
+            h.bins = bins;
+        }
+        h.node = node;
+
+        let n = n as u32;
         let inv_sa = 1.0 / sa;
         let ext = b.max - b.min;
         let (kt, ki, bonus) = (self.kt, self.ki, self.bonus);
         let mut best = self.leaf_bar(n, area);
         let mut found = false;
-
-        // Histograms of reference minima and maxima per axis, one pass.
-        let width = tight.max - tight.min;
-        let scale = Vec3::select(width.cmpgt(Vec3::ZERO), bins as f32 / width, Vec3::ZERO);
-        let offset = -tight.min;
-        let top = (bins - 1) as i32;
-        let mut starts = [[0u32; B]; 3];
-        let mut ends = [[0u32; B]; 3];
-        for r in refs {
-            let lo = (r.bounds.min + offset) * scale;
-            let hi = (r.bounds.max + offset) * scale;
-            // `as i32` saturates (NaN → 0) and the clamp keeps the bin in
-            // range; `% B` (a mask) only lets the compiler drop the checks.
-            for a in 0..3 {
-                starts[a][(lo[a] as i32).clamp(0, top) as usize % B] += 1;
-                ends[a][(hi[a] as i32).clamp(0, top) as usize % B] += 1;
-            }
-        }
-
         for axis in 0..3 {
             let (lo, hi) = (b.min[axis], b.max[axis]);
             if hi <= lo {
@@ -153,7 +196,8 @@ impl Builder<'_> {
             // bonus applies: the cheapest is found with the bare SAH formula
             // and only that one goes through `consider`.
             let step = (th - tl) / bins as f32;
-            let (starts, ends) = (&starts[axis][..bins], &ends[axis][..bins]);
+            let starts = &self.hist.counts[2 * axis * BINS..2 * axis * BINS + bins];
+            let ends = &self.hist.counts[(2 * axis + 1) * BINS..(2 * axis + 1) * BINS + bins];
             let (mut nl, mut nr) = (0u32, n);
             let (mut best_k, mut best_c, mut best_n) = (0, f32::INFINITY, (0, 0));
             for k in 1..bins {
@@ -178,12 +222,13 @@ impl Builder<'_> {
 
     /// Splits a binned node with box `b` at `s`: (below, above) references,
     /// straddlers clipped to each child ("perfect splits").
-    pub(super) fn split_binned(&mut self, refs: Vec<PrimRef>, b: &Aabb, s: &Split) -> (RefList, RefList) {
+    /// `tight` is the union of `refs`' bounds.
+    pub(super) fn split_binned(&mut self, refs: Vec<PrimRef>, tight: Aabb, b: &Aabb, s: &Split) -> (RefList, RefList) {
         let axis = s.axis;
         let p = super::build::key_pos(s.key);
         if s.n_below == 0 || s.n_above == 0 {
-            // Empty-space cut at the tight bounds: nothing to move.
-            let tight = tight_bounds(&refs);
+            // Empty-space cut at the tight bounds: nothing to move, and the
+            // references (so their union) are the parent's.
             return if s.n_below == 0 {
                 ((Vec::new(), Aabb::EMPTY), (refs, tight))
             } else {

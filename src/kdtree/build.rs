@@ -36,7 +36,7 @@
 //! split search (binning or sweep), the partition, and clipping straddlers
 //! (about a quarter of the binned build).
 
-use super::binned::{PrimRef, tight_bounds};
+use super::binned::{Histograms, PrimRef, tight_bounds};
 use super::clip::{prim_is_finite, split_prim_bounds};
 use super::{BuildMethod, BuildOptions, BuildPrim, KdNode, KdTree, MAX_DEPTH};
 use crate::math::{Aabb, Vec3};
@@ -198,6 +198,9 @@ struct Task {
     depth: u32,
     n: u32,
     parent: u32,
+    /// The node whose primitives this one has unchanged (the parent, for
+    /// the non-empty side of an empty-space cut), else `NO_PARENT`.
+    same_prims_as: u32,
 }
 
 /// The primitives of a node waiting to be emitted.
@@ -239,6 +242,8 @@ pub(super) struct Builder<'a> {
     straddlers: Vec<u32>,
     /// Recycled reference arrays of binned nodes.
     pub ref_pool: Vec<Vec<PrimRef>>,
+    /// The binned node histograms (kept for the child of an empty-space cut).
+    pub hist: Histograms,
 }
 
 impl Builder<'_> {
@@ -592,6 +597,11 @@ impl KdTree {
             new_r: Default::default(),
             straddlers: Vec::new(),
             ref_pool: Vec::new(),
+            hist: if opts.method == BuildMethod::Binned {
+                Histograms::new()
+            } else {
+                Histograms::default()
+            },
         };
         let mut nodes: Vec<KdNode> = Vec::with_capacity(2 * n as usize / 3 + 1);
         let mut prim_indices: Vec<u32> = Vec::with_capacity(2 * n as usize);
@@ -609,6 +619,7 @@ impl KdTree {
             depth: 0,
             n,
             parent: NO_PARENT,
+            same_prims_as: NO_PARENT,
         }];
         while let Some(t) = stack.pop() {
             let idx = nodes.len() as u32;
@@ -624,7 +635,9 @@ impl KdTree {
             let split = if t.n > 0 && t.depth < b.depth_limit {
                 match &t.prims {
                     NodePrims::Events(ev) => b.find_split(ev, &t.bounds, t.n, area),
-                    NodePrims::Refs(refs, tight) => b.find_split_binned(refs, &t.bounds, tight, area),
+                    NodePrims::Refs(refs, tight) => {
+                        b.find_split_binned(refs, &t.bounds, tight, area, idx, t.same_prims_as)
+                    }
                 }
             } else {
                 None
@@ -641,18 +654,20 @@ impl KdTree {
                             let ((l, nl), (r, nr)) = b.split(ev, &t.bounds, t.n, s);
                             ((NodePrims::Events(l), nl), (NodePrims::Events(r), nr))
                         }
-                        NodePrims::Refs(refs, _) => {
-                            let ((l, tl), (r, tr)) = b.split_binned(refs, &t.bounds, &s);
+                        NodePrims::Refs(refs, tight) => {
+                            let ((l, tl), (r, tr)) = b.split_binned(refs, tight, &t.bounds, &s);
                             let (nl, nr) = (l.len() as u32, r.len() as u32);
                             ((NodePrims::Refs(l, tl), nl), (NodePrims::Refs(r, tr), nr))
                         }
                     };
+                    let empty_cut = s.n_below == 0 || s.n_above == 0;
                     let child = |(prims, n): (NodePrims, u32), bounds: Aabb, parent: u32| Task {
                         prims,
                         bounds,
                         depth: t.depth + 1,
                         n,
                         parent,
+                        same_prims_as: if empty_cut { idx } else { NO_PARENT },
                     };
                     stack.push(child(above, rb, idx));
                     stack.push(child(below, lb, NO_PARENT));
