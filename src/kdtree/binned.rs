@@ -150,15 +150,50 @@ impl Builder<'_> {
         let (kt, ki, bonus) = (self.kt, self.ki, self.bonus);
         let mut best = self.leaf_bar(n, area);
         let mut found = false;
+        // Per-axis terms: SA(child) / SA(node) = (d·sum2 + prod2) for a
+        // child of extent d along the axis.
+        let mut sum2 = [0f32; 3];
+        let mut prod2 = [0f32; 3];
+        for axis in 0..3 {
+            let (e1, e2) = (ext[(axis + 1) % 3], ext[(axis + 2) % 3]);
+            sum2[axis] = 2.0 * (e1 + e2) * inv_sa;
+            prod2[axis] = 2.0 * e1 * e2 * inv_sa;
+        }
+        // Bin boundaries: a reference is counted below boundary `k` if its
+        // minimum's bin is below `k`, above it if its maximum's is not
+        // (estimates; the partition is exact). Interior boundaries always
+        // have references on both sides (the extreme ones are in the first
+        // and last bins), so no empty-space bonus applies: the cheapest
+        // boundary per axis is found with the bare SAH formula, and only
+        // that one goes through `consider` below. The three axes are swept
+        // in lock step (lane = axis), which the compiler vectorizes; a flat
+        // axis' lane is computed and ignored.
+        let step: [f32; 3] = std::array::from_fn(|a| (tight.max[a] - tight.min[a]) / bins as f32);
+        let (tl, lo, hi) = (tight.min.to_array(), b.min.to_array(), b.max.to_array());
+        let counts = &self.hist.counts[..6 * BINS];
+        let (mut nl, mut nr) = ([0u32; 3], [n; 3]);
+        let (mut best_k, mut best_c) = ([0u32; 3], [f32::INFINITY; 3]);
+        for k in 1..bins {
+            for a in 0..3 {
+                nl[a] += counts[2 * a * BINS + k - 1];
+                nr[a] -= counts[(2 * a + 1) * BINS + k - 1];
+                let p = tl[a] + step[a] * k as f32;
+                // (P_L·N_L + P_R·N_R) of `consider`, without K_T and K_I.
+                let c = ((p - lo[a]) * sum2[a] + prod2[a]) * nl[a] as f32
+                    + ((hi[a] - p) * sum2[a] + prod2[a]) * nr[a] as f32;
+                let better = c < best_c[a];
+                best_c[a] = if better { c } else { best_c[a] };
+                best_k[a] = if better { k as u32 } else { best_k[a] };
+            }
+        }
+
         for axis in 0..3 {
             let (lo, hi) = (b.min[axis], b.max[axis]);
             if hi <= lo {
                 continue;
             }
             let min_gap = EMPTY_MIN_FRACTION * (hi - lo);
-            let (e1, e2) = (ext[(axis + 1) % 3], ext[(axis + 2) % 3]);
-            let sum2 = 2.0 * (e1 + e2) * inv_sa;
-            let prod2 = 2.0 * e1 * e2 * inv_sa;
+            let (sum2, prod2) = (sum2[axis], prod2[axis]);
             let mut consider = |p: f32, nl: u32, nr: u32, planar_left: bool| {
                 if !(p > lo && p < hi) {
                     return;
@@ -185,37 +220,16 @@ impl Builder<'_> {
             let (tl, th) = (tight.min[axis], tight.max[axis]);
             consider(tl, 0, n, false);
             consider(th, n, 0, true);
-            if scale[axis] == 0.0 {
+            let k = best_k[axis] as usize;
+            if scale[axis] == 0.0 || k == 0 {
                 continue;
             }
-            // Bin boundaries: a reference is counted below boundary `k` if
-            // its minimum's bin is below `k`, above it if its maximum's is
-            // not (estimates; the partition is exact).
-            // Interior boundaries always have references on both sides (the
-            // extreme ones are in the first and last bins), so no empty-space
-            // bonus applies: the cheapest is found with the bare SAH formula
-            // and only that one goes through `consider`.
-            let step = (th - tl) / bins as f32;
-            let starts = &self.hist.counts[2 * axis * BINS..2 * axis * BINS + bins];
-            let ends = &self.hist.counts[(2 * axis + 1) * BINS..(2 * axis + 1) * BINS + bins];
-            let (mut nl, mut nr) = (0u32, n);
-            let (mut best_k, mut best_c, mut best_n) = (0, f32::INFINITY, (0, 0));
-            for k in 1..bins {
-                nl += starts[k - 1];
-                nr -= ends[k - 1];
-                let p = tl + step * k as f32;
-                let (fl, fr) = (nl as f32, nr as f32);
-                // (P_L·N_L + P_R·N_R) of `consider`, without K_T and K_I.
-                let c = ((p - lo) * sum2 + prod2) * fl + ((hi - p) * sum2 + prod2) * fr;
-                if c < best_c {
-                    best_c = c;
-                    best_k = k;
-                    best_n = (nl, nr);
-                }
-            }
-            if best_k > 0 {
-                consider(tl + step * best_k as f32, best_n.0, best_n.1, false);
-            }
+            // The counts at the chosen boundary.
+            let starts = &counts[2 * axis * BINS..2 * axis * BINS + k];
+            let ends = &counts[(2 * axis + 1) * BINS..(2 * axis + 1) * BINS + k];
+            let below: u32 = starts.iter().sum();
+            let above = n - ends.iter().sum::<u32>();
+            consider(tl + step[axis] * k as f32, below, above, false);
         }
         found.then_some(best)
     }
