@@ -9,7 +9,9 @@
 //! so the samples one invocation traces per dispatch can be bounded
 //! ([`LavapipeLimits`]). Every sample's random numbers are
 //! a pure function of (pixel, sample, dim, seed), so the image does not
-//! depend on how the work is split.
+//! depend on how the work is split. Workgroup rows map to tile rows through
+//! a permutation ([`workgroup_row_stride`]) that keeps llvmpipe's worker
+//! threads equally busy.
 
 use super::context::GpuContext;
 use super::layout::{SceneArrays, Uniforms, base_uniforms, check_tree, workgroup_row_stride};

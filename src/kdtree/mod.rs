@@ -31,29 +31,37 @@ pub enum BuildMethod {
     /// usually the better trees, and the default.
     #[default]
     Exact,
-    /// Binned SAH at every node (`binned.rs`): a third faster on large
-    /// scenes; trees with a higher SAH cost on most scenes, by an amount
-    /// that varies from scene to scene (lower on a few: `docs/bench`).
+    /// Binned SAH at every node (`binned.rs`): about half the build time of
+    /// the exact sweep on large scenes; trees with a higher SAH cost on most
+    /// scenes, by an amount that varies from scene to scene (lower on a
+    /// few: `docs/bench`), and renders a few per cent slower.
     ///
-    /// Measured (single-threaded build on this 2-core machine; SAH cost
-    /// from `--stats-json`; renders `kdray render scenes/NAME.toml
-    /// --backend cpu` at each scene's own settings, best of 3, interleaved):
-    /// - bunny00 alone (`cargo run --release --example kd_build --
-    ///   MESH.obj 7 exact|binned`): build 224 → 151 ms, SAH cost 42.9 → 45.2;
-    /// - bunny_direct (75k): build 214 → 142 ms, SAH cost 5.0 → 5.1,
-    ///   render 156.6 → 156.3 ms;
-    /// - elephant (89k): build 237 → 164 ms, SAH cost 5.55 → 5.6, render
-    ///   611 → 601 ms;
-    /// - cow (5.8k): build 16 → 10 ms, SAH cost 5.8 → 5.9, render 549 →
-    ///   563 ms;
-    /// - dragknob (318): build 1.2 → 0.5 ms, SAH cost 5.3 → 5.5, render
-    ///   576 → 635 ms (+10 %);
+    /// Build times (single-threaded, this 2-core machine, min of 9:
+    /// `cargo run --release --example kd_build -- MESH.obj 9 exact|binned`):
+    /// bunny00 alone 229 → 109 ms (SAH cost 42.9 → 45.2). With the ground
+    /// triangles, `kdray bench`: bunny00 209 → 96 ms, refined_elephant
+    /// 225 → 106 ms, cow 14.5 → 6.7 ms.
+    ///
+    /// Trees and renders (SAH cost from `--stats-json`; renders `kdray
+    /// render scenes/NAME.toml --backend cpu` at each scene's own settings,
+    /// best of 3, interleaved; measured before the build got faster, with
+    /// the same trees):
+    /// - bunny_direct (75k): SAH cost 5.0 → 5.1, render 156.6 → 156.3 ms;
+    /// - elephant (89k): SAH cost 5.55 → 5.6, render 611 → 601 ms;
+    /// - cow (5.8k): SAH cost 5.8 → 5.9, render 549 → 563 ms;
+    /// - dragknob (318): SAH cost 5.3 → 5.5, render 576 → 635 ms (+10 %);
     /// - the cow on a floor ten times its size (`tests/kdtree.rs`): SAH
     ///   cost 4.45 → 4.86 (+9 %).
     ///
+    /// Interleaved again at 4 spp (best of 4, GPU and CPU): elephant +5 %
+    /// and +7 %, dragknob +8 % and +3 %; bunny_direct at 16 spp +2.5 % and
+    /// +2 %.
+    ///
     /// A greedy top-down build is sensitive to the candidate planes: with
     /// at most 256 bins instead of 4096 the elephant scene got 6.6 and the
-    /// cow on a floor 4.41. Hence opt-in (`kdray render --kd-build binned`).
+    /// cow on a floor 4.41; more bins for small nodes (n/4 or n/8 instead
+    /// of n/16) changed bunny00's SAH cost by under 0.5 %. Hence opt-in
+    /// (`kdray render --kd-build binned`).
     Binned,
 }
 
