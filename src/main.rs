@@ -149,7 +149,7 @@ struct RenderArgs {
     #[arg(long, value_enum, default_value = "kd")]
     accel: AccelKind,
     /// How the k-d tree chooses its planes: the exact SAH sweep (usually the
-    /// better trees) or binned SAH (about a third faster to build on large
+    /// better trees) or binned SAH (about half the build time on large
     /// scenes, trees usually a few per cent worse).
     #[arg(long, value_enum, default_value = "exact")]
     kd_build: kdray::kdtree::BuildMethod,

@@ -415,7 +415,8 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         tile_y: 0,
         tile_w: 0,
         tile_h: 0,
-        row_stride: 0,
+        // The identity permutation; the renderer sets it per pass.
+        row_stride: 1,
         pad0: 0,
         pad1: 0,
         pad2: 0,
@@ -426,16 +427,19 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
 mod tests {
     use super::workgroup_row_stride;
 
-    /// The row permutation is a bijection, and every half and quarter of the
-    /// workgroup rows (what llvmpipe gives one of 2 or 4 threads) reaches
-    /// into every part of the image, not one band of it.
+    /// The row permutation is a bijection for every tile height the CLI
+    /// allows (16384 rows = 2048 workgroup rows), and every half and quarter
+    /// of the workgroup rows (what llvmpipe gives one of 2 or 4 threads)
+    /// reaches into every quarter of the image with a mean near its middle,
+    /// not one band of it.
     #[test]
     fn row_permutation_is_a_bijection_that_spreads_each_block() {
-        for rows in 1..=700u32 {
+        for rows in 1..=2048u32 {
             let s = workgroup_row_stride(rows);
+            let tile = |r: u32| (r as u64 * s as u64 % rows as u64) as u32;
             let mut seen = vec![false; rows as usize];
             for r in 0..rows {
-                let t = (r as u64 * s as u64 % rows as u64) as usize;
+                let t = tile(r) as usize;
                 assert!(!seen[t], "rows {rows}, stride {s}: tile row {t} twice");
                 seen[t] = true;
             }
@@ -445,18 +449,22 @@ mod tests {
             for threads in [2u32, 4] {
                 let block = rows / threads;
                 for k in 0..threads {
-                    // Mean tile row of the block, as a fraction of the image.
-                    let mean = (k * block..(k + 1) * block)
-                        .map(|r| (r as u64 * s as u64 % rows as u64) as f64)
-                        .sum::<f64>()
-                        / block as f64
-                        / rows as f64;
+                    let tiles: Vec<u32> = (k * block..(k + 1) * block).map(tile).collect();
                     // Unpermuted, block 0 of 2 has mean 0.25 and of 4, 0.125.
+                    let mean = tiles.iter().map(|&t| t as f64).sum::<f64>() / block as f64 / rows as f64;
                     let tol = 0.5 / (block as f64).sqrt();
                     assert!(
                         (mean - 0.5).abs() < tol,
                         "rows {rows}, {threads} threads, block {k}: mean {mean}"
                     );
+                    if block >= 8 {
+                        for q in 0..4 {
+                            assert!(
+                                tiles.iter().any(|&t| t * 4 / rows == q),
+                                "rows {rows}, {threads} threads, block {k}: nothing in quarter {q}"
+                            );
+                        }
+                    }
                 }
             }
         }

@@ -598,6 +598,7 @@ impl GpuRenderer {
             // One dispatch per `spi` samples, each with
             // its own uniform block.
             let mut blocks = Vec::new();
+            let row_stride = workgroup_row_stride(pass.rows.div_ceil(WORKGROUP_Y));
             let mut s = 0;
             while s < pass.samples {
                 let n = spi.min(pass.samples - s);
@@ -608,7 +609,7 @@ impl GpuRenderer {
                     tile_y: pass.y0,
                     tile_w: w,
                     tile_h: pass.rows,
-                    row_stride: workgroup_row_stride(pass.rows.div_ceil(WORKGROUP_Y)),
+                    row_stride,
                     ..base
                 };
                 let mut block = bytemuck::bytes_of(&u).to_vec();

@@ -103,8 +103,8 @@ impl Builder<'_> {
     /// union is `tight`), or `None` when no candidate beats the leaf cost less
     /// the `min_gain` margin ([`Builder::margin`]). Costs are those of the
     /// exact sweep ([`Builder::find_split`]) for the same counts.
-    /// `same_refs_as` is the node whose references `refs` are unchanged
-    /// (the parent of an empty-space cut), or `u32::MAX`.
+    /// `same_prims_as` is the node whose references `refs` are unchanged
+    /// (the parent of an empty-space cut), or `u32::MAX` (`NO_PARENT`).
     pub(super) fn find_split_binned(
         &mut self,
         refs: &[PrimRef],
@@ -112,7 +112,7 @@ impl Builder<'_> {
         tight: &Aabb,
         area: f64,
         node: u32,
-        same_refs_as: u32,
+        same_prims_as: u32,
     ) -> Option<Split> {
         let sa = b.surface_area();
         if sa.is_nan() || sa <= 0.0 || !sa.is_finite() {
@@ -126,7 +126,7 @@ impl Builder<'_> {
         let width = tight.max - tight.min;
         let scale = Vec3::select(width.cmpgt(Vec3::ZERO), bins as f32 / width, Vec3::ZERO);
         let h = &mut self.hist;
-        if same_refs_as != u32::MAX && h.node == same_refs_as && h.bins == bins {
+        if same_prims_as != u32::MAX && h.node == same_prims_as && h.bins == bins {
             // The parent's histograms (see `Histograms`); checked in debug
             // builds, which is every test build.
             #[cfg(debug_assertions)]
@@ -166,7 +166,8 @@ impl Builder<'_> {
         // and last bins), so no empty-space bonus applies: the cheapest
         // boundary per axis is found with the bare SAH formula, and only
         // that one goes through `consider` below. The three axes are swept
-        // in lock step (lane = axis), which the compiler vectorizes; a flat
+        // in lock step (lane = axis): three independent dependency chains
+        // per boundary instead of one (10 % of the bunny00 build). A flat
         // axis' lane is computed and ignored.
         let step: [f32; 3] = std::array::from_fn(|a| (tight.max[a] - tight.min[a]) / bins as f32);
         let (tl, lo, hi) = (tight.min.to_array(), b.min.to_array(), b.max.to_array());

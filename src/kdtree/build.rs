@@ -199,7 +199,8 @@ struct Task {
     n: u32,
     parent: u32,
     /// The node whose primitives this one has unchanged (the parent, for
-    /// the non-empty side of an empty-space cut), else `NO_PARENT`.
+    /// both children of an empty-space cut: the empty one never searches),
+    /// else `NO_PARENT`.
     same_prims_as: u32,
 }
 

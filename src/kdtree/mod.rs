@@ -34,7 +34,8 @@ pub enum BuildMethod {
     /// Binned SAH at every node (`binned.rs`): about half the build time of
     /// the exact sweep on large scenes; trees with a higher SAH cost on most
     /// scenes, by an amount that varies from scene to scene (lower on a
-    /// few: `docs/bench`), and renders a few per cent slower.
+    /// few: `docs/bench`), and renders from equal to 10 % slower (figures
+    /// below: a difference of 2 % or less is within this machine's noise).
     ///
     /// Build times (single-threaded, this 2-core machine, min of 9:
     /// `cargo run --release --example kd_build -- MESH.obj 9 exact|binned`):
