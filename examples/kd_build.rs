@@ -46,6 +46,15 @@ fn main() {
         profile(&t);
     }
     let s = t.stats;
+    // FNV-1a over the node and index arrays: equal fingerprints mean
+    // identical trees (for refactors that must not change the build).
+    let fingerprint = bytemuck::cast_slice::<_, u8>(&t.nodes)
+        .iter()
+        .chain(bytemuck::cast_slice::<_, u8>(&t.prim_indices))
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+            (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+        });
+    println!("tree fingerprint {fingerprint:016x}");
     println!(
         "{path}: {} triangles, {:?}, min_gain {}: build min {:.1} ms, median {:.1} ms ({} runs); \
          {} nodes, {} leaves, depth {}, SAH cost {:.3}, {:.2} prims/leaf",
