@@ -43,6 +43,14 @@ pub struct LogLogPlot {
     pub series: Vec<Series>,
 }
 
+/// Dash patterns of guide lines, in order (one per guide, so two guides of
+/// one plot can be told apart in the legend).
+const GUIDE_DASHES: [&str; 4] = ["6 4", "2 3", "12 3 2 3", "1 6"];
+
+/// Legend text width estimate per character at font size 12 (sans-serif
+/// averages about 0.55 em; rounded up so names never run off the canvas).
+const LEGEND_CHAR_W: f64 = 7.0;
+
 const COLORS: [&str; 8] = [
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
 ];
@@ -86,8 +94,12 @@ impl LogLogPlot {
 
     /// The plot as a complete SVG document.
     pub fn to_svg(&self) -> String {
-        let (w, h) = (760.0, 480.0);
-        let (ml, mr, mt, mb) = (70.0, 230.0, 40.0, 55.0);
+        // The legend sits right of the plot: its margin fits the longest
+        // name (line sample 15 + 32 px, then the text, then 10 px).
+        let longest = self.series.iter().map(|s| s.name.chars().count()).max().unwrap_or(0);
+        let mr = (47.0 + LEGEND_CHAR_W * longest as f64 + 10.0).max(230.0);
+        let (ml, mt, mb) = (70.0, 40.0, 55.0);
+        let (w, h) = (530.0 + mr, 480.0);
         let (pw, ph) = (w - ml - mr, h - mt - mb);
         let (x0, x1) = self.range(|p| p.0);
         let (y0, y1) = self.range(|p| p.1);
@@ -167,6 +179,7 @@ impl LogLogPlot {
             mt + ph / 2.0,
             escape(&self.y_label)
         );
+        let mut guides = 0;
         for (i, ser) in self.series.iter().enumerate() {
             let color = if ser.guide { "#555" } else { COLORS[i % COLORS.len()] };
             let pts: Vec<String> = ser
@@ -175,7 +188,15 @@ impl LogLogPlot {
                 .filter(|p| valid(p))
                 .map(|&(x, y)| format!("{:.1},{:.1}", sx(x), sy(y)))
                 .collect();
-            let dash = if ser.guide { r#" stroke-dasharray="6 4""# } else { "" };
+            let dash = if ser.guide {
+                guides += 1;
+                format!(
+                    r#" stroke-dasharray="{}""#,
+                    GUIDE_DASHES[(guides - 1) % GUIDE_DASHES.len()]
+                )
+            } else {
+                String::new()
+            };
             if pts.len() > 1 {
                 let _ = writeln!(
                     s,
@@ -241,13 +262,43 @@ mod tests {
             series: vec![
                 Series::data("a", vec![(10.0, 1.0), (1000.0, 50.0), (0.0, 1.0)]),
                 Series::guide("N log N", guide_through(|n| n * n.ln(), 10.0, 1000.0, 10.0, 1.0)),
+                Series::guide("N", guide_through(|n| n, 10.0, 1000.0, 10.0, 1.0)),
             ],
         };
         let svg = p.to_svg();
+        // Each guide has its own dash pattern (in the plot and the legend).
+        assert_eq!(svg.matches(r#"stroke-dasharray="6 4""#).count(), 2);
+        assert_eq!(svg.matches(r#"stroke-dasharray="2 3""#).count(), 2);
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
         assert!(svg.contains("t &lt;1&gt;") && svg.contains("1k"));
         assert_eq!(svg.matches("<circle").count(), 2);
         assert_eq!(tick_label(6), "1M");
         assert_eq!(tick_label(-2), "0.01");
+    }
+
+    #[test]
+    fn legend_margin_fits_the_longest_name() {
+        let name = "a rather long legend entry that needs room (extrapolated)";
+        let p = LogLogPlot {
+            series: vec![Series::data(name, vec![(1.0, 1.0), (10.0, 10.0)])],
+            ..Default::default()
+        };
+        let svg = p.to_svg();
+        let width: f64 = svg
+            .split("width=\"")
+            .nth(1)
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        // Text starts at plot right + 47 px (the plot is 530 − 70 = 460 px
+        // wide from x = 70) and needs about LEGEND_CHAR_W per character.
+        let text_end = 70.0 + 460.0 + 47.0 + LEGEND_CHAR_W * name.len() as f64;
+        assert!(
+            width >= text_end,
+            "canvas {width} px, legend text ends at {text_end} px"
+        );
     }
 }
