@@ -17,6 +17,10 @@ fn bench_quick_writes_report_csv_and_svg() {
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("## Build") && report.contains("## Targets"), "{report}");
     assert!(report.contains("load average"), "{report}");
+    // Every Linux kernel since 2.6.11 has the steal column in /proc/stat.
+    if cfg!(target_os = "linux") {
+        assert!(report.contains("- CPU steal ("), "{report}");
+    }
     for (file, cols) in [("build.csv", 12), ("render.csv", 12)] {
         let text = std::fs::read_to_string(out.join(file)).expect(file);
         let mut lines = text.lines();

@@ -41,6 +41,23 @@ pub fn loadavg() -> String {
         .unwrap_or_default()
 }
 
+/// Seconds of CPU time the hypervisor gave to other guests ("steal"), summed
+/// over all cores since boot, from `/proc/stat`; `None` where unavailable.
+/// On a shared virtual machine this is the noise a load average cannot
+/// show: the cores look busy with our work while another guest runs.
+pub fn cpu_steal_s() -> Option<f64> {
+    parse_steal_s(&std::fs::read_to_string("/proc/stat").ok()?)
+}
+
+/// The steal column of `/proc/stat`'s aggregate `cpu` line (the 8th value),
+/// converted from `USER_HZ` ticks (100 per second: fixed by the Linux ABI
+/// for this file on every mainstream architecture).
+fn parse_steal_s(stat: &str) -> Option<f64> {
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let ticks: u64 = line.split_whitespace().nth(8)?.parse().ok()?;
+    Some(ticks as f64 / 100.0)
+}
+
 /// The process's command line, shell-quoted where needed.
 pub fn command_line() -> String {
     std::env::args()
@@ -53,4 +70,18 @@ pub fn command_line() -> String {
         })
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steal_is_the_eighth_value_of_the_cpu_line() {
+        let stat = "cpu  5112436 59835 280904 1807867 19015 0 2612 13464 0 0\ncpu0 1 2 3 4 5 6 7 8 9 10\n";
+        assert_eq!(parse_steal_s(stat), Some(134.64));
+        // Kernels before 2.6.11 have no steal column; no `cpu` line at all.
+        assert_eq!(parse_steal_s("cpu  1 2 3 4 5 6 7\n"), None);
+        assert_eq!(parse_steal_s("intr 1 2\n"), None);
+    }
 }

@@ -2,7 +2,7 @@
 //! comparison), ray throughput and the targets, written as `report.md`,
 //! CSV files and SVG plots.
 
-use super::machine::{Machine, command_line, loadavg};
+use super::machine::{Machine, command_line, cpu_steal_s, loadavg};
 use super::rays::{ray_sets, row_kernel, time_intersect, time_occluded};
 use super::scenes::{BenchScene, grid_scene, mesh_scene};
 use super::stats::{Summary, fit_loglog};
@@ -118,6 +118,7 @@ fn gpu_error_cell(e: &anyhow::Error) -> String {
 /// Runs the suite and writes the report; returns the report's path.
 pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     let started = Instant::now();
+    let steal_start = cpu_steal_s();
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     let machine = Machine::detect();
     let cmd = command_line();
@@ -301,6 +302,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
 
     // --- GPU bunny targets: the target scene (direct lighting) and the
     // full bunny scene, as shipped (320×240, 16 spp) ---
+    let steal_before_targets = cpu_steal_s();
     let (bunny_target, bunny_full) = if opts.quick {
         (None, None)
     } else {
@@ -311,6 +313,11 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     };
 
     let end_load = loadavg();
+    let steal_end = cpu_steal_s();
+    let steal = match (steal_start, steal_before_targets, steal_end) {
+        (Some(a), Some(b), Some(c)) => Some((c - a, (!opts.quick).then_some(c - b))),
+        _ => None,
+    };
     write_outputs(
         opts,
         &Header {
@@ -318,6 +325,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             cmd: &cmd,
             adapter: &adapter,
             end_load: &end_load,
+            steal,
             total_s: started.elapsed().as_secs_f64(),
         },
         &rows,
@@ -333,6 +341,10 @@ struct Header<'a> {
     cmd: &'a str,
     adapter: &'a str,
     end_load: &'a str,
+    /// CPU steal in seconds over the whole run and over the GPU bunny
+    /// targets at its end (not run with `--quick`); `None` where
+    /// `/proc/stat` has no steal column.
+    steal: Option<(f64, Option<f64>)>,
     total_s: f64,
 }
 
@@ -768,6 +780,15 @@ fn write_outputs(
         "- load average (1/5/15 min): {} at start, {} at end — other processes share these cores, so timings are noisy",
         m.loadavg, hd.end_load
     );
+    if let Some((all, targets)) = hd.steal {
+        let during = targets.map_or(String::new(), |t| {
+            format!(", {t:.1} s of it during the GPU bunny targets")
+        });
+        let _ = writeln!(
+            md,
+            "- CPU steal (core time the hypervisor gave to other guests, all cores): {all:.1} s over the run{during}"
+        );
+    }
     let _ = writeln!(md, "- GPU adapter (name, backend, type, driver): {}", hd.adapter);
     let _ = writeln!(
         md,
