@@ -315,7 +315,10 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     let end_load = loadavg();
     let steal_end = cpu_steal_s();
     let steal = match (steal_start, steal_before_targets, steal_end) {
-        (Some(a), Some(b), Some(c)) => Some((c - a, (!opts.quick).then_some(c - b))),
+        (Some(a), Some(b), Some(c)) => {
+            let targets_ran = bunny_target.is_some() || bunny_full.is_some();
+            Some((c - a, targets_ran.then_some(c - b)))
+        }
         _ => None,
     };
     write_outputs(
@@ -342,7 +345,8 @@ struct Header<'a> {
     adapter: &'a str,
     end_load: &'a str,
     /// CPU steal in seconds over the whole run and over the GPU bunny
-    /// targets at its end (not run with `--quick`); `None` where
+    /// targets at its end (when they ran: not with `--quick` or without an
+    /// adapter); `None` where
     /// `/proc/stat` has no steal column.
     steal: Option<(f64, Option<f64>)>,
     total_s: f64,

@@ -300,5 +300,7 @@ mod tests {
             width >= text_end,
             "canvas {width} px, legend text ends at {text_end} px"
         );
+        // The plot area itself keeps its size.
+        assert!(svg.contains(r#"<rect x="70" y="40" width="460" height="385""#), "{svg}");
     }
 }
