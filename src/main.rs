@@ -48,8 +48,8 @@ struct BenchArgs {
     #[arg(long, default_value = "target/bench")]
     out: PathBuf,
     /// Timed repetitions per figure (default 3, 1 with --quick).
-    #[arg(long)]
-    runs: Option<usize>,
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    runs: Option<u64>,
     /// Compare with peer libraries (obvhs).
     #[arg(long)]
     peers: bool,
@@ -66,17 +66,19 @@ struct ConvergeArgs {
     #[arg(long, value_parser = ["gpu", "cpu", "both"], default_value = "both")]
     backend: String,
     /// Render-time budget per backend, in seconds.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
     time_budget: f64,
     /// Most samples per pixel per backend.
-    #[arg(long, default_value_t = 4096)]
+    #[arg(long, default_value_t = 4096, value_parser = clap::value_parser!(u32).range(1..))]
     max_spp: u32,
     /// Samples per pixel of a self-rendered reference (checkpoints stop at a
     /// quarter of it; its own noise is estimated and subtracted).
-    #[arg(long, default_value_t = 1024)]
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(8..))]
     reference_spp: u32,
+    /// Image width (default: the scene's).
     #[arg(long)]
     width: Option<u32>,
+    /// Image height (default: the scene's).
     #[arg(long)]
     height: Option<u32>,
     /// Output folder for converge.csv and converge.svg.
@@ -133,13 +135,16 @@ struct RenderArgs {
     /// warning when no GPU adapter exists; `--backend gpu` never falls back.
     #[arg(long, value_enum)]
     backend: Option<Backend>,
+    /// Image width (default: the scene's).
     #[arg(long)]
     width: Option<u32>,
+    /// Image height (default: the scene's).
     #[arg(long)]
     height: Option<u32>,
     /// Samples per pixel.
     #[arg(long)]
     spp: Option<u32>,
+    /// Seed of the sample sequence (same scene and seed: same image).
     #[arg(long)]
     seed: Option<u32>,
     /// Maximum ray segments per camera sample (1 = no reflection/refraction).
@@ -182,12 +187,50 @@ struct DiffArgs {
     /// Print the metrics as JSON.
     #[arg(long)]
     json: bool,
-    /// Exit with status 1 when the mean FLIP error exceeds this.
-    #[arg(long)]
+    /// Exit with status 1 when the mean FLIP error exceeds this (0 to 1).
+    #[arg(long, value_parser = unit_interval)]
     max_flip: Option<f64>,
 }
 
+/// `--max-flip`: a number in [0, 1] (FLIP's range; NaN would never fail).
+fn unit_interval(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{s} is outside 0 to 1 (FLIP errors lie in that range)"))
+    }
+}
+
+/// `--time-budget`: a finite number of seconds above 0.
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{s}: expected a number of seconds above 0"))
+    }
+}
+
+/// Mesa's implicit Vulkan layer `VK_LAYER_MESA_device_select` connects to
+/// the Wayland display while listing GPUs, to put the display's GPU first;
+/// without a session (`XDG_RUNTIME_DIR` unset: CI, ssh, containers)
+/// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set" twice
+/// per process, which reads like a kdray error. With no session there is no
+/// display GPU to prefer, and kdray ranks adapters itself, so the layer is
+/// switched off (`NODEVICE_SELECT=1`, its documented off switch) unless the
+/// user set that variable.
+#[allow(unsafe_code)]
+fn quiet_device_select_layer() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() && std::env::var_os("NODEVICE_SELECT").is_none() {
+        // SAFETY: called first thing in `main`, before any other thread
+        // exists, so nothing reads the environment concurrently.
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
+    }
+}
+
 fn main() {
+    quiet_device_select_layer();
     let cli = Cli::parse();
     let bench_cache = match cli.command {
         Command::Bench(_) => fresh_driver_shader_cache(),
@@ -255,6 +298,26 @@ fn check_output_path(path: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
+/// Fails unless a non-image output file (`--stats-json`) can be created at
+/// `path`: its directory exists and the path is not a directory.
+fn check_file_path(path: &std::path::Path, what: &str) -> Result<()> {
+    if path.is_dir() {
+        bail!("{}: the {what} path is a directory", path.display());
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{}: cannot write the {what}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
 /// Host memory a render needs beyond the scene: per pixel, the running
 /// sums, the final image and the encoded output (or the GPU read-back).
 fn host_image_bytes(width: u32, height: u32) -> u64 {
@@ -312,6 +375,9 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         }
     };
     check_output_path(&args.output)?;
+    if let Some(path) = &args.stats_json {
+        check_file_path(path, "stats JSON")?;
+    }
     install_interrupt_handler()?;
     let t0 = Instant::now();
     let loaded = scene::load_scene_or_model(&args.input)?;
@@ -330,12 +396,31 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         check_settings(s)?;
         check_memory(s)?;
     }
+    // The reference is read now, so that a wrong one fails before the render.
+    let reference = match &args.reference {
+        Some(path) => {
+            let r = Image::load(path)?;
+            let s = &scene.settings;
+            if (r.width, r.height) != (s.width, s.height) {
+                bail!(
+                    "{}: the reference is {}×{}, the render {}×{} (set --width/--height to match)",
+                    path.display(),
+                    r.width,
+                    r.height,
+                    s.width,
+                    s.height
+                );
+            }
+            Some((path, r))
+        }
+        None => None,
+    };
     say(format!(
-        "scene     {}: {} triangles, {} spheres, {} lights (load {load_ms:.1} ms)",
+        "scene     {}: {} triangles, {}, {} (load {load_ms:.1} ms)",
         args.input.display(),
         scene.triangles.len(),
-        scene.spheres.len(),
-        scene.lights.len()
+        plural(scene.spheres.len(), "sphere", "spheres"),
+        plural(scene.lights.len(), "light", "lights")
     ));
     let build_opts = kdray::kdtree::BuildOptions {
         method: args.kd_build,
@@ -420,18 +505,23 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     if nan_pixels > 0 {
         eprintln!("warning: {nan_pixels} pixels are NaN or infinite");
     }
-    if let Some(reference) = &args.reference {
-        let r = Image::load(reference)?;
-        let (m, _) =
-            metrics::compare(&out.image, &r).with_context(|| format!("comparing with {}", reference.display()))?;
-        say(format!(
-            "error     vs {}: {m} at {:.1} ms",
-            reference.display(),
-            out.render_ms
-        ));
-    }
     out.image.save(&args.output)?;
     say(format!("wrote     {}", args.output.display()));
+    if let Some((path, r)) = &reference {
+        let (m, _) = metrics::compare(&out.image, r).with_context(|| format!("comparing with {}", path.display()))?;
+        say(format!(
+            "error     vs {}: {m} at {:.1} ms",
+            path.display(),
+            out.render_ms
+        ));
+        if is_png(path) {
+            say(format!(
+                "note      {} is 8-bit sRGB, clamped to [0, 1]: RMSE and relMSE include the radiance above 1 \
+                 it cannot hold (PSNR and FLIP compare clamped values); an EXR reference gives the radiance error",
+                path.display()
+            ));
+        }
+    }
 
     if let Some(path) = &args.stats_json {
         let tree = prepared.tree.as_ref();
@@ -570,7 +660,22 @@ fn cmd_adapters() -> Result<()> {
     Ok(())
 }
 
+/// `1 light`, `3 lights`.
+fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// True for a `.png` path (8-bit, clamped), by extension.
+fn is_png(path: &std::path::Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+}
+
 fn cmd_diff(args: DiffArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        check_output_path(out)?;
+    }
     let a = Image::load(&args.a)?;
     let b = Image::load(&args.b)?;
     let (m, map) = metrics::compare(&a, &b)
@@ -630,7 +735,7 @@ fn fresh_driver_shader_cache() -> Option<PathBuf> {
 
 fn cmd_bench(args: BenchArgs) -> Result<()> {
     let mut opts = kdray::bench::BenchOptions::new(args.quick, args.out);
-    opts.runs = args.runs.unwrap_or(opts.runs).max(1);
+    opts.runs = args.runs.map_or(opts.runs, |r| r as usize);
     opts.peers = args.peers;
     let report = kdray::bench::run_bench(&opts)?;
     println!("wrote     {}", report.display());
@@ -659,9 +764,12 @@ fn cmd_converge(args: ConvergeArgs) -> Result<()> {
     for c in &curves {
         let fmt = |s: Option<f64>| s.map_or("n/a".to_string(), |v| format!("{v:.3}"));
         println!(
-            "{:?}: {} checkpoints, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
-            c.backend,
-            c.points.len(),
+            "{}: {}, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
+            match c.backend {
+                Backend::Gpu => "gpu",
+                Backend::Cpu => "cpu",
+            },
+            plural(c.points.len(), "checkpoint", "checkpoints"),
             fmt(c.rmse_slope),
             fmt(c.rel_mse_slope)
         );

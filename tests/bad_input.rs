@@ -129,7 +129,7 @@ const CASES: &[(&str, &str, &str)] = &[
     (
         "index_out_of_range.obj",
         ":4",
-        "face vertex index 4 out of range (3 vertexs defined so far)",
+        "face vertex index 4 out of range (3 vertices defined so far)",
     ),
     ("index_zero.obj", ":4", "face vertex index 0 is invalid"),
     (
@@ -385,6 +385,10 @@ fn bad_render_options_are_refused_up_front() {
     let dir = temp_dir("options");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
     let out_png = dir.join("out.png");
+    // A reference of the wrong size is refused before the render (and
+    // before `--stats-json` or `-o` are written).
+    let small_ref = dir.join("small_ref.png");
+    kdray::image::Image::new(4, 3).save(&small_ref).unwrap();
     let cases: Vec<OptionCase> = vec![
         (vec!["--spp".into(), "0".into()], vec![], "--spp must be at least 1"),
         (
@@ -423,6 +427,21 @@ fn bad_render_options_are_refused_up_front() {
             "a 16384×16384 render needs about 10240.0 MiB of memory for its image buffers, \
              more than the KDRAY_MEMORY_LIMIT_MIB limit (1024.0 MiB)",
         ),
+        (
+            vec!["--stats-json".into(), dir.join("no/such/dir/s.json").into()],
+            vec![],
+            "cannot write the stats JSON: directory",
+        ),
+        (
+            vec!["--reference".into(), dir.join("missing_ref.png").into()],
+            vec![],
+            "missing_ref.png",
+        ),
+        (
+            vec!["--reference".into(), small_ref.clone().into()],
+            vec![],
+            "small_ref.png: the reference is 4×3, the render 320×240 (set --width/--height to match)",
+        ),
     ];
     std::fs::create_dir_all(dir.join("is_a_dir.png")).unwrap();
     for (extra, envs, msg) in cases {
@@ -443,6 +462,34 @@ fn bad_render_options_are_refused_up_front() {
         assert!(!out_png.exists());
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Numeric options of `diff`, `converge` and `bench` outside their range
+/// are refused by the argument parser (exit 2) instead of being clamped or
+/// making a check that can never fail (`--max-flip nan`).
+#[test]
+fn bad_numeric_options_of_other_commands_are_refused() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
+    let s = scene.to_str().unwrap();
+    let cases: [(&[&str], &str); 7] = [
+        (&["diff", s, s, "--max-flip", "nan"], "is outside 0 to 1"),
+        (&["diff", s, s, "--max-flip=-1"], "is outside 0 to 1"),
+        (&["diff", s, s, "--max-flip", "x"], "`x` is not a number"),
+        (
+            &["converge", s, "--time-budget", "0"],
+            "expected a number of seconds above 0",
+        ),
+        (&["converge", s, "--max-spp", "0"], "0 is not in 1.."),
+        (&["converge", s, "--reference-spp", "0"], "0 is not in 8.."),
+        (&["bench", "--runs", "0"], "0 is not in 1..=1000"),
+    ];
+    for (args, msg) in cases {
+        let argv: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
+        let (out, _) = run_kdray(&argv, &[], Duration::from_secs(5));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(msg), "{args:?}: expected `{msg}` in {stderr}");
+    }
 }
 
 /// Missing MTL files, unknown materials and texture maps load with a

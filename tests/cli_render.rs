@@ -113,3 +113,73 @@ fn kd_build_binned_is_recorded_and_renders_the_same_scene() {
     let (m, _) = kdray::metrics::compare(&a, &b).unwrap();
     assert!(m.flip_mean < 1e-3, "{m:?}");
 }
+
+/// A quiet GPU render on a machine without a desktop session prints
+/// nothing at all: Mesa's device-select layer would otherwise make
+/// libwayland print "error: XDG_RUNTIME_DIR is invalid or not set" twice
+/// (`quiet_device_select_layer` in src/main.rs).
+#[test]
+fn quiet_gpu_render_without_a_session_prints_nothing() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let png = dir().join("quiet.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--backend",
+            "gpu",
+            "--width",
+            "16",
+            "--height",
+            "12",
+            "--spp",
+            "1",
+            "-q",
+            "-o",
+        ])
+        .arg(&png)
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .output()
+        .expect("run kdray");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(stderr, "", "a -q render should print nothing");
+    assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+}
+
+/// `--reference x.png` reports the error and says that an 8-bit PNG clamps
+/// radiance (so RMSE against it is not the radiance error).
+#[test]
+fn png_reference_gets_a_clamping_note() {
+    let (_, img) = render("ref_src", "cpu", &[]);
+    let reference = dir().join("ref_src_copy.png");
+    img.save(&reference).unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--backend",
+            "cpu",
+            "--width",
+            "40",
+            "--height",
+            "30",
+            "--spp",
+            "2",
+            "-o",
+        ])
+        .arg(dir().join("ref_test.png"))
+        .arg("--reference")
+        .arg(&reference)
+        .output()
+        .expect("run kdray");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        stdout.contains("error     vs ") && stdout.contains("FLIP mean"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("is 8-bit sRGB, clamped to [0, 1]"), "{stdout}");
+}

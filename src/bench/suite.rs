@@ -262,7 +262,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             .collect();
         let (kernel_brute_ms, kernel_kd_ms) = (ms_summary(&kb), ms_summary(&kk));
         say(&format!(
-            "  kernel every {step}th row: brute {} kd {}",
+            "  kernel on 1 row in {step}: brute {} kd {}",
             kernel_brute_ms.fmt(1),
             kernel_kd_ms.fmt(2)
         ));

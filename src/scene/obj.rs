@@ -183,7 +183,10 @@ impl<'a> ObjParser<'a> {
             Err(_) if s.strip_prefix('-').unwrap_or(s).bytes().all(|b| b.is_ascii_digit()) && s.len() > 1 => {
                 return Err(self.err(
                     line,
-                    format!("face {what} index {s} out of range ({count} {what}s defined so far)"),
+                    format!(
+                        "face {what} index {s} out of range ({} defined so far)",
+                        count_of(count, what)
+                    ),
                 ));
             }
             Err(_) => return Err(self.err(line, format!("face {what} index `{s}` is not an integer"))),
@@ -196,7 +199,10 @@ impl<'a> ObjParser<'a> {
         if resolved < 0 || resolved >= count as i64 {
             return Err(self.err(
                 line,
-                format!("face {what} index {i} out of range ({count} {what}s defined so far)"),
+                format!(
+                    "face {what} index {i} out of range ({} defined so far)",
+                    count_of(count, what)
+                ),
             ));
         }
         Ok(resolved as usize)
@@ -666,4 +672,13 @@ pub(super) fn quad_triangles(corner: Vec3, edge_u: Vec3, edge_v: Vec3, material:
 /// Where a mesh path in a scene file points: relative to the scene's directory.
 pub(super) fn resolve(scene_file: &Path, mesh: &str) -> PathBuf {
     scene_file.parent().unwrap_or(Path::new("")).join(mesh)
+}
+
+/// `1 vertex`, `3 vertices`, `2 normals`: the count in an index error.
+fn count_of(n: usize, what: &str) -> String {
+    match (n, what) {
+        (1, _) => format!("1 {what}"),
+        (_, "vertex") => format!("{n} vertices"),
+        _ => format!("{n} {what}s"),
+    }
 }
