@@ -248,9 +248,28 @@ fn main() {
         let _ = std::fs::remove_dir_all(dir);
     }
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", error_chain(&e));
         std::process::exit(2);
     }
+}
+
+/// The error and its causes joined by ": ", like anyhow's `{:#}`, except
+/// that a cause whose text the message before it already ends with is left
+/// out (the image crate's decoding errors repeat their cause in their own
+/// text: "Invalid PNG signature.: Invalid PNG signature.").
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }
 
 /// Exit status after Ctrl-C (128 + SIGINT, as shells report it).

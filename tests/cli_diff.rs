@@ -126,3 +126,19 @@ fn bad_input_exits_2() {
     let o = kdray(&[a.as_os_str(), missing.as_os_str()]);
     assert_eq!(o.status.code(), Some(2), "missing file: {o:?}");
 }
+
+/// A file that is not a PNG gets one clear line naming it, the cause said
+/// once (the image crate's error repeats its cause in its own text).
+#[test]
+fn unreadable_image_is_named_and_the_cause_said_once() {
+    let bad = dir().join("not-a-png.png");
+    std::fs::write(&bad, b"this is not a PNG").unwrap();
+    let o = kdray(&[bad.as_os_str(), bad.as_os_str()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with(&format!("error: {}: cannot read image", bad.display())),
+        "{err}"
+    );
+    assert_eq!(err.matches("Invalid PNG signature").count(), 1, "{err}");
+}
