@@ -47,9 +47,9 @@ struct BenchArgs {
     /// Output folder for report.md, CSV files and SVG plots.
     #[arg(long, default_value = "target/bench")]
     out: PathBuf,
-    /// Timed repetitions per figure (default 3, 1 with --quick).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
-    runs: Option<u64>,
+    /// Timed repetitions per figure, 1 to 1000 (default 3, 1 with --quick).
+    #[arg(long, value_parser = runs_1_to_1000)]
+    runs: Option<u32>,
     /// Compare with peer libraries (obvhs).
     #[arg(long)]
     peers: bool,
@@ -65,15 +65,16 @@ struct ConvergeArgs {
     /// Backends to measure.
     #[arg(long, value_parser = ["gpu", "cpu", "both"], default_value = "both")]
     backend: String,
-    /// Render-time budget per backend, in seconds.
+    /// Render-time budget per backend, in seconds (`inf`: --max-spp only).
     #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
     time_budget: f64,
     /// Most samples per pixel per backend.
-    #[arg(long, default_value_t = 4096, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = 4096, value_parser = at_least::<1>)]
     max_spp: u32,
-    /// Samples per pixel of a self-rendered reference (checkpoints stop at a
-    /// quarter of it; its own noise is estimated and subtracted).
-    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(8..))]
+    /// Samples per pixel of a self-rendered reference, at least 8
+    /// (checkpoints stop at a quarter of it, and a slope needs two; its own
+    /// noise is estimated and subtracted).
+    #[arg(long, default_value_t = 1024, value_parser = at_least::<8>)]
     reference_spp: u32,
     /// Image width (default: the scene's).
     #[arg(long)]
@@ -192,6 +193,16 @@ struct DiffArgs {
     max_flip: Option<f64>,
 }
 
+/// `bench --runs`: 1 to 1000.
+fn runs_1_to_1000(s: &str) -> Result<u32, String> {
+    let v = at_least::<1>(s)?;
+    if v <= 1000 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is above the maximum, 1000"))
+    }
+}
+
 /// `--max-flip`: a number in [0, 1] (FLIP's range; NaN would never fail).
 fn unit_interval(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
@@ -202,13 +213,23 @@ fn unit_interval(s: &str) -> Result<f64, String> {
     }
 }
 
-/// `--time-budget`: a finite number of seconds above 0.
+/// `--time-budget`: seconds above 0 (`inf`: stop at `--max-spp` only).
 fn positive_seconds(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
-    if v > 0.0 && v.is_finite() {
+    if v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{s}: expected a number of seconds above 0"))
+        Err(format!("{s}: expected a number of seconds above 0 (or inf)"))
+    }
+}
+
+/// A whole number of at least `MIN` (clap's own range message prints the
+/// type's upper bound: "0 is not in 1..=4294967295").
+fn at_least<const MIN: u32>(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(v) if v >= MIN => Ok(v),
+        Ok(v) => Err(format!("{v} is below the minimum, {MIN}")),
+        Err(_) => Err(format!("`{s}` is not a whole number from {MIN} to {}", u32::MAX)),
     }
 }
 
@@ -218,13 +239,24 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
 /// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set" twice
 /// per process, which reads like a kdray error. With no session there is no
 /// display GPU to prefer, and kdray ranks adapters itself, so the layer is
-/// switched off (`NODEVICE_SELECT=1`, its documented off switch) unless the
-/// user set that variable.
+/// switched off (`NODEVICE_SELECT=1`, its documented off switch) unless a
+/// display is set or the user steers the layer (`MESA_VK_DEVICE_SELECT`,
+/// `DRI_PRIME`).
 #[allow(unsafe_code)]
 fn quiet_device_select_layer() {
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() && std::env::var_os("NODEVICE_SELECT").is_none() {
-        // SAFETY: called first thing in `main`, before any other thread
-        // exists, so nothing reads the environment concurrently.
+    // Any sign of a display, or of a wish to steer the layer, keeps it on.
+    let keep = [
+        "XDG_RUNTIME_DIR",
+        "WAYLAND_DISPLAY",
+        "DISPLAY",
+        "NODEVICE_SELECT",
+        "MESA_VK_DEVICE_SELECT",
+        "MESA_VK_DEVICE_SELECT_FORCE_DEFAULT_DEVICE",
+        "DRI_PRIME",
+    ];
+    if keep.iter().all(|v| std::env::var_os(v).is_none()) {
+        // SAFETY: called at the start of `main`, before anything that starts
+        // a thread, so nothing reads the environment concurrently.
         unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
     }
 }
@@ -254,14 +286,18 @@ fn main() {
 }
 
 /// The error and its causes joined by ": ", like anyhow's `{:#}`, except
-/// that a cause whose text the message before it already ends with is left
-/// out (the image crate's decoding errors repeat their cause in their own
-/// text: "Invalid PNG signature.: Invalid PNG signature.").
+/// that a cause is left out when the error it causes already ends with it
+/// as a whole `": "`-separated part (the image crate's decoding errors
+/// repeat their cause in their own text: "Format error decoding Png:
+/// Invalid PNG signature.: Invalid PNG signature.").
 fn error_chain(e: &anyhow::Error) -> String {
     let mut out = String::new();
+    let mut prev = String::new();
     for cause in e.chain() {
         let text = cause.to_string();
-        if out.ends_with(&text) {
+        let repeated = prev == text || prev.ends_with(&format!(": {text}"));
+        prev = text.clone();
+        if repeated {
             continue;
         }
         if !out.is_empty() {
@@ -355,10 +391,17 @@ fn available_memory() -> Option<u64> {
 /// in MiB (below what the system has available, e.g. on shared machines).
 const MEMORY_LIMIT_ENV: &str = "KDRAY_MEMORY_LIMIT_MIB";
 
-/// Refuses, stating the estimate, a render whose image buffers would not fit
+/// Refuses, stating the estimate, a render whose image buffers (and the
+/// reference image, if any) would not fit
 /// in the available memory (or under `KDRAY_MEMORY_LIMIT_MIB`).
-fn check_memory(s: &kdray::scene::RenderSettings) -> Result<()> {
-    let need = host_image_bytes(s.width, s.height);
+fn check_memory(s: &kdray::scene::RenderSettings, with_reference: bool) -> Result<()> {
+    // A reference image is held through the render: one more f32 RGB image.
+    let reference = if with_reference {
+        s.width as u64 * s.height as u64 * 12
+    } else {
+        0
+    };
+    let need = host_image_bytes(s.width, s.height) + reference;
     let cap = match std::env::var(MEMORY_LIMIT_ENV) {
         Ok(v) => Some(
             v.trim()
@@ -413,7 +456,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         s.seed = args.seed.unwrap_or(s.seed);
         s.max_depth = args.max_depth.unwrap_or(s.max_depth);
         check_settings(s)?;
-        check_memory(s)?;
+        check_memory(s, args.reference.is_some())?;
     }
     // The reference is read now, so that a wrong one fails before the render.
     let reference = match &args.reference {
@@ -745,7 +788,7 @@ fn fresh_driver_shader_cache() -> Option<PathBuf> {
     let dir = std::env::temp_dir().join(format!("kdray-bench-mesa-cache-{}-{nanos}", std::process::id()));
     // A folder of that name can only be a leftover: it must not be reused.
     let _ = std::fs::remove_dir_all(&dir);
-    // SAFETY: called first thing in `main`, before any other thread
+    // SAFETY: called at the start of `main`, before any other thread
     // exists (no GPU instance, no rayon pool yet), so nothing reads the
     // environment concurrently.
     unsafe { std::env::set_var("MESA_SHADER_CACHE_DIR", &dir) };

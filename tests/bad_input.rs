@@ -460,6 +460,12 @@ fn bad_render_options_are_refused_up_front() {
             "{extra:?}: expected `{msg}` in {stderr}"
         );
         assert!(!out_png.exists());
+        // Refused before the scene summary, let alone the render.
+        assert!(
+            out.stdout.is_empty(),
+            "{extra:?}: {}",
+            String::from_utf8_lossy(&out.stdout)
+        );
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -471,7 +477,7 @@ fn bad_render_options_are_refused_up_front() {
 fn bad_numeric_options_of_other_commands_are_refused() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
     let s = scene.to_str().unwrap();
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 8] = [
         (&["diff", s, s, "--max-flip", "nan"], "is outside 0 to 1"),
         (&["diff", s, s, "--max-flip=-1"], "is outside 0 to 1"),
         (&["diff", s, s, "--max-flip", "x"], "`x` is not a number"),
@@ -479,9 +485,10 @@ fn bad_numeric_options_of_other_commands_are_refused() {
             &["converge", s, "--time-budget", "0"],
             "expected a number of seconds above 0",
         ),
-        (&["converge", s, "--max-spp", "0"], "0 is not in 1.."),
-        (&["converge", s, "--reference-spp", "0"], "0 is not in 8.."),
-        (&["bench", "--runs", "0"], "0 is not in 1..=1000"),
+        (&["converge", s, "--max-spp", "0"], "0 is below the minimum, 1"),
+        (&["converge", s, "--reference-spp", "4"], "4 is below the minimum, 8"),
+        (&["bench", "--runs", "0"], "0 is below the minimum, 1"),
+        (&["bench", "--runs", "1001"], "1001 is above the maximum, 1000"),
     ];
     for (args, msg) in cases {
         let argv: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();

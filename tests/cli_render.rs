@@ -182,4 +182,33 @@ fn png_reference_gets_a_clamping_note() {
         "{stdout}"
     );
     assert!(stdout.contains("is 8-bit sRGB, clamped to [0, 1]"), "{stdout}");
+
+    // An EXR reference holds the radiance: no note.
+    let exr = dir().join("ref_src_copy.exr");
+    img.save(&exr).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--backend",
+            "cpu",
+            "--width",
+            "40",
+            "--height",
+            "30",
+            "--spp",
+            "2",
+            "-o",
+        ])
+        .arg(dir().join("ref_test_exr.png"))
+        .arg("--reference")
+        .arg(&exr)
+        .output()
+        .expect("run kdray");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        stdout.contains("error     vs ") && !stdout.contains("8-bit"),
+        "{stdout}"
+    );
 }
