@@ -139,7 +139,12 @@ fn quiet_gpu_render_without_a_session_prints_nothing() {
         ])
         .arg(&png)
         .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("DISPLAY")
         .env_remove("NODEVICE_SELECT")
+        .env_remove("MESA_VK_DEVICE_SELECT")
+        .env_remove("MESA_VK_DEVICE_SELECT_FORCE_DEFAULT_DEVICE")
+        .env_remove("DRI_PRIME")
         .output()
         .expect("run kdray");
     let stderr = String::from_utf8_lossy(&out.stderr);
