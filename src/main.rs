@@ -336,25 +336,11 @@ fn check_output_path(path: &std::path::Path) -> Result<()> {
     if !matches!(ext.as_deref(), Some("png" | "exr")) {
         bail!("{}: unsupported output format (use .png or .exr)", path.display());
     }
-    if path.is_dir() {
-        bail!("{}: the output path is a directory", path.display());
-    }
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => std::path::Path::new("."),
-    };
-    if !dir.is_dir() {
-        bail!(
-            "{}: cannot write the output: directory {} does not exist",
-            path.display(),
-            dir.display()
-        );
-    }
-    Ok(())
+    check_file_path(path, "output")
 }
 
-/// Fails unless a non-image output file (`--stats-json`) can be created at
-/// `path`: its directory exists and the path is not a directory.
+/// Fails unless an output file (the image, `--stats-json`) can be created
+/// at `path`: its directory exists and the path is not a directory.
 fn check_file_path(path: &std::path::Path, what: &str) -> Result<()> {
     if path.is_dir() {
         bail!("{}: the {what} path is a directory", path.display());

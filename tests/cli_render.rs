@@ -153,15 +153,11 @@ fn quiet_gpu_render_without_a_session_prints_nothing() {
     assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
 }
 
-/// `--reference x.png` reports the error and says that an 8-bit PNG clamps
-/// radiance (so RMSE against it is not the radiance error).
-#[test]
-fn png_reference_gets_a_clamping_note() {
-    let (_, img) = render("ref_src", "cpu", &[]);
-    let reference = dir().join("ref_src_copy.png");
-    img.save(&reference).unwrap();
+/// Renders the default scene on the CPU at 40×30, 2 spp, into `out` with
+/// `--reference reference` (not quiet); returns stdout.
+fn render_against(reference: &Path, out: &str) -> String {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
-    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+    let o = Command::new(env!("CARGO_BIN_EXE_kdray"))
         .arg("render")
         .arg(&scene)
         .args([
@@ -175,13 +171,23 @@ fn png_reference_gets_a_clamping_note() {
             "2",
             "-o",
         ])
-        .arg(dir().join("ref_test.png"))
+        .arg(dir().join(out))
         .arg("--reference")
-        .arg(&reference)
+        .arg(reference)
         .output()
         .expect("run kdray");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// `--reference x.png` reports the error and says that an 8-bit PNG clamps
+/// radiance (so RMSE against it is not the radiance error).
+#[test]
+fn png_reference_gets_a_clamping_note() {
+    let (_, img) = render("ref_src", "cpu", &[]);
+    let png = dir().join("ref_src_copy.png");
+    img.save(&png).unwrap();
+    let stdout = render_against(&png, "ref_test.png");
     assert!(
         stdout.contains("error     vs ") && stdout.contains("FLIP mean"),
         "{stdout}"
@@ -191,27 +197,7 @@ fn png_reference_gets_a_clamping_note() {
     // An EXR reference holds the radiance: no note.
     let exr = dir().join("ref_src_copy.exr");
     img.save(&exr).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
-        .arg("render")
-        .arg(&scene)
-        .args([
-            "--backend",
-            "cpu",
-            "--width",
-            "40",
-            "--height",
-            "30",
-            "--spp",
-            "2",
-            "-o",
-        ])
-        .arg(dir().join("ref_test_exr.png"))
-        .arg("--reference")
-        .arg(&exr)
-        .output()
-        .expect("run kdray");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = render_against(&exr, "ref_test_exr.png");
     assert!(
         stdout.contains("error     vs ") && !stdout.contains("8-bit"),
         "{stdout}"
