@@ -48,7 +48,7 @@ struct BenchArgs {
     #[arg(long, default_value = "target/bench")]
     out: PathBuf,
     /// Timed repetitions per figure, 1 to 1000 (default 3, 1 with --quick).
-    #[arg(long, value_parser = runs_1_to_1000)]
+    #[arg(long, allow_negative_numbers = true, value_parser = runs_1_to_1000)]
     runs: Option<u32>,
     /// Compare with peer libraries (obvhs).
     #[arg(long)]
@@ -66,21 +66,21 @@ struct ConvergeArgs {
     #[arg(long, value_parser = ["gpu", "cpu", "both"], default_value = "both")]
     backend: String,
     /// Render-time budget per backend, in seconds (`inf`: --max-spp only).
-    #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 10.0, value_parser = positive_seconds)]
     time_budget: f64,
     /// Most samples per pixel per backend.
-    #[arg(long, default_value_t = 4096, value_parser = at_least::<1>)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4096, value_parser = at_least::<1>)]
     max_spp: u32,
     /// Samples per pixel of a self-rendered reference, at least 8
     /// (checkpoints stop at a quarter of it, and a slope needs two; its own
     /// noise is estimated and subtracted).
-    #[arg(long, default_value_t = 1024, value_parser = at_least::<8>)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1024, value_parser = at_least::<8>)]
     reference_spp: u32,
     /// Image width (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     width: Option<u32>,
     /// Image height (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     height: Option<u32>,
     /// Output folder for converge.csv and converge.svg.
     #[arg(long, default_value = "target/converge")]
@@ -92,10 +92,10 @@ struct ViewArgs {
     /// Scene file (.toml) or OBJ model; without one, the last scene viewed.
     input: Option<PathBuf>,
     /// Image width at 100 % resolution (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     width: Option<u32>,
     /// Image height at 100 % resolution (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     height: Option<u32>,
     /// Renderer (default: the last one used, GPU at first).
     #[arg(long, value_enum)]
@@ -104,13 +104,13 @@ struct ViewArgs {
     #[arg(long, value_enum)]
     mode: Option<ViewModeArg>,
     /// Automated runs: quit after this many samples per pixel (state is not persisted).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     frames: Option<u32>,
     /// With --frames: save the accumulated image (PNG) here before quitting.
     #[arg(long)]
     screenshot: Option<PathBuf>,
     /// With --frames: fail after this many seconds.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 120, value_parser = whole_seconds)]
     timeout: u64,
 }
 
@@ -137,19 +137,19 @@ struct RenderArgs {
     #[arg(long, value_enum)]
     backend: Option<Backend>,
     /// Image width (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     width: Option<u32>,
     /// Image height (default: the scene's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     height: Option<u32>,
     /// Samples per pixel.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     spp: Option<u32>,
     /// Seed of the sample sequence (same scene and seed: same image).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<0>)]
     seed: Option<u32>,
     /// Maximum ray segments per camera sample (1 = no reflection/refraction).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     max_depth: Option<u32>,
     /// Acceleration structure (`none` = brute force, for comparisons).
     #[arg(long, value_enum, default_value = "kd")]
@@ -189,7 +189,7 @@ struct DiffArgs {
     #[arg(long)]
     json: bool,
     /// Exit with status 1 when the mean FLIP error exceeds this (0 to 1).
-    #[arg(long, value_parser = unit_interval)]
+    #[arg(long, allow_negative_numbers = true, value_parser = unit_interval)]
     max_flip: Option<f64>,
 }
 
@@ -221,6 +221,12 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
     } else {
         Err(format!("{s}: expected a number of seconds above 0 (or inf)"))
     }
+}
+
+/// `view --timeout`: whole seconds.
+fn whole_seconds(s: &str) -> Result<u64, String> {
+    s.parse::<u64>()
+        .map_err(|_| format!("`{s}` is not a whole number of seconds from 0 to {}", u64::MAX))
 }
 
 /// A whole number of at least `MIN` (clap's own range message prints the
@@ -604,8 +610,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// Command-line overrides bypass the scene loader's checks: repeat the ones
-/// that matter for them.
+/// Command-line overrides bypass the scene loader's checks: repeat the
+/// image-size bound (the option parsers only refuse zero and non-numbers).
 fn check_settings(s: &kdray::scene::RenderSettings) -> Result<()> {
     const MAX_SIDE: u32 = 16384;
     if s.width == 0 || s.height == 0 || s.width > MAX_SIDE || s.height > MAX_SIDE {
@@ -614,12 +620,6 @@ fn check_settings(s: &kdray::scene::RenderSettings) -> Result<()> {
             s.width,
             s.height
         );
-    }
-    if s.spp == 0 {
-        bail!("--spp must be at least 1");
-    }
-    if s.max_depth == 0 {
-        bail!("--max-depth must be at least 1");
     }
     Ok(())
 }

@@ -90,9 +90,17 @@ const CASES: &[(&str, &str, &str)] = &[
         ":5:9",
         "`width` must be between 1 and 16384 (got 1000000)",
     ),
-    ("width_overflows_u32.toml", ":5:9", "4294967296 is out of range"),
+    (
+        "width_overflows_u32.toml",
+        ":5:9",
+        "`image.width`: 4294967296 is too large: at most 4294967295",
+    ),
     ("spp_zero.toml", ":5:7", "`spp` must be at least 1 (got 0)"),
-    ("spp_negative.toml", ":5:7", "-1 is out of range"),
+    (
+        "spp_negative.toml",
+        ":5:7",
+        "`image.spp`: -1 is negative: expected a whole number",
+    ),
     ("max_depth_zero.toml", ":5:13", "`max_depth` must be at least 1"),
     (
         "light_samples_huge.toml",
@@ -390,11 +398,27 @@ fn bad_render_options_are_refused_up_front() {
     let small_ref = dir.join("small_ref.png");
     kdray::image::Image::new(4, 3).save(&small_ref).unwrap();
     let cases: Vec<OptionCase> = vec![
-        (vec!["--spp".into(), "0".into()], vec![], "--spp must be at least 1"),
+        (
+            vec!["--spp".into(), "0".into()],
+            vec![],
+            "invalid value '0' for '--spp <SPP>': 0 is below the minimum, 1",
+        ),
         (
             vec!["--width".into(), "0".into()],
             vec![],
-            "image size 0×240 is out of range",
+            "invalid value '0' for '--width <WIDTH>': 0 is below the minimum, 1",
+        ),
+        // A negative value reaches the value check instead of reading as
+        // an unknown option ("unexpected argument '-5'").
+        (
+            vec!["--width".into(), "-5".into()],
+            vec![],
+            "invalid value '-5' for '--width <WIDTH>': `-5` is not a whole number from 1 to 4294967295",
+        ),
+        (
+            vec!["--seed".into(), "-3".into()],
+            vec![],
+            "invalid value '-3' for '--seed <SEED>': `-3` is not a whole number from 0 to 4294967295",
         ),
         (
             vec!["--height".into(), "20000".into()],
@@ -404,7 +428,7 @@ fn bad_render_options_are_refused_up_front() {
         (
             vec!["--max-depth".into(), "0".into()],
             vec![],
-            "--max-depth must be at least 1",
+            "invalid value '0' for '--max-depth <MAX_DEPTH>': 0 is below the minimum, 1",
         ),
         (
             vec!["-o".into(), dir.join("out.bmp").into()],
@@ -477,18 +501,21 @@ fn bad_render_options_are_refused_up_front() {
 fn bad_numeric_options_of_other_commands_are_refused() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
     let s = scene.to_str().unwrap();
-    let cases: [(&[&str], &str); 8] = [
+    let cases: [(&[&str], &str); 11] = [
         (&["diff", s, s, "--max-flip", "nan"], "is outside 0 to 1"),
         (&["diff", s, s, "--max-flip=-1"], "is outside 0 to 1"),
+        (&["diff", s, s, "--max-flip", "-0.5"], "-0.5 is outside 0 to 1"),
         (&["diff", s, s, "--max-flip", "x"], "`x` is not a number"),
         (
             &["converge", s, "--time-budget", "0"],
             "expected a number of seconds above 0",
         ),
         (&["converge", s, "--max-spp", "0"], "0 is below the minimum, 1"),
+        (&["converge", s, "--width", "-8"], "`-8` is not a whole number from 1"),
         (&["converge", s, "--reference-spp", "4"], "4 is below the minimum, 8"),
         (&["bench", "--runs", "0"], "0 is below the minimum, 1"),
         (&["bench", "--runs", "1001"], "1001 is above the maximum, 1000"),
+        (&["view", "--timeout", "-3"], "`-3` is not a whole number of seconds"),
     ];
     for (args, msg) in cases {
         let argv: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();

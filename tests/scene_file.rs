@@ -404,19 +404,37 @@ fn error_unknown_fields() {
 
 #[test]
 fn error_wrong_types() {
-    assert_err(&format!("{CAMERA}fov = \"wide\"\n"), 4, "invalid type");
+    // Messages name the key path: a type's own message does not know it.
+    assert_err(&format!("{CAMERA}fov = \"wide\"\n"), 4, "`camera.fov`: invalid type");
     assert_err("[camera]\neye = [0, 1]\nlook_at = [0, 0, 0]\n", 2, "expected 3 numbers");
     assert_err(
         &format!("{CAMERA}[image]\nwidth = -5\n"),
         5,
-        "-5 is out of range: expected a whole number from 0 to 4294967295",
+        "`image.width`: -5 is negative: expected a whole number",
+    );
+    assert_err(
+        &format!("{CAMERA}[image]\nseed = 4294967296\n"),
+        5,
+        "`image.seed`: 4294967296 is too large: at most 4294967295",
+    );
+    assert_err(
+        "[camera]\neye = [0, \"a\", 0]\nlook_at = [0, 0, 0]\n",
+        2,
+        "`camera.eye`: invalid type",
     );
     assert_err(
         &format!("{CAMERA}[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nmaterial = 3\n"),
         8,
-        "invalid type",
+        "sphere: `material`: invalid type",
     );
     assert_err("[image]\nwidth = 5\n", 1, "missing field `camera`");
+    // toml's bare "duplicate key" gets the key's name.
+    assert_err(
+        &format!("{CAMERA}[camera]\nfov = 40\n"),
+        4,
+        "duplicate key `camera`: each key and table may appear once",
+    );
+    assert_err(&format!("{CAMERA}eye = [1, 1, 1]\n"), 4, "duplicate key `eye`");
 }
 
 #[test]

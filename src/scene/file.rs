@@ -68,7 +68,7 @@ pub fn load_scene_or_model(path: &Path) -> Result<LoadedScene, SceneError> {
 pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneError> {
     let cx = Cx { file, text };
     let root = DeTable::parse(text).map_err(|e| cx.toml_err(e))?;
-    let top: RawTop = toml::from_str(text).map_err(|e| cx.toml_err(e))?;
+    let top: RawTop = toml::from_str(text).map_err(|e| cx.value_err(e, root.get_ref()))?;
     let mut b = Builder {
         cx,
         root: &root,
@@ -144,7 +144,9 @@ impl<'de> Deserialize<'de> for Num {
 }
 
 /// A whole number from 0 to `u32::MAX` (`width`, `spp`, `seed`, …), with
-/// an error that says so in words rather than serde's "expected u32".
+/// errors that say what is wrong in words rather than serde's "expected
+/// u32" (the key's own range, such as `width`'s 1 to 16384, is checked
+/// after parsing).
 #[derive(Clone, Copy, Debug)]
 struct Count(u32);
 
@@ -157,20 +159,15 @@ impl<'de> Deserialize<'de> for Count {
                 f.write_str("a whole number from 0 to 4294967295")
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> Result<Count, E> {
-                u32::try_from(x).map(Count).map_err(|_| {
-                    E::custom(format!(
-                        "{x} is out of range: expected a whole number from 0 to {}",
-                        u32::MAX
-                    ))
-                })
+                if x < 0 {
+                    return Err(E::custom(format!("{x} is negative: expected a whole number")));
+                }
+                self.visit_u64(x as u64)
             }
             fn visit_u64<E: de::Error>(self, x: u64) -> Result<Count, E> {
-                u32::try_from(x).map(Count).map_err(|_| {
-                    E::custom(format!(
-                        "{x} is out of range: expected a whole number from 0 to {}",
-                        u32::MAX
-                    ))
-                })
+                u32::try_from(x)
+                    .map(Count)
+                    .map_err(|_| E::custom(format!("{x} is too large: at most {}", u32::MAX)))
             }
         }
         d.deserialize_any(V)
@@ -398,8 +395,49 @@ impl Cx<'_> {
             Some(s) => self.loc(&s),
             None => SourceLoc::file(self.file),
         };
-        SceneError::new(loc, e.message().trim_end().to_owned())
+        let mut message = e.message().trim_end().to_owned();
+        // toml says only "duplicate key", at the repeated key (or table
+        // header): name it.
+        if message == "duplicate key"
+            && let Some(key) = e.span().and_then(|s| self.text.get(s))
+        {
+            message = format!("duplicate key `{}`: each key and table may appear once", key.trim());
+        }
+        SceneError::new(loc, message)
     }
+
+    /// A deserialization error of a value somewhere in `table`, its message
+    /// prefixed with the value's key path (`image.width: …`): a type's own
+    /// message ("-4 is out of range") does not know which key it is about.
+    fn value_err(&self, e: toml::de::Error, table: &DeTable<'_>) -> SceneError {
+        let path = e.span().and_then(|s| value_path(table, s.start));
+        let mut err = self.toml_err(e);
+        if let Some(path) = path {
+            err.message = format!("`{path}`: {}", err.message);
+        }
+        err
+    }
+}
+
+/// The key path (`image.width`, `lights[1].edge_u`) of the innermost value
+/// in `t` that is not a table and whose span contains byte `offset`; `None`
+/// when the offset is in no such value (a table header, a missing key).
+/// Tables are searched whatever their own span (a `[table]`'s span need
+/// not cover its keys).
+fn value_path(t: &DeTable<'_>, offset: usize) -> Option<String> {
+    t.iter().find_map(|(k, v)| {
+        let key = k.get_ref();
+        match v.get_ref() {
+            DeValue::Table(inner) => value_path(inner, offset).map(|p| format!("{key}.{p}")),
+            DeValue::Array(a) if a.iter().any(|e| e.get_ref().is_table()) => {
+                a.iter().enumerate().find_map(|(i, e)| match e.get_ref() {
+                    DeValue::Table(inner) => value_path(inner, offset).map(|p| format!("{key}[{i}].{p}")),
+                    _ => None,
+                })
+            }
+            _ => v.span().contains(&offset).then(|| key.to_string()),
+        }
+    })
 }
 
 /// Span of the value at `key` in table `node`, else of `node` itself.
@@ -559,8 +597,8 @@ impl<'a, 'i> Builder<'a, 'i> {
         };
         let mut t = t.clone();
         t.remove("type");
-        T::deserialize(toml::de::Deserializer::from(Spanned::new(node.span(), t))).map_err(|e| {
-            let mut e = self.cx.toml_err(e);
+        T::deserialize(toml::de::Deserializer::from(Spanned::new(node.span(), t.clone()))).map_err(|e| {
+            let mut e = self.cx.value_err(e, &t);
             e.message = format!("{what}: {}", e.message);
             e
         })
