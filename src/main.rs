@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use kdray::error_chain;
 use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::image::Image;
 use kdray::metrics;
@@ -289,29 +290,6 @@ fn main() {
         eprintln!("error: {}", error_chain(&e));
         std::process::exit(2);
     }
-}
-
-/// The error and its causes joined by ": ", like anyhow's `{:#}`, except
-/// that a cause is left out when the error it causes already ends with it
-/// as a whole `": "`-separated part (the image crate's decoding errors
-/// repeat their cause in their own text: "Format error decoding Png:
-/// Invalid PNG signature.: Invalid PNG signature.").
-fn error_chain(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    let mut prev = String::new();
-    for cause in e.chain() {
-        let text = cause.to_string();
-        let repeated = prev == text || prev.ends_with(&format!(": {text}"));
-        prev = text.clone();
-        if repeated {
-            continue;
-        }
-        if !out.is_empty() {
-            out.push_str(": ");
-        }
-        out.push_str(&text);
-    }
-    out
 }
 
 /// Exit status after Ctrl-C (128 + SIGINT, as shells report it).

@@ -202,5 +202,7 @@ fn window_runs_under_xvfb() {
     ]);
     assert!(!out.status.success(), "a bad scene must fail the --frames run");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("bad.toml"), "error names the file: {err}");
+    assert!(err.contains("bad.toml:1:"), "error names the file and line: {err}");
+    // Once: the loader's error already starts with the file.
+    assert!(!err.contains("bad.toml: "), "file named twice: {err}");
 }

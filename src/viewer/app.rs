@@ -6,6 +6,7 @@ use super::ViewOptions;
 use super::camera::{OrbitCamera, camera_toml, write_camera};
 use super::session::{self, RenderParams, ViewBackend, ViewMode, Worker, WorkerFrame, heat_color};
 use super::state::ViewerSettings;
+use crate::error_chain;
 use crate::gpu::GpuContext;
 use crate::math::Vec3;
 use crate::render::PreparedScene;
@@ -86,13 +87,13 @@ impl ViewerApp {
             None => Err(anyhow::anyhow!("eframe has no wgpu device")),
         }
         .or_else(|e| {
-            gpu_note = Some(format!("{e:#}; tracer uses its own device"));
+            gpu_note = Some(format!("{}; tracer uses its own device", error_chain(&e)));
             GpuContext::new()
         });
         let gpu = match gpu {
             Ok(c) => Some(Arc::new(c)),
             Err(e) => {
-                gpu_note = Some(format!("no GPU for the tracer ({e:#}); CPU only"));
+                gpu_note = Some(format!("no GPU for the tracer ({}); CPU only", error_chain(&e)));
                 settings.backend = ViewBackend::Cpu;
                 None
             }
@@ -162,7 +163,7 @@ impl ViewerApp {
                 self.shown = None;
                 self.settings.last_scene = std::fs::canonicalize(path).ok().or(Some(path.to_path_buf()));
             }
-            Err(e) => self.messages.push(format!("{}: {e:#}", path.display())),
+            Err(e) => self.messages.push(error_chain(&e)),
         }
     }
 
@@ -224,7 +225,7 @@ impl ViewerApp {
         });
         match frame.image.save(&path) {
             Ok(()) => self.messages.push(format!("saved {}", path.display())),
-            Err(e) => self.messages.push(format!("screenshot failed: {e:#}")),
+            Err(e) => self.messages.push(format!("screenshot failed: {}", error_chain(&e))),
         }
     }
 
@@ -443,7 +444,7 @@ impl ViewerApp {
             {
                 match write_camera(&l.path, &cam) {
                     Ok(()) => self.messages.push(format!("camera written to {}", l.path.display())),
-                    Err(e) => self.messages.push(format!("{e:#}")),
+                    Err(e) => self.messages.push(error_chain(&e)),
                 }
             }
         });

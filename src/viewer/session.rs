@@ -155,7 +155,7 @@ impl Session {
                 r.rays_per_submission = 500_000;
                 (Some(r), None)
             }
-            Some(Err(e)) => (None, Some(format!("{e:#}"))),
+            Some(Err(e)) => (None, Some(crate::error_chain(&e))),
             None => (None, Some("no GPU context".into())),
         };
         let params = RenderParams::of_scene(&prepared);
@@ -550,7 +550,7 @@ fn worker_loop(
             Ok(()) => None,
             Err(e) => {
                 failed = true;
-                Some(format!("{e:#}"))
+                Some(crate::error_chain(&e))
             }
         };
         serial += 1;
