@@ -13,6 +13,17 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// `println!` that ignores write errors. stdout carries summaries, and a
+/// reader that goes away (`kdray render … | head -1`) must not turn a
+/// finished render into a panic: Rust ignores SIGPIPE, so `println!` would
+/// panic on the broken pipe, before the image is written.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($t)*);
+    }};
+}
+
 #[derive(Parser)]
 #[command(
     name = "kdray",
@@ -146,6 +157,10 @@ struct RenderArgs {
     /// Samples per pixel.
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     spp: Option<u32>,
+    /// For an OBJ model: the axis of the file that points up (x, y, z, -x,
+    /// -y, -z; default y). Z-up exports otherwise render lying on their back.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_up_axis)]
+    up: Option<scene::UpAxis>,
     /// Seed of the sample sequence (same scene and seed: same image).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<0>)]
     seed: Option<u32>,
@@ -192,6 +207,16 @@ struct DiffArgs {
     /// Exit with status 1 when the mean FLIP error exceeds this (0 to 1).
     #[arg(long, allow_negative_numbers = true, value_parser = unit_interval)]
     max_flip: Option<f64>,
+}
+
+/// `render --up`: an axis name (see [`scene::UpAxis`]'s `FromStr`).
+fn parse_up_axis(s: &str) -> Result<scene::UpAxis, String> {
+    s.parse()
+}
+
+/// True for a path with an `.obj` extension (any case), as the loader decides.
+fn is_obj(path: &std::path::Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"))
 }
 
 /// `bench --runs`: 1 to 1000.
@@ -403,7 +428,7 @@ fn check_memory(s: &kdray::scene::RenderSettings, with_reference: bool) -> Resul
 fn cmd_render(args: RenderArgs) -> Result<()> {
     let say = |s: String| {
         if !args.quiet {
-            println!("{s}");
+            out!("{s}");
         }
     };
     check_output_path(&args.output)?;
@@ -412,10 +437,18 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     }
     install_interrupt_handler()?;
     let t0 = Instant::now();
-    let loaded = scene::load_scene_or_model(&args.input)?;
+    let loaded = match args.up {
+        Some(up) if is_obj(&args.input) => scene::scene_for_model_up(&args.input, up)?,
+        Some(_) => bail!(
+            "--up applies to OBJ models; a scene file turns its meshes with `rotate` ({})",
+            args.input.display()
+        ),
+        None => scene::load_scene_or_model(&args.input)?,
+    };
     for w in &loaded.warnings {
         eprintln!("warning: {w}");
     }
+    let loaded_ground = loaded.ground_triangles;
     let mut scene = loaded.scene;
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     {
@@ -447,10 +480,16 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         }
         None => None,
     };
+    let triangles = match loaded_ground {
+        0 => plural(scene.triangles.len(), "triangle", "triangles"),
+        g => format!(
+            "{} + {g} ground",
+            plural(scene.triangles.len() - g, "triangle", "triangles")
+        ),
+    };
     say(format!(
-        "scene     {}: {} triangles, {}, {} (load {load_ms:.1} ms)",
+        "scene     {}: {triangles}, {}, {} (load {load_ms:.1} ms)",
         args.input.display(),
-        scene.triangles.len(),
         plural(scene.spheres.len(), "sphere", "spheres"),
         plural(scene.lights.len(), "light", "lights")
     ));
@@ -681,7 +720,7 @@ fn cmd_adapters() -> Result<()> {
         bail!(kdray::gpu::NO_ADAPTER);
     }
     for a in adapters {
-        println!("{a}");
+        out!("{a}");
     }
     Ok(())
 }
@@ -707,9 +746,9 @@ fn cmd_diff(args: DiffArgs) -> Result<()> {
     let (m, map) = metrics::compare(&a, &b)
         .with_context(|| format!("comparing {} with {}", args.a.display(), args.b.display()))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&m)?);
+        out!("{}", serde_json::to_string_pretty(&m)?);
     } else {
-        println!("{m}");
+        out!("{m}");
     }
     if let Some(out) = &args.out {
         let mut img = Image::new(a.width, a.height);
@@ -764,7 +803,7 @@ fn cmd_bench(args: BenchArgs) -> Result<()> {
     opts.runs = args.runs.map_or(opts.runs, |r| r as usize);
     opts.peers = args.peers;
     let report = kdray::bench::run_bench(&opts)?;
-    println!("wrote     {}", report.display());
+    out!("wrote     {}", report.display());
     Ok(())
 }
 
@@ -786,10 +825,10 @@ fn cmd_converge(args: ConvergeArgs) -> Result<()> {
         out: args.out,
     };
     let (curves, note) = kdray::bench::run_converge(&opts)?;
-    println!("{note}");
+    out!("{note}");
     for c in &curves {
         let fmt = |s: Option<f64>| s.map_or("n/a".to_string(), |v| format!("{v:.3}"));
-        println!(
+        out!(
             "{}: {}, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
             match c.backend {
                 Backend::Gpu => "gpu",
@@ -800,7 +839,7 @@ fn cmd_converge(args: ConvergeArgs) -> Result<()> {
             fmt(c.rel_mse_slope)
         );
     }
-    println!("wrote     {}", opts.out.join("converge.csv").display());
-    println!("wrote     {}", opts.out.join("converge.svg").display());
+    out!("wrote     {}", opts.out.join("converge.csv").display());
+    out!("wrote     {}", opts.out.join("converge.svg").display());
     Ok(())
 }

@@ -4,6 +4,7 @@
 //! The GPU run needs an adapter (lavapipe in CI) and fails without one.
 
 use kdray::image::Image;
+use kdray::scene::UpAxis;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -202,4 +203,104 @@ fn png_reference_gets_a_clamping_note() {
         stdout.contains("error     vs ") && !stdout.contains("8-bit"),
         "{stdout}"
     );
+}
+
+/// A reader that goes away (`kdray render … | head -1`) does not turn a
+/// finished render into a panic: the image is still written and the exit
+/// status is 0 (`println!` panics on a broken pipe, since Rust ignores
+/// SIGPIPE).
+#[test]
+fn closed_stdout_still_writes_the_image() {
+    use std::process::Stdio;
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
+    let png = dir().join("closed_stdout.png");
+    let _ = std::fs::remove_file(&png);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("render")
+        .arg(&model)
+        .args([
+            "--backend",
+            "cpu",
+            "--width",
+            "16",
+            "--height",
+            "12",
+            "--spp",
+            "1",
+            "-o",
+        ])
+        .arg(&png)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run kdray");
+    // Close the read end before kdray prints anything.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(Image::load(&png).unwrap().width, 16);
+}
+
+/// `--up z` stands a Z-up model upright: its z extent becomes the height
+/// above the ground plane, which the summary counts apart. A scene file
+/// refuses `--up` (its meshes have `rotate`).
+#[test]
+fn up_axis_turns_an_obj_model() {
+    let dir = dir().join("up");
+    std::fs::create_dir_all(&dir).unwrap();
+    // A thin, tall triangle along +z: upright only when z is up.
+    let model = dir.join("tall_z.obj");
+    std::fs::write(&model, "v -0.1 0 0\nv 0.1 0 0\nv 0 0 1\nf 1 2 3\n").unwrap();
+    let run = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+            .arg("render")
+            .arg(&model)
+            .args(["--backend", "cpu", "--width", "8", "--height", "6", "--spp", "1"])
+            .args(extra)
+            .arg("-o")
+            .arg(dir.join("out.png"))
+            .arg("--stats-json")
+            .arg(dir.join("s.json"))
+            .output()
+            .expect("run kdray");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let stdout = run(&[]);
+    assert!(
+        stdout.contains(": 1 triangle + 2 ground, 0 spheres, 1 light"),
+        "{stdout}"
+    );
+
+    let model_height = |up: UpAxis| {
+        let loaded = kdray::scene::scene_for_model_up(&model, up).unwrap();
+        let n = loaded.scene.triangles.len() - loaded.ground_triangles;
+        let t = &loaded.scene.triangles[..n];
+        let ys = t.iter().flat_map(|t| t.v.map(|p| p.y));
+        let (lo, hi) = ys.fold((f32::MAX, f32::MIN), |(lo, hi), y| (lo.min(y), hi.max(y)));
+        hi - lo
+    };
+    assert_eq!(model_height(UpAxis::PosY), 0.0);
+    assert_eq!(model_height(UpAxis::PosZ), 1.0);
+    assert_eq!(model_height(UpAxis::NegZ), 1.0);
+    // +z up puts the tip (z = 1) on top, -z up below.
+    let tip_y = |up: UpAxis| up.to_y_up(kdray::math::Vec3::new(0.0, 0.0, 1.0)).y;
+    assert_eq!((tip_y(UpAxis::PosZ), tip_y(UpAxis::NegZ)), (1.0, -1.0));
+    run(&["--up", "z"]);
+    run(&["--up", "-z"]);
+
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("render")
+        .arg(&scene)
+        .args(["--up", "z", "-o"])
+        .arg(dir.join("never.png"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--up applies to OBJ models"), "{stderr}");
+    assert!(!dir.join("never.png").exists());
 }

@@ -106,7 +106,7 @@ type = "mesh"
 path = "tri.obj"
 material = "gold"
 "#;
-    let LoadedScene { scene: s, warnings } = parse(text).unwrap();
+    let LoadedScene { scene: s, warnings, .. } = parse(text).unwrap();
     assert!(warnings.is_empty(), "{warnings:?}");
     assert_eq!(
         s.camera,

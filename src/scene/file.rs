@@ -100,6 +100,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
             spheres,
         },
         warnings: b.warnings,
+        ground_triangles: 0,
     })
 }
 

@@ -10,7 +10,10 @@ mod obj;
 
 pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{load_scene, load_scene_or_model, parse_scene_str};
-pub use obj::{MtlLibrary, ObjModel, ObjOptions, frame_model, load_obj, parse_mtl_str, parse_obj_str, scene_for_model};
+pub use obj::{
+    MtlLibrary, ObjModel, ObjOptions, UpAxis, frame_model, load_obj, parse_mtl_str, parse_obj_str, scene_for_model,
+    scene_for_model_up,
+};
 
 use crate::math::{Aabb, Vec3};
 
@@ -191,6 +194,10 @@ impl Default for RenderSettings {
 pub struct LoadedScene {
     pub scene: Scene,
     pub warnings: Vec<String>,
+    /// Triangles the loader added: the ground plane under a bare model
+    /// ([`scene_for_model`]), 0 for a scene file. They come last in
+    /// `scene.triangles`.
+    pub ground_triangles: usize,
 }
 
 /// A loaded, validated scene in world space.

@@ -52,6 +52,70 @@ pub struct ObjModel {
     pub warnings: Vec<String>,
 }
 
+/// Which axis of a model file points up. kdray's world is Y-up (cameras
+/// default to `up = +y`, a bare model's ground plane is horizontal in x–z);
+/// many CAD and Blender exports are Z-up, and render lying on their back
+/// unless turned ([`ObjModel::reorient`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum UpAxis {
+    PosX,
+    NegX,
+    #[default]
+    PosY,
+    NegY,
+    PosZ,
+    NegZ,
+}
+
+impl UpAxis {
+    /// `p` turned so that this axis becomes +Y: a rotation (determinant +1,
+    /// so triangle winding and handedness are kept) that only permutes and
+    /// negates coordinates, so it is exact.
+    pub fn to_y_up(self, p: Vec3) -> Vec3 {
+        match self {
+            UpAxis::PosX => Vec3::new(-p.y, p.x, p.z),
+            UpAxis::NegX => Vec3::new(p.y, -p.x, p.z),
+            UpAxis::PosY => p,
+            UpAxis::NegY => Vec3::new(p.x, -p.y, -p.z),
+            UpAxis::PosZ => Vec3::new(p.x, p.z, -p.y),
+            UpAxis::NegZ => Vec3::new(p.x, -p.z, p.y),
+        }
+    }
+}
+
+impl std::str::FromStr for UpAxis {
+    type Err = String;
+
+    /// `x`, `+x`, `-x`, … `-z` (case-insensitive).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "x" | "+x" => Ok(UpAxis::PosX),
+            "-x" => Ok(UpAxis::NegX),
+            "y" | "+y" => Ok(UpAxis::PosY),
+            "-y" => Ok(UpAxis::NegY),
+            "z" | "+z" => Ok(UpAxis::PosZ),
+            "-z" => Ok(UpAxis::NegZ),
+            _ => Err(format!("`{s}` is not an axis: expected x, y, z, -x, -y or -z")),
+        }
+    }
+}
+
+impl ObjModel {
+    /// Turns the model so that its `up` axis becomes +Y (positions and
+    /// shading normals; see [`UpAxis::to_y_up`]).
+    pub fn reorient(&mut self, up: UpAxis) {
+        if up == UpAxis::PosY {
+            return;
+        }
+        for t in &mut self.triangles {
+            t.v = t.v.map(|p| up.to_y_up(p));
+            if let Some(n) = &mut t.normals {
+                *n = n.map(|p| up.to_y_up(p));
+            }
+        }
+    }
+}
+
 /// Loads an OBJ file (and, with `opts.materials`, the MTL files it names,
 /// relative to its directory).
 pub fn load_obj(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
@@ -568,7 +632,14 @@ fn mtl_material(m: &MtlRaw) -> Material {
 /// Everything is proportional to the bounding sphere, so models of any size
 /// and position frame the same way.
 pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
-    Ok(frame_model(load_obj(path, &ObjOptions::default())?))
+    scene_for_model_up(path, UpAxis::PosY)
+}
+
+/// [`scene_for_model`] for a model whose `up` axis points up.
+pub fn scene_for_model_up(path: &Path, up: UpAxis) -> Result<LoadedScene, SceneError> {
+    let mut model = load_obj(path, &ObjOptions::default())?;
+    model.reorient(up);
+    Ok(frame_model(model))
 }
 
 /// The scene of [`scene_for_model`] around an already parsed model (for
@@ -612,12 +683,14 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
     let mut triangles = model.triangles;
     let half = 8.0 * radius;
     let corner = Vec3::new(center.x - half, bounds.min.y, center.z - half);
-    triangles.extend(quad_triangles(
+    let ground = quad_triangles(
         corner,
         Vec3::new(0.0, 0.0, 2.0 * half),
         Vec3::new(2.0 * half, 0.0, 0.0),
         ground_material,
-    ));
+    );
+    let ground_triangles = ground.len();
+    triangles.extend(ground);
 
     // Light: centre at c + r·(1, 3, 2), facing c, side r. Irradiance at the
     // model's centre ≈ radiance · area / distance² (both cosines ≈ 1); aim
@@ -648,6 +721,7 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
             spheres: Vec::new(),
         },
         warnings: model.warnings,
+        ground_triangles,
     }
 }
 
