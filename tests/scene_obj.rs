@@ -261,6 +261,21 @@ fn degenerate_faces_are_dropped_with_a_warning() {
         "# c\r\nv 0 0 0 1 0 0\r\nv 1 0 0 # trailing\r\nv 0 1 0\r\no thing\r\ng grp\r\ns 1\r\nl 1 2\r\nf 1 2 3\r\n";
     let m = parse_obj_str(text, Path::new("c.obj"), &ObjOptions::default()).unwrap();
     assert_eq!(m.triangles.len(), 1);
+    // Grouping and smoothing draw nothing: no warning. The `l` element has
+    // geometry kdray leaves out: one warning, at its line.
+    assert_eq!(
+        m.warnings,
+        ["c.obj:8: 1 line element (`l`) ignored, the first here: kdray renders faces only"]
+    );
+    let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\np 1\nl 1 2\np 2 3\nl 2 3\nl 3 1\nf 1 2 3\n";
+    let m = parse_obj_str(text, Path::new("e.obj"), &ObjOptions::default()).unwrap();
+    assert_eq!(
+        m.warnings,
+        [
+            "e.obj:4: 2 point elements (`p`) ignored, the first here: kdray renders faces only",
+            "e.obj:5: 3 line elements (`l`) ignored, the first here: kdray renders faces only",
+        ]
+    );
 }
 
 #[test]

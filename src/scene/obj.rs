@@ -151,8 +151,22 @@ struct ObjParser<'a> {
     material_names: Vec<String>,
     current: Option<u32>,
     warned_unknown: Vec<String>,
+    /// Elements kdray does not render (`l`, `p`, free-form `curv`,
+    /// `curv2`, `surf`): keyword, count and first line, for one warning
+    /// each. Grouping, smoothing and other statements that draw nothing
+    /// are ignored without one.
+    unrendered: Vec<(&'static str, usize, usize)>,
     warnings: Vec<String>,
 }
+
+/// OBJ elements with geometry kdray does not render, and what they are.
+const UNRENDERED: [(&str, &str); 5] = [
+    ("l", "line element"),
+    ("p", "point element"),
+    ("curv", "free-form curve"),
+    ("curv2", "free-form curve"),
+    ("surf", "free-form surface"),
+];
 
 impl<'a> ObjParser<'a> {
     fn new(file: &'a Path, opts: &ObjOptions) -> Self {
@@ -168,6 +182,7 @@ impl<'a> ObjParser<'a> {
             material_names: Vec::new(),
             current: None,
             warned_unknown: Vec::new(),
+            unrendered: Vec::new(),
             warnings: Vec::new(),
         }
     }
@@ -204,8 +219,23 @@ impl<'a> ObjParser<'a> {
                     }
                     self.usemtl(name, line_no);
                 }
-                _ => {}
+                other => {
+                    if let Some(&(k, _)) = UNRENDERED.iter().find(|(k, _)| *k == other) {
+                        match self.unrendered.iter_mut().find(|(u, _, _)| *u == k) {
+                            Some(entry) => entry.1 += 1,
+                            None => self.unrendered.push((k, 1, line_no)),
+                        }
+                    }
+                }
             }
+        }
+        for &(k, n, first) in &self.unrendered {
+            let what = UNRENDERED.iter().find(|(u, _)| *u == k).map_or(k, |(_, w)| *w);
+            self.warnings.push(format!(
+                "{}:{first}: {} (`{k}`) ignored, the first here: kdray renders faces only",
+                self.file.display(),
+                count_of(n, what)
+            ));
         }
         self.finish()
     }
