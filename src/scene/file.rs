@@ -408,8 +408,8 @@ impl Cx<'_> {
     }
 
     /// A deserialization error of a value somewhere in `table`, its message
-    /// prefixed with the value's key path (`image.width: …`): a type's own
-    /// message ("-4 is out of range") does not know which key it is about.
+    /// prefixed with the value's key path ("`image.width`: …"): a type's
+    /// own message ("-4 is negative") does not know which key it is about.
     fn value_err(&self, e: toml::de::Error, table: &DeTable<'_>) -> SceneError {
         let path = e.span().and_then(|s| value_path(table, s.start));
         let mut err = self.toml_err(e);
