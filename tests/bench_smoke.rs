@@ -39,6 +39,19 @@ fn bench_quick_writes_report_csv_and_svg() {
             }
         }
     }
+    // The GPU figures exist (CI has lavapipe), the ray kernel's included.
+    let tp = std::fs::read_to_string(out.join("throughput.csv")).expect("throughput.csv");
+    for kind in [
+        "cpu,random,",
+        "gpu,primary_render,",
+        "gpu,primary_kernel,",
+        "gpu,random_kernel,",
+    ] {
+        let row = tp.lines().find(|l| l.starts_with(kind));
+        let rate = row.and_then(|r| r.split(',').nth(2)?.parse::<f64>().ok());
+        assert!(rate.is_some_and(|v| v > 0.0), "{kind}: {tp}");
+    }
+    assert!(report.contains("| GPU | random (ray kernel) |"), "{report}");
     for svg in ["build_time.svg", "render_time.svg", "speedup.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).expect(svg);
         assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");

@@ -187,3 +187,80 @@ fn shipped_bunny_scene() {
     let p = prepare_with_tree(s);
     agree_prepared("bunny", p);
 }
+
+/// The GPU traversal alone (`GpuRenderer::trace_rays`) finds the same
+/// closest hits as the CPU's `SceneQuery::intersect` for rays no camera
+/// makes: origins spread through the cow-and-spheres scene with uniform
+/// directions, and rays along ±x, ±y, ±z (parallel to every split plane).
+/// Hit or miss must agree on every ray, the distance to within 1e-4
+/// relative; the primitive may differ only where two are hit at that same
+/// distance (a shared edge).
+#[test]
+fn traced_rays_match_the_cpu_query() {
+    use kdray::cpu::SceneQuery;
+    use kdray::math::Ray;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let loaded = kdray::scene::load_scene_or_model(&path).unwrap();
+    let prepared = PreparedScene::new(loaded.scene, AccelKind::Kd);
+    let tree = prepared.tree.as_ref().unwrap();
+    let (lo, ext) = (tree.bounds.min, tree.bounds.max - tree.bounds.min);
+    let mut rays = Vec::new();
+    let mut rng = kdray::rng::SampleStream::new(0, 0, 0x5EED);
+    for i in 0..6000u32 {
+        let (a, b) = rng.next_2d();
+        let (c, d) = rng.next_2d();
+        let o = lo + Vec3::new(a, b, c) * ext;
+        let dir = if i % 5 == 0 {
+            // Axis-parallel: ±x, ±y, ±z in turn.
+            let mut v = Vec3::ZERO;
+            v[(i as usize / 5) % 3] = if (i / 15) % 2 == 0 { 1.0 } else { -1.0 };
+            v
+        } else {
+            let z = 1.0 - 2.0 * d;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = std::f32::consts::TAU * rng.next_1d();
+            Vec3::new(r * phi.cos(), r * phi.sin(), z)
+        };
+        // Some rays end early (the t_max of shadow rays).
+        let t_max = if i % 7 == 0 { 0.5 } else { f32::MAX };
+        rays.push((Ray::new(o, dir), t_max));
+    }
+    let ctx = context();
+    let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    // Small submissions: the multi-submission path is part of the test.
+    gpu.rays_per_submission = 1000;
+    let traced = gpu.trace_rays(&rays).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(traced.hits.len(), rays.len());
+    let q = SceneQuery::new(&prepared);
+    let (mut hits, mut other_prim) = (0, 0);
+    for (i, ((ray, t_max), g)) in rays.iter().zip(&traced.hits).enumerate() {
+        let c = q.intersect(ray, *t_max);
+        match (g, &c) {
+            (None, None) => {}
+            (Some(g), Some(c)) => {
+                hits += 1;
+                assert!(
+                    (g.t - c.t).abs() <= 1e-4 * c.t.max(1e-3),
+                    "ray {i} {ray:?}: gpu t {} cpu t {}",
+                    g.t,
+                    c.t
+                );
+                other_prim += (g.prim != c.prim) as usize;
+            }
+            _ => panic!(
+                "ray {i} {ray:?} (t_max {t_max}): gpu {g:?}, cpu {:?}",
+                c.map(|c| (c.t, c.prim))
+            ),
+        }
+    }
+    eprintln!(
+        "{} rays, {hits} hits, {other_prim} on another primitive at the same t, gpu {:.1} ms",
+        rays.len(),
+        traced.ms
+    );
+    assert!(hits > rays.len() / 4, "too few hits to test anything: {hits}");
+    assert!(
+        other_prim * 1000 <= hits,
+        "{other_prim} of {hits} hits on another primitive"
+    );
+}

@@ -11,7 +11,7 @@ use crate::cpu::SceneQuery;
 use crate::gpu::{GpuContext, GpuRenderer, SpecializationFigures};
 use crate::kdtree::bench::time_build;
 use crate::kdtree::{BuildMethod, BuildOptions};
-use crate::math::{Aabb, Vec3};
+use crate::math::{Aabb, Ray, Vec3};
 use crate::render::{AccelKind, PreparedScene};
 use crate::scene::{Light, RenderSettings};
 use anyhow::{Context, Result};
@@ -361,11 +361,24 @@ struct Throughput {
     cpu_shadow: Summary,
     cpu_random: Summary,
     counts: (usize, usize, usize),
-    /// GPU: (primary-only Mrays/s, primary+shadow Mrays/s, shadow estimate).
-    gpu: Result<(Summary, Summary, Option<f64>), String>,
+    gpu: Result<GpuThroughput, String>,
     gpu_spp: u32,
     /// `--peers`: our k-d tree against obvhs on the same rays.
     peers: Result<PeerTable, String>,
+}
+
+/// GPU rays per second (Mrays/s).
+struct GpuThroughput {
+    /// Full renders without lights (primary rays only).
+    render_primary: Summary,
+    /// Full renders with one point light (primary + shadow rays).
+    render_shadow: Summary,
+    /// Shadow rays alone, estimated from the two renders' times.
+    shadow_estimate: Option<f64>,
+    /// The ray kernel (`GpuRenderer::trace_rays`) on the CPU's primary and
+    /// random ray sets: traversal alone, closest hit.
+    kernel_primary: Summary,
+    kernel_random: Summary,
 }
 
 #[cfg(feature = "peers")]
@@ -482,8 +495,24 @@ fn throughput(
                 position: target,
                 intensity: Vec3::ONE,
             };
-            match (measure(Vec::new()), measure(vec![point])) {
-                (Ok(a), Ok(b)) => {
+            // The ray kernel on the CPU's ray sets (closest hit, no t_max).
+            let kernel = || -> Result<(Summary, Summary)> {
+                let mut r = GpuRenderer::new(ctx, &prepared)?;
+                let mut rate = |rays: &[Ray]| -> Result<Summary> {
+                    let rays: Vec<(Ray, f32)> = rays.iter().map(|r| (*r, f32::MAX)).collect();
+                    // Untimed first call: builds the ray pipeline.
+                    r.trace_rays(&rays[..rays.len().min(4096)])?;
+                    let mut rates = Vec::new();
+                    for _ in 0..runs {
+                        let t = r.trace_rays(&rays)?;
+                        rates.push(rays.len() as f64 / (t.ms / 1e3) / 1e6);
+                    }
+                    Ok(ms_summary(&rates))
+                };
+                Ok((rate(&sets.primary)?, rate(&sets.random)?))
+            };
+            match (measure(Vec::new()), measure(vec![point]), kernel()) {
+                (Ok(a), Ok(b), Ok((kp, kr))) => {
                     // Shadow-ray estimate from the difference of the median
                     // times (rays are the same every run). The two kernels
                     // also differ by the point-light code, which is in Δt.
@@ -491,9 +520,20 @@ fn throughput(
                         Some(d) if d > 0 && b.2 > a.2 => Some(d as f64 / ((b.2 - a.2) / 1e3) / 1e6),
                         _ => None,
                     };
-                    Ok((ms_summary(&a.0), ms_summary(&b.0), shadow))
+                    say(&format!(
+                        "throughput gpu kernel: primary {} random {} Mrays/s",
+                        kp.fmt(2),
+                        kr.fmt(2)
+                    ));
+                    Ok(GpuThroughput {
+                        render_primary: ms_summary(&a.0),
+                        render_shadow: ms_summary(&b.0),
+                        shadow_estimate: shadow,
+                        kernel_primary: kp,
+                        kernel_random: kr,
+                    })
                 }
-                (Err(e), _) | (_, Err(e)) => Err(gpu_error_cell(&e)),
+                (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => Err(gpu_error_cell(&e)),
             }
         }
     };
@@ -687,13 +727,15 @@ fn write_outputs(
         ] {
             let _ = writeln!(csv, "cpu,{k},{:.4},{:.4},{:.4}", s.median, s.min, s.max);
         }
-        if let Ok((a, b, _)) = &t.gpu {
-            let _ = writeln!(csv, "gpu,primary_render,{:.4},{:.4},{:.4}", a.median, a.min, a.max);
-            let _ = writeln!(
-                csv,
-                "gpu,primary_shadow_render,{:.4},{:.4},{:.4}",
-                b.median, b.min, b.max
-            );
+        if let Ok(g) = &t.gpu {
+            for (k, s) in [
+                ("primary_render", &g.render_primary),
+                ("primary_shadow_render", &g.render_shadow),
+                ("primary_kernel", &g.kernel_primary),
+                ("random_kernel", &g.kernel_random),
+            ] {
+                let _ = writeln!(csv, "gpu,{k},{:.4},{:.4},{:.4}", s.median, s.min, s.max);
+            }
         }
         write("throughput.csv", &csv)?;
     }
@@ -944,19 +986,30 @@ fn write_outputs(
         let _ = writeln!(md, "| CPU | shadow | {} |", t.cpu_shadow.fmt(2));
         let _ = writeln!(md, "| CPU | random | {} |", t.cpu_random.fmt(2));
         match &t.gpu {
-            Ok((a, b, s)) => {
-                let _ = writeln!(md, "| GPU | primary only (render, no lights) | {} |", a.fmt(2));
-                let _ = writeln!(md, "| GPU | primary + shadow (render, 1 point light) | {} |", b.fmt(2));
+            Ok(g) => {
                 let _ = writeln!(
                     md,
-                    "| GPU | shadow (estimate: Δrays / Δ median time of the two; Δt includes the point-light code) | {} |",
-                    s.map_or("n/a".into(), |v| format!("{v:.2}"))
+                    "| GPU | primary only (render, no lights) | {} |",
+                    g.render_primary.fmt(2)
                 );
                 let _ = writeln!(
                     md,
-                    "\nGPU: there is no ray-throughput kernel; these are full renders at 320×240, {} spp, max depth 1 \
-                     (rays counted by the renderer / `render()` time, including dispatch and read-back overhead). \
-                     No random-ray figure on the GPU.",
+                    "| GPU | primary + shadow (render, 1 point light) | {} |",
+                    g.render_shadow.fmt(2)
+                );
+                let _ = writeln!(
+                    md,
+                    "| GPU | shadow (estimate: Δrays / Δ median time of the two; Δt includes the point-light code) | {} |",
+                    g.shadow_estimate.map_or("n/a".into(), |v| format!("{v:.2}"))
+                );
+                let _ = writeln!(md, "| GPU | primary (ray kernel) | {} |", g.kernel_primary.fmt(2));
+                let _ = writeln!(md, "| GPU | random (ray kernel) | {} |", g.kernel_random.fmt(2));
+                let _ = writeln!(
+                    md,
+                    "\nGPU renders: 320×240, {} spp, max depth 1 (rays counted by the renderer / `render()` time, \
+                     including dispatch and read-back overhead). GPU ray kernel: `GpuRenderer::trace_rays` on the \
+                     CPU's primary and random ray sets, closest hit, traversal alone (no camera, no shading), \
+                     including the hits' read-back but not the rays' upload.",
                     t.gpu_spp
                 );
             }

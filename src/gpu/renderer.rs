@@ -15,7 +15,9 @@
 
 use super::context::GpuContext;
 use super::layout::{SceneArrays, Uniforms, base_uniforms, check_tree, workgroup_row_stride};
-use super::shader::{ComposedShader, ENTRY_POINT, FeatureSet, ShaderConfig, StackKind, WORKGROUP_X, WORKGROUP_Y};
+use super::shader::{
+    ComposedShader, ENTRY_POINT, FeatureSet, RAY_ENTRY_POINT, ShaderConfig, StackKind, WORKGROUP_X, WORKGROUP_Y,
+};
 use crate::image::Image;
 use crate::kdtree::KdTree;
 use crate::math::Vec3;
@@ -156,6 +158,29 @@ pub struct GpuRenderer {
     /// [`RAYS_PER_SUBMISSION`]); smaller values give more frequent progress
     /// callbacks (an interactive viewer), never a different image.
     pub rays_per_submission: u64,
+    /// The ray kernel ([`GpuRenderer::trace_rays`]), built at its first use.
+    ray_pipeline: Option<wgpu::ComputePipeline>,
+}
+
+/// A closest hit found by [`GpuRenderer::trace_rays`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayHit {
+    pub t: f32,
+    /// Primitive index: triangles first, then spheres (as the k-d tree's).
+    pub prim: u32,
+    /// Barycentrics of the triangle's second and third vertex.
+    pub u: f32,
+    pub v: f32,
+}
+
+/// What [`GpuRenderer::trace_rays`] returns.
+#[derive(Clone, Debug)]
+pub struct TracedRays {
+    /// One entry per ray, `None` for a miss.
+    pub hits: Vec<Option<RayHit>>,
+    /// From the first submission to the mapped read-back (the ray upload
+    /// before it is not included).
+    pub ms: f64,
 }
 
 /// The context's asynchronous error sink, borrowed through a closure so the
@@ -231,32 +256,7 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         let lavapipe = LavapipeLimits::of(&ctx.info);
-        let storage_entry = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let mut layout_entries = vec![wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: true,
-                min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
-            },
-            count: None,
-        }];
-        layout_entries.extend((1..=7).map(|b| storage_entry(b, true)));
-        layout_entries.push(storage_entry(8, false));
-        let bind_group_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("kdray bind group layout"),
-            entries: &layout_entries,
-        });
+        let bind_group_layout = bind_group_layout(&device, &RENDER_BINDINGS);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("kdray pipeline layout"),
             bind_group_layouts: &[Some(&bind_group_layout)],
@@ -327,6 +327,7 @@ impl GpuRenderer {
             uniform_stride,
             samples_per_invocation: lavapipe.samples_per_invocation,
             rays_per_submission: RAYS_PER_SUBMISSION,
+            ray_pipeline: None,
         })
     }
 
@@ -684,6 +685,184 @@ impl GpuRenderer {
         ))
     }
 
+    /// Closest hits of `rays` (origin, unit direction, `t_max`) by the
+    /// kernel's traversal alone, without camera or shading
+    /// (`shaders/rays.wgsl`): the GPU's ray-throughput figures, and tests of
+    /// the traversal with arbitrary rays against `SceneQuery::intersect`.
+    /// Submissions of at most `rays_per_submission` rays. Fails rather than
+    /// return hits a llvmpipe loop limit may have cut short.
+    pub fn trace_rays(&mut self, rays: &[(crate::math::Ray, f32)]) -> Result<TracedRays> {
+        if rays.is_empty() {
+            return Ok(TracedRays {
+                hits: Vec::new(),
+                ms: 0.0,
+            });
+        }
+        let pipeline = match &self.ray_pipeline {
+            Some(p) => p.clone(),
+            None => {
+                let layout = self.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("kdray ray pipeline layout"),
+                    bind_group_layouts: &[Some(&bind_group_layout(&self.device, &RAY_BINDINGS))],
+                    immediate_size: 0,
+                });
+                let cfg = ShaderConfig {
+                    kd_stack_size: self.kd_stack_size,
+                    stack: self.stack,
+                    features: self.features,
+                };
+                let (p, _) = build_kernel(
+                    &self.device,
+                    &self.queue,
+                    &layout,
+                    &cfg,
+                    self.checks,
+                    self.loop_budget,
+                    RAY_ENTRY_POINT,
+                    &RAY_BINDINGS,
+                )?;
+                self.ctx_errors.check()?;
+                self.ray_pipeline = Some(p.clone());
+                p
+            }
+        };
+        let n = rays.len() as u64;
+        let rows: Vec<[f32; 4]> = rays
+            .iter()
+            .flat_map(|(r, t_max)| {
+                let (o, d) = (r.origin, r.dir);
+                [[o.x, o.y, o.z, *t_max], [d.x, d.y, d.z, 0.0]]
+            })
+            .collect();
+        let hits_size = (n + 1) * 16;
+        check_size("ray buffer", n * 32, self.max_binding, &self.adapter)?;
+        check_size("ray hit buffer", hits_size, self.max_binding, &self.adapter)?;
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let ray_buf = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("kdray rays"),
+            contents: bytemuck::cast_slice(&rows),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let hits = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("kdray ray hits"),
+            size: hits_size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("kdray ray hits read-back"),
+            size: hits_size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &self.uniforms,
+                offset: 0,
+                size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+            }),
+        }];
+        let scene_buffers = [
+            &self.nodes,
+            &self.prim_indices,
+            &self.triangles,
+            &self.spheres,
+            &ray_buf,
+            &hits,
+        ];
+        entries.extend(
+            RAY_BINDINGS
+                .iter()
+                .zip(scene_buffers)
+                .map(|(&(binding, _), b)| wgpu::BindGroupEntry {
+                    binding,
+                    resource: b.as_entire_binding(),
+                }),
+        );
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("kdray ray bind group"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!("cannot create ray buffers: {e}");
+        }
+        let frame = self.camera.frame(1, 1);
+        let base = base_uniforms(&frame, &RenderSettings::default(), &self.arrays_meta, &self.tree);
+        let group = (WORKGROUP_X * WORKGROUP_Y) as u64;
+        // One dispatch per submission, at most 65,535 workgroups.
+        let per_submission = self.rays_per_submission.clamp(group, 65_535 * group);
+        let start = Instant::now();
+        let mut first = 0u64;
+        while first < n {
+            let count = per_submission.min(n - first);
+            let u = Uniforms {
+                tile_x: first as u32,
+                tile_w: count as u32,
+                ..base
+            };
+            self.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
+            let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("kdray ray encoder"),
+            });
+            {
+                let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("kdray ray pass"),
+                    timestamp_writes: None,
+                });
+                cpass.set_pipeline(&pipeline);
+                cpass.set_bind_group(0, &bind_group, &[0]);
+                cpass.dispatch_workgroups(count.div_ceil(group) as u32, 1, 1);
+            }
+            self.queue.submit([enc.finish()]);
+            self.wait()?;
+            first += count;
+        }
+        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("kdray ray read-back encoder"),
+        });
+        enc.copy_buffer_to_buffer(&hits, 0, &readback, 0, hits_size);
+        self.queue.submit([enc.finish()]);
+        let slice = readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .context("read-back callback dropped")?
+            .map_err(|e| anyhow!("cannot map the ray hit buffer: {e}"))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| anyhow!("cannot read the mapped ray hit buffer: {e}"))?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        let rows: &[[f32; 4]] = bytemuck::cast_slice(&data);
+        if rows[n as usize][0] != 0.0 {
+            bail!(
+                "a ray took more traversal steps than {} allows in one invocation (LOOP_BUDGET {}):                  its hit could be wrong",
+                self.adapter,
+                self.loop_budget
+            );
+        }
+        let hits = rows[..n as usize]
+            .iter()
+            .map(|r| {
+                let prim = r[1].to_bits();
+                (prim != u32::MAX).then_some(RayHit {
+                    t: r[0],
+                    prim,
+                    u: r[2],
+                    v: r[3],
+                })
+            })
+            .collect();
+        drop(data);
+        readback.unmap();
+        self.ctx_errors.check()?;
+        Ok(TracedRays { hits, ms })
+    }
+
     fn wait(&self) -> Result<()> {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
@@ -742,7 +921,56 @@ pub struct BuildTimes {
     pub pipeline_ms: f64,
 }
 
-/// Composes, validates and builds the kernel for `cfg`.
+/// Storage bindings of the render kernel (binding, writable), after the
+/// uniform block at binding 0: the scene arrays 1–7 and the accumulation
+/// buffer 8 (`shaders/common.wgsl`).
+const RENDER_BINDINGS: [(u32, bool); 8] = [
+    (1, false),
+    (2, false),
+    (3, false),
+    (4, false),
+    (5, false),
+    (6, false),
+    (7, false),
+    (8, true),
+];
+
+/// Storage bindings of the ray kernel (`shaders/rays.wgsl`): what the
+/// traversal reads (nodes, primitive indices, triangles, spheres), the
+/// rays (9) and the hits (10). Six, within wgpu's default limit of eight
+/// storage buffers per stage.
+const RAY_BINDINGS: [(u32, bool); 6] = [(1, false), (2, false), (3, false), (5, false), (9, false), (10, true)];
+
+/// The bind group layout of a kernel: the uniform block at binding 0
+/// (one block per dispatch, a dynamic offset), then `storage`.
+fn bind_group_layout(device: &wgpu::Device, storage: &[(u32, bool)]) -> wgpu::BindGroupLayout {
+    let mut entries = vec![wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: true,
+            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+        },
+        count: None,
+    }];
+    entries.extend(storage.iter().map(|&(binding, writable)| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: !writable },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }));
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("kdray bind group layout"),
+        entries: &entries,
+    })
+}
+
+/// Composes, validates and builds the render kernel for `cfg`.
 fn build_pipeline(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
@@ -751,6 +979,31 @@ fn build_pipeline(
     checks: BoundsChecks,
     loop_budget: u32,
 ) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
+    build_kernel(
+        device,
+        queue,
+        layout,
+        cfg,
+        checks,
+        loop_budget,
+        ENTRY_POINT,
+        &RENDER_BINDINGS,
+    )
+}
+
+/// Composes, validates and builds entry point `entry` of the kernel for
+/// `cfg`, whose storage bindings are `bindings`.
+#[allow(clippy::too_many_arguments)]
+fn build_kernel(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    layout: &wgpu::PipelineLayout,
+    cfg: &ShaderConfig,
+    checks: BoundsChecks,
+    loop_budget: u32,
+    entry: &str,
+    bindings: &[(u32, bool)],
+) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
     let t0 = Instant::now();
     let shader = ComposedShader::compose(cfg);
     // Validate with naga first: errors then name the WGSL file and line.
@@ -758,7 +1011,7 @@ fn build_pipeline(
     let t1 = Instant::now();
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let desc = wgpu::ShaderModuleDescriptor {
-        label: Some("kdray render kernel"),
+        label: Some("kdray kernel"),
         source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(&shader.source)),
     };
     let module = match checks {
@@ -767,10 +1020,14 @@ fn build_pipeline(
     };
     let t2 = Instant::now();
     let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("kdray render pipeline"),
+        label: Some(if entry == ENTRY_POINT {
+            "kdray render pipeline"
+        } else {
+            "kdray ray pipeline"
+        }),
         layout: Some(layout),
         module: &module,
-        entry_point: Some(ENTRY_POINT),
+        entry_point: Some(entry),
         compilation_options: wgpu::PipelineCompilationOptions {
             constants: &[
                 ("AREA_SHADOW_SHORTEN", 1e-4),
@@ -781,11 +1038,11 @@ fn build_pipeline(
         },
         cache: None,
     });
-    warm_up(device, queue, &pipeline);
+    warm_up(device, queue, &pipeline, bindings);
     let _ = device.poll(wgpu::PollType::wait_indefinitely());
     let t3 = Instant::now();
     if let Some(e) = pollster::block_on(scope.pop()) {
-        bail!("cannot create the render pipeline: {e}");
+        bail!("cannot create the `{entry}` pipeline: {e}");
     }
     let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
     Ok((
@@ -807,13 +1064,14 @@ fn build_pipeline(
 /// kernel, measured as a first render of 740 ms against 370 ms once cached.
 /// Doing it here puts that time in the pipeline build, so a render's time
 /// does not depend on the state of the driver's cache.
-fn warm_up(device: &wgpu::Device, queue: &wgpu::Queue, pipeline: &wgpu::ComputePipeline) {
+fn warm_up(device: &wgpu::Device, queue: &wgpu::Queue, pipeline: &wgpu::ComputePipeline, bindings: &[(u32, bool)]) {
     let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("kdray warm-up uniforms"),
         contents: &[0u8; std::mem::size_of::<Uniforms>()],
         usage: wgpu::BufferUsages::UNIFORM,
     });
-    // Large enough for one element of every array the kernel binds.
+    // Large enough for one element of every array the kernel binds; one
+    // buffer for all read-only bindings, one per writable binding.
     let placeholder = |label: &str| {
         device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
@@ -822,22 +1080,28 @@ fn warm_up(device: &wgpu::Device, queue: &wgpu::Queue, pipeline: &wgpu::ComputeP
             mapped_at_creation: false,
         })
     };
-    let (read_only, accum) = (
-        placeholder("kdray warm-up inputs"),
-        placeholder("kdray warm-up accumulation"),
-    );
+    let read_only = placeholder("kdray warm-up inputs");
+    let writable: Vec<wgpu::Buffer> = bindings
+        .iter()
+        .filter(|b| b.1)
+        .map(|_| placeholder("kdray warm-up output"))
+        .collect();
+    let mut outputs = writable.iter();
     let mut entries = vec![wgpu::BindGroupEntry {
         binding: 0,
         resource: uniforms.as_entire_binding(),
     }];
-    entries.extend((1..=7).map(|binding| wgpu::BindGroupEntry {
+    entries.extend(bindings.iter().map(|&(binding, w)| wgpu::BindGroupEntry {
         binding,
-        resource: read_only.as_entire_binding(),
+        resource: if w {
+            outputs
+                .next()
+                .expect("one buffer per writable binding")
+                .as_entire_binding()
+        } else {
+            read_only.as_entire_binding()
+        },
     }));
-    entries.push(wgpu::BindGroupEntry {
-        binding: 8,
-        resource: accum.as_entire_binding(),
-    });
     let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("kdray warm-up bind group"),
         layout: &pipeline.get_bind_group_layout(0),

@@ -21,6 +21,7 @@ pub const SHADER_FILES: &[(&str, &str)] = &[
     // One of STACK_FILES is inserted here (see `StackKind`).
     ("shaders/shade.wgsl", include_str!("../../shaders/shade.wgsl")),
     ("shaders/main.wgsl", include_str!("../../shaders/main.wgsl")),
+    ("shaders/rays.wgsl", include_str!("../../shaders/rays.wgsl")),
 ];
 
 /// The traversal-stack implementations, one of which is composed after
@@ -261,6 +262,9 @@ pub const WORKGROUP_Y: u32 = 8;
 /// Entry point name in `shaders/main.wgsl`.
 pub const ENTRY_POINT: &str = "render";
 
+/// The ray kernel's entry point (`shaders/rays.wgsl`).
+pub const RAY_ENTRY_POINT: &str = "trace_rays";
+
 /// Creation-time parameters of the composed module.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ShaderConfig {
@@ -463,7 +467,7 @@ mod tests {
         for (name, text) in SHADER_FILES {
             assert!(!text.trim().is_empty(), "{name} is empty");
         }
-        assert_eq!(SHADER_FILES.len(), 7);
+        assert_eq!(SHADER_FILES.len(), 8);
     }
 
     #[test]

@@ -1,0 +1,33 @@
+// rays.wgsl — the traversal alone, for given rays: closest hits of a ray
+// buffer, no camera and no shading (the GPU's ray-throughput figures and
+// the traversal tests against `SceneQuery::intersect`, src/gpu/rays.rs).
+// A second entry point of the same module; the render kernel never uses
+// these bindings.
+
+/// Two rows per ray: (origin, t_max), (unit direction, unused).
+@group(0) @binding(9) var<storage, read> rays: array<vec4<f32>>;
+
+/// One row per ray: (t, prim as bits, u, v); prim = NO_HIT on a miss. One
+/// extra row at the end: its x is set to 1 when an invocation exceeded
+/// LOOP_BUDGET (on llvmpipe, where the driver would end its loops early and
+/// the hits could be wrong), as `render` flags `accum`.
+@group(0) @binding(10) var<storage, read_write> ray_hits: array<vec4<f32>>;
+
+/// One invocation per ray. A dispatch traces rays `U.tile_x ..
+/// U.tile_x + U.tile_w` (the render's tile fields, reused: one dimension).
+@compute @workgroup_size(WORKGROUP_X * WORKGROUP_Y, 1, 1)
+fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    stack_init(lid);
+    let n = arrayLength(&rays) / 2u;
+    let i = U.tile_x + id.x;
+    if (id.x >= U.tile_w || i >= n) {
+        return;
+    }
+    let a = rays[2u * i];
+    let b = rays[2u * i + 1u];
+    let hit = trace_closest(a.xyz, b.xyz, a.w);
+    ray_hits[i] = vec4<f32>(hit.t, bitcast<f32>(hit.prim), hit.u, hit.v);
+    if (loop_iterations > LOOP_BUDGET) {
+        ray_hits[n] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+    }
+}
