@@ -13,20 +13,31 @@
 /// the hits could be wrong), as `render` flags `accum`.
 @group(0) @binding(10) var<storage, read_write> ray_hits: array<vec4<f32>>;
 
-/// One invocation per ray. A dispatch traces rays `U.tile_x ..
-/// U.tile_x + U.tile_w` (the render's tile fields, reused: one dimension).
+/// A dispatch traces rays `U.tile_x .. U.tile_x + U.tile_w`, each
+/// invocation `k = U.samples_in_pass` of them (the render's tile and
+/// samples-per-invocation fields, reused): invocation `j` of `m` takes rays
+/// `j, j + m, j + 2m, …`, so the lanes of a SIMD group trace neighbouring
+/// rays together. Several rays per invocation amortize its fixed cost (on
+/// llvmpipe one ray per invocation took twice as long per ray).
 @compute @workgroup_size(WORKGROUP_X * WORKGROUP_Y, 1, 1)
 fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     stack_init(lid);
     let n = arrayLength(&rays) / 2u;
-    let i = U.tile_x + id.x;
-    if (id.x >= U.tile_w || i >= n) {
+    let k = max(U.samples_in_pass, 1u);
+    let m = (U.tile_w + k - 1u) / k;
+    if (id.x >= m) {
         return;
     }
-    let a = rays[2u * i];
-    let b = rays[2u * i + 1u];
-    let hit = trace_closest(a.xyz, b.xyz, a.w);
-    ray_hits[i] = vec4<f32>(hit.t, bitcast<f32>(hit.prim), hit.u, hit.v);
+    for (var r = 0u; r < k; r += 1u) {
+        let local = id.x + r * m;
+        let i = U.tile_x + local;
+        if (local < U.tile_w && i < n) {
+            let a = rays[2u * i];
+            let b = rays[2u * i + 1u];
+            let hit = trace_closest(a.xyz, b.xyz, a.w);
+            ray_hits[i] = vec4<f32>(hit.t, bitcast<f32>(hit.prim), hit.u, hit.v);
+        }
+    }
     if (loop_iterations > LOOP_BUDGET) {
         ray_hits[n] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
     }

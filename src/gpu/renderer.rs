@@ -689,14 +689,41 @@ impl GpuRenderer {
     /// kernel's traversal alone, without camera or shading
     /// (`shaders/rays.wgsl`): the GPU's ray-throughput figures, and tests of
     /// the traversal with arbitrary rays against `SceneQuery::intersect`.
-    /// Submissions of at most `rays_per_submission` rays. Fails rather than
-    /// return hits a llvmpipe loop limit may have cut short.
+    /// Submissions of at most `rays_per_submission` rays, several rays per
+    /// invocation (as many as a render's samples); on llvmpipe a set that
+    /// exceeds the loop limit is traced again with one ray per invocation,
+    /// and fails if it still does, rather than return hits the limit may
+    /// have cut short.
     pub fn trace_rays(&mut self, rays: &[(crate::math::Ray, f32)]) -> Result<TracedRays> {
+        let spi = self.samples_per_invocation;
+        match self.trace_rays_attempt(rays, spi)? {
+            Some(t) => Ok(t),
+            None if spi > 1 => self.trace_rays_attempt(rays, 1)?.ok_or_else(|| self.ray_budget_error()),
+            None => Err(self.ray_budget_error()),
+        }
+    }
+
+    fn ray_budget_error(&self) -> anyhow::Error {
+        anyhow!(
+            "a ray took more traversal steps than {} allows in one invocation (LOOP_BUDGET {}): \
+             its hit could be wrong",
+            self.adapter,
+            self.loop_budget
+        )
+    }
+
+    /// [`Self::trace_rays`] with `per_invocation` rays per invocation;
+    /// `None` when an invocation exceeded the loop budget.
+    fn trace_rays_attempt(
+        &mut self,
+        rays: &[(crate::math::Ray, f32)],
+        per_invocation: u32,
+    ) -> Result<Option<TracedRays>> {
         if rays.is_empty() {
-            return Ok(TracedRays {
+            return Ok(Some(TracedRays {
                 hits: Vec::new(),
                 ms: 0.0,
-            });
+            }));
         }
         let pipeline = match &self.ray_pipeline {
             Some(p) => p.clone(),
@@ -792,7 +819,8 @@ impl GpuRenderer {
         let base = base_uniforms(&frame, &RenderSettings::default(), &self.arrays_meta, &self.tree);
         let group = (WORKGROUP_X * WORKGROUP_Y) as u64;
         // One dispatch per submission, at most 65,535 workgroups.
-        let per_submission = self.rays_per_submission.clamp(group, 65_535 * group);
+        let k = per_invocation.max(1) as u64;
+        let per_submission = self.rays_per_submission.clamp(group, 65_535 * group * k);
         let start = Instant::now();
         let mut first = 0u64;
         while first < n {
@@ -800,6 +828,7 @@ impl GpuRenderer {
             let u = Uniforms {
                 tile_x: first as u32,
                 tile_w: count as u32,
+                samples_in_pass: k as u32,
                 ..base
             };
             self.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
@@ -813,7 +842,7 @@ impl GpuRenderer {
                 });
                 cpass.set_pipeline(&pipeline);
                 cpass.set_bind_group(0, &bind_group, &[0]);
-                cpass.dispatch_workgroups(count.div_ceil(group) as u32, 1, 1);
+                cpass.dispatch_workgroups(count.div_ceil(k).div_ceil(group) as u32, 1, 1);
             }
             self.queue.submit([enc.finish()]);
             self.wait()?;
@@ -860,7 +889,7 @@ impl GpuRenderer {
         drop(data);
         readback.unmap();
         self.ctx_errors.check()?;
-        Ok(TracedRays { hits, ms })
+        Ok(Some(TracedRays { hits, ms }))
     }
 
     fn wait(&self) -> Result<()> {
