@@ -264,3 +264,63 @@ fn traced_rays_match_the_cpu_query() {
         "{other_prim} of {hits} hits on another primitive"
     );
 }
+
+/// Brute force over a strip of `n` small triangles in the plane z = 0, and
+/// 512 rays straight down onto it.
+fn brute_force_strip(n: usize) -> (PreparedScene, Vec<(kdray::math::Ray, f32)>) {
+    let mut scene = base_scene(settings(8, 8, 1));
+    scene.materials.push(Material::Diffuse {
+        albedo: Vec3::splat(0.5),
+    });
+    for i in 0..n {
+        let (x, y) = ((i % 50) as f32 * 0.04 - 1.0, (i / 50) as f32 * 0.04 - 0.6);
+        scene.triangles.push(kdray::scene::Triangle {
+            v: [
+                Vec3::new(x, y, 0.0),
+                Vec3::new(x + 0.03, y, 0.0),
+                Vec3::new(x, y + 0.03, 0.0),
+            ],
+            normals: None,
+            material: 0,
+        });
+    }
+    let rays = (0..512)
+        .map(|i| {
+            let (x, y) = ((i % 32) as f32 / 16.0 - 1.0, (i / 32) as f32 / 16.0 - 0.6);
+            let ray = kdray::math::Ray::new(Vec3::new(x, y, 1.0), Vec3::new(0.0, 0.0, -1.0));
+            (ray, f32::MAX)
+        })
+        .collect();
+    (PreparedScene::new(scene, AccelKind::None), rays)
+}
+
+/// Brute force over 1,500 triangles: eight rays per invocation would pass
+/// llvmpipe's loop budget (8,191 steps per lane), so `trace_rays` traces
+/// them again one per invocation, and the hits still agree with the CPU.
+/// Over 9,000 even one ray is too many: an error, not wrong hits.
+#[test]
+fn traced_rays_retry_past_the_loop_budget() {
+    let ctx = context();
+    let llvmpipe = ctx.adapter_name().contains("llvmpipe");
+    let (prepared, rays) = brute_force_strip(1500);
+    let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    let traced = gpu.trace_rays(&rays).unwrap_or_else(|e| panic!("{e:#}"));
+    if llvmpipe {
+        assert_eq!(traced.per_invocation, 1, "the retry did not happen");
+    }
+    let q = kdray::cpu::SceneQuery::new(&prepared);
+    let mut hits = 0;
+    for ((ray, t_max), g) in rays.iter().zip(&traced.hits) {
+        let c = q.intersect(ray, *t_max);
+        assert_eq!(g.map(|g| g.prim), c.as_ref().map(|c| c.prim), "{ray:?}");
+        hits += g.is_some() as usize;
+    }
+    assert!(hits > 100, "{hits} hits");
+
+    if llvmpipe {
+        let (prepared, rays) = brute_force_strip(9000);
+        let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+        let e = gpu.trace_rays(&rays).expect_err("over the loop budget");
+        assert!(format!("{e:#}").contains("LOOP_BUDGET 8191"), "{e:#}");
+    }
+}

@@ -181,6 +181,9 @@ pub struct TracedRays {
     /// From the first submission to the mapped read-back (the ray upload
     /// before it is not included).
     pub ms: f64,
+    /// Rays each invocation traced: a render's samples per invocation, or 1
+    /// after a retry past llvmpipe's loop budget.
+    pub per_invocation: u32,
 }
 
 /// The context's asynchronous error sink, borrowed through a closure so the
@@ -723,6 +726,7 @@ impl GpuRenderer {
             return Ok(Some(TracedRays {
                 hits: Vec::new(),
                 ms: 0.0,
+                per_invocation,
             }));
         }
         let pipeline = match &self.ray_pipeline {
@@ -868,11 +872,9 @@ impl GpuRenderer {
         let ms = start.elapsed().as_secs_f64() * 1e3;
         let rows: &[[f32; 4]] = bytemuck::cast_slice(&data);
         if rows[n as usize][0] != 0.0 {
-            bail!(
-                "a ray took more traversal steps than {} allows in one invocation (LOOP_BUDGET {}):                  its hit could be wrong",
-                self.adapter,
-                self.loop_budget
-            );
+            drop(data);
+            readback.unmap();
+            return Ok(None);
         }
         let hits = rows[..n as usize]
             .iter()
@@ -889,7 +891,11 @@ impl GpuRenderer {
         drop(data);
         readback.unmap();
         self.ctx_errors.check()?;
-        Ok(Some(TracedRays { hits, ms }))
+        Ok(Some(TracedRays {
+            hits,
+            ms,
+            per_invocation,
+        }))
     }
 
     fn wait(&self) -> Result<()> {
