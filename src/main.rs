@@ -368,6 +368,31 @@ fn check_file_path(path: &std::path::Path, what: &str) -> Result<()> {
     Ok(())
 }
 
+/// The path `p` would name once created: its directory made canonical (the
+/// file itself may not exist yet), for comparing output paths with inputs.
+fn resolved(p: &std::path::Path) -> PathBuf {
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    match (dir.canonicalize(), p.file_name()) {
+        (Ok(d), Some(name)) => d.join(name),
+        _ => p.to_path_buf(),
+    }
+}
+
+/// Fails when output `out` (`what`) is the same file as one of `others`
+/// (name, path): writing it would destroy an input or another output.
+fn check_distinct(out: &std::path::Path, what: &str, others: &[(&str, &std::path::Path)]) -> Result<()> {
+    let target = resolved(out);
+    for (name, other) in others {
+        if resolved(other) == target {
+            bail!("{}: the {what} would overwrite the {name}", out.display());
+        }
+    }
+    Ok(())
+}
+
 /// Host memory a render needs beyond the scene: per pixel, the running
 /// sums, the final image and the encoded output (or the GPU read-back).
 fn host_image_bytes(width: u32, height: u32) -> u64 {
@@ -432,8 +457,15 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         }
     };
     check_output_path(&args.output)?;
+    let mut inputs: Vec<(&str, &std::path::Path)> = vec![("input", &args.input)];
+    if let Some(r) = &args.reference {
+        inputs.push(("reference image", r));
+    }
+    check_distinct(&args.output, "output image", &inputs)?;
     if let Some(path) = &args.stats_json {
         check_file_path(path, "stats JSON")?;
+        inputs.push(("output image", &args.output));
+        check_distinct(path, "stats JSON", &inputs)?;
     }
     install_interrupt_handler()?;
     let t0 = Instant::now();

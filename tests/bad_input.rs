@@ -451,6 +451,17 @@ fn bad_render_options_are_refused_up_front() {
             "a 16384×16384 render needs about 10240.0 MiB of memory for its image buffers, \
              more than the KDRAY_MEMORY_LIMIT_MIB limit (1024.0 MiB)",
         ),
+        // An output never replaces an input or the other output.
+        (
+            vec!["--stats-json".into(), out_png.clone().into()],
+            vec![],
+            "the stats JSON would overwrite the output image",
+        ),
+        (
+            vec!["--reference".into(), out_png.clone().into()],
+            vec![],
+            "the output image would overwrite the reference image",
+        ),
         (
             vec!["--stats-json".into(), dir.join("no/such/dir/s.json").into()],
             vec![],
@@ -491,6 +502,35 @@ fn bad_render_options_are_refused_up_front() {
             String::from_utf8_lossy(&out.stdout)
         );
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `--stats-json` naming the scene itself is refused: the scene is kept.
+#[test]
+fn stats_json_never_overwrites_the_scene() {
+    let dir = temp_dir("stats_json_input");
+    let scene = dir.join("tri.obj");
+    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj"), &scene).unwrap();
+    let before = std::fs::read(&scene).unwrap();
+    let out_png = dir.join("out.png");
+    // The same file through another spelling of its directory.
+    let alias = dir.join(".").join("tri.obj");
+    let argv: Vec<&std::ffi::OsStr> = vec![
+        "render".as_ref(),
+        scene.as_os_str(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+        "-o".as_ref(),
+        out_png.as_os_str(),
+        "--stats-json".as_ref(),
+        alias.as_os_str(),
+    ];
+    let (out, _) = run_kdray(&argv, &[], Duration::from_secs(5));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("the stats JSON would overwrite the input"), "{stderr}");
+    assert_eq!(std::fs::read(&scene).unwrap(), before);
+    assert!(!out_png.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
