@@ -103,11 +103,11 @@ struct ConvergeArgs {
 struct ViewArgs {
     /// Scene file (.toml) or OBJ model; without one, the last scene viewed.
     input: Option<PathBuf>,
-    /// Image width at 100 % resolution (default: the scene's).
-    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    /// Image width at 100 % resolution, 1 to 16384 (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = image_side)]
     width: Option<u32>,
-    /// Image height at 100 % resolution (default: the scene's).
-    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    /// Image height at 100 % resolution, 1 to 16384 (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = image_side)]
     height: Option<u32>,
     /// Renderer (default: the last one used, GPU at first).
     #[arg(long, value_enum)]
@@ -118,11 +118,12 @@ struct ViewArgs {
     /// Automated runs: quit after this many samples per pixel (state is not persisted).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     frames: Option<u32>,
-    /// With --frames: save the accumulated image (PNG) here before quitting.
-    #[arg(long)]
+    /// With --frames: save the accumulated image here before quitting
+    /// (.png: sRGB 8-bit, .exr: linear f32).
+    #[arg(long, requires = "frames")]
     screenshot: Option<PathBuf>,
     /// With --frames: fail after this many seconds.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 120, value_parser = whole_seconds)]
+    #[arg(long, requires = "frames", allow_negative_numbers = true, default_value_t = 120, value_parser = whole_seconds)]
     timeout: u64,
 }
 
@@ -249,6 +250,16 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `--width`/`--height` of the viewer: 1 to 16384, as `render` allows.
+fn image_side(s: &str) -> Result<u32, String> {
+    let v = at_least::<1>(s)?;
+    if v <= MAX_SIDE {
+        Ok(v)
+    } else {
+        Err(format!("{v} is above the maximum, {MAX_SIDE}"))
+    }
+}
+
 /// `view --timeout`: whole seconds.
 fn whole_seconds(s: &str) -> Result<u64, String> {
     s.parse::<u64>()
@@ -269,18 +280,20 @@ fn at_least<const MIN: u32>(s: &str) -> Result<u32, String> {
 /// the Wayland display while listing GPUs, to put the display's GPU first;
 /// without a session (`XDG_RUNTIME_DIR` unset: CI, ssh, containers)
 /// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set" twice
-/// per process, which reads like a kdray error. With no session there is no
-/// display GPU to prefer, and kdray ranks adapters itself, so the layer is
-/// switched off (`NODEVICE_SELECT=1`, its documented off switch) unless a
-/// display is set or the user steers the layer (`MESA_VK_DEVICE_SELECT`,
-/// `DRI_PRIME`).
+/// per process, which reads like a kdray error. kdray ranks adapters
+/// itself, so the layer is switched off (`NODEVICE_SELECT=1`, its
+/// documented off switch) unless there is a session it can use
+/// (`XDG_RUNTIME_DIR`, a Wayland display) or the user steers the layer
+/// (`MESA_VK_DEVICE_SELECT`, `DRI_PRIME`). An X11 `DISPLAY` alone (xvfb-run,
+/// ssh -X) does not keep it: the layer tries Wayland first and prints the
+/// same lines.
 #[allow(unsafe_code)]
 fn quiet_device_select_layer() {
     // Any sign of a display, or of a wish to steer the layer, keeps it on.
     let keep = [
         "XDG_RUNTIME_DIR",
         "WAYLAND_DISPLAY",
-        "DISPLAY",
+        "WAYLAND_SOCKET",
         "NODEVICE_SELECT",
         "MESA_VK_DEVICE_SELECT",
         "MESA_VK_DEVICE_SELECT_FORCE_DEFAULT_DEVICE",
@@ -659,10 +672,12 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// Largest image side, in pixels (the scene loader's limit too).
+const MAX_SIDE: u32 = 16384;
+
 /// Command-line overrides bypass the scene loader's checks: repeat the
 /// image-size bound (the option parsers only refuse zero and non-numbers).
 fn check_settings(s: &kdray::scene::RenderSettings) -> Result<()> {
-    const MAX_SIDE: u32 = 16384;
     if s.width == 0 || s.height == 0 || s.width > MAX_SIDE || s.height > MAX_SIDE {
         bail!(
             "image size {}×{} is out of range (1 to {MAX_SIDE} per side)",
@@ -725,6 +740,21 @@ struct RenderRun {
 
 fn cmd_view(a: ViewArgs) -> Result<()> {
     use kdray::viewer::{ViewBackend, ViewMode, ViewOptions};
+    if let Some(n) = a.frames {
+        // An automated run reads no saved state, so it has no last scene.
+        if a.input.is_none() {
+            bail!("--frames {n} needs a scene file or model to view");
+        }
+    }
+    if let Some(path) = &a.screenshot {
+        check_output_path(path)?;
+    }
+    if ["DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"]
+        .iter()
+        .all(|v| std::env::var_os(v).is_none())
+    {
+        bail!("kdray view needs a display (X11 or Wayland; none is set); for an automated run use xvfb-run");
+    }
     kdray::viewer::run(ViewOptions {
         input: a.input,
         width: a.width,

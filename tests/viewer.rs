@@ -205,4 +205,78 @@ fn window_runs_under_xvfb() {
     assert!(err.contains("bad.toml:1:"), "error names the file and line: {err}");
     // Once: the loader's error already starts with the file.
     assert!(!err.contains("bad.toml: "), "file named twice: {err}");
+    assert_eq!(err.matches("bad.toml:1:").count(), 1, "error printed twice: {err}");
+
+    // A debug view is complete after one pass, whatever --frames asks.
+    let normals = dir.join("normals.png");
+    let _ = std::fs::remove_file(&normals);
+    let out = run(&[
+        scene.as_os_str(),
+        "--width".as_ref(),
+        "32".as_ref(),
+        "--height".as_ref(),
+        "24".as_ref(),
+        "--frames".as_ref(),
+        "3".as_ref(),
+        "--mode".as_ref(),
+        "normals".as_ref(),
+        "--timeout".as_ref(),
+        "60".as_ref(),
+        "--screenshot".as_ref(),
+        normals.as_os_str(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "normals view: {err}");
+    assert!(Image::load(&normals).is_ok(), "normals screenshot");
+    // xvfb-run sets DISPLAY but no session: Mesa's device-select layer stays
+    // off and prints nothing (see `quiet_device_select_layer`).
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+
+    // A screenshot that cannot be written fails the run.
+    let out = run(&[
+        scene.as_os_str(),
+        "--width".as_ref(),
+        "32".as_ref(),
+        "--height".as_ref(),
+        "24".as_ref(),
+        "--frames".as_ref(),
+        "1".as_ref(),
+        "--screenshot".as_ref(),
+        dir.join("no/such/dir/s.png").as_os_str(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// Mistakes in `view`'s options fail at once, before any window opens:
+/// an automated run with nothing to view, a screenshot format kdray cannot
+/// write, `--screenshot` without `--frames`, a size past the limit.
+#[test]
+fn bad_view_options_fail_up_front() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("viewer_opts");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let s = scene.to_str().unwrap();
+    let jpg = dir.join("s.jpg");
+    for (args, msg) in [
+        (vec!["--frames", "1"], "--frames 1 needs a scene file or model"),
+        (
+            vec![s, "--frames", "1", "--screenshot", jpg.to_str().unwrap()],
+            "unsupported output format",
+        ),
+        (vec![s, "--screenshot", "x.png"], "required arguments were not provided"),
+        (
+            vec![s, "--frames", "1", "--width", "20000"],
+            "20000 is above the maximum, 16384",
+        ),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_kdray"))
+            .arg("view")
+            .args(&args)
+            .env("HOME", &dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(msg), "{args:?}: expected `{msg}` in {err}");
+    }
 }

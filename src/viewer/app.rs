@@ -209,11 +209,12 @@ impl ViewerApp {
         })
     }
 
-    /// Saves the accumulated image (not the UI) as PNG.
-    fn screenshot(&mut self, path: Option<PathBuf>) {
+    /// Saves the accumulated image (not the UI) as PNG, or EXR when `path`
+    /// ends in `.exr`; false (with a message) when nothing could be saved.
+    fn screenshot(&mut self, path: Option<PathBuf>) -> bool {
         let Some(frame) = &self.shown else {
             self.messages.push("nothing rendered yet".into());
-            return;
+            return false;
         };
         let path = path.unwrap_or_else(|| {
             let stem = self
@@ -224,8 +225,14 @@ impl ViewerApp {
             PathBuf::from(format!("{stem}-{}spp.png", frame.samples))
         });
         match frame.image.save(&path) {
-            Ok(()) => self.messages.push(format!("saved {}", path.display())),
-            Err(e) => self.messages.push(format!("screenshot failed: {}", error_chain(&e))),
+            Ok(()) => {
+                self.messages.push(format!("saved {}", path.display()));
+                true
+            }
+            Err(e) => {
+                self.messages.push(format!("screenshot failed: {}", error_chain(&e)));
+                false
+            }
         }
     }
 
@@ -595,23 +602,37 @@ impl ViewerApp {
             return;
         }
         let want = self.params(false);
+        // A debug view is complete after one pass: it never accumulates.
         let finished = match (&self.shown, &want) {
-            (Some(f), Some(p)) => f.params == *p && f.samples >= n.min(p.max_samples),
+            (Some(f), Some(p)) => {
+                f.params == *p
+                    && match p.mode {
+                        ViewMode::Render => f.samples >= n.min(p.max_samples),
+                        _ => f.samples > 0,
+                    }
+            }
             _ => false,
         };
         let result = if finished {
             if let Some(e) = self.shown.as_ref().and_then(|f| f.error.clone()) {
                 Some(Err(e))
             } else {
-                if let Some(path) = self.options.screenshot.clone() {
-                    self.screenshot(Some(path));
-                }
-                Some(Ok(()))
+                let saved = match self.options.screenshot.clone() {
+                    Some(path) => self.screenshot(Some(path)),
+                    None => true,
+                };
+                // A failed screenshot's message says why; the run fails.
+                Some(if saved {
+                    Ok(())
+                } else {
+                    Err(self.messages.pop().unwrap_or_default())
+                })
             }
         } else if let Some(e) = self.shown.as_ref().and_then(|f| f.error.clone()) {
             Some(Err(e))
         } else if self.scene.is_none() && !self.messages.is_empty() {
-            Some(Err(self.messages.join("; ")))
+            // The load error is the run's error: printed once, below.
+            Some(Err(std::mem::take(&mut self.messages).join("; ")))
         } else if self.started.elapsed() > Duration::from_secs(self.options.timeout_s) {
             Some(Err(format!(
                 "--frames {n}: timed out after {} s",
