@@ -182,7 +182,7 @@ struct RenderArgs {
     /// Reference image (PNG/EXR): print the error of this render against it.
     #[arg(long)]
     reference: Option<PathBuf>,
-    /// Print nothing but errors.
+    /// Print nothing but warnings and errors (on stderr).
     #[arg(short, long)]
     quiet: bool,
     /// On Ctrl-C, stop at the next pass and write the samples accumulated
@@ -623,13 +623,11 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     }
     out.image.save(&args.output)?;
     say(format!("wrote     {}", args.output.display()));
+    let mut error = None;
     if let Some((path, r)) = &reference {
         let (m, _) = metrics::compare(&out.image, r).with_context(|| format!("comparing with {}", path.display()))?;
-        say(format!(
-            "error     vs {}: {m} at {:.1} ms",
-            path.display(),
-            out.render_ms
-        ));
+        say(format!("vs ref    {}: {m} at {:.1} ms", path.display(), out.render_ms));
+        error = Some(m);
         if is_png(path) {
             say(format!(
                 "note      {} is 8-bit sRGB, clamped to [0, 1]: RMSE and relMSE include the radiance above 1 \
@@ -665,6 +663,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             height: settings.height,
             nan_pixels,
             features,
+            reference: reference.as_ref().map(|(p, _)| p.display().to_string()),
+            error,
         };
         let json = serde_json::to_string_pretty(&stats)?;
         std::fs::write(path, json + "\n").with_context(|| format!("{}: cannot write stats", path.display()))?;

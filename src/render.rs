@@ -107,4 +107,8 @@ pub struct RenderStats {
     /// GPU only: the shader features the specialized kernel was built with
     /// (`gpu::FeatureSet`); what a scene does not use is left out.
     pub features: Option<serde_json::Value>,
+    /// `--reference`: the reference image and the render's error against
+    /// it (null without one).
+    pub reference: Option<String>,
+    pub error: Option<crate::metrics::ErrorMetrics>,
 }

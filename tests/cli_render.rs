@@ -190,7 +190,7 @@ fn png_reference_gets_a_clamping_note() {
     img.save(&png).unwrap();
     let stdout = render_against(&png, "ref_test.png");
     assert!(
-        stdout.contains("error     vs ") && stdout.contains("FLIP mean"),
+        stdout.contains("vs ref    ") && stdout.contains("FLIP mean"),
         "{stdout}"
     );
     assert!(stdout.contains("is 8-bit sRGB, clamped to [0, 1]"), "{stdout}");
@@ -199,10 +199,21 @@ fn png_reference_gets_a_clamping_note() {
     let exr = dir().join("ref_src_copy.exr");
     img.save(&exr).unwrap();
     let stdout = render_against(&exr, "ref_test_exr.png");
+    assert!(stdout.contains("vs ref    ") && !stdout.contains("8-bit"), "{stdout}");
+
+    // --stats-json has the same figures, also with --quiet. The reference
+    // is this render read back from its PNG: the same picture (FLIP 0), but
+    // without the radiance above 1 the PNG clamped (RMSE > 0).
+    let (s, _) = render("ref_json", "cpu", &["--reference", exr.to_str().unwrap()]);
     assert!(
-        stdout.contains("error     vs ") && !stdout.contains("8-bit"),
-        "{stdout}"
+        s["reference"].as_str().is_some_and(|p| p.ends_with("ref_src_copy.exr")),
+        "{s}"
     );
+    assert_eq!(num(&s["error"], "flip_mean"), 0.0, "{s}");
+    assert!(num(&s["error"], "rmse") > 0.0 && num(&s["error"], "psnr") > 40.0, "{s}");
+    assert!(num(&s["error"], "rel_mse") >= 0.0, "{s}");
+    let (plain, _) = render("ref_none", "cpu", &[]);
+    assert!(plain["reference"].is_null() && plain["error"].is_null(), "{plain}");
 }
 
 /// A reader that goes away (`kdray render … | head -1`) does not turn a
