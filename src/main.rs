@@ -262,17 +262,21 @@ fn image_side(s: &str) -> Result<u32, String> {
 
 /// `view --timeout`: whole seconds.
 fn whole_seconds(s: &str) -> Result<u64, String> {
-    s.parse::<u64>()
-        .map_err(|_| format!("`{s}` is not a whole number of seconds from 0 to {}", u64::MAX))
+    match s.parse::<i128>() {
+        Ok(v) if v < 0 => Err(format!("{v} is below the minimum, 0")),
+        _ => s
+            .parse::<u64>()
+            .map_err(|_| format!("`{s}` is not a whole number of seconds")),
+    }
 }
 
 /// A whole number of at least `MIN` (clap's own range message prints the
 /// type's upper bound: "0 is not in 1..=4294967295").
 fn at_least<const MIN: u32>(s: &str) -> Result<u32, String> {
-    match s.parse::<u32>() {
-        Ok(v) if v >= MIN => Ok(v),
-        Ok(v) => Err(format!("{v} is below the minimum, {MIN}")),
-        Err(_) => Err(format!("`{s}` is not a whole number from {MIN} to {}", u32::MAX)),
+    match s.parse::<i128>() {
+        Ok(v) if v < MIN as i128 => Err(format!("{v} is below the minimum, {MIN}")),
+        Ok(v) => u32::try_from(v).map_err(|_| format!("{v} is above the maximum, {}", u32::MAX)),
+        Err(_) => Err(format!("`{s}` is not a whole number")),
     }
 }
 

@@ -93,14 +93,10 @@ const CASES: &[(&str, &str, &str)] = &[
     (
         "width_overflows_u32.toml",
         ":5:9",
-        "`image.width`: 4294967296 is too large: at most 4294967295",
+        "`image.width`: 4294967296 is above the maximum, 4294967295",
     ),
     ("spp_zero.toml", ":5:7", "`spp` must be at least 1 (got 0)"),
-    (
-        "spp_negative.toml",
-        ":5:7",
-        "`image.spp`: -1 is negative: expected a whole number",
-    ),
+    ("spp_negative.toml", ":5:7", "`image.spp`: -1 is below the minimum, 0"),
     ("max_depth_zero.toml", ":5:13", "`max_depth` must be at least 1"),
     (
         "light_samples_huge.toml",
@@ -413,12 +409,12 @@ fn bad_render_options_are_refused_up_front() {
         (
             vec!["--width".into(), "-5".into()],
             vec![],
-            "invalid value '-5' for '--width <WIDTH>': `-5` is not a whole number from 1 to 4294967295",
+            "invalid value '-5' for '--width <WIDTH>': -5 is below the minimum, 1",
         ),
         (
             vec!["--seed".into(), "-3".into()],
             vec![],
-            "invalid value '-3' for '--seed <SEED>': `-3` is not a whole number from 0 to 4294967295",
+            "invalid value '-3' for '--seed <SEED>': -3 is below the minimum, 0",
         ),
         (
             vec!["--height".into(), "20000".into()],
@@ -541,7 +537,7 @@ fn stats_json_never_overwrites_the_scene() {
 fn bad_numeric_options_of_other_commands_are_refused() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
     let s = scene.to_str().unwrap();
-    let cases: [(&[&str], &str); 11] = [
+    let cases: [(&[&str], &str); 14] = [
         (&["diff", s, s, "--max-flip", "nan"], "is outside 0 to 1"),
         (&["diff", s, s, "--max-flip=-1"], "is outside 0 to 1"),
         (&["diff", s, s, "--max-flip", "-0.5"], "-0.5 is outside 0 to 1"),
@@ -551,11 +547,17 @@ fn bad_numeric_options_of_other_commands_are_refused() {
             "expected a number of seconds above 0",
         ),
         (&["converge", s, "--max-spp", "0"], "0 is below the minimum, 1"),
-        (&["converge", s, "--width", "-8"], "`-8` is not a whole number from 1"),
+        (&["converge", s, "--width", "-8"], "-8 is below the minimum, 1"),
+        (&["converge", s, "--width", "1.5"], "`1.5` is not a whole number"),
+        (&["converge", s, "--out", s], "--out names a folder, and this is a file"),
         (&["converge", s, "--reference-spp", "4"], "4 is below the minimum, 8"),
         (&["bench", "--runs", "0"], "0 is below the minimum, 1"),
         (&["bench", "--runs", "1001"], "1001 is above the maximum, 1000"),
-        (&["view", "--timeout", "-3"], "`-3` is not a whole number of seconds"),
+        (&["view", "--timeout", "-3"], "-3 is below the minimum, 0"),
+        (
+            &["view", "--timeout", "soon"],
+            "`soon` is not a whole number of seconds",
+        ),
     ];
     for (args, msg) in cases {
         let argv: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();

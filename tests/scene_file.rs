@@ -410,12 +410,12 @@ fn error_wrong_types() {
     assert_err(
         &format!("{CAMERA}[image]\nwidth = -5\n"),
         5,
-        "`image.width`: -5 is negative: expected a whole number",
+        "`image.width`: -5 is below the minimum, 0",
     );
     assert_err(
         &format!("{CAMERA}[image]\nseed = 4294967296\n"),
         5,
-        "`image.seed`: 4294967296 is too large: at most 4294967295",
+        "`image.seed`: 4294967296 is above the maximum, 4294967295",
     );
     assert_err(
         "[camera]\neye = [0, \"a\", 0]\nlook_at = [0, 0, 0]\n",

@@ -115,6 +115,9 @@ fn backend_name(b: Backend) -> &'static str {
 /// Runs the measurement, writes `converge.csv` and `converge.svg` into
 /// `opts.out`, and returns the curves and a note on the reference.
 pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
+    if opts.out.exists() && !opts.out.is_dir() {
+        bail!("{}: --out names a folder, and this is a file", opts.out.display());
+    }
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     let loaded = crate::scene::load_scene_or_model(&opts.scene)?;
     let mut scene = loaded.scene;
@@ -181,7 +184,11 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
     };
     if (reference.width, reference.height) != (base.width, base.height) {
         bail!(
-            "reference is {}×{}, the render {}×{}",
+            "{}: the reference is {}×{}, the render {}×{} (set --width/--height to match)",
+            opts.reference
+                .as_deref()
+                .unwrap_or(std::path::Path::new("reference"))
+                .display(),
             reference.width,
             reference.height,
             base.width,

@@ -157,18 +157,18 @@ impl<'de> Deserialize<'de> for Count {
         impl Visitor<'_> for V {
             type Value = Count;
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("a whole number from 0 to 4294967295")
+                f.write_str("a whole number")
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> Result<Count, E> {
                 if x < 0 {
-                    return Err(E::custom(format!("{x} is negative: expected a whole number")));
+                    return Err(E::custom(format!("{x} is below the minimum, 0")));
                 }
                 self.visit_u64(x as u64)
             }
             fn visit_u64<E: de::Error>(self, x: u64) -> Result<Count, E> {
                 u32::try_from(x)
                     .map(Count)
-                    .map_err(|_| E::custom(format!("{x} is too large: at most {}", u32::MAX)))
+                    .map_err(|_| E::custom(format!("{x} is above the maximum, {}", u32::MAX)))
             }
         }
         d.deserialize_any(V)
