@@ -139,6 +139,29 @@ fn mtl_mapping() {
     assert!(m.warnings.is_empty(), "{:?}", m.warnings);
 }
 
+/// Values outside what a material can be are used clamped, as exporters
+/// write them, but never silently (a TOML scene refuses them outright).
+#[test]
+fn out_of_range_mtl_values_are_warnings() {
+    let text = "newmtl a\nKd 2 0 0\nNs -5\nNi 0\nd 1.5\nnewmtl b\nKd 0.5 0.5 0.5\nKs 1 1 1\nNs 10\n";
+    let (materials, warnings) = kdray::scene::parse_mtl_str(text, Path::new("w.mtl")).unwrap();
+    assert_eq!(
+        warnings,
+        [
+            "w.mtl:2: `Kd` 2 0 0 clamped to [0, 1]",
+            "w.mtl:3: `Ns` -5 is negative; 0 used",
+            "w.mtl:4: `Ni` 0 is not a positive index of refraction; 1.5 used for glass",
+            "w.mtl:5: `d` 1.5 clamped to [0, 1]",
+        ]
+    );
+    assert_eq!(
+        materials[0].1,
+        Material::Diffuse {
+            albedo: Vec3::new(1.0, 0.0, 0.0)
+        }
+    );
+}
+
 #[test]
 fn material_override_ignores_mtl() {
     let opts = ObjOptions {

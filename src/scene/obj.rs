@@ -566,17 +566,47 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
                     [r, g, b] => Vec3::new(number(r)?, number(g)?, number(b)?),
                     _ => return Err(err(line, format!("`{key}` needs 1 or 3 numbers"))),
                 };
-                let c = c.clamp(Vec3::ZERO, Vec3::ONE);
+                let clamped = c.clamp(Vec3::ZERO, Vec3::ONE);
+                if clamped != c {
+                    // Reflectances above 1 would create energy; TOML
+                    // scenes refuse them, exporters write them.
+                    warnings.push(format!(
+                        "{}:{line}: `{key}` {} clamped to [0, 1]",
+                        file.display(),
+                        args.join(" ")
+                    ));
+                }
                 match key {
-                    "Kd" => m.kd = Some(c),
-                    "Ks" => m.ks = Some(c),
-                    _ => m.tf = Some(c),
+                    "Kd" => m.kd = Some(clamped),
+                    "Ks" => m.ks = Some(clamped),
+                    _ => m.tf = Some(clamped),
                 }
             }
-            "Ns" => m.ns = Some(single()?.max(0.0)),
-            "Ni" => m.ni = Some(single()?),
-            "d" => m.d = Some(single()?.clamp(0.0, 1.0)),
-            "Tr" => m.d = Some(1.0 - single()?.clamp(0.0, 1.0)),
+            "Ns" => {
+                let ns = single()?;
+                if ns < 0.0 {
+                    warnings.push(format!("{}:{line}: `Ns` {ns} is negative; 0 used", file.display()));
+                }
+                m.ns = Some(ns.max(0.0));
+            }
+            "Ni" => {
+                let ni = single()?;
+                if ni <= 0.0 {
+                    warnings.push(format!(
+                        "{}:{line}: `Ni` {ni} is not a positive index of refraction; 1.5 used for glass",
+                        file.display()
+                    ));
+                }
+                m.ni = Some(ni);
+            }
+            "d" | "Tr" => {
+                let v = single()?;
+                if !(0.0..=1.0).contains(&v) {
+                    warnings.push(format!("{}:{line}: `{key}` {v} clamped to [0, 1]", file.display()));
+                }
+                let v = v.clamp(0.0, 1.0);
+                m.d = Some(if key == "d" { v } else { 1.0 - v });
+            }
             _ => {
                 let [w] = args.as_slice() else {
                     return Err(err(line, "`illum` needs exactly one integer".into()));
