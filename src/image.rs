@@ -95,11 +95,12 @@ impl Image {
 
     /// Reads a PNG (decoded from sRGB to linear) or an EXR (linear).
     pub fn load(path: &Path) -> Result<Image> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        if !matches!(ext.as_deref(), Some("png" | "exr")) {
+            anyhow::bail!("{}: not an image kdray reads (use .png or .exr)", path.display());
+        }
         let img = image::open(path).with_context(|| format!("{}: cannot read image", path.display()))?;
-        let is_exr = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+        let is_exr = ext.as_deref() == Some("exr");
         let (width, height) = (img.width(), img.height());
         let pixels = if is_exr {
             img.to_rgb32f().pixels().map(|p| Vec3::new(p[0], p[1], p[2])).collect()

@@ -53,7 +53,7 @@ enum Command {
 
 #[derive(Args)]
 struct BenchArgs {
-    /// Small sizes, one run (a smoke test, well under 2 minutes).
+    /// Small sizes, one run (a smoke test: about 10 s on a 2-core machine).
     #[arg(long)]
     quick: bool,
     /// Output folder for report.md, CSV files and SVG plots.
@@ -550,8 +550,13 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     if let Some(tree) = &prepared.tree {
         let st = &tree.stats;
         say(format!(
-            "k-d tree  {} nodes, {} leaves, depth {}, SAH cost {:.1}, {:.2} prims/leaf (build {:.1} ms)",
-            st.nodes, st.leaves, tree.max_depth, st.sah_cost, st.mean_prims_per_leaf, prepared.build_ms
+            "k-d tree  {}, {}, depth {}, SAH cost {:.1}, {:.2} prims/leaf (build {:.1} ms)",
+            plural(st.nodes, "node", "nodes"),
+            plural(st.leaves, "leaf", "leaves"),
+            tree.max_depth,
+            st.sah_cost,
+            st.mean_prims_per_leaf,
+            prepared.build_ms
         ));
     } else {
         say("k-d tree  none (brute force)".into());
@@ -633,11 +638,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         say(format!("vs ref    {}: {m} at {:.1} ms", path.display(), out.render_ms));
         error = Some(m);
         if is_png(path) {
-            say(format!(
-                "note      {} is 8-bit sRGB, clamped to [0, 1]: RMSE and relMSE include the radiance above 1 \
-                 it cannot hold (PSNR and FLIP compare clamped values); an EXR reference gives the radiance error",
-                path.display()
-            ));
+            say(format!("note      {} is 8-bit sRGB: {PNG_NOTE}", path.display()));
         }
     }
 
@@ -797,6 +798,11 @@ fn plural(n: usize, one: &str, many: &str) -> String {
 }
 
 /// True for a `.png` path (8-bit, clamped), by extension.
+/// Why RMSE against a PNG is not the radiance error (`render --reference`,
+/// `diff`).
+const PNG_NOTE: &str = "a PNG holds radiance clamped to [0, 1], so RMSE and relMSE include the radiance above 1 \
+                        it cannot hold (PSNR and FLIP compare clamped values); EXR images give the radiance error";
+
 fn is_png(path: &std::path::Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
@@ -815,6 +821,9 @@ fn cmd_diff(args: DiffArgs) -> Result<()> {
         out!("{}", serde_json::to_string_pretty(&m)?);
     } else {
         out!("{m}");
+        if is_png(&args.a) || is_png(&args.b) {
+            out!("note: {PNG_NOTE}");
+        }
     }
     if let Some(out) = &args.out {
         let mut img = Image::new(a.width, a.height);

@@ -56,6 +56,23 @@ fn prints_metrics() {
     for key in ["RMSE", "relMSE", "PSNR", "FLIP mean", "p95", "p99"] {
         assert!(s.contains(key), "missing {key} in {s}");
     }
+    // PNGs hold clamped radiance: said, as `render --reference` says it.
+    assert!(s.contains("note: a PNG holds radiance clamped to [0, 1]"), "{s}");
+}
+
+/// A file that is not a PNG or EXR image is named as such, not by the
+/// image crate's "file extension `.\"obj\"` was not recognized".
+#[test]
+fn a_non_image_is_named() {
+    let (a, _) = pair("nonimage", 0.3);
+    let obj = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj");
+    let o = kdray(&[a.as_os_str(), obj.as_os_str()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("tri.obj: not an image kdray reads (use .png or .exr)"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -193,7 +193,10 @@ fn png_reference_gets_a_clamping_note() {
         stdout.contains("vs ref    ") && stdout.contains("FLIP mean"),
         "{stdout}"
     );
-    assert!(stdout.contains("is 8-bit sRGB, clamped to [0, 1]"), "{stdout}");
+    assert!(
+        stdout.contains("is 8-bit sRGB: a PNG holds radiance clamped to [0, 1]"),
+        "{stdout}"
+    );
 
     // An EXR reference holds the radiance: no note.
     let exr = dir().join("ref_src_copy.exr");

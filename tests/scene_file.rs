@@ -378,12 +378,12 @@ fn error_bad_toml_syntax() {
 
 #[test]
 fn error_unknown_fields() {
-    assert_err(&format!("{CAMERA}fv = 3\n"), 4, "unknown field `fv`");
+    assert_err(&format!("{CAMERA}fv = 3\n"), 4, "`camera.fv`: unknown field `fv`");
     assert_err(&format!("{CAMERA}[imag]\nwidth = 3\n"), 4, "unknown field `imag`");
     assert_err(
         &format!("{CAMERA}[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradus = 1\n"),
         7,
-        "unknown field `radus`",
+        "sphere: `radus`: unknown field `radus`",
     );
     assert_err(
         &format!("{CAMERA}[materials.a]\ntype = \"diffuse\"\nalbedo = 1\ncolour = 2\n"),

@@ -420,14 +420,18 @@ impl Cx<'_> {
     }
 }
 
-/// The key path (`image.width`, `lights[1].edge_u`) of the innermost value
-/// in `t` that is not a table and whose span contains byte `offset`; `None`
-/// when the offset is in no such value (a table header, a missing key).
-/// Tables are searched whatever their own span (a `[table]`'s span need
-/// not cover its keys).
+/// The key path (`image.width`, `lights[1].edge_u`) of the key, or of the
+/// innermost value that is not a table, whose span in `t` contains byte
+/// `offset`; `None` when the offset is in neither (a table header, a
+/// missing key). Tables are searched whatever their own span (a `[table]`'s
+/// span need not cover its keys).
 fn value_path(t: &DeTable<'_>, offset: usize) -> Option<String> {
     t.iter().find_map(|(k, v)| {
         let key = k.get_ref();
+        // An unknown key is reported at the key itself.
+        if k.span().contains(&offset) && !v.get_ref().is_table() {
+            return Some(key.to_string());
+        }
         match v.get_ref() {
             DeValue::Table(inner) => value_path(inner, offset).map(|p| format!("{key}.{p}")),
             DeValue::Array(a) if a.iter().any(|e| e.get_ref().is_table()) => {
