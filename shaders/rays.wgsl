@@ -1,6 +1,7 @@
 // rays.wgsl — the traversal alone, for given rays: closest hits of a ray
 // buffer, no camera and no shading (the GPU's ray-throughput figures and
-// the traversal tests against `SceneQuery::intersect`, src/gpu/rays.rs).
+// the traversal tests against `SceneQuery::intersect`; `GpuRenderer::trace_rays`
+// in src/gpu/renderer.rs).
 // A second entry point of the same module; the render kernel never uses
 // these bindings.
 
@@ -17,8 +18,9 @@
 /// invocation `k = U.samples_in_pass` of them (the render's tile and
 /// samples-per-invocation fields, reused): invocation `j` of `m` takes rays
 /// `j, j + m, j + 2m, …`, so the lanes of a SIMD group trace neighbouring
-/// rays together. Several rays per invocation amortize its fixed cost (on
-/// llvmpipe one ray per invocation took twice as long per ray).
+/// rays together. Several rays per invocation amortize its fixed cost
+/// (1.23 M bunny_direct camera rays on lavapipe: 225 ms at one per
+/// invocation, 207 ms at eight, best of 7).
 @compute @workgroup_size(WORKGROUP_X * WORKGROUP_Y, 1, 1)
 fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     stack_init(lid);
