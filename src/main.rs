@@ -385,9 +385,13 @@ fn check_file_path(path: &std::path::Path, what: &str) -> Result<()> {
     Ok(())
 }
 
-/// The path `p` would name once created: its directory made canonical (the
-/// file itself may not exist yet), for comparing output paths with inputs.
+/// The file `p` names: the whole path made canonical when it exists
+/// (symbolic links followed, as a write would), else its directory (the
+/// file may not exist yet).
 fn resolved(p: &std::path::Path) -> PathBuf {
+    if let Ok(c) = p.canonicalize() {
+        return c;
+    }
     let dir = match p.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => std::path::Path::new("."),
@@ -398,12 +402,27 @@ fn resolved(p: &std::path::Path) -> PathBuf {
     }
 }
 
+/// True when `a` and `b` are one file: the same resolved path, or (Unix)
+/// the same device and inode (hard links).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    if resolved(a) == resolved(b) {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return (x.dev(), x.ino()) == (y.dev(), y.ino());
+        }
+    }
+    false
+}
+
 /// Fails when output `out` (`what`) is the same file as one of `others`
 /// (name, path): writing it would destroy an input or another output.
 fn check_distinct(out: &std::path::Path, what: &str, others: &[(&str, &std::path::Path)]) -> Result<()> {
-    let target = resolved(out);
     for (name, other) in others {
-        if resolved(other) == target {
+        if same_file(out, other) {
             bail!("{}: the {what} would overwrite the {name}", out.display());
         }
     }
@@ -677,8 +696,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// Largest image side, in pixels (the scene loader's limit too).
-const MAX_SIDE: u32 = 16384;
+/// Largest image side, in pixels (the scene loader's limit).
+const MAX_SIDE: u32 = scene::MAX_IMAGE_SIDE;
 
 /// Command-line overrides bypass the scene loader's checks: repeat the
 /// image-size bound (the option parsers only refuse zero and non-numbers).
@@ -803,6 +822,7 @@ fn plural(n: usize, one: &str, many: &str) -> String {
 const PNG_NOTE: &str = "a PNG holds radiance clamped to [0, 1], so RMSE and relMSE include the radiance above 1 \
                         it cannot hold (PSNR and FLIP compare clamped values); EXR images give the radiance error";
 
+/// True for a `.png` path (any case).
 fn is_png(path: &std::path::Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
@@ -812,6 +832,11 @@ fn is_png(path: &std::path::Path) -> bool {
 fn cmd_diff(args: DiffArgs) -> Result<()> {
     if let Some(out) = &args.out {
         check_output_path(out)?;
+        check_distinct(
+            out,
+            "difference image",
+            &[("test image", &args.a), ("reference image", &args.b)],
+        )?;
     }
     let a = Image::load(&args.a)?;
     let b = Image::load(&args.b)?;

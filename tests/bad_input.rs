@@ -96,7 +96,7 @@ const CASES: &[(&str, &str, &str)] = &[
         "`image.width`: 4294967296 is above the maximum, 4294967295",
     ),
     ("spp_zero.toml", ":5:7", "`spp` must be at least 1 (got 0)"),
-    ("spp_negative.toml", ":5:7", "`image.spp`: -1 is below the minimum, 0"),
+    ("spp_negative.toml", ":5:7", "`image.spp`: -1 is negative"),
     ("max_depth_zero.toml", ":5:13", "`max_depth` must be at least 1"),
     (
         "light_samples_huge.toml",
@@ -501,7 +501,9 @@ fn bad_render_options_are_refused_up_front() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `--stats-json` naming the scene itself is refused: the scene is kept.
+/// `--stats-json` naming the scene itself is refused, however the path
+/// reaches it (another spelling of its directory, a symbolic link, a hard
+/// link): the scene is kept.
 #[test]
 fn stats_json_never_overwrites_the_scene() {
     let dir = temp_dir("stats_json_input");
@@ -509,24 +511,35 @@ fn stats_json_never_overwrites_the_scene() {
     std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tri.obj"), &scene).unwrap();
     let before = std::fs::read(&scene).unwrap();
     let out_png = dir.join("out.png");
-    // The same file through another spelling of its directory.
-    let alias = dir.join(".").join("tri.obj");
-    let argv: Vec<&std::ffi::OsStr> = vec![
-        "render".as_ref(),
-        scene.as_os_str(),
-        "--backend".as_ref(),
-        "cpu".as_ref(),
-        "-o".as_ref(),
-        out_png.as_os_str(),
-        "--stats-json".as_ref(),
-        alias.as_os_str(),
-    ];
-    let (out, _) = run_kdray(&argv, &[], Duration::from_secs(5));
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("the stats JSON would overwrite the input"), "{stderr}");
-    assert_eq!(std::fs::read(&scene).unwrap(), before);
-    assert!(!out_png.exists());
+    let mut aliases = vec![dir.join(".").join("tri.obj")];
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(&scene, dir.join("link.json")).unwrap();
+        std::fs::hard_link(&scene, dir.join("hard.json")).unwrap();
+        aliases.push(dir.join("link.json"));
+        aliases.push(dir.join("hard.json"));
+    }
+    for alias in &aliases {
+        let argv: Vec<&std::ffi::OsStr> = vec![
+            "render".as_ref(),
+            scene.as_os_str(),
+            "--backend".as_ref(),
+            "cpu".as_ref(),
+            "-o".as_ref(),
+            out_png.as_os_str(),
+            "--stats-json".as_ref(),
+            alias.as_os_str(),
+        ];
+        let (out, _) = run_kdray(&argv, &[], Duration::from_secs(5));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{alias:?}: {stderr}");
+        assert!(
+            stderr.contains("the stats JSON would overwrite the input"),
+            "{alias:?}: {stderr}"
+        );
+        assert_eq!(std::fs::read(&scene).unwrap(), before);
+        assert!(!out_png.exists());
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

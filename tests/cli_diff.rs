@@ -60,6 +60,21 @@ fn prints_metrics() {
     assert!(s.contains("note: a PNG holds radiance clamped to [0, 1]"), "{s}");
 }
 
+/// `--out` never replaces one of the compared images.
+#[test]
+fn out_never_overwrites_an_input() {
+    let (a, b) = pair("overwrite", 0.3);
+    let before = std::fs::read(&a).unwrap();
+    let o = kdray(&[a.as_os_str(), b.as_os_str(), "--out".as_ref(), a.as_os_str()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("the difference image would overwrite the test image"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&a).unwrap(), before);
+}
+
 /// A file that is not a PNG or EXR image is named as such, not by the
 /// image crate's "file extension `.\"obj\"` was not recognized".
 #[test]

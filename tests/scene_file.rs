@@ -410,7 +410,7 @@ fn error_wrong_types() {
     assert_err(
         &format!("{CAMERA}[image]\nwidth = -5\n"),
         5,
-        "`image.width`: -5 is below the minimum, 0",
+        "`image.width`: -5 is negative",
     );
     assert_err(
         &format!("{CAMERA}[image]\nseed = 4294967296\n"),
@@ -428,6 +428,13 @@ fn error_wrong_types() {
         "sphere: `material`: invalid type",
     );
     assert_err("[image]\nwidth = 5\n", 1, "missing field `camera`");
+    // A missing top-level table names no key (the file's first key here is
+    // not what is wrong).
+    let e = parse("background = 1\n[image]\nwidth = 5\n").unwrap_err();
+    assert!(
+        e.contains("missing field `camera`") && !e.contains("`background`:"),
+        "{e}"
+    );
     // toml's bare "duplicate key" gets the key's name.
     assert_err(
         &format!("{CAMERA}[camera]\nfov = 40\n"),

@@ -161,7 +161,9 @@ impl<'de> Deserialize<'de> for Count {
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> Result<Count, E> {
                 if x < 0 {
-                    return Err(E::custom(format!("{x} is below the minimum, 0")));
+                    // The key's own minimum (1 for `width`, 0 for `seed`)
+                    // is checked after parsing.
+                    return Err(E::custom(format!("{x} is negative")));
                 }
                 self.visit_u64(x as u64)
             }
@@ -411,7 +413,12 @@ impl Cx<'_> {
     /// prefixed with the value's key path ("`image.width`: …"): a type's
     /// own message ("-4 is negative") does not know which key it is about.
     fn value_err(&self, e: toml::de::Error, table: &DeTable<'_>) -> SceneError {
-        let path = e.span().and_then(|s| value_path(table, s.start));
+        // An empty span (a missing top-level key reports the root's, 0..0)
+        // points at no value.
+        let path = e
+            .span()
+            .filter(|s| !s.is_empty())
+            .and_then(|s| value_path(table, s.start));
         let mut err = self.toml_err(e);
         if let Some(path) = path {
             err.message = format!("`{path}`: {}", err.message);
@@ -420,7 +427,7 @@ impl Cx<'_> {
     }
 }
 
-/// The key path (`image.width`, `lights[1].edge_u`) of the key, or of the
+/// The key path (`image.width`, `camera.eye`) of the key, or of the
 /// innermost value that is not a table, whose span in `t` contains byte
 /// `offset`; `None` when the offset is in neither (a table header, a
 /// missing key). Tables are searched whatever their own span (a `[table]`'s

@@ -9,7 +9,7 @@ mod file;
 mod obj;
 
 pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
-pub use file::{load_scene, load_scene_or_model, parse_scene_str};
+pub use file::{MAX_IMAGE_SIDE, load_scene, load_scene_or_model, parse_scene_str};
 pub use obj::{
     MtlLibrary, ObjModel, ObjOptions, UpAxis, frame_model, load_obj, parse_mtl_str, parse_obj_str, scene_for_model,
     scene_for_model_up,
