@@ -428,11 +428,11 @@ fn error_wrong_types() {
         "sphere: `material`: invalid type",
     );
     assert_err("[image]\nwidth = 5\n", 1, "missing field `camera`");
-    // A missing top-level table names no key (the file's first key here is
-    // not what is wrong).
-    let e = parse("background = 1\n[image]\nwidth = 5\n").unwrap_err();
+    // A missing top-level table names no key path (the key at the start of
+    // the file is not what is wrong).
+    let e = parse("lights = []\n[image]\nwidth = 5\n").unwrap_err();
     assert!(
-        e.contains("missing field `camera`") && !e.contains("`background`:"),
+        e.contains("missing field `camera`") && !e.contains("`lights`:"),
         "{e}"
     );
     // toml's bare "duplicate key" gets the key's name.
