@@ -8,11 +8,12 @@
 /// Two rows per ray: (origin, t_max), (unit direction, unused).
 @group(0) @binding(9) var<storage, read> rays: array<vec4<f32>>;
 
-/// One row per ray: (t, prim as bits, u, v); prim = NO_HIT on a miss. One
+/// One row per ray: (t, prim, u, v) with t, u, v as f32 bits (integers, so
+/// no driver can flush or canonicalize them); prim = NO_HIT on a miss. One
 /// extra row at the end: its x is set to 1 when an invocation exceeded
 /// LOOP_BUDGET (on llvmpipe, where the driver would end its loops early and
 /// the hits could be wrong), as `render` flags `accum`.
-@group(0) @binding(10) var<storage, read_write> ray_hits: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> ray_hits: array<vec4<u32>>;
 
 /// A dispatch traces rays `U.tile_x .. U.tile_x + U.tile_w`, each
 /// invocation `k = U.samples_in_pass` of them (the render's tile and
@@ -37,10 +38,10 @@ fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
             let a = rays[2u * i];
             let b = rays[2u * i + 1u];
             let hit = trace_closest(a.xyz, b.xyz, a.w);
-            ray_hits[i] = vec4<f32>(hit.t, bitcast<f32>(hit.prim), hit.u, hit.v);
+            ray_hits[i] = vec4<u32>(bitcast<u32>(hit.t), hit.prim, bitcast<u32>(hit.u), bitcast<u32>(hit.v));
         }
     }
     if (loop_iterations > LOOP_BUDGET) {
-        ray_hits[n] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+        ray_hits[n] = vec4<u32>(1u, 0u, 0u, 0u);
     }
 }

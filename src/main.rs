@@ -103,11 +103,11 @@ struct ConvergeArgs {
 struct ViewArgs {
     /// Scene file (.toml) or OBJ model; without one, the last scene viewed.
     input: Option<PathBuf>,
-    /// Image width at 100 % resolution, 1 to 16384 (default: the scene's).
-    #[arg(long, allow_negative_numbers = true, value_parser = image_side)]
+    /// Image width at 100 % resolution, 8 to 16384 (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = view_side)]
     width: Option<u32>,
-    /// Image height at 100 % resolution, 1 to 16384 (default: the scene's).
-    #[arg(long, allow_negative_numbers = true, value_parser = image_side)]
+    /// Image height at 100 % resolution, 8 to 16384 (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = view_side)]
     height: Option<u32>,
     /// Renderer (default: the last one used, GPU at first).
     #[arg(long, value_enum)]
@@ -123,7 +123,7 @@ struct ViewArgs {
     #[arg(long, requires = "frames")]
     screenshot: Option<PathBuf>,
     /// With --frames: fail after this many seconds.
-    #[arg(long, requires = "frames", allow_negative_numbers = true, default_value_t = 120, value_parser = whole_seconds)]
+    #[arg(long, requires = "frames", allow_negative_numbers = true, default_value_t = 120, value_parser = timeout_seconds)]
     timeout: u64,
 }
 
@@ -250,9 +250,10 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-/// `--width`/`--height` of the viewer: 1 to 16384, as `render` allows.
-fn image_side(s: &str) -> Result<u32, String> {
-    let v = at_least::<1>(s)?;
+/// `--width`/`--height` of the viewer: 8 (its smallest view) to 16384 (as
+/// `render` allows).
+fn view_side(s: &str) -> Result<u32, String> {
+    let v = at_least::<8>(s)?;
     if v <= MAX_SIDE {
         Ok(v)
     } else {
@@ -260,14 +261,9 @@ fn image_side(s: &str) -> Result<u32, String> {
     }
 }
 
-/// `view --timeout`: whole seconds.
-fn whole_seconds(s: &str) -> Result<u64, String> {
-    match s.parse::<i128>() {
-        Ok(v) if v < 0 => Err(format!("{v} is below the minimum, 0")),
-        _ => s
-            .parse::<u64>()
-            .map_err(|_| format!("`{s}` is not a whole number of seconds")),
-    }
+/// `view --timeout`: whole seconds, at least 1.
+fn timeout_seconds(s: &str) -> Result<u64, String> {
+    at_least::<1>(s).map(u64::from)
 }
 
 /// A whole number of at least `MIN` (clap's own range message prints the
@@ -773,6 +769,9 @@ fn cmd_view(a: ViewArgs) -> Result<()> {
     if let Some(path) = &a.screenshot {
         check_output_path(path)?;
     }
+    // On Linux and the BSDs a window needs X11 or Wayland (macOS and
+    // Windows have no such variables).
+    #[cfg(all(unix, not(target_os = "macos")))]
     if ["DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"]
         .iter()
         .all(|v| std::env::var_os(v).is_none())

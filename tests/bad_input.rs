@@ -566,11 +566,8 @@ fn bad_numeric_options_of_other_commands_are_refused() {
         (&["converge", s, "--reference-spp", "4"], "4 is below the minimum, 8"),
         (&["bench", "--runs", "0"], "0 is below the minimum, 1"),
         (&["bench", "--runs", "1001"], "1001 is above the maximum, 1000"),
-        (&["view", "--timeout", "-3"], "-3 is below the minimum, 0"),
-        (
-            &["view", "--timeout", "soon"],
-            "`soon` is not a whole number of seconds",
-        ),
+        (&["view", "--timeout", "0"], "0 is below the minimum, 1"),
+        (&["view", "--timeout", "soon"], "`soon` is not a whole number"),
     ];
     for (args, msg) in cases {
         let argv: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();

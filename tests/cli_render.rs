@@ -302,7 +302,14 @@ fn up_axis_turns_an_obj_model() {
     // +z up puts the tip (z = 1) on top, -z up below.
     let tip_y = |up: UpAxis| up.to_y_up(kdray::math::Vec3::new(0.0, 0.0, 1.0)).y;
     assert_eq!((tip_y(UpAxis::PosZ), tip_y(UpAxis::NegZ)), (1.0, -1.0));
+    // The renders differ: the triangle stands (z up) or lies flat (y up).
+    let image = || Image::load(&dir.join("out.png")).unwrap();
     run(&["--up", "z"]);
+    let upright = image();
+    run(&["--up", "y"]);
+    let flat = image();
+    let (m, _) = kdray::metrics::compare(&upright, &flat).unwrap();
+    assert!(m.rmse > 1e-3, "--up z rendered the same image as --up y: {m:?}");
     run(&["--up", "-z"]);
 
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");

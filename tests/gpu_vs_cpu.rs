@@ -206,7 +206,9 @@ fn traced_rays_match_the_cpu_query() {
     let (lo, ext) = (tree.bounds.min, tree.bounds.max - tree.bounds.min);
     let mut rays = Vec::new();
     let mut rng = kdray::rng::SampleStream::new(0, 0, 0x5EED);
-    for i in 0..6000u32 {
+    // 6001: neither a multiple of the workgroup (64) nor of the rays per
+    // invocation, and the last of several submissions is partial.
+    for i in 0..6001u32 {
         let (a, b) = rng.next_2d();
         let (c, d) = rng.next_2d();
         let o = lo + Vec3::new(a, b, c) * ext;
@@ -228,9 +230,13 @@ fn traced_rays_match_the_cpu_query() {
     let ctx = context();
     let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
     // Small submissions: the multi-submission path is part of the test.
-    gpu.rays_per_submission = 1000;
+    gpu.rays_per_submission = 999;
     let traced = gpu.trace_rays(&rays).unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!(traced.hits.len(), rays.len());
+    // No rays, and one ray (the first, which the full set also traced).
+    assert!(gpu.trace_rays(&[]).unwrap().hits.is_empty());
+    let one = gpu.trace_rays(&rays[..1]).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(one.hits, traced.hits[..1]);
     let q = SceneQuery::new(&prepared);
     let (mut hits, mut other_prim) = (0, 0);
     for (i, ((ray, t_max), g)) in rays.iter().zip(&traced.hits).enumerate() {
@@ -294,15 +300,24 @@ fn brute_force_strip(n: usize) -> (PreparedScene, Vec<(kdray::math::Ray, f32)>) 
     (PreparedScene::new(scene, AccelKind::None), rays)
 }
 
-/// Brute force over 1,500 triangles: eight rays per invocation would pass
-/// llvmpipe's loop budget (8,191 steps per lane), so `trace_rays` traces
-/// them again one per invocation, and the hits still agree with the CPU.
-/// Over 9,000 even one ray is too many: an error, not wrong hits.
+/// Brute force over more triangles than the rays of one invocation may
+/// test within llvmpipe's loop budget (8,191 steps per lane at 256 bits),
+/// but fewer than one ray may: `trace_rays` traces them again one per
+/// invocation, and the hits still agree with the CPU. Past the budget even
+/// one ray is too many: an error, not wrong hits. (Other adapters have no
+/// budget: both sets simply trace.)
 #[test]
 fn traced_rays_retry_past_the_loop_budget() {
     let ctx = context();
-    let llvmpipe = ctx.adapter_name().contains("llvmpipe");
-    let (prepared, rays) = brute_force_strip(1500);
+    let limits = kdray::gpu::renderer::LavapipeLimits::of(&ctx.info);
+    let llvmpipe = limits.loop_budget != u32::MAX;
+    let (budget, k) = (limits.loop_budget as usize, limits.samples_per_invocation as usize);
+    let n = if llvmpipe { (budget / k) * 3 / 2 } else { 1500 };
+    assert!(
+        !llvmpipe || (n * k > budget && n < budget),
+        "{n} triangles, budget {budget}"
+    );
+    let (prepared, rays) = brute_force_strip(n);
     let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
     let traced = gpu.trace_rays(&rays).unwrap_or_else(|e| panic!("{e:#}"));
     if llvmpipe {
@@ -317,10 +332,16 @@ fn traced_rays_retry_past_the_loop_budget() {
     }
     assert!(hits > 100, "{hits} hits");
 
+    // The renderer remembers: the next set starts at one per invocation.
+    let again = gpu.trace_rays(&rays[..64]).unwrap_or_else(|e| panic!("{e:#}"));
     if llvmpipe {
-        let (prepared, rays) = brute_force_strip(9000);
+        assert_eq!(again.per_invocation, 1);
+    }
+
+    if llvmpipe {
+        let (prepared, rays) = brute_force_strip(budget + 500);
         let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
         let e = gpu.trace_rays(&rays).expect_err("over the loop budget");
-        assert!(format!("{e:#}").contains("LOOP_BUDGET 8191"), "{e:#}");
+        assert!(format!("{e:#}").contains(&format!("LOOP_BUDGET {budget}")), "{e:#}");
     }
 }

@@ -431,10 +431,7 @@ fn error_wrong_types() {
     // A missing top-level table names no key path (the key at the start of
     // the file is not what is wrong).
     let e = parse("lights = []\n[image]\nwidth = 5\n").unwrap_err();
-    assert!(
-        e.contains("missing field `camera`") && !e.contains("`lights`:"),
-        "{e}"
-    );
+    assert!(e.contains("missing field `camera`") && !e.contains("`lights`:"), "{e}");
     // toml's bare "duplicate key" gets the key's name.
     assert_err(
         &format!("{CAMERA}[camera]\nfov = 40\n"),

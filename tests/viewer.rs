@@ -232,19 +232,25 @@ fn window_runs_under_xvfb() {
     // off and prints nothing (see `quiet_device_select_layer`).
     assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
 
-    // A screenshot that cannot be written fails the run.
-    let out = run(&[
-        scene.as_os_str(),
-        "--width".as_ref(),
-        "32".as_ref(),
-        "--height".as_ref(),
-        "24".as_ref(),
-        "--frames".as_ref(),
-        "1".as_ref(),
-        "--screenshot".as_ref(),
-        dir.join("no/such/dir/s.png").as_os_str(),
-    ]);
-    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    // A screenshot that passes the up-front checks (an existing directory,
+    // a .png name) but cannot be written fails the run, with the reason.
+    #[cfg(target_os = "linux")]
+    {
+        let out = run(&[
+            scene.as_os_str(),
+            "--width".as_ref(),
+            "32".as_ref(),
+            "--height".as_ref(),
+            "24".as_ref(),
+            "--frames".as_ref(),
+            "1".as_ref(),
+            "--screenshot".as_ref(),
+            "/proc/kdray-view-test.png".as_ref(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains("screenshot failed: /proc/kdray-view-test.png"), "{err}");
+    }
 }
 
 /// Mistakes in `view`'s options fail at once, before any window opens:
@@ -268,6 +274,7 @@ fn bad_view_options_fail_up_front() {
             vec![s, "--frames", "1", "--width", "20000"],
             "20000 is above the maximum, 16384",
         ),
+        (vec![s, "--frames", "1", "--height", "4"], "4 is below the minimum, 8"),
     ] {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_kdray"))
             .arg("view")

@@ -108,7 +108,7 @@ fn ms_summary(xs: &[f64]) -> Summary {
 
 fn gpu_error_cell(e: &anyhow::Error) -> String {
     let s = format!("{e:#}");
-    if s.contains("loop iterations than llvmpipe allows") {
+    if s.contains(crate::gpu::renderer::LOOP_LIMIT_MESSAGE) {
         "n/a (exceeds llvmpipe's loop limit)".into()
     } else {
         format!("n/a ({})", s.lines().next().unwrap_or("error"))
@@ -376,9 +376,9 @@ struct GpuThroughput {
     /// Shadow rays alone, estimated from the two renders' times.
     shadow_estimate: Option<f64>,
     /// The ray kernel (`GpuRenderer::trace_rays`) on the CPU's primary and
-    /// random ray sets: traversal alone, closest hit.
-    kernel_primary: Summary,
-    kernel_random: Summary,
+    /// random ray sets: traversal alone, closest hit (its own result: a
+    /// failure here leaves the render figures standing).
+    kernel: Result<(Summary, Summary), String>,
 }
 
 #[cfg(feature = "peers")]
@@ -511,8 +511,8 @@ fn throughput(
                 };
                 Ok((rate(&sets.primary)?, rate(&sets.random)?))
             };
-            match (measure(Vec::new()), measure(vec![point]), kernel()) {
-                (Ok(a), Ok(b), Ok((kp, kr))) => {
+            match (measure(Vec::new()), measure(vec![point])) {
+                (Ok(a), Ok(b)) => {
                     // Shadow-ray estimate from the difference of the median
                     // times (rays are the same every run). The two kernels
                     // also differ by the point-light code, which is in Δt.
@@ -520,20 +520,22 @@ fn throughput(
                         Some(d) if d > 0 && b.2 > a.2 => Some(d as f64 / ((b.2 - a.2) / 1e3) / 1e6),
                         _ => None,
                     };
-                    say(&format!(
-                        "throughput gpu kernel: primary {} random {} Mrays/s",
-                        kp.fmt(2),
-                        kr.fmt(2)
-                    ));
+                    let kernel = kernel().map_err(|e| gpu_error_cell(&e));
+                    if let Ok((kp, kr)) = &kernel {
+                        say(&format!(
+                            "throughput gpu kernel: primary {} random {} Mrays/s",
+                            kp.fmt(2),
+                            kr.fmt(2)
+                        ));
+                    }
                     Ok(GpuThroughput {
                         render_primary: ms_summary(&a.0),
                         render_shadow: ms_summary(&b.0),
                         shadow_estimate: shadow,
-                        kernel_primary: kp,
-                        kernel_random: kr,
+                        kernel,
                     })
                 }
-                (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => Err(gpu_error_cell(&e)),
+                (Err(e), _) | (_, Err(e)) => Err(gpu_error_cell(&e)),
             }
         }
     };
@@ -728,12 +730,14 @@ fn write_outputs(
             let _ = writeln!(csv, "cpu,{k},{:.4},{:.4},{:.4}", s.median, s.min, s.max);
         }
         if let Ok(g) = &t.gpu {
-            for (k, s) in [
+            let mut rows = vec![
                 ("primary_render", &g.render_primary),
                 ("primary_shadow_render", &g.render_shadow),
-                ("primary_kernel", &g.kernel_primary),
-                ("random_kernel", &g.kernel_random),
-            ] {
+            ];
+            if let Ok((p, r)) = &g.kernel {
+                rows.extend([("primary_kernel", p), ("random_kernel", r)]);
+            }
+            for (k, s) in rows {
                 let _ = writeln!(csv, "gpu,{k},{:.4},{:.4},{:.4}", s.median, s.min, s.max);
             }
         }
@@ -1002,8 +1006,12 @@ fn write_outputs(
                     "| GPU | shadow (estimate: Δrays / Δ median time of the two; Δt includes the point-light code) | {} |",
                     g.shadow_estimate.map_or("n/a".into(), |v| format!("{v:.2}"))
                 );
-                let _ = writeln!(md, "| GPU | primary (ray kernel) | {} |", g.kernel_primary.fmt(2));
-                let _ = writeln!(md, "| GPU | random (ray kernel) | {} |", g.kernel_random.fmt(2));
+                let (kp, kr) = match &g.kernel {
+                    Ok((p, r)) => (p.fmt(2), r.fmt(2)),
+                    Err(e) => (e.clone(), e.clone()),
+                };
+                let _ = writeln!(md, "| GPU | primary (ray kernel) | {kp} |");
+                let _ = writeln!(md, "| GPU | random (ray kernel) | {kr} |");
                 let _ = writeln!(
                     md,
                     "\nGPU renders: 320×240, {} spp, max depth 1 (rays counted by the renderer / `render()` time, \

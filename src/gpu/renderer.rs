@@ -30,6 +30,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
+/// The start of the error for work past llvmpipe's loop limit (render and
+/// ray kernel alike; `kdray bench` recognizes it).
+pub const LOOP_LIMIT_MESSAGE: &str = "a shader invocation ran more loop iterations than llvmpipe allows (it silently cuts loops off after \
+     65535 per invocation)";
+
 /// Target work per submission (estimated rays).
 pub const RAYS_PER_SUBMISSION: u64 = 2_000_000;
 
@@ -160,6 +165,9 @@ pub struct GpuRenderer {
     pub rays_per_submission: u64,
     /// The ray kernel ([`GpuRenderer::trace_rays`]), built at its first use.
     ray_pipeline: Option<wgpu::ComputePipeline>,
+    /// Rays per invocation of the ray kernel: `samples_per_invocation`
+    /// until a set exceeds llvmpipe's loop budget, then 1 for good.
+    rays_per_invocation: u32,
 }
 
 /// A closest hit found by [`GpuRenderer::trace_rays`].
@@ -178,11 +186,11 @@ pub struct RayHit {
 pub struct TracedRays {
     /// One entry per ray, `None` for a miss.
     pub hits: Vec<Option<RayHit>>,
-    /// From the first submission to the mapped read-back (the ray upload
-    /// before it is not included).
+    /// From the first submission to the mapped read-back, every attempt
+    /// (the ray upload before it is not included).
     pub ms: f64,
     /// Rays each invocation traced: a render's samples per invocation, or 1
-    /// after a retry past llvmpipe's loop budget.
+    /// after a retry past llvmpipe's loop budget (in this call or before).
     pub per_invocation: u32,
 }
 
@@ -331,6 +339,7 @@ impl GpuRenderer {
             samples_per_invocation: lavapipe.samples_per_invocation,
             rays_per_submission: RAYS_PER_SUBMISSION,
             ray_pipeline: None,
+            rays_per_invocation: lavapipe.samples_per_invocation,
         })
     }
 
@@ -506,9 +515,8 @@ impl GpuRenderer {
             }
         }
         bail!(
-            "{}: a shader invocation ran more loop iterations than llvmpipe allows \
-             (it silently cuts loops off after 65535 per invocation), so the image would \
-             be wrong; use the k-d tree instead of brute force, or fewer light samples",
+            "{}: {LOOP_LIMIT_MESSAGE}, so the image would be wrong; use the k-d tree instead of \
+             brute force, or fewer light samples",
             self.adapter
         )
     }
@@ -697,37 +705,51 @@ impl GpuRenderer {
     /// exceeds the loop limit is traced again with one ray per invocation,
     /// and fails if it still does, rather than return hits the limit may
     /// have cut short.
+    ///
+    /// `ms` covers every attempt; after a retry the renderer keeps one ray
+    /// per invocation.
     pub fn trace_rays(&mut self, rays: &[(crate::math::Ray, f32)]) -> Result<TracedRays> {
-        let spi = self.samples_per_invocation;
-        match self.trace_rays_attempt(rays, spi)? {
-            Some(t) => Ok(t),
-            None if spi > 1 => self.trace_rays_attempt(rays, 1)?.ok_or_else(|| self.ray_budget_error()),
-            None => Err(self.ray_budget_error()),
+        let k = self.rays_per_invocation;
+        let (hits, ms) = self.trace_rays_attempt(rays, k)?;
+        if let Some(hits) = hits {
+            return Ok(TracedRays {
+                hits,
+                ms,
+                per_invocation: k,
+            });
         }
+        if k > 1 {
+            self.rays_per_invocation = 1;
+            let (hits, more) = self.trace_rays_attempt(rays, 1)?;
+            if let Some(hits) = hits {
+                return Ok(TracedRays {
+                    hits,
+                    ms: ms + more,
+                    per_invocation: 1,
+                });
+            }
+        }
+        Err(self.ray_budget_error())
     }
 
     fn ray_budget_error(&self) -> anyhow::Error {
         anyhow!(
-            "a ray took more traversal steps than {} allows in one invocation (LOOP_BUDGET {}): \
-             its hit could be wrong",
+            "{}: {LOOP_LIMIT_MESSAGE} (one ray: LOOP_BUDGET {}), so its hit could be wrong",
             self.adapter,
             self.loop_budget
         )
     }
 
-    /// [`Self::trace_rays`] with `per_invocation` rays per invocation;
-    /// `None` when an invocation exceeded the loop budget.
+    /// [`Self::trace_rays`] with `per_invocation` rays per invocation: the
+    /// hits (`None` when an invocation exceeded the loop budget) and the
+    /// milliseconds it took.
     fn trace_rays_attempt(
         &mut self,
         rays: &[(crate::math::Ray, f32)],
         per_invocation: u32,
-    ) -> Result<Option<TracedRays>> {
+    ) -> Result<(Option<Vec<Option<RayHit>>>, f64)> {
         if rays.is_empty() {
-            return Ok(Some(TracedRays {
-                hits: Vec::new(),
-                ms: 0.0,
-                per_invocation,
-            }));
+            return Ok((Some(Vec::new()), 0.0));
         }
         let pipeline = match &self.ray_pipeline {
             Some(p) => p.clone(),
@@ -825,6 +847,9 @@ impl GpuRenderer {
         // One dispatch per submission, at most 65,535 workgroups.
         let k = per_invocation.max(1) as u64;
         let per_submission = self.rays_per_submission.clamp(group, 65_535 * group * k);
+        // The ray upload (a staging copy on a discrete GPU) is not timed.
+        self.queue.submit([]);
+        self.wait()?;
         let start = Instant::now();
         let mut first = 0u64;
         while first < n {
@@ -870,32 +895,27 @@ impl GpuRenderer {
             .get_mapped_range()
             .map_err(|e| anyhow!("cannot read the mapped ray hit buffer: {e}"))?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        let rows: &[[f32; 4]] = bytemuck::cast_slice(&data);
-        if rows[n as usize][0] != 0.0 {
+        let rows: &[[u32; 4]] = bytemuck::cast_slice(&data);
+        if rows[n as usize][0] != 0 {
             drop(data);
             readback.unmap();
-            return Ok(None);
+            return Ok((None, ms));
         }
         let hits = rows[..n as usize]
             .iter()
             .map(|r| {
-                let prim = r[1].to_bits();
-                (prim != u32::MAX).then_some(RayHit {
-                    t: r[0],
-                    prim,
-                    u: r[2],
-                    v: r[3],
+                (r[1] != u32::MAX).then_some(RayHit {
+                    t: f32::from_bits(r[0]),
+                    prim: r[1],
+                    u: f32::from_bits(r[2]),
+                    v: f32::from_bits(r[3]),
                 })
             })
             .collect();
         drop(data);
         readback.unmap();
         self.ctx_errors.check()?;
-        Ok(Some(TracedRays {
-            hits,
-            ms,
-            per_invocation,
-        }))
+        Ok((Some(hits), ms))
     }
 
     fn wait(&self) -> Result<()> {
