@@ -654,35 +654,18 @@ impl GpuRenderer {
             progress(done, total);
         }
 
-        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("kdray read-back encoder"),
-        });
-        enc.copy_buffer_to_buffer(&accum, 0, &readback, 0, accum_size);
-        self.queue.submit([enc.finish()]);
-        let slice = readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.wait()?;
-        rx.recv()
-            .context("read-back callback dropped")?
-            .map_err(|e| anyhow!("cannot map the read-back buffer: {e}"))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| anyhow!("cannot read the mapped read-back buffer: {e}"))?;
-        let acc: &[[f32; 4]] = bytemuck::cast_slice(&data);
-        let mut rays = 0f64;
-        let budget_exceeded = acc[pixels as usize][0] != 0.0;
-        let mut image = Image::new(w, h);
-        for (i, (p, a)) in image.pixels.iter_mut().zip(acc).enumerate() {
-            let inv = 1.0 / row_samples[i / w as usize].max(1) as f32;
-            *p = Vec3::new(a[0], a[1], a[2]) * inv;
-            rays += a[3] as f64;
-        }
+        let (image, rays, budget_exceeded) = self.read_back(&accum, &readback, accum_size, |data| {
+            let acc: &[[f32; 4]] = bytemuck::cast_slice(data);
+            let mut rays = 0f64;
+            let mut image = Image::new(w, h);
+            for (i, (p, a)) in image.pixels.iter_mut().zip(acc).enumerate() {
+                let inv = 1.0 / row_samples[i / w as usize].max(1) as f32;
+                *p = Vec3::new(a[0], a[1], a[2]) * inv;
+                rays += a[3] as f64;
+            }
+            (image, rays, acc[pixels as usize][0] != 0.0)
+        })?;
         let spp_done = row_samples.iter().copied().min().unwrap_or(0);
-        drop(data);
-        readback.unmap();
         self.ctx_errors.check()?;
         Ok((
             RenderOutput {
@@ -877,12 +860,44 @@ impl GpuRenderer {
             self.wait()?;
             first += count;
         }
+        let (hits, ms) = self.read_back(&hits, &readback, hits_size, |data| {
+            let ms = start.elapsed().as_secs_f64() * 1e3;
+            let rows: &[[u32; 4]] = bytemuck::cast_slice(data);
+            if rows[n as usize][0] != 0 {
+                return (None, ms);
+            }
+            let hits = rows[..n as usize]
+                .iter()
+                .map(|r| {
+                    (r[1] != u32::MAX).then_some(RayHit {
+                        t: f32::from_bits(r[0]),
+                        prim: r[1],
+                        u: f32::from_bits(r[2]),
+                        v: f32::from_bits(r[3]),
+                    })
+                })
+                .collect();
+            (Some(hits), ms)
+        })?;
+        self.ctx_errors.check()?;
+        Ok((hits, ms))
+    }
+
+    /// Copies the first `size` bytes of `src` into the mappable `readback`,
+    /// waits for the device and hands the mapped bytes to `read`.
+    fn read_back<T>(
+        &self,
+        src: &wgpu::Buffer,
+        readback: &wgpu::Buffer,
+        size: u64,
+        read: impl FnOnce(&[u8]) -> T,
+    ) -> Result<T> {
         let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("kdray ray read-back encoder"),
+            label: Some("kdray read-back encoder"),
         });
-        enc.copy_buffer_to_buffer(&hits, 0, &readback, 0, hits_size);
+        enc.copy_buffer_to_buffer(src, 0, readback, 0, size);
         self.queue.submit([enc.finish()]);
-        let slice = readback.slice(..);
+        let slice = readback.slice(..size);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -890,32 +905,14 @@ impl GpuRenderer {
         self.wait()?;
         rx.recv()
             .context("read-back callback dropped")?
-            .map_err(|e| anyhow!("cannot map the ray hit buffer: {e}"))?;
+            .map_err(|e| anyhow!("cannot map the read-back buffer: {e}"))?;
         let data = slice
             .get_mapped_range()
-            .map_err(|e| anyhow!("cannot read the mapped ray hit buffer: {e}"))?;
-        let ms = start.elapsed().as_secs_f64() * 1e3;
-        let rows: &[[u32; 4]] = bytemuck::cast_slice(&data);
-        if rows[n as usize][0] != 0 {
-            drop(data);
-            readback.unmap();
-            return Ok((None, ms));
-        }
-        let hits = rows[..n as usize]
-            .iter()
-            .map(|r| {
-                (r[1] != u32::MAX).then_some(RayHit {
-                    t: f32::from_bits(r[0]),
-                    prim: r[1],
-                    u: f32::from_bits(r[2]),
-                    v: f32::from_bits(r[3]),
-                })
-            })
-            .collect();
+            .map_err(|e| anyhow!("cannot read the mapped read-back buffer: {e}"))?;
+        let out = read(&data);
         drop(data);
         readback.unmap();
-        self.ctx_errors.check()?;
-        Ok((Some(hits), ms))
+        Ok(out)
     }
 
     fn wait(&self) -> Result<()> {
