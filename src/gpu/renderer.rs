@@ -539,27 +539,9 @@ impl GpuRenderer {
         check_size("accumulation buffer", accum_size, self.max_binding, &self.adapter)?;
         let start = Instant::now();
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let accum = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("kdray accumulation"),
-            size: accum_size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("kdray read-back"),
-            size: accum_size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let (accum, readback) = self.output_buffers("kdray accumulation", accum_size);
         let layout = self.pipeline.get_bind_group_layout(0);
-        let mut entries = vec![wgpu::BindGroupEntry {
-            binding: 0,
-            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                buffer: &self.uniforms,
-                offset: 0,
-                size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
-            }),
-        }];
+        let mut entries = vec![self.uniform_entry()];
         entries.extend(
             [
                 &self.nodes,
@@ -779,26 +761,8 @@ impl GpuRenderer {
             contents: bytemuck::cast_slice(&rows),
             usage: wgpu::BufferUsages::STORAGE,
         });
-        let hits = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("kdray ray hits"),
-            size: hits_size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("kdray ray hits read-back"),
-            size: hits_size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut entries = vec![wgpu::BindGroupEntry {
-            binding: 0,
-            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                buffer: &self.uniforms,
-                offset: 0,
-                size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
-            }),
-        }];
+        let (hits, readback) = self.output_buffers("kdray ray hits", hits_size);
+        let mut entries = vec![self.uniform_entry()];
         let scene_buffers = [
             &self.nodes,
             &self.prim_indices,
@@ -881,6 +845,38 @@ impl GpuRenderer {
         })?;
         self.ctx_errors.check()?;
         Ok((hits, ms))
+    }
+
+    /// A kernel's output buffer of `size` bytes and its mappable twin for
+    /// [`Self::read_back`].
+    fn output_buffers(&self, label: &str, size: u64) -> (wgpu::Buffer, wgpu::Buffer) {
+        let buffer = |label: &str, usage| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        (
+            buffer(label, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC),
+            buffer(
+                &format!("{label} read-back"),
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
+        )
+    }
+
+    /// Binding 0: one uniform block, chosen per dispatch by a dynamic offset.
+    fn uniform_entry(&self) -> wgpu::BindGroupEntry<'_> {
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &self.uniforms,
+                offset: 0,
+                size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+            }),
+        }
     }
 
     /// Copies the first `size` bytes of `src` into the mappable `readback`,
