@@ -77,7 +77,10 @@ struct ConvergeArgs {
     /// Backends to measure.
     #[arg(long, value_parser = ["gpu", "cpu", "both"], default_value = "both")]
     backend: String,
-    /// Render-time budget per backend, in seconds (`inf`: --max-spp only).
+    /// Render time per backend, in seconds: each backend's checkpoints stop
+    /// before their summed render time would pass it (`inf`: --max-spp
+    /// only). Not counted: the reference render, GPU setup and the error
+    /// computation (all printed at the end, with the whole run's time).
     #[arg(long, allow_negative_numbers = true, default_value_t = 10.0, value_parser = positive_seconds)]
     time_budget: f64,
     /// Most samples per pixel per backend.
@@ -171,9 +174,9 @@ struct RenderArgs {
     /// Acceleration structure (`none` = brute force, for comparisons).
     #[arg(long, value_enum, default_value = "kd")]
     accel: AccelKind,
-    /// How the k-d tree chooses its planes: the exact SAH sweep (usually the
-    /// better trees) or binned SAH (about half the build time on large
-    /// scenes, trees usually a few per cent worse).
+    /// How the k-d tree chooses its planes: the exact SAH sweep or binned
+    /// SAH (about half the build time on large scenes; its trees' SAH cost
+    /// is lower on some scenes and higher on others, see docs/bench).
     #[arg(long, value_enum, default_value = "exact")]
     kd_build: kdray::kdtree::BuildMethod,
     /// Write the render's figures as JSON to this file.
@@ -860,10 +863,19 @@ fn cmd_diff(args: DiffArgs) -> Result<()> {
         }
         img.save(out)?;
     }
+    // Identical images have a FLIP error of exactly 0, which exceeds no
+    // threshold; a mean too small for 4 decimals is printed in full, with
+    // the number of pixels that differ (not as "0.0000 exceeds 0").
     if let Some(max) = args.max_flip
+        && !m.identical()
         && m.flip_mean > max
     {
-        eprintln!("FLIP mean {:.4} exceeds --max-flip {max}", m.flip_mean);
+        eprintln!(
+            "FLIP mean {} exceeds --max-flip {max} ({} of {} differ)",
+            metrics::fmt_small(m.flip_mean, 4),
+            plural(m.differing_pixels as usize, "pixel", "pixels"),
+            m.pixels
+        );
         std::process::exit(1);
     }
     Ok(())
@@ -923,9 +935,10 @@ fn cmd_converge(args: ConvergeArgs) -> Result<()> {
         height: args.height,
         out: args.out,
     };
-    let (curves, note) = kdray::bench::run_converge(&opts)?;
-    out!("{note}");
-    for c in &curves {
+    let run = kdray::bench::run_converge(&opts)?;
+    let curves = &run.curves;
+    out!("{}", run.note);
+    for c in curves {
         let fmt = |s: Option<f64>| s.map_or("n/a".to_string(), |v| format!("{v:.3}"));
         out!(
             "{}: {}, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
@@ -938,7 +951,50 @@ fn cmd_converge(args: ConvergeArgs) -> Result<()> {
             fmt(c.rel_mse_slope)
         );
     }
+    out!("{}", converge_time_summary(&run, opts.time_budget_s));
     out!("wrote     {}", opts.out.join("converge.csv").display());
     out!("wrote     {}", opts.out.join("converge.svg").display());
     Ok(())
+}
+
+/// What `--time-budget` counted and what it did not, then where the time
+/// went: the budget bounds each backend's render time, not the command's.
+fn converge_time_summary(run: &kdray::bench::converge::ConvergeRun, budget: f64) -> String {
+    let mut s = if budget.is_finite() {
+        format!(
+            "budget    --time-budget {budget} s of render time per backend; counted: the checkpoints' render time; \
+             not counted: the reference, GPU setup, error computation\n"
+        )
+    } else {
+        "budget    none (--time-budget inf): checkpoints stop at --max-spp\n".to_owned()
+    };
+    s += "time     ";
+    for c in &run.curves {
+        let t = &c.times;
+        s += match c.backend {
+            Backend::Gpu => " gpu",
+            Backend::Cpu => " cpu",
+        };
+        s += &format!(" render {:.2} s", t.render_s);
+        if t.render_s > budget {
+            s += " (the first checkpoint alone passed the budget)";
+        }
+        if c.backend == Backend::Gpu {
+            s += &format!(", setup {:.2} s", t.setup_s);
+        }
+        s += &format!(", error computation {:.2} s", t.metrics_s);
+        if t.discarded_batches > 0 {
+            s += &format!(
+                ", {:.2} s in {} that ended past the budget (discarded)",
+                t.discarded_s,
+                plural(t.discarded_batches as usize, "batch", "batches")
+            );
+        }
+        s += ";";
+    }
+    s += &format!(
+        " reference {:.2} s; whole command {:.2} s",
+        run.reference_s, run.total_s
+    );
+    s
 }

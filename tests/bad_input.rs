@@ -67,7 +67,17 @@ const CASES: &[(&str, &str, &str)] = &[
     ("camera_fov_180.toml", ":4:7", "`fov` must be between 0 and 180"),
     ("nan_coordinate.toml", ":2:8", "expected a finite number, found NaN"),
     ("inf_radius.toml", ":11:10", "expected a finite number, found inf"),
-    ("huge_coordinate.toml", ":10:11", "is too large (the limit is 1e15"),
+    (
+        "huge_coordinate.toml",
+        ":10:11",
+        "number 1e30 is too large: it exceeds the limit of 1e15 in magnitude",
+    ),
+    // Finite, though beyond f32: too large, not "not a finite number".
+    (
+        "coordinate_1e39.toml",
+        ":10:11",
+        "number 1e39 is too large: it exceeds the limit of 1e15 in magnitude",
+    ),
     (
         "negative_radius.toml",
         ":11:10",
@@ -174,7 +184,16 @@ const CASES: &[(&str, &str, &str)] = &[
     ("crlf_bad_index.obj", ":4", "face vertex index 9 out of range"),
     ("nan_vertex.obj", ":1", "vertex coordinate `nan` is not a finite number"),
     ("inf_vertex.obj", ":2", "vertex coordinate `inf` is not a finite number"),
-    ("huge_vertex.obj", ":3", "vertex coordinate `3.4e38` is too large"),
+    (
+        "huge_vertex.obj",
+        ":3",
+        "vertex coordinate `3.4e38` is too large: it exceeds the limit of 1e15 in magnitude",
+    ),
+    (
+        "vertex_1e39.obj",
+        ":2",
+        "vertex coordinate `1e39` is too large: it exceeds the limit of 1e15 in magnitude",
+    ),
     (
         "vertex_not_a_number.obj",
         ":2",
@@ -578,8 +597,8 @@ fn bad_numeric_options_of_other_commands_are_refused() {
     }
 }
 
-/// Missing MTL files, unknown materials and texture maps load with a
-/// warning saying what was substituted, and render.
+/// Missing MTL files, unknown materials, texture maps and emission (`Ke`)
+/// load with a warning saying what was substituted, and render.
 #[test]
 fn missing_materials_and_textures_are_warnings() {
     let dir = corpus().join("warn");
@@ -599,6 +618,10 @@ fn missing_materials_and_textures_are_warnings() {
                 "mtllib_is_directory.obj:1: ",
                 "cannot read material library: it is a directory",
             ],
+        ),
+        (
+            "emissive.obj",
+            &["emissive.mtl:7: Ke (emission) is not rendered (1 `Ke` statement)"],
         ),
         (
             "texture_and_unknown_material.obj",

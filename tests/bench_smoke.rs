@@ -17,6 +17,18 @@ fn bench_quick_writes_report_csv_and_svg() {
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(report.contains("## Build") && report.contains("## Targets"), "{report}");
     assert!(report.contains("load average"), "{report}");
+    // The report is generated whole, its preface included: how it was
+    // made and what each figure is, with no paragraph left to write by hand.
+    for phrase in [
+        "Written by `kdray bench` on ",
+        "no line of this file is edited by hand",
+        "cargo run --release --features peers -- bench --peers --out docs/bench",
+        "Each timing is the median (min–max) of runs timed one by one, every run kept, none picked: 1 (`--runs`)",
+        "within the noise of these runs",
+    ] {
+        assert!(report.contains(phrase), "`{phrase}` missing in:\n{report}");
+    }
+    assert!(report.contains("\n- build: kdray "), "{report}");
     // Every Linux kernel since 2.6.11 has the steal column in /proc/stat.
     if cfg!(target_os = "linux") {
         assert!(report.contains("- CPU steal ("), "{report}");
@@ -105,4 +117,84 @@ fn converge_writes_falling_error_curves() {
     let svg = std::fs::read_to_string(out.join("converge.svg")).expect("converge.svg");
     assert!(svg.starts_with("<svg") && svg.contains("slope"), "converge.svg");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// A target's verdict weighs the min–max ranges, not the medians alone:
+/// ranges that overlap are "within noise", never a yes or no that the
+/// next run could flip (the "≥ obvhs" target did).
+#[test]
+fn verdicts_say_when_ranges_overlap() {
+    use kdray::bench::stats::{Order, Summary};
+    use kdray::bench::suite::verdict;
+    let s = |xs: &[f64]| Summary::of(xs).unwrap();
+    // Medians 7.45 against 7.30: the medians say "faster", the ranges do not.
+    let (ours, peer) = (s(&[7.1, 7.45, 7.6]), s(&[6.9, 7.3, 7.5]));
+    assert_eq!(ours.order(&peer), Order::Overlap);
+    assert_eq!(
+        verdict(ours.order(&peer), Order::Above),
+        "within noise (the min–max ranges overlap)"
+    );
+    assert_eq!(verdict(s(&[8.0, 8.2]).order(&peer), Order::Above), "yes");
+    assert_eq!(verdict(s(&[5.0, 5.2]).order(&peer), Order::Above), "**no**");
+    // Against a limit (≤ 120 ms): a range that straddles it is no verdict.
+    assert_eq!(
+        verdict(s(&[110.0, 125.0]).order_to(120.0), Order::Below),
+        "within noise (the min–max ranges overlap)"
+    );
+    assert_eq!(verdict(s(&[110.0, 115.0]).order_to(120.0), Order::Below), "yes");
+}
+
+/// `--peers` (cargo feature `peers`) runs: the obvhs comparison on the
+/// 320-triangle dragknob at 64×48 primary rays, 3 runs (CI runs this test
+/// with `--features peers`; the full comparison is `kdray bench --peers`).
+/// It produces finite figures for both structures, agreeing hits, and the
+/// report's Peers section and target line.
+#[cfg(feature = "peers")]
+#[test]
+fn peers_comparison_runs_on_a_small_mesh() {
+    let bs = kdray::bench::scenes::mesh_scene("dragknob.obj").expect("scenes/meshes/dragknob.obj");
+    let (f, md) = kdray::bench::suite::peer_report(&bs, 64, 48, 3).expect("peer comparison");
+    assert_eq!(f.triangles, bs.model_triangles);
+    assert_eq!(f.rows.len(), 2);
+    // Every other pixel of 64×48, and as many random rays.
+    assert_eq!(f.total, 2 * 32 * 24);
+    assert!(
+        f.agree as f64 >= 0.99 * f.total as f64,
+        "{} of {} agree",
+        f.agree,
+        f.total
+    );
+    for r in &f.rows {
+        for (what, x) in [
+            ("build ms", r.build_ms),
+            ("primary Mrays/s", r.primary_mrays),
+            ("random Mrays/s", r.random_mrays),
+        ] {
+            assert_eq!(x.n, 3, "{}: {what}", r.name);
+            assert!(
+                x.min > 0.0 && x.max.is_finite() && x.min <= x.median && x.median <= x.max,
+                "{}: {what} {x:?}",
+                r.name
+            );
+        }
+    }
+    assert!(
+        md.contains(&format!("## Peers ({} triangles, single-threaded)", f.triangles)),
+        "{md}"
+    );
+    assert!(md.contains("median (min–max) of 3 runs"), "{md}");
+    assert!(
+        md.contains("| kdray k-d tree") && md.contains("| obvhs 0.4 CWBVH"),
+        "{md}"
+    );
+    let target = md
+        .lines()
+        .find(|l| l.starts_with("| CPU primary-ray throughput ≥ obvhs BVH"))
+        .unwrap_or_else(|| panic!("no target line in {md}"));
+    assert!(
+        ["| yes |", "| **no** |", "| within noise (the min–max ranges overlap) |"]
+            .iter()
+            .any(|v| target.ends_with(v)),
+        "{target}"
+    );
 }

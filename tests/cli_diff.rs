@@ -174,3 +174,46 @@ fn unreadable_image_is_named_and_the_cause_said_once() {
     );
     assert_eq!(err.matches("Invalid PNG signature").count(), 1, "{err}");
 }
+
+/// Identical images: PSNR is infinite, said in words (not "999.00 dB"),
+/// `null` in JSON, and no threshold fails, `--max-flip 0` included.
+#[test]
+fn identical_images_have_infinite_psnr_and_pass_max_flip_0() {
+    let (_, b) = pair("identical", 0.3);
+    let copy = dir().join("identical-copy.png");
+    std::fs::copy(&b, &copy).unwrap();
+    let o = kdray(&[b.as_os_str(), copy.as_os_str(), "--max-flip".as_ref(), "0".as_ref()]);
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let s = stdout(&o);
+    assert!(s.contains("PSNR infinite (identical images)"), "{s}");
+    assert!(!s.contains("999"), "{s}");
+    let o = kdray(&[b.as_os_str(), copy.as_os_str(), "--json".as_ref()]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("valid JSON");
+    assert!(v["psnr"].is_null(), "PSNR of identical images is null: {v}");
+    assert_eq!(v["flip_mean"].as_f64(), Some(0.0), "{v}");
+    assert_eq!(v["differing_pixels"].as_u64(), Some(0), "{v}");
+    assert_eq!(v["pixels"].as_u64(), Some(64 * 48), "{v}");
+}
+
+/// Images one 8-bit step apart in one pixel are not identical: their FLIP
+/// mean is tiny but above 0, so `--max-flip 0` fails, and the message
+/// gives the figure and the differing pixels, not "FLIP mean 0.0000
+/// exceeds --max-flip 0".
+#[test]
+fn a_tiny_difference_fails_max_flip_0_with_a_readable_message() {
+    let a = dir().join("tiny-a.png");
+    let b = dir().join("tiny-b.png");
+    let img = picture(0.9);
+    img.save(&a).unwrap();
+    let mut bumped = Image::load(&a).unwrap();
+    // One sRGB step up in one channel of one pixel (in the dark ramp).
+    let byte = (kdray::image::linear_to_srgb(bumped.get(3, 3).x) * 255.0).round() as u8;
+    bumped.pixels[3 * 64 + 3].x = kdray::image::srgb8_to_linear(byte + 1);
+    bumped.save(&b).unwrap();
+    let o = kdray(&[a.as_os_str(), b.as_os_str(), "--max-flip".as_ref(), "0".as_ref()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    assert!(!err.contains("0.0000 exceeds"), "{err}");
+    assert!(err.contains("exceeds --max-flip 0 (1 pixel of 3072 differ)"), "{err}");
+    assert!(!stdout(&o).contains("identical"), "{}", stdout(&o));
+}

@@ -325,3 +325,23 @@ fn up_axis_turns_an_obj_model() {
     assert!(stderr.contains("--up applies to OBJ models"), "{stderr}");
     assert!(!dir.join("never.png").exists());
 }
+
+/// A render compared with an identical image (the same scene, seed and
+/// backend, saved as EXR) has no error: PSNR is infinite, printed as such
+/// (not as a made-up 999 dB) and written as `null` in `--stats-json`.
+#[test]
+fn identical_reference_has_infinite_psnr() {
+    // Any 40×30 image serves as the first run's reference.
+    let black = dir().join("ident_black.exr");
+    Image::new(40, 30).save(&black).unwrap();
+    render_against(&black, "ident_src.exr");
+    let exr = dir().join("ident_src.exr");
+    let stdout = render_against(&exr, "ident_test.exr");
+    assert!(stdout.contains("PSNR infinite (identical images)"), "{stdout}");
+    assert!(!stdout.contains("999"), "{stdout}");
+    let (s, _) = render("ident_json", "cpu", &["--reference", exr.to_str().unwrap()]);
+    let e = &s["error"];
+    assert_eq!(num(e, "rmse"), 0.0, "{s}");
+    assert_eq!(num(e, "flip_mean"), 0.0, "{s}");
+    assert!(e["psnr"].is_null(), "PSNR of identical images is null in JSON: {s}");
+}

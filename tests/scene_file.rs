@@ -458,7 +458,12 @@ fn error_semantic_values() {
     assert_err(&sphere("0"), 7, "radius` must be positive");
     assert_err(&sphere("nan"), 7, "finite number");
     assert_err(&sphere("inf"), 7, "finite number");
-    assert_err(&sphere("1e40"), 7, "finite number");
+    // Finite, only too large for f32: not "not a finite number".
+    assert_err(
+        &sphere("1e40"),
+        7,
+        "number 1e40 is too large: it exceeds the limit of 1e15 in magnitude",
+    );
     assert_err(
         &format!("{CAMERA}[[objects]]\ntype = \"sphere\"\ncenter = [0, nan, 0]\nradius = 1\n"),
         6,

@@ -162,6 +162,31 @@ fn out_of_range_mtl_values_are_warnings() {
     );
 }
 
+/// MTL `Ke` (emission) is not rendered: a non-zero one is a warning with
+/// its file and line (counted, once per file); `Ke 0 0 0`, which
+/// exporters write into every material, is not. Numbers too large for f32
+/// are "too large", not "not finite".
+#[test]
+fn mtl_emission_is_a_warning() {
+    let text = "newmtl a\nKd 0.5\nKe 0 0 0\nnewmtl lamp\nKe 5 5 4\nnewmtl b\nKe 1\n";
+    let (materials, warnings) = kdray::scene::parse_mtl_str(text, Path::new("e.mtl")).unwrap();
+    assert_eq!(materials.len(), 3);
+    assert_eq!(
+        warnings,
+        [
+            "e.mtl:5: Ke (emission) is not rendered (2 `Ke` statements, the first here); \
+          the materials are used without emission (kdray's light sources are the scene file's [[lights]])"
+        ]
+    );
+    let (_, warnings) = kdray::scene::parse_mtl_str("newmtl a\nKe 0.0 0.0 0.0\n", Path::new("e.mtl")).unwrap();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    let e = kdray::scene::parse_mtl_str("newmtl a\nNs 1e39\n", Path::new("e.mtl")).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "e.mtl:2: `Ns` value `1e39` is too large: it exceeds the limit of 1e15 in magnitude"
+    );
+}
+
 #[test]
 fn material_override_ignores_mtl() {
     let opts = ObjOptions {
@@ -235,7 +260,14 @@ fn malformed_lines_are_errors_not_panics() {
     let cases = [
         ("v 0 0\nf 1 1 1\n", 1, "2 coordinates"),
         ("v 0 0 nan\n", 1, "not a finite number"),
-        ("v 0 0 1e39\n", 1, "not a finite number"),
+        // 1e39 is finite (only too large for f32): said as such.
+        ("v 0 0 1e39\n", 1, "`1e39` is too large: it exceeds the limit of 1e15"),
+        (
+            "v 0 0 -1e400\n",
+            1,
+            "`-1e400` is too large: it exceeds the limit of 1e15",
+        ),
+        ("v 0 0 -inf\n", 1, "`-inf` is not a finite number"),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", 4, "index 0 is invalid"),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 1 2\n", 4, "out of range"),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n", 4, "at least 3"),

@@ -27,6 +27,7 @@ use crate::scene::RenderSettings;
 use anyhow::{Context, Result, bail};
 use std::fmt::Write;
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// What `kdray converge` runs.
 #[derive(Clone, Debug)]
@@ -37,7 +38,12 @@ pub struct ConvergeOptions {
     pub reference: Option<PathBuf>,
     /// Backends to measure, each a curve.
     pub backends: Vec<Backend>,
-    /// Stop a backend once its accumulated render time passes this.
+    /// Render time per backend, in seconds: each backend's checkpoints
+    /// stop before their summed render time would pass it (the last batch
+    /// is shrunk to fit, from the previous batch's time per sample, and a
+    /// batch that still ends past it is discarded). The reference render,
+    /// GPU setup and the error computation are not counted; [`run`] returns
+    /// them and the whole run's time.
     pub time_budget_s: f64,
     /// Stop a backend at this many samples per pixel even within budget.
     pub max_spp: u32,
@@ -93,6 +99,37 @@ pub struct Curve {
     pub rmse_slope: Option<f64>,
     /// Slope of log relMSE vs log time (−1 expected).
     pub rel_mse_slope: Option<f64>,
+    /// Where this backend's time went (seconds).
+    pub times: BackendTimes,
+}
+
+/// One backend's time in seconds: what the budget counts and what it does
+/// not.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BackendTimes {
+    /// The checkpoints' render time: what `--time-budget` bounds (the last
+    /// checkpoint's `elapsed_s`).
+    pub render_s: f64,
+    /// Renders of a batch that ended past the budget, discarded (the
+    /// prediction from the previous batch was short), and how many.
+    pub discarded_s: f64,
+    pub discarded_batches: u32,
+    /// GPU device setup and pipeline build (0 on the CPU).
+    pub setup_s: f64,
+    /// Error computation against the reference at each checkpoint.
+    pub metrics_s: f64,
+}
+
+/// What [`run`] measured.
+#[derive(Clone, Debug)]
+pub struct ConvergeRun {
+    pub curves: Vec<Curve>,
+    /// Where the reference came from.
+    pub note: String,
+    /// Reading or rendering the reference (seconds).
+    pub reference_s: f64,
+    /// The whole run, from loading the scene to writing the plot (seconds).
+    pub total_s: f64,
 }
 
 /// Seed of progressive batch `i` (distinct from the reference's).
@@ -113,8 +150,10 @@ fn backend_name(b: Backend) -> &'static str {
 }
 
 /// Runs the measurement, writes `converge.csv` and `converge.svg` into
-/// `opts.out`, and returns the curves and a note on the reference.
-pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
+/// `opts.out`, and returns the curves, a note on the reference and the
+/// times the budget does not count.
+pub fn run(opts: &ConvergeOptions) -> Result<ConvergeRun> {
+    let started = Instant::now();
     if opts.out.exists() && !opts.out.is_dir() {
         bail!("{}: --out names a folder, and this is a file", opts.out.display());
     }
@@ -126,6 +165,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
     let prepared = PreparedScene::new(scene, AccelKind::Kd);
     let base = prepared.scene.settings.clone();
 
+    let reference_start = Instant::now();
     let (reference, ref_var, note) = match &opts.reference {
         Some(p) => (
             Image::load(p)?,
@@ -173,6 +213,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
             (image, var, note)
         }
     };
+    let reference_s = reference_start.elapsed().as_secs_f64();
     // Against a self-rendered reference, checkpoints stop at a quarter of
     // its sample count: beyond that its variance is most of the measured
     // MSE, and the subtracted estimate (noisy itself, heavy-tailed at edges
@@ -197,22 +238,42 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
     }
 
     let mut curves = Vec::new();
+    let ctx_start = Instant::now();
     let ctx = if opts.backends.contains(&Backend::Gpu) {
         Some(GpuContext::new()?)
     } else {
         None
     };
+    let ctx_s = ctx_start.elapsed().as_secs_f64();
+    let budget = opts.time_budget_s;
+    let max_spp = max_spp.max(1);
     for &backend in &opts.backends {
+        let mut times = BackendTimes::default();
+        let setup_start = Instant::now();
         let mut gpu = match (backend, &ctx) {
             (Backend::Gpu, Some(c)) => Some(GpuRenderer::new(c, &prepared)?),
             _ => None,
         };
+        times.setup_s = setup_start.elapsed().as_secs_f64() + if backend == Backend::Gpu { ctx_s } else { 0.0 };
         let mut acc: Vec<Vec3> = vec![Vec3::ZERO; reference.pixels.len()];
         let (mut spp, mut elapsed, mut batch) = (0u32, 0.0f64, 0u32);
+        // Seconds per sample per pixel of the latest batch: predicts the next.
+        let mut per_spp: Option<f64> = None;
         let mut points = Vec::new();
-        while spp < max_spp.max(1) && (elapsed < opts.time_budget_s || spp == 0) {
-            // Doubling, but never past the cap.
-            let n = spp.max(1).min(max_spp.max(1) - spp);
+        while spp < max_spp {
+            // Doubling, but never past the cap, and (after the first
+            // checkpoint, which is always taken) shrunk to what the budget
+            // has left at the latest batch's pace.
+            let mut n = spp.max(1).min(max_spp - spp);
+            if let Some(per) = per_spp {
+                let fits = ((budget - elapsed) / per).floor();
+                if fits < 1.0 {
+                    break;
+                }
+                if (n as f64) > fits {
+                    n = fits as u32;
+                }
+            }
             let s = RenderSettings {
                 spp: n,
                 seed: batch_seed(base.seed, batch),
@@ -222,19 +283,34 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
                 Some(r) => r.render(&s, &|_, _| {})?,
                 None => crate::cpu::render(&prepared, &s, None),
             };
-            elapsed += out.render_ms / 1e3;
+            let t = out.render_ms / 1e3;
+            if spp > 0 && elapsed + t > budget {
+                // Slower than predicted: the checkpoint would pass the
+                // budget, so it is not taken.
+                times.discarded_s += t;
+                times.discarded_batches += 1;
+                eprintln!(
+                    "{} batch of {n} spp took {t:.3} s, past the {budget} s budget: discarded",
+                    backend_name(backend)
+                );
+                break;
+            }
+            elapsed += t;
+            per_spp = Some(t / n as f64);
             let w_new = n as f32 / (spp + n) as f32;
             for (a, p) in acc.iter_mut().zip(&out.image.pixels) {
                 *a += (*p - *a) * w_new;
             }
             spp += n;
             batch += 1;
+            let metrics_start = Instant::now();
             let img = Image {
                 width: base.width,
                 height: base.height,
                 pixels: acc.clone(),
             };
             let (m, _) = metrics::compare(&img, &reference)?;
+            times.metrics_s += metrics_start.elapsed().as_secs_f64();
             let rmse = (m.rmse * m.rmse - ref_var.0).max(0.0).sqrt();
             let rel_mse = (m.rel_mse - ref_var.1).max(0.0);
             eprintln!(
@@ -252,6 +328,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
                 flip_mean: m.flip_mean,
             });
         }
+        times.render_s = elapsed;
         let fit = |f: &dyn Fn(&Checkpoint) -> f64| {
             fit_loglog(&points.iter().map(|p| (p.elapsed_s, f(p))).collect::<Vec<_>>()).map(|x| x.0)
         };
@@ -260,6 +337,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
             rmse_slope: fit(&|p| p.rmse),
             rel_mse_slope: fit(&|p| p.rel_mse),
             points,
+            times,
         });
     }
 
@@ -313,5 +391,10 @@ pub fn run(opts: &ConvergeOptions) -> Result<(Vec<Curve>, String)> {
         series,
     };
     std::fs::write(opts.out.join("converge.svg"), plot.to_svg())?;
-    Ok((curves, note))
+    Ok(ConvergeRun {
+        curves,
+        note,
+        reference_s,
+        total_s: started.elapsed().as_secs_f64(),
+    })
 }

@@ -11,6 +11,7 @@
 //! the two triangle tests differ on exact edge hits, so a few disagreements
 //! on shared edges are expected.
 
+use super::stats::Summary;
 use crate::geometry::{WatertightRay, intersect_triangle};
 use crate::kdtree::{BuildOptions, BuildPrim, KdTree, TraversalStats};
 use crate::math::{Ray, Vec3};
@@ -20,16 +21,17 @@ use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::ray::RayHit;
 use std::time::{Duration, Instant};
 
-/// One acceleration structure's figures.
+/// One acceleration structure's figures, each over the runs (median and
+/// min–max).
 #[derive(Clone, Debug)]
 pub struct PeerRow {
     pub name: String,
-    /// Best build time over the runs, single-threaded (ms).
-    pub build_ms: f64,
-    /// Closest-hit throughput, single-threaded (million rays per second),
-    /// best over the runs: primary and random rays.
-    pub primary_mrays: f64,
-    pub random_mrays: f64,
+    /// Build time, single-threaded (ms).
+    pub build_ms: Summary,
+    /// Closest-hit throughput, single-threaded (million rays per second):
+    /// primary and random rays.
+    pub primary_mrays: Summary,
+    pub random_mrays: Summary,
 }
 
 /// Our k-d tree and obvhs's CWBVH on the same input.
@@ -46,24 +48,36 @@ fn va(v: Vec3) -> Vec3A {
     Vec3A::new(v.x, v.y, v.z)
 }
 
-/// Best time of `runs` calls of `f` and the last result.
-fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::MAX;
+/// The time in seconds of each of `runs` calls of `f` (at least one), and
+/// the last result.
+fn timed<T>(runs: usize, mut f: impl FnMut() -> T) -> (Vec<f64>, T) {
+    let mut secs = Vec::new();
     let mut out = None;
     for _ in 0..runs.max(1) {
         let t0 = Instant::now();
         let r = f();
-        best = best.min(t0.elapsed().as_secs_f64());
+        secs.push(t0.elapsed().as_secs_f64());
         out = Some(r);
     }
-    (best, out.expect("runs ≥ 1"))
+    (secs, out.expect("runs ≥ 1"))
+}
+
+/// The summary of finite figures (a NaN summary when there are none).
+fn summary(xs: impl IntoIterator<Item = f64>) -> Summary {
+    let v: Vec<f64> = xs.into_iter().collect();
+    Summary::of(&v).unwrap_or(Summary {
+        median: f64::NAN,
+        min: f64::NAN,
+        max: f64::NAN,
+        n: 0,
+    })
 }
 
 /// Builds both structures over `tris` and traces `primary` and `random`
-/// (closest hit) through each, `runs` times.
+/// (closest hit) through each, `runs` times (each run timed on its own).
 pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize) -> PeerFigures {
     let prims: Vec<BuildPrim> = tris.iter().map(|t| BuildPrim::Triangle(*t)).collect();
-    let (kd_build, tree) = best_of(runs, || KdTree::build(&prims, &BuildOptions::default()));
+    let (kd_build, tree) = timed(runs, || KdTree::build(&prims, &BuildOptions::default()));
     let kd_trace = |rays: &[Ray]| -> Vec<Option<f32>> {
         rays.iter()
             .map(|r| {
@@ -76,8 +90,8 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
             })
             .collect()
     };
-    let (kd_p, kd_hits_p) = best_of(runs, || kd_trace(primary));
-    let (kd_r, kd_hits_r) = best_of(runs, || kd_trace(random));
+    let (kd_p, kd_hits_p) = timed(runs, || kd_trace(primary));
+    let (kd_r, kd_hits_r) = timed(runs, || kd_trace(random));
 
     let otris: Vec<obvhs::triangle::Triangle> = tris
         .iter()
@@ -87,7 +101,7 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
             v2: va(t[2]),
         })
         .collect();
-    let (bvh_build, bvh) = best_of(runs, || {
+    let (bvh_build, bvh) = timed(runs, || {
         build_cwbvh_from_tris(&otris, BvhBuildParams::medium_build(), &mut Duration::default())
     });
     let bvh_trace = |rays: &[Ray]| -> Vec<Option<f32>> {
@@ -102,8 +116,8 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
             })
             .collect()
     };
-    let (bvh_p, bvh_hits_p) = best_of(runs, || bvh_trace(primary));
-    let (bvh_r, bvh_hits_r) = best_of(runs, || bvh_trace(random));
+    let (bvh_p, bvh_hits_p) = timed(runs, || bvh_trace(primary));
+    let (bvh_r, bvh_hits_r) = timed(runs, || bvh_trace(random));
 
     let same = |a: &Option<f32>, b: &Option<f32>| match (a, b) {
         (None, None) => true,
@@ -112,21 +126,22 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
     };
     let agree = kd_hits_p.iter().zip(&bvh_hits_p).filter(|(a, b)| same(a, b)).count()
         + kd_hits_r.iter().zip(&bvh_hits_r).filter(|(a, b)| same(a, b)).count();
-    let mrays = |n: usize, s: f64| n as f64 / s.max(1e-12) / 1e6;
+    let ms = |secs: &[f64]| summary(secs.iter().map(|s| s * 1e3));
+    let mrays = |n: usize, secs: &[f64]| summary(secs.iter().map(|s| n as f64 / s.max(1e-12) / 1e6));
     PeerFigures {
         triangles: tris.len(),
         rows: vec![
             PeerRow {
                 name: "kdray k-d tree (SAH, Wald–Havran, watertight test)".into(),
-                build_ms: kd_build * 1e3,
-                primary_mrays: mrays(primary.len(), kd_p),
-                random_mrays: mrays(random.len(), kd_r),
+                build_ms: ms(&kd_build),
+                primary_mrays: mrays(primary.len(), &kd_p),
+                random_mrays: mrays(random.len(), &kd_r),
             },
             PeerRow {
                 name: "obvhs 0.4 CWBVH (PLOC, medium_build, Möller–Trumbore)".into(),
-                build_ms: bvh_build * 1e3,
-                primary_mrays: mrays(primary.len(), bvh_p),
-                random_mrays: mrays(random.len(), bvh_r),
+                build_ms: ms(&bvh_build),
+                primary_mrays: mrays(primary.len(), &bvh_p),
+                random_mrays: mrays(random.len(), &bvh_r),
             },
         ],
         agree,

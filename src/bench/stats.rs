@@ -47,6 +47,44 @@ impl Summary {
     }
 }
 
+/// Where one set of measurements lies against another, or against a
+/// limit, judged by their min–max ranges (not by the medians alone: on a
+/// shared machine two medians can swap places from one run to the next).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// Every measurement is above every one of the other (or the limit).
+    Above,
+    /// Every measurement is below every one of the other (or the limit).
+    Below,
+    /// The ranges overlap (or the limit lies within the range): which is
+    /// larger is within the noise of these runs.
+    Overlap,
+}
+
+impl Summary {
+    /// How `self`'s range lies against `other`'s. Ranges that touch
+    /// overlap; a single run on each side is a range of one value.
+    pub fn order(&self, other: &Summary) -> Order {
+        if self.min > other.max {
+            Order::Above
+        } else if self.max < other.min {
+            Order::Below
+        } else {
+            Order::Overlap
+        }
+    }
+
+    /// How `self`'s range lies against the fixed value `limit`.
+    pub fn order_to(&self, limit: f64) -> Order {
+        self.order(&Summary {
+            median: limit,
+            min: limit,
+            max: limit,
+            n: 1,
+        })
+    }
+}
+
 /// Least-squares line `log10 y = slope · log10 x + intercept` through the
 /// points with positive finite coordinates; `None` with fewer than two such
 /// points or when all `x` are equal.
@@ -81,6 +119,17 @@ mod tests {
         assert_eq!((s.median, s.min, s.max, s.n), (2.0, 1.0, 3.0, 3));
         assert_eq!(Summary::of(&[1.0, 2.0]).unwrap().median, 1.5);
         assert!(Summary::of(&[]).is_none());
+    }
+
+    #[test]
+    fn ranges_order_or_overlap() {
+        let s = |xs: &[f64]| Summary::of(xs).unwrap();
+        assert_eq!(s(&[5.0, 6.0]).order(&s(&[3.0, 4.0])), Order::Above);
+        assert_eq!(s(&[3.0, 4.0]).order(&s(&[5.0, 6.0])), Order::Below);
+        // Medians 5 and 5.5: the ranges overlap, so neither is larger.
+        assert_eq!(s(&[4.0, 5.0, 7.0]).order(&s(&[5.5, 6.0])), Order::Overlap);
+        assert_eq!(s(&[4.0, 5.0]).order_to(4.5), Order::Overlap);
+        assert_eq!(s(&[4.0, 5.0]).order_to(5.5), Order::Below);
     }
 
     #[test]

@@ -2,10 +2,10 @@
 //! comparison), ray throughput and the targets, written as `report.md`,
 //! CSV files and SVG plots.
 
-use super::machine::{Machine, command_line, cpu_steal_s, loadavg};
+use super::machine::{Machine, command_line, cpu_steal_s, loadavg, utc_date};
 use super::rays::{ray_sets, row_kernel, time_intersect, time_occluded};
 use super::scenes::{BenchScene, grid_scene, mesh_scene};
-use super::stats::{Summary, fit_loglog};
+use super::stats::{Order, Summary, fit_loglog};
 use super::svg::{LogLogPlot, Series, guide_through};
 use crate::cpu::SceneQuery;
 use crate::gpu::{GpuContext, GpuRenderer, SpecializationFigures};
@@ -121,6 +121,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     let steal_start = cpu_steal_s();
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     let machine = Machine::detect();
+    let date = utc_date();
     let cmd = command_line();
     let gpu = GpuContext::new();
     let (adapter, ctx) = match gpu {
@@ -324,6 +325,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     write_outputs(
         opts,
         &Header {
+            date,
             machine: &machine,
             cmd: &cmd,
             adapter: &adapter,
@@ -340,6 +342,8 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
 }
 
 struct Header<'a> {
+    /// The run's start, `YYYY-MM-DD` (UTC).
+    date: String,
     machine: &'a Machine,
     cmd: &'a str,
     adapter: &'a str,
@@ -408,16 +412,43 @@ fn peer_figures(
     let f = super::peers::compare(&tris, &primary, random, runs);
     for r in &f.rows {
         say(&format!(
-            "peers {}: build {:.1} ms, primary {:.2}, random {:.2} Mrays/s",
-            r.name, r.build_ms, r.primary_mrays, r.random_mrays
+            "peers {}: build {} ms, primary {}, random {} Mrays/s",
+            r.name,
+            r.build_ms.fmt(1),
+            r.primary_mrays.fmt(2),
+            r.random_mrays.fmt(2)
         ));
     }
     Ok(f)
 }
 
+/// The peer comparison alone, as `kdray bench --peers` runs it, on `bs`
+/// with its primary rays at `w×h` (the report subsamples them to every
+/// other pixel) and `runs` timed runs: the report's "Peers" section and its
+/// line of the targets table. A cheap way to run the `peers` code (CI does,
+/// on a small mesh).
+#[cfg(feature = "peers")]
+pub fn peer_report(bs: &BenchScene, w: u32, h: u32, runs: usize) -> Result<(super::peers::PeerFigures, String)> {
+    let prepared = PreparedScene::new(bs.scene.clone(), AccelKind::Kd);
+    let sets = super::rays::ray_sets(&prepared, w, h, model_bounds(bs));
+    let peers = peer_figures(bs, &sets, runs, &|_| {});
+    let mut md = String::new();
+    write_peers(&mut md, Some(&peers));
+    let _ = writeln!(md, "\n| target | measured | met? |\n|---|---|---|");
+    write_peer_target(&mut md, Some(&peers));
+    Ok((peers.map_err(anyhow::Error::msg)?, md))
+}
+
 #[cfg(not(feature = "peers"))]
 fn peer_figures(_: &BenchScene, _: &super::rays::RaySets, _: usize, _: &dyn Fn(&str)) -> Result<PeerTable, String> {
     Err("not built: `cargo build --release --features peers`".into())
+}
+
+/// The bounds of `bs`'s model (its ground left out): where random rays start.
+fn model_bounds(bs: &BenchScene) -> Aabb {
+    bs.scene.triangles[..bs.model_triangles]
+        .iter()
+        .fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()))
 }
 
 fn throughput(
@@ -427,11 +458,8 @@ fn throughput(
     say: &dyn Fn(&str),
 ) -> Result<Throughput> {
     let prepared = PreparedScene::new(bs.scene.clone(), AccelKind::Kd);
-    let model_bounds = bs.scene.triangles[..bs.model_triangles]
-        .iter()
-        .fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
     let (w, h) = if opts.quick { (320, 240) } else { (640, 480) };
-    let sets = ray_sets(&prepared, w, h, model_bounds);
+    let sets = ray_sets(&prepared, w, h, model_bounds(bs));
     let q = SceneQuery::new(&prepared);
     let rate = |n: usize, secs: Vec<f64>| ms_summary(&secs.iter().map(|s| n as f64 / s / 1e6).collect::<Vec<_>>());
     let runs = opts.runs.max(3);
@@ -823,7 +851,9 @@ fn write_outputs(
         "# kdray benchmark report{}\n",
         if opts.quick { " (--quick)" } else { "" }
     );
+    let _ = writeln!(md, "{}\n", preface(opts, &hd.date));
     let _ = writeln!(md, "- command: `{}`", hd.cmd);
+    let _ = writeln!(md, "- build: {}", build_description());
     let _ = writeln!(md, "- CPU: {} ({} logical cores), {}", m.cpu_model, m.cores, m.os);
     let _ = writeln!(
         md,
@@ -842,7 +872,7 @@ fn write_outputs(
     let _ = writeln!(md, "- GPU adapter (name, backend, type, driver): {}", hd.adapter);
     let _ = writeln!(
         md,
-        "- {} run(s) per figure: median (min–max); total wall time {:.1} s",
+        "- runs per figure: {} (`--runs`; see above for the sections that take more); total wall time {:.1} s",
         opts.runs, hd.total_s
     );
     for s in skipped {
@@ -1027,7 +1057,7 @@ fn write_outputs(
         }
     }
 
-    write_peers(&mut md, tp);
+    write_peers(&mut md, tp.map(|t| &t.peers));
     let _ = writeln!(md, "\n## Targets\n");
     let _ = writeln!(md, "| target | measured | met? |");
     let _ = writeln!(md, "|---|---|---|");
@@ -1038,7 +1068,7 @@ fn write_outputs(
                 "| bunny00 build ≤ 50 ms single-threaded | {} ms (binned: {} ms) | {} |",
                 r.build_ms.fmt(1),
                 r.binned_ms.fmt(1),
-                yes_no(r.build_ms.median <= 50.0)
+                verdict(r.build_ms.order_to(50.0), Order::Below)
             );
         }
         None => {
@@ -1048,7 +1078,7 @@ fn write_outputs(
             );
         }
     }
-    write_peer_target(&mut md, tp);
+    write_peer_target(&mut md, tp.map(|t| &t.peers));
     match exponent {
         Some(e) if rows.iter().any(|r| r.prims >= 1_000_000) => {
             let _ = writeln!(
@@ -1073,7 +1103,12 @@ fn write_outputs(
     let target = "GPU bunny 320×240 16 spp, one area light, direct lighting ≤ 0.12 s (`scenes/bunny_direct.toml`)";
     match bunny {
         Some(Ok((_, s))) => {
-            let _ = writeln!(md, "| {target} | {} ms | {} |", s.fmt(1), yes_no(s.median <= 120.0));
+            let _ = writeln!(
+                md,
+                "| {target} | {} ms | {} |",
+                s.fmt(1),
+                verdict(s.order_to(120.0), Order::Below)
+            );
         }
         Some(Err(e)) => {
             let _ = writeln!(md, "| {target} | {e} | — |");
@@ -1101,10 +1136,58 @@ fn write_outputs(
     Ok(out.join("report.md"))
 }
 
+/// The "met?" cell of a target whose figure must lie `want` (above or
+/// below) a limit or a peer's figure, from how their min–max ranges lie
+/// ([`Summary::order`]): "yes", "**no**", or, where the ranges overlap,
+/// that the comparison is within the noise of these runs.
+pub fn verdict(order: Order, want: Order) -> &'static str {
+    match order {
+        Order::Overlap => "within noise (the min–max ranges overlap)",
+        o if o == want => "yes",
+        _ => "**no**",
+    }
+}
+
+/// The report's opening paragraph: how it was made and what its figures
+/// are. Every word of `report.md` comes from this module; nothing in it is
+/// edited by hand (issue 17: a hand-written preface had picked one of
+/// several runs).
+pub fn preface(opts: &BenchOptions, date: &str) -> String {
+    let runs = opts.runs;
+    format!(
+        "Written by `kdray bench` on {date} (UTC), entirely: no line of this file is edited by hand. It is \
+         regenerated with `cargo run --release --features peers -- bench --peers --out docs/bench` (this run's own \
+         command, machine and load are listed below). Each timing is the median (min–max) of runs timed one by one, \
+         every run kept, none picked: {runs} (`--runs`) for the build and render tables and the build target; {} for \
+         the ray throughput, the peers and the GPU scene targets. The shader specialization section is the \
+         exception: it times each pipeline build once (from an empty shader cache) and gives the fastest of {} \
+         renders. A cell with one figure gives the median (or the only run). A target's verdict compares the whole \
+         min–max range with the target: where the range includes the limit, or overlaps the peer's range, the \
+         verdict says the comparison is within the noise of these runs. Other processes share the machine, so \
+         figures differ between reports by more than one report's ranges show.",
+        runs.max(3),
+        runs.max(2)
+    )
+}
+
+/// The binary's build: profile, cargo features and version.
+fn build_description() -> String {
+    format!(
+        "kdray {}, {}, features: {}",
+        env!("CARGO_PKG_VERSION"),
+        if cfg!(debug_assertions) {
+            "debug assertions on (not a `--release` build: timings are not representative)"
+        } else {
+            "release build"
+        },
+        if cfg!(feature = "peers") { "peers" } else { "none" }
+    )
+}
+
 /// The peer comparison's line in the targets table.
-fn write_peer_target(md: &mut String, tp: Option<&Throughput>) {
+fn write_peer_target(md: &mut String, peers: Option<&Result<PeerTable, String>>) {
     let what = "CPU primary-ray throughput ≥ obvhs BVH on the same rays";
-    match tp.map(|t| &t.peers) {
+    match peers {
         None => {
             let _ = writeln!(md, "| {what} | not measured in this run | — |");
         }
@@ -1115,14 +1198,16 @@ fn write_peer_target(md: &mut String, tp: Option<&Throughput>) {
         Some(Ok(f)) => {
             #[cfg(feature = "peers")]
             {
-                let (kd, bvh) = (&f.rows[0], &f.rows[1]);
-                let ratio = kd.primary_mrays / bvh.primary_mrays.max(1e-12);
+                let (kd, bvh) = (&f.rows[0].primary_mrays, &f.rows[1].primary_mrays);
+                let ratio = kd.median / bvh.median.max(1e-12);
+                // ≥: a tie within the ranges is not a loss, but it is no
+                // win either; say so rather than let noise decide.
                 let _ = writeln!(
                     md,
-                    "| {what} | {:.2} vs {:.2} Mrays/s ({ratio:.2}×) | {} |",
-                    kd.primary_mrays,
-                    bvh.primary_mrays,
-                    yes_no(ratio >= 1.0)
+                    "| {what} | {} vs {} Mrays/s (medians: {ratio:.2}×) | {} |",
+                    kd.fmt(2),
+                    bvh.fmt(2),
+                    verdict(kd.order(bvh), Order::Above)
                 );
             }
             #[cfg(not(feature = "peers"))]
@@ -1133,16 +1218,17 @@ fn write_peer_target(md: &mut String, tp: Option<&Throughput>) {
 
 /// The "Peers" section of the report (only with `--peers`).
 #[cfg(feature = "peers")]
-fn write_peers(md: &mut String, tp: Option<&Throughput>) {
-    let Some(Ok(f)) = tp.map(|t| &t.peers) else {
+fn write_peers(md: &mut String, peers: Option<&Result<PeerTable, String>>) {
+    let Some(Ok(f)) = peers else {
         return;
     };
+    let runs = f.rows[0].build_ms.n;
     let _ = writeln!(
         md,
         "\n## Peers ({} triangles, single-threaded)\n\nThe model's triangles only; the primary rays above at every other \
-         pixel in x and y (the whole view at half resolution) and as many of the random rays, closest hit, one thread on each side; best of the runs. \
-         Agreement (hit/miss and distance within 1e-4 relative): {} of {} rays ({:.3} %); the triangle tests differ on \
-         exact edge hits.\n",
+         pixel in x and y (the whole view at half resolution) and as many of the random rays, closest hit, one thread on \
+         each side; median (min–max) of {runs} runs, each timed on its own. Agreement (hit/miss and distance within 1e-4 \
+         relative): {} of {} rays ({:.3} %); the triangle tests differ on exact edge hits.\n",
         f.triangles,
         f.agree,
         f.total,
@@ -1153,22 +1239,32 @@ fn write_peers(md: &mut String, tp: Option<&Throughput>) {
     for r in &f.rows {
         let _ = writeln!(
             md,
-            "| {} | {:.1} | {:.2} | {:.2} |",
-            r.name, r.build_ms, r.primary_mrays, r.random_mrays
+            "| {} | {} | {} | {} |",
+            r.name,
+            r.build_ms.fmt(1),
+            r.primary_mrays.fmt(2),
+            r.random_mrays.fmt(2)
         );
     }
     let (kd, bvh) = (&f.rows[0], &f.rows[1]);
+    let overlap = |a: &Summary, b: &Summary| match a.order(b) {
+        Order::Overlap => " (ranges overlap)",
+        _ => "",
+    };
     let _ = writeln!(
         md,
-        "\nRatios k-d tree / obvhs: build time {:.2}, primary throughput {:.2}, random throughput {:.2}.",
-        kd.build_ms / bvh.build_ms.max(1e-9),
-        kd.primary_mrays / bvh.primary_mrays.max(1e-12),
-        kd.random_mrays / bvh.random_mrays.max(1e-12)
+        "\nRatios of the medians, k-d tree / obvhs: build time {:.2}{}, primary throughput {:.2}{}, random throughput {:.2}{}.",
+        kd.build_ms.median / bvh.build_ms.median.max(1e-9),
+        overlap(&kd.build_ms, &bvh.build_ms),
+        kd.primary_mrays.median / bvh.primary_mrays.median.max(1e-12),
+        overlap(&kd.primary_mrays, &bvh.primary_mrays),
+        kd.random_mrays.median / bvh.random_mrays.median.max(1e-12),
+        overlap(&kd.random_mrays, &bvh.random_mrays)
     );
 }
 
 #[cfg(not(feature = "peers"))]
-fn write_peers(_: &mut String, _: Option<&Throughput>) {}
+fn write_peers(_: &mut String, _: Option<&Result<PeerTable, String>>) {}
 
 /// The "Shader specialization" section of the report.
 fn write_specialization(md: &mut String, special: &Result<Vec<SpecializationFigures>, String>) {

@@ -28,41 +28,17 @@ pub const MAX_DEPTH: u32 = 64;
 #[serde(rename_all = "lowercase")]
 pub enum BuildMethod {
     /// The exact SAH event sweep of Wald & Havran at every node (`build.rs`):
-    /// usually the better trees, and the default.
+    /// the default.
     #[default]
     Exact,
     /// Binned SAH at every node (`binned.rs`): about half the build time of
-    /// the exact sweep on large scenes; trees with a higher SAH cost on most
-    /// scenes, by an amount that varies from scene to scene (lower on a
-    /// few: `docs/bench`), and renders from equal to 10 % slower (figures
-    /// below: a difference of 2 % or less is within this machine's noise).
-    ///
-    /// Build times (single-threaded, this 2-core machine, min of 9:
-    /// `cargo run --release --example kd_build -- MESH.obj 9 exact|binned`):
-    /// bunny00 alone 229 → 109 ms (SAH cost 42.9 → 45.2). With the ground
-    /// triangles, `kdray bench`: bunny00 209 → 96 ms, refined_elephant
-    /// 225 → 106 ms, cow 14.5 → 6.7 ms.
-    ///
-    /// Trees and renders (SAH cost from `--stats-json`; renders `kdray
-    /// render scenes/NAME.toml --backend cpu` at each scene's own settings,
-    /// best of 3, interleaved; measured before the build got faster, with
-    /// the same trees):
-    /// - bunny_direct (75k): SAH cost 5.0 → 5.1, render 156.6 → 156.3 ms;
-    /// - elephant (89k): SAH cost 5.55 → 5.6, render 611 → 601 ms;
-    /// - cow (5.8k): SAH cost 5.8 → 5.9, render 549 → 563 ms;
-    /// - dragknob (318): SAH cost 5.3 → 5.5, render 576 → 635 ms (+10 %);
-    /// - the cow on a floor ten times its size (`tests/kdtree.rs`): SAH
-    ///   cost 4.45 → 4.86 (+9 %).
-    ///
-    /// Interleaved again at 4 spp (best of 4, GPU and CPU): elephant +5 %
-    /// and +7 %, dragknob +8 % and +3 %; bunny_direct at 16 spp +2.5 % and
-    /// +2 %.
-    ///
-    /// A greedy top-down build is sensitive to the candidate planes: with
-    /// at most 256 bins instead of 4096 the elephant scene got 6.6 and the
-    /// cow on a floor 4.41; more bins for small nodes (n/4 or n/8 instead
-    /// of n/16) changed bunny00's SAH cost by under 0.5 %. Hence opt-in
-    /// (`kdray render --kd-build binned`).
+    /// the exact sweep on large scenes (`docs/bench/report.md`, Build table).
+    /// Its trees are not reliably as good: their SAH cost is lower than the
+    /// exact sweep's on some of the report's scenes and higher on others,
+    /// by up to 12 % (refined_elephant). Hence opt-in
+    /// (`kdray render --kd-build binned`). The earlier measurements behind
+    /// this decision (render times, bin counts) are logged in
+    /// `docs/bench/measurements.md`.
     Binned,
 }
 
@@ -75,11 +51,9 @@ pub enum BuildMethod {
 /// saves about `P(node)`, which shrinks geometrically with depth. Without
 /// the rule bunny00's fans drive every branch to depth 40–63 and 0.8 M nodes.
 ///
-/// Why 1: larger gains cut nodes (bunny00 on a floor: 227 k nodes at 1,
-/// 124 k at 4, 89 k at 8) and build time (exact sweep 213 → 172 ms from 1
-/// to 4) at no cost measurable on bunny_direct, but made the small
-/// dragknob scene render 7–12 % slower on the CPU at 4 (`kdray render
-/// scenes/dragknob.toml --backend cpu`, 568–573 against 611–645 ms).
+/// Why 1: larger gains give fewer nodes and faster builds, at no render
+/// cost measurable on bunny_direct, but made the small dragknob scene render
+/// slower on the CPU (figures: `docs/bench/measurements.md`).
 pub const DEFAULT_MIN_GAIN: f32 = 1.0;
 
 /// A primitive as the builder sees it.

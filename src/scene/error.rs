@@ -143,3 +143,64 @@ pub(crate) fn reject_binary(path: &Path, bytes: &[u8], what: &str) -> Result<(),
         }
     }
 }
+
+/// Why a number of an input file was refused ([`parse_number`],
+/// [`check_magnitude`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum NumberError {
+    /// Not a number at all (`x`, `1.2.3`).
+    NotANumber,
+    /// `nan`, `inf` or `infinity` as written.
+    NotFinite,
+    /// A finite number of magnitude above [`super::MAX_MAGNITUDE`]; `1e39`
+    /// is one (it is finite, only too large for `f32`).
+    TooLarge,
+}
+
+impl NumberError {
+    /// The message after "`VALUE` " (the caller names the value): "is not a
+    /// number", "is not a finite number", "is too large: it exceeds the
+    /// limit of 1e15 in magnitude".
+    pub(crate) fn describe(self) -> String {
+        match self {
+            NumberError::NotANumber => "is not a number".into(),
+            NumberError::NotFinite => "is not a finite number".into(),
+            NumberError::TooLarge => format!(
+                "is too large: it exceeds the limit of {:e} in magnitude",
+                super::MAX_MAGNITUDE
+            ),
+        }
+    }
+}
+
+/// Parses a number word of an OBJ or MTL file, at most
+/// [`super::MAX_MAGNITUDE`] in magnitude. It is read as `f64` first: read
+/// as `f32`, a finite `1e39` would overflow to infinity and be reported as
+/// "not a finite number".
+pub(crate) fn parse_number(word: &str) -> Result<f32, NumberError> {
+    let x: f64 = word.parse().map_err(|_| NumberError::NotANumber)?;
+    // `nan`, `inf`, `infinity` (any case and sign) as written; an overflow
+    // of f64 itself (`1e400`) parses to infinity from digits and is only
+    // too large.
+    let literal = word
+        .trim_start_matches(['+', '-'])
+        .starts_with(|c: char| c.is_ascii_alphabetic());
+    if x.is_nan() || (x.is_infinite() && literal) {
+        return Err(NumberError::NotFinite);
+    }
+    check_magnitude(x)
+}
+
+/// `x` as `f32` when it is finite and at most [`super::MAX_MAGNITUDE`] in
+/// magnitude once rounded to `f32` (the value the renderer uses).
+pub(crate) fn check_magnitude(x: f64) -> Result<f32, NumberError> {
+    if x.is_nan() {
+        return Err(NumberError::NotFinite);
+    }
+    let y = x as f32;
+    if y.abs() > super::MAX_MAGNITUDE {
+        // Includes a finite x beyond f32's range, which rounds to infinity.
+        return Err(NumberError::TooLarge);
+    }
+    Ok(y)
+}

@@ -8,6 +8,7 @@
 //! input and lose the position of every error inside a variant.) Unknown
 //! keys are errors everywhere (`deny_unknown_fields`), so typos are caught.
 
+use super::error::check_magnitude;
 use super::obj::{quad_triangles, resolve};
 use super::{Camera, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError, SourceLoc};
 use super::{MAX_MAGNITUDE, Sphere, Triangle, load_obj, scene_for_model};
@@ -122,16 +123,15 @@ impl<'de> Deserialize<'de> for Num {
                 f.write_str("a number")
             }
             fn visit_f64<E: de::Error>(self, x: f64) -> Result<Num, E> {
-                let y = x as f32;
-                if !y.is_finite() {
-                    Err(E::custom(format!("expected a finite number, found {x}")))
-                } else if y.abs() > MAX_MAGNITUDE {
-                    Err(E::custom(format!(
-                        "number {x} is too large (the limit is {MAX_MAGNITUDE:e} in magnitude)"
-                    )))
-                } else {
-                    Ok(Num(y))
+                // Checked as f64: `1e39` is finite, only too large for f32
+                // (where it would round to infinity).
+                if !x.is_finite() {
+                    return Err(E::custom(format!("expected a finite number, found {x}")));
                 }
+                check_magnitude(x).map(Num).map_err(|e| {
+                    // `{:e}`: `1e39`, not its 40 digits.
+                    E::custom(format!("number {x:e} {}", e.describe()))
+                })
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> Result<Num, E> {
                 self.visit_f64(x as f64)

@@ -11,7 +11,8 @@
 //! size (fan-triangulated, so they should be convex), `mtllib` and `usemtl`.
 //! Everything else (`o`, `g`, `s`, `l`, `p`, curves, …) is ignored.
 
-use super::{Camera, Light, LoadedScene, MAX_MAGNITUDE, Material, RenderSettings, Scene, SceneError, Triangle};
+use super::error::parse_number;
+use super::{Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
 use crate::math::{Aabb, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -251,19 +252,7 @@ impl<'a> ObjParser<'a> {
             let Some(w) = words.next() else {
                 return Err(self.err(line, format!("{what} has {k} coordinates, expected 3")));
             };
-            let x: f32 = w
-                .parse()
-                .map_err(|_| self.err(line, format!("{what} coordinate `{w}` is not a number")))?;
-            if !x.is_finite() {
-                return Err(self.err(line, format!("{what} coordinate `{w}` is not a finite number")));
-            }
-            if x.abs() > MAX_MAGNITUDE {
-                return Err(self.err(
-                    line,
-                    format!("{what} coordinate `{w}` is too large (the limit is {MAX_MAGNITUDE:e} in magnitude)"),
-                ));
-            }
-            *slot = x;
+            *slot = parse_number(w).map_err(|e| self.err(line, format!("{what} coordinate `{w}` {}", e.describe())))?;
         }
         Ok(Vec3::from(c))
     }
@@ -498,6 +487,8 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
     let mut out: Vec<(String, MtlRaw)> = Vec::new();
     let mut warnings = Vec::new();
     let mut warned_texture = false;
+    // First line with a non-zero `Ke`, and how many there are.
+    let mut emission: Option<(usize, usize)> = None;
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let content = raw.split('#').next().unwrap_or("");
@@ -531,18 +522,25 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             }
             continue;
         }
+        if key == "Ke" {
+            // Emission is not rendered (lights are the scene file's
+            // `[[lights]]`). Exporters such as Blender's write `Ke 0 0 0`
+            // into every material; only a non-zero value is lost.
+            if args_nonzero(words.clone()) {
+                let (_, n) = emission.get_or_insert((line, 0));
+                *n += 1;
+            }
+            continue;
+        }
         if !matches!(key, "Kd" | "Ks" | "Tf" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
-            continue; // Ka, Ke, …: not used by the renderer
+            continue; // Ka, …: not used by the renderer
         }
         let Some((_, m)) = out.last_mut() else {
             return Err(err(line, format!("`{key}` before any `newmtl`")));
         };
         let args: Vec<&str> = words.collect();
         let number = |w: &str| -> Result<f32, SceneError> {
-            match w.parse::<f32>() {
-                Ok(x) if x.is_finite() => Ok(x),
-                _ => Err(err(line, format!("`{key}` value `{w}` is not a finite number"))),
-            }
+            parse_number(w).map_err(|e| err(line, format!("`{key}` value `{w}` {}", e.describe())))
         };
         let single = || -> Result<f32, SceneError> {
             match args.as_slice() {
@@ -618,7 +616,25 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             }
         }
     }
+    if let Some((first, n)) = emission {
+        let count = if n == 1 {
+            "1 `Ke` statement".to_owned()
+        } else {
+            format!("{n} `Ke` statements, the first here")
+        };
+        warnings.push(format!(
+            "{}:{first}: Ke (emission) is not rendered ({count}); the materials are used without emission \
+             (kdray's light sources are the scene file's [[lights]])",
+            file.display()
+        ));
+    }
     Ok((out.into_iter().map(|(n, r)| (n, mtl_material(&r))).collect(), warnings))
+}
+
+/// True unless every word is a number equal to 0 (`Ke 0 0 0`); a word that
+/// is not a number (`Ke spectral …`) counts as a value kdray would drop.
+fn args_nonzero<'w>(mut words: impl Iterator<Item = &'w str>) -> bool {
+    words.any(|w| !w.parse::<f64>().is_ok_and(|x| x == 0.0))
 }
 
 /// Maps MTL parameters onto our materials, first match wins:
