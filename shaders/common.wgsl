@@ -7,6 +7,11 @@
 // The composer (`src/gpu/shader.rs`) prepends a generated prelude defining
 // `KD_STACK_SIZE`, `WORKGROUP_X`, `WORKGROUP_Y` and the material / light
 // kind constants before this file.
+//
+// Every loop in every kernel follows THE LOOP RULE (at `loop_iterations` in
+// kdtree.wgsl; src/gpu/loops.rs): llvmpipe silently cuts loops short past a
+// shared iteration limit, and a loop that is not charged can return a wrong
+// image with no error.
 
 /// One flattened k-d node (see `KdNode` in src/kdtree/mod.rs).
 /// `flags` bits 0-1: split axis, or 3 for a leaf; bits 2-31: above-child
@@ -58,19 +63,24 @@ struct GpuMaterial {
 }
 
 /// `kind` is LIGHT_POINT or LIGHT_AREA. Point: `position`, `emission` =
-/// intensity. Area: `position` = corner, edges, `emission` = radiance,
-/// `normal` = normalize(edge_u × edge_v) and `area` = |edge_u × edge_v|,
-/// both computed on the CPU exactly as the reference renderer does.
+/// intensity. Area: `position` = corner, edges, `emission` = radiance, and
+/// the frame the reference renderer computes (`scene::AreaFrame`): `normal`
+/// = (edge_u × edge_v) / area, `area` = |edge_u × edge_v|, and the hit
+/// test's coordinates s = dot(q - corner, axis_u) / den_u, t likewise.
 struct GpuLight {
     position: vec3<f32>,
     kind: u32,
     edge_u: vec3<f32>,
     area: f32,
     edge_v: vec3<f32>,
-    pad0: f32,
+    den_u: f32,
     emission: vec3<f32>,
-    pad1: f32,
+    den_v: f32,
     normal: vec3<f32>,
+    pad0: f32,
+    axis_u: vec3<f32>,
+    pad1: f32,
+    axis_v: vec3<f32>,
     pad2: f32,
 }
 
@@ -103,7 +113,9 @@ struct Uniforms {
     tile_w: u32,
     tile_h: u32,
     row_stride: u32,
-    pad0: u32,
+    /// Loop iterations each invocation may charge before its output is
+    /// flagged (u32 max = no limit; `loops::lane_budget`).
+    loop_budget: u32,
     pad1: u32,
     pad2: u32,
 }
@@ -122,7 +134,7 @@ struct Uniforms {
 @group(0) @binding(7) var<storage, read> lights: array<GpuLight>;
 /// rgb: sum of sample radiance; w: rays traced for this pixel. One extra
 /// element after the last pixel holds the status: x != 0 when some
-/// invocation exceeded LOOP_BUDGET.
+/// invocation exceeded `U.loop_budget`.
 @group(0) @binding(8) var<storage, read_write> accum: array<vec4<f32>>;
 
 const PI: f32 = 3.14159265358979323846;
@@ -177,6 +189,3 @@ const NO_NORMALS: u32 = 0xffffffffu;
 override AREA_SHADOW_SHORTEN: f32 = 1e-4;
 /// With shadows_through_glass, the most glass surfaces a shadow ray crosses.
 override MAX_GLASS_LAYERS: u32 = 16u;
-/// Per-invocation traversal-iteration budget (u32 max = unlimited); set
-/// for llvmpipe by the renderer (`LavapipeLimits`).
-override LOOP_BUDGET: u32 = 0xffffffffu;

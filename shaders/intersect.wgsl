@@ -170,8 +170,9 @@ fn intersect_sphere(o: vec3<f32>, d: vec3<f32>, center: vec3<f32>, radius: f32, 
     return -1.0;
 }
 
-/// One-sided area-light rectangle `corner + s·edge_u + t·edge_v`: hit only
-/// from the front (`dot(d, normal) < 0`), with `0 < t < tmax`. Returns t or -1.
+/// One-sided area-light parallelogram `corner + s·edge_u + t·edge_v`: hit
+/// only from the front (`dot(d, normal) < 0`), with `0 < t < tmax`; (s, t)
+/// from the dual axes (`scene::AreaFrame::coords`). Returns t or -1.
 fn intersect_area_light(o: vec3<f32>, d: vec3<f32>, light: GpuLight, tmax: f32) -> f32 {
     let denom = dot(d, light.normal);
     if (!(denom < 0.0)) {
@@ -182,8 +183,8 @@ fn intersect_area_light(o: vec3<f32>, d: vec3<f32>, light: GpuLight, tmax: f32) 
         return -1.0;
     }
     let rel = o + t * d - light.position;
-    let s = dot(rel, light.edge_u) / dot(light.edge_u, light.edge_u);
-    let r = dot(rel, light.edge_v) / dot(light.edge_v, light.edge_v);
+    let s = dot(rel, light.axis_u) / light.den_u;
+    let r = dot(rel, light.axis_v) / light.den_v;
     if (s >= 0.0 && s <= 1.0 && r >= 0.0 && r <= 1.0) {
         return t;
     }

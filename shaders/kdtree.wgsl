@@ -18,10 +18,22 @@ struct StackEntry {
 
 const NO_HIT: u32 = 0xffffffffu;
 
-/// Traversal loop iterations of this invocation (node steps and primitive
-/// tests), checked against LOOP_BUDGET by the entry point (see
-/// `LavapipeLimits` in src/gpu/renderer.rs: llvmpipe silently ends loops
-/// past a shared iteration limit).
+/// Loop iterations charged to this invocation, checked against the uniform
+/// `loop_budget` by every entry point (llvmpipe silently ends every loop of
+/// a SIMD group once one shared counter reaches 65535; src/gpu/loops.rs
+/// says why this count makes that impossible unnoticed).
+///
+/// THE LOOP RULE, for every loop in every kernel (the path tracer's too):
+/// - each iteration a lane runs adds 1, and each entry of a `for` loop adds
+///   1 more (the iteration that fails the condition);
+/// - a lane that skips code containing loops (a branch it does not take,
+///   an early `return`, a `continue` or `break` past a loop) adds that
+///   code's `LOOPS_*` constant: the group still runs each of those loops at
+///   least once when no lane takes them;
+/// - a new loop updates the `LOOPS_*` constant of every region containing
+///   it (`loops::LoopCharges`) and the floor in
+///   `loops::min_iterations_per_shading`, and its kernel flags its output
+///   when `loop_iterations > U.loop_budget` before it returns.
 var<private> loop_iterations: u32 = 0u;
 
 /// Closest hit: `prim == NO_HIT` when nothing is hit in (0, t_max).
@@ -168,21 +180,26 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
     best.prim = NO_HIT;
     best.u = 0.0;
     best.v = 0.0;
+    // An early return skips the four loops below (LOOPS_TRACE).
     if (U.num_triangles + U.num_spheres == 0u) {
+        loop_iterations += LOOPS_TRACE;
         return best;
     }
     let inv = safe_inverse(d);
     let clip = clip_root(o, d, inv, t_max);
     if (clip.x > clip.y) {
+        loop_iterations += LOOPS_TRACE;
         return best;
     }
     let wr = make_watertight_ray(o, d);
     var c = KdCursor(0u, clip.x, clip.y, 0u);
     loop {
+        loop_iterations += 1u;
         let leaf = kd_descend(&c, o, d, inv);
         let first_prim = leaf.data;
         let count = leaf.flags >> 2u;
-        loop_iterations += count;
+        // `count` tests and the exit iteration.
+        loop_iterations += count + 1u;
         for (var i = 0u; i < count; i += 1u) {
             let prim = prim_indices[first_prim + i];
             let h = intersect_prim(prim, wr, o, d, best.t);
@@ -210,21 +227,24 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
 /// caught it.
 fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
     if (U.num_triangles + U.num_spheres == 0u) {
+        loop_iterations += LOOPS_TRACE;
         return false;
     }
     let inv = safe_inverse(d);
     let clip = clip_root(o, d, inv, t_max);
     if (clip.x > clip.y) {
+        loop_iterations += LOOPS_TRACE;
         return false;
     }
     let wr = make_watertight_ray(o, d);
     var c = KdCursor(0u, clip.x, clip.y, 0u);
     var found = false;
     loop {
+        loop_iterations += 1u;
         let leaf = kd_descend(&c, o, d, inv);
         let first_prim = leaf.data;
         let count = leaf.flags >> 2u;
-        loop_iterations += count;
+        loop_iterations += count + 1u;
         for (var i = 0u; i < count; i += 1u) {
             let h = intersect_prim(prim_indices[first_prim + i], wr, o, d, t_max);
             if (h.t > 0.0) {

@@ -10,7 +10,9 @@ fn hit_area_light(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> u32 {
     if (!HAS_AREA_LIGHTS) {
         return best;
     }
+    loop_iterations += 1u;
     for (var li = 0u; li < U.num_lights; li += 1u) {
+        loop_iterations += 1u;
         let light = lights[li];
         if (light.kind == LIGHT_AREA) {
             let t = intersect_area_light(o, d, light, best_t);
@@ -38,15 +40,22 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     var rays = 1u;
     // Without secondary rays the loop runs at most once (max_depth <= 1).
     let segments = select(min(U.max_depth, 1u), U.max_depth, HAS_SECONDARY_RAYS);
+    // Loop rule (kdtree.wgsl): a segment that does not light a surface
+    // charges the lighting's loops (LOOPS_DIRECT), which the group runs
+    // whether or not a lane needs them.
+    loop_iterations += 1u;
     for (var segment = 0u; segment < segments; segment += 1u) {
+        loop_iterations += 1u;
         let hit = trace_closest(o, d, F32_MAX);
         let light = hit_area_light(o, d, hit.t);
         if (light != NO_HIT) {
             l += throughput * lights[light].emission;
+            loop_iterations += LOOPS_DIRECT;
             break;
         }
         if (hit.prim == NO_HIT) {
             l += throughput * U.background;
+            loop_iterations += LOOPS_DIRECT;
             break;
         }
         let s = surface_at(o, d, hit);
@@ -55,6 +64,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             l += throughput * direct_lighting(s, m, -d, &rng, &rays);
             break;
         }
+        loop_iterations += LOOPS_DIRECT;
         let n = s.n_s;
         let cos_i = clamp(-dot(d, n), 0.0, 1.0);
         if ((HAS_METAL && m.kind == MAT_METAL) || (HAS_MIRROR && m.kind == MAT_MIRROR)) {
@@ -133,13 +143,18 @@ fn render(
     }
     let x = U.tile_x + gx;
     let y = U.tile_y + gy;
+    // Lanes outside the tile return above: the group then runs the loops
+    // below at least once for them, a fixed cost far below any budget
+    // (`loops::LoopCharges::sample_zero_lanes`), so they need no charge.
     var sum = vec4<f32>(0.0);
+    loop_iterations += 1u;
     for (var s = 0u; s < U.samples_in_pass; s += 1u) {
+        loop_iterations += 1u;
         sum += camera_sample(x, y, U.sample_offset + s);
     }
     let idx = y * U.width + x;
     accum[idx] = accum[idx] + sum;
-    if (loop_iterations > LOOP_BUDGET) {
+    if (loop_iterations > U.loop_budget) {
         // Every writer stores the same value: no race on the outcome.
         accum[U.width * U.height] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
     }

@@ -11,8 +11,8 @@
 /// One row per ray: (t, prim, u, v) with t, u, v as f32 bits (integers, so
 /// no driver can flush or canonicalize them); prim = NO_HIT on a miss. One
 /// extra row at the end: its x is set to 1 when an invocation exceeded
-/// LOOP_BUDGET (on llvmpipe, where the driver would end its loops early and
-/// the hits could be wrong), as `render` flags `accum`.
+/// the uniform `loop_budget` (on llvmpipe, where the driver would end its
+/// loops early and the hits could be wrong), as `render` flags `accum`.
 @group(0) @binding(10) var<storage, read_write> ray_hits: array<vec4<u32>>;
 
 /// A dispatch traces rays `U.tile_x .. U.tile_x + U.tile_w`, each
@@ -31,7 +31,10 @@ fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
     if (id.x >= m) {
         return;
     }
+    // Loop rule (kdtree.wgsl).
+    loop_iterations += 1u;
     for (var r = 0u; r < k; r += 1u) {
+        loop_iterations += 1u;
         let local = id.x + r * m;
         let i = U.tile_x + local;
         if (local < U.tile_w && i < n) {
@@ -39,9 +42,11 @@ fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
             let b = rays[2u * i + 1u];
             let hit = trace_closest(a.xyz, b.xyz, a.w);
             ray_hits[i] = vec4<u32>(bitcast<u32>(hit.t), hit.prim, bitcast<u32>(hit.u), bitcast<u32>(hit.v));
+        } else {
+            loop_iterations += LOOPS_TRACE;
         }
     }
-    if (loop_iterations > LOOP_BUDGET) {
+    if (loop_iterations > U.loop_budget) {
         ray_hits[n] = vec4<u32>(1u, 0u, 0u, 0u);
     }
 }

@@ -97,9 +97,13 @@ fn brdf(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32>
 /// `t_max` (0 or 1, or a product of glass tints with shadows_through_glass).
 /// `rays` is incremented once per traced shadow ray.
 fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f32> {
+    // Loop rule (kdtree.wgsl): each path charges the loops of the other
+    // (the glass path's layer loop and its trace_closest: 1 + LOOPS_TRACE).
     if (!HAS_GLASS_SHADOWS || U.shadows_through_glass == 0u) {
+        loop_iterations += select(0u, 1u + LOOPS_TRACE, HAS_GLASS_SHADOWS);
         return select(vec3<f32>(1.0), vec3<f32>(0.0), trace_any(o_in, d, t_max_in));
     }
+    loop_iterations += LOOPS_TRACE + 1u;
     // As `cpu::Integrator::shadow`: up to MAX_GLASS_LAYERS glass surfaces,
     // each multiplying the tint; a further hit (of anything) blocks.
     var o = o_in;
@@ -108,6 +112,7 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
     // No `return` inside the loop (see `trace_any`): `blocked` and `break`.
     var blocked = true;
     for (var layer = 0u; layer < MAX_GLASS_LAYERS; layer += 1u) {
+        loop_iterations += 1u;
         let hit = trace_closest(o, d, remaining);
         if (hit.prim == NO_HIT) {
             blocked = false;
@@ -132,14 +137,21 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
 fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>, rays: ptr<function, u32>) -> vec3<f32> {
     var l = vec3<f32>(0.0);
     let n = s.n_s;
+    // Loop rule (kdtree.wgsl): the exit iteration, one per light, and the
+    // LOOPS_* of every skipped region with loops (the other light kind's
+    // branch, a shadow ray not traced).
+    loop_iterations += 1u;
     for (var li = 0u; li < U.num_lights; li += 1u) {
+        loop_iterations += 1u;
         let light = lights[li];
         if (HAS_POINT_LIGHTS && (!HAS_AREA_LIGHTS || light.kind == LIGHT_POINT)) {
+            loop_iterations += select(0u, LOOPS_AREA_LIGHT, HAS_AREA_LIGHTS);
             let to_l = light.position - s.p;
             let d2 = dot(to_l, to_l);
             // A light exactly on the surface contributes nothing (the
             // reference would divide by zero).
             if (!(d2 > 0.0)) {
+                loop_iterations += LOOPS_SHADOW;
                 continue;
             }
             let dist = sqrt(d2);
@@ -153,18 +165,25 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                 *rays += 1u;
                 let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist);
                 l += tr * brdf(m, n, wo, wi) * light.emission * (c / d2);
+            } else {
+                loop_iterations += LOOPS_SHADOW;
             }
         } else if (HAS_AREA_LIGHTS) {
+            loop_iterations += select(0u, LOOPS_SHADOW, HAS_POINT_LIGHTS);
             let k = U.light_samples;
             let kf = f32(k);
             let scale = light.area / f32(k * k);
+            loop_iterations += 1u;
             for (var j = 0u; j < k; j += 1u) {
+                loop_iterations += 2u;
                 for (var i = 0u; i < k; i += 1u) {
+                    loop_iterations += 1u;
                     let xi = next_2d(rng);
                     let q = light.position + ((f32(i) + xi.x) / kf) * light.edge_u + ((f32(j) + xi.y) / kf) * light.edge_v;
                     let to_l = q - s.p;
                     let d2 = dot(to_l, to_l);
                     if (!(d2 > 0.0)) {
+                        loop_iterations += LOOPS_SHADOW;
                         continue;
                     }
                     let dist = sqrt(d2);
@@ -176,6 +195,8 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                         *rays += 1u;
                         let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
                         l += tr * brdf(m, n, wo, wi) * light.emission * (c * c_l * scale / d2);
+                    } else {
+                        loop_iterations += LOOPS_SHADOW;
                     }
                 }
             }

@@ -263,10 +263,13 @@ fn point_light_on_a_surface() {
     }
 }
 
-/// 2,000 point lights on a grid 2 above the floor, 1/2000 of the power
+/// 1,500 point lights on a grid 2 above the floor, 1/1500 of the power
 /// each: every floor pixel must match the analytic sum (f64, no occluders).
+/// (2,000 lights used to render here; the loop count that keeps llvmpipe
+/// from cutting the light loop short refuses them on 256-bit llvmpipe, see
+/// `tests/gpu_loop_limits.rs`; 1,500 is the most that fits with margin.)
 #[test]
-fn two_thousand_point_lights() {
+fn fifteen_hundred_point_lights() {
     let ctx = context();
     let mut s = base(
         Camera {
@@ -283,17 +286,17 @@ fn two_thousand_point_lights() {
     floor(&mut s, -4.0, 4.0);
     let mut lights = Vec::new();
     for i in 0..50 {
-        for j in 0..40 {
-            let p = Vec3::new(-2.0 + 4.0 * i as f32 / 49.0, 2.0, -2.0 + 4.0 * j as f32 / 39.0);
+        for j in 0..30 {
+            let p = Vec3::new(-2.0 + 4.0 * i as f32 / 49.0, 2.0, -2.0 + 4.0 * j as f32 / 29.0);
             lights.push(p.as_dvec3());
             s.lights.push(Light::Point {
                 position: p,
-                intensity: Vec3::splat(8.0 / 2000.0),
+                intensity: Vec3::splat(8.0 / 1500.0),
             });
         }
     }
     let frame = s.camera.frame(32, 24);
-    let imgs = both(&ctx, "lights_2000", s);
+    let imgs = both(&ctx, "lights_1500", s);
     for (backend, img) in [("cpu", &imgs[0]), ("gpu", &imgs[1])] {
         let mut worst = 0.0f64;
         for y in 0..24 {
@@ -308,13 +311,13 @@ fn two_thousand_point_lights() {
                     .iter()
                     .map(|l| {
                         let v = *l - p;
-                        0.5 / PI * (8.0 / 2000.0) * (v.y / v.length()) / v.length_squared()
+                        0.5 / PI * (8.0 / 1500.0) * (v.y / v.length()) / v.length_squared()
                     })
                     .sum();
                 worst = worst.max((img.get(x, y).x as f64 - want).abs() / want);
             }
         }
-        eprintln!("2000 lights {backend}: worst relative error {worst:.2e}");
+        eprintln!("1500 lights {backend}: worst relative error {worst:.2e}");
         // f32 sums of 2,000 terms: ~1e-5; a lost or doubled light: 5e-4.
         assert!(worst < 1e-4, "{backend}: worst relative error {worst}");
     }

@@ -13,7 +13,7 @@ use crate::image::Image;
 use crate::math::{Ray, Vec3, offset_ray_origin};
 use crate::render::{PreparedScene, Progress, RenderOutput};
 use crate::rng::SampleStream;
-use crate::scene::{CameraFrame, Light, Material, RenderSettings};
+use crate::scene::{AreaFrame, CameraFrame, Light, Material, RenderSettings};
 use rayon::prelude::*;
 use std::f32::consts::FRAC_1_PI;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -274,10 +274,9 @@ impl Integrator<'_> {
                     radiance,
                 } => {
                     let k = self.settings.light_samples;
-                    let cross = edge_u.cross(edge_v);
-                    let area = cross.length();
-                    let n_l = cross / area;
-                    let scale = area / (k * k) as f32;
+                    let frame = AreaFrame::new(edge_u, edge_v);
+                    let n_l = frame.normal;
+                    let scale = frame.area / (k * k) as f32;
                     for j in 0..k {
                         for i in 0..k {
                             let (u1, u2) = rng.next_2d();

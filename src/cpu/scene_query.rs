@@ -5,7 +5,7 @@ use crate::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
 use crate::kdtree::{KdTree, TraversalStats};
 use crate::math::{Ray, Vec3, hit_point_error};
 use crate::render::PreparedScene;
-use crate::scene::{Light, Scene};
+use crate::scene::{AreaFrame, Light, Scene};
 
 /// A surface hit with everything shading needs.
 #[derive(Clone, Copy, Debug)]
@@ -136,18 +136,17 @@ impl<'a> SceneQuery<'a> {
                 radiance,
             } = *light
             {
-                let n_l = edge_u.cross(edge_v).normalize();
-                let denom = ray.dir.dot(n_l);
-                if denom >= 0.0 {
-                    continue; // back side or parallel: one-sided emitter
+                let frame = AreaFrame::new(edge_u, edge_v);
+                let denom = ray.dir.dot(frame.normal);
+                // Back side, parallel, or a degenerate light (zero normal).
+                if denom.is_nan() || denom >= 0.0 {
+                    continue;
                 }
-                let t = (corner - ray.origin).dot(n_l) / denom;
+                let t = (corner - ray.origin).dot(frame.normal) / denom;
                 if !(t > 0.0 && t < t_best) {
                     continue;
                 }
-                let q = ray.at(t) - corner;
-                let s = q.dot(edge_u) / edge_u.length_squared();
-                let r = q.dot(edge_v) / edge_v.length_squared();
+                let (s, r) = frame.coords(ray.at(t) - corner);
                 if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r) {
                     t_best = t;
                     best = Some(radiance);

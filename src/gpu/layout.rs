@@ -9,7 +9,7 @@
 
 use crate::kdtree::KdTree;
 use crate::math::Vec3;
-use crate::scene::{CameraFrame, Light, Material, RenderSettings, Scene};
+use crate::scene::{AreaFrame, CameraFrame, Light, Material, RenderSettings, Scene};
 use bytemuck::{Pod, Zeroable};
 
 /// Material kinds (`GpuMaterial::kind`), emitted into the WGSL prelude.
@@ -84,10 +84,15 @@ pub struct GpuLight {
     pub edge_u: [f32; 3],
     pub area: f32,
     pub edge_v: [f32; 3],
-    pub pad0: f32,
+    pub den_u: f32,
     pub emission: [f32; 3],
-    pub pad1: f32,
+    pub den_v: f32,
     pub normal: [f32; 3],
+    pub pad0: f32,
+    /// The hit test's dual axes ([`crate::scene::AreaFrame`]).
+    pub axis_u: [f32; 3],
+    pub pad1: f32,
+    pub axis_v: [f32; 3],
     pub pad2: f32,
 }
 
@@ -125,7 +130,9 @@ pub struct Uniforms {
     /// Workgroup row `r` of a dispatch shades tile row
     /// `(r * row_stride) % tile_rows` ([`workgroup_row_stride`]).
     pub row_stride: u32,
-    pub pad0: u32,
+    /// Loop iterations each invocation may charge before its output is
+    /// flagged (`u32::MAX`: no limit; [`super::loops::lane_budget`]).
+    pub loop_budget: u32,
     pub pad1: u32,
     pub pad2: u32,
 }
@@ -134,7 +141,7 @@ const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 32);
-const _: () = assert!(std::mem::size_of::<GpuLight>() == 80);
+const _: () = assert!(std::mem::size_of::<GpuLight>() == 112);
 const _: () = assert!(std::mem::size_of::<Uniforms>() == 176);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
 
@@ -206,18 +213,20 @@ pub fn gpu_light(l: &Light) -> GpuLight {
             edge_v,
             radiance,
         } => {
-            let c = edge_u.cross(edge_v);
-            let area = c.length();
-            // `cross / area`, exactly as the reference's direct lighting.
-            let normal = if area > 0.0 { c / area } else { Vec3::ZERO };
+            // The reference's own frame (normal, area, hit-test axes).
+            let f = AreaFrame::new(edge_u, edge_v);
             GpuLight {
                 position: a3(corner),
                 kind: LIGHT_AREA,
                 edge_u: a3(edge_u),
-                area,
+                area: f.area,
                 edge_v: a3(edge_v),
+                den_u: f.den_u,
                 emission: a3(radiance),
-                normal: a3(normal),
+                den_v: f.den_v,
+                normal: a3(f.normal),
+                axis_u: a3(f.axis_u),
+                axis_v: a3(f.axis_v),
                 ..GpuLight::zeroed()
             }
         }
@@ -417,7 +426,7 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         tile_h: 0,
         // The identity permutation; the renderer sets it per pass.
         row_stride: 1,
-        pad0: 0,
+        loop_budget: u32::MAX,
         pad1: 0,
         pad2: 0,
     }

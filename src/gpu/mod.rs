@@ -10,6 +10,7 @@
 pub mod bench;
 pub mod context;
 pub mod layout;
+pub mod loops;
 pub mod renderer;
 pub mod shader;
 

@@ -48,17 +48,20 @@ pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
 /// `LP_MAX_TGSI_LOOP_ITERATIONS = 65535` (Mesa `lp_bld_limits.h`; the counter
 /// is per SIMD group of invocations, counting an iteration whenever any lane
 /// runs one). Past it the kernel silently skips lights and truncates
-/// traversals: found by `tests/gpu_vs_cpu.rs` on the brute-force cow scene,
-/// where images at 2 spp per invocation were visibly wrong. So on llvmpipe
-/// the shader counts its own traversal iterations against `LOOP_BUDGET`
-/// (65535 / SIMD lanes, a bound on what the shared counter can reach) and
-/// flags the render. A flagged render is redone with one sample per
-/// invocation per dispatch (1.45× slower on the bunny: 2.8 s against 1.9 s
-/// with 8–16), and fails if even that exceeds the budget, instead of
-/// returning a wrong image. Other adapters have no such limit.
+/// traversals. So on llvmpipe every kernel charges every loop iteration
+/// against `LOOP_BUDGET` (65535 / SIMD lanes; how the lanes' charges bound
+/// the shared counter is in [`super::loops`]) and flags its output. A
+/// flagged render is redone with one sample per invocation per dispatch,
+/// and fails if even that exceeds the budget, instead of returning a wrong
+/// image; a scene whose every lit point must exceed it is refused before
+/// rendering. Other adapters have no such limit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LavapipeLimits {
     pub samples_per_invocation: u32,
+    /// SIMD lanes sharing one loop counter; 0 on adapters without a limit.
+    pub lanes: u32,
+    /// What one invocation may charge ([`super::loops::lane_budget`];
+    /// `u32::MAX` without a limit).
     pub loop_budget: u32,
 }
 
@@ -68,6 +71,7 @@ impl LavapipeLimits {
         if !info.name.contains("llvmpipe") {
             return LavapipeLimits {
                 samples_per_invocation: 4,
+                lanes: 0,
                 loop_budget: u32::MAX,
             };
         }
@@ -80,7 +84,8 @@ impl LavapipeLimits {
             .unwrap_or(512);
         LavapipeLimits {
             samples_per_invocation: 8,
-            loop_budget: 65_535 / (bits / 32),
+            lanes: bits / 32,
+            loop_budget: super::loops::lane_budget(bits / 32),
         }
     }
 }
@@ -89,23 +94,10 @@ impl LavapipeLimits {
 /// (bounds checks on every buffer and array access, loop bounding, integer
 /// division guards) on or off.
 ///
-/// Measured on lavapipe (Mesa 22.3.6, llvmpipe LLVM 15, 256-bit, 2 shared
-/// cores under load ≈ 3–4 from other builds), the 75k-triangle bunny at
-/// 320×240, 16 spp, one area light, direct lighting (1.97 M rays), the two
-/// modes interleaved, best of 5 (`KDRAY_GPU_BENCH=1 cargo test --test
-/// gpu_perf -- --nocapture`):
-/// - SAH tree of the `kdtree` branch (58,689 nodes, depth 28): checked
-///   2049 ms, unchecked 2017 ms (1.6 %);
-/// - median-split stand-in tree (32,329 nodes, depth 24): checked 3013 ms,
-///   unchecked 2830 ms (6 %).
-///
-/// Again with the while-while traversal, on a binned tree of 129,709 nodes
-/// (`min_gain` 4, an experiment), best of 3 after a warm-up, quiet machine:
-/// checked 367 ms, unchecked 355 ms (3 %).
-///
-/// The gain is at the level of the run-to-run noise on this machine, so the
-/// default stays [`BoundsChecks::Checked`]: no `unsafe`, and no proof to
-/// keep true whenever the kernel changes.
+/// Turning the checks off gained about as much as the run-to-run noise on
+/// lavapipe (measurements: `docs/bench/measurements.md`), so the default
+/// stays [`BoundsChecks::Checked`]: no `unsafe`, and no proof to keep true
+/// whenever the kernel changes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BoundsChecks {
     /// `create_shader_module`: every access is checked (always safe).
@@ -140,7 +132,8 @@ pub struct GpuRenderer {
     checks: BoundsChecks,
     stack: StackKind,
     kd_stack_size: u32,
-    loop_budget: u32,
+    /// SIMD lanes sharing llvmpipe's loop counter; 0 without a limit.
+    lanes: u32,
     uniforms: wgpu::Buffer,
     nodes: wgpu::Buffer,
     prim_indices: wgpu::Buffer,
@@ -292,7 +285,6 @@ impl GpuRenderer {
                 features,
             },
             checks,
-            lavapipe.loop_budget,
         )?;
         if let Some(e) = pollster::block_on(scope.pop()) {
             bail!("cannot create GPU resources on {}: {e}", ctx.info.name);
@@ -320,7 +312,7 @@ impl GpuRenderer {
             checks,
             stack,
             kd_stack_size,
-            loop_budget: lavapipe.loop_budget,
+            lanes: lavapipe.lanes,
             uniforms,
             nodes,
             prim_indices,
@@ -407,17 +399,10 @@ impl GpuRenderer {
         Ok(times)
     }
 
-    /// [`build_pipeline`] with this renderer's device, layout, checks and
-    /// loop budget, then the device's error check.
+    /// [`build_pipeline`] with this renderer's device, layout and checks,
+    /// then the device's error check.
     fn build(&self, cfg: &ShaderConfig) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
-        let built = build_pipeline(
-            &self.device,
-            &self.queue,
-            &self.pipeline_layout,
-            cfg,
-            self.checks,
-            self.loop_budget,
-        )?;
+        let built = build_pipeline(&self.device, &self.queue, &self.pipeline_layout, cfg, self.checks)?;
         self.ctx_errors.check()?;
         Ok(built)
     }
@@ -501,6 +486,7 @@ impl GpuRenderer {
         if need != self.features {
             self.set_features(need)?;
         }
+        self.check_loop_floor(settings)?;
         let spi = self.samples_per_invocation;
         let (out, over_budget) = self.render_attempt(settings, progress, spi, cancel)?;
         if !over_budget {
@@ -515,10 +501,46 @@ impl GpuRenderer {
             }
         }
         bail!(
-            "{}: {LOOP_LIMIT_MESSAGE}, so the image would be wrong; use the k-d tree instead of \
-             brute force, or fewer light samples",
+            "{}: {LOOP_LIMIT_MESSAGE}, so the image would be wrong; render with --backend cpu, or use \
+             the k-d tree instead of brute force, or fewer lights or light samples",
             self.adapter
         )
+    }
+
+    /// The loop budget each invocation may charge (`u32::MAX` where the
+    /// adapter has no loop limit; [`super::loops::lane_budget`]).
+    fn loop_budget(&self) -> u32 {
+        if self.lanes == 0 {
+            u32::MAX
+        } else {
+            super::loops::lane_budget(self.lanes)
+        }
+    }
+
+    /// Refuses, before any rendering, a render whose every lit surface point
+    /// must exceed the loop budget ([`super::loops::min_iterations_per_shading`]):
+    /// on llvmpipe its image would be wrong at any split of the work.
+    fn check_loop_floor(&self, settings: &RenderSettings) -> Result<()> {
+        if self.lanes == 0 {
+            return Ok(());
+        }
+        // `lights` is padded to one entry: only the first `num_lights` count.
+        let lights = &self.arrays_meta.lights[..self.arrays_meta.num_lights as usize];
+        let area = lights.iter().filter(|l| l.kind == super::layout::LIGHT_AREA).count() as u64;
+        let point = lights.len() as u64 - area;
+        let need = super::loops::min_iterations_per_shading(point, area, settings.light_samples, &self.features);
+        if need > self.loop_budget() as u64 {
+            bail!(
+                "{}: {LOOP_LIMIT_MESSAGE}: lighting one surface point of this scene ({point} point and {area} area \
+                 light(s), {k}×{k} samples per area light) takes at least {need} loop iterations, and this adapter \
+                 allows {} per invocation, so the image would be wrong; render with --backend cpu, or use fewer \
+                 lights or light samples",
+                self.adapter,
+                self.loop_budget(),
+                k = settings.light_samples,
+            );
+        }
+        Ok(())
     }
 
     /// One render with `spi` samples per invocation per dispatch; also
@@ -604,6 +626,7 @@ impl GpuRenderer {
                     tile_w: w,
                     tile_h: pass.rows,
                     row_stride,
+                    loop_budget: self.loop_budget(),
                     ..base
                 };
                 let mut block = bytemuck::bytes_of(&u).to_vec();
@@ -699,9 +722,9 @@ impl GpuRenderer {
 
     fn ray_budget_error(&self) -> anyhow::Error {
         anyhow!(
-            "{}: {LOOP_LIMIT_MESSAGE} (one ray: LOOP_BUDGET {}), so its hit could be wrong",
+            "{}: {LOOP_LIMIT_MESSAGE} (one ray: a budget of {} loop iterations), so its hit could be wrong",
             self.adapter,
-            self.loop_budget
+            self.loop_budget()
         )
     }
 
@@ -735,7 +758,6 @@ impl GpuRenderer {
                     &layout,
                     &cfg,
                     self.checks,
-                    self.loop_budget,
                     RAY_ENTRY_POINT,
                     &RAY_BINDINGS,
                 )?;
@@ -805,6 +827,7 @@ impl GpuRenderer {
                 tile_x: first as u32,
                 tile_w: count as u32,
                 samples_in_pass: k as u32,
+                loop_budget: self.loop_budget(),
                 ..base
             };
             self.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
@@ -941,11 +964,9 @@ pub const STACK_ENV: &str = "KDRAY_GPU_STACK";
 /// The private stack unless `KDRAY_GPU_STACK=workgroup` asks for the
 /// workgroup-memory one and the adapter's workgroup memory holds it.
 ///
-/// Measured on lavapipe (Mesa 22.3.6, 256-bit, 2 cores at load ≈ 12.5),
-/// `kdray render scenes/bunny.toml` (320×240, 16 spp, 3×3 light samples,
-/// 7.32 M rays), one run each: private 13.47 s / workgroup 14.09 s with the
-/// all-features kernel, 10.28 s / 11.21 s specialized. The workgroup stack
-/// did not help, so private stays the default.
+/// The workgroup stack was slower than the private one on lavapipe
+/// (measurements: `docs/bench/measurements.md`), so private stays the
+/// default.
 fn choose_stack(kd_stack_size: u32, max_workgroup_bytes: u32) -> StackKind {
     match std::env::var(STACK_ENV).as_deref() {
         Ok("workgroup") if StackKind::Workgroup.workgroup_bytes(kd_stack_size) <= max_workgroup_bytes => {
@@ -1025,18 +1046,8 @@ fn build_pipeline(
     layout: &wgpu::PipelineLayout,
     cfg: &ShaderConfig,
     checks: BoundsChecks,
-    loop_budget: u32,
 ) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
-    build_kernel(
-        device,
-        queue,
-        layout,
-        cfg,
-        checks,
-        loop_budget,
-        ENTRY_POINT,
-        &RENDER_BINDINGS,
-    )
+    build_kernel(device, queue, layout, cfg, checks, ENTRY_POINT, &RENDER_BINDINGS)
 }
 
 /// Composes, validates and builds entry point `entry` of the kernel for
@@ -1048,7 +1059,6 @@ fn build_kernel(
     layout: &wgpu::PipelineLayout,
     cfg: &ShaderConfig,
     checks: BoundsChecks,
-    loop_budget: u32,
     entry: &str,
     bindings: &[(u32, bool)],
 ) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
@@ -1079,8 +1089,7 @@ fn build_kernel(
         compilation_options: wgpu::PipelineCompilationOptions {
             constants: &[
                 ("AREA_SHADOW_SHORTEN", 1e-4),
-                ("MAX_GLASS_LAYERS", 16.0),
-                ("LOOP_BUDGET", loop_budget as f64),
+                ("MAX_GLASS_LAYERS", super::loops::MAX_GLASS_LAYERS as f64),
             ],
             zero_initialize_workgroup_memory: false,
         },

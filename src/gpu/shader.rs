@@ -314,7 +314,7 @@ fn prelude(cfg: &ShaderConfig) -> String {
          const MAT_MIRROR: u32 = {}u;\n\
          const MAT_GLASS: u32 = {}u;\n\
          const LIGHT_POINT: u32 = {}u;\n\
-         const LIGHT_AREA: u32 = {}u;\n{}",
+         const LIGHT_AREA: u32 = {}u;\n{}{}",
         cfg.kd_stack_size,
         layout::MAT_DIFFUSE,
         layout::MAT_GLOSSY,
@@ -324,6 +324,7 @@ fn prelude(cfg: &ShaderConfig) -> String {
         layout::LIGHT_POINT,
         layout::LIGHT_AREA,
         cfg.features.wgsl_consts(),
+        super::loops::LoopCharges::of(&cfg.features).wgsl_consts(),
     )
 }
 
@@ -505,11 +506,11 @@ mod tests {
             fields!(GpuNormals; n0, pad0, n1, pad1, n2, pad2),
             fields!(GpuSphere; center, radius, material, pad0, pad1, pad2),
             fields!(GpuMaterial; color, kind, specular, param),
-            fields!(GpuLight; position, kind, edge_u, area, edge_v, pad0, emission, pad1, normal, pad2),
+            fields!(GpuLight; position, kind, edge_u, area, edge_v, den_u, emission, den_v, normal, pad0, axis_u, pad1, axis_v, pad2),
             fields!(Uniforms; eye, tan_half_w, forward, tan_half_h, right, width, up, height,
                 background, spp, bounds_min, sample_offset, bounds_max, samples_in_pass,
                 max_depth, seed, light_samples, shadows_through_glass, num_triangles,
-                num_spheres, num_lights, num_materials, tile_x, tile_y, tile_w, tile_h, row_stride, pad0, pad1, pad2),
+                num_spheres, num_lights, num_materials, tile_x, tile_y, tile_w, tile_h, row_stride, loop_budget, pad1, pad2),
         ];
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).unwrap();

@@ -123,6 +123,86 @@ pub enum Light {
     },
 }
 
+/// What both renderers derive from an area light's edges: its unit normal,
+/// its area, and the dual axes that give a point's parallelogram
+/// coordinates, so the emitter seen by camera rays is exactly the
+/// parallelogram that is sampled for lighting.
+///
+/// For `q = corner + s·edge_u + t·edge_v`, `s = (q − corner)·axis_u / den_u`
+/// and `t = (q − corner)·axis_v / den_v`, with `axis_u = edge_v × n` and
+/// `axis_v = n × edge_u` (`n` the unit normal: each axis is perpendicular
+/// to the other edge, so the other coordinate drops out, and no product
+/// grows past the edges' own magnitude squared). Perpendicular edges (a
+/// rectangle) use the edges themselves, `axis_u = edge_u`, `den_u =
+/// |edge_u|²`: the same values, with the rounding of the projection
+/// renderers used before skewed edges were handled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AreaFrame {
+    /// `(edge_u × edge_v) / area`; zero for a degenerate (zero-area) light,
+    /// which is then never hit and lights nothing.
+    pub normal: Vec3,
+    /// `|edge_u × edge_v|`.
+    pub area: f32,
+    pub axis_u: Vec3,
+    pub den_u: f32,
+    pub axis_v: Vec3,
+    pub den_v: f32,
+}
+
+impl AreaFrame {
+    pub fn new(edge_u: Vec3, edge_v: Vec3) -> Self {
+        let c = edge_u.cross(edge_v);
+        let area = robust_length(c);
+        if !area.is_finite() || area <= 0.0 {
+            return AreaFrame {
+                normal: Vec3::ZERO,
+                area: 0.0,
+                axis_u: Vec3::ZERO,
+                den_u: 1.0,
+                axis_v: Vec3::ZERO,
+                den_v: 1.0,
+            };
+        }
+        let normal = c / area;
+        let (axis_u, axis_v) = if edge_u.dot(edge_v) == 0.0 {
+            (edge_u, edge_v)
+        } else {
+            (edge_v.cross(normal), normal.cross(edge_u))
+        };
+        AreaFrame {
+            normal,
+            area,
+            axis_u,
+            den_u: edge_u.dot(axis_u),
+            axis_v,
+            den_v: edge_v.dot(axis_v),
+        }
+    }
+
+    /// The parallelogram coordinates `(s, t)` of the in-plane offset `rel`
+    /// from the corner; the point is on the light when both lie in [0, 1].
+    #[inline]
+    pub fn coords(&self, rel: Vec3) -> (f32, f32) {
+        (rel.dot(self.axis_u) / self.den_u, rel.dot(self.axis_v) / self.den_v)
+    }
+}
+
+/// `|v|`, also where `|v|²` overflows or underflows f32 (an area light
+/// with edges near the loader's 1e15 limit has `|u × v|² ≈ 1e60`): then
+/// computed on `v` scaled by its largest component. Elsewhere exactly
+/// `v.length()`.
+fn robust_length(v: Vec3) -> f32 {
+    let l2 = v.length_squared();
+    if l2.is_finite() && l2 >= f32::MIN_POSITIVE {
+        return l2.sqrt();
+    }
+    let m = v.abs().max_element();
+    if !m.is_finite() || m <= 0.0 {
+        return m;
+    }
+    m * (v / m).length()
+}
+
 /// A world-space triangle. `normals` holds per-vertex shading normals for
 /// smooth-shaded meshes, `None` for flat shading (geometric normal).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,0 +1,174 @@
+//! llvmpipe's loop limit, and how the kernels stay exact under it.
+//!
+//! llvmpipe (gallivm) gives each SIMD group of invocations one counter of
+//! loop iterations, shared by every loop of the shader, and ends every loop
+//! once it reaches 65535 (`LP_MAX_TGSI_LOOP_ITERATIONS`, Mesa
+//! `lp_bld_limits.h`): the rest of a light loop, a traversal or a sample
+//! loop is silently skipped. llvmpipe runs masked code instead of
+//! branching, so a group pays for a loop it reaches even when none of its
+//! lanes needs it, and for a loop some lanes run, about as many iterations
+//! as its longest lane.
+//!
+//! So every lane charges every loop iteration it runs, and the loops of the
+//! code it skips, to `loop_iterations` (THE LOOP RULE, at its declaration
+//! in `shaders/kdtree.wgsl`), and every kernel flags its output when a lane
+//! exceeds [`lane_budget`]: `65535 / lanes − 1`. The group's counter is
+//! then bounded by the sum of its lanes' charges for the loops whose trip
+//! count differs from lane to lane (traversal), and by a multiple of one
+//! lane's charge for loops that run in lockstep (over lights, strata,
+//! samples), which every active lane charges in full. That multiple was
+//! measured at up to about 3 on Mesa 22.3 (a group's real count of a light
+//! loop against the charge of one iteration per loop iteration;
+//! `docs/bench/measurements.md`, "llvmpipe loop counter"), and the lanes'
+//! sum leaves a factor of `lanes` (8 on 256-bit llvmpipe) for it.
+//!
+//! A flagged render is redone with one sample per invocation, and fails if
+//! that is flagged too (`GpuRenderer::render`); a render whose every lit
+//! point must exceed the budget is refused before it starts
+//! ([`min_iterations_per_shading`]). `tests/gpu_loop_limits.rs` renders
+//! across the budget's edge and checks each image against the CPU's.
+
+use super::shader::FeatureSet;
+
+/// llvmpipe's loop iteration limit per SIMD group.
+pub const LLVMPIPE_LOOP_LIMIT: u32 = 65_535;
+
+/// Mirrors `MAX_GLASS_LAYERS` (the pipeline constant of the same name).
+pub const MAX_GLASS_LAYERS: u32 = 16;
+
+/// The per-lane budget on an adapter of `lanes` SIMD lanes sharing one
+/// counter: lanes that each charge at most this leave the sum of their
+/// charges below the limit.
+pub fn lane_budget(lanes: u32) -> u32 {
+    LLVMPIPE_LOOP_LIMIT / lanes.max(1) - 1
+}
+
+/// Loop iterations a lane charges for a region with loops that it skips
+/// (the group runs each loop of such a region at least once). Generated
+/// into the WGSL prelude as `LOOPS_*` constants; the counts follow the
+/// loop constructs of the shaders and change with them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LoopCharges {
+    /// `trace_closest` / `trace_any`: the leaf loop and, inside it, the
+    /// descend, primitive and pop loops.
+    pub trace: u32,
+    /// `shadow_transmittance`: a trace, plus with glass shadows the layer
+    /// loop and the trace inside it.
+    pub shadow: u32,
+    /// The area-light branch of `direct_lighting`: the two strata loops and
+    /// a shadow ray.
+    pub area_light: u32,
+    /// `direct_lighting` as a whole: the light loop and both branches (0
+    /// when the kernel has no diffuse or glossy material, which removes it).
+    pub direct: u32,
+}
+
+impl LoopCharges {
+    /// The charges of the kernel specialized for `f`.
+    pub fn of(f: &FeatureSet) -> Self {
+        let trace = 4;
+        let shadow = trace + if f.glass_shadows { 1 + trace } else { 0 };
+        let area_light = 2 + shadow;
+        let direct = if f.diffuse || f.glossy {
+            1 + if f.point_lights { shadow } else { 0 } + if f.area_lights { area_light } else { 0 }
+        } else {
+            0
+        };
+        LoopCharges {
+            trace,
+            shadow,
+            area_light,
+            direct,
+        }
+    }
+
+    /// The prelude constants.
+    pub fn wgsl_consts(&self) -> String {
+        format!(
+            "const LOOPS_TRACE: u32 = {}u;\nconst LOOPS_SHADOW: u32 = {}u;\n\
+             const LOOPS_AREA_LIGHT: u32 = {}u;\nconst LOOPS_DIRECT: u32 = {}u;\n",
+            self.trace, self.shadow, self.area_light, self.direct
+        )
+    }
+
+    /// What a group runs for one camera sample of lanes outside the tile
+    /// (they return before the sample loop, charging nothing): the sample
+    /// loop, the segment loop, a trace, the area-light hit loop and the
+    /// lighting, once each. Far below any budget, so those lanes cannot
+    /// push the group past the limit (see `render` in `shaders/main.wgsl`).
+    pub fn sample_zero_lanes(&self) -> u32 {
+        1 + 1 + self.trace + 1 + self.direct
+    }
+}
+
+/// The fewest loop iterations a lane charges for one camera sample that
+/// lights a diffuse or glossy point (every light visited, every area-light
+/// stratum, the cheapest shadow ray: [`LoopCharges::trace`]), with its
+/// camera ray's trace and area-light test, in a scene of `point_lights`
+/// and `area_lights` at `light_samples`² strata. When this exceeds the
+/// budget, every lane that reaches such a surface exceeds it, at any split
+/// of the work: the render is refused before it starts.
+pub fn min_iterations_per_shading(point_lights: u64, area_lights: u64, light_samples: u32, f: &FeatureSet) -> u64 {
+    let c = LoopCharges::of(f);
+    let (trace, k) = (c.trace as u64, light_samples as u64);
+    // Sample loop and segment loop (exit + one iteration each), the camera ray.
+    let mut n = 4 + trace;
+    if f.area_lights {
+        n += 1 + point_lights + area_lights;
+    }
+    if !(f.diffuse || f.glossy) {
+        return n;
+    }
+    // The light loop's exit, then one iteration per light.
+    n += 1 + point_lights + area_lights;
+    let per_point = trace + if f.area_lights { c.area_light as u64 } else { 0 };
+    let per_area = if f.point_lights { c.shadow as u64 } else { 0 } + 1 + 2 * k + k * k * (1 + trace);
+    n.saturating_add(point_lights.saturating_mul(per_point))
+        .saturating_add(area_lights.saturating_mul(per_area))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn charges_follow_the_features() {
+        let all = LoopCharges::of(&FeatureSet::ALL);
+        assert_eq!(all.trace, 4);
+        assert_eq!(all.shadow, 9);
+        assert_eq!(all.area_light, 11);
+        assert_eq!(all.direct, 21);
+        let none = LoopCharges::of(&FeatureSet::NONE);
+        assert_eq!(none.direct, 0);
+        assert_eq!(none.shadow, 4);
+        // Far below the smallest budget (16 lanes of 512-bit SIMD).
+        assert!(all.sample_zero_lanes() < lane_budget(16) / 100);
+    }
+
+    #[test]
+    fn budget_leaves_the_lanes_sum_below_the_limit() {
+        for lanes in [1, 4, 8, 16] {
+            assert!(lanes * lane_budget(lanes) < LLVMPIPE_LOOP_LIMIT);
+        }
+        assert_eq!(lane_budget(8), 8190);
+    }
+
+    #[test]
+    fn the_floor_grows_with_lights_and_strata() {
+        let f = FeatureSet::ALL;
+        let one = min_iterations_per_shading(0, 1, 4, &f);
+        assert!(min_iterations_per_shading(0, 2, 4, &f) > one);
+        assert!(min_iterations_per_shading(0, 1, 8, &f) > one);
+        assert!(min_iterations_per_shading(1, 1, 4, &f) > one);
+        // Issue 17's 128×128 strata are far past a 256-bit llvmpipe's budget.
+        assert!(min_iterations_per_shading(0, 1, 128, &f) > 10 * lane_budget(8) as u64);
+        // Without lighting, no strata are run.
+        let mut mirror_only = FeatureSet::NONE;
+        mirror_only.area_lights = true;
+        mirror_only.mirror = true;
+        assert_eq!(
+            min_iterations_per_shading(0, 1, 4, &mirror_only),
+            min_iterations_per_shading(0, 1, 64, &mirror_only)
+        );
+    }
+}
