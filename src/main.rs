@@ -4,7 +4,6 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use kdray::error_chain;
-use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::image::Image;
 use kdray::metrics;
 use kdray::render::{AccelKind, Backend, PreparedScene, RenderOutput, RenderStats};
@@ -74,8 +73,9 @@ struct ConvergeArgs {
     /// Reference image (EXR/PNG); without it one is rendered on the CPU.
     #[arg(long)]
     reference: Option<PathBuf>,
-    /// Backends to measure.
-    #[arg(long, value_parser = ["gpu", "cpu", "both"], default_value = "both")]
+    /// Backends to measure: auto (a hardware GPU, else the CPU), gpu, cpu,
+    /// or both (one curve each).
+    #[arg(long, value_parser = ["auto", "gpu", "cpu", "both"], default_value = "auto")]
     backend: String,
     /// Render time per backend, in seconds: each backend's checkpoints stop
     /// before their summed render time would pass it (`inf`: --max-spp
@@ -112,12 +112,13 @@ struct ViewArgs {
     /// Image height at 100 % resolution, 8 to 16384 (default: the scene's).
     #[arg(long, allow_negative_numbers = true, value_parser = view_side)]
     height: Option<u32>,
-    /// Renderer (default: the last one used, GPU at first).
-    #[arg(long, value_enum)]
+    /// Renderer: auto (a hardware GPU, else the CPU), gpu or cpu (default:
+    /// the last one used, auto at first).
+    #[arg(long, value_parser = choice(&Backend::ALL, Backend::name))]
     backend: Option<Backend>,
     /// Start in a debug view.
-    #[arg(long, value_enum)]
-    mode: Option<ViewModeArg>,
+    #[arg(long, value_parser = choice(&kdray::viewer::ViewMode::ALL, kdray::viewer::ViewMode::name))]
+    mode: Option<kdray::viewer::ViewMode>,
     /// Automated runs: quit after this many samples per pixel (state is not persisted).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     frames: Option<u32>,
@@ -130,14 +131,16 @@ struct ViewArgs {
     timeout: u64,
 }
 
-/// Debug views of `kdray view --mode`.
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum ViewModeArg {
-    Render,
-    Normals,
-    Depth,
-    HeatNodes,
-    HeatPrims,
+/// A parser for one of the library's named choices (`all`, spelled by
+/// `name`): the command line's argument types stay in the binary, the
+/// choices in the library.
+fn choice<T: Copy + Send + Sync + 'static>(
+    all: &'static [T],
+    name: fn(T) -> &'static str,
+) -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(all.iter().map(|&t| name(t)))
+        .map(move |s| *all.iter().find(|&&t| name(t) == s).expect("a possible value"))
 }
 
 #[derive(Args)]
@@ -148,10 +151,12 @@ struct RenderArgs {
     /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr: linear f32).
     #[arg(short, long, default_value = "out.png")]
     output: PathBuf,
-    /// Renderer. The default is the GPU, falling back to the CPU with a
-    /// warning when no GPU adapter exists; `--backend gpu` never falls back.
-    #[arg(long, value_enum)]
-    backend: Option<Backend>,
+    /// Renderer: auto (the default) renders on a hardware GPU and otherwise
+    /// on the CPU (no adapter, or only a software one such as llvmpipe,
+    /// which is slower than the CPU renderer), saying which and why; gpu
+    /// forces the GPU, software or not, and never falls back.
+    #[arg(long, default_value = "auto", value_parser = choice(&Backend::ALL, Backend::name))]
+    backend: Backend,
     /// Image width (default: the scene's).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     width: Option<u32>,
@@ -172,12 +177,12 @@ struct RenderArgs {
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     max_depth: Option<u32>,
     /// Acceleration structure (`none` = brute force, for comparisons).
-    #[arg(long, value_enum, default_value = "kd")]
+    #[arg(long, default_value = "kd", value_parser = choice(&AccelKind::ALL, AccelKind::name))]
     accel: AccelKind,
     /// How the k-d tree chooses its planes: the exact SAH sweep or binned
     /// SAH (about half the build time on large scenes; its trees' SAH cost
     /// is lower on some scenes and higher on others, see docs/bench).
-    #[arg(long, value_enum, default_value = "exact")]
+    #[arg(long, default_value = "exact", value_parser = choice(&kdray::kdtree::BuildMethod::ALL, kdray::kdtree::BuildMethod::name))]
     kd_build: kdray::kdtree::BuildMethod,
     /// Write the render's figures as JSON to this file.
     #[arg(long)]
@@ -599,11 +604,12 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     };
     let RenderRun {
         backend,
+        note: backend_note,
         adapter,
         features,
         setup_ms,
         out,
-    } = render_with(&prepared, &settings, args.backend, &progress)?;
+    } = render_with(&prepared, &settings, args.backend, &progress, &say)?;
     bar.finish_and_clear();
     if out.cancelled {
         if !args.save_partial {
@@ -633,10 +639,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let rays_per_s = out.rays as f64 / (out.render_ms / 1e3).max(1e-9);
     say(format!(
         "render    {}{}, {}×{}, {} spp: {:.1} ms, {:.2} M rays ({:.2} M rays/s)",
-        match backend {
-            Backend::Gpu => "gpu",
-            Backend::Cpu => "cpu",
-        },
+        backend.name(),
         adapter.as_deref().map(|a| format!(" ({a})")).unwrap_or_default(),
         settings.width,
         settings.height,
@@ -665,6 +668,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         let stats = RenderStats {
             scene: args.input.display().to_string(),
             backend,
+            backend_requested: args.backend,
+            backend_note,
             adapter,
             accel: args.accel,
             triangles: prepared.scene.triangles.len(),
@@ -711,41 +716,27 @@ fn check_settings(s: &kdray::scene::RenderSettings) -> Result<()> {
     Ok(())
 }
 
-/// Renders on the requested backend; `None` means GPU with CPU fallback.
+/// Opens the renderer for `backend` ([`kdray::render::open`], which owns
+/// the choice and its fallback rules) and renders.
 fn render_with(
     prepared: &PreparedScene,
     settings: &kdray::scene::RenderSettings,
-    backend: Option<Backend>,
+    backend: Backend,
     progress: &(dyn Fn(u64, u64) + Sync),
+    say: &dyn Fn(String),
 ) -> Result<RenderRun> {
-    let setup_start = Instant::now();
-    let cpu = || RenderRun {
-        backend: Backend::Cpu,
-        adapter: None,
-        features: None,
-        setup_ms: 0.0,
-        out: kdray::cpu::render_cancellable(prepared, settings, Some(progress), Some(&INTERRUPTED)),
-    };
-    let ctx = match backend {
-        Some(Backend::Cpu) => return Ok(cpu()),
-        Some(Backend::Gpu) => GpuContext::new()?,
-        None => match GpuContext::new() {
-            Ok(ctx) => ctx,
-            Err(e) => {
-                eprintln!("warning: {e}; rendering on the CPU instead");
-                return Ok(cpu());
-            }
-        },
-    };
-    kdray::gpu::check_image_fits(&ctx, settings.width, settings.height)?;
-    let mut renderer = GpuRenderer::new(&ctx, prepared)?;
-    let setup_ms = setup_start.elapsed().as_secs_f64() * 1e3;
-    let out = renderer.render_cancellable(settings, progress, Some(&INTERRUPTED))?;
+    let opened = kdray::render::open(backend, prepared, None)?;
+    if let Some(note) = &opened.note {
+        say(format!("backend   {note}"));
+    }
+    let mut renderer = opened.renderer;
+    let out = renderer.render(prepared, settings, progress, Some(&INTERRUPTED))?;
     Ok(RenderRun {
-        backend: Backend::Gpu,
-        adapter: Some(renderer.adapter().to_string()),
-        features: Some(serde_json::to_value(renderer.features())?),
-        setup_ms,
+        backend: renderer.backend(),
+        note: opened.note,
+        adapter: renderer.adapter(),
+        features: renderer.features().map(serde_json::to_value).transpose()?,
+        setup_ms: opened.setup_ms,
         out,
     })
 }
@@ -753,6 +744,8 @@ fn render_with(
 /// What [`render_with`] ran, and its result.
 struct RenderRun {
     backend: Backend,
+    /// Why `auto` chose `backend`.
+    note: Option<String>,
     adapter: Option<String>,
     features: Option<serde_json::Value>,
     /// GPU device, uploads and pipeline (the driver's compile included):
@@ -762,7 +755,7 @@ struct RenderRun {
 }
 
 fn cmd_view(a: ViewArgs) -> Result<()> {
-    use kdray::viewer::{ViewBackend, ViewMode, ViewOptions};
+    use kdray::viewer::ViewOptions;
     if let Some(n) = a.frames {
         // An automated run reads no saved state, so it has no last scene.
         if a.input.is_none() {
@@ -785,17 +778,8 @@ fn cmd_view(a: ViewArgs) -> Result<()> {
         input: a.input,
         width: a.width,
         height: a.height,
-        backend: a.backend.map(|b| match b {
-            Backend::Gpu => ViewBackend::Gpu,
-            Backend::Cpu => ViewBackend::Cpu,
-        }),
-        mode: a.mode.map(|m| match m {
-            ViewModeArg::Render => ViewMode::Render,
-            ViewModeArg::Normals => ViewMode::Normals,
-            ViewModeArg::Depth => ViewMode::Depth,
-            ViewModeArg::HeatNodes => ViewMode::HeatNodes,
-            ViewModeArg::HeatPrims => ViewMode::HeatPrims,
-        }),
+        backend: a.backend,
+        mode: a.mode,
         frames: a.frames,
         screenshot: a.screenshot,
         timeout_s: a.timeout,
@@ -810,6 +794,20 @@ fn cmd_adapters() -> Result<()> {
     for a in adapters {
         out!("{a}");
     }
+    // The rule `--backend auto` follows (kdray::render::open).
+    let best = kdray::gpu::context::best_adapter_info().ok();
+    out!(
+        "auto      {} ({})",
+        kdray::render::auto_choice(best.as_ref()).name(),
+        match &best {
+            Some(i) if i.device_type == wgpu::DeviceType::Cpu => format!(
+                "the best adapter, {}, is a software rasterizer: the CPU renderer is faster",
+                i.name
+            ),
+            Some(i) => format!("the best adapter, {}, is a hardware GPU", i.name),
+            None => "no adapter".into(),
+        }
+    );
     Ok(())
 }
 
@@ -920,6 +918,7 @@ fn cmd_bench(args: BenchArgs) -> Result<()> {
 
 fn cmd_converge(args: ConvergeArgs) -> Result<()> {
     let backends = match args.backend.as_str() {
+        "auto" => vec![Backend::Auto],
         "gpu" => vec![Backend::Gpu],
         "cpu" => vec![Backend::Cpu],
         _ => vec![Backend::Gpu, Backend::Cpu],
@@ -942,10 +941,7 @@ fn cmd_converge(args: ConvergeArgs) -> Result<()> {
         let fmt = |s: Option<f64>| s.map_or("n/a".to_string(), |v| format!("{v:.3}"));
         out!(
             "{}: {}, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
-            match c.backend {
-                Backend::Gpu => "gpu",
-                Backend::Cpu => "cpu",
-            },
+            c.backend.name(),
             plural(c.points.len(), "checkpoint", "checkpoints"),
             fmt(c.rmse_slope),
             fmt(c.rel_mse_slope)
@@ -971,10 +967,8 @@ fn converge_time_summary(run: &kdray::bench::converge::ConvergeRun, budget: f64)
     s += "time     ";
     for c in &run.curves {
         let t = &c.times;
-        s += match c.backend {
-            Backend::Gpu => " gpu",
-            Backend::Cpu => " cpu",
-        };
+        s += " ";
+        s += c.backend.name();
         s += &format!(" render {:.2} s", t.render_s);
         if t.render_s > budget {
             s += " (the first checkpoint alone passed the budget)";

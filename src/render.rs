@@ -3,30 +3,205 @@
 //! tests and viewer choose a backend with [`Backend`] and otherwise make the
 //! same calls.
 
+use crate::gpu::{GpuContext, GpuRenderer};
 use crate::image::Image;
 use crate::kdtree::{BuildOptions, KdTree};
-use crate::scene::Scene;
+use crate::scene::{RenderSettings, Scene};
+use anyhow::Result;
 use serde::Serialize;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// Which renderer runs the light transport.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
+    /// A hardware GPU when one exists, else the CPU ([`open`] says which
+    /// and why): a software rasterizer (llvmpipe, SwiftShader, WARP) is
+    /// slower than the CPU renderer on the same cores.
+    #[default]
+    Auto,
     /// WGSL compute shader through wgpu (a real GPU, or lavapipe).
+    #[serde(alias = "Gpu")]
     Gpu,
     /// The pure-Rust reference renderer (rayon over tiles).
+    #[serde(alias = "Cpu")]
     Cpu,
 }
 
+impl Backend {
+    /// Every choice, with [`Backend::name`] the command line's spelling.
+    pub const ALL: [Backend; 3] = [Backend::Auto, Backend::Gpu, Backend::Cpu];
+
+    /// The name the command line and reports use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Gpu => "gpu",
+            Backend::Cpu => "cpu",
+        }
+    }
+}
+
+/// The contract both backends implement: render a prepared scene with
+/// settings, reporting progress, stoppable between passes.
+///
+/// A renderer may keep state between calls (the GPU one keeps the uploaded
+/// scene and its pipelines), so `prepared` must be the scene it was opened
+/// with; only its camera, materials and lights may change between calls
+/// (the viewer's edits), and the renderer picks the changes up itself.
+pub trait Renderer {
+    /// Renders `settings.spp` samples per pixel of `prepared`. Once `cancel`
+    /// is set no further pass is started; the output then says how many
+    /// samples each pixel got.
+    fn render(
+        &mut self,
+        prepared: &PreparedScene,
+        settings: &RenderSettings,
+        progress: Progress,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RenderOutput>;
+
+    /// Which backend this is ([`Backend::Gpu`] or [`Backend::Cpu`]).
+    fn backend(&self) -> Backend;
+
+    /// The GPU adapter (name, backend, type, driver); `None` on the CPU.
+    fn adapter(&self) -> Option<String> {
+        None
+    }
+
+    /// The shader features of the GPU kernel in use; `None` on the CPU.
+    fn features(&self) -> Option<crate::gpu::FeatureSet> {
+        None
+    }
+}
+
+/// The CPU reference renderer behind [`Renderer`] (stateless: the scene is
+/// read at every call).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CpuRenderer;
+
+impl Renderer for CpuRenderer {
+    fn render(
+        &mut self,
+        prepared: &PreparedScene,
+        settings: &RenderSettings,
+        progress: Progress,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RenderOutput> {
+        Ok(crate::cpu::render_cancellable(
+            prepared,
+            settings,
+            Some(progress),
+            cancel,
+        ))
+    }
+
+    fn backend(&self) -> Backend {
+        Backend::Cpu
+    }
+}
+
+/// A renderer opened by [`open`], with what the choice took.
+pub struct Opened {
+    pub renderer: Box<dyn Renderer>,
+    /// Device creation, scene upload and the kernel's build (GPU; 0 on the
+    /// CPU): the time before the first sample.
+    pub setup_ms: f64,
+    /// Why `auto` chose what it chose (`None` when the backend was named).
+    pub note: Option<String>,
+}
+
+/// Opens the renderer for `choice` on `prepared`: the one place that
+/// chooses a backend and owns the fallback rules.
+///
+/// - [`Backend::Cpu`]: the CPU renderer.
+/// - [`Backend::Gpu`]: the GPU kernel on `ctx`, or on the best adapter
+///   found ([`GpuContext::new`]); an error when there is none (never a
+///   silent switch to the CPU).
+/// - [`Backend::Auto`]: the GPU when the best adapter is a hardware GPU
+///   (discrete, integrated or virtual), else the CPU, with a note saying
+///   why: no adapter, or only a software rasterizer (wgpu's
+///   `DeviceType::Cpu`: llvmpipe/lavapipe, SwiftShader, WARP), which
+///   renders kdray's scenes slower than the CPU renderer on the same cores.
+pub fn open(choice: Backend, prepared: &PreparedScene, ctx: Option<&GpuContext>) -> Result<Opened> {
+    let start = Instant::now();
+    let cpu = |note| Opened {
+        renderer: Box::new(CpuRenderer),
+        setup_ms: 0.0,
+        note,
+    };
+    if choice == Backend::Cpu {
+        return Ok(cpu(None));
+    }
+    let mut note = None;
+    if choice == Backend::Auto {
+        // Decided from the adapter's type, before any device is opened.
+        let info = match ctx {
+            Some(c) => Ok(c.info.clone()),
+            None => crate::gpu::context::best_adapter_info(),
+        };
+        match info {
+            Err(e) => return Ok(cpu(Some(format!("auto: CPU ({e})")))),
+            Ok(i) if auto_choice(Some(&i)) == Backend::Cpu => {
+                return Ok(cpu(Some(format!(
+                    "auto: CPU (the best GPU adapter, {}, is a software rasterizer, slower than the CPU \
+                     renderer; --backend gpu uses it)",
+                    i.name
+                ))));
+            }
+            Ok(i) => note = Some(format!("auto: GPU ({})", i.name)),
+        }
+    }
+    let owned;
+    let ctx = match ctx {
+        Some(c) => c,
+        None => {
+            owned = GpuContext::new()?;
+            &owned
+        }
+    };
+    // The scene's image must fit the device: refused before the upload and
+    // the kernel's compile (the render checks again at its own size).
+    let st = &prepared.scene.settings;
+    crate::gpu::check_image_fits(ctx, st.width, st.height)?;
+    let renderer = GpuRenderer::new(ctx, prepared)?;
+    Ok(Opened {
+        renderer: Box::new(renderer),
+        setup_ms: start.elapsed().as_secs_f64() * 1e3,
+        note,
+    })
+}
+
+/// What [`open`] would choose for [`Backend::Auto`] with `info` as the best
+/// adapter (`kdray adapters` prints it).
+pub fn auto_choice(info: Option<&wgpu::AdapterInfo>) -> Backend {
+    match info {
+        Some(i) if i.device_type != wgpu::DeviceType::Cpu => Backend::Gpu,
+        _ => Backend::Cpu,
+    }
+}
+
 /// Acceleration structure for ray queries.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AccelKind {
     /// SAH k-d tree.
     Kd,
     /// Brute force: every ray tests every primitive (for comparisons).
     None,
+}
+
+impl AccelKind {
+    /// Every kind, with [`AccelKind::name`] the command line's spelling.
+    pub const ALL: [AccelKind; 2] = [AccelKind::Kd, AccelKind::None];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AccelKind::Kd => "kd",
+            AccelKind::None => "none",
+        }
+    }
 }
 
 /// A scene ready to render: geometry plus its acceleration structure.
@@ -79,7 +254,12 @@ pub struct RenderOutput {
 #[derive(Clone, Debug, Serialize)]
 pub struct RenderStats {
     pub scene: String,
+    /// The backend that rendered (`gpu` or `cpu`).
     pub backend: Backend,
+    /// The backend asked for (`--backend`, default `auto`) and, for `auto`,
+    /// why it chose `backend`.
+    pub backend_requested: Backend,
+    pub backend_note: Option<String>,
     pub adapter: Option<String>,
     pub accel: AccelKind,
     pub triangles: usize,

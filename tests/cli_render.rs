@@ -345,3 +345,66 @@ fn identical_reference_has_infinite_psnr() {
     assert_eq!(num(e, "flip_mean"), 0.0, "{s}");
     assert!(e["psnr"].is_null(), "PSNR of identical images is null in JSON: {s}");
 }
+
+/// `--backend auto` (the default) renders on a hardware GPU and otherwise on
+/// the CPU, saying which and why, and `--stats-json` records the request,
+/// the choice and the reason; `--backend gpu` still uses a software GPU
+/// (lavapipe in CI, where auto must pick the CPU); `kdray adapters` names
+/// what auto would pick.
+#[test]
+fn auto_backend_prefers_the_cpu_to_a_software_gpu() {
+    let dir = dir().join("auto");
+    std::fs::create_dir_all(&dir).unwrap();
+    let best = kdray::gpu::context::best_adapter_info().expect("GPU tests need an adapter (lavapipe in CI)");
+    let software = best.device_type == wgpu::DeviceType::Cpu;
+    let expect = if software { "cpu" } else { "gpu" };
+    let run = |extra: &[&str], tag: &str| {
+        let json = dir.join(format!("{tag}.json"));
+        let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+            .args([
+                "render",
+                "scenes/default.toml",
+                "--width",
+                "16",
+                "--height",
+                "12",
+                "--spp",
+                "1",
+            ])
+            .args(extra)
+            .arg("-o")
+            .arg(dir.join(format!("{tag}.png")))
+            .arg("--stats-json")
+            .arg(&json)
+            .env("NODEVICE_SELECT", "1")
+            .output()
+            .expect("run kdray");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        (String::from_utf8_lossy(&out.stdout).into_owned(), v)
+    };
+    let (stdout, v) = run(&[], "default");
+    assert_eq!(v["backend"], expect, "{stdout}");
+    assert_eq!(v["backend_requested"], "auto");
+    let note = v["backend_note"].as_str().expect("a reason for the choice");
+    assert!(stdout.contains(&format!("backend   {note}")), "{stdout}");
+    assert!(stdout.contains(&format!("render    {expect}")), "{stdout}");
+    if software {
+        assert!(
+            note.contains("software rasterizer") && note.contains(&best.name),
+            "{note}"
+        );
+    }
+    let (stdout, v) = run(&["--backend", "gpu"], "gpu");
+    assert_eq!(v["backend"], "gpu", "{stdout}");
+    assert_eq!(v["backend_note"], Value::Null);
+    assert!(!stdout.contains("backend   "), "{stdout}");
+
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("adapters")
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .expect("run kdray");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains(&format!("auto      {expect} (")), "{stdout}");
+}

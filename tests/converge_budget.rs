@@ -34,7 +34,16 @@ fn the_budget_bounds_each_backends_render_time_and_the_rest_is_said() {
     let out = dir().join("run");
     let budget = 0.4;
     let o = kdray()
-        .args(["converge", "scenes/cornell.toml", "--width", "32", "--height", "24"])
+        .args([
+            "converge",
+            "scenes/cornell.toml",
+            "--backend",
+            "both",
+            "--width",
+            "32",
+            "--height",
+            "24",
+        ])
         .args([
             "--max-spp",
             "1000000",

@@ -5,9 +5,10 @@
 
 use kdray::gpu::GpuContext;
 use kdray::image::Image;
+use kdray::render::Backend;
 use kdray::render::PreparedScene;
 use kdray::scene::Material;
-use kdray::viewer::session::{self, RenderParams, Session, ViewBackend, ViewMode};
+use kdray::viewer::session::{self, RenderParams, Session, ViewMode};
 use std::path::Path;
 
 const W: u32 = 48;
@@ -18,7 +19,7 @@ fn prepared() -> PreparedScene {
     session::load(&path).expect("default scene loads").0
 }
 
-fn params(p: &PreparedScene, backend: ViewBackend) -> RenderParams {
+fn params(p: &PreparedScene, backend: Backend) -> RenderParams {
     RenderParams {
         width: W,
         height: H,
@@ -61,7 +62,7 @@ fn gpu_session_converges_and_restarts_on_change() {
     let p = prepared();
     let mut s = Session::new(p, Some(&ctx));
     assert!(s.gpu_error().is_none(), "{:?}", s.gpu_error());
-    let params = params(s.prepared(), ViewBackend::Gpu);
+    let params = params(s.prepared(), Backend::Gpu);
     s.set_params(params.clone());
     assert_converges(&mut s, 12);
     // Any change (here the field of view) restarts the accumulation.
@@ -77,7 +78,7 @@ fn gpu_session_converges_and_restarts_on_change() {
 fn cpu_session_converges() {
     let p = prepared();
     let mut s = Session::new(p, None);
-    let params = params(s.prepared(), ViewBackend::Cpu);
+    let params = params(s.prepared(), Backend::Cpu);
     s.set_params(params);
     assert_converges(&mut s, 10);
 }
@@ -97,7 +98,7 @@ fn picking_and_material_edit_change_the_image() {
     assert!(session::pick(&p, &p.scene.camera, 0.5, 0.02, W, H).is_none());
 
     let mut s = Session::new(p, Some(&ctx));
-    let mut params = params(s.prepared(), ViewBackend::Gpu);
+    let mut params = params(s.prepared(), Backend::Gpu);
     params.spp_per_pass = 4;
     s.set_params(params.clone());
     s.step().unwrap();
@@ -143,7 +144,7 @@ fn debug_views_render() {
     assert!(max_prims >= 1);
     // The session shows debug views as one finished pass.
     let mut s = Session::new(prepared(), None);
-    let mut params = params(s.prepared(), ViewBackend::Cpu);
+    let mut params = params(s.prepared(), Backend::Cpu);
     params.mode = ViewMode::HeatNodes;
     s.set_params(params);
     s.step().unwrap();

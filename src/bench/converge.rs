@@ -18,7 +18,6 @@
 
 use super::stats::fit_loglog;
 use super::svg::{LogLogPlot, Series, guide_through};
-use crate::gpu::{GpuContext, GpuRenderer};
 use crate::image::Image;
 use crate::math::Vec3;
 use crate::metrics;
@@ -143,10 +142,7 @@ fn reference_seed(base: u32) -> u32 {
 }
 
 fn backend_name(b: Backend) -> &'static str {
-    match b {
-        Backend::Gpu => "gpu",
-        Backend::Cpu => "cpu",
-    }
+    b.name()
 }
 
 /// Runs the measurement, writes `converge.csv` and `converge.svg` into
@@ -238,23 +234,17 @@ pub fn run(opts: &ConvergeOptions) -> Result<ConvergeRun> {
     }
 
     let mut curves = Vec::new();
-    let ctx_start = Instant::now();
-    let ctx = if opts.backends.contains(&Backend::Gpu) {
-        Some(GpuContext::new()?)
-    } else {
-        None
-    };
-    let ctx_s = ctx_start.elapsed().as_secs_f64();
     let budget = opts.time_budget_s;
     let max_spp = max_spp.max(1);
-    for &backend in &opts.backends {
+    for &requested in &opts.backends {
         let mut times = BackendTimes::default();
-        let setup_start = Instant::now();
-        let mut gpu = match (backend, &ctx) {
-            (Backend::Gpu, Some(c)) => Some(GpuRenderer::new(c, &prepared)?),
-            _ => None,
-        };
-        times.setup_s = setup_start.elapsed().as_secs_f64() + if backend == Backend::Gpu { ctx_s } else { 0.0 };
+        let opened = crate::render::open(requested, &prepared, None)?;
+        if let Some(note) = &opened.note {
+            eprintln!("{note}");
+        }
+        let mut renderer = opened.renderer;
+        let backend = renderer.backend();
+        times.setup_s = opened.setup_ms / 1e3;
         let mut acc: Vec<Vec3> = vec![Vec3::ZERO; reference.pixels.len()];
         let (mut spp, mut elapsed, mut batch) = (0u32, 0.0f64, 0u32);
         // Seconds per sample per pixel of the latest batch: predicts the next.
@@ -279,10 +269,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<ConvergeRun> {
                 seed: batch_seed(base.seed, batch),
                 ..base.clone()
             };
-            let out = match gpu.as_mut() {
-                Some(r) => r.render(&s, &|_, _| {})?,
-                None => crate::cpu::render(&prepared, &s, None),
-            };
+            let out = renderer.render(&prepared, &s, &|_, _| {}, None)?;
             let t = out.render_ms / 1e3;
             if spp > 0 && elapsed + t > budget {
                 // Slower than predicted: the checkpoint would pass the

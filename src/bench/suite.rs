@@ -12,7 +12,7 @@ use crate::gpu::{GpuContext, GpuRenderer, SpecializationFigures};
 use crate::kdtree::bench::time_build;
 use crate::kdtree::{BuildMethod, BuildOptions};
 use crate::math::{Aabb, Ray, Vec3};
-use crate::render::{AccelKind, PreparedScene};
+use crate::render::{AccelKind, Backend, PreparedScene};
 use crate::scene::{Light, RenderSettings};
 use anyhow::{Context, Result};
 use std::fmt::Write;
@@ -209,21 +209,13 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
         // GPU, k-d tree.
         let gpu_ms = match &ctx {
             None => Outcome::NotRun("n/a (no adapter)".into()),
-            Some(ctx) => match GpuRenderer::new(ctx, &kd).and_then(|mut r| {
-                // One untimed warm-up render (pipeline compilation on first use).
-                r.render(&settings, &|_, _| {})?;
-                (0..opts.runs)
-                    .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
-                    .collect::<Result<Vec<_>>>()
-            }) {
+            Some(ctx) => match time_renders(Backend::Gpu, Some(ctx), &kd, &settings, opts.runs) {
                 Ok(v) => Outcome::Ms(ms_summary(&v)),
                 Err(e) => Outcome::NotRun(gpu_error_cell(&e)),
             },
         };
         say(&format!("  gpu {}", gpu_ms.cell(1)));
-        let cpu: Vec<f64> = (0..opts.runs)
-            .map(|_| crate::cpu::render(&kd, &settings, None).render_ms)
-            .collect();
+        let cpu = time_renders(Backend::Cpu, None, &kd, &settings, opts.runs)?;
         let cpu_ms = ms_summary(&cpu);
         say(&format!("  cpu {}", cpu_ms.fmt(1)));
         let n = prims.len();
@@ -235,12 +227,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
                 Outcome::NotRun("not run (> llvmpipe's 65,535-iteration loop limit)".into())
             }
             Some(_) if n > gpu_brute_max => Outcome::NotRun(format!("not run (> {gpu_brute_max} prims)")),
-            Some(ctx) => match GpuRenderer::new(ctx, &brute).and_then(|mut r| {
-                r.render(&settings, &|_, _| {})?; // untimed warm-up
-                (0..opts.runs)
-                    .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
-                    .collect::<Result<Vec<_>>>()
-            }) {
+            Some(ctx) => match time_renders(Backend::Gpu, Some(ctx), &brute, &settings, opts.runs) {
                 Ok(v) => Outcome::Ms(ms_summary(&v)),
                 Err(e) => Outcome::NotRun(gpu_error_cell(&e)),
             },
@@ -661,11 +648,7 @@ fn gpu_scene_target(
         let loaded = crate::scene::load_scene_or_model(&path)?;
         let p = PreparedScene::new(loaded.scene, AccelKind::Kd);
         let settings = p.scene.settings.clone();
-        let mut r = GpuRenderer::new(ctx, &p)?;
-        r.render(&settings, &|_, _| {})?; // untimed warm-up
-        let v: Vec<f64> = (0..runs.max(3))
-            .map(|_| r.render(&settings, &|_, _| {}).map(|o| o.render_ms))
-            .collect::<Result<_>>()?;
+        let v = time_renders(Backend::Gpu, Some(ctx), &p, &settings, runs.max(3))?;
         Ok((p.build_ms, ms_summary(&v)))
     };
     let res = run().map_err(|e| gpu_error_cell(&e));
@@ -673,6 +656,24 @@ fn gpu_scene_target(
         say(&format!("gpu {name}: {} ms", s.fmt(1)));
     }
     Some(res)
+}
+
+/// Render times (ms) of `runs` renders of `prepared` on `backend` (through
+/// the renderer contract), after one untimed warm-up render on the GPU
+/// (pipeline compilation and other first-use costs).
+fn time_renders(
+    backend: Backend,
+    ctx: Option<&crate::gpu::GpuContext>,
+    prepared: &PreparedScene,
+    settings: &crate::scene::RenderSettings,
+    runs: usize,
+) -> Result<Vec<f64>> {
+    let mut r = crate::render::open(backend, prepared, ctx)?.renderer;
+    let mut once = || r.render(prepared, settings, &|_, _| {}, None).map(|o| o.render_ms);
+    if backend == Backend::Gpu {
+        once()?;
+    }
+    (0..runs).map(|_| once()).collect()
 }
 
 fn fmt_int(n: usize) -> String {

@@ -77,28 +77,40 @@ fn rank(t: wgpu::DeviceType) -> u32 {
     }
 }
 
+/// The adapter [`GpuContext::new`] would open: the best ranked, or the one
+/// named by `KDRAY_ADAPTER`.
+fn pick_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter> {
+    let mut adapters = all_adapters(instance);
+    if adapters.is_empty() {
+        bail!(NO_ADAPTER);
+    }
+    if let Ok(want) = std::env::var(ADAPTER_ENV) {
+        let want = want.to_lowercase();
+        adapters.retain(|a| a.get_info().name.to_lowercase().contains(&want));
+        if adapters.is_empty() {
+            bail!(
+                "{ADAPTER_ENV}={want}: no such adapter (available: {:?})",
+                list_adapters()
+            );
+        }
+    }
+    adapters.sort_by_key(|a| rank(a.get_info().device_type));
+    Ok(adapters.swap_remove(0))
+}
+
+/// What [`GpuContext::new`] would open, without opening a device (an error
+/// when there is no adapter).
+pub fn best_adapter_info() -> Result<wgpu::AdapterInfo> {
+    Ok(pick_adapter(&instance())?.get_info())
+}
+
 impl GpuContext {
     /// Picks the best adapter (real GPU, else lavapipe / another CPU
     /// adapter; or the one named by `KDRAY_ADAPTER`) and opens a device with
     /// the limits the kernel needs.
     pub fn new() -> Result<GpuContext> {
         let instance = instance();
-        let mut adapters = all_adapters(&instance);
-        if adapters.is_empty() {
-            bail!(NO_ADAPTER);
-        }
-        if let Ok(want) = std::env::var(ADAPTER_ENV) {
-            let want = want.to_lowercase();
-            adapters.retain(|a| a.get_info().name.to_lowercase().contains(&want));
-            if adapters.is_empty() {
-                bail!(
-                    "{ADAPTER_ENV}={want}: no such adapter (available: {:?})",
-                    list_adapters()
-                );
-            }
-        }
-        adapters.sort_by_key(|a| rank(a.get_info().device_type));
-        let adapter = adapters.swap_remove(0);
+        let adapter = pick_adapter(&instance)?;
         let info = adapter.get_info();
         let limits = Self::required_limits(&adapter)?;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {

@@ -145,6 +145,9 @@ pub struct GpuRenderer {
     arrays_meta: SceneArrays,
     tree: KdTree,
     camera: crate::scene::Camera,
+    /// The materials and lights last uploaded, so [`crate::render::Renderer::render`]
+    /// re-uploads only when a scene's differ (the viewer's edits).
+    uploaded: (Vec<crate::scene::Material>, Vec<Light>),
     shadow_rays_per_hit: u64,
     max_binding: u64,
     adapter: String,
@@ -324,6 +327,7 @@ impl GpuRenderer {
             arrays_meta: arrays,
             tree,
             camera: scene.camera,
+            uploaded: (scene.materials.clone(), scene.lights.clone()),
             shadow_rays_per_hit,
             max_binding,
             adapter: ctx.adapter_name(),
@@ -453,6 +457,7 @@ impl GpuRenderer {
         self.queue
             .write_buffer(&self.lights, 0, bytemuck::cast_slice(&arrays.lights));
         self.arrays_meta = arrays;
+        self.uploaded = (scene.materials.clone(), scene.lights.clone());
         self.ctx_errors.check()
     }
 
@@ -1265,6 +1270,43 @@ pub fn plan_passes(w: u32, h: u32, spp: u32, rays_per_sample: u64, target: u64, 
         }
     }
     out
+}
+
+impl crate::render::Renderer for GpuRenderer {
+    /// Renders with `prepared`'s camera, materials and lights, uploading
+    /// those that changed since the last call; its geometry must be the
+    /// uploaded scene's (same primitive counts, else an error).
+    fn render(
+        &mut self,
+        prepared: &PreparedScene,
+        settings: &RenderSettings,
+        progress: Progress,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RenderOutput> {
+        let scene = &prepared.scene;
+        if scene.triangles.len() as u32 != self.arrays_meta.num_triangles
+            || scene.spheres.len() as u32 != self.arrays_meta.num_spheres
+        {
+            bail!("this GPU renderer was opened for another scene (primitive counts differ)");
+        }
+        if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights {
+            self.update_materials_and_lights(scene)?;
+        }
+        self.set_camera(scene.camera);
+        self.render_cancellable(settings, progress, cancel)
+    }
+
+    fn backend(&self) -> crate::render::Backend {
+        crate::render::Backend::Gpu
+    }
+
+    fn adapter(&self) -> Option<String> {
+        Some(self.adapter.clone())
+    }
+
+    fn features(&self) -> Option<FeatureSet> {
+        Some(GpuRenderer::features(self))
+    }
 }
 
 #[cfg(test)]

@@ -24,7 +24,7 @@ use bytemuck::{Pod, Zeroable};
 pub const MAX_DEPTH: u32 = 64;
 
 /// How the builder chooses split planes.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BuildMethod {
     /// The exact SAH event sweep of Wald & Havran at every node (`build.rs`):
@@ -40,6 +40,18 @@ pub enum BuildMethod {
     /// this decision (render times, bin counts) are logged in
     /// `docs/bench/measurements.md`.
     Binned,
+}
+
+impl BuildMethod {
+    /// Every method, with [`BuildMethod::name`] the command line's spelling.
+    pub const ALL: [BuildMethod; 2] = [BuildMethod::Exact, BuildMethod::Binned];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BuildMethod::Exact => "exact",
+            BuildMethod::Binned => "binned",
+        }
+    }
 }
 
 /// Default [`BuildOptions::min_gain`].

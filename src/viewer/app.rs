@@ -4,11 +4,12 @@
 
 use super::ViewOptions;
 use super::camera::{OrbitCamera, camera_toml, write_camera};
-use super::session::{self, RenderParams, ViewBackend, ViewMode, Worker, WorkerFrame, heat_color};
+use super::session::{self, RenderParams, ViewMode, Worker, WorkerFrame, heat_color};
 use super::state::ViewerSettings;
 use crate::error_chain;
 use crate::gpu::GpuContext;
 use crate::math::Vec3;
+use crate::render::Backend;
 use crate::render::PreparedScene;
 use crate::scene::{Light, Material};
 use eframe::egui;
@@ -94,7 +95,7 @@ impl ViewerApp {
             Ok(c) => Some(Arc::new(c)),
             Err(e) => {
                 gpu_note = Some(format!("no GPU for the tracer ({}); CPU only", error_chain(&e)));
-                settings.backend = ViewBackend::Cpu;
+                settings.backend = Backend::Cpu;
                 None
             }
         };
@@ -384,8 +385,10 @@ impl ViewerApp {
             });
         ui.horizontal(|ui| {
             ui.label("backend");
-            ui.selectable_value(&mut st.backend, ViewBackend::Gpu, "GPU");
-            ui.selectable_value(&mut st.backend, ViewBackend::Cpu, "CPU");
+            ui.selectable_value(&mut st.backend, Backend::Auto, "auto")
+                .on_hover_text("a hardware GPU, else the CPU (faster than a software GPU such as llvmpipe)");
+            ui.selectable_value(&mut st.backend, Backend::Gpu, "GPU");
+            ui.selectable_value(&mut st.backend, Backend::Cpu, "CPU");
         });
         ui.add(egui::Slider::new(&mut st.spp_per_pass, 1..=16).text("spp per pass"));
         let scene_depth = self.scene.as_ref().map_or(8, |l| l.prepared.scene.settings.max_depth);

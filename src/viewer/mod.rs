@@ -16,7 +16,7 @@ pub mod camera;
 pub mod session;
 pub mod state;
 
-pub use session::{RenderParams, Session, ViewBackend, ViewMode, Worker};
+pub use session::{RenderParams, Session, ViewMode, Worker};
 pub use state::ViewerSettings;
 
 use crate::gpu::GpuContext;
@@ -34,7 +34,7 @@ pub struct ViewOptions {
     pub width: Option<u32>,
     pub height: Option<u32>,
     /// Override of the persisted backend.
-    pub backend: Option<ViewBackend>,
+    pub backend: Option<crate::render::Backend>,
     /// Override of the persisted view mode.
     pub mode: Option<ViewMode>,
     /// Automated runs: quit once this many samples per pixel are

@@ -11,6 +11,7 @@ use crate::image::Image;
 use crate::kdtree::TraversalStats;
 use crate::math::{Ray, Vec3};
 use crate::render::PreparedScene;
+use crate::render::{Backend, CpuRenderer, Renderer};
 use crate::scene::{Camera, Light, Material};
 use anyhow::{Result, anyhow, bail};
 use rayon::prelude::*;
@@ -18,16 +19,6 @@ use serde::{Deserialize, Serialize};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-
-/// Which renderer traces the passes.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum ViewBackend {
-    /// The WGSL kernel on the (shared) GPU device.
-    #[default]
-    Gpu,
-    /// The Rust reference renderer.
-    Cpu,
-}
 
 /// What the image shows.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -54,6 +45,17 @@ impl ViewMode {
         ViewMode::HeatNodes,
         ViewMode::HeatPrims,
     ];
+
+    /// The command line's spelling (`kdray view --mode`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ViewMode::Render => "render",
+            ViewMode::Normals => "normals",
+            ViewMode::Depth => "depth",
+            ViewMode::HeatNodes => "heat-nodes",
+            ViewMode::HeatPrims => "heat-prims",
+        }
+    }
 
     /// Menu label.
     pub fn label(self) -> &'static str {
@@ -86,7 +88,9 @@ pub struct RenderParams {
     /// Samples per pixel of one pass.
     pub spp_per_pass: u32,
     pub max_depth: u32,
-    pub backend: ViewBackend,
+    /// `Auto` resolves as [`crate::render::auto_choice`] does for the
+    /// viewer's GPU context.
+    pub backend: Backend,
     pub mode: ViewMode,
     /// Stop accumulating after this many samples per pixel.
     pub max_samples: u32,
@@ -105,7 +109,7 @@ impl RenderParams {
             scale: 1.0,
             spp_per_pass: 1,
             max_depth: s.settings.max_depth,
-            backend: ViewBackend::Gpu,
+            backend: Backend::Auto,
             mode: ViewMode::Render,
             max_samples: 4096,
         }
@@ -134,6 +138,8 @@ pub struct Session {
     prepared: PreparedScene,
     gpu: Option<GpuRenderer>,
     gpu_error: Option<String>,
+    /// What `Backend::Auto` means here: the GPU on a hardware adapter.
+    auto: Backend,
     params: RenderParams,
     sum: Vec<Vec3>,
     size: (u32, u32),
@@ -141,15 +147,13 @@ pub struct Session {
     passes: u32,
     stats: PassStats,
     heat_max: u32,
-    /// Scene materials/lights the GPU buffers hold.
-    uploaded: (Vec<Material>, Vec<Light>),
 }
 
 impl Session {
     /// A session on `prepared`; with `gpu`, builds the GPU renderer on that
     /// context (a failure is kept and reported when the GPU backend is used).
-    pub fn new(prepared: PreparedScene, gpu: Option<&GpuContext>) -> Self {
-        let (gpu, gpu_error) = match gpu.map(|ctx| GpuRenderer::new(ctx, &prepared)) {
+    pub fn new(prepared: PreparedScene, ctx: Option<&GpuContext>) -> Self {
+        let (gpu, gpu_error) = match ctx.map(|ctx| GpuRenderer::new(ctx, &prepared)) {
             Some(Ok(mut r)) => {
                 // Small submissions keep each pass short on lavapipe.
                 r.rays_per_submission = 500_000;
@@ -159,11 +163,15 @@ impl Session {
             None => (None, Some("no GPU context".into())),
         };
         let params = RenderParams::of_scene(&prepared);
-        let uploaded = (params.materials.clone(), params.lights.clone());
+        let auto = match &gpu {
+            Some(_) => crate::render::auto_choice(ctx.map(|c| &c.info)),
+            None => Backend::Cpu,
+        };
         Session {
             prepared,
             gpu,
             gpu_error,
+            auto,
             params,
             sum: Vec::new(),
             size: (0, 0),
@@ -171,7 +179,6 @@ impl Session {
             passes: 0,
             stats: PassStats::default(),
             heat_max: 0,
-            uploaded,
         }
     }
 
@@ -188,6 +195,14 @@ impl Session {
     /// Why the GPU backend is unavailable, if it is.
     pub fn gpu_error(&self) -> Option<&str> {
         self.gpu_error.as_deref()
+    }
+
+    /// The backend that renders the passes (`Auto` resolved).
+    pub fn backend(&self) -> Backend {
+        match self.params.backend {
+            Backend::Auto => self.auto,
+            b => b,
+        }
     }
 
     /// The GPU adapter, when the GPU renderer exists.
@@ -288,24 +303,18 @@ impl Session {
         settings.max_depth = self.params.max_depth.max(1);
         // A new seed per pass: independent samples that average out.
         settings.seed = settings.seed.wrapping_add(self.passes.wrapping_mul(0x9E37_79B9));
-        let out = match self.params.backend {
-            ViewBackend::Cpu => crate::cpu::render(&self.prepared, &settings, None),
-            ViewBackend::Gpu => {
-                let Some(gpu) = self.gpu.as_mut() else {
-                    bail!(
-                        "GPU backend unavailable: {}",
-                        self.gpu_error.as_deref().unwrap_or("unknown error")
-                    );
-                };
-                let scene = &self.prepared.scene;
-                if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights {
-                    gpu.update_materials_and_lights(scene)?;
-                    self.uploaded = (scene.materials.clone(), scene.lights.clone());
-                }
-                gpu.set_camera(scene.camera);
-                gpu.render(&settings, &|_, _| {})?
-            }
+        let mut cpu = CpuRenderer;
+        let renderer: &mut dyn Renderer = match self.backend() {
+            Backend::Gpu => match self.gpu.as_mut() {
+                Some(gpu) => gpu,
+                None => bail!(
+                    "GPU backend unavailable: {}",
+                    self.gpu_error.as_deref().unwrap_or("unknown error")
+                ),
+            },
+            _ => &mut cpu,
         };
+        let out = renderer.render(&self.prepared, &settings, &|_, _| {}, None)?;
         Ok((out.image, out.rays, settings.spp))
     }
 

@@ -2,7 +2,8 @@
 //! defaults so old or partial state always loads). Runtime state
 //! (accumulation, dirty flags) lives in the app, not here.
 
-use super::session::{ViewBackend, ViewMode};
+use super::session::ViewMode;
+use crate::render::Backend;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -20,7 +21,7 @@ pub struct ViewerSettings {
     pub resolution_scale: f32,
     /// Extra factor on `resolution_scale` while the camera moves.
     pub moving_scale: f32,
-    pub backend: ViewBackend,
+    pub backend: Backend,
     pub mode: ViewMode,
     /// Fly speed in scene units per second, relative to the orbit distance.
     pub fly_speed: f32,
@@ -36,7 +37,7 @@ impl Default for ViewerSettings {
             max_depth: None,
             resolution_scale: 1.0,
             moving_scale: 0.5,
-            backend: ViewBackend::Gpu,
+            backend: Backend::Auto,
             mode: ViewMode::Render,
             fly_speed: 0.5,
             max_samples: 1024,

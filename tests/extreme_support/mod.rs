@@ -3,10 +3,10 @@
 //! write PNGs under `target/extreme/` for people to look at.
 #![allow(dead_code)]
 
-use kdray::gpu::{GpuContext, GpuRenderer};
+use kdray::gpu::GpuContext;
 use kdray::image::Image;
 use kdray::math::Vec3;
-use kdray::render::{AccelKind, PreparedScene};
+use kdray::render::{AccelKind, Backend, PreparedScene};
 use kdray::scene::{Light, Scene};
 use std::path::{Path, PathBuf};
 
@@ -38,24 +38,30 @@ pub fn assert_finite(name: &str, backend: &str, img: &Image) {
     assert_eq!(bad, 0, "{name}: {bad} NaN/Inf pixels on the {backend}");
 }
 
-pub fn cpu(name: &str, prepared: &PreparedScene) -> Image {
+/// `prepared` rendered with its own settings through the renderer contract
+/// (`kdray::render::open`), saved and checked finite.
+fn render_on(backend: Backend, ctx: Option<&GpuContext>, name: &str, prepared: &PreparedScene) -> Image {
     let settings = prepared.scene.settings.clone();
-    let img = kdray::cpu::render(prepared, &settings, None).image;
-    img.save(&out_dir().join(format!("{name}_cpu.png"))).unwrap();
-    assert_finite(name, "CPU", &img);
+    let mut r = kdray::render::open(backend, prepared, ctx)
+        .unwrap_or_else(|e| panic!("{name}: {e:#}"))
+        .renderer;
+    assert_eq!(r.backend(), backend, "{name}");
+    let img = r
+        .render(prepared, &settings, &|_, _| {}, None)
+        .unwrap_or_else(|e| panic!("{name}: {e:#}"))
+        .image;
+    let tag = backend.name();
+    img.save(&out_dir().join(format!("{name}_{tag}.png"))).unwrap();
+    assert_finite(name, &tag.to_uppercase(), &img);
     img
 }
 
+pub fn cpu(name: &str, prepared: &PreparedScene) -> Image {
+    render_on(Backend::Cpu, None, name, prepared)
+}
+
 pub fn gpu(ctx: &GpuContext, name: &str, prepared: &PreparedScene) -> Image {
-    let settings = prepared.scene.settings.clone();
-    let mut r = GpuRenderer::new(ctx, prepared).unwrap_or_else(|e| panic!("{name}: {e:#}"));
-    let img = r
-        .render(&settings, &|_, _| {})
-        .unwrap_or_else(|e| panic!("{name}: {e:#}"))
-        .image;
-    img.save(&out_dir().join(format!("{name}_gpu.png"))).unwrap();
-    assert_finite(name, "GPU", &img);
-    img
+    render_on(Backend::Gpu, Some(ctx), name, prepared)
 }
 
 /// Both backends' images of `scene` (k-d tree), each checked finite.
