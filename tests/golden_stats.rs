@@ -51,7 +51,9 @@
 //! match `μ̂` to a relative 1e-4.
 //!
 //! Regenerate the reference with `UPDATE_GOLDEN=1 cargo test --test
-//! golden_stats` (it takes a few seconds of CPU); a missing reference fails.
+//! golden_stats` (it takes a few seconds of CPU); that run skips the CPU
+//! z-test (the reference is then the CPU renderer's own) and says so, and
+//! still tests the GPU against the new reference. A missing reference fails.
 
 #[path = "golden/util.rs"]
 mod util;
@@ -218,8 +220,18 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
     let (mean, var) = reference();
     let p = load("cornell.toml", W, H, SPP, TEST_SEED);
     let settings = p.scene.settings.clone();
-    let cpu = kdray::cpu::render(&p, &settings, None);
-    let (cpu_frac, cpu_bias) = z_test("cpu", &cpu.image, &mean, &var);
+    // With UPDATE_GOLDEN=1 the reference was just made by this CPU renderer:
+    // testing the CPU against it would test the renderer against itself.
+    let cpu_result = if update_golden() {
+        eprintln!(
+            "stats_cornell: UPDATE_GOLDEN=1: wrote the reference; the CPU z-test is skipped (the reference is this \
+             renderer's own), the GPU is tested against the new reference"
+        );
+        None
+    } else {
+        let cpu = kdray::cpu::render(&p, &settings, None);
+        Some(z_test("cpu", &cpu.image, &mean, &var))
+    };
 
     let ctx = context();
     let mut renderer = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
@@ -229,16 +241,18 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
     let (gpu_frac, gpu_bias) = z_test("gpu", &gpu.image, &mean, &var);
 
     let dir = output_dir().display().to_string();
-    assert!(
-        cpu_frac >= MIN_PASS,
-        "CPU: only {:.2} % pass (failing pixels: {dir})",
-        100.0 * cpu_frac
-    );
+    if let Some((cpu_frac, cpu_bias)) = cpu_result {
+        assert!(
+            cpu_frac >= MIN_PASS,
+            "CPU: only {:.2} % pass (failing pixels: {dir})",
+            100.0 * cpu_frac
+        );
+        assert!(cpu_bias.abs() <= MAX_BIAS_Z, "CPU: global bias S = {cpu_bias:.2}");
+    }
     assert!(
         gpu_frac >= MIN_PASS,
         "GPU: only {:.2} % pass (failing pixels: {dir})",
         100.0 * gpu_frac
     );
-    assert!(cpu_bias.abs() <= MAX_BIAS_Z, "CPU: global bias S = {cpu_bias:.2}");
     assert!(gpu_bias.abs() <= MAX_BIAS_Z, "GPU: global bias S = {gpu_bias:.2}");
 }

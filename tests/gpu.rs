@@ -18,18 +18,8 @@ fn renders_every_material_without_nan() {
     assert!(out.rays > 80 * 60 * 4);
 }
 
-/// Writes the test image when `KDRAY_TEST_OUT` names a directory (for eyes).
-#[test]
-fn dump_materials_image() {
-    let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") else {
-        return;
-    };
-    let ctx = context();
-    let out = render_gpu(&ctx, materials_scene(settings(320, 240, 16)), AccelKind::Kd);
-    out.image
-        .save(&std::path::Path::new(&dir).join("gpu_materials.png"))
-        .unwrap();
-}
+// The image of the materials scene for eyes: `cargo run --example
+// dump_materials -- DIR` (examples/dump_materials.rs).
 
 /// A diffuse floor under a point light, seen from straight above at one
 /// sample per pixel: every pixel must match `albedo/π · I · cos θ / d²`
@@ -213,4 +203,77 @@ fn cancelled_gpu_render_is_normalized_by_samples_taken() {
             "{a} vs {b}"
         );
     }
+}
+
+/// The workgroup-memory traversal stack (`StackKind::Workgroup`, chosen by
+/// `KDRAY_GPU_STACK=workgroup` when the adapter's workgroup memory holds it)
+/// renders exactly the image of the default private stack, with the same
+/// ray count, and so agrees with the CPU. The variable is read when a
+/// renderer is made, so the workgroup half runs in a child process of this
+/// test binary: setting it here would change the renderers of the other
+/// tests running in this process (and `set_var` is unsound while other
+/// threads read the environment).
+#[test]
+fn workgroup_stack_matches_the_private_stack_and_the_cpu() {
+    use kdray::gpu::renderer::STACK_ENV;
+    use kdray::gpu::{GpuRenderer, StackKind};
+    const CHILD_OUT: &str = "KDRAY_TEST_WORKGROUP_STACK_OUT";
+    const NAME: &str = "workgroup_stack_matches_the_private_stack_and_the_cpu";
+    // The cow and spheres: a tree deep enough that the stack is used.
+    let prepared = prepare_with_tree(shipped("default.toml", 48, 36, 2));
+    let settings = prepared.scene.settings.clone();
+    let ctx = context();
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    if let Some(out) = std::env::var_os(CHILD_OUT) {
+        assert_eq!(
+            r.stack_kind(),
+            StackKind::Workgroup,
+            "{STACK_ENV}=workgroup did not select the workgroup stack (tree depth {}, adapter limit {} bytes)",
+            prepared.tree.as_ref().unwrap().max_depth,
+            ctx.device.limits().max_compute_workgroup_storage_size
+        );
+        let g = r.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+        eprintln!("child: {:?} stack, {} rays", r.stack_kind(), g.rays);
+        let out = std::path::PathBuf::from(out);
+        g.image.save(&out).unwrap();
+        std::fs::write(out.with_extension("rays"), g.rays.to_string()).unwrap();
+        return;
+    }
+    assert_eq!(
+        r.stack_kind(),
+        StackKind::Private,
+        "the default stack is the private one (is {STACK_ENV} set?)"
+    );
+    let private = r.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("gpu-workgroup-stack.exr");
+    let _ = std::fs::remove_file(&out);
+    let child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", NAME, "--nocapture", "--test-threads", "1"])
+        .env(STACK_ENV, "workgroup")
+        .env(CHILD_OUT, &out)
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&child.stderr).into_owned() + &String::from_utf8_lossy(&child.stdout);
+    assert!(child.status.success(), "the workgroup-stack render failed:\n{log}");
+    assert!(
+        log.contains("child: Workgroup stack"),
+        "the child did not render with the workgroup stack:\n{log}"
+    );
+    for line in log.lines().filter(|l| l.starts_with("child:")) {
+        eprintln!("{line}");
+    }
+    let workgroup = kdray::image::Image::load(&out).unwrap_or_else(|e| panic!("{e:#}\n{log}"));
+    let rays: u64 = std::fs::read_to_string(out.with_extension("rays"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let (m, _) = kdray::metrics::compare(&workgroup, &private.image).unwrap();
+    eprintln!("workgroup vs private stack: {m}; rays {rays} / {}", private.rays);
+    assert!(
+        workgroup == private.image,
+        "the workgroup-stack image differs from the private-stack one: {m}"
+    );
+    assert_eq!(rays, private.rays, "ray counts differ between the stacks");
+    let cpu = kdray::cpu::render(&prepared, &settings, None);
+    agreement(&workgroup, &cpu.image).check("workgroup stack vs cpu");
 }

@@ -45,8 +45,13 @@ fn agree_prepared(name: &str, prepared: PreparedScene) {
     }
     assert_eq!(g.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the GPU");
     assert_eq!(c.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the CPU");
-    assert!(m.flip_mean <= 0.01, "{name}: FLIP mean {} > 0.01", m.flip_mean);
-    assert!(rel_rmse < 0.05, "{name}: relative RMSE {rel_rmse}");
+    // Observed on lavapipe: FLIP mean ≤ 3e-5, relative RMSE ≤ 1.7e-6, no
+    // pixel beyond rounding. FLIP ≤ 5e-3 admits the few outlier pixels
+    // `Agreement::max_outliers` allows (one pixel off by 0.25 adds ≈ 5e-4 at
+    // these sizes, measured for tests/golden.rs), not more; the per-pixel
+    // limits and their margins are at `Agreement`.
+    assert!(m.flip_mean <= 5e-3, "{name}: FLIP mean {} > 5e-3", m.flip_mean);
+    agreement(&g.image, &c.image).check(name);
     // Ray counts differ only where rounding changed a path.
     let dr = (g.rays as f64 - c.rays as f64).abs() / c.rays as f64;
     assert!(dr < 0.01, "{name}: ray counts gpu {} cpu {}", g.rays, c.rays);
@@ -153,8 +158,8 @@ fn add_prism(s: &mut Scene, material: u32) {
 
 #[test]
 fn shipped_default_and_transforms_scenes() {
-    // A real tree (median stand-in while the SAH builder is a single leaf):
-    // brute force over the 5.8k-triangle cow exceeds llvmpipe's loop limit.
+    // The SAH tree (brute force over the 5.8k-triangle cow exceeds
+    // llvmpipe's loop limit).
     agree_prepared("default", prepare_with_tree(shipped("default.toml", 80, 60, 2)));
     agree_prepared("transforms", prepare_with_tree(shipped("transforms.toml", 80, 60, 2)));
 }
@@ -181,8 +186,7 @@ fn brute_force_beyond_the_llvmpipe_loop_limit() {
 
 #[test]
 fn shipped_bunny_scene() {
-    // 75k triangles: needs a real tree on both sides (median stand-in while
-    // the SAH builder is the single-leaf skeleton).
+    // 75k triangles: needs a real tree on both sides.
     let s = shipped("bunny.toml", 64, 48, 1);
     let p = prepare_with_tree(s);
     agree_prepared("bunny", p);
@@ -301,7 +305,7 @@ fn brute_force_strip(n: usize) -> (PreparedScene, Vec<(kdray::math::Ray, f32)>) 
 }
 
 /// Brute force over more triangles than the rays of one invocation may
-/// test within llvmpipe's loop budget (8,191 steps per lane at 256 bits),
+/// test within llvmpipe's loop budget (8,190 steps per lane at 256 bits),
 /// but fewer than one ray may: `trace_rays` traces them again one per
 /// invocation, and the hits still agree with the CPU. Past the budget even
 /// one ray is too many: an error, not wrong hits. (Other adapters have no
@@ -342,6 +346,9 @@ fn traced_rays_retry_past_the_loop_budget() {
         let (prepared, rays) = brute_force_strip(budget + 500);
         let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
         let e = gpu.trace_rays(&rays).expect_err("over the loop budget");
-        assert!(format!("{e:#}").contains(&format!("LOOP_BUDGET {budget}")), "{e:#}");
+        assert!(
+            format!("{e:#}").contains(&format!("a budget of {budget} loop iterations")),
+            "{e:#}"
+        );
     }
 }

@@ -213,74 +213,19 @@ pub fn add_obj(s: &mut Scene, path: &std::path::Path, offset: Vec3, material: u3
     }
 }
 
-/// A spatial-median k-d tree (longest axis, leaves of ≤ 8 primitives, depth
-/// ≤ 24): a stand-in with realistic shape for measuring the kernel while the
-/// SAH builder is a single leaf. Primitives go to every child their bounding
-/// box touches, so the tree is exact.
-pub fn median_tree(scene: &Scene) -> kdray::kdtree::KdTree {
-    use kdray::kdtree::{KdNode, KdTree};
-    use kdray::math::Aabb;
-    let prims = scene.build_prims();
-    let boxes: Vec<Aabb> = prims
-        .iter()
-        .map(|p| match *p {
-            kdray::kdtree::BuildPrim::Triangle(v) => Aabb::from_points(&v),
-            kdray::kdtree::BuildPrim::Sphere { center, radius } => {
-                Aabb::new(center - Vec3::splat(radius), center + Vec3::splat(radius))
-            }
-        })
-        .collect();
-    let bounds = boxes.iter().fold(Aabb::EMPTY, |b, x| b.union(x));
-    let mut tree = KdTree::single_leaf(&prims);
-    tree.nodes.clear();
-    tree.prim_indices.clear();
-    tree.max_depth = 0;
-    fn build(t: &mut KdTree, boxes: &[Aabb], ids: Vec<u32>, b: Aabb, depth: u32) {
-        t.max_depth = t.max_depth.max(depth);
-        let me = t.nodes.len();
-        if ids.len() > 8 && depth < 24 {
-            let axis = b.longest_axis();
-            let split = b.center()[axis];
-            let below: Vec<u32> = ids
-                .iter()
-                .copied()
-                .filter(|&i| boxes[i as usize].min[axis] <= split)
-                .collect();
-            let above: Vec<u32> = ids
-                .iter()
-                .copied()
-                .filter(|&i| boxes[i as usize].max[axis] >= split)
-                .collect();
-            if below.len() < ids.len() || above.len() < ids.len() {
-                t.nodes.push(KdNode::interior(axis as u32, split, 0));
-                let (mut bb, mut ba) = (b, b);
-                bb.max[axis] = split;
-                ba.min[axis] = split;
-                build(t, boxes, below, bb, depth + 1);
-                let above_index = t.nodes.len() as u32;
-                t.nodes[me] = KdNode::interior(axis as u32, split, above_index);
-                build(t, boxes, above, ba, depth + 1);
-                return;
-            }
-        }
-        t.nodes
-            .push(KdNode::leaf(t.prim_indices.len() as u32, ids.len() as u32));
-        t.prim_indices.extend(ids);
-    }
-    build(&mut tree, &boxes, (0..prims.len() as u32).collect(), bounds, 0);
-    tree.bounds = bounds;
-    tree
-}
-
-/// The scene's own k-d tree when the builder produces a real one, else
-/// [`median_tree`] (the builder is still the single-leaf skeleton).
+/// The scene with its SAH k-d tree. A scene of more than 64 primitives must
+/// get a real tree (more than one node): a builder that returns one leaf
+/// fails here, by name, instead of being papered over (brute force over
+/// thousands of triangles exceeds llvmpipe's loop budget, so the renders
+/// would fail anyway, less clearly).
 pub fn prepare_with_tree(scene: Scene) -> PreparedScene {
-    let mut p = PreparedScene::new(scene, AccelKind::Kd);
-    let single_leaf = p.tree.as_ref().is_some_and(|t| t.nodes.len() == 1);
-    if single_leaf && p.scene.primitive_count() > 64 {
-        eprintln!("k-d builder returned one leaf: using the median-split stand-in tree");
-        p.tree = Some(median_tree(&p.scene));
-    }
+    let p = PreparedScene::new(scene, AccelKind::Kd);
+    let tree = p.tree.as_ref().expect("AccelKind::Kd builds a tree");
+    assert!(
+        tree.nodes.len() > 1 || p.scene.primitive_count() <= 64,
+        "the k-d builder returned a single leaf for {} primitives",
+        p.scene.primitive_count()
+    );
     p
 }
 
@@ -296,4 +241,111 @@ pub fn shipped(name: &str, width: u32, height: u32, spp: u32) -> Scene {
     s.settings.height = height;
     s.settings.spp = spp;
     s
+}
+
+/// How closely a GPU image agrees with the CPU reference rendered at the
+/// same seed and spp (the limits and their margins: [`Agreement::check`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Agreement {
+    pub pixels: usize,
+    /// Pixels where some channel differs by more than rounding:
+    /// `|gpu − cpu| > PIXEL_REL · |cpu| + PIXEL_ABS` (or is not finite).
+    pub outliers: usize,
+    /// Largest `|gpu − cpu| / max(|cpu|, PIXEL_ABS / PIXEL_REL)` over the
+    /// other pixels' channels.
+    pub max_rel: f64,
+    /// RMSE over the other pixels, relative to the CPU image's mean.
+    pub rel_rmse: f64,
+}
+
+/// A pixel agrees to rounding when every channel is within
+/// `PIXEL_REL · |cpu| + PIXEL_ABS` of the CPU's. Both backends compute in
+/// f32 and draw the same random numbers; what legitimately differs is FMA
+/// contraction and the GPU's `pow`, `sqrt`, `inverseSqrt`, `normalize`
+/// (a few ulp), compounded along a path and amplified where a cosine is
+/// near 0. Observed on lavapipe (Mesa 22.3.6) over the scenes of
+/// tests/gpu_vs_cpu.rs, the goldens' EXR and the workgroup-stack test of
+/// tests/gpu.rs (≈ 45,000 pixels): at most 2.6e-4 relative, in one pixel
+/// of the default scene at 48×36 (the next worst 6.2e-5; most scenes
+/// ≤ 3e-5). 2e-3 is 8× the worst; a change of the shading (a reflectance
+/// off by 1 %, a lobe's specular halved) moves the pixels it touches by
+/// more.
+pub const PIXEL_REL: f64 = 2e-3;
+/// Absolute floor for near-black pixels (radiance ≈ 1e-3 and below).
+pub const PIXEL_ABS: f64 = 1e-6;
+
+/// Compares `gpu` with `cpu` pixel by pixel.
+pub fn agreement(gpu: &kdray::image::Image, cpu: &kdray::image::Image) -> Agreement {
+    assert_eq!((gpu.width, gpu.height), (cpu.width, cpu.height));
+    let (mut outliers, mut max_rel, mut se, mut sum) = (0, 0.0f64, 0.0f64, 0.0f64);
+    for (g, c) in gpu.pixels.iter().zip(&cpu.pixels) {
+        let (g, c) = (g.as_dvec3(), c.as_dvec3());
+        let d = (g - c).abs();
+        sum += c.x + c.y + c.z;
+        if !g.is_finite() || (0..3).any(|i| d[i] > PIXEL_REL * c[i].abs() + PIXEL_ABS) {
+            outliers += 1;
+            continue;
+        }
+        se += d.length_squared();
+        let scale = c.abs().max(glam::DVec3::splat(PIXEL_ABS / PIXEL_REL));
+        max_rel = max_rel.max((d / scale).max_element());
+    }
+    let n = gpu.pixels.len().max(1);
+    let mean = (sum / (3 * n) as f64).max(1e-6);
+    let inliers = (n - outliers).max(1);
+    Agreement {
+        pixels: n,
+        outliers,
+        max_rel,
+        rel_rmse: (se / (3 * inliers) as f64).sqrt() / mean,
+    }
+}
+
+impl Agreement {
+    /// Most outlier pixels allowed: 0.1 % of the image, at least one. An
+    /// outlier is a path that rounding sent another way: a glass Fresnel
+    /// choice whose random number lies within an ulp of F, a shadow or
+    /// camera ray grazing an edge. Each changes one sample of one pixel, so
+    /// a few such pixels are legitimate on some adapter; lavapipe shows none
+    /// (0 outliers and equal ray counts in every scene of
+    /// tests/gpu_vs_cpu.rs and the goldens). A shading bug changes every
+    /// pixel of the material it touches: tens to hundreds at these sizes.
+    pub fn max_outliers(&self) -> usize {
+        (self.pixels / 1000).max(1)
+    }
+
+    /// Largest RMSE of the agreeing pixels relative to the image mean:
+    /// observed on lavapipe at most 3.2e-6 (the default scene at 48×36;
+    /// tests/gpu_vs_cpu.rs ≤ 1.7e-6, most scenes ≤ 4e-7); 2e-5 is 6× that,
+    /// and about what a 1e-4 relative error on every pixel would give.
+    pub const MAX_REL_RMSE: f64 = 2e-5;
+
+    /// Fails `name` unless the GPU image agrees with the CPU's to rounding
+    /// on all but [`Agreement::max_outliers`] pixels.
+    pub fn check(&self, name: &str) {
+        eprintln!(
+            "{name}: {} of {} pixels beyond rounding (max {}), the others within {:.2e} relative \
+             (limit {PIXEL_REL:.0e}), their relative RMSE {:.2e} (limit {:.0e})",
+            self.outliers,
+            self.pixels,
+            self.max_outliers(),
+            self.max_rel,
+            self.rel_rmse,
+            Self::MAX_REL_RMSE
+        );
+        assert!(
+            self.outliers <= self.max_outliers(),
+            "{name}: {} of {} pixels differ by more than rounding (> {PIXEL_REL:.0e} relative); \
+             at most {} may (paths rounding sends another way)",
+            self.outliers,
+            self.pixels,
+            self.max_outliers()
+        );
+        assert!(
+            self.rel_rmse <= Self::MAX_REL_RMSE,
+            "{name}: relative RMSE {:.3e} of the agreeing pixels > {:.0e}",
+            self.rel_rmse,
+            Self::MAX_REL_RMSE
+        );
+    }
 }
