@@ -5,8 +5,12 @@
 // naga. Rows are packed `vec3 + scalar` so each row is exactly 16 bytes.
 //
 // The composer (`src/gpu/shader.rs`) prepends a generated prelude defining
-// `KD_STACK_SIZE`, `WORKGROUP_X`, `WORKGROUP_Y` and the material / light
-// kind constants before this file.
+// every constant Rust and WGSL share, from its one Rust definition
+// (`shader::shared_constants`: `KD_STACK_SIZE`, the workgroup size, the
+// material and light kinds, the k-d node bit layout, `NO_NORMALS`,
+// `MIN_DIR_COMPONENT`, `SLAB_WIDEN`/`SLAB_SHRINK`, `HIT_ERROR_SCALE`,
+// `AREA_SHADOW_SHORTEN`, `MAX_GLASS_LAYERS`, `F32_MAX`, the feature flags
+// and the loop charges) before this file.
 //
 // Every loop in every kernel follows THE LOOP RULE (at `loop_iterations` in
 // kdtree.wgsl; src/gpu/loops.rs): llvmpipe silently cuts loops short past a
@@ -95,7 +99,7 @@ struct Uniforms {
     up: vec3<f32>,
     height: u32,
     background: vec3<f32>,
-    spp: u32,
+    pad3: u32,
     bounds_min: vec3<f32>,
     sample_offset: u32,
     bounds_max: vec3<f32>,
@@ -107,7 +111,7 @@ struct Uniforms {
     num_triangles: u32,
     num_spheres: u32,
     num_lights: u32,
-    num_materials: u32,
+    pad4: u32,
     tile_x: u32,
     tile_y: u32,
     tile_w: u32,
@@ -139,14 +143,6 @@ struct Uniforms {
 
 const PI: f32 = 3.14159265358979323846;
 const INV_PI: f32 = 0.318309886183790671538;
-/// Direction components below this are clamped (2^-80, `MIN_DIR_COMPONENT`).
-const MIN_DIR_COMPONENT: f32 = 8.271806e-25;
-/// `1 + 2·gamma(3)`, the slab-test widening of `Aabb::clip_ray`.
-const SLAB_WIDEN: f32 = 1.0000003576278687;
-/// `2 - SLAB_WIDEN`, for near ends (src/kdtree/traverse.rs, SLAB_SHRINK).
-const SLAB_SHRINK: f32 = 0.9999996423721313;
-/// The largest finite f32: "no upper bound" without relying on infinity.
-const F32_MAX: f32 = 3.40282347e38;
 
 /// Reciprocal with tiny components clamped to ±MIN_DIR_COMPONENT first (sign
 /// kept; +0 and -0 both go to +), so the result is always finite. Twin of
@@ -164,9 +160,6 @@ fn clamp_component(c: f32) -> f32 {
     return c;
 }
 
-/// `math::HIT_ERROR_SCALE` (2^-21): the hit-point error bound is this times
-/// the largest coordinate magnitude involved (`surface_at`).
-const HIT_ERROR_SCALE: f32 = 4.7683716e-7;
 
 /// As `math::offset_ray_origin`: move `p` by the hit point's error bound
 /// `err` along the unit normal `n` (the side the new ray leaves from).
@@ -179,13 +172,4 @@ fn max_abs3(v: vec3<f32>) -> f32 {
     return max(max(a.x, a.y), a.z);
 }
 
-/// Triangle has no per-vertex normals (flat shading).
-const NO_NORMALS: u32 = 0xffffffffu;
 
-/// Pipeline-overridable knobs (set through
-/// `PipelineCompilationOptions::constants`; defaults are the spec's values).
-/// Shadow rays toward area lights stop at `distance · (1 - this)` so the
-/// light's own plane is excluded.
-override AREA_SHADOW_SHORTEN: f32 = 1e-4;
-/// With shadows_through_glass, the most glass surfaces a shadow ray crosses.
-override MAX_GLASS_LAYERS: u32 = 16u;

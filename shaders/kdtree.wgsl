@@ -86,6 +86,32 @@ fn intersect_prim(prim: u32, wr: WatertightRay, o: vec3<f32>, d: vec3<f32>, t_be
     return h;
 }
 
+/// Accessors named as `KdNode`'s in src/kdtree/mod.rs (bit layout there;
+/// the constants come from the prelude).
+fn kd_is_leaf(n: KdNode) -> bool {
+    return (n.flags & KD_AXIS_MASK) == KD_LEAF;
+}
+
+fn kd_axis(n: KdNode) -> u32 {
+    return n.flags & KD_AXIS_MASK;
+}
+
+fn kd_split(n: KdNode) -> f32 {
+    return bitcast<f32>(n.data);
+}
+
+fn kd_above_child(n: KdNode) -> u32 {
+    return n.flags >> KD_CHILD_SHIFT;
+}
+
+fn kd_prim_count(n: KdNode) -> u32 {
+    return n.flags >> KD_CHILD_SHIFT;
+}
+
+fn kd_prim_offset(n: KdNode) -> u32 {
+    return n.data;
+}
+
 /// Node `i` (one vector load, see the `nodes` binding).
 fn load_node(i: u32) -> KdNode {
     let v = nodes[i];
@@ -123,16 +149,16 @@ fn kd_descend(c: ptr<function, KdCursor>, o: vec3<f32>, d: vec3<f32>, inv: vec3<
     var n = load_node((*c).node);
     loop {
         loop_iterations += 1u;
-        let axis = n.flags & 3u;
-        if (axis == 3u) {
+        if (kd_is_leaf(n)) {
             break;
         }
-        let split = bitcast<f32>(n.data);
+        let axis = kd_axis(n);
+        let split = kd_split(n);
         let oa = axis_component(o, axis);
         let t_plane = (split - oa) * axis_component(inv, axis);
         let on_plane = oa == split;
         let below_first = oa < split || (on_plane && axis_component(d, axis) <= 0.0);
-        let above = n.flags >> 2u;
+        let above = kd_above_child(n);
         let first = select(above, (*c).node + 1u, below_first);
         let second = select((*c).node + 1u, above, below_first);
         let near_only = !on_plane && (t_plane <= 0.0 || t_plane * SLAB_SHRINK > (*c).t_max);
@@ -196,8 +222,8 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
     loop {
         loop_iterations += 1u;
         let leaf = kd_descend(&c, o, d, inv);
-        let first_prim = leaf.data;
-        let count = leaf.flags >> 2u;
+        let first_prim = kd_prim_offset(leaf);
+        let count = kd_prim_count(leaf);
         // `count` tests and the exit iteration.
         loop_iterations += count + 1u;
         for (var i = 0u; i < count; i += 1u) {
@@ -242,8 +268,8 @@ fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
     loop {
         loop_iterations += 1u;
         let leaf = kd_descend(&c, o, d, inv);
-        let first_prim = leaf.data;
-        let count = leaf.flags >> 2u;
+        let first_prim = kd_prim_offset(leaf);
+        let count = kd_prim_count(leaf);
         loop_iterations += count + 1u;
         for (var i = 0u; i < count; i += 1u) {
             let h = intersect_prim(prim_indices[first_prim + i], wr, o, d, t_max);

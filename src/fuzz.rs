@@ -184,7 +184,7 @@ fn check_loaded(loaded: &LoadedScene) {
         );
     }
     if s.primitive_count() <= MAX_BUILD_PRIMS {
-        let prims = s.build_prims();
+        let prims = crate::render::build_prims(s);
         let prepared = PreparedScene::new(s.clone(), AccelKind::Kd);
         if let Some(tree) = &prepared.tree {
             tree.validate(&prims)

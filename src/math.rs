@@ -10,8 +10,28 @@ pub use glam::Vec3;
 /// spec 15.7.2). 2^-80, as in Aila & Laine's traversal kernels.
 pub const MIN_DIR_COMPONENT: f32 = 8.271806e-25; // 2^-80
 
-/// `1 + 2·gamma(3)` with `gamma(n) = n·u / (1 - n·u)`, `u = 2^-24`.
-const SLAB_WIDEN: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+/// `1 + 2·gamma(3)` with `gamma(n) = n·u / (1 - n·u)`, `u = 2^-24`: the
+/// far-end widening of slab tests ([`Aabb::clip_ray`], the k-d traversal on
+/// both backends).
+pub const SLAB_WIDEN: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+/// `2 - SLAB_WIDEN` (exact): the matching factor for near ends. Computed
+/// plane distances are within `SLAB_WIDEN` of the exact ones, so cell
+/// intervals widened by both factors contain the ray's exact interval in the
+/// cell: a ray passing within rounding of the line or point where several
+/// split planes meet (a vertex shared by many triangles lies in every plane
+/// the SAH puts through it) visits every cell it may really be in, not the
+/// sequence the rounded distances happen to order. Before this, 88 of 17,000
+/// rays aimed at the hub of a 5,000-triangle fan found no hit through the
+/// tree while brute force found one (tests/extreme_watertight.rs).
+pub const SLAB_SHRINK: f32 = 2.0 - SLAB_WIDEN;
+
+/// Most glass surfaces a shadow ray passes through with
+/// `shadows_through_glass` before it counts as blocked (both backends).
+pub const MAX_GLASS_LAYERS: u32 = 16;
+
+/// Shadow rays toward an area light stop at `distance · (1 − this)`, so the
+/// light's own plane is never counted as an occluder (both backends).
+pub const AREA_SHADOW_SHORTEN: f32 = 1e-4;
 
 /// An axis-aligned bounding box. An *empty* box has `min > max` on some axis;
 /// [`Aabb::EMPTY`] is the identity of [`Aabb::union`].

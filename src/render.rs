@@ -5,7 +5,7 @@
 
 use crate::gpu::{GpuContext, GpuRenderer};
 use crate::image::Image;
-use crate::kdtree::{BuildOptions, KdTree};
+use crate::kdtree::{BuildOptions, BuildPrim, KdTree};
 use crate::scene::{RenderSettings, Scene};
 use anyhow::Result;
 use serde::Serialize;
@@ -204,6 +204,21 @@ impl AccelKind {
     }
 }
 
+/// The primitives of `scene` in the form the k-d tree builder takes, in
+/// primitive-id order (triangles, then spheres). Here, above both, so that
+/// neither `scene` nor `kdtree` depends on the other.
+pub fn build_prims(scene: &Scene) -> Vec<BuildPrim> {
+    scene
+        .triangles
+        .iter()
+        .map(|t| BuildPrim::Triangle(t.v))
+        .chain(scene.spheres.iter().map(|s| BuildPrim::Sphere {
+            center: s.center,
+            radius: s.radius,
+        }))
+        .collect()
+}
+
 /// A scene ready to render: geometry plus its acceleration structure.
 pub struct PreparedScene {
     pub scene: Scene,
@@ -224,7 +239,7 @@ impl PreparedScene {
     pub fn with_options(scene: Scene, accel: AccelKind, opts: &BuildOptions) -> Self {
         let start = Instant::now();
         let tree = match accel {
-            AccelKind::Kd => Some(KdTree::build(&scene.build_prims(), opts)),
+            AccelKind::Kd => Some(KdTree::build(&crate::render::build_prims(&scene), opts)),
             AccelKind::None => None,
         };
         let build_ms = start.elapsed().as_secs_f64() * 1e3;

@@ -77,7 +77,7 @@ fn slivers(n: usize) -> Scene {
 fn million_thin_triangles_build_validate_and_render_alike() {
     let ctx = context();
     let scene = slivers(1_000_000);
-    let prims = scene.build_prims();
+    let prims = kdray::render::build_prims(&scene);
     let t0 = Instant::now();
     let tree = KdTree::build(&prims, &BuildOptions::default());
     let build_s = t0.elapsed().as_secs_f64();
@@ -115,7 +115,7 @@ fn million_thin_triangles_build_validate_and_render_alike() {
 fn depth_limited_builds_make_leaves_not_broken_trees() {
     let ctx = context();
     let scene = slivers(2_000);
-    let prims = scene.build_prims();
+    let prims = kdray::render::build_prims(&scene);
     let brute = cpu("deep_limit_brute", &PreparedScene::new(scene.clone(), AccelKind::None));
     for limit in [0, 3, 9] {
         let tree = KdTree::build(

@@ -150,7 +150,7 @@ fn degenerate_scene() -> Scene {
 fn degenerate_geometry_builds_validates_and_renders() {
     let ctx = context();
     let scene = degenerate_scene();
-    let prims = scene.build_prims();
+    let prims = kdray::render::build_prims(&scene);
     let kd = PreparedScene::new(scene.clone(), AccelKind::Kd);
     let tree = kd.tree.as_ref().unwrap();
     tree.validate(&prims).unwrap_or_else(|e| panic!("validate: {e}"));

@@ -331,7 +331,7 @@ fn rays_lying_in_a_split_plane_reach_its_other_side() {
         position: Vec3::new(0.7, -1.0, 0.0),
         intensity: Vec3::splat(2.0),
     });
-    let prims = s.build_prims();
+    let prims = kdray::render::build_prims(&s);
     let mut tree = KdTree::build(&prims, &BuildOptions::default());
     tree.bounds.min.x = 0.0;
     tree.nodes = vec![KdNode::interior(0, 0.5, 2), KdNode::leaf(0, 0), KdNode::leaf(0, 1)];

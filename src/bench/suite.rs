@@ -165,7 +165,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     let gpu_brute_max = if opts.quick { 1_000 } else { 6_000 };
     let mut rows = Vec::new();
     for bs in &scenes {
-        let prims = bs.scene.build_prims();
+        let prims = crate::render::build_prims(&bs.scene);
         say(&format!("{}: {} primitives", bs.name, prims.len()));
         let mut builds = Vec::new();
         let mut tree = None;

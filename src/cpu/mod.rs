@@ -10,7 +10,7 @@ mod scene_query;
 pub use scene_query::{SceneHit, SceneQuery};
 
 use crate::image::Image;
-use crate::math::{Ray, Vec3, offset_ray_origin};
+use crate::math::{AREA_SHADOW_SHORTEN, MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin};
 use crate::render::{PreparedScene, Progress, RenderOutput};
 use crate::rng::SampleStream;
 use crate::scene::{AreaFrame, CameraFrame, Light, Material, RenderSettings};
@@ -143,10 +143,6 @@ pub fn render_cancellable(
         cancelled: spp_done < settings.spp,
     }
 }
-
-/// Most glass surfaces a shadow ray passes through with
-/// `shadows_through_glass` before it counts as blocked.
-pub const MAX_SHADOW_GLASS: u32 = 16;
 
 struct Integrator<'a> {
     query: &'a SceneQuery<'a>,
@@ -290,7 +286,7 @@ impl Integrator<'_> {
                             let cos_l = -n_l.dot(wi);
                             if cos > 0.0 && cos_l > 0.0 && in_front(hit, to) {
                                 rays += 1;
-                                let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - 1e-4));
+                                let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
                                 if tr != Vec3::ZERO {
                                     l += tr * brdf(&material, n, wo, wi) * radiance * (cos * cos_l * scale / dist2);
                                 }
@@ -320,7 +316,7 @@ impl Integrator<'_> {
         let mut ray = ray;
         let mut remaining = dist;
         let mut tr = Vec3::ONE;
-        for _ in 0..MAX_SHADOW_GLASS {
+        for _ in 0..MAX_GLASS_LAYERS {
             let Some(h) = self.query.intersect(&ray, remaining) else {
                 return tr;
             };

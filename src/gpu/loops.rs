@@ -33,9 +33,6 @@ use super::shader::FeatureSet;
 /// llvmpipe's loop iteration limit per SIMD group.
 pub const LLVMPIPE_LOOP_LIMIT: u32 = 65_535;
 
-/// Mirrors `MAX_GLASS_LAYERS` (the pipeline constant of the same name).
-pub const MAX_GLASS_LAYERS: u32 = 16;
-
 /// The per-lane budget on an adapter of `lanes` SIMD lanes sharing one
 /// counter: lanes that each charge at most this leave the sum of their
 /// charges below the limit.

@@ -205,7 +205,7 @@ impl GpuRenderer {
         let scene = &prepared.scene;
         let tree = match &prepared.tree {
             Some(t) => t.clone(),
-            None => KdTree::single_leaf(&scene.build_prims()),
+            None => KdTree::single_leaf(&crate::render::build_prims(scene)),
         };
         check_tree(&tree, scene.primitive_count()).map_err(|e| anyhow!("invalid k-d tree: {e}"))?;
         let arrays = SceneArrays::new(scene);
@@ -1092,10 +1092,7 @@ fn build_kernel(
         module: &module,
         entry_point: Some(entry),
         compilation_options: wgpu::PipelineCompilationOptions {
-            constants: &[
-                ("AREA_SHADOW_SHORTEN", 1e-4),
-                ("MAX_GLASS_LAYERS", super::loops::MAX_GLASS_LAYERS as f64),
-            ],
+            constants: &[],
             zero_initialize_workgroup_memory: false,
         },
         cache: None,

@@ -131,13 +131,19 @@ pub struct KdNode {
 const _: () = assert!(std::mem::size_of::<KdNode>() == 8);
 
 impl KdNode {
+    /// `flags & AXIS_MASK`: the split axis (0, 1, 2), or [`KdNode::LEAF`].
+    pub const AXIS_MASK: u32 = 3;
     pub const LEAF: u32 = 3;
+    /// `flags >> CHILD_SHIFT`: the above child (interior) or the primitive
+    /// count (leaf). Both constants are generated into the WGSL prelude
+    /// (`KD_AXIS_MASK`, `KD_LEAF`, `KD_CHILD_SHIFT`).
+    pub const CHILD_SHIFT: u32 = 2;
 
     pub fn interior(axis: u32, split: f32, above_child: u32) -> Self {
         debug_assert!(axis < 3 && above_child < (1 << 30));
         KdNode {
             data: split.to_bits(),
-            flags: axis | (above_child << 2),
+            flags: axis | (above_child << Self::CHILD_SHIFT),
         }
     }
 
@@ -145,16 +151,16 @@ impl KdNode {
         debug_assert!(count < (1 << 30));
         KdNode {
             data: first_prim,
-            flags: Self::LEAF | (count << 2),
+            flags: Self::LEAF | (count << Self::CHILD_SHIFT),
         }
     }
 
     pub fn is_leaf(&self) -> bool {
-        self.flags & 3 == Self::LEAF
+        self.flags & Self::AXIS_MASK == Self::LEAF
     }
 
     pub fn axis(&self) -> usize {
-        (self.flags & 3) as usize
+        (self.flags & Self::AXIS_MASK) as usize
     }
 
     pub fn split(&self) -> f32 {
@@ -162,11 +168,11 @@ impl KdNode {
     }
 
     pub fn above_child(&self) -> u32 {
-        self.flags >> 2
+        self.flags >> Self::CHILD_SHIFT
     }
 
     pub fn prim_count(&self) -> u32 {
-        self.flags >> 2
+        self.flags >> Self::CHILD_SHIFT
     }
 
     pub fn prim_offset(&self) -> u32 {

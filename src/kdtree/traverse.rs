@@ -2,7 +2,7 @@
 //! `shaders/kdtree.wgsl`).
 
 use super::{KdTree, MAX_DEPTH};
-use crate::math::{Aabb, MIN_DIR_COMPONENT, Ray, Vec3, safe_inverse};
+use crate::math::{Aabb, MIN_DIR_COMPONENT, Ray, SLAB_SHRINK, SLAB_WIDEN, Vec3, safe_inverse};
 
 /// Per-ray traversal counters (for the heatmap debug view and benchmarks).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -10,19 +10,6 @@ pub struct TraversalStats {
     pub nodes_visited: u32,
     pub prims_tested: u32,
 }
-
-/// `1 + 2·gamma(3)`, the far-end widening of `Aabb::clip_ray`.
-const SLAB_WIDEN: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
-/// `2 - SLAB_WIDEN` (exact): the matching factor for near ends. Computed
-/// plane distances are within `SLAB_WIDEN` of the exact ones, so cell
-/// intervals widened by both factors contain the ray's exact interval in the
-/// cell: a ray passing within rounding of the line or point where several
-/// split planes meet (a vertex shared by many triangles lies in every plane
-/// the SAH puts through it) visits every cell it may really be in, not the
-/// sequence the rounded distances happen to order. Before this, 88 of 17,000
-/// rays aimed at the hub of a 5,000-triangle fan found no hit through the
-/// tree while brute force found one (tests/extreme_watertight.rs).
-const SLAB_SHRINK: f32 = 2.0 - SLAB_WIDEN;
 
 /// The ray's interval inside the root box: `Aabb::clip_ray`, except that an
 /// axis the ray is parallel to (`|d| < MIN_DIR_COMPONENT`) only checks that

@@ -311,18 +311,4 @@ impl Scene {
             ))
         })
     }
-
-    /// The primitives in the form the k-d tree builder takes, in primitive-id
-    /// order.
-    pub fn build_prims(&self) -> Vec<crate::kdtree::BuildPrim> {
-        use crate::kdtree::BuildPrim;
-        self.triangles
-            .iter()
-            .map(|t| BuildPrim::Triangle(t.v))
-            .chain(self.spheres.iter().map(|s| BuildPrim::Sphere {
-                center: s.center,
-                radius: s.radius,
-            }))
-            .collect()
-    }
 }
