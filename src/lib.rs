@@ -3,8 +3,11 @@
 //! transport (`docs/transport.md`).
 //!
 //! Dependency direction: `math`/`rng`/`geometry` → `scene` (types, loading)
-//! → `kdtree` (build, flatten, CPU traversal; no wgpu) → `cpu` and `gpu`
-//! renderers → the `kdray` binary (CLI) on top.
+//! and `kdtree` (build, flatten, CPU traversal; neither uses the other, nor
+//! wgpu) → `cpu` and `gpu` renderers → `render` (the [`render::Renderer`]
+//! contract, [`render::open`], which chooses the backend) → `viewer`,
+//! `bench` and the `kdray` binary (CLI) on top. The viewer's window
+//! (eframe) is the cargo feature `viewer`, on by default.
 
 pub mod bench;
 pub mod cpu;

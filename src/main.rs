@@ -148,8 +148,14 @@ struct RenderArgs {
     /// Scene file (.toml), or an OBJ model to render with a default camera,
     /// ground plane and area light.
     input: PathBuf,
-    /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr: linear f32).
-    #[arg(short, long, default_value = "out.png")]
+    /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr:
+    /// linear f32). Default: the input's name with .png, in the current
+    /// directory (bunny.obj → bunny.png), or bunny-2.png etc. when that
+    /// file exists: a file you did not name is never overwritten.
+    #[arg(short = 'o', long = "output")]
+    output_arg: Option<PathBuf>,
+    /// `output_arg`, or the default name (resolved by `cmd_render`).
+    #[arg(skip)]
     output: PathBuf,
     /// Renderer: auto (the default) renders on a hardware GPU and otherwise
     /// on the CPU (no adapter, or only a software one such as llvmpipe,
@@ -490,7 +496,28 @@ fn check_memory(s: &kdray::scene::RenderSettings, with_reference: bool) -> Resul
     Ok(())
 }
 
-fn cmd_render(args: RenderArgs) -> Result<()> {
+/// The output name when `-o` is not given: the input's file stem with
+/// `.png` in the current directory, numbered (`-2`, `-3`, ...) past any
+/// file that already exists.
+fn default_output(input: &std::path::Path) -> PathBuf {
+    let stem = input
+        .file_stem()
+        .map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    (1..)
+        .map(|n| match n {
+            1 => PathBuf::from(format!("{stem}.png")),
+            n => PathBuf::from(format!("{stem}-{n}.png")),
+        })
+        .find(|p| std::fs::symlink_metadata(p).is_err())
+        .expect("a free name")
+}
+
+fn cmd_render(mut args: RenderArgs) -> Result<()> {
+    args.output = match &args.output_arg {
+        Some(p) => p.clone(),
+        None => default_output(&args.input),
+    };
+    let args = args;
     let say = |s: String| {
         if !args.quiet {
             out!("{s}");
@@ -656,7 +683,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let mut error = None;
     if let Some((path, r)) = &reference {
         let (m, _) = metrics::compare(&out.image, r).with_context(|| format!("comparing with {}", path.display()))?;
-        say(format!("vs ref    {}: {m} at {:.1} ms", path.display(), out.render_ms));
+        // The result the user asked for: printed even with --quiet.
+        out!("vs ref    {}: {m} at {:.1} ms", path.display(), out.render_ms);
         error = Some(m);
         if is_png(path) {
             say(format!("note      {} is 8-bit sRGB: {PNG_NOTE}", path.display()));
@@ -774,7 +802,7 @@ fn cmd_view(a: ViewArgs) -> Result<()> {
     {
         bail!("kdray view needs a display (X11 or Wayland; none is set); for an automated run use xvfb-run");
     }
-    kdray::viewer::run(ViewOptions {
+    let options = ViewOptions {
         input: a.input,
         width: a.width,
         height: a.height,
@@ -783,7 +811,14 @@ fn cmd_view(a: ViewArgs) -> Result<()> {
         frames: a.frames,
         screenshot: a.screenshot,
         timeout_s: a.timeout,
-    })
+    };
+    #[cfg(feature = "viewer")]
+    return kdray::viewer::run(options);
+    #[cfg(not(feature = "viewer"))]
+    {
+        let _ = options;
+        bail!("this kdray was built without the viewer (cargo feature `viewer`, on by default)")
+    }
 }
 
 fn cmd_adapters() -> Result<()> {

@@ -79,7 +79,16 @@ fn converge_writes_falling_error_curves() {
     let out = std::env::temp_dir().join(format!("kdray-converge-smoke-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let run = Command::new(env!("CARGO_BIN_EXE_kdray"))
-        .args(["converge", "scenes/cornell.toml", "--backend", "both", "--width", "32", "--height", "24"])
+        .args([
+            "converge",
+            "scenes/cornell.toml",
+            "--backend",
+            "both",
+            "--width",
+            "32",
+            "--height",
+            "24",
+        ])
         .args(["--reference-spp", "128", "--time-budget", "5", "--out"])
         .arg(&out)
         .current_dir(env!("CARGO_MANIFEST_DIR"))

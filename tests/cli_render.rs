@@ -408,3 +408,47 @@ fn auto_backend_prefers_the_cpu_to_a_software_gpu() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains(&format!("auto      {expect} (")), "{stdout}");
 }
+
+/// Without `-o` the output is named after the input (`tall.obj` →
+/// `tall.png`, in the current directory) and never overwrites a file: the
+/// next render writes `tall-2.png`. `-q` still prints the `--reference`
+/// error line, the result the user asked for.
+#[test]
+fn default_output_name_comes_from_the_input_and_never_overwrites() {
+    let dir = dir().join("default_name");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("tall.obj"), "v -0.1 0 0\nv 0.1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let run = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+            .args([
+                "render",
+                "tall.obj",
+                "--backend",
+                "cpu",
+                "--width",
+                "8",
+                "--height",
+                "6",
+                "--spp",
+                "1",
+            ])
+            .args(extra)
+            .current_dir(&dir)
+            .output()
+            .expect("run kdray");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    assert!(run(&[]).contains("wrote     tall.png"));
+    let first = std::fs::read(dir.join("tall.png")).unwrap();
+    assert!(run(&[]).contains("wrote     tall-2.png"));
+    assert_eq!(
+        std::fs::read(dir.join("tall.png")).unwrap(),
+        first,
+        "tall.png was overwritten"
+    );
+    let quiet = run(&["-q", "--reference", "tall.png", "-o", "q.png"]);
+    assert!(quiet.starts_with("vs ref    tall.png: RMSE "), "{quiet}");
+    assert_eq!(quiet.lines().count(), 1, "-q printed more than the error line: {quiet}");
+}

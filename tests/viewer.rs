@@ -154,6 +154,7 @@ fn debug_views_render() {
 /// The real window under a virtual X server: it must open, accumulate the
 /// requested samples, save the render and exit cleanly; a bad file must be
 /// reported, not crash.
+#[cfg(feature = "viewer")]
 #[test]
 fn window_runs_under_xvfb() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("viewer");
@@ -257,6 +258,7 @@ fn window_runs_under_xvfb() {
 /// Mistakes in `view`'s options fail at once, before any window opens:
 /// an automated run with nothing to view, a screenshot format kdray cannot
 /// write, `--screenshot` without `--frames`, a size past the limit.
+#[cfg(feature = "viewer")]
 #[test]
 fn bad_view_options_fail_up_front() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("viewer_opts");
