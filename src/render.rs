@@ -54,13 +54,7 @@ pub trait Renderer {
     /// Renders `settings.spp` samples per pixel of `prepared`. Once `cancel`
     /// is set no further pass is started; the output then says how many
     /// samples each pixel got.
-    fn render(
-        &mut self,
-        prepared: &PreparedScene,
-        settings: &RenderSettings,
-        progress: Progress,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RenderOutput>;
+    fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput>;
 
     /// Which backend this is ([`Backend::Gpu`] or [`Backend::Cpu`]).
     fn backend(&self) -> Backend;
@@ -82,19 +76,8 @@ pub trait Renderer {
 pub struct CpuRenderer;
 
 impl Renderer for CpuRenderer {
-    fn render(
-        &mut self,
-        prepared: &PreparedScene,
-        settings: &RenderSettings,
-        progress: Progress,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RenderOutput> {
-        Ok(crate::cpu::render_cancellable(
-            prepared,
-            settings,
-            Some(progress),
-            cancel,
-        ))
+    fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput> {
+        Ok(crate::cpu::render_cancellable(prepared, s, Some(p), c))
     }
 
     fn backend(&self) -> Backend {
@@ -250,6 +233,10 @@ impl PreparedScene {
 /// Progress callback: `(done, total)` in pixel-samples (`width·height·spp`
 /// in all); called from worker threads as work completes.
 pub type Progress<'a> = &'a (dyn Fn(u64, u64) + Sync);
+
+/// Set by another thread (Ctrl-C, the viewer) to stop a render between
+/// passes; `None`: not stoppable.
+pub type Cancel<'a> = Option<&'a AtomicBool>;
 
 /// A finished render.
 pub struct RenderOutput {

@@ -122,6 +122,20 @@ impl GpuContext {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| anyhow!("cannot open a device on {}: {e}", describe(&info)))?;
+        Ok(Self::with_error_sink(instance, adapter, device, queue))
+    }
+
+    /// The context of `device`, with the asynchronous error sink installed:
+    /// uncaptured errors and a device loss are collected and fail the next
+    /// [`GpuContext::check_errors`] (one setup for [`GpuContext::new`] and
+    /// [`GpuContext::from_device`], which drifted apart once: the shared
+    /// device lacked the device-lost callback).
+    fn with_error_sink(
+        instance: wgpu::Instance,
+        adapter: wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> GpuContext {
         let errors = Arc::new(Mutex::new(Vec::new()));
         let sink = errors.clone();
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
@@ -131,14 +145,14 @@ impl GpuContext {
         device.set_device_lost_callback(move |reason, msg| {
             sink.lock().unwrap().push(format!("device lost ({reason:?}): {msg}"));
         });
-        Ok(GpuContext {
+        GpuContext {
+            info: adapter.get_info(),
             instance,
             adapter,
             device,
             queue,
-            info,
             errors,
-        })
+        }
     }
 
     /// The limits kdray's kernel needs on `adapter` (what [`GpuContext::new`]
@@ -169,7 +183,7 @@ impl GpuContext {
     /// the tracer renders on it. The device must have been requested with
     /// at least [`GpuContext::required_limits`]. Installs the same
     /// asynchronous error sink as [`GpuContext::new`] (replacing any
-    /// uncaptured-error handler the device had).
+    /// uncaptured-error handler and device-lost callback the device had).
     pub fn from_device(
         instance: wgpu::Instance,
         adapter: wgpu::Adapter,
@@ -184,19 +198,7 @@ impl GpuContext {
                 info.name
             );
         }
-        let errors = Arc::new(Mutex::new(Vec::new()));
-        let sink = errors.clone();
-        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-            sink.lock().unwrap().push(format!("wgpu error: {e}"));
-        }));
-        Ok(GpuContext {
-            instance,
-            adapter,
-            device,
-            queue,
-            info,
-            errors,
-        })
+        Ok(Self::with_error_sink(instance, adapter, device, queue))
     }
 
     /// The chosen adapter, described as by [`describe`].

@@ -21,7 +21,7 @@ use super::shader::{
 use crate::image::Image;
 use crate::kdtree::KdTree;
 use crate::math::Vec3;
-use crate::render::{PreparedScene, Progress, RenderOutput};
+use crate::render::{Cancel, PreparedScene, Progress, RenderOutput};
 use crate::scene::{Light, RenderSettings};
 use anyhow::{Context, Result, anyhow, bail};
 use std::borrow::Cow;
@@ -1273,13 +1273,7 @@ impl crate::render::Renderer for GpuRenderer {
     /// Renders with `prepared`'s camera, materials and lights, uploading
     /// those that changed since the last call; its geometry must be the
     /// uploaded scene's (same primitive counts, else an error).
-    fn render(
-        &mut self,
-        prepared: &PreparedScene,
-        settings: &RenderSettings,
-        progress: Progress,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RenderOutput> {
+    fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput> {
         let scene = &prepared.scene;
         if scene.triangles.len() as u32 != self.arrays_meta.num_triangles
             || scene.spheres.len() as u32 != self.arrays_meta.num_spheres
@@ -1290,7 +1284,7 @@ impl crate::render::Renderer for GpuRenderer {
             self.update_materials_and_lights(scene)?;
         }
         self.set_camera(scene.camera);
-        self.render_cancellable(settings, progress, cancel)
+        self.render_cancellable(s, p, c)
     }
 
     fn backend(&self) -> crate::render::Backend {
