@@ -43,7 +43,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     // Loop rule (kdtree.wgsl): a segment that does not light a surface
     // charges the lighting's loops (LOOPS_DIRECT), which the group runs
     // whether or not a lane needs them.
-    loop_iterations += 1u;
+    loop_iterations += 1u + LOOPS_SEGMENT; // the exit iteration runs the body (no lane)
     for (var segment = 0u; segment < segments; segment += 1u) {
         loop_iterations += 1u;
         let hit = trace_closest(o, d, F32_MAX);
@@ -147,7 +147,7 @@ fn render(
     // below at least once for them, a fixed cost far below any budget
     // (`loops::LoopCharges::sample_zero_lanes`), so they need no charge.
     var sum = vec4<f32>(0.0);
-    loop_iterations += 1u;
+    loop_iterations += 1u + LOOPS_SAMPLE; // the exit iteration runs a sample (no lane)
     for (var s = 0u; s < U.samples_in_pass; s += 1u) {
         loop_iterations += 1u;
         sum += camera_sample(x, y, U.sample_offset + s);

@@ -20,8 +20,7 @@
 /// samples-per-invocation fields, reused): invocation `j` of `m` takes rays
 /// `j, j + m, j + 2m, …`, so the lanes of a SIMD group trace neighbouring
 /// rays together. Several rays per invocation amortize its fixed cost
-/// (1.23 M bunny_direct camera rays on lavapipe: 225 ms at one per
-/// invocation, 207 ms at eight, best of 7).
+/// (measured: docs/bench/measurements.md, "ray kernel").
 @compute @workgroup_size(WORKGROUP_X * WORKGROUP_Y, 1, 1)
 fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     stack_init(lid);
@@ -32,7 +31,7 @@ fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
         return;
     }
     // Loop rule (kdtree.wgsl).
-    loop_iterations += 1u;
+    loop_iterations += 1u + LOOPS_TRACE; // the exit iteration runs a trace (no lane)
     for (var r = 0u; r < k; r += 1u) {
         loop_iterations += 1u;
         let local = id.x + r * m;

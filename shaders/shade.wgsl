@@ -103,7 +103,7 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
         loop_iterations += select(0u, 1u + LOOPS_TRACE, HAS_GLASS_SHADOWS);
         return select(vec3<f32>(1.0), vec3<f32>(0.0), trace_any(o_in, d, t_max_in));
     }
-    loop_iterations += LOOPS_TRACE + 1u;
+    loop_iterations += LOOPS_TRACE + 1u + LOOPS_TRACE; // trace_any skipped; the layer loop's exit runs a trace
     // As `cpu::Integrator::shadow`: up to MAX_GLASS_LAYERS glass surfaces,
     // each multiplying the tint; a further hit (of anything) blocks.
     var o = o_in;
@@ -140,7 +140,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
     // Loop rule (kdtree.wgsl): the exit iteration, one per light, and the
     // LOOPS_* of every skipped region with loops (the other light kind's
     // branch, a shadow ray not traced).
-    loop_iterations += 1u;
+    loop_iterations += LOOPS_DIRECT; // the exit iteration runs both branches (no lane)
     for (var li = 0u; li < U.num_lights; li += 1u) {
         loop_iterations += 1u;
         let light = lights[li];
@@ -173,9 +173,9 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
             let k = U.light_samples;
             let kf = f32(k);
             let scale = light.area / f32(k * k);
-            loop_iterations += 1u;
+            loop_iterations += LOOPS_AREA_LIGHT; // the exit iteration runs the i loop and a shadow ray
             for (var j = 0u; j < k; j += 1u) {
-                loop_iterations += 2u;
+                loop_iterations += 2u + LOOPS_SHADOW; // j iteration; the i loop's exit runs a shadow ray
                 for (var i = 0u; i < k; i += 1u) {
                     loop_iterations += 1u;
                     let xi = next_2d(rng);

@@ -679,7 +679,13 @@ fn cmd_render(mut args: RenderArgs) -> Result<()> {
         eprintln!("warning: {nan_pixels} pixels are NaN or infinite");
     }
     out.image.save(&args.output)?;
-    say(format!("wrote     {}", args.output.display()));
+    let wrote = format!("wrote     {}", args.output.display());
+    if args.output_arg.is_none() {
+        // A name kdray chose: said even with --quiet.
+        out!("{wrote}");
+    } else {
+        say(wrote);
+    }
     let mut error = None;
     if let Some((path, r)) = &reference {
         let (m, _) = metrics::compare(&out.image, r).with_context(|| format!("comparing with {}", path.display()))?;
@@ -783,6 +789,9 @@ struct RenderRun {
 }
 
 fn cmd_view(a: ViewArgs) -> Result<()> {
+    if cfg!(not(feature = "viewer")) {
+        bail!("this kdray was built without the viewer (cargo feature `viewer`, on by default)");
+    }
     use kdray::viewer::ViewOptions;
     if let Some(n) = a.frames {
         // An automated run reads no saved state, so it has no last scene.
@@ -817,7 +826,7 @@ fn cmd_view(a: ViewArgs) -> Result<()> {
     #[cfg(not(feature = "viewer"))]
     {
         let _ = options;
-        bail!("this kdray was built without the viewer (cargo feature `viewer`, on by default)")
+        unreachable!("refused at the top")
     }
 }
 

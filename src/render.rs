@@ -104,9 +104,11 @@ pub struct Opened {
 ///   silent switch to the CPU).
 /// - [`Backend::Auto`]: the GPU when the best adapter is a hardware GPU
 ///   (discrete, integrated or virtual), else the CPU, with a note saying
-///   why: no adapter, or only a software rasterizer (wgpu's
+///   why: no adapter, only a software rasterizer (wgpu's
 ///   `DeviceType::Cpu`: llvmpipe/lavapipe, SwiftShader, WARP), which
-///   renders kdray's scenes slower than the CPU renderer on the same cores.
+///   renders kdray's scenes slower than the CPU renderer on the same cores,
+///   or a hardware GPU that failed to open or take the scene. An adapter
+///   named by `KDRAY_ADAPTER` is used whatever its type (as `gpu`).
 pub fn open(choice: Backend, prepared: &PreparedScene, ctx: Option<&GpuContext>) -> Result<Opened> {
     let start = Instant::now();
     let cpu = |note| Opened {
@@ -117,25 +119,49 @@ pub fn open(choice: Backend, prepared: &PreparedScene, ctx: Option<&GpuContext>)
     if choice == Backend::Cpu {
         return Ok(cpu(None));
     }
-    let mut note = None;
-    if choice == Backend::Auto {
-        // Decided from the adapter's type, before any device is opened.
-        let info = match ctx {
-            Some(c) => Ok(c.info.clone()),
-            None => crate::gpu::context::best_adapter_info(),
-        };
-        match info {
-            Err(e) => return Ok(cpu(Some(format!("auto: CPU ({e})")))),
-            Ok(i) if auto_choice(Some(&i)) == Backend::Cpu => {
-                return Ok(cpu(Some(format!(
-                    "auto: CPU (the best GPU adapter, {}, is a software rasterizer, slower than the CPU \
-                     renderer; --backend gpu uses it)",
-                    i.name
-                ))));
-            }
-            Ok(i) => note = Some(format!("auto: GPU ({})", i.name)),
-        }
+    let named = std::env::var_os(crate::gpu::context::ADAPTER_ENV).is_some();
+    if choice == Backend::Gpu || named {
+        // A GPU asked for, by `--backend gpu` or by naming an adapter
+        // (`KDRAY_ADAPTER`, whose typo is an error, not a silent CPU).
+        let note =
+            (choice == Backend::Auto).then(|| format!("auto: GPU (named by {})", crate::gpu::context::ADAPTER_ENV));
+        return open_gpu(prepared, ctx, note, start);
     }
+    // Auto: decided from the adapter's type, before any device is opened.
+    let info = match ctx {
+        Some(c) => Ok(c.info.clone()),
+        None => crate::gpu::context::best_adapter_info(),
+    };
+    let info = match info {
+        Err(e) => return Ok(cpu(Some(format!("auto: CPU ({e:#})")))),
+        Ok(i) if auto_choice(Some(&i)) == Backend::Cpu => {
+            return Ok(cpu(Some(format!(
+                "auto: CPU (the best GPU adapter, {}, is a software rasterizer, slower than the CPU \
+                 renderer; --backend gpu uses it)",
+                i.name
+            ))));
+        }
+        Ok(i) => i,
+    };
+    match open_gpu(prepared, ctx, Some(format!("auto: GPU ({})", info.name)), start) {
+        Ok(o) => Ok(o),
+        // The hardware GPU failed (device, limits, image size, upload):
+        // the CPU renders, and says why.
+        Err(e) => Ok(cpu(Some(format!(
+            "auto: CPU (the GPU {} failed: {})",
+            info.name,
+            crate::error_chain(&e)
+        )))),
+    }
+}
+
+/// The GPU renderer on `ctx` (or on the best adapter's new device).
+fn open_gpu(
+    prepared: &PreparedScene,
+    ctx: Option<&GpuContext>,
+    note: Option<String>,
+    start: Instant,
+) -> Result<Opened> {
     let owned;
     let ctx = match ctx {
         Some(c) => c,

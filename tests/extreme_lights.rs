@@ -1,6 +1,6 @@
 //! Stiff lighting on both backends: a tiny area light of huge radiance
 //! beside a large dim one of the same power, lights lying exactly in a
-//! surface's plane, a point light on a surface, 2,000 point lights, and the
+//! surface's plane, a point light on a surface, 700 point lights, and the
 //! white furnace (a diffuse sphere of albedo 1 inside a closed box of
 //! uniform emitters returns the emitters' radiance). See docs/robustness.md.
 
@@ -263,13 +263,14 @@ fn point_light_on_a_surface() {
     }
 }
 
-/// 1,500 point lights on a grid 2 above the floor, 1/1500 of the power
-/// each: every floor pixel must match the analytic sum (f64, no occluders).
+/// 700 point lights on a grid 2 above the floor, 1/700 of the power each:
+/// every floor pixel must match the analytic sum (f64, no occluders).
 /// (2,000 lights used to render here; the loop count that keeps llvmpipe
 /// from cutting the light loop short refuses them on 256-bit llvmpipe, see
-/// `tests/gpu_loop_limits.rs`; 1,500 is the most that fits with margin.)
+/// `tests/gpu_loop_limits.rs`; 700 fit its budget with margin. The CPU
+/// renders any number.)
 #[test]
-fn fifteen_hundred_point_lights() {
+fn seven_hundred_point_lights() {
     let ctx = context();
     let mut s = base(
         Camera {
@@ -286,17 +287,17 @@ fn fifteen_hundred_point_lights() {
     floor(&mut s, -4.0, 4.0);
     let mut lights = Vec::new();
     for i in 0..50 {
-        for j in 0..30 {
-            let p = Vec3::new(-2.0 + 4.0 * i as f32 / 49.0, 2.0, -2.0 + 4.0 * j as f32 / 29.0);
+        for j in 0..14 {
+            let p = Vec3::new(-2.0 + 4.0 * i as f32 / 49.0, 2.0, -2.0 + 4.0 * j as f32 / 13.0);
             lights.push(p.as_dvec3());
             s.lights.push(Light::Point {
                 position: p,
-                intensity: Vec3::splat(8.0 / 1500.0),
+                intensity: Vec3::splat(8.0 / 700.0),
             });
         }
     }
     let frame = s.camera.frame(32, 24);
-    let imgs = both(&ctx, "lights_1500", s);
+    let imgs = both(&ctx, "lights_700", s);
     for (backend, img) in [("cpu", &imgs[0]), ("gpu", &imgs[1])] {
         let mut worst = 0.0f64;
         for y in 0..24 {
@@ -311,14 +312,14 @@ fn fifteen_hundred_point_lights() {
                     .iter()
                     .map(|l| {
                         let v = *l - p;
-                        0.5 / PI * (8.0 / 1500.0) * (v.y / v.length()) / v.length_squared()
+                        0.5 / PI * (8.0 / 700.0) * (v.y / v.length()) / v.length_squared()
                     })
                     .sum();
                 worst = worst.max((img.get(x, y).x as f64 - want).abs() / want);
             }
         }
-        eprintln!("1500 lights {backend}: worst relative error {worst:.2e}");
-        // f32 sums of 2,000 terms: ~1e-5; a lost or doubled light: 5e-4.
+        eprintln!("700 lights {backend}: worst relative error {worst:.2e}");
+        // f32 sums of 700 terms: ~1e-5; a lost or doubled light: 5e-4.
         assert!(worst < 1e-4, "{backend}: worst relative error {worst}");
     }
 }

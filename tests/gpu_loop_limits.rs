@@ -60,6 +60,44 @@ fn floor_scene(w: u32, h: u32, k: u32, lights: Vec<Light>, ceiling: bool) -> Sce
     s
 }
 
+/// A mirror wall and a glass block on the floor, shadows through glass and
+/// 8 segments: neighbouring pixels light the floor directly, after a
+/// reflection, or through one or two glass surfaces.
+fn specular_props(s: &mut Scene) {
+    s.materials.push(Material::Metal {
+        reflectance: Vec3::splat(0.9),
+        fresnel: false,
+    });
+    s.materials.push(Material::Glass {
+        ior: 1.5,
+        tint: Vec3::new(0.9, 1.0, 0.9),
+    });
+    s.material_names = (0..s.materials.len()).map(|i| format!("m{i}")).collect();
+    add_quad(
+        s,
+        Vec3::new(-1.5, 0.0, -1.0),
+        Vec3::new(3.0, 0.0, 0.0),
+        Vec3::new(0.0, 1.2, 0.0),
+        1,
+    );
+    for (corner, u, v) in [
+        (
+            Vec3::new(-0.3, 0.0, 0.6),
+            Vec3::new(0.0, 0.5, 0.0),
+            Vec3::new(0.6, 0.0, 0.0),
+        ),
+        (
+            Vec3::new(-0.3, 0.5, 0.6),
+            Vec3::new(0.0, 0.0, -0.6),
+            Vec3::new(0.6, 0.0, 0.0),
+        ),
+    ] {
+        add_quad(s, corner, u, v, 2);
+    }
+    s.settings.max_depth = 8;
+    s.settings.shadows_through_glass = true;
+}
+
 /// The light: 0.4 × 0.4, facing down, 1.5 above the floor.
 fn area_light(x: f32, z: f32, radiance: f32) -> Light {
     Light::Area {
@@ -117,11 +155,11 @@ fn gpu_or_loud(ctx: &GpuContext, name: &str, s: Scene, cpu_too: bool) -> Outcome
             let msg = format!("{e:#}");
             eprintln!("{name}: {msg}");
             assert!(
-                msg.contains("more loop iterations than llvmpipe allows"),
+                msg.contains("could pass llvmpipe's loop limit"),
                 "{name}: unexpected error {msg}"
             );
             assert!(on_llvmpipe(ctx), "{name}: only llvmpipe has a loop limit: {msg}");
-            if msg.contains("lighting one surface point") {
+            if msg.contains("the render is refused") {
                 assert!(msg.contains("--backend cpu"), "{name}: no way out named: {msg}");
                 Outcome::RefusedUpFront
             } else {
@@ -214,13 +252,22 @@ fn sizes_across_the_budget_match_the_cpu_or_fail_loudly() {
             outcomes.push(gpu_or_loud(&ctx, &name, floor_scene(w, h, 1, lights, ceiling), true));
         }
     }
+    // Lanes that light surfaces in different segments (directly, after a
+    // mirror, through glass, with shadows through glass): the group runs
+    // the light loops once per such segment, which the budget must cover.
+    for n in [5, 10, 20, 40, 60, 150] {
+        let name = format!("specular_area_{n}");
+        let mut s = floor_scene(w, h, 2, light_grid(n, true, 900.0), true);
+        specular_props(&mut s);
+        outcomes.push(gpu_or_loud(&ctx, &name, s, true));
+    }
     if on_llvmpipe(&ctx) {
         let count = |f: fn(&Outcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
         let matched = count(|o| matches!(o, Outcome::Matched));
         let up_front = count(|o| matches!(o, Outcome::RefusedUpFront));
         let after = count(|o| matches!(o, Outcome::FailedAfterRender));
         eprintln!("matched {matched}, refused up front {up_front}, failed after rendering {after}");
-        assert!(matched >= 12, "too few renders fit the budget: {matched}");
+        assert!(matched >= 14, "too few renders fit the budget: {matched}");
         assert!(up_front >= 1 && after >= 1, "the sweep missed an outcome");
     }
 }

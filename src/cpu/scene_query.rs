@@ -29,13 +29,26 @@ pub struct SceneHit {
 pub struct SceneQuery<'a> {
     pub scene: &'a Scene,
     tree: Option<&'a KdTree>,
+    /// Each light's hit-test frame (`None` for point lights), computed once
+    /// rather than per ray.
+    area_frames: Vec<Option<AreaFrame>>,
 }
 
 impl<'a> SceneQuery<'a> {
     pub fn new(prepared: &'a PreparedScene) -> Self {
+        let area_frames = prepared
+            .scene
+            .lights
+            .iter()
+            .map(|l| match *l {
+                Light::Area { edge_u, edge_v, .. } => Some(AreaFrame::new(edge_u, edge_v)),
+                Light::Point { .. } => None,
+            })
+            .collect();
         SceneQuery {
             scene: &prepared.scene,
             tree: prepared.tree.as_ref(),
+            area_frames,
         }
     }
 
@@ -128,15 +141,8 @@ impl<'a> SceneQuery<'a> {
     pub fn area_light_hit(&self, ray: &Ray, t_max: f32) -> Option<Vec3> {
         let mut best = None;
         let mut t_best = t_max;
-        for light in &self.scene.lights {
-            if let Light::Area {
-                corner,
-                edge_u,
-                edge_v,
-                radiance,
-            } = *light
-            {
-                let frame = AreaFrame::new(edge_u, edge_v);
+        for (light, frame) in self.scene.lights.iter().zip(&self.area_frames) {
+            if let (Light::Area { corner, radiance, .. }, Some(frame)) = (*light, frame) {
                 let denom = ray.dir.dot(frame.normal);
                 // Back side, parallel, or a degenerate light (zero normal).
                 if denom.is_nan() || denom >= 0.0 {

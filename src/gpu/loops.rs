@@ -12,15 +12,22 @@
 //! So every lane charges every loop iteration it runs, and the loops of the
 //! code it skips, to `loop_iterations` (THE LOOP RULE, at its declaration
 //! in `shaders/kdtree.wgsl`), and every kernel flags its output when a lane
-//! exceeds [`lane_budget`]: `65535 / lanes − 1`. The group's counter is
-//! then bounded by the sum of its lanes' charges for the loops whose trip
-//! count differs from lane to lane (traversal), and by a multiple of one
-//! lane's charge for loops that run in lockstep (over lights, strata,
-//! samples), which every active lane charges in full. That multiple was
-//! measured at up to about 3 on Mesa 22.3 (a group's real count of a light
-//! loop against the charge of one iteration per loop iteration;
-//! `docs/bench/measurements.md`, "llvmpipe loop counter"), and the lanes'
-//! sum leaves a factor of `lanes` (8 on 256-bit llvmpipe) for it.
+//! exceeds [`lane_budget`]: `65535 / (lanes · GROUP_EXCESS) − 1`. Why the
+//! lanes' charges bound the group's counter:
+//! - a loop whose trip count differs from lane to lane (traversal) runs as
+//!   many group iterations as its longest lane, at most the sum of the
+//!   lanes' iterations;
+//! - a loop that ends when its condition fails runs one more iteration, in
+//!   which its body runs with no lane active: its nested loops once each.
+//!   Each entry charges that (`LOOPS_*` of the body), and so does a lane
+//!   that skips a region with loops;
+//! - a lockstep loop (over lights, strata, samples) is run by the group
+//!   once per time any lane runs it, and each of those times some lane
+//!   charges it in full: at most the sum again;
+//! - what a group really counted beyond the charges without the exit
+//!   iterations was up to 1.6×; against the charges with them, the same
+//!   probes come to at most 1.21× (`docs/bench/measurements.md`, "llvmpipe
+//!   loop counter"). The budget leaves [`GROUP_EXCESS`] = 2 for it.
 //!
 //! A flagged render is redone with one sample per invocation, and fails if
 //! that is flagged too (`GpuRenderer::render`); a render whose every lit
@@ -33,11 +40,17 @@ use super::shader::FeatureSet;
 /// llvmpipe's loop iteration limit per SIMD group.
 pub const LLVMPIPE_LOOP_LIMIT: u32 = 65_535;
 
+/// How much more a group may really count than its lanes' charges sum to,
+/// (see the module doc): the budget is divided by it. Up to 1.21 in the
+/// probes of `docs/bench/measurements.md` ("llvmpipe loop counter"); 2
+/// leaves a margin for what was not explained.
+pub const GROUP_EXCESS: u32 = 2;
+
 /// The per-lane budget on an adapter of `lanes` SIMD lanes sharing one
-/// counter: lanes that each charge at most this leave the sum of their
-/// charges below the limit.
+/// counter: lanes that each charge at most this leave `GROUP_EXCESS` times
+/// the sum of their charges below the limit.
 pub fn lane_budget(lanes: u32) -> u32 {
-    LLVMPIPE_LOOP_LIMIT / lanes.max(1) - 1
+    LLVMPIPE_LOOP_LIMIT / (lanes.max(1) * GROUP_EXCESS) - 1
 }
 
 /// Loop iterations a lane charges for a region with loops that it skips
@@ -58,6 +71,11 @@ pub struct LoopCharges {
     /// `direct_lighting` as a whole: the light loop and both branches (0
     /// when the kernel has no diffuse or glossy material, which removes it).
     pub direct: u32,
+    /// The body of the segment loop (`camera_sample`): a trace, the
+    /// area-light hit loop, the lighting.
+    pub segment: u32,
+    /// `camera_sample` as a whole: the segment loop and its body.
+    pub sample: u32,
 }
 
 impl LoopCharges {
@@ -71,11 +89,14 @@ impl LoopCharges {
         } else {
             0
         };
+        let segment = trace + if f.area_lights { 1 } else { 0 } + direct;
         LoopCharges {
             trace,
             shadow,
             area_light,
             direct,
+            segment,
+            sample: 1 + segment,
         }
     }
 
@@ -83,8 +104,9 @@ impl LoopCharges {
     pub fn wgsl_consts(&self) -> String {
         format!(
             "const LOOPS_TRACE: u32 = {}u;\nconst LOOPS_SHADOW: u32 = {}u;\n\
-             const LOOPS_AREA_LIGHT: u32 = {}u;\nconst LOOPS_DIRECT: u32 = {}u;\n",
-            self.trace, self.shadow, self.area_light, self.direct
+             const LOOPS_AREA_LIGHT: u32 = {}u;\nconst LOOPS_DIRECT: u32 = {}u;\n\
+             const LOOPS_SEGMENT: u32 = {}u;\nconst LOOPS_SAMPLE: u32 = {}u;\n",
+            self.trace, self.shadow, self.area_light, self.direct, self.segment, self.sample
         )
     }
 
@@ -94,7 +116,7 @@ impl LoopCharges {
     /// lighting, once each. Far below any budget, so those lanes cannot
     /// push the group past the limit (see `render` in `shaders/main.wgsl`).
     pub fn sample_zero_lanes(&self) -> u32 {
-        1 + 1 + self.trace + 1 + self.direct
+        1 + self.sample
     }
 }
 
@@ -139,15 +161,15 @@ mod tests {
         assert_eq!(none.direct, 0);
         assert_eq!(none.shadow, 4);
         // Far below the smallest budget (16 lanes of 512-bit SIMD).
-        assert!(all.sample_zero_lanes() < lane_budget(16) / 100);
+        assert!(all.sample_zero_lanes() < lane_budget(16) / 50);
     }
 
     #[test]
     fn budget_leaves_the_lanes_sum_below_the_limit() {
         for lanes in [1, 4, 8, 16] {
-            assert!(lanes * lane_budget(lanes) < LLVMPIPE_LOOP_LIMIT);
+            assert!(GROUP_EXCESS * lanes * lane_budget(lanes) < LLVMPIPE_LOOP_LIMIT);
         }
-        assert_eq!(lane_budget(8), 8190);
+        assert_eq!(lane_budget(8), 4094);
     }
 
     #[test]

@@ -32,8 +32,8 @@ use wgpu::util::DeviceExt;
 
 /// The start of the error for work past llvmpipe's loop limit (render and
 /// ray kernel alike; `kdray bench` recognizes it).
-pub const LOOP_LIMIT_MESSAGE: &str = "a shader invocation ran more loop iterations than llvmpipe allows (it silently cuts loops off after \
-     65535 per invocation)";
+pub const LOOP_LIMIT_MESSAGE: &str = "the kernel's loops could pass llvmpipe's loop limit (llvmpipe silently cuts every loop \
+     of a SIMD group short after 65535 iterations in all)";
 
 /// Target work per submission (estimated rays).
 pub const RAYS_PER_SUBMISSION: u64 = 2_000_000;
@@ -49,8 +49,8 @@ pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
 /// is per SIMD group of invocations, counting an iteration whenever any lane
 /// runs one). Past it the kernel silently skips lights and truncates
 /// traversals. So on llvmpipe every kernel charges every loop iteration
-/// against `LOOP_BUDGET` (65535 / SIMD lanes; how the lanes' charges bound
-/// the shared counter is in [`super::loops`]) and flags its output. A
+/// against the uniform `loop_budget` ([`super::loops::lane_budget`]; how the
+/// lanes' charges bound the shared counter is in [`super::loops`]) and flags its output. A
 /// flagged render is redone with one sample per invocation per dispatch,
 /// and fails if even that exceeds the budget, instead of returning a wrong
 /// image; a scene whose every lit point must exceed it is refused before
@@ -506,7 +506,8 @@ impl GpuRenderer {
             }
         }
         bail!(
-            "{}: {LOOP_LIMIT_MESSAGE}, so the image would be wrong; render with --backend cpu, or use \
+            "{}: {LOOP_LIMIT_MESSAGE}: an invocation passed its budget even at one sample per \
+             invocation, so the image could be wrong and is not returned; render with --backend cpu, or use \
              the k-d tree instead of brute force, or fewer lights or light samples",
             self.adapter
         )
@@ -536,9 +537,9 @@ impl GpuRenderer {
         let need = super::loops::min_iterations_per_shading(point, area, settings.light_samples, &self.features);
         if need > self.loop_budget() as u64 {
             bail!(
-                "{}: {LOOP_LIMIT_MESSAGE}: lighting one surface point of this scene ({point} point and {area} area \
+                "{}: {LOOP_LIMIT_MESSAGE}: the render is refused: lighting one surface point of this scene ({point} point and {area} area \
                  light(s), {k}×{k} samples per area light) takes at least {need} loop iterations, and this adapter \
-                 allows {} per invocation, so the image would be wrong; render with --backend cpu, or use fewer \
+                 allows {} per invocation (its share of the limit), so the image could be wrong; render with --backend cpu, or use fewer \
                  lights or light samples",
                 self.adapter,
                 self.loop_budget(),
