@@ -4,10 +4,14 @@
 //!
 //! Dependency direction: `math`/`rng`/`geometry` → `scene` (types, loading)
 //! and `kdtree` (build, flatten, CPU traversal; neither uses the other, nor
-//! wgpu) → `cpu` and `gpu` renderers → `render` (the [`render::Renderer`]
-//! contract, [`render::open`], which chooses the backend) → `viewer`,
-//! `bench` and the `kdray` binary (CLI) on top. The viewer's window
-//! (eframe) is the cargo feature `viewer`, on by default.
+//! wgpu) → `cpu` and `gpu` renderers → `viewer`, `bench` and the `kdray`
+//! binary (CLI) on top. `render` holds what both renderers share (the
+//! prepared scene, outputs and statistics, used by `cpu` and `gpu`) and
+//! the contract above them ([`render::Renderer`], [`render::open`], which
+//! chooses the backend): the one module that both sits under and uses the
+//! renderers; splitting its shared types out would make the direction
+//! strict. The viewer's window (eframe) is the cargo feature `viewer`, on
+//! by default.
 
 pub mod bench;
 pub mod cpu;
