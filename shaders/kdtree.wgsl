@@ -25,11 +25,15 @@ const NO_HIT: u32 = 0xffffffffu;
 ///
 /// THE LOOP RULE, for every loop in every kernel (the path tracer's too):
 /// - each iteration a lane runs adds 1, and each entry of a `for` loop adds
-///   1 more (the iteration that fails the condition);
+///   1 more plus the `LOOPS_*` of its body (the iteration that fails the
+///   condition runs the body with no lane active, its loops once each);
 /// - a lane that skips code containing loops (a branch it does not take,
 ///   an early `return`, a `continue` or `break` past a loop) adds that
 ///   code's `LOOPS_*` constant: the group still runs each of those loops at
 ///   least once when no lane takes them;
+/// - every charge outside traversal's own iterations is multiplied by
+///   `LOCKSTEP` (`loops::GROUP_EXCESS`: what a group was measured to count
+///   beyond these charges);
 /// - a new loop updates the `LOOPS_*` constant of every region containing
 ///   it (`loops::LoopCharges`) and the floor in
 ///   `loops::min_iterations_per_shading`, and its kernel flags its output
@@ -208,13 +212,13 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
     best.v = 0.0;
     // An early return skips the four loops below (LOOPS_TRACE).
     if (U.num_triangles + U.num_spheres == 0u) {
-        loop_iterations += LOOPS_TRACE;
+        loop_iterations += LOCKSTEP * LOOPS_TRACE;
         return best;
     }
     let inv = safe_inverse(d);
     let clip = clip_root(o, d, inv, t_max);
     if (clip.x > clip.y) {
-        loop_iterations += LOOPS_TRACE;
+        loop_iterations += LOCKSTEP * LOOPS_TRACE;
         return best;
     }
     let wr = make_watertight_ray(o, d);
@@ -253,13 +257,13 @@ fn trace_closest(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> Hit {
 /// caught it.
 fn trace_any(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> bool {
     if (U.num_triangles + U.num_spheres == 0u) {
-        loop_iterations += LOOPS_TRACE;
+        loop_iterations += LOCKSTEP * LOOPS_TRACE;
         return false;
     }
     let inv = safe_inverse(d);
     let clip = clip_root(o, d, inv, t_max);
     if (clip.x > clip.y) {
-        loop_iterations += LOOPS_TRACE;
+        loop_iterations += LOCKSTEP * LOOPS_TRACE;
         return false;
     }
     let wr = make_watertight_ray(o, d);

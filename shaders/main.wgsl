@@ -10,9 +10,9 @@ fn hit_area_light(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> u32 {
     if (!HAS_AREA_LIGHTS) {
         return best;
     }
-    loop_iterations += 1u;
+    loop_iterations += LOCKSTEP;
     for (var li = 0u; li < U.num_lights; li += 1u) {
-        loop_iterations += 1u;
+        loop_iterations += LOCKSTEP;
         let light = lights[li];
         if (light.kind == LIGHT_AREA) {
             let t = intersect_area_light(o, d, light, best_t);
@@ -43,19 +43,19 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     // Loop rule (kdtree.wgsl): a segment that does not light a surface
     // charges the lighting's loops (LOOPS_DIRECT), which the group runs
     // whether or not a lane needs them.
-    loop_iterations += 1u + LOOPS_SEGMENT; // the exit iteration runs the body (no lane)
+    loop_iterations += LOCKSTEP * (1u + LOOPS_SEGMENT); // the exit iteration runs the body (no lane)
     for (var segment = 0u; segment < segments; segment += 1u) {
-        loop_iterations += 1u;
+        loop_iterations += LOCKSTEP;
         let hit = trace_closest(o, d, F32_MAX);
         let light = hit_area_light(o, d, hit.t);
         if (light != NO_HIT) {
             l += throughput * lights[light].emission;
-            loop_iterations += LOOPS_DIRECT;
+            loop_iterations += LOCKSTEP * LOOPS_DIRECT;
             break;
         }
         if (hit.prim == NO_HIT) {
             l += throughput * U.background;
-            loop_iterations += LOOPS_DIRECT;
+            loop_iterations += LOCKSTEP * LOOPS_DIRECT;
             break;
         }
         let s = surface_at(o, d, hit);
@@ -64,7 +64,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             l += throughput * direct_lighting(s, m, -d, &rng, &rays);
             break;
         }
-        loop_iterations += LOOPS_DIRECT;
+        loop_iterations += LOCKSTEP * LOOPS_DIRECT;
         let n = s.n_s;
         let cos_i = clamp(-dot(d, n), 0.0, 1.0);
         if ((HAS_METAL && m.kind == MAT_METAL) || (HAS_MIRROR && m.kind == MAT_MIRROR)) {
@@ -147,9 +147,9 @@ fn render(
     // below at least once for them, a fixed cost far below any budget
     // (`loops::LoopCharges::sample_zero_lanes`), so they need no charge.
     var sum = vec4<f32>(0.0);
-    loop_iterations += 1u + LOOPS_SAMPLE; // the exit iteration runs a sample (no lane)
+    loop_iterations += LOCKSTEP * (1u + LOOPS_SAMPLE); // the exit iteration runs a sample (no lane)
     for (var s = 0u; s < U.samples_in_pass; s += 1u) {
-        loop_iterations += 1u;
+        loop_iterations += LOCKSTEP;
         sum += camera_sample(x, y, U.sample_offset + s);
     }
     let idx = y * U.width + x;

@@ -31,9 +31,9 @@ fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
         return;
     }
     // Loop rule (kdtree.wgsl).
-    loop_iterations += 1u + LOOPS_TRACE; // the exit iteration runs a trace (no lane)
+    loop_iterations += LOCKSTEP * (1u + LOOPS_TRACE); // the exit iteration runs a trace (no lane)
     for (var r = 0u; r < k; r += 1u) {
-        loop_iterations += 1u;
+        loop_iterations += LOCKSTEP;
         let local = id.x + r * m;
         let i = U.tile_x + local;
         if (local < U.tile_w && i < n) {
@@ -42,7 +42,7 @@ fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
             let hit = trace_closest(a.xyz, b.xyz, a.w);
             ray_hits[i] = vec4<u32>(bitcast<u32>(hit.t), hit.prim, bitcast<u32>(hit.u), bitcast<u32>(hit.v));
         } else {
-            loop_iterations += LOOPS_TRACE;
+            loop_iterations += LOCKSTEP * LOOPS_TRACE;
         }
     }
     if (loop_iterations > U.loop_budget) {

@@ -100,10 +100,10 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
     // Loop rule (kdtree.wgsl): each path charges the loops of the other
     // (the glass path's layer loop and its trace_closest: 1 + LOOPS_TRACE).
     if (!HAS_GLASS_SHADOWS || U.shadows_through_glass == 0u) {
-        loop_iterations += select(0u, 1u + LOOPS_TRACE, HAS_GLASS_SHADOWS);
+        loop_iterations += LOCKSTEP * (select(0u, 1u + LOOPS_TRACE, HAS_GLASS_SHADOWS));
         return select(vec3<f32>(1.0), vec3<f32>(0.0), trace_any(o_in, d, t_max_in));
     }
-    loop_iterations += LOOPS_TRACE + 1u + LOOPS_TRACE; // trace_any skipped; the layer loop's exit runs a trace
+    loop_iterations += LOCKSTEP * (LOOPS_TRACE + 1u + LOOPS_TRACE); // trace_any skipped; the layer loop's exit runs a trace
     // As `cpu::Integrator::shadow`: up to MAX_GLASS_LAYERS glass surfaces,
     // each multiplying the tint; a further hit (of anything) blocks.
     var o = o_in;
@@ -112,7 +112,7 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
     // No `return` inside the loop (see `trace_any`): `blocked` and `break`.
     var blocked = true;
     for (var layer = 0u; layer < MAX_GLASS_LAYERS; layer += 1u) {
-        loop_iterations += 1u;
+        loop_iterations += LOCKSTEP;
         let hit = trace_closest(o, d, remaining);
         if (hit.prim == NO_HIT) {
             blocked = false;
@@ -140,18 +140,18 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
     // Loop rule (kdtree.wgsl): the exit iteration, one per light, and the
     // LOOPS_* of every skipped region with loops (the other light kind's
     // branch, a shadow ray not traced).
-    loop_iterations += LOOPS_DIRECT; // the exit iteration runs both branches (no lane)
+    loop_iterations += LOCKSTEP * LOOPS_DIRECT; // the exit iteration runs both branches (no lane)
     for (var li = 0u; li < U.num_lights; li += 1u) {
-        loop_iterations += 1u;
+        loop_iterations += LOCKSTEP;
         let light = lights[li];
         if (HAS_POINT_LIGHTS && (!HAS_AREA_LIGHTS || light.kind == LIGHT_POINT)) {
-            loop_iterations += select(0u, LOOPS_AREA_LIGHT, HAS_AREA_LIGHTS);
+            loop_iterations += LOCKSTEP * (select(0u, LOOPS_AREA_LIGHT, HAS_AREA_LIGHTS));
             let to_l = light.position - s.p;
             let d2 = dot(to_l, to_l);
             // A light exactly on the surface contributes nothing (the
             // reference would divide by zero).
             if (!(d2 > 0.0)) {
-                loop_iterations += LOOPS_SHADOW;
+                loop_iterations += LOCKSTEP * LOOPS_SHADOW;
                 continue;
             }
             let dist = sqrt(d2);
@@ -166,24 +166,24 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                 let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist);
                 l += tr * brdf(m, n, wo, wi) * light.emission * (c / d2);
             } else {
-                loop_iterations += LOOPS_SHADOW;
+                loop_iterations += LOCKSTEP * LOOPS_SHADOW;
             }
         } else if (HAS_AREA_LIGHTS) {
-            loop_iterations += select(0u, LOOPS_SHADOW, HAS_POINT_LIGHTS);
+            loop_iterations += LOCKSTEP * (select(0u, LOOPS_SHADOW, HAS_POINT_LIGHTS));
             let k = U.light_samples;
             let kf = f32(k);
             let scale = light.area / f32(k * k);
-            loop_iterations += LOOPS_AREA_LIGHT; // the exit iteration runs the i loop and a shadow ray
+            loop_iterations += LOCKSTEP * LOOPS_AREA_LIGHT; // the exit iteration runs the i loop and a shadow ray
             for (var j = 0u; j < k; j += 1u) {
-                loop_iterations += 2u + LOOPS_SHADOW; // j iteration; the i loop's exit runs a shadow ray
+                loop_iterations += LOCKSTEP * (2u + LOOPS_SHADOW); // j iteration; the i loop's exit runs a shadow ray
                 for (var i = 0u; i < k; i += 1u) {
-                    loop_iterations += 1u;
+                    loop_iterations += LOCKSTEP;
                     let xi = next_2d(rng);
                     let q = light.position + ((f32(i) + xi.x) / kf) * light.edge_u + ((f32(j) + xi.y) / kf) * light.edge_v;
                     let to_l = q - s.p;
                     let d2 = dot(to_l, to_l);
                     if (!(d2 > 0.0)) {
-                        loop_iterations += LOOPS_SHADOW;
+                        loop_iterations += LOCKSTEP * LOOPS_SHADOW;
                         continue;
                     }
                     let dist = sqrt(d2);
@@ -196,7 +196,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                         let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
                         l += tr * brdf(m, n, wo, wi) * light.emission * (c * c_l * scale / d2);
                     } else {
-                        loop_iterations += LOOPS_SHADOW;
+                        loop_iterations += LOCKSTEP * LOOPS_SHADOW;
                     }
                 }
             }

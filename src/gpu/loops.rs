@@ -12,8 +12,8 @@
 //! So every lane charges every loop iteration it runs, and the loops of the
 //! code it skips, to `loop_iterations` (THE LOOP RULE, at its declaration
 //! in `shaders/kdtree.wgsl`), and every kernel flags its output when a lane
-//! exceeds [`lane_budget`]: `65535 / (lanes · GROUP_EXCESS) − 1`. Why the
-//! lanes' charges bound the group's counter:
+//! exceeds [`lane_budget`]: `65535 / lanes − 1`. Why the lanes' charges
+//! bound the group's counter:
 //! - a loop whose trip count differs from lane to lane (traversal) runs as
 //!   many group iterations as its longest lane, at most the sum of the
 //!   lanes' iterations;
@@ -24,10 +24,11 @@
 //! - a lockstep loop (over lights, strata, samples) is run by the group
 //!   once per time any lane runs it, and each of those times some lane
 //!   charges it in full: at most the sum again;
-//! - what a group really counted beyond the charges without the exit
-//!   iterations was up to 1.6×; against the charges with them, the same
-//!   probes come to at most 1.21× (`docs/bench/measurements.md`, "llvmpipe
-//!   loop counter"). The budget leaves [`GROUP_EXCESS`] = 2 for it.
+//! - what a group really counted for lockstep loops beyond the charges
+//!   without the exit iterations was up to 1.6×; against the charges with
+//!   them, the same probes come to at most 1.21× (`docs/bench/measurements.md`,
+//!   "llvmpipe loop counter"). Every charge outside traversal is
+//!   multiplied by [`GROUP_EXCESS`] = 2 for it.
 //!
 //! A flagged render is redone with one sample per invocation, and fails if
 //! that is flagged too (`GpuRenderer::render`); a render whose every lit
@@ -40,17 +41,19 @@ use super::shader::FeatureSet;
 /// llvmpipe's loop iteration limit per SIMD group.
 pub const LLVMPIPE_LOOP_LIMIT: u32 = 65_535;
 
-/// How much more a group may really count than its lanes' charges sum to,
-/// (see the module doc): the budget is divided by it. Up to 1.21 in the
-/// probes of `docs/bench/measurements.md` ("llvmpipe loop counter"); 2
-/// leaves a margin for what was not explained.
+/// How much more a group may really count for the loops outside traversal
+/// (lockstep loops and the regions lanes skip) than the charges of one
+/// iteration per iteration: each such charge is multiplied by it (`LOCKSTEP`
+/// in the prelude; see the module doc). Up to 1.21 in the probes of
+/// `docs/bench/measurements.md` ("llvmpipe loop counter"); 2 leaves a
+/// margin for what was not explained. Traversal is charged as it runs.
 pub const GROUP_EXCESS: u32 = 2;
 
 /// The per-lane budget on an adapter of `lanes` SIMD lanes sharing one
-/// counter: lanes that each charge at most this leave `GROUP_EXCESS` times
-/// the sum of their charges below the limit.
+/// counter: lanes that each charge at most this leave the sum of their
+/// charges below the limit.
 pub fn lane_budget(lanes: u32) -> u32 {
-    LLVMPIPE_LOOP_LIMIT / (lanes.max(1) * GROUP_EXCESS) - 1
+    LLVMPIPE_LOOP_LIMIT / lanes.max(1) - 1
 }
 
 /// Loop iterations a lane charges for a region with loops that it skips
@@ -105,8 +108,8 @@ impl LoopCharges {
         format!(
             "const LOOPS_TRACE: u32 = {}u;\nconst LOOPS_SHADOW: u32 = {}u;\n\
              const LOOPS_AREA_LIGHT: u32 = {}u;\nconst LOOPS_DIRECT: u32 = {}u;\n\
-             const LOOPS_SEGMENT: u32 = {}u;\nconst LOOPS_SAMPLE: u32 = {}u;\n",
-            self.trace, self.shadow, self.area_light, self.direct, self.segment, self.sample
+             const LOOPS_SEGMENT: u32 = {}u;\nconst LOOPS_SAMPLE: u32 = {}u;\nconst LOCKSTEP: u32 = {}u;\n",
+            self.trace, self.shadow, self.area_light, self.direct, self.segment, self.sample, GROUP_EXCESS
         )
     }
 
@@ -129,19 +132,23 @@ impl LoopCharges {
 /// of the work: the render is refused before it starts.
 pub fn min_iterations_per_shading(point_lights: u64, area_lights: u64, light_samples: u32, f: &FeatureSet) -> u64 {
     let c = LoopCharges::of(f);
-    let (trace, k) = (c.trace as u64, light_samples as u64);
-    // Sample loop and segment loop (exit + one iteration each), the camera ray.
-    let mut n = 4 + trace;
+    let (trace, k, x) = (c.trace as u64, light_samples as u64, GROUP_EXCESS as u64);
+    // Charges outside traversal count `x` times; a traversal at least `trace`
+    // (its four loops, or `x · trace` on an early return).
+    // Sample loop and segment loop (exit + one iteration each).
+    let mut n = x * (2 + c.sample as u64 + c.segment as u64) + trace;
     if f.area_lights {
-        n += 1 + point_lights + area_lights;
+        n += x * (1 + point_lights + area_lights);
     }
     if !(f.diffuse || f.glossy) {
         return n;
     }
     // The light loop's exit, then one iteration per light.
-    n += 1 + point_lights + area_lights;
-    let per_point = trace + if f.area_lights { c.area_light as u64 } else { 0 };
-    let per_area = if f.point_lights { c.shadow as u64 } else { 0 } + 1 + 2 * k + k * k * (1 + trace);
+    n += x * (c.direct as u64 + point_lights + area_lights);
+    let per_point = trace + if f.area_lights { x * c.area_light as u64 } else { 0 };
+    let per_area = x * (if f.point_lights { c.shadow as u64 } else { 0 } + c.area_light as u64)
+        + x * k * (2 + c.shadow as u64)
+        + k * k * (x + trace);
     n.saturating_add(point_lights.saturating_mul(per_point))
         .saturating_add(area_lights.saturating_mul(per_area))
 }
@@ -167,9 +174,9 @@ mod tests {
     #[test]
     fn budget_leaves_the_lanes_sum_below_the_limit() {
         for lanes in [1, 4, 8, 16] {
-            assert!(GROUP_EXCESS * lanes * lane_budget(lanes) < LLVMPIPE_LOOP_LIMIT);
+            assert!(lanes * lane_budget(lanes) < LLVMPIPE_LOOP_LIMIT);
         }
-        assert_eq!(lane_budget(8), 4094);
+        assert_eq!(lane_budget(8), 8190);
     }
 
     #[test]
