@@ -60,7 +60,7 @@ fn assert_converges(session: &mut Session, passes: usize) {
 fn gpu_session_converges_and_restarts_on_change() {
     let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
     let p = prepared();
-    let mut s = Session::new(p, Some(&ctx));
+    let mut s = Session::new(p, Some(std::sync::Arc::new(ctx)));
     assert!(s.gpu_error().is_none(), "{:?}", s.gpu_error());
     let params = params(s.prepared(), Backend::Gpu);
     s.set_params(params.clone());
@@ -97,7 +97,7 @@ fn picking_and_material_edit_change_the_image() {
     // The sky above is empty.
     assert!(session::pick(&p, &p.scene.camera, 0.5, 0.02, W, H).is_none());
 
-    let mut s = Session::new(p, Some(&ctx));
+    let mut s = Session::new(p, Some(std::sync::Arc::new(ctx)));
     let mut params = params(s.prepared(), Backend::Gpu);
     params.spp_per_pass = 4;
     s.set_params(params.clone());
@@ -192,6 +192,29 @@ fn window_runs_under_xvfb() {
     let img = Image::load(&shot).expect("screenshot written");
     assert_eq!((img.width, img.height), (W, H));
     assert!(img.mean().length() > 0.01, "screenshot is black");
+
+    // The GPU backend: the window must end the render thread (which holds
+    // the shared lavapipe device) before eframe tears the device down; a
+    // thread left running crashed the process after the screenshot, more
+    // often on a loaded machine (3 of 16 runs under `yes` loops).
+    let out = run(&[
+        scene.as_os_str(),
+        "--backend".as_ref(),
+        "gpu".as_ref(),
+        "--width".as_ref(),
+        "48".as_ref(),
+        "--height".as_ref(),
+        "36".as_ref(),
+        "--frames".as_ref(),
+        "2".as_ref(),
+        "--screenshot".as_ref(),
+        shot.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "kdray view --backend gpu failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[camera\n").unwrap();

@@ -51,6 +51,8 @@ pub struct ViewerApp {
     started: Instant,
     /// Set when `--frames` mode ends; read by [`super::run`].
     outcome: Arc<Mutex<Option<Result<(), String>>>>,
+    /// Render threads of scenes replaced, still finishing their pass.
+    retired: Vec<std::thread::JoinHandle<()>>,
 }
 
 impl ViewerApp {
@@ -112,6 +114,7 @@ impl ViewerApp {
             fly: false,
             started: Instant::now(),
             outcome,
+            retired: Vec::new(),
         };
         let path = app.options.input.clone().or_else(|| app.settings.last_scene.clone());
         if let Some(p) = path {
@@ -141,7 +144,10 @@ impl ViewerApp {
                 let lights = prepared.scene.lights.clone();
                 let light_scale = vec![1.0; lights.len()];
                 let prepared = Arc::new(prepared);
-                self.scene = None; // stop the old worker first
+                // Stop the old worker first (joined as the window closes).
+                if let Some(old) = self.scene.take() {
+                    self.retired.extend(old.worker.retire());
+                }
                 let c = ctx.clone();
                 let params = RenderParams::of_scene(&prepared);
                 let worker = Worker::spawn(
@@ -338,12 +344,22 @@ impl ViewerApp {
             let info = l.worker.info();
             ui.label("adapter");
             ui.label(match (&info.adapter, &info.gpu_error, info.ready) {
-                (_, _, false) => "building GPU pipeline…".to_string(),
-                (Some(a), _, _) => a.clone(),
-                (None, Some(e), _) => format!("none ({e})"),
+                (_, _, false) => "starting…".to_string(),
+                (Some(a), None, _) => a.clone(),
+                (_, Some(e), _) => format!("none ({e})"),
                 (None, None, _) => "none".into(),
             });
             ui.end_row();
+            if info.ready {
+                ui.label("rendering on");
+                let auto = self.settings.backend == Backend::Auto;
+                ui.label(if auto {
+                    format!("{} (auto: {})", info.backend.name(), info.auto_reason)
+                } else {
+                    info.backend.name().to_string()
+                });
+                ui.end_row();
+            }
         });
         if let Some(n) = &self.gpu_note {
             ui.small(n);
@@ -715,6 +731,17 @@ impl eframe::App for ViewerApp {
             ctx.request_repaint_after(MOVING_GRACE);
         }
         self.frames_mode(&ctx);
+    }
+
+    /// Ends the render thread before eframe tears down its wgpu device.
+    fn on_exit(&mut self) {
+        if let Some(l) = self.scene.take() {
+            l.worker.stop();
+        }
+        for h in self.retired.drain(..) {
+            let _ = h.join();
+        }
+        self.gpu = None;
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {

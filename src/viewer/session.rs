@@ -11,11 +11,12 @@ use crate::image::Image;
 use crate::kdtree::TraversalStats;
 use crate::math::{Ray, Vec3};
 use crate::render::PreparedScene;
-use crate::render::{Backend, CpuRenderer, Renderer};
+use crate::render::{Backend, Cancel, CpuRenderer, Renderer};
 use crate::scene::{Camera, Light, Material};
 use anyhow::{Result, anyhow, bail};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -136,6 +137,10 @@ pub struct PassStats {
 /// A progressive render of one scene.
 pub struct Session {
     prepared: PreparedScene,
+    /// The context the GPU renderer is built on, the first time a pass
+    /// runs on the GPU (so `auto` choosing the CPU never compiles the
+    /// kernels on a software adapter).
+    ctx: Option<Arc<GpuContext>>,
     gpu: Option<GpuRenderer>,
     gpu_error: Option<String>,
     /// What `Backend::Auto` means here: the GPU on a hardware adapter.
@@ -150,26 +155,17 @@ pub struct Session {
 }
 
 impl Session {
-    /// A session on `prepared`; with `gpu`, builds the GPU renderer on that
-    /// context (a failure is kept and reported when the GPU backend is used).
-    pub fn new(prepared: PreparedScene, ctx: Option<&GpuContext>) -> Self {
-        let (gpu, gpu_error) = match ctx.map(|ctx| GpuRenderer::new(ctx, &prepared)) {
-            Some(Ok(mut r)) => {
-                // Small submissions keep each pass short on lavapipe.
-                r.rays_per_submission = 500_000;
-                (Some(r), None)
-            }
-            Some(Err(e)) => (None, Some(crate::error_chain(&e))),
-            None => (None, Some("no GPU context".into())),
-        };
+    /// A session on `prepared`; with `ctx`, the GPU backend is available
+    /// (its renderer is built when the first GPU pass runs, and a failure
+    /// to build is that pass's error).
+    pub fn new(prepared: PreparedScene, ctx: Option<Arc<GpuContext>>) -> Self {
         let params = RenderParams::of_scene(&prepared);
-        let auto = match &gpu {
-            Some(_) => crate::render::auto_choice(ctx.map(|c| &c.info)),
-            None => Backend::Cpu,
-        };
+        let auto = crate::render::auto_choice(ctx.as_ref().map(|c| &c.info));
+        let gpu_error = ctx.is_none().then(|| "no GPU context".to_string());
         Session {
             prepared,
-            gpu,
+            ctx,
+            gpu: None,
             gpu_error,
             auto,
             params,
@@ -205,9 +201,41 @@ impl Session {
         }
     }
 
-    /// The GPU adapter, when the GPU renderer exists.
+    /// The GPU adapter, when the GPU backend is available.
     pub fn adapter(&self) -> Option<&str> {
-        self.gpu.as_ref().map(|g| g.adapter())
+        self.ctx.as_ref().map(|c| c.info.name.as_str())
+    }
+
+    /// Why `Backend::Auto` renders where it does, in a few words.
+    pub fn auto_reason(&self) -> String {
+        match (&self.ctx, self.auto) {
+            (None, _) => "no GPU adapter".into(),
+            (Some(c), Backend::Cpu) => format!("{} is a software rasterizer, slower than the CPU backend", c.info.name),
+            (Some(c), _) => format!("hardware GPU {}", c.info.name),
+        }
+    }
+
+    /// Builds the GPU renderer on first use.
+    fn ensure_gpu(&mut self) -> Result<()> {
+        if self.gpu.is_none() {
+            if let Some(e) = &self.gpu_error {
+                bail!("GPU backend unavailable: {e}");
+            }
+            let ctx = self.ctx.as_ref().expect("no error means a context");
+            match GpuRenderer::new(ctx, &self.prepared) {
+                Ok(mut r) => {
+                    // Small submissions keep each pass short on lavapipe.
+                    r.rays_per_submission = 500_000;
+                    self.gpu = Some(r);
+                }
+                Err(e) => {
+                    let e = crate::error_chain(&e);
+                    self.gpu_error = Some(e.clone());
+                    bail!("GPU backend unavailable: {e}");
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Sets the parameters; restarts accumulation when they differ.
@@ -251,6 +279,12 @@ impl Session {
 
     /// Renders one pass of the current view and adds it to the accumulation.
     pub fn step(&mut self) -> Result<()> {
+        self.step_cancellable(None)
+    }
+
+    /// [`Session::step`], stopping early (and adding nothing) once `cancel`
+    /// is set.
+    pub fn step_cancellable(&mut self, cancel: Cancel) -> Result<()> {
         if self.is_done() {
             return Ok(());
         }
@@ -258,7 +292,10 @@ impl Session {
         let (w, h) = self.params.scaled_size();
         let start = Instant::now();
         let (image, rays, spp) = match self.params.mode {
-            ViewMode::Render => self.trace_pass(w, h)?,
+            ViewMode::Render => match self.trace_pass(w, h, cancel)? {
+                Some(pass) => pass,
+                None => return Ok(()),
+            },
             mode => {
                 let (img, max) = debug_view(&self.prepared, mode, w, h);
                 self.heat_max = max;
@@ -295,7 +332,8 @@ impl Session {
         s.lights.clone_from(&self.params.lights);
     }
 
-    fn trace_pass(&mut self, w: u32, h: u32) -> Result<(Image, u64, u32)> {
+    /// One pass's image, rays and samples per pixel; `None` when cancelled.
+    fn trace_pass(&mut self, w: u32, h: u32, cancel: Cancel) -> Result<Option<(Image, u64, u32)>> {
         let mut settings = self.prepared.scene.settings.clone();
         settings.width = w;
         settings.height = h;
@@ -305,17 +343,17 @@ impl Session {
         settings.seed = settings.seed.wrapping_add(self.passes.wrapping_mul(0x9E37_79B9));
         let mut cpu = CpuRenderer;
         let renderer: &mut dyn Renderer = match self.backend() {
-            Backend::Gpu => match self.gpu.as_mut() {
-                Some(gpu) => gpu,
-                None => bail!(
-                    "GPU backend unavailable: {}",
-                    self.gpu_error.as_deref().unwrap_or("unknown error")
-                ),
-            },
+            Backend::Gpu => {
+                self.ensure_gpu()?;
+                self.gpu.as_mut().expect("ensure_gpu built it")
+            }
             _ => &mut cpu,
         };
-        let out = renderer.render(&self.prepared, &settings, &|_, _| {}, None)?;
-        Ok((out.image, out.rays, settings.spp))
+        let out = renderer.render(&self.prepared, &settings, &|_, _| {}, cancel)?;
+        if out.cancelled || cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Ok(None);
+        }
+        Ok(Some((out.image, out.rays, settings.spp)))
     }
 
     /// The accumulated image (mean of all samples); black before the first
@@ -433,11 +471,15 @@ pub struct WorkerFrame {
 /// What the worker tells the UI besides frames.
 #[derive(Clone, Debug, Default)]
 pub struct WorkerInfo {
-    /// The GPU adapter, once the GPU renderer is built.
+    /// The GPU adapter, when the GPU backend is available.
     pub adapter: Option<String>,
     /// Why the GPU renderer could not be built.
     pub gpu_error: Option<String>,
-    /// Whether the renderers are built (the GPU pipeline takes a while).
+    /// The backend rendering the passes (`Auto` resolved).
+    pub backend: Backend,
+    /// Why `auto` means that backend here.
+    pub auto_reason: String,
+    /// Whether the render thread has started.
     pub ready: bool,
 }
 
@@ -452,6 +494,9 @@ pub struct Worker {
     tx: Sender<Msg>,
     latest: Arc<Mutex<Option<WorkerFrame>>>,
     info: Arc<Mutex<WorkerInfo>>,
+    /// Set to stop the pass in flight (a CPU pass stops between tiles, a
+    /// GPU pass between submissions).
+    cancel: Arc<AtomicBool>,
     handle: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -467,17 +512,43 @@ impl Worker {
         let (tx, rx) = channel();
         let latest = Arc::new(Mutex::new(None));
         let info = Arc::new(Mutex::new(WorkerInfo::default()));
-        let (l, i) = (latest.clone(), info.clone());
+        let cancel = Arc::new(AtomicBool::new(false));
+        let shared = Shared {
+            latest: latest.clone(),
+            info: info.clone(),
+            cancel: cancel.clone(),
+            repaint,
+        };
         let handle = std::thread::Builder::new()
             .name("kdray-view-render".into())
-            .spawn(move || worker_loop(prepared, gpu, params, rx, l, i, repaint))
+            .spawn(move || worker_loop(prepared, gpu, params, rx, shared))
             .expect("spawn the render thread");
         Worker {
             tx,
             latest,
             info,
+            cancel,
             handle: Some(handle),
         }
+    }
+
+    /// Stops the pass in flight and waits for the thread to end, so that
+    /// everything it holds (the GPU renderer and its device) is released
+    /// now. The window calls this as it closes: a render thread still
+    /// inside the driver while the process exits crashed llvmpipe
+    /// (a segmentation fault after the screenshot of a `--frames` run).
+    pub fn stop(self) {
+        if let Some(h) = self.retire() {
+            let _ = h.join();
+        }
+    }
+
+    /// Asks the thread to stop without waiting; the handle lets the caller
+    /// join it later (the window joins retired workers as it closes).
+    pub fn retire(mut self) -> Option<std::thread::JoinHandle<()>> {
+        self.cancel.store(true, Ordering::Relaxed);
+        let _ = self.tx.send(Msg::Quit);
+        self.handle.take()
     }
 
     /// Replaces the parameters (accumulation restarts if they changed).
@@ -504,9 +575,18 @@ impl Worker {
 /// pass and exit on its own.
 impl Drop for Worker {
     fn drop(&mut self) {
+        self.cancel.store(true, Ordering::Relaxed);
         let _ = self.tx.send(Msg::Quit);
         drop(self.handle.take());
     }
+}
+
+/// What the render thread shares with the UI.
+struct Shared {
+    latest: Arc<Mutex<Option<WorkerFrame>>>,
+    info: Arc<Mutex<WorkerInfo>>,
+    cancel: Arc<AtomicBool>,
+    repaint: Arc<dyn Fn() + Send + Sync>,
 }
 
 fn worker_loop(
@@ -514,19 +594,20 @@ fn worker_loop(
     gpu: Option<Arc<GpuContext>>,
     params: RenderParams,
     rx: Receiver<Msg>,
-    latest: Arc<Mutex<Option<WorkerFrame>>>,
-    info: Arc<Mutex<WorkerInfo>>,
-    repaint: Arc<dyn Fn() + Send + Sync>,
+    sh: Shared,
 ) {
-    let mut session = Session::new(prepared, gpu.as_deref());
+    let mut session = Session::new(prepared, gpu);
     session.set_params(params);
-    {
-        let mut i = info.lock().unwrap_or_else(|e| e.into_inner());
+    let publish_info = |session: &Session| {
+        let mut i = sh.info.lock().unwrap_or_else(|e| e.into_inner());
         i.adapter = session.adapter().map(str::to_string);
         i.gpu_error = session.gpu_error().map(str::to_string);
+        i.backend = session.backend();
+        i.auto_reason = session.auto_reason();
         i.ready = true;
-    }
-    repaint();
+    };
+    publish_info(&session);
+    (sh.repaint)();
     let mut serial = 0u64;
     let mut failed = false;
     loop {
@@ -555,13 +636,17 @@ fn worker_loop(
         if session.is_done() || failed {
             continue;
         }
-        let error = match session.step() {
+        let error = match session.step_cancellable(Some(&sh.cancel)) {
             Ok(()) => None,
             Err(e) => {
                 failed = true;
                 Some(crate::error_chain(&e))
             }
         };
+        if sh.cancel.load(Ordering::Relaxed) {
+            return;
+        }
+        publish_info(&session);
         serial += 1;
         let frame = WorkerFrame {
             image: Arc::new(session.image()),
@@ -572,8 +657,8 @@ fn worker_loop(
             params: session.params().clone(),
             serial,
         };
-        *latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame);
-        repaint();
+        *sh.latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame);
+        (sh.repaint)();
     }
 }
 
