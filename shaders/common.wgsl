@@ -120,8 +120,11 @@ struct Uniforms {
     /// Loop iterations each invocation may charge before its output is
     /// flagged (u32 max = no limit; `loops::lane_budget`).
     loop_budget: u32,
-    pad1: u32,
-    pad2: u32,
+    /// The accumulation buffer holds image rows `accum_y0 .. accum_y0 +
+    /// accum_rows`, its status element after them (an image larger than
+    /// one storage binding renders band by band).
+    accum_y0: u32,
+    accum_rows: u32,
 }
 
 @group(0) @binding(0) var<uniform> U: Uniforms;

@@ -152,10 +152,10 @@ fn render(
         loop_iterations += LOCKSTEP;
         sum += camera_sample(x, y, U.sample_offset + s);
     }
-    let idx = y * U.width + x;
+    let idx = (y - U.accum_y0) * U.width + x;
     accum[idx] = accum[idx] + sum;
     if (loop_iterations > U.loop_budget) {
         // Every writer stores the same value: no race on the outcome.
-        accum[U.width * U.height] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+        accum[U.width * U.accum_rows] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
     }
 }

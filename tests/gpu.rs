@@ -115,42 +115,57 @@ fn submission_split_does_not_change_the_image() {
     assert_eq!(one.rays, split.rays);
 }
 
-/// Buffers beyond the adapter's binding limit are refused with the estimate,
-/// before anything is allocated.
+/// An image larger than one storage binding renders band by band: with the
+/// binding limited to 7 rows of a 40 × 30 image (bands of 7, 7, 7, 7, 2
+/// rows, not multiples of the workgroup height, each split into passes),
+/// the image and ray count are identical to the one-band render, progress
+/// reaches the total, and the loop-budget flag of every band is read (the
+/// render succeeds, so none was set). Before bands, an image over the limit
+/// was refused (`--width 4000 --height 3000` on lavapipe's 128 MiB).
 #[test]
-fn oversized_frames_are_an_error_not_a_black_image() {
-    use kdray::gpu::GpuRenderer;
+fn images_larger_than_a_binding_render_in_bands() {
+    use kdray::gpu::{GpuRenderer, accumulation_bytes};
     use kdray::render::PreparedScene;
+    use std::sync::Mutex;
     let ctx = context();
-    let st = settings(16, 16, 1);
+    let st = settings(40, 30, 3);
     let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
     let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
-    let mut huge = st.clone();
-    huge.width = 30_000;
-    huge.height = 30_000;
-    let err = r.render(&huge, &|_, _| {}).err().expect("must fail");
-    let msg = format!("{err:#}");
-    assert!(msg.contains("accumulation buffer") && msg.contains("MiB"), "{msg}");
-    // The renderer still works afterwards.
-    let ok = r.render(&st, &|_, _| {}).unwrap();
-    assert_eq!(ok.image.non_finite_count(), 0);
-}
-
-/// A giant image is refused by the up-front check (before the scene is
-/// uploaded or the kernel compiled), stating the estimate: 16384² pixels
-/// need a 4 GiB accumulation buffer, beyond any adapter's binding limit
-/// (a `u32` byte count).
-#[test]
-fn giant_images_are_refused_up_front_with_the_estimate() {
-    let ctx = context();
-    let err = kdray::gpu::check_image_fits(&ctx, 16384, 16384).unwrap_err();
-    let msg = format!("{err:#}");
+    let one = r.render(&st, &|_, _| {}).unwrap();
+    r.limit_binding(accumulation_bytes(40, 7));
+    r.rays_per_submission = 1000;
+    let calls = Mutex::new(Vec::new());
+    let banded = r
+        .render(&st, &|done, total| calls.lock().unwrap().push((done, total)))
+        .unwrap();
+    let calls = calls.into_inner().unwrap();
+    assert!(calls.windows(2).all(|c| c[0].0 < c[1].0), "progress must increase");
+    assert_eq!(calls.last().unwrap().0, 40 * 30 * 3);
+    assert_eq!(banded.spp_done, 3);
+    assert!(one.image == banded.image, "banded render differs");
+    assert_eq!(one.rays, banded.rays);
+    // Not even one row fits: refused with the figures, no image.
+    r.limit_binding(accumulation_bytes(40, 1) - 1);
+    let msg = format!("{:#}", r.render(&st, &|_, _| {}).err().expect("must fail"));
     assert!(
-        msg.contains("the accumulation buffer needs 4096.0 MiB of GPU storage")
-            && msg.contains("render a smaller image"),
+        msg.contains("one row of a 40-pixel-wide image") && msg.contains("MiB"),
         "{msg}"
     );
-    kdray::gpu::check_image_fits(&ctx, 64, 64).unwrap();
+}
+
+/// The up-front check accepts the largest image a scene may ask for
+/// (16384², in bands) and refuses, with the figures, a row wider than a
+/// binding.
+#[test]
+fn image_size_check_up_front() {
+    let ctx = context();
+    kdray::gpu::check_image_fits(&ctx, 16384, 16384).unwrap();
+    let err = kdray::gpu::check_image_fits(&ctx, 1 << 30, 1).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(
+        msg.contains("one row of a 1073741824-pixel-wide image") && msg.contains("narrower"),
+        "{msg}"
+    );
 }
 
 /// A lost device (here: destroyed under the renderer) makes the render fail

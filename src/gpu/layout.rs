@@ -133,8 +133,11 @@ pub struct Uniforms {
     /// Loop iterations each invocation may charge before its output is
     /// flagged (`u32::MAX`: no limit; [`super::loops::lane_budget`]).
     pub loop_budget: u32,
-    pub pad1: u32,
-    pub pad2: u32,
+    /// The accumulation buffer holds image rows `accum_y0 ..
+    /// accum_y0 + accum_rows` (a band: an image larger than one storage
+    /// binding renders band by band), its status element after them.
+    pub accum_y0: u32,
+    pub accum_rows: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
@@ -427,8 +430,8 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         // The identity permutation; the renderer sets it per pass.
         row_stride: 1,
         loop_budget: u32::MAX,
-        pad1: 0,
-        pad2: 0,
+        accum_y0: 0,
+        accum_rows: settings.height,
     }
 }
 

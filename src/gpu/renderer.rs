@@ -346,6 +346,13 @@ impl GpuRenderer {
         self.features
     }
 
+    /// Lowers the storage-binding size renders plan their accumulation
+    /// bands with (never raises it above the device's): tests use it to
+    /// split small images into bands.
+    pub fn limit_binding(&mut self, bytes: u64) {
+        self.max_binding = self.max_binding.min(bytes);
+    }
+
     /// Where the traversal stack lives in this renderer's kernel.
     pub fn stack_kind(&self) -> StackKind {
         self.stack
@@ -562,9 +569,8 @@ impl GpuRenderer {
         if w == 0 || h == 0 || settings.spp == 0 {
             bail!("empty render: {w}×{h} at {} spp", settings.spp);
         }
-        let pixels = w as u64 * h as u64;
-        let accum_size = accumulation_bytes(w, h);
-        check_size("accumulation buffer", accum_size, self.max_binding, &self.adapter)?;
+        let band = band_rows(w, h, self.max_binding).ok_or_else(|| row_too_wide(w, self.max_binding, &self.adapter))?;
+        let accum_size = accumulation_bytes(w, band);
         let start = Instant::now();
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let (accum, readback) = self.output_buffers("kdray accumulation", accum_size);
@@ -600,82 +606,109 @@ impl GpuRenderer {
         let frame = self.camera.frame(w, h);
         let base = base_uniforms(&frame, settings, &self.arrays_meta, &self.tree);
         let max_pass_samples = spi * MAX_DISPATCHES_PER_SUBMISSION;
-        let plan = plan_passes(
-            w,
-            h,
-            settings.spp,
-            1 + self.shadow_rays_per_hit,
-            self.rays_per_submission,
-            max_pass_samples,
-        );
-        let total = pixels * settings.spp as u64;
+        let total = w as u64 * h as u64 * settings.spp as u64;
         let mut done = 0u64;
         // Samples accumulated per row (a cancelled render stops between
         // passes, which may cover only some rows).
         let mut row_samples = vec![0u32; h as usize];
-        for (i, pass) in plan.iter().enumerate() {
-            if i > 0 && cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-                break;
-            }
-            // One dispatch per `spi` samples, each with
-            // its own uniform block.
-            let mut blocks = Vec::new();
-            let row_stride = workgroup_row_stride(pass.rows.div_ceil(WORKGROUP_Y));
-            let mut s = 0;
-            while s < pass.samples {
-                let n = spi.min(pass.samples - s);
-                let u = Uniforms {
-                    sample_offset: pass.sample_offset + s,
-                    samples_in_pass: n,
-                    tile_x: 0,
-                    tile_y: pass.y0,
-                    tile_w: w,
-                    tile_h: pass.rows,
-                    row_stride,
-                    loop_budget: self.loop_budget(),
-                    ..base
-                };
-                let mut block = bytemuck::bytes_of(&u).to_vec();
-                block.resize(self.uniform_stride as usize, 0);
-                blocks.extend(block);
-                s += n;
-            }
-            let dispatches = blocks.len() as u64 / self.uniform_stride;
-            self.queue.write_buffer(&self.uniforms, 0, &blocks);
-            let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("kdray render pass encoder"),
-            });
-            {
-                let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("kdray render pass"),
-                    timestamp_writes: None,
+        let mut image = Image::new(w, h);
+        let mut rays = 0f64;
+        let mut budget_exceeded = false;
+        let mut cancelled = false;
+        // Bands of rows, each accumulated whole in the one buffer and read
+        // back before the next (one band unless the image is larger than a
+        // storage binding).
+        let mut y0 = 0;
+        while y0 < h && !cancelled {
+            let rows = band.min(h - y0);
+            if y0 > 0 {
+                let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("kdray band clear"),
                 });
-                cpass.set_pipeline(&self.pipeline);
-                for k in 0..dispatches {
-                    cpass.set_bind_group(0, &bind_group, &[(k * self.uniform_stride) as u32]);
-                    cpass.dispatch_workgroups(w.div_ceil(WORKGROUP_X), pass.rows.div_ceil(WORKGROUP_Y), 1);
+                enc.clear_buffer(&accum, 0, None);
+                self.queue.submit([enc.finish()]);
+            }
+            let plan = plan_passes(
+                w,
+                rows,
+                settings.spp,
+                1 + self.shadow_rays_per_hit,
+                self.rays_per_submission,
+                max_pass_samples,
+            );
+            for pass in &plan {
+                if done > 0 && cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    cancelled = true;
+                    break;
                 }
+                // One dispatch per `spi` samples, each with its own uniform
+                // block.
+                let mut blocks = Vec::new();
+                let row_stride = workgroup_row_stride(pass.rows.div_ceil(WORKGROUP_Y));
+                let mut s = 0;
+                while s < pass.samples {
+                    let n = spi.min(pass.samples - s);
+                    let u = Uniforms {
+                        sample_offset: pass.sample_offset + s,
+                        samples_in_pass: n,
+                        tile_x: 0,
+                        tile_y: y0 + pass.y0,
+                        tile_w: w,
+                        tile_h: pass.rows,
+                        row_stride,
+                        loop_budget: self.loop_budget(),
+                        accum_y0: y0,
+                        accum_rows: rows,
+                        ..base
+                    };
+                    let mut block = bytemuck::bytes_of(&u).to_vec();
+                    block.resize(self.uniform_stride as usize, 0);
+                    blocks.extend(block);
+                    s += n;
+                }
+                let dispatches = blocks.len() as u64 / self.uniform_stride;
+                self.queue.write_buffer(&self.uniforms, 0, &blocks);
+                let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("kdray render pass encoder"),
+                });
+                {
+                    let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("kdray render pass"),
+                        timestamp_writes: None,
+                    });
+                    cpass.set_pipeline(&self.pipeline);
+                    for k in 0..dispatches {
+                        cpass.set_bind_group(0, &bind_group, &[(k * self.uniform_stride) as u32]);
+                        cpass.dispatch_workgroups(w.div_ceil(WORKGROUP_X), pass.rows.div_ceil(WORKGROUP_Y), 1);
+                    }
+                }
+                self.queue.submit([enc.finish()]);
+                self.wait()?;
+                done += pass.samples as u64 * pass.rows as u64 * w as u64;
+                let band_rows = &mut row_samples[(y0 + pass.y0) as usize..(y0 + pass.y0 + pass.rows) as usize];
+                for r in band_rows {
+                    *r += pass.samples;
+                }
+                progress(done, total);
             }
-            self.queue.submit([enc.finish()]);
-            self.wait()?;
-            done += pass.samples as u64 * pass.rows as u64 * w as u64;
-            for r in &mut row_samples[pass.y0 as usize..(pass.y0 + pass.rows) as usize] {
-                *r += pass.samples;
-            }
-            progress(done, total);
+            let band_pixels = rows as usize * w as usize;
+            let first = y0 as usize * w as usize;
+            let out = &mut image.pixels[first..first + band_pixels];
+            let samples = &row_samples[y0 as usize..(y0 + rows) as usize];
+            let (band_rays, flagged) = self.read_back(&accum, &readback, accumulation_bytes(w, rows), |data| {
+                let acc: &[[f32; 4]] = bytemuck::cast_slice(data);
+                let mut rays = 0f64;
+                for (i, (p, a)) in out.iter_mut().zip(acc).enumerate() {
+                    let inv = 1.0 / samples[i / w as usize].max(1) as f32;
+                    *p = Vec3::new(a[0], a[1], a[2]) * inv;
+                    rays += a[3] as f64;
+                }
+                (rays, acc[band_pixels][0] != 0.0)
+            })?;
+            rays += band_rays;
+            budget_exceeded |= flagged;
+            y0 += rows;
         }
-
-        let (image, rays, budget_exceeded) = self.read_back(&accum, &readback, accum_size, |data| {
-            let acc: &[[f32; 4]] = bytemuck::cast_slice(data);
-            let mut rays = 0f64;
-            let mut image = Image::new(w, h);
-            for (i, (p, a)) in image.pixels.iter_mut().zip(acc).enumerate() {
-                let inv = 1.0 / row_samples[i / w as usize].max(1) as f32;
-                *p = Vec3::new(a[0], a[1], a[2]) * inv;
-                rays += a[3] as f64;
-            }
-            (image, rays, acc[pixels as usize][0] != 0.0)
-        })?;
         let spp_done = row_samples.iter().copied().min().unwrap_or(0);
         self.ctx_errors.check()?;
         Ok((
@@ -888,7 +921,10 @@ impl GpuRenderer {
             })
         };
         (
-            buffer(label, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC),
+            buffer(
+                label,
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            ),
             buffer(
                 &format!("{label} read-back"),
                 wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
@@ -1203,20 +1239,42 @@ fn check_size(what: &str, size: u64, max: u64, adapter: &str) -> Result<()> {
     Ok(())
 }
 
-/// Bytes of the GPU accumulation buffer for a `w × h` image: one `vec4<f32>`
-/// per pixel plus one status element (the loop-budget flag).
-pub fn accumulation_bytes(w: u32, h: u32) -> u64 {
-    (w as u64 * h as u64 + 1) * 16
+/// Bytes of the GPU accumulation buffer for `rows` rows of a `w`-pixel-wide
+/// image: one `vec4<f32>` per pixel plus one status element (the
+/// loop-budget flag).
+pub fn accumulation_bytes(w: u32, rows: u32) -> u64 {
+    (w as u64 * rows as u64 + 1) * 16
 }
 
-/// Fails, stating the estimate, when a `w × h` render's accumulation buffer
-/// (and its read-back twin) cannot exist on `ctx`'s device: checked before
-/// the scene is uploaded and the kernel compiled, so a giant image is
-/// refused at once.
+/// The most rows of a `w`-wide image one accumulation buffer of at most
+/// `max_binding` bytes holds (all `h` when the image fits); `None` when not
+/// even one row does. Larger images render band by band, so the image's
+/// size is limited by host memory, not by one binding.
+pub fn band_rows(w: u32, h: u32, max_binding: u64) -> Option<u32> {
+    let per_row = w as u64 * 16;
+    let rows = (max_binding.saturating_sub(16) / per_row.max(1)).min(h as u64) as u32;
+    (rows > 0).then_some(rows)
+}
+
+fn row_too_wide(w: u32, max_binding: u64, adapter: &str) -> anyhow::Error {
+    anyhow!(
+        "one row of a {w}-pixel-wide image needs {:.1} MiB of GPU storage, more than the {:.1} MiB one buffer \
+         binding may have on {adapter}: render a narrower image, or use --backend cpu",
+        accumulation_bytes(w, 1) as f64 / 1048576.0,
+        max_binding as f64 / 1048576.0
+    )
+}
+
+/// Fails, stating the figures, when a `w × h` render cannot run on `ctx`'s
+/// device because not even one image row fits a storage binding (checked
+/// before the scene is uploaded and the kernel compiled). The host memory
+/// the image needs is the caller's check (`kdray render` makes it).
 pub fn check_image_fits(ctx: &GpuContext, w: u32, h: u32) -> Result<()> {
     let limits = ctx.device.limits();
     let max = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-    check_size("accumulation buffer", accumulation_bytes(w, h), max, &ctx.info.name)
+    band_rows(w, h, max)
+        .map(|_| ())
+        .ok_or_else(|| row_too_wide(w, max, &ctx.info.name))
 }
 
 /// One submission: `samples` samples starting at `sample_offset`, over rows
@@ -1334,5 +1392,22 @@ mod tests {
             assert!(plan.iter().all(|p| p.samples <= 64));
             assert!(covered(&plan, w, h, spp, r, target), "{w}x{h} {spp} spp: {plan:?}");
         }
+    }
+
+    /// Bands hold as many rows as one binding allows, and every band's
+    /// buffer (status element included) fits it.
+    #[test]
+    fn bands_fit_the_binding() {
+        const MIB128: u64 = 128 << 20;
+        // The issue's 4000 × 3000 image (183 MiB) in two bands on lavapipe.
+        let band = band_rows(4000, 3000, MIB128).unwrap();
+        assert_eq!(band, 2097);
+        assert!(accumulation_bytes(4000, band) <= MIB128 && accumulation_bytes(4000, band + 1) > MIB128);
+        assert_eq!(3000u32.div_ceil(band), 2);
+        // An image that fits is one band; a row that does not is refused.
+        assert_eq!(band_rows(640, 480, MIB128), Some(480));
+        assert_eq!(band_rows(16384, 16384, MIB128), Some(511));
+        assert_eq!(band_rows(100, 10, 100 * 16), None);
+        assert_eq!(band_rows(100, 10, 100 * 16 + 16), Some(1));
     }
 }

@@ -576,7 +576,7 @@ mod tests {
             fields!(Uniforms; eye, tan_half_w, forward, tan_half_h, right, width, up, height,
                 background, pad3, bounds_min, sample_offset, bounds_max, samples_in_pass,
                 max_depth, seed, light_samples, shadows_through_glass, num_triangles,
-                num_spheres, num_lights, pad4, tile_x, tile_y, tile_w, tile_h, row_stride, loop_budget, pad1, pad2),
+                num_spheres, num_lights, pad4, tile_x, tile_y, tile_w, tile_h, row_stride, loop_budget, accum_y0, accum_rows),
         ];
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).unwrap();
