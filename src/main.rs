@@ -129,6 +129,11 @@ struct ViewArgs {
     /// With --frames: fail after this many seconds.
     #[arg(long, requires = "frames", allow_negative_numbers = true, default_value_t = 120, value_parser = timeout_seconds)]
     timeout: u64,
+    /// For an OBJ model: the axis of the file that points up (as `render --up`).
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_up_axis)]
+    up: Option<scene::UpAxis>,
+    #[command(flatten)]
+    camera: CameraArgs,
 }
 
 /// A parser for one of the library's named choices (`all`, spelled by
@@ -141,6 +146,64 @@ fn choice<T: Copy + Send + Sync + 'static>(
     use clap::builder::TypedValueParser;
     clap::builder::PossibleValuesParser::new(all.iter().map(|&t| name(t)))
         .map(move |s| *all.iter().find(|&&t| name(t) == s).expect("a possible value"))
+}
+
+/// The camera flags of `render` and `view` ([`scene::CameraChange`]).
+#[derive(Args, Clone, Copy, Debug, Default)]
+struct CameraArgs {
+    /// Camera position, `X,Y,Z` (excludes the orbit flags).
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3, conflicts_with_all = ["azimuth", "elevation", "distance"])]
+    eye: Option<kdray::math::Vec3>,
+    /// The point the camera looks at (and orbits about), `X,Y,Z`.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3)]
+    look_at: Option<kdray::math::Vec3>,
+    /// Vertical field of view in degrees (0 to 180, exclusive).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    fov: Option<f32>,
+    /// Orbit: degrees about the up axis from the scene's camera,
+    /// counter-clockwise seen from above (a bare model is seen from the
+    /// front, +z: 90 views it from +x, 180 from behind).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    azimuth: Option<f32>,
+    /// Orbit: degrees above the horizontal plane through the look-at point,
+    /// -89 to 89 (a bare model is seen from 19.3°).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    elevation: Option<f32>,
+    /// Orbit: distance from the look-at point in radii of the objects'
+    /// bounding sphere, ground left out (a bare model is framed from 3.44).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    distance: Option<f32>,
+}
+
+impl CameraArgs {
+    fn change(&self) -> scene::CameraChange {
+        scene::CameraChange {
+            eye: self.eye,
+            look_at: self.look_at,
+            fov_deg: self.fov,
+            azimuth_deg: self.azimuth,
+            elevation_deg: self.elevation,
+            distance: self.distance,
+        }
+    }
+}
+
+/// A finite number (`--fov` and the orbit flags; their ranges are checked
+/// with the camera).
+fn parse_f32(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}` is not a finite number")),
+    }
+}
+
+/// `--eye`, `--look-at`: three finite numbers, `X,Y,Z`.
+fn parse_vec3(s: &str) -> Result<kdray::math::Vec3, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [x, y, z] = parts[..] else {
+        return Err(format!("`{s}` is not three numbers X,Y,Z"));
+    };
+    Ok(kdray::math::Vec3::new(parse_f32(x)?, parse_f32(y)?, parse_f32(z)?))
 }
 
 #[derive(Args)]
@@ -176,6 +239,14 @@ struct RenderArgs {
     /// -y, -z; default y). Z-up exports otherwise render lying on their back.
     #[arg(long, allow_hyphen_values = true, value_parser = parse_up_axis)]
     up: Option<scene::UpAxis>,
+    #[command(flatten)]
+    camera: CameraArgs,
+    /// For an OBJ model: also write the scene kdray generates around it
+    /// (camera, ground, lights, settings and the mesh path, with the changes
+    /// of the flags) as a TOML scene file, to edit and render again; the
+    /// render of that file is the same image.
+    #[arg(long)]
+    write_scene: Option<PathBuf>,
     /// Seed of the sample sequence (same scene and seed: same image).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<0>)]
     seed: Option<u32>,
@@ -222,6 +293,18 @@ struct DiffArgs {
     /// Exit with status 1 when the mean FLIP error exceeds this (0 to 1).
     #[arg(long, allow_negative_numbers = true, value_parser = unit_interval)]
     max_flip: Option<f64>,
+}
+
+/// Loads a scene file, or an OBJ model turned by `up` and framed.
+fn load_input(input: &std::path::Path, up: Option<scene::UpAxis>) -> Result<scene::LoadedScene> {
+    Ok(match up {
+        Some(up) if is_obj(input) => scene::scene_for_model_up(input, up)?,
+        Some(_) => bail!(
+            "--up applies to OBJ models; a scene file turns its meshes with `rotate` or a mesh's `up` ({})",
+            input.display()
+        ),
+        None => scene::load_scene_or_model(input)?,
+    })
 }
 
 /// `render --up`: an axis name (see [`scene::UpAxis`]'s `FromStr`).
@@ -534,24 +617,29 @@ fn cmd_render(mut args: RenderArgs) -> Result<()> {
         inputs.push(("output image", &args.output));
         check_distinct(path, "stats JSON", &inputs)?;
     }
+    if let Some(path) = &args.write_scene {
+        if !is_obj(&args.input) {
+            bail!(
+                "--write-scene writes the scene kdray generates around an OBJ model; {} is already a scene file \
+                 (copy it and edit the copy)",
+                args.input.display()
+            );
+        }
+        if path.extension().is_none_or(|e| !e.eq_ignore_ascii_case("toml")) {
+            bail!("{}: a scene file must end in .toml", path.display());
+        }
+        check_file_path(path, "scene file")?;
+        inputs.push(("output image", &args.output));
+        check_distinct(path, "scene file", &inputs)?;
+    }
     install_interrupt_handler()?;
     let t0 = Instant::now();
-    let loaded = match args.up {
-        Some(up) if is_obj(&args.input) => scene::scene_for_model_up(&args.input, up)?,
-        Some(_) => bail!(
-            "--up applies to OBJ models; a scene file turns its meshes with `rotate` ({})",
-            args.input.display()
-        ),
-        None => scene::load_scene_or_model(&args.input)?,
-    };
+    let mut loaded = load_input(&args.input, args.up)?;
     for w in &loaded.warnings {
         eprintln!("warning: {w}");
     }
-    let loaded_ground = loaded.ground_triangles;
-    let mut scene = loaded.scene;
-    let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     {
-        let s = &mut scene.settings;
+        let s = &mut loaded.scene.settings;
         s.width = args.width.unwrap_or(s.width);
         s.height = args.height.unwrap_or(s.height);
         s.spp = args.spp.unwrap_or(s.spp);
@@ -560,6 +648,23 @@ fn cmd_render(mut args: RenderArgs) -> Result<()> {
         check_settings(s)?;
         check_memory(s, args.reference.is_some())?;
     }
+    args.camera
+        .change()
+        .apply(&mut loaded)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    if let Some(path) = &args.write_scene {
+        let up = args.up.unwrap_or_default();
+        let text = scene::model_scene_toml(&loaded, &args.input, up, path).map_err(anyhow::Error::msg)?;
+        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
+        say(format!(
+            "wrote     {} (the scene; `kdray render {}` renders it)",
+            path.display(),
+            path.display()
+        ));
+    }
+    let loaded_ground = loaded.ground_triangles;
+    let scene = loaded.scene;
+    let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     // The reference is read now, so that a wrong one fails before the render.
     let reference = match &args.reference {
         Some(path) => {
@@ -820,6 +925,8 @@ fn cmd_view(a: ViewArgs) -> Result<()> {
         frames: a.frames,
         screenshot: a.screenshot,
         timeout_s: a.timeout,
+        up: a.up,
+        camera: a.camera.change(),
     };
     #[cfg(feature = "viewer")]
     return kdray::viewer::run(options);

@@ -127,6 +127,11 @@ const CASES: &[(&str, &str, &str)] = &[
         "mesh `scale` components must be nonzero",
     ),
     ("mesh_scale_overflow.toml", ":11:9", "coordinates beyond 1e15"),
+    (
+        "mesh_up_not_an_axis.toml",
+        ":11:6",
+        "mesh `up`: `w` is not an axis: expected x, y, z, -x, -y or -z",
+    ),
     // OBJ.
     ("empty.obj", "", "OBJ file contains no faces"),
     ("comments_only.obj", "", "OBJ file contains no faces"),

@@ -284,7 +284,7 @@ fn up_axis_turns_an_obj_model() {
     };
     let stdout = run(&[]);
     assert!(
-        stdout.contains(": 1 triangle + 2 ground, 0 spheres, 1 light"),
+        stdout.contains(": 1 triangle + 2 ground, 0 spheres, 2 lights"),
         "{stdout}"
     );
 
@@ -451,4 +451,186 @@ fn default_output_name_comes_from_the_input_and_never_overwrites() {
     let quiet = run(&["-q", "--reference", "tall.png", "-o", "q.png"]);
     assert!(quiet.starts_with("vs ref    tall.png: RMSE "), "{quiet}");
     assert_eq!(quiet.lines().count(), 1, "-q printed more than the error line: {quiet}");
+}
+
+/// Runs `kdray render ARGS` and returns (exit code, stdout, stderr).
+fn kdray_render(args: &[&std::ffi::OsStr]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .arg("render")
+        .args(args)
+        .output()
+        .expect("run kdray");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The cow, stored Z-up (`y` and `z` swapped, winding kept), so that
+/// `--up z` and the written mesh's `up` key have work to do.
+fn z_up_cow(dir: &Path) -> PathBuf {
+    let cow = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/cow.obj")).unwrap();
+    let text: String = cow
+        .lines()
+        .map(|l| match l.split_whitespace().collect::<Vec<_>>()[..] {
+            ["v", x, y, z] => format!("v {x} {} {y}\n", -z.parse::<f64>().unwrap()),
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let path = dir.join("cow_z_up.obj");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// `--write-scene` writes the scene generated around a bare model, with the
+/// camera flags' changes, and rendering the written file gives the same
+/// image, bit for bit (EXR), on the CPU and on the GPU.
+#[test]
+fn written_scene_renders_the_same_image() {
+    let dir = dir().join("write_scene");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = z_up_cow(&dir);
+    let scene = dir.join("cow.toml");
+    let _ = std::fs::remove_file(&scene);
+    let small = ["--width", "48", "--height", "36", "--spp", "2", "-q"].map(std::ffi::OsStr::new);
+    for backend in ["cpu", "gpu"] {
+        let (a, b) = (
+            dir.join(format!("a_{backend}.exr")),
+            dir.join(format!("b_{backend}.exr")),
+        );
+        let mut args: Vec<&std::ffi::OsStr> = vec![model.as_os_str()];
+        args.extend(
+            [
+                "--up",
+                "z",
+                "--azimuth",
+                "130",
+                "--elevation",
+                "30",
+                "--backend",
+                backend,
+            ]
+            .map(std::ffi::OsStr::new),
+        );
+        args.extend(small);
+        args.extend([
+            "--write-scene".as_ref(),
+            scene.as_os_str(),
+            "-o".as_ref(),
+            a.as_os_str(),
+        ]);
+        let (code, _, err) = kdray_render(&args);
+        assert_eq!(code, Some(0), "{err}");
+        let text = std::fs::read_to_string(&scene).unwrap();
+        assert!(
+            text.contains("up = \"z\"") && text.contains("type = \"mesh\""),
+            "{text}"
+        );
+        let (code, _, err) = kdray_render(&[
+            scene.as_os_str(),
+            "--backend".as_ref(),
+            backend.as_ref(),
+            "-q".as_ref(),
+            "-o".as_ref(),
+            b.as_os_str(),
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+        let (ia, ib) = (Image::load(&a).unwrap(), Image::load(&b).unwrap());
+        assert!(ia.mean().length() > 0.01, "black render");
+        assert!(ia == ib, "{backend}: the written scene renders a different image");
+    }
+    // The orbit moved the camera: 130° round from the front (+z), 30° up.
+    let loaded = kdray::scene::load_scene(&scene).unwrap();
+    let c = loaded.scene.camera;
+    let d = (c.eye - c.look_at).normalize();
+    assert!((d.y - 0.5).abs() < 1e-5, "elevation: {d}");
+    let az = d.x.atan2(d.z).to_degrees();
+    assert!((az - 130.0).abs() < 1e-3, "azimuth {az}");
+
+    // A scene file is already a scene: refused before anything is written.
+    let toml_in = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let never = dir.join("never.toml");
+    let (code, _, err) = kdray_render(&[toml_in.as_os_str(), "--write-scene".as_ref(), never.as_os_str()]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("is already a scene file"), "{err}");
+    assert!(!never.exists());
+}
+
+/// The camera flags reach the camera (read back from the written scene),
+/// change the image, and impossible cameras are refused with the value.
+#[test]
+fn camera_flags_place_the_camera() {
+    let dir = dir().join("camera_flags");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/cow.obj");
+    let scene = dir.join("s.toml");
+    let run = |extra: &[&str], out: &str| {
+        let png = dir.join(out);
+        let mut args: Vec<&std::ffi::OsStr> = vec![model.as_os_str()];
+        args.extend(
+            [
+                "--backend",
+                "cpu",
+                "--width",
+                "32",
+                "--height",
+                "24",
+                "--spp",
+                "1",
+                "-q",
+            ]
+            .map(std::ffi::OsStr::new),
+        );
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        args.extend([
+            "--write-scene".as_ref(),
+            scene.as_os_str(),
+            "-o".as_ref(),
+            png.as_os_str(),
+        ]);
+        let r = kdray_render(&args);
+        (r, png)
+    };
+    let ((code, _, err), front) = run(&[], "front.png");
+    assert_eq!(code, Some(0), "{err}");
+    let framed = kdray::scene::load_scene(&scene).unwrap().scene.camera;
+    let ((code, _, err), placed) = run(
+        &["--eye", "1,2,-3", "--look-at", "0,0.1,0", "--fov", "25"],
+        "placed.png",
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let c = kdray::scene::load_scene(&scene).unwrap().scene.camera;
+    use kdray::math::Vec3;
+    assert_eq!(
+        (c.eye, c.look_at, c.vfov_deg),
+        (Vec3::new(1.0, 2.0, -3.0), Vec3::new(0.0, 0.1, 0.0), 25.0)
+    );
+    // --distance is in bounding-sphere radii: 3.44 is about the framing's.
+    let ((code, _, err), _) = run(&["--distance", "6.88"], "far.png");
+    assert_eq!(code, Some(0), "{err}");
+    let far = kdray::scene::load_scene(&scene).unwrap().scene.camera;
+    let ratio = far.eye.distance(far.look_at) / framed.eye.distance(framed.look_at);
+    assert!((ratio - 2.0).abs() < 0.01, "distance ratio {ratio}");
+    let (a, b) = (Image::load(&front).unwrap(), Image::load(&placed).unwrap());
+    assert!(
+        kdray::metrics::compare(&a, &b).unwrap().0.rmse > 1e-3,
+        "the camera did not move"
+    );
+
+    for (extra, want) in [
+        (&["--elevation", "90"][..], "--elevation 90 is out of range"),
+        (&["--fov", "0"][..], "--fov 0 is out of range"),
+        (&["--distance", "-1"][..], "--distance -1 must be a positive"),
+        (&["--eye", "0,1"][..], "is not three numbers"),
+        (
+            &["--eye", "0,5,0", "--look-at", "0,0,0"][..],
+            "parallel to the camera's up",
+        ),
+        (&["--eye", "1,1,1", "--azimuth", "3"][..], "cannot be used with"),
+    ] {
+        let ((code, _, err), _) = run(extra, "never.png");
+        assert_ne!(code, Some(0), "{extra:?}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+    }
 }

@@ -41,7 +41,14 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
     let sc = &l.scene;
     let n_model = sc.triangles.len() - 2;
     assert!(n_model > 5000);
-    assert_eq!(sc.settings, RenderSettings::default());
+    assert_eq!(
+        sc.settings,
+        RenderSettings {
+            background: sc.settings.background,
+            ..RenderSettings::default()
+        }
+    );
+    assert!(sc.settings.background.min_element() > 0.05, "a sky, not black");
     let model = &sc.triangles[..n_model];
     assert!(
         model
@@ -91,28 +98,38 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
         assert!(t.bounds().extent().x > 8.0 * r);
     }
 
-    // One area light, about the model's size, facing it, above it.
-    let [
-        Light::Area {
+    // A key light about the model's size, facing it, above it; a fill light
+    // twice as wide, lower, on the other side (-x), a third as strong.
+    let [key, fill] = sc.lights[..] else {
+        panic!("a key and a fill light expected: {:?}", sc.lights);
+    };
+    let mut irradiance = Vec::new();
+    for (light, size) in [(key, 1.0), (fill, 2.0)] {
+        let Light::Area {
             corner,
             edge_u,
             edge_v,
             radiance,
-        },
-    ] = sc.lights[..]
-    else {
-        panic!("one area light expected: {:?}", sc.lights);
-    };
-    let lc = corner + 0.5 * (edge_u + edge_v);
-    assert!(lc.y > hi.y);
-    let n = edge_u.cross(edge_v);
-    let area = n.length();
-    assert!(n.dot(c - lc) > 0.0, "the light faces the model");
-    assert!((0.5 * r * r..2.0 * r * r).contains(&area));
-    // Irradiance at the centre ≈ L·A·cos/d²: mid-tones with the default
-    // material (0.7/π · E between ~0.2 and ~0.5).
-    let e = radiance.x * area / lc.distance_squared(c);
-    assert!((1.0..2.2).contains(&e), "irradiance {e}");
+        } = light
+        else {
+            panic!("area lights expected: {light:?}");
+        };
+        let lc = corner + 0.5 * (edge_u + edge_v);
+        assert!(lc.y > c.y);
+        let n = edge_u.cross(edge_v);
+        let area = n.length();
+        assert!(n.dot(c - lc) > 0.0, "the light faces the model");
+        let a = size * size * r * r;
+        assert!((0.5 * a..2.0 * a).contains(&area));
+        // Irradiance at the centre ≈ L·A·cos/d².
+        irradiance.push((radiance.x * area / lc.distance_squared(c), lc));
+    }
+    let ((e_key, key_c), (e_fill, fill_c)) = (irradiance[0], irradiance[1]);
+    assert!(key_c.y > hi.y && key_c.x > c.x && fill_c.x < c.x);
+    // Mid-tones with the default material (0.7/π · E between ~0.2 and
+    // ~0.5), the fill a third of that.
+    assert!((1.0..2.2).contains(&e_key), "key irradiance {e_key}");
+    assert!((0.25..0.45).contains(&(e_fill / e_key)), "fill/key {}", e_fill / e_key);
 }
 
 #[test]

@@ -313,3 +313,30 @@ fn bad_view_options_fail_up_front() {
         assert!(err.contains(msg), "{args:?}: expected `{msg}` in {err}");
     }
 }
+
+/// `kdray view`'s --up and camera flags reach the viewer's scene (the same
+/// [`kdray::scene::CameraChange`] as `render`'s); a refused camera is a
+/// load error naming the file.
+#[test]
+fn view_camera_flags_apply_to_the_input() {
+    use kdray::scene::{CameraChange, UpAxis};
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/cow.obj");
+    let (plain, _) = session::load(&model).unwrap();
+    let change = CameraChange {
+        azimuth_deg: Some(180.0),
+        fov_deg: Some(30.0),
+        ..Default::default()
+    };
+    let (turned, _) = session::load_with(&model, Some(UpAxis::PosY), &change).unwrap();
+    let (a, b) = (plain.scene.camera, turned.scene.camera);
+    assert_eq!(b.vfov_deg, 30.0);
+    // From the front (+z) to behind (-z), same distance and height.
+    assert!(a.eye.z > a.look_at.z && b.eye.z < b.look_at.z, "{a:?} {b:?}");
+    assert!((a.eye.distance(a.look_at) - b.eye.distance(b.look_at)).abs() < 1e-4);
+    let bad = CameraChange {
+        elevation_deg: Some(91.0),
+        ..Default::default()
+    };
+    let err = format!("{:#}", session::load_with(&model, None, &bad).err().expect("refused"));
+    assert!(err.contains("cow.obj") && err.contains("--elevation 91"), "{err}");
+}

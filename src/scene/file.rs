@@ -11,7 +11,7 @@
 use super::error::check_magnitude;
 use super::obj::{quad_triangles, resolve};
 use super::{Camera, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError, SourceLoc};
-use super::{MAX_MAGNITUDE, Sphere, Triangle, load_obj, scene_for_model};
+use super::{MAX_MAGNITUDE, Sphere, Triangle, UpAxis, load_obj, scene_for_model};
 use crate::math::Vec3;
 use glam::Mat3;
 use serde::Deserialize;
@@ -352,6 +352,9 @@ struct MeshFields {
     path: String,
     material: Option<String>,
     smooth: Option<bool>,
+    /// The file's axis that points up (`x`, `-z`, ...), turned to +y
+    /// exactly before `scale`, `rotate` and `translate`.
+    up: Option<String>,
     translate: Option<V3>,
     rotate: Option<V3>,
     scale: Option<Splat3>,
@@ -807,6 +810,12 @@ impl<'a, 'i> Builder<'a, 'i> {
         let cx = self.cx;
         let f: MeshFields = self.fields(o, "mesh")?;
         let xform = self.transform(o, &f)?;
+        let up: UpAxis = match &f.up {
+            Some(u) => u
+                .parse()
+                .map_err(|e: String| cx.err(&field_span(o, "up"), format!("mesh `up`: {e}")))?,
+            None => UpAxis::PosY,
+        };
         let override_material = match &f.material {
             Some(name) => Some(self.material_ref(o, Some(name))?),
             None => None,
@@ -859,7 +868,7 @@ impl<'a, 'i> Builder<'a, 'i> {
             self.mesh_cache[&key]
                 .triangles
                 .iter()
-                .map(|t| xform.apply(t, remap[t.material as usize])),
+                .map(|t| xform.apply(&up.turn(t), remap[t.material as usize])),
         );
         if out[start..].iter().any(|t| {
             !t.v.iter()
@@ -917,6 +926,11 @@ impl Xform {
     /// transpose and are renormalized; a mirroring transform swaps two
     /// vertices so the geometric normal keeps agreeing with them.
     pub(super) fn apply(&self, t: &Triangle, material: u32) -> Triangle {
+        if self.linear == Mat3::IDENTITY && self.translate == Vec3::ZERO {
+            // Exactly the file's triangle (no renormalized normals, no
+            // `-0 + 0`): a written scene reloads bit for bit.
+            return Triangle { material, ..*t };
+        }
         let mut v = t.v.map(|p| self.linear * p + self.translate);
         let mut normals = t.normals.map(|ns| ns.map(|n| (self.normal * n).normalize()));
         if self.flips {

@@ -7,6 +7,8 @@
 mod error;
 mod file;
 mod obj;
+mod view;
+mod write;
 
 pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{MAX_IMAGE_SIDE, load_scene, load_scene_or_model, parse_scene_str};
@@ -14,6 +16,8 @@ pub use obj::{
     MtlLibrary, ObjModel, ObjOptions, UpAxis, frame_model, load_obj, parse_mtl_str, parse_obj_str, scene_for_model,
     scene_for_model_up,
 };
+pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};
+pub use write::model_scene_toml;
 
 use crate::math::{Aabb, Vec3};
 

@@ -69,6 +69,18 @@ pub enum UpAxis {
 }
 
 impl UpAxis {
+    /// The axis as the command line and scene files spell it (`y`, `-z`).
+    pub fn name(self) -> &'static str {
+        match self {
+            UpAxis::PosX => "x",
+            UpAxis::NegX => "-x",
+            UpAxis::PosY => "y",
+            UpAxis::NegY => "-y",
+            UpAxis::PosZ => "z",
+            UpAxis::NegZ => "-z",
+        }
+    }
+
     /// `p` turned so that this axis becomes +Y: a rotation (determinant +1,
     /// so triangle winding and handedness are kept) that only permutes and
     /// negates coordinates, so it is exact.
@@ -101,18 +113,26 @@ impl std::str::FromStr for UpAxis {
     }
 }
 
-impl ObjModel {
-    /// Turns the model so that its `up` axis becomes +Y (positions and
-    /// shading normals; see [`UpAxis::to_y_up`]).
-    pub fn reorient(&mut self, up: UpAxis) {
-        if up == UpAxis::PosY {
-            return;
+impl UpAxis {
+    /// `t` turned so that this axis becomes +Y (positions and shading
+    /// normals; see [`UpAxis::to_y_up`]).
+    pub fn turn(self, t: &Triangle) -> Triangle {
+        if self == UpAxis::PosY {
+            return *t;
         }
+        Triangle {
+            v: t.v.map(|p| self.to_y_up(p)),
+            normals: t.normals.map(|n| n.map(|p| self.to_y_up(p))),
+            material: t.material,
+        }
+    }
+}
+
+impl ObjModel {
+    /// Turns the model so that its `up` axis becomes +Y ([`UpAxis::turn`]).
+    pub fn reorient(&mut self, up: UpAxis) {
         for t in &mut self.triangles {
-            t.v = t.v.map(|p| up.to_y_up(p));
-            if let Some(n) = &mut t.normals {
-                *n = n.map(|p| up.to_y_up(p));
-            }
+            *t = up.turn(t);
         }
     }
 }
@@ -700,10 +720,12 @@ fn mtl_material(m: &MtlRaw) -> Material {
 ///   above, looking at its centre with a 40° vertical field of view, far
 ///   enough that the sphere fills about 85% of the image height;
 /// - a grey ground quad at the model's lowest point, 16 radii across;
-/// - one square area light, one radius across, above and in front of the
-///   model, facing its centre, bright enough that a surface facing it
-///   renders mid-grey with the default material;
-/// - default [`RenderSettings`].
+/// - a key light: a square area light one radius across, above and in
+///   front of the model, facing its centre, bright enough that a surface
+///   facing it renders mid-grey with the default material;
+/// - a fill light: twice as wide, low on the other side, a third of the
+///   key's irradiance, so the side the key does not reach is not black;
+/// - default [`RenderSettings`] but a dim blue-grey background (sky).
 ///
 /// Everything is proportional to the bounding sphere, so models of any size
 /// and position frame the same way.
@@ -721,23 +743,7 @@ pub fn scene_for_model_up(path: &Path, up: UpAxis) -> Result<LoadedScene, SceneE
 /// The scene of [`scene_for_model`] around an already parsed model (for
 /// callers that hold the OBJ text rather than a file, such as the fuzzers).
 pub fn frame_model(model: ObjModel) -> LoadedScene {
-    let bounds = model.triangles.iter().fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
-    let center = bounds.center();
-    let radius = model
-        .triangles
-        .iter()
-        .flat_map(|t| t.v)
-        .map(|p| p.distance(center))
-        .fold(0.0f32, f32::max);
-    // A model flat on all axes would have a zero radius, and one tiny
-    // against its distance from the origin would put the camera on the
-    // model's centre in f32: give it a size (coordinates are at most
-    // MAX_MAGNITUDE, so everything below stays finite).
-    let radius = if radius.is_finite() {
-        radius.max(center.abs().max_element() * 1e-6).max(1e-12)
-    } else {
-        center.abs().max_element().max(1.0) * 1e-3
-    };
+    let (center, radius) = super::bounding_sphere(&model.triangles, &[]);
 
     let vfov_deg = 40.0f32;
     let distance = radius / (vfov_deg.to_radians() * 0.5).sin() / 0.85;
@@ -756,40 +762,33 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
     material_names.push("ground".into());
     let ground_material = (materials.len() - 1) as u32;
 
+    let (corner, edge_u, edge_v) = ground_quad(&model.triangles);
     let mut triangles = model.triangles;
-    let half = 8.0 * radius;
-    let corner = Vec3::new(center.x - half, bounds.min.y, center.z - half);
-    let ground = quad_triangles(
-        corner,
-        Vec3::new(0.0, 0.0, 2.0 * half),
-        Vec3::new(2.0 * half, 0.0, 0.0),
-        ground_material,
-    );
+    let ground = quad_triangles(corner, edge_u, edge_v, ground_material);
     let ground_triangles = ground.len();
     triangles.extend(ground);
 
-    // Light: centre at c + r·(1, 3, 2), facing c, side r. Irradiance at the
-    // model's centre ≈ radiance · area / distance² (both cosines ≈ 1); aim
-    // for E ≈ 1.35 so a facing surface with albedo 0.7 reflects
+    // Key light: centre at c + r·(1, 3, 2), facing c, side r. Irradiance at
+    // the model's centre ≈ radiance · area / distance² (both cosines ≈ 1);
+    // aim for E ≈ 1.35 so a facing surface with albedo 0.7 reflects
     // 0.7/π · E ≈ 0.3 (and ≈ 0.55 on the side nearest the light).
-    let light_center = center + radius * Vec3::new(1.0, 3.0, 2.0);
-    let n = (center - light_center).normalize();
-    let u = n.cross(Vec3::Y).normalize();
-    let v = n.cross(u);
-    let (edge_u, edge_v) = (radius * u, radius * v);
-    // (d/r)², not d²/r²: both squares underflow for tiny models.
-    let radiance = Vec3::splat(1.35 * (light_center.distance(center) / radius).powi(2));
-    let lights = vec![Light::Area {
-        corner: light_center - 0.5 * (edge_u + edge_v),
-        edge_u,
-        edge_v,
-        radiance,
-    }];
+    // Fill light: on the other side, low and in front, twice the size, a
+    // third of the key's irradiance, so the side the key does not reach
+    // reads instead of being black.
+    let lights = vec![
+        facing_light(center, radius, Vec3::new(1.0, 3.0, 2.0), 1.0, 1.35),
+        facing_light(center, radius, Vec3::new(-3.0, 1.0, 1.5), 2.0, 0.45),
+    ];
+    // A dim blue-grey sky behind the model rather than black.
+    let settings = RenderSettings {
+        background: Vec3::new(0.16, 0.19, 0.24),
+        ..RenderSettings::default()
+    };
 
     LoadedScene {
         scene: Scene {
             camera,
-            settings: RenderSettings::default(),
+            settings,
             materials,
             material_names,
             lights,
@@ -798,6 +797,35 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
         },
         warnings: model.warnings,
         ground_triangles,
+    }
+}
+
+/// The ground under a model: a square 16 bounding-sphere radii across at
+/// the model's lowest point, facing up, as corner and edges.
+pub(super) fn ground_quad(model: &[Triangle]) -> (Vec3, Vec3, Vec3) {
+    let bounds = model.iter().fold(Aabb::EMPTY, |b, t| b.union(&t.bounds()));
+    let (center, radius) = super::bounding_sphere(model, &[]);
+    let half = 8.0 * radius;
+    let corner = Vec3::new(center.x - half, bounds.min.y, center.z - half);
+    (corner, Vec3::new(0.0, 0.0, 2.0 * half), Vec3::new(2.0 * half, 0.0, 0.0))
+}
+
+/// A square area light of side `size · radius` centred at
+/// `center + radius · offset`, facing `center`, bright enough for an
+/// irradiance of about `irradiance` there.
+fn facing_light(center: Vec3, radius: f32, offset: Vec3, size: f32, irradiance: f32) -> Light {
+    let light_center = center + radius * offset;
+    let n = (center - light_center).normalize();
+    let u = n.cross(Vec3::Y).normalize();
+    let v = n.cross(u);
+    let (edge_u, edge_v) = (size * radius * u, size * radius * v);
+    // (d/r)², not d²/r²: both squares underflow for tiny models.
+    let radiance = Vec3::splat(irradiance / (size * size) * (light_center.distance(center) / radius).powi(2));
+    Light::Area {
+        corner: light_center - 0.5 * (edge_u + edge_v),
+        edge_u,
+        edge_v,
+        radiance,
     }
 }
 

@@ -126,7 +126,12 @@ impl ViewerApp {
     /// Loads `path`, replacing the current scene; errors go to the message
     /// list (the current scene stays).
     fn open(&mut self, path: &Path, ctx: &egui::Context) {
-        match session::load(path) {
+        // The command line's --up and camera flags apply to its own input.
+        let (up, camera) = match self.options.input.as_deref() == Some(path) {
+            true => (self.options.up, self.options.camera),
+            false => (None, Default::default()),
+        };
+        match session::load_with(path, up, &camera) {
             Ok((mut prepared, warnings)) => {
                 if let Some(w) = self.options.width {
                     prepared.scene.settings.width = w.max(8);
@@ -170,7 +175,14 @@ impl ViewerApp {
                 self.shown = None;
                 self.settings.last_scene = std::fs::canonicalize(path).ok().or(Some(path.to_path_buf()));
             }
-            Err(e) => self.messages.push(error_chain(&e)),
+            Err(e) => {
+                // Also on stderr, where a terminal user looks (a --frames
+                // run prints its messages once as it ends).
+                if self.options.frames.is_none() {
+                    eprintln!("error: {}", error_chain(&e));
+                }
+                self.messages.push(error_chain(&e));
+            }
         }
     }
 
@@ -251,17 +263,21 @@ impl ViewerApp {
         if ctx.egui_wants_keyboard_input() {
             return;
         }
-        let (ctrl_s, s, f, g, dt) = ctx.input(|i| {
+        let (ctrl_s, s, f, g, p, dt) = ctx.input(|i| {
             (
                 i.modifiers.command && i.key_pressed(egui::Key::S),
                 !i.modifiers.command && i.key_pressed(egui::Key::S),
                 i.key_pressed(egui::Key::F),
                 i.key_pressed(egui::Key::G),
+                i.key_pressed(egui::Key::P),
                 i.stable_dt.min(0.1),
             )
         });
         if ctrl_s || (s && !self.fly) {
             self.screenshot(None);
+        }
+        if p {
+            self.settings.panel_open = !self.settings.panel_open;
         }
         if g {
             self.fly = !self.fly;
@@ -311,7 +327,7 @@ impl ViewerApp {
             ui.label(
                 "Left drag: orbit · right/middle drag: pan · wheel: zoom · click: pick\n\
                  F: frame all · G: fly mode (WASD, Q/E down/up) · S or Ctrl+S: screenshot\n\
-                 Drop an .obj/.toml file to open it",
+                 P: hide/show this panel · drop an .obj/.toml file to open it",
             );
         });
     }
@@ -325,7 +341,7 @@ impl ViewerApp {
         let s = &l.prepared.scene;
         egui::Grid::new("facts").num_columns(2).show(ui, |ui| {
             ui.label("file");
-            ui.label(l.path.display().to_string());
+            ui.add(egui::Label::new(l.path.display().to_string()).wrap());
             ui.end_row();
             ui.label("primitives");
             ui.label(format!("{} triangles, {} spheres", s.triangles.len(), s.spheres.len()));
@@ -343,21 +359,27 @@ impl ViewerApp {
             ui.end_row();
             let info = l.worker.info();
             ui.label("adapter");
-            ui.label(match (&info.adapter, &info.gpu_error, info.ready) {
-                (_, _, false) => "starting…".to_string(),
-                (Some(a), None, _) => a.clone(),
-                (_, Some(e), _) => format!("none ({e})"),
-                (None, None, _) => "none".into(),
-            });
+            ui.add(
+                egui::Label::new(match (&info.adapter, &info.gpu_error, info.ready) {
+                    (_, _, false) => "starting…".to_string(),
+                    (Some(a), None, _) => a.clone(),
+                    (_, Some(e), _) => format!("none ({e})"),
+                    (None, None, _) => "none".into(),
+                })
+                .wrap(),
+            );
             ui.end_row();
             if info.ready {
                 ui.label("rendering on");
                 let auto = self.settings.backend == Backend::Auto;
-                ui.label(if auto {
-                    format!("{} (auto: {})", info.backend.name(), info.auto_reason)
-                } else {
-                    info.backend.name().to_string()
-                });
+                ui.add(
+                    egui::Label::new(if auto {
+                        format!("{} (auto: {})", info.backend.name(), info.auto_reason)
+                    } else {
+                        info.backend.name().to_string()
+                    })
+                    .wrap(),
+                );
                 ui.end_row();
             }
         });
@@ -717,11 +739,30 @@ impl eframe::App for ViewerApp {
             }
             self.shown = Some(f);
         }
+        // The render is the larger part of the window: the panel starts at
+        // 280 px and may be dragged to at most 45 % of the width (its long
+        // lines wrap rather than widen it); P or the button hides it.
+        let width = ctx.content_rect().width();
+        let mut open = self.settings.panel_open;
         egui::Panel::right("kdray-panel")
-            .default_size(320.0)
+            .default_size(280.0)
+            .size_range(200.0..=(0.45 * width).max(220.0))
             .resizable(true)
-            .show(ui, |ui| self.side_panel(ui));
-        egui::CentralPanel::default().show(ui, |ui| self.image_view(ui));
+            .show_collapsible(ui, &mut open, |ui| self.side_panel(ui));
+        self.settings.panel_open = open;
+        egui::CentralPanel::default().show(ui, |ui| {
+            let label = if self.settings.panel_open {
+                "hide panel (P)"
+            } else {
+                "show panel (P)"
+            };
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Min), |ui| {
+                if ui.small_button(label).clicked() {
+                    self.settings.panel_open = !self.settings.panel_open;
+                }
+            });
+            self.image_view(ui)
+        });
         // Send the current parameters (the worker ignores repeats).
         let moving = self.last_move.is_some_and(|t| t.elapsed() < MOVING_GRACE);
         if let (Some(l), Some(p)) = (&self.scene, self.params(moving)) {

@@ -42,6 +42,10 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     /// With `frames`: fail when not done after this many seconds.
     pub timeout_s: u64,
+    /// For an OBJ `input`: its axis that points up.
+    pub up: Option<crate::scene::UpAxis>,
+    /// Changes to `input`'s camera (the command line's camera flags).
+    pub camera: crate::scene::CameraChange,
 }
 
 #[cfg(feature = "viewer")]

@@ -27,6 +27,8 @@ pub struct ViewerSettings {
     pub fly_speed: f32,
     /// Stop accumulating at this many samples per pixel.
     pub max_samples: u32,
+    /// Whether the side panel is shown (P toggles it).
+    pub panel_open: bool,
 }
 
 impl Default for ViewerSettings {
@@ -41,6 +43,7 @@ impl Default for ViewerSettings {
             mode: ViewMode::Render,
             fly_speed: 0.5,
             max_samples: 1024,
+            panel_open: true,
         }
     }
 }
