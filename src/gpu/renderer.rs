@@ -814,8 +814,8 @@ impl GpuRenderer {
             })
             .collect();
         let hits_size = (n + 1) * 16;
-        check_size("ray buffer", n * 32, self.max_binding, &self.adapter)?;
-        check_size("ray hit buffer", hits_size, self.max_binding, &self.adapter)?;
+        check_size("rays", n * 32, self.max_binding, &self.adapter)?;
+        check_size("ray hits", hits_size, self.max_binding, &self.adapter)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let ray_buf = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("kdray rays"),
@@ -1227,11 +1227,15 @@ fn create_unchecked_module(device: &wgpu::Device, desc: wgpu::ShaderModuleDescri
     unsafe { device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
 }
 
+/// Refuses a buffer larger than one storage binding, with the figures and
+/// the way out. Scene buffers (nodes, triangles, ...) are not split: a
+/// scene that needs it (about 2.8 M triangles on lavapipe's 128 MiB) renders
+/// on the CPU; images are split into bands instead ([`band_rows`]).
 fn check_size(what: &str, size: u64, max: u64, adapter: &str) -> Result<()> {
     if size > max {
         bail!(
-            "the {what} needs {:.1} MiB of GPU storage, more than the {:.1} MiB one buffer binding may have \
-             on {adapter} (kdray does not split buffers): render a smaller image or scene, or use --backend cpu",
+            "the {what} need {:.1} MiB of GPU storage, more than the {:.1} MiB one buffer binding may have \
+             on {adapter} (kdray does not split scene buffers): use --backend cpu, or a smaller scene",
             size as f64 / 1048576.0,
             max as f64 / 1048576.0
         );
@@ -1392,6 +1396,22 @@ mod tests {
             assert!(plan.iter().all(|p| p.samples <= 64));
             assert!(covered(&plan, w, h, spp, r, target), "{w}x{h} {spp} spp: {plan:?}");
         }
+    }
+
+    /// A scene buffer over the binding limit is refused with both figures
+    /// and the way out.
+    #[test]
+    fn oversized_scene_buffers_are_refused_with_the_figures() {
+        // 3 M triangles of 48 bytes against lavapipe's 128 MiB.
+        let err = check_size("triangles", 3_000_000 * 48, 128 << 20, "llvmpipe").unwrap_err();
+        let msg = format!("{err:#}");
+        assert!(
+            msg.contains("the triangles need 137.3 MiB")
+                && msg.contains("the 128.0 MiB one buffer binding may have on llvmpipe")
+                && msg.contains("--backend cpu"),
+            "{msg}"
+        );
+        check_size("triangles", 128 << 20, 128 << 20, "llvmpipe").unwrap();
     }
 
     /// Bands hold as many rows as one binding allows, and every band's
