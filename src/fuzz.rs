@@ -142,6 +142,7 @@ fn decode_prims(data: &[u8]) -> Vec<BuildPrim> {
 
 fn empty_scene() -> Scene {
     Scene {
+        emission: Vec::new(),
         camera: scene::Camera {
             eye: Vec3::new(0.0, 0.0, 5.0),
             look_at: Vec3::ZERO,

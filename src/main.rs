@@ -250,9 +250,16 @@ struct RenderArgs {
     /// Seed of the sample sequence (same scene and seed: same image).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<0>)]
     seed: Option<u32>,
-    /// Maximum ray segments per camera sample (1 = no reflection/refraction).
+    /// Maximum ray segments per camera sample (whitted: 1 = no
+    /// reflection/refraction; path: scattering vertices, 1 = direct light).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     max_depth: Option<u32>,
+    /// Light transport: path (path tracing: indirect light, emission, the
+    /// background as a sky; CPU only, for now) or whitted (the original
+    /// report's model). Default: the scene's `[render] integrator`
+    /// (whitted when absent; path for a bare model).
+    #[arg(long, value_parser = choice(&scene::Integrator::ALL, scene::Integrator::name))]
+    integrator: Option<scene::Integrator>,
     /// Acceleration structure (`none` = brute force, for comparisons).
     #[arg(long, default_value = "kd", value_parser = choice(&AccelKind::ALL, AccelKind::name))]
     accel: AccelKind,
@@ -645,6 +652,7 @@ fn cmd_render(mut args: RenderArgs) -> Result<()> {
         s.spp = args.spp.unwrap_or(s.spp);
         s.seed = args.seed.unwrap_or(s.seed);
         s.max_depth = args.max_depth.unwrap_or(s.max_depth);
+        s.integrator = args.integrator.unwrap_or(s.integrator);
         check_settings(s)?;
         check_memory(s, args.reference.is_some())?;
     }
@@ -825,6 +833,7 @@ fn cmd_render(mut args: RenderArgs) -> Result<()> {
             render_ms: out.render_ms,
             rays: out.rays,
             rays_per_s,
+            integrator: settings.integrator,
             spp: settings.spp,
             width: settings.width,
             height: settings.height,

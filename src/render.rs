@@ -7,7 +7,7 @@ use crate::gpu::{GpuContext, GpuRenderer};
 use crate::image::Image;
 use crate::kdtree::{BuildOptions, BuildPrim, KdTree};
 use crate::scene::{RenderSettings, Scene};
-use anyhow::Result;
+use anyhow::{Result, bail};
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -118,6 +118,14 @@ pub fn open(choice: Backend, prepared: &PreparedScene, ctx: Option<&GpuContext>)
     };
     if choice == Backend::Cpu {
         return Ok(cpu(None));
+    }
+    if prepared.scene.settings.integrator == crate::scene::Integrator::Path {
+        if choice == Backend::Gpu {
+            bail!("{}", crate::gpu::NO_PATH_TRACER);
+        }
+        return Ok(cpu(Some(
+            "auto: CPU (the path integrator runs on the CPU backend only, for now)".into(),
+        )));
     }
     let named = std::env::var_os(crate::gpu::context::ADAPTER_ENV).is_some();
     if choice == Backend::Gpu || named {
@@ -308,6 +316,8 @@ pub struct RenderStats {
     pub render_ms: f64,
     pub rays: u64,
     pub rays_per_s: f64,
+    /// The light transport (`whitted` or `path`).
+    pub integrator: crate::scene::Integrator,
     pub spp: u32,
     pub width: u32,
     pub height: u32,

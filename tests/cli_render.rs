@@ -485,7 +485,8 @@ fn z_up_cow(dir: &Path) -> PathBuf {
 
 /// `--write-scene` writes the scene generated around a bare model, with the
 /// camera flags' changes, and rendering the written file gives the same
-/// image, bit for bit (EXR), on the CPU and on the GPU.
+/// image, bit for bit (EXR), on the CPU (path, a bare model's default) and
+/// on the GPU (whitted).
 #[test]
 fn written_scene_renders_the_same_image() {
     let dir = dir().join("write_scene");
@@ -514,6 +515,10 @@ fn written_scene_renders_the_same_image() {
             .map(std::ffi::OsStr::new),
         );
         args.extend(small);
+        // The GPU renders whitted only (a bare model's default is path).
+        if backend == "gpu" {
+            args.extend(["--integrator", "whitted"].map(std::ffi::OsStr::new));
+        }
         args.extend([
             "--write-scene".as_ref(),
             scene.as_os_str(),
@@ -633,4 +638,57 @@ fn camera_flags_place_the_camera() {
         assert_ne!(code, Some(0), "{extra:?}");
         assert!(err.contains(want), "{extra:?}: {err}");
     }
+}
+
+/// `--integrator` reaches the render and its stats; a bare model is path
+/// traced by default; the GPU refuses the path integrator with a clear
+/// error (never a Whitted image instead), and `auto` renders it on the CPU.
+#[test]
+fn integrator_flag_and_the_gpu_refusal() {
+    let (s, _) = render("integrator_path", "cpu", &["--integrator", "path"]);
+    assert_eq!(s["integrator"], "path");
+    let (s, _) = render("integrator_whitted", "cpu", &[]);
+    assert_eq!(s["integrator"], "whitted", "a scene file without the key is whitted");
+    let (s, _) = render("integrator_auto", "auto", &["--integrator", "path"]);
+    assert_eq!(s["backend"], "cpu");
+    assert!(s["backend_note"].as_str().unwrap().contains("path integrator"), "{s}");
+
+    let dir = dir();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let never = dir.join("never_path_gpu.png");
+    let (code, _, err) = kdray_render(&[
+        scene.as_os_str(),
+        "--integrator".as_ref(),
+        "path".as_ref(),
+        "--backend".as_ref(),
+        "gpu".as_ref(),
+        "-o".as_ref(),
+        never.as_os_str(),
+    ]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("the GPU kernel has no path tracer"), "{err}");
+    assert!(!never.exists());
+
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/cow.obj");
+    let json = dir.join("bare_model.json");
+    let png = dir.join("bare_model.png");
+    let (code, _, err) = kdray_render(&[
+        model.as_os_str(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+        "--width".as_ref(),
+        "16".as_ref(),
+        "--height".as_ref(),
+        "12".as_ref(),
+        "--spp".as_ref(),
+        "1".as_ref(),
+        "-q".as_ref(),
+        "-o".as_ref(),
+        png.as_os_str(),
+        "--stats-json".as_ref(),
+        json.as_os_str(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(s["integrator"], "path");
 }

@@ -44,6 +44,7 @@ fn slivers(n: usize) -> Scene {
         });
     }
     Scene {
+        emission: Vec::new(),
         camera: Camera {
             eye: Vec3::new(0.7e-3, 0.3e-3, 3e-3),
             look_at: Vec3::splat(0.5e-3),
@@ -51,6 +52,7 @@ fn slivers(n: usize) -> Scene {
             vfov_deg: 35.0,
         },
         settings: RenderSettings {
+            integrator: kdray::scene::Integrator::Whitted,
             width: 32,
             height: 24,
             spp: 1,

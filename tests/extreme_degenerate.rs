@@ -26,6 +26,7 @@ fn tri(s: &mut Scene, v: [Vec3; 3], material: u32) {
 
 fn degenerate_scene() -> Scene {
     let mut s = Scene {
+        emission: Vec::new(),
         camera: Camera {
             eye: Vec3::new(0.2, 1.4, 3.5),
             look_at: Vec3::new(0.0, 0.4, 0.0),
@@ -33,6 +34,7 @@ fn degenerate_scene() -> Scene {
             vfov_deg: 45.0,
         },
         settings: RenderSettings {
+            integrator: kdray::scene::Integrator::Whitted,
             width: 64,
             height: 48,
             spp: 2,

@@ -54,6 +54,7 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
     for (ior, deg) in [(1.5f32, 30.0f64), (1.5, 50.0), (2.5, 15.0), (2.5, 30.0)] {
         let th = deg.to_radians();
         let mut s = Scene {
+            emission: Vec::new(),
             camera: Camera {
                 eye: Vec3::ZERO,
                 look_at: Vec3::new(th.sin() as f32, th.cos() as f32, 0.0),
@@ -61,6 +62,7 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
                 vfov_deg: 0.5,
             },
             settings: RenderSettings {
+                integrator: kdray::scene::Integrator::Whitted,
                 width: 32,
                 height: 24,
                 spp: 8,

@@ -15,8 +15,10 @@ use std::f64::consts::PI;
 
 fn base(camera: Camera, w: u32, h: u32, spp: u32, albedo: f32) -> Scene {
     Scene {
+        emission: Vec::new(),
         camera,
         settings: RenderSettings {
+            integrator: kdray::scene::Integrator::Whitted,
             width: w,
             height: h,
             spp,

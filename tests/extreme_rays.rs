@@ -16,6 +16,7 @@ use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere};
 
 fn settings(w: u32, h: u32, spp: u32) -> RenderSettings {
     RenderSettings {
+        integrator: kdray::scene::Integrator::Whitted,
         width: w,
         height: h,
         spp,
@@ -29,6 +30,7 @@ fn settings(w: u32, h: u32, spp: u32) -> RenderSettings {
 
 fn scene(camera: Camera, settings: RenderSettings) -> Scene {
     Scene {
+        emission: Vec::new(),
         camera,
         settings,
         materials: vec![

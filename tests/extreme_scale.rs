@@ -70,6 +70,7 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
     let n = rot * Vec3::Z;
     let (u, v) = (rot * Vec3::X, rot * Vec3::Y);
     let mut s = Scene {
+        emission: Vec::new(),
         camera: kdray::scene::Camera {
             eye: offset + scale * 3.0 * n,
             look_at: offset,
@@ -77,6 +78,7 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
             vfov_deg: 30.0,
         },
         settings: kdray::scene::RenderSettings {
+            integrator: kdray::scene::Integrator::Whitted,
             width: w,
             height: h,
             spp: 1,

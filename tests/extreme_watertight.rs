@@ -36,6 +36,7 @@ impl Rng {
 
 fn empty_scene(camera: Camera, settings: RenderSettings) -> Scene {
     Scene {
+        emission: Vec::new(),
         camera,
         settings,
         materials: vec![Material::Diffuse {
@@ -275,6 +276,7 @@ fn camera_rays(scene: &Scene) -> Vec<Ray> {
 /// is a camera ray that found no triangle.
 fn crack_settings(w: u32, h: u32, spp: u32) -> RenderSettings {
     RenderSettings {
+        integrator: kdray::scene::Integrator::Whitted,
         width: w,
         height: h,
         spp,

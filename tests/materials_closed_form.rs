@@ -94,6 +94,7 @@ const K_SIGMA: f64 = 5.0;
 /// 1×1 pixel at `spp`.
 fn settings(spp: u32, max_depth: u32, background: DVec3) -> RenderSettings {
     RenderSettings {
+        integrator: kdray::scene::Integrator::Whitted,
         width: 1,
         height: 1,
         spp,
@@ -107,6 +108,7 @@ fn settings(spp: u32, max_depth: u32, background: DVec3) -> RenderSettings {
 
 fn empty_scene(settings: RenderSettings) -> Scene {
     Scene {
+        emission: Vec::new(),
         camera: look(DVec3::new(0.0, 1.0, 1.0), DVec3::ZERO),
         settings,
         materials: Vec::new(),

@@ -120,6 +120,7 @@ material = "gold"
     assert_eq!(
         s.settings,
         RenderSettings {
+            integrator: kdray::scene::Integrator::Whitted,
             width: 64,
             height: 48,
             spp: 4,

@@ -45,6 +45,7 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
         sc.settings,
         RenderSettings {
             background: sc.settings.background,
+            integrator: kdray::scene::Integrator::Path,
             ..RenderSettings::default()
         }
     );

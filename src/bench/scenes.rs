@@ -36,10 +36,13 @@ pub fn find_mesh(file: &str) -> Option<PathBuf> {
 }
 
 /// Loads `file` (e.g. `cow.obj`) with the OBJ loader's default scene
-/// (camera, ground quad, one area light).
+/// (camera, ground quad, key and fill lights), rendered with the Whitted
+/// integrator: the bench compares the backends, and the GPU kernel renders
+/// Whitted only.
 pub fn mesh_scene(file: &str) -> Result<BenchScene> {
     let path = find_mesh(file).ok_or_else(|| anyhow!("{file} not found in {:?}", mesh_dirs()))?;
-    let loaded = scene::scene_for_model(&path)?;
+    let mut loaded = scene::scene_for_model(&path)?;
+    loaded.scene.settings.integrator = scene::Integrator::Whitted;
     let name = file.trim_end_matches(".obj").to_string();
     Ok(BenchScene {
         name,
@@ -71,13 +74,14 @@ pub fn grid_scene(base: &BenchScene, k: usize) -> BenchScene {
     // framing adds its own.
     let keep = base.scene.materials.len().saturating_sub(1);
     let n = tris.len();
-    let scene = scene::frame_model(scene::ObjModel {
+    let mut scene = scene::frame_model(scene::ObjModel {
         triangles: tris,
         materials: base.scene.materials[..keep].to_vec(),
         material_names: base.scene.material_names[..keep].to_vec(),
         warnings: Vec::new(),
     })
     .scene;
+    scene.settings.integrator = base.scene.settings.integrator;
     BenchScene {
         name: format!("{} {k}×{k}", base.name),
         source: format!("{}×{} grid of {}", k, k, base.source),

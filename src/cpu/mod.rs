@@ -5,15 +5,17 @@
 //! `(pixel, sample, dimension, seed)`, so the image does not depend on how
 //! tiles are scheduled, and the GPU kernel draws the very same numbers.
 
+mod path;
 mod scene_query;
 
+pub use path::{LightSampler, PathTracer, RR_START, Strategy};
 pub use scene_query::{SceneHit, SceneQuery};
 
 use crate::image::Image;
 use crate::math::{AREA_SHADOW_SHORTEN, MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin};
 use crate::render::{PreparedScene, Progress, RenderOutput};
 use crate::rng::SampleStream;
-use crate::scene::{AreaFrame, CameraFrame, Light, Material, RenderSettings};
+use crate::scene::{AreaFrame, CameraFrame, Integrator as Transport, Light, Material, RenderSettings};
 use rayon::prelude::*;
 use std::f32::consts::FRAC_1_PI;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -60,14 +62,31 @@ pub fn render_cancellable(
     progress: Option<Progress>,
     cancel: Option<&AtomicBool>,
 ) -> RenderOutput {
+    render_with_strategy(prepared, settings, progress, cancel, Strategy::Mis)
+}
+
+/// [`render_cancellable`] with the path integrator's sampling `strategy`
+/// (tests compare the strategies; Whitted ignores it).
+pub fn render_with_strategy(
+    prepared: &PreparedScene,
+    settings: &RenderSettings,
+    progress: Option<Progress>,
+    cancel: Option<&AtomicBool>,
+    strategy: Strategy,
+) -> RenderOutput {
     let start = Instant::now();
     let (w, h) = (settings.width, settings.height);
     let query = SceneQuery::new(prepared);
     let frame = prepared.scene.camera.frame(w, h);
+    let path = (settings.integrator == Transport::Path).then(|| PathTracer {
+        strategy,
+        ..PathTracer::new(&query, settings)
+    });
     let integrator = Integrator {
         query: &query,
         settings,
         frame,
+        path,
     };
     let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
 
@@ -148,6 +167,8 @@ struct Integrator<'a> {
     query: &'a SceneQuery<'a>,
     settings: &'a RenderSettings,
     frame: CameraFrame,
+    /// The path integrator, when the settings ask for it.
+    path: Option<PathTracer<'a>>,
 }
 
 impl Integrator<'_> {
@@ -159,7 +180,10 @@ impl Integrator<'_> {
         let mut rng = SampleStream::new(pixel, sample, s.seed);
         let (jx, jy) = rng.next_2d();
         let dir = self.frame.direction(x as f32 + jx, y as f32 + jy, s.width, s.height);
-        self.trace(Ray::new(self.frame.eye, dir), &mut rng)
+        match &self.path {
+            Some(path) => path.trace(Ray::new(self.frame.eye, dir), &mut rng),
+            None => self.trace(Ray::new(self.frame.eye, dir), &mut rng),
+        }
     }
 
     /// One camera sample: the explicit specular loop of `docs/transport.md`.

@@ -139,10 +139,20 @@ impl<'a> SceneQuery<'a> {
     /// Radiance of the closest area light hit from its front in
     /// `(0, t_max)`, if any (lights are not in the k-d tree).
     pub fn area_light_hit(&self, ray: &Ray, t_max: f32) -> Option<Vec3> {
+        self.area_light_hit_index(ray, t_max)
+            .map(|(i, _)| match self.scene.lights[i] {
+                Light::Area { radiance, .. } => radiance,
+                Light::Point { .. } => unreachable!("only area lights are hit"),
+            })
+    }
+
+    /// The index in `scene.lights` and distance of the closest area light
+    /// hit from its front in `(0, t_max)`, if any.
+    pub fn area_light_hit_index(&self, ray: &Ray, t_max: f32) -> Option<(usize, f32)> {
         let mut best = None;
         let mut t_best = t_max;
-        for (light, frame) in self.scene.lights.iter().zip(&self.area_frames) {
-            if let (Light::Area { corner, radiance, .. }, Some(frame)) = (*light, frame) {
+        for (i, (light, frame)) in self.scene.lights.iter().zip(&self.area_frames).enumerate() {
+            if let (Light::Area { corner, .. }, Some(frame)) = (*light, frame) {
                 let denom = ray.dir.dot(frame.normal);
                 // Back side, parallel, or a degenerate light (zero normal).
                 if denom.is_nan() || denom >= 0.0 {
@@ -155,7 +165,7 @@ impl<'a> SceneQuery<'a> {
                 let (s, r) = frame.coords(ray.at(t) - corner);
                 if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r) {
                     t_best = t;
-                    best = Some(radiance);
+                    best = Some((i, t));
                 }
             }
         }

@@ -16,5 +16,7 @@ pub mod shader;
 
 pub use bench::{SpecializationFigures, bench_specialization};
 pub use context::{GpuContext, NO_ADAPTER, list_adapters};
-pub use renderer::{BoundsChecks, BuildTimes, GpuRenderer, RayHit, TracedRays, accumulation_bytes, check_image_fits};
+pub use renderer::{
+    BoundsChecks, BuildTimes, GpuRenderer, NO_PATH_TRACER, RayHit, TracedRays, accumulation_bytes, check_image_fits,
+};
 pub use shader::{FeatureSet, StackKind};

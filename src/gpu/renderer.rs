@@ -41,6 +41,12 @@ pub const RAYS_PER_SUBMISSION: u64 = 2_000_000;
 /// Most dispatches (uniform blocks) in one submission.
 pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
 
+/// Why a path-traced render is refused on the GPU: the kernel implements
+/// the Whitted model only (the path tracer is CPU-only, for now), and a
+/// Whitted image in its place would be a wrong image.
+pub const NO_PATH_TRACER: &str = "the GPU kernel has no path tracer yet (it renders integrator = \"whitted\" \
+     only): render with --backend cpu, or --backend auto, which picks the CPU for the path integrator";
+
 /// Work limits that keep llvmpipe (lavapipe) correct.
 ///
 /// llvmpipe's shader compiler (gallivm) ends *every* loop of a shader once
@@ -558,6 +564,14 @@ impl GpuRenderer {
 
     /// One render with `spi` samples per invocation per dispatch; also
     /// returns whether any invocation exceeded the loop budget.
+    /// Refuses what the kernel cannot render (the path integrator).
+    fn check_transport(settings: &RenderSettings) -> Result<()> {
+        if settings.integrator == crate::scene::Integrator::Path {
+            bail!("{NO_PATH_TRACER}");
+        }
+        Ok(())
+    }
+
     fn render_attempt(
         &mut self,
         settings: &RenderSettings,
@@ -565,6 +579,7 @@ impl GpuRenderer {
         spi: u32,
         cancel: Option<&AtomicBool>,
     ) -> Result<(RenderOutput, bool)> {
+        Self::check_transport(settings)?;
         let (w, h) = (settings.width, settings.height);
         if w == 0 || h == 0 || settings.spp == 0 {
             bail!("empty render: {w}×{h} at {} spp", settings.spp);

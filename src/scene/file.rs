@@ -10,7 +10,10 @@
 
 use super::error::check_magnitude;
 use super::obj::{quad_triangles, resolve};
-use super::{Camera, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError, SourceLoc};
+use super::{
+    Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError,
+    SourceLoc,
+};
 use super::{MAX_MAGNITUDE, Sphere, Triangle, UpAxis, load_obj, scene_for_model};
 use crate::math::Vec3;
 use glam::Mat3;
@@ -75,6 +78,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
         root: &root,
         materials: Vec::new(),
         material_names: Vec::new(),
+        emission: Vec::new(),
         mesh_cache: HashMap::new(),
         mesh_materials: HashMap::new(),
         warnings: Vec::new(),
@@ -84,14 +88,27 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
     b.materials()?;
     let lights = b.lights()?;
     let (triangles, spheres) = b.objects()?;
-    if lights.is_empty() && settings.background == Vec3::ZERO {
+    if lights.is_empty() && settings.background == Vec3::ZERO && b.emission.iter().all(|e| *e == Vec3::ZERO) {
         b.warnings.push(format!(
             "{}: the scene has no lights and a black background; the image will be black",
             file.display()
         ));
     }
+    // Materials added from MTL files emit nothing (MTL `Ke` is not read).
+    let mut emission = b.emission;
+    emission.resize(b.materials.len(), Vec3::ZERO);
+    if emission.iter().all(|e| *e == Vec3::ZERO) {
+        emission.clear();
+    } else if settings.integrator == Integrator::Whitted {
+        b.warnings.push(format!(
+            "{}: materials with `emission` emit only with `integrator = \"path\"` (this scene is rendered \
+             with whitted, where they do not shine)",
+            file.display()
+        ));
+    }
     Ok(LoadedScene {
         scene: Scene {
+            emission,
             camera,
             settings,
             materials: b.materials,
@@ -287,6 +304,7 @@ struct RawImage {
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawRender {
+    integrator: Option<Spanned<String>>,
     light_samples: Option<Count>,
     shadows_through_glass: Option<bool>,
     background: Option<Splat3>,
@@ -299,6 +317,8 @@ struct RawRender {
 #[serde(deny_unknown_fields)]
 struct DiffuseFields {
     albedo: Splat3,
+    /// Emitted radiance (path integrator), any material.
+    emission: Option<Splat3>,
 }
 
 #[derive(Deserialize)]
@@ -307,12 +327,16 @@ struct GlossyFields {
     albedo: Splat3,
     specular: Splat3,
     exponent: Num,
+    /// Emitted radiance (path integrator), any material.
+    emission: Option<Splat3>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MetalFields {
     reflectance: Splat3,
+    /// Emitted radiance (path integrator), any material.
+    emission: Option<Splat3>,
 }
 
 #[derive(Deserialize)]
@@ -320,6 +344,8 @@ struct MetalFields {
 struct GlassFields {
     ior: Num,
     tint: Option<Splat3>,
+    /// Emitted radiance (path integrator), any material.
+    emission: Option<Splat3>,
 }
 
 #[derive(Deserialize)]
@@ -488,6 +514,8 @@ struct Builder<'a, 'i> {
     root: &'a Spanned<DeTable<'i>>,
     materials: Vec<Material>,
     material_names: Vec<String>,
+    /// Emission of `materials`, same indices.
+    emission: Vec<Vec3>,
     /// Parsed OBJ files by (path, smooth, read MTL), so a mesh placed many
     /// times is read once.
     mesh_cache: HashMap<(PathBuf, bool, bool), ObjModel>,
@@ -578,6 +606,18 @@ impl<'a, 'i> Builder<'a, 'i> {
             )?,
             shadows_through_glass: render.shadows_through_glass.unwrap_or(d.shadows_through_glass),
             background,
+            integrator: match &render.integrator {
+                None => d.integrator,
+                Some(name) => *Integrator::ALL
+                    .iter()
+                    .find(|i| i.name() == name.get_ref())
+                    .ok_or_else(|| {
+                        cx.err(
+                            &self.span2("render", "integrator"),
+                            format!("unknown integrator `{}` (expected path or whitted)", name.get_ref()),
+                        )
+                    })?,
+            },
         })
     }
 
@@ -647,15 +687,18 @@ impl<'a, 'i> Builder<'a, 'i> {
         let kinds = ["diffuse", "glossy", "metal", "mirror", "glass"];
         for (name, m) in table.iter() {
             let what = format!("material `{}`", name.get_ref());
+            let emission;
             let material = match self.kind(m, "material", &kinds)? {
                 "diffuse" => {
                     let f: DiffuseFields = self.fields(m, &what)?;
+                    emission = f.emission;
                     Material::Diffuse {
                         albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
                     }
                 }
                 "glossy" => {
                     let f: GlossyFields = self.fields(m, &what)?;
+                    emission = f.emission;
                     if f.exponent.0 < 0.0 {
                         return Err(cx.err(
                             &field_span(m, "exponent"),
@@ -670,6 +713,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                 }
                 k @ ("metal" | "mirror") => {
                     let f: MetalFields = self.fields(m, &what)?;
+                    emission = f.emission;
                     Material::Metal {
                         reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
                         fresnel: k == "metal",
@@ -677,6 +721,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                 }
                 _ => {
                     let f: GlassFields = self.fields(m, &what)?;
+                    emission = f.emission;
                     if f.ior.0 <= 0.0 {
                         return Err(cx.err(
                             &field_span(m, "ior"),
@@ -689,8 +734,10 @@ impl<'a, 'i> Builder<'a, 'i> {
                     }
                 }
             };
+            let emission = check_nonneg(&cx, m, "emission", emission.map_or(Vec3::ZERO, |e| e.0))?;
             self.materials.push(material);
             self.material_names.push(name.get_ref().to_string());
+            self.emission.push(emission);
         }
         Ok(())
     }

@@ -251,8 +251,39 @@ pub struct RenderSettings {
     /// Let shadow rays pass through glass, attenuated by its tint (not
     /// physically based; off by default).
     pub shadows_through_glass: bool,
-    /// Radiance of rays that leave the scene.
+    /// Radiance of rays that leave the scene. With the path integrator it
+    /// is also a constant environment light: it lights the scene.
     pub background: Vec3,
+    /// The light transport ([`Integrator`]).
+    pub integrator: Integrator,
+}
+
+/// How light is transported (`[render] integrator`, `--integrator`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// The original report's model (`docs/transport.md`): diffuse and
+    /// glossy surfaces see the lights directly; mirror and glass chains up
+    /// to `max_depth` segments. What scene files get without the key.
+    #[default]
+    Whitted,
+    /// Unidirectional path tracing with next-event estimation and multiple
+    /// importance sampling (`docs/transport.md`, "Path tracing"); indirect
+    /// light, emissive surfaces and the environment. CPU backend only, for
+    /// now: the GPU refuses it.
+    Path,
+}
+
+impl Integrator {
+    /// Every integrator, with [`Integrator::name`] its spelling.
+    pub const ALL: [Integrator; 2] = [Integrator::Path, Integrator::Whitted];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Whitted => "whitted",
+            Integrator::Path => "path",
+        }
+    }
 }
 
 impl Default for RenderSettings {
@@ -266,6 +297,7 @@ impl Default for RenderSettings {
             light_samples: 1,
             shadows_through_glass: false,
             background: Vec3::ZERO,
+            integrator: Integrator::Whitted,
         }
     }
 }
@@ -292,12 +324,23 @@ pub struct Scene {
     pub materials: Vec<Material>,
     /// Names of `materials`, same indices (for stats, the viewer and errors).
     pub material_names: Vec<String>,
+    /// Emitted radiance of `materials`, same indices; empty when nothing
+    /// emits (read through [`Scene::emission`]). Surfaces emit on the side
+    /// their geometric normal faces (a triangle's winding, a sphere's
+    /// outside). Only the path integrator renders emission.
+    pub emission: Vec<Vec3>,
     pub lights: Vec<Light>,
     pub triangles: Vec<Triangle>,
     pub spheres: Vec<Sphere>,
 }
 
 impl Scene {
+    /// The radiance material `m` emits (zero for most).
+    #[inline]
+    pub fn emission(&self, m: u32) -> Vec3 {
+        self.emission.get(m as usize).copied().unwrap_or(Vec3::ZERO)
+    }
+
     /// Number of primitives. Primitive ids used by the k-d tree and both
     /// renderers are `0..triangles.len()` for triangles followed by
     /// `triangles.len()..` for spheres.

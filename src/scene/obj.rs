@@ -725,7 +725,8 @@ fn mtl_material(m: &MtlRaw) -> Material {
 ///   facing it renders mid-grey with the default material;
 /// - a fill light: twice as wide, low on the other side, a third of the
 ///   key's irradiance, so the side the key does not reach is not black;
-/// - default [`RenderSettings`] but a dim blue-grey background (sky).
+/// - default [`RenderSettings`] but a dim blue-grey background, which the
+///   path integrator (the default here) renders as a sky lighting the model.
 ///
 /// Everything is proportional to the bounding sphere, so models of any size
 /// and position frame the same way.
@@ -782,11 +783,13 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
     // A dim blue-grey sky behind the model rather than black.
     let settings = RenderSettings {
         background: Vec3::new(0.16, 0.19, 0.24),
+        integrator: super::Integrator::Path,
         ..RenderSettings::default()
     };
 
     LoadedScene {
         scene: Scene {
+            emission: Vec::new(),
             camera,
             settings,
             materials,

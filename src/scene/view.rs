@@ -214,6 +214,7 @@ mod tests {
     fn loaded(camera: Camera) -> LoadedScene {
         LoadedScene {
             scene: Scene {
+                emission: Vec::new(),
                 camera,
                 settings: RenderSettings::default(),
                 materials: Vec::new(),

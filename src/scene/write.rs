@@ -60,6 +60,7 @@ pub fn model_scene_toml(loaded: &LoadedScene, model: &Path, up: UpAxis, scene_fi
     let _ = writeln!(w, "max_depth = {}", st.max_depth);
     let _ = writeln!(w, "seed = {}", st.seed);
     let _ = writeln!(w, "\n[render]");
+    let _ = writeln!(w, "integrator = \"{}\"", st.integrator.name());
     let _ = writeln!(w, "light_samples = {}", st.light_samples);
     let _ = writeln!(w, "shadows_through_glass = {}", st.shadows_through_glass);
     let _ = writeln!(w, "background = {}", v3(st.background));

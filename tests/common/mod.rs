@@ -9,6 +9,7 @@ use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere, Trian
 pub fn scene(camera: Camera, settings: RenderSettings, materials: Vec<Material>) -> Scene {
     let material_names = (0..materials.len()).map(|i| format!("m{i}")).collect();
     Scene {
+        emission: Vec::new(),
         camera,
         settings,
         materials,

@@ -16,6 +16,7 @@ pub fn context() -> GpuContext {
 
 pub fn settings(width: u32, height: u32, spp: u32) -> RenderSettings {
     RenderSettings {
+        integrator: kdray::scene::Integrator::Whitted,
         width,
         height,
         spp,
@@ -29,6 +30,7 @@ pub fn settings(width: u32, height: u32, spp: u32) -> RenderSettings {
 
 pub fn base_scene(settings: RenderSettings) -> Scene {
     Scene {
+        emission: Vec::new(),
         camera: Camera {
             eye: Vec3::new(0.0, 1.0, 4.0),
             look_at: Vec3::new(0.0, 0.7, 0.0),

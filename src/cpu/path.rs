@@ -1,0 +1,574 @@
+//! The path integrator on the CPU (`docs/transport.md`, "Path tracing"):
+//! unidirectional path tracing with next-event estimation at every
+//! non-delta vertex and BSDF sampling, combined by multiple importance
+//! sampling with the power heuristic; unbiased Russian roulette from vertex
+//! [`RR_START`].
+//!
+//! Lights: point lights (delta: next-event estimation only), area lights,
+//! emissive triangles and spheres (a material's `emission`), chosen for
+//! next-event estimation in proportion to their power by one CDF lookup
+//! (O(log n) per vertex however many emitters there are), and the
+//! background as a constant environment, sampled separately at every
+//! vertex (cosine-weighted about the shading normal).
+//!
+//! Depth: `max_depth = N` allows N scattering vertices; the ray leaving the
+//! last one still collects emission (so N = 1 is direct lighting, NEE and
+//! BSDF sampling combined). This is Mitsuba 3's `path` with
+//! `max_depth = N + 1`.
+
+use super::{SceneHit, SceneQuery, brdf, fresnel_dielectric, reflect, schlick};
+use crate::math::{AREA_SHADOW_SHORTEN, Ray, Vec3, offset_ray_origin};
+use crate::rng::SampleStream;
+use crate::scene::{AreaFrame, Light, Material, RenderSettings};
+use std::f32::consts::{FRAC_1_PI, PI};
+
+/// The first vertex (1-based) after which Russian roulette may end a path:
+/// shorter paths always continue. At each later vertex the path survives
+/// with probability `min(max(throughput), 0.95)` and its throughput is
+/// divided by that, so the estimate stays unbiased.
+pub const RR_START: u32 = 5;
+
+/// Which sampling strategies the estimator combines (tests compare them:
+/// all three agree in expectation).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Strategy {
+    /// Next-event estimation and BSDF sampling, power-heuristic weights.
+    #[default]
+    Mis,
+    /// Next-event estimation only (emitters found by BSDF rays count 0,
+    /// except after a delta vertex or from the camera).
+    LightOnly,
+    /// BSDF sampling only (no shadow rays for area lights, emitters or the
+    /// environment; point lights, which BSDF rays never find, still use
+    /// next-event estimation).
+    BsdfOnly,
+}
+
+/// One light next-event estimation can choose.
+#[derive(Clone, Copy, Debug)]
+enum Emitter {
+    /// Index into `scene.lights`.
+    Light(u32),
+    /// An emissive primitive (triangle or sphere id).
+    Prim(u32),
+}
+
+/// The finite lights with a CDF over their power.
+pub struct LightSampler {
+    emitters: Vec<Emitter>,
+    /// Inclusive prefix sums of the emitters' power, normalized to end at 1.
+    cdf: Vec<f32>,
+    /// Selection probability of `scene.lights[i]` (0 for none).
+    light_prob: Vec<f32>,
+    /// Selection probability of emissive primitive `prim` (empty when no
+    /// primitive emits).
+    prim_prob: Vec<f32>,
+    frames: Vec<Option<AreaFrame>>,
+}
+
+/// Average of the three channels: the power weight of a colour.
+fn weight(c: Vec3) -> f32 {
+    (c.x + c.y + c.z) / 3.0
+}
+
+impl LightSampler {
+    pub fn new(query: &SceneQuery) -> Self {
+        let scene = query.scene;
+        let mut emitters = Vec::new();
+        let mut power = Vec::new();
+        let frames: Vec<Option<AreaFrame>> = scene
+            .lights
+            .iter()
+            .map(|l| match *l {
+                Light::Area { edge_u, edge_v, .. } => Some(AreaFrame::new(edge_u, edge_v)),
+                Light::Point { .. } => None,
+            })
+            .collect();
+        for (i, (light, frame)) in scene.lights.iter().zip(&frames).enumerate() {
+            let p = match (*light, frame) {
+                (Light::Point { intensity, .. }, _) => 4.0 * PI * weight(intensity),
+                (Light::Area { radiance, .. }, Some(f)) => PI * f.area * weight(radiance),
+                _ => 0.0,
+            };
+            emitters.push(Emitter::Light(i as u32));
+            power.push(p);
+        }
+        let mut prim_emitters = false;
+        if !scene.emission.is_empty() {
+            let nt = scene.triangles.len();
+            for prim in 0..scene.primitive_count() {
+                let (material, area) = if prim < nt {
+                    let t = &scene.triangles[prim];
+                    (t.material, 0.5 * t.geometric_normal().length())
+                } else {
+                    let s = &scene.spheres[prim - nt];
+                    (s.material, 4.0 * PI * s.radius * s.radius)
+                };
+                let e = weight(scene.emission(material));
+                if e > 0.0 && area > 0.0 {
+                    emitters.push(Emitter::Prim(prim as u32));
+                    power.push(PI * area * e);
+                    prim_emitters = true;
+                }
+            }
+        }
+        // Prefix sums in f64: 100k emitters summed in f32 would lose the
+        // small ones.
+        let total: f64 = power.iter().map(|&p| p as f64).sum();
+        let mut cdf = Vec::with_capacity(power.len());
+        let mut acc = 0.0f64;
+        for &p in &power {
+            acc += p as f64;
+            cdf.push(if total > 0.0 { (acc / total) as f32 } else { 0.0 });
+        }
+        let mut light_prob = vec![0.0; scene.lights.len()];
+        let mut prim_prob = if prim_emitters {
+            vec![0.0; scene.primitive_count()]
+        } else {
+            Vec::new()
+        };
+        if total > 0.0 {
+            for (e, &p) in emitters.iter().zip(&power) {
+                let prob = (p as f64 / total) as f32;
+                match *e {
+                    Emitter::Light(i) => light_prob[i as usize] = prob,
+                    Emitter::Prim(p) => prim_prob[p as usize] = prob,
+                }
+            }
+        }
+        LightSampler {
+            emitters,
+            cdf,
+            light_prob,
+            prim_prob,
+            frames,
+        }
+    }
+
+    /// The emitter for uniform `u`, and its selection probability.
+    fn pick(&self, u: f32) -> Option<(Emitter, f32)> {
+        let last = *self.cdf.last()?;
+        if last <= 0.0 {
+            return None;
+        }
+        let i = self.cdf.partition_point(|&c| c <= u * last).min(self.cdf.len() - 1);
+        let prob = self.cdf[i] - if i > 0 { self.cdf[i - 1] } else { 0.0 };
+        (prob > 0.0).then_some((self.emitters[i], prob))
+    }
+
+    fn prim_prob(&self, prim: u32) -> f32 {
+        self.prim_prob.get(prim as usize).copied().unwrap_or(0.0)
+    }
+}
+
+/// The power heuristic (β = 2) weight of a strategy with density `a`
+/// against one with `b`.
+#[inline]
+fn power_heuristic(a: f32, b: f32) -> f32 {
+    let (a2, b2) = (a * a, b * b);
+    if a2 + b2 > 0.0 && (a2 + b2).is_finite() {
+        a2 / (a2 + b2)
+    } else if a.is_infinite() {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// A unit vector about `n` from the cosine-weighted hemisphere (density
+/// `cos θ / π`).
+fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
+    let r = u1.sqrt();
+    let phi = 2.0 * PI * u2;
+    let (t, b) = n.any_orthonormal_pair();
+    let z = (1.0 - u1).max(0.0).sqrt();
+    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * z).normalize()
+}
+
+/// How a diffuse or glossy material splits its sampling between the
+/// diffuse lobe and the Blinn-Phong lobe: by their albedo and specular
+/// weights (`None` when it reflects nothing).
+fn lobe_split(material: &Material) -> Option<(f32, f32, f32)> {
+    match *material {
+        Material::Diffuse { albedo } => (weight(albedo) > 0.0).then_some((1.0, 0.0, 0.0)),
+        Material::Glossy {
+            albedo,
+            specular,
+            exponent,
+        } => {
+            let (d, s) = (weight(albedo), weight(specular));
+            (d + s > 0.0).then(|| (d / (d + s), s / (d + s), exponent))
+        }
+        _ => None,
+    }
+}
+
+/// Density (solid angle) of sampling `wi` at a diffuse/glossy vertex.
+fn bsdf_pdf(material: &Material, n: Vec3, wo: Vec3, wi: Vec3) -> f32 {
+    let Some((p_d, p_s, exponent)) = lobe_split(material) else {
+        return 0.0;
+    };
+    let cos = n.dot(wi);
+    if cos <= 0.0 {
+        return 0.0;
+    }
+    let mut pdf = p_d * cos * FRAC_1_PI;
+    if p_s > 0.0 {
+        let h = (wi + wo).normalize_or_zero();
+        let cos_h = n.dot(h);
+        let wo_h = wo.dot(h);
+        if cos_h > 0.0 && wo_h > 0.0 {
+            pdf += p_s * (exponent + 1.0) / (2.0 * PI) * cos_h.powf(exponent) / (4.0 * wo_h);
+        }
+    }
+    pdf
+}
+
+/// A direction from a diffuse/glossy material's sampling density.
+fn bsdf_sample(material: &Material, n: Vec3, wo: Vec3, u0: f32, u1: f32, u2: f32) -> Option<Vec3> {
+    let (p_d, _, exponent) = lobe_split(material)?;
+    if u0 < p_d {
+        return Some(cosine_sample(n, u1, u2));
+    }
+    // Blinn-Phong half vector: cos θ_h = u1^(1/(n+1)).
+    let cos_h = u1.powf(1.0 / (exponent + 1.0));
+    let sin_h = (1.0 - cos_h * cos_h).max(0.0).sqrt();
+    let phi = 2.0 * PI * u2;
+    let (t, b) = n.any_orthonormal_pair();
+    let h = (t * (sin_h * phi.cos()) + b * (sin_h * phi.sin()) + n * cos_h).normalize();
+    let wi = 2.0 * wo.dot(h) * h - wo;
+    (n.dot(wi) > 0.0).then_some(wi)
+}
+
+/// The path integrator over one scene.
+pub struct PathTracer<'a> {
+    pub query: &'a SceneQuery<'a>,
+    pub settings: &'a RenderSettings,
+    pub lights: LightSampler,
+    pub strategy: Strategy,
+}
+
+impl<'a> PathTracer<'a> {
+    pub fn new(query: &'a SceneQuery<'a>, settings: &'a RenderSettings) -> Self {
+        PathTracer {
+            query,
+            settings,
+            lights: LightSampler::new(query),
+            strategy: Strategy::Mis,
+        }
+    }
+
+    fn env(&self) -> Vec3 {
+        self.settings.background
+    }
+
+    /// Radiance along a camera ray, and the rays traced.
+    pub fn trace(&self, mut ray: Ray, rng: &mut SampleStream) -> (Vec3, u32) {
+        let scene = self.query.scene;
+        let mut l = Vec3::ZERO;
+        let mut beta = Vec3::ONE;
+        let mut rays = 1u32;
+        // The previous vertex's BSDF density for `ray` and its shading
+        // normal; `None` after the camera or a delta vertex (emission then
+        // counts in full: no other strategy could find it).
+        let mut prev: Option<(f32, Vec3)> = None;
+        let max_vertices = self.settings.max_depth;
+        for depth in 0..=max_vertices {
+            let hit = self.query.intersect(&ray, f32::MAX);
+            let t_hit = hit.as_ref().map_or(f32::MAX, |h| h.t);
+            if let Some((li, t)) = self.query.area_light_hit_index(&ray, t_hit) {
+                if let Light::Area { radiance, .. } = scene.lights[li] {
+                    let w = match prev {
+                        None => 1.0,
+                        Some((pdf_b, _)) => {
+                            let frame = self.lights.frames[li].expect("an area light has a frame");
+                            let cos_l = -ray.dir.dot(frame.normal);
+                            let pdf_l = self.lights.light_prob[li] * t * t / (cos_l * frame.area);
+                            self.weight_bsdf(pdf_b, pdf_l)
+                        }
+                    };
+                    l += beta * radiance * w;
+                }
+                break;
+            }
+            let Some(hit) = hit else {
+                let env = self.env();
+                if env != Vec3::ZERO {
+                    let w = match prev {
+                        None => 1.0,
+                        Some((pdf_b, n)) => self.weight_bsdf(pdf_b, n.dot(ray.dir).max(0.0) * FRAC_1_PI),
+                    };
+                    l += beta * env * w;
+                }
+                break;
+            };
+            let e = scene.emission(hit.material);
+            if e != Vec3::ZERO && hit.front_face {
+                let w = match prev {
+                    None => 1.0,
+                    Some((pdf_b, _)) => {
+                        let pdf_l = self.prim_pdf(hit.prim, &ray, &hit);
+                        self.weight_bsdf(pdf_b, pdf_l)
+                    }
+                };
+                l += beta * e * w;
+            }
+            if depth == max_vertices {
+                break;
+            }
+            let d = ray.dir;
+            let p = ray.at(hit.t);
+            let material = scene.materials[hit.material as usize];
+            match material {
+                Material::Diffuse { .. } | Material::Glossy { .. } => {
+                    let n = hit.n_shading;
+                    let wo = -d;
+                    let (direct, r) = self.next_event(&hit, &material, p, wo, rng);
+                    l += beta * direct;
+                    rays += r;
+                    let (u0, (u1, u2)) = (rng.next_1d(), rng.next_2d());
+                    let Some(wi) = bsdf_sample(&material, n, wo, u0, u1, u2) else {
+                        break;
+                    };
+                    let pdf = bsdf_pdf(&material, n, wo, wi);
+                    if pdf.is_nan() || pdf <= 0.0 || wi.dot(hit.n_geom) <= 0.0 {
+                        break;
+                    }
+                    beta *= brdf(&material, n, wo, wi) * (n.dot(wi) / pdf);
+                    prev = Some((pdf, n));
+                    ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), wi);
+                }
+                Material::Metal { reflectance, fresnel } => {
+                    let n = hit.n_shading;
+                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
+                    beta *= if fresnel {
+                        schlick(reflectance, cos_i)
+                    } else {
+                        reflectance
+                    };
+                    let r = reflect(d, n);
+                    if r.dot(hit.n_geom) <= 0.0 {
+                        break;
+                    }
+                    prev = None;
+                    ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
+                }
+                Material::Glass { ior, tint } => {
+                    let n = hit.n_shading;
+                    let eta = if hit.front_face { 1.0 / ior } else { ior };
+                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
+                    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+                    let u = rng.next_1d();
+                    let refracted = if sin2_t >= 1.0 {
+                        None // total internal reflection
+                    } else {
+                        let cos_t = (1.0 - sin2_t).sqrt();
+                        (u >= fresnel_dielectric(cos_i, cos_t, eta)).then_some(cos_t)
+                    };
+                    prev = None;
+                    match refracted {
+                        Some(cos_t) => {
+                            let t = eta * d + (eta * cos_i - cos_t) * n;
+                            if t.dot(hit.n_geom) >= 0.0 {
+                                break;
+                            }
+                            // Radiance scales by (η_i/η_t)² across the
+                            // interface (η_i: the medium the camera ray
+                            // comes from): a camera inside glass sees the
+                            // outside ior² brighter.
+                            beta *= tint * (eta * eta);
+                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), t.normalize());
+                        }
+                        None => {
+                            let r = reflect(d, n);
+                            if r.dot(hit.n_geom) <= 0.0 {
+                                break;
+                            }
+                            ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
+                        }
+                    }
+                }
+            }
+            rays += 1;
+            if depth + 1 >= RR_START {
+                let q = beta.max_element().min(0.95);
+                if rng.next_1d() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+        (l, rays)
+    }
+
+    /// The weight of an emitter found by a BSDF ray of density `pdf_b`
+    /// against next-event estimation's density `pdf_l` of the same point.
+    fn weight_bsdf(&self, pdf_b: f32, pdf_l: f32) -> f32 {
+        match self.strategy {
+            Strategy::Mis => power_heuristic(pdf_b, pdf_l),
+            Strategy::LightOnly => 0.0,
+            Strategy::BsdfOnly => 1.0,
+        }
+    }
+
+    /// The weight of a next-event sample of density `pdf_l` against the
+    /// BSDF's `pdf_b`.
+    fn weight_light(&self, pdf_l: f32, pdf_b: f32) -> f32 {
+        match self.strategy {
+            Strategy::Mis => power_heuristic(pdf_l, pdf_b),
+            Strategy::LightOnly => 1.0,
+            Strategy::BsdfOnly => 0.0,
+        }
+    }
+
+    /// Next-event estimation's solid-angle density of the emissive
+    /// primitive `hit` found along `ray`.
+    fn prim_pdf(&self, prim: u32, ray: &Ray, hit: &SceneHit) -> f32 {
+        let prob = self.lights.prim_prob(prim);
+        if prob <= 0.0 {
+            return 0.0;
+        }
+        let scene = self.query.scene;
+        let nt = scene.triangles.len() as u32;
+        let area = if prim < nt {
+            0.5 * scene.triangles[prim as usize].geometric_normal().length()
+        } else {
+            let r = scene.spheres[(prim - nt) as usize].radius;
+            4.0 * PI * r * r
+        };
+        let cos = (-ray.dir.dot(hit.n_geom)).abs();
+        prob * hit.t * hit.t / (cos * area)
+    }
+
+    /// Next-event estimation at a diffuse/glossy vertex: one finite light
+    /// chosen by power, plus the environment; the reflected radiance
+    /// towards `wo` and the shadow rays traced.
+    fn next_event(
+        &self,
+        hit: &SceneHit,
+        material: &Material,
+        p: Vec3,
+        wo: Vec3,
+        rng: &mut SampleStream,
+    ) -> (Vec3, u32) {
+        let scene = self.query.scene;
+        let n = hit.n_shading;
+        let mut l = Vec3::ZERO;
+        let mut rays = 0;
+        // Always draw the same numbers, used or not, so one strategy's
+        // choices do not shift the other's.
+        let u_pick = rng.next_1d();
+        let (u1, u2) = rng.next_2d();
+        let (e1, e2) = rng.next_2d();
+        if let Some((emitter, prob)) = self.lights.pick(u_pick) {
+            // A point q with emitted radiance `le` towards p, the density
+            // of having chosen it (solid angle, or None for a delta light)
+            // and the distance the shadow ray must stay short of.
+            let sample = match emitter {
+                Emitter::Light(i) => match scene.lights[i as usize] {
+                    Light::Point { position, intensity } => {
+                        let to = position - p;
+                        let dist2 = to.length_squared();
+                        Some((position, intensity / dist2, None, 1.0))
+                    }
+                    Light::Area {
+                        corner,
+                        edge_u,
+                        edge_v,
+                        radiance,
+                    } => {
+                        let frame = self.lights.frames[i as usize].expect("an area light has a frame");
+                        let q = corner + u1 * edge_u + u2 * edge_v;
+                        let to = q - p;
+                        let dist2 = to.length_squared();
+                        let cos_l = -frame.normal.dot(to) / dist2.sqrt();
+                        (cos_l > 0.0).then(|| {
+                            let pdf = prob * dist2 / (cos_l * frame.area);
+                            (q, radiance, Some(pdf), 1.0 - AREA_SHADOW_SHORTEN)
+                        })
+                    }
+                },
+                Emitter::Prim(prim) => self.sample_prim(prim, p, u1, u2).map(|(q, le, pdf_area_to_solid)| {
+                    (q, le, Some(prob * pdf_area_to_solid), 1.0 - AREA_SHADOW_SHORTEN)
+                }),
+            };
+            if let Some((q, le, pdf_l, shorten)) = sample {
+                let to = q - p;
+                let dist = to.length();
+                let wi = to / dist;
+                let cos = n.dot(wi);
+                let w = match pdf_l {
+                    None => 1.0, // delta light: no other strategy
+                    Some(pdf_l) => self.weight_light(pdf_l, bsdf_pdf(material, n, wo, wi)),
+                };
+                if cos > 0.0 && w > 0.0 && super::in_front(hit, to) {
+                    rays += 1;
+                    if !self.occluded(p, hit, wi, dist * shorten) {
+                        let f = brdf(material, n, wo, wi);
+                        // A delta light's density is its selection
+                        // probability alone.
+                        l += f * le * (cos * w / pdf_l.unwrap_or(prob));
+                    }
+                }
+            }
+        }
+        let env = self.env();
+        if env != Vec3::ZERO && self.strategy != Strategy::BsdfOnly {
+            let wi = cosine_sample(n, e1, e2);
+            let cos = n.dot(wi);
+            let pdf_l = cos * FRAC_1_PI;
+            if pdf_l > 0.0 && wi.dot(hit.n_geom) > 0.0 {
+                let w = self.weight_light(pdf_l, bsdf_pdf(material, n, wo, wi));
+                rays += 1;
+                if !self.occluded(p, hit, wi, f32::MAX) {
+                    l += brdf(material, n, wo, wi) * env * (cos * w / pdf_l);
+                }
+            }
+        }
+        (l, rays)
+    }
+
+    /// A point on emissive primitive `prim` for shading point `p`: the
+    /// point, its emitted radiance towards `p` (zero from its back) and the
+    /// solid-angle density of uniform area sampling, or `None`.
+    fn sample_prim(&self, prim: u32, p: Vec3, u1: f32, u2: f32) -> Option<(Vec3, Vec3, f32)> {
+        let scene = self.query.scene;
+        let nt = scene.triangles.len() as u32;
+        let (q, normal, area, material) = if prim < nt {
+            let t = &scene.triangles[prim as usize];
+            let s = u1.sqrt();
+            let (b1, b2) = (1.0 - s, u2 * s);
+            let q = t.v[0] * b1 + t.v[1] * b2 + t.v[2] * (1.0 - b1 - b2);
+            let g = t.geometric_normal();
+            let len = g.length();
+            (q, g / len, 0.5 * len, t.material)
+        } else {
+            let s = &scene.spheres[(prim - nt) as usize];
+            let z = 1.0 - 2.0 * u1;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * PI * u2;
+            let n = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+            (s.center + s.radius * n, n, 4.0 * PI * s.radius * s.radius, s.material)
+        };
+        let to = q - p;
+        let dist2 = to.length_squared();
+        let cos_l = -normal.dot(to) / dist2.sqrt();
+        if cos_l.is_nan() || cos_l <= 0.0 || area.is_nan() || area <= 0.0 {
+            return None;
+        }
+        Some((q, scene.emission(material), dist2 / (cos_l * area)))
+    }
+
+    /// True when something blocks the way from the hit at `p` along `wi`
+    /// within `dist` (glass blocks: the path integrator finds light through
+    /// glass by BSDF sampling).
+    fn occluded(&self, p: Vec3, hit: &SceneHit, wi: Vec3, dist: f32) -> bool {
+        let n_off = if hit.n_geom.dot(wi) >= 0.0 {
+            hit.n_geom
+        } else {
+            -hit.n_geom
+        };
+        let origin = offset_ray_origin(p, n_off, hit.p_err);
+        self.query.occluded(&Ray::new(origin, wi), dist)
+    }
+}

@@ -1,0 +1,220 @@
+//! The path integrator against closed forms and against itself: furnaces
+//! whose answer is known exactly, and the three sampling strategies (next
+//! events, BSDF sampling, both by MIS), which must agree in expectation.
+//! CPU only: the GPU kernel refuses the path integrator (tests/cli_render.rs).
+
+mod common;
+
+use common::*;
+use kdray::cpu::{Strategy, render_with_strategy};
+use kdray::image::Image;
+use kdray::math::Vec3;
+use kdray::render::{AccelKind, PreparedScene};
+use kdray::scene::{Integrator, Light, Material, RenderSettings, Scene};
+
+fn path_settings(w: u32, h: u32, spp: u32, max_depth: u32, background: Vec3) -> RenderSettings {
+    RenderSettings {
+        max_depth,
+        background,
+        integrator: Integrator::Path,
+        ..settings(w, h, spp)
+    }
+}
+
+fn render(scene: Scene, strategy: Strategy) -> Image {
+    let prepared = PreparedScene::new(scene, AccelKind::Kd);
+    let s = prepared.scene.settings.clone();
+    let out = render_with_strategy(&prepared, &s, None, None, strategy);
+    assert_eq!(out.image.non_finite_count(), 0);
+    out.image
+}
+
+/// Mean and standard error of the mean of one channel over `pixels`
+/// (independent: every pixel has its own random numbers).
+fn mean_and_error(pixels: &[Vec3], channel: usize) -> (f64, f64) {
+    let n = pixels.len() as f64;
+    let v: Vec<f64> = pixels.iter().map(|p| p[channel] as f64).collect();
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// A diffuse sphere of albedo 1 under a constant environment c is c
+/// everywhere (the white furnace). It is exact per sample, not only in
+/// expectation: at the sphere's first vertex the environment's next event
+/// and the BSDF ray have the same (cosine) density, so their MIS weights
+/// are ½ + ½, and on a convex object neither ray is blocked. Any mismatch
+/// between a sampled direction and the density the weights assume shows
+/// up as noise far above the 1e-5 allowed for f32 rounding.
+#[test]
+fn white_furnace_sphere_is_the_environment_exactly() {
+    let c = Vec3::new(0.3, 0.5, 0.8);
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 50.0),
+        path_settings(24, 24, 4, 50, c),
+        vec![Material::Diffuse { albedo: Vec3::ONE }],
+    );
+    add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
+    let img = render(s, Strategy::Mis);
+    let worst = img
+        .pixels
+        .iter()
+        .map(|p| ((*p - c) / c).abs().max_element())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-5, "furnace pixel off by {worst} (relative)");
+}
+
+/// The camera inside a closed box whose walls all have albedo a and
+/// emission Le sees Le/(1−a) in every direction (a geometric series of
+/// bounces). With a = 0.5, Le = 1: 2, in expectation; the image mean must
+/// lie within 4 standard errors of it (and the noise is real: Russian
+/// roulette and light choice, so the test checks the estimator, not a
+/// coincidence of weights). Paths up to 200 vertices: 0.5^200 is far below
+/// the error bound.
+#[test]
+fn closed_emissive_box_furnace() {
+    let (a, le) = (0.5f32, 1.0f32);
+    let mut s = scene(
+        camera(Vec3::new(0.1, -0.2, 0.3), Vec3::new(1.0, 0.3, -0.6), Vec3::Y, 70.0),
+        path_settings(32, 24, 8, 200, Vec3::ZERO),
+        vec![Material::Diffuse { albedo: Vec3::splat(a) }],
+    );
+    s.emission = vec![Vec3::splat(le)];
+    // A cube from -1 to 1, every face wound so its normal points inside.
+    let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
+    let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
+    for (corner, u, v) in [
+        (lo, x, y),
+        (lo, y, z),
+        (lo, z, x),
+        (hi, -x, -y),
+        (hi, -y, -z),
+        (hi, -z, -x),
+    ] {
+        add_quad(&mut s, corner, u, v, 0);
+    }
+    for t in &mut s.triangles {
+        let centre = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
+        if t.geometric_normal().dot(-centre) < 0.0 {
+            t.v.swap(1, 2);
+        }
+        assert!(t.geometric_normal().dot(-centre) > 0.0);
+    }
+    let img = render(s, Strategy::Mis);
+    let expect = (le / (1.0 - a)) as f64;
+    for ch in 0..3 {
+        let (mean, err) = mean_and_error(&img.pixels, ch);
+        assert!(
+            (mean - expect).abs() < 4.0 * err + 1e-4,
+            "channel {ch}: mean {mean} ± {err}, expected {expect}"
+        );
+        assert!(err < 0.05 * expect, "too noisy to test: ± {err}");
+    }
+}
+
+/// Glossy (albedo + specular = 1) and metal spheres under a white
+/// environment of radiance 1 never reflect more than they receive: the
+/// image mean over the sphere stays at most 1 (plus 4 standard errors).
+#[test]
+fn glossy_and_metal_furnaces_do_not_exceed_one() {
+    for m in [
+        Material::Glossy {
+            albedo: Vec3::splat(0.5),
+            specular: Vec3::splat(0.5),
+            exponent: 30.0,
+        },
+        Material::Metal {
+            reflectance: Vec3::ONE,
+            fresnel: true,
+        },
+    ] {
+        let mut s = scene(
+            // Close enough that the sphere fills the view.
+            camera(Vec3::new(0.0, 0.0, 1.6), Vec3::ZERO, Vec3::Y, 30.0),
+            path_settings(24, 24, 8, 50, Vec3::ONE),
+            vec![m],
+        );
+        add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
+        let img = render(s, Strategy::Mis);
+        let (mean, err) = mean_and_error(&img.pixels, 1);
+        assert!(mean <= 1.0 + 4.0 * err + 1e-5, "{m:?}: mean {mean} ± {err}");
+        assert!(mean > 0.5, "{m:?}: mean {mean}: the sphere reflects the sky");
+    }
+}
+
+/// A glossy floor under a small bright light and a large dim one (Veach's
+/// MIS scene in miniature): next-event estimation alone, BSDF sampling
+/// alone and MIS estimate the same image, so their means agree within 4
+/// combined standard errors; MIS has the lowest variance of the three
+/// (estimated per pixel from two renders with different seeds).
+#[test]
+fn sampling_strategies_agree_and_mis_is_best() {
+    let build = |seed: u32| {
+        let mut st = path_settings(32, 24, 16, 1, Vec3::ZERO);
+        st.seed = seed;
+        let mut s = scene(
+            camera(Vec3::new(0.0, 1.5, 3.0), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 45.0),
+            st,
+            vec![Material::Glossy {
+                albedo: Vec3::splat(0.2),
+                specular: Vec3::splat(0.6),
+                exponent: 60.0,
+            }],
+        );
+        add_quad(
+            &mut s,
+            Vec3::new(-2.0, 0.0, -2.0),
+            Vec3::new(0.0, 0.0, 4.0),
+            Vec3::new(4.0, 0.0, 0.0),
+            0,
+        );
+        // Small and bright: next events find it; large and dim: the
+        // glossy lobe does.
+        let light = |c: Vec3, size: f32, radiance: f32| Light::Area {
+            corner: c - Vec3::new(size, 0.0, size) * 0.5,
+            edge_u: Vec3::new(size, 0.0, 0.0),
+            edge_v: Vec3::new(0.0, 0.0, size),
+            radiance: Vec3::splat(radiance),
+        };
+        s.lights = vec![
+            light(Vec3::new(-0.7, 1.0, -0.5), 0.05, 400.0),
+            light(Vec3::new(0.8, 1.2, -0.8), 1.5, 1.0),
+        ];
+        s
+    };
+    let strategies = [Strategy::Mis, Strategy::LightOnly, Strategy::BsdfOnly];
+    let mut stats = Vec::new();
+    for strategy in strategies {
+        let (a, b) = (render(build(0), strategy), render(build(1), strategy));
+        let both: Vec<Vec3> = a.pixels.iter().chain(&b.pixels).copied().collect();
+        let (mean, err) = mean_and_error(&both, 1);
+        // Per-pixel variance of one render: E[(a − b)²] / 2.
+        let var = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .map(|(x, y)| ((x.y - y.y) as f64).powi(2))
+            .sum::<f64>()
+            / (2.0 * a.pixels.len() as f64);
+        eprintln!("{strategy:?}: mean {mean:.5} ± {err:.5}, per-pixel variance {var:.6}");
+        stats.push((mean, err, var));
+    }
+    for i in 0..3 {
+        for j in i + 1..3 {
+            let (mi, ei, _) = stats[i];
+            let (mj, ej, _) = stats[j];
+            let z = (mi - mj).abs() / (ei * ei + ej * ej).sqrt();
+            assert!(
+                z < 4.0,
+                "{:?} vs {:?}: {mi} vs {mj} (z = {z:.1})",
+                strategies[i],
+                strategies[j]
+            );
+        }
+    }
+    let (mis, light, bsdf) = (stats[0].2, stats[1].2, stats[2].2);
+    assert!(
+        mis < light && mis < bsdf,
+        "MIS variance {mis} vs light {light}, BSDF {bsdf}"
+    );
+}
