@@ -230,7 +230,7 @@ fn cancelled_gpu_render_is_normalized_by_samples_taken() {
 /// threads read the environment).
 #[test]
 fn workgroup_stack_matches_the_private_stack_and_the_cpu() {
-    use kdray::gpu::renderer::STACK_ENV;
+    use kdray::gpu::STACK_ENV;
     use kdray::gpu::{GpuRenderer, StackKind};
     const CHILD_OUT: &str = "KDRAY_TEST_WORKGROUP_STACK_OUT";
     const NAME: &str = "workgroup_stack_matches_the_private_stack_and_the_cpu";

@@ -7,6 +7,7 @@ pub mod machine;
 #[cfg(feature = "peers")]
 pub mod peers;
 pub mod rays;
+mod report;
 pub mod scenes;
 pub mod stats;
 pub mod suite;

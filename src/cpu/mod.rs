@@ -222,37 +222,14 @@ impl Integrator<'_> {
                     throughput *= f;
                     ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
                 }
-                Material::Glass { ior, tint } => {
-                    let n = hit.n_shading;
-                    let eta = if hit.front_face { 1.0 / ior } else { ior };
-                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
-                    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-                    let reflect_it = if sin2_t >= 1.0 {
-                        true // total internal reflection: no number drawn
-                    } else {
-                        let cos_t = (1.0 - sin2_t).sqrt();
-                        let f = fresnel_dielectric(cos_i, cos_t, eta);
-                        if rng.next_1d() < f {
-                            true
-                        } else {
-                            let t = eta * d + (eta * cos_i - cos_t) * n;
-                            if t.dot(hit.n_geom) >= 0.0 {
-                                return (Vec3::ZERO, rays);
-                            }
-                            throughput *= tint;
-                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), t.normalize());
-                            rays += 1;
-                            continue;
-                        }
-                    };
-                    if reflect_it {
-                        let r = reflect(d, n);
-                        if r.dot(hit.n_geom) <= 0.0 {
-                            return (Vec3::ZERO, rays);
-                        }
-                        ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
+                Material::Glass { ior, tint } => match glass_scatter(d, &hit, ior, || rng.next_1d()) {
+                    GlassEvent::Reflect(r) => ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r),
+                    GlassEvent::Refract { dir, .. } => {
+                        throughput *= tint;
+                        ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), dir);
                     }
-                }
+                    GlassEvent::Absorb => return (Vec3::ZERO, rays),
+                },
             }
             rays += 1;
         }
@@ -380,6 +357,46 @@ pub fn brdf(material: &Material, n: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
         }
         Material::Metal { .. } | Material::Glass { .. } => Vec3::ZERO,
     }
+}
+
+/// What a smooth dielectric does with a ray arriving along `d` at `hit`.
+pub(crate) enum GlassEvent {
+    /// Reflected (by chance, or totally), along this unit direction.
+    Reflect(Vec3),
+    /// Refracted along `dir` (unit), with `eta = η_i/η_t`.
+    Refract { dir: Vec3, eta: f32 },
+    /// The new direction would leave on the wrong side of the geometric
+    /// surface (a shading normal far from the geometric one): no light.
+    Absorb,
+}
+
+/// Fresnel-weighted choice between reflection and refraction at glass of
+/// index `ior`; `u` draws the one random number, and is not called under
+/// total internal reflection (both integrators rely on that order).
+pub(crate) fn glass_scatter(d: Vec3, hit: &SceneHit, ior: f32, u: impl FnOnce() -> f32) -> GlassEvent {
+    let n = hit.n_shading;
+    let eta = if hit.front_face { 1.0 / ior } else { ior };
+    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
+    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+    if sin2_t < 1.0 {
+        let cos_t = (1.0 - sin2_t).sqrt();
+        let f = fresnel_dielectric(cos_i, cos_t, eta);
+        if u() >= f {
+            let t = eta * d + (eta * cos_i - cos_t) * n;
+            if t.dot(hit.n_geom) >= 0.0 {
+                return GlassEvent::Absorb;
+            }
+            return GlassEvent::Refract {
+                dir: t.normalize(),
+                eta,
+            };
+        }
+    }
+    let r = reflect(d, n);
+    if r.dot(hit.n_geom) <= 0.0 {
+        return GlassEvent::Absorb;
+    }
+    GlassEvent::Reflect(r)
 }
 
 /// Mirror direction of `d` about unit `n`.

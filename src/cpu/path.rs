@@ -16,7 +16,7 @@
 //! BSDF sampling combined). This is Mitsuba 3's `path` with
 //! `max_depth = N + 1`.
 
-use super::{SceneHit, SceneQuery, brdf, fresnel_dielectric, reflect, schlick};
+use super::{GlassEvent, SceneHit, SceneQuery, brdf, glass_scatter, reflect, schlick};
 use crate::math::{AREA_SHADOW_SHORTEN, Ray, Vec3, offset_ray_origin};
 use crate::rng::SampleStream;
 use crate::scene::{AreaFrame, Light, Material, RenderSettings};
@@ -76,14 +76,7 @@ impl LightSampler {
         let scene = query.scene;
         let mut emitters = Vec::new();
         let mut power = Vec::new();
-        let frames: Vec<Option<AreaFrame>> = scene
-            .lights
-            .iter()
-            .map(|l| match *l {
-                Light::Area { edge_u, edge_v, .. } => Some(AreaFrame::new(edge_u, edge_v)),
-                Light::Point { .. } => None,
-            })
-            .collect();
+        let frames = query.area_frames().to_vec();
         for (i, (light, frame)) in scene.lights.iter().zip(&frames).enumerate() {
             let p = match (*light, frame) {
                 (Light::Point { intensity, .. }, _) => 4.0 * PI * weight(intensity),
@@ -354,38 +347,18 @@ impl<'a> PathTracer<'a> {
                     ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
                 }
                 Material::Glass { ior, tint } => {
-                    let n = hit.n_shading;
-                    let eta = if hit.front_face { 1.0 / ior } else { ior };
-                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
-                    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-                    let u = rng.next_1d();
-                    let refracted = if sin2_t >= 1.0 {
-                        None // total internal reflection
-                    } else {
-                        let cos_t = (1.0 - sin2_t).sqrt();
-                        (u >= fresnel_dielectric(cos_i, cos_t, eta)).then_some(cos_t)
-                    };
                     prev = None;
-                    match refracted {
-                        Some(cos_t) => {
-                            let t = eta * d + (eta * cos_i - cos_t) * n;
-                            if t.dot(hit.n_geom) >= 0.0 {
-                                break;
-                            }
+                    match glass_scatter(d, &hit, ior, || rng.next_1d()) {
+                        GlassEvent::Reflect(r) => ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r),
+                        GlassEvent::Refract { dir, eta } => {
                             // Radiance scales by (η_i/η_t)² across the
                             // interface (η_i: the medium the camera ray
                             // comes from): a camera inside glass sees the
                             // outside ior² brighter.
                             beta *= tint * (eta * eta);
-                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), t.normalize());
+                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), dir);
                         }
-                        None => {
-                            let r = reflect(d, n);
-                            if r.dot(hit.n_geom) <= 0.0 {
-                                break;
-                            }
-                            ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
-                        }
+                        GlassEvent::Absorb => break,
                     }
                 }
             }

@@ -52,6 +52,11 @@ impl<'a> SceneQuery<'a> {
         }
     }
 
+    /// Each light's hit-test frame (`None` for point lights), by light index.
+    pub fn area_frames(&self) -> &[Option<AreaFrame>] {
+        &self.area_frames
+    }
+
     /// Hit distance of primitive `prim` in `(0, t_max)`.
     #[inline]
     fn prim_t(&self, prim: u32, ray: &Ray, wr: &WatertightRay, t_max: f32) -> Option<f32> {

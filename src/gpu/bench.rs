@@ -3,7 +3,8 @@
 //! render time. `kdray bench` can call [`bench_specialization`].
 
 use super::context::GpuContext;
-use super::renderer::{BuildTimes, GpuRenderer};
+use super::pipeline::BuildTimes;
+use super::renderer::GpuRenderer;
 use super::shader::FeatureSet;
 use crate::render::PreparedScene;
 use anyhow::Result;

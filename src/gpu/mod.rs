@@ -5,18 +5,26 @@
 //! - [`context`]: adapter choice and device setup ([`GpuContext`]).
 //! - [`layout`]: the `#[repr(C)]` twins of the WGSL structs.
 //! - [`shader`]: the WGSL composer and naga validation.
-//! - [`renderer`]: buffers, pipeline, progressive dispatch, read-back.
+//! - [`renderer`]: scene buffers, uploads, the kernel for the scene's
+//!   features; [`dispatch`]: the render loop and read-back; [`passes`]:
+//!   bands, passes and buffer-size checks; [`pipeline`]: kernel builds;
+//!   [`rays`]: the ray kernel.
 
 pub mod bench;
 pub mod context;
+mod dispatch;
 pub mod layout;
 pub mod loops;
+pub mod passes;
+mod pipeline;
+pub mod rays;
 pub mod renderer;
 pub mod shader;
 
 pub use bench::{SpecializationFigures, bench_specialization};
 pub use context::{GpuContext, NO_ADAPTER, list_adapters};
-pub use renderer::{
-    BoundsChecks, BuildTimes, GpuRenderer, NO_PATH_TRACER, RayHit, TracedRays, accumulation_bytes, check_image_fits,
-};
+pub use passes::{accumulation_bytes, check_image_fits};
+pub use pipeline::{ALL_FEATURES_ENV, BuildTimes, STACK_ENV};
+pub use rays::{RayHit, TracedRays};
+pub use renderer::{BoundsChecks, GpuRenderer, NO_PATH_TRACER};
 pub use shader::{FeatureSet, StackKind};

@@ -1,21 +1,22 @@
 //! Scenes: the resolved, renderer-ready description (this module) and the
-//! loaders that produce it (`file` for TOML scene files, `obj` for OBJ/MTL).
+//! loaders that produce it (`file` for TOML scene files, `obj` for OBJ/MTL,
+//! `frame` for the scene around a bare model, `view` and `write` for the
+//! command line's camera changes and `--write-scene`).
 //!
 //! Everything here is in world space and already validated: renderers never
 //! see a material name, a file path or an unchecked number.
 
 mod error;
 mod file;
+mod frame;
 mod obj;
 mod view;
 mod write;
 
 pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{MAX_IMAGE_SIDE, load_scene, load_scene_or_model, parse_scene_str};
-pub use obj::{
-    MtlLibrary, ObjModel, ObjOptions, UpAxis, frame_model, load_obj, parse_mtl_str, parse_obj_str, scene_for_model,
-    scene_for_model_up,
-};
+pub use frame::{frame_model, scene_for_model, scene_for_model_up};
+pub use obj::{MtlLibrary, ObjModel, ObjOptions, UpAxis, load_obj, parse_mtl_str, parse_obj_str};
 pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};
 pub use write::model_scene_toml;
 

@@ -11,7 +11,7 @@
 //! (the scene file's named materials come before the mesh's), which no
 //! renderer sees.
 
-use super::obj::ground_quad;
+use super::frame::ground_quad;
 use super::{Light, LoadedScene, Material, UpAxis};
 use crate::math::Vec3;
 use std::fmt::Write;

@@ -3,12 +3,11 @@
 //! shows the latest accumulated frame.
 
 use super::ViewOptions;
-use super::camera::{OrbitCamera, camera_toml, write_camera};
-use super::session::{self, RenderParams, ViewMode, Worker, WorkerFrame, heat_color};
+use super::camera::OrbitCamera;
+use super::session::{self, RenderParams, ViewMode, Worker, WorkerFrame};
 use super::state::ViewerSettings;
 use crate::error_chain;
 use crate::gpu::GpuContext;
-use crate::math::Vec3;
 use crate::render::Backend;
 use crate::render::PreparedScene;
 use crate::scene::{Light, Material};
@@ -22,37 +21,37 @@ use std::time::{Duration, Instant};
 const MOVING_GRACE: Duration = Duration::from_millis(250);
 
 /// The scene currently shown and everything derived from it at runtime.
-struct Loaded {
-    path: PathBuf,
+pub(super) struct Loaded {
+    pub(super) path: PathBuf,
     /// The UI's copy (facts, picking); the worker has its own.
-    prepared: Arc<PreparedScene>,
-    warnings: Vec<String>,
-    orbit: OrbitCamera,
-    materials: Vec<Material>,
+    pub(super) prepared: Arc<PreparedScene>,
+    pub(super) warnings: Vec<String>,
+    pub(super) orbit: OrbitCamera,
+    pub(super) materials: Vec<Material>,
     /// Lights as loaded, scaled by `light_scale` for rendering.
-    lights: Vec<Light>,
-    light_scale: Vec<f32>,
-    selected: Option<u32>,
-    worker: Worker,
+    pub(super) lights: Vec<Light>,
+    pub(super) light_scale: Vec<f32>,
+    pub(super) selected: Option<u32>,
+    pub(super) worker: Worker,
 }
 
 /// The viewer application.
 pub struct ViewerApp {
-    settings: ViewerSettings,
-    options: ViewOptions,
-    gpu: Option<Arc<GpuContext>>,
-    gpu_note: Option<String>,
-    scene: Option<Loaded>,
-    texture: Option<egui::TextureHandle>,
-    shown: Option<WorkerFrame>,
-    messages: Vec<String>,
-    last_move: Option<Instant>,
-    fly: bool,
-    started: Instant,
+    pub(super) settings: ViewerSettings,
+    pub(super) options: ViewOptions,
+    pub(super) gpu: Option<Arc<GpuContext>>,
+    pub(super) gpu_note: Option<String>,
+    pub(super) scene: Option<Loaded>,
+    pub(super) texture: Option<egui::TextureHandle>,
+    pub(super) shown: Option<WorkerFrame>,
+    pub(super) messages: Vec<String>,
+    pub(super) last_move: Option<Instant>,
+    pub(super) fly: bool,
+    pub(super) started: Instant,
     /// Set when `--frames` mode ends; read by [`super::run`].
-    outcome: Arc<Mutex<Option<Result<(), String>>>>,
+    pub(super) outcome: Arc<Mutex<Option<Result<(), String>>>>,
     /// Render threads of scenes replaced, still finishing their pass.
-    retired: Vec<std::thread::JoinHandle<()>>,
+    pub(super) retired: Vec<std::thread::JoinHandle<()>>,
 }
 
 impl ViewerApp {
@@ -222,6 +221,7 @@ impl ViewerApp {
             scale,
             spp_per_pass: self.settings.spp_per_pass.max(1),
             max_depth: self.settings.max_depth.unwrap_or(s.settings.max_depth),
+            integrator: self.settings.integrator.unwrap_or(s.settings.integrator),
             backend: self.settings.backend,
             mode: self.settings.mode,
             max_samples: self.settings.max_samples.max(1),
@@ -230,7 +230,7 @@ impl ViewerApp {
 
     /// Saves the accumulated image (not the UI) as PNG, or EXR when `path`
     /// ends in `.exr`; false (with a message) when nothing could be saved.
-    fn screenshot(&mut self, path: Option<PathBuf>) -> bool {
+    pub(super) fn screenshot(&mut self, path: Option<PathBuf>) -> bool {
         let Some(frame) = &self.shown else {
             self.messages.push("nothing rendered yet".into());
             return false;
@@ -297,276 +297,6 @@ impl ViewerApp {
                 l.orbit.fly(fwd * step, right * step, up * step);
                 self.last_move = Some(Instant::now());
                 ctx.request_repaint();
-            }
-        }
-    }
-
-    fn side_panel(&mut self, ui: &mut egui::Ui) {
-        egui::ScrollArea::vertical().show(ui, |ui| {
-            if !self.messages.is_empty() {
-                for m in &self.messages {
-                    ui.colored_label(egui::Color32::from_rgb(255, 120, 100), m);
-                }
-                if ui.small_button("clear messages").clicked() {
-                    self.messages.clear();
-                }
-                ui.separator();
-            }
-            if let Some(frame) = &self.shown
-                && let Some(e) = &frame.error
-            {
-                ui.colored_label(egui::Color32::from_rgb(255, 120, 100), format!("render failed: {e}"));
-            }
-            self.scene_facts(ui);
-            self.live_stats(ui);
-            self.render_settings(ui);
-            self.camera_ui(ui);
-            self.lights_ui(ui);
-            self.material_ui(ui);
-            ui.separator();
-            ui.label(
-                "Left drag: orbit · right/middle drag: pan · wheel: zoom · click: pick\n\
-                 F: frame all · G: fly mode (WASD, Q/E down/up) · S or Ctrl+S: screenshot\n\
-                 P: hide/show this panel · drop an .obj/.toml file to open it",
-            );
-        });
-    }
-
-    fn scene_facts(&self, ui: &mut egui::Ui) {
-        ui.heading("Scene");
-        let Some(l) = &self.scene else {
-            ui.label("no scene: drop an .obj or .toml file here");
-            return;
-        };
-        let s = &l.prepared.scene;
-        egui::Grid::new("facts").num_columns(2).show(ui, |ui| {
-            ui.label("file");
-            ui.add(egui::Label::new(l.path.display().to_string()).wrap());
-            ui.end_row();
-            ui.label("primitives");
-            ui.label(format!("{} triangles, {} spheres", s.triangles.len(), s.spheres.len()));
-            ui.end_row();
-            if let Some(t) = &l.prepared.tree {
-                ui.label("k-d tree");
-                ui.label(format!(
-                    "{} nodes, {} leaves, depth {}",
-                    t.stats.nodes, t.stats.leaves, t.max_depth
-                ));
-                ui.end_row();
-            }
-            ui.label("build");
-            ui.label(format!("{:.1} ms", l.prepared.build_ms));
-            ui.end_row();
-            let info = l.worker.info();
-            ui.label("adapter");
-            ui.add(
-                egui::Label::new(match (&info.adapter, &info.gpu_error, info.ready) {
-                    (_, _, false) => "starting…".to_string(),
-                    (Some(a), None, _) => a.clone(),
-                    (_, Some(e), _) => format!("none ({e})"),
-                    (None, None, _) => "none".into(),
-                })
-                .wrap(),
-            );
-            ui.end_row();
-            if info.ready {
-                ui.label("rendering on");
-                let auto = self.settings.backend == Backend::Auto;
-                ui.add(
-                    egui::Label::new(if auto {
-                        format!("{} (auto: {})", info.backend.name(), info.auto_reason)
-                    } else {
-                        info.backend.name().to_string()
-                    })
-                    .wrap(),
-                );
-                ui.end_row();
-            }
-        });
-        if let Some(n) = &self.gpu_note {
-            ui.small(n);
-        }
-        for w in &l.warnings {
-            ui.small(format!("warning: {w}"));
-        }
-    }
-
-    fn live_stats(&self, ui: &mut egui::Ui) {
-        ui.separator();
-        ui.heading("Progress");
-        match &self.shown {
-            Some(f) => {
-                let (w, h) = (f.image.width, f.image.height);
-                ui.label(format!("{} spp accumulated at {w}×{h}", f.samples));
-                ui.label(format!(
-                    "{:.1} ms per pass, {:.2} M rays/s",
-                    f.stats.ms,
-                    f.stats.rays_per_s / 1e6
-                ));
-            }
-            None => {
-                ui.label("waiting for the first pass…");
-            }
-        }
-    }
-
-    fn render_settings(&mut self, ui: &mut egui::Ui) {
-        ui.separator();
-        ui.heading("Render");
-        let st = &mut self.settings;
-        egui::ComboBox::from_label("view")
-            .selected_text(st.mode.label())
-            .show_ui(ui, |ui| {
-                for m in ViewMode::ALL {
-                    ui.selectable_value(&mut st.mode, m, m.label());
-                }
-            });
-        ui.horizontal(|ui| {
-            ui.label("backend");
-            ui.selectable_value(&mut st.backend, Backend::Auto, "auto")
-                .on_hover_text("a hardware GPU, else the CPU (faster than a software GPU such as llvmpipe)");
-            ui.selectable_value(&mut st.backend, Backend::Gpu, "GPU");
-            ui.selectable_value(&mut st.backend, Backend::Cpu, "CPU");
-        });
-        ui.add(egui::Slider::new(&mut st.spp_per_pass, 1..=16).text("spp per pass"));
-        let scene_depth = self.scene.as_ref().map_or(8, |l| l.prepared.scene.settings.max_depth);
-        let mut depth = st.max_depth.unwrap_or(scene_depth);
-        if ui
-            .add(egui::Slider::new(&mut depth, 1..=16).text("max depth"))
-            .changed()
-        {
-            st.max_depth = Some(depth);
-        }
-        ui.add(egui::Slider::new(&mut st.resolution_scale, 0.1..=1.0).text("resolution scale"));
-        ui.add(egui::Slider::new(&mut st.moving_scale, 0.1..=1.0).text("scale while moving"));
-        ui.add(
-            egui::Slider::new(&mut st.max_samples, 1..=16384)
-                .logarithmic(true)
-                .text("max spp"),
-        );
-        if ui.button("Save screenshot (S)").clicked() {
-            self.screenshot(None);
-        }
-        if self.settings.mode.is_heatmap()
-            && let Some(f) = &self.shown
-        {
-            heat_legend(ui, f.heat_max, self.settings.mode);
-        }
-    }
-
-    fn camera_ui(&mut self, ui: &mut egui::Ui) {
-        let Some(l) = self.scene.as_mut() else { return };
-        ui.separator();
-        ui.heading("Camera");
-        if ui
-            .add(egui::Slider::new(&mut l.orbit.vfov_deg, 5.0..=120.0).text("field of view"))
-            .changed()
-        {
-            self.last_move = Some(Instant::now());
-        }
-        ui.checkbox(&mut self.fly, "fly mode (G)");
-        ui.add(
-            egui::Slider::new(&mut self.settings.fly_speed, 0.05..=4.0)
-                .logarithmic(true)
-                .text("fly speed"),
-        );
-        ui.horizontal(|ui| {
-            if ui.button("Frame all (F)").clicked() {
-                l.orbit.frame_all(&l.prepared.scene.bounds());
-                self.last_move = Some(Instant::now());
-            }
-            if ui.button("Reset").clicked() {
-                l.orbit = OrbitCamera::from_camera(&l.prepared.scene.camera);
-            }
-        });
-        let cam = l.orbit.camera();
-        ui.horizontal(|ui| {
-            if ui.button("Copy as TOML").clicked() {
-                ui.ctx().copy_text(camera_toml(&cam));
-                self.messages.push("camera copied to the clipboard".into());
-            }
-            let is_toml = l.path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
-            if ui
-                .add_enabled(is_toml, egui::Button::new("Write to scene file"))
-                .clicked()
-            {
-                match write_camera(&l.path, &cam) {
-                    Ok(()) => self.messages.push(format!("camera written to {}", l.path.display())),
-                    Err(e) => self.messages.push(error_chain(&e)),
-                }
-            }
-        });
-        ui.small(camera_toml(&cam));
-    }
-
-    fn lights_ui(&mut self, ui: &mut egui::Ui) {
-        let Some(l) = self.scene.as_mut() else { return };
-        if l.lights.is_empty() {
-            return;
-        }
-        ui.separator();
-        ui.heading("Lights");
-        for (i, (light, k)) in l.lights.iter().zip(l.light_scale.iter_mut()).enumerate() {
-            let kind = match light {
-                Light::Point { .. } => "point",
-                Light::Area { .. } => "area",
-            };
-            ui.add(egui::Slider::new(k, 0.0..=10.0).text(format!("light {i} ({kind}) ×")));
-        }
-    }
-
-    fn material_ui(&mut self, ui: &mut egui::Ui) {
-        let Some(l) = self.scene.as_mut() else { return };
-        ui.separator();
-        ui.heading("Material");
-        let names = &l.prepared.scene.material_names;
-        let name = |i: u32| names.get(i as usize).cloned().unwrap_or_else(|| format!("#{i}"));
-        egui::ComboBox::from_label("selected")
-            .selected_text(l.selected.map_or("(click the image)".into(), name))
-            .show_ui(ui, |ui| {
-                for i in 0..l.materials.len() as u32 {
-                    ui.selectable_value(&mut l.selected, Some(i), name(i));
-                }
-            });
-        let Some(sel) = l.selected else { return };
-        let Some(m) = l.materials.get_mut(sel as usize) else {
-            return;
-        };
-        let color = |ui: &mut egui::Ui, label: &str, v: &mut Vec3| {
-            ui.horizontal(|ui| {
-                let mut c = v.to_array();
-                ui.color_edit_button_rgb(&mut c);
-                ui.label(label);
-                *v = Vec3::from(c);
-            });
-        };
-        match m {
-            Material::Diffuse { albedo } => {
-                ui.label("diffuse");
-                color(ui, "albedo", albedo);
-            }
-            Material::Glossy {
-                albedo,
-                specular,
-                exponent,
-            } => {
-                ui.label("glossy");
-                color(ui, "albedo", albedo);
-                color(ui, "specular", specular);
-                ui.add(
-                    egui::Slider::new(exponent, 1.0..=2000.0)
-                        .logarithmic(true)
-                        .text("exponent"),
-                );
-            }
-            Material::Metal { reflectance, fresnel } => {
-                ui.label(if *fresnel { "metal" } else { "mirror" });
-                color(ui, "reflectance", reflectance);
-            }
-            Material::Glass { ior, tint } => {
-                ui.label("glass");
-                ui.add(egui::Slider::new(ior, 1.0..=3.0).text("IOR"));
-                color(ui, "tint", tint);
             }
         }
     }
@@ -691,35 +421,6 @@ impl ViewerApp {
         }
         ctx.request_repaint_after(Duration::from_millis(50));
     }
-}
-
-/// The heatmap's colour ramp with its scale.
-fn heat_legend(ui: &mut egui::Ui, max: u32, mode: ViewMode) {
-    let what = if mode == ViewMode::HeatNodes {
-        "nodes visited"
-    } else {
-        "primitives tested"
-    };
-    ui.label(format!("{what} per primary ray"));
-    let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 16.0), egui::Sense::hover());
-    let n = 64;
-    for i in 0..n {
-        let t = i as f32 / (n - 1) as f32;
-        let c = heat_color(t);
-        let srgb = |x: f32| (crate::image::linear_to_srgb(x) * 255.0).round() as u8;
-        let x0 = rect.min.x + rect.width() * i as f32 / n as f32;
-        let x1 = rect.min.x + rect.width() * (i + 1) as f32 / n as f32;
-        ui.painter().rect_filled(
-            egui::Rect::from_min_max(egui::pos2(x0, rect.min.y), egui::pos2(x1 + 0.5, rect.max.y)),
-            0.0,
-            egui::Color32::from_rgb(srgb(c.x), srgb(c.y), srgb(c.z)),
-        );
-    }
-    ui.horizontal(|ui| {
-        ui.label("0");
-        ui.add_space((rect.width() - 60.0).max(0.0));
-        ui.label(format!("{max}"));
-    });
 }
 
 impl eframe::App for ViewerApp {

@@ -15,6 +15,8 @@
 #[cfg(feature = "viewer")]
 pub mod app;
 pub mod camera;
+#[cfg(feature = "viewer")]
+mod panel;
 pub mod session;
 pub mod state;
 

@@ -12,7 +12,7 @@ use crate::kdtree::TraversalStats;
 use crate::math::{Ray, Vec3};
 use crate::render::PreparedScene;
 use crate::render::{Backend, Cancel, CpuRenderer, Renderer};
-use crate::scene::{Camera, Light, Material};
+use crate::scene::{Camera, Integrator, Light, Material};
 use anyhow::{Result, anyhow, bail};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -89,6 +89,9 @@ pub struct RenderParams {
     /// Samples per pixel of one pass.
     pub spp_per_pass: u32,
     pub max_depth: u32,
+    /// The light transport (the path integrator renders on the CPU: `Auto`
+    /// picks it, `Gpu` fails with the GPU's refusal).
+    pub integrator: Integrator,
     /// `Auto` resolves as [`crate::render::auto_choice`] does for the
     /// viewer's GPU context.
     pub backend: Backend,
@@ -110,6 +113,7 @@ impl RenderParams {
             scale: 1.0,
             spp_per_pass: 1,
             max_depth: s.settings.max_depth,
+            integrator: s.settings.integrator,
             backend: Backend::Auto,
             mode: ViewMode::Render,
             max_samples: 4096,
@@ -196,6 +200,7 @@ impl Session {
     /// The backend that renders the passes (`Auto` resolved).
     pub fn backend(&self) -> Backend {
         match self.params.backend {
+            Backend::Auto if self.params.integrator == Integrator::Path => Backend::Cpu,
             Backend::Auto => self.auto,
             b => b,
         }
@@ -339,6 +344,7 @@ impl Session {
         settings.height = h;
         settings.spp = self.params.spp_per_pass.max(1);
         settings.max_depth = self.params.max_depth.max(1);
+        settings.integrator = self.params.integrator;
         // A new seed per pass: independent samples that average out.
         settings.seed = settings.seed.wrapping_add(self.passes.wrapping_mul(0x9E37_79B9));
         let mut cpu = CpuRenderer;

@@ -17,6 +17,8 @@ pub struct ViewerSettings {
     pub spp_per_pass: u32,
     /// Override of the scene's maximum path depth (`None`: the scene's).
     pub max_depth: Option<u32>,
+    /// Override of the scene's integrator (`None`: the scene's).
+    pub integrator: Option<crate::scene::Integrator>,
     /// Fraction of the scene's image size rendered while still.
     pub resolution_scale: f32,
     /// Extra factor on `resolution_scale` while the camera moves.
@@ -37,6 +39,7 @@ impl Default for ViewerSettings {
             last_scene: None,
             spp_per_pass: 1,
             max_depth: None,
+            integrator: None,
             resolution_scale: 1.0,
             moving_scale: 0.5,
             backend: Backend::Auto,

@@ -1,0 +1,366 @@
+//! The command line: clap argument types and value parsers (they live in
+//! the binary; the library has its own enums with `ALL` and `name`).
+
+use super::render::*;
+use anyhow::{Result, bail};
+use clap::{Args, Parser, Subcommand};
+use kdray::render::{AccelKind, Backend};
+use kdray::scene;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "kdray",
+    version,
+    about = "k-d-tree-accelerated raytracer: WGSL compute on the GPU, Rust reference on the CPU"
+)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) command: Command,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum Command {
+    /// Render a scene file (.toml) or a model (.obj) to PNG or EXR.
+    Render(RenderArgs),
+    /// Compare two images (PNG or EXR): RMSE, relative MSE, PSNR, FLIP.
+    Diff(DiffArgs),
+    /// List the GPU adapters wgpu sees (the first is the one `render` uses).
+    Adapters,
+    /// Run the benchmark suite: build/render tables, ray throughput, targets.
+    Bench(BenchArgs),
+    /// Render progressively and record error against a reference vs time.
+    Converge(ConvergeArgs),
+    /// Interactive viewer: progressive GPU render, camera control, debug views.
+    View(ViewArgs),
+}
+
+#[derive(Args)]
+pub(crate) struct BenchArgs {
+    /// Small sizes, one run (a smoke test: about 10 s on a 2-core machine).
+    #[arg(long)]
+    pub(crate) quick: bool,
+    /// Output folder for report.md, CSV files and SVG plots.
+    #[arg(long, default_value = "target/bench")]
+    pub(crate) out: PathBuf,
+    /// Timed repetitions per figure, 1 to 1000 (default 3, 1 with --quick).
+    #[arg(long, allow_negative_numbers = true, value_parser = runs_1_to_1000)]
+    pub(crate) runs: Option<u32>,
+    /// Compare with peer libraries (obvhs).
+    #[arg(long)]
+    pub(crate) peers: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct ConvergeArgs {
+    /// Scene file (.toml) or model (.obj).
+    pub(crate) scene: PathBuf,
+    /// Reference image (EXR/PNG); without it one is rendered on the CPU.
+    #[arg(long)]
+    pub(crate) reference: Option<PathBuf>,
+    /// Backends to measure: auto (a hardware GPU, else the CPU), gpu, cpu,
+    /// or both (one curve each).
+    #[arg(long, value_parser = ["auto", "gpu", "cpu", "both"], default_value = "auto")]
+    pub(crate) backend: String,
+    /// Render time per backend, in seconds: each backend's checkpoints stop
+    /// before their summed render time would pass it (`inf`: --max-spp
+    /// only). Not counted: the reference render, GPU setup and the error
+    /// computation (all printed at the end, with the whole run's time).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 10.0, value_parser = positive_seconds)]
+    pub(crate) time_budget: f64,
+    /// Most samples per pixel per backend.
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4096, value_parser = at_least::<1>)]
+    pub(crate) max_spp: u32,
+    /// Samples per pixel of a self-rendered reference, at least 8
+    /// (checkpoints stop at a quarter of it, and a slope needs two; its own
+    /// noise is estimated and subtracted).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1024, value_parser = at_least::<8>)]
+    pub(crate) reference_spp: u32,
+    /// Image width (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    pub(crate) width: Option<u32>,
+    /// Image height (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    pub(crate) height: Option<u32>,
+    /// Output folder for converge.csv and converge.svg.
+    #[arg(long, default_value = "target/converge")]
+    pub(crate) out: PathBuf,
+}
+
+#[derive(Args)]
+pub(crate) struct ViewArgs {
+    /// Scene file (.toml) or OBJ model; without one, the last scene viewed.
+    pub(crate) input: Option<PathBuf>,
+    /// Image width at 100 % resolution, 8 to 16384 (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = view_side)]
+    pub(crate) width: Option<u32>,
+    /// Image height at 100 % resolution, 8 to 16384 (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = view_side)]
+    pub(crate) height: Option<u32>,
+    /// Renderer: auto (a hardware GPU, else the CPU), gpu or cpu (default:
+    /// the last one used, auto at first).
+    #[arg(long, value_parser = choice(&Backend::ALL, Backend::name))]
+    pub(crate) backend: Option<Backend>,
+    /// Start in a debug view.
+    #[arg(long, value_parser = choice(&kdray::viewer::ViewMode::ALL, kdray::viewer::ViewMode::name))]
+    pub(crate) mode: Option<kdray::viewer::ViewMode>,
+    /// Automated runs: quit after this many samples per pixel (state is not persisted).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    pub(crate) frames: Option<u32>,
+    /// With --frames: save the accumulated image here before quitting
+    /// (.png: sRGB 8-bit, .exr: linear f32).
+    #[arg(long, requires = "frames")]
+    pub(crate) screenshot: Option<PathBuf>,
+    /// With --frames: fail after this many seconds.
+    #[arg(long, requires = "frames", allow_negative_numbers = true, default_value_t = 120, value_parser = timeout_seconds)]
+    pub(crate) timeout: u64,
+    /// For an OBJ model: the axis of the file that points up (as `render --up`).
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_up_axis)]
+    pub(crate) up: Option<scene::UpAxis>,
+    #[command(flatten)]
+    pub(crate) camera: CameraArgs,
+}
+
+/// A parser for one of the library's named choices (`all`, spelled by
+/// `name`): the command line's argument types stay in the binary, the
+/// choices in the library.
+pub(crate) fn choice<T: Copy + Send + Sync + 'static>(
+    all: &'static [T],
+    name: fn(T) -> &'static str,
+) -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(all.iter().map(|&t| name(t)))
+        .map(move |s| *all.iter().find(|&&t| name(t) == s).expect("a possible value"))
+}
+
+/// The camera flags of `render` and `view` ([`scene::CameraChange`]).
+#[derive(Args, Clone, Copy, Debug, Default)]
+pub(crate) struct CameraArgs {
+    /// Camera position, `X,Y,Z` (excludes the orbit flags).
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3, conflicts_with_all = ["azimuth", "elevation", "distance"])]
+    pub(crate) eye: Option<kdray::math::Vec3>,
+    /// The point the camera looks at (and orbits about), `X,Y,Z`.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3)]
+    pub(crate) look_at: Option<kdray::math::Vec3>,
+    /// Vertical field of view in degrees (0 to 180, exclusive).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    pub(crate) fov: Option<f32>,
+    /// Orbit: degrees about the up axis from the scene's camera,
+    /// counter-clockwise seen from above (a bare model is seen from the
+    /// front, +z: 90 views it from +x, 180 from behind).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    pub(crate) azimuth: Option<f32>,
+    /// Orbit: degrees above the horizontal plane through the look-at point,
+    /// -89 to 89 (a bare model is seen from 19.3°).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    pub(crate) elevation: Option<f32>,
+    /// Orbit: distance from the look-at point in radii of the objects'
+    /// bounding sphere, ground left out (a bare model is framed from 3.44).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_f32)]
+    pub(crate) distance: Option<f32>,
+}
+
+impl CameraArgs {
+    pub(crate) fn change(&self) -> scene::CameraChange {
+        scene::CameraChange {
+            eye: self.eye,
+            look_at: self.look_at,
+            fov_deg: self.fov,
+            azimuth_deg: self.azimuth,
+            elevation_deg: self.elevation,
+            distance: self.distance,
+        }
+    }
+}
+
+/// A finite number (`--fov` and the orbit flags; their ranges are checked
+/// with the camera).
+pub(crate) fn parse_f32(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}` is not a finite number")),
+    }
+}
+
+/// `--eye`, `--look-at`: three finite numbers, `X,Y,Z`.
+pub(crate) fn parse_vec3(s: &str) -> Result<kdray::math::Vec3, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [x, y, z] = parts[..] else {
+        return Err(format!("`{s}` is not three numbers X,Y,Z"));
+    };
+    Ok(kdray::math::Vec3::new(parse_f32(x)?, parse_f32(y)?, parse_f32(z)?))
+}
+
+#[derive(Args)]
+pub(crate) struct RenderArgs {
+    /// Scene file (.toml), or an OBJ model to render with a default camera,
+    /// ground plane and area light.
+    pub(crate) input: PathBuf,
+    /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr:
+    /// linear f32). Default: the input's name with .png, in the current
+    /// directory (bunny.obj → bunny.png), or bunny-2.png etc. when that
+    /// file exists: a file you did not name is never overwritten.
+    #[arg(short = 'o', long = "output")]
+    pub(crate) output_arg: Option<PathBuf>,
+    /// `output_arg`, or the default name (resolved by `cmd_render`).
+    #[arg(skip)]
+    pub(crate) output: PathBuf,
+    /// Renderer: auto (the default) renders on a hardware GPU and otherwise
+    /// on the CPU (no adapter, or only a software one such as llvmpipe,
+    /// which is slower than the CPU renderer), saying which and why; gpu
+    /// forces the GPU, software or not, and never falls back.
+    #[arg(long, default_value = "auto", value_parser = choice(&Backend::ALL, Backend::name))]
+    pub(crate) backend: Backend,
+    /// Image width (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    pub(crate) width: Option<u32>,
+    /// Image height (default: the scene's).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    pub(crate) height: Option<u32>,
+    /// Samples per pixel.
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    pub(crate) spp: Option<u32>,
+    /// For an OBJ model: the axis of the file that points up (x, y, z, -x,
+    /// -y, -z; default y). Z-up exports otherwise render lying on their back.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_up_axis)]
+    pub(crate) up: Option<scene::UpAxis>,
+    #[command(flatten)]
+    pub(crate) camera: CameraArgs,
+    /// For an OBJ model: also write the scene kdray generates around it
+    /// (camera, ground, lights, settings and the mesh path, with the changes
+    /// of the flags) as a TOML scene file, to edit and render again; the
+    /// render of that file is the same image.
+    #[arg(long)]
+    pub(crate) write_scene: Option<PathBuf>,
+    /// Seed of the sample sequence (same scene and seed: same image).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<0>)]
+    pub(crate) seed: Option<u32>,
+    /// Maximum ray segments per camera sample (whitted: 1 = no
+    /// reflection/refraction; path: scattering vertices, 1 = direct light).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
+    pub(crate) max_depth: Option<u32>,
+    /// Light transport: path (path tracing: indirect light, emission, the
+    /// background as a sky; CPU only, for now) or whitted (the original
+    /// report's model). Default: the scene's `[render] integrator`
+    /// (whitted when absent; path for a bare model).
+    #[arg(long, value_parser = choice(&scene::Integrator::ALL, scene::Integrator::name))]
+    pub(crate) integrator: Option<scene::Integrator>,
+    /// Acceleration structure (`none` = brute force, for comparisons).
+    #[arg(long, default_value = "kd", value_parser = choice(&AccelKind::ALL, AccelKind::name))]
+    pub(crate) accel: AccelKind,
+    /// How the k-d tree chooses its planes: the exact SAH sweep or binned
+    /// SAH (about half the build time on large scenes; its trees' SAH cost
+    /// is lower on some scenes and higher on others, see docs/bench).
+    #[arg(long, default_value = "exact", value_parser = choice(&kdray::kdtree::BuildMethod::ALL, kdray::kdtree::BuildMethod::name))]
+    pub(crate) kd_build: kdray::kdtree::BuildMethod,
+    /// Write the render's figures as JSON to this file.
+    #[arg(long)]
+    pub(crate) stats_json: Option<PathBuf>,
+    /// Reference image (PNG/EXR): print the error of this render against it.
+    #[arg(long)]
+    pub(crate) reference: Option<PathBuf>,
+    /// Print nothing but warnings and errors (on stderr).
+    #[arg(short, long)]
+    pub(crate) quiet: bool,
+    /// On Ctrl-C, stop at the next pass and write the samples accumulated
+    /// so far (each pixel normalized by its own sample count). Without it,
+    /// Ctrl-C leaves the output file untouched. Either way the exit status
+    /// is 130; a second Ctrl-C exits at once.
+    #[arg(long)]
+    pub(crate) save_partial: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct DiffArgs {
+    /// Test image.
+    pub(crate) a: PathBuf,
+    /// Reference image.
+    pub(crate) b: PathBuf,
+    /// Write the FLIP error map (magma false colour) here.
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Print the metrics as JSON.
+    #[arg(long)]
+    pub(crate) json: bool,
+    /// Exit with status 1 when the mean FLIP error exceeds this (0 to 1).
+    #[arg(long, allow_negative_numbers = true, value_parser = unit_interval)]
+    pub(crate) max_flip: Option<f64>,
+}
+
+/// Loads a scene file, or an OBJ model turned by `up` and framed.
+pub(crate) fn load_input(input: &std::path::Path, up: Option<scene::UpAxis>) -> Result<scene::LoadedScene> {
+    Ok(match up {
+        Some(up) if is_obj(input) => scene::scene_for_model_up(input, up)?,
+        Some(_) => bail!(
+            "--up applies to OBJ models; a scene file turns its meshes with `rotate` or a mesh's `up` ({})",
+            input.display()
+        ),
+        None => scene::load_scene_or_model(input)?,
+    })
+}
+
+/// `render --up`: an axis name (see [`scene::UpAxis`]'s `FromStr`).
+pub(crate) fn parse_up_axis(s: &str) -> Result<scene::UpAxis, String> {
+    s.parse()
+}
+
+/// True for a path with an `.obj` extension (any case), as the loader decides.
+pub(crate) fn is_obj(path: &std::path::Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+}
+
+/// `bench --runs`: 1 to 1000.
+pub(crate) fn runs_1_to_1000(s: &str) -> Result<u32, String> {
+    let v = at_least::<1>(s)?;
+    if v <= 1000 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is above the maximum, 1000"))
+    }
+}
+
+/// `--max-flip`: a number in [0, 1] (FLIP's range; NaN would never fail).
+pub(crate) fn unit_interval(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{s} is outside 0 to 1 (FLIP errors lie in that range)"))
+    }
+}
+
+/// `--time-budget`: seconds above 0 (`inf`: stop at `--max-spp` only).
+pub(crate) fn positive_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{s}: expected a number of seconds above 0 (or inf)"))
+    }
+}
+
+/// `--width`/`--height` of the viewer: 8 (its smallest view) to 16384 (as
+/// `render` allows).
+pub(crate) fn view_side(s: &str) -> Result<u32, String> {
+    let v = at_least::<8>(s)?;
+    if v <= MAX_SIDE {
+        Ok(v)
+    } else {
+        Err(format!("{v} is above the maximum, {MAX_SIDE}"))
+    }
+}
+
+/// `view --timeout`: whole seconds, at least 1.
+pub(crate) fn timeout_seconds(s: &str) -> Result<u64, String> {
+    at_least::<1>(s).map(u64::from)
+}
+
+/// A whole number of at least `MIN` (clap's own range message prints the
+/// type's upper bound: "0 is not in 1..=4294967295").
+pub(crate) fn at_least<const MIN: u32>(s: &str) -> Result<u32, String> {
+    match s.parse::<i128>() {
+        Ok(v) if v < MIN as i128 => Err(format!("{v} is below the minimum, {MIN}")),
+        Ok(v) => u32::try_from(v).map_err(|_| format!("{v} is above the maximum, {}", u32::MAX)),
+        Err(_) => Err(format!("`{s}` is not a whole number")),
+    }
+}

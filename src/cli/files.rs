@@ -1,0 +1,154 @@
+//! Files the CLI reads and writes: output paths checked before any work,
+//! paths compared by identity (no render overwrites its own input), the
+//! host-memory estimate, the default output name.
+
+use anyhow::{Context, Result, bail};
+use std::path::PathBuf;
+
+/// Fails unless `path` can receive an image: a `.png` or `.exr` name in an
+/// existing directory, and not itself a directory. Checked before loading
+/// and rendering, so a typo does not cost a whole render.
+pub(crate) fn check_output_path(path: &std::path::Path) -> Result<()> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("png" | "exr")) {
+        bail!("{}: unsupported output format (use .png or .exr)", path.display());
+    }
+    check_file_path(path, "output")
+}
+
+/// Fails unless an output file (the image, `--stats-json`) can be created
+/// at `path`: its directory exists and the path is not a directory.
+pub(crate) fn check_file_path(path: &std::path::Path, what: &str) -> Result<()> {
+    if path.is_dir() {
+        bail!("{}: the {what} path is a directory", path.display());
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{}: cannot write the {what}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// The file `p` names: the whole path made canonical when it exists
+/// (symbolic links followed, as a write would), else its directory (the
+/// file may not exist yet).
+pub(crate) fn resolved(p: &std::path::Path) -> PathBuf {
+    if let Ok(c) = p.canonicalize() {
+        return c;
+    }
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    match (dir.canonicalize(), p.file_name()) {
+        (Ok(d), Some(name)) => d.join(name),
+        _ => p.to_path_buf(),
+    }
+}
+
+/// True when `a` and `b` are one file: the same resolved path, or (Unix)
+/// the same device and inode (hard links).
+pub(crate) fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    if resolved(a) == resolved(b) {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return (x.dev(), x.ino()) == (y.dev(), y.ino());
+        }
+    }
+    false
+}
+
+/// Fails when output `out` (`what`) is the same file as one of `others`
+/// (name, path): writing it would destroy an input or another output.
+pub(crate) fn check_distinct(out: &std::path::Path, what: &str, others: &[(&str, &std::path::Path)]) -> Result<()> {
+    for (name, other) in others {
+        if same_file(out, other) {
+            bail!("{}: the {what} would overwrite the {name}", out.display());
+        }
+    }
+    Ok(())
+}
+
+/// Host memory a render needs beyond the scene: per pixel, the running
+/// sums, the final image and the encoded output (or the GPU read-back).
+pub(crate) fn host_image_bytes(width: u32, height: u32) -> u64 {
+    width as u64 * height as u64 * (12 + 12 + 16)
+}
+
+/// Available memory from `/proc/meminfo` (Linux), if it can be read.
+pub(crate) fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Environment variable capping the memory `kdray render` may plan to use,
+/// in MiB (below what the system has available, e.g. on shared machines).
+pub(crate) const MEMORY_LIMIT_ENV: &str = "KDRAY_MEMORY_LIMIT_MIB";
+
+/// Refuses, stating the estimate, a render whose image buffers (and the
+/// reference image, if any) would not fit
+/// in the available memory (or under `KDRAY_MEMORY_LIMIT_MIB`).
+pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: bool) -> Result<()> {
+    // A reference image is held through the render: one more f32 RGB image.
+    let reference = if with_reference {
+        s.width as u64 * s.height as u64 * 12
+    } else {
+        0
+    };
+    let need = host_image_bytes(s.width, s.height) + reference;
+    let cap = match std::env::var(MEMORY_LIMIT_ENV) {
+        Ok(v) => Some(
+            v.trim()
+                .parse::<u64>()
+                .with_context(|| format!("{MEMORY_LIMIT_ENV}={v}: expected a whole number of MiB"))?
+                .saturating_mul(1 << 20),
+        ),
+        Err(_) => None,
+    };
+    let (limit, what) = match (available_memory(), cap) {
+        (Some(a), Some(c)) if c < a => (c, format!("the {MEMORY_LIMIT_ENV} limit")),
+        (None, Some(c)) => (c, format!("the {MEMORY_LIMIT_ENV} limit")),
+        (Some(a), _) => (a, "the memory available".to_owned()),
+        (None, None) => return Ok(()),
+    };
+    if need > limit {
+        bail!(
+            "a {}×{} render needs about {:.1} MiB of memory for its image buffers, more than {what} ({:.1} MiB): \
+             render a smaller image",
+            s.width,
+            s.height,
+            need as f64 / 1048576.0,
+            limit as f64 / 1048576.0
+        );
+    }
+    Ok(())
+}
+
+/// The output name when `-o` is not given: the input's file stem with
+/// `.png` in the current directory, numbered (`-2`, `-3`, ...) past any
+/// file that already exists.
+pub(crate) fn default_output(input: &std::path::Path) -> PathBuf {
+    let stem = input
+        .file_stem()
+        .map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    (1..)
+        .map(|n| match n {
+            1 => PathBuf::from(format!("{stem}.png")),
+            n => PathBuf::from(format!("{stem}-{n}.png")),
+        })
+        .find(|p| std::fs::symlink_metadata(p).is_err())
+        .expect("a free name")
+}

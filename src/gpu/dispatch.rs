@@ -1,0 +1,355 @@
+//! The render loop of [`GpuRenderer`]: the loop-budget checks, the bands
+//! and passes of one render ([`super::passes`]), their dispatches, and the
+//! read-back.
+
+use super::layout::{Uniforms, base_uniforms, workgroup_row_stride};
+use super::passes::{accumulation_bytes, band_rows, plan_passes, row_too_wide};
+use super::renderer::{GpuRenderer, LOOP_LIMIT_MESSAGE, MAX_DISPATCHES_PER_SUBMISSION, NO_PATH_TRACER};
+use super::shader::{WORKGROUP_X, WORKGROUP_Y};
+use crate::image::Image;
+use crate::math::Vec3;
+use crate::render::{Progress, RenderOutput};
+use crate::scene::RenderSettings;
+use anyhow::{Context, Result, anyhow, bail};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+impl GpuRenderer {
+    /// Renders `settings.spp` samples per pixel progressively and reads the
+    /// image back once at the end. `progress(done, total)` is called after
+    /// every completed submission, in pixel-samples (`total = w·h·spp`).
+    ///
+    /// On llvmpipe a render whose invocations would exceed the driver's loop
+    /// limit is redone with one sample per invocation (progress then starts
+    /// again from 0), and fails if it still would (see [`LavapipeLimits`]).
+    pub fn render(&mut self, settings: &RenderSettings, progress: Progress) -> Result<RenderOutput> {
+        self.render_cancellable(settings, progress, None)
+    }
+
+    /// [`GpuRenderer::render`], stoppable between submissions: once `cancel`
+    /// is set no further submission is made (the first always is), and the
+    /// image holds what accumulated, each row normalized by the samples it
+    /// got ([`RenderOutput::spp_done`] is the fewest of any row).
+    pub fn render_cancellable(
+        &mut self,
+        settings: &RenderSettings,
+        progress: Progress,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RenderOutput> {
+        let start = Instant::now();
+        // Settings may ask for more than the scene's own (a deeper
+        // max_depth, shadows through glass): widen the kernel if so.
+        let mut need = self.features;
+        need.secondary_rays |= settings.max_depth > 1;
+        need.glass_shadows |= need.glass && settings.shadows_through_glass;
+        if need != self.features {
+            self.set_features(need)?;
+        }
+        self.check_loop_floor(settings)?;
+        let spi = self.samples_per_invocation;
+        let (out, over_budget) = self.render_attempt(settings, progress, spi, cancel)?;
+        if !over_budget {
+            return Ok(out);
+        }
+        if spi > 1 && !out.cancelled {
+            let (mut out, over_budget) = self.render_attempt(settings, progress, 1, cancel)?;
+            if !over_budget {
+                // The time of both attempts: what the caller waited.
+                out.render_ms = start.elapsed().as_secs_f64() * 1e3;
+                return Ok(out);
+            }
+        }
+        bail!(
+            "{}: {LOOP_LIMIT_MESSAGE}: an invocation passed its budget even at one sample per \
+             invocation, so the image could be wrong and is not returned; render with --backend cpu, or use \
+             the k-d tree instead of brute force, or fewer lights or light samples",
+            self.adapter
+        )
+    }
+
+    /// The loop budget each invocation may charge (`u32::MAX` where the
+    /// adapter has no loop limit; [`super::loops::lane_budget`]).
+    pub(super) fn loop_budget(&self) -> u32 {
+        if self.lanes == 0 {
+            u32::MAX
+        } else {
+            super::loops::lane_budget(self.lanes)
+        }
+    }
+
+    /// Refuses, before any rendering, a render whose every lit surface point
+    /// must exceed the loop budget ([`super::loops::min_iterations_per_shading`]):
+    /// on llvmpipe its image would be wrong at any split of the work.
+    pub(super) fn check_loop_floor(&self, settings: &RenderSettings) -> Result<()> {
+        if self.lanes == 0 {
+            return Ok(());
+        }
+        // `lights` is padded to one entry: only the first `num_lights` count.
+        let lights = &self.arrays_meta.lights[..self.arrays_meta.num_lights as usize];
+        let area = lights.iter().filter(|l| l.kind == super::layout::LIGHT_AREA).count() as u64;
+        let point = lights.len() as u64 - area;
+        let need = super::loops::min_iterations_per_shading(point, area, settings.light_samples, &self.features);
+        if need > self.loop_budget() as u64 {
+            bail!(
+                "{}: {LOOP_LIMIT_MESSAGE}: the render is refused: lighting one surface point of this scene ({point} point and {area} area \
+                 light(s), {k}×{k} samples per area light) takes at least {need} loop iterations, and this adapter \
+                 allows {} per invocation (its share of the limit), so the image could be wrong; render with --backend cpu, or use fewer \
+                 lights or light samples",
+                self.adapter,
+                self.loop_budget(),
+                k = settings.light_samples,
+            );
+        }
+        Ok(())
+    }
+
+    /// One render with `spi` samples per invocation per dispatch; also
+    /// returns whether any invocation exceeded the loop budget.
+    /// Refuses what the kernel cannot render (the path integrator).
+    pub(super) fn check_transport(settings: &RenderSettings) -> Result<()> {
+        if settings.integrator == crate::scene::Integrator::Path {
+            bail!("{NO_PATH_TRACER}");
+        }
+        Ok(())
+    }
+
+    pub(super) fn render_attempt(
+        &mut self,
+        settings: &RenderSettings,
+        progress: Progress,
+        spi: u32,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(RenderOutput, bool)> {
+        Self::check_transport(settings)?;
+        let (w, h) = (settings.width, settings.height);
+        if w == 0 || h == 0 || settings.spp == 0 {
+            bail!("empty render: {w}×{h} at {} spp", settings.spp);
+        }
+        let band = band_rows(w, h, self.max_binding).ok_or_else(|| row_too_wide(w, self.max_binding, &self.adapter))?;
+        let accum_size = accumulation_bytes(w, band);
+        let start = Instant::now();
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let (accum, readback) = self.output_buffers("kdray accumulation", accum_size);
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let mut entries = vec![self.uniform_entry()];
+        entries.extend(
+            [
+                &self.nodes,
+                &self.prim_indices,
+                &self.triangles,
+                &self.normals,
+                &self.spheres,
+                &self.materials,
+                &self.lights,
+                &accum,
+            ]
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32 + 1,
+                resource: b.as_entire_binding(),
+            }),
+        );
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("kdray bind group"),
+            layout: &layout,
+            entries: &entries,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!("cannot create render buffers: {e}");
+        }
+
+        let frame = self.camera.frame(w, h);
+        let base = base_uniforms(&frame, settings, &self.arrays_meta, &self.tree);
+        let max_pass_samples = spi * MAX_DISPATCHES_PER_SUBMISSION;
+        let total = w as u64 * h as u64 * settings.spp as u64;
+        let mut done = 0u64;
+        // Samples accumulated per row (a cancelled render stops between
+        // passes, which may cover only some rows).
+        let mut row_samples = vec![0u32; h as usize];
+        let mut image = Image::new(w, h);
+        let mut rays = 0f64;
+        let mut budget_exceeded = false;
+        let mut cancelled = false;
+        // Bands of rows, each accumulated whole in the one buffer and read
+        // back before the next (one band unless the image is larger than a
+        // storage binding).
+        let mut y0 = 0;
+        while y0 < h && !cancelled {
+            let rows = band.min(h - y0);
+            if y0 > 0 {
+                let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("kdray band clear"),
+                });
+                enc.clear_buffer(&accum, 0, None);
+                self.queue.submit([enc.finish()]);
+            }
+            let plan = plan_passes(
+                w,
+                rows,
+                settings.spp,
+                1 + self.shadow_rays_per_hit,
+                self.rays_per_submission,
+                max_pass_samples,
+            );
+            for pass in &plan {
+                if done > 0 && cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    cancelled = true;
+                    break;
+                }
+                // One dispatch per `spi` samples, each with its own uniform
+                // block.
+                let mut blocks = Vec::new();
+                let row_stride = workgroup_row_stride(pass.rows.div_ceil(WORKGROUP_Y));
+                let mut s = 0;
+                while s < pass.samples {
+                    let n = spi.min(pass.samples - s);
+                    let u = Uniforms {
+                        sample_offset: pass.sample_offset + s,
+                        samples_in_pass: n,
+                        tile_x: 0,
+                        tile_y: y0 + pass.y0,
+                        tile_w: w,
+                        tile_h: pass.rows,
+                        row_stride,
+                        loop_budget: self.loop_budget(),
+                        accum_y0: y0,
+                        accum_rows: rows,
+                        ..base
+                    };
+                    let mut block = bytemuck::bytes_of(&u).to_vec();
+                    block.resize(self.uniform_stride as usize, 0);
+                    blocks.extend(block);
+                    s += n;
+                }
+                let dispatches = blocks.len() as u64 / self.uniform_stride;
+                self.queue.write_buffer(&self.uniforms, 0, &blocks);
+                let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("kdray render pass encoder"),
+                });
+                {
+                    let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("kdray render pass"),
+                        timestamp_writes: None,
+                    });
+                    cpass.set_pipeline(&self.pipeline);
+                    for k in 0..dispatches {
+                        cpass.set_bind_group(0, &bind_group, &[(k * self.uniform_stride) as u32]);
+                        cpass.dispatch_workgroups(w.div_ceil(WORKGROUP_X), pass.rows.div_ceil(WORKGROUP_Y), 1);
+                    }
+                }
+                self.queue.submit([enc.finish()]);
+                self.wait()?;
+                done += pass.samples as u64 * pass.rows as u64 * w as u64;
+                let band_rows = &mut row_samples[(y0 + pass.y0) as usize..(y0 + pass.y0 + pass.rows) as usize];
+                for r in band_rows {
+                    *r += pass.samples;
+                }
+                progress(done, total);
+            }
+            let band_pixels = rows as usize * w as usize;
+            let first = y0 as usize * w as usize;
+            let out = &mut image.pixels[first..first + band_pixels];
+            let samples = &row_samples[y0 as usize..(y0 + rows) as usize];
+            let (band_rays, flagged) = self.read_back(&accum, &readback, accumulation_bytes(w, rows), |data| {
+                let acc: &[[f32; 4]] = bytemuck::cast_slice(data);
+                let mut rays = 0f64;
+                for (i, (p, a)) in out.iter_mut().zip(acc).enumerate() {
+                    let inv = 1.0 / samples[i / w as usize].max(1) as f32;
+                    *p = Vec3::new(a[0], a[1], a[2]) * inv;
+                    rays += a[3] as f64;
+                }
+                (rays, acc[band_pixels][0] != 0.0)
+            })?;
+            rays += band_rays;
+            budget_exceeded |= flagged;
+            y0 += rows;
+        }
+        let spp_done = row_samples.iter().copied().min().unwrap_or(0);
+        self.ctx_errors.check()?;
+        Ok((
+            RenderOutput {
+                image,
+                rays: rays as u64,
+                render_ms: start.elapsed().as_secs_f64() * 1e3,
+                spp_done,
+                cancelled: spp_done < settings.spp,
+            },
+            budget_exceeded,
+        ))
+    }
+
+    /// A kernel's output buffer of `size` bytes and its mappable twin for
+    /// [`Self::read_back`].
+    pub(super) fn output_buffers(&self, label: &str, size: u64) -> (wgpu::Buffer, wgpu::Buffer) {
+        let buffer = |label: &str, usage| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        (
+            buffer(
+                label,
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            ),
+            buffer(
+                &format!("{label} read-back"),
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            ),
+        )
+    }
+
+    /// Binding 0: one uniform block, chosen per dispatch by a dynamic offset.
+    pub(super) fn uniform_entry(&self) -> wgpu::BindGroupEntry<'_> {
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &self.uniforms,
+                offset: 0,
+                size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+            }),
+        }
+    }
+
+    /// Copies the first `size` bytes of `src` into the mappable `readback`,
+    /// waits for the device and hands the mapped bytes to `read`.
+    pub(super) fn read_back<T>(
+        &self,
+        src: &wgpu::Buffer,
+        readback: &wgpu::Buffer,
+        size: u64,
+        read: impl FnOnce(&[u8]) -> T,
+    ) -> Result<T> {
+        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("kdray read-back encoder"),
+        });
+        enc.copy_buffer_to_buffer(src, 0, readback, 0, size);
+        self.queue.submit([enc.finish()]);
+        let slice = readback.slice(..size);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .context("read-back callback dropped")?
+            .map_err(|e| anyhow!("cannot map the read-back buffer: {e}"))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| anyhow!("cannot read the mapped read-back buffer: {e}"))?;
+        let out = read(&data);
+        drop(data);
+        readback.unmap();
+        Ok(out)
+    }
+
+    pub(super) fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("GPU wait failed: {e}"))?;
+        self.ctx_errors.check()
+    }
+}

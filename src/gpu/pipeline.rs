@@ -1,0 +1,251 @@
+//! Building the kernels: the bind group layouts, shader modules and compute
+//! pipelines, the warm-up dispatch that makes llvmpipe compile, and the
+//! choice of traversal stack.
+
+use super::layout::Uniforms;
+use super::renderer::BoundsChecks;
+use super::shader::ENTRY_POINT;
+use super::shader::{ComposedShader, ShaderConfig, StackKind};
+use anyhow::bail;
+use anyhow::{Result, anyhow};
+use std::borrow::Cow;
+use std::time::Instant;
+use wgpu::util::DeviceExt;
+
+/// Setting this environment variable makes [`GpuRenderer::new`] build the
+/// all-features kernel instead of the scene's specialized one (for
+/// comparisons).
+pub const ALL_FEATURES_ENV: &str = "KDRAY_GPU_ALL_FEATURES";
+
+/// `KDRAY_GPU_STACK=workgroup` selects the workgroup-memory traversal stack.
+pub const STACK_ENV: &str = "KDRAY_GPU_STACK";
+
+/// The private stack unless `KDRAY_GPU_STACK=workgroup` asks for the
+/// workgroup-memory one and the adapter's workgroup memory holds it.
+///
+/// The workgroup stack was slower than the private one on lavapipe
+/// (measurements: `docs/bench/measurements.md`), so private stays the
+/// default.
+pub(super) fn choose_stack(kd_stack_size: u32, max_workgroup_bytes: u32) -> StackKind {
+    match std::env::var(STACK_ENV).as_deref() {
+        Ok("workgroup") if StackKind::Workgroup.workgroup_bytes(kd_stack_size) <= max_workgroup_bytes => {
+            StackKind::Workgroup
+        }
+        _ => StackKind::Private,
+    }
+}
+
+/// Times of one pipeline build (see [`build_pipeline`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct BuildTimes {
+    /// Composing the WGSL and validating it with naga.
+    pub compose_ms: f64,
+    /// `create_shader_module` (wgpu's own naga front end and validation).
+    pub module_ms: f64,
+    /// `create_compute_pipeline` (translation to SPIR-V and the driver's
+    /// compile) and one empty dispatch, up to the device being idle again:
+    /// llvmpipe compiles the kernel with LLVM at its first dispatch, not at
+    /// pipeline creation (see [`warm_up`]).
+    pub pipeline_ms: f64,
+}
+
+/// Storage bindings of the render kernel (binding, writable), after the
+/// uniform block at binding 0: the scene arrays 1–7 and the accumulation
+/// buffer 8 (`shaders/common.wgsl`).
+pub(super) const RENDER_BINDINGS: [(u32, bool); 8] = [
+    (1, false),
+    (2, false),
+    (3, false),
+    (4, false),
+    (5, false),
+    (6, false),
+    (7, false),
+    (8, true),
+];
+
+/// Storage bindings of the ray kernel (`shaders/rays.wgsl`): what the
+/// traversal reads (nodes, primitive indices, triangles, spheres), the
+/// rays (9) and the hits (10). Six, within wgpu's default limit of eight
+/// storage buffers per stage.
+pub(super) const RAY_BINDINGS: [(u32, bool); 6] =
+    [(1, false), (2, false), (3, false), (5, false), (9, false), (10, true)];
+
+/// The bind group layout of a kernel: the uniform block at binding 0
+/// (one block per dispatch, a dynamic offset), then `storage`.
+pub(super) fn bind_group_layout(device: &wgpu::Device, storage: &[(u32, bool)]) -> wgpu::BindGroupLayout {
+    let mut entries = vec![wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: true,
+            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+        },
+        count: None,
+    }];
+    entries.extend(storage.iter().map(|&(binding, writable)| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: !writable },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }));
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("kdray bind group layout"),
+        entries: &entries,
+    })
+}
+
+/// Composes, validates and builds the render kernel for `cfg`.
+pub(super) fn build_pipeline(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    layout: &wgpu::PipelineLayout,
+    cfg: &ShaderConfig,
+    checks: BoundsChecks,
+) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
+    build_kernel(device, queue, layout, cfg, checks, ENTRY_POINT, &RENDER_BINDINGS)
+}
+
+/// Composes, validates and builds entry point `entry` of the kernel for
+/// `cfg`, whose storage bindings are `bindings`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn build_kernel(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    layout: &wgpu::PipelineLayout,
+    cfg: &ShaderConfig,
+    checks: BoundsChecks,
+    entry: &str,
+    bindings: &[(u32, bool)],
+) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
+    let t0 = Instant::now();
+    let shader = ComposedShader::compose(cfg);
+    // Validate with naga first: errors then name the WGSL file and line.
+    shader.validate().map_err(|e| anyhow!("kdray shader: {e}"))?;
+    let t1 = Instant::now();
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let desc = wgpu::ShaderModuleDescriptor {
+        label: Some("kdray kernel"),
+        source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(&shader.source)),
+    };
+    let module = match checks {
+        BoundsChecks::Checked => device.create_shader_module(desc),
+        BoundsChecks::Unchecked => create_unchecked_module(device, desc),
+    };
+    let t2 = Instant::now();
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(if entry == ENTRY_POINT {
+            "kdray render pipeline"
+        } else {
+            "kdray ray pipeline"
+        }),
+        layout: Some(layout),
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants: &[],
+            zero_initialize_workgroup_memory: false,
+        },
+        cache: None,
+    });
+    warm_up(device, queue, &pipeline, bindings);
+    let _ = device.poll(wgpu::PollType::wait_indefinitely());
+    let t3 = Instant::now();
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        bail!("cannot create the `{entry}` pipeline: {e}");
+    }
+    let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+    Ok((
+        pipeline,
+        BuildTimes {
+            compose_ms: ms(t0, t1),
+            module_ms: ms(t1, t2),
+            pipeline_ms: ms(t2, t3),
+        },
+    ))
+}
+
+/// Dispatches `pipeline` once over an empty tile (all-zero uniforms:
+/// `tile_w = 0`, so every invocation returns at once) with placeholder
+/// buffers.
+///
+/// llvmpipe JIT-compiles a compute kernel at its first dispatch (Mesa keeps
+/// the result in its on-disk shader cache): about 0.35 s for the bunny's
+/// kernel, measured as a first render of 740 ms against 370 ms once cached.
+/// Doing it here puts that time in the pipeline build, so a render's time
+/// does not depend on the state of the driver's cache.
+pub(super) fn warm_up(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    pipeline: &wgpu::ComputePipeline,
+    bindings: &[(u32, bool)],
+) {
+    let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("kdray warm-up uniforms"),
+        contents: &[0u8; std::mem::size_of::<Uniforms>()],
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    // Large enough for one element of every array the kernel binds; one
+    // buffer for all read-only bindings, one per writable binding.
+    let placeholder = |label: &str| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: 256,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        })
+    };
+    let read_only = placeholder("kdray warm-up inputs");
+    let writable: Vec<wgpu::Buffer> = bindings
+        .iter()
+        .filter(|b| b.1)
+        .map(|_| placeholder("kdray warm-up output"))
+        .collect();
+    let mut outputs = writable.iter();
+    let mut entries = vec![wgpu::BindGroupEntry {
+        binding: 0,
+        resource: uniforms.as_entire_binding(),
+    }];
+    entries.extend(bindings.iter().map(|&(binding, w)| wgpu::BindGroupEntry {
+        binding,
+        resource: if w {
+            outputs
+                .next()
+                .expect("one buffer per writable binding")
+                .as_entire_binding()
+        } else {
+            read_only.as_entire_binding()
+        },
+    }));
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("kdray warm-up bind group"),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &entries,
+    });
+    let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+        label: Some("kdray warm-up encoder"),
+    });
+    {
+        let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("kdray warm-up pass"),
+            timestamp_writes: None,
+        });
+        cpass.set_pipeline(pipeline);
+        cpass.set_bind_group(0, &bind_group, &[0]);
+        cpass.dispatch_workgroups(1, 1, 1);
+    }
+    queue.submit([enc.finish()]);
+}
+
+#[allow(unsafe_code)]
+pub(super) fn create_unchecked_module(device: &wgpu::Device, desc: wgpu::ShaderModuleDescriptor) -> wgpu::ShaderModule {
+    // SAFETY: see `BoundsChecks::Unchecked`: every buffer index the kernel
+    // uses is validated on the CPU before upload (tree children, leaf
+    // ranges, primitive ids, material and normal indices), array indices are
+    // guarded (stack) or bounded by uniform counts, and all loops terminate.
+    unsafe { device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
+}
