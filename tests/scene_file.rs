@@ -642,3 +642,61 @@ fn every_shipped_scene_parses() {
         assert!(edge_u.cross(edge_v).y < 0.0);
     }
 }
+
+/// A glossy material whose lobes together reflect more than 1 loads (the
+/// original scenes' values stay as written) with a warning at its line;
+/// emission is read on any material and warned about under whitted, where
+/// it does not shine.
+#[test]
+fn energy_and_emission_warnings() {
+    let text = r#"
+[camera]
+eye = [0, 1, 5]
+look_at = [0, 0, 0]
+[[lights]]
+type = "point"
+position = [0, 5, 5]
+intensity = 10
+[materials.shiny]
+type = "glossy"
+albedo = 0.7
+specular = 0.5
+exponent = 20
+[materials.lamp]
+type = "diffuse"
+albedo = 0.5
+emission = [4, 3, 2]
+[[objects]]
+type = "sphere"
+center = [0, 0, 0]
+radius = 1
+material = "shiny"
+"#;
+    let l = kdray::scene::parse_scene_str(text, std::path::Path::new("e.toml")).unwrap();
+    let w = l.warnings.join("\n");
+    assert!(
+        w.contains("e.toml:12:") && w.contains("albedo + specular exceeds 1"),
+        "{w}"
+    );
+    assert!(w.contains("emit only with `integrator = \"path\"`"), "{w}");
+    let id = |name: &str| l.scene.material_names.iter().position(|n| n == name).unwrap() as u32;
+    assert_eq!(l.scene.emission(id("lamp")), kdray::math::Vec3::new(4.0, 3.0, 2.0));
+    assert_eq!(l.scene.emission(id("shiny")), kdray::math::Vec3::ZERO);
+    let path = text.replace("[camera]", "[render]\nintegrator = \"path\"\n[camera]");
+    let l = kdray::scene::parse_scene_str(&path, std::path::Path::new("e.toml")).unwrap();
+    assert_eq!(l.scene.settings.integrator, kdray::scene::Integrator::Path);
+    assert!(!l.warnings.join("\n").contains("emit only"));
+    let bad = text.replace("[camera]", "[render]\nintegrator = \"photon\"\n[camera]");
+    let err = kdray::scene::parse_scene_str(&bad, std::path::Path::new("e.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("e.toml:3:") && err.contains("unknown integrator `photon`"),
+        "{err}"
+    );
+    let neg = text.replace("emission = [4, 3, 2]", "emission = -1");
+    let err = kdray::scene::parse_scene_str(&neg, std::path::Path::new("e.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("`emission` must not be negative"), "{err}");
+}

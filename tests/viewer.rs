@@ -340,3 +340,22 @@ fn view_camera_flags_apply_to_the_input() {
     let err = format!("{:#}", session::load_with(&model, None, &bad).err().expect("refused"));
     assert!(err.contains("cow.obj") && err.contains("--elevation 91"), "{err}");
 }
+
+/// The path integrator in the viewer: `auto` renders it on the CPU (the GPU
+/// kernel has none), a forced GPU fails with the GPU's refusal, and the
+/// CPU session accumulates.
+#[test]
+fn path_integrator_session() {
+    let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
+    let mut s = Session::new(prepared(), Some(std::sync::Arc::new(ctx)));
+    let mut p = params(s.prepared(), Backend::Auto);
+    p.integrator = kdray::scene::Integrator::Path;
+    s.set_params(p.clone());
+    assert_eq!(s.backend(), Backend::Cpu);
+    assert!(s.auto_reason().contains("path integrator"));
+    assert_converges(&mut s, 16);
+    p.backend = Backend::Gpu;
+    s.set_params(p);
+    let err = format!("{:#}", s.step().unwrap_err());
+    assert!(err.contains("no path tracer"), "{err}");
+}

@@ -705,9 +705,27 @@ impl<'a, 'i> Builder<'a, 'i> {
                             format!("`exponent` must not be negative (got {})", f.exponent.0),
                         ));
                     }
+                    let (albedo, specular) = (
+                        check_unit(&cx, m, "albedo", f.albedo.0)?,
+                        check_unit(&cx, m, "specular", f.specular.0)?,
+                    );
+                    // The diffuse and Blinn-Phong lobes each reflect up to
+                    // their weight: past 1 together, the surface reflects
+                    // more light than it receives (visible as a furnace
+                    // above 1 with the path integrator). Kept as written
+                    // (the original scenes use such values), and said.
+                    if (albedo + specular).max_element() > 1.0 {
+                        let loc = cx.loc(&field_span(m, "specular"));
+                        self.warnings.push(format!(
+                            "{loc}: material `{}`: albedo + specular exceeds 1 ({}), so it reflects more light \
+                             than it receives; keep the sum at most 1 for a physically plausible material",
+                            name.get_ref(),
+                            albedo + specular
+                        ));
+                    }
                     Material::Glossy {
-                        albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
-                        specular: check_unit(&cx, m, "specular", f.specular.0)?,
+                        albedo,
+                        specular,
                         exponent: f.exponent.0,
                     }
                 }

@@ -213,6 +213,9 @@ impl Session {
 
     /// Why `Backend::Auto` renders where it does, in a few words.
     pub fn auto_reason(&self) -> String {
+        if self.params.integrator == Integrator::Path {
+            return "the path integrator renders on the CPU backend only, for now".into();
+        }
         match (&self.ctx, self.auto) {
             (None, _) => "no GPU adapter".into(),
             (Some(c), Backend::Cpu) => format!("{} is a software rasterizer, slower than the CPU backend", c.info.name),
