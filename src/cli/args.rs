@@ -21,7 +21,7 @@ pub(crate) struct Cli {
 
 #[derive(Subcommand)]
 pub(crate) enum Command {
-    /// Render a scene file (.toml) or a model (.obj) to PNG or EXR.
+    /// Render a scene file (.toml) or a model (.obj, .ply, .stl, .off) to PNG or EXR.
     Render(RenderArgs),
     /// Compare two images (PNG or EXR): RMSE, relative MSE, PSNR, FLIP.
     Diff(DiffArgs),
@@ -53,7 +53,7 @@ pub(crate) struct BenchArgs {
 
 #[derive(Args)]
 pub(crate) struct ConvergeArgs {
-    /// Scene file (.toml) or model (.obj).
+    /// Scene file (.toml) or model (.obj, .ply, .stl, .off).
     pub(crate) scene: PathBuf,
     /// Reference image (EXR/PNG); without it one is rendered on the CPU.
     #[arg(long)]
@@ -89,7 +89,7 @@ pub(crate) struct ConvergeArgs {
 
 #[derive(Args)]
 pub(crate) struct ViewArgs {
-    /// Scene file (.toml) or OBJ model; without one, the last scene viewed.
+    /// Scene file (.toml) or model (.obj, .ply, .stl, .off); without one, the last scene viewed.
     pub(crate) input: Option<PathBuf>,
     /// Image width at 100 % resolution, 8 to 16384 (default: the scene's).
     #[arg(long, allow_negative_numbers = true, value_parser = view_side)]
@@ -114,7 +114,7 @@ pub(crate) struct ViewArgs {
     /// With --frames: fail after this many seconds.
     #[arg(long, requires = "frames", allow_negative_numbers = true, default_value_t = 120, value_parser = timeout_seconds)]
     pub(crate) timeout: u64,
-    /// For an OBJ model: the axis of the file that points up (as `render --up`).
+    /// For a model: the axis of the file that points up (as `render --up`).
     #[arg(long, allow_hyphen_values = true, value_parser = parse_up_axis)]
     pub(crate) up: Option<scene::UpAxis>,
     #[command(flatten)]
@@ -193,7 +193,7 @@ pub(crate) fn parse_vec3(s: &str) -> Result<kdray::math::Vec3, String> {
 
 #[derive(Args)]
 pub(crate) struct RenderArgs {
-    /// Scene file (.toml), or an OBJ model to render with a default camera,
+    /// Scene file (.toml), or a model (.obj, .ply, .stl, .off) to render with a default camera,
     /// ground plane and area light.
     pub(crate) input: PathBuf,
     /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr:
@@ -220,13 +220,13 @@ pub(crate) struct RenderArgs {
     /// Samples per pixel.
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     pub(crate) spp: Option<u32>,
-    /// For an OBJ model: the axis of the file that points up (x, y, z, -x,
+    /// For a model: the axis of the file that points up (x, y, z, -x,
     /// -y, -z; default y). Z-up exports otherwise render lying on their back.
     #[arg(long, allow_hyphen_values = true, value_parser = parse_up_axis)]
     pub(crate) up: Option<scene::UpAxis>,
     #[command(flatten)]
     pub(crate) camera: CameraArgs,
-    /// For an OBJ model: also write the scene kdray generates around it
+    /// For a model: also write the scene kdray generates around it
     /// (camera, ground, lights, settings and the mesh path, with the changes
     /// of the flags) as a TOML scene file, to edit and render again; the
     /// render of that file is the same image.
@@ -287,12 +287,12 @@ pub(crate) struct DiffArgs {
     pub(crate) max_flip: Option<f64>,
 }
 
-/// Loads a scene file, or an OBJ model turned by `up` and framed.
+/// Loads a scene file, or a model turned by `up` and framed.
 pub(crate) fn load_input(input: &std::path::Path, up: Option<scene::UpAxis>) -> Result<scene::LoadedScene> {
     Ok(match up {
-        Some(up) if is_obj(input) => scene::scene_for_model_up(input, up)?,
+        Some(up) if scene::is_model_file(input) => scene::scene_for_model_up(input, up)?,
         Some(_) => bail!(
-            "--up applies to OBJ models; a scene file turns its meshes with `rotate` or a mesh's `up` ({})",
+            "--up applies to models (.obj, .ply, .stl, .off); a scene file turns its meshes with `rotate` or a mesh's `up` ({})",
             input.display()
         ),
         None => scene::load_scene_or_model(input)?,
@@ -302,11 +302,6 @@ pub(crate) fn load_input(input: &std::path::Path, up: Option<scene::UpAxis>) -> 
 /// `render --up`: an axis name (see [`scene::UpAxis`]'s `FromStr`).
 pub(crate) fn parse_up_axis(s: &str) -> Result<scene::UpAxis, String> {
     s.parse()
-}
-
-/// True for a path with an `.obj` extension (any case), as the loader decides.
-pub(crate) fn is_obj(path: &std::path::Path) -> bool {
-    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"))
 }
 
 /// `bench --runs`: 1 to 1000.

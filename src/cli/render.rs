@@ -36,9 +36,9 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
         check_distinct(path, "stats JSON", &inputs)?;
     }
     if let Some(path) = &args.write_scene {
-        if !is_obj(&args.input) {
+        if !scene::is_model_file(&args.input) {
             bail!(
-                "--write-scene writes the scene kdray generates around an OBJ model; {} is already a scene file \
+                "--write-scene writes the scene kdray generates around a model; {} is already a scene file \
                  (copy it and edit the copy)",
                 args.input.display()
             );

@@ -14,7 +14,7 @@ use super::{
     Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError,
     SourceLoc,
 };
-use super::{MAX_MAGNITUDE, Sphere, Triangle, UpAxis, load_obj, scene_for_model};
+use super::{MAX_MAGNITUDE, Sphere, Triangle, UpAxis, scene_for_model};
 use crate::math::Vec3;
 use glam::Mat3;
 use serde::Deserialize;
@@ -59,10 +59,10 @@ pub fn load_scene_or_model(path: &Path) -> Result<LoadedScene, SceneError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("toml") => load_scene(path),
-        Some("obj") => scene_for_model(path),
+        Some(e) if super::MODEL_EXTENSIONS.contains(&e) => scene_for_model(path),
         _ => Err(SceneError::in_file(
             path,
-            "unknown file type: expected a `.toml` scene or an `.obj` model",
+            "unknown file type: expected a `.toml` scene or a model (`.obj`, `.ply`, `.stl`, `.off`)",
         )),
     }
 }
@@ -905,7 +905,7 @@ impl<'a, 'i> Builder<'a, 'i> {
         }
         let key = (path.clone(), opts.smooth, opts.materials);
         if !self.mesh_cache.contains_key(&key) {
-            let model = load_obj(&path, &opts)?;
+            let model = super::load_mesh(&path, &opts)?;
             self.warnings.extend(model.warnings.iter().cloned());
             self.mesh_cache.insert(key.clone(), model);
         }

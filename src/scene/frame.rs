@@ -2,7 +2,8 @@
 //! the camera framed on its bounding sphere, a ground quad, a key and a
 //! fill light, a sky.
 
-use super::obj::{ObjModel, ObjOptions, UpAxis, load_obj, quad_triangles};
+use super::meshes::load_mesh;
+use super::obj::{ObjModel, ObjOptions, UpAxis, quad_triangles};
 use super::{Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
 use crate::math::{Aabb, Vec3};
 use std::path::Path;
@@ -31,7 +32,7 @@ pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
 
 /// [`scene_for_model`] for a model whose `up` axis points up.
 pub fn scene_for_model_up(path: &Path, up: UpAxis) -> Result<LoadedScene, SceneError> {
-    let mut model = load_obj(path, &ObjOptions::default())?;
+    let mut model = load_mesh(path, &ObjOptions::default())?;
     model.reorient(up);
     Ok(frame_model(model))
 }

@@ -418,8 +418,53 @@ impl<'a> ObjParser<'a> {
         if !self.opts.materials {
             self.materials = vec![Material::DEFAULT];
             self.material_names = vec!["default".into()];
+            for f in &mut self.faces {
+                f.2 = 0;
+            }
         }
-        let smooth = self.opts.smooth;
+        let mesh = IndexedMesh {
+            positions: self.positions,
+            normals: self.normals,
+            faces: self.faces,
+        };
+        mesh.into_model(
+            self.file,
+            "OBJ file",
+            self.opts.smooth,
+            self.materials,
+            self.material_names,
+            self.warnings,
+        )
+    }
+}
+
+/// One face of an [`IndexedMesh`]: position indices, normal indices (all
+/// three or none), material.
+pub(super) type Face = ([usize; 3], Option<[usize; 3]>, u32);
+
+/// An indexed triangle mesh as a reader produced it, before triangles are
+/// built: the one place every format's faces become [`Triangle`]s.
+pub(super) struct IndexedMesh {
+    pub positions: Vec<Vec3>,
+    /// Normals the file gave (indexed by the faces' normal indices).
+    pub normals: Vec<Vec3>,
+    pub faces: Vec<Face>,
+}
+
+impl IndexedMesh {
+    /// The model: triangles with the file's normals where given, else (with
+    /// `smooth`) area-weighted vertex normals, flat shading otherwise;
+    /// zero-area triangles dropped with one warning; an error when none is
+    /// left. `what` names the kind of file ("PLY file").
+    pub(super) fn into_model(
+        self,
+        file: &Path,
+        what: &str,
+        smooth: bool,
+        materials: Vec<Material>,
+        material_names: Vec<String>,
+        mut warnings: Vec<String>,
+    ) -> Result<ObjModel, SceneError> {
         let pos = &self.positions;
         // Area-weighted vertex normals: the sum of the unnormalized face
         // normals (twice the face area times the unit normal) around a vertex.
@@ -458,27 +503,27 @@ impl<'a> ObjParser<'a> {
             triangles.push(Triangle {
                 v: p,
                 normals,
-                material: if self.opts.materials { *material } else { 0 },
+                material: *material,
             });
         }
         if degenerate > 0 {
-            self.warnings.push(format!(
+            warnings.push(format!(
                 "{}: dropped {degenerate} degenerate (zero-area) triangle{}",
-                self.file.display(),
+                file.display(),
                 if degenerate == 1 { "" } else { "s" }
             ));
         }
         if triangles.is_empty() {
             return Err(SceneError::in_file(
-                self.file,
-                "OBJ file contains only degenerate faces",
+                file,
+                format!("{what} contains only degenerate faces"),
             ));
         }
         Ok(ObjModel {
             triangles,
-            materials: self.materials,
-            material_names: self.material_names,
-            warnings: self.warnings,
+            materials,
+            material_names,
+            warnings,
         })
     }
 }

@@ -307,7 +307,7 @@ impl ViewerApp {
                 ui.label(if self.scene.is_some() {
                     "rendering…"
                 } else {
-                    "drop an .obj or .toml file here"
+                    "drop a .toml scene or an .obj/.ply/.stl/.off model here"
                 })
             });
             return;

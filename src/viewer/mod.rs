@@ -28,7 +28,7 @@ use std::path::PathBuf;
 /// Command-line options of `kdray view`.
 #[derive(Clone, Debug, Default)]
 pub struct ViewOptions {
-    /// Scene file or OBJ model (`None`: reopen the last one).
+    /// Scene file or model (`None`: reopen the last one).
     pub input: Option<PathBuf>,
     /// Override of the scene's image size (what 100 % resolution means).
     pub width: Option<u32>,
@@ -44,7 +44,7 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     /// With `frames`: fail when not done after this many seconds.
     pub timeout_s: u64,
-    /// For an OBJ `input`: its axis that points up.
+    /// For a model `input`: its axis that points up.
     pub up: Option<crate::scene::UpAxis>,
     /// Changes to `input`'s camera (the command line's camera flags).
     pub camera: crate::scene::CameraChange,

@@ -38,7 +38,7 @@ impl ViewerApp {
             ui.label(
                 "Left drag: orbit · right/middle drag: pan · wheel: zoom · click: pick\n\
                  F: frame all · G: fly mode (WASD, Q/E down/up) · S or Ctrl+S: screenshot\n\
-                 P: hide/show this panel · drop an .obj/.toml file to open it",
+                 P: hide/show this panel · drop a .toml/.obj/.ply/.stl/.off file to open it",
             );
         });
     }
@@ -46,7 +46,7 @@ impl ViewerApp {
     pub(super) fn scene_facts(&self, ui: &mut egui::Ui) {
         ui.heading("Scene");
         let Some(l) = &self.scene else {
-            ui.label("no scene: drop an .obj or .toml file here");
+            ui.label("no scene: drop a .toml scene or an .obj/.ply/.stl/.off model here");
             return;
         };
         let s = &l.prepared.scene;

@@ -671,22 +671,25 @@ fn worker_loop(
     }
 }
 
-/// Loads a scene file or OBJ model and builds its k-d tree, for the viewer
+/// Loads a scene file or model (OBJ, PLY, STL, OFF) and builds its k-d tree, for the viewer
 /// (warnings are returned, not printed).
 pub fn load(path: &std::path::Path) -> Result<(PreparedScene, Vec<String>)> {
     load_with(path, None, &crate::scene::CameraChange::default())
 }
 
-/// [`load`], an OBJ model turned by `up`, the camera changed by `camera`.
+/// [`load`], a model turned by `up`, the camera changed by `camera`.
 pub fn load_with(
     path: &std::path::Path,
     up: Option<crate::scene::UpAxis>,
     camera: &crate::scene::CameraChange,
 ) -> Result<(PreparedScene, Vec<String>)> {
-    let is_obj = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let is_model = crate::scene::is_model_file(path);
     let mut loaded = match up {
-        Some(up) if is_obj => crate::scene::scene_for_model_up(path, up),
-        Some(_) => bail!("--up applies to OBJ models ({})", path.display()),
+        Some(up) if is_model => crate::scene::scene_for_model_up(path, up),
+        Some(_) => bail!(
+            "--up applies to models (.obj, .ply, .stl, .off), not scene files ({})",
+            path.display()
+        ),
         None => crate::scene::load_scene_or_model(path),
     }
     .map_err(|e| anyhow!("{e}"))?;
