@@ -218,3 +218,97 @@ fn sampling_strategies_agree_and_mis_is_best() {
         "MIS variance {mis} vs light {light}, BSDF {bsdf}"
     );
 }
+
+/// A camera inside a closed glass sphere under a constant environment c
+/// sees n²·c: radiance divided by n² is what is conserved along rays and
+/// across interfaces, so at equilibrium the glass holds n² times the
+/// outside radiance, in every direction. Off centre, rays meet the surface
+/// obliquely and many reflect totally inside before they leave; paths up
+/// to 1000 vertices (Russian roulette ends them, unbiased). Without the
+/// (η_i/η_t)² factor of refraction the image would be c, not 2.25 c.
+#[test]
+fn camera_inside_glass_sees_n_squared_times_the_outside() {
+    let c = Vec3::splat(0.4);
+    let ior = 1.5f32;
+    let mut s = scene(
+        camera(Vec3::new(0.3, -0.2, 0.1), Vec3::new(-1.0, 0.1, -0.4), Vec3::Y, 80.0),
+        path_settings(24, 24, 16, 1000, c),
+        vec![Material::Glass { ior, tint: Vec3::ONE }],
+    );
+    add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
+    let img = render(s, Strategy::Mis);
+    let (mean, err) = mean_and_error(&img.pixels, 0);
+    let expect = (ior * ior * c.x) as f64;
+    assert!(
+        (mean - expect).abs() < 4.0 * err + 1e-4,
+        "mean {mean} ± {err}, expected n²c = {expect}"
+    );
+    assert!(err < 0.02 * expect, "too noisy: ± {err}");
+}
+
+/// Stiff cases: a closed box of albedo 0.99 at max_depth 1000 (Le/(1−a) =
+/// 100 Le, a hundred bounces on average), a tiny bright emitter (1e-4 of
+/// the scene's size, 1e8 as bright) over a glossy floor seen at grazing
+/// angles with a sharp lobe: no NaN or infinity, and the box's mean within
+/// its error of the closed form.
+#[test]
+fn stiff_path_cases_stay_finite_and_exact() {
+    let (a, le) = (0.99f32, 0.01f32);
+    let mut s = scene(
+        camera(Vec3::new(0.1, -0.2, 0.3), Vec3::new(1.0, 0.3, -0.6), Vec3::Y, 70.0),
+        path_settings(16, 12, 8, 1000, Vec3::ZERO),
+        vec![Material::Diffuse { albedo: Vec3::splat(a) }],
+    );
+    s.emission = vec![Vec3::splat(le)];
+    let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
+    let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
+    for (corner, u, v) in [
+        (lo, x, y),
+        (lo, y, z),
+        (lo, z, x),
+        (hi, -x, -y),
+        (hi, -y, -z),
+        (hi, -z, -x),
+    ] {
+        add_quad(&mut s, corner, u, v, 0);
+    }
+    for t in &mut s.triangles {
+        let centre = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
+        if t.geometric_normal().dot(-centre) < 0.0 {
+            t.v.swap(1, 2);
+        }
+    }
+    let img = render(s, Strategy::Mis);
+    let (mean, err) = mean_and_error(&img.pixels, 0);
+    let expect = (le / (1.0 - a)) as f64;
+    assert!(
+        (mean - expect).abs() < 4.0 * err + 1e-4,
+        "albedo 0.99 box: {mean} ± {err}, expected {expect}"
+    );
+
+    // A tiny, very bright emissive sphere and a grazing view of a sharp
+    // glossy floor.
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.01, 4.0), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 30.0),
+        path_settings(32, 16, 4, 8, Vec3::splat(0.05)),
+        vec![
+            Material::Glossy {
+                albedo: Vec3::splat(0.3),
+                specular: Vec3::splat(0.7),
+                exponent: 5000.0,
+            },
+            Material::Diffuse { albedo: Vec3::ZERO },
+        ],
+    );
+    s.emission = vec![Vec3::ZERO, Vec3::splat(1e8)];
+    add_quad(
+        &mut s,
+        Vec3::new(-50.0, 0.0, -50.0),
+        Vec3::new(0.0, 0.0, 100.0),
+        Vec3::new(100.0, 0.0, 0.0),
+        0,
+    );
+    add_sphere(&mut s, Vec3::new(0.0, 0.5, -2.0), 1e-4, 1);
+    let img = render(s, Strategy::Mis);
+    assert!(img.mean().is_finite());
+}
