@@ -322,7 +322,7 @@ fn up_axis_turns_an_obj_model() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("--up applies to OBJ models"), "{stderr}");
+    assert!(stderr.contains("--up applies to models"), "{stderr}");
     assert!(!dir.join("never.png").exists());
 }
 

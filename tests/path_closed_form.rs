@@ -312,3 +312,42 @@ fn stiff_path_cases_stay_finite_and_exact() {
     let img = render(s, Strategy::Mis);
     assert!(img.mean().is_finite());
 }
+
+/// An area light blocks what lies behind its front for every strategy: a
+/// floor under a bright sky and a large black area light facing it. BSDF
+/// rays stop at the light (adding its zero radiance); next events to the
+/// sky must be stopped by it as well, or the sky behind the light is
+/// counted and the strategies disagree (they did, before shadow rays
+/// tested area lights).
+#[test]
+fn area_lights_block_the_environment_for_every_strategy() {
+    let build = || {
+        let mut s = scene(
+            camera(Vec3::new(0.0, 1.0, 3.0), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 40.0),
+            path_settings(24, 16, 16, 1, Vec3::ONE),
+            vec![Material::Diffuse {
+                albedo: Vec3::splat(0.8),
+            }],
+        );
+        add_quad(
+            &mut s,
+            Vec3::new(-2.0, 0.0, -2.0),
+            Vec3::new(0.0, 0.0, 4.0),
+            Vec3::new(4.0, 0.0, 0.0),
+            0,
+        );
+        s.lights = vec![Light::Area {
+            corner: Vec3::new(-3.0, 0.5, -3.0),
+            edge_u: Vec3::new(6.0, 0.0, 0.0),
+            edge_v: Vec3::new(0.0, 0.0, 6.0),
+            radiance: Vec3::ZERO,
+        }];
+        s
+    };
+    let light = render(build(), Strategy::LightOnly);
+    let bsdf = render(build(), Strategy::BsdfOnly);
+    let (ml, el) = mean_and_error(&light.pixels, 1);
+    let (mb, eb) = mean_and_error(&bsdf.pixels, 1);
+    let z = (ml - mb).abs() / (el * el + eb * eb).sqrt().max(1e-9);
+    assert!(z < 4.0, "next events {ml} ± {el} vs BSDF {mb} ± {eb} (z = {z:.1})");
+}

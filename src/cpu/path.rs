@@ -121,8 +121,12 @@ impl LightSampler {
             Vec::new()
         };
         if total > 0.0 {
-            for (e, &p) in emitters.iter().zip(&power) {
-                let prob = (p as f64 / total) as f32;
+            // The probabilities next-event estimation really uses (the f32
+            // CDF's steps, as `pick` returns them), so both MIS sides
+            // weigh an emitter alike, and one that can never be picked
+            // (a step of 0) gets all its weight from BSDF rays.
+            for (i, e) in emitters.iter().enumerate() {
+                let prob = cdf[i] - if i > 0 { cdf[i - 1] } else { 0.0 };
                 match *e {
                     Emitter::Light(i) => light_prob[i as usize] = prob,
                     Emitter::Prim(p) => prim_prob[p as usize] = prob,
@@ -158,13 +162,25 @@ impl LightSampler {
 /// against one with `b`.
 #[inline]
 fn power_heuristic(a: f32, b: f32) -> f32 {
-    let (a2, b2) = (a * a, b * b);
-    if a2 + b2 > 0.0 && (a2 + b2).is_finite() {
-        a2 / (a2 + b2)
-    } else if a.is_infinite() {
-        1.0
+    // As a ratio, so densities whose squares overflow f32 (a tiny emitter
+    // seen edge-on) still weigh right; a NaN or non-positive density has
+    // no weight.
+    if a.is_nan() || a <= 0.0 {
+        return 0.0;
+    }
+    if b.is_nan() || b <= 0.0 {
+        return 1.0;
+    }
+    if a.is_infinite() && b.is_infinite() {
+        return 0.5;
+    }
+    if a >= b {
+        let r = b / a;
+        1.0 / (1.0 + r * r)
     } else {
-        0.0
+        let r = a / b;
+        let r2 = r * r;
+        r2 / (1.0 + r2)
     }
 }
 
@@ -474,7 +490,10 @@ impl<'a> PathTracer<'a> {
                     None => 1.0, // delta light: no other strategy
                     Some(pdf_l) => self.weight_light(pdf_l, bsdf_pdf(material, n, wo, wi)),
                 };
-                if cos > 0.0 && w > 0.0 && super::in_front(hit, to) {
+                // Above the geometric surface too, as the BSDF side
+                // requires of its directions (else the two strategies
+                // would disagree near a smooth-shaded terminator).
+                if cos > 0.0 && w > 0.0 && wi.dot(hit.n_geom) > 0.0 && super::in_front(hit, to) {
                     rays += 1;
                     if !self.occluded(p, hit, wi, dist * shorten) {
                         let f = brdf(material, n, wo, wi);
@@ -533,15 +552,45 @@ impl<'a> PathTracer<'a> {
     }
 
     /// True when something blocks the way from the hit at `p` along `wi`
-    /// within `dist` (glass blocks: the path integrator finds light through
-    /// glass by BSDF sampling).
+    /// within `dist`: geometry (glass included: the path integrator finds
+    /// light through glass by BSDF sampling) or the front of an area light,
+    /// which ends a BSDF ray too (the light being sampled lies beyond
+    /// `dist`, shortened by `AREA_SHADOW_SHORTEN`).
     fn occluded(&self, p: Vec3, hit: &SceneHit, wi: Vec3, dist: f32) -> bool {
         let n_off = if hit.n_geom.dot(wi) >= 0.0 {
             hit.n_geom
         } else {
             -hit.n_geom
         };
-        let origin = offset_ray_origin(p, n_off, hit.p_err);
-        self.query.occluded(&Ray::new(origin, wi), dist)
+        let ray = Ray::new(offset_ray_origin(p, n_off, hit.p_err), wi);
+        self.query.occluded(&ray, dist) || self.query.area_light_hit_index(&ray, dist).is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::power_heuristic;
+
+    /// The weights of two strategies sum to 1, also where the densities'
+    /// squares overflow f32 (a tiny emitter seen edge-on), and a strategy
+    /// that cannot sample the point has none.
+    #[test]
+    fn power_heuristic_is_exact_at_the_extremes() {
+        for (a, b) in [
+            (1.0f32, 1.0f32),
+            (3.0, 1.0),
+            (1e30, 1.0),
+            (1.0, 1e30),
+            (1e-30, 2e-30),
+            (f32::MAX, 1e38),
+        ] {
+            let (wa, wb) = (power_heuristic(a, b), power_heuristic(b, a));
+            assert!((wa + wb - 1.0).abs() < 1e-6, "{a} {b}: {wa} + {wb}");
+        }
+        assert_eq!(power_heuristic(1e30, 1.0), 1.0);
+        assert_eq!(power_heuristic(1.0, 1.0), 0.5);
+        assert_eq!(power_heuristic(0.0, 1.0), 0.0);
+        assert_eq!(power_heuristic(1.0, 0.0), 1.0);
+        assert_eq!(power_heuristic(f32::NAN, 1.0), 0.0);
     }
 }

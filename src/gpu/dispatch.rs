@@ -36,6 +36,7 @@ impl GpuRenderer {
         progress: Progress,
         cancel: Option<&AtomicBool>,
     ) -> Result<RenderOutput> {
+        Self::check_transport(settings)?;
         let start = Instant::now();
         // Settings may ask for more than the scene's own (a deeper
         // max_depth, shadows through glass): widen the kernel if so.

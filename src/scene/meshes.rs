@@ -192,7 +192,9 @@ fn load_stl(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
     let mut positions = Vec::with_capacity(mesh.vertices.len());
     for (i, v) in mesh.vertices.iter().enumerate() {
         let p = Vec3::from(v.0);
-        positions.push(check_position(path, p, || format!("STL vertex {i}"))?);
+        positions.push(check_position(path, p, || {
+            format!("STL vertex {i} (counting distinct vertices in file order)")
+        })?);
     }
     let n = positions.len();
     let mut faces = Vec::with_capacity(mesh.faces.len());

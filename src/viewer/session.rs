@@ -147,8 +147,11 @@ pub struct Session {
     ctx: Option<Arc<GpuContext>>,
     gpu: Option<GpuRenderer>,
     gpu_error: Option<String>,
-    /// What `Backend::Auto` means here: the GPU on a hardware adapter.
+    /// What `Backend::Auto` means here: the GPU on a hardware adapter,
+    /// unless building the GPU renderer failed.
     auto: Backend,
+    /// Why the GPU renderer could not be built, once `auto` fell back.
+    auto_failure: Option<String>,
     params: RenderParams,
     sum: Vec<Vec3>,
     size: (u32, u32),
@@ -172,6 +175,7 @@ impl Session {
             gpu: None,
             gpu_error,
             auto,
+            auto_failure: None,
             params,
             sum: Vec::new(),
             size: (0, 0),
@@ -215,6 +219,9 @@ impl Session {
     pub fn auto_reason(&self) -> String {
         if self.params.integrator == Integrator::Path {
             return "the path integrator renders on the CPU backend only, for now".into();
+        }
+        if let Some(e) = &self.auto_failure {
+            return format!("the GPU failed: {e}");
         }
         match (&self.ctx, self.auto) {
             (None, _) => "no GPU adapter".into(),
@@ -351,11 +358,23 @@ impl Session {
         // A new seed per pass: independent samples that average out.
         settings.seed = settings.seed.wrapping_add(self.passes.wrapping_mul(0x9E37_79B9));
         let mut cpu = CpuRenderer;
-        let renderer: &mut dyn Renderer = match self.backend() {
-            Backend::Gpu => {
-                self.ensure_gpu()?;
-                self.gpu.as_mut().expect("ensure_gpu built it")
+        if self.backend() == Backend::Gpu && settings.integrator == Integrator::Path {
+            // Refused before the kernel is built (seconds on lavapipe).
+            bail!("{}", crate::gpu::NO_PATH_TRACER);
+        }
+        if self.backend() == Backend::Gpu
+            && let Err(e) = self.ensure_gpu()
+        {
+            if self.params.backend != Backend::Auto {
+                return Err(e);
             }
+            // Auto on a hardware GPU that cannot take the scene: the CPU
+            // renders, as `render::open` decides for the CLI.
+            self.auto = Backend::Cpu;
+            self.auto_failure = Some(crate::error_chain(&e));
+        }
+        let renderer: &mut dyn Renderer = match self.backend() {
+            Backend::Gpu => self.gpu.as_mut().expect("ensure_gpu built it"),
             _ => &mut cpu,
         };
         let out = renderer.render(&self.prepared, &settings, &|_, _| {}, cancel)?;
