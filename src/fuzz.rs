@@ -45,9 +45,10 @@ pub fn fuzz_obj_mtl(data: &[u8]) {
     };
     let dir = Path::new(FUZZ_DIR);
     if let Ok((materials, _)) = scene::parse_mtl_str(mtl, &dir.join("fuzz.mtl")) {
-        for (name, m) in &materials {
+        for (name, m, e) in &materials {
             assert!(!name.is_empty(), "empty MTL material name");
             check_material(m);
+            assert!(e.is_finite() && e.min_element() >= 0.0, "MTL emission {e}");
         }
     }
     let opts = ObjOptions {

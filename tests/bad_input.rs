@@ -602,8 +602,8 @@ fn bad_numeric_options_of_other_commands_are_refused() {
     }
 }
 
-/// Missing MTL files, unknown materials, texture maps and emission (`Ke`)
-/// load with a warning saying what was substituted, and render.
+/// Missing MTL files, unknown materials and texture maps load with a
+/// warning saying what was substituted, and render.
 #[test]
 fn missing_materials_and_textures_are_warnings() {
     let dir = corpus().join("warn");
@@ -623,10 +623,6 @@ fn missing_materials_and_textures_are_warnings() {
                 "mtllib_is_directory.obj:1: ",
                 "cannot read material library: it is a directory",
             ],
-        ),
-        (
-            "emissive.obj",
-            &["emissive.mtl:7: Ke (emission) is not rendered (1 `Ke` statement)"],
         ),
         (
             "texture_and_unknown_material.obj",
@@ -713,4 +709,17 @@ fn huge_obj_coordinates_from_the_fuzzer_are_errors() {
         assert_eq!(err.loc.line, Some(line), "{err}");
         assert!(err.message.contains("is too large"), "{err}");
     }
+}
+
+/// MTL `Ke` is the material's emission: a bare model (path traced) gets it,
+/// without a warning; `Ke 0 0 0` emits nothing.
+#[test]
+fn mtl_emission_reaches_the_scene() {
+    let loaded = load_scene_or_model(&corpus().join("warn").join("emissive.obj")).unwrap();
+    assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+    let s = &loaded.scene;
+    let id = |name: &str| s.material_names.iter().position(|n| n == name).unwrap() as u32;
+    assert_eq!(s.emission(id("lamp")), kdray::math::Vec3::new(4.0, 4.0, 3.5));
+    assert_eq!(s.emission(id("plain")), kdray::math::Vec3::ZERO);
+    assert_eq!(s.emission(id("ground")), kdray::math::Vec3::ZERO);
 }

@@ -162,24 +162,26 @@ fn out_of_range_mtl_values_are_warnings() {
     );
 }
 
-/// MTL `Ke` (emission) is not rendered: a non-zero one is a warning with
-/// its file and line (counted, once per file); `Ke 0 0 0`, which
-/// exporters write into every material, is not. Numbers too large for f32
-/// are "too large", not "not finite".
+/// MTL `Ke` is read as the material's emission (rendered by the path
+/// integrator): one number is grey, a negative value is 0 with a warning,
+/// `Ke 0 0 0` (which exporters write into every material) emits nothing.
+/// Numbers too large for f32 are "too large", not "not finite".
 #[test]
-fn mtl_emission_is_a_warning() {
-    let text = "newmtl a\nKd 0.5\nKe 0 0 0\nnewmtl lamp\nKe 5 5 4\nnewmtl b\nKe 1\n";
+fn mtl_emission_is_read() {
+    let text = "newmtl a\nKd 0.5\nKe 0 0 0\nnewmtl lamp\nKe 5 5 4\nnewmtl b\nKe 1\nnewmtl c\nKe -1 2 3\n";
     let (materials, warnings) = kdray::scene::parse_mtl_str(text, Path::new("e.mtl")).unwrap();
-    assert_eq!(materials.len(), 3);
+    assert_eq!(materials.len(), 4);
+    let emission: Vec<Vec3> = materials.iter().map(|m| m.2).collect();
     assert_eq!(
-        warnings,
+        emission,
         [
-            "e.mtl:5: Ke (emission) is not rendered (2 `Ke` statements, the first here); \
-          the materials are used without emission (kdray's light sources are the scene file's [[lights]])"
+            Vec3::ZERO,
+            Vec3::new(5.0, 5.0, 4.0),
+            Vec3::ONE,
+            Vec3::new(0.0, 2.0, 3.0)
         ]
     );
-    let (_, warnings) = kdray::scene::parse_mtl_str("newmtl a\nKe 0.0 0.0 0.0\n", Path::new("e.mtl")).unwrap();
-    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(warnings, ["e.mtl:9: `Ke` -1 2 3 is negative; 0 used"]);
     let e = kdray::scene::parse_mtl_str("newmtl a\nNs 1e39\n", Path::new("e.mtl")).unwrap_err();
     assert_eq!(
         e.to_string(),

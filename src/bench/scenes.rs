@@ -78,6 +78,7 @@ pub fn grid_scene(base: &BenchScene, k: usize) -> BenchScene {
         triangles: tris,
         materials: base.scene.materials[..keep].to_vec(),
         material_names: base.scene.material_names[..keep].to_vec(),
+        emission: Vec::new(),
         warnings: Vec::new(),
     })
     .scene;

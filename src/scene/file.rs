@@ -94,8 +94,9 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
             file.display()
         ));
     }
-    // Materials added from MTL files emit nothing (MTL `Ke` is not read).
+    // Every material has its emission: the scene's own and the MTL `Ke`.
     let mut emission = b.emission;
+    debug_assert_eq!(emission.len(), b.materials.len());
     emission.resize(b.materials.len(), Vec3::ZERO);
     if emission.iter().all(|e| *e == Vec3::ZERO) {
         emission.clear();
@@ -801,6 +802,7 @@ impl<'a, 'i> Builder<'a, 'i> {
         }
         let Some(name) = name else {
             self.materials.push(Material::DEFAULT);
+            self.emission.push(Vec3::ZERO);
             self.material_names.push("default".into());
             return Ok((self.materials.len() - 1) as u32);
         };
@@ -918,8 +920,9 @@ impl<'a, 'i> Builder<'a, 'i> {
                         .file_stem()
                         .map_or_else(|| f.path.clone(), |s| s.to_string_lossy().into_owned());
                     let mut ids = Vec::new();
-                    for (m, n) in model.materials.iter().zip(&model.material_names) {
+                    for (k, (m, n)) in model.materials.iter().zip(&model.material_names).enumerate() {
                         self.materials.push(*m);
+                        self.emission.push(model.emission.get(k).copied().unwrap_or(Vec3::ZERO));
                         self.material_names.push(format!("{stem}/{n}"));
                         ids.push((self.materials.len() - 1) as u32);
                     }

@@ -53,6 +53,11 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
 
     let mut materials = model.materials;
     let mut material_names = model.material_names;
+    // The ground emits nothing; a model whose MTL has `Ke` keeps it.
+    let mut emission = model.emission;
+    if !emission.is_empty() {
+        emission.resize(materials.len() + 1, Vec3::ZERO);
+    }
     materials.push(Material::Diffuse {
         albedo: Vec3::splat(0.5),
     });
@@ -85,7 +90,7 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
 
     LoadedScene {
         scene: Scene {
-            emission: Vec::new(),
+            emission,
             camera,
             settings,
             materials,

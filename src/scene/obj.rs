@@ -47,6 +47,9 @@ pub struct ObjModel {
     /// Names of `materials` (the MTL `newmtl` names; `"default"` for
     /// [`Material::DEFAULT`], used by faces with no or an unknown material).
     pub material_names: Vec<String>,
+    /// Emitted radiance of `materials` (MTL `Ke`), same indices; empty
+    /// when nothing emits.
+    pub emission: Vec<Vec3>,
     /// Problems that did not stop loading (missing MTL file, unknown
     /// material, dropped degenerate faces), each a full sentence naming the
     /// file and what was substituted.
@@ -166,9 +169,11 @@ struct ObjParser<'a> {
     texcoords: usize,
     /// Position indices, normal indices (all three or none), material.
     faces: Vec<([usize; 3], Option<[usize; 3]>, u32)>,
-    /// Materials read from MTL files, by name.
-    library: HashMap<String, Material>,
+    /// Materials read from MTL files, by name, with their emission (`Ke`).
+    library: HashMap<String, (Material, Vec3)>,
     materials: Vec<Material>,
+    /// Emission of `materials`, same indices.
+    emission: Vec<Vec3>,
     material_names: Vec<String>,
     current: Option<u32>,
     warned_unknown: Vec<String>,
@@ -199,6 +204,7 @@ impl<'a> ObjParser<'a> {
             texcoords: 0,
             faces: Vec::new(),
             library: HashMap::new(),
+            emission: Vec::new(),
             materials: Vec::new(),
             material_names: Vec::new(),
             current: None,
@@ -351,21 +357,22 @@ impl<'a> ObjParser<'a> {
 
     /// Index of [`Material::DEFAULT`] in the model's list, adding it on first use.
     fn default_material(&mut self) -> u32 {
-        self.material_index("default", Material::DEFAULT)
+        self.material_index("default", Material::DEFAULT, Vec3::ZERO)
     }
 
-    fn material_index(&mut self, name: &str, m: Material) -> u32 {
+    fn material_index(&mut self, name: &str, m: Material, emission: Vec3) -> u32 {
         if let Some(i) = self.material_names.iter().position(|n| n == name) {
             return i as u32;
         }
         self.materials.push(m);
         self.material_names.push(name.to_owned());
+        self.emission.push(emission);
         (self.materials.len() - 1) as u32
     }
 
     fn usemtl(&mut self, name: &str, line: usize) {
         self.current = Some(match self.library.get(name).copied() {
-            Some(m) => self.material_index(name, m),
+            Some((m, e)) => self.material_index(name, m, e),
             None => {
                 if !self.warned_unknown.iter().any(|n| n == name) {
                     self.warned_unknown.push(name.to_owned());
@@ -397,8 +404,8 @@ impl<'a> ObjParser<'a> {
                 Ok(bytes) => {
                     let (mats, warns) = parse_mtl_str(&String::from_utf8_lossy(&bytes), &path)?;
                     self.warnings.extend(warns);
-                    for (n, m) in mats {
-                        self.library.insert(n, m);
+                    for (n, m, e) in mats {
+                        self.library.insert(n, (m, e));
                     }
                 }
                 Err(e) => self.warnings.push(format!(
@@ -418,23 +425,29 @@ impl<'a> ObjParser<'a> {
         if !self.opts.materials {
             self.materials = vec![Material::DEFAULT];
             self.material_names = vec!["default".into()];
+            self.emission = vec![Vec3::ZERO];
             for f in &mut self.faces {
                 f.2 = 0;
             }
+        }
+        if self.emission.iter().all(|e| *e == Vec3::ZERO) {
+            self.emission.clear();
         }
         let mesh = IndexedMesh {
             positions: self.positions,
             normals: self.normals,
             faces: self.faces,
         };
-        mesh.into_model(
+        let mut model = mesh.into_model(
             self.file,
             "OBJ file",
             self.opts.smooth,
             self.materials,
             self.material_names,
             self.warnings,
-        )
+        )?;
+        model.emission = self.emission;
+        Ok(model)
     }
 }
 
@@ -523,6 +536,7 @@ impl IndexedMesh {
             triangles,
             materials,
             material_names,
+            emission: Vec::new(),
             warnings,
         })
     }
@@ -532,6 +546,7 @@ impl IndexedMesh {
 #[derive(Clone, Copy, Debug, Default)]
 struct MtlRaw {
     kd: Option<Vec3>,
+    ke: Option<Vec3>,
     ks: Option<Vec3>,
     tf: Option<Vec3>,
     ns: Option<f32>,
@@ -540,8 +555,9 @@ struct MtlRaw {
     illum: Option<u32>,
 }
 
-/// Named materials read from one MTL file, plus its warnings.
-pub type MtlLibrary = (Vec<(String, Material)>, Vec<String>);
+/// Named materials read from one MTL file with their emission (`Ke`),
+/// plus its warnings.
+pub type MtlLibrary = (Vec<(String, Material, Vec3)>, Vec<String>);
 
 /// Parses MTL text into named materials (mapped by [`mtl_material`]) plus
 /// warnings. Syntax errors (a non-numeric `Kd`, a property before `newmtl`)
@@ -552,8 +568,6 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
     let mut out: Vec<(String, MtlRaw)> = Vec::new();
     let mut warnings = Vec::new();
     let mut warned_texture = false;
-    // First line with a non-zero `Ke`, and how many there are.
-    let mut emission: Option<(usize, usize)> = None;
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let content = raw.split('#').next().unwrap_or("");
@@ -587,17 +601,7 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             }
             continue;
         }
-        if key == "Ke" {
-            // Emission is not rendered (lights are the scene file's
-            // `[[lights]]`). Exporters such as Blender's write `Ke 0 0 0`
-            // into every material; only a non-zero value is lost.
-            if args_nonzero(words.clone()) {
-                let (_, n) = emission.get_or_insert((line, 0));
-                *n += 1;
-            }
-            continue;
-        }
-        if !matches!(key, "Kd" | "Ks" | "Tf" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
+        if !matches!(key, "Kd" | "Ks" | "Tf" | "Ke" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
             continue; // Ka, …: not used by the renderer
         }
         let Some((_, m)) = out.last_mut() else {
@@ -614,6 +618,31 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             }
         };
         match key {
+            "Ke" => {
+                // Emission (rendered by the path integrator). Exporters
+                // write `Ke 0 0 0` into every material.
+                if matches!(args.first(), Some(&"spectral") | Some(&"xyz")) {
+                    warnings.push(format!(
+                        "{}:{line}: `Ke {}` colours are not supported; no emission",
+                        file.display(),
+                        args[0]
+                    ));
+                    continue;
+                }
+                let c = match args.as_slice() {
+                    [r] => Vec3::splat(number(r)?),
+                    [r, g, b] => Vec3::new(number(r)?, number(g)?, number(b)?),
+                    _ => return Err(err(line, "`Ke` needs 1 or 3 numbers".into())),
+                };
+                if c.min_element() < 0.0 {
+                    warnings.push(format!(
+                        "{}:{line}: `Ke` {} is negative; 0 used",
+                        file.display(),
+                        args.join(" ")
+                    ));
+                }
+                m.ke = Some(c.max(Vec3::ZERO));
+            }
             "Kd" | "Ks" | "Tf" => {
                 if matches!(args.first(), Some(&"spectral") | Some(&"xyz")) {
                     warnings.push(format!(
@@ -681,25 +710,12 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             }
         }
     }
-    if let Some((first, n)) = emission {
-        let count = if n == 1 {
-            "1 `Ke` statement".to_owned()
-        } else {
-            format!("{n} `Ke` statements, the first here")
-        };
-        warnings.push(format!(
-            "{}:{first}: Ke (emission) is not rendered ({count}); the materials are used without emission \
-             (kdray's light sources are the scene file's [[lights]])",
-            file.display()
-        ));
-    }
-    Ok((out.into_iter().map(|(n, r)| (n, mtl_material(&r))).collect(), warnings))
-}
-
-/// True unless every word is a number equal to 0 (`Ke 0 0 0`); a word that
-/// is not a number (`Ke spectral …`) counts as a value kdray would drop.
-fn args_nonzero<'w>(mut words: impl Iterator<Item = &'w str>) -> bool {
-    words.any(|w| !w.parse::<f64>().is_ok_and(|x| x == 0.0))
+    Ok((
+        out.into_iter()
+            .map(|(n, r)| (n, mtl_material(&r), r.ke.unwrap_or(Vec3::ZERO)))
+            .collect(),
+        warnings,
+    ))
 }
 
 /// Maps MTL parameters onto our materials, first match wins:
