@@ -618,32 +618,7 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             }
         };
         match key {
-            "Ke" => {
-                // Emission (rendered by the path integrator). Exporters
-                // write `Ke 0 0 0` into every material.
-                if matches!(args.first(), Some(&"spectral") | Some(&"xyz")) {
-                    warnings.push(format!(
-                        "{}:{line}: `Ke {}` colours are not supported; no emission",
-                        file.display(),
-                        args[0]
-                    ));
-                    continue;
-                }
-                let c = match args.as_slice() {
-                    [r] => Vec3::splat(number(r)?),
-                    [r, g, b] => Vec3::new(number(r)?, number(g)?, number(b)?),
-                    _ => return Err(err(line, "`Ke` needs 1 or 3 numbers".into())),
-                };
-                if c.min_element() < 0.0 {
-                    warnings.push(format!(
-                        "{}:{line}: `Ke` {} is negative; 0 used",
-                        file.display(),
-                        args.join(" ")
-                    ));
-                }
-                m.ke = Some(c.max(Vec3::ZERO));
-            }
-            "Kd" | "Ks" | "Tf" => {
+            "Kd" | "Ks" | "Tf" | "Ke" => {
                 if matches!(args.first(), Some(&"spectral") | Some(&"xyz")) {
                     warnings.push(format!(
                         "{}:{line}: `{key} {}` colours are not supported; ignored",
@@ -658,6 +633,20 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
                     [r, g, b] => Vec3::new(number(r)?, number(g)?, number(b)?),
                     _ => return Err(err(line, format!("`{key}` needs 1 or 3 numbers"))),
                 };
+                if key == "Ke" {
+                    // Emission (rendered by the path integrator); any
+                    // non-negative radiance. Exporters write `Ke 0 0 0`
+                    // into every material.
+                    if c.min_element() < 0.0 {
+                        warnings.push(format!(
+                            "{}:{line}: `Ke` {} is negative; 0 used",
+                            file.display(),
+                            args.join(" ")
+                        ));
+                    }
+                    m.ke = Some(c.max(Vec3::ZERO));
+                    continue;
+                }
                 let clamped = c.clamp(Vec3::ZERO, Vec3::ONE);
                 if clamped != c {
                     // Reflectances above 1 would create energy; TOML
