@@ -31,7 +31,7 @@ fn run() -> anyhow::Result<()> {
     let ctx = kdray::gpu::GpuContext::new()?;
     let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared)?;
     let g = gpu.render(&settings, &|_, _| {})?;
-    let c = kdray::cpu::render(&prepared, &settings, None);
+    let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
     for (name, out) in [("gpu_materials.png", &g), ("cpu_materials.png", &c)] {
         let path = dir.join(name);
         out.image.save(&path)?;

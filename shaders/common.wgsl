@@ -139,10 +139,12 @@ struct Uniforms {
 @group(0) @binding(5) var<storage, read> spheres: array<GpuSphere>;
 @group(0) @binding(6) var<storage, read> materials: array<GpuMaterial>;
 @group(0) @binding(7) var<storage, read> lights: array<GpuLight>;
-/// rgb: sum of sample radiance; w: rays traced for this pixel. One extra
-/// element after the last pixel holds the status: x != 0 when some
-/// invocation exceeded `U.loop_budget`.
-@group(0) @binding(8) var<storage, read_write> accum: array<vec4<f32>>;
+/// ACCUM_WORDS u32 per pixel (src/accum.rs): the exact fixed-point sums of
+/// its samples' radiance (R, G, B, four limbs each, accum.wgsl), then the
+/// rays traced for it. Two status words after the last pixel:
+/// ACCUM_STATUS_BUDGET != 0 when some invocation exceeded `U.loop_budget`,
+/// ACCUM_STATUS_OVERFLOW != 0 when a sample could not be summed exactly.
+@group(0) @binding(8) var<storage, read_write> accum: array<u32>;
 
 const PI: f32 = 3.14159265358979323846;
 const INV_PI: f32 = 0.318309886183790671538;

@@ -1,6 +1,6 @@
 // main.wgsl — the compute entry point: one invocation per pixel of the
 // current tile, `samples_in_pass` camera samples starting at global sample
-// index `sample_offset`, accumulated into `accum`.
+// index `sample_offset`, summed exactly into `accum` (accum.wgsl).
 
 /// Closest front-facing area-light hit nearer than `t_max`; returns the
 /// light index or NO_HIT.
@@ -146,16 +146,41 @@ fn render(
     // Lanes outside the tile return above: the group then runs the loops
     // below at least once for them, a fixed cost far below any budget
     // (`loops::LoopCharges::sample_zero_lanes`), so they need no charge.
-    var sum = vec4<f32>(0.0);
+    var sum: PixelSum;
+    var rays = 0u;
+    var overflow = false;
     loop_iterations += LOCKSTEP * (1u + LOOPS_SAMPLE); // the exit iteration runs a sample (no lane)
     for (var s = 0u; s < U.samples_in_pass; s += 1u) {
         loop_iterations += LOCKSTEP;
-        sum += camera_sample(x, y, U.sample_offset + s);
+        let c = camera_sample(x, y, U.sample_offset + s);
+        pixel_sum_add(&sum, c.xyz, &overflow);
+        rays += u32(c.w);
     }
-    let idx = (y - U.accum_y0) * U.width + x;
-    accum[idx] = accum[idx] + sum;
+    // Exact: integer sums, in any order (accum.wgsl).
+    let base = ((y - U.accum_y0) * U.width + x) * ACCUM_WORDS;
+    let r = fixed_add(vec4<u32>(accum[base], accum[base + 1u], accum[base + 2u], accum[base + 3u]), sum.r, &overflow);
+    let g = fixed_add(vec4<u32>(accum[base + 4u], accum[base + 5u], accum[base + 6u], accum[base + 7u]), sum.g, &overflow);
+    let b = fixed_add(vec4<u32>(accum[base + 8u], accum[base + 9u], accum[base + 10u], accum[base + 11u]), sum.b, &overflow);
+    accum[base] = r.x;
+    accum[base + 1u] = r.y;
+    accum[base + 2u] = r.z;
+    accum[base + 3u] = r.w;
+    accum[base + 4u] = g.x;
+    accum[base + 5u] = g.y;
+    accum[base + 6u] = g.z;
+    accum[base + 7u] = g.w;
+    accum[base + 8u] = b.x;
+    accum[base + 9u] = b.y;
+    accum[base + 10u] = b.z;
+    accum[base + 11u] = b.w;
+    accum[base + 12u] = accum[base + 12u] + rays;
+    // Status words after the last pixel; every writer stores the same
+    // value: no race on the outcome.
+    let status = U.width * U.accum_rows * ACCUM_WORDS;
     if (loop_iterations > U.loop_budget) {
-        // Every writer stores the same value: no race on the outcome.
-        accum[U.width * U.accum_rows] = vec4<f32>(1.0, 0.0, 0.0, 0.0);
+        accum[status + ACCUM_STATUS_BUDGET] = 1u;
+    }
+    if (overflow) {
+        accum[status + ACCUM_STATUS_OVERFLOW] = 1u;
     }
 }

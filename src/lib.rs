@@ -13,6 +13,7 @@
 //! strict. The viewer's window (eframe) is the cargo feature `viewer`, on
 //! by default.
 
+pub mod accum;
 pub mod bench;
 pub mod cpu;
 pub mod fuzz;

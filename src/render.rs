@@ -51,10 +51,25 @@ impl Backend {
 /// with; only its camera, materials and lights may change between calls
 /// (the viewer's edits), and the renderer picks the changes up itself.
 pub trait Renderer {
-    /// Renders `settings.spp` samples per pixel of `prepared`. Once `cancel`
-    /// is set no further pass is started; the output then says how many
-    /// samples each pixel got.
-    fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput>;
+    /// Renders the samples and rows of `region` (of a `settings.width ×
+    /// settings.height` image, `settings.spp` samples per pixel) of
+    /// `prepared`. Once `cancel` is set no further pass is started; the
+    /// output then says how many samples each pixel got. Any split of a
+    /// render into regions sums ([`RenderOutput::sums`]) to the bits of the
+    /// whole ([`crate::accum`]).
+    fn render_region(
+        &mut self,
+        prepared: &PreparedScene,
+        s: &RenderSettings,
+        region: &Region,
+        p: Progress,
+        c: Cancel,
+    ) -> Result<RenderOutput>;
+
+    /// Renders `settings.spp` samples per pixel of the whole image.
+    fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput> {
+        self.render_region(prepared, s, &Region::full(s), p, c)
+    }
 
     /// Which backend this is ([`Backend::Gpu`] or [`Backend::Cpu`]).
     fn backend(&self) -> Backend;
@@ -76,8 +91,15 @@ pub trait Renderer {
 pub struct CpuRenderer;
 
 impl Renderer for CpuRenderer {
-    fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput> {
-        Ok(crate::cpu::render_cancellable(prepared, s, Some(p), c))
+    fn render_region(
+        &mut self,
+        prepared: &PreparedScene,
+        s: &RenderSettings,
+        region: &Region,
+        p: Progress,
+        c: Cancel,
+    ) -> Result<RenderOutput> {
+        crate::cpu::render_region(prepared, s, region, Some(p), c, crate::cpu::Strategy::Mis)
     }
 
     fn backend(&self) -> Backend {
@@ -284,6 +306,60 @@ pub struct RenderOutput {
     pub spp_done: u32,
     /// The render was stopped before every pixel had all its samples.
     pub cancelled: bool,
+    /// The exact sums of the region's pixels, row-major over its rows at
+    /// full width (what `--shard` writes and `kdray merge` adds).
+    pub sums: Vec<crate::accum::PixelSum>,
+    /// What was rendered: `image` is black outside `region.rows`.
+    pub region: Region,
+}
+
+/// The part of a render one call computes: samples `samples` (global
+/// sample indices) of every pixel in image rows `rows`. A sample's random
+/// numbers depend only on (pixel, sample index, seed), and sums are exact,
+/// so regions that cover a render once add up to its bits.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct Region {
+    pub samples: std::ops::Range<u32>,
+    pub rows: std::ops::Range<u32>,
+}
+
+impl Region {
+    /// Every sample of every pixel.
+    pub fn full(s: &RenderSettings) -> Region {
+        Region {
+            samples: 0..s.spp,
+            rows: 0..s.height,
+        }
+    }
+
+    /// Fails unless the region is a non-empty part of a render with `s`.
+    pub fn check(&self, s: &RenderSettings) -> Result<()> {
+        if s.width == 0 || self.samples.is_empty() || self.rows.is_empty() {
+            bail!(
+                "empty render: {}×{} pixels (rows {:?}) at {} samples ({:?})",
+                s.width,
+                self.rows.len(),
+                self.rows,
+                self.samples.len(),
+                self.samples
+            );
+        }
+        if self.samples.end > s.spp || self.rows.end > s.height {
+            bail!(
+                "region (samples {:?}, rows {:?}) outside the render ({} spp, {} rows)",
+                self.samples,
+                self.rows,
+                s.spp,
+                s.height
+            );
+        }
+        Ok(())
+    }
+
+    /// Pixels in the region's rows at width `w`.
+    pub fn pixels(&self, w: u32) -> usize {
+        w as usize * self.rows.len()
+    }
 }
 
 /// Machine-readable figures of one render (`--stats-json`).

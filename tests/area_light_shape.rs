@@ -19,7 +19,7 @@ fn context() -> GpuContext {
 fn both(ctx: &GpuContext, s: Scene) -> [Image; 2] {
     let settings = s.settings.clone();
     let p = PreparedScene::new(s, AccelKind::Kd);
-    let c = kdray::cpu::render(&p, &settings, None).image;
+    let c = kdray::cpu::render(&p, &settings, None).unwrap().image;
     let mut r = GpuRenderer::new(ctx, &p).unwrap();
     let g = r.render(&settings, &|_, _| {}).unwrap().image;
     [c, g]

@@ -11,7 +11,7 @@ use std::f64::consts::PI;
 fn render(scene: kdray::scene::Scene, accel: AccelKind) -> kdray::render::RenderOutput {
     let prepared = PreparedScene::new(scene, accel);
     let settings = prepared.scene.settings.clone();
-    kdray::cpu::render(&prepared, &settings, None)
+    kdray::cpu::render(&prepared, &settings, None).unwrap()
 }
 
 /// A diffuse plane lit by a point light straight above: every pixel must

@@ -97,7 +97,7 @@ const GPU_AGREE: Limits = Limits {
 fn golden(name: &str, scene: &str, (w, h, spp): (u32, u32, u32), exr: bool, cpu: Limits, gpu: Limits) {
     let prepared = load(scene, w, h, spp, 1);
     let settings = prepared.scene.settings.clone();
-    let c = kdray::cpu::render(&prepared, &settings, None);
+    let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
     eprintln!("{name}: cpu {:.0} ms", c.render_ms);
     assert_eq!(c.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the CPU");
 

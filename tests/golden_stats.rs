@@ -130,7 +130,7 @@ fn reference() -> (Image, Image) {
         let mut sum2 = sum.clone();
         for k in 0..K {
             let p = load("cornell.toml", W, H, SPP, REF_SEED0 + k);
-            let out = kdray::cpu::render(&p, &p.scene.settings, None);
+            let out = kdray::cpu::render(&p, &p.scene.settings, None).unwrap();
             for (i, px) in out.image.pixels.iter().enumerate() {
                 let d = px.as_dvec3();
                 sum[i] += d;
@@ -229,7 +229,7 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
         );
         None
     } else {
-        let cpu = kdray::cpu::render(&p, &settings, None);
+        let cpu = kdray::cpu::render(&p, &settings, None).unwrap();
         Some(z_test("cpu", &cpu.image, &mean, &var))
     };
 

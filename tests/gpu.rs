@@ -289,6 +289,6 @@ fn workgroup_stack_matches_the_private_stack_and_the_cpu() {
         "the workgroup-stack image differs from the private-stack one: {m}"
     );
     assert_eq!(rays, private.rays, "ray counts differ between the stacks");
-    let cpu = kdray::cpu::render(&prepared, &settings, None);
+    let cpu = kdray::cpu::render(&prepared, &settings, None).unwrap();
     agreement(&workgroup, &cpu.image).check("workgroup stack vs cpu");
 }

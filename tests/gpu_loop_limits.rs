@@ -145,7 +145,7 @@ fn gpu_or_loud(ctx: &GpuContext, name: &str, s: Scene, cpu_too: bool) -> Outcome
     match r.render(&settings, &|_, _| {}) {
         Ok(g) => {
             assert!(cpu_too, "{name}: the GPU rendered a scene expected to be refused");
-            let c = kdray::cpu::render(&prepared, &settings, None);
+            let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
             assert_same(name, &g.image, &c.image);
             assert_eq!(g.rays, c.rays, "{name}: ray counts differ");
             eprintln!("{name}: GPU == CPU ({} rays)", g.rays);

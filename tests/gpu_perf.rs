@@ -132,7 +132,7 @@ fn bunny_direct_lighting() {
     assert!(outs.windows(2).all(|p| p[0].image == p[1].image), "modes disagree");
     let out = &outs[0];
     if bench && !quick {
-        let c = kdray::cpu::render(&prepared, &settings, None);
+        let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
         let (m, _) = kdray::metrics::compare(&out.image, &c.image).unwrap();
         eprintln!(
             "CPU reference: {:.1} ms ({:.2} Mrays/s); GPU vs CPU FLIP mean {:.5}",

@@ -19,7 +19,7 @@ fn agree_prepared(name: &str, prepared: PreparedScene) {
     let settings = prepared.scene.settings.clone();
     let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
     let g = gpu.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
-    let c = kdray::cpu::render(&prepared, &settings, None);
+    let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
     let (m, _) = kdray::metrics::compare(&g.image, &c.image).unwrap();
     let mean = c.image.mean();
     let rel_rmse = m.rmse / ((mean.x + mean.y + mean.z) as f64 / 3.0).max(1e-6);

@@ -162,7 +162,7 @@ fn cancelled_cpu_render_is_normalized_by_samples_taken() {
     settings.height = 30;
     settings.spp = 64;
     let cancel = AtomicBool::new(true);
-    let partial = kdray::cpu::render_cancellable(&prepared, &settings, None, Some(&cancel));
+    let partial = kdray::cpu::render_cancellable(&prepared, &settings, None, Some(&cancel)).unwrap();
     assert!(partial.cancelled);
     assert_eq!(partial.spp_done, 1);
     let one = kdray::cpu::render(
@@ -172,12 +172,13 @@ fn cancelled_cpu_render_is_normalized_by_samples_taken() {
             ..settings.clone()
         },
         None,
-    );
+    )
+    .unwrap();
     assert!(!one.cancelled);
     assert_eq!(one.spp_done, 1);
     assert_eq!(partial.image, one.image);
     // Not cancelled: every sample, flagged complete.
-    let full = kdray::cpu::render_cancellable(&prepared, &settings, None, Some(&AtomicBool::new(false)));
+    let full = kdray::cpu::render_cancellable(&prepared, &settings, None, Some(&AtomicBool::new(false))).unwrap();
     assert!(!full.cancelled);
     assert_eq!(full.spp_done, 64);
 }

@@ -207,7 +207,7 @@ fn check_views(test: &str, scene: Scene, views: &[View]) {
     let mut failures = Vec::new();
     for v in views {
         prepared.scene.camera = v.camera;
-        let cpu = kdray::cpu::render(&prepared, &v.settings, None).image;
+        let cpu = kdray::cpu::render(&prepared, &v.settings, None).unwrap().image;
         gpu.set_camera(v.camera);
         let g = gpu
             .render(&v.settings, &|_, _| {})

@@ -24,7 +24,7 @@ fn path_settings(w: u32, h: u32, spp: u32, max_depth: u32, background: Vec3) -> 
 fn render(scene: Scene, strategy: Strategy) -> Image {
     let prepared = PreparedScene::new(scene, AccelKind::Kd);
     let s = prepared.scene.settings.clone();
-    let out = render_with_strategy(&prepared, &s, None, None, strategy);
+    let out = render_with_strategy(&prepared, &s, None, None, strategy).unwrap();
     assert_eq!(out.image.non_finite_count(), 0);
     out.image
 }

@@ -183,7 +183,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<ConvergeRun> {
                 };
                 crate::cpu::render(&prepared, &s, None)
             };
-            let (r1, r2) = (render_half(0), render_half(1));
+            let (r1, r2) = (render_half(0)?, render_half(1)?);
             let var = reference_variance_terms(&r1.image, &r2.image);
             let image = Image {
                 width: r1.image.width,

@@ -11,11 +11,13 @@ mod scene_query;
 pub use path::{LightSampler, PathTracer, RR_START, Strategy};
 pub use scene_query::{SceneHit, SceneQuery};
 
+use crate::accum::PixelSum;
 use crate::image::Image;
 use crate::math::{AREA_SHADOW_SHORTEN, MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin};
-use crate::render::{PreparedScene, Progress, RenderOutput};
+use crate::render::{PreparedScene, Progress, Region, RenderOutput};
 use crate::rng::SampleStream;
 use crate::scene::{AreaFrame, CameraFrame, Integrator as Transport, Light, Material, RenderSettings};
+use anyhow::{Result, bail};
 use rayon::prelude::*;
 use std::f32::consts::FRAC_1_PI;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -25,7 +27,7 @@ use std::time::Instant;
 const TILE: u32 = 16;
 
 /// Renders `prepared` with `settings` on all CPU cores.
-pub fn render(prepared: &PreparedScene, settings: &RenderSettings, progress: Option<Progress>) -> RenderOutput {
+pub fn render(prepared: &PreparedScene, settings: &RenderSettings, progress: Option<Progress>) -> Result<RenderOutput> {
     render_cancellable(prepared, settings, progress, None)
 }
 
@@ -39,11 +41,13 @@ struct TileAcc {
     y0: u32,
     x1: u32,
     y1: u32,
-    /// Radiance sums, row-major within the tile.
-    sum: Vec<Vec3>,
+    /// Exact radiance sums ([`crate::accum`]), row-major within the tile.
+    sum: Vec<PixelSum>,
     /// Samples per pixel accumulated in `sum`.
     samples: u32,
     rays: u64,
+    /// Some sample could not be summed exactly (the render fails).
+    overflow: bool,
 }
 
 /// [`render`], stoppable: the image is rendered in passes of a few samples
@@ -53,16 +57,23 @@ struct TileAcc {
 /// got; [`RenderOutput::spp_done`] says how many that is (the fewest of any
 /// tile) and [`RenderOutput::cancelled`] whether the render stopped early.
 ///
-/// Pass boundaries do not change the result: every pixel's samples are
-/// summed in sample order, so an uncancelled render is bit-identical to a
-/// single pass.
+/// Pass boundaries do not change the result: samples are summed exactly
+/// ([`crate::accum`]), so an uncancelled render is bit-identical to a
+/// single pass, and to any split of its samples or rows ([`Region`]).
 pub fn render_cancellable(
     prepared: &PreparedScene,
     settings: &RenderSettings,
     progress: Option<Progress>,
     cancel: Option<&AtomicBool>,
-) -> RenderOutput {
-    render_with_strategy(prepared, settings, progress, cancel, Strategy::Mis)
+) -> Result<RenderOutput> {
+    render_region(
+        prepared,
+        settings,
+        &Region::full(settings),
+        progress,
+        cancel,
+        Strategy::Mis,
+    )
 }
 
 /// [`render_cancellable`] with the path integrator's sampling `strategy`
@@ -73,9 +84,24 @@ pub fn render_with_strategy(
     progress: Option<Progress>,
     cancel: Option<&AtomicBool>,
     strategy: Strategy,
-) -> RenderOutput {
+) -> Result<RenderOutput> {
+    render_region(prepared, settings, &Region::full(settings), progress, cancel, strategy)
+}
+
+/// The samples and rows of `region` ([`Region`]); the rest of the image is
+/// black. Fails when a sample cannot be summed exactly
+/// ([`crate::accum::OVERFLOW_MESSAGE`]).
+pub fn render_region(
+    prepared: &PreparedScene,
+    settings: &RenderSettings,
+    region: &Region,
+    progress: Option<Progress>,
+    cancel: Option<&AtomicBool>,
+    strategy: Strategy,
+) -> Result<RenderOutput> {
     let start = Instant::now();
     let (w, h) = (settings.width, settings.height);
+    region.check(settings)?;
     let query = SceneQuery::new(prepared);
     let frame = prepared.scene.camera.frame(w, h);
     let path = (settings.integrator == Transport::Path).then(|| PathTracer {
@@ -89,30 +115,34 @@ pub fn render_with_strategy(
         path,
     };
     let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let (ry0, ry1) = (region.rows.start, region.rows.end);
+    let spp = region.samples.len() as u32;
 
-    let mut tiles: Vec<TileAcc> = (0..h.div_ceil(TILE))
+    let mut tiles: Vec<TileAcc> = (ry0 / TILE..ry1.div_ceil(TILE))
         .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty)))
         .map(|(tx, ty)| {
-            let (x0, y0) = (tx * TILE, ty * TILE);
-            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            let (x0, y0) = (tx * TILE, (ty * TILE).max(ry0));
+            let (x1, y1) = ((tx * TILE + TILE).min(w), (ty * TILE + TILE).min(ry1));
             TileAcc {
                 x0,
                 y0,
                 x1,
                 y1,
-                sum: vec![Vec3::ZERO; ((x1 - x0) * (y1 - y0)) as usize],
+                sum: vec![PixelSum::default(); ((x1 - x0) * (y1 - y0)) as usize],
                 samples: 0,
                 rays: 0,
+                overflow: false,
             }
         })
         .collect();
     let done = AtomicU64::new(0);
-    let total = w as u64 * h as u64 * settings.spp as u64;
+    let total = w as u64 * (ry1 - ry0) as u64 * spp as u64;
     let mut first = 0u32;
     let mut per_pass = 1u32;
-    while first < settings.spp && !(first > 0 && cancelled()) {
-        let n = per_pass.min(settings.spp - first);
+    while first < spp && !(first > 0 && cancelled()) {
+        let n = per_pass.min(spp - first);
         let pass_start = Instant::now();
+        let s0 = region.samples.start + first;
         tiles.par_iter_mut().for_each(|t| {
             if t.samples > 0 && cancelled() {
                 return;
@@ -120,9 +150,9 @@ pub fn render_with_strategy(
             let mut i = 0;
             for y in t.y0..t.y1 {
                 for x in t.x0..t.x1 {
-                    for sample in first..first + n {
+                    for sample in s0..s0 + n {
                         let (l, r) = integrator.sample(x, y, sample);
-                        t.sum[i] += l;
+                        t.overflow |= !t.sum[i].add(l);
                         t.rays += r as u64;
                     }
                     i += 1;
@@ -142,25 +172,31 @@ pub fn render_with_strategy(
     }
 
     let mut image = Image::new(w, h);
+    let mut sums = vec![PixelSum::default(); w as usize * (ry1 - ry0) as usize];
     let mut rays = 0;
-    let mut spp_done = settings.spp;
+    let mut spp_done = spp;
     for t in tiles {
+        if t.overflow {
+            bail!("{}", crate::accum::OVERFLOW_MESSAGE);
+        }
         rays += t.rays;
         spp_done = spp_done.min(t.samples);
         let tw = t.x1 - t.x0;
-        let inv = t.samples.max(1) as f32;
         for (i, sum) in t.sum.into_iter().enumerate() {
             let (x, y) = (t.x0 + i as u32 % tw, t.y0 + i as u32 / tw);
-            image.pixels[(y * w + x) as usize] = sum / inv;
+            image.pixels[(y * w + x) as usize] = sum.mean(t.samples);
+            sums[((y - ry0) * w + x) as usize] = sum;
         }
     }
-    RenderOutput {
+    Ok(RenderOutput {
         image,
         rays,
         render_ms: start.elapsed().as_secs_f64() * 1e3,
         spp_done,
-        cancelled: spp_done < settings.spp,
-    }
+        cancelled: spp_done < spp,
+        sums,
+        region: region.clone(),
+    })
 }
 
 struct Integrator<'a> {

@@ -3,12 +3,12 @@
 //! read-back.
 
 use super::layout::{Uniforms, base_uniforms, workgroup_row_stride};
-use super::passes::{accumulation_bytes, band_rows, plan_passes, row_too_wide};
+use super::passes::{STATUS_BUDGET, STATUS_OVERFLOW, accumulation_bytes, band_rows, plan_passes, row_too_wide};
 use super::renderer::{GpuRenderer, LOOP_LIMIT_MESSAGE, MAX_DISPATCHES_PER_SUBMISSION, NO_PATH_TRACER};
 use super::shader::{WORKGROUP_X, WORKGROUP_Y};
+use crate::accum::{ACCUM_WORDS, PixelSum};
 use crate::image::Image;
-use crate::math::Vec3;
-use crate::render::{Progress, RenderOutput};
+use crate::render::{Progress, Region, RenderOutput};
 use crate::scene::RenderSettings;
 use anyhow::{Context, Result, anyhow, bail};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -36,7 +36,20 @@ impl GpuRenderer {
         progress: Progress,
         cancel: Option<&AtomicBool>,
     ) -> Result<RenderOutput> {
+        self.render_region(settings, &Region::full(settings), progress, cancel)
+    }
+
+    /// [`GpuRenderer::render_cancellable`] of the samples and rows of
+    /// `region` only ([`Region`]; the rest of the image is black).
+    pub fn render_region(
+        &mut self,
+        settings: &RenderSettings,
+        region: &Region,
+        progress: Progress,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RenderOutput> {
         Self::check_transport(settings)?;
+        region.check(settings)?;
         let start = Instant::now();
         // Settings may ask for more than the scene's own (a deeper
         // max_depth, shadows through glass): widen the kernel if so.
@@ -48,12 +61,12 @@ impl GpuRenderer {
         }
         self.check_loop_floor(settings)?;
         let spi = self.samples_per_invocation;
-        let (out, over_budget) = self.render_attempt(settings, progress, spi, cancel)?;
+        let (out, over_budget) = self.render_attempt(settings, region, progress, spi, cancel)?;
         if !over_budget {
             return Ok(out);
         }
         if spi > 1 && !out.cancelled {
-            let (mut out, over_budget) = self.render_attempt(settings, progress, 1, cancel)?;
+            let (mut out, over_budget) = self.render_attempt(settings, region, progress, 1, cancel)?;
             if !over_budget {
                 // The time of both attempts: what the caller waited.
                 out.render_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -117,15 +130,17 @@ impl GpuRenderer {
     pub(super) fn render_attempt(
         &mut self,
         settings: &RenderSettings,
+        region: &Region,
         progress: Progress,
         spi: u32,
         cancel: Option<&AtomicBool>,
     ) -> Result<(RenderOutput, bool)> {
         Self::check_transport(settings)?;
-        let (w, h) = (settings.width, settings.height);
-        if w == 0 || h == 0 || settings.spp == 0 {
-            bail!("empty render: {w}×{h} at {} spp", settings.spp);
-        }
+        region.check(settings)?;
+        let w = settings.width;
+        let (ry0, ry1) = (region.rows.start, region.rows.end);
+        let h = ry1 - ry0;
+        let spp = region.samples.len() as u32;
         let band = band_rows(w, h, self.max_binding).ok_or_else(|| row_too_wide(w, self.max_binding, &self.adapter))?;
         let accum_size = accumulation_bytes(w, band);
         let start = Instant::now();
@@ -160,21 +175,23 @@ impl GpuRenderer {
             bail!("cannot create render buffers: {e}");
         }
 
-        let frame = self.camera.frame(w, h);
+        let frame = self.camera.frame(w, settings.height);
         let base = base_uniforms(&frame, settings, &self.arrays_meta, &self.tree);
         let max_pass_samples = spi * MAX_DISPATCHES_PER_SUBMISSION;
-        let total = w as u64 * h as u64 * settings.spp as u64;
+        let total = w as u64 * h as u64 * spp as u64;
         let mut done = 0u64;
-        // Samples accumulated per row (a cancelled render stops between
-        // passes, which may cover only some rows).
+        // Samples accumulated per row of the region (a cancelled render
+        // stops between passes, which may cover only some rows).
         let mut row_samples = vec![0u32; h as usize];
-        let mut image = Image::new(w, h);
-        let mut rays = 0f64;
+        let mut image = Image::new(w, settings.height);
+        let mut sums = vec![PixelSum::default(); region.pixels(w)];
+        let mut rays = 0u64;
         let mut budget_exceeded = false;
+        let mut overflow = false;
         let mut cancelled = false;
-        // Bands of rows, each accumulated whole in the one buffer and read
-        // back before the next (one band unless the image is larger than a
-        // storage binding).
+        // Bands of the region's rows (`y0` counts from its first row), each
+        // accumulated whole in the one buffer and read back before the next
+        // (one band unless the image is larger than a storage binding).
         let mut y0 = 0;
         while y0 < h && !cancelled {
             let rows = band.min(h - y0);
@@ -188,7 +205,7 @@ impl GpuRenderer {
             let plan = plan_passes(
                 w,
                 rows,
-                settings.spp,
+                spp,
                 1 + self.shadow_rays_per_hit,
                 self.rays_per_submission,
                 max_pass_samples,
@@ -206,15 +223,15 @@ impl GpuRenderer {
                 while s < pass.samples {
                     let n = spi.min(pass.samples - s);
                     let u = Uniforms {
-                        sample_offset: pass.sample_offset + s,
+                        sample_offset: region.samples.start + pass.sample_offset + s,
                         samples_in_pass: n,
                         tile_x: 0,
-                        tile_y: y0 + pass.y0,
+                        tile_y: ry0 + y0 + pass.y0,
                         tile_w: w,
                         tile_h: pass.rows,
                         row_stride,
                         loop_budget: self.loop_budget(),
-                        accum_y0: y0,
+                        accum_y0: ry0 + y0,
                         accum_rows: rows,
                         ..base
                     };
@@ -250,31 +267,45 @@ impl GpuRenderer {
             }
             let band_pixels = rows as usize * w as usize;
             let first = y0 as usize * w as usize;
-            let out = &mut image.pixels[first..first + band_pixels];
+            let out = &mut image.pixels[(ry0 as usize * w as usize + first)..][..band_pixels];
+            let band_sums = &mut sums[first..first + band_pixels];
             let samples = &row_samples[y0 as usize..(y0 + rows) as usize];
-            let (band_rays, flagged) = self.read_back(&accum, &readback, accumulation_bytes(w, rows), |data| {
-                let acc: &[[f32; 4]] = bytemuck::cast_slice(data);
-                let mut rays = 0f64;
-                for (i, (p, a)) in out.iter_mut().zip(acc).enumerate() {
-                    let inv = 1.0 / samples[i / w as usize].max(1) as f32;
-                    *p = Vec3::new(a[0], a[1], a[2]) * inv;
-                    rays += a[3] as f64;
+            let (band_rays, status) = self.read_back(&accum, &readback, accumulation_bytes(w, rows), |data| {
+                let words: &[u32] = bytemuck::cast_slice(data);
+                let (pixels, status) = words.split_at(band_pixels * ACCUM_WORDS as usize);
+                let mut rays = 0u64;
+                for (i, ((p, sum), a)) in out
+                    .iter_mut()
+                    .zip(band_sums.iter_mut())
+                    .zip(pixels.chunks_exact(ACCUM_WORDS as usize))
+                    .enumerate()
+                {
+                    *sum = PixelSum::from_limbs(&a[..12]);
+                    *p = sum.mean(samples[i / w as usize]);
+                    rays += a[12] as u64;
                 }
-                (rays, acc[band_pixels][0] != 0.0)
+                (rays, [status[STATUS_BUDGET as usize], status[STATUS_OVERFLOW as usize]])
             })?;
             rays += band_rays;
-            budget_exceeded |= flagged;
+            budget_exceeded |= status[0] != 0;
+            overflow |= status[1] != 0;
             y0 += rows;
         }
         let spp_done = row_samples.iter().copied().min().unwrap_or(0);
         self.ctx_errors.check()?;
+        if overflow && !budget_exceeded {
+            // (Past the loop budget the retry or its error comes first.)
+            bail!("{}: {}", self.adapter, crate::accum::OVERFLOW_MESSAGE);
+        }
         Ok((
             RenderOutput {
                 image,
-                rays: rays as u64,
+                rays,
                 render_ms: start.elapsed().as_secs_f64() * 1e3,
                 spp_done,
-                cancelled: spp_done < settings.spp,
+                cancelled: spp_done < spp,
+                sums,
+                region: region.clone(),
             },
             budget_exceeded,
         ))

@@ -22,11 +22,23 @@ pub(super) fn check_size(what: &str, size: u64, max: u64, adapter: &str) -> Resu
     Ok(())
 }
 
+/// Index, after the last pixel's words, of the status word set when an
+/// invocation exceeded its loop budget.
+pub const STATUS_BUDGET: u32 = 0;
+/// Index, after the last pixel's words, of the status word set when a
+/// sample could not be summed exactly ([`crate::accum::OVERFLOW_MESSAGE`]).
+pub const STATUS_OVERFLOW: u32 = 1;
+/// Status words after the pixels.
+const STATUS_WORDS: u64 = 2;
+
+/// Bytes of one pixel in the accumulation buffer
+/// ([`crate::accum::ACCUM_WORDS`] u32: exact RGB sums and rays).
+const PIXEL_BYTES: u64 = crate::accum::ACCUM_WORDS as u64 * 4;
+
 /// Bytes of the GPU accumulation buffer for `rows` rows of a `w`-pixel-wide
-/// image: one `vec4<f32>` per pixel plus one status element (the
-/// loop-budget flag).
+/// image: [`PIXEL_BYTES`] per pixel plus the status words.
 pub fn accumulation_bytes(w: u32, rows: u32) -> u64 {
-    (w as u64 * rows as u64 + 1) * 16
+    w as u64 * rows as u64 * PIXEL_BYTES + STATUS_WORDS * 4
 }
 
 /// The most rows of a `w`-wide image one accumulation buffer of at most
@@ -34,8 +46,8 @@ pub fn accumulation_bytes(w: u32, rows: u32) -> u64 {
 /// even one row does. Larger images render band by band, so the image's
 /// size is limited by host memory, not by one binding.
 pub fn band_rows(w: u32, h: u32, max_binding: u64) -> Option<u32> {
-    let per_row = w as u64 * 16;
-    let rows = (max_binding.saturating_sub(16) / per_row.max(1)).min(h as u64) as u32;
+    let per_row = w as u64 * PIXEL_BYTES;
+    let rows = (max_binding.saturating_sub(STATUS_WORDS * 4) / per_row.max(1)).min(h as u64) as u32;
     (rows > 0).then_some(rows)
 }
 
@@ -168,15 +180,16 @@ mod tests {
     #[test]
     fn bands_fit_the_binding() {
         const MIB128: u64 = 128 << 20;
-        // The 4000 × 3000 image (183 MiB) in two bands on lavapipe.
+        // A 4000 × 3000 image (595 MiB of exact sums) in five bands on
+        // lavapipe: 128 MiB / (4000 · 52 B) = 645 rows.
         let band = band_rows(4000, 3000, MIB128).unwrap();
-        assert_eq!(band, 2097);
+        assert_eq!(band, 645);
         assert!(accumulation_bytes(4000, band) <= MIB128 && accumulation_bytes(4000, band + 1) > MIB128);
-        assert_eq!(3000u32.div_ceil(band), 2);
+        assert_eq!(3000u32.div_ceil(band), 5);
         // An image that fits is one band; a row that does not is refused.
         assert_eq!(band_rows(640, 480, MIB128), Some(480));
-        assert_eq!(band_rows(16384, 16384, MIB128), Some(511));
-        assert_eq!(band_rows(100, 10, 100 * 16), None);
-        assert_eq!(band_rows(100, 10, 100 * 16 + 16), Some(1));
+        assert_eq!(band_rows(16384, 16384, MIB128), Some(157));
+        assert_eq!(band_rows(100, 10, 100 * 52), None);
+        assert_eq!(band_rows(100, 10, 100 * 52 + 8), Some(1));
     }
 }

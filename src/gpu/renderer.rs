@@ -465,7 +465,14 @@ impl crate::render::Renderer for GpuRenderer {
     /// Renders with `prepared`'s camera, materials and lights, uploading
     /// those that changed since the last call; its geometry must be the
     /// uploaded scene's (same primitive counts, else an error).
-    fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput> {
+    fn render_region(
+        &mut self,
+        prepared: &PreparedScene,
+        s: &RenderSettings,
+        region: &crate::render::Region,
+        p: Progress,
+        c: Cancel,
+    ) -> Result<RenderOutput> {
         let scene = &prepared.scene;
         if scene.triangles.len() as u32 != self.arrays_meta.num_triangles
             || scene.spheres.len() as u32 != self.arrays_meta.num_spheres
@@ -476,7 +483,7 @@ impl crate::render::Renderer for GpuRenderer {
             self.update_materials_and_lights(scene)?;
         }
         self.set_camera(scene.camera);
-        self.render_cancellable(s, p, c)
+        self.render_region(s, region, p, c)
     }
 
     fn backend(&self) -> crate::render::Backend {

@@ -14,6 +14,7 @@ use super::layout;
 /// WGSL is order-independent at module scope, the order is for readers).
 pub const SHADER_FILES: &[(&str, &str)] = &[
     ("shaders/common.wgsl", include_str!("../../shaders/common.wgsl")),
+    ("shaders/accum.wgsl", include_str!("../../shaders/accum.wgsl")),
     ("shaders/rng.wgsl", include_str!("../../shaders/rng.wgsl")),
     ("shaders/camera.wgsl", include_str!("../../shaders/camera.wgsl")),
     ("shaders/intersect.wgsl", include_str!("../../shaders/intersect.wgsl")),
@@ -337,6 +338,10 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
         ("HIT_ERROR_SCALE", F32(math::HIT_ERROR_SCALE)),
         ("AREA_SHADOW_SHORTEN", F32(math::AREA_SHADOW_SHORTEN)),
         ("F32_MAX", F32(f32::MAX)),
+        ("FIXED_FRACTION_BITS", U32(crate::accum::FRACTION_BITS)),
+        ("ACCUM_WORDS", U32(crate::accum::ACCUM_WORDS)),
+        ("ACCUM_STATUS_BUDGET", U32(super::passes::STATUS_BUDGET)),
+        ("ACCUM_STATUS_OVERFLOW", U32(super::passes::STATUS_OVERFLOW)),
     ]
 }
 
@@ -534,7 +539,7 @@ mod tests {
         for (name, text) in SHADER_FILES {
             assert!(!text.trim().is_empty(), "{name} is empty");
         }
-        assert_eq!(SHADER_FILES.len(), 8);
+        assert_eq!(SHADER_FILES.len(), 9);
     }
 
     #[test]
