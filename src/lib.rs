@@ -26,6 +26,7 @@ pub mod metrics;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod shard;
 pub mod viewer;
 
 /// The error and its causes joined by ": " (how the CLI and the viewer

@@ -68,6 +68,7 @@ fn main() {
         Command::Bench(args) => cmd_bench(args),
         Command::Converge(args) => cmd_converge(args),
         Command::View(args) => cmd_view(args),
+        Command::Merge(args) => cmd_merge(args),
     };
     if let Some(dir) = bench_cache {
         let _ = std::fs::remove_dir_all(dir);

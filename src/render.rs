@@ -394,6 +394,8 @@ pub struct RenderStats {
     pub rays_per_s: f64,
     /// The light transport (`whitted` or `path`).
     pub integrator: crate::scene::Integrator,
+    /// `K/N by samples|tiles` for a part (`--shard`), else null.
+    pub shard: Option<String>,
     pub spp: u32,
     pub width: u32,
     pub height: u32,

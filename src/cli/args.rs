@@ -33,6 +33,26 @@ pub(crate) enum Command {
     Converge(ConvergeArgs),
     /// Interactive viewer: progressive GPU render, camera control, debug views.
     View(ViewArgs),
+    /// Add up the parts of a render (`render --shard K/N`) into one image,
+    /// bit-identical to the single render.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+pub(crate) struct MergeArgs {
+    /// The part files (`render --shard K/N -o part.exr`), in any order.
+    #[arg(required = true)]
+    pub(crate) parts: Vec<PathBuf>,
+    /// Output image (.png: sRGB 8-bit, .exr: linear f32).
+    #[arg(short = 'o', long = "output")]
+    pub(crate) output: PathBuf,
+    /// Merge even when shards are missing: says which, and divides each
+    /// pixel by the samples present (rows no part covers are black).
+    #[arg(long)]
+    pub(crate) allow_partial: bool,
+    /// Print nothing but warnings and errors (on stderr).
+    #[arg(short, long)]
+    pub(crate) quiet: bool,
 }
 
 #[derive(Args)]
@@ -266,8 +286,21 @@ pub(crate) struct RenderArgs {
     /// so far (each pixel normalized by its own sample count). Without it,
     /// Ctrl-C leaves the output file untouched. Either way the exit status
     /// is 130; a second Ctrl-C exits at once.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "shard")]
     pub(crate) save_partial: bool,
+    /// Render only the K-th of N parts of the image (K from 1 to N) and
+    /// write it as a part file (.exr: the exact sums and the render's
+    /// identity) for `kdray merge`; default output `<input>-K-of-N.exr`.
+    /// Run the N parts anywhere (GNU parallel, a Slurm array:
+    /// docs/distributed.md); the merge is bit-identical to the single
+    /// render on the same backend.
+    #[arg(long, value_name = "K/N", conflicts_with_all = ["reference"])]
+    pub(crate) shard: Option<String>,
+    /// How --shard splits: samples (every pixel, spp/N samples each) or
+    /// tiles (bands of height/N whole rows, all samples: for images too
+    /// large for one machine).
+    #[arg(long, requires = "shard", default_value = "samples", value_parser = choice(&kdray::shard::ShardBy::ALL, kdray::shard::ShardBy::name))]
+    pub(crate) shard_by: kdray::shard::ShardBy,
 }
 
 #[derive(Args)]

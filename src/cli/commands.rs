@@ -78,6 +78,37 @@ pub(crate) fn cmd_adapters() -> Result<()> {
     Ok(())
 }
 
+/// `kdray merge`: reads the parts, checks them ([`kdray::shard::merge`])
+/// and writes the image.
+pub(crate) fn cmd_merge(args: MergeArgs) -> Result<()> {
+    check_output_path(&args.output)?;
+    let inputs: Vec<(&str, &std::path::Path)> = args.parts.iter().map(|p| ("part", p.as_path())).collect();
+    check_distinct(&args.output, "output image", &inputs)?;
+    let parts = args
+        .parts
+        .iter()
+        .map(|p| Ok((p.clone(), kdray::shard::read_part(p)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let merged = kdray::shard::merge(&parts, args.allow_partial)?;
+    for w in &merged.warnings {
+        eprintln!("warning: {w}");
+    }
+    merged.image.save(&args.output)?;
+    if !args.quiet {
+        out!(
+            "merged    {} of {} parts by {} ({}×{}, {} spp): wrote {}",
+            parts.len(),
+            merged.spec_n,
+            merged.by.name(),
+            merged.image.width,
+            merged.image.height,
+            merged.spp,
+            args.output.display()
+        );
+    }
+    Ok(())
+}
+
 pub(crate) fn cmd_diff(args: DiffArgs) -> Result<()> {
     if let Some(out) = &args.out {
         check_output_path(out)?;

@@ -81,9 +81,10 @@ pub(crate) fn check_distinct(out: &std::path::Path, what: &str, others: &[(&str,
 }
 
 /// Host memory a render needs beyond the scene: per pixel, the running
-/// sums, the final image and the encoded output (or the GPU read-back).
+/// exact sums (48 bytes, [`kdray::accum`]; or the GPU read-back of a band),
+/// the output's copy of them, the final image and the encoded output.
 pub(crate) fn host_image_bytes(width: u32, height: u32) -> u64 {
-    width as u64 * height as u64 * (12 + 12 + 16)
+    width as u64 * height as u64 * (48 + 48 + 12 + 16)
 }
 
 /// Available memory from `/proc/meminfo` (Linux), if it can be read.
@@ -127,7 +128,7 @@ pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: boo
     if need > limit {
         bail!(
             "a {}×{} render needs about {:.1} MiB of memory for its image buffers, more than {what} ({:.1} MiB): \
-             render a smaller image",
+             render a smaller image, or render it in parts of rows (`--shard K/N --shard-by tiles`, merged by `kdray merge`)",
             s.width,
             s.height,
             need as f64 / 1048576.0,
@@ -151,4 +152,14 @@ pub(crate) fn default_output(input: &std::path::Path) -> PathBuf {
         })
         .find(|p| std::fs::symlink_metadata(p).is_err())
         .expect("a free name")
+}
+
+/// The default name of a part (`render --shard K/N` without `-o`):
+/// `<stem>-K-of-N.exr` in the current directory. Parts are meant to be
+/// rewritten by a rerun of their job, so an existing file is replaced.
+pub(crate) fn default_part_output(input: &std::path::Path, shard: kdray::shard::ShardSpec) -> PathBuf {
+    let stem = input
+        .file_stem()
+        .map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}-{}-of-{}.exr", shard.k, shard.n))
 }

@@ -14,11 +14,24 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
-    args.output = match &args.output_arg {
-        Some(p) => p.clone(),
-        None => default_output(&args.input),
+    let shard = args
+        .shard
+        .as_deref()
+        .map(|s| kdray::shard::ShardSpec::parse(s, args.shard_by))
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    args.output = match (&args.output_arg, shard) {
+        (Some(p), _) => p.clone(),
+        (None, Some(sh)) => default_part_output(&args.input, sh),
+        (None, None) => default_output(&args.input),
     };
     let args = args;
+    if shard.is_some() && args.output.extension().is_none_or(|e| !e.eq_ignore_ascii_case("exr")) {
+        bail!(
+            "{}: a shard is written as a part file for `kdray merge`, an OpenEXR image: name it .exr",
+            args.output.display()
+        );
+    }
     let say = |s: String| {
         if !args.quiet {
             out!("{s}");
@@ -65,8 +78,21 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
         s.max_depth = args.max_depth.unwrap_or(s.max_depth);
         s.integrator = args.integrator.unwrap_or(s.integrator);
         check_settings(s)?;
-        check_memory(s, args.reference.is_some())?;
     }
+    let region = match shard {
+        Some(sh) => sh
+            .region(&loaded.scene.settings)
+            .map_err(|e| anyhow::anyhow!("--shard {sh}: {e}"))?,
+        None => kdray::render::Region::full(&loaded.scene.settings),
+    };
+    // A tile shard holds its own rows only.
+    check_memory(
+        &kdray::scene::RenderSettings {
+            height: region.rows.len() as u32,
+            ..loaded.scene.settings.clone()
+        },
+        args.reference.is_some(),
+    )?;
     args.camera
         .change()
         .apply(&mut loaded)
@@ -137,7 +163,7 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
     }
 
     let settings = prepared.scene.settings.clone();
-    let total = settings.width as u64 * settings.height as u64 * settings.spp as u64;
+    let total = settings.width as u64 * region.rows.len() as u64 * region.samples.len() as u64;
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% eta {eta}")
@@ -160,9 +186,18 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
         features,
         setup_ms,
         out,
-    } = render_with(&prepared, &settings, args.backend, &progress, &say)?;
+    } = render_with(&prepared, &settings, &region, args.backend, &progress, &say)?;
     bar.finish_and_clear();
     if out.cancelled {
+        if shard.is_some() {
+            eprintln!(
+                "interrupted after {} of {} samples per pixel; the part {} was not written",
+                out.spp_done,
+                region.samples.len(),
+                args.output.display()
+            );
+            std::process::exit(EXIT_INTERRUPTED);
+        }
         if !args.save_partial {
             eprintln!(
                 "interrupted after {} of {} samples per pixel; {} was not written (--save-partial keeps the samples so far)",
@@ -188,13 +223,24 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
         say(format!("gpu setup {setup_ms:.1} ms (device, uploads, kernel compile)"));
     }
     let rays_per_s = out.rays as f64 / (out.render_ms / 1e3).max(1e-9);
+    let what = match shard {
+        None => format!("{}×{}, {} spp", settings.width, settings.height, settings.spp),
+        Some(sh) => format!(
+            "{}×{}, {} spp, shard {sh} by {}: rows {}..{}, samples {}..{}",
+            settings.width,
+            settings.height,
+            settings.spp,
+            sh.by.name(),
+            region.rows.start,
+            region.rows.end,
+            region.samples.start,
+            region.samples.end
+        ),
+    };
     say(format!(
-        "render    {}{}, {}×{}, {} spp: {:.1} ms, {:.2} M rays ({:.2} M rays/s)",
+        "render    {}{}, {what}: {:.1} ms, {:.2} M rays ({:.2} M rays/s)",
         backend.name(),
         adapter.as_deref().map(|a| format!(" ({a})")).unwrap_or_default(),
-        settings.width,
-        settings.height,
-        settings.spp,
         out.render_ms,
         out.rays as f64 / 1e6,
         rays_per_s / 1e6
@@ -202,7 +248,23 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
     if nan_pixels > 0 {
         eprintln!("warning: {nan_pixels} pixels are NaN or infinite");
     }
-    out.image.save(&args.output)?;
+    match shard {
+        Some(spec) => kdray::shard::write_part(
+            &args.output,
+            &kdray::shard::Part {
+                identity: kdray::shard::identity(&prepared, backend),
+                spec,
+                width: settings.width,
+                height: settings.height,
+                spp: settings.spp,
+                region: region.clone(),
+                sums: out.sums.clone(),
+                rendered_on: kdray::shard::rendered_on(backend, adapter.as_deref()),
+                scene: args.input.display().to_string(),
+            },
+        )?,
+        None => out.image.save(&args.output)?,
+    }
     let wrote = format!("wrote     {}", args.output.display());
     if args.output_arg.is_none() {
         // A name kdray chose: said even with --quiet.
@@ -245,6 +307,7 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
             rays: out.rays,
             rays_per_s,
             integrator: settings.integrator,
+            shard: shard.map(|s| format!("{s} by {}", s.by.name())),
             spp: settings.spp,
             width: settings.width,
             height: settings.height,
@@ -276,10 +339,11 @@ pub(crate) fn check_settings(s: &kdray::scene::RenderSettings) -> Result<()> {
 }
 
 /// Opens the renderer for `backend` ([`kdray::render::open`], which owns
-/// the choice and its fallback rules) and renders.
+/// the choice and its fallback rules) and renders `region`.
 pub(crate) fn render_with(
     prepared: &PreparedScene,
     settings: &kdray::scene::RenderSettings,
+    region: &kdray::render::Region,
     backend: Backend,
     progress: &(dyn Fn(u64, u64) + Sync),
     say: &dyn Fn(String),
@@ -289,7 +353,7 @@ pub(crate) fn render_with(
         say(format!("backend   {note}"));
     }
     let mut renderer = opened.renderer;
-    let out = renderer.render(prepared, settings, progress, Some(&INTERRUPTED))?;
+    let out = renderer.render_region(prepared, settings, region, progress, Some(&INTERRUPTED))?;
     Ok(RenderRun {
         backend: renderer.backend(),
         note: opened.note,

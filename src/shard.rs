@@ -1,0 +1,624 @@
+//! Renders split over machines: `kdray render --shard K/N` renders one part
+//! of a render and writes it as a *part file*; `kdray merge` checks that
+//! parts belong together and cover the render once, and adds them up.
+//!
+//! The split is exact: a sample's random numbers depend only on (pixel,
+//! sample index, seed) and both backends sum samples as integers
+//! ([`crate::accum`]), so the merged image has the bits of the single
+//! render of the same settings on the same backend. Scheduling is left to
+//! existing tools (GNU parallel, Slurm arrays, render-farm managers);
+//! `docs/distributed.md` shows the commands.
+//!
+//! A part file is an OpenEXR image: its display window is the whole image,
+//! its data window the rows the part rendered. Channels `R`, `G`, `B` hold
+//! the part's own mean (any EXR viewer shows it); `sum.R.0` … `sum.B.3`
+//! (u32) hold the exact fixed-point sums, four little-endian limbs per
+//! colour ([`PixelSum::limbs`]). Header attributes `kdray.*` carry the
+//! render's identity and the shard.
+
+use crate::accum::PixelSum;
+use crate::image::Image;
+use crate::render::{Backend, PreparedScene, Region};
+use crate::scene::RenderSettings;
+use anyhow::{Context, Result, anyhow, bail};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// How a render is split.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ShardBy {
+    /// Every pixel, a contiguous range of `spp / N` samples each: each part
+    /// is a noisier image of the whole frame.
+    #[default]
+    Samples,
+    /// Every sample of a band of `height / N` whole rows: for images too
+    /// large for one machine's time or memory.
+    Tiles,
+}
+
+impl ShardBy {
+    /// Every choice, with [`ShardBy::name`] the command line's spelling.
+    pub const ALL: [ShardBy; 2] = [ShardBy::Samples, ShardBy::Tiles];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ShardBy::Samples => "samples",
+            ShardBy::Tiles => "tiles",
+        }
+    }
+
+    fn parse(s: &str) -> Option<ShardBy> {
+        Self::ALL.into_iter().find(|b| b.name() == s)
+    }
+}
+
+/// Shard `k` (1-based) of `n`, split `by`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ShardSpec {
+    pub k: u32,
+    pub n: u32,
+    pub by: ShardBy,
+}
+
+impl ShardSpec {
+    /// Parses `K/N` (1 ≤ K ≤ N, as Slurm's `--array=1-N` and GNU parallel's
+    /// `::: 1 2 … N` count).
+    pub fn parse(s: &str, by: ShardBy) -> Result<ShardSpec, String> {
+        let err = || format!("`{s}` is not a shard K/N (e.g. 2/4: the second of four parts, K from 1 to N)");
+        let (k, n) = s.split_once('/').ok_or_else(err)?;
+        let (k, n): (u32, u32) = (
+            k.trim().parse().map_err(|_| err())?,
+            n.trim().parse().map_err(|_| err())?,
+        );
+        if n == 0 || k == 0 || k > n {
+            return Err(format!("shard {s}: K must be 1 to N, and N at least 1"));
+        }
+        Ok(ShardSpec { k, n, by })
+    }
+
+    /// The samples and rows this shard renders: the `k`-th of `n` near-equal
+    /// contiguous ranges (`⌊(k−1)·m/n⌋ .. ⌊k·m/n⌋` of `m` samples or rows).
+    /// Fails when there are fewer samples (rows) than shards.
+    pub fn region(&self, s: &RenderSettings) -> Result<Region> {
+        let range = |m: u32| {
+            ((self.k - 1) as u64 * m as u64 / self.n as u64) as u32..(self.k as u64 * m as u64 / self.n as u64) as u32
+        };
+        let full = Region::full(s);
+        let region = match self.by {
+            ShardBy::Samples => {
+                if s.spp < self.n {
+                    bail!(
+                        "{} samples per pixel cannot be split into {} sample shards (each needs one): use fewer \
+                         shards, more --spp, or --shard-by tiles",
+                        s.spp,
+                        self.n
+                    );
+                }
+                Region {
+                    samples: range(s.spp),
+                    ..full
+                }
+            }
+            ShardBy::Tiles => {
+                if s.height < self.n {
+                    bail!(
+                        "{} rows cannot be split into {} tile shards (each needs one): use fewer shards or \
+                         --shard-by samples",
+                        s.height,
+                        self.n
+                    );
+                }
+                Region {
+                    rows: range(s.height),
+                    ..full
+                }
+            }
+        };
+        Ok(region)
+    }
+}
+
+impl std::fmt::Display for ShardSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.k, self.n)
+    }
+}
+
+/// The identity of a render: a BLAKE3 hash (hex) of everything its pixels
+/// depend on, so that parts of different renders cannot be merged.
+///
+/// Decision: the hash is of the *loaded* scene (camera, settings, every
+/// triangle's bits, spheres, materials, emission, lights) and of the
+/// acceleration structure, not of the input files' bytes: it covers every
+/// input file (meshes, MTL) and every command-line override (`--spp`,
+/// `--eye`, ...) at once, and a comment edited in a scene file does not
+/// make its parts foreign. Also hashed: kdray's version and the backend
+/// (the two backends' samples differ in their last bits). The adapter and
+/// host are recorded in the part, not hashed (see [`merge`]).
+pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
+    let scene = &prepared.scene;
+    let mut h = blake3::Hasher::new();
+    let mut text = format!(
+        "kdray render identity 1\nversion {}\nbackend {}\ncamera {:?}\nsettings {:?}\nmaterials {:?}\nemission {:?}\nlights {:?}\nspheres {:?}\n",
+        env!("CARGO_PKG_VERSION"),
+        backend.name(),
+        scene.camera,
+        scene.settings,
+        scene.materials,
+        scene.emission,
+        scene.lights,
+        scene.spheres,
+    );
+    let _ = writeln!(text, "triangles {}", scene.triangles.len());
+    h.update(text.as_bytes());
+    let mut buf = Vec::with_capacity(1 << 16);
+    for t in &scene.triangles {
+        for v in t.v.iter().chain(t.normals.iter().flatten()) {
+            for c in v.to_array() {
+                buf.extend(c.to_bits().to_le_bytes());
+            }
+        }
+        buf.push(t.normals.is_some() as u8);
+        buf.extend(t.material.to_le_bytes());
+        if buf.len() > 60_000 {
+            h.update(&buf);
+            buf.clear();
+        }
+    }
+    h.update(&buf);
+    match &prepared.tree {
+        Some(t) => {
+            h.update(b"kd\n");
+            h.update(bytemuck::cast_slice(&t.nodes));
+            h.update(bytemuck::cast_slice(&t.prim_indices));
+        }
+        None => {
+            h.update(b"brute force\n");
+        }
+    }
+    h.finalize().to_hex().to_string()
+}
+
+/// One shard's result, as a part file holds it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Part {
+    /// [`identity`] of the render.
+    pub identity: String,
+    pub spec: ShardSpec,
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel of the whole render.
+    pub spp: u32,
+    pub region: Region,
+    /// Exact sums of `region`'s pixels (row-major, full width).
+    pub sums: Vec<PixelSum>,
+    /// What rendered it: backend, adapter, host architecture, kdray version
+    /// (recorded, not part of the identity beyond the backend).
+    pub rendered_on: String,
+    /// The scene the user named (for messages).
+    pub scene: String,
+}
+
+const ATTR_PREFIX: &str = "kdray.";
+const CHANNELS: [&str; 3] = ["R", "G", "B"];
+
+fn sum_channel(c: usize, limb: usize) -> String {
+    format!("sum.{}.{limb}", CHANNELS[c])
+}
+
+/// Writes `part` to `path` (an `.exr`), atomically: a temporary sibling
+/// renamed into place, so a killed job never leaves a half part.
+pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
+    use exr::prelude::*;
+    let w = part.width as usize;
+    let rows = part.region.rows.len();
+    if part.sums.len() != w * rows {
+        bail!("internal: a part of {} sums for {w}×{rows} pixels", part.sums.len());
+    }
+    let n = part.region.samples.len() as u32;
+    let mut channels: Vec<AnyChannel<FlatSamples>> = (0..3)
+        .map(|c| {
+            AnyChannel::new(
+                CHANNELS[c],
+                FlatSamples::F32(part.sums.iter().map(|s| crate::accum::mean(s.0[c], n)).collect()),
+            )
+        })
+        .collect();
+    for c in 0..3 {
+        for limb in 0..4 {
+            let words = part.sums.iter().map(|s| s.limbs()[c * 4 + limb]).collect();
+            channels.push(AnyChannel::new(sum_channel(c, limb).as_str(), FlatSamples::U32(words)));
+        }
+    }
+    let mut attrs = LayerAttributes::named("kdray part");
+    attrs.layer_position = Vec2(0, part.region.rows.start as i32);
+    let mut meta = |k: &str, v: String| {
+        attrs.other.insert(
+            Text::from(format!("{ATTR_PREFIX}{k}").as_str()),
+            AttributeValue::Text(Text::from(v.as_str())),
+        );
+    };
+    meta("identity", part.identity.clone());
+    meta("shard", part.spec.to_string());
+    meta("shard_by", part.spec.by.name().into());
+    meta("spp", part.spp.to_string());
+    meta(
+        "samples",
+        format!("{}..{}", part.region.samples.start, part.region.samples.end),
+    );
+    meta("rows", format!("{}..{}", part.region.rows.start, part.region.rows.end));
+    meta("rendered_on", part.rendered_on.clone());
+    meta("scene", part.scene.clone());
+    meta("checksum", sums_checksum(&part.sums));
+    let layer = Layer::new(
+        (w, rows),
+        attrs,
+        Encoding::SMALL_LOSSLESS,
+        AnyChannels::sort(channels.into()),
+    );
+    let mut image = exr::image::Image::from_layer(layer);
+    image.attributes.display_window = IntegerBounds::new((0, 0), (w, part.height as usize));
+    let tmp = path.with_extension("exr.partial");
+    image
+        .write()
+        .to_file(&tmp)
+        .map_err(|e| anyhow!("{}: cannot write the part: {e}", path.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot move the part into place at {}", path.display()))
+}
+
+/// Reads a part file written by [`write_part`]; every problem (not an EXR,
+/// truncated, not a kdray part, inconsistent fields) is an error naming
+/// `path`.
+pub fn read_part(path: &Path) -> Result<Part> {
+    read_part_inner(path).with_context(|| format!("{}", path.display()))
+}
+
+fn read_part_inner(path: &Path) -> anyhow::Result<Part> {
+    use exr::prelude::*;
+    // Pedantic: a missing chunk is an error, not zeros; the checksum below
+    // catches what a lenient reader would still fill in.
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .pedantic()
+        .from_file(path)
+        .map_err(|e| anyhow!("not a readable EXR part ({e})"))?;
+    let [layer] = &image.layer_data[..] else {
+        bail!("a kdray part has one layer, this file {}", image.layer_data.len());
+    };
+    let attr = |k: &str| -> anyhow::Result<String> {
+        match layer
+            .attributes
+            .other
+            .get(&Text::from(format!("{ATTR_PREFIX}{k}").as_str()))
+        {
+            Some(AttributeValue::Text(t)) => Ok(t.to_string()),
+            _ => bail!(
+                "not a kdray part: no `{ATTR_PREFIX}{k}` attribute (render parts with `kdray render --shard K/N -o part.exr`)"
+            ),
+        }
+    };
+    let num = |k: &str| -> anyhow::Result<u32> {
+        let v = attr(k)?;
+        v.parse()
+            .map_err(|_| anyhow!("attribute {ATTR_PREFIX}{k} = `{v}` is not a whole number"))
+    };
+    let range = |k: &str| -> anyhow::Result<std::ops::Range<u32>> {
+        let v = attr(k)?;
+        let (a, b) = v
+            .split_once("..")
+            .ok_or_else(|| anyhow!("attribute {ATTR_PREFIX}{k} = `{v}` is not a range a..b"))?;
+        match (a.parse(), b.parse()) {
+            (Ok(a), Ok(b)) if a < b => Ok(a..b),
+            _ => bail!("attribute {ATTR_PREFIX}{k} = `{v}` is not a non-empty range a..b"),
+        }
+    };
+    let by_name = attr("shard_by")?;
+    let by = ShardBy::parse(&by_name).ok_or_else(|| anyhow!("unknown shard_by `{by_name}`"))?;
+    let spec = ShardSpec::parse(&attr("shard")?, by).map_err(|e| anyhow!(e))?;
+    let spp = num("spp")?;
+    let region = Region {
+        samples: range("samples")?,
+        rows: range("rows")?,
+    };
+    let dw = image.attributes.display_window;
+    let (width, height) = (dw.size.x() as u32, dw.size.y() as u32);
+    if dw.position != Vec2(0, 0) {
+        bail!("the display window does not start at 0,0");
+    }
+    let settings = RenderSettings {
+        width,
+        height,
+        spp,
+        ..Default::default()
+    };
+    let want = spec.region(&settings)?;
+    if want != region {
+        bail!(
+            "shard {spec} by {} of a {width}×{height}, {spp}-spp render covers samples {:?} and rows {:?}, this part says {:?} and {:?}",
+            by.name(),
+            want.samples,
+            want.rows,
+            region.samples,
+            region.rows
+        );
+    }
+    let size = layer.size;
+    if layer.attributes.layer_position != Vec2(0, region.rows.start as i32)
+        || size.x() != width as usize
+        || size.y() != region.rows.len()
+    {
+        bail!(
+            "its pixels (data window at {:?}, {}×{}) are not its rows {:?} at the full width {width}",
+            layer.attributes.layer_position,
+            size.x(),
+            size.y(),
+            region.rows
+        );
+    }
+    let pixels = size.area();
+    let mut limbs = vec![[0u32; 12]; pixels];
+    for c in 0..3 {
+        for limb in 0..4 {
+            let name = sum_channel(c, limb);
+            let ch = layer
+                .channel_data
+                .list
+                .iter()
+                .find(|ch| ch.name.to_string() == name)
+                .ok_or_else(|| anyhow!("channel {name} (exact sums) is missing"))?;
+            let FlatSamples::U32(words) = &ch.sample_data else {
+                bail!("channel {name} is not u32");
+            };
+            if words.len() != pixels {
+                bail!("channel {name} has {} values for {pixels} pixels", words.len());
+            }
+            for (s, &w) in limbs.iter_mut().zip(words) {
+                s[c * 4 + limb] = w;
+            }
+        }
+    }
+    let sums: Vec<PixelSum> = limbs.iter().map(|w| PixelSum::from_limbs(w)).collect();
+    if sums_checksum(&sums) != attr("checksum")? {
+        bail!("its sums do not match their checksum: the file is damaged or was truncated (render the shard again)");
+    }
+    Ok(Part {
+        identity: attr("identity")?,
+        spec,
+        width,
+        height,
+        spp,
+        region,
+        sums,
+        rendered_on: attr("rendered_on")?,
+        scene: attr("scene")?,
+    })
+}
+
+/// BLAKE3 (hex) of the sums' limbs: a part's own integrity check.
+fn sums_checksum(sums: &[PixelSum]) -> String {
+    let mut h = blake3::Hasher::new();
+    for s in sums {
+        for w in s.limbs() {
+            h.update(&w.to_le_bytes());
+        }
+    }
+    h.finalize().to_hex().to_string()
+}
+
+/// The merged image, and what the merge has to say.
+pub struct Merged {
+    pub image: Image,
+    /// Partial coverage (`allow_partial`), mixed adapters or hosts.
+    pub warnings: Vec<String>,
+    pub spec_n: u32,
+    pub by: ShardBy,
+    pub spp: u32,
+}
+
+/// Adds up `parts` (each with the file it came from).
+///
+/// Checked, each failure naming the file(s): every part has the first
+/// one's identity (same scene, settings, kdray version and backend), shard
+/// count and split; no shard appears twice; and, unless `allow_partial`,
+/// every shard is present. With `allow_partial` the missing shards are
+/// named in a warning and each pixel is divided by the samples it got
+/// (pixels no part covers are black). Parts rendered on different adapters
+/// or hosts merge, with a warning: the image is a valid render, but its
+/// last bits may differ from a single render on either.
+pub fn merge(parts: &[(PathBuf, Part)], allow_partial: bool) -> Result<Merged> {
+    let Some((first_path, first)) = parts.first() else {
+        bail!("no parts to merge");
+    };
+    let mut seen: BTreeMap<u32, &Path> = BTreeMap::new();
+    let mut warnings = Vec::new();
+    for (path, p) in parts {
+        let foreign = |what: String| {
+            anyhow!(
+                "{}: a part of another render than {} ({what}); parts merge only with the scene, settings, kdray \
+                 version and backend they were rendered with",
+                path.display(),
+                first_path.display()
+            )
+        };
+        if p.identity != first.identity {
+            let mut diffs = Vec::new();
+            if (p.width, p.height) != (first.width, first.height) {
+                diffs.push(format!(
+                    "{}×{} against {}×{}",
+                    p.width, p.height, first.width, first.height
+                ));
+            }
+            if p.spp != first.spp {
+                diffs.push(format!("{} spp against {}", p.spp, first.spp));
+            }
+            if p.scene != first.scene {
+                diffs.push(format!("scene {} against {}", p.scene, first.scene));
+            }
+            if p.rendered_on != first.rendered_on {
+                diffs.push(format!("rendered with {} against {}", p.rendered_on, first.rendered_on));
+            }
+            if diffs.is_empty() {
+                diffs.push("the scene's content or settings differ".into());
+            }
+            return Err(foreign(format!(
+                "identity {} against {}: {}",
+                &p.identity[..12],
+                &first.identity[..12],
+                diffs.join(", ")
+            )));
+        }
+        if (p.spec.n, p.spec.by) != (first.spec.n, first.spec.by) {
+            return Err(foreign(format!(
+                "split into {} by {}, against {} by {}",
+                p.spec.n,
+                p.spec.by.name(),
+                first.spec.n,
+                first.spec.by.name()
+            )));
+        }
+        if let Some(other) = seen.insert(p.spec.k, path) {
+            bail!(
+                "{} and {} are both shard {} (a part may be merged once)",
+                other.display(),
+                path.display(),
+                p.spec
+            );
+        }
+        if p.rendered_on != first.rendered_on {
+            warnings.push(format!(
+                "{} was rendered with {}, {} with {}: the merge is a valid image, but its last bits may differ from \
+                 a single render",
+                path.display(),
+                p.rendered_on,
+                first_path.display(),
+                first.rendered_on
+            ));
+        }
+    }
+    let missing: Vec<String> = (1..=first.spec.n)
+        .filter(|k| !seen.contains_key(k))
+        .map(|k| format!("{k}/{}", first.spec.n))
+        .collect();
+    if !missing.is_empty() {
+        if !allow_partial {
+            bail!(
+                "shard{} {} of {} missing (merging {} of {} parts; --allow-partial merges what is there)",
+                if missing.len() == 1 { "" } else { "s" },
+                missing.join(", "),
+                first.scene,
+                parts.len(),
+                first.spec.n
+            );
+        }
+        warnings.push(format!(
+            "incomplete merge: shard{} {} missing; {}",
+            if missing.len() == 1 { "" } else { "s" },
+            missing.join(", "),
+            match first.spec.by {
+                ShardBy::Samples => "each pixel is the mean of the samples present".to_string(),
+                ShardBy::Tiles => "the rows of the missing shards are black".to_string(),
+            }
+        ));
+    }
+    let w = first.width as usize;
+    let mut sums = vec![PixelSum::default(); w * first.height as usize];
+    let mut counts = vec![0u32; first.height as usize];
+    for (path, p) in parts {
+        let rows = p.region.rows.clone();
+        let n = p.region.samples.len() as u32;
+        let dst = &mut sums[rows.start as usize * w..rows.end as usize * w];
+        for (d, s) in dst.iter_mut().zip(&p.sums) {
+            if !d.merge(s) {
+                bail!("{}: {}", path.display(), crate::accum::OVERFLOW_MESSAGE);
+            }
+        }
+        for c in &mut counts[rows.start as usize..rows.end as usize] {
+            *c += n;
+        }
+    }
+    let mut image = Image::new(first.width, first.height);
+    for (i, (p, s)) in image.pixels.iter_mut().zip(&sums).enumerate() {
+        *p = s.mean(counts[i / w]);
+    }
+    Ok(Merged {
+        image,
+        warnings,
+        spec_n: first.spec.n,
+        by: first.spec.by,
+        spp: first.spp,
+    })
+}
+
+/// What a part records as the machine that rendered it: backend (and
+/// adapter), host architecture and OS, kdray's version.
+pub fn rendered_on(backend: Backend, adapter: Option<&str>) -> String {
+    format!(
+        "{}{} on {}-{}, kdray {}",
+        backend.name(),
+        adapter.map(|a| format!(" ({a})")).unwrap_or_default(),
+        std::env::consts::ARCH,
+        std::env::consts::OS,
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shards of any split cover every sample (row) once, in
+    /// near-equal contiguous ranges.
+    #[test]
+    fn shards_cover_the_render_once() {
+        for (spp, h, n) in [(7, 37, 3), (7, 37, 4), (16, 240, 1), (5, 5, 5), (1000, 3, 3)] {
+            let s = RenderSettings {
+                spp,
+                height: h,
+                ..Default::default()
+            };
+            for by in ShardBy::ALL {
+                let mut next = 0;
+                for k in 1..=n {
+                    let r = ShardSpec { k, n, by }.region(&s).unwrap();
+                    let (range, m) = match by {
+                        ShardBy::Samples => (r.samples.clone(), spp),
+                        ShardBy::Tiles => (r.rows.clone(), h),
+                    };
+                    assert_eq!(range.start, next);
+                    assert!(!range.is_empty() && range.len() as u32 <= m.div_ceil(n));
+                    next = range.end;
+                }
+                assert_eq!(next, if by == ShardBy::Samples { spp } else { h });
+            }
+        }
+        let s = RenderSettings {
+            spp: 2,
+            height: 2,
+            ..Default::default()
+        };
+        for by in ShardBy::ALL {
+            let e = ShardSpec { k: 1, n: 3, by }.region(&s).unwrap_err().to_string();
+            assert!(e.contains("cannot be split into 3"), "{e}");
+        }
+    }
+
+    #[test]
+    fn shard_specs_parse_k_of_n() {
+        assert_eq!(
+            ShardSpec::parse("2/4", ShardBy::Tiles),
+            Ok(ShardSpec {
+                k: 2,
+                n: 4,
+                by: ShardBy::Tiles
+            })
+        );
+        for bad in ["0/4", "5/4", "1/0", "2", "a/b", "1/2/3", "-1/2"] {
+            assert!(ShardSpec::parse(bad, ShardBy::Samples).is_err(), "{bad}");
+        }
+    }
+}
