@@ -80,7 +80,7 @@ impl PixelSum {
     pub fn merge(&mut self, o: &PixelSum) -> bool {
         let mut ok = true;
         for (s, t) in self.0.iter_mut().zip(o.0) {
-            match s.checked_add(t).filter(|t| t.unsigned_abs() < 1u128 << 127) {
+            match s.checked_add(t) {
                 Some(v) => *s = v,
                 None => ok = false,
             }
@@ -193,7 +193,7 @@ mod tests {
         assert_eq!(PixelSum::from_limbs(&neg.limbs()), neg);
     }
 
-    /// A sum that would reach 2^127 (in fixed point: 2^63) is refused.
+    /// A sum that would leave i128 (in fixed point: reach 2^63) is refused.
     #[test]
     fn overflow_is_reported() {
         let big = f32::from_bits(0x5EFF_FFFF); // just below 2^63

@@ -306,10 +306,12 @@ pub struct RenderOutput {
     pub spp_done: u32,
     /// The render was stopped before every pixel had all its samples.
     pub cancelled: bool,
-    /// The exact sums of the region's pixels, row-major over its rows at
-    /// full width (what `--shard` writes and `kdray merge` adds).
+    /// With [`Region::keep_sums`]: the exact sums of the region's pixels,
+    /// row-major over its rows at full width (what `--shard` writes and
+    /// `kdray merge` adds); empty otherwise.
     pub sums: Vec<crate::accum::PixelSum>,
-    /// What was rendered: `image` is black outside `region.rows`.
+    /// What was rendered: `image` holds `region.rows` only (its height is
+    /// their count; the whole image for [`Region::full`]).
     pub region: Region,
 }
 
@@ -321,14 +323,19 @@ pub struct RenderOutput {
 pub struct Region {
     pub samples: std::ops::Range<u32>,
     pub rows: std::ops::Range<u32>,
+    /// Return the exact sums ([`RenderOutput::sums`]): for parts that are
+    /// merged later. Off for a plain image, which then needs 48 bytes a
+    /// pixel less host memory.
+    pub keep_sums: bool,
 }
 
 impl Region {
-    /// Every sample of every pixel.
+    /// Every sample of every pixel, as an image (no sums kept).
     pub fn full(s: &RenderSettings) -> Region {
         Region {
             samples: 0..s.spp,
             rows: 0..s.height,
+            keep_sums: false,
         }
     }
 

@@ -84,7 +84,10 @@ impl ShardSpec {
         let range = |m: u32| {
             ((self.k - 1) as u64 * m as u64 / self.n as u64) as u32..(self.k as u64 * m as u64 / self.n as u64) as u32
         };
-        let full = Region::full(s);
+        let full = Region {
+            keep_sums: true,
+            ..Region::full(s)
+        };
         let region = match self.by {
             ShardBy::Samples => {
                 if s.spp < self.n {
@@ -133,15 +136,18 @@ impl std::fmt::Display for ShardSpec {
 /// acceleration structure, not of the input files' bytes: it covers every
 /// input file (meshes, MTL) and every command-line override (`--spp`,
 /// `--eye`, ...) at once, and a comment edited in a scene file does not
-/// make its parts foreign. Also hashed: kdray's version and the backend
-/// (the two backends' samples differ in their last bits). The adapter and
+/// make its parts foreign. Also hashed: kdray's version and build (a
+/// fingerprint of the compiler, the dependencies and the sources, from
+/// `build.rs`: two builds of one version may render different bits) and
+/// the backend (the two backends' samples differ in their last bits). The adapter and
 /// host are recorded in the part, not hashed (see [`merge`]).
 pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
     let scene = &prepared.scene;
     let mut h = blake3::Hasher::new();
     let mut text = format!(
-        "kdray render identity 1\nversion {}\nbackend {}\ncamera {:?}\nsettings {:?}\nmaterials {:?}\nemission {:?}\nlights {:?}\nspheres {:?}\n",
+        "kdray render identity 1\nversion {} build {}\nbackend {}\ncamera {:?}\nsettings {:?}\nmaterials {:?}\nemission {:?}\nlights {:?}\nspheres {:?}\n",
         env!("CARGO_PKG_VERSION"),
+        env!("KDRAY_BUILD_ID"),
         backend.name(),
         scene.camera,
         scene.settings,
@@ -235,8 +241,8 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
     attrs.layer_position = Vec2(0, part.region.rows.start as i32);
     let mut meta = |k: &str, v: String| {
         attrs.other.insert(
-            Text::from(format!("{ATTR_PREFIX}{k}").as_str()),
-            AttributeValue::Text(Text::from(v.as_str())),
+            exr_text(&format!("{ATTR_PREFIX}{k}")),
+            AttributeValue::Text(exr_text(&v)),
         );
     };
     meta("identity", part.identity.clone());
@@ -250,7 +256,7 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
     meta("rows", format!("{}..{}", part.region.rows.start, part.region.rows.end));
     meta("rendered_on", part.rendered_on.clone());
     meta("scene", part.scene.clone());
-    meta("checksum", sums_checksum(&part.sums));
+    meta("checksum", checksum(part));
     let layer = Layer::new(
         (w, rows),
         attrs,
@@ -268,34 +274,44 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
 }
 
 /// Reads a part file written by [`write_part`]; every problem (not an EXR,
-/// truncated, not a kdray part, inconsistent fields) is an error naming
-/// `path`.
+/// truncated, not a kdray part, inconsistent fields, a checksum that does
+/// not match) is an error naming `path`. The header is read and checked
+/// first ([`read_part_header`]), so no pixel memory is allocated from an
+/// unchecked size.
 pub fn read_part(path: &Path) -> Result<Part> {
-    read_part_inner(path).with_context(|| format!("{}", path.display()))
+    let (header, sum) = read_header_inner(path).with_context(|| format!("{}", path.display()))?;
+    read_sums(path, header, &sum).with_context(|| format!("{}", path.display()))
 }
 
-fn read_part_inner(path: &Path) -> anyhow::Result<Part> {
+/// A part's header (every field of [`Part`] but `sums`, which is empty),
+/// checked: the kdray attributes, a consistent shard, sizes within
+/// [`crate::scene::MAX_IMAGE_SIDE`], and the 15 channels of a part.
+pub fn read_part_header(path: &Path) -> Result<Part> {
+    Ok(read_header_inner(path)
+        .with_context(|| format!("{}", path.display()))?
+        .0)
+}
+
+/// exr's `Text` for `s`, which must be Latin-1 (exr panics otherwise):
+/// other characters are written as `\u{…}` escapes.
+fn exr_text(s: &str) -> exr::prelude::Text {
+    exr::prelude::Text::new_or_none(s).unwrap_or_else(|| {
+        let ascii: String = s.chars().flat_map(|c| c.escape_default()).collect();
+        exr::prelude::Text::new_or_none(ascii).expect("ASCII is Latin-1")
+    })
+}
+
+/// The header and its checksum attribute.
+fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
     use exr::prelude::*;
-    // Pedantic: a missing chunk is an error, not zeros; the checksum below
-    // catches what a lenient reader would still fill in.
-    let image = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .all_layers()
-        .all_attributes()
-        .pedantic()
-        .from_file(path)
-        .map_err(|e| anyhow!("not a readable EXR part ({e})"))?;
-    let [layer] = &image.layer_data[..] else {
-        bail!("a kdray part has one layer, this file {}", image.layer_data.len());
+    let meta = exr::meta::MetaData::read_from_file(path, true).map_err(|e| {
+        anyhow!("cannot read it as an EXR part ({e}): a damaged or truncated file? render the shard again")
+    })?;
+    let [h] = &meta.headers[..] else {
+        bail!("a kdray part has one layer, this file {}", meta.headers.len());
     };
     let attr = |k: &str| -> anyhow::Result<String> {
-        match layer
-            .attributes
-            .other
-            .get(&Text::from(format!("{ATTR_PREFIX}{k}").as_str()))
-        {
+        match h.own_attributes.other.get(&exr_text(&format!("{ATTR_PREFIX}{k}"))) {
             Some(AttributeValue::Text(t)) => Ok(t.to_string()),
             _ => bail!(
                 "not a kdray part: no `{ATTR_PREFIX}{k}` attribute (render parts with `kdray render --shard K/N -o part.exr`)"
@@ -317,6 +333,10 @@ fn read_part_inner(path: &Path) -> anyhow::Result<Part> {
             _ => bail!("attribute {ATTR_PREFIX}{k} = `{v}` is not a non-empty range a..b"),
         }
     };
+    let identity = attr("identity")?;
+    if identity.len() != 64 || !identity.bytes().all(|b| b.is_ascii_hexdigit()) {
+        bail!("attribute {ATTR_PREFIX}identity is not a BLAKE3 hash (64 hex digits)");
+    }
     let by_name = attr("shard_by")?;
     let by = ShardBy::parse(&by_name).ok_or_else(|| anyhow!("unknown shard_by `{by_name}`"))?;
     let spec = ShardSpec::parse(&attr("shard")?, by).map_err(|e| anyhow!(e))?;
@@ -324,12 +344,19 @@ fn read_part_inner(path: &Path) -> anyhow::Result<Part> {
     let region = Region {
         samples: range("samples")?,
         rows: range("rows")?,
+        keep_sums: true,
     };
-    let dw = image.attributes.display_window;
-    let (width, height) = (dw.size.x() as u32, dw.size.y() as u32);
-    if dw.position != Vec2(0, 0) {
-        bail!("the display window does not start at 0,0");
+    let dw = h.shared_attributes.display_window;
+    let max = crate::scene::MAX_IMAGE_SIDE as usize;
+    if dw.position != Vec2(0, 0) || dw.size.x() == 0 || dw.size.y() == 0 || dw.size.x() > max || dw.size.y() > max {
+        bail!(
+            "its image ({}×{} at {:?}) is not 1 to {max} pixels a side from 0,0",
+            dw.size.x(),
+            dw.size.y(),
+            dw.position
+        );
     }
+    let (width, height) = (dw.size.x() as u32, dw.size.y() as u32);
     let settings = RenderSettings {
         width,
         height,
@@ -347,20 +374,73 @@ fn read_part_inner(path: &Path) -> anyhow::Result<Part> {
             region.rows
         );
     }
-    let size = layer.size;
-    if layer.attributes.layer_position != Vec2(0, region.rows.start as i32)
-        || size.x() != width as usize
-        || size.y() != region.rows.len()
+    if h.own_attributes.layer_position != Vec2(0, region.rows.start as i32)
+        || h.layer_size != Vec2(width as usize, region.rows.len())
     {
         bail!(
             "its pixels (data window at {:?}, {}×{}) are not its rows {:?} at the full width {width}",
-            layer.attributes.layer_position,
-            size.x(),
-            size.y(),
+            h.own_attributes.layer_position,
+            h.layer_size.x(),
+            h.layer_size.y(),
             region.rows
         );
     }
-    let pixels = size.area();
+    let mut want_channels: Vec<String> = CHANNELS.iter().map(|c| c.to_string()).collect();
+    want_channels.extend((0..3).flat_map(|c| (0..4).map(move |l| sum_channel(c, l))));
+    for name in &want_channels[3..] {
+        let ok = h
+            .channels
+            .list
+            .iter()
+            .any(|ch| ch.name.to_string() == *name && ch.sample_type == SampleType::U32);
+        if !ok {
+            bail!("channel {name} (exact sums, u32) is missing");
+        }
+    }
+    if h.channels.list.len() != want_channels.len() {
+        bail!(
+            "it has {} channels, a part {}",
+            h.channels.list.len(),
+            want_channels.len()
+        );
+    }
+    let part = Part {
+        identity,
+        spec,
+        width,
+        height,
+        spp,
+        region,
+        sums: Vec::new(),
+        rendered_on: attr("rendered_on")?,
+        scene: attr("scene")?,
+    };
+    Ok((part, attr("checksum")?))
+}
+
+/// The pixels of a part whose header is `header`, checked against the
+/// `stored` checksum over header and sums.
+fn read_sums(path: &Path, mut header: Part, stored: &str) -> anyhow::Result<Part> {
+    use exr::prelude::*;
+    // Pedantic: a missing chunk is an error, not zeros.
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .pedantic()
+        .from_file(path)
+        .map_err(|e| {
+            anyhow!("cannot read it as an EXR part ({e}): a damaged or truncated file? render the shard again")
+        })?;
+    let [layer] = &image.layer_data[..] else {
+        bail!("a kdray part has one layer, this file {}", image.layer_data.len());
+    };
+    let pixels = header.region.pixels(header.width);
+    if layer.size.area() != pixels {
+        bail!("it holds {} pixels, its header {pixels}", layer.size.area());
+    }
     let mut limbs = vec![[0u32; 12]; pixels];
     for c in 0..3 {
         for limb in 0..4 {
@@ -382,27 +462,33 @@ fn read_part_inner(path: &Path) -> anyhow::Result<Part> {
             }
         }
     }
-    let sums: Vec<PixelSum> = limbs.iter().map(|w| PixelSum::from_limbs(w)).collect();
-    if sums_checksum(&sums) != attr("checksum")? {
-        bail!("its sums do not match their checksum: the file is damaged or was truncated (render the shard again)");
+    header.sums = limbs.iter().map(|w| PixelSum::from_limbs(w)).collect();
+    if checksum(&header) != stored {
+        bail!("its header or sums do not match their checksum: the file is damaged (render the shard again)");
     }
-    Ok(Part {
-        identity: attr("identity")?,
-        spec,
-        width,
-        height,
-        spp,
-        region,
-        sums,
-        rendered_on: attr("rendered_on")?,
-        scene: attr("scene")?,
-    })
+    Ok(header)
 }
 
-/// BLAKE3 (hex) of the sums' limbs: a part's own integrity check.
-fn sums_checksum(sums: &[PixelSum]) -> String {
+/// BLAKE3 (hex) of the header fields a merge relies on and of the sums'
+/// limbs: a part's own integrity check (`rendered_on` and `scene` are for
+/// messages and not covered).
+fn checksum(p: &Part) -> String {
     let mut h = blake3::Hasher::new();
-    for s in sums {
+    h.update(
+        format!(
+            "{} {} {} {} {}x{} {:?} {:?}\n",
+            p.identity,
+            p.spec,
+            p.spec.by.name(),
+            p.spp,
+            p.width,
+            p.height,
+            p.region.samples,
+            p.region.rows
+        )
+        .as_bytes(),
+    );
+    for s in &p.sums {
         for w in s.limbs() {
             h.update(&w.to_le_bytes());
         }
@@ -420,17 +506,69 @@ pub struct Merged {
     pub spp: u32,
 }
 
-/// Adds up `parts` (each with the file it came from).
+/// Host memory [`merge`] needs for a `width × height` image: the sums and
+/// the image (60 bytes a pixel), the encoded output (16), and one part in
+/// flight (at most the whole image: its 15 channels, their limbs and sums,
+/// 156).
+pub fn merge_bytes(width: u32, height: u32) -> u64 {
+    width as u64 * height as u64 * (60 + 16 + 156)
+}
+
+/// Adds up the part files `paths`, one at a time after every header has
+/// been read and checked.
 ///
 /// Checked, each failure naming the file(s): every part has the first
-/// one's identity (same scene, settings, kdray version and backend), shard
-/// count and split; no shard appears twice; and, unless `allow_partial`,
-/// every shard is present. With `allow_partial` the missing shards are
-/// named in a warning and each pixel is divided by the samples it got
-/// (pixels no part covers are black). Parts rendered on different adapters
-/// or hosts merge, with a warning: the image is a valid render, but its
-/// last bits may differ from a single render on either.
-pub fn merge(parts: &[(PathBuf, Part)], allow_partial: bool) -> Result<Merged> {
+/// one's identity (same scene, settings, kdray build and backend), image
+/// size, samples per pixel, shard count and split; no shard appears twice;
+/// and, unless `allow_partial`, every shard is present. With
+/// `allow_partial` the missing shards are named in a warning and each
+/// pixel is divided by the samples it got (pixels no part covers are
+/// black). Parts rendered on different adapters or hosts merge, with a
+/// warning: the image is a valid render, but its last bits may differ from
+/// a single render on either.
+pub fn merge(paths: &[PathBuf], allow_partial: bool) -> Result<Merged> {
+    let headers = paths
+        .iter()
+        .map(|p| Ok((p.clone(), read_part_header(p)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let warnings = check_parts(&headers, allow_partial)?;
+    let first = &headers[0].1;
+    let w = first.width as usize;
+    let mut sums = vec![PixelSum::default(); w * first.height as usize];
+    let mut counts = vec![0u32; first.height as usize];
+    for (path, header) in &headers {
+        let p = read_part(path)?;
+        if p.identity != header.identity || p.spec != header.spec || p.region != header.region {
+            bail!("{}: the file changed while it was merged", path.display());
+        }
+        let rows = p.region.rows.clone();
+        let n = p.region.samples.len() as u32;
+        let dst = &mut sums[rows.start as usize * w..rows.end as usize * w];
+        for (d, s) in dst.iter_mut().zip(&p.sums) {
+            if !d.merge(s) {
+                bail!("{}: {}", path.display(), crate::accum::OVERFLOW_MESSAGE);
+            }
+        }
+        for c in &mut counts[rows.start as usize..rows.end as usize] {
+            // Shards are distinct and within spp (checked): no overflow.
+            *c += n;
+        }
+    }
+    let mut image = Image::new(first.width, first.height);
+    for (i, (p, s)) in image.pixels.iter_mut().zip(&sums).enumerate() {
+        *p = s.mean(counts[i / w]);
+    }
+    Ok(Merged {
+        image,
+        warnings,
+        spec_n: first.spec.n,
+        by: first.spec.by,
+        spp: first.spp,
+    })
+}
+
+/// The checks of [`merge`] on the parts' headers; returns its warnings.
+fn check_parts(parts: &[(PathBuf, Part)], allow_partial: bool) -> Result<Vec<String>> {
     let Some((first_path, first)) = parts.first() else {
         bail!("no parts to merge");
     };
@@ -440,22 +578,22 @@ pub fn merge(parts: &[(PathBuf, Part)], allow_partial: bool) -> Result<Merged> {
         let foreign = |what: String| {
             anyhow!(
                 "{}: a part of another render than {} ({what}); parts merge only with the scene, settings, kdray \
-                 version and backend they were rendered with",
+                 build and backend they were rendered with",
                 path.display(),
                 first_path.display()
             )
         };
-        if p.identity != first.identity {
-            let mut diffs = Vec::new();
-            if (p.width, p.height) != (first.width, first.height) {
-                diffs.push(format!(
-                    "{}×{} against {}×{}",
-                    p.width, p.height, first.width, first.height
-                ));
-            }
-            if p.spp != first.spp {
-                diffs.push(format!("{} spp against {}", p.spp, first.spp));
-            }
+        let mut diffs = Vec::new();
+        if (p.width, p.height) != (first.width, first.height) {
+            diffs.push(format!(
+                "{}×{} against {}×{}",
+                p.width, p.height, first.width, first.height
+            ));
+        }
+        if p.spp != first.spp {
+            diffs.push(format!("{} spp against {}", p.spp, first.spp));
+        }
+        if p.identity != first.identity || !diffs.is_empty() {
             if p.scene != first.scene {
                 diffs.push(format!("scene {} against {}", p.scene, first.scene));
             }
@@ -500,70 +638,50 @@ pub fn merge(parts: &[(PathBuf, Part)], allow_partial: bool) -> Result<Merged> {
             ));
         }
     }
-    let missing: Vec<String> = (1..=first.spec.n)
-        .filter(|k| !seen.contains_key(k))
-        .map(|k| format!("{k}/{}", first.spec.n))
-        .collect();
-    if !missing.is_empty() {
+    let n = first.spec.n;
+    let missing = n as usize - seen.len();
+    if missing > 0 {
+        // The first few by name (N may be large), then the count.
+        let names: Vec<String> = (1..=n)
+            .filter(|k| !seen.contains_key(k))
+            .take(8)
+            .map(|k| format!("{k}/{n}"))
+            .collect();
+        let list = if missing > names.len() {
+            format!("{} and {} more", names.join(", "), missing - names.len())
+        } else {
+            names.join(", ")
+        };
+        let s = if missing == 1 { "" } else { "s" };
         if !allow_partial {
             bail!(
-                "shard{} {} of {} missing (merging {} of {} parts; --allow-partial merges what is there)",
-                if missing.len() == 1 { "" } else { "s" },
-                missing.join(", "),
+                "shard{s} {list} of {} missing (merging {} of {n} parts; --allow-partial merges what is there)",
                 first.scene,
                 parts.len(),
-                first.spec.n
             );
         }
         warnings.push(format!(
-            "incomplete merge: shard{} {} missing; {}",
-            if missing.len() == 1 { "" } else { "s" },
-            missing.join(", "),
+            "incomplete merge: shard{s} {list} missing; {}",
             match first.spec.by {
-                ShardBy::Samples => "each pixel is the mean of the samples present".to_string(),
-                ShardBy::Tiles => "the rows of the missing shards are black".to_string(),
+                ShardBy::Samples => "each pixel is the mean of the samples present",
+                ShardBy::Tiles => "the rows of the missing shards are black",
             }
         ));
     }
-    let w = first.width as usize;
-    let mut sums = vec![PixelSum::default(); w * first.height as usize];
-    let mut counts = vec![0u32; first.height as usize];
-    for (path, p) in parts {
-        let rows = p.region.rows.clone();
-        let n = p.region.samples.len() as u32;
-        let dst = &mut sums[rows.start as usize * w..rows.end as usize * w];
-        for (d, s) in dst.iter_mut().zip(&p.sums) {
-            if !d.merge(s) {
-                bail!("{}: {}", path.display(), crate::accum::OVERFLOW_MESSAGE);
-            }
-        }
-        for c in &mut counts[rows.start as usize..rows.end as usize] {
-            *c += n;
-        }
-    }
-    let mut image = Image::new(first.width, first.height);
-    for (i, (p, s)) in image.pixels.iter_mut().zip(&sums).enumerate() {
-        *p = s.mean(counts[i / w]);
-    }
-    Ok(Merged {
-        image,
-        warnings,
-        spec_n: first.spec.n,
-        by: first.spec.by,
-        spp: first.spp,
-    })
+    Ok(warnings)
 }
 
 /// What a part records as the machine that rendered it: backend (and
 /// adapter), host architecture and OS, kdray's version.
 pub fn rendered_on(backend: Backend, adapter: Option<&str>) -> String {
     format!(
-        "{}{} on {}-{}, kdray {}",
+        "{}{} on {}-{}, kdray {} (build {})",
         backend.name(),
         adapter.map(|a| format!(" ({a})")).unwrap_or_default(),
         std::env::consts::ARCH,
         std::env::consts::OS,
-        env!("CARGO_PKG_VERSION")
+        env!("CARGO_PKG_VERSION"),
+        &env!("KDRAY_BUILD_ID")[..12]
     )
 }
 

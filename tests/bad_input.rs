@@ -468,7 +468,7 @@ fn bad_render_options_are_refused_up_front() {
         (
             vec!["--width".into(), "16384".into(), "--height".into(), "16384".into()],
             vec![("KDRAY_MEMORY_LIMIT_MIB", "1024")],
-            "a 16384×16384 render needs about 31744.0 MiB of memory for its image buffers, \
+            "a 16384×16384 render needs about 19456.0 MiB of memory for its image buffers, \
              more than the KDRAY_MEMORY_LIMIT_MIB limit (1024.0 MiB)",
         ),
         // An output never replaces an input or the other output.

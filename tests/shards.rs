@@ -80,7 +80,7 @@ fn check_splits(tag: &str, prepared: &PreparedScene, renderer: &mut dyn Renderer
                 shard::write_part(&path, &part).unwrap();
                 let read = shard::read_part(&path).unwrap();
                 assert_eq!(read, part, "{tag}: the part file round-trips");
-                parts.push((path, read));
+                parts.push(path);
             }
             // Any order.
             parts.reverse();
@@ -110,6 +110,104 @@ fn merged_shards_are_the_single_render_on_the_gpu() {
     let p = prepared("glass.toml", Integrator::Whitted);
     let mut r = kdray::render::open(Backend::Gpu, &p, Some(&ctx)).unwrap().renderer;
     check_splits("gpu-glass", &p, r.as_mut());
+    // The same with every region in bands of 7 rows (an image larger than
+    // one binding): tile shards start mid-band, and bands mid-shard.
+    let mut r = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap();
+    r.limit_binding(kdray::gpu::accumulation_bytes(p.scene.settings.width, 7));
+    check_splits("gpu-glass-bands", &p, &mut r);
+}
+
+/// A part whose sums were changed after writing (a flipped bit that the
+/// EXR's own compression did not catch) is refused by its checksum.
+#[test]
+fn a_part_with_changed_sums_fails_its_checksum() {
+    use exr::prelude::*;
+    let p = prepared("default.toml", Integrator::Whitted);
+    let s = p.scene.settings.clone();
+    let spec = ShardSpec {
+        k: 1,
+        n: 2,
+        by: ShardBy::Tiles,
+    };
+    let region = spec.region(&s).unwrap();
+    let out = kdray::render::CpuRenderer
+        .render_region(&p, &s, &region, &|_, _| {}, None)
+        .unwrap();
+    let d = dir("checksum");
+    let path = d.join("part.exr");
+    let part = Part {
+        identity: shard::identity(&p, Backend::Cpu),
+        spec,
+        width: s.width,
+        height: s.height,
+        spp: s.spp,
+        region,
+        sums: out.sums,
+        rendered_on: "test".into(),
+        scene: "default.toml".into(),
+    };
+    shard::write_part(&path, &part).unwrap();
+    shard::read_part(&path).unwrap();
+    let mut image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_file(&path)
+        .unwrap();
+    let layer = &mut image.layer_data[0];
+    let ch = layer
+        .channel_data
+        .list
+        .iter_mut()
+        .find(|c| c.name.to_string() == "sum.G.2")
+        .unwrap();
+    let FlatSamples::U32(words) = &mut ch.sample_data else {
+        panic!("u32")
+    };
+    words[17] ^= 1;
+    let bad = d.join("changed.exr");
+    image.write().to_file(&bad).unwrap();
+    let e = format!("{:#}", shard::read_part(&bad).unwrap_err());
+    assert!(
+        e.contains("changed.exr") && e.contains("do not match their checksum"),
+        "{e}"
+    );
+}
+
+/// A sample past the exact accumulator's range (a 1e15 W/sr point light a
+/// millimetre above a floor, seen from close by with a 1° field of view:
+/// radiance ≈ 2e20 in every pixel) fails the render with the reason on
+/// both backends, and writes no image.
+#[test]
+fn a_sample_past_the_exact_range_fails_the_render() {
+    let d = dir("overflow");
+    let scene = d.join("hot.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\neye = [0, 0.002, 0.002]\nlook_at = [0, 0, 0]\nfov = 1\n[image]\nwidth = 16\nheight = 12\nspp = 1\n\
+         [[lights]]\ntype = \"point\"\nposition = [0, 0.001, 0]\nintensity = 1e15\n\
+         [[objects]]\ntype = \"quad\"\ncorner = [-1, 0, -1]\nedge_u = [0, 0, 2]\nedge_v = [2, 0, 0]\n",
+    )
+    .unwrap();
+    for backend in ["cpu", "gpu"] {
+        let out = d.join(format!("{backend}.png"));
+        let (ok, msg) = kdray(
+            &d,
+            &[
+                "render",
+                "hot.toml",
+                "--backend",
+                backend,
+                "-q",
+                "-o",
+                out.to_str().unwrap(),
+            ],
+        );
+        assert!(!ok && msg.contains("past what kdray sums exactly"), "{backend}: {msg}");
+        assert!(!out.exists(), "{backend}: an image was written");
+    }
 }
 
 /// Runs the kdray binary in `cwd`; returns (success, stdout + stderr).
@@ -257,7 +355,7 @@ fn merge_refuses_parts_that_do_not_make_one_render() {
             &["a2.exr and a2.exr are both shard 2/2"],
         ),
         (&["a1.exr"], &["shard 2/2 of", "missing", "--allow-partial"]),
-        (&["a1.exr", "cut.exr"], &["cut.exr: not a readable EXR part"]),
+        (&["a1.exr", "cut.exr"], &["cut.exr: cannot read it as an EXR part", "truncated"]),
         (&["a1.exr", "plain.exr"], &["plain.exr: not a kdray part"]),
         (&["a1.exr", "nothing.exr"], &["nothing.exr"]),
     ] {
@@ -271,6 +369,12 @@ fn merge_refuses_parts_that_do_not_make_one_render() {
         }
         assert!(!msg.contains("panicked"), "{msg}");
     }
+    // A scene path that is not Latin-1 (EXR attributes are) still makes a
+    // part, with the name escaped.
+    std::fs::copy(&a, d.join("szene-€.toml")).unwrap();
+    render(&d.join("szene-€.toml"), "1/1", "euro.exr", &[]);
+    let (ok, msg) = kdray(&d, &["merge", "euro.exr", "-o", "euro.png"]);
+    assert!(ok, "{msg}");
     let (ok, msg) = kdray(&d, &["merge", "a1.exr", "--allow-partial", "-o", "half.png"]);
     assert!(ok, "{msg}");
     assert!(msg.contains("warning: incomplete merge: shard 2/2 missing"), "{msg}");

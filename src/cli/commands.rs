@@ -84,12 +84,13 @@ pub(crate) fn cmd_merge(args: MergeArgs) -> Result<()> {
     check_output_path(&args.output)?;
     let inputs: Vec<(&str, &std::path::Path)> = args.parts.iter().map(|p| ("part", p.as_path())).collect();
     check_distinct(&args.output, "output image", &inputs)?;
-    let parts = args
-        .parts
-        .iter()
-        .map(|p| Ok((p.clone(), kdray::shard::read_part(p)?)))
-        .collect::<Result<Vec<_>>>()?;
-    let merged = kdray::shard::merge(&parts, args.allow_partial)?;
+    // The image's size, from the first part's header, for the memory check.
+    let first = kdray::shard::read_part_header(&args.parts[0])?;
+    check_memory_bytes(
+        kdray::shard::merge_bytes(first.width, first.height),
+        &format!("merging a {}×{} image", first.width, first.height),
+    )?;
+    let merged = kdray::shard::merge(&args.parts, args.allow_partial)?;
     for w in &merged.warnings {
         eprintln!("warning: {w}");
     }
@@ -97,7 +98,7 @@ pub(crate) fn cmd_merge(args: MergeArgs) -> Result<()> {
     if !args.quiet {
         out!(
             "merged    {} of {} parts by {} ({}×{}, {} spp): wrote {}",
-            parts.len(),
+            args.parts.len(),
             merged.spec_n,
             merged.by.name(),
             merged.image.width,

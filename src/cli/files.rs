@@ -82,9 +82,10 @@ pub(crate) fn check_distinct(out: &std::path::Path, what: &str, others: &[(&str,
 
 /// Host memory a render needs beyond the scene: per pixel, the running
 /// exact sums (48 bytes, [`kdray::accum`]; or the GPU read-back of a band),
-/// the output's copy of them, the final image and the encoded output.
-pub(crate) fn host_image_bytes(width: u32, height: u32) -> u64 {
-    width as u64 * height as u64 * (48 + 48 + 12 + 16)
+/// the final image and the encoded output; a part (`sums`) also keeps the
+/// sums (48) and writes them as 15 channels (60).
+pub(crate) fn host_image_bytes(width: u32, height: u32, sums: bool) -> u64 {
+    width as u64 * height as u64 * (48 + 12 + 16 + if sums { 48 + 60 } else { 0 })
 }
 
 /// Available memory from `/proc/meminfo` (Linux), if it can be read.
@@ -102,14 +103,22 @@ pub(crate) const MEMORY_LIMIT_ENV: &str = "KDRAY_MEMORY_LIMIT_MIB";
 /// Refuses, stating the estimate, a render whose image buffers (and the
 /// reference image, if any) would not fit
 /// in the available memory (or under `KDRAY_MEMORY_LIMIT_MIB`).
-pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: bool) -> Result<()> {
+pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: bool, sums: bool) -> Result<()> {
     // A reference image is held through the render: one more f32 RGB image.
     let reference = if with_reference {
         s.width as u64 * s.height as u64 * 12
     } else {
         0
     };
-    let need = host_image_bytes(s.width, s.height) + reference;
+    check_memory_bytes(
+        host_image_bytes(s.width, s.height, sums) + reference,
+        &format!("a {}×{} render", s.width, s.height),
+    )
+}
+
+/// Refuses, stating the estimate, `what` needing `need` bytes of host
+/// memory when that is more than available (or `KDRAY_MEMORY_LIMIT_MIB`).
+pub(crate) fn check_memory_bytes(need: u64, what: &str) -> Result<()> {
     let cap = match std::env::var(MEMORY_LIMIT_ENV) {
         Ok(v) => Some(
             v.trim()
@@ -119,7 +128,7 @@ pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: boo
         ),
         Err(_) => None,
     };
-    let (limit, what) = match (available_memory(), cap) {
+    let (limit, limit_what) = match (available_memory(), cap) {
         (Some(a), Some(c)) if c < a => (c, format!("the {MEMORY_LIMIT_ENV} limit")),
         (None, Some(c)) => (c, format!("the {MEMORY_LIMIT_ENV} limit")),
         (Some(a), _) => (a, "the memory available".to_owned()),
@@ -127,10 +136,8 @@ pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: boo
     };
     if need > limit {
         bail!(
-            "a {}×{} render needs about {:.1} MiB of memory for its image buffers, more than {what} ({:.1} MiB): \
-             render a smaller image, or render it in parts of rows (`--shard K/N --shard-by tiles`, merged by `kdray merge`)",
-            s.width,
-            s.height,
+            "{what} needs about {:.1} MiB of memory for its image buffers, more than {limit_what} ({:.1} MiB): \
+             make the image smaller",
             need as f64 / 1048576.0,
             limit as f64 / 1048576.0
         );

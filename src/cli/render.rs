@@ -92,6 +92,7 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
             ..loaded.scene.settings.clone()
         },
         args.reference.is_some(),
+        shard.is_some(),
     )?;
     args.camera
         .change()
@@ -185,7 +186,7 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
         adapter,
         features,
         setup_ms,
-        out,
+        mut out,
     } = render_with(&prepared, &settings, &region, args.backend, &progress, &say)?;
     bar.finish_and_clear();
     if out.cancelled {
@@ -258,7 +259,7 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
                 height: settings.height,
                 spp: settings.spp,
                 region: region.clone(),
-                sums: out.sums.clone(),
+                sums: std::mem::take(&mut out.sums),
                 rendered_on: kdray::shard::rendered_on(backend, adapter.as_deref()),
                 scene: args.input.display().to_string(),
             },

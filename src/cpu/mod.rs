@@ -171,8 +171,12 @@ pub fn render_region(
         per_pass = ideal as u32;
     }
 
-    let mut image = Image::new(w, h);
-    let mut sums = vec![PixelSum::default(); w as usize * (ry1 - ry0) as usize];
+    let mut image = Image::new(w, ry1 - ry0);
+    let mut sums = if region.keep_sums {
+        vec![PixelSum::default(); w as usize * (ry1 - ry0) as usize]
+    } else {
+        Vec::new()
+    };
     let mut rays = 0;
     let mut spp_done = spp;
     for t in tiles {
@@ -184,8 +188,11 @@ pub fn render_region(
         let tw = t.x1 - t.x0;
         for (i, sum) in t.sum.into_iter().enumerate() {
             let (x, y) = (t.x0 + i as u32 % tw, t.y0 + i as u32 / tw);
-            image.pixels[(y * w + x) as usize] = sum.mean(t.samples);
-            sums[((y - ry0) * w + x) as usize] = sum;
+            let i = ((y - ry0) * w + x) as usize;
+            image.pixels[i] = sum.mean(t.samples);
+            if let Some(s) = sums.get_mut(i) {
+                *s = sum;
+            }
         }
     }
     Ok(RenderOutput {

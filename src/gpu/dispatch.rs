@@ -183,8 +183,12 @@ impl GpuRenderer {
         // Samples accumulated per row of the region (a cancelled render
         // stops between passes, which may cover only some rows).
         let mut row_samples = vec![0u32; h as usize];
-        let mut image = Image::new(w, settings.height);
-        let mut sums = vec![PixelSum::default(); region.pixels(w)];
+        let mut image = Image::new(w, h);
+        let mut sums = if region.keep_sums {
+            vec![PixelSum::default(); region.pixels(w)]
+        } else {
+            Vec::new()
+        };
         let mut rays = 0u64;
         let mut budget_exceeded = false;
         let mut overflow = false;
@@ -267,21 +271,28 @@ impl GpuRenderer {
             }
             let band_pixels = rows as usize * w as usize;
             let first = y0 as usize * w as usize;
-            let out = &mut image.pixels[(ry0 as usize * w as usize + first)..][..band_pixels];
-            let band_sums = &mut sums[first..first + band_pixels];
+            let out = &mut image.pixels[first..first + band_pixels];
+            let keep_sums = region.keep_sums;
+            let band_sums = if keep_sums {
+                &mut sums[first..first + band_pixels]
+            } else {
+                &mut [][..]
+            };
             let samples = &row_samples[y0 as usize..(y0 + rows) as usize];
             let (band_rays, status) = self.read_back(&accum, &readback, accumulation_bytes(w, rows), |data| {
                 let words: &[u32] = bytemuck::cast_slice(data);
                 let (pixels, status) = words.split_at(band_pixels * ACCUM_WORDS as usize);
                 let mut rays = 0u64;
-                for (i, ((p, sum), a)) in out
+                for (i, (p, a)) in out
                     .iter_mut()
-                    .zip(band_sums.iter_mut())
                     .zip(pixels.chunks_exact(ACCUM_WORDS as usize))
                     .enumerate()
                 {
-                    *sum = PixelSum::from_limbs(&a[..12]);
+                    let sum = PixelSum::from_limbs(&a[..12]);
                     *p = sum.mean(samples[i / w as usize]);
+                    if keep_sums {
+                        band_sums[i] = sum;
+                    }
                     rays += a[12] as u64;
                 }
                 (rays, [status[STATUS_BUDGET as usize], status[STATUS_OVERFLOW as usize]])
