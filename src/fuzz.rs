@@ -68,6 +68,34 @@ pub fn fuzz_obj_mtl(data: &[u8]) {
     }
 }
 
+/// The glTF reader on `data` as a `.gltf` (JSON) or `.glb` file, with
+/// buffers from the GLB chunk or data URIs only (no file is read). A model
+/// that loads must be finite with valid material indices, its camera and
+/// lights finite, and its automatic scene valid.
+pub fn fuzz_gltf(data: &[u8]) {
+    let file = Path::new(FUZZ_DIR).join("fuzz.gltf");
+    let opts = ObjOptions {
+        smooth: data.len().is_multiple_of(2),
+        materials: true,
+    };
+    if let Ok(g) = scene::parse_gltf_bytes(data, &file, None, &opts) {
+        let m = &g.model;
+        assert!(!m.triangles.is_empty(), "a glTF model loaded without triangles");
+        assert_eq!(m.materials.len(), m.material_names.len());
+        assert!(m.emission.is_empty() || m.emission.len() == m.materials.len());
+        for t in &m.triangles {
+            assert!((t.material as usize) < m.materials.len(), "material index out of range");
+        }
+        for mat in &m.materials {
+            check_material(mat);
+        }
+        if let Some(c) = &g.camera {
+            assert!(c.eye.is_finite() && c.look_at.is_finite() && c.up.is_finite(), "{c:?}");
+        }
+        check_loaded(&scene::frame_gltf(g, scene::UpAxis::PosY));
+    }
+}
+
 /// The k-d tree builder on arbitrary primitives. `data` is read as a list of
 /// records: a tag byte, then 9 (triangle) or 4 (sphere) coordinates, each a
 /// signed byte on a coarse grid (many coplanar and degenerate cases) or, with

@@ -137,6 +137,41 @@ const CASES: &[(&str, &str, &str)] = &[
     ("comments_only.obj", "", "OBJ file contains no faces"),
     ("no_faces.obj", "", "OBJ file contains no faces"),
     ("binary_garbage.obj", "", "OBJ file contains no faces"),
+    // glTF (scripts/make_gltf_test_files.py writes these).
+    ("gltf_not_json.gltf", "", "not a valid glTF 2.0 file: EOF while parsing"),
+    (
+        "gltf_accessor_reference.gltf",
+        "",
+        "meshes[0].primitives[0].indices: Index out of bounds",
+    ),
+    (
+        "gltf_buffer_url.gltf",
+        "",
+        "buffer 0: `https://example.com/cube.bin` is not a relative file name",
+    ),
+    (
+        "gltf_huge_count.gltf",
+        "",
+        "accessor 0 (POSITION): 4000000000 elements of 12 bytes (stride 12, offset 0) do not fit its buffer view",
+    ),
+    ("gltf_huge_transform.gltf", "", "node 3: its transform is not finite"),
+    (
+        "gltf_index_out_of_range.gltf",
+        "",
+        "node 0, mesh primitive 0: triangle 2 uses vertex 99, but there are 24",
+    ),
+    ("gltf_node_cycle.gltf", "", "node 1 is reached twice in the hierarchy"),
+    ("gltf_only_lines.gltf", "", "the glTF scene has no triangles"),
+    (
+        "gltf_positions_vec2.gltf",
+        "",
+        "accessor 0 (POSITION): is Vec2 of F32, expected [Vec3] of [F32]",
+    ),
+    (
+        "gltf_truncated_buffer.gltf",
+        "",
+        "buffer 0 holds 372 bytes, less than the 744 it declares",
+    ),
     (
         "png_renamed.obj",
         ":3",
@@ -235,6 +270,7 @@ const INDIRECT: &[(&str, &str, &str, &str)] = &[
         ":2",
         "`Ns` value `nan` is not a finite number",
     ),
+    ("gltf_missing_bin.gltf", "missing.bin", "", "cannot read buffer 0 of"),
 ];
 
 fn corpus() -> PathBuf {
@@ -679,6 +715,7 @@ fn fuzz_crash_inputs_do_not_panic() {
     for (target, run) in [
         ("scene_toml", kdray::fuzz::fuzz_scene_toml as fn(&[u8])),
         ("obj_mtl", kdray::fuzz::fuzz_obj_mtl),
+        ("gltf", kdray::fuzz::fuzz_gltf),
         ("kdtree_build", kdray::fuzz::fuzz_kdtree_build),
     ] {
         let Ok(entries) = std::fs::read_dir(corpus().join("fuzz").join(target)) else {

@@ -15,7 +15,7 @@
 //!     cargo test --test fuzz_stable -- --ignored --nocapture
 //! ```
 //!
-//! Environment: `KDRAY_FUZZ_TARGET` (`scene_toml`, `obj_mtl`,
+//! Environment: `KDRAY_FUZZ_TARGET` (`scene_toml`, `obj_mtl`, `gltf`,
 //! `kdtree_build`), `KDRAY_FUZZ_SECS` (default 10), `KDRAY_FUZZ_OUT`
 //! (default `target/fuzz-stable`), `KDRAY_FUZZ_TIMEOUT_MS` (default 2000),
 //! `KDRAY_FUZZ_SEED` (PRNG seed, default from the clock).
@@ -272,6 +272,9 @@ fn outcome(target: &str, data: &[u8], vocab: &HashSet<String>) -> String {
         "obj_mtl" => kdray::scene::parse_obj_str(&text, &dir.join("f.obj"), &Default::default())
             .err()
             .map(|e| e.message),
+        "gltf" => kdray::scene::parse_gltf_bytes(data, &dir.join("f.gltf"), None, &Default::default())
+            .err()
+            .map(|e| e.message),
         _ => None,
     };
     msg.map_or_else(
@@ -317,6 +320,7 @@ fn fuzz_stable() {
     let entry: fn(&[u8]) = match target.as_str() {
         "scene_toml" => kdray::fuzz::fuzz_scene_toml,
         "obj_mtl" => kdray::fuzz::fuzz_obj_mtl,
+        "gltf" => kdray::fuzz::fuzz_gltf,
         "kdtree_build" => kdray::fuzz::fuzz_kdtree_build,
         t => panic!("unknown KDRAY_FUZZ_TARGET `{t}`"),
     };
@@ -331,6 +335,7 @@ fn fuzz_stable() {
             &["scenes", "tests/bad_input", "tests/bad_input/fuzz/scene_toml"],
             &["toml", ""],
         ),
+        "gltf" => read_seeds(&["tests/data/gltf", "tests/bad_input"], &["gltf", "glb"]),
         "obj_mtl" => read_seeds(
             &[
                 "tests/data",

@@ -352,3 +352,17 @@ fn traced_rays_retry_past_the_loop_budget() {
         );
     }
 }
+
+/// The glTF sample (tests/data/gltf: node transforms, a mirrored node,
+/// glossy, metal and glass cubes, its camera and point light) with the
+/// Whitted transport, which both backends render.
+#[test]
+fn gltf_scene_with_nodes_and_camera() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/nodes_camera.gltf");
+    let mut scene = kdray::scene::load_scene_or_model(&path).unwrap().scene;
+    scene.settings = kdray::scene::RenderSettings {
+        integrator: kdray::scene::Integrator::Whitted,
+        ..settings(64, 48, 2)
+    };
+    agree("gltf_nodes_camera", scene, AccelKind::Kd);
+}

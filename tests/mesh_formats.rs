@@ -148,6 +148,57 @@ fn off_text() -> String {
     s
 }
 
+/// The cube as glTF: its 8 vertices and the OBJ's fan triangles as u32
+/// indices in one buffer (positions, then indices), and the JSON naming it
+/// by `uri` (`None`: the GLB binary chunk).
+fn gltf_cube(uri: Option<&str>) -> (String, Vec<u8>) {
+    let (v, f) = cube();
+    let mut bin: Vec<u8> = v.iter().flatten().flat_map(|c| c.to_le_bytes()).collect();
+    let pos_len = bin.len();
+    let mut n = 0;
+    for q in &f {
+        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            bin.extend(t.iter().flat_map(|&i| (i as u32).to_le_bytes()));
+            n += 3;
+        }
+    }
+    let buffer = match uri {
+        Some(u) => format!(r#"{{"byteLength": {}, "uri": "{u}"}}"#, bin.len()),
+        None => format!(r#"{{"byteLength": {}}}"#, bin.len()),
+    };
+    let json = format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
+  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 1}}]}}],
+  "buffers": [{buffer}],
+  "bufferViews": [{{"buffer": 0, "byteLength": {pos_len}}}, {{"buffer": 0, "byteOffset": {pos_len}, "byteLength": {}}}],
+  "accessors": [{{"bufferView": 0, "componentType": 5126, "count": 8, "type": "VEC3", "min": [0, -0.25, 0], "max": [1, 0.75, 1.5]}},
+                {{"bufferView": 1, "componentType": 5125, "count": {n}, "type": "SCALAR"}}]}}"#,
+        bin.len() - pos_len
+    );
+    (json, bin)
+}
+
+/// A GLB container: header, the JSON chunk and the BIN chunk, each padded
+/// to 4 bytes.
+fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    j.resize(j.len().div_ceil(4) * 4, b' ');
+    let mut b = bin.to_vec();
+    b.resize(b.len().div_ceil(4) * 4, 0);
+    let total = 12 + 8 + j.len() + 8 + b.len();
+    let mut out = Vec::new();
+    out.extend(b"glTF");
+    out.extend(2u32.to_le_bytes());
+    out.extend((total as u32).to_le_bytes());
+    out.extend((j.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(j);
+    out.extend((b.len() as u32).to_le_bytes());
+    out.extend(b"BIN\0");
+    out.extend(b);
+    out
+}
+
 fn positions(path: &Path) -> Vec<[Vec3; 3]> {
     let m = load_mesh(path, &ObjOptions::default()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(m.warnings.is_empty(), "{:?}", m.warnings);
@@ -166,6 +217,12 @@ fn every_format_loads_the_same_triangles() {
     ] {
         assert_eq!(positions(&write(name, &bytes)), obj, "{name}");
     }
+    // glTF with an external .bin, and as GLB.
+    let (json, bin) = gltf_cube(Some("cube%20data.bin"));
+    write("cube data.bin", &bin);
+    assert_eq!(positions(&write("cube.gltf", json.as_bytes())), obj, "cube.gltf");
+    let (json, bin) = gltf_cube(None);
+    assert_eq!(positions(&write("cube.glb", &glb(&json, &bin))), obj, "cube.glb");
     // STL is a triangle soup: the same triangles (welded by stl_io), in
     // the file's order.
     for (name, bytes) in [
@@ -175,12 +232,15 @@ fn every_format_loads_the_same_triangles() {
         assert_eq!(positions(&write(name, &bytes)), obj, "{name}");
     }
     // Smooth normals come from the welded vertices, as for OBJ.
-    let stl = load_mesh(&dir().join("cube_bin.stl"), &ObjOptions::default()).unwrap();
     let o = load_mesh(&dir().join("cube.obj"), &ObjOptions::default()).unwrap();
-    assert_eq!(
-        stl.triangles.iter().map(|t| t.normals).collect::<Vec<_>>(),
-        o.triangles.iter().map(|t| t.normals).collect::<Vec<_>>()
-    );
+    for name in ["cube_bin.stl", "cube.glb"] {
+        let m = load_mesh(&dir().join(name), &ObjOptions::default()).unwrap();
+        assert_eq!(
+            m.triangles.iter().map(|t| t.normals).collect::<Vec<_>>(),
+            o.triangles.iter().map(|t| t.normals).collect::<Vec<_>>(),
+            "{name}"
+        );
+    }
 }
 
 #[test]
@@ -271,4 +331,99 @@ fn broken_files_are_errors_naming_the_file() {
         let msg = err.to_string();
         assert!(msg.contains(name) && msg.contains(want), "{name}: {msg}");
     }
+}
+
+/// The glTF sample of `tests/data/gltf` (scripts/make_gltf_test_files.py):
+/// the node hierarchy's transforms (a mirroring one included, its winding
+/// restored), the material mapping, the camera, the point light at 1/683
+/// W/sr per candela, and warnings for what is skipped.
+#[test]
+fn gltf_scene_reads_nodes_materials_camera_and_lights() {
+    use kdray::scene::{Light, Material};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/nodes_camera.gltf");
+    let loaded = load_scene_or_model(&path).unwrap();
+    let w = loaded.warnings.join("\n");
+    for want in [
+        "spot lights are not rendered",
+        "skipped 1 primitive(s) that are not triangle lists",
+        "material `lamp`: roughness 1 is rendered as a polished metal",
+    ] {
+        assert!(w.contains(want), "`{want}` not in:\n{w}");
+    }
+    let s = &loaded.scene;
+    // The same scene as GLB (the buffer in the binary chunk).
+    let glb = load_scene_or_model(&path.with_extension("glb")).unwrap();
+    assert_eq!(glb.scene, loaded.scene);
+    // Three cubes of 12 and the floor's 2; no ground added (the file has a
+    // camera and lights).
+    assert_eq!((s.triangles.len(), loaded.ground_triangles), (38, 0));
+    let name = |t: &kdray::scene::Triangle| s.material_names[t.material as usize].as_str();
+    let cube =
+        |m: &str| -> Vec<kdray::scene::Triangle> { s.triangles.iter().filter(|t| name(t) == m).copied().collect() };
+    for (m, center, half) in [
+        ("red", Vec3::new(-1.2, 0.5, 0.0), 0.5),
+        ("gold", Vec3::new(1.2, 0.5, 0.0), 0.5),
+        ("glass", Vec3::new(0.0, 0.5, -1.2), 0.4),
+    ] {
+        let tris = cube(m);
+        assert_eq!(tris.len(), 12, "{m}");
+        for t in &tris {
+            let c = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
+            // Every face's winding faces out of its cube (the mirrored gold
+            // cube's too), and its shading normals agree.
+            let n = t.geometric_normal();
+            assert!(n.dot(c - center) > 0.0, "{m}: a face wound inwards at {c}");
+            assert!(t.normals.unwrap().iter().all(|sn| sn.dot(n) > 0.0), "{m}");
+            for p in t.v {
+                // The 45° turn puts the gold cube's corners at radius √2 · 0.5 in x–z.
+                let r = if m == "gold" {
+                    half * std::f32::consts::SQRT_2
+                } else {
+                    half
+                };
+                assert!((p - center).abs().max_element() <= r + 1e-5, "{m}: {p}");
+            }
+        }
+    }
+    let gold = cube("gold");
+    assert!(
+        gold.iter().any(|t| t.v.iter().any(|p| (p.x - 1.2).abs() > 0.69)),
+        "the gold cube is turned 45°"
+    );
+    assert_eq!(
+        s.materials[cube("red")[0].material as usize],
+        Material::Glossy {
+            albedo: Vec3::new(0.8, 0.1, 0.1) * 0.96,
+            specular: Vec3::splat(0.04),
+            exponent: 2.0 / 0.0625 - 2.0
+        }
+    );
+    assert!(matches!(
+        s.materials[gold[0].material as usize],
+        Material::Metal { fresnel: true, .. }
+    ));
+    assert!(matches!(
+        s.materials[cube("glass")[0].material as usize],
+        Material::Glass { ior: 1.5, .. }
+    ));
+    assert_eq!(
+        s.emission[s.material_names.iter().position(|n| n == "lamp").unwrap()],
+        Vec3::new(4.0, 3.6, 3.2)
+    );
+    // The camera: at its node, 12° down, yfov 0.7 rad.
+    assert!(
+        (s.camera.eye - Vec3::new(0.0, 1.5, 5.0)).length() < 1e-6,
+        "{:?}",
+        s.camera
+    );
+    let f = (s.camera.look_at - s.camera.eye).normalize();
+    assert!((f.y + 12f32.to_radians().sin()).abs() < 1e-5, "{f}");
+    assert!((s.camera.vfov_deg - 0.7f32.to_degrees()).abs() < 1e-4);
+    assert_eq!(
+        s.lights,
+        vec![Light::Point {
+            position: Vec3::new(1.0, 3.0, 2.0),
+            intensity: Vec3::splat(5.0)
+        }]
+    );
 }

@@ -355,7 +355,10 @@ fn merge_refuses_parts_that_do_not_make_one_render() {
             &["a2.exr and a2.exr are both shard 2/2"],
         ),
         (&["a1.exr"], &["shard 2/2 of", "missing", "--allow-partial"]),
-        (&["a1.exr", "cut.exr"], &["cut.exr: cannot read it as an EXR part", "truncated"]),
+        (
+            &["a1.exr", "cut.exr"],
+            &["cut.exr: cannot read it as an EXR part", "truncated"],
+        ),
         (&["a1.exr", "plain.exr"], &["plain.exr: not a kdray part"]),
         (&["a1.exr", "nothing.exr"], &["nothing.exr"]),
     ] {

@@ -21,7 +21,7 @@ pub(crate) struct Cli {
 
 #[derive(Subcommand)]
 pub(crate) enum Command {
-    /// Render a scene file (.toml) or a model (.obj, .ply, .stl, .off) to PNG or EXR.
+    /// Render a scene file (.toml) or a model (.obj, .ply, .stl, .off, .gltf, .glb) to PNG or EXR.
     Render(RenderArgs),
     /// Compare two images (PNG or EXR): RMSE, relative MSE, PSNR, FLIP.
     Diff(DiffArgs),
@@ -73,7 +73,7 @@ pub(crate) struct BenchArgs {
 
 #[derive(Args)]
 pub(crate) struct ConvergeArgs {
-    /// Scene file (.toml) or model (.obj, .ply, .stl, .off).
+    /// Scene file (.toml) or model (.obj, .ply, .stl, .off, .gltf, .glb).
     pub(crate) scene: PathBuf,
     /// Reference image (EXR/PNG); without it one is rendered on the CPU.
     #[arg(long)]
@@ -109,7 +109,7 @@ pub(crate) struct ConvergeArgs {
 
 #[derive(Args)]
 pub(crate) struct ViewArgs {
-    /// Scene file (.toml) or model (.obj, .ply, .stl, .off); without one, the last scene viewed.
+    /// Scene file (.toml) or model (.obj, .ply, .stl, .off, .gltf, .glb); without one, the last scene viewed.
     pub(crate) input: Option<PathBuf>,
     /// Image width at 100 % resolution, 8 to 16384 (default: the scene's).
     #[arg(long, allow_negative_numbers = true, value_parser = view_side)]
@@ -213,7 +213,7 @@ pub(crate) fn parse_vec3(s: &str) -> Result<kdray::math::Vec3, String> {
 
 #[derive(Args)]
 pub(crate) struct RenderArgs {
-    /// Scene file (.toml), or a model (.obj, .ply, .stl, .off) to render with a default camera,
+    /// Scene file (.toml), or a model (.obj, .ply, .stl, .off, .gltf, .glb) to render with a default camera,
     /// ground plane and area light.
     pub(crate) input: PathBuf,
     /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr:
@@ -325,7 +325,7 @@ pub(crate) fn load_input(input: &std::path::Path, up: Option<scene::UpAxis>) -> 
     Ok(match up {
         Some(up) if scene::is_model_file(input) => scene::scene_for_model_up(input, up)?,
         Some(_) => bail!(
-            "--up applies to models (.obj, .ply, .stl, .off); a scene file turns its meshes with `rotate` or a mesh's `up` ({})",
+            "--up applies to models (.obj, .ply, .stl, .off, .gltf, .glb); a scene file turns its meshes with `rotate` or a mesh's `up` ({})",
             input.display()
         ),
         None => scene::load_scene_or_model(input)?,

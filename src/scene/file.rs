@@ -62,7 +62,7 @@ pub fn load_scene_or_model(path: &Path) -> Result<LoadedScene, SceneError> {
         Some(e) if super::MODEL_EXTENSIONS.contains(&e) => scene_for_model(path),
         _ => Err(SceneError::in_file(
             path,
-            "unknown file type: expected a `.toml` scene or a model (`.obj`, `.ply`, `.stl`, `.off`)",
+            "unknown file type: expected a `.toml` scene or a model (`.obj`, `.ply`, `.stl`, `.off`, `.gltf`, `.glb`)",
         )),
     }
 }

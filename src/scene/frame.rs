@@ -32,9 +32,71 @@ pub fn scene_for_model(path: &Path) -> Result<LoadedScene, SceneError> {
 
 /// [`scene_for_model`] for a model whose `up` axis points up.
 pub fn scene_for_model_up(path: &Path, up: UpAxis) -> Result<LoadedScene, SceneError> {
+    let is_gltf = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+    if is_gltf {
+        let g = super::gltf::load_gltf(path, &ObjOptions::default())?;
+        return Ok(frame_gltf(g, up));
+    }
     let mut model = load_mesh(path, &ObjOptions::default())?;
     model.reorient(up);
     Ok(frame_model(model))
+}
+
+/// The scene of a glTF file turned by `up`: a file without camera and
+/// lights (an object) is framed like any model ([`frame_model`]); one
+/// with either is a scene of its own: no ground is added (it would fight
+/// the file's floor), its camera replaces the framed one (looking at the
+/// model's depth, so the orbit flags turn about it) and its point lights
+/// replace the framed key and fill lights.
+pub fn frame_gltf(g: super::GltfModel, up: UpAxis) -> LoadedScene {
+    let super::GltfModel {
+        mut model,
+        camera,
+        lights,
+    } = g;
+    model.reorient(up);
+    if camera.is_none() && lights.is_empty() {
+        return frame_model(model);
+    }
+    let mut loaded = frame_model(model);
+    let s = &mut loaded.scene;
+    // Drop the ground (its triangles come last, its material too).
+    s.triangles.truncate(s.triangles.len() - loaded.ground_triangles);
+    loaded.ground_triangles = 0;
+    s.materials.pop();
+    s.material_names.pop();
+    if !s.emission.is_empty() {
+        s.emission.pop();
+    }
+    if let Some(c) = camera {
+        let (eye, forward, cam_up) = (up.to_y_up(c.eye), up.to_y_up(c.look_at - c.eye), up.to_y_up(c.up));
+        let (center, _) = super::bounding_sphere(&s.triangles, &[]);
+        let depth = (center - eye)
+            .dot(forward)
+            .max(1e-3 * (center - eye).length().max(1e-6));
+        s.camera = Camera {
+            eye,
+            look_at: eye + forward * depth,
+            up: cam_up,
+            vfov_deg: c.vfov_deg,
+        };
+    }
+    if !lights.is_empty() {
+        s.lights = lights
+            .into_iter()
+            .map(|l| match l {
+                Light::Point { position, intensity } => Light::Point {
+                    position: up.to_y_up(position),
+                    intensity,
+                },
+                other => other,
+            })
+            .collect();
+    }
+    loaded
 }
 
 /// The scene of [`scene_for_model`] around an already parsed model (for

@@ -13,7 +13,7 @@ use crate::math::Vec3;
 use std::path::Path;
 
 /// The model file extensions kdray reads (lower case), OBJ first.
-pub const MODEL_EXTENSIONS: [&str; 4] = ["obj", "ply", "stl", "off"];
+pub const MODEL_EXTENSIONS: [&str; 6] = ["obj", "ply", "stl", "off", "gltf", "glb"];
 
 /// True when `path` names a model file kdray reads (by extension, any case).
 pub fn is_model_file(path: &Path) -> bool {
@@ -32,9 +32,22 @@ pub fn load_mesh(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError>
         Some("ply") => load_ply(path, opts),
         Some("stl") => load_stl(path, opts),
         Some("off") => load_off(path, opts),
+        Some("gltf" | "glb") => {
+            // A mesh object takes the geometry and materials; the scene file
+            // has its own camera and lights.
+            let g = super::gltf::load_gltf(path, opts)?;
+            let mut model = g.model;
+            if g.camera.is_some() || !g.lights.is_empty() {
+                model.warnings.push(format!(
+                    "{}: the file's camera and lights are not used by a scene's mesh object (the scene file has its own)",
+                    path.display()
+                ));
+            }
+            Ok(model)
+        }
         _ => Err(SceneError::in_file(
             path,
-            "unknown mesh file type: expected .obj, .ply, .stl or .off",
+            "unknown mesh file type: expected .obj, .ply, .stl, .off, .gltf or .glb",
         )),
     }
 }

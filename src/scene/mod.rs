@@ -9,6 +9,7 @@
 mod error;
 mod file;
 mod frame;
+mod gltf;
 mod meshes;
 mod obj;
 mod view;
@@ -16,7 +17,8 @@ mod write;
 
 pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{MAX_IMAGE_SIDE, load_scene, load_scene_or_model, parse_scene_str};
-pub use frame::{frame_model, scene_for_model, scene_for_model_up};
+pub use frame::{frame_gltf, frame_model, scene_for_model, scene_for_model_up};
+pub use gltf::{GltfModel, load_gltf, map_material, parse_gltf_bytes};
 pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str};
 pub use obj::{MtlLibrary, ObjModel, ObjOptions, UpAxis, load_obj, parse_mtl_str, parse_obj_str};
 pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};

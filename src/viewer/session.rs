@@ -706,7 +706,7 @@ pub fn load_with(
     let mut loaded = match up {
         Some(up) if is_model => crate::scene::scene_for_model_up(path, up),
         Some(_) => bail!(
-            "--up applies to models (.obj, .ply, .stl, .off), not scene files ({})",
+            "--up applies to models (.obj, .ply, .stl, .off, .gltf, .glb), not scene files ({})",
             path.display()
         ),
         None => crate::scene::load_scene_or_model(path),

@@ -1,0 +1,552 @@
+//! glTF 2.0 input (`.gltf` with its `.bin` buffers or data URIs, and
+//! `.glb`), parsed and validated by the `gltf` crate; kdray walks the
+//! default scene's node hierarchy itself.
+//!
+//! What is read (the mapping is in the README, "glTF"):
+//! - meshes under the nodes' world transforms: indexed or plain
+//!   `TRIANGLES` primitives (other modes are warned and skipped), their
+//!   normals when present (else computed, as for OBJ), mirrored transforms
+//!   with their winding restored;
+//! - PBR metallic-roughness materials mapped onto kdray's
+//!   ([`map_material`]), emission (`emissiveFactor` ×
+//!   `KHR_materials_emissive_strength`);
+//! - the first camera met in the hierarchy (perspective; orthographic is
+//!   warned and the framed camera used);
+//! - `KHR_lights_punctual` point lights (candela → W/sr at 683 lm/W); spot
+//!   and directional lights are warned and skipped.
+//!
+//! Hostile files: every accessor is checked (type, component type, count,
+//! and that its elements lie inside its buffer view) before the crate's
+//! reader touches it, every index against the vertex count, every number
+//! for finiteness; external buffers must be regular files, and a hierarchy
+//! that visits a node twice (a cycle or a shared child, which glTF forbids)
+//! is an error, never a hang.
+
+use super::error::read_input;
+use super::obj::{Face, IndexedMesh, ObjModel, ObjOptions};
+use super::{Camera, Light, MAX_MAGNITUDE, Material, SceneError};
+use crate::math::Vec3;
+use glam::{Mat3, Mat4};
+use std::path::Path;
+
+/// A glTF file as kdray reads it: the geometry and materials, and the
+/// camera and lights it carries (if any).
+#[derive(Clone, Debug)]
+pub struct GltfModel {
+    pub model: ObjModel,
+    pub camera: Option<Camera>,
+    pub lights: Vec<Light>,
+}
+
+/// Watts per lumen's inverse: glTF gives point lights in candela (lm/sr);
+/// kdray's point intensity is radiometric (W/sr), at the 683 lm/W of the
+/// photometric definition (what Blender's exporter uses the other way).
+const LUMENS_PER_WATT: f32 = 683.0;
+
+/// Glossy exponents above this are rendered as this (a roughness near 0
+/// would give an infinite Blinn-Phong exponent).
+const MAX_EXPONENT: f32 = 10_000.0;
+
+/// Loads a `.gltf` or `.glb` file; external buffers resolve against its
+/// directory.
+pub fn load_gltf(path: &Path, opts: &ObjOptions) -> Result<GltfModel, SceneError> {
+    let bytes = read_input(path, "glTF file", u64::MAX)?;
+    parse_gltf_bytes(&bytes, path, path.parent(), opts)
+}
+
+/// Parses glTF bytes (JSON or binary). `base` is the folder external buffer
+/// URIs resolve against; `None` refuses external buffers (the fuzzers).
+pub fn parse_gltf_bytes(
+    bytes: &[u8],
+    file: &Path,
+    base: Option<&Path>,
+    opts: &ObjOptions,
+) -> Result<GltfModel, SceneError> {
+    let err = |m: String| SceneError::in_file(file, m);
+    let invalid = |e: gltf::Error| err(format!("not a valid glTF 2.0 file: {e}"));
+    // The crate subtracts the header size from the GLB's declared length
+    // unchecked (gltf 1.4.1, binary.rs:252): a length below 12 is refused
+    // here.
+    if bytes.starts_with(b"glTF")
+        && let Some(len) = bytes.get(8..12).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        && len < 12
+    {
+        return Err(err(format!(
+            "not a valid glTF 2.0 file: its GLB header declares {len} bytes, less than the header's 12"
+        )));
+    }
+    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(bytes).map_err(invalid)?;
+    // The crate's validation indexes the accessors by each primitive's
+    // POSITION attribute without a bounds check (gltf-json 1.4.1,
+    // mesh.rs:151): out-of-range attribute references are refused first.
+    let json = document.into_json();
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(bad) = prim.attributes.values().find(|i| i.value() >= json.accessors.len()) {
+                return Err(err(format!(
+                    "not a valid glTF 2.0 file: meshes[{m}].primitives[{p}] refers to accessor {}, but there are {}",
+                    bad.value(),
+                    json.accessors.len()
+                )));
+            }
+        }
+    }
+    let document = gltf::Document::from_json(json).map_err(invalid)?;
+    let buffers = load_buffers(&document, blob, file, base)?;
+    let mut warnings = Vec::new();
+
+    let (materials, names, emission) = materials(&document, file, &mut warnings);
+    let default_material = materials.len() as u32;
+
+    let scene = document
+        .default_scene()
+        .or_else(|| document.scenes().next())
+        .ok_or_else(|| err("the glTF file has no scene".into()))?;
+    let mut mesh = IndexedMesh {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        faces: Vec::new(),
+    };
+    let mut camera = None;
+    let mut lights = Vec::new();
+    let mut visited = vec![false; document.nodes().len()];
+    let mut skipped_modes = 0usize;
+    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let seen = visited
+            .get_mut(node.index())
+            .ok_or_else(|| err(format!("node {} does not exist", node.index())))?;
+        if std::mem::replace(seen, true) {
+            return Err(err(format!(
+                "node {} is reached twice in the hierarchy (a cycle, or a node with two parents, which glTF forbids)",
+                node.index()
+            )));
+        }
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world = parent * local;
+        if !world.is_finite() {
+            return Err(err(format!("node {}: its transform is not finite", node.index())));
+        }
+        if let Some(m) = node.mesh() {
+            for p in m.primitives() {
+                if p.mode() != gltf::mesh::Mode::Triangles {
+                    skipped_modes += 1;
+                    continue;
+                }
+                let material = p.material().index().map_or(default_material, |i| i as u32);
+                add_primitive(&mut mesh, &p, &buffers, world, material, file, node.index())?;
+            }
+        }
+        if let Some(c) = node.camera()
+            && camera.is_none()
+        {
+            camera = camera_of(&c, world, file, node.index(), &mut warnings)?;
+        }
+        if let Some(l) = node.light() {
+            lights.extend(light_of(&l, world, file, node.index(), &mut warnings)?);
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    if skipped_modes > 0 {
+        warnings.push(format!(
+            "{}: skipped {skipped_modes} primitive(s) that are not triangle lists (points, lines, strips or fans)",
+            file.display()
+        ));
+    }
+    if mesh.faces.is_empty() {
+        return Err(err("the glTF scene has no triangles".into()));
+    }
+    let mut all_materials = materials;
+    let mut all_names = names;
+    let mut all_emission = emission;
+    if mesh.faces.iter().any(|f| f.2 == default_material) {
+        all_materials.push(Material::DEFAULT);
+        all_names.push("default".into());
+        all_emission.push(Vec3::ZERO);
+    }
+    let mut model = mesh.into_model(file, "glTF file", opts.smooth, all_materials, all_names, warnings)?;
+    if all_emission.iter().any(|e| *e != Vec3::ZERO) {
+        model.emission = all_emission;
+    }
+    Ok(GltfModel { model, camera, lights })
+}
+
+/// The buffers' bytes: the GLB blob, data URIs, or files next to `file`
+/// (regular files only: a URI naming a device or FIFO would hang), each
+/// checked to hold its declared length.
+fn load_buffers(
+    document: &gltf::Document,
+    mut blob: Option<Vec<u8>>,
+    file: &Path,
+    base: Option<&Path>,
+) -> Result<Vec<Vec<u8>>, SceneError> {
+    let err = |m: String| SceneError::in_file(file, m);
+    let mut out = Vec::new();
+    for buffer in document.buffers() {
+        let data = match buffer.source() {
+            gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
+                err(format!(
+                    "buffer {} refers to a GLB binary chunk the file lacks",
+                    buffer.index()
+                ))
+            })?,
+            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
+                gltf::buffer::Data::from_source_and_blob(buffer.source(), None, &mut None)
+                    .map_err(|e| err(format!("buffer {}: cannot decode its data URI: {e}", buffer.index())))?
+                    .0
+            }
+            gltf::buffer::Source::Uri(uri) => {
+                let Some(base) = base else {
+                    return Err(err(format!(
+                        "buffer {}: external buffer `{uri}` not available here",
+                        buffer.index()
+                    )));
+                };
+                if uri.contains("://") {
+                    return Err(err(format!(
+                        "buffer {}: `{uri}` is not a relative file name (kdray reads no URLs)",
+                        buffer.index()
+                    )));
+                }
+                let name = percent_decode(uri);
+                read_input(
+                    &base.join(&name),
+                    &format!("buffer {} of {}", buffer.index(), file.display()),
+                    u64::MAX,
+                )?
+            }
+        };
+        if data.len() < buffer.length() {
+            return Err(err(format!(
+                "buffer {} holds {} bytes, less than the {} it declares (truncated?)",
+                buffer.index(),
+                data.len(),
+                buffer.length()
+            )));
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
+/// `%XX` escapes of a URI path (glTF URIs are percent-encoded).
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        let hex = |c: u8| (c as char).to_digit(16);
+        if b[i] == b'%'
+            && i + 2 < b.len()
+            && let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2]))
+        {
+            out.push((h * 16 + l) as u8);
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Fails unless `a` can be read as `count` elements of `size` bytes inside
+/// its buffer view (the `gltf` reader would otherwise overflow on a zero or
+/// huge count), with the expected dimensions and component type.
+fn check_accessor(
+    a: &gltf::Accessor,
+    buffers: &[Vec<u8>],
+    dims: &[gltf::accessor::Dimensions],
+    types: &[gltf::accessor::DataType],
+    what: &str,
+    file: &Path,
+) -> Result<(), SceneError> {
+    let err = |m: String| SceneError::in_file(file, format!("accessor {} ({what}): {m}", a.index()));
+    if !dims.contains(&a.dimensions()) || !types.contains(&a.data_type()) {
+        return Err(err(format!(
+            "is {:?} of {:?}, expected {dims:?} of {types:?}",
+            a.dimensions(),
+            a.data_type()
+        )));
+    }
+    if a.sparse().is_some() {
+        return Err(err("sparse accessors are not read".into()));
+    }
+    if a.normalized() {
+        return Err(err("normalized integer accessors are not read".into()));
+    }
+    let view = a.view().ok_or_else(|| err("has no buffer view".into()))?;
+    if a.count() == 0 {
+        return Err(err("has no elements".into()));
+    }
+    let size = a.size();
+    let stride = view.stride().unwrap_or(size);
+    if stride < size {
+        return Err(err(format!(
+            "its view's stride {stride} is less than its element size {size}"
+        )));
+    }
+    let end = (a.count() - 1)
+        .checked_mul(stride)
+        .and_then(|x| x.checked_add(a.offset()))
+        .and_then(|x| x.checked_add(size));
+    let view_end = view.offset().checked_add(view.length());
+    let buffer_len = buffers.get(view.buffer().index()).map_or(0, |b| b.len());
+    match (end, view_end) {
+        (Some(e), Some(ve)) if e <= view.length() && ve <= buffer_len => Ok(()),
+        _ => Err(err(format!(
+            "{} elements of {size} bytes (stride {stride}, offset {}) do not fit its buffer view of {} bytes \
+             (at {} in a buffer of {buffer_len})",
+            a.count(),
+            a.offset(),
+            view.length(),
+            view.offset()
+        ))),
+    }
+}
+
+/// Appends one triangle-list primitive under `world`.
+fn add_primitive(
+    mesh: &mut IndexedMesh,
+    p: &gltf::Primitive,
+    buffers: &[Vec<u8>],
+    world: Mat4,
+    material: u32,
+    file: &Path,
+    node: usize,
+) -> Result<(), SceneError> {
+    use gltf::accessor::{DataType as T, Dimensions as D};
+    let err = |m: String| SceneError::in_file(file, format!("node {node}, mesh primitive {}: {m}", p.index()));
+    let pos_acc = p
+        .get(&gltf::Semantic::Positions)
+        .ok_or_else(|| err("has no POSITION attribute".into()))?;
+    check_accessor(&pos_acc, buffers, &[D::Vec3], &[T::F32], "POSITION", file)?;
+    let normal_acc = p.get(&gltf::Semantic::Normals);
+    if let Some(a) = &normal_acc {
+        check_accessor(a, buffers, &[D::Vec3], &[T::F32], "NORMAL", file)?;
+    }
+    if let Some(a) = p.indices() {
+        check_accessor(&a, buffers, &[D::Scalar], &[T::U8, T::U16, T::U32], "indices", file)?;
+    }
+    let reader = p.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
+    let base = mesh.positions.len();
+    let positions: Vec<Vec3> = reader
+        .read_positions()
+        .ok_or_else(|| err("cannot read POSITION".into()))?
+        .map(Vec3::from)
+        .collect();
+    let n = positions.len();
+    for (i, &q) in positions.iter().enumerate() {
+        let w = world.transform_point3(q);
+        if !w.is_finite() || w.abs().max_element() > MAX_MAGNITUDE {
+            return Err(err(format!(
+                "vertex {i} at {q} (world {w}) is not finite or exceeds {MAX_MAGNITUDE:e} in magnitude"
+            )));
+        }
+        mesh.positions.push(w);
+    }
+    // Normals by the inverse transpose; a mirroring transform flips the
+    // winding, which is restored so front faces stay front faces.
+    let linear = Mat3::from_mat4(world);
+    let mirrored = linear.determinant() < 0.0;
+    let normal_matrix = linear.inverse().transpose();
+    let has_normals = match (&normal_acc, reader.read_normals()) {
+        (Some(_), Some(ns)) => {
+            let ns: Vec<Vec3> = ns
+                .map(|v| (normal_matrix * Vec3::from(v)).normalize_or_zero())
+                .collect();
+            if ns.len() != n {
+                return Err(err(format!("{} normals for {n} positions", ns.len())));
+            }
+            // Normal indices equal position indices; pad earlier primitives'.
+            mesh.normals.resize(base, Vec3::ZERO);
+            mesh.normals.extend(ns);
+            normal_matrix.is_finite()
+        }
+        _ => false,
+    };
+    let indices: Vec<u32> = match reader.read_indices() {
+        Some(i) => i.into_u32().collect(),
+        None => (0..n as u32).collect(),
+    };
+    if !indices.len().is_multiple_of(3) {
+        return Err(err(format!(
+            "{} indices are not a whole number of triangles",
+            indices.len()
+        )));
+    }
+    for (t, tri) in indices.chunks_exact(3).enumerate() {
+        if let Some(&bad) = tri.iter().find(|&&i| i as usize >= n) {
+            return Err(err(format!("triangle {t} uses vertex {bad}, but there are {n}")));
+        }
+        let mut v = [tri[0] as usize + base, tri[1] as usize + base, tri[2] as usize + base];
+        if mirrored {
+            v.swap(1, 2);
+        }
+        let face: Face = (v, has_normals.then_some(v), material);
+        mesh.faces.push(face);
+    }
+    Ok(())
+}
+
+/// kdray's materials for the document's (same indices), their names and
+/// emission.
+fn materials(doc: &gltf::Document, file: &Path, warnings: &mut Vec<String>) -> (Vec<Material>, Vec<String>, Vec<Vec3>) {
+    let mut out = (Vec::new(), Vec::new(), Vec::new());
+    let mut textured = 0;
+    for m in doc.materials() {
+        let name = m
+            .name()
+            .map_or_else(|| format!("material{}", m.index().unwrap_or(0)), str::to_string);
+        let (material, note) = map_material(&m);
+        if let Some(note) = note {
+            warnings.push(format!("{}: material `{name}`: {note}", file.display()));
+        }
+        if m.pbr_metallic_roughness().base_color_texture().is_some() {
+            textured += 1;
+        }
+        let strength = m.emissive_strength().unwrap_or(1.0);
+        let e = Vec3::from(m.emissive_factor()) * strength;
+        out.0.push(material);
+        out.1.push(name);
+        out.2.push(if e.is_finite() { e.max(Vec3::ZERO) } else { Vec3::ZERO });
+    }
+    if textured > 0 {
+        warnings.push(format!(
+            "{}: {textured} material(s) have a base-colour texture, which kdray does not render yet: their base \
+             colour factor is used",
+            file.display()
+        ));
+    }
+    out
+}
+
+/// One glTF material as kdray's (and a note when the mapping drops
+/// something):
+/// - `KHR_materials_transmission` factor ≥ 0.5 → glass (ior from
+///   `KHR_materials_ior`, default 1.5; the base colour tints it);
+/// - metallic ≥ 0.5 → metal (reflectance = base colour, Schlick Fresnel);
+///   roughness is not modelled for metals (noted when above 0.2);
+/// - otherwise a dielectric: roughness ≥ 0.9 → diffuse (albedo = base
+///   colour); below, glossy Blinn-Phong with specular 0.04 (the F0 of
+///   glTF's dielectric), the albedo scaled by 0.96 so the two sum to at
+///   most 1, and exponent 2/α² − 2 with α = roughness² (the Blinn-Phong
+///   lobe of the same width as a Beckmann lobe of that α), at most
+///   10,000.
+pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
+    let pbr = m.pbr_metallic_roughness();
+    let c = pbr.base_color_factor();
+    let base = Vec3::new(c[0], c[1], c[2]).clamp(Vec3::ZERO, Vec3::ONE);
+    let base = if base.is_finite() { base } else { Vec3::splat(0.7) };
+    let metallic = pbr.metallic_factor();
+    let roughness = pbr.roughness_factor().clamp(0.0, 1.0);
+    let roughness = if roughness.is_finite() { roughness } else { 1.0 };
+    if let Some(t) = m.transmission()
+        && t.transmission_factor() >= 0.5
+    {
+        let ior = m.ior().unwrap_or(1.5);
+        let ior = if ior.is_finite() && ior >= 1.0 { ior } else { 1.5 };
+        return (Material::Glass { ior, tint: base }, None);
+    }
+    if metallic >= 0.5 {
+        let note = (roughness > 0.2).then(|| format!("roughness {roughness} is rendered as a polished metal"));
+        return (
+            Material::Metal {
+                reflectance: base,
+                fresnel: true,
+            },
+            note,
+        );
+    }
+    if roughness >= 0.9 {
+        return (Material::Diffuse { albedo: base }, None);
+    }
+    let alpha = (roughness * roughness).max(1e-6);
+    let exponent = (2.0 / (alpha * alpha) - 2.0).min(MAX_EXPONENT);
+    (
+        Material::Glossy {
+            albedo: base * 0.96,
+            specular: Vec3::splat(0.04),
+            exponent,
+        },
+        None,
+    )
+}
+
+/// The camera of a camera node: perspective only (orthographic is warned:
+/// `None`).
+fn camera_of(
+    c: &gltf::Camera,
+    world: Mat4,
+    file: &Path,
+    node: usize,
+    warnings: &mut Vec<String>,
+) -> Result<Option<Camera>, SceneError> {
+    let gltf::camera::Projection::Perspective(p) = c.projection() else {
+        warnings.push(format!(
+            "{}: node {node}: orthographic cameras are not rendered: the framed camera is used",
+            file.display()
+        ));
+        return Ok(None);
+    };
+    let eye = world.transform_point3(Vec3::ZERO);
+    let forward = world.transform_vector3(-Vec3::Z).normalize_or_zero();
+    let up = world.transform_vector3(Vec3::Y).normalize_or_zero();
+    let vfov_deg = p.yfov().to_degrees();
+    if forward == Vec3::ZERO || up == Vec3::ZERO || forward.cross(up).length() < 1e-3 || !eye.is_finite() {
+        return Err(SceneError::in_file(
+            file,
+            format!("node {node}: the camera's transform has no usable view direction and up vector"),
+        ));
+    }
+    if !(vfov_deg > 0.0 && vfov_deg < 180.0) {
+        return Err(SceneError::in_file(
+            file,
+            format!("node {node}: camera yfov {} rad is outside (0, π)", p.yfov()),
+        ));
+    }
+    // Unit distance; [`super::frame`] moves the look-at point to the
+    // model's depth so orbit flags turn about it.
+    Ok(Some(Camera {
+        eye,
+        look_at: eye + forward,
+        up,
+        vfov_deg,
+    }))
+}
+
+/// The kdray light of a `KHR_lights_punctual` node (point lights only).
+fn light_of(
+    l: &gltf::khr_lights_punctual::Light,
+    world: Mat4,
+    file: &Path,
+    node: usize,
+    warnings: &mut Vec<String>,
+) -> Result<Option<Light>, SceneError> {
+    use gltf::khr_lights_punctual::Kind;
+    match l.kind() {
+        Kind::Point => {
+            let intensity = Vec3::from(l.color()) * l.intensity() / LUMENS_PER_WATT;
+            let position = world.transform_point3(Vec3::ZERO);
+            if !intensity.is_finite() || intensity.min_element() < 0.0 || !position.is_finite() {
+                return Err(SceneError::in_file(
+                    file,
+                    format!("node {node}: point light with a non-finite or negative intensity or position"),
+                ));
+            }
+            Ok(Some(Light::Point { position, intensity }))
+        }
+        Kind::Directional | Kind::Spot { .. } => {
+            warnings.push(format!(
+                "{}: node {node}: {} lights are not rendered (kdray has point and area lights): skipped",
+                file.display(),
+                if matches!(l.kind(), Kind::Directional) {
+                    "directional"
+                } else {
+                    "spot"
+                }
+            ));
+            Ok(None)
+        }
+    }
+}
