@@ -33,7 +33,7 @@ fn bench_quick_writes_report_csv_and_svg() {
     if cfg!(target_os = "linux") {
         assert!(report.contains("- CPU steal ("), "{report}");
     }
-    for (file, cols) in [("build.csv", 12), ("render.csv", 12)] {
+    for (file, cols) in [("build.csv", 13), ("render.csv", 12)] {
         let text = std::fs::read_to_string(out.join(file)).expect(file);
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap().split(',').count(), cols, "{file} header");

@@ -77,7 +77,13 @@ fn summary(xs: impl IntoIterator<Item = f64>) -> Summary {
 /// (closest hit) through each, `runs` times (each run timed on its own).
 pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize) -> PeerFigures {
     let prims: Vec<BuildPrim> = tris.iter().map(|t| BuildPrim::Triangle(*t)).collect();
-    let (kd_build, tree) = timed(runs, || KdTree::build(&prims, &BuildOptions::default()));
+    // One thread, as obvhs's build here (`kdray bench`'s build table has
+    // the all-cores figure).
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool");
+    let (kd_build, tree) = timed(runs, || one.install(|| KdTree::build(&prims, &BuildOptions::default())));
     let kd_trace = |rays: &[Ray]| -> Vec<Option<f32>> {
         rays.iter()
             .map(|r| {

@@ -42,12 +42,12 @@ pub(super) fn write_outputs(
     };
     // CSV.
     let mut csv = String::from(
-        "scene,prims,build_ms_median,build_ms_min,build_ms_max,nodes,leaves,max_depth,sah_cost,prims_per_leaf,binned_build_ms_median,binned_sah_cost\n",
+        "scene,prims,build_ms_median,build_ms_min,build_ms_max,nodes,leaves,max_depth,sah_cost,prims_per_leaf,binned_build_ms_median,binned_sah_cost,all_cores_build_ms_median\n",
     );
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{:.4},{:.4},{:.4},{},{},{},{:.4},{:.4},{:.4},{:.4}",
+            "{},{},{:.4},{:.4},{:.4},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4}",
             r.name,
             r.prims,
             r.build_ms.median,
@@ -59,7 +59,8 @@ pub(super) fn write_outputs(
             r.sah,
             r.prims_per_leaf,
             r.binned_ms.median,
-            r.binned_sah
+            r.binned_sah,
+            r.build_all_cores_ms.median
         );
     }
     write("build.csv", &csv)?;
@@ -213,23 +214,27 @@ pub(super) fn write_outputs(
     for s in skipped {
         let _ = writeln!(md, "- skipped: {s}");
     }
-    let _ = writeln!(md, "\n## Build (single-threaded, default SAH options)\n");
+    let _ = writeln!(
+        md,
+        "\n## Build (default SAH options; single-threaded unless the column says all cores)\n"
+    );
     let _ = writeln!(
         md,
         "Primitives include the 2 ground triangles of the OBJ loader's default scene.\n"
     );
     let _ = writeln!(
         md,
-        "| scene | primitives | build ms | nodes | leaves | max depth | SAH cost | prims/leaf | µs/prim | binned build ms | binned SAH cost |"
+        "| scene | primitives | build ms | all-cores build ms | nodes | leaves | max depth | SAH cost | prims/leaf | µs/prim | binned build ms | binned SAH cost |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} | {:.2} |",
             r.name,
             fmt_int(r.prims),
             r.build_ms.fmt(1),
+            r.build_all_cores_ms.fmt(1),
             fmt_int(r.nodes),
             fmt_int(r.leaves),
             r.depth,

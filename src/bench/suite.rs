@@ -11,7 +11,7 @@ use super::scenes::{BenchScene, grid_scene, mesh_scene};
 use super::stats::Summary;
 use crate::cpu::SceneQuery;
 use crate::gpu::{GpuContext, GpuRenderer, SpecializationFigures};
-use crate::kdtree::bench::time_build;
+use crate::kdtree::bench::{time_build, time_build_all_cores};
 use crate::kdtree::{BuildMethod, BuildOptions};
 use crate::math::{Aabb, Ray, Vec3};
 use crate::render::{AccelKind, Backend, PreparedScene};
@@ -79,6 +79,8 @@ pub(super) struct Row {
     pub(super) source: String,
     pub(super) prims: usize,
     pub(super) build_ms: Summary,
+    /// The same build on every core (subtrees in parallel; the same tree).
+    pub(super) build_all_cores_ms: Summary,
     /// The same build with [`BuildMethod::Binned`], and its SAH cost.
     pub(super) binned_ms: Summary,
     pub(super) binned_sah: f64,
@@ -176,6 +178,14 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             tree = Some(t);
         }
         let tree = tree.expect("runs ≥ 1");
+        let all_cores: Vec<f64> = (0..opts.runs)
+            .map(|_| {
+                time_build_all_cores(&prims, &BuildOptions::default(), 1)
+                    .1
+                    .as_secs_f64()
+                    * 1e3
+            })
+            .collect();
         let binned_opts = BuildOptions {
             method: BuildMethod::Binned,
             ..Default::default()
@@ -260,6 +270,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
             source: bs.source.clone(),
             prims: n,
             build_ms: ms_summary(&builds),
+            build_all_cores_ms: ms_summary(&all_cores),
             binned_ms: ms_summary(&binned_builds),
             binned_sah,
             nodes: st.nodes,

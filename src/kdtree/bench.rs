@@ -71,10 +71,20 @@ pub fn replicate_grid(prims: &[BuildPrim], k: usize) -> Vec<BuildPrim> {
     out
 }
 
-/// Builds `reps` times (at least once) and returns the last tree and the
-/// fastest wall-clock build time (single-threaded; the minimum filters out
+/// Builds `reps` times (at least once) on one thread and returns the last
+/// tree and the fastest wall-clock build time (the minimum filters out
 /// interference from other processes).
 pub fn time_build(prims: &[BuildPrim], opts: &BuildOptions, reps: usize) -> (KdTree, Duration) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool");
+    pool.install(|| time_build_all_cores(prims, opts, reps))
+}
+
+/// [`time_build`] with the default build on every core of rayon's pool
+/// (its subtrees in parallel; the same tree).
+pub fn time_build_all_cores(prims: &[BuildPrim], opts: &BuildOptions, reps: usize) -> (KdTree, Duration) {
     let mut best = Duration::MAX;
     let mut tree = None;
     for _ in 0..reps.max(1) {

@@ -73,6 +73,18 @@ impl Histograms {
             node: u32::MAX,
         }
     }
+
+    /// Allocated for binning ([`Histograms::new`]), not the exact sweep's
+    /// empty default.
+    pub(super) fn is_allocated(&self) -> bool {
+        !self.counts.is_empty()
+    }
+
+    /// Forgets which node was binned: node indices start again at 0 in each
+    /// run of the build loop, so a cached histogram must not outlive one.
+    pub(super) fn forget(&mut self) {
+        self.node = u32::MAX;
+    }
 }
 
 /// Fills the histograms of `refs` over `bins` bins per axis spanning

@@ -28,6 +28,12 @@
 //! - The build is iterative (explicit stack) and writes nodes directly in
 //!   depth-first order: the below child is the next node, the above child's
 //!   index is patched into the parent when that child is emitted.
+//! - Parallel (rayon): the top of the tree is built on the calling thread
+//!   until nodes hold at most N/64 primitives; those subtrees (of at least
+//!   512) are built by the same loop on the worker threads and spliced into
+//!   the depth-first layout. The split depends on N alone, and the result
+//!   is the sequential build's, node for node and index for index
+//!   (`parallel_build_equals_the_sequential_one`), on any number of cores.
 //!
 //! Cost: O(N log N) either way (measured exponent ≈ 1.05 for 10k–1.2M
 //! triangles, `kdray bench`), but not at the 50 ms target for bunny00 on
@@ -204,6 +210,101 @@ struct Task {
     same_prims_as: u32,
 }
 
+/// Subtrees built in parallel: the top of the tree sets aside subtrees of
+/// at most `N / PARALLEL_SUBTREES` primitives (at least
+/// [`PARALLEL_MIN_PRIMS`]), about this many, for the worker threads.
+const PARALLEL_SUBTREES: u32 = 64;
+/// Smaller subtrees are built where they are met (not worth a task).
+const PARALLEL_MIN_PRIMS: u32 = 512;
+
+/// One run of the build loop ([`Builder::run`]): a subtree's nodes and
+/// primitive indices (indices and offsets from 0), its figures, and the
+/// tasks it set aside with the placeholder node each replaces.
+struct Run {
+    nodes: Vec<KdNode>,
+    prim_indices: Vec<u32>,
+    stats: BuildStats,
+    sah: f64,
+    deferred: Vec<(u32, Deferred)>,
+}
+
+/// A task set aside for a worker; the worker takes its primitives out (a
+/// `Mutex` so that workers can share the list).
+struct Deferred {
+    prims: std::sync::Mutex<Option<NodePrims>>,
+    bounds: Aabb,
+    depth: u32,
+    n: u32,
+}
+
+impl Deferred {
+    fn new(t: Task) -> Self {
+        Deferred {
+            prims: std::sync::Mutex::new(Some(t.prims)),
+            bounds: t.bounds,
+            depth: t.depth,
+            n: t.n,
+        }
+    }
+
+    fn take(&self) -> NodePrims {
+        self.prims
+            .lock()
+            .expect("no worker panicked holding it")
+            .take()
+            .expect("each deferred task is built once")
+    }
+}
+
+/// The tree of `top` with each placeholder replaced by its subtree, in the
+/// depth-first order the sequential build writes: node `i` of `top` moves
+/// to the position after everything before it (subtrees included), child
+/// indices and primitive offsets follow, and primitive indices are laid out
+/// in node order, as the sequential build appends them.
+fn assemble(top: &Run, subs: &[Run]) -> (Vec<KdNode>, Vec<u32>) {
+    if subs.is_empty() {
+        return (top.nodes.clone(), top.prim_indices.clone());
+    }
+    let mut hole = vec![usize::MAX; top.nodes.len()];
+    for (k, (slot, _)) in top.deferred.iter().enumerate() {
+        hole[*slot as usize] = k;
+    }
+    let mut new_index = Vec::with_capacity(top.nodes.len());
+    let mut pos = 0u32;
+    for &h in &hole {
+        new_index.push(pos);
+        pos += if h == usize::MAX { 1 } else { subs[h].nodes.len() as u32 };
+    }
+    let mut nodes = Vec::with_capacity(pos as usize);
+    let refs = top.prim_indices.len() + subs.iter().map(|s| s.prim_indices.len()).sum::<usize>();
+    let mut prims = Vec::with_capacity(refs);
+    for (i, n) in top.nodes.iter().enumerate() {
+        if hole[i] != usize::MAX {
+            let sub = &subs[hole[i]];
+            let (base, pbase) = (nodes.len() as u32, prims.len() as u32);
+            nodes.extend(sub.nodes.iter().map(|m| {
+                if m.is_leaf() {
+                    KdNode::leaf(m.prim_offset() + pbase, m.prim_count())
+                } else {
+                    KdNode::interior(m.axis() as u32, m.split(), m.above_child() + base)
+                }
+            }));
+            prims.extend_from_slice(&sub.prim_indices);
+        } else if n.is_leaf() {
+            let (off, count) = (n.prim_offset() as usize, n.prim_count() as usize);
+            nodes.push(KdNode::leaf(prims.len() as u32, count as u32));
+            prims.extend_from_slice(&top.prim_indices[off..off + count]);
+        } else {
+            nodes.push(KdNode::interior(
+                n.axis() as u32,
+                n.split(),
+                new_index[n.above_child() as usize],
+            ));
+        }
+    }
+    (nodes, prims)
+}
+
 /// The primitives of a node waiting to be emitted.
 enum NodePrims {
     /// Three event lists sorted by (position, type), one per axis (the
@@ -247,7 +348,7 @@ pub(super) struct Builder<'a> {
     pub hist: Histograms,
 }
 
-impl Builder<'_> {
+impl<'a> Builder<'a> {
     /// SAH termination: a split must beat the leaf cost by at least
     /// `min_gain / P(node)` (see `BuildOptions::min_gain`); `area` is `P(node)`.
     pub(super) fn margin(&self, area: f64) -> f32 {
@@ -533,6 +634,12 @@ impl KdTree {
     /// # Panics
     /// If `prims.len() ≥ 2^30` (the event and node encodings hold 30 bits).
     pub fn build(prims: &[BuildPrim], opts: &BuildOptions) -> KdTree {
+        Self::build_impl(prims, opts, true)
+    }
+
+    /// [`KdTree::build`]; `parallel = false` builds everything on this
+    /// thread in one run (the reference the parallel build must equal).
+    fn build_impl(prims: &[BuildPrim], opts: &BuildOptions, parallel: bool) -> KdTree {
         assert!(prims.len() < (1 << PRIM_BITS), "too many primitives for the k-d tree");
         let depth_limit = opts.max_depth.min(MAX_DEPTH);
         let ki = if opts.intersect_cost > 0.0 {
@@ -585,7 +692,7 @@ impl KdTree {
         };
         drop(prim_areas);
 
-        let mut b = Builder {
+        let b = Builder {
             prims,
             kt,
             ki,
@@ -604,40 +711,140 @@ impl KdTree {
                 Histograms::default()
             },
         };
-        let mut nodes: Vec<KdNode> = Vec::with_capacity(2 * n as usize / 3 + 1);
-        let mut prim_indices: Vec<u32> = Vec::with_capacity(2 * n as usize);
-        let mut stats = BuildStats::default();
-        let mut sah = 0.0f64;
+        let mut b = b;
         let root = if opts.method == BuildMethod::Binned {
             let tight = tight_bounds(&refs);
             NodePrims::Refs(refs, tight)
         } else {
             NodePrims::Events(b.events_of(&refs))
         };
-        let mut stack = vec![Task {
+        let root = Task {
             prims: root,
             bounds,
             depth: 0,
             n,
             parent: NO_PARENT,
             same_prims_as: NO_PARENT,
-        }];
+        };
+        // The top of the tree on this thread; subtrees of at most
+        // `defer_below` primitives (but at least PARALLEL_MIN_PRIMS) are
+        // set aside and built in parallel, each by the same loop. The split
+        // depends on N only, never on the number of threads, and the
+        // assembly reproduces the sequential depth-first layout exactly.
+        let defer_below = (n / PARALLEL_SUBTREES).max(PARALLEL_MIN_PRIMS);
+        let top = b.run(root, inv_root_sa, parallel.then_some(defer_below), n as usize);
+        let subs: Vec<Run> = {
+            use rayon::prelude::*;
+            let worker = || b.worker();
+            top.deferred
+                .par_iter()
+                .map_init(worker, |w, (_, t)| {
+                    let t = Task {
+                        prims: t.take(),
+                        bounds: t.bounds,
+                        depth: t.depth,
+                        n: t.n,
+                        parent: NO_PARENT,
+                        // The parent's cached histograms are the top
+                        // builder's: recomputed (the same figures).
+                        same_prims_as: NO_PARENT,
+                    };
+                    let n = t.n as usize;
+                    w.run(t, inv_root_sa, None, n)
+                })
+                .collect()
+        };
+        let (nodes, prim_indices) = assemble(&top, &subs);
+        let mut stats = top.stats;
+        let mut sah = top.sah;
+        for r in &subs {
+            stats.leaves += r.stats.leaves;
+            stats.empty_leaves += r.stats.empty_leaves;
+            stats.max_depth = stats.max_depth.max(r.stats.max_depth);
+            sah += r.sah;
+        }
+        stats.nodes = nodes.len();
+        stats.prim_refs = prim_indices.len();
+        stats.sah_cost = sah;
+        let full = stats.leaves - stats.empty_leaves;
+        stats.mean_prims_per_leaf = if full > 0 {
+            stats.prim_refs as f64 / full as f64
+        } else {
+            0.0
+        };
+        KdTree {
+            nodes,
+            prim_indices,
+            bounds,
+            max_depth: stats.max_depth,
+            stats,
+        }
+    }
+}
+
+impl<'a> Builder<'a> {
+    /// A builder with this one's parameters and fresh scratch space (one
+    /// per worker thread).
+    fn worker(&self) -> Builder<'a> {
+        Builder {
+            prims: self.prims,
+            kt: self.kt,
+            ki: self.ki,
+            bonus: self.bonus,
+            depth_limit: self.depth_limit,
+            min_gain: self.min_gain,
+            side: vec![BOTH; self.prims.len()],
+            pool: Vec::new(),
+            new_l: Default::default(),
+            new_r: Default::default(),
+            straddlers: Vec::new(),
+            ref_pool: Vec::new(),
+            hist: if self.hist.is_allocated() {
+                Histograms::new()
+            } else {
+                Histograms::default()
+            },
+        }
+    }
+
+    /// Builds the subtree of `root` depth first into its own arrays (node
+    /// indices and primitive offsets from 0). With `defer`, a task of at
+    /// most that many primitives (and at least PARALLEL_MIN_PRIMS) is not
+    /// built: a placeholder node takes its place and the task is returned
+    /// in [`Run::deferred`].
+    fn run(&mut self, root: Task, inv_root_sa: f64, defer: Option<u32>, n_hint: usize) -> Run {
+        let (kt, ki) = (self.kt, self.ki);
+        self.hist.forget();
+        let mut nodes: Vec<KdNode> = Vec::with_capacity(2 * n_hint / 3 + 1);
+        let mut prim_indices: Vec<u32> = Vec::with_capacity(2 * n_hint);
+        let mut stats = BuildStats::default();
+        let mut sah = 0.0f64;
+        let mut deferred = Vec::new();
+        let mut stack = vec![root];
         while let Some(t) = stack.pop() {
             let idx = nodes.len() as u32;
             if t.parent != NO_PARENT {
                 let pn = nodes[t.parent as usize];
                 nodes[t.parent as usize] = KdNode::interior(pn.axis() as u32, pn.split(), idx);
             }
+            if let Some(limit) = defer
+                && t.n <= limit
+                && t.n >= PARALLEL_MIN_PRIMS
+            {
+                nodes.push(KdNode::leaf(0, 0));
+                deferred.push((idx, Deferred::new(t)));
+                continue;
+            }
             let area = if inv_root_sa > 0.0 {
                 t.bounds.surface_area() as f64 * inv_root_sa
             } else {
                 1.0
             };
-            let split = if t.n > 0 && t.depth < b.depth_limit {
+            let split = if t.n > 0 && t.depth < self.depth_limit {
                 match &t.prims {
-                    NodePrims::Events(ev) => b.find_split(ev, &t.bounds, t.n, area),
+                    NodePrims::Events(ev) => self.find_split(ev, &t.bounds, t.n, area),
                     NodePrims::Refs(refs, tight) => {
-                        b.find_split_binned(refs, &t.bounds, tight, area, idx, t.same_prims_as)
+                        self.find_split_binned(refs, &t.bounds, tight, area, idx, t.same_prims_as)
                     }
                 }
             } else {
@@ -652,11 +859,11 @@ impl KdTree {
                     rb.min[s.axis] = key_pos(s.key);
                     let (below, above) = match t.prims {
                         NodePrims::Events(ev) => {
-                            let ((l, nl), (r, nr)) = b.split(ev, &t.bounds, t.n, s);
+                            let ((l, nl), (r, nr)) = self.split(ev, &t.bounds, t.n, s);
                             ((NodePrims::Events(l), nl), (NodePrims::Events(r), nr))
                         }
                         NodePrims::Refs(refs, tight) => {
-                            let ((l, tl), (r, tr)) = b.split_binned(refs, tight, &t.bounds, &s);
+                            let ((l, tl), (r, tr)) = self.split_binned(refs, tight, &t.bounds, &s);
                             let (nl, nr) = (l.len() as u32, r.len() as u32);
                             ((NodePrims::Refs(l, tl), nl), (NodePrims::Refs(r, tr), nr))
                         }
@@ -682,12 +889,12 @@ impl KdTree {
                             prim_indices
                                 .extend(ev[0].iter().filter(|&&e| ev_type(e) != END).map(|&e| ev_prim(e) as u32));
                             for v in ev {
-                                b.give_back(v);
+                                self.give_back(v);
                             }
                         }
                         NodePrims::Refs(refs, _) => {
                             prim_indices.extend(refs.iter().map(|r| r.prim));
-                            b.give_back_refs(refs);
+                            self.give_back_refs(refs);
                         }
                     }
                     let count = prim_indices.len() as u32 - offset;
@@ -700,24 +907,17 @@ impl KdTree {
                 }
             }
         }
-        stats.nodes = nodes.len();
-        stats.prim_refs = prim_indices.len();
-        stats.sah_cost = sah;
-        let full = stats.leaves - stats.empty_leaves;
-        stats.mean_prims_per_leaf = if full > 0 {
-            stats.prim_refs as f64 / full as f64
-        } else {
-            0.0
-        };
-        KdTree {
+        Run {
             nodes,
             prim_indices,
-            bounds,
-            max_depth: stats.max_depth,
             stats,
+            sah,
+            deferred,
         }
     }
+}
 
+impl KdTree {
     /// A tree of one leaf holding every primitive: brute force through the
     /// same interface (used for `--accel none` on the GPU).
     pub fn single_leaf(prims: &[BuildPrim]) -> KdTree {
@@ -744,6 +944,58 @@ impl KdTree {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parallel_build_equals_the_sequential_one() {
+        // A soup of 40k small random triangles (subtrees of ≤ 625 set aside)
+        // and the same in a few big planes (many planar events).
+        let mut prims = Vec::new();
+        let mut h = 1u32;
+        let mut r = || {
+            h = crate::rng::pcg_hash(h);
+            crate::rng::to_unit_float(h)
+        };
+        for i in 0..40_000 {
+            let c = Vec3::new(r(), r(), r()) * 10.0;
+            let c = if i % 4 == 0 {
+                Vec3::new(c.x, (c.y as i32) as f32, c.z)
+            } else {
+                c
+            };
+            let d = |r: &mut dyn FnMut() -> f32| Vec3::new(r(), r(), r()) * 0.3;
+            prims.push(BuildPrim::Triangle([c, c + d(&mut r), c + d(&mut r)]));
+        }
+        for method in [BuildMethod::Exact, BuildMethod::Binned] {
+            let opts = BuildOptions {
+                method,
+                ..Default::default()
+            };
+            let par = KdTree::build_impl(&prims, &opts, true);
+            let seq = KdTree::build_impl(&prims, &opts, false);
+            assert!(par.nodes.len() > 10_000, "{method:?}: {} nodes", par.nodes.len());
+            assert!(par.nodes == seq.nodes, "{method:?}: nodes differ");
+            assert!(
+                par.prim_indices == seq.prim_indices,
+                "{method:?}: primitive indices differ"
+            );
+            assert_eq!(
+                (
+                    par.stats.leaves,
+                    par.stats.empty_leaves,
+                    par.stats.max_depth,
+                    par.stats.prim_refs
+                ),
+                (
+                    seq.stats.leaves,
+                    seq.stats.empty_leaves,
+                    seq.stats.max_depth,
+                    seq.stats.prim_refs
+                )
+            );
+            assert!((par.stats.sah_cost - seq.stats.sah_cost).abs() <= 1e-9 * seq.stats.sah_cost);
+            par.validate(&prims).unwrap();
+        }
+    }
 
     #[test]
     fn pos_key_preserves_order() {
