@@ -44,8 +44,15 @@
 //! moves hundreds of pixels by many standard deviations. A small bias
 //! spread over every pixel can hide under the per-pixel threshold, so a
 //! global statistic is checked too: `S = Σ z/√m` over the green channel of
-//! the `m` noisy pixels, ≈ N(0, 1) under the hypothesis, must stay within
-//! ±4.
+//! the `m` noisy pixels (each `z` clipped at the per-pixel threshold, so
+//! that one firefly, already a failing pixel, does not decide it), ≈ N(0,
+//! 1) under the hypothesis, must stay within ±4.
+//!
+//! Two cases: the Whitted Cornell box on both backends, and the path
+//! integrator's Cornell box (`scenes/cornell_path.toml`) on the CPU, whose
+//! fireflies need a looser pixel quota ([`MIN_PASS_PATH`]). Breaking the
+//! path tracer on purpose by 7 % of its indirect light (each diffuse bounce
+//! × 0.93) fails it: S = −5.15.
 //!
 //! Pixels with `v̂ = 0` (no noise: background, or light seen directly) must
 //! match `μ̂` to a relative 1e-4.
@@ -74,6 +81,12 @@ const TEST_SEED: u32 = 3;
 const ALPHA: f64 = 0.01;
 /// Fraction of pixels that must pass.
 const MIN_PASS: f64 = 0.995;
+/// The same for the path integrator: fireflies (paths light → glass →
+/// diffuse wall found by BSDF sampling, rare and bright: heavy tails that
+/// 64 renders estimate poorly) fail a few pixels at any seed. Observed on
+/// test seeds 3–9: 99.35–100 % pass (the worst, seed 6, 4 of 768 pixels
+/// fail); 99 % allows 7. A real regression moves hundreds.
+const MIN_PASS_PATH: f64 = 0.99;
 /// Bound on the global bias statistic `S = Σ z / √m` over the green channel
 /// of the `m` noisy pixels (independent pixels: `S ≈ N(0, 1)` under the
 /// hypothesis; `P(|S| > 4) ≈ 6e-5`). The per-pixel test alone lets a small
@@ -120,16 +133,17 @@ fn sidak(alpha: f64, n: usize) -> f64 {
     -((1.0 - alpha).ln() / n as f64).exp_m1()
 }
 
-fn reference() -> (Image, Image) {
+/// The reference of `tag` (`stats_{tag}-{mean,var}.exr`) for `scene`.
+fn reference(scene: &str, tag: &str) -> (Image, Image) {
     let (mean_path, var_path) = (
-        golden_path("stats_cornell-mean.exr"),
-        golden_path("stats_cornell-var.exr"),
+        golden_path(&format!("stats_{tag}-mean.exr")),
+        golden_path(&format!("stats_{tag}-var.exr")),
     );
     if update_golden() {
         let mut sum = vec![glam::DVec3::ZERO; (W * H) as usize];
         let mut sum2 = sum.clone();
         for k in 0..K {
-            let p = load("cornell.toml", W, H, SPP, REF_SEED0 + k);
+            let p = load(scene, W, H, SPP, REF_SEED0 + k);
             let out = kdray::cpu::render(&p, &p.scene.settings, None).unwrap();
             for (i, px) in out.image.pixels.iter().enumerate() {
                 let d = px.as_dvec3();
@@ -149,7 +163,8 @@ fn reference() -> (Image, Image) {
         mean.save(&mean_path).unwrap();
         var.save(&var_path).unwrap();
         // A viewable copy of the converged reference (not used by the test).
-        mean.save(&output_dir().join("stats_cornell-reference.png")).unwrap();
+        mean.save(&output_dir().join(format!("stats_{tag}-reference.png")))
+            .unwrap();
     }
     (load_golden(&mean_path), load_golden(&var_path))
 }
@@ -157,7 +172,7 @@ fn reference() -> (Image, Image) {
 /// Runs the per-pixel z-test of `img` against the reference; returns the
 /// fraction of pixels passing and the global bias statistic `S` (see
 /// [`MAX_BIAS_Z`]), and writes a map of the failing pixels.
-fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> (f64, f64) {
+fn z_test(tag: &str, backend: &str, img: &Image, mean: &Image, var: &Image) -> (f64, f64) {
     let n = (W * H * 3) as usize;
     let alpha1 = sidak(ALPHA, n);
     let z_crit = two_sided_critical(alpha1);
@@ -175,7 +190,11 @@ fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> (f64, f64) {
                 let z = (x - m) / (v * (1.0 + 1.0 / kf)).sqrt();
                 worst = worst.max(z.abs());
                 if c == 1 {
-                    z_sum += z;
+                    // Clipped at the per-pixel threshold: one firefly (a
+                    // rare bright path the K renders' variance barely saw;
+                    // |z| up to 300 observed) is already a failing pixel
+                    // and must not swamp the sum of the others.
+                    z_sum += z.clamp(-z_crit, z_crit);
                     z_count += 1;
                 }
                 ok &= z.abs() <= z_crit;
@@ -190,15 +209,15 @@ fn z_test(backend: &str, img: &Image, mean: &Image, var: &Image) -> (f64, f64) {
         }
     }
     let dir = output_dir();
-    img.save(&dir.join(format!("stats_cornell-{backend}-actual.png")))
+    img.save(&dir.join(format!("stats_{tag}-{backend}-actual.png")))
         .unwrap();
     fail_map
-        .save(&dir.join(format!("stats_cornell-{backend}-failing.png")))
+        .save(&dir.join(format!("stats_{tag}-{backend}-failing.png")))
         .unwrap();
     let frac = passed as f64 / img.pixels.len() as f64;
     let bias = z_sum / (z_count.max(1) as f64).sqrt();
     eprintln!(
-        "stats_cornell {backend}: {:.2} % of pixels pass (Šidák α₁ = {alpha1:.2e}, |z| ≤ {z_crit:.3}; worst |z| {worst:.2}); \
+        "stats_{tag} {backend}: {:.2} % of pixels pass (Šidák α₁ = {alpha1:.2e}, |z| ≤ {z_crit:.3}; worst |z| {worst:.2}); \
          bias S = {bias:.2} over {z_count} pixels",
         100.0 * frac
     );
@@ -217,7 +236,7 @@ fn critical_values_are_right() {
 
 #[test]
 fn cornell_low_spp_is_a_sample_of_the_reference() {
-    let (mean, var) = reference();
+    let (mean, var) = reference("cornell.toml", "cornell");
     let p = load("cornell.toml", W, H, SPP, TEST_SEED);
     let settings = p.scene.settings.clone();
     // With UPDATE_GOLDEN=1 the reference was just made by this CPU renderer:
@@ -230,7 +249,7 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
         None
     } else {
         let cpu = kdray::cpu::render(&p, &settings, None).unwrap();
-        Some(z_test("cpu", &cpu.image, &mean, &var))
+        Some(z_test("cornell", "cpu", &cpu.image, &mean, &var))
     };
 
     let ctx = context();
@@ -238,7 +257,7 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
     let gpu = renderer
         .render(&settings, &|_, _| {})
         .unwrap_or_else(|e| panic!("{e:#}"));
-    let (gpu_frac, gpu_bias) = z_test("gpu", &gpu.image, &mean, &var);
+    let (gpu_frac, gpu_bias) = z_test("cornell", "gpu", &gpu.image, &mean, &var);
 
     let dir = output_dir().display().to_string();
     if let Some((cpu_frac, cpu_bias)) = cpu_result {
@@ -255,4 +274,29 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
         100.0 * gpu_frac
     );
     assert!(gpu_bias.abs() <= MAX_BIAS_Z, "GPU: global bias S = {gpu_bias:.2}");
+}
+
+/// The path integrator (CPU) on the Cornell box (an area light, a glass
+/// sphere, indirect light; `scenes/cornell_path.toml`) against its
+/// own 512-sample statistical reference: a regression test of the path
+/// tracer's distribution (its agreement with an independent renderer is
+/// `docs/bench/mitsuba.md`). CPU only: the GPU refuses the path integrator.
+#[test]
+fn cornell_path_low_spp_is_a_sample_of_the_reference() {
+    let (mean, var) = reference("cornell_path.toml", "cornell_path");
+    if update_golden() {
+        eprintln!("stats_cornell_path: UPDATE_GOLDEN=1: wrote the reference; the z-test is skipped");
+        return;
+    }
+    let p = load("cornell_path.toml", W, H, SPP, TEST_SEED);
+    assert_eq!(p.scene.settings.integrator, kdray::scene::Integrator::Path);
+    let cpu = kdray::cpu::render(&p, &p.scene.settings, None).unwrap();
+    let (frac, bias) = z_test("cornell_path", "cpu", &cpu.image, &mean, &var);
+    let dir = output_dir().display().to_string();
+    assert!(
+        frac >= MIN_PASS_PATH,
+        "CPU path: only {:.2} % pass (failing pixels: {dir})",
+        100.0 * frac
+    );
+    assert!(bias.abs() <= MAX_BIAS_Z, "CPU path: global bias S = {bias:.2}");
 }
