@@ -206,6 +206,32 @@ pub struct Part {
     pub scene: String,
 }
 
+impl Part {
+    /// The part of shard `spec` of a render with settings `s`, from the
+    /// output of its region ([`ShardSpec::region`]; its sums are taken
+    /// out) and the render's [`identity`].
+    pub fn of_render(
+        identity: String,
+        spec: ShardSpec,
+        s: &RenderSettings,
+        out: &mut crate::render::RenderOutput,
+        rendered_on: String,
+        scene: String,
+    ) -> Part {
+        Part {
+            identity,
+            spec,
+            width: s.width,
+            height: s.height,
+            spp: s.spp,
+            region: out.region.clone(),
+            sums: std::mem::take(&mut out.sums),
+            rendered_on,
+            scene,
+        }
+    }
+}
+
 const ATTR_PREFIX: &str = "kdray.";
 const CHANNELS: [&str; 3] = ["R", "G", "B"];
 

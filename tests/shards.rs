@@ -58,7 +58,7 @@ fn check_splits(tag: &str, prepared: &PreparedScene, renderer: &mut dyn Renderer
             for k in 1..=n {
                 let spec = ShardSpec { k, n, by };
                 let region = spec.region(&s).unwrap();
-                let out = renderer.render_region(prepared, &s, &region, &none, None).unwrap();
+                let mut out = renderer.render_region(prepared, &s, &region, &none, None).unwrap();
                 if n > 1 {
                     assert!(
                         !same_bits(&out.image, &full.image),
@@ -66,17 +66,9 @@ fn check_splits(tag: &str, prepared: &PreparedScene, renderer: &mut dyn Renderer
                     );
                 }
                 let path = d.join(format!("{}-{k}-of-{n}.exr", by.name()));
-                let part = Part {
-                    identity: identity.clone(),
-                    spec,
-                    width: s.width,
-                    height: s.height,
-                    spp: s.spp,
-                    region,
-                    sums: out.sums,
-                    rendered_on: shard::rendered_on(renderer.backend(), renderer.adapter().as_deref()),
-                    scene: tag.into(),
-                };
+                assert_eq!(out.region, region);
+                let on = shard::rendered_on(renderer.backend(), renderer.adapter().as_deref());
+                let part = Part::of_render(identity.clone(), spec, &s, &mut out, on, tag.into());
                 shard::write_part(&path, &part).unwrap();
                 let read = shard::read_part(&path).unwrap();
                 assert_eq!(read, part, "{tag}: the part file round-trips");
@@ -130,22 +122,19 @@ fn a_part_with_changed_sums_fails_its_checksum() {
         by: ShardBy::Tiles,
     };
     let region = spec.region(&s).unwrap();
-    let out = kdray::render::CpuRenderer
+    let mut out = kdray::render::CpuRenderer
         .render_region(&p, &s, &region, &|_, _| {}, None)
         .unwrap();
     let d = dir("checksum");
     let path = d.join("part.exr");
-    let part = Part {
-        identity: shard::identity(&p, Backend::Cpu),
+    let part = Part::of_render(
+        shard::identity(&p, Backend::Cpu),
         spec,
-        width: s.width,
-        height: s.height,
-        spp: s.spp,
-        region,
-        sums: out.sums,
-        rendered_on: "test".into(),
-        scene: "default.toml".into(),
-    };
+        &s,
+        &mut out,
+        "test".into(),
+        "default.toml".into(),
+    );
     shard::write_part(&path, &part).unwrap();
     shard::read_part(&path).unwrap();
     let mut image = read()

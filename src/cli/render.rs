@@ -252,17 +252,14 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
     match shard {
         Some(spec) => kdray::shard::write_part(
             &args.output,
-            &kdray::shard::Part {
-                identity: kdray::shard::identity(&prepared, backend),
+            &kdray::shard::Part::of_render(
+                kdray::shard::identity(&prepared, backend),
                 spec,
-                width: settings.width,
-                height: settings.height,
-                spp: settings.spp,
-                region: region.clone(),
-                sums: std::mem::take(&mut out.sums),
-                rendered_on: kdray::shard::rendered_on(backend, adapter.as_deref()),
-                scene: args.input.display().to_string(),
-            },
+                &settings,
+                &mut out,
+                kdray::shard::rendered_on(backend, adapter.as_deref()),
+                args.input.display().to_string(),
+            ),
         )?,
         None => out.image.save(&args.output)?,
     }
