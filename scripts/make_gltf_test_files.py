@@ -6,7 +6,8 @@
 - tests/data/gltf/nodes_camera.gltf (and .glb, the same scene with its
   buffer in the binary chunk): a small scene with a node hierarchy
   (translations, a rotation, a mirroring scale), three cubes of different
-  materials, a floor without normals or indices, a camera, a point light,
+  materials, a floor without normals or indices, an emissive lamp facing
+  down, a camera, a point light,
   a spot light and a line primitive (the last two are warned and skipped);
 - tests/bad_input/gltf_*.gltf: hostile files, each with one problem
   (tests/bad_input.rs lists the message each must give).
@@ -112,6 +113,7 @@ def scene():
              "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1},
                             "KHR_materials_ior": {"ior": 1.5}}},
             {"name": "lamp", "emissiveFactor": [1.0, 0.9, 0.8],
+             "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1], "metallicFactor": 0},
              "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4}}},
         ],
         "meshes": [
@@ -120,6 +122,7 @@ def scene():
             {"name": "lines", "primitives": [{"attributes": {"POSITION": 4}, "mode": 1}]},
             {"name": "gold cube", "primitives": [cube_prim(2)]},
             {"name": "glass cube", "primitives": [cube_prim(3)]},
+            {"name": "lamp", "primitives": [{"attributes": {"POSITION": 3}, "material": 4}]},
         ],
         "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1, "aspectRatio": 1.333}}],
         "extensions": {"KHR_lights_punctual": {"lights": [
@@ -129,7 +132,7 @@ def scene():
         "scene": 0,
         "scenes": [{"nodes": [0]}],
         "nodes": [
-            {"name": "world", "children": [1, 2, 5, 6, 7, 8]},
+            {"name": "world", "children": [1, 2, 5, 6, 7, 8, 10]},
             {"name": "cubes", "translation": [0, 0.5, 0], "children": [3, 4, 9]},
             {"name": "floor", "mesh": 1, "scale": [4, 1, 4]},
             {"name": "red cube", "mesh": 0, "translation": [-1.2, 0, 0]},
@@ -140,6 +143,8 @@ def scene():
             {"name": "spot", "translation": [-2, 3, 0], "extensions": {"KHR_lights_punctual": {"light": 1}}},
             {"name": "lines", "mesh": 2},
             {"name": "glass cube", "mesh": 4, "translation": [0, 0, -1.2], "scale": [0.8, 0.8, 0.8]},
+            {"name": "lamp (facing down)", "mesh": 5, "translation": [0, 3, 0], "rotation": quat_x(180),
+             "scale": [0.3, 1, 0.3]},
         ],
     }
 

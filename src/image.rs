@@ -99,6 +99,7 @@ impl Image {
         if !matches!(ext.as_deref(), Some("png" | "exr")) {
             anyhow::bail!("{}: not an image kdray reads (use .png or .exr)", path.display());
         }
+        check_input_file(path, "image")?;
         let img = image::open(path).with_context(|| format!("{}: cannot read image", path.display()))?;
         let is_exr = ext.as_deref() == Some("exr");
         let (width, height) = (img.width(), img.height());
@@ -149,6 +150,23 @@ pub fn srgb8_to_linear(v: u8) -> f32 {
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
     }
+}
+
+/// Fails, naming `path`, unless it is an existing regular file: not found,
+/// a directory, or a FIFO or device (whose read could block forever).
+/// `what` names the file's role in the message.
+pub fn check_input_file(path: &Path, what: &str) -> Result<()> {
+    let meta = std::fs::metadata(path).with_context(|| format!("{}: cannot read the {what}", path.display()))?;
+    if meta.is_dir() {
+        anyhow::bail!("{}: cannot read the {what}: it is a directory", path.display());
+    }
+    if !meta.is_file() {
+        anyhow::bail!(
+            "{}: cannot read the {what}: it is not a regular file (a FIFO, device or socket)",
+            path.display()
+        );
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -204,6 +204,54 @@ pub struct Part {
     pub rendered_on: String,
     /// The scene the user named (for messages).
     pub scene: String,
+    /// The settings a merge names when identities differ ([`summary`]).
+    pub settings: String,
+}
+
+/// The render's settings as `key=value` entries separated by `; `: what a
+/// refused merge names when two parts' identities differ (the identity
+/// itself is a hash and says nothing).
+pub fn summary(prepared: &PreparedScene) -> String {
+    let sc = &prepared.scene;
+    let s = &sc.settings;
+    let c = &sc.camera;
+    let accel = match &prepared.tree {
+        Some(t) => format!("kd ({} nodes)", t.nodes.len()),
+        None => "none".into(),
+    };
+    format!(
+        "seed={}; max_depth={}; integrator={}; light_samples={}; shadows_through_glass={}; background={}; \
+         camera eye={}; look_at={}; up={}; fov={}; accel={accel}; triangles={}; spheres={}; lights={}; materials={}",
+        s.seed,
+        s.max_depth,
+        s.integrator.name(),
+        s.light_samples,
+        s.shadows_through_glass,
+        s.background,
+        c.eye,
+        c.look_at,
+        c.up,
+        c.vfov_deg,
+        sc.triangles.len(),
+        sc.spheres.len(),
+        sc.lights.len(),
+        sc.materials.len()
+    )
+}
+
+/// The entries of two [`summary`] strings that differ, as `key a against b`.
+fn summary_diff(a: &str, b: &str) -> Vec<String> {
+    let map = |s: &str| -> BTreeMap<String, String> {
+        s.split("; ")
+            .filter_map(|kv| kv.split_once('='))
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    };
+    let (ma, mb) = (map(a), map(b));
+    ma.iter()
+        .filter(|(k, v)| mb.get(*k) != Some(v))
+        .map(|(k, v)| format!("{k} {v} against {}", mb.get(k).map_or("(none)", String::as_str)))
+        .collect()
 }
 
 impl Part {
@@ -217,8 +265,10 @@ impl Part {
         out: &mut crate::render::RenderOutput,
         rendered_on: String,
         scene: String,
+        settings: String,
     ) -> Part {
         Part {
+            settings,
             identity,
             spec,
             width: s.width,
@@ -282,6 +332,7 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
     meta("rows", format!("{}..{}", part.region.rows.start, part.region.rows.end));
     meta("rendered_on", part.rendered_on.clone());
     meta("scene", part.scene.clone());
+    meta("settings", part.settings.clone());
     meta("checksum", checksum(part));
     let layer = Layer::new(
         (w, rows),
@@ -305,6 +356,7 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
 /// first ([`read_part_header`]), so no pixel memory is allocated from an
 /// unchecked size.
 pub fn read_part(path: &Path) -> Result<Part> {
+    crate::image::check_input_file(path, "part")?;
     let (header, sum) = read_header_inner(path).with_context(|| format!("{}", path.display()))?;
     read_sums(path, header, &sum).with_context(|| format!("{}", path.display()))
 }
@@ -440,6 +492,7 @@ fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
         sums: Vec::new(),
         rendered_on: attr("rendered_on")?,
         scene: attr("scene")?,
+        settings: attr("settings")?,
     };
     Ok((part, attr("checksum")?))
 }
@@ -626,6 +679,7 @@ fn check_parts(parts: &[(PathBuf, Part)], allow_partial: bool) -> Result<Vec<Str
             if p.rendered_on != first.rendered_on {
                 diffs.push(format!("rendered with {} against {}", p.rendered_on, first.rendered_on));
             }
+            diffs.extend(summary_diff(&p.settings, &first.settings));
             if diffs.is_empty() {
                 diffs.push("the scene's content or settings differ".into());
             }

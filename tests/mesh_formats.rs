@@ -346,7 +346,6 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
     for want in [
         "spot lights are not rendered",
         "skipped 1 primitive(s) that are not triangle lists",
-        "material `lamp`: roughness 1 is rendered as a polished metal",
     ] {
         assert!(w.contains(want), "`{want}` not in:\n{w}");
     }
@@ -354,9 +353,9 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
     // The same scene as GLB (the buffer in the binary chunk).
     let glb = load_scene_or_model(&path.with_extension("glb")).unwrap();
     assert_eq!(glb.scene, loaded.scene);
-    // Three cubes of 12 and the floor's 2; no ground added (the file has a
-    // camera and lights).
-    assert_eq!((s.triangles.len(), loaded.ground_triangles), (38, 0));
+    // Three cubes of 12, the floor's 2 and the lamp's 2; no ground added
+    // (the file has a camera and lights).
+    assert_eq!((s.triangles.len(), loaded.ground_triangles), (40, 0));
     let name = |t: &kdray::scene::Triangle| s.material_names[t.material as usize].as_str();
     let cube =
         |m: &str| -> Vec<kdray::scene::Triangle> { s.triangles.iter().filter(|t| name(t) == m).copied().collect() };
@@ -425,5 +424,66 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
             position: Vec3::new(1.0, 3.0, 2.0),
             intensity: Vec3::splat(5.0)
         }]
+    );
+}
+
+/// A glTF mesh object with a `material` override puts every face on it
+/// (not the file's material indices), and materials no face uses give no
+/// warnings and no emission.
+#[test]
+fn gltf_mesh_objects_take_a_material_override() {
+    let gltf = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/nodes_camera.glb");
+    let scene = format!(
+        "[camera]\neye = [0, 1, 6]\nlook_at = [0, 0.5, 0]\n[materials.green]\ntype = \"diffuse\"\nalbedo = [0.1, 0.6, 0.1]\n\
+         [[lights]]\ntype = \"point\"\nposition = [0, 5, 5]\nintensity = 10\n\
+         [[objects]]\ntype = \"mesh\"\npath = \"{}\"\nmaterial = \"green\"\n",
+        gltf.display()
+    );
+    let l = load_scene_or_model(&write("gltf_override.toml", scene.as_bytes())).unwrap();
+    assert_eq!(l.scene.triangles.len(), 40);
+    assert!(
+        l.scene
+            .triangles
+            .iter()
+            .all(|t| l.scene.material_names[t.material as usize] == "green")
+    );
+    assert!(
+        l.scene.emission.iter().all(|e| *e == Vec3::ZERO),
+        "{:?}",
+        l.scene.emission
+    );
+}
+
+/// glTF 1.0 is named as such; `--write-scene` on a glTF file with its own
+/// camera says why there is nothing to write.
+#[test]
+fn gltf_refusals_say_why() {
+    let old = write("old.gltf", br#"{"asset": {"version": "1.0"}, "scenes": []}"#);
+    let e = load_scene_or_model(&old).unwrap_err().to_string();
+    assert!(
+        e.contains("old.gltf") && e.contains("a glTF 1.0 file: kdray reads glTF 2.0"),
+        "{e}"
+    );
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/nodes_camera.gltf");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .current_dir(dir())
+        .arg("render")
+        .arg(&sample)
+        .args([
+            "--backend",
+            "cpu",
+            "-q",
+            "--write-scene",
+            "from_gltf.toml",
+            "-o",
+            "from_gltf.png",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{err}");
+    assert!(
+        err.contains("nodes_camera.gltf: --write-scene") && err.contains("its own camera or lights"),
+        "{err}"
     );
 }

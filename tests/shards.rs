@@ -68,7 +68,15 @@ fn check_splits(tag: &str, prepared: &PreparedScene, renderer: &mut dyn Renderer
                 let path = d.join(format!("{}-{k}-of-{n}.exr", by.name()));
                 assert_eq!(out.region, region);
                 let on = shard::rendered_on(renderer.backend(), renderer.adapter().as_deref());
-                let part = Part::of_render(identity.clone(), spec, &s, &mut out, on, tag.into());
+                let part = Part::of_render(
+                    identity.clone(),
+                    spec,
+                    &s,
+                    &mut out,
+                    on,
+                    tag.into(),
+                    shard::summary(prepared),
+                );
                 shard::write_part(&path, &part).unwrap();
                 let read = shard::read_part(&path).unwrap();
                 assert_eq!(read, part, "{tag}: the part file round-trips");
@@ -134,6 +142,7 @@ fn a_part_with_changed_sums_fails_its_checksum() {
         &mut out,
         "test".into(),
         "default.toml".into(),
+        shard::summary(&p),
     );
     shard::write_part(&path, &part).unwrap();
     shard::read_part(&path).unwrap();
@@ -306,6 +315,7 @@ fn merge_refuses_parts_that_do_not_make_one_render() {
     render(&a, "2/2", "a2.exr", &[]);
     render(&b, "2/2", "b2.exr", &[]);
     render(&a, "2/2", "spp2.exr", &["--spp", "9"]);
+    render(&a, "2/2", "seed2.exr", &["--seed", "4"]);
     render(&a, "2/2", "tiles2.exr", &["--shard-by", "tiles"]);
     let bytes = std::fs::read(d.join("a2.exr")).unwrap();
     std::fs::write(d.join("cut.exr"), &bytes[..bytes.len() * 2 / 3]).unwrap();

@@ -290,7 +290,8 @@ pub(crate) struct RenderArgs {
     pub(crate) save_partial: bool,
     /// Render only the K-th of N parts of the image (K from 1 to N) and
     /// write it as a part file (.exr: the exact sums and the render's
-    /// identity) for `kdray merge`; default output `<input>-K-of-N.exr`.
+    /// identity) for `kdray merge`; default output `<input>-K-of-N.exr`,
+    /// replaced if it exists (a rerun of a shard's job rewrites its part).
     /// Run the N parts anywhere (GNU parallel, a Slurm array:
     /// docs/distributed.md); the merge is bit-identical to the single
     /// render on the same backend.

@@ -89,6 +89,7 @@ pub(crate) fn cmd_merge(args: MergeArgs) -> Result<()> {
     check_memory_bytes(
         kdray::shard::merge_bytes(first.width, first.height),
         &format!("merging a {}×{} image", first.width, first.height),
+        "merge on a machine with more memory (or raise KDRAY_MEMORY_LIMIT_MIB)",
     )?;
     let merged = kdray::shard::merge(&args.parts, args.allow_partial)?;
     for w in &merged.warnings {

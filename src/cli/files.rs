@@ -103,7 +103,12 @@ pub(crate) const MEMORY_LIMIT_ENV: &str = "KDRAY_MEMORY_LIMIT_MIB";
 /// Refuses, stating the estimate, a render whose image buffers (and the
 /// reference image, if any) would not fit
 /// in the available memory (or under `KDRAY_MEMORY_LIMIT_MIB`).
-pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: bool, sums: bool) -> Result<()> {
+pub(crate) fn check_memory(
+    s: &kdray::scene::RenderSettings,
+    with_reference: bool,
+    sums: bool,
+    advice: &str,
+) -> Result<()> {
     // A reference image is held through the render: one more f32 RGB image.
     let reference = if with_reference {
         s.width as u64 * s.height as u64 * 12
@@ -113,12 +118,14 @@ pub(crate) fn check_memory(s: &kdray::scene::RenderSettings, with_reference: boo
     check_memory_bytes(
         host_image_bytes(s.width, s.height, sums) + reference,
         &format!("a {}×{} render", s.width, s.height),
+        advice,
     )
 }
 
-/// Refuses, stating the estimate, `what` needing `need` bytes of host
-/// memory when that is more than available (or `KDRAY_MEMORY_LIMIT_MIB`).
-pub(crate) fn check_memory_bytes(need: u64, what: &str) -> Result<()> {
+/// Refuses, stating the estimate and `advice` (the way out), `what`
+/// needing `need` bytes of host memory when that is more than available
+/// (or `KDRAY_MEMORY_LIMIT_MIB`).
+pub(crate) fn check_memory_bytes(need: u64, what: &str, advice: &str) -> Result<()> {
     let cap = match std::env::var(MEMORY_LIMIT_ENV) {
         Ok(v) => Some(
             v.trim()
@@ -137,7 +144,7 @@ pub(crate) fn check_memory_bytes(need: u64, what: &str) -> Result<()> {
     if need > limit {
         bail!(
             "{what} needs about {:.1} MiB of memory for its image buffers, more than {limit_what} ({:.1} MiB): \
-             make the image smaller",
+             {advice}",
             need as f64 / 1048576.0,
             limit as f64 / 1048576.0
         );

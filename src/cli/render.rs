@@ -93,12 +93,25 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
         },
         args.reference.is_some(),
         shard.is_some(),
+        match shard.map(|s| s.by) {
+            Some(kdray::shard::ShardBy::Samples) => {
+                "make the image smaller, or split it by rows (`--shard-by tiles`: a part then holds its rows only)"
+            }
+            _ => "make the image smaller",
+        },
     )?;
     args.camera
         .change()
         .apply(&mut loaded)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
     if let Some(path) = &args.write_scene {
+        if loaded.ground_triangles == 0 {
+            bail!(
+                "{}: --write-scene writes the scene kdray frames around a model; this glTF file has its own camera or \
+                 lights, so it renders as a scene of its own and kdray generates none to write",
+                args.input.display()
+            );
+        }
         let up = args.up.unwrap_or_default();
         let text = scene::model_scene_toml(&loaded, &args.input, up, path).map_err(anyhow::Error::msg)?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
@@ -259,6 +272,7 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
                 &mut out,
                 kdray::shard::rendered_on(backend, adapter.as_deref()),
                 args.input.display().to_string(),
+                kdray::shard::summary(&prepared),
             ),
         )?,
         None => out.image.save(&args.output)?,

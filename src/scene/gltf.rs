@@ -63,7 +63,12 @@ pub fn parse_gltf_bytes(
     opts: &ObjOptions,
 ) -> Result<GltfModel, SceneError> {
     let err = |m: String| SceneError::in_file(file, m);
-    let invalid = |e: gltf::Error| err(format!("not a valid glTF 2.0 file: {e}"));
+    let invalid = |e: gltf::Error| {
+        err(format!(
+            "not a valid glTF 2.0 file: {}",
+            e.to_string().trim_end_matches(';')
+        ))
+    };
     // The crate subtracts the header size from the GLB's declared length
     // unchecked (gltf 1.4.1, binary.rs:252): a length below 12 is refused
     // here.
@@ -80,6 +85,12 @@ pub fn parse_gltf_bytes(
     // POSITION attribute without a bounds check (gltf-json 1.4.1,
     // mesh.rs:151): out-of-range attribute references are refused first.
     let json = document.into_json();
+    if !json.asset.version.starts_with("2.") {
+        return Err(err(format!(
+            "a glTF {} file: kdray reads glTF 2.0 (re-export it as glTF 2.0)",
+            json.asset.version
+        )));
+    }
     for (m, mesh) in json.meshes.iter().enumerate() {
         for (p, prim) in mesh.primitives.iter().enumerate() {
             if let Some(bad) = prim.attributes.values().find(|i| i.value() >= json.accessors.len()) {
@@ -95,7 +106,12 @@ pub fn parse_gltf_bytes(
     let buffers = load_buffers(&document, blob, file, base)?;
     let mut warnings = Vec::new();
 
-    let (materials, names, emission) = materials(&document, file, &mut warnings);
+    let (materials, names, emission, notes) = if opts.materials {
+        materials(&document)
+    } else {
+        // A scene's `material` override: every face on material 0.
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new())
+    };
     let default_material = materials.len() as u32;
 
     let scene = document
@@ -133,7 +149,10 @@ pub fn parse_gltf_bytes(
                     skipped_modes += 1;
                     continue;
                 }
-                let material = p.material().index().map_or(default_material, |i| i as u32);
+                let material = match p.material().index() {
+                    Some(i) if opts.materials => i as u32,
+                    _ => default_material,
+                };
                 add_primitive(&mut mesh, &p, &buffers, world, material, file, node.index())?;
             }
         }
@@ -156,9 +175,36 @@ pub fn parse_gltf_bytes(
     if mesh.faces.is_empty() {
         return Err(err("the glTF scene has no triangles".into()));
     }
+    // Notes and emission of the materials some triangle uses only (a file
+    // may define materials nothing uses).
+    let mut used = vec![false; materials.len() + 1];
+    for f in &mesh.faces {
+        used[f.2 as usize] = true;
+    }
+    let mut textured = 0;
+    for (k, (note, has_texture)) in notes.into_iter().enumerate() {
+        if !used[k] {
+            continue;
+        }
+        if let Some(note) = note {
+            warnings.push(format!("{}: material `{}`: {note}", file.display(), names[k]));
+        }
+        textured += has_texture as usize;
+    }
+    if textured > 0 {
+        warnings.push(format!(
+            "{}: {textured} material(s) have a base-colour texture, which kdray does not render yet: their base \
+             colour factor is used",
+            file.display()
+        ));
+    }
     let mut all_materials = materials;
     let mut all_names = names;
-    let mut all_emission = emission;
+    let mut all_emission: Vec<Vec3> = emission
+        .into_iter()
+        .enumerate()
+        .map(|(k, e)| if used[k] { e } else { Vec3::ZERO })
+        .collect();
     if mesh.faces.iter().any(|f| f.2 == default_material) {
         all_materials.push(Material::DEFAULT);
         all_names.push("default".into());
@@ -389,34 +435,26 @@ fn add_primitive(
     Ok(())
 }
 
-/// kdray's materials for the document's (same indices), their names and
-/// emission.
-fn materials(doc: &gltf::Document, file: &Path, warnings: &mut Vec<String>) -> (Vec<Material>, Vec<String>, Vec<Vec3>) {
-    let mut out = (Vec::new(), Vec::new(), Vec::new());
-    let mut textured = 0;
+/// A material's mapping note (if any) and whether it has a base-colour
+/// texture.
+type MaterialNote = (Option<String>, bool);
+
+/// kdray's materials for the document's (same indices), their names,
+/// emission and notes.
+fn materials(doc: &gltf::Document) -> (Vec<Material>, Vec<String>, Vec<Vec3>, Vec<MaterialNote>) {
+    let mut out = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for m in doc.materials() {
         let name = m
             .name()
             .map_or_else(|| format!("material{}", m.index().unwrap_or(0)), str::to_string);
         let (material, note) = map_material(&m);
-        if let Some(note) = note {
-            warnings.push(format!("{}: material `{name}`: {note}", file.display()));
-        }
-        if m.pbr_metallic_roughness().base_color_texture().is_some() {
-            textured += 1;
-        }
         let strength = m.emissive_strength().unwrap_or(1.0);
         let e = Vec3::from(m.emissive_factor()) * strength;
         out.0.push(material);
         out.1.push(name);
         out.2.push(if e.is_finite() { e.max(Vec3::ZERO) } else { Vec3::ZERO });
-    }
-    if textured > 0 {
-        warnings.push(format!(
-            "{}: {textured} material(s) have a base-colour texture, which kdray does not render yet: their base \
-             colour factor is used",
-            file.display()
-        ));
+        out.3
+            .push((note, m.pbr_metallic_roughness().base_color_texture().is_some()));
     }
     out
 }
@@ -436,8 +474,13 @@ fn materials(doc: &gltf::Document, file: &Path, warnings: &mut Vec<String>) -> (
 pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
     let pbr = m.pbr_metallic_roughness();
     let c = pbr.base_color_factor();
-    let base = Vec3::new(c[0], c[1], c[2]).clamp(Vec3::ZERO, Vec3::ONE);
-    let base = if base.is_finite() { base } else { Vec3::splat(0.7) };
+    let raw = Vec3::new(c[0], c[1], c[2]);
+    let base = if raw.is_finite() {
+        raw.clamp(Vec3::ZERO, Vec3::ONE)
+    } else {
+        Vec3::splat(0.7)
+    };
+    let clamped = (base != raw).then(|| format!("baseColorFactor {raw} is outside [0, 1]: {base} is used"));
     let metallic = pbr.metallic_factor();
     let roughness = pbr.roughness_factor().clamp(0.0, 1.0);
     let roughness = if roughness.is_finite() { roughness } else { 1.0 };
@@ -446,10 +489,12 @@ pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
     {
         let ior = m.ior().unwrap_or(1.5);
         let ior = if ior.is_finite() && ior >= 1.0 { ior } else { 1.5 };
-        return (Material::Glass { ior, tint: base }, None);
+        return (Material::Glass { ior, tint: base }, clamped);
     }
     if metallic >= 0.5 {
-        let note = (roughness > 0.2).then(|| format!("roughness {roughness} is rendered as a polished metal"));
+        let note = (roughness > 0.2)
+            .then(|| format!("roughness {roughness} is rendered as a polished metal"))
+            .or(clamped);
         return (
             Material::Metal {
                 reflectance: base,
@@ -459,7 +504,7 @@ pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
         );
     }
     if roughness >= 0.9 {
-        return (Material::Diffuse { albedo: base }, None);
+        return (Material::Diffuse { albedo: base }, clamped);
     }
     let alpha = (roughness * roughness).max(1e-6);
     let exponent = (2.0 / (alpha * alpha) - 2.0).min(MAX_EXPONENT);
@@ -469,7 +514,7 @@ pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
             specular: Vec3::splat(0.04),
             exponent,
         },
-        None,
+        clamped,
     )
 }
 
@@ -505,6 +550,15 @@ fn camera_of(
             format!("node {node}: camera yfov {} rad is outside (0, π)", p.yfov()),
         ));
     }
+    // The world's +Y as the up vector when the camera has no roll (the
+    // same frame, and the axis the orbit flags turn about, as for a scene
+    // file's camera); its own up only when it is rolled or looks along Y.
+    let right = forward.cross(up);
+    let up = if right.y.abs() < 1e-4 && forward.cross(Vec3::Y).length() > 1e-3 {
+        Vec3::Y
+    } else {
+        up
+    };
     // Unit distance; [`super::frame`] moves the look-at point to the
     // model's depth so orbit flags turn about it.
     Ok(Some(Camera {
