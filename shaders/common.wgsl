@@ -125,6 +125,12 @@ struct Uniforms {
     /// one storage binding renders band by band).
     accum_y0: u32,
     accum_rows: u32,
+    /// The ray kernel (rays.wgsl): rays `ray_first .. ray_first +
+    /// ray_count` in this dispatch, `rays_per_invocation` per invocation.
+    ray_first: u32,
+    ray_count: u32,
+    rays_per_invocation: u32,
+    pad5: u32,
 }
 
 @group(0) @binding(0) var<uniform> U: Uniforms;

@@ -16,8 +16,6 @@ struct StackEntry {
     t_max: f32,
 }
 
-const NO_HIT: u32 = 0xffffffffu;
-
 /// Loop iterations charged to this invocation, checked against the uniform
 /// `loop_budget` by every entry point (llvmpipe silently ends every loop of
 /// a SIMD group once one shared counter reaches 65535; src/gpu/loops.rs

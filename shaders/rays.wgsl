@@ -5,28 +5,38 @@
 // A second entry point of the same module; the render kernel never uses
 // these bindings.
 
-/// Two rows per ray: (origin, t_max), (unit direction, unused).
-@group(0) @binding(9) var<storage, read> rays: array<vec4<f32>>;
+/// One ray (`GpuRay` in src/gpu/layout.rs): origin and t_max, direction.
+struct GpuRay {
+    origin_t_max: vec4<f32>,
+    dir: vec4<f32>,
+}
 
-/// One row per ray: (t, prim, u, v) with t, u, v as f32 bits (integers, so
-/// no driver can flush or canonicalize them); prim = NO_HIT on a miss. One
-/// extra row at the end: its x is set to 1 when an invocation exceeded
-/// the uniform `loop_budget` (on llvmpipe, where the driver would end its
-/// loops early and the hits could be wrong), as `render` flags `accum`.
-@group(0) @binding(10) var<storage, read_write> ray_hits: array<vec4<u32>>;
+/// One closest hit (`GpuRayHit`): (t, prim, u, v) with t, u, v as f32 bits
+/// (integers, so no driver can flush or canonicalize them); prim = NO_HIT
+/// on a miss.
+struct GpuRayHit {
+    t_prim_u_v: vec4<u32>,
+}
 
-/// A dispatch traces rays `U.tile_x .. U.tile_x + U.tile_w`, each
-/// invocation `k = U.samples_in_pass` of them (the render's tile and
-/// samples-per-invocation fields, reused): invocation `j` of `m` takes rays
-/// `j, j + m, j + 2m, …`, so the lanes of a SIMD group trace neighbouring
-/// rays together. Several rays per invocation amortize its fixed cost
+@group(0) @binding(9) var<storage, read> rays: array<GpuRay>;
+
+/// One hit per ray, and one status element at the end: its x is set to 1
+/// when an invocation exceeded the uniform `loop_budget` (on llvmpipe,
+/// where the driver would end its loops early and the hits could be
+/// wrong), as `render` flags `accum`.
+@group(0) @binding(10) var<storage, read_write> ray_hits: array<GpuRayHit>;
+
+/// A dispatch traces rays `U.ray_first .. U.ray_first + U.ray_count`, each
+/// invocation `k = U.rays_per_invocation` of them: invocation `j` of `m`
+/// takes rays `j, j + m, j + 2m, …`, so the lanes of a SIMD group trace
+/// neighbouring rays together. Several rays per invocation amortize its fixed cost
 /// (measured: docs/bench/measurements.md, "ray kernel").
 @compute @workgroup_size(WORKGROUP_X * WORKGROUP_Y, 1, 1)
 fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     stack_init(lid);
-    let n = arrayLength(&rays) / 2u;
-    let k = max(U.samples_in_pass, 1u);
-    let m = (U.tile_w + k - 1u) / k;
+    let n = arrayLength(&rays);
+    let k = max(U.rays_per_invocation, 1u);
+    let m = (U.ray_count + k - 1u) / k;
     if (id.x >= m) {
         return;
     }
@@ -35,17 +45,16 @@ fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invoc
     for (var r = 0u; r < k; r += 1u) {
         loop_iterations += LOCKSTEP;
         let local = id.x + r * m;
-        let i = U.tile_x + local;
-        if (local < U.tile_w && i < n) {
-            let a = rays[2u * i];
-            let b = rays[2u * i + 1u];
-            let hit = trace_closest(a.xyz, b.xyz, a.w);
-            ray_hits[i] = vec4<u32>(bitcast<u32>(hit.t), hit.prim, bitcast<u32>(hit.u), bitcast<u32>(hit.v));
+        let i = U.ray_first + local;
+        if (local < U.ray_count && i < n) {
+            let ray = rays[i];
+            let hit = trace_closest(ray.origin_t_max.xyz, ray.dir.xyz, ray.origin_t_max.w);
+            ray_hits[i].t_prim_u_v = vec4<u32>(bitcast<u32>(hit.t), hit.prim, bitcast<u32>(hit.u), bitcast<u32>(hit.v));
         } else {
             loop_iterations += LOCKSTEP * LOOPS_TRACE;
         }
     }
     if (loop_iterations > U.loop_budget) {
-        ray_hits[n] = vec4<u32>(1u, 0u, 0u, 0u);
+        ray_hits[n].t_prim_u_v = vec4<u32>(1u, 0u, 0u, 0u);
     }
 }

@@ -138,14 +138,50 @@ pub struct Uniforms {
     /// binding renders band by band), its status element after them.
     pub accum_y0: u32,
     pub accum_rows: u32,
+    /// The ray kernel (`shaders/rays.wgsl`): rays `ray_first .. ray_first
+    /// + ray_count` of its buffer in this dispatch, `rays_per_invocation`
+    /// per invocation. The render kernel reads none of the three.
+    pub ray_first: u32,
+    pub ray_count: u32,
+    pub rays_per_invocation: u32,
+    pub pad5: u32,
 }
 
+/// The primitive index of "no hit" (a miss, no light), in both kernels
+/// and [`GpuRayHit`] (generated into the WGSL prelude as `NO_HIT`).
+pub const NO_HIT: u32 = u32::MAX;
+
+/// One ray of the ray kernel's input (`shaders/rays.wgsl`): two vectors,
+/// as two loads (llvmpipe turns each member load of a per-lane address
+/// into a loop over the lanes, so vectors beat scalar members).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuRay {
+    /// Origin in xyz, the largest hit distance in w.
+    pub origin_t_max: [f32; 4],
+    /// Unit direction in xyz; w unused.
+    pub dir: [f32; 4],
+}
+
+/// One closest hit of the ray kernel: `t`, `u`, `v` as f32 bits (integers,
+/// so no driver can flush or canonicalize them) and the primitive
+/// (`NO_HIT` on a miss), in one vector. The element after the last ray's
+/// is the status: x != 0 when an invocation passed its loop budget.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuRayHit {
+    /// (t bits, prim, u bits, v bits).
+    pub t_prim_u_v: [u32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<GpuRay>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuRayHit>() == 16);
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuLight>() == 112);
-const _: () = assert!(std::mem::size_of::<Uniforms>() == 176);
+const _: () = assert!(std::mem::size_of::<Uniforms>() == 192);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
 
 /// The scene as GPU arrays. Arrays are never empty: an empty array gets one
@@ -432,6 +468,10 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         loop_budget: u32::MAX,
         accum_y0: 0,
         accum_rows: settings.height,
+        ray_first: 0,
+        ray_count: 0,
+        rays_per_invocation: 1,
+        pad5: 0,
     }
 }
 

@@ -2,7 +2,7 @@
 //! the kernel's traversal alone, for the GPU's ray-throughput figures and
 //! for tests of the traversal against the CPU's.
 
-use super::layout::{Uniforms, base_uniforms};
+use super::layout::{GpuRay, GpuRayHit, NO_HIT, Uniforms, base_uniforms};
 use super::passes::check_size;
 use super::pipeline::{RAY_BINDINGS, bind_group_layout, build_kernel};
 use super::renderer::GpuRenderer;
@@ -121,15 +121,24 @@ impl GpuRenderer {
             }
         };
         let n = rays.len() as u64;
-        let rows: Vec<[f32; 4]> = rays
+        let rows: Vec<GpuRay> = rays
             .iter()
-            .flat_map(|(r, t_max)| {
+            .map(|(r, t_max)| {
                 let (o, d) = (r.origin, r.dir);
-                [[o.x, o.y, o.z, *t_max], [d.x, d.y, d.z, 0.0]]
+                GpuRay {
+                    origin_t_max: [o.x, o.y, o.z, *t_max],
+                    dir: [d.x, d.y, d.z, 0.0],
+                }
             })
             .collect();
-        let hits_size = (n + 1) * 16;
-        check_size("rays", n * 32, self.max_binding, &self.adapter)?;
+        // One hit per ray and the status element.
+        let hits_size = (n + 1) * std::mem::size_of::<GpuRayHit>() as u64;
+        check_size(
+            "rays",
+            n * std::mem::size_of::<GpuRay>() as u64,
+            self.max_binding,
+            &self.adapter,
+        )?;
         check_size("ray hits", hits_size, self.max_binding, &self.adapter)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let ray_buf = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -178,9 +187,9 @@ impl GpuRenderer {
         while first < n {
             let count = per_submission.min(n - first);
             let u = Uniforms {
-                tile_x: first as u32,
-                tile_w: count as u32,
-                samples_in_pass: k as u32,
+                ray_first: first as u32,
+                ray_count: count as u32,
+                rays_per_invocation: k as u32,
                 loop_budget: self.loop_budget(),
                 ..base
             };
@@ -203,14 +212,15 @@ impl GpuRenderer {
         }
         let (hits, ms) = self.read_back(&hits, &readback, hits_size, |data| {
             let ms = start.elapsed().as_secs_f64() * 1e3;
-            let rows: &[[u32; 4]] = bytemuck::cast_slice(data);
-            if rows[n as usize][0] != 0 {
+            let rows: &[GpuRayHit] = bytemuck::cast_slice(data);
+            if rows[n as usize].t_prim_u_v[0] != 0 {
                 return (None, ms);
             }
             let hits = rows[..n as usize]
                 .iter()
-                .map(|r| {
-                    (r[1] != u32::MAX).then_some(RayHit {
+                .map(|h| {
+                    let r = h.t_prim_u_v;
+                    (r[1] != NO_HIT).then_some(RayHit {
                         t: f32::from_bits(r[0]),
                         prim: r[1],
                         u: f32::from_bits(r[2]),

@@ -328,6 +328,7 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
         ("LIGHT_POINT", U32(layout::LIGHT_POINT)),
         ("LIGHT_AREA", U32(layout::LIGHT_AREA)),
         ("NO_NORMALS", U32(layout::NO_NORMALS)),
+        ("NO_HIT", U32(layout::NO_HIT)),
         ("KD_AXIS_MASK", U32(KdNode::AXIS_MASK)),
         ("KD_LEAF", U32(KdNode::LEAF)),
         ("KD_CHILD_SHIFT", U32(KdNode::CHILD_SHIFT)),
@@ -581,7 +582,10 @@ mod tests {
             fields!(Uniforms; eye, tan_half_w, forward, tan_half_h, right, width, up, height,
                 background, pad3, bounds_min, sample_offset, bounds_max, samples_in_pass,
                 max_depth, seed, light_samples, shadows_through_glass, num_triangles,
-                num_spheres, num_lights, pad4, tile_x, tile_y, tile_w, tile_h, row_stride, loop_budget, accum_y0, accum_rows),
+                num_spheres, num_lights, pad4, tile_x, tile_y, tile_w, tile_h, row_stride, loop_budget, accum_y0, accum_rows,
+                ray_first, ray_count, rays_per_invocation, pad5),
+            fields!(GpuRay; origin_t_max, dir),
+            fields!(GpuRayHit; t_prim_u_v),
         ];
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).unwrap();
