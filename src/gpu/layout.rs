@@ -138,9 +138,9 @@ pub struct Uniforms {
     /// binding renders band by band), its status element after them.
     pub accum_y0: u32,
     pub accum_rows: u32,
-    /// The ray kernel (`shaders/rays.wgsl`): rays `ray_first .. ray_first
-    /// + ray_count` of its buffer in this dispatch, `rays_per_invocation`
-    /// per invocation. The render kernel reads none of the three.
+    /// The ray kernel (`shaders/rays.wgsl`): rays from `ray_first`,
+    /// `ray_count` of them, in this dispatch, `rays_per_invocation` per
+    /// invocation. The render kernel reads none of the three.
     pub ray_first: u32,
     pub ray_count: u32,
     pub rays_per_invocation: u32,
