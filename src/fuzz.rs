@@ -74,9 +74,11 @@ pub fn fuzz_obj_mtl(data: &[u8]) {
 /// lights finite, and its automatic scene valid.
 pub fn fuzz_gltf(data: &[u8]) {
     let file = Path::new(FUZZ_DIR).join("fuzz.gltf");
+    // Smooth shading and the materials (or a scene's override) from two
+    // bits of the input.
     let opts = ObjOptions {
         smooth: data.len().is_multiple_of(2),
-        materials: true,
+        materials: data.last().is_none_or(|b| b & 1 == 0),
     };
     if let Ok(g) = scene::parse_gltf_bytes(data, &file, None, &opts) {
         let m = &g.model;

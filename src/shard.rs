@@ -356,7 +356,6 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
 /// first ([`read_part_header`]), so no pixel memory is allocated from an
 /// unchecked size.
 pub fn read_part(path: &Path) -> Result<Part> {
-    crate::image::check_input_file(path, "part")?;
     let (header, sum) = read_header_inner(path).with_context(|| format!("{}", path.display()))?;
     read_sums(path, header, &sum).with_context(|| format!("{}", path.display()))
 }
@@ -381,6 +380,8 @@ fn exr_text(s: &str) -> exr::prelude::Text {
 
 /// The header and its checksum attribute.
 fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
+    // First: opening a FIFO for reading would block until a writer comes.
+    crate::image::check_input_file(path, "part")?;
     use exr::prelude::*;
     let meta = exr::meta::MetaData::read_from_file(path, true).map_err(|e| {
         anyhow!("cannot read it as an EXR part ({e}): a damaged or truncated file? render the shard again")
@@ -492,7 +493,8 @@ fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
         sums: Vec::new(),
         rendered_on: attr("rendered_on")?,
         scene: attr("scene")?,
-        settings: attr("settings")?,
+        // Parts of older builds have none (their identity differs anyway).
+        settings: attr("settings").unwrap_or_default(),
     };
     Ok((part, attr("checksum")?))
 }

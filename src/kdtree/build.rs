@@ -29,9 +29,10 @@
 //!   depth-first order: the below child is the next node, the above child's
 //!   index is patched into the parent when that child is emitted.
 //! - Parallel (rayon): the top of the tree is built on the calling thread
-//!   until nodes hold at most N/64 primitives; those subtrees (of at least
-//!   512) are built by the same loop on the worker threads and spliced into
-//!   the depth-first layout. The split depends on N alone, and the result
+//!   until nodes hold at most N/64 primitives; those subtrees are built by
+//!   the same loop on the worker threads (one builder each) and spliced
+//!   into the depth-first layout. Scenes under 64 · 512 primitives are
+//!   built on one thread. The split depends on N alone, and the result
 //!   is the sequential build's, node for node and index for index
 //!   (`parallel_build_equals_the_sequential_one`), on any number of cores.
 //!
@@ -261,9 +262,9 @@ impl Deferred {
 /// to the position after everything before it (subtrees included), child
 /// indices and primitive offsets follow, and primitive indices are laid out
 /// in node order, as the sequential build appends them.
-fn assemble(top: &Run, subs: &[Run]) -> (Vec<KdNode>, Vec<u32>) {
+fn assemble(top: &mut Run, subs: &[Run]) -> (Vec<KdNode>, Vec<u32>) {
     if subs.is_empty() {
-        return (top.nodes.clone(), top.prim_indices.clone());
+        return (std::mem::take(&mut top.nodes), std::mem::take(&mut top.prim_indices));
     }
     let mut hole = vec![usize::MAX; top.nodes.len()];
     for (k, (slot, _)) in top.deferred.iter().enumerate() {
@@ -699,7 +700,11 @@ impl KdTree {
             bonus,
             depth_limit,
             min_gain: opts.min_gain.max(0.0) as f64 * ki as f64 * typical_p,
-            side: vec![BOTH; prims.len()],
+            side: if opts.method == BuildMethod::Exact {
+                vec![BOTH; prims.len()]
+            } else {
+                Vec::new()
+            },
             pool: Vec::new(),
             new_l: Default::default(),
             new_r: Default::default(),
@@ -731,14 +736,26 @@ impl KdTree {
         // set aside and built in parallel, each by the same loop. The split
         // depends on N only, never on the number of threads, and the
         // assembly reproduces the sequential depth-first layout exactly.
-        let defer_below = (n / PARALLEL_SUBTREES).max(PARALLEL_MIN_PRIMS);
-        let top = b.run(root, inv_root_sa, parallel.then_some(defer_below), n as usize);
+        // Below PARALLEL_SUBTREES · PARALLEL_MIN_PRIMS primitives the whole
+        // tree is built here (its subtrees would be too small to share).
+        let defer_below = n / PARALLEL_SUBTREES;
+        let parallel = parallel && defer_below >= PARALLEL_MIN_PRIMS;
+        let mut top = b.run(root, inv_root_sa, parallel.then_some(defer_below), n as usize);
         let subs: Vec<Run> = {
             use rayon::prelude::*;
-            let worker = || b.worker();
+            // One builder (with its N-byte scratch) per worker thread, not
+            // per job.
+            let threads = rayon::current_num_threads().max(1);
+            let workers: Vec<std::sync::Mutex<Builder>> = if top.deferred.is_empty() {
+                Vec::new()
+            } else {
+                (0..threads).map(|_| std::sync::Mutex::new(b.worker())).collect()
+            };
             top.deferred
                 .par_iter()
-                .map_init(worker, |w, (_, t)| {
+                .map(|(_, t)| {
+                    let slot = rayon::current_thread_index().unwrap_or(0) % threads;
+                    let mut w = workers[slot].lock().expect("no worker panicked holding it");
                     let t = Task {
                         prims: t.take(),
                         bounds: t.bounds,
@@ -754,7 +771,7 @@ impl KdTree {
                 })
                 .collect()
         };
-        let (nodes, prim_indices) = assemble(&top, &subs);
+        let (nodes, prim_indices) = assemble(&mut top, &subs);
         let mut stats = top.stats;
         let mut sah = top.sah;
         for r in &subs {
@@ -793,7 +810,12 @@ impl<'a> Builder<'a> {
             bonus: self.bonus,
             depth_limit: self.depth_limit,
             min_gain: self.min_gain,
-            side: vec![BOTH; self.prims.len()],
+            // The exact sweep's classification flags (binning has none).
+            side: if self.side.is_empty() {
+                Vec::new()
+            } else {
+                vec![BOTH; self.prims.len()]
+            },
             pool: Vec::new(),
             new_l: Default::default(),
             new_r: Default::default(),

@@ -43,6 +43,11 @@ pub struct GltfModel {
 /// photometric definition (what Blender's exporter uses the other way).
 const LUMENS_PER_WATT: f32 = 683.0;
 
+/// The most triangles a glTF scene may instance (meshes referenced by many
+/// nodes count each time): past it the file is refused before memory runs
+/// out (about 100 bytes a triangle once built).
+const MAX_TRIANGLES: usize = 100_000_000;
+
 /// Glossy exponents above this are rendered as this (a roughness near 0
 /// would give an infinite Blinn-Phong exponent).
 const MAX_EXPONENT: f32 = 10_000.0;
@@ -127,7 +132,11 @@ pub fn parse_gltf_bytes(
     let mut lights = Vec::new();
     let mut visited = vec![false; document.nodes().len()];
     let mut skipped_modes = 0usize;
+    // Reversed onto the stack, so nodes are visited in document order (the
+    // first camera met is the first in the file's hierarchy).
     let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    stack.reverse();
+    let mut camera_seen = false;
     while let Some((node, parent)) = stack.pop() {
         let seen = visited
             .get_mut(node.index())
@@ -157,14 +166,16 @@ pub fn parse_gltf_bytes(
             }
         }
         if let Some(c) = node.camera()
-            && camera.is_none()
+            && !std::mem::replace(&mut camera_seen, true)
         {
             camera = camera_of(&c, world, file, node.index(), &mut warnings)?;
         }
         if let Some(l) = node.light() {
             lights.extend(light_of(&l, world, file, node.index(), &mut warnings)?);
         }
+        let first_child = stack.len();
         stack.extend(node.children().map(|c| (c, world)));
+        stack[first_child..].reverse();
     }
     if skipped_modes > 0 {
         warnings.push(format!(
@@ -255,10 +266,16 @@ fn load_buffers(
                     )));
                 }
                 let name = percent_decode(uri);
-                read_input(
+                if Path::new(&name).is_absolute() {
+                    return Err(err(format!(
+                        "buffer {}: `{uri}` is an absolute path (glTF buffers are relative to the file)",
+                        buffer.index()
+                    )));
+                }
+                read_prefix(
                     &base.join(&name),
+                    buffer.length(),
                     &format!("buffer {} of {}", buffer.index(), file.display()),
-                    u64::MAX,
                 )?
             }
         };
@@ -272,6 +289,29 @@ fn load_buffers(
         }
         out.push(data);
     }
+    Ok(out)
+}
+
+/// The first `len` bytes of the regular file `path` (`what` names it in
+/// errors): a buffer file larger than its declared length is not read
+/// whole; a shorter one is an error.
+fn read_prefix(path: &Path, len: usize, what: &str) -> Result<Vec<u8>, SceneError> {
+    use std::io::Read;
+    let e = |m: String| SceneError::in_file(path, format!("cannot read {what}: {m}"));
+    let meta = std::fs::metadata(path).map_err(|x| e(x.to_string()))?;
+    if !meta.is_file() {
+        return Err(e("it is not a regular file".into()));
+    }
+    if meta.len() < len as u64 {
+        return Err(e(format!(
+            "it holds {} bytes, less than the {len} declared (truncated?)",
+            meta.len()
+        )));
+    }
+    let mut out = Vec::with_capacity(len);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(len as u64).read_to_end(&mut out))
+        .map_err(|x| e(x.to_string()))?;
     Ok(out)
 }
 
@@ -373,6 +413,12 @@ fn add_primitive(
     }
     if let Some(a) = p.indices() {
         check_accessor(&a, buffers, &[D::Scalar], &[T::U8, T::U16, T::U32], "indices", file)?;
+    }
+    let new_tris = p.indices().map_or(pos_acc.count(), |a| a.count()) / 3;
+    if mesh.faces.len() + new_tris > MAX_TRIANGLES {
+        return Err(err(format!(
+            "the scene instances more than {MAX_TRIANGLES} triangles (meshes count once per node that uses them)"
+        )));
     }
     let reader = p.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
     let base = mesh.positions.len();
@@ -492,9 +538,11 @@ pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
         return (Material::Glass { ior, tint: base }, clamped);
     }
     if metallic >= 0.5 {
-        let note = (roughness > 0.2)
-            .then(|| format!("roughness {roughness} is rendered as a polished metal"))
-            .or(clamped);
+        let rough = (roughness > 0.2).then(|| format!("roughness {roughness} is rendered as a polished metal"));
+        let note = match (rough, clamped) {
+            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+            (a, b) => a.or(b),
+        };
         return (
             Material::Metal {
                 reflectance: base,
@@ -554,7 +602,7 @@ fn camera_of(
     // same frame, and the axis the orbit flags turn about, as for a scene
     // file's camera); its own up only when it is rolled or looks along Y.
     let right = forward.cross(up);
-    let up = if right.y.abs() < 1e-4 && forward.cross(Vec3::Y).length() > 1e-3 {
+    let up = if right.y.abs() < 1e-4 && up.y > 0.0 && forward.cross(Vec3::Y).length() > 1e-3 {
         Vec3::Y
     } else {
         up
