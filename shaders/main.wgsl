@@ -59,7 +59,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             break;
         }
         let s = surface_at(o, d, hit);
-        let m = materials[s.material];
+        let m = material_at(s);
         if ((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY)) {
             l += throughput * direct_lighting(s, m, -d, &rng, &rays);
             break;

@@ -11,6 +11,10 @@ struct Surface {
     material: u32,
     /// Bound on the distance of `p` from the surface (`math::hit_point_error`).
     p_err: f32,
+    /// A triangle with texture coordinates in a textured kernel: `uv` holds
+    /// them (`SceneHit::uv`).
+    textured: bool,
+    uv: vec2<f32>,
 }
 
 fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
@@ -35,6 +39,10 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
             }
         }
         s.material = tri.material;
+        if (HAS_TEXTURES && (tri.flags & TRI_FLAG_UV) != 0u) {
+            s.textured = true;
+            s.uv = surface_uv(hit.prim, hit.u, hit.v);
+        }
         magnitude = max_abs3(max(max(abs(tri.v0), abs(tri.v1)), abs(tri.v2)));
     } else if (HAS_SPHERES) {
         let sp = spheres[hit.prim - U.num_triangles];
@@ -119,7 +127,7 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
             break;
         }
         let s = surface_at(o, d, hit);
-        let m = materials[s.material];
+        let m = material_at(s);
         if (m.kind != MAT_GLASS) {
             break;
         }

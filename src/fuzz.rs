@@ -45,9 +45,10 @@ pub fn fuzz_obj_mtl(data: &[u8]) {
     };
     let dir = Path::new(FUZZ_DIR);
     if let Ok((materials, _)) = scene::parse_mtl_str(mtl, &dir.join("fuzz.mtl")) {
-        for (name, m, e) in &materials {
-            assert!(!name.is_empty(), "empty MTL material name");
-            check_material(m);
+        for m in &materials {
+            assert!(!m.name.is_empty(), "empty MTL material name");
+            check_material(&m.material);
+            let e = m.emission;
             assert!(e.is_finite() && e.min_element() >= 0.0, "MTL emission {e}");
         }
     }
@@ -66,6 +67,94 @@ pub fn fuzz_obj_mtl(data: &[u8]) {
         }
         check_loaded(&scene::frame_model(model));
     }
+}
+
+/// The PLY reader on `data` (ASCII or binary); the first byte picks smooth
+/// or flat shading. A model that loads must be finite and framed by a
+/// valid automatic scene.
+pub fn fuzz_ply(data: &[u8]) {
+    let opts = mesh_opts(data);
+    if let Ok(model) = scene::parse_ply_bytes(data, &Path::new(FUZZ_DIR).join("fuzz.ply"), &opts) {
+        check_model(model);
+    }
+}
+
+/// The STL reader on `data` (ASCII or binary), as [`fuzz_ply`].
+pub fn fuzz_stl(data: &[u8]) {
+    let opts = mesh_opts(data);
+    if let Ok(model) = scene::parse_stl_bytes(data, &Path::new(FUZZ_DIR).join("fuzz.stl"), &opts) {
+        check_model(model);
+    }
+}
+
+/// The OFF reader on `data` (lossily decoded as UTF-8), as [`fuzz_ply`].
+pub fn fuzz_off(data: &[u8]) {
+    let opts = mesh_opts(data);
+    let text = String::from_utf8_lossy(data);
+    if let Ok(model) = scene::parse_off_str(&text, &Path::new(FUZZ_DIR).join("fuzz.off"), &opts) {
+        check_model(model);
+    }
+}
+
+/// The texture decoder (PNG, JPEG, OpenEXR by content) and the bilinear
+/// lookup: a texture that decodes must have as many texels as its size
+/// says, and every lookup (at coordinates from the input's last bytes,
+/// every wrap mode) must be a colour in [0, 1].
+pub fn fuzz_texture(data: &[u8]) {
+    use scene::{Texture, Wrap};
+    let Ok((t, _)) = Texture::from_bytes("fuzz", data, [Wrap::Repeat, Wrap::Mirror]) else {
+        return;
+    };
+    assert_eq!(t.texels.len(), t.width as usize * t.height as usize);
+    let tail: Vec<f32> = data
+        .rchunks(4)
+        .take(8)
+        .map(|c| {
+            let mut b = [0u8; 4];
+            b[..c.len()].copy_from_slice(c);
+            f32::from_le_bytes(b).clamp(-scene::MAX_TEXCOORD, scene::MAX_TEXCOORD)
+        })
+        .collect();
+    for wrap in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
+        let t = Texture {
+            wrap: [wrap, Wrap::Repeat],
+            ..t.clone()
+        };
+        for uv in tail.chunks_exact(2) {
+            let c = t.sample(crate::math::Vec2::new(uv[0], uv[1]));
+            assert!(
+                c.is_finite() && c.min_element() >= 0.0 && c.max_element() <= 1.0,
+                "{c} at {uv:?}"
+            );
+        }
+    }
+}
+
+fn mesh_opts(data: &[u8]) -> ObjOptions {
+    ObjOptions {
+        smooth: data.last().is_some_and(|b| b & 1 == 1),
+        materials: true,
+    }
+}
+
+/// The invariants of a model from any mesh reader, then of its framed
+/// scene.
+fn check_model(model: scene::ObjModel) {
+    assert!(!model.triangles.is_empty(), "a model loaded without triangles");
+    assert_eq!(model.materials.len(), model.material_names.len());
+    for t in &model.triangles {
+        assert!(
+            (t.material as usize) < model.materials.len(),
+            "material index out of range"
+        );
+        if let Some(n) = t.normals {
+            assert!(
+                n.iter().all(|n| n.is_finite() && (n.length() - 1.0).abs() < 1e-3),
+                "{n:?}"
+            );
+        }
+    }
+    check_loaded(&scene::frame_model(model));
 }
 
 /// The glTF reader on `data` as a `.gltf` (JSON) or `.glb` file, with
@@ -119,6 +208,7 @@ pub fn fuzz_kdtree_build(data: &[u8]) {
             BuildPrim::Triangle(v) => scene.triangles.push(Triangle {
                 v,
                 normals: None,
+                uv: None,
                 material: 0,
             }),
             BuildPrim::Sphere { center, radius } if radius > 0.0 => scene.spheres.push(scene::Sphere {
@@ -186,6 +276,8 @@ fn empty_scene() -> Scene {
         lights: Vec::new(),
         triangles: Vec::new(),
         spheres: Vec::new(),
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 

@@ -3,7 +3,7 @@
 //! (safe reciprocal directions and self-intersection-free ray origins) that
 //! the WGSL side reproduces in the same order of operations.
 
-pub use glam::Vec3;
+pub use glam::{Vec2, Vec3};
 
 /// Directions components smaller than this are clamped before taking the
 /// reciprocal, so slab tests never see `1/0` (WGSL may assume no inf/NaN,

@@ -166,6 +166,11 @@ pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
             }
         }
         buf.push(t.normals.is_some() as u8);
+        for uv in t.uv.iter().flatten() {
+            buf.extend(uv.x.to_bits().to_le_bytes());
+            buf.extend(uv.y.to_bits().to_le_bytes());
+        }
+        buf.push(t.uv.is_some() as u8);
         buf.extend(t.material.to_le_bytes());
         if buf.len() > 60_000 {
             h.update(&buf);
@@ -173,6 +178,15 @@ pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
         }
     }
     h.update(&buf);
+    // Textures by content (a part rendered with another image of the same
+    // name is foreign).
+    h.update(format!("textures {} of {:?}\n", scene.textures.len(), scene.material_textures).as_bytes());
+    for t in &scene.textures {
+        h.update(format!("{}x{} {:?}\n", t.width, t.height, t.wrap).as_bytes());
+        // Native byte order: the identity also names the build, and every
+        // supported host is little-endian.
+        h.update(bytemuck::cast_slice(&t.texels));
+    }
     match &prepared.tree {
         Some(t) => {
             h.update(b"kd\n");

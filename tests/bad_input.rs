@@ -167,6 +167,17 @@ const CASES: &[(&str, &str, &str)] = &[
         "",
         "accessor 0 (POSITION): is Vec2 of F32, expected [Vec3] of [F32]",
     ),
+    // Textured glTF (scripts/make_texture_test_files.py writes these).
+    (
+        "gltf_texcoord_vec3.gltf",
+        "",
+        "accessor 2 (TEXCOORD): is Vec3 of F32, expected [Vec2] of [F32, U8, U16]",
+    ),
+    (
+        "gltf_texcoord_nan.gltf",
+        "",
+        "node 2, mesh primitive 0: texture coordinate 1 is [1, NaN]: not finite or beyond ±1e6",
+    ),
     (
         "gltf_truncated_buffer.gltf",
         "",
@@ -205,6 +216,16 @@ const CASES: &[(&str, &str, &str)] = &[
         "index_not_a_number.obj",
         ":4",
         "face vertex index `three` is not an integer",
+    ),
+    (
+        "texcoord_nan.obj",
+        ":4",
+        "texture coordinate `nan` is not a finite number",
+    ),
+    (
+        "texcoord_huge.obj",
+        ":5",
+        "texture coordinate 12345678 is beyond ±1e6, where f32 keeps no position within the image",
     ),
     (
         "texcoord_index_out_of_range.obj",
@@ -638,8 +659,8 @@ fn bad_numeric_options_of_other_commands_are_refused() {
     }
 }
 
-/// Missing MTL files, unknown materials and texture maps load with a
-/// warning saying what was substituted, and render.
+/// Missing MTL files, unknown materials and missing texture images load
+/// with a warning saying what was substituted, and render.
 #[test]
 fn missing_materials_and_textures_are_warnings() {
     let dir = corpus().join("warn");
@@ -661,10 +682,21 @@ fn missing_materials_and_textures_are_warnings() {
             ],
         ),
         (
+            "gltf_image_url.gltf",
+            &[
+                "gltf_image_url.gltf: the base-colour texture of material `photo` (image 0) cannot be used: \
+                 `https://example.com/quadrants.png` is not a relative file name (kdray reads no URLs); its \
+                 baseColorFactor is used instead",
+                "gltf_image_url.gltf: the base-colour texture of material `tiles` (image 1) cannot be used: ",
+                "checker.png: cannot read it: ",
+            ],
+        ),
+        (
             "texture_and_unknown_material.obj",
             &[
-                "textured.mtl:3: texture maps such as `map_Kd wood_diffuse.png` (and the file is missing) \
-                 are not supported; materials use their constant colours (Kd, Ks) instead",
+                "wood_diffuse.png: texture of material `wood` (`map_Kd`, line 3 of its MTL file): cannot read \
+                 it: ",
+                "; the material's `Kd` is used instead",
                 "texture_and_unknown_material.obj:7: material `marble` is not defined in any MTL file; \
                  using the default material",
             ],
@@ -716,6 +748,10 @@ fn fuzz_crash_inputs_do_not_panic() {
         ("scene_toml", kdray::fuzz::fuzz_scene_toml as fn(&[u8])),
         ("obj_mtl", kdray::fuzz::fuzz_obj_mtl),
         ("gltf", kdray::fuzz::fuzz_gltf),
+        ("ply", kdray::fuzz::fuzz_ply),
+        ("stl", kdray::fuzz::fuzz_stl),
+        ("off", kdray::fuzz::fuzz_off),
+        ("texture", kdray::fuzz::fuzz_texture),
         ("kdtree_build", kdray::fuzz::fuzz_kdtree_build),
     ] {
         let Ok(entries) = std::fs::read_dir(corpus().join("fuzz").join(target)) else {

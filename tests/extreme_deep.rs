@@ -40,6 +40,7 @@ fn slivers(n: usize) -> Scene {
         triangles.push(Triangle {
             v: [c, c + dir, c + dir + off],
             normals: None,
+            uv: None,
             material: 0,
         });
     }
@@ -72,6 +73,8 @@ fn slivers(n: usize) -> Scene {
         }],
         triangles,
         spheres: vec![],
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 

@@ -20,6 +20,7 @@ fn tri(s: &mut Scene, v: [Vec3; 3], material: u32) {
     s.triangles.push(Triangle {
         v,
         normals: None,
+        uv: None,
         material,
     });
 }
@@ -71,6 +72,8 @@ fn degenerate_scene() -> Scene {
         ],
         triangles: vec![],
         spheres: vec![],
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     };
     // The ground: a sphere of radius 1e6 whose top is y = 0.
     s.spheres.push(Sphere {

@@ -35,6 +35,8 @@ fn base(camera: Camera, w: u32, h: u32, spp: u32, albedo: f32) -> Scene {
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 

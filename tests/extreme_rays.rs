@@ -46,6 +46,8 @@ fn scene(camera: Camera, settings: RenderSettings) -> Scene {
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 
@@ -327,6 +329,7 @@ fn rays_lying_in_a_split_plane_reach_its_other_side() {
             Vec3::new(1.0, 0.5, 0.0),
         ],
         normals: None,
+        uv: None,
         material: 0,
     });
     s.lights.push(Light::Point {

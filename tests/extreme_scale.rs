@@ -95,6 +95,8 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     };
     let corner = offset - scale * 2.0 * (u + v);
     let (eu, ev) = (scale * 4.0 * u, scale * 4.0 * v);
@@ -105,6 +107,7 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
         s.triangles.push(kdray::scene::Triangle {
             v: t,
             normals: None,
+            uv: None,
             material: 0,
         });
     }

@@ -46,6 +46,8 @@ fn empty_scene(camera: Camera, settings: RenderSettings) -> Scene {
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 
@@ -53,6 +55,7 @@ fn push(s: &mut Scene, v: [Vec3; 3]) {
     s.triangles.push(Triangle {
         v,
         normals: None,
+        uv: None,
         material: 0,
     });
 }

@@ -16,7 +16,7 @@
 //! ```
 //!
 //! Environment: `KDRAY_FUZZ_TARGET` (`scene_toml`, `obj_mtl`, `gltf`,
-//! `kdtree_build`), `KDRAY_FUZZ_SECS` (default 10), `KDRAY_FUZZ_OUT`
+//! `ply`, `stl`, `off`, `texture`, `kdtree_build`), `KDRAY_FUZZ_SECS` (default 10), `KDRAY_FUZZ_OUT`
 //! (default `target/fuzz-stable`), `KDRAY_FUZZ_TIMEOUT_MS` (default 2000),
 //! `KDRAY_FUZZ_SEED` (PRNG seed, default from the clock).
 
@@ -213,6 +213,78 @@ fn mutate(rng: &mut Rng, input: &[u8], corpus: &[Vec<u8>]) -> Vec<u8> {
     d
 }
 
+/// Seeds for the mesh readers, made here (the test meshes of
+/// `tests/mesh_formats.rs` are written at test time): a tetrahedron in
+/// each variant of the format.
+fn mesh_seeds(target: &str) -> Vec<Vec<u8>> {
+    let v: [[f32; 3]; 4] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let f: [[u32; 3]; 4] = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+    match target {
+        "ply" => {
+            let header = |fmt: &str| {
+                format!(
+                    "ply\nformat {fmt} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
+                     element face 4\nproperty list uchar int vertex_indices\nend_header\n"
+                )
+            };
+            let mut ascii = header("ascii");
+            for p in v {
+                ascii += &format!("{} {} {}\n", p[0], p[1], p[2]);
+            }
+            for t in f {
+                ascii += &format!("3 {} {} {}\n", t[0], t[1], t[2]);
+            }
+            let binary = |big: bool| {
+                let mut b = header(if big {
+                    "binary_big_endian"
+                } else {
+                    "binary_little_endian"
+                })
+                .into_bytes();
+                for c in v.iter().flatten() {
+                    b.extend(if big { c.to_be_bytes() } else { c.to_le_bytes() });
+                }
+                for t in f {
+                    b.push(3);
+                    for i in t {
+                        b.extend(if big { i.to_be_bytes() } else { i.to_le_bytes() });
+                    }
+                }
+                b
+            };
+            vec![ascii.into_bytes(), binary(false), binary(true)]
+        }
+        "stl" => {
+            let mut ascii = String::from("solid t\n");
+            let mut bin = vec![0u8; 80];
+            bin.extend(4u32.to_le_bytes());
+            for t in f {
+                ascii += " facet normal 0 0 0\n  outer loop\n";
+                bin.extend([0u8; 12]);
+                for i in t {
+                    let p = v[i as usize];
+                    ascii += &format!("   vertex {} {} {}\n", p[0], p[1], p[2]);
+                    bin.extend(p.iter().flat_map(|c| c.to_le_bytes()));
+                }
+                ascii += "  endloop\n endfacet\n";
+                bin.extend([0u8; 2]);
+            }
+            ascii += "endsolid t\n";
+            vec![ascii.into_bytes(), bin]
+        }
+        _ => {
+            let mut off = String::from("OFF\n4 4 6\n");
+            for p in v {
+                off += &format!("{} {} {}\n", p[0], p[1], p[2]);
+            }
+            for t in f {
+                off += &format!("3 {} {} {}\n", t[0], t[1], t[2]);
+            }
+            vec![off.into_bytes()]
+        }
+    }
+}
+
 fn read_seeds(dirs: &[&str], exts: &[&str]) -> Vec<Vec<u8>> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut out = Vec::new();
@@ -248,7 +320,16 @@ fn read_seeds(dirs: &[&str], exts: &[&str]) -> Vec<Vec<u8>> {
 fn vocabulary() -> HashSet<String> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/scene");
     let mut words = HashSet::new();
-    for f in ["file.rs", "obj.rs", "error.rs", "mod.rs"] {
+    for f in [
+        "file.rs",
+        "obj.rs",
+        "mtl.rs",
+        "meshes.rs",
+        "gltf.rs",
+        "texture.rs",
+        "error.rs",
+        "mod.rs",
+    ] {
         let text = std::fs::read_to_string(dir.join(f)).unwrap_or_default();
         words.extend(
             text.split(|c: char| !c.is_ascii_lowercase())
@@ -275,6 +356,16 @@ fn outcome(target: &str, data: &[u8], vocab: &HashSet<String>) -> String {
         "gltf" => kdray::scene::parse_gltf_bytes(data, &dir.join("f.gltf"), None, &Default::default())
             .err()
             .map(|e| e.message),
+        "ply" => kdray::scene::parse_ply_bytes(data, &dir.join("f.ply"), &Default::default())
+            .err()
+            .map(|e| e.message),
+        "stl" => kdray::scene::parse_stl_bytes(data, &dir.join("f.stl"), &Default::default())
+            .err()
+            .map(|e| e.message),
+        "off" => kdray::scene::parse_off_str(&text, &dir.join("f.off"), &Default::default())
+            .err()
+            .map(|e| e.message),
+        "texture" => kdray::scene::Texture::from_bytes("f", data, Default::default()).err(),
         _ => None,
     };
     msg.map_or_else(
@@ -321,6 +412,10 @@ fn fuzz_stable() {
         "scene_toml" => kdray::fuzz::fuzz_scene_toml,
         "obj_mtl" => kdray::fuzz::fuzz_obj_mtl,
         "gltf" => kdray::fuzz::fuzz_gltf,
+        "ply" => kdray::fuzz::fuzz_ply,
+        "stl" => kdray::fuzz::fuzz_stl,
+        "off" => kdray::fuzz::fuzz_off,
+        "texture" => kdray::fuzz::fuzz_texture,
         "kdtree_build" => kdray::fuzz::fuzz_kdtree_build,
         t => panic!("unknown KDRAY_FUZZ_TARGET `{t}`"),
     };
@@ -335,7 +430,20 @@ fn fuzz_stable() {
             &["scenes", "tests/bad_input", "tests/bad_input/fuzz/scene_toml"],
             &["toml", ""],
         ),
-        "gltf" => read_seeds(&["tests/data/gltf", "tests/bad_input"], &["gltf", "glb"]),
+        "gltf" => read_seeds(
+            &["tests/data/gltf", "tests/data/textured", "tests/bad_input"],
+            &["gltf", "glb"],
+        ),
+        "texture" => read_seeds(
+            &["tests/data/textured", "tests/bad_input/fuzz/texture"],
+            &["png", "jpg", ""],
+        ),
+        "ply" | "stl" | "off" => {
+            let mut seeds = mesh_seeds(&target);
+            let crashes = format!("tests/bad_input/fuzz/{target}");
+            seeds.extend(read_seeds(&[&crashes], &[&target, ""]));
+            seeds
+        }
         "obj_mtl" => read_seeds(
             &[
                 "tests/data",

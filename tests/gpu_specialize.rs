@@ -152,13 +152,14 @@ fn a_material_kind_edit_widens_the_kernel() {
 /// The smallest scene whose feature set is `want` made realizable: a
 /// material kind needs a primitive to carry it (triangles when `want` has
 /// no primitive kind), smooth normals need triangles, glass shadows need
-/// glass. Primitives cycle through the wanted material kinds so every kind
+/// glass, textures a textured triangle. Primitives cycle through the wanted material kinds so every kind
 /// is used; each wanted light kind gets one light.
 fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     let mut f = want;
     let has_material = f.diffuse || f.glossy || f.metal || f.mirror || f.glass;
     f.glass |= f.glass_shadows;
-    f.triangles |= f.smooth_normals || ((f.diffuse || f.glossy || f.metal || f.mirror || f.glass) && !f.spheres);
+    f.triangles |=
+        f.smooth_normals || f.textures || ((f.diffuse || f.glossy || f.metal || f.mirror || f.glass) && !f.spheres);
     if (f.triangles || f.spheres) && !has_material && !f.glass {
         f.diffuse = true;
     }
@@ -226,6 +227,21 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
                 radius: 0.3,
                 material: m,
             });
+        }
+    }
+    if f.textures {
+        // A 2×2 texture on the first material, coordinates on every triangle.
+        s.textures.push(kdray::scene::Texture {
+            name: "2x2".into(),
+            width: 2,
+            height: 2,
+            wrap: [kdray::scene::Wrap::Repeat; 2],
+            texels: vec![[65535, 0, 0], [0, 65535, 0], [0, 0, 65535], [40000; 3]],
+        });
+        s.material_textures = vec![None; mats[0] as usize + 1];
+        s.material_textures[mats[0] as usize] = Some(0);
+        for t in &mut s.triangles {
+            t.uv = Some([kdray::math::Vec2::ZERO, kdray::math::Vec2::X, kdray::math::Vec2::ONE]);
         }
     }
     if f.smooth_normals {

@@ -151,6 +151,7 @@ fn add_prism(s: &mut Scene, material: u32) {
         s.triangles.push(Triangle {
             v,
             normals: None,
+            uv: None,
             material,
         });
     }
@@ -291,6 +292,7 @@ fn brute_force_strip(n: usize) -> (PreparedScene, Vec<(kdray::math::Ray, f32)>) 
                 Vec3::new(x, y + 0.03, 0.0),
             ],
             normals: None,
+            uv: None,
             material: 0,
         });
     }
@@ -365,4 +367,52 @@ fn gltf_scene_with_nodes_and_camera() {
         ..settings(64, 48, 2)
     };
     agree("gltf_nodes_camera", scene, AccelKind::Kd);
+}
+
+/// Textured models (tests/data/textured): the OBJ quad framed as a bare
+/// model (its area lights, smooth normals, a glossy tiled material with
+/// coordinates from -1.5 to 2.5) and the glTF sample (node transforms,
+/// samplers with clamp, mirror and repeat, a second coordinate set, its
+/// camera and point light), Whitted on both backends.
+#[test]
+fn textured_obj_and_gltf() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/textured");
+    for (name, file) in [("textured_obj", "quad.obj"), ("textured_gltf", "textured.gltf")] {
+        let mut scene = kdray::scene::load_scene_or_model(&dir.join(file)).unwrap().scene;
+        assert!(scene.uses_textures(), "{file}");
+        scene.settings = kdray::scene::RenderSettings {
+            integrator: kdray::scene::Integrator::Whitted,
+            light_samples: 2,
+            ..settings(64, 48, 2)
+        };
+        agree(name, scene, AccelKind::Kd);
+    }
+}
+
+/// Textures on a metal's reflectance and a glass's tint (also in shadows
+/// through glass), and a camera far enough that texels shrink below a
+/// pixel (the lookups alias, the same way on both backends).
+#[test]
+fn textured_metal_and_glass() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/textured/quad.obj");
+    let mut scene = kdray::scene::load_scene_or_model(&path).unwrap().scene;
+    let photo = scene.material_names.iter().position(|n| n == "photo").unwrap();
+    let tiles = scene.material_names.iter().position(|n| n == "tiles").unwrap();
+    scene.materials[photo] = Material::Glass {
+        ior: 1.5,
+        tint: Vec3::ONE,
+    };
+    scene.materials[tiles] = Material::Metal {
+        reflectance: Vec3::splat(0.9),
+        fresnel: true,
+    };
+    scene.settings = kdray::scene::RenderSettings {
+        integrator: kdray::scene::Integrator::Whitted,
+        shadows_through_glass: true,
+        ..settings(64, 48, 2)
+    };
+    agree("textured_metal_glass", scene.clone(), AccelKind::Kd);
+    let far = scene.camera.look_at + (scene.camera.eye - scene.camera.look_at) * 8.0;
+    scene.camera.eye = far;
+    agree("textured_far", scene, AccelKind::Kd);
 }

@@ -116,6 +116,8 @@ fn empty_scene(settings: RenderSettings) -> Scene {
         lights: Vec::new(),
         triangles: Vec::new(),
         spheres: Vec::new(),
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 

@@ -155,7 +155,7 @@ fn out_of_range_mtl_values_are_warnings() {
         ]
     );
     assert_eq!(
-        materials[0].1,
+        materials[0].material,
         Material::Diffuse {
             albedo: Vec3::new(1.0, 0.0, 0.0)
         }
@@ -171,7 +171,7 @@ fn mtl_emission_is_read() {
     let text = "newmtl a\nKd 0.5\nKe 0 0 0\nnewmtl lamp\nKe 5 5 4\nnewmtl b\nKe 1\nnewmtl c\nKe -1 2 3\n";
     let (materials, warnings) = kdray::scene::parse_mtl_str(text, Path::new("e.mtl")).unwrap();
     assert_eq!(materials.len(), 4);
-    let emission: Vec<Vec3> = materials.iter().map(|m| m.2).collect();
+    let emission: Vec<Vec3> = materials.iter().map(|m| m.emission).collect();
     assert_eq!(
         emission,
         [

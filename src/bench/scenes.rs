@@ -79,6 +79,8 @@ pub fn grid_scene(base: &BenchScene, k: usize) -> BenchScene {
         materials: base.scene.materials[..keep].to_vec(),
         material_names: base.scene.material_names[..keep].to_vec(),
         emission: Vec::new(),
+        textures: Vec::new(),
+        material_textures: Vec::new(),
         warnings: Vec::new(),
     })
     .scene;

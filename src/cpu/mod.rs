@@ -231,7 +231,6 @@ impl Integrator<'_> {
 
     /// One camera sample: the explicit specular loop of `docs/transport.md`.
     fn trace(&self, mut ray: Ray, rng: &mut SampleStream) -> (Vec3, u32) {
-        let scene = &self.query.scene;
         let mut throughput = Vec3::ONE;
         let mut rays = 1u32;
         for _segment in 0..self.settings.max_depth {
@@ -245,9 +244,10 @@ impl Integrator<'_> {
             };
             let d = ray.dir;
             let p = ray.at(hit.t);
-            match scene.materials[hit.material as usize] {
+            let material = self.query.material(&hit);
+            match material {
                 Material::Diffuse { .. } | Material::Glossy { .. } => {
-                    let (l, r) = self.direct_lighting(&hit, p, -d, rng);
+                    let (l, r) = self.direct_lighting(&hit, &material, p, -d, rng);
                     return (throughput * l, rays + r);
                 }
                 Material::Metal { reflectance, fresnel } => {
@@ -281,9 +281,15 @@ impl Integrator<'_> {
 
     /// Direct lighting from every light at a diffuse/glossy point; returns
     /// the reflected radiance towards `wo` and the shadow rays traced.
-    fn direct_lighting(&self, hit: &SceneHit, p: Vec3, wo: Vec3, rng: &mut SampleStream) -> (Vec3, u32) {
+    fn direct_lighting(
+        &self,
+        hit: &SceneHit,
+        material: &Material,
+        p: Vec3,
+        wo: Vec3,
+        rng: &mut SampleStream,
+    ) -> (Vec3, u32) {
         let scene = &self.query.scene;
-        let material = scene.materials[hit.material as usize];
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;
         let mut rays = 0;
@@ -303,7 +309,7 @@ impl Integrator<'_> {
                         rays += 1;
                         let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist);
                         if tr != Vec3::ZERO {
-                            l += tr * brdf(&material, n, wo, wi) * intensity * (cos / dist2);
+                            l += tr * brdf(material, n, wo, wi) * intensity * (cos / dist2);
                         }
                     }
                 }
@@ -332,7 +338,7 @@ impl Integrator<'_> {
                                 rays += 1;
                                 let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
                                 if tr != Vec3::ZERO {
-                                    l += tr * brdf(&material, n, wo, wi) * radiance * (cos * cos_l * scale / dist2);
+                                    l += tr * brdf(material, n, wo, wi) * radiance * (cos * cos_l * scale / dist2);
                                 }
                             }
                         }
@@ -364,7 +370,7 @@ impl Integrator<'_> {
             let Some(h) = self.query.intersect(&ray, remaining) else {
                 return tr;
             };
-            let Material::Glass { tint, .. } = self.query.scene.materials[h.material as usize] else {
+            let Material::Glass { tint, .. } = self.query.material(&h) else {
                 return Vec3::ZERO;
             };
             tr *= tint;

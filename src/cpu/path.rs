@@ -327,7 +327,7 @@ impl<'a> PathTracer<'a> {
             }
             let d = ray.dir;
             let p = ray.at(hit.t);
-            let material = scene.materials[hit.material as usize];
+            let material = self.query.material(&hit);
             match material {
                 Material::Diffuse { .. } | Material::Glossy { .. } => {
                     let n = hit.n_shading;

@@ -3,9 +3,9 @@
 
 use crate::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
 use crate::kdtree::{KdTree, TraversalStats};
-use crate::math::{Ray, Vec3, hit_point_error};
+use crate::math::{Ray, Vec2, Vec3, hit_point_error};
 use crate::render::PreparedScene;
-use crate::scene::{AreaFrame, Light, Scene};
+use crate::scene::{AreaFrame, Light, Material, Scene};
 
 /// A surface hit with everything shading needs.
 #[derive(Clone, Copy, Debug)]
@@ -23,6 +23,17 @@ pub struct SceneHit {
     /// Bound on the distance of `ray.at(t)` from the surface
     /// ([`hit_point_error`]): new rays start this far off it.
     pub p_err: f32,
+    /// Texture coordinates at the hit: triangles with `uv` in a scene that
+    /// has textures ([`Scene::uses_textures`]), else `None`.
+    pub uv: Option<Vec2>,
+}
+
+impl SceneQuery<'_> {
+    /// The material at `hit`, texture applied ([`Scene::material_at`]).
+    #[inline]
+    pub fn material(&self, hit: &SceneHit) -> Material {
+        self.scene.material_at(hit.material, hit.uv)
+    }
 }
 
 /// Closest-hit and any-hit queries over one prepared scene.
@@ -32,6 +43,8 @@ pub struct SceneQuery<'a> {
     /// Each light's hit-test frame (`None` for point lights), computed once
     /// rather than per ray.
     area_frames: Vec<Option<AreaFrame>>,
+    /// [`Scene::uses_textures`]: whether hits need texture coordinates.
+    textured: bool,
 }
 
 impl<'a> SceneQuery<'a> {
@@ -46,6 +59,7 @@ impl<'a> SceneQuery<'a> {
             })
             .collect();
         SceneQuery {
+            textured: prepared.scene.uses_textures(),
             scene: &prepared.scene,
             tree: prepared.tree.as_ref(),
             area_frames,
@@ -108,19 +122,25 @@ impl<'a> SceneQuery<'a> {
 
     fn hit_record(&self, ray: &Ray, wr: &WatertightRay, prim: u32, t: f32) -> SceneHit {
         let nt = self.scene.triangles.len() as u32;
+        let mut uv = None;
         let (outward, shading, material, magnitude) = if prim < nt {
             let tri = &self.scene.triangles[prim as usize];
             let magnitude = tri.v[0].abs().max(tri.v[1].abs()).max(tri.v[2].abs()).max_element();
             let n_g = tri.geometric_normal().normalize();
+            let tex = if self.textured { tri.uv } else { None };
+            // Barycentrics, recomputed only for the closest hit and only
+            // when something is interpolated.
+            let (u, v) = if tri.normals.is_some() || tex.is_some() {
+                intersect_triangle(wr, &tri.v, 0.0, f32::MAX).map_or((0.0, 0.0), |h| (h.u, h.v))
+            } else {
+                (0.0, 0.0)
+            };
+            let w = 1.0 - u - v;
             let n_s = match tri.normals {
-                Some(n) => {
-                    // Recompute barycentrics (cheap, only for the closest hit).
-                    let h = intersect_triangle(wr, &tri.v, 0.0, f32::MAX);
-                    let (u, v) = h.map_or((0.0, 0.0), |h| (h.u, h.v));
-                    ((1.0 - u - v) * n[0] + u * n[1] + v * n[2]).normalize_or(n_g)
-                }
+                Some(n) => (w * n[0] + u * n[1] + v * n[2]).normalize_or(n_g),
                 None => n_g,
             };
+            uv = tex.map(|t| w * t[0] + u * t[1] + v * t[2]);
             (n_g, n_s, tri.material, magnitude)
         } else {
             let s = &self.scene.spheres[(prim - nt) as usize];
@@ -138,6 +158,7 @@ impl<'a> SceneQuery<'a> {
             n_shading,
             front_face,
             p_err: hit_point_error(ray.origin, ray.dir, t, magnitude),
+            uv,
         }
     }
 

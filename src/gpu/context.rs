@@ -7,6 +7,10 @@ use std::sync::{Arc, Mutex};
 /// normals, spheres, materials, lights, accum).
 pub const STORAGE_BUFFERS: u32 = 8;
 
+/// Storage buffers per stage a textured scene's kernel binds (the three
+/// texture buffers more); requested where the adapter has them.
+pub const TEXTURED_STORAGE_BUFFERS: u32 = 11;
+
 /// Environment variable that picks an adapter by (case-insensitive) name
 /// substring, e.g. `KDRAY_ADAPTER=llvmpipe`.
 pub const ADAPTER_ENV: &str = "KDRAY_ADAPTER";
@@ -169,7 +173,8 @@ impl GpuContext {
             );
         }
         let mut limits = wgpu::Limits::downlevel_defaults();
-        limits.max_storage_buffers_per_shader_stage = STORAGE_BUFFERS;
+        limits.max_storage_buffers_per_shader_stage =
+            TEXTURED_STORAGE_BUFFERS.min(have.max_storage_buffers_per_shader_stage);
         limits.max_storage_buffer_binding_size = have.max_storage_buffer_binding_size;
         limits.max_buffer_size = have.max_buffer_size;
         limits.max_compute_workgroups_per_dimension = have.max_compute_workgroups_per_dimension;

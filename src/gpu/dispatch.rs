@@ -148,23 +148,28 @@ impl GpuRenderer {
         let (accum, readback) = self.output_buffers("kdray accumulation", accum_size);
         let layout = self.pipeline.get_bind_group_layout(0);
         let mut entries = vec![self.uniform_entry()];
+        let buffers = [
+            &self.nodes,
+            &self.prim_indices,
+            &self.triangles,
+            &self.normals,
+            &self.spheres,
+            &self.materials,
+            &self.lights,
+            &accum,
+            &self.texture_buffers[0],
+            &self.texture_buffers[1],
+            &self.texture_buffers[2],
+        ];
+        // Bindings 1–8, then 11–13 where the layout has the texture buffers.
         entries.extend(
-            [
-                &self.nodes,
-                &self.prim_indices,
-                &self.triangles,
-                &self.normals,
-                &self.spheres,
-                &self.materials,
-                &self.lights,
-                &accum,
-            ]
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32 + 1,
-                resource: b.as_entire_binding(),
-            }),
+            self.render_bindings
+                .iter()
+                .zip(buffers)
+                .map(|(&(binding, _), b)| wgpu::BindGroupEntry {
+                    binding,
+                    resource: b.as_entire_binding(),
+                }),
         );
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("kdray bind group"),

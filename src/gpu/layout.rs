@@ -27,6 +27,9 @@ pub const LIGHT_AREA: u32 = 1;
 pub const NO_NORMALS: u32 = u32::MAX;
 /// `GpuTriangle::flags` bit 0: the triangle has per-vertex normals.
 pub const TRI_FLAG_SMOOTH: u32 = 1;
+/// `GpuTriangle::flags` bit 1: the triangle has texture coordinates (its
+/// row of the uv buffer is valid).
+pub const TRI_FLAG_UV: u32 = 2;
 
 /// A triangle. `normals` indexes the normals buffer ([`NO_NORMALS`] = flat).
 #[repr(C)]
@@ -71,6 +74,30 @@ pub struct GpuMaterial {
     pub kind: u32,
     pub specular: [f32; 3],
     pub param: f32,
+}
+
+/// Texture coordinates of one triangle's corners (`shaders/textures.wgsl`;
+/// one row per triangle, present only in textured scenes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuUvs {
+    pub uv0: [f32; 2],
+    pub uv1: [f32; 2],
+    pub uv2: [f32; 2],
+}
+
+/// One material's texture: `width × height` texels from word `offset` of
+/// the texel buffer, two words each (`r | g << 16`, then `b`: linear 16-bit
+/// unorm, [`crate::scene::UNORM16`]), row-major, top row first. `wrap` bits
+/// 0–1: the mode along u, bits 2–3 along v ([`crate::scene::Wrap::code`]).
+/// `width == 0`: the material has no texture.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuTexture {
+    pub offset: u32,
+    pub width: u32,
+    pub height: u32,
+    pub wrap: u32,
 }
 
 /// Point light (`position`, `emission` = intensity) or area light
@@ -199,6 +226,82 @@ pub struct SceneArrays {
     pub num_materials: u32,
 }
 
+/// The texture buffers of a textured scene (`shaders/textures.wgsl`):
+/// texture coordinates per triangle, a texture header per material and the
+/// texels of every texture. A scene without textures gets one zeroed
+/// element of each (bindings cannot be empty), which no kernel reads.
+pub struct TextureArrays {
+    pub uvs: Vec<GpuUvs>,
+    pub textures: Vec<GpuTexture>,
+    pub texels: Vec<u32>,
+}
+
+impl TextureArrays {
+    /// The arrays of `scene`. Fails when the texels need more than the u32
+    /// word offsets address (16 G texels would not fit any binding anyway).
+    pub fn new(scene: &Scene) -> Result<Self, String> {
+        if !scene.uses_textures() {
+            return Ok(TextureArrays {
+                uvs: vec![GpuUvs::zeroed()],
+                textures: vec![GpuTexture::zeroed()],
+                texels: vec![0],
+            });
+        }
+        let uvs = scene
+            .triangles
+            .iter()
+            .map(|t| {
+                let uv = t.uv.unwrap_or_default();
+                GpuUvs {
+                    uv0: uv[0].to_array(),
+                    uv1: uv[1].to_array(),
+                    uv2: uv[2].to_array(),
+                }
+            })
+            .collect();
+        // Where each texture starts (textures shared by materials are stored once).
+        let mut starts = Vec::with_capacity(scene.textures.len());
+        let mut words = 0u64;
+        for t in &scene.textures {
+            starts.push(words);
+            words += 2 * t.texels.len() as u64;
+        }
+        if words > u32::MAX as u64 {
+            return Err(format!(
+                "the textures hold {} texels, more than a GPU buffer can address",
+                words / 2
+            ));
+        }
+        let mut texels = Vec::with_capacity(words as usize);
+        for t in &scene.textures {
+            texels.extend(
+                t.texels
+                    .iter()
+                    .flat_map(|c| [c[0] as u32 | (c[1] as u32) << 16, c[2] as u32]),
+            );
+        }
+        let textures = (0..scene.materials.len() as u32)
+            .map(|m| match scene.material_textures.get(m as usize).copied().flatten() {
+                Some(k) => {
+                    let t = &scene.textures[k as usize];
+                    GpuTexture {
+                        offset: starts[k as usize] as u32,
+                        width: t.width,
+                        height: t.height,
+                        wrap: t.wrap[0].code() | t.wrap[1].code() << 2,
+                    }
+                }
+                None => GpuTexture::zeroed(),
+            })
+            .collect();
+        Ok(TextureArrays {
+            uvs: pad_nonempty(uvs),
+            textures: pad_nonempty(textures),
+            texels: pad_nonempty(texels),
+        })
+    }
+}
+
 fn a3(v: Vec3) -> [f32; 3] {
     v.to_array()
 }
@@ -300,7 +403,7 @@ impl SceneArrays {
                     v1: a3(t.v[1]),
                     normals: idx,
                     v2: a3(t.v[2]),
-                    flags,
+                    flags: flags | if t.uv.is_some() { TRI_FLAG_UV } else { 0 },
                 }
             })
             .collect();

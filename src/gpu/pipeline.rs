@@ -63,6 +63,23 @@ pub(super) const RENDER_BINDINGS: [(u32, bool); 8] = [
     (8, true),
 ];
 
+/// Storage bindings of the texture buffers (`shaders/textures.wgsl`):
+/// texture coordinates 11, per-material headers 12, texels 13. Part of
+/// the render layout on devices with room for them ([`render_bindings`]).
+pub(super) const TEXTURE_BINDINGS: [(u32, bool); 3] = [(11, false), (12, false), (13, false)];
+
+/// The render kernel's storage bindings on a device allowing `max_storage`
+/// storage buffers per stage: [`RENDER_BINDINGS`], plus
+/// [`TEXTURE_BINDINGS`] when they fit. Every kernel, textured or not, then
+/// shares one layout (a kernel may leave bindings of its layout unused).
+pub(super) fn render_bindings(max_storage: u32) -> Vec<(u32, bool)> {
+    let mut b = RENDER_BINDINGS.to_vec();
+    if max_storage as usize >= RENDER_BINDINGS.len() + TEXTURE_BINDINGS.len() {
+        b.extend(TEXTURE_BINDINGS);
+    }
+    b
+}
+
 /// Storage bindings of the ray kernel (`shaders/rays.wgsl`): what the
 /// traversal reads (nodes, primitive indices, triangles, spheres), the
 /// rays (9) and the hits (10). Six, within wgpu's default limit of eight
@@ -106,8 +123,16 @@ pub(super) fn build_pipeline(
     layout: &wgpu::PipelineLayout,
     cfg: &ShaderConfig,
     checks: BoundsChecks,
+    bindings: &[(u32, bool)],
 ) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
-    build_kernel(device, queue, layout, cfg, checks, ENTRY_POINT, &RENDER_BINDINGS)
+    if cfg.features.textures && !bindings.contains(&TEXTURE_BINDINGS[0]) {
+        bail!(
+            "textures need {} storage buffers per shader stage; this device allows {}",
+            RENDER_BINDINGS.len() + TEXTURE_BINDINGS.len(),
+            device.limits().max_storage_buffers_per_shader_stage
+        );
+    }
+    build_kernel(device, queue, layout, cfg, checks, ENTRY_POINT, bindings)
 }
 
 /// Composes, validates and builds entry point `entry` of the kernel for

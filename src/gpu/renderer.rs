@@ -17,9 +17,9 @@
 //! threads equally busy.
 
 use super::context::GpuContext;
-use super::layout::{SceneArrays, Uniforms, check_tree};
+use super::layout::{SceneArrays, TextureArrays, Uniforms, check_tree};
 use super::passes::check_size;
-use super::pipeline::{ALL_FEATURES_ENV, BuildTimes, RENDER_BINDINGS, bind_group_layout, build_pipeline, choose_stack};
+use super::pipeline::{ALL_FEATURES_ENV, BuildTimes, bind_group_layout, build_pipeline, choose_stack, render_bindings};
 use super::shader::{FeatureSet, ShaderConfig, StackKind};
 use crate::kdtree::KdTree;
 use crate::render::{Cancel, PreparedScene, Progress, RenderOutput};
@@ -134,6 +134,9 @@ pub struct GpuRenderer {
     /// What the uploaded scene needs.
     pub(super) required: FeatureSet,
     pub(super) pipeline_layout: wgpu::PipelineLayout,
+    /// The storage bindings of `pipeline_layout` (with the texture buffers
+    /// where the device has room: [`render_bindings`]).
+    pub(super) render_bindings: Vec<(u32, bool)>,
     pub(super) checks: BoundsChecks,
     pub(super) stack: StackKind,
     pub(super) kd_stack_size: u32,
@@ -147,6 +150,8 @@ pub struct GpuRenderer {
     pub(super) spheres: wgpu::Buffer,
     pub(super) materials: wgpu::Buffer,
     pub(super) lights: wgpu::Buffer,
+    /// The texture buffers (`layout::TextureArrays`): uvs, headers, texels.
+    pub(super) texture_buffers: [wgpu::Buffer; 3],
     pub(super) arrays_meta: SceneArrays,
     pub(super) tree: KdTree,
     pub(super) camera: crate::scene::Camera,
@@ -191,11 +196,12 @@ impl GpuRenderer {
         check_tree(&tree, scene.primitive_count()).map_err(|e| anyhow!("invalid k-d tree: {e}"))?;
         let arrays = SceneArrays::new(scene);
         arrays.check_indices().map_err(|e| anyhow!("invalid scene: {e}"))?;
+        let tex = TextureArrays::new(scene).map_err(|e| anyhow!("cannot upload the textures: {e}"))?;
 
         let device = ctx.device.clone();
         let limits = device.limits();
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        let sizes: [(&str, u64); 7] = [
+        let sizes: [(&str, u64); 10] = [
             ("k-d nodes", std::mem::size_of_val(tree.nodes.as_slice()) as u64),
             ("k-d primitive indices", 4 * tree.prim_indices.len().max(1) as u64),
             ("triangles", std::mem::size_of_val(arrays.triangles.as_slice()) as u64),
@@ -206,6 +212,12 @@ impl GpuRenderer {
             ("spheres", std::mem::size_of_val(arrays.spheres.as_slice()) as u64),
             ("materials", std::mem::size_of_val(arrays.materials.as_slice()) as u64),
             ("lights", std::mem::size_of_val(arrays.lights.as_slice()) as u64),
+            ("texture coordinates", std::mem::size_of_val(tex.uvs.as_slice()) as u64),
+            ("texture headers", std::mem::size_of_val(tex.textures.as_slice()) as u64),
+            (
+                "texels (8 bytes each, all textures)",
+                std::mem::size_of_val(tex.texels.as_slice()) as u64,
+            ),
         ];
         for (what, size) in sizes {
             check_size(what, size, max_binding, &ctx.info.name)?;
@@ -233,6 +245,11 @@ impl GpuRenderer {
         let spheres = storage("kdray spheres", bytemuck::cast_slice(&arrays.spheres));
         let materials = storage("kdray materials", bytemuck::cast_slice(&arrays.materials));
         let lights = storage("kdray lights", bytemuck::cast_slice(&arrays.lights));
+        let texture_buffers = [
+            storage("kdray texture coordinates", bytemuck::cast_slice(&tex.uvs)),
+            storage("kdray texture headers", bytemuck::cast_slice(&tex.textures)),
+            storage("kdray texels", bytemuck::cast_slice(&tex.texels)),
+        ];
         // One uniform block per dispatch of a submission, selected with a
         // dynamic offset (several dispatches share one command buffer).
         let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
@@ -244,7 +261,8 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         let lavapipe = LavapipeLimits::of(&ctx.info);
-        let bind_group_layout = bind_group_layout(&device, &RENDER_BINDINGS);
+        let render_bindings = render_bindings(limits.max_storage_buffers_per_shader_stage);
+        let bind_group_layout = bind_group_layout(&device, &render_bindings);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("kdray pipeline layout"),
             bind_group_layouts: &[Some(&bind_group_layout)],
@@ -269,7 +287,9 @@ impl GpuRenderer {
                 features,
             },
             checks,
-        )?;
+            &render_bindings,
+        )
+        .map_err(|e| anyhow!("{e:#} (on {})", ctx.info.name))?;
         if let Some(e) = pollster::block_on(scope.pop()) {
             bail!("cannot create GPU resources on {}: {e}", ctx.info.name);
         }
@@ -293,6 +313,7 @@ impl GpuRenderer {
             features,
             required,
             pipeline_layout,
+            render_bindings,
             checks,
             stack,
             kd_stack_size,
@@ -305,6 +326,7 @@ impl GpuRenderer {
             spheres,
             materials,
             lights,
+            texture_buffers,
             arrays_meta: arrays,
             tree,
             camera: scene.camera,
@@ -394,7 +416,14 @@ impl GpuRenderer {
     /// [`build_pipeline`] with this renderer's device, layout and checks,
     /// then the device's error check.
     fn build(&self, cfg: &ShaderConfig) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
-        let built = build_pipeline(&self.device, &self.queue, &self.pipeline_layout, cfg, self.checks)?;
+        let built = build_pipeline(
+            &self.device,
+            &self.queue,
+            &self.pipeline_layout,
+            cfg,
+            self.checks,
+            &self.render_bindings,
+        )?;
         self.ctx_errors.check()?;
         Ok(built)
     }

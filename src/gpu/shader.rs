@@ -21,6 +21,7 @@ pub const SHADER_FILES: &[(&str, &str)] = &[
     ("shaders/kdtree.wgsl", include_str!("../../shaders/kdtree.wgsl")),
     // One of STACK_FILES is inserted here (see `StackKind`).
     ("shaders/shade.wgsl", include_str!("../../shaders/shade.wgsl")),
+    // One of TEXTURE_FILES is inserted here (see `FeatureSet::textures`).
     ("shaders/main.wgsl", include_str!("../../shaders/main.wgsl")),
     ("shaders/rays.wgsl", include_str!("../../shaders/rays.wgsl")),
 ];
@@ -36,6 +37,19 @@ pub const STACK_FILES: [(&str, &str); 2] = [
         "shaders/stack_workgroup.wgsl",
         include_str!("../../shaders/stack_workgroup.wgsl"),
     ),
+];
+
+/// The texture code, one of which is composed after `shade.wgsl`: the
+/// lookups and their bindings (11–13) for kernels with
+/// [`FeatureSet::textures`], stand-ins without bindings for the others (a
+/// pipeline binds what its module declares and uses, so an untextured
+/// kernel needs no texture buffers and no more than eight storage buffers).
+pub const TEXTURE_FILES: [(&str, &str); 2] = [
+    (
+        "shaders/textures_none.wgsl",
+        include_str!("../../shaders/textures_none.wgsl"),
+    ),
+    ("shaders/textures.wgsl", include_str!("../../shaders/textures.wgsl")),
 ];
 
 /// Where the k-d traversal stack lives.
@@ -89,6 +103,8 @@ pub struct FeatureSet {
     /// Shadow rays pass through glass (`shadows_through_glass` with glass
     /// present).
     pub glass_shadows: bool,
+    /// Image textures ([`crate::scene::Scene::uses_textures`]).
+    pub textures: bool,
 }
 
 impl FeatureSet {
@@ -106,6 +122,7 @@ impl FeatureSet {
         area_lights: true,
         secondary_rays: true,
         glass_shadows: true,
+        textures: true,
     };
 
     /// No feature at all (an empty scene still gets a valid kernel).
@@ -122,6 +139,7 @@ impl FeatureSet {
         area_lights: false,
         secondary_rays: false,
         glass_shadows: false,
+        textures: false,
     };
 
     /// The names of the features that are on (for reports and logs).
@@ -140,6 +158,7 @@ impl FeatureSet {
             (f.area_lights, "area_lights"),
             (f.secondary_rays, "secondary_rays"),
             (f.glass_shadows, "glass_shadows"),
+            (f.textures, "textures"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))
@@ -183,6 +202,7 @@ impl FeatureSet {
         }
         f.secondary_rays = scene.settings.max_depth > 1;
         f.glass_shadows = f.glass && scene.settings.shadows_through_glass;
+        f.textures = scene.uses_textures();
         f
     }
 
@@ -202,7 +222,7 @@ impl FeatureSet {
     }
 
     /// Each feature as a mutable flag, in a fixed order.
-    fn flags_mut(&mut self) -> [&mut bool; 12] {
+    fn flags_mut(&mut self) -> [&mut bool; 13] {
         [
             &mut self.triangles,
             &mut self.spheres,
@@ -216,17 +236,18 @@ impl FeatureSet {
             &mut self.area_lights,
             &mut self.secondary_rays,
             &mut self.glass_shadows,
+            &mut self.textures,
         ]
     }
 
-    /// A covering set for composition tests (all 2^12 would take minutes
+    /// A covering set for composition tests (all 2^13 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
     /// with exactly one feature, and every set with all but one. Each guard
     /// in the WGSL tests one or two flags, so both values of each flag are
     /// seen with every other flag on and with every other flag off.
     pub fn covering() -> Vec<FeatureSet> {
         let mut v = vec![FeatureSet::ALL, FeatureSet::NONE];
-        for i in 0..12 {
+        for i in 0..13 {
             let mut only = FeatureSet::NONE;
             *only.flags_mut()[i] = true;
             let mut but = FeatureSet::ALL;
@@ -252,6 +273,7 @@ impl FeatureSet {
             ("HAS_AREA_LIGHTS", self.area_lights),
             ("HAS_SECONDARY_RAYS", self.secondary_rays),
             ("HAS_GLASS_SHADOWS", self.glass_shadows),
+            ("HAS_TEXTURES", self.textures),
         ];
         items.iter().map(|(n, v)| format!("const {n}: bool = {v};\n")).collect()
     }
@@ -329,6 +351,11 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
         ("LIGHT_AREA", U32(layout::LIGHT_AREA)),
         ("NO_NORMALS", U32(layout::NO_NORMALS)),
         ("NO_HIT", U32(layout::NO_HIT)),
+        ("TRI_FLAG_UV", U32(layout::TRI_FLAG_UV)),
+        ("TEX_WRAP_REPEAT", U32(crate::scene::Wrap::Repeat.code())),
+        ("TEX_WRAP_CLAMP", U32(crate::scene::Wrap::Clamp.code())),
+        ("TEX_WRAP_MIRROR", U32(crate::scene::Wrap::Mirror.code())),
+        ("TEX_UNORM16", F32(crate::scene::UNORM16)),
         ("KD_AXIS_MASK", U32(KdNode::AXIS_MASK)),
         ("KD_LEAF", U32(KdNode::LEAF)),
         ("KD_CHILD_SHIFT", U32(KdNode::CHILD_SHIFT)),
@@ -378,6 +405,10 @@ impl ComposedShader {
             if n == "shaders/kdtree.wgsl" {
                 let (sn, ss) = STACK_FILES[cfg.stack as usize];
                 parts.push((sn, ss.to_string()));
+            }
+            if n == "shaders/shade.wgsl" {
+                let (tn, ts) = TEXTURE_FILES[cfg.features.textures as usize];
+                parts.push((tn, ts.to_string()));
             }
         }
         Self::from_parts(parts)
@@ -509,7 +540,11 @@ mod tests {
                 (SharedValue::F32(a), SharedValue::F32(b)) => assert_eq!(a.to_bits(), b.to_bits(), "{name}"),
                 _ => assert_eq!(want, got, "{name}"),
             }
-            for &(file, src) in SHADER_FILES.iter().chain(STACK_FILES.iter()) {
+            for &(file, src) in SHADER_FILES
+                .iter()
+                .chain(STACK_FILES.iter())
+                .chain(TEXTURE_FILES.iter())
+            {
                 assert!(
                     !src.contains(&format!("const {name}:")) && !src.contains(&format!("override {name}:")),
                     "{file} defines {name} itself"
@@ -537,7 +572,7 @@ mod tests {
 
     #[test]
     fn every_file_is_in_the_composition_and_nonempty() {
-        for (name, text) in SHADER_FILES {
+        for (name, text) in SHADER_FILES.iter().chain(&STACK_FILES).chain(&TEXTURE_FILES) {
             assert!(!text.trim().is_empty(), "{name} is empty");
         }
         assert_eq!(SHADER_FILES.len(), 9);
@@ -586,6 +621,8 @@ mod tests {
                 ray_first, ray_count, rays_per_invocation, pad5),
             fields!(GpuRay; origin_t_max, dir),
             fields!(GpuRayHit; t_prim_u_v),
+            fields!(GpuUvs; uv0, uv1, uv2),
+            fields!(GpuTexture; offset, width, height, wrap),
         ];
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).unwrap();

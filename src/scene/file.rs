@@ -14,7 +14,7 @@ use super::{
     Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError,
     SourceLoc,
 };
-use super::{MAX_MAGNITUDE, Sphere, Triangle, UpAxis, scene_for_model};
+use super::{MAX_MAGNITUDE, Sphere, Texture, Triangle, UpAxis, scene_for_model};
 use crate::math::Vec3;
 use glam::Mat3;
 use serde::Deserialize;
@@ -79,6 +79,8 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
         materials: Vec::new(),
         material_names: Vec::new(),
         emission: Vec::new(),
+        textures: Vec::new(),
+        material_textures: Vec::new(),
         mesh_cache: HashMap::new(),
         mesh_materials: HashMap::new(),
         warnings: Vec::new(),
@@ -107,6 +109,10 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
             file.display()
         ));
     }
+    let mut material_textures = b.material_textures;
+    if !material_textures.is_empty() {
+        material_textures.resize(b.materials.len(), None);
+    }
     Ok(LoadedScene {
         scene: Scene {
             emission,
@@ -117,6 +123,8 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
             lights,
             triangles,
             spheres,
+            textures: b.textures,
+            material_textures,
         },
         warnings: b.warnings,
         ground_triangles: 0,
@@ -517,6 +525,10 @@ struct Builder<'a, 'i> {
     material_names: Vec<String>,
     /// Emission of `materials`, same indices.
     emission: Vec<Vec3>,
+    /// The mesh files' textures, and the texture of each material (only as
+    /// long as the last textured one; padded with `None` at the end).
+    textures: Vec<Texture>,
+    material_textures: Vec<Option<u32>>,
     /// Parsed OBJ files by (path, smooth, read MTL), so a mesh placed many
     /// times is read once.
     mesh_cache: HashMap<(PathBuf, bool, bool), ObjModel>,
@@ -864,6 +876,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                     triangles.push(Triangle {
                         v,
                         normals: None,
+                        uv: None,
                         material,
                     });
                 }
@@ -920,11 +933,18 @@ impl<'a, 'i> Builder<'a, 'i> {
                         .file_stem()
                         .map_or_else(|| f.path.clone(), |s| s.to_string_lossy().into_owned());
                     let mut ids = Vec::new();
+                    let texture_base = self.textures.len() as u32;
+                    self.textures.extend(model.textures.iter().cloned());
                     for (k, (m, n)) in model.materials.iter().zip(&model.material_names).enumerate() {
                         self.materials.push(*m);
                         self.emission.push(model.emission.get(k).copied().unwrap_or(Vec3::ZERO));
                         self.material_names.push(format!("{stem}/{n}"));
-                        ids.push((self.materials.len() - 1) as u32);
+                        let id = self.materials.len() - 1;
+                        if let Some(t) = model.material_textures.get(k).copied().flatten() {
+                            self.material_textures.resize(id, None);
+                            self.material_textures.push(Some(texture_base + t));
+                        }
+                        ids.push(id as u32);
                     }
                     self.mesh_materials.insert(path.clone(), ids);
                 }
@@ -1001,12 +1021,21 @@ impl Xform {
         }
         let mut v = t.v.map(|p| self.linear * p + self.translate);
         let mut normals = t.normals.map(|ns| ns.map(|n| (self.normal * n).normalize()));
+        let mut uv = t.uv;
         if self.flips {
             v.swap(1, 2);
             if let Some(ns) = normals.as_mut() {
                 ns.swap(1, 2);
             }
+            if let Some(uv) = uv.as_mut() {
+                uv.swap(1, 2);
+            }
         }
-        Triangle { v, normals, material }
+        Triangle {
+            v,
+            normals,
+            uv,
+            material,
+        }
     }
 }

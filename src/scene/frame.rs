@@ -150,6 +150,7 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
         ..RenderSettings::default()
     };
 
+    // The ground is untextured: `material_textures` stays shorter.
     LoadedScene {
         scene: Scene {
             emission,
@@ -160,6 +161,8 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
             lights,
             triangles,
             spheres: Vec::new(),
+            textures: model.textures,
+            material_textures: model.material_textures,
         },
         warnings: model.warnings,
         ground_triangles,

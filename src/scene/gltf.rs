@@ -9,7 +9,9 @@
 //!   with their winding restored;
 //! - PBR metallic-roughness materials mapped onto kdray's
 //!   ([`map_material`]), emission (`emissiveFactor` ×
-//!   `KHR_materials_emissive_strength`);
+//!   `KHR_materials_emissive_strength`), base-colour textures (PNG or
+//!   JPEG, from a file, a data URI or a buffer view; the sampler's wrap
+//!   modes; the texture coordinate set the material names);
 //! - the first camera met in the hierarchy (perspective; orthographic is
 //!   warned and the framed camera used);
 //! - `KHR_lights_punctual` point lights (candela → W/sr at 683 lm/W); spot
@@ -24,8 +26,8 @@
 
 use super::error::read_input;
 use super::obj::{Face, IndexedMesh, ObjModel, ObjOptions};
-use super::{Camera, Light, MAX_MAGNITUDE, Material, SceneError};
-use crate::math::Vec3;
+use super::{Camera, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, SceneError, Texture, Wrap};
+use crate::math::{Vec2, Vec3};
 use glam::{Mat3, Mat4};
 use std::path::Path;
 
@@ -111,11 +113,11 @@ pub fn parse_gltf_bytes(
     let buffers = load_buffers(&document, blob, file, base)?;
     let mut warnings = Vec::new();
 
-    let (materials, names, emission, notes) = if opts.materials {
+    let (materials, names, emission, notes, base_textures) = if opts.materials {
         materials(&document)
     } else {
         // A scene's `material` override: every face on material 0.
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new())
+        Default::default()
     };
     let default_material = materials.len() as u32;
 
@@ -127,6 +129,8 @@ pub fn parse_gltf_bytes(
         positions: Vec::new(),
         normals: Vec::new(),
         faces: Vec::new(),
+        texcoords: Vec::new(),
+        face_texcoords: Vec::new(),
     };
     let mut camera = None;
     let mut lights = Vec::new();
@@ -162,7 +166,9 @@ pub fn parse_gltf_bytes(
                     Some(i) if opts.materials => i as u32,
                     _ => default_material,
                 };
-                add_primitive(&mut mesh, &p, &buffers, world, material, file, node.index())?;
+                // The coordinate set the material's texture reads.
+                let uv_set = base_textures.get(material as usize).copied().flatten().map(|t| t.1);
+                add_primitive(&mut mesh, &p, &buffers, world, (material, uv_set), file, node.index())?;
             }
         }
         if let Some(c) = node.camera()
@@ -192,20 +198,64 @@ pub fn parse_gltf_bytes(
     for f in &mesh.faces {
         used[f.2 as usize] = true;
     }
-    let mut textured = 0;
-    for (k, (note, has_texture)) in notes.into_iter().enumerate() {
+    for (k, note) in notes.into_iter().enumerate() {
+        if let (true, Some(note)) = (used[k], note) {
+            warnings.push(format!("{}: material `{}`: {note}", file.display(), names[k]));
+        }
+    }
+    // Decode the base-colour textures of the materials in use, each image
+    // and wrap mode once.
+    let mut textures = Vec::new();
+    let mut material_textures = vec![None; materials.len()];
+    let mut decoded = std::collections::HashMap::new();
+    for (k, t) in base_textures.iter().enumerate() {
+        let Some((texture, _)) = *t else { continue };
         if !used[k] {
             continue;
         }
-        if let Some(note) = note {
-            warnings.push(format!("{}: material `{}`: {note}", file.display(), names[k]));
-        }
-        textured += has_texture as usize;
+        let Some(texture) = document.textures().nth(texture) else {
+            continue;
+        };
+        let sampler = texture.sampler();
+        let wrap = [wrap_mode(sampler.wrap_s()), wrap_mode(sampler.wrap_t())];
+        let key = (texture.source().index(), wrap);
+        let index = match decoded.get(&key) {
+            Some(&i) => i,
+            None => {
+                let i = match image_texture(&texture.source(), &buffers, file, base, wrap) {
+                    Ok((t, notes)) => {
+                        warnings.extend(
+                            notes
+                                .into_iter()
+                                .map(|n| format!("{}: image {}: {n}", file.display(), key.0)),
+                        );
+                        textures.push(t);
+                        Some((textures.len() - 1) as u32)
+                    }
+                    Err(e) => {
+                        warnings.push(format!(
+                            "{}: the base-colour texture of material `{}` (image {}) cannot be used: {e}; its \
+                             baseColorFactor is used instead",
+                            file.display(),
+                            names[k],
+                            key.0
+                        ));
+                        None
+                    }
+                };
+                decoded.insert(key, i);
+                i
+            }
+        };
+        material_textures[k] = index;
     }
-    if textured > 0 {
+    let bare = (mesh.faces.iter().zip(&mesh.face_texcoords))
+        .filter(|(f, t)| material_textures.get(f.2 as usize).is_some_and(Option::is_some) && t.is_none())
+        .count();
+    if bare > 0 {
         warnings.push(format!(
-            "{}: {textured} material(s) have a base-colour texture, which kdray does not render yet: their base \
-             colour factor is used",
+            "{}: {bare} triangle(s) use a textured material but their primitive has no TEXCOORD attribute for it; \
+             they show the base colour factor",
             file.display()
         ));
     }
@@ -224,6 +274,10 @@ pub fn parse_gltf_bytes(
     let mut model = mesh.into_model(file, "glTF file", opts.smooth, all_materials, all_names, warnings)?;
     if all_emission.iter().any(|e| *e != Vec3::ZERO) {
         model.emission = all_emission;
+    }
+    if material_textures.iter().any(Option::is_some) {
+        model.textures = textures;
+        model.material_textures = material_textures;
     }
     Ok(GltfModel { model, camera, lights })
 }
@@ -358,7 +412,9 @@ fn check_accessor(
     if a.sparse().is_some() {
         return Err(err("sparse accessors are not read".into()));
     }
-    if a.normalized() {
+    // Normalized integers are read only where glTF allows them and kdray
+    // converts them (texture coordinates).
+    if a.normalized() && (what != "TEXCOORD" || a.data_type() == gltf::accessor::DataType::F32) {
         return Err(err("normalized integer accessors are not read".into()));
     }
     let view = a.view().ok_or_else(|| err("has no buffer view".into()))?;
@@ -397,7 +453,7 @@ fn add_primitive(
     p: &gltf::Primitive,
     buffers: &[Vec<u8>],
     world: Mat4,
-    material: u32,
+    (material, uv_set): (u32, Option<u32>),
     file: &Path,
     node: usize,
 ) -> Result<(), SceneError> {
@@ -413,6 +469,15 @@ fn add_primitive(
     }
     if let Some(a) = p.indices() {
         check_accessor(&a, buffers, &[D::Scalar], &[T::U8, T::U16, T::U32], "indices", file)?;
+    }
+    let uv_acc = uv_set.and_then(|set| p.get(&gltf::Semantic::TexCoords(set)));
+    if let Some(a) = &uv_acc {
+        check_accessor(a, buffers, &[D::Vec2], &[T::F32, T::U8, T::U16], "TEXCOORD", file)?;
+        if !a.normalized() && a.data_type() != T::F32 {
+            return Err(err(
+                "TEXCOORD of unsigned bytes or shorts must be normalized (glTF 2.0, 3.7.2.1)".into(),
+            ));
+        }
     }
     let new_tris = p.indices().map_or(pos_acc.count(), |a| a.count()) / 3;
     if mesh.faces.len() + new_tris > MAX_TRIANGLES {
@@ -457,6 +522,33 @@ fn add_primitive(
         }
         _ => false,
     };
+    let has_uvs = match (uv_set, &uv_acc) {
+        (Some(set), Some(_)) => {
+            let uvs: Vec<Vec2> = reader
+                .read_tex_coords(set)
+                .ok_or_else(|| err(format!("cannot read TEXCOORD_{set}")))?
+                .into_f32()
+                .map(Vec2::from)
+                .collect();
+            if uvs.len() != n {
+                return Err(err(format!("{} texture coordinates for {n} positions", uvs.len())));
+            }
+            if let Some((i, uv)) = uvs
+                .iter()
+                .enumerate()
+                .find(|(_, uv)| !uv.is_finite() || uv.abs().max_element() > MAX_TEXCOORD)
+            {
+                return Err(err(format!(
+                    "texture coordinate {i} is {uv}: not finite or beyond ±{MAX_TEXCOORD:e}"
+                )));
+            }
+            // Indices equal position indices, as for normals.
+            mesh.texcoords.resize(base, Vec2::ZERO);
+            mesh.texcoords.extend(uvs);
+            true
+        }
+        _ => false,
+    };
     let indices: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
         None => (0..n as u32).collect(),
@@ -477,18 +569,24 @@ fn add_primitive(
         }
         let face: Face = (v, has_normals.then_some(v), material);
         mesh.faces.push(face);
+        mesh.face_texcoords.push(has_uvs.then_some(v));
     }
     Ok(())
 }
 
-/// A material's mapping note (if any) and whether it has a base-colour
-/// texture.
-type MaterialNote = (Option<String>, bool);
-
 /// kdray's materials for the document's (same indices), their names,
-/// emission and notes.
-fn materials(doc: &gltf::Document) -> (Vec<Material>, Vec<String>, Vec<Vec3>, Vec<MaterialNote>) {
-    let mut out = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+/// emission, mapping notes and base-colour textures (texture index and the
+/// texture coordinate set it reads).
+type Materials = (
+    Vec<Material>,
+    Vec<String>,
+    Vec<Vec3>,
+    Vec<Option<String>>,
+    Vec<Option<(usize, u32)>>,
+);
+
+fn materials(doc: &gltf::Document) -> Materials {
+    let mut out: Materials = Default::default();
     for m in doc.materials() {
         let name = m
             .name()
@@ -499,10 +597,64 @@ fn materials(doc: &gltf::Document) -> (Vec<Material>, Vec<String>, Vec<Vec3>, Ve
         out.0.push(material);
         out.1.push(name);
         out.2.push(if e.is_finite() { e.max(Vec3::ZERO) } else { Vec3::ZERO });
-        out.3
-            .push((note, m.pbr_metallic_roughness().base_color_texture().is_some()));
+        out.3.push(note);
+        out.4.push(
+            m.pbr_metallic_roughness()
+                .base_color_texture()
+                .map(|t| (t.texture().index(), t.tex_coord())),
+        );
     }
     out
+}
+
+fn wrap_mode(m: gltf::texture::WrappingMode) -> Wrap {
+    match m {
+        gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+        gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+        gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+    }
+}
+
+/// Decodes one glTF image: a buffer view (GLB), a data URI, or a file
+/// relative to the glTF file (regular files only, no URLs, no absolute
+/// paths, as for buffers). The error is a phrase for a warning.
+fn image_texture(
+    image: &gltf::Image,
+    buffers: &[Vec<u8>],
+    file: &Path,
+    base: Option<&Path>,
+    wrap: [Wrap; 2],
+) -> Result<(Texture, Vec<String>), String> {
+    let name = format!("{} image {}", file.display(), image.index());
+    match image.source() {
+        gltf::image::Source::View { view, .. } => {
+            let bytes = buffers
+                .get(view.buffer().index())
+                .and_then(|b| b.get(view.offset()..view.offset().checked_add(view.length())?))
+                .ok_or("its buffer view lies outside its buffer")?;
+            Texture::from_bytes(&name, bytes, wrap)
+        }
+        gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
+            let bytes = gltf::buffer::Data::from_source_and_blob(gltf::buffer::Source::Uri(uri), None, &mut None)
+                .map_err(|e| format!("cannot decode its data URI: {e}"))?
+                .0;
+            Texture::from_bytes(&name, &bytes, wrap)
+        }
+        gltf::image::Source::Uri { uri, .. } => {
+            let base = base.ok_or("external images are not available here")?;
+            if uri.contains("://") {
+                return Err(format!("`{uri}` is not a relative file name (kdray reads no URLs)"));
+            }
+            let rel = percent_decode(uri);
+            if Path::new(&rel).is_absolute() {
+                return Err(format!(
+                    "`{uri}` is an absolute path (glTF images are relative to the file)"
+                ));
+            }
+            let path = base.join(&rel);
+            Texture::load(&path, wrap).map_err(|e| format!("{}: {e}", path.display()))
+        }
+    }
 }
 
 /// One glTF material as kdray's (and a note when the mapping drops

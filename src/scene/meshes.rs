@@ -111,12 +111,19 @@ fn push_polygon(
 }
 
 fn load_ply(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
+    let bytes = read_input(path, "PLY file", u64::MAX)?;
+    parse_ply_bytes(&bytes, path, opts)
+}
+
+/// Parses a PLY file's bytes (ASCII or binary; `path` only names it in
+/// messages): `vertex` elements with `x y z` (and `nx ny nz`), `face`
+/// elements with a `vertex_indices` (or `vertex_index`) list.
+pub fn parse_ply_bytes(bytes: &[u8], path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
     use ply_rs_bw::parser::Parser;
     use ply_rs_bw::ply::{DefaultElement, Property};
-    let bytes = read_input(path, "PLY file", u64::MAX)?;
     let parser = Parser::<DefaultElement>::new();
     let ply = parser
-        .read_ply(&mut bytes.as_slice())
+        .read_ply(&mut &bytes[..])
         .map_err(|e| SceneError::in_file(path, format!("not a valid PLY file: {e}")))?;
     let scalar = |p: &Property| p.to_f32_lossy();
     let vertices = ply
@@ -180,6 +187,8 @@ fn load_ply(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
             positions,
             normals,
             faces,
+            texcoords: Vec::new(),
+            face_texcoords: Vec::new(),
         },
         path,
         "PLY file",
@@ -200,7 +209,13 @@ fn load_ply(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
 
 fn load_stl(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
     let bytes = read_input(path, "STL file", u64::MAX)?;
-    let mesh = stl_io::read_stl(&mut std::io::Cursor::new(&bytes))
+    parse_stl_bytes(&bytes, path, opts)
+}
+
+/// Parses an STL file's bytes (ASCII or binary; `path` only names it in
+/// messages). Vertices are welded by `stl_io` (exactly equal positions).
+pub fn parse_stl_bytes(bytes: &[u8], path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
+    let mesh = stl_io::read_stl(&mut std::io::Cursor::new(bytes))
         .map_err(|e| SceneError::in_file(path, format!("not a valid STL file: {e}")))?;
     let mut positions = Vec::with_capacity(mesh.vertices.len());
     for (i, v) in mesh.vertices.iter().enumerate() {
@@ -224,6 +239,8 @@ fn load_stl(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
             positions,
             normals: Vec::new(),
             faces,
+            texcoords: Vec::new(),
+            face_texcoords: Vec::new(),
         },
         path,
         "STL file",
@@ -350,6 +367,8 @@ pub fn parse_off_str(text: &str, path: &Path, opts: &ObjOptions) -> Result<ObjMo
             positions,
             normals: Vec::new(),
             faces,
+            texcoords: Vec::new(),
+            face_texcoords: Vec::new(),
         },
         path,
         "OFF file",

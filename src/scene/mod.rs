@@ -11,7 +11,9 @@ mod file;
 mod frame;
 mod gltf;
 mod meshes;
+mod mtl;
 mod obj;
+mod texture;
 mod view;
 mod write;
 
@@ -19,12 +21,14 @@ pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{MAX_IMAGE_SIDE, load_scene, load_scene_or_model, parse_scene_str};
 pub use frame::{frame_gltf, frame_model, scene_for_model, scene_for_model_up};
 pub use gltf::{GltfModel, load_gltf, map_material, parse_gltf_bytes};
-pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str};
-pub use obj::{MtlLibrary, ObjModel, ObjOptions, UpAxis, load_obj, parse_mtl_str, parse_obj_str};
+pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str, parse_ply_bytes, parse_stl_bytes};
+pub use mtl::{MtlLibrary, MtlMaterial, MtlTexture, parse_mtl_str};
+pub use obj::{ObjModel, ObjOptions, UpAxis, load_obj, parse_obj_str};
+pub use texture::{MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, UNORM16, Wrap};
 pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};
 pub use write::model_scene_toml;
 
-use crate::math::{Aabb, Vec3};
+use crate::math::{Aabb, Vec2, Vec3};
 
 /// Largest magnitude accepted for any number in a scene or model
 /// (coordinates, radii, colours, …). Ray arithmetic squares distances in
@@ -114,6 +118,28 @@ impl Material {
     pub const DEFAULT: Material = Material::Diffuse {
         albedo: Vec3::splat(0.7),
     };
+
+    /// The material with its base colour (diffuse and glossy albedo, metal
+    /// reflectance, glass tint: what a texture modulates) multiplied by `c`.
+    pub fn with_base_color_scaled(self, c: Vec3) -> Material {
+        match self {
+            Material::Diffuse { albedo } => Material::Diffuse { albedo: albedo * c },
+            Material::Glossy {
+                albedo,
+                specular,
+                exponent,
+            } => Material::Glossy {
+                albedo: albedo * c,
+                specular,
+                exponent,
+            },
+            Material::Metal { reflectance, fresnel } => Material::Metal {
+                reflectance: reflectance * c,
+                fresnel,
+            },
+            Material::Glass { ior, tint } => Material::Glass { ior, tint: tint * c },
+        }
+    }
 }
 
 /// Light sources. Lights are not part of the geometry (they are not in the
@@ -213,11 +239,14 @@ fn robust_length(v: Vec3) -> f32 {
 }
 
 /// A world-space triangle. `normals` holds per-vertex shading normals for
-/// smooth-shaded meshes, `None` for flat shading (geometric normal).
+/// smooth-shaded meshes, `None` for flat shading (geometric normal); `uv`
+/// the texture coordinates of its corners (image convention, see
+/// [`Texture`]), `None` when the file gave none.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Triangle {
     pub v: [Vec3; 3],
     pub normals: Option<[Vec3; 3]>,
+    pub uv: Option<[Vec2; 3]>,
     pub material: u32,
 }
 
@@ -337,9 +366,46 @@ pub struct Scene {
     pub lights: Vec<Light>,
     pub triangles: Vec<Triangle>,
     pub spheres: Vec<Sphere>,
+    /// Image textures, referenced by `material_textures`.
+    pub textures: Vec<Texture>,
+    /// The texture multiplying each material's base colour (indices into
+    /// `textures`), same indices as `materials` but possibly shorter (the
+    /// materials past its end have none; empty when none has one). Read
+    /// through [`Scene::texture_of`]. Only triangles with `uv`
+    /// are textured; anything else shows the base colour.
+    pub material_textures: Vec<Option<u32>>,
 }
 
 impl Scene {
+    /// The texture of material `m`, if it has one.
+    #[inline]
+    pub fn texture_of(&self, m: u32) -> Option<&Texture> {
+        let t = (*self.material_textures.get(m as usize)?)?;
+        self.textures.get(t as usize)
+    }
+
+    /// True when some triangle with texture coordinates uses a textured
+    /// material: what the renderers' texture code is needed for.
+    pub fn uses_textures(&self) -> bool {
+        !self.textures.is_empty()
+            && self
+                .triangles
+                .iter()
+                .any(|t| t.uv.is_some() && self.texture_of(t.material).is_some())
+    }
+
+    /// Material `m` as seen at a hit on primitive `prim` with texture
+    /// coordinates `uv` (ignored unless `prim` is a textured triangle): its
+    /// base colour multiplied by the texture there. Both renderers shade
+    /// with this.
+    #[inline]
+    pub fn material_at(&self, m: u32, uv: Option<Vec2>) -> Material {
+        let material = self.materials[m as usize];
+        match (uv, self.texture_of(m)) {
+            (Some(uv), Some(t)) => material.with_base_color_scaled(t.sample(uv)),
+            _ => material,
+        }
+    }
     /// The radiance material `m` emits (zero for most).
     #[inline]
     pub fn emission(&self, m: u32) -> Vec3 {

@@ -6,14 +6,18 @@
 //! that has normals must not silently borrow another vertex's normal.
 //!
 //! Supported: `v` (extra values such as vertex colours are ignored), `vn`,
-//! `vt` (counted for index checks only), `f` with `v`, `v/vt`, `v/vt/vn` and
+//! `vt` (texture coordinates, `v` flipped to the image convention of
+//! [`super::Texture`]), `f` with `v`, `v/vt`, `v/vt/vn` and
 //! `v//vn` elements, positive and negative (relative) indices, polygons of any
-//! size (fan-triangulated, so they should be convex), `mtllib` and `usemtl`.
+//! size (fan-triangulated, so they should be convex), `mtllib` and `usemtl`
+//! (MTL files: [`super::mtl`]; their `map_Kd` images are loaded for the
+//! materials faces use).
 //! Everything else (`o`, `g`, `s`, `l`, `p`, curves, …) is ignored.
 
 use super::error::parse_number;
-use super::{Material, SceneError, Triangle};
-use crate::math::Vec3;
+use super::mtl::{MtlTexture, parse_mtl_str};
+use super::{MAX_TEXCOORD, Material, SceneError, Texture, Triangle, Wrap};
+use crate::math::{Vec2, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -50,6 +54,11 @@ pub struct ObjModel {
     /// Emitted radiance of `materials` (MTL `Ke`), same indices; empty
     /// when nothing emits.
     pub emission: Vec<Vec3>,
+    /// Image textures (MTL `map_Kd`, glTF base colour) of the materials.
+    pub textures: Vec<Texture>,
+    /// Each material's texture (index into `textures`), same indices as
+    /// `materials`; empty when none has one.
+    pub material_textures: Vec<Option<u32>>,
     /// Problems that did not stop loading (missing MTL file, unknown
     /// material, dropped degenerate faces), each a full sentence naming the
     /// file and what was substituted.
@@ -126,6 +135,7 @@ impl UpAxis {
         Triangle {
             v: t.v.map(|p| self.to_y_up(p)),
             normals: t.normals.map(|n| n.map(|p| self.to_y_up(p))),
+            uv: t.uv,
             material: t.material,
         }
     }
@@ -154,10 +164,12 @@ pub fn parse_obj_str(text: &str, file: &Path, opts: &ObjOptions) -> Result<ObjMo
     ObjParser::new(file, opts).parse(text)
 }
 
-/// One parsed face corner: position index and optional normal index (0-based).
+/// One parsed face corner: position index and optional texture
+/// coordinate and normal indices (0-based).
 #[derive(Clone, Copy)]
 struct Corner {
     v: usize,
+    vt: Option<usize>,
     vn: Option<usize>,
 }
 
@@ -166,12 +178,23 @@ struct ObjParser<'a> {
     opts: ObjOptions,
     positions: Vec<Vec3>,
     normals: Vec<Vec3>,
-    texcoords: usize,
+    /// `vt` coordinates, `v` already flipped (`1 − v`).
+    texcoords: Vec<Vec2>,
     /// Position indices, normal indices (all three or none), material.
     faces: Vec<([usize; 3], Option<[usize; 3]>, u32)>,
-    /// Materials read from MTL files, by name, with their emission (`Ke`).
-    library: HashMap<String, (Material, Vec3)>,
+    /// Texture coordinate indices of `faces` (all three or none), same
+    /// indices.
+    face_texcoords: Vec<Option<[usize; 3]>>,
+    /// Materials read from MTL files, by name, with their emission (`Ke`)
+    /// and `map_Kd`.
+    library: HashMap<String, (Material, Vec3, Option<MtlTexture>)>,
     materials: Vec<Material>,
+    /// Decoded textures and each material's (see [`ObjModel`]).
+    textures: Vec<Texture>,
+    material_textures: Vec<Option<u32>>,
+    /// Textures by file and wrap mode (`None`: failed, already warned), so
+    /// materials sharing an image decode it once.
+    texture_cache: HashMap<(PathBuf, Wrap), Option<u32>>,
     /// Emission of `materials`, same indices.
     emission: Vec<Vec3>,
     material_names: Vec<String>,
@@ -201,8 +224,12 @@ impl<'a> ObjParser<'a> {
             opts: *opts,
             positions: Vec::new(),
             normals: Vec::new(),
-            texcoords: 0,
+            texcoords: Vec::new(),
             faces: Vec::new(),
+            face_texcoords: Vec::new(),
+            textures: Vec::new(),
+            material_textures: Vec::new(),
+            texture_cache: HashMap::new(),
             library: HashMap::new(),
             emission: Vec::new(),
             materials: Vec::new(),
@@ -233,7 +260,10 @@ impl<'a> ObjParser<'a> {
                     let n = self.floats3(&mut words, line_no, "normal")?;
                     self.normals.push(n);
                 }
-                "vt" => self.texcoords += 1,
+                "vt" => {
+                    let uv = self.texcoord(&mut words, line_no)?;
+                    self.texcoords.push(uv);
+                }
                 "f" => self.face(words, line_no)?,
                 "mtllib" if self.opts.materials => {
                     let rest = content.trim_start()["mtllib".len()..].trim();
@@ -283,6 +313,30 @@ impl<'a> ObjParser<'a> {
         Ok(Vec3::from(c))
     }
 
+    /// `vt u [v [w]]` (`v` defaults to 0, `w` is ignored), as
+    /// `(u, 1 − v)`: OBJ's `v` points up the image.
+    fn texcoord<'w>(&self, words: &mut impl Iterator<Item = &'w str>, line: usize) -> Result<Vec2, SceneError> {
+        let mut c = [0.0f32; 2];
+        for (k, slot) in c.iter_mut().enumerate() {
+            let Some(w) = words.next() else {
+                if k == 0 {
+                    return Err(self.err(line, "texture coordinate has no values"));
+                }
+                break;
+            };
+            let x =
+                parse_number(w).map_err(|e| self.err(line, format!("texture coordinate `{w}` {}", e.describe())))?;
+            if x.abs() > MAX_TEXCOORD {
+                return Err(self.err(
+                    line,
+                    format!("texture coordinate {w} is beyond ±{MAX_TEXCOORD:e}, where f32 keeps no position within the image"),
+                ));
+            }
+            *slot = x;
+        }
+        Ok(Vec2::new(c[0], 1.0 - c[1]))
+    }
+
     /// Resolves a 1-based (or negative, relative) OBJ index against `count`
     /// elements defined so far.
     fn index(&self, s: &str, count: usize, what: &str, line: usize) -> Result<usize, SceneError> {
@@ -322,11 +376,10 @@ impl<'a> ObjParser<'a> {
         for w in words {
             let mut parts = w.split('/');
             let v = self.index(parts.next().unwrap_or(""), self.positions.len(), "vertex", line)?;
-            if let Some(t) = parts.next()
-                && !t.is_empty()
-            {
-                self.index(t, self.texcoords, "texture coordinate", line)?;
-            }
+            let vt = match parts.next() {
+                Some(t) if !t.is_empty() => Some(self.index(t, self.texcoords.len(), "texture coordinate", line)?),
+                _ => None,
+            };
             let vn = match parts.next() {
                 Some(n) if !n.is_empty() => Some(self.index(n, self.normals.len(), "normal", line)?),
                 _ => None,
@@ -334,7 +387,7 @@ impl<'a> ObjParser<'a> {
             if parts.next().is_some() {
                 return Err(self.err(line, format!("face element `{w}` has more than 3 parts")));
             }
-            corners.push(Corner { v, vn });
+            corners.push(Corner { v, vt, vn });
         }
         if corners.len() < 3 {
             return Err(self.err(line, format!("face has {} vertices, at least 3 needed", corners.len())));
@@ -346,33 +399,67 @@ impl<'a> ObjParser<'a> {
         for k in 1..corners.len() - 1 {
             let tri = [corners[0], corners[k], corners[k + 1]];
             let v = tri.map(|c| c.v);
-            let vn = match tri.map(|c| c.vn) {
+            let all = |ix: [Option<usize>; 3]| match ix {
                 [Some(a), Some(b), Some(c)] => Some([a, b, c]),
                 _ => None,
             };
-            self.faces.push((v, vn, material));
+            self.faces.push((v, all(tri.map(|c| c.vn)), material));
+            self.face_texcoords.push(all(tri.map(|c| c.vt)));
         }
         Ok(())
     }
 
     /// Index of [`Material::DEFAULT`] in the model's list, adding it on first use.
     fn default_material(&mut self) -> u32 {
-        self.material_index("default", Material::DEFAULT, Vec3::ZERO)
+        self.material_index("default", Material::DEFAULT, Vec3::ZERO, None)
     }
 
-    fn material_index(&mut self, name: &str, m: Material, emission: Vec3) -> u32 {
+    /// The index of material `name`, adding it (and decoding its texture)
+    /// on first use.
+    fn material_index(&mut self, name: &str, m: Material, emission: Vec3, texture: Option<MtlTexture>) -> u32 {
         if let Some(i) = self.material_names.iter().position(|n| n == name) {
             return i as u32;
         }
+        let texture = texture.and_then(|t| self.texture(name, &t));
         self.materials.push(m);
         self.material_names.push(name.to_owned());
         self.emission.push(emission);
+        self.material_textures.push(texture);
         (self.materials.len() - 1) as u32
     }
 
+    /// The decoded `map_Kd` of material `name` (cached per file), or a
+    /// warning and `None` when it cannot be read.
+    fn texture(&mut self, name: &str, t: &MtlTexture) -> Option<u32> {
+        let key = (t.path.clone(), t.wrap);
+        if let Some(&cached) = self.texture_cache.get(&key) {
+            return cached;
+        }
+        let index = match Texture::load(&t.path, [t.wrap; 2]) {
+            Ok((texture, notes)) => {
+                for n in notes {
+                    self.warnings.push(format!("{}: {n}", t.path.display()));
+                }
+                self.textures.push(texture);
+                Some((self.textures.len() - 1) as u32)
+            }
+            Err(e) => {
+                self.warnings.push(format!(
+                    "{}: texture of material `{name}` (`map_Kd`, line {} of its MTL file): {e}; the material's \
+                     `Kd` is used instead",
+                    t.path.display(),
+                    t.line
+                ));
+                None
+            }
+        };
+        self.texture_cache.insert(key, index);
+        index
+    }
+
     fn usemtl(&mut self, name: &str, line: usize) {
-        self.current = Some(match self.library.get(name).copied() {
-            Some((m, e)) => self.material_index(name, m, e),
+        self.current = Some(match self.library.get(name).cloned() {
+            Some((m, e, t)) => self.material_index(name, m, e, t),
             None => {
                 if !self.warned_unknown.iter().any(|n| n == name) {
                     self.warned_unknown.push(name.to_owned());
@@ -404,8 +491,8 @@ impl<'a> ObjParser<'a> {
                 Ok(bytes) => {
                     let (mats, warns) = parse_mtl_str(&String::from_utf8_lossy(&bytes), &path)?;
                     self.warnings.extend(warns);
-                    for (n, m, e) in mats {
-                        self.library.insert(n, (m, e));
+                    for m in mats {
+                        self.library.insert(m.name, (m.material, m.emission, m.texture));
                     }
                 }
                 Err(e) => self.warnings.push(format!(
@@ -426,6 +513,7 @@ impl<'a> ObjParser<'a> {
             self.materials = vec![Material::DEFAULT];
             self.material_names = vec!["default".into()];
             self.emission = vec![Vec3::ZERO];
+            self.material_textures.clear();
             for f in &mut self.faces {
                 f.2 = 0;
             }
@@ -433,10 +521,28 @@ impl<'a> ObjParser<'a> {
         if self.emission.iter().all(|e| *e == Vec3::ZERO) {
             self.emission.clear();
         }
+        if self.material_textures.iter().all(Option::is_none) {
+            self.material_textures.clear();
+            self.textures.clear();
+        } else {
+            let textured = |m: u32| self.material_textures.get(m as usize).is_some_and(Option::is_some);
+            let bare = (self.faces.iter().zip(&self.face_texcoords))
+                .filter(|(f, t)| textured(f.2) && t.is_none())
+                .count();
+            if bare > 0 {
+                self.warnings.push(format!(
+                    "{}: {bare} face(s) use a textured material but have no texture coordinates (`f v/vt`); \
+                     they show the material's base colour",
+                    self.file.display()
+                ));
+            }
+        }
         let mesh = IndexedMesh {
             positions: self.positions,
             normals: self.normals,
             faces: self.faces,
+            texcoords: self.texcoords,
+            face_texcoords: self.face_texcoords,
         };
         let mut model = mesh.into_model(
             self.file,
@@ -447,6 +553,8 @@ impl<'a> ObjParser<'a> {
             self.warnings,
         )?;
         model.emission = self.emission;
+        model.textures = self.textures;
+        model.material_textures = self.material_textures;
         Ok(model)
     }
 }
@@ -462,6 +570,11 @@ pub(super) struct IndexedMesh {
     /// Normals the file gave (indexed by the faces' normal indices).
     pub normals: Vec<Vec3>,
     pub faces: Vec<Face>,
+    /// Texture coordinates (image convention), indexed by `face_texcoords`.
+    pub texcoords: Vec<Vec2>,
+    /// Each face's texture coordinate indices (all three or none); empty
+    /// when the format has none.
+    pub face_texcoords: Vec<Option<[usize; 3]>>,
 }
 
 impl IndexedMesh {
@@ -494,12 +607,12 @@ impl IndexedMesh {
             }
         }
         let unit_all = |ns: [Vec3; 3]| {
-            let ns = ns.map(|n| n.normalize_or_zero());
+            let ns = ns.map(unit_or_zero);
             ns.iter().all(|n| *n != Vec3::ZERO).then_some(ns)
         };
         let mut degenerate = 0usize;
         let mut triangles = Vec::with_capacity(self.faces.len());
-        for (v, vn, material) in &self.faces {
+        for (k, (v, vn, material)) in self.faces.iter().enumerate() {
             let p = v.map(|i| pos[i]);
             let n_g = (p[1] - p[0]).cross(p[2] - p[0]);
             if n_g == Vec3::ZERO || !n_g.is_finite() {
@@ -513,9 +626,16 @@ impl IndexedMesh {
             } else {
                 unit_all(v.map(|i| computed[i]))
             };
+            let uv = self
+                .face_texcoords
+                .get(k)
+                .copied()
+                .flatten()
+                .map(|t| t.map(|i| self.texcoords[i]));
             triangles.push(Triangle {
                 v: p,
                 normals,
+                uv,
                 material: *material,
             });
         }
@@ -537,229 +657,29 @@ impl IndexedMesh {
             materials,
             material_names,
             emission: Vec::new(),
+            textures: Vec::new(),
+            material_textures: Vec::new(),
             warnings,
         })
     }
 }
 
-/// The MTL statements we read for one material.
-#[derive(Clone, Copy, Debug, Default)]
-struct MtlRaw {
-    kd: Option<Vec3>,
-    ke: Option<Vec3>,
-    ks: Option<Vec3>,
-    tf: Option<Vec3>,
-    ns: Option<f32>,
-    ni: Option<f32>,
-    d: Option<f32>,
-    illum: Option<u32>,
-}
-
-/// Named materials read from one MTL file with their emission (`Ke`),
-/// plus its warnings.
-pub type MtlLibrary = (Vec<(String, Material, Vec3)>, Vec<String>);
-
-/// Parses MTL text into named materials (mapped by [`mtl_material`]) plus
-/// warnings. Syntax errors (a non-numeric `Kd`, a property before `newmtl`)
-/// are errors naming the MTL file and line. `file` only names the text in
-/// messages; nothing is read.
-pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> {
-    let err = |line: usize, msg: String| SceneError::at_line(file, line, msg);
-    let mut out: Vec<(String, MtlRaw)> = Vec::new();
-    let mut warnings = Vec::new();
-    let mut warned_texture = false;
-    for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
-        let content = raw.split('#').next().unwrap_or("");
-        let mut words = content.split_whitespace();
-        let Some(key) = words.next() else { continue };
-        if key == "newmtl" {
-            let name = content.trim_start()["newmtl".len()..].trim();
-            if name.is_empty() {
-                return Err(err(line, "`newmtl` needs a material name".into()));
-            }
-            out.push((name.to_owned(), MtlRaw::default()));
-            continue;
-        }
-        if key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl" | "norm") {
-            // Texture maps are not rendered: say so once per file, naming
-            // what replaces them, whether or not the image exists.
-            if !warned_texture {
-                warned_texture = true;
-                let image = content.split_whitespace().last().unwrap_or("");
-                let image_path = file.parent().unwrap_or(Path::new("")).join(image);
-                let missing = if image_path.is_file() {
-                    ""
-                } else {
-                    " (and the file is missing)"
-                };
-                warnings.push(format!(
-                    "{}:{line}: texture maps such as `{key} {image}`{missing} are not supported; \
-                     materials use their constant colours (Kd, Ks) instead",
-                    file.display()
-                ));
-            }
-            continue;
-        }
-        if !matches!(key, "Kd" | "Ks" | "Tf" | "Ke" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
-            continue; // Ka, …: not used by the renderer
-        }
-        let Some((_, m)) = out.last_mut() else {
-            return Err(err(line, format!("`{key}` before any `newmtl`")));
-        };
-        let args: Vec<&str> = words.collect();
-        let number = |w: &str| -> Result<f32, SceneError> {
-            parse_number(w).map_err(|e| err(line, format!("`{key}` value `{w}` {}", e.describe())))
-        };
-        let single = || -> Result<f32, SceneError> {
-            match args.as_slice() {
-                [w] => number(w),
-                _ => Err(err(line, format!("`{key}` needs exactly one number"))),
-            }
-        };
-        match key {
-            "Kd" | "Ks" | "Tf" | "Ke" => {
-                if matches!(args.first(), Some(&"spectral") | Some(&"xyz")) {
-                    warnings.push(format!(
-                        "{}:{line}: `{key} {}` colours are not supported; ignored",
-                        file.display(),
-                        args[0]
-                    ));
-                    continue;
-                }
-                // `Kd r [g b]`: a single value is grey.
-                let c = match args.as_slice() {
-                    [r] => Vec3::splat(number(r)?),
-                    [r, g, b] => Vec3::new(number(r)?, number(g)?, number(b)?),
-                    _ => return Err(err(line, format!("`{key}` needs 1 or 3 numbers"))),
-                };
-                if key == "Ke" {
-                    // Emission (rendered by the path integrator); any
-                    // non-negative radiance. Exporters write `Ke 0 0 0`
-                    // into every material.
-                    if c.min_element() < 0.0 {
-                        warnings.push(format!(
-                            "{}:{line}: `Ke` {} is negative; 0 used",
-                            file.display(),
-                            args.join(" ")
-                        ));
-                    }
-                    m.ke = Some(c.max(Vec3::ZERO));
-                    continue;
-                }
-                let clamped = c.clamp(Vec3::ZERO, Vec3::ONE);
-                if clamped != c {
-                    // Reflectances above 1 would create energy; TOML
-                    // scenes refuse them, exporters write them.
-                    warnings.push(format!(
-                        "{}:{line}: `{key}` {} clamped to [0, 1]",
-                        file.display(),
-                        args.join(" ")
-                    ));
-                }
-                match key {
-                    "Kd" => m.kd = Some(clamped),
-                    "Ks" => m.ks = Some(clamped),
-                    _ => m.tf = Some(clamped),
-                }
-            }
-            "Ns" => {
-                let ns = single()?;
-                if ns < 0.0 {
-                    warnings.push(format!("{}:{line}: `Ns` {ns} is negative; 0 used", file.display()));
-                }
-                m.ns = Some(ns.max(0.0));
-            }
-            "Ni" => {
-                let ni = single()?;
-                if ni <= 0.0 {
-                    warnings.push(format!(
-                        "{}:{line}: `Ni` {ni} is not a positive index of refraction; 1.5 used for glass",
-                        file.display()
-                    ));
-                }
-                m.ni = Some(ni);
-            }
-            "d" | "Tr" => {
-                let v = single()?;
-                if !(0.0..=1.0).contains(&v) {
-                    warnings.push(format!("{}:{line}: `{key}` {v} clamped to [0, 1]", file.display()));
-                }
-                let v = v.clamp(0.0, 1.0);
-                m.d = Some(if key == "d" { v } else { 1.0 - v });
-            }
-            _ => {
-                let [w] = args.as_slice() else {
-                    return Err(err(line, "`illum` needs exactly one integer".into()));
-                };
-                m.illum = Some(
-                    w.parse()
-                        .map_err(|_| err(line, format!("`illum` value `{w}` is not a non-negative integer")))?,
-                );
-            }
-        }
+/// `n / |n|`, or zero for a zero or non-finite `n`. Where `|n|²` leaves
+/// f32's normal range (the area-weighted normal of a mesh at a 1e-20 scale
+/// is ~1e-40, subnormal, with a few bits of precision left; one near 1e19
+/// overflows) the vector is first scaled by its largest component, so
+/// the result is unit length at any scale. Elsewhere exactly
+/// `normalize_or_zero`.
+fn unit_or_zero(n: Vec3) -> Vec3 {
+    let l2 = n.length_squared();
+    if l2.is_finite() && l2 >= f32::MIN_POSITIVE {
+        return n.normalize_or_zero();
     }
-    Ok((
-        out.into_iter()
-            .map(|(n, r)| (n, mtl_material(&r), r.ke.unwrap_or(Vec3::ZERO)))
-            .collect(),
-        warnings,
-    ))
-}
-
-/// Maps MTL parameters onto our materials, first match wins:
-///
-/// 1. **Glass** if `illum` is 4, 6 or 7, or `d < 1` (or `Tr > 0`): `ior = Ni`
-///    (1.5 when absent or not positive), `tint = Tf`, else `Kd`, else white.
-/// 2. **Metal** (Schlick Fresnel, F0 = `Ks`) for `illum 5`; **mirror**
-///    (`fresnel: false`, reflectance `Ks`) for `illum 3`. When `Ks` is absent
-///    or black, `Kd` (else white) is the reflectance.
-/// 3. **Metal** for a "polished" material: `Ns ≥ 900` and `Ks ≥ 0.5` in
-///    every channel with `Kd` under 0.1 (a dark base under a strong mirror
-///    lobe is how exporters write metals); F0 = `Ks`.
-/// 4. **Glossy** if `Ks` is non-black, `Ns > 0` and `illum` is not 0 or 1
-///    (those models have no highlight): albedo `Kd`, specular `Ks`, exponent `Ns`.
-/// 5. **Diffuse** with albedo `Kd` (0.7 grey when absent).
-///
-/// All colours are clamped to `[0, 1]`.
-fn mtl_material(m: &MtlRaw) -> Material {
-    let kd = m.kd;
-    let ks = m.ks.unwrap_or(Vec3::ZERO);
-    let illum = m.illum.unwrap_or(2);
-    if matches!(illum, 4 | 6 | 7) || m.d.is_some_and(|d| d < 1.0) {
-        let ior = m.ni.filter(|&n| n > 0.0).unwrap_or(1.5);
-        return Material::Glass {
-            ior,
-            tint: m.tf.or(kd).unwrap_or(Vec3::ONE),
-        };
+    let m = n.abs().max_element();
+    if !(m.is_finite() && m > 0.0) {
+        return Vec3::ZERO;
     }
-    if matches!(illum, 3 | 5) {
-        let reflectance = if ks.max_element() > 0.0 {
-            ks
-        } else {
-            kd.unwrap_or(Vec3::ONE)
-        };
-        return Material::Metal {
-            reflectance,
-            fresnel: illum == 5,
-        };
-    }
-    let ns = m.ns.unwrap_or(0.0);
-    if ns >= 900.0 && ks.min_element() >= 0.5 && kd.unwrap_or(Vec3::ZERO).max_element() < 0.1 {
-        return Material::Metal {
-            reflectance: ks,
-            fresnel: true,
-        };
-    }
-    let albedo = kd.unwrap_or(Vec3::splat(0.7));
-    if ks.max_element() > 0.0 && ns > 0.0 && illum >= 2 {
-        return Material::Glossy {
-            albedo,
-            specular: ks,
-            exponent: ns,
-        };
-    }
-    Material::Diffuse { albedo }
+    (n / m).normalize_or_zero()
 }
 
 /// The two triangles of the parallelogram `corner + s·edge_u + t·edge_v`,
@@ -770,11 +690,13 @@ pub(super) fn quad_triangles(corner: Vec3, edge_u: Vec3, edge_v: Vec3, material:
         Triangle {
             v: [a, b, c],
             normals: None,
+            uv: None,
             material,
         },
         Triangle {
             v: [a, c, d],
             normals: None,
+            uv: None,
             material,
         },
     ]

@@ -226,6 +226,8 @@ mod tests {
                     radius: 2.0,
                     material: 0,
                 }],
+                textures: Vec::new(),
+                material_textures: Vec::new(),
             },
             warnings: Vec::new(),
             ground_triangles: 0,

@@ -17,6 +17,8 @@ pub fn scene(camera: Camera, settings: RenderSettings, materials: Vec<Material>)
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 
@@ -36,11 +38,13 @@ pub fn add_quad(scene: &mut Scene, corner: Vec3, u: Vec3, v: Vec3, material: u32
     scene.triangles.push(Triangle {
         v: [a, b, c],
         normals: None,
+        uv: None,
         material,
     });
     scene.triangles.push(Triangle {
         v: [a, c, d],
         normals: None,
+        uv: None,
         material,
     });
 }

@@ -43,6 +43,8 @@ pub fn base_scene(settings: RenderSettings) -> Scene {
         lights: Vec::new(),
         triangles: Vec::new(),
         spheres: Vec::new(),
+        textures: Vec::new(),
+        material_textures: Vec::new(),
     }
 }
 
@@ -59,6 +61,7 @@ pub fn add_quad(s: &mut Scene, corner: Vec3, u: Vec3, v: Vec3, material: u32) {
         s.triangles.push(Triangle {
             v: t,
             normals: None,
+            uv: None,
             material,
         });
     }
@@ -81,6 +84,7 @@ pub fn add_mesh_sphere(s: &mut Scene, c: Vec3, r: f32, rings: u32, segments: u32
                 s.triangles.push(Triangle {
                     v: t.map(|n| c + r * n),
                     normals: Some(t),
+                    uv: None,
                     material,
                 });
             }
@@ -210,6 +214,7 @@ pub fn add_obj(s: &mut Scene, path: &std::path::Path, offset: Vec3, material: u3
         s.triangles.push(Triangle {
             v: f.map(|i| verts[i]),
             normals: Some(f.map(|i| normals[i].normalize_or_zero())),
+            uv: None,
             material,
         });
     }

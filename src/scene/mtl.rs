@@ -1,0 +1,329 @@
+//! Wavefront MTL material libraries: the statements kdray reads, their
+//! checks and warnings, and the mapping onto kdray's materials
+//! ([`mtl_material`]), plus the `map_Kd` texture each material names.
+
+use super::error::parse_number;
+use super::{Material, SceneError, Wrap};
+use crate::math::Vec3;
+use std::path::{Path, PathBuf};
+
+/// The MTL statements we read for one material.
+#[derive(Clone, Copy, Debug, Default)]
+struct MtlRaw {
+    kd: Option<Vec3>,
+    ke: Option<Vec3>,
+    ks: Option<Vec3>,
+    tf: Option<Vec3>,
+    ns: Option<f32>,
+    ni: Option<f32>,
+    d: Option<f32>,
+    illum: Option<u32>,
+}
+
+/// One material of an MTL file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MtlMaterial {
+    /// The `newmtl` name.
+    pub name: String,
+    /// The mapped material ([`mtl_material`]).
+    pub material: Material,
+    /// Emitted radiance (`Ke`; zero when absent).
+    pub emission: Vec3,
+    /// The `map_Kd` image, if any (not read yet: the OBJ reader loads the
+    /// textures its faces use).
+    pub texture: Option<MtlTexture>,
+}
+
+/// A `map_Kd` statement: the image (relative to the MTL file's directory,
+/// already joined) and its wrap mode (`-clamp on`: [`Wrap::Clamp`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MtlTexture {
+    pub path: PathBuf,
+    pub wrap: Wrap,
+    /// The statement's line in the MTL file, for messages.
+    pub line: usize,
+}
+
+/// The materials read from one MTL file, plus its warnings.
+pub type MtlLibrary = (Vec<MtlMaterial>, Vec<String>);
+
+/// `map_Kd` options and how many arguments each takes (the MTL spec;
+/// `-o`, `-s`, `-t` take one to three numbers).
+const MAP_OPTIONS: [(&str, usize); 12] = [
+    ("-blendu", 1),
+    ("-blendv", 1),
+    ("-boost", 1),
+    ("-mm", 2),
+    ("-o", 3),
+    ("-s", 3),
+    ("-t", 3),
+    ("-texres", 1),
+    ("-clamp", 1),
+    ("-bm", 1),
+    ("-imfchan", 1),
+    ("-cc", 1),
+];
+
+/// Parses the arguments of a `map_Kd` statement: options, then the file
+/// name (which may contain spaces). Returns the name, the wrap mode and the
+/// options that were ignored.
+fn map_args<'a>(args: &[&'a str]) -> (String, Wrap, Vec<&'a str>) {
+    let mut wrap = Wrap::Repeat;
+    let mut ignored = Vec::new();
+    let mut i = 0;
+    while i < args.len() {
+        let Some(&(opt, arity)) = MAP_OPTIONS.iter().find(|(o, _)| *o == args[i]) else {
+            break;
+        };
+        i += 1;
+        if opt == "-clamp" {
+            if args.get(i) == Some(&"on") {
+                wrap = Wrap::Clamp;
+            }
+            i += 1;
+            continue;
+        }
+        ignored.push(opt);
+        // `-o`, `-s`, `-t`: one to three numbers; the others a fixed count.
+        i += match opt {
+            "-o" | "-s" | "-t" => args[i..]
+                .iter()
+                .take(3)
+                .take_while(|a| a.parse::<f32>().is_ok())
+                .count(),
+            _ => arity,
+        };
+    }
+    (args[i.min(args.len())..].join(" "), wrap, ignored)
+}
+
+/// Parses MTL text into named materials (mapped by [`mtl_material`]) plus
+/// warnings. Syntax errors (a non-numeric `Kd`, a property before `newmtl`)
+/// are errors naming the MTL file and line. `file` only names the text in
+/// messages; nothing is read.
+pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> {
+    let err = |line: usize, msg: String| SceneError::at_line(file, line, msg);
+    let mut out: Vec<(String, MtlRaw, Option<MtlTexture>)> = Vec::new();
+    let mut warnings = Vec::new();
+    let mut warned_texture = false;
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let content = raw.split('#').next().unwrap_or("");
+        let mut words = content.split_whitespace();
+        let Some(key) = words.next() else { continue };
+        if key == "newmtl" {
+            let name = content.trim_start()["newmtl".len()..].trim();
+            if name.is_empty() {
+                return Err(err(line, "`newmtl` needs a material name".into()));
+            }
+            out.push((name.to_owned(), MtlRaw::default(), None));
+            continue;
+        }
+        if key == "map_Kd" {
+            let Some((name, _, texture)) = out.last_mut() else {
+                return Err(err(line, "`map_Kd` before any `newmtl`".into()));
+            };
+            let args: Vec<&str> = words.collect();
+            let (image, wrap, ignored) = map_args(&args);
+            if image.is_empty() {
+                return Err(err(line, "`map_Kd` needs an image file name".into()));
+            }
+            if !ignored.is_empty() {
+                warnings.push(format!(
+                    "{}:{line}: `map_Kd` option(s) {} of material `{name}` are not supported; ignored",
+                    file.display(),
+                    ignored.join(", ")
+                ));
+            }
+            *texture = Some(MtlTexture {
+                path: file.parent().unwrap_or(Path::new("")).join(&image),
+                wrap,
+                line,
+            });
+            continue;
+        }
+        if key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl" | "norm") {
+            // Texture maps are not rendered: say so once per file, naming
+            // what replaces them, whether or not the image exists.
+            if !warned_texture {
+                warned_texture = true;
+                let image = content.split_whitespace().last().unwrap_or("");
+                let image_path = file.parent().unwrap_or(Path::new("")).join(image);
+                let missing = if image_path.is_file() {
+                    ""
+                } else {
+                    " (and the file is missing)"
+                };
+                warnings.push(format!(
+                    "{}:{line}: texture maps other than `map_Kd`, such as `{key} {image}`{missing}, are not \
+                     supported; materials use their constant values (Ks, Ns, d) instead",
+                    file.display()
+                ));
+            }
+            continue;
+        }
+        if !matches!(key, "Kd" | "Ks" | "Tf" | "Ke" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
+            continue; // Ka, …: not used by the renderer
+        }
+        let Some((_, m, _)) = out.last_mut() else {
+            return Err(err(line, format!("`{key}` before any `newmtl`")));
+        };
+        let args: Vec<&str> = words.collect();
+        let number = |w: &str| -> Result<f32, SceneError> {
+            parse_number(w).map_err(|e| err(line, format!("`{key}` value `{w}` {}", e.describe())))
+        };
+        let single = || -> Result<f32, SceneError> {
+            match args.as_slice() {
+                [w] => number(w),
+                _ => Err(err(line, format!("`{key}` needs exactly one number"))),
+            }
+        };
+        match key {
+            "Kd" | "Ks" | "Tf" | "Ke" => {
+                if matches!(args.first(), Some(&"spectral") | Some(&"xyz")) {
+                    warnings.push(format!(
+                        "{}:{line}: `{key} {}` colours are not supported; ignored",
+                        file.display(),
+                        args[0]
+                    ));
+                    continue;
+                }
+                // `Kd r [g b]`: a single value is grey.
+                let c = match args.as_slice() {
+                    [r] => Vec3::splat(number(r)?),
+                    [r, g, b] => Vec3::new(number(r)?, number(g)?, number(b)?),
+                    _ => return Err(err(line, format!("`{key}` needs 1 or 3 numbers"))),
+                };
+                if key == "Ke" {
+                    // Emission (rendered by the path integrator); any
+                    // non-negative radiance. Exporters write `Ke 0 0 0`
+                    // into every material.
+                    if c.min_element() < 0.0 {
+                        warnings.push(format!(
+                            "{}:{line}: `Ke` {} is negative; 0 used",
+                            file.display(),
+                            args.join(" ")
+                        ));
+                    }
+                    m.ke = Some(c.max(Vec3::ZERO));
+                    continue;
+                }
+                let clamped = c.clamp(Vec3::ZERO, Vec3::ONE);
+                if clamped != c {
+                    // Reflectances above 1 would create energy; TOML
+                    // scenes refuse them, exporters write them.
+                    warnings.push(format!(
+                        "{}:{line}: `{key}` {} clamped to [0, 1]",
+                        file.display(),
+                        args.join(" ")
+                    ));
+                }
+                match key {
+                    "Kd" => m.kd = Some(clamped),
+                    "Ks" => m.ks = Some(clamped),
+                    _ => m.tf = Some(clamped),
+                }
+            }
+            "Ns" => {
+                let ns = single()?;
+                if ns < 0.0 {
+                    warnings.push(format!("{}:{line}: `Ns` {ns} is negative; 0 used", file.display()));
+                }
+                m.ns = Some(ns.max(0.0));
+            }
+            "Ni" => {
+                let ni = single()?;
+                if ni <= 0.0 {
+                    warnings.push(format!(
+                        "{}:{line}: `Ni` {ni} is not a positive index of refraction; 1.5 used for glass",
+                        file.display()
+                    ));
+                }
+                m.ni = Some(ni);
+            }
+            "d" | "Tr" => {
+                let v = single()?;
+                if !(0.0..=1.0).contains(&v) {
+                    warnings.push(format!("{}:{line}: `{key}` {v} clamped to [0, 1]", file.display()));
+                }
+                let v = v.clamp(0.0, 1.0);
+                m.d = Some(if key == "d" { v } else { 1.0 - v });
+            }
+            _ => {
+                let [w] = args.as_slice() else {
+                    return Err(err(line, "`illum` needs exactly one integer".into()));
+                };
+                m.illum = Some(
+                    w.parse()
+                        .map_err(|_| err(line, format!("`illum` value `{w}` is not a non-negative integer")))?,
+                );
+            }
+        }
+    }
+    Ok((
+        out.into_iter()
+            .map(|(name, r, texture)| MtlMaterial {
+                name,
+                material: mtl_material(&r),
+                emission: r.ke.unwrap_or(Vec3::ZERO),
+                texture,
+            })
+            .collect(),
+        warnings,
+    ))
+}
+
+/// Maps MTL parameters onto our materials, first match wins:
+///
+/// 1. **Glass** if `illum` is 4, 6 or 7, or `d < 1` (or `Tr > 0`): `ior = Ni`
+///    (1.5 when absent or not positive), `tint = Tf`, else `Kd`, else white.
+/// 2. **Metal** (Schlick Fresnel, F0 = `Ks`) for `illum 5`; **mirror**
+///    (`fresnel: false`, reflectance `Ks`) for `illum 3`. When `Ks` is absent
+///    or black, `Kd` (else white) is the reflectance.
+/// 3. **Metal** for a "polished" material: `Ns ≥ 900` and `Ks ≥ 0.5` in
+///    every channel with `Kd` under 0.1 (a dark base under a strong mirror
+///    lobe is how exporters write metals); F0 = `Ks`.
+/// 4. **Glossy** if `Ks` is non-black, `Ns > 0` and `illum` is not 0 or 1
+///    (those models have no highlight): albedo `Kd`, specular `Ks`, exponent `Ns`.
+/// 5. **Diffuse** with albedo `Kd` (0.7 grey when absent).
+///
+/// All colours are clamped to `[0, 1]`.
+fn mtl_material(m: &MtlRaw) -> Material {
+    let kd = m.kd;
+    let ks = m.ks.unwrap_or(Vec3::ZERO);
+    let illum = m.illum.unwrap_or(2);
+    if matches!(illum, 4 | 6 | 7) || m.d.is_some_and(|d| d < 1.0) {
+        let ior = m.ni.filter(|&n| n > 0.0).unwrap_or(1.5);
+        return Material::Glass {
+            ior,
+            tint: m.tf.or(kd).unwrap_or(Vec3::ONE),
+        };
+    }
+    if matches!(illum, 3 | 5) {
+        let reflectance = if ks.max_element() > 0.0 {
+            ks
+        } else {
+            kd.unwrap_or(Vec3::ONE)
+        };
+        return Material::Metal {
+            reflectance,
+            fresnel: illum == 5,
+        };
+    }
+    let ns = m.ns.unwrap_or(0.0);
+    if ns >= 900.0 && ks.min_element() >= 0.5 && kd.unwrap_or(Vec3::ZERO).max_element() < 0.1 {
+        return Material::Metal {
+            reflectance: ks,
+            fresnel: true,
+        };
+    }
+    let albedo = kd.unwrap_or(Vec3::splat(0.7));
+    if ks.max_element() > 0.0 && ns > 0.0 && illum >= 2 {
+        return Material::Glossy {
+            albedo,
+            specular: ks,
+            exponent: ns,
+        };
+    }
+    Material::Diffuse { albedo }
+}

@@ -1,0 +1,322 @@
+//! Image textures: decoding (the `image` crate: PNG, JPEG, OpenEXR),
+//! sRGB → linear conversion, and the bilinear lookup both renderers use.
+//!
+//! Decisions:
+//! - Texels are stored **linear, as 16-bit unsigned normalized** numbers
+//!   (`value / 65535`): the sRGB curve is applied once here, in f64, so the
+//!   GPU kernel (`shaders/textures.wgsl`) and the CPU renderer read the very
+//!   same numbers and neither evaluates `pow`. 16 bits keep the darkest
+//!   8-bit sRGB step (linear 3.0e-4) within 2.5 % where 8 linear bits would
+//!   band; a texel costs 8 bytes on the GPU (two `u32`), half of `vec4<f32>`.
+//! - Filtering is bilinear between texel centres with a wrap mode per axis,
+//!   computed with only exactly rounded operations (subtraction, product,
+//!   `floor`, power-of-two scaling) in the same order on both sides. There
+//!   is no mip-mapping: a texture seen from far away aliases (more camera
+//!   samples average it out).
+//! - Texture coordinates are stored in the image's convention: `(0, 0)` is
+//!   the top-left corner of the first row. OBJ's `vt` has `v` pointing up
+//!   and is flipped by its reader; glTF's already points down.
+//! - A texture multiplies its material's base colour (MTL `Kd` times
+//!   `map_Kd`, glTF `baseColorFactor` times `baseColorTexture`): diffuse and
+//!   glossy albedo, metal reflectance, glass tint. Alpha is not read.
+//! - A texture file that is missing or cannot be decoded is a warning, and
+//!   the material keeps its base colour (what the issue asks and what
+//!   other renderers do); a texture past [`MAX_TEXTURE_SIDE`] is one too.
+
+use crate::math::Vec3;
+use glam::Vec2;
+use std::path::Path;
+
+/// Largest width or height of a texture (the decoder refuses larger images
+/// before allocating them).
+pub const MAX_TEXTURE_SIDE: u32 = 16384;
+
+/// Largest decoder allocation for one texture (an RGBA 16-bit image of
+/// 8192² is 512 MiB).
+const MAX_DECODE_BYTES: u64 = 1 << 30;
+
+/// One unit of a texel channel: texel value `k` means linear `k · UNORM16`.
+/// Written as the f32 product both renderers use (never a division, which
+/// GPUs may round differently).
+pub const UNORM16: f32 = 1.0 / 65535.0;
+
+/// How texture coordinates outside `[0, 1]` map into the image (glTF's
+/// sampler wrap modes; MTL `-clamp on` is [`Wrap::Clamp`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Wrap {
+    /// Tile the image (`fract`).
+    #[default]
+    Repeat,
+    /// Extend the edge texels.
+    Clamp,
+    /// Tile with every other copy mirrored.
+    Mirror,
+}
+
+impl Wrap {
+    /// The number the GPU kernel reads (`TEX_WRAP_*` in the prelude).
+    pub fn code(self) -> u32 {
+        match self {
+            Wrap::Repeat => 0,
+            Wrap::Clamp => 1,
+            Wrap::Mirror => 2,
+        }
+    }
+}
+
+/// A decoded texture, ready for both renderers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Texture {
+    /// Where it came from (for messages and statistics).
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    /// Wrap mode along `u` (columns) and `v` (rows).
+    pub wrap: [Wrap; 2],
+    /// Linear RGB as 16-bit unorm ([`UNORM16`]), `width · height` texels,
+    /// row-major, top row first.
+    pub texels: Vec<[u16; 3]>,
+}
+
+/// Texture coordinates that may reach the renderers: the lookup reduces
+/// them with `floor`, which is exact, but past 2^23 an f32 has no fraction
+/// left and the whole image collapses to one texel. Loaders refuse larger.
+pub const MAX_TEXCOORD: f32 = 1e6;
+
+/// The sRGB electro-optical transfer function (IEC 61966-2-1), `x ∈ [0, 1]`.
+fn srgb_to_linear(x: f64) -> f64 {
+    if x <= 0.04045 {
+        x / 12.92
+    } else {
+        ((x + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn quantize(linear: f64) -> u16 {
+    (linear.clamp(0.0, 1.0) * 65535.0).round() as u16
+}
+
+impl Texture {
+    /// Decodes the image at `path` (format from its contents). 8- and
+    /// 16-bit images are taken as sRGB-encoded, floating-point ones (EXR)
+    /// as linear; values above 1 are clamped, with a note in the returned
+    /// warnings. Errors are one line without the path (the caller names
+    /// the file and what refers to it).
+    pub fn load(path: &Path, wrap: [Wrap; 2]) -> Result<(Texture, Vec<String>), String> {
+        // A FIFO would block the decoder forever; say what the path is.
+        match std::fs::metadata(path) {
+            Err(e) => return Err(format!("cannot read it: {e}")),
+            Ok(m) if m.is_dir() => return Err("it is a directory".into()),
+            Ok(m) if !m.is_file() => return Err("it is not a regular file".into()),
+            Ok(_) => {}
+        }
+        let reader = image::ImageReader::open(path).map_err(|e| e.to_string())?;
+        let img = decode(reader)?;
+        Texture::from_image(&path.display().to_string(), &img, wrap)
+    }
+
+    /// [`Texture::load`] for an image already decoded or in memory (glTF's
+    /// embedded images).
+    pub fn from_bytes(name: &str, bytes: &[u8], wrap: [Wrap; 2]) -> Result<(Texture, Vec<String>), String> {
+        let img = decode(image::ImageReader::new(std::io::Cursor::new(bytes)))?;
+        Texture::from_image(name, &img, wrap)
+    }
+
+    fn from_image(name: &str, img: &image::DynamicImage, wrap: [Wrap; 2]) -> Result<(Texture, Vec<String>), String> {
+        let (width, height) = (img.width(), img.height());
+        if width == 0 || height == 0 {
+            return Err("the image is empty".into());
+        }
+        let mut warnings = Vec::new();
+        let texels: Vec<[u16; 3]> = if matches!(
+            img,
+            image::DynamicImage::ImageRgb32F(_) | image::DynamicImage::ImageRgba32F(_)
+        ) {
+            let rgb = img.to_rgb32f();
+            let mut over = 0usize;
+            let t = rgb
+                .pixels()
+                .map(|p| {
+                    over += p.0.iter().any(|c| c.is_nan() || *c > 1.0 || *c < 0.0) as usize;
+                    p.0.map(|c| quantize(if c.is_nan() { 0.0 } else { c as f64 }))
+                })
+                .collect();
+            if over > 0 {
+                warnings.push(format!(
+                    "{over} texel(s) outside [0, 1] (a reflectance cannot exceed 1) clamped"
+                ));
+            }
+            t
+        } else {
+            // 8-bit values arrive as k·257, so k/255 = (k·257)/65535: one
+            // table serves both depths.
+            let lut: Vec<u16> = (0..=65535u32)
+                .map(|k| quantize(srgb_to_linear(k as f64 / 65535.0)))
+                .collect();
+            img.to_rgb16().pixels().map(|p| p.0.map(|c| lut[c as usize])).collect()
+        };
+        Ok((
+            Texture {
+                name: name.to_owned(),
+                width,
+                height,
+                wrap,
+                texels,
+            },
+            warnings,
+        ))
+    }
+
+    /// Linear RGB at texture coordinates `uv`, bilinearly filtered. The
+    /// twin of `texture_sample` in `shaders/textures.wgsl`: same operations,
+    /// same order.
+    pub fn sample(&self, uv: Vec2) -> Vec3 {
+        let (x0, x1, fx) = axis(uv.x, self.width, self.wrap[0]);
+        let (y0, y1, fy) = axis(uv.y, self.height, self.wrap[1]);
+        let texel = |x: u32, y: u32| {
+            let t = self.texels[(y as usize) * self.width as usize + x as usize];
+            Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32) * UNORM16
+        };
+        let top = lerp(texel(x0, y0), texel(x1, y0), fx);
+        let bottom = lerp(texel(x0, y1), texel(x1, y1), fx);
+        lerp(top, bottom, fy)
+    }
+}
+
+/// Decodes with the format guessed from the contents and the size limits
+/// checked before any pixel is allocated.
+fn decode<R: std::io::BufRead + std::io::Seek>(reader: image::ImageReader<R>) -> Result<image::DynamicImage, String> {
+    let mut reader = reader.with_guessed_format().map_err(|e| e.to_string())?;
+    if reader.format().is_none() {
+        return Err("not an image kdray can read (PNG, JPEG or OpenEXR)".into());
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_TEXTURE_SIDE);
+    limits.max_image_height = Some(MAX_TEXTURE_SIDE);
+    limits.max_alloc = Some(MAX_DECODE_BYTES);
+    reader.limits(limits);
+    reader.decode().map_err(|e| e.to_string())
+}
+
+#[inline]
+fn lerp(a: Vec3, b: Vec3, f: f32) -> Vec3 {
+    a + (b - a) * f
+}
+
+/// The two texel indices along one axis of `n` texels and the weight of
+/// the second, for coordinate `c` (texel `i` covers `[i/n, (i+1)/n)`, its
+/// centre at `(i + 0.5)/n`).
+///
+/// The coordinate is first reduced to `[0, 1]` by the wrap mode (`floor`
+/// and power-of-two scaling: exact), then scaled; the neighbour of the last
+/// texel is the first for repeat and the last itself otherwise.
+#[inline]
+pub fn axis(c: f32, n: u32, wrap: Wrap) -> (u32, u32, f32) {
+    // NaN (cannot come from a loader; a degenerate interpolation) → 0.
+    let c = if c.is_nan() { 0.0 } else { c };
+    let r = match wrap {
+        Wrap::Repeat => c - c.floor(),
+        Wrap::Clamp => c.clamp(0.0, 1.0),
+        Wrap::Mirror => {
+            let t = c - 2.0 * (c * 0.5).floor();
+            if t > 1.0 { 2.0 - t } else { t }
+        }
+    };
+    let x = r * n as f32 - 0.5;
+    let xf = x.floor();
+    let f = x - xf;
+    let last = n as i32 - 1;
+    let i0 = xf as i32; // in [-1, n]: r ∈ [0, 1]
+    let (a, b) = match wrap {
+        Wrap::Repeat => (i0.rem_euclid(n as i32), (i0 + 1).rem_euclid(n as i32)),
+        _ => (i0.clamp(0, last), (i0 + 1).clamp(0, last)),
+    };
+    (a as u32, b as u32, f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tex(w: u32, h: u32, wrap: Wrap, texels: Vec<[u16; 3]>) -> Texture {
+        Texture {
+            name: "t".into(),
+            width: w,
+            height: h,
+            wrap: [wrap; 2],
+            texels,
+        }
+    }
+
+    #[test]
+    fn texel_centres_give_the_texels_exactly() {
+        let texels: Vec<[u16; 3]> = (0..12u16).map(|k| [k * 1000, 65535 - k * 1000, k]).collect();
+        for wrap in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
+            let t = tex(4, 3, wrap, texels.clone());
+            for y in 0..3 {
+                for x in 0..4 {
+                    let uv = Vec2::new((x as f32 + 0.5) / 4.0, (y as f32 + 0.5) / 3.0);
+                    let want = texels[y * 4 + x].map(|c| c as f32 * UNORM16);
+                    let got = t.sample(uv);
+                    assert!(
+                        (got - Vec3::from(want)).abs().max_element() < 1e-6,
+                        "{wrap:?} {x},{y}: {got}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn wrap_modes_at_the_edges() {
+        // Two texels, 0 and 1: at u = 0 repeat blends the last and first
+        // halfway, clamp and mirror give the first.
+        let t = |wrap| tex(2, 1, wrap, vec![[0; 3], [65535; 3]]);
+        assert_eq!(t(Wrap::Repeat).sample(Vec2::new(0.0, 0.5)).x, 0.5);
+        assert_eq!(t(Wrap::Clamp).sample(Vec2::new(0.0, 0.5)).x, 0.0);
+        assert_eq!(t(Wrap::Mirror).sample(Vec2::new(0.0, 0.5)).x, 0.0);
+        // One period later repeat is the same; mirror has flipped.
+        assert_eq!(t(Wrap::Repeat).sample(Vec2::new(1.25, 0.5)).x, 0.0);
+        assert_eq!(t(Wrap::Mirror).sample(Vec2::new(1.25, 0.5)).x, 1.0);
+        assert_eq!(t(Wrap::Clamp).sample(Vec2::new(-7.0, 0.5)).x, 0.0);
+        assert_eq!(t(Wrap::Clamp).sample(Vec2::new(7.0, 0.5)).x, 1.0);
+        // Negative coordinates repeat too (-0.75 ≡ 0.25: first texel).
+        assert_eq!(t(Wrap::Repeat).sample(Vec2::new(-0.75, 0.5)).x, 0.0);
+        // Every reduced index is in range, also at the largest coordinates
+        // the loaders pass and just below 0 (c − floor(c) rounds to 1).
+        for wrap in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
+            for c in [
+                -MAX_TEXCOORD,
+                -1e-9,
+                -0.0,
+                0.0,
+                0.999_999_94,
+                1.0,
+                MAX_TEXCOORD,
+                f32::NAN,
+            ] {
+                let (a, b, f) = axis(c, 7, wrap);
+                assert!(a < 7 && b < 7 && (0.0..=1.0).contains(&f), "{wrap:?} {c}: {a} {b} {f}");
+            }
+        }
+    }
+
+    #[test]
+    fn srgb_decoding_matches_the_standard() {
+        assert_eq!(quantize(srgb_to_linear(0.0)), 0);
+        assert_eq!(quantize(srgb_to_linear(1.0)), 65535);
+        // sRGB 128/255 is linear 0.21586.
+        assert!((srgb_to_linear(128.0 / 255.0) - 0.215_861).abs() < 1e-5);
+        let mut png = Vec::new();
+        let img = image::RgbImage::from_raw(2, 1, vec![0, 128, 255, 10, 20, 30]).unwrap();
+        image::DynamicImage::ImageRgb8(img)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
+        let (t, w) = Texture::from_bytes("mem", &png, [Wrap::Repeat; 2]).unwrap();
+        assert!(w.is_empty());
+        assert_eq!((t.width, t.height), (2, 1));
+        assert_eq!(t.texels[0], [0, quantize(srgb_to_linear(128.0 / 255.0)), 65535]);
+        let e = Texture::from_bytes("mem", b"not an image", [Wrap::Repeat; 2]).unwrap_err();
+        assert!(e.contains("not an image"), "{e}");
+    }
+}
