@@ -167,6 +167,46 @@ const CASES: &[(&str, &str, &str)] = &[
         "",
         "accessor 0 (POSITION): is Vec2 of F32, expected [Vec3] of [F32]",
     ),
+    // PLY, STL, OFF.
+    (
+        "ply_index_out_of_range.ply",
+        "",
+        "PLY face 0: vertex index 7 is out of range (the file has 3 vertices)",
+    ),
+    (
+        "ply_truncated_binary.ply",
+        "",
+        "not a valid PLY file: Unexpected end of file while reading binary element 'vertex' (expected 3, got 1)",
+    ),
+    (
+        "ply_huge_count.ply",
+        "",
+        "Unexpected end of file while reading binary element 'vertex' (expected 4000000000, got 2)",
+    ),
+    ("ply_nan_vertex.ply", ":11", "not a valid PLY file: Couldn't read element line"),
+    ("stl_huge_count.stl", "", "not a valid STL file: failed to fill whole buffer"),
+    (
+        "stl_truncated_ascii.stl",
+        "",
+        "not a valid STL file: vertex f32 f32 f32, got [\"vertex\", \"1\", \"0\"]",
+    ),
+    (
+        "stl_inf_vertex.stl",
+        "",
+        "STL vertex 2 (counting distinct vertices in file order): position [0, inf, 0] is not finite",
+    ),
+    ("off_huge_count.off", ":2", "2000000000 vertices cannot fit in a 25-byte file"),
+    (
+        "off_index_out_of_range.off",
+        ":6",
+        "face 0: vertex index 5 is out of range (the file has 3 vertices)",
+    ),
+    ("off_truncated.off", "", "OFF file ends inside vertex 2"),
+    (
+        "off_colored_header.off",
+        ":1",
+        "`COFF` files (colours, normals or texture coordinates per vertex) are not read",
+    ),
     // Textured glTF (scripts/make_texture_test_files.py writes these).
     (
         "gltf_texcoord_vec3.gltf",

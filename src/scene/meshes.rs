@@ -124,7 +124,7 @@ pub fn parse_ply_bytes(bytes: &[u8], path: &Path, opts: &ObjOptions) -> Result<O
     let parser = Parser::<DefaultElement>::new();
     let ply = parser
         .read_ply(&mut &bytes[..])
-        .map_err(|e| SceneError::in_file(path, format!("not a valid PLY file: {e}")))?;
+        .map_err(|e| ply_error(path, bytes, &e.to_string()))?;
     let scalar = |p: &Property| p.to_f32_lossy();
     let vertices = ply
         .payload
@@ -205,6 +205,29 @@ pub fn parse_ply_bytes(bytes: &[u8], path: &Path, opts: &ObjOptions) -> Result<O
         ));
     }
     Ok(model)
+}
+
+/// `ply-rs-bw`'s error as one line. Its `Line N: ` prefix is a line of the
+/// file for ASCII PLY and becomes the error's location; in a binary file
+/// it counts header lines only and is dropped. Continuation lines
+/// (`Error: …`, `String: '…'`) are joined with `; `.
+fn ply_error(path: &Path, bytes: &[u8], message: &str) -> SceneError {
+    let one_line = message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && *l != "'")
+        .collect::<Vec<_>>()
+        .join("; ");
+    let ascii = bytes.windows(12).take(256).any(|w| w == b"format ascii");
+    let located = one_line.strip_prefix("Line ").and_then(|rest| {
+        let (n, msg) = rest.split_once(": ")?;
+        Some((n.parse::<usize>().ok()?, msg.to_owned()))
+    });
+    match located {
+        Some((line, msg)) if ascii => SceneError::at_line(path, line, format!("not a valid PLY file: {msg}")),
+        Some((_, msg)) => SceneError::in_file(path, format!("not a valid PLY file: {msg}")),
+        None => SceneError::in_file(path, format!("not a valid PLY file: {one_line}")),
+    }
 }
 
 fn load_stl(path: &Path, opts: &ObjOptions) -> Result<ObjModel, SceneError> {
