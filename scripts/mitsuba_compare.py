@@ -13,8 +13,14 @@ The kdray TOML scene is translated to a Mitsuba scene dict: the camera
 `emission` (an area emitter on the shape), area lights (a one-sided
 rectangle with a black BSDF), point lights, quads (rectangles), spheres, and
 the background as a constant environment. kdray `max_depth = N` with `path`
-is Mitsuba's `path` with `max_depth = N + 1`. What the translation cannot
-express (glossy Blinn-Phong, metal's Schlick Fresnel, meshes) is refused.
+is Mitsuba's `path` with `max_depth = N + 1`; `whitted` with `max_depth = 1`
+(direct light) is Mitsuba's `direct` with light samples only. Mesh objects
+(OBJ, with a `material`) become Mitsuba `obj` shapes under the same
+transform, flat-shaded when `smooth = false` (Mitsuba computes smooth
+normals its own way). Every BSDF is two-sided, as kdray's. What the
+translation cannot express (glossy Blinn-Phong, metal's Schlick Fresnel,
+MTL materials, textures, a whitted background, which lights nothing in
+kdray) is refused.
 
 Prints, for the run at `--spp` and for both renderers' own 16-spp noise:
 per-channel means, the relative mean difference, and `kdray diff`'s
@@ -40,18 +46,25 @@ def v3(x):
     return [float(c) for c in x]
 
 
-def to_mitsuba(scene, spp, mi):
+def to_mitsuba(scene, spp, mi, scene_dir="."):
     T = mi.ScalarTransform4f
     cam = scene["camera"]
     img = scene.get("image", {})
     ren = scene.get("render", {})
-    if ren.get("integrator", "whitted") != "path":
-        sys.exit("the scene must set [render] integrator = \"path\" (Mitsuba path traces)")
     width, height = img.get("width", 320), img.get("height", 240)
     max_depth = img.get("max_depth", 8)
+    if ren.get("integrator", "whitted") == "path":
+        integrator = {"type": "path", "max_depth": max_depth + 1}
+    elif max_depth == 1:
+        if max(v3(ren.get("background", 0.0))) > 0:
+            sys.exit("a whitted background lights nothing in kdray (Mitsuba's constant emitter would): set it to 0")
+        k = int(ren.get("light_samples", 1))
+        integrator = {"type": "direct", "emitter_samples": k * k, "bsdf_samples": 0}
+    else:
+        sys.exit("whitted scenes translate only with max_depth = 1 (direct light); use integrator = \"path\"")
     d = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": max_depth + 1},
+        "integrator": integrator,
         "sensor": {
             "type": "perspective",
             "fov_axis": "y",
@@ -68,7 +81,8 @@ def to_mitsuba(scene, spp, mi):
     for name, m in scene.get("materials", {}).items():
         t = m["type"]
         if t == "diffuse":
-            mats[name] = {"type": "diffuse", "reflectance": {"type": "rgb", "value": v3(m["albedo"])}}
+            mats[name] = {"type": "twosided",
+                          "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": v3(m["albedo"])}}}
         elif t == "mirror":
             mats[name] = {"type": "conductor", "material": "none",
                           "specular_reflectance": {"type": "rgb", "value": v3(m["reflectance"])}}
@@ -111,16 +125,25 @@ def to_mitsuba(scene, spp, mi):
         if o["type"] == "quad":
             d[f"obj{i}"] = shape(o["material"], {"type": "rectangle",
                                                  "to_world": rectangle(o["corner"], o["edge_u"], o["edge_v"])})
+        elif o["type"] == "mesh" and o["path"].lower().endswith(".obj") and "material" in o:
+            if o.get("up", "y") != "y":
+                sys.exit(f"object {i}: `up` is not translated")
+            t, r, sc = v3(o.get("translate", 0.0)), v3(o.get("rotate", 0.0)), v3(o.get("scale", 1.0))
+            # kdray: scale, then rotate about X, then Y, then Z, then translate.
+            xf = (T().translate(t) @ T().rotate([0, 0, 1], r[2]) @ T().rotate([0, 1, 0], r[1])
+                  @ T().rotate([1, 0, 0], r[0]) @ T().scale(sc))
+            d[f"obj{i}"] = shape(o["material"], {"type": "obj", "filename": os.path.join(scene_dir, o["path"]),
+                                                 "face_normals": not o.get("smooth", True), "to_world": xf})
         elif o["type"] == "sphere":
             d[f"obj{i}"] = shape(o["material"], {"type": "sphere", "center": v3(o["center"]),
                                                  "radius": float(o["radius"])})
         else:
-            sys.exit(f"object {i}: type {o['type']} is not translated (quads and spheres only)")
+            sys.exit(f"object {i}: type {o['type']} is not translated (quads, spheres and OBJ meshes with a material)")
     return d, (width, height)
 
 
-def mitsuba_render(scene, spp, seed, mi):
-    d, _ = to_mitsuba(scene, spp, mi)
+def mitsuba_render(scene, spp, seed, mi, scene_dir="."):
+    d, _ = to_mitsuba(scene, spp, mi, scene_dir)
     t0 = time.perf_counter()
     s = mi.load_dict(d)
     img = mi.render(s, spp=spp, seed=seed)
@@ -160,7 +183,7 @@ def main():
     runs = {}
     for spp, tag in [(a.spp, "ref"), (16, "n16a"), (16, "n16b")]:
         seed = {"ref": 0, "n16a": 1, "n16b": 2}[tag]
-        arr, t_m = mitsuba_render(scene, spp, seed, mi)
+        arr, t_m = mitsuba_render(scene, spp, seed, mi, os.path.dirname(os.path.abspath(a.scene)))
         mi.util.write_bitmap(exr(f"mitsuba_{tag}.exr"), arr, write_async=False)
         t_k = kdray_render(a.kdray, a.scene, spp, seed, exr(f"kdray_{tag}.exr"))
         runs[tag] = (spp, t_m, t_k)

@@ -183,8 +183,16 @@ const CASES: &[(&str, &str, &str)] = &[
         "",
         "Unexpected end of file while reading binary element 'vertex' (expected 4000000000, got 2)",
     ),
-    ("ply_nan_vertex.ply", ":11", "not a valid PLY file: Couldn't read element line"),
-    ("stl_huge_count.stl", "", "not a valid STL file: failed to fill whole buffer"),
+    (
+        "ply_nan_vertex.ply",
+        ":11",
+        "not a valid PLY file: Couldn't read element line",
+    ),
+    (
+        "stl_huge_count.stl",
+        "",
+        "not a valid STL file: failed to fill whole buffer",
+    ),
     (
         "stl_truncated_ascii.stl",
         "",
@@ -195,7 +203,11 @@ const CASES: &[(&str, &str, &str)] = &[
         "",
         "STL vertex 2 (counting distinct vertices in file order): position [0, inf, 0] is not finite",
     ),
-    ("off_huge_count.off", ":2", "2000000000 vertices cannot fit in a 25-byte file"),
+    (
+        "off_huge_count.off",
+        ":2",
+        "2000000000 vertices cannot fit in a 25-byte file",
+    ),
     (
         "off_index_out_of_range.off",
         ":6",

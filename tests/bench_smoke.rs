@@ -64,6 +64,40 @@ fn bench_quick_writes_report_csv_and_svg() {
         assert!(rate.is_some_and(|v| v > 0.0), "{kind}: {tp}");
     }
     assert!(report.contains("| GPU | random (ray kernel) |"), "{report}");
+    // The speed targets: every one listed, in the report and in
+    // targets.json; without `--peers` the Mitsuba and obvhs ones say so,
+    // the kdray-only ones (GPU/CPU ratio) carry a measured figure.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("targets.json")).expect("targets.json")).unwrap();
+    let targets = json.as_array().expect("a list of targets");
+    let names: Vec<&str> = targets.iter().map(|t| t["name"].as_str().unwrap()).collect();
+    for name in [
+        "cpu_render_vs_mitsuba_llvm",
+        "cpu_error_vs_mitsuba_llvm",
+        "time_to_first_image_vs_mitsuba",
+        "random_rays_vs_obvhs",
+        "primary_rays_vs_obvhs",
+        "build_all_cores_vs_obvhs",
+        "build_single_thread_vs_obvhs",
+        "build_time_exponent",
+        "gpu_vs_cpu_render",
+    ] {
+        assert!(names.contains(&name), "{name} missing from {names:?}");
+        assert!(
+            report.contains(&format!("| {name} | ")),
+            "{name} missing from the report"
+        );
+    }
+    let by = |n: &str| targets.iter().find(|t| t["name"] == n).unwrap();
+    assert!(
+        by("cpu_render_vs_mitsuba_llvm")["note"]
+            .as_str()
+            .unwrap()
+            .contains("no `--peers`")
+    );
+    assert!(by("cpu_render_vs_mitsuba_llvm")["met"].is_null());
+    assert!(by("gpu_vs_cpu_render")["measured"].as_f64().is_some_and(|r| r > 0.0));
+    assert_eq!(by("build_single_thread_vs_obvhs")["target"].as_f64(), Some(2.0));
     for svg in ["build_time.svg", "render_time.svg", "speedup.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).expect(svg);
         assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");
@@ -176,6 +210,7 @@ fn peers_comparison_runs_on_a_small_mesh() {
     for r in &f.rows {
         for (what, x) in [
             ("build ms", r.build_ms),
+            ("all-cores build ms", r.build_all_cores_ms),
             ("primary Mrays/s", r.primary_mrays),
             ("random Mrays/s", r.random_mrays),
         ] {

@@ -12,6 +12,7 @@ pub mod scenes;
 pub mod stats;
 pub mod suite;
 pub mod svg;
+pub mod targets;
 
 pub use converge::{ConvergeOptions, run as run_converge};
 pub use suite::{BenchOptions, run as run_bench};

@@ -28,6 +28,8 @@ pub struct PeerRow {
     pub name: String,
     /// Build time, single-threaded (ms).
     pub build_ms: Summary,
+    /// Build time on every core of rayon's global pool (ms).
+    pub build_all_cores_ms: Summary,
     /// Closest-hit throughput, single-threaded (million rays per second):
     /// primary and random rays.
     pub primary_mrays: Summary,
@@ -84,6 +86,7 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
         .build()
         .expect("a one-thread pool");
     let (kd_build, tree) = timed(runs, || one.install(|| KdTree::build(&prims, &BuildOptions::default())));
+    let (kd_build_all, _) = timed(runs, || KdTree::build(&prims, &BuildOptions::default()));
     let kd_trace = |rays: &[Ray]| -> Vec<Option<f32>> {
         rays.iter()
             .map(|r| {
@@ -107,9 +110,11 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
             v2: va(t[2]),
         })
         .collect();
-    let (bvh_build, bvh) = timed(runs, || {
-        build_cwbvh_from_tris(&otris, BvhBuildParams::medium_build(), &mut Duration::default())
-    });
+    let build = || build_cwbvh_from_tris(&otris, BvhBuildParams::medium_build(), &mut Duration::default());
+    // obvhs's `parallel` feature builds on rayon's current pool: one thread
+    // inside `one`, every core outside it.
+    let (bvh_build, bvh) = timed(runs, || one.install(build));
+    let (bvh_build_all, _) = timed(runs, build);
     let bvh_trace = |rays: &[Ray]| -> Vec<Option<f32>> {
         rays.iter()
             .map(|r| {
@@ -140,12 +145,14 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
             PeerRow {
                 name: "kdray k-d tree (SAH, Wald–Havran, watertight test)".into(),
                 build_ms: ms(&kd_build),
+                build_all_cores_ms: ms(&kd_build_all),
                 primary_mrays: mrays(primary.len(), &kd_p),
                 random_mrays: mrays(random.len(), &kd_r),
             },
             PeerRow {
                 name: "obvhs 0.4 CWBVH (PLOC, medium_build, Möller–Trumbore)".into(),
                 build_ms: ms(&bvh_build),
+                build_all_cores_ms: ms(&bvh_build_all),
                 primary_mrays: mrays(primary.len(), &bvh_p),
                 random_mrays: mrays(random.len(), &bvh_r),
             },

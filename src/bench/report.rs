@@ -26,6 +26,18 @@ pub(super) fn csv_num(x: Option<f64>) -> String {
     x.map_or(String::new(), |v| format!("{v:.4}"))
 }
 
+/// The build-time exponent: least squares in log-log over the scenes with
+/// at least 10k primitives.
+pub(super) fn build_exponent(rows: &[Row]) -> Option<f64> {
+    let big: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.prims >= 10_000)
+        .map(|r| (r.prims as f64, r.build_ms.median))
+        .collect();
+    fit_loglog(&big).map(|f| f.0)
+}
+
+#[allow(clippy::too_many_arguments)]
 pub(super) fn write_outputs(
     opts: &BenchOptions,
     hd: &Header,
@@ -33,6 +45,7 @@ pub(super) fn write_outputs(
     tp: Option<&Throughput>,
     special: &Result<Vec<SpecializationFigures>, String>,
     [bunny, bunny_full]: [Option<&Result<(f64, Summary), String>>; 2],
+    targets: &[super::targets::Target],
     skipped: &[String],
 ) -> Result<PathBuf> {
     let out = &opts.out;
@@ -249,12 +262,7 @@ pub(super) fn write_outputs(
         md,
         "\nThe default build is the exact SAH sweep; the last two columns are `--kd-build binned` (binned SAH at every node, see `BuildMethod::Binned`)."
     );
-    let big: Vec<(f64, f64)> = rows
-        .iter()
-        .filter(|r| r.prims >= 10_000)
-        .map(|r| (r.prims as f64, r.build_ms.median))
-        .collect();
-    let exponent = fit_loglog(&big).map(|f| f.0);
+    let exponent = build_exponent(rows);
     if let Some(e) = exponent {
         let _ = writeln!(
             md,
@@ -464,10 +472,15 @@ pub(super) fn write_outputs(
             s.fmt(1)
         );
     }
+    super::targets::write_section(&mut md, targets);
+    write(
+        "targets.json",
+        &(serde_json::to_string_pretty(targets).expect("targets serialize") + "\n"),
+    )?;
     write_specialization(&mut md, special);
     let _ = writeln!(
         md,
-        "\nFiles: build.csv, render.csv, throughput.csv, build_time.svg, render_time.svg, speedup.svg."
+        "\nFiles: build.csv, render.csv, throughput.csv, targets.json, build_time.svg, render_time.svg, speedup.svg."
     );
     if let Some(r) = rows.first() {
         let _ = writeln!(md, "\nMesh sources: {} …", r.source);

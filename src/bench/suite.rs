@@ -312,6 +312,12 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
         )
     };
 
+    // --- speed targets (issue 21): the Mitsuba scene, the peers' ratios ---
+    let direct = super::targets::direct_figures(ctx.as_ref(), opts, opts.peers, &say);
+    let peer_ratios = throughput.as_ref().map(|t| peer_ratios(&t.peers));
+    let exponent = super::report::build_exponent(&rows).map(|e| (e, rows.iter().any(|r| r.prims >= 1_000_000)));
+    let targets = super::targets::targets(Some(&direct), peer_ratios.as_ref(), exponent);
+
     let end_load = loadavg();
     let steal_end = cpu_steal_s();
     let steal = match (steal_start, steal_before_targets, steal_end) {
@@ -336,8 +342,31 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
         throughput.as_ref(),
         &special,
         [bunny_target.as_ref(), bunny_full.as_ref()],
+        &targets,
         &skipped,
     )
+}
+
+/// The ratios the targets need from the peer comparison.
+#[cfg(feature = "peers")]
+fn peer_ratios(p: &Result<PeerTable, String>) -> Result<super::targets::PeerRatios, String> {
+    let f = p.as_ref().map_err(Clone::clone)?;
+    let (kd, bvh) = (&f.rows[0], &f.rows[1]);
+    Ok(super::targets::PeerRatios {
+        triangles: f.triangles,
+        primary: (kd.primary_mrays, bvh.primary_mrays),
+        random: (kd.random_mrays, bvh.random_mrays),
+        build_one: (kd.build_ms, bvh.build_ms),
+        build_all: (kd.build_all_cores_ms, bvh.build_all_cores_ms),
+    })
+}
+
+#[cfg(not(feature = "peers"))]
+fn peer_ratios(p: &Result<PeerTable, String>) -> Result<super::targets::PeerRatios, String> {
+    match p {
+        Err(e) => Err(e.clone()),
+        Ok(never) => match *never {},
+    }
 }
 
 pub(super) struct Header<'a> {
