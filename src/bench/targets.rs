@@ -265,15 +265,31 @@ fn mitsuba_figures(
             String::from_utf8_lossy(&probe.stderr).lines().last().unwrap_or("")
         ));
     }
-    let dir = opts.out.join("mitsuba");
+    // Mitsuba's images are inputs of the error figures, not results:
+    // a scratch folder, removed afterwards.
+    let dir = std::env::temp_dir().join(format!("kdray-bench-mitsuba-{}", std::process::id()));
+    let result = mitsuba_in(scene, prepared, opts, runs, say, &script, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+fn mitsuba_in(
+    scene: &Path,
+    prepared: &PreparedScene,
+    opts: &BenchOptions,
+    runs: usize,
+    say: &dyn Fn(&str),
+    script: &Path,
+    dir: &Path,
+) -> Result<MitsubaFigures, String> {
     let spp = prepared.scene.settings.spp;
     let ref_spp = if opts.quick { 64 } else { 1024 };
     let out = Command::new("python3")
-        .arg(&script)
+        .arg(script)
         .arg(scene)
         .args(["--spp", &spp.to_string(), "--runs", &runs.to_string()])
         .args(["--ref-spp", &ref_spp.to_string(), "--variant", "llvm_ad_rgb", "--out"])
-        .arg(&dir)
+        .arg(dir)
         .output()
         .map_err(|e| format!("cannot run {}: {e}", script.display()))?;
     if !out.status.success() {
@@ -318,7 +334,7 @@ fn mitsuba_figures(
         || {
             let _ = std::fs::remove_file(&png);
             let mut c = Command::new("python3");
-            c.arg(&script)
+            c.arg(script)
                 .arg(scene)
                 .args(["--spp", &spp.to_string(), "--process"])
                 .arg(&png);

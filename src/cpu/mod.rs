@@ -16,7 +16,7 @@ use crate::image::Image;
 use crate::math::{AREA_SHADOW_SHORTEN, MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin};
 use crate::render::{PreparedScene, Progress, Region, RenderOutput};
 use crate::rng::SampleStream;
-use crate::scene::{AreaFrame, CameraFrame, Integrator as Transport, Light, Material, RenderSettings};
+use crate::scene::{CameraFrame, Integrator as Transport, Light, Material, RenderSettings};
 use anyhow::{Result, bail};
 use rayon::prelude::*;
 use std::f32::consts::FRAC_1_PI;
@@ -293,7 +293,7 @@ impl Integrator<'_> {
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;
         let mut rays = 0;
-        for light in &scene.lights {
+        for (light, frame) in scene.lights.iter().zip(self.query.area_frames()) {
             match *light {
                 Light::Point { position, intensity } => {
                     let to = position - p;
@@ -320,7 +320,8 @@ impl Integrator<'_> {
                     radiance,
                 } => {
                     let k = self.settings.light_samples;
-                    let frame = AreaFrame::new(edge_u, edge_v);
+                    // Computed once per scene (`SceneQuery`), not per shading point.
+                    let frame = frame.as_ref().expect("area lights have frames");
                     let n_l = frame.normal;
                     let scale = frame.area / (k * k) as f32;
                     for j in 0..k {
