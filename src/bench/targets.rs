@@ -32,6 +32,10 @@ use std::time::Instant;
 /// The scene of the Mitsuba comparison.
 pub const DIRECT_SCENE: &str = "bench_direct.toml";
 
+/// The path-traced scene of the Mitsuba comparison (render time and error
+/// only).
+pub const PATH_SCENE: &str = "cornell_path.toml";
+
 /// Which side of the target a figure must lie on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -142,6 +146,8 @@ pub struct DirectFigures {
     pub gpu_render_ms: Result<Summary, String>,
     pub kdray_process_s: Result<Summary, String>,
     pub mitsuba: Result<MitsubaFigures, String>,
+    /// [`PATH_SCENE`]: kdray's CPU render time and Mitsuba's figures.
+    pub path: Result<(Summary, MitsubaFigures), String>,
 }
 
 pub struct MitsubaFigures {
@@ -233,25 +239,41 @@ pub fn direct_figures(
     if let Ok(s) = &kdray_process_s {
         say(&format!("{DIRECT_SCENE}: kdray process {} s", s.fmt(2)));
     }
-    let mitsuba = if mitsuba {
-        mitsuba_figures(&path, &prepared, opts, runs, say)
+    let (mitsuba, path_figures) = if mitsuba {
+        let direct = mitsuba_figures(&path, &prepared, opts, runs, say, true);
+        let path_scene = || -> Result<(Summary, MitsubaFigures), String> {
+            let file = scene_path(PATH_SCENE).ok_or_else(|| format!("scenes/{PATH_SCENE} not found"))?;
+            let loaded = crate::scene::load_scene_or_model(&file).map_err(|e| e.to_string())?;
+            let prepared = PreparedScene::new(loaded.scene, AccelKind::Kd);
+            let settings = prepared.scene.settings.clone();
+            let ms = time_renders(Backend::Cpu, None, &prepared, &settings, runs).map_err(|e| format!("{e:#}"))?;
+            let ms = summary(&ms);
+            say(&format!("{PATH_SCENE}: cpu {} ms", ms.fmt(1)));
+            Ok((ms, mitsuba_figures(&file, &prepared, opts, runs, say, false)?))
+        };
+        (direct, path_scene())
     } else {
-        Err("not measured (no `--peers`)".into())
+        let no = "not measured (no `--peers`)".to_string();
+        (Err(no.clone()), Err(no))
     };
     Ok(DirectFigures {
         kdray_render_ms,
         gpu_render_ms,
         kdray_process_s,
         mitsuba,
+        path: path_figures,
     })
 }
 
+/// Mitsuba on `scene` (render time, error against its reference, and with
+/// `process` its whole process), and kdray's error on the same reference.
 fn mitsuba_figures(
     scene: &Path,
     prepared: &PreparedScene,
     opts: &BenchOptions,
     runs: usize,
     say: &dyn Fn(&str),
+    process: bool,
 ) -> Result<MitsubaFigures, String> {
     let script = script_path("mitsuba_bench.py").ok_or("scripts/mitsuba_bench.py not found")?;
     let probe = Command::new("python3")
@@ -268,11 +290,12 @@ fn mitsuba_figures(
     // Mitsuba's images are inputs of the error figures, not results:
     // a scratch folder, removed afterwards.
     let dir = std::env::temp_dir().join(format!("kdray-bench-mitsuba-{}", std::process::id()));
-    let result = mitsuba_in(scene, prepared, opts, runs, say, &script, &dir);
+    let result = mitsuba_in(scene, prepared, opts, runs, say, &script, &dir, process);
     let _ = std::fs::remove_dir_all(&dir);
     result
 }
 
+#[allow(clippy::too_many_arguments)]
 fn mitsuba_in(
     scene: &Path,
     prepared: &PreparedScene,
@@ -281,7 +304,11 @@ fn mitsuba_in(
     say: &dyn Fn(&str),
     script: &Path,
     dir: &Path,
+    process: bool,
 ) -> Result<MitsubaFigures, String> {
+    let name = scene
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
     let spp = prepared.scene.settings.spp;
     let ref_spp = if opts.quick { 64 } else { 1024 };
     let out = Command::new("python3")
@@ -293,19 +320,21 @@ fn mitsuba_in(
         .output()
         .map_err(|e| format!("cannot run {}: {e}", script.display()))?;
     if !out.status.success() {
-        return Err(format!(
-            "{} failed: {}",
-            script.display(),
-            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
-        ));
+        // The line that says what failed (an LLVM error comes with a
+        // page of its selection DAG), else the last one.
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        let line = err
+            .lines()
+            .find(|l| l.contains("ERROR") || l.contains("Error"))
+            .or_else(|| err.lines().rfind(|l| !l.trim().is_empty()))
+            .unwrap_or("")
+            .trim()
+            .to_owned();
+        return Err(format!("{} failed: {line}", script.display()));
     }
     let j: MitsubaJson = serde_json::from_slice(&out.stdout).map_err(|e| format!("unreadable script output: {e}"))?;
     let render_ms = summary(&j.render_s.iter().map(|s| s * 1e3).collect::<Vec<_>>());
-    say(&format!(
-        "{DIRECT_SCENE}: mitsuba {} render {} ms",
-        j.variant,
-        render_ms.fmt(1)
-    ));
+    say(&format!("{name}: mitsuba {} render {} ms", j.variant, render_ms.fmt(1)));
     let load = |p: &Path| crate::image::Image::load(p).map_err(|e| format!("{e:#}"));
     let reference = load(&j.ref_exr)?;
     let rmse = |img: &crate::image::Image| {
@@ -330,20 +359,24 @@ fn mitsuba_in(
     }
     let (kdray_rmse, mitsuba_rmse) = (summary(&ours), summary(&theirs));
     let png = dir.join("first_image.png");
-    let process_s = time_process(
-        || {
-            let _ = std::fs::remove_file(&png);
-            let mut c = Command::new("python3");
-            c.arg(script)
-                .arg(scene)
-                .args(["--spp", &spp.to_string(), "--process"])
-                .arg(&png);
-            c
-        },
-        runs,
-    );
+    let process_s = if !process {
+        Err("not measured for this scene".to_string())
+    } else {
+        time_process(
+            || {
+                let _ = std::fs::remove_file(&png);
+                let mut c = Command::new("python3");
+                c.arg(script)
+                    .arg(scene)
+                    .args(["--spp", &spp.to_string(), "--process"])
+                    .arg(&png);
+                c
+            },
+            runs,
+        )
+    };
     if let Ok(s) = &process_s {
-        say(&format!("{DIRECT_SCENE}: mitsuba process {} s", s.fmt(2)));
+        say(&format!("{name}: mitsuba process {} s", s.fmt(2)));
     }
     Ok(MitsubaFigures {
         version: j.version,
@@ -396,48 +429,24 @@ pub fn targets(
         .as_ref()
         .map_err(Clone::clone)
         .and_then(|d| d.mitsuba.as_ref().map_err(Clone::clone));
-    let t = Target::new(
-        "cpu_render_vs_mitsuba_llvm",
-        &format!("CPU render time / Mitsuba llvm_ad_rgb render time, {scene}, same spp"),
-        Some(1.0),
-        Want::AtMost,
-    );
-    v.push(match (&direct, &mitsuba) {
-        (Ok(d), Ok(m)) => t.ratio(
-            &d.kdray_render_ms,
-            &m.render_ms,
-            format!(
-                "kdray {} ms, Mitsuba {} {} {} ms at {} spp",
-                d.kdray_render_ms.fmt(1),
-                m.version,
-                m.variant,
-                m.render_ms.fmt(1),
-                m.spp
-            ),
-        ),
-        (_, Err(e)) => t.missing(e.clone()),
-        (Err(e), _) => t.missing(e.clone()),
-    });
-    let t = Target::new(
-        "cpu_error_vs_mitsuba_llvm",
-        &format!("CPU RMSE / Mitsuba RMSE against a Mitsuba reference, {scene}, same spp"),
-        Some(1.0),
-        Want::AtMost,
-    );
-    v.push(match &mitsuba {
-        Ok(m) => t.ratio(
-            &m.kdray_rmse,
-            &m.mitsuba_rmse,
-            format!(
-                "RMSE kdray {}, Mitsuba {} against Mitsuba at {} spp ({} render(s) each, seeds 1, 2, …)",
-                m.kdray_rmse.fmt(5),
-                m.mitsuba_rmse.fmt(5),
-                m.ref_spp,
-                m.kdray_rmse.n
-            ),
-        ),
-        Err(e) => t.missing(e.clone()),
-    });
+    let direct_pair = match (&direct, &mitsuba) {
+        (Ok(d), Ok(m)) => Ok((d.kdray_render_ms, *m)),
+        (Err(e), _) | (_, Err(e)) => Err(e.clone()),
+    };
+    v.extend(render_and_error(
+        ["cpu_render_vs_mitsuba_llvm", "cpu_error_vs_mitsuba_llvm"],
+        &scene,
+        direct_pair,
+    ));
+    let path_pair = match &direct {
+        Ok(d) => d.path.as_ref().map(|(k, m)| (*k, m)).map_err(Clone::clone),
+        Err(e) => Err(e.clone()),
+    };
+    v.extend(render_and_error(
+        ["cpu_path_render_vs_mitsuba_llvm", "cpu_path_error_vs_mitsuba_llvm"],
+        &format!("`scenes/{PATH_SCENE}` (path integrator)"),
+        path_pair,
+    ));
     let t = Target::new(
         "time_to_first_image_vs_mitsuba",
         &format!("whole process (load, build, render, write PNG) / Mitsuba's whole process, {scene}"),
@@ -550,6 +559,55 @@ pub fn targets(
         Err(e) => t.missing(e.clone()),
     });
     v
+}
+
+/// The two Mitsuba targets of one scene: render time and RMSE ratios, from
+/// kdray's CPU render times and Mitsuba's figures.
+fn render_and_error(
+    names: [&'static str; 2],
+    scene: &str,
+    figures: Result<(Summary, &MitsubaFigures), String>,
+) -> [Target; 2] {
+    let time = Target::new(
+        names[0],
+        &format!("CPU render time / Mitsuba llvm_ad_rgb render time, {scene}, same spp"),
+        Some(1.0),
+        Want::AtMost,
+    );
+    let error = Target::new(
+        names[1],
+        &format!("CPU RMSE / Mitsuba RMSE against a Mitsuba reference, {scene}, same spp"),
+        Some(1.0),
+        Want::AtMost,
+    );
+    match figures {
+        Ok((kdray_ms, m)) => [
+            time.ratio(
+                &kdray_ms,
+                &m.render_ms,
+                format!(
+                    "kdray {} ms, Mitsuba {} {} {} ms at {} spp",
+                    kdray_ms.fmt(1),
+                    m.version,
+                    m.variant,
+                    m.render_ms.fmt(1),
+                    m.spp
+                ),
+            ),
+            error.ratio(
+                &m.kdray_rmse,
+                &m.mitsuba_rmse,
+                format!(
+                    "RMSE kdray {}, Mitsuba {} against Mitsuba at {} spp ({} render(s) each, seeds 1, 2, …)",
+                    m.kdray_rmse.fmt(5),
+                    m.mitsuba_rmse.fmt(5),
+                    m.ref_spp,
+                    m.kdray_rmse.n
+                ),
+            ),
+        ],
+        Err(e) => [time.missing(e.clone()), error.missing(e)],
+    }
 }
 
 /// The report's section of [`targets`].
