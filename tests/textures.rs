@@ -436,3 +436,83 @@ fn shard_identity_covers_textures() {
     }
     assert_eq!(id(&scene.clone()), base);
 }
+
+/// A `map_Kd` material without `Kd` shows the texture's own colours (a
+/// white base), not the default grey times the texture.
+#[test]
+fn map_kd_without_kd_has_a_white_base() {
+    let (m, _) = parse_mtl_str(
+        "newmtl a\nmap_Kd a.png\nnewmtl b\nKd 0.5\nmap_Kd b.png\n",
+        Path::new("m.mtl"),
+    )
+    .unwrap();
+    assert_eq!(m[0].material, Material::Diffuse { albedo: Vec3::ONE });
+    assert_eq!(
+        m[1].material,
+        Material::Diffuse {
+            albedo: Vec3::splat(0.5)
+        }
+    );
+}
+
+/// The GPU's texture buffers: refused with the sizes before they are
+/// allocated when they exceed a binding, and texture coordinates flagged
+/// only in a scene that uses textures (its uv buffer has a row per
+/// triangle; an untextured scene's has one).
+#[test]
+fn gpu_texture_arrays_check_sizes_and_flags() {
+    use kdray::gpu::layout::{SceneArrays, TRI_FLAG_UV, TextureArrays};
+    let scene = quad_scene();
+    let e = TextureArrays::new(&scene, 1024)
+        .err()
+        .expect("16×16 + 8×8 texels do not fit 1 KiB");
+    assert!(
+        e.contains("the textures need") && e.contains("more than the 0.0 MiB"),
+        "{e}"
+    );
+    let ok = TextureArrays::new(&scene, 1 << 20).unwrap();
+    assert_eq!(ok.uvs.len(), scene.triangles.len());
+    assert_eq!(ok.texels.len(), 2 * (16 * 16 + 8 * 8));
+    let flagged = |s: &Scene| {
+        SceneArrays::new(s)
+            .triangles
+            .iter()
+            .filter(|t| t.flags & TRI_FLAG_UV != 0)
+            .count()
+    };
+    assert_eq!(flagged(&scene), scene.triangles.len());
+    let mut plain = scene.clone();
+    plain.material_textures.clear();
+    assert!(plain.triangles.iter().all(|t| t.uv.is_some()));
+    assert_eq!(flagged(&plain), 0, "uv rows are not uploaded without textures");
+    let mut broken = scene;
+    broken.textures[0].texels.pop();
+    let e = TextureArrays::new(&broken, 1 << 20)
+        .err()
+        .expect("a short texel list is refused");
+    assert!(e.contains("has 255 texels for 16×16"), "{e}");
+}
+
+/// `KHR_texture_transform` is not applied, and said so.
+#[test]
+fn gltf_texture_transform_is_warned() {
+    let dir = temp_dir("transform");
+    for f in ["quadrants.png", "checker.png"] {
+        std::fs::copy(data(f), dir.join(f)).unwrap();
+    }
+    let mut doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data("textured.gltf")).unwrap()).unwrap();
+    doc["materials"][1]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] =
+        serde_json::json!({"KHR_texture_transform": {"offset": [0.5, 0.0], "scale": [2.0, 2.0]}});
+    doc["extensionsUsed"] = serde_json::json!(["KHR_lights_punctual", "KHR_texture_transform"]);
+    std::fs::write(dir.join("t.gltf"), doc.to_string()).unwrap();
+    let loaded = load_scene_or_model(&dir.join("t.gltf")).unwrap();
+    assert_eq!(
+        loaded.warnings,
+        [format!(
+            "{}: material `photo`: its base-colour texture's KHR_texture_transform (offset, rotation, scale) is not applied",
+            dir.join("t.gltf").display()
+        )]
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -105,14 +105,18 @@ impl Target {
         self
     }
 
-    /// `ours / theirs` of two summaries, with the conservative spread.
+    /// `ours / theirs` of two summaries, with the conservative spread;
+    /// never decisive from a single run on either side (one run has no
+    /// spread to judge by).
     fn ratio(self, ours: &Summary, theirs: &Summary, note: impl Into<String>) -> Self {
         let r = |a: f64, b: f64| a / b.max(1e-12);
-        self.measured(
+        let mut t = self.measured(
             r(ours.median, theirs.median),
             [r(ours.min, theirs.max), r(ours.max, theirs.min)],
             note,
-        )
+        );
+        t.decisive &= ours.n >= 2 && theirs.n >= 2;
+        t
     }
 
     /// The report's cell for the verdict.
@@ -122,8 +126,8 @@ impl Target {
             (None, _) => "—",
             (Some(true), true) => "yes",
             (Some(false), true) => "**no**",
-            (Some(true), false) => "yes, within noise (the spread includes the target)",
-            (Some(false), false) => "no, within noise (the spread includes the target)",
+            (Some(true), false) => "yes, not decisive (one run, or the spread includes the target)",
+            (Some(false), false) => "no, not decisive (one run, or the spread includes the target)",
         }
     }
 }
@@ -530,15 +534,21 @@ pub fn targets(
         Want::AtMost,
     );
     v.push(match exponent {
-        Some((e, full)) => t.measured(
-            e,
-            [e, e],
-            if full {
-                "the size series up to the 1.2 M-triangle grid".to_string()
-            } else {
-                "no 1.2 M scene in this run (`--quick`)".to_string()
-            },
-        ),
+        // One least-squares fit of the medians: no spread of its own, never
+        // decisive.
+        Some((e, full)) => {
+            let mut t = t.measured(
+                e,
+                [e, e],
+                if full {
+                    "a fit to the size series' medians, up to the 1.2 M-triangle grid".to_string()
+                } else {
+                    "no 1.2 M scene in this run (`--quick`)".to_string()
+                },
+            );
+            t.decisive = false;
+            t
+        }
         None => t.missing("not measured in this run"),
     });
     let t = Target::new(

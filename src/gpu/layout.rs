@@ -237,9 +237,10 @@ pub struct TextureArrays {
 }
 
 impl TextureArrays {
-    /// The arrays of `scene`. Fails when the texels need more than the u32
-    /// word offsets address (16 G texels would not fit any binding anyway).
-    pub fn new(scene: &Scene) -> Result<Self, String> {
+    /// The arrays of `scene`. Fails, before allocating them, when the
+    /// texels need more than `max_binding` bytes (one storage binding) or
+    /// a texture's texel count disagrees with its size.
+    pub fn new(scene: &Scene, max_binding: u64) -> Result<Self, String> {
         if !scene.uses_textures() {
             return Ok(TextureArrays {
                 uvs: vec![GpuUvs::zeroed()],
@@ -263,13 +264,25 @@ impl TextureArrays {
         let mut starts = Vec::with_capacity(scene.textures.len());
         let mut words = 0u64;
         for t in &scene.textures {
+            if t.texels.len() as u64 != t.width as u64 * t.height as u64 || t.width == 0 {
+                return Err(format!(
+                    "texture {} has {} texels for {}×{}",
+                    t.name,
+                    t.texels.len(),
+                    t.width,
+                    t.height
+                ));
+            }
             starts.push(words);
             words += 2 * t.texels.len() as u64;
         }
-        if words > u32::MAX as u64 {
+        if 4 * words > max_binding.min(4 * u32::MAX as u64) {
             return Err(format!(
-                "the textures hold {} texels, more than a GPU buffer can address",
-                words / 2
+                "the textures need {:.1} MiB of GPU storage (8 bytes a texel, {} texels), more than the {:.1} MiB \
+                 one buffer binding may have: use --backend cpu, or smaller images",
+                (4 * words) as f64 / 1048576.0,
+                words / 2,
+                max_binding as f64 / 1048576.0
             ));
         }
         let mut texels = Vec::with_capacity(words as usize);
@@ -282,7 +295,7 @@ impl TextureArrays {
         }
         let textures = (0..scene.materials.len() as u32)
             .map(|m| match scene.material_textures.get(m as usize).copied().flatten() {
-                Some(k) => {
+                Some(k) if scene.texture_of(m).is_some() => {
                     let t = &scene.textures[k as usize];
                     GpuTexture {
                         offset: starts[k as usize] as u32,
@@ -291,7 +304,7 @@ impl TextureArrays {
                         wrap: t.wrap[0].code() | t.wrap[1].code() << 2,
                     }
                 }
-                None => GpuTexture::zeroed(),
+                _ => GpuTexture::zeroed(),
             })
             .collect();
         Ok(TextureArrays {
@@ -381,6 +394,9 @@ impl SceneArrays {
     /// [`Scene::primitive_count`]).
     pub fn new(scene: &Scene) -> Self {
         let mut normals = Vec::new();
+        // Texture coordinates are read only in a textured scene, where the
+        // uv buffer has a row for every triangle (`TextureArrays`).
+        let textured = scene.uses_textures();
         let triangles: Vec<GpuTriangle> = scene
             .triangles
             .iter()
@@ -403,7 +419,7 @@ impl SceneArrays {
                     v1: a3(t.v[1]),
                     normals: idx,
                     v2: a3(t.v[2]),
-                    flags: flags | if t.uv.is_some() { TRI_FLAG_UV } else { 0 },
+                    flags: flags | if textured && t.uv.is_some() { TRI_FLAG_UV } else { 0 },
                 }
             })
             .collect();

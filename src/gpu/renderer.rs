@@ -196,11 +196,12 @@ impl GpuRenderer {
         check_tree(&tree, scene.primitive_count()).map_err(|e| anyhow!("invalid k-d tree: {e}"))?;
         let arrays = SceneArrays::new(scene);
         arrays.check_indices().map_err(|e| anyhow!("invalid scene: {e}"))?;
-        let tex = TextureArrays::new(scene).map_err(|e| anyhow!("cannot upload the textures: {e}"))?;
 
         let device = ctx.device.clone();
         let limits = device.limits();
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let tex = TextureArrays::new(scene, max_binding)
+            .map_err(|e| anyhow!("cannot upload the textures to {}: {e}", ctx.info.name))?;
         let sizes: [(&str, u64); 10] = [
             ("k-d nodes", std::mem::size_of_val(tree.nodes.as_slice()) as u64),
             ("k-d primitive indices", 4 * tree.prim_indices.len().max(1) as u64),
@@ -273,7 +274,7 @@ impl GpuRenderer {
         let stack = choose_stack(kd_stack_size, limits.max_compute_workgroup_storage_size);
         let required = FeatureSet::of_scene(scene);
         let features = if std::env::var_os(ALL_FEATURES_ENV).is_some() {
-            FeatureSet::ALL
+            fit_bindings(FeatureSet::ALL, required, &render_bindings)
         } else {
             required
         };
@@ -366,6 +367,7 @@ impl GpuRenderer {
     /// `features` lacks something the uploaded scene uses: that kernel would
     /// render a wrong image.
     pub fn set_features(&mut self, features: FeatureSet) -> Result<()> {
+        let features = fit_bindings(features, self.required, &self.render_bindings);
         if !features.covers(&self.required) {
             bail!(
                 "feature set {features:?} lacks features the scene uses ({:?})",
@@ -483,6 +485,17 @@ impl GpuErrors {
     pub(super) fn check(&self) -> Result<()> {
         (self.0)()
     }
+}
+
+/// `features` without the texture code when the device's layout has no
+/// texture bindings and the scene does not need them (the all-features
+/// kernel then still builds on an 8-storage-buffer device; a textured
+/// scene there fails in [`build_pipeline`] with the reason).
+fn fit_bindings(mut features: FeatureSet, required: FeatureSet, bindings: &[(u32, bool)]) -> FeatureSet {
+    if !required.textures && !bindings.contains(&super::pipeline::TEXTURE_BINDINGS[0]) {
+        features.textures = false;
+    }
+    features
 }
 
 fn ctx_error_probe(ctx: &GpuContext) -> GpuErrors {

@@ -591,7 +591,14 @@ fn materials(doc: &gltf::Document) -> Materials {
         let name = m
             .name()
             .map_or_else(|| format!("material{}", m.index().unwrap_or(0)), str::to_string);
-        let (material, note) = map_material(&m);
+        let (material, mut note) = map_material(&m);
+        if m.pbr_metallic_roughness()
+            .base_color_texture()
+            .is_some_and(|t| t.texture_transform().is_some())
+        {
+            let t = "its base-colour texture's KHR_texture_transform (offset, rotation, scale) is not applied";
+            note = Some(note.map_or_else(|| t.to_string(), |n| format!("{n}; {t}")));
+        }
         let strength = m.emissive_strength().unwrap_or(1.0);
         let e = Vec3::from(m.emissive_factor()) * strength;
         out.0.push(material);

@@ -394,9 +394,9 @@ impl Scene {
                 .any(|t| t.uv.is_some() && self.texture_of(t.material).is_some())
     }
 
-    /// Material `m` as seen at a hit on primitive `prim` with texture
-    /// coordinates `uv` (ignored unless `prim` is a textured triangle): its
-    /// base colour multiplied by the texture there. Both renderers shade
+    /// Material `m` as seen at a hit with texture coordinates `uv` (`None`
+    /// for spheres and triangles without coordinates): its base colour
+    /// multiplied by its texture there, if it has one. Both renderers shade
     /// with this.
     #[inline]
     pub fn material_at(&self, m: u32, uv: Option<Vec2>) -> Material {

@@ -264,7 +264,18 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
         out.into_iter()
             .map(|(name, r, texture)| MtlMaterial {
                 name,
-                material: mtl_material(&r),
+                material: match (mtl_material(&r), r.kd, &texture) {
+                    // A diffuse or glossy texture without `Kd` shows the
+                    // texture's colours (a white base), not the 0.7 grey of
+                    // a material with neither.
+                    (Material::Diffuse { .. }, None, Some(_)) => Material::Diffuse { albedo: Vec3::ONE },
+                    (Material::Glossy { specular, exponent, .. }, None, Some(_)) => Material::Glossy {
+                        albedo: Vec3::ONE,
+                        specular,
+                        exponent,
+                    },
+                    (m, _, _) => m,
+                },
                 emission: r.ke.unwrap_or(Vec3::ZERO),
                 texture,
             })

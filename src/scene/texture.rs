@@ -9,16 +9,21 @@
 //!   8-bit sRGB step (linear 3.0e-4) within 2.5 % where 8 linear bits would
 //!   band; a texel costs 8 bytes on the GPU (two `u32`), half of `vec4<f32>`.
 //! - Filtering is bilinear between texel centres with a wrap mode per axis,
-//!   computed with only exactly rounded operations (subtraction, product,
-//!   `floor`, power-of-two scaling) in the same order on both sides. There
-//!   is no mip-mapping: a texture seen from far away aliases (more camera
+//!   computed with the same operations in the same order on both sides
+//!   (subtraction, product, `floor`, power-of-two scaling, each rounded
+//!   once). A GPU compiler may fuse a product and a sum into one rounding
+//!   (WGSL allows it), so other drivers can differ in the last bits; on
+//!   lavapipe the tests see identical images. There is no mip-mapping: a texture seen from far away aliases (more camera
 //!   samples average it out).
 //! - Texture coordinates are stored in the image's convention: `(0, 0)` is
 //!   the top-left corner of the first row. OBJ's `vt` has `v` pointing up
 //!   and is flipped by its reader; glTF's already points down.
-//! - A texture multiplies its material's base colour (MTL `Kd` times
-//!   `map_Kd`, glTF `baseColorFactor` times `baseColorTexture`): diffuse and
-//!   glossy albedo, metal reflectance, glass tint. Alpha is not read.
+//! - A texture multiplies its material's base colour (glTF
+//!   `baseColorFactor` times `baseColorTexture`; for MTL `map_Kd` times
+//!   whatever the MTL mapping made the base colour: `Kd` for diffuse and
+//!   glossy, `Ks` or `Kd` for metals, `Tf` or `Kd` for glass; `Kd` is 1
+//!   when a `map_Kd` material has none): diffuse and glossy albedo, metal
+//!   reflectance, glass tint. Alpha is not read.
 //! - A texture file that is missing or cannot be decoded is a warning, and
 //!   the material keeps its base colour (what the issue asks and what
 //!   other renderers do); a texture past [`MAX_TEXTURE_SIDE`] is one too.
@@ -148,12 +153,21 @@ impl Texture {
             }
             t
         } else {
-            // 8-bit values arrive as k·257, so k/255 = (k·257)/65535: one
-            // table serves both depths.
+            // 8-bit images are read as they are (no widened copy of a large
+            // image), others through 16 bits; k/255 = (k·257)/65535, so the
+            // 8-bit value k reads the 16-bit table at k·257.
             let lut: Vec<u16> = (0..=65535u32)
                 .map(|k| quantize(srgb_to_linear(k as f64 / 65535.0)))
                 .collect();
-            img.to_rgb16().pixels().map(|p| p.0.map(|c| lut[c as usize])).collect()
+            let from8 = |c: u8| lut[c as usize * 257];
+            match img {
+                image::DynamicImage::ImageRgb8(b) => b.pixels().map(|p| p.0.map(from8)).collect(),
+                image::DynamicImage::ImageRgba8(b) => {
+                    b.pixels().map(|p| [from8(p[0]), from8(p[1]), from8(p[2])]).collect()
+                }
+                image::DynamicImage::ImageLuma8(b) => b.pixels().map(|p| [from8(p[0]); 3]).collect(),
+                _ => img.to_rgb16().pixels().map(|p| p.0.map(|c| lut[c as usize])).collect(),
+            }
         };
         Ok((
             Texture {
@@ -169,8 +183,11 @@ impl Texture {
 
     /// Linear RGB at texture coordinates `uv`, bilinearly filtered. The
     /// twin of `texture_sample` in `shaders/textures.wgsl`: same operations,
-    /// same order.
+    /// same order. An empty texture (no loader makes one) is black.
     pub fn sample(&self, uv: Vec2) -> Vec3 {
+        if self.width == 0 || self.height == 0 || self.texels.len() < self.width as usize * self.height as usize {
+            return Vec3::ZERO;
+        }
         let (x0, x1, fx) = axis(uv.x, self.width, self.wrap[0]);
         let (y0, y1, fy) = axis(uv.y, self.height, self.wrap[1]);
         let texel = |x: u32, y: u32| {
