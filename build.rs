@@ -1,7 +1,7 @@
 //! Build script: `KDRAY_BUILD_ID`, a fingerprint of what decides a render's
 //! bits: the compiler (`rustc -vV`), `Cargo.lock` (every dependency's
 //! version) and every file under `src/` and `shaders/`. Shard identities
-//! (`src/shard.rs`) include it, so parts rendered by two different builds of
+//! (`src/shard/`) include it, so parts rendered by two different builds of
 //! the same version number never merge. Standard library only: two FNV-1a
 //! 64-bit hashes with different offsets (a fingerprint, not a security
 //! boundary).

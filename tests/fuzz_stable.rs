@@ -321,11 +321,13 @@ fn vocabulary() -> HashSet<String> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/scene");
     let mut words = HashSet::new();
     for f in [
-        "file.rs",
+        "file/mod.rs",
+        "file/fields.rs",
         "obj.rs",
         "mtl.rs",
         "meshes.rs",
-        "gltf.rs",
+        "gltf/mod.rs",
+        "gltf/data.rs",
         "texture.rs",
         "error.rs",
         "mod.rs",

@@ -23,8 +23,9 @@
 //! [`BuildMethod::Binned`]: super::BuildMethod::Binned
 
 use super::BuildPrim;
-use super::build::{Builder, EMPTY_MIN_FRACTION, Split, pos_key};
+use super::build::{Builder, EMPTY_MIN_FRACTION, Split};
 use super::clip::split_prim_bounds;
+use super::events::pos_key;
 use crate::math::{Aabb, Vec3};
 
 /// Most bins per axis (nodes of 65,536 or more references).
@@ -252,7 +253,7 @@ impl Builder<'_> {
     /// `tight` is the union of `refs`' bounds.
     pub(super) fn split_binned(&mut self, refs: Vec<PrimRef>, tight: Aabb, b: &Aabb, s: &Split) -> (RefList, RefList) {
         let axis = s.axis;
-        let p = super::build::key_pos(s.key);
+        let p = super::events::key_pos(s.key);
         if s.n_below == 0 || s.n_above == 0 {
             // Empty-space cut at the tight bounds: nothing to move, and the
             // references (so their union) are the parent's.

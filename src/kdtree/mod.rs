@@ -8,6 +8,7 @@ pub mod bench;
 mod binned;
 mod build;
 pub mod clip;
+mod events;
 mod traverse;
 mod validate;
 
