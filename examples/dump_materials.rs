@@ -1,5 +1,5 @@
 //! Renders the GPU tests' every-material scene (`materials_scene` in
-//! `tests/gpu_scenes/mod.rs`) at 320×240, 16 spp, on the GPU and on the CPU,
+//! `tests/support/gpu_scenes.rs`) at 320×240, 16 spp, on the GPU and on the CPU,
 //! and writes `gpu_materials.png` and `cpu_materials.png` into a directory,
 //! for eyes: `cargo run --release --example dump_materials -- [DIR]`
 //! (default: the current directory).
@@ -9,8 +9,10 @@
 //! checks on the same scene are the tests of `tests/gpu.rs` and
 //! `tests/gpu_vs_cpu.rs`.
 
-#[path = "../tests/gpu_scenes/mod.rs"]
-mod gpu_scenes;
+#[path = "../tests/support/mod.rs"]
+mod support;
+
+use support::gpu_scenes;
 
 use kdray::render::{AccelKind, PreparedScene};
 use std::path::PathBuf;

@@ -3,7 +3,8 @@
 //! lighting (issue 17, item 2), checked against closed forms on both
 //! backends. GPU tests fail, never skip, without an adapter.
 
-mod common;
+mod support;
+use support::common;
 
 use common::{add_quad, camera, scene, settings};
 use kdray::gpu::{GpuContext, GpuRenderer};

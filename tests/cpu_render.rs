@@ -1,6 +1,7 @@
 //! CPU reference renderer: analytic answers, determinism, energy.
 
-mod common;
+mod support;
+use support::common;
 
 use common::*;
 use kdray::math::Vec3;

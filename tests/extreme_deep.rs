@@ -5,7 +5,8 @@
 //! with a depth limit turns the nodes at the limit into leaves and still
 //! renders like brute force. See docs/robustness.md.
 
-mod extreme_support;
+mod support;
+use support::extreme as extreme_support;
 
 use extreme_support::*;
 use kdray::kdtree::{BuildOptions, KdTree, MAX_DEPTH};

@@ -7,8 +7,9 @@
 //! are in tests/kdtree.rs (`coincident_and_degenerate_inputs`,
 //! `flat_scenes_and_prims_in_split_planes`). See docs/robustness.md.
 
-mod extreme_support;
-mod gpu_scenes;
+mod support;
+use support::extreme as extreme_support;
+use support::gpu_scenes;
 
 use extreme_support::*;
 use kdray::kdtree::MAX_DEPTH;

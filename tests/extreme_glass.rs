@@ -5,9 +5,10 @@
 //! (no pixel brighter than the only light: glass cannot create energy).
 //! See docs/robustness.md.
 
-mod common;
-mod extreme_support;
-mod gpu_scenes;
+mod support;
+use support::common;
+use support::extreme as extreme_support;
+use support::gpu_scenes;
 
 use extreme_support::*;
 use kdray::math::Vec3;

@@ -4,8 +4,9 @@
 //! white furnace (a diffuse sphere of albedo 1 inside a closed box of
 //! uniform emitters returns the emitters' radiance). See docs/robustness.md.
 
-mod extreme_support;
-mod gpu_scenes;
+mod support;
+use support::extreme as extreme_support;
+use support::gpu_scenes;
 
 use extreme_support::*;
 use glam::DVec3;

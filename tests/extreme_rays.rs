@@ -6,8 +6,9 @@
 //! tests/kdtree.rs (`check_queries`: axis-parallel rays, rays starting on
 //! and lying in split planes). See docs/robustness.md.
 
-mod extreme_support;
-mod gpu_scenes;
+mod support;
+use support::extreme as extreme_support;
+use support::gpu_scenes;
 
 use extreme_support::*;
 use kdray::math::Vec3;

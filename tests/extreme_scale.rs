@@ -3,7 +3,8 @@
 //! origin must render like the original, with no acne and no light leaking
 //! into the contact shadows, on both backends (docs/robustness.md).
 
-mod extreme_support;
+mod support;
+use support::extreme as extreme_support;
 
 use extreme_support::*;
 use kdray::image::Image;

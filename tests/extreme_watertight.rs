@@ -4,8 +4,9 @@
 //! and on both backends (renders in which a crack shows as a white
 //! background pixel). See docs/robustness.md.
 
-mod extreme_support;
-mod gpu_scenes;
+mod support;
+use support::extreme as extreme_support;
+use support::gpu_scenes;
 
 use extreme_support::*;
 use kdray::cpu::SceneQuery;

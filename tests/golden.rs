@@ -21,10 +21,10 @@
 //! The statistical test of noisy renders (a per-pixel z-test against a
 //! high-spp reference mean and variance) is in `tests/golden_stats.rs`.
 
-#[path = "golden/util.rs"]
-mod util;
+mod support;
+use support::golden as util;
 // For its GPU-vs-CPU agreement criterion only (`agreement`).
-mod gpu_scenes;
+use support::gpu_scenes;
 
 use util::*;
 

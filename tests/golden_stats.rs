@@ -62,8 +62,8 @@
 //! z-test (the reference is then the CPU renderer's own) and says so, and
 //! still tests the GPU against the new reference. A missing reference fails.
 
-#[path = "golden/util.rs"]
-mod util;
+mod support;
+use support::golden as util;
 
 use kdray::image::Image;
 use kdray::math::Vec3;

@@ -1,7 +1,8 @@
 //! GPU renderer tests on the real adapter (lavapipe in CI): they fail, not
 //! skip, when no adapter exists.
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use gpu_scenes::*;
 use kdray::render::AccelKind;

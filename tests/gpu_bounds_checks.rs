@@ -4,7 +4,8 @@
 //! the timings are printed (run with `--nocapture`) and recorded in
 //! `src/gpu/renderer.rs` next to `DEFAULT_BOUNDS_CHECKS`.
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use gpu_scenes::*;
 use kdray::gpu::{BoundsChecks, GpuRenderer};

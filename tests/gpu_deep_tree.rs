@@ -2,7 +2,8 @@
 //! tree of the maximum depth, where rays push an entry at every level,
 //! renders exactly like brute force (no overflow, no lost geometry).
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use gpu_scenes::*;
 use kdray::gpu::GpuRenderer;

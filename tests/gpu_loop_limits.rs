@@ -5,7 +5,8 @@
 //! either equals the CPU's or fails with the loop-limit error; none returns
 //! a different image. GPU tests fail, never skip, without an adapter.
 
-mod common;
+mod support;
+use support::common;
 
 use common::{add_quad, camera, scene, settings};
 use kdray::gpu::{GpuContext, GpuRenderer};

@@ -3,7 +3,8 @@
 //! time on lavapipe); `KDRAY_GPU_BENCH=1` renders the full configuration
 //! and prints the figures (`cargo test --release --test gpu_perf -- --nocapture`).
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use gpu_scenes::*;
 use kdray::gpu::{BoundsChecks, GpuRenderer};

@@ -2,7 +2,8 @@
 //! image as the all-features kernel, pipelines are cached per feature set,
 //! and a feature set that lacks something the scene uses is refused.
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use gpu_scenes::*;
 use kdray::gpu::{FeatureSet, GpuRenderer};

@@ -2,7 +2,8 @@
 //! the same random numbers, so the images agree up to f32 rounding (and the
 //! rare path that rounding sends another way). Mean FLIP must stay ≤ 0.01.
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use gpu_scenes::*;
 use kdray::math::Vec3;

@@ -39,7 +39,8 @@
 //!
 //! GPU tests fail, never skip, without an adapter (lavapipe in CI).
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use glam::DVec3;
 use gpu_scenes::{add_material, add_quad, context};

@@ -3,7 +3,8 @@
 //! events, BSDF sampling, both by MIS), which must agree in expectation.
 //! CPU only: the GPU kernel refuses the path integrator (tests/cli_render.rs).
 
-mod common;
+mod support;
+use support::common;
 
 use common::*;
 use kdray::cpu::{Strategy, render_with_strategy};

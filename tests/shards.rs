@@ -4,7 +4,8 @@
 //! fails without an adapter); the documented GNU parallel command; and the
 //! merge's refusals (foreign, duplicated, missing, damaged parts).
 
-mod gpu_scenes;
+mod support;
+use support::gpu_scenes;
 
 use kdray::image::Image;
 use kdray::render::{AccelKind, Backend, PreparedScene, Renderer};

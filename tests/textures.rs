@@ -6,7 +6,8 @@
 //! files is in `tests/gpu_vs_cpu.rs`. Test files: `tests/data/textured/`,
 //! written by `scripts/make_texture_test_files.py`.
 
-mod common;
+mod support;
+use support::common;
 
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};

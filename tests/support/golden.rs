@@ -43,7 +43,10 @@ pub fn load_golden(path: &Path) -> Image {
 
 /// Where every run leaves its actual and difference images.
 pub fn output_dir() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden-output");
+    // Cargo sets CARGO_TARGET_TMPDIR for tests (not for the example that
+    // shares this module); the system's temporary folder otherwise.
+    let tmp = option_env!("CARGO_TARGET_TMPDIR").map_or_else(std::env::temp_dir, PathBuf::from);
+    let dir = tmp.join("golden-output");
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
@@ -65,9 +68,6 @@ pub fn compare_and_write(name: &str, backend: &str, actual: &Image, golden: &Ima
     m
 }
 
-/// The GPU context: FAILS (never skips) without an adapter.
-pub fn context() -> kdray::gpu::GpuContext {
-    let ctx = kdray::gpu::GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e:#}"));
-    eprintln!("adapter: {}", ctx.adapter_name());
-    ctx
-}
+/// The one GPU context helper (`support::context`).
+#[allow(unused_imports)] // used by some of the test binaries
+pub use super::context;

@@ -6,13 +6,9 @@ use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene, RenderOutput};
 use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
 
-/// The GPU context for a test: FAILS (never skips) without an adapter, and
-/// prints the adapter so CI logs show what ran.
-pub fn context() -> GpuContext {
-    let ctx = GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e:#}"));
-    eprintln!("adapter: {}", ctx.adapter_name());
-    ctx
-}
+/// The one GPU context helper (`support::context`).
+#[allow(unused_imports)] // used by some of the test binaries
+pub use super::context;
 
 pub fn settings(width: u32, height: u32, spp: u32) -> RenderSettings {
     RenderSettings {
@@ -55,17 +51,8 @@ pub fn add_material(s: &mut Scene, name: &str, m: Material) -> u32 {
 }
 
 /// Two triangles `corner, corner+u, corner+u+v, corner+v` (normal u × v).
-pub fn add_quad(s: &mut Scene, corner: Vec3, u: Vec3, v: Vec3, material: u32) {
-    let q = [corner, corner + u, corner + u + v, corner + v];
-    for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-        s.triangles.push(Triangle {
-            v: t,
-            normals: None,
-            uv: None,
-            material,
-        });
-    }
-}
+/// The quad helper of `support::common` (two triangles, normal `u × v`).
+pub use super::common::add_quad;
 
 /// A UV sphere of `2·rings·segments` smooth-shaded triangles.
 pub fn add_mesh_sphere(s: &mut Scene, c: Vec3, r: f32, rings: u32, segments: u32, material: u32) {

@@ -10,12 +10,9 @@ use kdray::render::{AccelKind, Backend, PreparedScene};
 use kdray::scene::{Light, Scene};
 use std::path::{Path, PathBuf};
 
-/// The GPU context: FAILS (never skips) without an adapter.
-pub fn context() -> GpuContext {
-    let ctx = GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e:#}"));
-    eprintln!("adapter: {}", ctx.adapter_name());
-    ctx
-}
+/// The one GPU context helper (`support::context`).
+#[allow(unused_imports)] // used by some of the test binaries
+pub use super::context;
 
 pub fn out_dir() -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/extreme");
