@@ -57,15 +57,7 @@ pub fn fuzz_obj_mtl(data: &[u8]) {
         materials: true,
     };
     if let Ok(model) = scene::parse_obj_str(obj, &dir.join("fuzz.obj"), &opts) {
-        assert!(!model.triangles.is_empty(), "an OBJ model loaded without triangles");
-        assert_eq!(model.materials.len(), model.material_names.len());
-        for t in &model.triangles {
-            assert!(
-                (t.material as usize) < model.materials.len(),
-                "material index out of range"
-            );
-        }
-        check_loaded(&scene::frame_model(model));
+        check_model(model);
     }
 }
 
