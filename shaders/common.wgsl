@@ -51,7 +51,8 @@ struct GpuSphere {
     center: vec3<f32>,
     radius: f32,
     material: u32,
-    pad0: u32,
+    /// 1 + the sphere's row in the emitter table, or 0 (TRI_EMITTER_SHIFT).
+    emitter: u32,
     pad1: u32,
     pad2: u32,
 }
@@ -64,6 +65,9 @@ struct GpuMaterial {
     kind: u32,
     specular: vec3<f32>,
     param: f32,
+    /// Emitted radiance (path kernels read it).
+    emission: vec3<f32>,
+    pad0: u32,
 }
 
 /// `kind` is LIGHT_POINT or LIGHT_AREA. Point: `position`, `emission` =
@@ -81,11 +85,13 @@ struct GpuLight {
     emission: vec3<f32>,
     den_v: f32,
     normal: vec3<f32>,
-    pad0: f32,
+    /// Path kernels: the probability of choosing this row for a next
+    /// event, the inclusive CDF at it, and a LIGHT_PRIM row's primitive.
+    prob: f32,
     axis_u: vec3<f32>,
-    pad1: f32,
+    cdf: f32,
     axis_v: vec3<f32>,
-    pad2: f32,
+    prim: u32,
 }
 
 /// Per-submission constants (rewritten before every dispatch).
@@ -111,7 +117,9 @@ struct Uniforms {
     num_triangles: u32,
     num_spheres: u32,
     num_lights: u32,
-    pad4: u32,
+    /// Rows of the emitter table in `lights` (path kernels): the scene's
+    /// lights, then one LIGHT_PRIM row per emissive primitive.
+    num_emitters: u32,
     tile_x: u32,
     tile_y: u32,
     tile_w: u32,

@@ -2,13 +2,18 @@
 // current tile, `samples_in_pass` camera samples starting at global sample
 // index `sample_offset`, summed exactly into `accum` (accum.wgsl).
 
-/// Closest front-facing area-light hit nearer than `t_max`; returns the
-/// light index or NO_HIT.
-fn hit_area_light(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> u32 {
+/// An area light hit: the light's index (NO_HIT: none) and distance.
+struct LightHit {
+    index: u32,
+    t: f32,
+}
+
+/// Closest front-facing area-light hit nearer than `t_max`.
+fn area_light_hit(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> LightHit {
     var best_t = t_max;
     var best = NO_HIT;
     if (!HAS_AREA_LIGHTS) {
-        return best;
+        return LightHit(best, best_t);
     }
     loop_iterations += LOCKSTEP;
     for (var li = 0u; li < U.num_lights; li += 1u) {
@@ -22,7 +27,7 @@ fn hit_area_light(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> u32 {
             }
         }
     }
-    return best;
+    return LightHit(best, best_t);
 }
 
 /// One camera sample (the explicit loop of docs/transport.md). Returns
@@ -47,7 +52,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     for (var segment = 0u; segment < segments; segment += 1u) {
         loop_iterations += LOCKSTEP;
         let hit = trace_closest(o, d, F32_MAX);
-        let light = hit_area_light(o, d, hit.t);
+        let light = area_light_hit(o, d, hit.t).index;
         if (light != NO_HIT) {
             l += throughput * lights[light].emission;
             loop_iterations += LOCKSTEP * LOOPS_DIRECT;
@@ -152,7 +157,12 @@ fn render(
     loop_iterations += LOCKSTEP * (1u + LOOPS_SAMPLE); // the exit iteration runs a sample (no lane)
     for (var s = 0u; s < U.samples_in_pass; s += 1u) {
         loop_iterations += LOCKSTEP;
-        let c = camera_sample(x, y, U.sample_offset + s);
+        var c: vec4<f32>;
+        if (HAS_PATH) {
+            c = path_sample(x, y, U.sample_offset + s);
+        } else {
+            c = camera_sample(x, y, U.sample_offset + s);
+        }
         pixel_sum_add(&sum, c.xyz, &overflow);
         rays += u32(c.w);
     }

@@ -28,6 +28,7 @@ pub mod rng;
 pub mod scene;
 pub mod shard;
 pub mod viewer;
+pub mod wgsl_mirror;
 
 /// The error and its causes joined by ": " (how the CLI and the viewer
 /// print errors), like anyhow's `{:#}`, except

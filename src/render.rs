@@ -141,14 +141,6 @@ pub fn open(choice: Backend, prepared: &PreparedScene, ctx: Option<&GpuContext>)
     if choice == Backend::Cpu {
         return Ok(cpu(None));
     }
-    if prepared.scene.settings.integrator == crate::scene::Integrator::Path {
-        if choice == Backend::Gpu {
-            bail!("{}", crate::gpu::NO_PATH_TRACER);
-        }
-        return Ok(cpu(Some(
-            "auto: CPU (the path integrator runs on the CPU backend only, for now)".into(),
-        )));
-    }
     let named = std::env::var_os(crate::gpu::context::ADAPTER_ENV).is_some();
     if choice == Backend::Gpu || named {
         // A GPU asked for, by `--backend gpu` or by naming an adapter
@@ -313,6 +305,29 @@ pub struct RenderOutput {
     /// What was rendered: `image` holds `region.rows` only (its height is
     /// their count; the whole image for [`Region::full`]).
     pub region: Region,
+}
+
+impl RenderOutput {
+    /// The output of a render of `region` that started at `start` and gave
+    /// every pixel at least `spp_done` of the `spp` samples it asked for.
+    pub fn finished(
+        image: Image,
+        rays: u64,
+        start: std::time::Instant,
+        (spp_done, spp): (u32, u32),
+        sums: Vec<crate::accum::PixelSum>,
+        region: &Region,
+    ) -> Self {
+        RenderOutput {
+            image,
+            rays,
+            render_ms: start.elapsed().as_secs_f64() * 1e3,
+            spp_done,
+            cancelled: spp_done < spp,
+            sums,
+            region: region.clone(),
+        }
+    }
 }
 
 /// The part of a render one call computes: samples `samples` (global

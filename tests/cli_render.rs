@@ -640,34 +640,38 @@ fn camera_flags_place_the_camera() {
     }
 }
 
-/// `--integrator` reaches the render and its stats; a bare model is path
-/// traced by default; the GPU refuses the path integrator with a clear
-/// error (never a Whitted image instead), and `auto` renders it on the CPU.
+/// `--integrator` reaches the render and its stats on both backends; a
+/// bare model is path traced by default; the GPU's path image is the
+/// CPU's (never a Whitted image instead).
 #[test]
-fn integrator_flag_and_the_gpu_refusal() {
+fn integrator_flag_on_both_backends() {
     let (s, _) = render("integrator_path", "cpu", &["--integrator", "path"]);
     assert_eq!(s["integrator"], "path");
     let (s, _) = render("integrator_whitted", "cpu", &[]);
     assert_eq!(s["integrator"], "whitted", "a scene file without the key is whitted");
+    let (s, cpu_png) = render("integrator_path_cpu", "cpu", &["--integrator", "path"]);
+    assert_eq!(s["integrator"], "path");
+    let (s, gpu_png) = render("integrator_path_gpu", "gpu", &["--integrator", "path"]);
+    assert_eq!(
+        (s["integrator"].as_str(), s["backend"].as_str()),
+        (Some("path"), Some("gpu"))
+    );
+    // 8-bit PNGs of images equal to rounding: FLIP 0 but for a rare
+    // quantization step.
+    let (m, _) = kdray::metrics::compare(&gpu_png, &cpu_png).unwrap();
+    assert!(
+        m.flip_mean < 1e-3,
+        "GPU and CPU path images differ: FLIP {}",
+        m.flip_mean
+    );
     let (s, _) = render("integrator_auto", "auto", &["--integrator", "path"]);
     assert_eq!(s["backend"], "cpu");
-    assert!(s["backend_note"].as_str().unwrap().contains("path integrator"), "{s}");
+    assert!(
+        s["backend_note"].as_str().unwrap().contains("software rasterizer"),
+        "{s}"
+    );
 
     let dir = dir();
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
-    let never = dir.join("never_path_gpu.png");
-    let (code, _, err) = kdray_render(&[
-        scene.as_os_str(),
-        "--integrator".as_ref(),
-        "path".as_ref(),
-        "--backend".as_ref(),
-        "gpu".as_ref(),
-        "-o".as_ref(),
-        never.as_os_str(),
-    ]);
-    assert_ne!(code, Some(0));
-    assert!(err.contains("the GPU kernel has no path tracer"), "{err}");
-    assert!(!never.exists());
 
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/cow.obj");
     let json = dir.join("bare_model.json");

@@ -280,7 +280,8 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
 /// sphere, indirect light; `scenes/cornell_path.toml`) against its
 /// own 512-sample statistical reference: a regression test of the path
 /// tracer's distribution (its agreement with an independent renderer is
-/// `docs/bench/mitsuba.md`). CPU only: the GPU refuses the path integrator.
+/// `docs/bench/mitsuba.md`). On the CPU; the GPU agrees with it to rounding
+/// (tests/gpu_path.rs).
 #[test]
 fn cornell_path_low_spp_is_a_sample_of_the_reference() {
     let (mean, var) = reference("cornell_path.toml", "cornell_path");

@@ -272,3 +272,63 @@ fn sizes_across_the_budget_match_the_cpu_or_fail_loudly() {
         assert!(up_front >= 1 && after >= 1, "the sweep missed an outcome");
     }
 }
+
+/// The path kernel across the budget's edge: every trace and shadow ray
+/// tests all area lights (a loop the group runs in lockstep), three
+/// vertices, a sky (a second shadow ray per vertex), mirror and glass props
+/// and emissive panels. Each render matches the CPU to rounding (the path
+/// kernel's `cos`/`sin` differ from the C library's in the last bits, so
+/// `Agreement` and equal ray counts rather than `assert_same`) or fails
+/// loudly; on llvmpipe the sweep reaches both outcomes.
+#[test]
+fn path_kernel_across_the_budget_matches_the_cpu_or_fails_loudly() {
+    let ctx = context();
+    let mut outcomes = Vec::new();
+    for n in [10, 60, 150, 300, 600, 1_200, 5_000] {
+        let name = format!("path_area_{n}");
+        let mut s = floor_scene(24, 16, 1, light_grid(n, true, 900.0), true);
+        specular_props(&mut s);
+        s.settings.integrator = kdray::scene::Integrator::Path;
+        s.settings.max_depth = 3;
+        s.settings.background = Vec3::new(0.2, 0.3, 0.4);
+        s.emission = vec![Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::splat(2.0)];
+        s.materials.push(Material::Diffuse { albedo: Vec3::ZERO });
+        s.material_names.push("panel".into());
+        add_quad(
+            &mut s,
+            Vec3::new(1.2, 0.0, -1.0),
+            Vec3::new(0.0, 0.0, 0.5),
+            Vec3::new(0.0, 0.5, 0.0),
+            3,
+        );
+        let settings = s.settings.clone();
+        let prepared = PreparedScene::new(s, AccelKind::Kd);
+        let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let out = match r.render(&settings, &|_, _| {}) {
+            Ok(g) => {
+                let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
+                support::gpu_scenes::agreement(&g.image, &c.image).check(&name);
+                assert_eq!(g.rays, c.rays, "{name}: ray counts differ");
+                Outcome::Matched
+            }
+            Err(e) => {
+                let msg = format!("{e:#}");
+                eprintln!("{name}: {msg}");
+                assert!(msg.contains("could pass llvmpipe's loop limit"), "{name}: {msg}");
+                assert!(on_llvmpipe(&ctx), "{name}: only llvmpipe has a loop limit: {msg}");
+                if msg.contains("the render is refused") {
+                    Outcome::RefusedUpFront
+                } else {
+                    Outcome::FailedAfterRender
+                }
+            }
+        };
+        outcomes.push(out);
+    }
+    if on_llvmpipe(&ctx) {
+        let matched = outcomes.iter().filter(|o| matches!(o, Outcome::Matched)).count();
+        let failed = outcomes.len() - matched;
+        eprintln!("path: matched {matched}, failed loudly {failed}");
+        assert!(matched >= 2 && failed >= 1, "the sweep missed an outcome");
+    }
+}

@@ -153,10 +153,15 @@ fn a_material_kind_edit_widens_the_kernel() {
 /// The smallest scene whose feature set is `want` made realizable: a
 /// material kind needs a primitive to carry it (triangles when `want` has
 /// no primitive kind), smooth normals need triangles, glass shadows need
-/// glass, textures a textured triangle. Primitives cycle through the wanted material kinds so every kind
-/// is used; each wanted light kind gets one light.
+/// glass, textures a textured triangle, emission and the environment the
+/// path integrator (emission an emissive primitive, the environment a
+/// non-black background, which a path scene without it has black).
+/// Primitives cycle through the wanted material kinds so every kind is
+/// used; each wanted light kind gets one light.
 fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     let mut f = want;
+    f.path |= f.emission || f.environment;
+    f.triangles |= f.emission && !f.spheres;
     let has_material = f.diffuse || f.glossy || f.metal || f.mirror || f.glass;
     f.glass |= f.glass_shadows;
     f.triangles |=
@@ -167,6 +172,12 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     let mut st = settings(24, 18, 1);
     st.max_depth = if f.secondary_rays { 4 } else { 1 };
     st.shadows_through_glass = f.glass_shadows;
+    if f.path {
+        st.integrator = kdray::scene::Integrator::Path;
+        if !f.environment {
+            st.background = Vec3::ZERO;
+        }
+    }
     let mut s = base_scene(st);
     let mut mats = Vec::new();
     let kinds = [
@@ -244,6 +255,10 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
         for t in &mut s.triangles {
             t.uv = Some([kdray::math::Vec2::ZERO, kdray::math::Vec2::X, kdray::math::Vec2::ONE]);
         }
+    }
+    if f.emission {
+        s.emission = vec![Vec3::ZERO; s.materials.len()];
+        s.emission[mats[0] as usize] = Vec3::splat(2.0);
     }
     if f.smooth_normals {
         let t = s.triangles.last_mut().expect("smooth normals imply triangles");

@@ -1,7 +1,8 @@
 //! The path integrator against closed forms and against itself: furnaces
 //! whose answer is known exactly, and the three sampling strategies (next
 //! events, BSDF sampling, both by MIS), which must agree in expectation.
-//! CPU only: the GPU kernel refuses the path integrator (tests/cli_render.rs).
+//! On the CPU; the GPU's path integrator equals the CPU's to rounding
+//! (tests/gpu_path.rs), and the stiff cases run on both (tests/extreme_path.rs).
 
 mod support;
 use support::common;
@@ -11,16 +12,8 @@ use kdray::cpu::{Strategy, render_with_strategy};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Integrator, Light, Material, RenderSettings, Scene};
-
-fn path_settings(w: u32, h: u32, spp: u32, max_depth: u32, background: Vec3) -> RenderSettings {
-    RenderSettings {
-        max_depth,
-        background,
-        integrator: Integrator::Path,
-        ..settings(w, h, spp)
-    }
-}
+use kdray::scene::{Light, Material, Scene};
+use support::path_scenes::*;
 
 fn render(scene: Scene, strategy: Strategy) -> Image {
     let prepared = PreparedScene::new(scene, AccelKind::Kd);
@@ -50,12 +43,7 @@ fn mean_and_error(pixels: &[Vec3], channel: usize) -> (f64, f64) {
 #[test]
 fn white_furnace_sphere_is_the_environment_exactly() {
     let c = Vec3::new(0.3, 0.5, 0.8);
-    let mut s = scene(
-        camera(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 50.0),
-        path_settings(24, 24, 4, 50, c),
-        vec![Material::Diffuse { albedo: Vec3::ONE }],
-    );
-    add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
+    let s = white_furnace_sphere(c, 24, 4);
     let img = render(s, Strategy::Mis);
     let worst = img
         .pixels
@@ -75,32 +63,7 @@ fn white_furnace_sphere_is_the_environment_exactly() {
 #[test]
 fn closed_emissive_box_furnace() {
     let (a, le) = (0.5f32, 1.0f32);
-    let mut s = scene(
-        camera(Vec3::new(0.1, -0.2, 0.3), Vec3::new(1.0, 0.3, -0.6), Vec3::Y, 70.0),
-        path_settings(32, 24, 8, 200, Vec3::ZERO),
-        vec![Material::Diffuse { albedo: Vec3::splat(a) }],
-    );
-    s.emission = vec![Vec3::splat(le)];
-    // A cube from -1 to 1, every face wound so its normal points inside.
-    let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
-    let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
-    for (corner, u, v) in [
-        (lo, x, y),
-        (lo, y, z),
-        (lo, z, x),
-        (hi, -x, -y),
-        (hi, -y, -z),
-        (hi, -z, -x),
-    ] {
-        add_quad(&mut s, corner, u, v, 0);
-    }
-    for t in &mut s.triangles {
-        let centre = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
-        if t.geometric_normal().dot(-centre) < 0.0 {
-            t.v.swap(1, 2);
-        }
-        assert!(t.geometric_normal().dot(-centre) > 0.0);
-    }
+    let s = emissive_box(a, le, path_settings(32, 24, 8, 200, Vec3::ZERO));
     let img = render(s, Strategy::Mis);
     let expect = (le / (1.0 - a)) as f64;
     for ch in 0..3 {
@@ -231,12 +194,7 @@ fn sampling_strategies_agree_and_mis_is_best() {
 fn camera_inside_glass_sees_n_squared_times_the_outside() {
     let c = Vec3::splat(0.4);
     let ior = 1.5f32;
-    let mut s = scene(
-        camera(Vec3::new(0.3, -0.2, 0.1), Vec3::new(-1.0, 0.1, -0.4), Vec3::Y, 80.0),
-        path_settings(24, 24, 16, 1000, c),
-        vec![Material::Glass { ior, tint: Vec3::ONE }],
-    );
-    add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
+    let s = camera_inside_glass(c, ior, path_settings(24, 24, 16, 1000, c));
     let img = render(s, Strategy::Mis);
     let (mean, err) = mean_and_error(&img.pixels, 0);
     let expect = (ior * ior * c.x) as f64;
@@ -255,30 +213,7 @@ fn camera_inside_glass_sees_n_squared_times_the_outside() {
 #[test]
 fn stiff_path_cases_stay_finite_and_exact() {
     let (a, le) = (0.99f32, 0.01f32);
-    let mut s = scene(
-        camera(Vec3::new(0.1, -0.2, 0.3), Vec3::new(1.0, 0.3, -0.6), Vec3::Y, 70.0),
-        path_settings(16, 12, 8, 1000, Vec3::ZERO),
-        vec![Material::Diffuse { albedo: Vec3::splat(a) }],
-    );
-    s.emission = vec![Vec3::splat(le)];
-    let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
-    let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
-    for (corner, u, v) in [
-        (lo, x, y),
-        (lo, y, z),
-        (lo, z, x),
-        (hi, -x, -y),
-        (hi, -y, -z),
-        (hi, -z, -x),
-    ] {
-        add_quad(&mut s, corner, u, v, 0);
-    }
-    for t in &mut s.triangles {
-        let centre = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
-        if t.geometric_normal().dot(-centre) < 0.0 {
-            t.v.swap(1, 2);
-        }
-    }
+    let s = emissive_box(a, le, path_settings(16, 12, 8, 1000, Vec3::ZERO));
     let img = render(s, Strategy::Mis);
     let (mean, err) = mean_and_error(&img.pixels, 0);
     let expect = (le / (1.0 - a)) as f64;
@@ -289,27 +224,7 @@ fn stiff_path_cases_stay_finite_and_exact() {
 
     // A tiny, very bright emissive sphere and a grazing view of a sharp
     // glossy floor.
-    let mut s = scene(
-        camera(Vec3::new(0.0, 0.01, 4.0), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 30.0),
-        path_settings(32, 16, 4, 8, Vec3::splat(0.05)),
-        vec![
-            Material::Glossy {
-                albedo: Vec3::splat(0.3),
-                specular: Vec3::splat(0.7),
-                exponent: 5000.0,
-            },
-            Material::Diffuse { albedo: Vec3::ZERO },
-        ],
-    );
-    s.emission = vec![Vec3::ZERO, Vec3::splat(1e8)];
-    add_quad(
-        &mut s,
-        Vec3::new(-50.0, 0.0, -50.0),
-        Vec3::new(0.0, 0.0, 100.0),
-        Vec3::new(100.0, 0.0, 0.0),
-        0,
-    );
-    add_sphere(&mut s, Vec3::new(0.0, 0.5, -2.0), 1e-4, 1);
+    let s = tiny_emitter_over_grazing_glossy(32, 16, 4);
     let img = render(s, Strategy::Mis);
     assert!(img.mean().is_finite());
 }

@@ -341,9 +341,9 @@ fn view_camera_flags_apply_to_the_input() {
     assert!(err.contains("cow.obj") && err.contains("--elevation 91"), "{err}");
 }
 
-/// The path integrator in the viewer: `auto` renders it on the CPU (the GPU
-/// kernel has none), a forced GPU fails with the GPU's refusal, and the
-/// CPU session accumulates.
+/// The path integrator in the viewer: `auto` picks as for Whitted (the
+/// CPU over lavapipe), and both the CPU and a forced GPU session
+/// accumulate it.
 #[test]
 fn path_integrator_session() {
     let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
@@ -352,10 +352,10 @@ fn path_integrator_session() {
     p.integrator = kdray::scene::Integrator::Path;
     s.set_params(p.clone());
     assert_eq!(s.backend(), Backend::Cpu);
-    assert!(s.auto_reason().contains("path integrator"));
+    assert!(s.auto_reason().contains("software rasterizer"), "{}", s.auto_reason());
     assert_converges(&mut s, 16);
     p.backend = Backend::Gpu;
     s.set_params(p);
-    let err = format!("{:#}", s.step().unwrap_err());
-    assert!(err.contains("no path tracer"), "{err}");
+    assert_eq!(s.backend(), Backend::Gpu);
+    assert_converges(&mut s, 16);
 }

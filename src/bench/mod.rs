@@ -4,6 +4,7 @@
 
 pub mod converge;
 pub mod machine;
+pub mod path;
 #[cfg(feature = "peers")]
 pub mod peers;
 pub mod rays;

@@ -44,6 +44,7 @@ pub(super) fn write_outputs(
     rows: &[Row],
     tp: Option<&Throughput>,
     special: &Result<Vec<SpecializationFigures>, String>,
+    path: &[super::path::PathFigures],
     [bunny, bunny_full]: [Option<&Result<(f64, Summary), String>>; 2],
     targets: &[super::targets::Target],
     skipped: &[String],
@@ -478,6 +479,7 @@ pub(super) fn write_outputs(
         &(serde_json::to_string_pretty(targets).expect("targets serialize") + "\n"),
     )?;
     write_specialization(&mut md, special);
+    write_path(&mut md, path);
     let _ = writeln!(
         md,
         "\nFiles: build.csv, render.csv, throughput.csv, targets.json, build_time.svg, render_time.svg, speedup.svg."
@@ -661,6 +663,44 @@ pub(super) fn write_specialization(md: &mut String, special: &Result<Vec<Special
             f.all_render_ms,
             f.render_ratio(),
             f.max_abs_diff
+        );
+    }
+}
+
+/// The "Path-traced scenes" section of the report.
+fn write_path(md: &mut String, figs: &[super::path::PathFigures]) {
+    let _ = writeln!(md, "\n## Path-traced scenes (`integrator = \"path\"`)\n");
+    if figs.is_empty() {
+        let _ = writeln!(md, "Not measured (no scene found).");
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "Both backends at the same settings trace the same rays (the GPU's image is the CPU's to rounding, \
+         `tests/gpu_path.rs`). Render ms: median (min–max) over the runs; Mrays/s: camera, bounce and shadow \
+         rays at the median.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | primitives | size, spp, max_depth | GPU ms | GPU Mrays/s | CPU ms | CPU Mrays/s |"
+    );
+    let _ = writeln!(md, "|---|---:|---|---:|---:|---:|---:|");
+    let cells = |r: &Result<super::path::BackendFigures, String>| match r {
+        Ok(f) => (f.ms.fmt(1), format!("{:.2}", f.mrays_per_s)),
+        Err(e) => (e.clone(), "—".into()),
+    };
+    for f in figs {
+        let ((gm, gr), (cm, cr)) = (cells(&f.gpu), cells(&f.cpu));
+        let s = &f.settings;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {}×{}, {}, {} | {gm} | {gr} | {cm} | {cr} |",
+            f.scene,
+            fmt_int(f.prims),
+            s.width,
+            s.height,
+            s.spp,
+            s.max_depth
         );
     }
 }

@@ -300,6 +300,9 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     // --- shader specialization (issue 8) ---
     let special = specialization(ctx.as_ref(), opts, &say);
 
+    // --- path-traced scenes on both backends ---
+    let path = super::path::path_figures(ctx.as_ref(), opts, &say);
+
     // --- GPU bunny targets: the target scene (direct lighting) and the
     // full bunny scene, as shipped (320×240, 16 spp) ---
     let steal_before_targets = cpu_steal_s();
@@ -341,6 +344,7 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
         &rows,
         throughput.as_ref(),
         &special,
+        &path,
         [bunny_target.as_ref(), bunny_full.as_ref()],
         &targets,
         &skipped,
@@ -637,7 +641,8 @@ pub(super) fn scene_path(name: &str) -> Option<PathBuf> {
 /// Scenes of the specialization comparison (issue 8): a diffuse-only mesh
 /// under one area light, the glass scene, and the Cornell box with every
 /// material kind; `--quick` keeps the first and shrinks the image.
-pub(super) const SPECIALIZATION_SCENES: [&str; 3] = ["bunny_direct.toml", "glass.toml", "cornell.toml"];
+pub(super) const SPECIALIZATION_SCENES: [&str; 4] =
+    ["bunny_direct.toml", "glass.toml", "cornell.toml", "cornell_path.toml"];
 
 /// Specialized vs all-features kernels on [`SPECIALIZATION_SCENES`]: build
 /// (compose, module, pipeline) and render times, see

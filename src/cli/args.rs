@@ -260,7 +260,7 @@ pub(crate) struct RenderArgs {
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     pub(crate) max_depth: Option<u32>,
     /// Light transport: path (path tracing: indirect light, emission, the
-    /// background as a sky; CPU only, for now) or whitted (the original
+    /// background as a sky; both backends) or whitted (the original
     /// report's model). Default: the scene's `[render] integrator`
     /// (whitted when absent; path for a bare model).
     #[arg(long, value_parser = choice(&scene::Integrator::ALL, scene::Integrator::name))]

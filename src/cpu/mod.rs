@@ -8,7 +8,7 @@
 mod path;
 mod scene_query;
 
-pub use path::{LightSampler, PathTracer, RR_START, Strategy};
+pub use path::{Emitter, LightSampler, PathTracer, RR_START, Strategy};
 pub use scene_query::{SceneHit, SceneQuery};
 
 use crate::accum::PixelSum;
@@ -195,15 +195,14 @@ pub fn render_region(
             }
         }
     }
-    Ok(RenderOutput {
+    Ok(RenderOutput::finished(
         image,
         rays,
-        render_ms: start.elapsed().as_secs_f64() * 1e3,
-        spp_done,
-        cancelled: spp_done < spp,
+        start,
+        (spp_done, spp),
         sums,
-        region: region.clone(),
-    })
+        region,
+    ))
 }
 
 struct Integrator<'a> {

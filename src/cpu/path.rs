@@ -19,7 +19,7 @@
 use super::{GlassEvent, SceneHit, SceneQuery, brdf, glass_scatter, reflect, schlick};
 use crate::math::{AREA_SHADOW_SHORTEN, Ray, Vec3, offset_ray_origin};
 use crate::rng::SampleStream;
-use crate::scene::{AreaFrame, Light, Material, RenderSettings};
+use crate::scene::{AreaFrame, Light, Material, RenderSettings, Scene};
 use std::f32::consts::{FRAC_1_PI, PI};
 
 /// The first vertex (1-based) after which Russian roulette may end a path:
@@ -45,8 +45,8 @@ pub enum Strategy {
 }
 
 /// One light next-event estimation can choose.
-#[derive(Clone, Copy, Debug)]
-enum Emitter {
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Emitter {
     /// Index into `scene.lights`.
     Light(u32),
     /// An emissive primitive (triangle or sphere id).
@@ -73,10 +73,14 @@ fn weight(c: Vec3) -> f32 {
 
 impl LightSampler {
     pub fn new(query: &SceneQuery) -> Self {
-        let scene = query.scene;
+        Self::for_scene(query.scene, query.area_frames().to_vec())
+    }
+
+    /// The sampler of `scene`, whose lights have the area frames `frames`
+    /// ([`AreaFrame::of_lights`]): what the GPU uploads too.
+    pub fn for_scene(scene: &Scene, frames: Vec<Option<AreaFrame>>) -> Self {
         let mut emitters = Vec::new();
         let mut power = Vec::new();
-        let frames = query.area_frames().to_vec();
         for (i, (light, frame)) in scene.lights.iter().zip(&frames).enumerate() {
             let p = match (*light, frame) {
                 (Light::Point { intensity, .. }, _) => 4.0 * PI * weight(intensity),
@@ -151,6 +155,15 @@ impl LightSampler {
         let i = self.cdf.partition_point(|&c| c <= u * last).min(self.cdf.len() - 1);
         let prob = self.cdf[i] - if i > 0 { self.cdf[i - 1] } else { 0.0 };
         (prob > 0.0).then_some((self.emitters[i], prob))
+    }
+
+    /// Every emitter in CDF order with its inclusive CDF value and its
+    /// selection probability (the CDF's step): the rows the GPU searches.
+    pub fn rows(&self) -> impl Iterator<Item = (Emitter, f32, f32)> + '_ {
+        self.emitters.iter().enumerate().map(|(i, &e)| {
+            let prob = self.cdf[i] - if i > 0 { self.cdf[i - 1] } else { 0.0 };
+            (e, self.cdf[i], prob)
+        })
     }
 
     fn prim_prob(&self, prim: u32) -> f32 {

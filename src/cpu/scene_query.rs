@@ -49,15 +49,7 @@ pub struct SceneQuery<'a> {
 
 impl<'a> SceneQuery<'a> {
     pub fn new(prepared: &'a PreparedScene) -> Self {
-        let area_frames = prepared
-            .scene
-            .lights
-            .iter()
-            .map(|l| match *l {
-                Light::Area { edge_u, edge_v, .. } => Some(AreaFrame::new(edge_u, edge_v)),
-                Light::Point { .. } => None,
-            })
-            .collect();
+        let area_frames = AreaFrame::of_lights(&prepared.scene.lights);
         SceneQuery {
             textured: prepared.scene.uses_textures(),
             scene: &prepared.scene,

@@ -56,7 +56,11 @@ pub fn bench_specialization(
         let mut r = GpuRenderer::new(ctx, prepared)?;
         let features = r.required_features();
         let specialized_build = r.time_pipeline_build(features)?;
-        let all_build = r.time_pipeline_build(FeatureSet::ALL)?;
+        // Every feature in the scene's mode (path or Whitted).
+        let all_build = r.time_pipeline_build(FeatureSet {
+            path: features.path,
+            ..FeatureSet::ALL
+        })?;
         // Build (untimed) the all-features pipeline the renders below use.
         r.set_features(FeatureSet::ALL)?;
         let (mut best_s, mut best_a) = (f64::MAX, f64::MAX);

@@ -4,7 +4,7 @@
 
 use super::layout::{Uniforms, base_uniforms, workgroup_row_stride};
 use super::passes::{STATUS_BUDGET, STATUS_OVERFLOW, accumulation_bytes, band_rows, plan_passes, row_too_wide};
-use super::renderer::{GpuRenderer, LOOP_LIMIT_MESSAGE, MAX_DISPATCHES_PER_SUBMISSION, NO_PATH_TRACER};
+use super::renderer::{GpuRenderer, LOOP_LIMIT_MESSAGE, MAX_DISPATCHES_PER_SUBMISSION};
 use super::shader::{WORKGROUP_X, WORKGROUP_Y};
 use crate::accum::{ACCUM_WORDS, PixelSum};
 use crate::image::Image;
@@ -48,16 +48,14 @@ impl GpuRenderer {
         progress: Progress,
         cancel: Option<&AtomicBool>,
     ) -> Result<RenderOutput> {
-        Self::check_transport(settings)?;
         region.check(settings)?;
         let start = Instant::now();
         // Settings may ask for more than the scene's own (a deeper
-        // max_depth, shadows through glass): widen the kernel if so.
-        let mut need = self.features;
-        need.secondary_rays |= settings.max_depth > 1;
-        need.glass_shadows |= need.glass && settings.shadows_through_glass;
+        // max_depth, shadows through glass, another integrator): the kernel
+        // follows them.
+        let need = self.features.for_settings(settings, self.emits);
         if need != self.features {
-            self.set_features(need)?;
+            self.set_kernel(need)?;
         }
         self.check_loop_floor(settings)?;
         let spi = self.samples_per_invocation;
@@ -119,14 +117,6 @@ impl GpuRenderer {
 
     /// One render with `spi` samples per invocation per dispatch; also
     /// returns whether any invocation exceeded the loop budget.
-    /// Refuses what the kernel cannot render (the path integrator).
-    pub(super) fn check_transport(settings: &RenderSettings) -> Result<()> {
-        if settings.integrator == crate::scene::Integrator::Path {
-            bail!("{NO_PATH_TRACER}");
-        }
-        Ok(())
-    }
-
     pub(super) fn render_attempt(
         &mut self,
         settings: &RenderSettings,
@@ -135,8 +125,13 @@ impl GpuRenderer {
         spi: u32,
         cancel: Option<&AtomicBool>,
     ) -> Result<(RenderOutput, bool)> {
-        Self::check_transport(settings)?;
         region.check(settings)?;
+        // The kernel must be the one the settings ask for (`render_region`
+        // sets it): a Whitted kernel in place of a path one would be a
+        // wrong image.
+        if self.features.path != (settings.integrator == crate::scene::Integrator::Path) {
+            bail!("internal error: the GPU kernel's integrator differs from the settings'");
+        }
         let w = settings.width;
         let (ry0, ry1) = (region.rows.start, region.rows.end);
         let h = ry1 - ry0;
@@ -314,15 +309,7 @@ impl GpuRenderer {
             bail!("{}: {}", self.adapter, crate::accum::OVERFLOW_MESSAGE);
         }
         Ok((
-            RenderOutput {
-                image,
-                rays,
-                render_ms: start.elapsed().as_secs_f64() * 1e3,
-                spp_done,
-                cancelled: spp_done < spp,
-                sums,
-                region: region.clone(),
-            },
+            RenderOutput::finished(image, rays, start, (spp_done, spp), sums, region),
             budget_exceeded,
         ))
     }

@@ -23,6 +23,9 @@ pub const MAT_GLASS: u32 = 4;
 /// Light kinds (`GpuLight::kind`).
 pub const LIGHT_POINT: u32 = 0;
 pub const LIGHT_AREA: u32 = 1;
+/// An emissive primitive's row of the path kernel's emitter table
+/// (`GpuLight::prim` names it); never one of the scene's lights.
+pub const LIGHT_PRIM: u32 = 2;
 /// `GpuTriangle::normals` of a flat-shaded triangle.
 pub const NO_NORMALS: u32 = u32::MAX;
 /// `GpuTriangle::flags` bit 0: the triangle has per-vertex normals.
@@ -30,175 +33,200 @@ pub const TRI_FLAG_SMOOTH: u32 = 1;
 /// `GpuTriangle::flags` bit 1: the triangle has texture coordinates (its
 /// row of the uv buffer is valid).
 pub const TRI_FLAG_UV: u32 = 2;
+/// `GpuTriangle::flags` bits 2–31 in a path kernel: 1 + the triangle's row
+/// in the emitter table, 0 for a triangle next events never choose
+/// (`GpuSphere::emitter` likewise).
+pub const TRI_EMITTER_SHIFT: u32 = 2;
 
-/// A triangle. `normals` indexes the normals buffer ([`NO_NORMALS`] = flat).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuTriangle {
-    pub v0: [f32; 3],
-    pub material: u32,
-    pub v1: [f32; 3],
-    pub normals: u32,
-    pub v2: [f32; 3],
-    pub flags: u32,
+crate::wgsl_mirror! {
+    /// A triangle. `normals` indexes the normals buffer ([`NO_NORMALS`] = flat).
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuTriangle {
+        pub v0: [f32; 3],
+        pub material: u32,
+        pub v1: [f32; 3],
+        pub normals: u32,
+        pub v2: [f32; 3],
+        pub flags: u32,
+    }
 }
 
-/// Per-vertex shading normals of one smooth triangle.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuNormals {
-    pub n0: [f32; 3],
-    pub pad0: u32,
-    pub n1: [f32; 3],
-    pub pad1: u32,
-    pub n2: [f32; 3],
-    pub pad2: u32,
+crate::wgsl_mirror! {
+    /// Per-vertex shading normals of one smooth triangle.
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuNormals {
+        pub n0: [f32; 3],
+        pub pad0: u32,
+        pub n1: [f32; 3],
+        pub pad1: u32,
+        pub n2: [f32; 3],
+        pub pad2: u32,
+    }
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuSphere {
-    pub center: [f32; 3],
-    pub radius: f32,
-    pub material: u32,
-    pub pad0: u32,
-    pub pad1: u32,
-    pub pad2: u32,
+crate::wgsl_mirror! {
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuSphere {
+        pub center: [f32; 3],
+        pub radius: f32,
+        pub material: u32,
+        /// 1 + the sphere's row in the emitter table, or 0
+        /// ([`TRI_EMITTER_SHIFT`]).
+        pub emitter: u32,
+        pub pad1: u32,
+        pub pad2: u32,
+    }
 }
 
-/// `color` = albedo / reflectance / tint; `param` = exponent or IOR.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuMaterial {
-    pub color: [f32; 3],
-    pub kind: u32,
-    pub specular: [f32; 3],
-    pub param: f32,
+crate::wgsl_mirror! {
+    /// `color` = albedo / reflectance / tint; `param` = exponent or IOR.
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuMaterial {
+        pub color: [f32; 3],
+        pub kind: u32,
+        pub specular: [f32; 3],
+        pub param: f32,
+        /// Emitted radiance (the path integrator's emissive surfaces).
+        pub emission: [f32; 3],
+        pub pad0: u32,
+    }
 }
 
-/// Texture coordinates of one triangle's corners (`shaders/textures.wgsl`;
-/// one row per triangle, present only in textured scenes).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuUvs {
-    pub uv0: [f32; 2],
-    pub uv1: [f32; 2],
-    pub uv2: [f32; 2],
+crate::wgsl_mirror! {
+    /// Texture coordinates of one triangle's corners (`shaders/textures.wgsl`;
+    /// one row per triangle, present only in textured scenes).
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuUvs {
+        pub uv0: [f32; 2],
+        pub uv1: [f32; 2],
+        pub uv2: [f32; 2],
+    }
 }
 
-/// One material's texture: `width × height` texels from word `offset` of
-/// the texel buffer, two words each (`r | g << 16`, then `b`: linear 16-bit
-/// unorm, [`crate::scene::UNORM16`]), row-major, top row first. `wrap` bits
-/// 0–1: the mode along u, bits 2–3 along v ([`crate::scene::Wrap::code`]).
-/// `width == 0`: the material has no texture.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuTexture {
-    pub offset: u32,
-    pub width: u32,
-    pub height: u32,
-    pub wrap: u32,
+crate::wgsl_mirror! {
+    /// One material's texture: `width × height` texels from word `offset` of
+    /// the texel buffer, two words each (`r | g << 16`, then `b`: linear 16-bit
+    /// unorm, [`crate::scene::UNORM16`]), row-major, top row first. `wrap` bits
+    /// 0–1: the mode along u, bits 2–3 along v ([`crate::scene::Wrap::code`]).
+    /// `width == 0`: the material has no texture.
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuTexture {
+        pub offset: u32,
+        pub width: u32,
+        pub height: u32,
+        pub wrap: u32,
+    }
 }
 
-/// Point light (`position`, `emission` = intensity) or area light
-/// (`position` = corner, edges, `emission` = radiance, precomputed unit
-/// `normal` and `area`).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuLight {
-    pub position: [f32; 3],
-    pub kind: u32,
-    pub edge_u: [f32; 3],
-    pub area: f32,
-    pub edge_v: [f32; 3],
-    pub den_u: f32,
-    pub emission: [f32; 3],
-    pub den_v: f32,
-    pub normal: [f32; 3],
-    pub pad0: f32,
-    /// The hit test's dual axes ([`crate::scene::AreaFrame`]).
-    pub axis_u: [f32; 3],
-    pub pad1: f32,
-    pub axis_v: [f32; 3],
-    pub pad2: f32,
+crate::wgsl_mirror! {
+    /// Point light (`position`, `emission` = intensity) or area light
+    /// (`position` = corner, edges, `emission` = radiance, precomputed unit
+    /// `normal` and `area`).
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuLight {
+        pub position: [f32; 3],
+        pub kind: u32,
+        pub edge_u: [f32; 3],
+        pub area: f32,
+        pub edge_v: [f32; 3],
+        pub den_u: f32,
+        pub emission: [f32; 3],
+        pub den_v: f32,
+        pub normal: [f32; 3],
+        /// The path integrator's probability of choosing this row for a
+        /// next event (`cpu::LightSampler`: the step of `cdf`).
+        pub prob: f32,
+        /// The hit test's dual axes ([`crate::scene::AreaFrame`]).
+        pub axis_u: [f32; 3],
+        /// The emitter table's inclusive CDF at this row (path kernels).
+        pub cdf: f32,
+        pub axis_v: [f32; 3],
+        /// A [`LIGHT_PRIM`] row's primitive id.
+        pub prim: u32,
+    }
 }
 
-/// The uniform block, rewritten before every dispatch (tile and sample
-/// range change; the rest is constant for a render).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct Uniforms {
-    pub eye: [f32; 3],
-    pub tan_half_w: f32,
-    pub forward: [f32; 3],
-    pub tan_half_h: f32,
-    pub right: [f32; 3],
-    pub width: u32,
-    pub up: [f32; 3],
-    pub height: u32,
-    pub background: [f32; 3],
-    pub pad3: u32,
-    pub bounds_min: [f32; 3],
-    pub sample_offset: u32,
-    pub bounds_max: [f32; 3],
-    pub samples_in_pass: u32,
-    pub max_depth: u32,
-    pub seed: u32,
-    pub light_samples: u32,
-    pub shadows_through_glass: u32,
-    pub num_triangles: u32,
-    pub num_spheres: u32,
-    pub num_lights: u32,
-    pub pad4: u32,
-    pub tile_x: u32,
-    pub tile_y: u32,
-    pub tile_w: u32,
-    pub tile_h: u32,
-    /// Workgroup row `r` of a dispatch shades tile row
-    /// `(r * row_stride) % tile_rows` ([`workgroup_row_stride`]).
-    pub row_stride: u32,
-    /// Loop iterations each invocation may charge before its output is
-    /// flagged (`u32::MAX`: no limit; [`super::loops::lane_budget`]).
-    pub loop_budget: u32,
-    /// The accumulation buffer holds image rows `accum_y0 ..
-    /// accum_y0 + accum_rows` (a band: an image larger than one storage
-    /// binding renders band by band), its status element after them.
-    pub accum_y0: u32,
-    pub accum_rows: u32,
-    /// The ray kernel (`shaders/rays.wgsl`): rays from `ray_first`,
-    /// `ray_count` of them, in this dispatch, `rays_per_invocation` per
-    /// invocation. The render kernel reads none of the three.
-    pub ray_first: u32,
-    pub ray_count: u32,
-    pub rays_per_invocation: u32,
-    pub pad5: u32,
+crate::wgsl_mirror! {
+    /// The uniform block, rewritten before every dispatch (tile and sample
+    /// range change; the rest is constant for a render).
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct Uniforms {
+        pub eye: [f32; 3],
+        pub tan_half_w: f32,
+        pub forward: [f32; 3],
+        pub tan_half_h: f32,
+        pub right: [f32; 3],
+        pub width: u32,
+        pub up: [f32; 3],
+        pub height: u32,
+        pub background: [f32; 3],
+        pub pad3: u32,
+        pub bounds_min: [f32; 3],
+        pub sample_offset: u32,
+        pub bounds_max: [f32; 3],
+        pub samples_in_pass: u32,
+        pub max_depth: u32,
+        pub seed: u32,
+        pub light_samples: u32,
+        pub shadows_through_glass: u32,
+        pub num_triangles: u32,
+        pub num_spheres: u32,
+        pub num_lights: u32,
+        /// Rows of the emitter table (`lights`: the scene's lights, then
+        /// the emissive primitives; read by path kernels only).
+        pub num_emitters: u32,
+        pub tile_x: u32,
+        pub tile_y: u32,
+        pub tile_w: u32,
+        pub tile_h: u32,
+        /// Workgroup row `r` of a dispatch shades tile row
+        /// `(r * row_stride) % tile_rows` ([`workgroup_row_stride`]).
+        pub row_stride: u32,
+        /// Loop iterations each invocation may charge before its output is
+        /// flagged (`u32::MAX`: no limit; [`super::loops::lane_budget`]).
+        pub loop_budget: u32,
+        /// The accumulation buffer holds image rows `accum_y0 ..
+        /// accum_y0 + accum_rows` (a band: an image larger than one storage
+        /// binding renders band by band), its status element after them.
+        pub accum_y0: u32,
+        pub accum_rows: u32,
+        /// The ray kernel (`shaders/rays.wgsl`): rays from `ray_first`,
+        /// `ray_count` of them, in this dispatch, `rays_per_invocation` per
+        /// invocation. The render kernel reads none of the three.
+        pub ray_first: u32,
+        pub ray_count: u32,
+        pub rays_per_invocation: u32,
+        pub pad5: u32,
+    }
 }
 
 /// The primitive index of "no hit" (a miss, no light), in both kernels
 /// and [`GpuRayHit`] (generated into the WGSL prelude as `NO_HIT`).
 pub const NO_HIT: u32 = u32::MAX;
 
-/// One ray of the ray kernel's input (`shaders/rays.wgsl`): two vectors,
-/// as two loads (llvmpipe turns each member load of a per-lane address
-/// into a loop over the lanes, so vectors beat scalar members).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuRay {
-    /// Origin in xyz, the largest hit distance in w.
-    pub origin_t_max: [f32; 4],
-    /// Unit direction in xyz; w unused.
-    pub dir: [f32; 4],
+crate::wgsl_mirror! {
+    /// One ray of the ray kernel's input (`shaders/rays.wgsl`): two vectors,
+    /// as two loads (llvmpipe turns each member load of a per-lane address
+    /// into a loop over the lanes, so vectors beat scalar members).
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuRay {
+        /// Origin in xyz, the largest hit distance in w.
+        pub origin_t_max: [f32; 4],
+        /// Unit direction in xyz; w unused.
+        pub dir: [f32; 4],
+    }
 }
 
-/// One closest hit of the ray kernel: `t`, `u`, `v` as f32 bits (integers,
-/// so no driver can flush or canonicalize them) and the primitive
-/// (`NO_HIT` on a miss), in one vector. The element after the last ray's
-/// is the status: x != 0 when an invocation passed its loop budget.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct GpuRayHit {
-    /// (t bits, prim, u bits, v bits).
-    pub t_prim_u_v: [u32; 4],
+crate::wgsl_mirror! {
+    /// One closest hit of the ray kernel: `t`, `u`, `v` as f32 bits (integers,
+    /// so no driver can flush or canonicalize them) and the primitive
+    /// (`NO_HIT` on a miss), in one vector. The element after the last ray's
+    /// is the status: x != 0 when an invocation passed its loop budget.
+    #[derive(Clone, Copy, Debug, Pod, Zeroable)]
+    pub struct GpuRayHit {
+        /// (t bits, prim, u bits, v bits).
+        pub t_prim_u_v: [u32; 4],
+    }
 }
 
 const _: () = assert!(std::mem::size_of::<GpuRay>() == 32);
@@ -206,7 +234,7 @@ const _: () = assert!(std::mem::size_of::<GpuRayHit>() == 16);
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
-const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuLight>() == 112);
 const _: () = assert!(std::mem::size_of::<Uniforms>() == 192);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
@@ -223,6 +251,10 @@ pub struct SceneArrays {
     pub num_triangles: u32,
     pub num_spheres: u32,
     pub num_lights: u32,
+    /// Rows of the emitter table in `lights`: `num_lights` scene lights,
+    /// then one [`LIGHT_PRIM`] row per emissive primitive (read by path
+    /// kernels only).
+    pub num_emitters: u32,
     pub num_materials: u32,
 }
 
@@ -348,6 +380,43 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
         kind,
         specular: a3(specular),
         param,
+        ..GpuMaterial::zeroed()
+    }
+}
+
+/// The path integrator's emitter table (`cpu::LightSampler`, row for row):
+/// the CDF and probability on each of the scene's lights, then one
+/// [`LIGHT_PRIM`] row per emissive primitive, whose triangle flags or
+/// sphere field point back at its row.
+fn emitter_table(scene: &Scene, lights: &mut Vec<GpuLight>, triangles: &mut [GpuTriangle], spheres: &mut [GpuSphere]) {
+    use crate::cpu::Emitter;
+    let sampler = crate::cpu::LightSampler::for_scene(scene, AreaFrame::of_lights(&scene.lights));
+    let nt = triangles.len() as u32;
+    for (row, (emitter, cdf, prob)) in sampler.rows().enumerate() {
+        match emitter {
+            Emitter::Light(i) => {
+                debug_assert_eq!(i as usize, row);
+                lights[i as usize].cdf = cdf;
+                lights[i as usize].prob = prob;
+            }
+            Emitter::Prim(prim) => {
+                // Fits the 30 bits: a storage binding (at most 4 GiB) holds
+                // fewer than 2^30 48-byte triangles.
+                let mark = row as u32 + 1;
+                if prim < nt {
+                    triangles[prim as usize].flags |= mark << TRI_EMITTER_SHIFT;
+                } else {
+                    spheres[(prim - nt) as usize].emitter = mark;
+                }
+                lights.push(GpuLight {
+                    kind: LIGHT_PRIM,
+                    cdf,
+                    prob,
+                    prim,
+                    ..GpuLight::zeroed()
+                });
+            }
+        }
     }
 }
 
@@ -433,12 +502,25 @@ impl SceneArrays {
                 ..GpuSphere::zeroed()
             })
             .collect();
-        let materials: Vec<GpuMaterial> = scene.materials.iter().map(gpu_material).collect();
-        let lights: Vec<GpuLight> = scene.lights.iter().map(gpu_light).collect();
+        let mut materials: Vec<GpuMaterial> = scene.materials.iter().map(gpu_material).collect();
+        for (i, m) in materials.iter_mut().enumerate() {
+            m.emission = a3(scene.emission(i as u32));
+        }
+        let mut triangles = triangles;
+        let mut spheres = spheres;
+        let mut lights: Vec<GpuLight> = scene.lights.iter().map(gpu_light).collect();
+        let num_lights = lights.len() as u32;
+        // Built whatever the integrator (the viewer switches it without a
+        // new upload); Whitted kernels read the first `num_lights` rows
+        // only. Emissive primitives are visited only when some material
+        // emits, so other scenes pay one pass over their lights.
+        emitter_table(scene, &mut lights, &mut triangles, &mut spheres);
+        let num_emitters = lights.len() as u32;
         SceneArrays {
             num_triangles: triangles.len() as u32,
             num_spheres: spheres.len() as u32,
-            num_lights: lights.len() as u32,
+            num_lights,
+            num_emitters,
             num_materials: materials.len() as u32,
             triangles: pad_nonempty(triangles),
             normals: pad_nonempty(normals),
@@ -577,7 +659,7 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         num_triangles: arrays.num_triangles,
         num_spheres: arrays.num_spheres,
         num_lights: arrays.num_lights,
-        pad4: 0,
+        num_emitters: arrays.num_emitters,
         tile_x: 0,
         tile_y: 0,
         tile_w: 0,
@@ -596,7 +678,78 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
 
 #[cfg(test)]
 mod tests {
-    use super::workgroup_row_stride;
+    use super::*;
+    use crate::gpu::shader::{ComposedShader, ShaderConfig};
+    use crate::wgsl_mirror::MirrorLayout;
+
+    /// Every struct mirrored in WGSL, as declared (`wgsl_mirror!`).
+    fn mirrored() -> Vec<MirrorLayout> {
+        vec![
+            MirrorLayout::of::<crate::kdtree::KdNode>(),
+            MirrorLayout::of::<GpuTriangle>(),
+            MirrorLayout::of::<GpuNormals>(),
+            MirrorLayout::of::<GpuSphere>(),
+            MirrorLayout::of::<GpuMaterial>(),
+            MirrorLayout::of::<GpuLight>(),
+            MirrorLayout::of::<Uniforms>(),
+            MirrorLayout::of::<GpuRay>(),
+            MirrorLayout::of::<GpuRayHit>(),
+            MirrorLayout::of::<GpuUvs>(),
+            MirrorLayout::of::<GpuTexture>(),
+        ]
+    }
+
+    /// Each Rust struct declared with `wgsl_mirror!` has a WGSL struct of
+    /// its name with its size and, member by member, its names and offsets
+    /// (naga's layouter on the all-features kernel); and every struct a
+    /// WGSL binding holds is one of them, so a new buffer row cannot go
+    /// unmirrored.
+    #[test]
+    fn wgsl_layouts_match_rust() {
+        let module = ComposedShader::compose(&ShaderConfig::for_tree_depth(4))
+            .validate()
+            .unwrap();
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).unwrap();
+        let rust = mirrored();
+        for m in &rust {
+            let (handle, ty) = module
+                .types
+                .iter()
+                .find(|(_, t)| t.name.as_deref() == Some(m.name))
+                .unwrap_or_else(|| panic!("struct {} not in WGSL", m.name));
+            let naga::TypeInner::Struct { members: wgsl, span } = &ty.inner else {
+                panic!("{} is not a struct", m.name);
+            };
+            assert_eq!(
+                *span as usize, m.size,
+                "{}: WGSL size {span} vs Rust {}",
+                m.name, m.size
+            );
+            assert_eq!(layouter[handle].size as usize, m.size, "{}: layouter size", m.name);
+            let wgsl: Vec<(&str, usize)> = wgsl
+                .iter()
+                .map(|w| (w.name.as_deref().unwrap_or("?"), w.offset as usize))
+                .collect();
+            assert_eq!(wgsl, m.members, "{}: WGSL members vs Rust", m.name);
+        }
+        for (_, var) in module.global_variables.iter() {
+            if var.binding.is_none() {
+                continue;
+            }
+            let mut ty = &module.types[var.ty];
+            if let naga::TypeInner::Array { base, .. } = ty.inner {
+                ty = &module.types[base];
+            }
+            if let (naga::TypeInner::Struct { .. }, Some(name)) = (&ty.inner, ty.name.as_deref()) {
+                assert!(
+                    rust.iter().any(|m| m.name == name),
+                    "WGSL binding {:?} holds struct {name}, which no Rust struct mirrors (declare it with wgsl_mirror!)",
+                    var.name
+                );
+            }
+        }
+    }
 
     /// The row permutation is a bijection for every tile height the CLI
     /// allows (16384 rows = 2048 workgroup rows), and every half and quarter

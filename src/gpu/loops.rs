@@ -77,7 +77,21 @@ pub struct LoopCharges {
     /// The body of the segment loop (`camera_sample`): a trace, the
     /// area-light hit loop, the lighting.
     pub segment: u32,
-    /// `camera_sample` as a whole: the segment loop and its body.
+    /// Path kernels: `area_light_hit`'s loop over the lights (its exit
+    /// iteration; 0 without area lights, where it has no loop).
+    pub light_hit: u32,
+    /// Path kernels: `occluded`, a trace and the area-light hit loop.
+    pub occluded: u32,
+    /// Path kernels: `next_event` as a whole: the emitter search's loop,
+    /// the light's shadow test and, with an environment, its shadow test
+    /// (0 without diffuse or glossy materials).
+    pub next_event: u32,
+    /// Path kernels: the body of the vertex loop (`path_sample`): a trace,
+    /// the area-light hit loop and the next event.
+    pub vertex: u32,
+    /// One camera sample as a whole: the segment loop and its body
+    /// (`camera_sample`), or in a path kernel the vertex loop and its body
+    /// (`path_sample`).
     pub sample: u32,
 }
 
@@ -93,13 +107,25 @@ impl LoopCharges {
             0
         };
         let segment = trace + if f.area_lights { 1 } else { 0 } + direct;
+        let light_hit = u32::from(f.area_lights);
+        let occluded = trace + light_hit;
+        let next_event = if f.diffuse || f.glossy {
+            1 + occluded + if f.environment { occluded } else { 0 }
+        } else {
+            0
+        };
+        let vertex = trace + light_hit + next_event;
         LoopCharges {
             trace,
             shadow,
             area_light,
             direct,
             segment,
-            sample: 1 + segment,
+            light_hit,
+            occluded,
+            next_event,
+            vertex,
+            sample: 1 + if f.path { vertex } else { segment },
         }
     }
 
@@ -108,8 +134,20 @@ impl LoopCharges {
         format!(
             "const LOOPS_TRACE: u32 = {}u;\nconst LOOPS_SHADOW: u32 = {}u;\n\
              const LOOPS_AREA_LIGHT: u32 = {}u;\nconst LOOPS_DIRECT: u32 = {}u;\n\
-             const LOOPS_SEGMENT: u32 = {}u;\nconst LOOPS_SAMPLE: u32 = {}u;\nconst LOCKSTEP: u32 = {}u;\n",
-            self.trace, self.shadow, self.area_light, self.direct, self.segment, self.sample, GROUP_EXCESS
+             const LOOPS_SEGMENT: u32 = {}u;\nconst LOOPS_SAMPLE: u32 = {}u;\nconst LOCKSTEP: u32 = {}u;\n\
+             const LOOPS_LIGHT_HIT: u32 = {}u;\nconst LOOPS_OCCLUDED: u32 = {}u;\n\
+             const LOOPS_NEXT_EVENT: u32 = {}u;\nconst LOOPS_VERTEX: u32 = {}u;\n",
+            self.trace,
+            self.shadow,
+            self.area_light,
+            self.direct,
+            self.segment,
+            self.sample,
+            GROUP_EXCESS,
+            self.light_hit,
+            self.occluded,
+            self.next_event,
+            self.vertex
         )
     }
 
@@ -133,6 +171,17 @@ impl LoopCharges {
 pub fn min_iterations_per_shading(point_lights: u64, area_lights: u64, light_samples: u32, f: &FeatureSet) -> u64 {
     let c = LoopCharges::of(f);
     let (trace, k, x) = (c.trace as u64, light_samples as u64, GROUP_EXCESS as u64);
+    if f.path {
+        // A path kernel's cheapest sample: the sample loop, one vertex (its
+        // trace and the area-light hit loop over every light), whatever its
+        // next event does (one light whatever their number).
+        let lights = if f.area_lights {
+            x * (point_lights + area_lights)
+        } else {
+            0
+        };
+        return x * (2 + c.sample as u64 + c.vertex as u64) + trace + lights;
+    }
     // Charges outside traversal count `x` times; a traversal at least `trace`
     // (its four loops, or `x · trace` on an early return).
     // Sample loop and segment loop (exit + one iteration each).
@@ -181,7 +230,10 @@ mod tests {
 
     #[test]
     fn the_floor_grows_with_lights_and_strata() {
-        let f = FeatureSet::ALL;
+        let f = FeatureSet {
+            path: false,
+            ..FeatureSet::ALL
+        };
         let one = min_iterations_per_shading(0, 1, 4, &f);
         assert!(min_iterations_per_shading(0, 2, 4, &f) > one);
         assert!(min_iterations_per_shading(0, 1, 8, &f) > one);
@@ -196,5 +248,12 @@ mod tests {
             min_iterations_per_shading(0, 1, 4, &mirror_only),
             min_iterations_per_shading(0, 1, 64, &mirror_only)
         );
+        // A path kernel's next event takes one light whatever the strata:
+        // its floor grows with the lights the hit loop visits only.
+        let path = FeatureSet::ALL;
+        let one = min_iterations_per_shading(0, 1, 4, &path);
+        assert_eq!(min_iterations_per_shading(0, 1, 128, &path), one);
+        assert!(min_iterations_per_shading(0, 2, 4, &path) > one);
+        assert!(one < min_iterations_per_shading(0, 1, 4, &f));
     }
 }

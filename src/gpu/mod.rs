@@ -26,5 +26,5 @@ pub use context::{GpuContext, NO_ADAPTER, list_adapters};
 pub use passes::{accumulation_bytes, check_image_fits};
 pub use pipeline::{ALL_FEATURES_ENV, BuildTimes, STACK_ENV};
 pub use rays::{RayHit, TracedRays};
-pub use renderer::{BoundsChecks, GpuRenderer, NO_PATH_TRACER};
+pub use renderer::{BoundsChecks, GpuRenderer};
 pub use shader::{FeatureSet, StackKind};

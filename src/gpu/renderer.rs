@@ -40,12 +40,6 @@ pub const RAYS_PER_SUBMISSION: u64 = 2_000_000;
 /// Most dispatches (uniform blocks) in one submission.
 pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
 
-/// Why a path-traced render is refused on the GPU: the kernel implements
-/// the Whitted model only (the path tracer is CPU-only, for now), and a
-/// Whitted image in its place would be a wrong image.
-pub const NO_PATH_TRACER: &str = "the GPU kernel has no path tracer yet (it renders integrator = \"whitted\" \
-     only): render with --backend cpu, or --backend auto, which picks the CPU for the path integrator";
-
 /// Work limits that keep llvmpipe (lavapipe) correct.
 ///
 /// llvmpipe's shader compiler (gallivm) ends *every* loop of a shader once
@@ -133,6 +127,8 @@ pub struct GpuRenderer {
     pub(super) features: FeatureSet,
     /// What the uploaded scene needs.
     pub(super) required: FeatureSet,
+    /// Some primitive of the uploaded scene emits ([`FeatureSet::emits`]).
+    pub(super) emits: bool,
     pub(super) pipeline_layout: wgpu::PipelineLayout,
     /// The storage bindings of `pipeline_layout` (with the texture buffers
     /// where the device has room: [`render_bindings`]).
@@ -313,6 +309,7 @@ impl GpuRenderer {
             pipeline,
             features,
             required,
+            emits: FeatureSet::emits(scene),
             pipeline_layout,
             render_bindings,
             checks,
@@ -365,10 +362,28 @@ impl GpuRenderer {
     /// Switches to the pipeline for `features`, building it unless it was
     /// built before (pipelines are cached per feature set). Fails if
     /// `features` lacks something the uploaded scene uses: that kernel would
-    /// render a wrong image.
+    /// render a wrong image. `features.path` is not taken from the caller:
+    /// the integrator is a mode of the render settings, not a capability
+    /// (a path kernel cannot render Whitted), so the kernel keeps the mode
+    /// of the last render (of the scene's settings before the first);
+    /// `FeatureSet::ALL` is then every feature in that mode.
     pub fn set_features(&mut self, features: FeatureSet) -> Result<()> {
+        self.set_kernel(FeatureSet {
+            path: self.features.path,
+            ..features
+        })
+    }
+
+    /// [`Self::set_features`] with the mode as given (`render_region`
+    /// switches it to the settings').
+    pub(super) fn set_kernel(&mut self, features: FeatureSet) -> Result<()> {
         let features = fit_bindings(features, self.required, &self.render_bindings);
-        if !features.covers(&self.required) {
+        // The mode is the settings' (either integrator renders the scene).
+        let required = FeatureSet {
+            path: features.path,
+            ..self.required
+        };
+        if !features.covers(&required) {
             bail!(
                 "feature set {features:?} lacks features the scene uses ({:?})",
                 self.required

@@ -9,6 +9,7 @@
 //! `override`s set through `PipelineCompilationOptions::constants`.
 
 use super::layout;
+use crate::scene::RenderSettings;
 
 /// Shader files in composition order (each may use what earlier ones define;
 /// WGSL is order-independent at module scope, the order is for readers).
@@ -23,6 +24,7 @@ pub const SHADER_FILES: &[(&str, &str)] = &[
     ("shaders/shade.wgsl", include_str!("../../shaders/shade.wgsl")),
     // One of TEXTURE_FILES is inserted here (see `FeatureSet::textures`).
     ("shaders/main.wgsl", include_str!("../../shaders/main.wgsl")),
+    // One of PATH_FILES is inserted here (see `FeatureSet::path`).
     ("shaders/rays.wgsl", include_str!("../../shaders/rays.wgsl")),
 ];
 
@@ -50,6 +52,14 @@ pub const TEXTURE_FILES: [(&str, &str); 2] = [
         include_str!("../../shaders/textures_none.wgsl"),
     ),
     ("shaders/textures.wgsl", include_str!("../../shaders/textures.wgsl")),
+];
+
+/// The path integrator (`shaders/path.wgsl`, composed for kernels with
+/// [`FeatureSet::path`]) or its stand-in, which the Whitted kernel's
+/// `render` calls never: indexed by `FeatureSet::path`.
+pub const PATH_FILES: [(&str, &str); 2] = [
+    ("shaders/path_none.wgsl", include_str!("../../shaders/path_none.wgsl")),
+    ("shaders/path.wgsl", include_str!("../../shaders/path.wgsl")),
 ];
 
 /// Where the k-d traversal stack lives.
@@ -105,6 +115,15 @@ pub struct FeatureSet {
     pub glass_shadows: bool,
     /// Image textures ([`crate::scene::Scene::uses_textures`]).
     pub textures: bool,
+    /// The path integrator (`[render] integrator = "path"`): the kernel
+    /// runs `path_sample` instead of the Whitted `camera_sample`.
+    pub path: bool,
+    /// Path kernels: some primitive's material emits (emissive surfaces
+    /// are lights: next events choose them, BSDF rays collect them).
+    pub emission: bool,
+    /// Path kernels: the background is not black, so it is a constant
+    /// environment light (an extra shadow ray per next event).
+    pub environment: bool,
 }
 
 impl FeatureSet {
@@ -123,6 +142,9 @@ impl FeatureSet {
         secondary_rays: true,
         glass_shadows: true,
         textures: true,
+        path: true,
+        emission: true,
+        environment: true,
     };
 
     /// No feature at all (an empty scene still gets a valid kernel).
@@ -140,6 +162,9 @@ impl FeatureSet {
         secondary_rays: false,
         glass_shadows: false,
         textures: false,
+        path: false,
+        emission: false,
+        environment: false,
     };
 
     /// The names of the features that are on (for reports and logs).
@@ -159,6 +184,9 @@ impl FeatureSet {
             (f.secondary_rays, "secondary_rays"),
             (f.glass_shadows, "glass_shadows"),
             (f.textures, "textures"),
+            (f.path, "path"),
+            (f.emission, "emission"),
+            (f.environment, "environment"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))
@@ -203,6 +231,35 @@ impl FeatureSet {
         f.secondary_rays = scene.settings.max_depth > 1;
         f.glass_shadows = f.glass && scene.settings.shadows_through_glass;
         f.textures = scene.uses_textures();
+        // Emission and the environment light only the path integrator's
+        // scenes; a Whitted kernel never reads them.
+        f.path = scene.settings.integrator == crate::scene::Integrator::Path;
+        f.emission = f.path && Self::emits(scene);
+        f.environment = f.path && scene.settings.background != crate::math::Vec3::ZERO;
+        f
+    }
+
+    /// Some primitive's material emits (what [`FeatureSet::emission`]
+    /// needs besides the path integrator).
+    pub fn emits(scene: &crate::scene::Scene) -> bool {
+        let emissive = |m: u32| scene.emission(m) != crate::math::Vec3::ZERO;
+        !scene.emission.is_empty()
+            && (scene.triangles.iter().any(|t| emissive(t.material))
+                || scene.spheres.iter().any(|s| emissive(s.material)))
+    }
+
+    /// `self` for render settings `s` of a scene for which [`Self::emits`]
+    /// is `emits`: `path` exactly as the integrator asks (a mode, not a
+    /// capability: a path kernel cannot render Whitted), the path features
+    /// added where the settings need them, the other features widened for
+    /// a deeper `max_depth` or shadows through glass.
+    pub fn for_settings(&self, s: &RenderSettings, emits: bool) -> FeatureSet {
+        let mut f = *self;
+        f.secondary_rays |= s.max_depth > 1;
+        f.glass_shadows |= f.glass && s.shadows_through_glass;
+        f.path = s.integrator == crate::scene::Integrator::Path;
+        f.emission |= f.path && emits;
+        f.environment |= f.path && s.background != crate::math::Vec3::ZERO;
         f
     }
 
@@ -222,7 +279,7 @@ impl FeatureSet {
     }
 
     /// Each feature as a mutable flag, in a fixed order.
-    fn flags_mut(&mut self) -> [&mut bool; 13] {
+    fn flags_mut(&mut self) -> [&mut bool; FeatureSet::COUNT] {
         [
             &mut self.triangles,
             &mut self.spheres,
@@ -237,17 +294,23 @@ impl FeatureSet {
             &mut self.secondary_rays,
             &mut self.glass_shadows,
             &mut self.textures,
+            &mut self.path,
+            &mut self.emission,
+            &mut self.environment,
         ]
     }
 
-    /// A covering set for composition tests (all 2^13 would take minutes
+    /// The number of flags.
+    pub const COUNT: usize = 16;
+
+    /// A covering set for composition tests (all 2^16 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
     /// with exactly one feature, and every set with all but one. Each guard
     /// in the WGSL tests one or two flags, so both values of each flag are
     /// seen with every other flag on and with every other flag off.
     pub fn covering() -> Vec<FeatureSet> {
         let mut v = vec![FeatureSet::ALL, FeatureSet::NONE];
-        for i in 0..13 {
+        for i in 0..FeatureSet::COUNT {
             let mut only = FeatureSet::NONE;
             *only.flags_mut()[i] = true;
             let mut but = FeatureSet::ALL;
@@ -274,6 +337,9 @@ impl FeatureSet {
             ("HAS_SECONDARY_RAYS", self.secondary_rays),
             ("HAS_GLASS_SHADOWS", self.glass_shadows),
             ("HAS_TEXTURES", self.textures),
+            ("HAS_PATH", self.path),
+            ("HAS_EMISSION", self.emission),
+            ("HAS_ENVIRONMENT", self.environment),
         ];
         items.iter().map(|(n, v)| format!("const {n}: bool = {v};\n")).collect()
     }
@@ -349,6 +415,9 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
         ("MAT_GLASS", U32(layout::MAT_GLASS)),
         ("LIGHT_POINT", U32(layout::LIGHT_POINT)),
         ("LIGHT_AREA", U32(layout::LIGHT_AREA)),
+        ("LIGHT_PRIM", U32(layout::LIGHT_PRIM)),
+        ("TRI_EMITTER_SHIFT", U32(layout::TRI_EMITTER_SHIFT)),
+        ("RR_START", U32(crate::cpu::RR_START)),
         ("NO_NORMALS", U32(layout::NO_NORMALS)),
         ("NO_HIT", U32(layout::NO_HIT)),
         ("TRI_FLAG_UV", U32(layout::TRI_FLAG_UV)),
@@ -409,6 +478,10 @@ impl ComposedShader {
             if n == "shaders/shade.wgsl" {
                 let (tn, ts) = TEXTURE_FILES[cfg.features.textures as usize];
                 parts.push((tn, ts.to_string()));
+            }
+            if n == "shaders/main.wgsl" {
+                let (pn, ps) = PATH_FILES[cfg.features.path as usize];
+                parts.push((pn, ps.to_string()));
             }
         }
         Self::from_parts(parts)
@@ -591,62 +664,5 @@ mod tests {
         assert_eq!(shader.locate(3), ("b.wgsl", 2));
         let err = shader.validate().unwrap_err();
         assert!(err.starts_with("b.wgsl:2:"), "{err}");
-    }
-
-    /// Each WGSL struct mirrored in `layout.rs` has the Rust size and the
-    /// Rust offset for every member, by name.
-    #[test]
-    fn wgsl_layouts_match_rust() {
-        use crate::gpu::layout::*;
-        use std::mem::{offset_of, size_of};
-        let module = ComposedShader::compose(&ShaderConfig::for_tree_depth(4))
-            .validate()
-            .unwrap();
-        macro_rules! fields {
-            ($t:ty; $($f:ident),* $(,)?) => {
-                (stringify!($t), size_of::<$t>(), vec![$((stringify!($f), offset_of!($t, $f))),*])
-            };
-        }
-        let expected = vec![
-            fields!(crate::kdtree::KdNode; data, flags),
-            fields!(GpuTriangle; v0, material, v1, normals, v2, flags),
-            fields!(GpuNormals; n0, pad0, n1, pad1, n2, pad2),
-            fields!(GpuSphere; center, radius, material, pad0, pad1, pad2),
-            fields!(GpuMaterial; color, kind, specular, param),
-            fields!(GpuLight; position, kind, edge_u, area, edge_v, den_u, emission, den_v, normal, pad0, axis_u, pad1, axis_v, pad2),
-            fields!(Uniforms; eye, tan_half_w, forward, tan_half_h, right, width, up, height,
-                background, pad3, bounds_min, sample_offset, bounds_max, samples_in_pass,
-                max_depth, seed, light_samples, shadows_through_glass, num_triangles,
-                num_spheres, num_lights, pad4, tile_x, tile_y, tile_w, tile_h, row_stride, loop_budget, accum_y0, accum_rows,
-                ray_first, ray_count, rays_per_invocation, pad5),
-            fields!(GpuRay; origin_t_max, dir),
-            fields!(GpuRayHit; t_prim_u_v),
-            fields!(GpuUvs; uv0, uv1, uv2),
-            fields!(GpuTexture; offset, width, height, wrap),
-        ];
-        let mut layouter = naga::proc::Layouter::default();
-        layouter.update(module.to_ctx()).unwrap();
-        for (rust_name, size, members) in expected {
-            let name = rust_name.rsplit("::").next().unwrap().trim();
-            let (handle, ty) = module
-                .types
-                .iter()
-                .find(|(_, t)| t.name.as_deref() == Some(name))
-                .unwrap_or_else(|| panic!("struct {name} not in WGSL"));
-            let naga::TypeInner::Struct { members: wgsl, span } = &ty.inner else {
-                panic!("{name} is not a struct");
-            };
-            assert_eq!(*span as usize, size, "{name}: WGSL size {span} vs Rust {size}");
-            assert_eq!(layouter[handle].size as usize, size, "{name}: layouter size");
-            assert_eq!(wgsl.len(), members.len(), "{name}: member count");
-            for ((rn, ro), wm) in members.iter().zip(wgsl) {
-                assert_eq!(wm.name.as_deref(), Some(*rn), "{name}: member order/name");
-                assert_eq!(
-                    wm.offset as usize, *ro,
-                    "{name}.{rn}: WGSL offset {} vs Rust {ro}",
-                    wm.offset
-                );
-            }
-        }
     }
 }

@@ -112,21 +112,22 @@ impl Default for BuildOptions {
     }
 }
 
-/// One flattened node, 8 bytes, as in pbrt (`shaders/kdtree.wgsl` reads the
-/// same two words with the same accessor names).
-///
-/// Bit layout of `flags`:
-/// - bits 0–1: split axis (0 = x, 1 = y, 2 = z) for interior nodes, 3 for leaves;
-/// - bits 2–31: interior: index of the *above* child (the below child is the
-///   next node, `self + 1`); leaf: number of primitives.
-///
-/// `data`: interior: split position (`f32` bits); leaf: offset of the leaf's
-/// first entry in [`KdTree::prim_indices`].
-#[repr(C)]
-#[derive(Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
-pub struct KdNode {
-    pub data: u32,
-    pub flags: u32,
+crate::wgsl_mirror! {
+    /// One flattened node, 8 bytes, as in pbrt (`shaders/kdtree.wgsl` reads the
+    /// same two words with the same accessor names).
+    ///
+    /// Bit layout of `flags`:
+    /// - bits 0–1: split axis (0 = x, 1 = y, 2 = z) for interior nodes, 3 for leaves;
+    /// - bits 2–31: interior: index of the *above* child (the below child is the
+    ///   next node, `self + 1`); leaf: number of primitives.
+    ///
+    /// `data`: interior: split position (`f32` bits); leaf: offset of the leaf's
+    /// first entry in [`KdTree::prim_indices`].
+    #[derive(Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
+    pub struct KdNode {
+        pub data: u32,
+        pub flags: u32,
+    }
 }
 
 const _: () = assert!(std::mem::size_of::<KdNode>() == 8);

@@ -7,7 +7,8 @@
 //! object can name one).
 
 use super::error::{read_input, reject_binary};
-use super::obj::{Face, IndexedMesh, ObjModel, ObjOptions, load_obj};
+use super::indexed::{Face, IndexedMesh};
+use super::obj::{ObjModel, ObjOptions, load_obj};
 use super::{MAX_MAGNITUDE, Material, SceneError};
 use crate::math::Vec3;
 use std::path::Path;
@@ -183,13 +184,7 @@ pub fn parse_ply_bytes(bytes: &[u8], path: &Path, opts: &ObjOptions) -> Result<O
         }
     }
     let mut model = model(
-        IndexedMesh {
-            positions,
-            normals,
-            faces,
-            texcoords: Vec::new(),
-            face_texcoords: Vec::new(),
-        },
+        IndexedMesh::untextured(positions, normals, faces),
         path,
         "PLY file",
         opts,
@@ -258,13 +253,7 @@ pub fn parse_stl_bytes(bytes: &[u8], path: &Path, opts: &ObjOptions) -> Result<O
     // The facet normals are per face (flat): shading uses the welded
     // vertices' area-weighted normals instead, as for OBJ without normals.
     model(
-        IndexedMesh {
-            positions,
-            normals: Vec::new(),
-            faces,
-            texcoords: Vec::new(),
-            face_texcoords: Vec::new(),
-        },
+        IndexedMesh::untextured(positions, Vec::new(), faces),
         path,
         "STL file",
         opts,
@@ -386,13 +375,7 @@ pub fn parse_off_str(text: &str, path: &Path, opts: &ObjOptions) -> Result<ObjMo
         }
     }
     model(
-        IndexedMesh {
-            positions,
-            normals: Vec::new(),
-            faces,
-            texcoords: Vec::new(),
-            face_texcoords: Vec::new(),
-        },
+        IndexedMesh::untextured(positions, Vec::new(), faces),
         path,
         "OFF file",
         opts,

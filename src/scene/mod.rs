@@ -10,6 +10,7 @@ mod error;
 mod file;
 mod frame;
 mod gltf;
+mod indexed;
 mod meshes;
 mod mtl;
 mod obj;
@@ -185,6 +186,18 @@ pub struct AreaFrame {
 }
 
 impl AreaFrame {
+    /// The frame of each light (`None` for a point light), in light order:
+    /// what both renderers compute once per render.
+    pub fn of_lights(lights: &[Light]) -> Vec<Option<AreaFrame>> {
+        lights
+            .iter()
+            .map(|l| match *l {
+                Light::Area { edge_u, edge_v, .. } => Some(AreaFrame::new(edge_u, edge_v)),
+                Light::Point { .. } => None,
+            })
+            .collect()
+    }
+
     pub fn new(edge_u: Vec3, edge_v: Vec3) -> Self {
         let c = edge_u.cross(edge_v);
         let area = robust_length(c);
@@ -303,8 +316,8 @@ pub enum Integrator {
     Whitted,
     /// Unidirectional path tracing with next-event estimation and multiple
     /// importance sampling (`docs/transport.md`, "Path tracing"); indirect
-    /// light, emissive surfaces and the environment. CPU backend only, for
-    /// now: the GPU refuses it.
+    /// light, emissive surfaces and the environment; both backends
+    /// (`src/cpu/path.rs`, `shaders/path.wgsl`).
     Path,
 }
 

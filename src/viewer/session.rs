@@ -204,7 +204,6 @@ impl Session {
     /// The backend that renders the passes (`Auto` resolved).
     pub fn backend(&self) -> Backend {
         match self.params.backend {
-            Backend::Auto if self.params.integrator == Integrator::Path => Backend::Cpu,
             Backend::Auto => self.auto,
             b => b,
         }
@@ -217,9 +216,6 @@ impl Session {
 
     /// Why `Backend::Auto` renders where it does, in a few words.
     pub fn auto_reason(&self) -> String {
-        if self.params.integrator == Integrator::Path {
-            return "the path integrator renders on the CPU backend only, for now".into();
-        }
         if let Some(e) = &self.auto_failure {
             return format!("the GPU failed: {e}");
         }
@@ -358,10 +354,6 @@ impl Session {
         // A new seed per pass: independent samples that average out.
         settings.seed = settings.seed.wrapping_add(self.passes.wrapping_mul(0x9E37_79B9));
         let mut cpu = CpuRenderer;
-        if self.backend() == Backend::Gpu && settings.integrator == Integrator::Path {
-            // Refused before the kernel is built (seconds on lavapipe).
-            bail!("{}", crate::gpu::NO_PATH_TRACER);
-        }
         if self.backend() == Backend::Gpu
             && let Err(e) = self.ensure_gpu()
         {

@@ -223,6 +223,54 @@ pub fn prepare_with_tree(scene: Scene) -> PreparedScene {
     p
 }
 
+/// Renders `scene` on both backends and checks FLIP, RMSE and NaNs.
+pub fn agree(name: &str, scene: Scene, accel: AccelKind) {
+    agree_prepared(name, PreparedScene::new(scene, accel));
+}
+
+pub fn agree_prepared(name: &str, prepared: PreparedScene) {
+    let ctx = context();
+    let settings = prepared.scene.settings.clone();
+    let mut gpu = kdray::gpu::GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    let g = gpu.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+    let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
+    let (m, _) = kdray::metrics::compare(&g.image, &c.image).unwrap();
+    let mean = c.image.mean();
+    let rel_rmse = m.rmse / ((mean.x + mean.y + mean.z) as f64 / 3.0).max(1e-6);
+    eprintln!(
+        "{name}: {}×{} {} spp: FLIP mean {:.5} (p99 {:.4}), RMSE {:.2e}, relative RMSE {:.2e}, \
+         rays gpu {} cpu {}, gpu {:.1} ms, cpu {:.1} ms",
+        settings.width,
+        settings.height,
+        settings.spp,
+        m.flip_mean,
+        m.flip_p99,
+        m.rmse,
+        rel_rmse,
+        g.rays,
+        c.rays,
+        g.render_ms,
+        c.render_ms
+    );
+    if let Some(dir) = std::env::var_os("KDRAY_TEST_OUT") {
+        let dir = std::path::Path::new(&dir);
+        g.image.save(&dir.join(format!("{name}_gpu.png"))).unwrap();
+        c.image.save(&dir.join(format!("{name}_cpu.png"))).unwrap();
+    }
+    assert_eq!(g.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the GPU");
+    assert_eq!(c.image.non_finite_count(), 0, "{name}: NaN/Inf pixels on the CPU");
+    // Observed on lavapipe: FLIP mean ≤ 3e-5, relative RMSE ≤ 1.7e-6, no
+    // pixel beyond rounding. FLIP ≤ 5e-3 admits the few outlier pixels
+    // `Agreement::max_outliers` allows (one pixel off by 0.25 adds ≈ 5e-4 at
+    // these sizes, measured for tests/golden.rs), not more; the per-pixel
+    // limits and their margins are at `Agreement`.
+    assert!(m.flip_mean <= 5e-3, "{name}: FLIP mean {} > 5e-3", m.flip_mean);
+    agreement(&g.image, &c.image).check(name);
+    // Ray counts differ only where rounding changed a path.
+    let dr = (g.rays as f64 - c.rays as f64).abs() / c.rays as f64;
+    assert!(dr < 0.01, "{name}: ray counts gpu {} cpu {}", g.rays, c.rays);
+}
+
 /// A shipped scene file of `scenes/`, at a small size and few samples.
 pub fn shipped(name: &str, width: u32, height: u32, spp: u32) -> Scene {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -25,7 +25,8 @@
 //! is an error, never a hang.
 
 use super::error::read_input;
-use super::obj::{Face, IndexedMesh, ObjModel, ObjOptions};
+use super::indexed::{Face, IndexedMesh};
+use super::obj::{ObjModel, ObjOptions};
 use super::{Camera, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, SceneError, Texture, Wrap};
 use crate::math::{Vec2, Vec3};
 use glam::{Mat3, Mat4};
