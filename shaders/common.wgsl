@@ -139,6 +139,12 @@ struct Uniforms {
     ray_count: u32,
     rays_per_invocation: u32,
     pad5: u32,
+    /// The environment map's size (0 × 0: none) and the cos, sin of its
+    /// rotation about +Y (environment.wgsl).
+    env_width: u32,
+    env_height: u32,
+    env_cos: f32,
+    env_sin: f32,
 }
 
 @group(0) @binding(0) var<uniform> U: Uniforms;

@@ -59,7 +59,7 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             break;
         }
         if (hit.prim == NO_HIT) {
-            l += throughput * U.background;
+            l += throughput * environment_radiance(d);
             loop_iterations += LOCKSTEP * LOOPS_DIRECT;
             break;
         }

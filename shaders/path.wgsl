@@ -379,10 +379,33 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
     if (!traced) {
         loop_iterations += LOCKSTEP * LOOPS_OCCLUDED;
     }
-    if (HAS_ENVIRONMENT) {
+    if (HAS_ENVIRONMENT_MAP && has_environment_map()) {
+        // The map's own distribution (`EnvironmentMap::sample`).
+        let es = environment_sample(e.x, e.y);
+        var env_traced = false;
+        if (es.ok) {
+            let c = dot(n, es.dir);
+            if (c > 0.0 && dot(es.dir, s.n_g) > 0.0) {
+                let w = power_heuristic(es.pdf, bsdf_pdf(m, n, wo, es.dir));
+                *rays += 1u;
+                env_traced = true;
+                if (!occluded(s, es.dir, F32_MAX)) {
+                    l += brdf(m, n, wo, es.dir) * es.le * (c * w / es.pdf);
+                }
+            }
+        }
+        if (!env_traced) {
+            loop_iterations += LOCKSTEP * LOOPS_OCCLUDED;
+        }
+    } else if (HAS_ENVIRONMENT || HAS_ENVIRONMENT_MAP) {
+        // Loop rule: a map kernel without a map skips the map's two
+        // search loops.
+        if (HAS_ENVIRONMENT_MAP) {
+            loop_iterations += LOCKSTEP * 2u;
+        }
         let env = U.background;
         var env_traced = false;
-        if (any(env != vec3<f32>(0.0))) {
+        if (HAS_ENVIRONMENT && any(env != vec3<f32>(0.0))) {
             let wi = cosine_sample(n, e.x, e.y);
             let c = dot(n, wi);
             let pdf_l = c * INV_PI;
@@ -421,10 +444,11 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     var prev_pdf = 0.0;
     var prev_n = vec3<f32>(0.0);
     // `max_depth` scattering vertices; the ray leaving the last one still
-    // collects emission. (The CLI caps max_depth far below u32::MAX.)
-    let vertices = U.max_depth + 1u;
+    // collects emission.
+    // `depth <= max_depth`, as the CPU's inclusive range (any max_depth the
+    // scene format allows; Russian roulette ends long paths).
     loop_iterations += LOCKSTEP * (1u + LOOPS_VERTEX); // the exit iteration runs the body (no lane)
-    for (var depth = 0u; depth < vertices; depth += 1u) {
+    for (var depth = 0u; depth <= U.max_depth; depth += 1u) {
         loop_iterations += LOCKSTEP;
         let hit = trace_closest(o, d, F32_MAX);
         let lh = area_light_hit(o, d, hit.t);
@@ -441,7 +465,16 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             break;
         }
         if (hit.prim == NO_HIT) {
-            if (HAS_ENVIRONMENT) {
+            if (HAS_ENVIRONMENT_MAP && has_environment_map()) {
+                let le = environment_radiance(d);
+                if (any(le != vec3<f32>(0.0))) {
+                    var w = 1.0;
+                    if (has_prev) {
+                        w = power_heuristic(prev_pdf, environment_pdf(d));
+                    }
+                    l += beta * le * w;
+                }
+            } else if (HAS_ENVIRONMENT) {
                 var w = 1.0;
                 if (has_prev) {
                     w = power_heuristic(prev_pdf, max(dot(prev_n, d), 0.0) * INV_PI);

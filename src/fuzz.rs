@@ -270,6 +270,7 @@ fn empty_scene() -> Scene {
         spheres: Vec::new(),
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     }
 }
 

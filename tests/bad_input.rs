@@ -54,6 +54,27 @@ const CASES: &[(&str, &str, &str)] = &[
     ),
     ("materials_not_a_table.toml", ":1:13", "`materials` must be a table"),
     ("camera_two_components.toml", ":2:7", "expected 3 numbers, found 2"),
+    // The environment table.
+    (
+        "environment_missing_map.toml",
+        ":7:7",
+        "no_such_sky.hdr: cannot read it: No such file",
+    ),
+    (
+        "environment_strength_negative.toml",
+        ":8:12",
+        "`strength` must be finite and not negative (got -2)",
+    ),
+    (
+        "environment_not_an_image.toml",
+        ":7:7",
+        "camera_fov_zero.toml: not an image kdray can read",
+    ),
+    (
+        "environment_radiance_and_background.toml",
+        ":8:12",
+        "`radiance` repeats `[render] background`",
+    ),
     ("camera_eye_string.toml", ":2:7", "expected an array of 3 numbers"),
     // TOML: invalid values.
     (

@@ -112,12 +112,22 @@ fn bench_quick_writes_report_csv_and_svg() {
 /// the last checkpoint, the plot exists, and the fitted slope is printed.
 #[test]
 fn converge_writes_falling_error_curves() {
-    let out = std::env::temp_dir().join(format!("kdray-converge-smoke-{}", std::process::id()));
+    converge_falls("scenes/cornell.toml", "whitted");
+}
+
+/// The same for the path integrator, on both backends.
+#[test]
+fn converge_writes_falling_error_curves_for_path() {
+    converge_falls("scenes/cornell_path.toml", "path");
+}
+
+fn converge_falls(scene: &str, tag: &str) {
+    let out = std::env::temp_dir().join(format!("kdray-converge-smoke-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let run = Command::new(env!("CARGO_BIN_EXE_kdray"))
         .args([
             "converge",
-            "scenes/cornell.toml",
+            scene,
             "--backend",
             "both",
             "--width",

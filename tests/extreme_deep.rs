@@ -76,6 +76,7 @@ fn slivers(n: usize) -> Scene {
         spheres: vec![],
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     }
 }
 

@@ -75,6 +75,7 @@ fn degenerate_scene() -> Scene {
         spheres: vec![],
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     };
     // The ground: a sphere of radius 1e6 whose top is y = 0.
     s.spheres.push(Sphere {

@@ -85,6 +85,7 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
             spheres: vec![],
             textures: Vec::new(),
             material_textures: Vec::new(),
+            environment: None,
         };
         add_box(&mut s, Vec3::new(-50.0, -0.5, -50.0), Vec3::new(50.0, 0.5, 50.0), 0);
         let f = fresnel_out(ior as f64, th);

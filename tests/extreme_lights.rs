@@ -38,6 +38,7 @@ fn base(camera: Camera, w: u32, h: u32, spp: u32, albedo: f32) -> Scene {
         spheres: vec![],
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     }
 }
 

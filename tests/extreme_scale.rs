@@ -98,6 +98,7 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
         spheres: vec![],
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     };
     let corner = offset - scale * 2.0 * (u + v);
     let (eu, ev) = (scale * 4.0 * u, scale * 4.0 * v);

@@ -49,6 +49,7 @@ fn empty_scene(camera: Camera, settings: RenderSettings) -> Scene {
         spheres: vec![],
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     }
 }
 

@@ -256,6 +256,14 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             t.uv = Some([kdray::math::Vec2::ZERO, kdray::math::Vec2::X, kdray::math::Vec2::ONE]);
         }
     }
+    if f.environment_map {
+        let texels = (0..32)
+            .map(|i| Vec3::new(0.2, 0.3, 0.5) * (1.0 + (i % 7) as f32))
+            .collect();
+        s.environment = Some(std::sync::Arc::new(
+            kdray::scene::EnvironmentMap::from_texels("test".into(), 8, 4, texels, 20.0).unwrap(),
+        ));
+    }
     if f.emission {
         s.emission = vec![Vec3::ZERO; s.materials.len()];
         s.emission[mats[0] as usize] = Vec3::splat(2.0);

@@ -119,6 +119,7 @@ fn empty_scene(settings: RenderSettings) -> Scene {
         spheres: Vec::new(),
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     }
 }
 

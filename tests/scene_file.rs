@@ -606,7 +606,9 @@ fn every_shipped_scene_parses() {
             assert!(text.starts_with('#'), "{} starts with a comment header", path.display());
             let l = load_scene_or_model(&path).unwrap_or_else(|e| panic!("{e}"));
             assert!(l.warnings.is_empty(), "{}: {:?}", path.display(), l.warnings);
-            assert!(!l.scene.lights.is_empty() && l.scene.primitive_count() > 0);
+            // Lit: by lights, or (scenes/outdoor.toml) by an environment map.
+            let lit = !l.scene.lights.is_empty() || l.scene.environment.is_some();
+            assert!(lit && l.scene.primitive_count() > 0, "{}", path.display());
             count += 1;
         }
     }

@@ -239,7 +239,11 @@ impl Integrator<'_> {
                 return (throughput * radiance, rays);
             }
             let Some(hit) = hit else {
-                return (throughput * self.settings.background, rays);
+                let env = match &self.query.scene.environment {
+                    Some(map) => map.radiance(ray.dir),
+                    None => self.settings.background,
+                };
+                return (throughput * env, rays);
             };
             let d = ray.dir;
             let p = ray.at(hit.t);

@@ -8,8 +8,10 @@
 //! emissive triangles and spheres (a material's `emission`), chosen for
 //! next-event estimation in proportion to their power by one CDF lookup
 //! (O(log n) per vertex however many emitters there are), and the
-//! background as a constant environment, sampled separately at every
-//! vertex (cosine-weighted about the shading normal).
+//! environment, sampled separately at every vertex: the constant
+//! background cosine-weighted about the shading normal, an environment map
+//! by its own importance-sampling distribution
+//! ([`crate::scene::EnvironmentMap`]).
 //!
 //! Depth: `max_depth = N` allows N scattering vertices; the ray leaving the
 //! last one still collects emission (so N = 1 is direct lighting, NEE and
@@ -314,6 +316,17 @@ impl<'a> PathTracer<'a> {
                 break;
             }
             let Some(hit) = hit else {
+                if let Some(map) = &scene.environment {
+                    let le = map.radiance(ray.dir);
+                    if le != Vec3::ZERO {
+                        let w = match prev {
+                            None => 1.0,
+                            Some((pdf_b, _)) => self.weight_bsdf(pdf_b, map.pdf(ray.dir)),
+                        };
+                        l += beta * le * w;
+                    }
+                    break;
+                }
                 let env = self.env();
                 if env != Vec3::ZERO {
                     let w = match prev {
@@ -516,6 +529,21 @@ impl<'a> PathTracer<'a> {
                     }
                 }
             }
+        }
+        if let Some(map) = &scene.environment {
+            if self.strategy != Strategy::BsdfOnly
+                && let Some((wi, le, pdf_l)) = map.sample(e1, e2)
+            {
+                let cos = n.dot(wi);
+                if cos > 0.0 && wi.dot(hit.n_geom) > 0.0 {
+                    let w = self.weight_light(pdf_l, bsdf_pdf(material, n, wo, wi));
+                    rays += 1;
+                    if !self.occluded(p, hit, wi, f32::MAX) {
+                        l += brdf(material, n, wo, wi) * le * (cos * w / pdf_l);
+                    }
+                }
+            }
+            return (l, rays);
         }
         let env = self.env();
         if env != Vec3::ZERO && self.strategy != Strategy::BsdfOnly {

@@ -7,9 +7,10 @@ use std::sync::{Arc, Mutex};
 /// normals, spheres, materials, lights, accum).
 pub const STORAGE_BUFFERS: u32 = 8;
 
-/// Storage buffers per stage a textured scene's kernel binds (the three
-/// texture buffers more); requested where the adapter has them.
-pub const TEXTURED_STORAGE_BUFFERS: u32 = 11;
+/// Storage buffers per stage the render layout holds at most (the three
+/// texture buffers and the environment map more); requested where the
+/// adapter has them.
+pub const TEXTURED_STORAGE_BUFFERS: u32 = 12;
 
 /// Environment variable that picks an adapter by (case-insensitive) name
 /// substring, e.g. `KDRAY_ADAPTER=llvmpipe`.

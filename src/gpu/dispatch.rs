@@ -143,29 +143,25 @@ impl GpuRenderer {
         let (accum, readback) = self.output_buffers("kdray accumulation", accum_size);
         let layout = self.pipeline.get_bind_group_layout(0);
         let mut entries = vec![self.uniform_entry()];
-        let buffers = [
-            &self.nodes,
-            &self.prim_indices,
-            &self.triangles,
-            &self.normals,
-            &self.spheres,
-            &self.materials,
-            &self.lights,
-            &accum,
-            &self.texture_buffers[0],
-            &self.texture_buffers[1],
-            &self.texture_buffers[2],
-        ];
-        // Bindings 1–8, then 11–13 where the layout has the texture buffers.
-        entries.extend(
-            self.render_bindings
-                .iter()
-                .zip(buffers)
-                .map(|(&(binding, _), b)| wgpu::BindGroupEntry {
-                    binding,
-                    resource: b.as_entire_binding(),
-                }),
-        );
+        // Bindings 1–8, then 11–13 and 14 where the layout has the
+        // texture and environment buffers.
+        let buffer = |binding: u32| match binding {
+            1 => &self.nodes,
+            2 => &self.prim_indices,
+            3 => &self.triangles,
+            4 => &self.normals,
+            5 => &self.spheres,
+            6 => &self.materials,
+            7 => &self.lights,
+            8 => &accum,
+            11..=13 => &self.texture_buffers[binding as usize - 11],
+            14 => &self.environment,
+            _ => unreachable!("render binding {binding}"),
+        };
+        entries.extend(self.render_bindings.iter().map(|&(binding, _)| wgpu::BindGroupEntry {
+            binding,
+            resource: buffer(binding).as_entire_binding(),
+        }));
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("kdray bind group"),
             layout: &layout,

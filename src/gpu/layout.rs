@@ -197,6 +197,12 @@ crate::wgsl_mirror! {
         pub ray_count: u32,
         pub rays_per_invocation: u32,
         pub pad5: u32,
+        /// The environment map's size (0 × 0: none) and the `cos`, `sin`
+        /// of its rotation about +Y (`shaders/environment.wgsl`).
+        pub env_width: u32,
+        pub env_height: u32,
+        pub env_cos: f32,
+        pub env_sin: f32,
     }
 }
 
@@ -236,7 +242,7 @@ const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuLight>() == 112);
-const _: () = assert!(std::mem::size_of::<Uniforms>() == 192);
+const _: () = assert!(std::mem::size_of::<Uniforms>() == 208);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
 
 /// The scene as GPU arrays. Arrays are never empty: an empty array gets one
@@ -256,6 +262,9 @@ pub struct SceneArrays {
     /// kernels only).
     pub num_emitters: u32,
     pub num_materials: u32,
+    /// The environment map's width, height and rotation's `cos`, `sin`
+    /// (`0, 0, 1, 0` without one).
+    pub environment: (u32, u32, f32, f32),
 }
 
 /// The texture buffers of a textured scene (`shaders/textures.wgsl`):
@@ -516,7 +525,12 @@ impl SceneArrays {
         // emits, so other scenes pay one pass over their lights.
         emitter_table(scene, &mut lights, &mut triangles, &mut spheres);
         let num_emitters = lights.len() as u32;
+        let environment = match &scene.environment {
+            Some(m) => (m.width, m.height, m.rotation.0, m.rotation.1),
+            None => (0, 0, 1.0, 0.0),
+        };
         SceneArrays {
+            environment,
             num_triangles: triangles.len() as u32,
             num_spheres: spheres.len() as u32,
             num_lights,
@@ -673,7 +687,29 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         ray_count: 0,
         rays_per_invocation: 1,
         pad5: 0,
+        env_width: arrays.environment.0,
+        env_height: arrays.environment.1,
+        env_cos: arrays.environment.2,
+        env_sin: arrays.environment.3,
     }
+}
+
+/// The environment buffer of `scene` (`shaders/environment.wgsl`, binding
+/// 14): texel `(x, y)` at `y · width + x` as (radiance, the row's inclusive
+/// conditional CDF at `x`), then one row per image row with the marginal
+/// CDF in x. One zeroed row without a map (bindings cannot be empty).
+pub fn environment_rows(scene: &Scene) -> Vec<[f32; 4]> {
+    let Some(m) = &scene.environment else {
+        return vec![[0.0; 4]];
+    };
+    let mut rows: Vec<[f32; 4]> = m
+        .texels
+        .iter()
+        .zip(&m.conditional)
+        .map(|(t, &c)| [t.x, t.y, t.z, c])
+        .collect();
+    rows.extend(m.marginal.iter().map(|&c| [c, 0.0, 0.0, 0.0]));
+    rows
 }
 
 #[cfg(test)]

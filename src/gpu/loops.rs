@@ -84,7 +84,8 @@ pub struct LoopCharges {
     pub occluded: u32,
     /// Path kernels: `next_event` as a whole: the emitter search's loop,
     /// the light's shadow test and, with an environment, its shadow test
-    /// (0 without diffuse or glossy materials).
+    /// and (a map) the map's two search loops (0 without diffuse or glossy
+    /// materials).
     pub next_event: u32,
     /// Path kernels: the body of the vertex loop (`path_sample`): a trace,
     /// the area-light hit loop and the next event.
@@ -109,8 +110,16 @@ impl LoopCharges {
         let segment = trace + if f.area_lights { 1 } else { 0 } + direct;
         let light_hit = u32::from(f.area_lights);
         let occluded = trace + light_hit;
+        // The map's sampling: its two search loops' exit iterations.
+        let env_sample = if f.environment_map { 2 } else { 0 };
         let next_event = if f.diffuse || f.glossy {
-            1 + occluded + if f.environment { occluded } else { 0 }
+            1 + occluded
+                + if f.environment || f.environment_map {
+                    occluded
+                } else {
+                    0
+                }
+                + env_sample
         } else {
             0
         };

@@ -68,14 +68,21 @@ pub(super) const RENDER_BINDINGS: [(u32, bool); 8] = [
 /// the render layout on devices with room for them ([`render_bindings`]).
 pub(super) const TEXTURE_BINDINGS: [(u32, bool); 3] = [(11, false), (12, false), (13, false)];
 
+/// Storage binding of the environment map (`shaders/environment.wgsl`).
+pub(super) const ENVIRONMENT_BINDING: (u32, bool) = (14, false);
+
 /// The render kernel's storage bindings on a device allowing `max_storage`
 /// storage buffers per stage: [`RENDER_BINDINGS`], plus
-/// [`TEXTURE_BINDINGS`] when they fit. Every kernel, textured or not, then
-/// shares one layout (a kernel may leave bindings of its layout unused).
+/// [`TEXTURE_BINDINGS`] when they fit, plus [`ENVIRONMENT_BINDING`] when it
+/// fits too. Every kernel then shares one layout (a kernel may leave
+/// bindings of its layout unused).
 pub(super) fn render_bindings(max_storage: u32) -> Vec<(u32, bool)> {
     let mut b = RENDER_BINDINGS.to_vec();
     if max_storage as usize >= RENDER_BINDINGS.len() + TEXTURE_BINDINGS.len() {
         b.extend(TEXTURE_BINDINGS);
+    }
+    if max_storage as usize > b.len() {
+        b.push(ENVIRONMENT_BINDING);
     }
     b
 }
@@ -129,6 +136,12 @@ pub(super) fn build_pipeline(
         bail!(
             "textures need {} storage buffers per shader stage; this device allows {}",
             RENDER_BINDINGS.len() + TEXTURE_BINDINGS.len(),
+            device.limits().max_storage_buffers_per_shader_stage
+        );
+    }
+    if cfg.features.environment_map && !bindings.contains(&ENVIRONMENT_BINDING) {
+        bail!(
+            "an environment map needs one more storage buffer per shader stage than this device allows ({})",
             device.limits().max_storage_buffers_per_shader_stage
         );
     }

@@ -148,6 +148,8 @@ pub struct GpuRenderer {
     pub(super) lights: wgpu::Buffer,
     /// The texture buffers (`layout::TextureArrays`): uvs, headers, texels.
     pub(super) texture_buffers: [wgpu::Buffer; 3],
+    /// The environment map (`layout::environment_rows`).
+    pub(super) environment: wgpu::Buffer,
     pub(super) arrays_meta: SceneArrays,
     pub(super) tree: KdTree,
     pub(super) camera: crate::scene::Camera,
@@ -198,7 +200,12 @@ impl GpuRenderer {
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let tex = TextureArrays::new(scene, max_binding)
             .map_err(|e| anyhow!("cannot upload the textures to {}: {e}", ctx.info.name))?;
-        let sizes: [(&str, u64); 10] = [
+        let env_rows = super::layout::environment_rows(scene);
+        let sizes: [(&str, u64); 11] = [
+            (
+                "environment map (16 bytes a texel)",
+                std::mem::size_of_val(env_rows.as_slice()) as u64,
+            ),
             ("k-d nodes", std::mem::size_of_val(tree.nodes.as_slice()) as u64),
             ("k-d primitive indices", 4 * tree.prim_indices.len().max(1) as u64),
             ("triangles", std::mem::size_of_val(arrays.triangles.as_slice()) as u64),
@@ -247,6 +254,7 @@ impl GpuRenderer {
             storage("kdray texture headers", bytemuck::cast_slice(&tex.textures)),
             storage("kdray texels", bytemuck::cast_slice(&tex.texels)),
         ];
+        let environment = storage("kdray environment map", bytemuck::cast_slice(&env_rows));
         // One uniform block per dispatch of a submission, selected with a
         // dynamic offset (several dispatches share one command buffer).
         let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
@@ -325,6 +333,7 @@ impl GpuRenderer {
             materials,
             lights,
             texture_buffers,
+            environment,
             arrays_meta: arrays,
             tree,
             camera: scene.camera,
@@ -509,6 +518,9 @@ impl GpuErrors {
 fn fit_bindings(mut features: FeatureSet, required: FeatureSet, bindings: &[(u32, bool)]) -> FeatureSet {
     if !required.textures && !bindings.contains(&super::pipeline::TEXTURE_BINDINGS[0]) {
         features.textures = false;
+    }
+    if !required.environment_map && !bindings.contains(&super::pipeline::ENVIRONMENT_BINDING) {
+        features.environment_map = false;
     }
     features
 }

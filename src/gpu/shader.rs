@@ -24,7 +24,8 @@ pub const SHADER_FILES: &[(&str, &str)] = &[
     ("shaders/shade.wgsl", include_str!("../../shaders/shade.wgsl")),
     // One of TEXTURE_FILES is inserted here (see `FeatureSet::textures`).
     ("shaders/main.wgsl", include_str!("../../shaders/main.wgsl")),
-    // One of PATH_FILES is inserted here (see `FeatureSet::path`).
+    // One of ENVIRONMENT_FILES and one of PATH_FILES are inserted here
+    // (see `FeatureSet::environment_map`, `FeatureSet::path`).
     ("shaders/rays.wgsl", include_str!("../../shaders/rays.wgsl")),
 ];
 
@@ -60,6 +61,19 @@ pub const TEXTURE_FILES: [(&str, &str); 2] = [
 pub const PATH_FILES: [(&str, &str); 2] = [
     ("shaders/path_none.wgsl", include_str!("../../shaders/path_none.wgsl")),
     ("shaders/path.wgsl", include_str!("../../shaders/path.wgsl")),
+];
+
+/// The environment map's lookup and sampling with its binding (14), or
+/// the constant background: indexed by `FeatureSet::environment_map`.
+pub const ENVIRONMENT_FILES: [(&str, &str); 2] = [
+    (
+        "shaders/environment_none.wgsl",
+        include_str!("../../shaders/environment_none.wgsl"),
+    ),
+    (
+        "shaders/environment.wgsl",
+        include_str!("../../shaders/environment.wgsl"),
+    ),
 ];
 
 /// Where the k-d traversal stack lives.
@@ -124,6 +138,10 @@ pub struct FeatureSet {
     /// Path kernels: the background is not black, so it is a constant
     /// environment light (an extra shadow ray per next event).
     pub environment: bool,
+    /// An environment map (`[environment] map`): rays that leave the scene
+    /// look it up (either integrator), path kernels sample it
+    /// (`shaders/environment.wgsl`, one more storage buffer).
+    pub environment_map: bool,
 }
 
 impl FeatureSet {
@@ -145,6 +163,7 @@ impl FeatureSet {
         path: true,
         emission: true,
         environment: true,
+        environment_map: true,
     };
 
     /// No feature at all (an empty scene still gets a valid kernel).
@@ -165,6 +184,7 @@ impl FeatureSet {
         path: false,
         emission: false,
         environment: false,
+        environment_map: false,
     };
 
     /// The names of the features that are on (for reports and logs).
@@ -187,6 +207,7 @@ impl FeatureSet {
             (f.path, "path"),
             (f.emission, "emission"),
             (f.environment, "environment"),
+            (f.environment_map, "environment_map"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))
@@ -236,6 +257,7 @@ impl FeatureSet {
         f.path = scene.settings.integrator == crate::scene::Integrator::Path;
         f.emission = f.path && Self::emits(scene);
         f.environment = f.path && scene.settings.background != crate::math::Vec3::ZERO;
+        f.environment_map = scene.environment.is_some();
         f
     }
 
@@ -297,13 +319,14 @@ impl FeatureSet {
             &mut self.path,
             &mut self.emission,
             &mut self.environment,
+            &mut self.environment_map,
         ]
     }
 
     /// The number of flags.
-    pub const COUNT: usize = 16;
+    pub const COUNT: usize = 17;
 
-    /// A covering set for composition tests (all 2^16 would take minutes
+    /// A covering set for composition tests (all 2^17 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
     /// with exactly one feature, and every set with all but one. Each guard
     /// in the WGSL tests one or two flags, so both values of each flag are
@@ -340,6 +363,7 @@ impl FeatureSet {
             ("HAS_PATH", self.path),
             ("HAS_EMISSION", self.emission),
             ("HAS_ENVIRONMENT", self.environment),
+            ("HAS_ENVIRONMENT_MAP", self.environment_map),
         ];
         items.iter().map(|(n, v)| format!("const {n}: bool = {v};\n")).collect()
     }
@@ -418,6 +442,7 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
         ("LIGHT_PRIM", U32(layout::LIGHT_PRIM)),
         ("TRI_EMITTER_SHIFT", U32(layout::TRI_EMITTER_SHIFT)),
         ("RR_START", U32(crate::cpu::RR_START)),
+        ("ONE_MINUS_EPSILON", F32(crate::scene::ONE_MINUS_EPSILON)),
         ("NO_NORMALS", U32(layout::NO_NORMALS)),
         ("NO_HIT", U32(layout::NO_HIT)),
         ("TRI_FLAG_UV", U32(layout::TRI_FLAG_UV)),
@@ -480,6 +505,8 @@ impl ComposedShader {
                 parts.push((tn, ts.to_string()));
             }
             if n == "shaders/main.wgsl" {
+                let (en, es) = ENVIRONMENT_FILES[cfg.features.environment_map as usize];
+                parts.push((en, es.to_string()));
                 let (pn, ps) = PATH_FILES[cfg.features.path as usize];
                 parts.push((pn, ps.to_string()));
             }

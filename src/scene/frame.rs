@@ -163,6 +163,7 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
             spheres: Vec::new(),
             textures: model.textures,
             material_textures: model.material_textures,
+            environment: None,
         },
         warnings: model.warnings,
         ground_triangles,

@@ -6,6 +6,7 @@
 //! Everything here is in world space and already validated: renderers never
 //! see a material name, a file path or an unchecked number.
 
+mod environment;
 mod error;
 mod file;
 mod frame;
@@ -18,6 +19,7 @@ mod texture;
 mod view;
 mod write;
 
+pub use environment::{EnvironmentMap, MAX_ENVIRONMENT_SIDE, ONE_MINUS_EPSILON};
 pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{MAX_IMAGE_SIDE, load_scene, load_scene_or_model, parse_scene_str};
 pub use frame::{frame_gltf, frame_model, scene_for_model, scene_for_model_up};
@@ -387,6 +389,11 @@ pub struct Scene {
     /// through [`Scene::texture_of`]. Only triangles with `uv`
     /// are textured; anything else shows the base colour.
     pub material_textures: Vec<Option<u32>>,
+    /// The environment map (`[environment] map`), which replaces
+    /// `settings.background` as the radiance of rays that leave the scene
+    /// (and, with the path integrator, lights it); `None` for the constant
+    /// background.
+    pub environment: Option<std::sync::Arc<EnvironmentMap>>,
 }
 
 impl Scene {
@@ -395,6 +402,16 @@ impl Scene {
     pub fn texture_of(&self, m: u32) -> Option<&Texture> {
         let t = (*self.material_textures.get(m as usize)?)?;
         self.textures.get(t as usize)
+    }
+
+    /// Radiance arriving from unit direction `d` from outside the scene:
+    /// the environment map, else the background colour.
+    #[inline]
+    pub fn environment_radiance(&self, d: Vec3) -> Vec3 {
+        match &self.environment {
+            Some(m) => m.radiance(d),
+            None => self.settings.background,
+        }
     }
 
     /// True when some triangle with texture coordinates uses a textured

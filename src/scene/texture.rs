@@ -89,7 +89,7 @@ pub struct Texture {
 pub const MAX_TEXCOORD: f32 = 1e6;
 
 /// The sRGB electro-optical transfer function (IEC 61966-2-1), `x ∈ [0, 1]`.
-fn srgb_to_linear(x: f64) -> f64 {
+pub(super) fn srgb_to_linear(x: f64) -> f64 {
     if x <= 0.04045 {
         x / 12.92
     } else {
@@ -202,10 +202,12 @@ impl Texture {
 
 /// Decodes with the format guessed from the contents and the size limits
 /// checked before any pixel is allocated.
-fn decode<R: std::io::BufRead + std::io::Seek>(reader: image::ImageReader<R>) -> Result<image::DynamicImage, String> {
+pub(super) fn decode<R: std::io::BufRead + std::io::Seek>(
+    reader: image::ImageReader<R>,
+) -> Result<image::DynamicImage, String> {
     let mut reader = reader.with_guessed_format().map_err(|e| e.to_string())?;
     if reader.format().is_none() {
-        return Err("not an image kdray can read (PNG, JPEG or OpenEXR)".into());
+        return Err("not an image kdray can read (PNG, JPEG, OpenEXR or Radiance HDR)".into());
     }
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(MAX_TEXTURE_SIDE);

@@ -228,6 +228,7 @@ mod tests {
                 }],
                 textures: Vec::new(),
                 material_textures: Vec::new(),
+                environment: None,
             },
             warnings: Vec::new(),
             ground_triangles: 0,

@@ -187,6 +187,13 @@ pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
         // supported host is little-endian.
         h.update(bytemuck::cast_slice(&t.texels));
     }
+    // The environment map by content (radiance × strength) and rotation.
+    if let Some(m) = &scene.environment {
+        h.update(format!("environment {}x{} {:?}\n", m.width, m.height, m.rotation).as_bytes());
+        for t in &m.texels {
+            h.update(bytemuck::cast_slice(&t.to_array()));
+        }
+    }
     match &prepared.tree {
         Some(t) => {
             h.update(b"kd\n");

@@ -19,6 +19,7 @@ pub fn scene(camera: Camera, settings: RenderSettings, materials: Vec<Material>)
         spheres: vec![],
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     }
 }
 

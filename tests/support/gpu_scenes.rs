@@ -41,6 +41,7 @@ pub fn base_scene(settings: RenderSettings) -> Scene {
         spheres: Vec::new(),
         textures: Vec::new(),
         material_textures: Vec::new(),
+        environment: None,
     }
 }
 

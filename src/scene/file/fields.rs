@@ -153,6 +153,8 @@ pub(super) struct RawTop {
     pub(super) image: RawImage,
     #[serde(default)]
     pub(super) render: RawRender,
+    #[serde(default)]
+    pub(super) environment: RawEnvironment,
     // Checked and converted by hand, from the span-carrying document.
     #[serde(default)]
     #[allow(dead_code)]
@@ -191,6 +193,16 @@ pub(super) struct RawRender {
     pub(super) light_samples: Option<Count>,
     pub(super) shadows_through_glass: Option<bool>,
     pub(super) background: Option<Splat3>,
+}
+
+/// `[environment]`: a constant radiance or an equirectangular map.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawEnvironment {
+    pub(super) radiance: Option<Splat3>,
+    pub(super) map: Option<Spanned<String>>,
+    pub(super) strength: Option<Num>,
+    pub(super) rotate: Option<Num>,
 }
 
 // ---------------------------------------------------------------------------

@@ -11,8 +11,8 @@
 use super::error::check_magnitude;
 use super::obj::{quad_triangles, resolve};
 use super::{
-    Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError,
-    SourceLoc,
+    Camera, EnvironmentMap, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene,
+    SceneError, SourceLoc,
 };
 use super::{MAX_MAGNITUDE, Sphere, Texture, Triangle, UpAxis, scene_for_model};
 use crate::math::Vec3;
@@ -86,11 +86,16 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
         warnings: Vec::new(),
     };
     let camera = b.camera(&top.camera)?;
-    let settings = b.settings(&top.image, &top.render)?;
+    let mut settings = b.settings(&top.image, &top.render)?;
+    let environment = b.environment(&top.environment, top.render.background.is_some(), &mut settings)?;
     b.materials()?;
     let lights = b.lights()?;
     let (triangles, spheres) = b.objects()?;
-    if lights.is_empty() && settings.background == Vec3::ZERO && b.emission.iter().all(|e| *e == Vec3::ZERO) {
+    if lights.is_empty()
+        && settings.background == Vec3::ZERO
+        && environment.is_none()
+        && b.emission.iter().all(|e| *e == Vec3::ZERO)
+    {
         b.warnings.push(format!(
             "{}: the scene has no lights and a black background; the image will be black",
             file.display()
@@ -125,6 +130,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
             spheres,
             textures: b.textures,
             material_textures,
+            environment,
         },
         warnings: b.warnings,
         ground_triangles: 0,
@@ -306,6 +312,75 @@ impl<'a, 'i> Builder<'a, 'i> {
             up,
             vfov_deg,
         })
+    }
+
+    /// The `[environment]` table: `radiance` (the constant background, as
+    /// `[render] background`, which it may not repeat), or `map` (an
+    /// equirectangular image, relative to the scene file) with `strength`
+    /// (default 1) and `rotate` (degrees about +Y, default 0).
+    fn environment(
+        &mut self,
+        env: &RawEnvironment,
+        background_given: bool,
+        settings: &mut RenderSettings,
+    ) -> Result<Option<std::sync::Arc<EnvironmentMap>>, SceneError> {
+        let cx = self.cx;
+        if let Some(r) = &env.radiance {
+            if background_given {
+                return Err(cx.err(
+                    &self.span2("environment", "radiance"),
+                    "`radiance` repeats `[render] background` (give one of them)",
+                ));
+            }
+            if env.map.is_some() {
+                return Err(cx.err(
+                    &self.span2("environment", "radiance"),
+                    "`radiance` and `map` exclude each other (scale a map with `strength`)",
+                ));
+            }
+            if r.0.is_nan() || r.0.min_element() < 0.0 {
+                return Err(cx.err(
+                    &self.span2("environment", "radiance"),
+                    format!("`radiance` must not be negative (got {})", r.0),
+                ));
+            }
+            settings.background = r.0;
+        }
+        let Some(map) = &env.map else {
+            for (key, given) in [("strength", env.strength.is_some()), ("rotate", env.rotate.is_some())] {
+                if given {
+                    return Err(cx.err(
+                        &self.span2("environment", key),
+                        format!("`{key}` applies to a `map`, and there is none"),
+                    ));
+                }
+            }
+            return Ok(None);
+        };
+        let strength = env.strength.as_ref().map_or(1.0, |s| s.0);
+        if !(strength.is_finite() && strength >= 0.0) {
+            return Err(cx.err(
+                &self.span2("environment", "strength"),
+                format!("`strength` must be finite and not negative (got {strength})"),
+            ));
+        }
+        let rotate = env.rotate.as_ref().map_or(0.0, |r| r.0);
+        if !rotate.is_finite() {
+            return Err(cx.err(&self.span2("environment", "rotate"), "`rotate` must be finite"));
+        }
+        let path = resolve(cx.file, map.get_ref());
+        let (m, warnings) = EnvironmentMap::load(&path, strength, rotate).map_err(|e| {
+            cx.err(
+                &self.span2("environment", "map"),
+                format!("environment map {}: {e}", path.display()),
+            )
+        })?;
+        for w in warnings {
+            self.warnings.push(format!("{}: {w}", path.display()));
+        }
+        // The map replaces the background; a black one still lights nothing.
+        settings.background = Vec3::ZERO;
+        Ok(Some(std::sync::Arc::new(m)))
     }
 
     fn settings(&self, image: &RawImage, render: &RawRender) -> Result<RenderSettings, SceneError> {
