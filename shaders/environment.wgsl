@@ -49,16 +49,24 @@ fn environment_radiance(d: vec3<f32>) -> vec3<f32> {
 }
 
 /// Step `i` of the marginal CDF.
+/// (A branch, not `select`: `select` evaluates both sides, and the load at
+/// `i - 1` would be out of bounds for i = 0.)
 fn env_marginal_step(i: u32) -> f32 {
     let base = U.env_width * U.env_height;
-    let lo = select(0.0, environment[base + i - 1u].x, i > 0u);
+    var lo = 0.0;
+    if (i > 0u) {
+        lo = environment[base + i - 1u].x;
+    }
     return environment[base + i].x - lo;
 }
 
 /// Step `x` of row `y`'s conditional CDF.
 fn env_conditional_step(y: u32, x: u32) -> f32 {
     let base = y * U.env_width;
-    let lo = select(0.0, environment[base + x - 1u].w, x > 0u);
+    var lo = 0.0;
+    if (x > 0u) {
+        lo = environment[base + x - 1u].w;
+    }
     return environment[base + x].w - lo;
 }
 
@@ -118,7 +126,10 @@ fn env_pick(marginal: bool, row: u32, n: u32, u: f32) -> EnvPick {
         }
     }
     let i = min(lo, n - 1u);
-    let below = select(0.0, env_cdf(marginal, row, i - 1u), i > 0u);
+    var below = 0.0;
+    if (i > 0u) {
+        below = env_cdf(marginal, row, i - 1u);
+    }
     let p = env_cdf(marginal, row, i) - below;
     if (p <= 0.0) {
         return o;

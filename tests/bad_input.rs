@@ -71,6 +71,11 @@ const CASES: &[(&str, &str, &str)] = &[
         "camera_fov_zero.toml: not an image kdray can read",
     ),
     (
+        "environment_map_and_background.toml",
+        ":8:7",
+        "`map` replaces `[render] background`",
+    ),
+    (
         "environment_radiance_and_background.toml",
         ":8:12",
         "`radiance` repeats `[render] background`",

@@ -275,3 +275,57 @@ fn a_1e5_sun_stays_finite_on_both_backends() {
     let z = (a - b).abs() / (ea * ea + eb * eb).sqrt();
     assert!(z < 4.0, "MIS {a} ± {ea} vs BSDF {b} ± {eb}");
 }
+
+/// Odd map sizes (one texel, one row, a non-power-of-two size) and a black
+/// map: GPU == CPU, both integrators' paths through the map code.
+#[test]
+fn odd_and_black_maps_on_both_backends() {
+    type Texel = fn(u32) -> Vec3;
+    let maps: [(u32, u32, Texel); 4] = [
+        (1, 1, |_| Vec3::new(0.4, 0.5, 0.6)),
+        (7, 1, |i| Vec3::splat(0.1 + i as f32)),
+        (5, 3, |i| Vec3::new(1.0 + (i % 4) as f32, 0.5, 0.2 * i as f32)),
+        (6, 4, |_| Vec3::ZERO),
+    ];
+    for (w, h, f) in maps {
+        let texels = (0..w * h).map(f).collect();
+        let map = EnvironmentMap::from_texels(format!("{w}x{h}"), w, h, texels, 15.0).unwrap();
+        gpu_scenes::agree(
+            &format!("env_{w}x{h}"),
+            outdoor(map, Integrator::Path, 3, 2),
+            AccelKind::Kd,
+        );
+    }
+}
+
+/// The map kernel without naga's runtime checks renders the checked
+/// kernel's image (every index it follows is in bounds: the CDF steps'
+/// "entry before" is loaded only after a branch, never by `select`).
+#[test]
+fn unchecked_map_kernel_matches_the_checked_one() {
+    let ctx = support::context();
+    let prepared = PreparedScene::new(outdoor(sky(50.0, 10.0), Integrator::Path, 3, 2), AccelKind::Kd);
+    let st = prepared.scene.settings.clone();
+    let mut images = Vec::new();
+    for checks in [kdray::gpu::BoundsChecks::Checked, kdray::gpu::BoundsChecks::Unchecked] {
+        let mut r = kdray::gpu::GpuRenderer::with_checks(&ctx, &prepared, checks).unwrap_or_else(|e| panic!("{e:#}"));
+        images.push(r.render(&st, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}")).image);
+    }
+    assert!(images[0] == images[1], "checked and unchecked images differ");
+}
+
+/// A GPU renderer refuses a scene whose environment map is not the one it
+/// uploaded (never the old map's image).
+#[test]
+fn a_renderer_refuses_another_map() {
+    let ctx = support::context();
+    let a = PreparedScene::new(outdoor(sky(50.0, 0.0), Integrator::Path, 2, 1), AccelKind::Kd);
+    let b = PreparedScene::new(outdoor(sky(50.0, 90.0), Integrator::Path, 2, 1), AccelKind::Kd);
+    let mut r = kdray::render::open(kdray::render::Backend::Gpu, &a, Some(&ctx))
+        .unwrap()
+        .renderer;
+    let st = a.scene.settings.clone();
+    r.render(&a, &st, &|_, _| {}, None).unwrap();
+    let err = r.render(&b, &st, &|_, _| {}, None).err().expect("refused");
+    assert!(format!("{err:#}").contains("environment map differs"), "{err:#}");
+}

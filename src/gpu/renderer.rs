@@ -155,7 +155,9 @@ pub struct GpuRenderer {
     pub(super) camera: crate::scene::Camera,
     /// The materials and lights last uploaded, so [`crate::render::Renderer::render`]
     /// re-uploads only when a scene's differ (the viewer's edits).
-    pub(super) uploaded: (Vec<crate::scene::Material>, Vec<Light>),
+    pub(super) uploaded: (Vec<crate::scene::Material>, Vec<Light>, Vec<crate::math::Vec3>),
+    /// The environment map uploaded to binding 14.
+    pub(super) uploaded_environment: Option<std::sync::Arc<crate::scene::EnvironmentMap>>,
     pub(super) shadow_rays_per_hit: u64,
     pub(super) max_binding: u64,
     pub(super) adapter: String,
@@ -337,7 +339,8 @@ impl GpuRenderer {
             arrays_meta: arrays,
             tree,
             camera: scene.camera,
-            uploaded: (scene.materials.clone(), scene.lights.clone()),
+            uploaded: (scene.materials.clone(), scene.lights.clone(), scene.emission.clone()),
+            uploaded_environment: scene.environment.clone(),
             shadow_rays_per_hit,
             max_binding,
             adapter: ctx.adapter_name(),
@@ -480,12 +483,27 @@ impl GpuRenderer {
     /// counts; the viewer's material and light editors). A material whose
     /// kind changed widens the kernel's feature set.
     pub fn update_materials_and_lights(&mut self, scene: &crate::scene::Scene) -> Result<()> {
-        let arrays = SceneArrays::new(scene);
+        let mut arrays = SceneArrays::new(scene);
         if arrays.materials.len() != self.arrays_meta.materials.len()
             || arrays.lights.len() != self.arrays_meta.lights.len()
         {
             bail!("material or light count changed; build a new renderer instead");
         }
+        // The emitter table's primitive rows are pointed to by the uploaded
+        // triangles and spheres: another set of emissive primitives (of the
+        // same count) would leave those marks stale.
+        let prims = |a: &SceneArrays| -> Vec<u32> {
+            a.lights[a.num_lights as usize..a.num_emitters as usize]
+                .iter()
+                .map(|l| l.prim)
+                .collect()
+        };
+        if prims(&arrays) != prims(&self.arrays_meta) {
+            bail!("the set of emissive primitives changed; build a new renderer instead");
+        }
+        // The environment map is uploaded once (`render_region` refuses
+        // another): keep its size and rotation.
+        arrays.environment = self.arrays_meta.environment;
         // A material may have changed kind (diffuse → glass, say): widen the
         // kernel first, so the specialized one never meets a material it
         // was compiled without (a cached pipeline makes the switch cheap).
@@ -500,7 +518,7 @@ impl GpuRenderer {
         self.queue
             .write_buffer(&self.lights, 0, bytemuck::cast_slice(&arrays.lights));
         self.arrays_meta = arrays;
-        self.uploaded = (scene.materials.clone(), scene.lights.clone());
+        self.uploaded = (scene.materials.clone(), scene.lights.clone(), scene.emission.clone());
         self.ctx_errors.check()
     }
 }
@@ -548,7 +566,15 @@ impl crate::render::Renderer for GpuRenderer {
         {
             bail!("this GPU renderer was opened for another scene (primitive counts differ)");
         }
-        if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights {
+        let same_map = match (&scene.environment, &self.uploaded_environment) {
+            (None, None) => true,
+            (Some(a), Some(b)) => std::sync::Arc::ptr_eq(a, b) || a == b,
+            _ => false,
+        };
+        if !same_map {
+            bail!("this GPU renderer was opened for another scene (the environment map differs)");
+        }
+        if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights || self.uploaded.2 != scene.emission {
             self.update_materials_and_lights(scene)?;
         }
         self.set_camera(scene.camera);

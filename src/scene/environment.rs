@@ -8,14 +8,16 @@
 //!   `u = ½ + φ/2π`, `θ = acos(y)`, `v = θ/π`: +Y is the top row, −Z the
 //!   centre of the image, +X three quarters across.
 //! - **Lookup.** Piecewise constant (the texel `d` falls in, no filtering),
-//!   so the sampling density below is exactly proportional to the
-//!   radiance's channel mean times `sin θ`: importance sampling is exact
-//!   per texel, and the two renderers (`shaders/environment.wgsl` is the
-//!   twin) compute the same texel from the same floor.
+//!   so the sampling density over the image, `(u, v)`, is exactly
+//!   proportional to each texel's channel mean times the `sin θ` of its
+//!   row centre (in solid angle: that over the direction's own `sin θ`),
+//!   and the two renderers (`shaders/environment.wgsl` is the twin)
+//!   compute the same texel from the same floor.
 //! - **Radiance.** Linear, as the file stores it (Radiance HDR and OpenEXR
 //!   are linear; an 8-bit PNG or JPEG is decoded from sRGB), times
-//!   `strength`. Negative and NaN values are 0 with a warning; infinite
-//!   ones are refused.
+//!   `strength`. Negative (−inf included) and NaN values are 0 with a
+//!   warning; +inf is refused. The decoder's 1 GiB allocation limit is the
+//!   effective size limit (a float RGBA map of about 8192 × 8192).
 //! - **Sampling.** pbrt's 2-D piecewise-constant distribution: a marginal
 //!   CDF over rows (row weight = the sum of its texels' channel mean ×
 //!   `sin θ` of the row centre), a conditional CDF per row; a row and a
@@ -23,7 +25,7 @@
 //!   position inside the texel. Solid-angle density at `d`:
 //!   `p_row · p_column · W · H / (2π² sin θ)`.
 
-use super::texture::decode;
+use super::texture::decode_file;
 use crate::math::Vec3;
 use std::f32::consts::PI;
 use std::path::Path;
@@ -96,14 +98,7 @@ impl EnvironmentMap {
     /// OpenEXR, PNG, JPEG) and builds the map; warnings for values it had
     /// to change.
     pub fn load(path: &Path, strength: f32, rotate_deg: f32) -> Result<(EnvironmentMap, Vec<String>), String> {
-        match std::fs::metadata(path) {
-            Err(e) => return Err(format!("cannot read it: {e}")),
-            Ok(m) if m.is_dir() => return Err("it is a directory".into()),
-            Ok(m) if !m.is_file() => return Err("it is not a regular file".into()),
-            Ok(_) => {}
-        }
-        let reader = image::ImageReader::open(path).map_err(|e| e.to_string())?;
-        let img = decode(reader)?;
+        let img = decode_file(path)?;
         let (w, h) = (img.width(), img.height());
         if w == 0 || h == 0 {
             return Err("the image is empty".into());
@@ -154,8 +149,14 @@ impl EnvironmentMap {
         texels: Vec<Vec3>,
         rotate_deg: f32,
     ) -> Result<EnvironmentMap, String> {
-        if texels.len() != width as usize * height as usize || width == 0 {
+        if texels.len() != width as usize * height as usize || width == 0 || height == 0 {
             return Err(format!("{} texels for {width}×{height}", texels.len()));
+        }
+        // The kernel's u32 texel indices (and the decoder's limits) rely on it.
+        if width > MAX_ENVIRONMENT_SIDE || height > MAX_ENVIRONMENT_SIDE {
+            return Err(format!(
+                "{width}×{height} is larger than {MAX_ENVIRONMENT_SIDE} on a side"
+            ));
         }
         if texels.iter().any(|t| !t.is_finite() || t.min_element() < 0.0) {
             return Err("radiance values must be finite and not negative".into());
@@ -326,6 +327,14 @@ mod tests {
                 assert!((got - p).abs() < 5.0 * sd + 1e-6, "texel ({x}, {y}): {got} vs {p}");
             }
         }
+    }
+
+    #[test]
+    fn empty_and_oversized_maps_are_refused() {
+        assert!(EnvironmentMap::from_texels("e".into(), 4, 0, Vec::new(), 0.0).is_err());
+        assert!(EnvironmentMap::from_texels("e".into(), 0, 4, Vec::new(), 0.0).is_err());
+        assert!(EnvironmentMap::from_texels("e".into(), 2, 2, vec![Vec3::ONE; 3], 0.0).is_err());
+        assert!(EnvironmentMap::from_texels("e".into(), 1, 1, vec![Vec3::splat(-1.0)], 0.0).is_err());
     }
 
     #[test]

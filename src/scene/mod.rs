@@ -404,16 +404,6 @@ impl Scene {
         self.textures.get(t as usize)
     }
 
-    /// Radiance arriving from unit direction `d` from outside the scene:
-    /// the environment map, else the background colour.
-    #[inline]
-    pub fn environment_radiance(&self, d: Vec3) -> Vec3 {
-        match &self.environment {
-            Some(m) => m.radiance(d),
-            None => self.settings.background,
-        }
-    }
-
     /// True when some triangle with texture coordinates uses a textured
     /// material: what the renderers' texture code is needed for.
     pub fn uses_textures(&self) -> bool {

@@ -108,15 +108,7 @@ impl Texture {
     /// warnings. Errors are one line without the path (the caller names
     /// the file and what refers to it).
     pub fn load(path: &Path, wrap: [Wrap; 2]) -> Result<(Texture, Vec<String>), String> {
-        // A FIFO would block the decoder forever; say what the path is.
-        match std::fs::metadata(path) {
-            Err(e) => return Err(format!("cannot read it: {e}")),
-            Ok(m) if m.is_dir() => return Err("it is a directory".into()),
-            Ok(m) if !m.is_file() => return Err("it is not a regular file".into()),
-            Ok(_) => {}
-        }
-        let reader = image::ImageReader::open(path).map_err(|e| e.to_string())?;
-        let img = decode(reader)?;
+        let img = decode_file(path)?;
         Texture::from_image(&path.display().to_string(), &img, wrap)
     }
 
@@ -198,6 +190,19 @@ impl Texture {
         let bottom = lerp(texel(x0, y1), texel(x1, y1), fx);
         lerp(top, bottom, fy)
     }
+}
+
+/// Decodes the image file `path` ([`decode`]), first checking that it is a
+/// regular file: a FIFO would block the decoder forever, so say what the
+/// path is instead.
+pub(super) fn decode_file(path: &Path) -> Result<image::DynamicImage, String> {
+    match std::fs::metadata(path) {
+        Err(e) => return Err(format!("cannot read it: {e}")),
+        Ok(m) if m.is_dir() => return Err("it is a directory".into()),
+        Ok(m) if !m.is_file() => return Err("it is not a regular file".into()),
+        Ok(_) => {}
+    }
+    decode(image::ImageReader::open(path).map_err(|e| e.to_string())?)
 }
 
 /// Decodes with the format guessed from the contents and the size limits

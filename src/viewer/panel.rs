@@ -145,7 +145,7 @@ impl ViewerApp {
             ui.label("integrator");
             let mut changed = ui
                 .selectable_value(&mut integrator, Integrator::Path, "path")
-                .on_hover_text("path tracing: indirect light, emission, the background as a sky (CPU)")
+                .on_hover_text("path tracing: indirect light, emission, the environment as a light (both backends)")
                 .changed();
             changed |= ui
                 .selectable_value(&mut integrator, Integrator::Whitted, "whitted")

@@ -346,6 +346,12 @@ impl<'a, 'i> Builder<'a, 'i> {
             }
             settings.background = r.0;
         }
+        if env.map.is_some() && background_given {
+            return Err(cx.err(
+                &self.span2("environment", "map"),
+                "`map` replaces `[render] background` (give one of them)",
+            ));
+        }
         let Some(map) = &env.map else {
             for (key, given) in [("strength", env.strength.is_some()), ("rotate", env.rotate.is_some())] {
                 if given {
