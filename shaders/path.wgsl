@@ -80,6 +80,22 @@ fn cosine_sample(n: vec3<f32>, u1: f32, u2: f32) -> vec3<f32> {
     return normalize_glam(tb.t * (r * cos(phi)) + tb.b * (r * sin(phi)) + n * z);
 }
 
+/// `path::plausible`: a glossy material whose albedo + specular exceeds 1
+/// divided by its largest channel sum (no surface reflects more than it
+/// receives).
+fn plausible(m_in: GpuMaterial) -> GpuMaterial {
+    var m = m_in;
+    if (HAS_GLOSSY && m.kind == MAT_GLOSSY) {
+        let t = m.color + m.specular;
+        let s = max(t.x, max(t.y, t.z));
+        if (s > 1.0) {
+            m.color = m.color / s;
+            m.specular = m.specular / s;
+        }
+    }
+    return m;
+}
+
 /// `path::lobe_split`: the probabilities of sampling the diffuse and the
 /// Blinn-Phong lobe; `ok` false when the material reflects nothing (or is
 /// not diffuse or glossy).
@@ -499,7 +515,7 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             loop_iterations += LOCKSTEP * LOOPS_NEXT_EVENT;
             break;
         }
-        let m = material_at(s);
+        let m = plausible(material_at(s));
         let n = s.n_s;
         if ((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY)) {
             let wo = -d;

@@ -131,3 +131,19 @@ fn albedo_099_box_is_exact_or_refused_on_the_gpu() {
         }
     }
 }
+
+/// A glossy sphere whose albedo + specular is 1.6 under a white sky: the
+/// path integrator scales it down (`path::plausible`) on both backends
+/// alike, and it reflects no more than it receives.
+#[test]
+fn implausible_glossy_is_scaled_on_the_gpu_too() {
+    let mut s = white_furnace_sphere(Vec3::ONE, 16, 8);
+    s.materials[0] = kdray::scene::Material::Glossy {
+        albedo: Vec3::splat(0.8),
+        specular: Vec3::splat(0.8),
+        exponent: 30.0,
+    };
+    let (g, _) = both("glossy_1.6", s);
+    let (mean, err) = mean_and_error(&g);
+    assert!(mean <= 1.0 + 4.0 * err + 1e-5, "mean {mean} ± {err}");
+}

@@ -76,15 +76,22 @@ fn closed_emissive_box_furnace() {
     }
 }
 
-/// Glossy (albedo + specular = 1) and metal spheres under a white
+/// Glossy (albedo + specular = 1, and 1.6, which the path integrator
+/// scales down: `path::plausible`) and metal spheres under a white
 /// environment of radiance 1 never reflect more than they receive: the
 /// image mean over the sphere stays at most 1 (plus 4 standard errors).
+/// Without the scaling the 1.6 sphere's mean is about 1.5.
 #[test]
 fn glossy_and_metal_furnaces_do_not_exceed_one() {
     for m in [
         Material::Glossy {
             albedo: Vec3::splat(0.5),
             specular: Vec3::splat(0.5),
+            exponent: 30.0,
+        },
+        Material::Glossy {
+            albedo: Vec3::splat(0.8),
+            specular: Vec3::splat(0.8),
             exponent: 30.0,
         },
         Material::Metal {

@@ -209,6 +209,34 @@ fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
     (t * (r * phi.cos()) + b * (r * phi.sin()) + n * z).normalize()
 }
 
+/// `m` as the path integrator shades it: a glossy material whose albedo +
+/// specular exceeds 1 in some channel would reflect more light than it
+/// receives (the loader warns), so both are divided by the largest channel
+/// sum; every other material as it is. The twin of `plausible` in
+/// `shaders/path.wgsl`. (Whitted keeps the values: the original report's
+/// scenes use such sums.)
+pub fn plausible(m: Material) -> Material {
+    match m {
+        Material::Glossy {
+            albedo,
+            specular,
+            exponent,
+        } => {
+            let s = (albedo + specular).max_element();
+            if s > 1.0 {
+                Material::Glossy {
+                    albedo: albedo / s,
+                    specular: specular / s,
+                    exponent,
+                }
+            } else {
+                m
+            }
+        }
+        _ => m,
+    }
+}
+
 /// How a diffuse or glossy material splits its sampling between the
 /// diffuse lobe and the Blinn-Phong lobe: by their albedo and specular
 /// weights (`None` when it reflects nothing).
@@ -353,7 +381,7 @@ impl<'a> PathTracer<'a> {
             }
             let d = ray.dir;
             let p = ray.at(hit.t);
-            let material = self.query.material(&hit);
+            let material = plausible(self.query.material(&hit));
             match material {
                 Material::Diffuse { .. } | Material::Glossy { .. } => {
                     let n = hit.n_shading;

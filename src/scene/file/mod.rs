@@ -11,8 +11,8 @@
 use super::error::check_magnitude;
 use super::obj::{quad_triangles, resolve};
 use super::{
-    Camera, EnvironmentMap, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene,
-    SceneError, SourceLoc,
+    Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError,
+    SourceLoc,
 };
 use super::{MAX_MAGNITUDE, Sphere, Texture, Triangle, UpAxis, scene_for_model};
 use crate::math::Vec3;
@@ -137,6 +137,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
     })
 }
 
+mod environment;
 mod fields;
 mod xform;
 
@@ -314,81 +315,6 @@ impl<'a, 'i> Builder<'a, 'i> {
         })
     }
 
-    /// The `[environment]` table: `radiance` (the constant background, as
-    /// `[render] background`, which it may not repeat), or `map` (an
-    /// equirectangular image, relative to the scene file) with `strength`
-    /// (default 1) and `rotate` (degrees about +Y, default 0).
-    fn environment(
-        &mut self,
-        env: &RawEnvironment,
-        background_given: bool,
-        settings: &mut RenderSettings,
-    ) -> Result<Option<std::sync::Arc<EnvironmentMap>>, SceneError> {
-        let cx = self.cx;
-        if let Some(r) = &env.radiance {
-            if background_given {
-                return Err(cx.err(
-                    &self.span2("environment", "radiance"),
-                    "`radiance` repeats `[render] background` (give one of them)",
-                ));
-            }
-            if env.map.is_some() {
-                return Err(cx.err(
-                    &self.span2("environment", "radiance"),
-                    "`radiance` and `map` exclude each other (scale a map with `strength`)",
-                ));
-            }
-            if r.0.is_nan() || r.0.min_element() < 0.0 {
-                return Err(cx.err(
-                    &self.span2("environment", "radiance"),
-                    format!("`radiance` must not be negative (got {})", r.0),
-                ));
-            }
-            settings.background = r.0;
-        }
-        if env.map.is_some() && background_given {
-            return Err(cx.err(
-                &self.span2("environment", "map"),
-                "`map` replaces `[render] background` (give one of them)",
-            ));
-        }
-        let Some(map) = &env.map else {
-            for (key, given) in [("strength", env.strength.is_some()), ("rotate", env.rotate.is_some())] {
-                if given {
-                    return Err(cx.err(
-                        &self.span2("environment", key),
-                        format!("`{key}` applies to a `map`, and there is none"),
-                    ));
-                }
-            }
-            return Ok(None);
-        };
-        let strength = env.strength.as_ref().map_or(1.0, |s| s.0);
-        if !(strength.is_finite() && strength >= 0.0) {
-            return Err(cx.err(
-                &self.span2("environment", "strength"),
-                format!("`strength` must be finite and not negative (got {strength})"),
-            ));
-        }
-        let rotate = env.rotate.as_ref().map_or(0.0, |r| r.0);
-        if !rotate.is_finite() {
-            return Err(cx.err(&self.span2("environment", "rotate"), "`rotate` must be finite"));
-        }
-        let path = resolve(cx.file, map.get_ref());
-        let (m, warnings) = EnvironmentMap::load(&path, strength, rotate).map_err(|e| {
-            cx.err(
-                &self.span2("environment", "map"),
-                format!("environment map {}: {e}", path.display()),
-            )
-        })?;
-        for w in warnings {
-            self.warnings.push(format!("{}: {w}", path.display()));
-        }
-        // The map replaces the background; a black one still lights nothing.
-        settings.background = Vec3::ZERO;
-        Ok(Some(std::sync::Arc::new(m)))
-    }
-
     fn settings(&self, image: &RawImage, render: &RawRender) -> Result<RenderSettings, SceneError> {
         let cx = self.cx;
         let d = RenderSettings::default();
@@ -531,14 +457,16 @@ impl<'a, 'i> Builder<'a, 'i> {
                     );
                     // The diffuse and Blinn-Phong lobes each reflect up to
                     // their weight: past 1 together, the surface reflects
-                    // more light than it receives (visible as a furnace
-                    // above 1 with the path integrator). Kept as written
-                    // (the original scenes use such values), and said.
+                    // more light than it receives. Kept as written (the
+                    // original scenes use such values with whitted), said,
+                    // and scaled down by the path integrator
+                    // (`cpu::path::plausible`).
                     if (albedo + specular).max_element() > 1.0 {
                         let loc = cx.loc(&field_span(m, "specular"));
                         self.warnings.push(format!(
                             "{loc}: material `{}`: albedo + specular exceeds 1 ({}), so it reflects more light \
-                             than it receives; keep the sum at most 1 for a physically plausible material",
+                             than it receives (the path integrator divides both by the largest sum; whitted keeps \
+                             them); keep the sum at most 1 for a physically plausible material",
                             name.get_ref(),
                             albedo + specular
                         ));
