@@ -128,6 +128,21 @@ fn scene_keys_load_the_map_and_reject_what_is_wrong() {
         let f = kdray::gpu::FeatureSet::of_scene(&l.scene);
         assert!(f.environment_map && f.path);
     }
+    // With whitted the map does not light surfaces: said (and only then).
+    let l = load("path.toml", "[environment]\nmap = \"sky.exr\"\n").unwrap();
+    assert!(l.warnings.is_empty(), "a path scene with a map: {:?}", l.warnings);
+    let p = dir.join("whitted.toml");
+    std::fs::write(
+        &p,
+        "[camera]\neye = [0, 0, 3]\nlook_at = [0, 0, 0]\n[environment]\nmap = \"sky.exr\"\n",
+    )
+    .unwrap();
+    let l = kdray::scene::load_scene(&p).unwrap();
+    assert!(
+        l.warnings.iter().any(|w| w.contains("lights the scene only with")),
+        "{:?}",
+        l.warnings
+    );
     // A constant radiance is the background.
     let l = load("c.toml", "[environment]\nradiance = [0.1, 0.2, 0.3]\n").unwrap();
     assert_eq!(l.scene.settings.background, Vec3::new(0.1, 0.2, 0.3));
@@ -328,4 +343,31 @@ fn a_renderer_refuses_another_map() {
     r.render(&a, &st, &|_, _| {}, None).unwrap();
     let err = r.render(&b, &st, &|_, _| {}, None).err().expect("refused");
     assert!(format!("{err:#}").contains("environment map differs"), "{err:#}");
+}
+
+/// `kdray render --integrator whitted` on a scene lit only by its map says
+/// that surfaces will be dark, rather than leaving the user to guess.
+#[test]
+fn whitted_override_on_a_map_lit_scene_warns() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_kdray"))
+        .args([
+            "render",
+            "scenes/outdoor.toml",
+            "--integrator",
+            "whitted",
+            "--backend",
+            "cpu",
+        ])
+        .args(["--width", "8", "--height", "6", "--spp", "1", "-q", "-o"])
+        .arg(tmp("cli").join("whitted.png"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("whitted does not light surfaces by the environment map"),
+        "{err}"
+    );
 }

@@ -79,6 +79,17 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
         s.integrator = args.integrator.unwrap_or(s.integrator);
         check_settings(s)?;
     }
+    // `--integrator whitted` on a scene lit by its environment (the file
+    // warns only about its own integrator).
+    if args.integrator == Some(kdray::scene::Integrator::Whitted)
+        && loaded.scene.environment.is_some()
+        && loaded.scene.lights.is_empty()
+    {
+        eprintln!(
+            "warning: whitted does not light surfaces by the environment map and this scene has no lights: \
+             only mirrors, glass and the sky itself will show (use --integrator path)"
+        );
+    }
     let region = match shard {
         Some(sh) => sh
             .region(&loaded.scene.settings)

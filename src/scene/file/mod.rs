@@ -114,6 +114,14 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
             file.display()
         ));
     }
+    if environment.is_some() && settings.integrator == Integrator::Whitted {
+        b.warnings.push(format!(
+            "{}: the environment map lights the scene only with `integrator = \"path\"` (this scene is \
+             rendered with whitted, which shows the map where rays leave the scene and lights surfaces by the \
+             `[[lights]]` only)",
+            file.display()
+        ));
+    }
     let mut material_textures = b.material_textures;
     if !material_textures.is_empty() {
         material_textures.resize(b.materials.len(), None);
