@@ -33,13 +33,9 @@ fn area_light_hit(o: vec3<f32>, d: vec3<f32>, t_max: f32) -> LightHit {
 /// One camera sample (the explicit loop of docs/transport.md). Returns
 /// radiance in xyz and the number of rays traced in w.
 fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
-    var rng: Rng;
-    rng.pixel = y * U.width + x;
-    rng.sample = sample;
-    rng.dim = 0u;
-    let j = next_2d(&rng);
+    var rng = sample_stream(x, y, sample);
     var o = U.eye;
-    var d = camera_direction(f32(x) + j.x, f32(y) + j.y);
+    var d = jittered_camera_direction(x, y, &rng);
     var throughput = vec3<f32>(1.0);
     var l = vec3<f32>(0.0);
     var rays = 1u;

@@ -444,13 +444,9 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
 /// One camera sample of the path integrator (`PathTracer::trace`):
 /// radiance in xyz, rays traced in w.
 fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
-    var rng: Rng;
-    rng.pixel = y * U.width + x;
-    rng.sample = sample;
-    rng.dim = 0u;
-    let j = next_2d(&rng);
+    var rng = sample_stream(x, y, sample);
     var o = U.eye;
-    var d = camera_direction(f32(x) + j.x, f32(y) + j.y);
+    var d = jittered_camera_direction(x, y, &rng);
     var l = vec3<f32>(0.0);
     var beta = vec3<f32>(1.0);
     var rays = 1u;

@@ -25,6 +25,11 @@ struct Rng {
     dim: u32,
 }
 
+/// The stream of camera sample `sample` of pixel `(x, y)` (`SampleStream::new`).
+fn sample_stream(x: u32, y: u32, sample: u32) -> Rng {
+    return Rng(y * U.width + x, sample, 0u);
+}
+
 fn next_1d(rng: ptr<function, Rng>) -> f32 {
     let v = to_unit_float(hash4((*rng).pixel, (*rng).sample, (*rng).dim, U.seed));
     (*rng).dim += 1u;
