@@ -3,6 +3,7 @@
 //! tests and viewer choose a backend with [`Backend`] and otherwise make the
 //! same calls.
 
+use crate::cpu::Strategy;
 use crate::gpu::{GpuContext, GpuRenderer};
 use crate::image::Image;
 use crate::kdtree::{BuildOptions, BuildPrim, KdTree};
@@ -43,6 +44,19 @@ impl Backend {
     }
 }
 
+/// What one [`Renderer::render_region`] call renders: the samples and rows
+/// of `region` (of a `settings.width × settings.height` image,
+/// `settings.spp` samples per pixel) of `prepared`, and how the caller
+/// follows (`progress`) and stops (`cancel`) it.
+#[derive(Clone, Copy)]
+pub struct RenderJob<'a> {
+    pub prepared: &'a PreparedScene,
+    pub settings: &'a RenderSettings,
+    pub region: &'a Region,
+    pub progress: Progress<'a>,
+    pub cancel: Cancel<'a>,
+}
+
 /// The contract both backends implement: render a prepared scene with
 /// settings, reporting progress, stoppable between passes.
 ///
@@ -51,24 +65,21 @@ impl Backend {
 /// with; only its camera, materials and lights may change between calls
 /// (the viewer's edits), and the renderer picks the changes up itself.
 pub trait Renderer {
-    /// Renders the samples and rows of `region` (of a `settings.width ×
-    /// settings.height` image, `settings.spp` samples per pixel) of
-    /// `prepared`. Once `cancel` is set no further pass is started; the
-    /// output then says how many samples each pixel got. Any split of a
-    /// render into regions sums ([`RenderOutput::sums`]) to the bits of the
-    /// whole ([`crate::accum`]).
-    fn render_region(
-        &mut self,
-        prepared: &PreparedScene,
-        s: &RenderSettings,
-        region: &Region,
-        p: Progress,
-        c: Cancel,
-    ) -> Result<RenderOutput>;
+    /// Renders `job` ([`RenderJob`]). Once its `cancel` is set no further
+    /// pass is started; the output then says how many samples each pixel
+    /// got. Any split of a render into regions sums
+    /// ([`RenderOutput::sums`]) to the bits of the whole ([`crate::accum`]).
+    fn render_region(&mut self, job: RenderJob) -> Result<RenderOutput>;
 
     /// Renders `settings.spp` samples per pixel of the whole image.
     fn render(&mut self, prepared: &PreparedScene, s: &RenderSettings, p: Progress, c: Cancel) -> Result<RenderOutput> {
-        self.render_region(prepared, s, &Region::full(s), p, c)
+        self.render_region(RenderJob {
+            prepared,
+            settings: s,
+            region: &Region::full(s),
+            progress: p,
+            cancel: c,
+        })
     }
 
     /// Which backend this is ([`Backend::Gpu`] or [`Backend::Cpu`]).
@@ -91,15 +102,8 @@ pub trait Renderer {
 pub struct CpuRenderer;
 
 impl Renderer for CpuRenderer {
-    fn render_region(
-        &mut self,
-        prepared: &PreparedScene,
-        s: &RenderSettings,
-        region: &Region,
-        p: Progress,
-        c: Cancel,
-    ) -> Result<RenderOutput> {
-        crate::cpu::render_region(prepared, s, region, Some(p), c, crate::cpu::Strategy::Mis)
+    fn render_region(&mut self, j: RenderJob) -> Result<RenderOutput> {
+        crate::cpu::render_region(j.prepared, j.settings, j.region, Some(j.progress), j.cancel, Strategy::Mis)
     }
 
     fn backend(&self) -> Backend {

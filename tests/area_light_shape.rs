@@ -11,7 +11,7 @@ use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Light, Material, Scene};
+use kdray::scene::{AreaLight, Light, Material, Scene};
 
 fn context() -> GpuContext {
     GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e:#}"))
@@ -32,12 +32,12 @@ const EDGE_V: Vec3 = Vec3::new(0.8, 0.0, 1.0);
 const HEIGHT: f32 = 2.0;
 
 fn skewed_light(radiance: f32) -> Light {
-    Light::Area {
+    Light::Area(AreaLight {
         corner: Vec3::new(-0.9, HEIGHT, -0.5),
         edge_u: EDGE_U,
         edge_v: EDGE_V,
         radiance: Vec3::splat(radiance),
-    }
+    })
 }
 
 /// Looking straight up from the origin at the light, which lies in a plane

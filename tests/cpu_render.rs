@@ -6,7 +6,7 @@ use support::common;
 use common::*;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Light, Material};
+use kdray::scene::{AreaLight, Light, Material};
 use std::f64::consts::PI;
 
 fn render(scene: kdray::scene::Scene, accel: AccelKind) -> kdray::render::RenderOutput {
@@ -86,12 +86,12 @@ fn square_area_light_matches_form_factor() {
     );
     // edge_u × edge_v = -y: the light faces the floor. The camera sits under
     // it, so the light is not in view.
-    s.lights.push(Light::Area {
+    s.lights.push(Light::Area(AreaLight {
         corner: Vec3::new(-a / 2.0, c, -a / 2.0),
         edge_u: Vec3::new(a, 0.0, 0.0),
         edge_v: Vec3::new(0.0, 0.0, a),
         radiance: Vec3::splat(radiance),
-    });
+    }));
     s.settings.light_samples = 4;
     let out = render(s, AccelKind::Kd);
     let mean = out.image.mean().x as f64;

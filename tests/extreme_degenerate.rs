@@ -15,7 +15,7 @@ use extreme_support::*;
 use kdray::kdtree::MAX_DEPTH;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
+use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
 
 fn tri(s: &mut Scene, v: [Vec3; 3], material: u32) {
     s.triangles.push(Triangle {
@@ -60,12 +60,12 @@ fn degenerate_scene() -> Scene {
         ],
         material_names: vec!["grey".into(), "red".into(), "mirror".into()],
         lights: vec![
-            Light::Area {
+            Light::Area(AreaLight {
                 corner: Vec3::new(-0.5, 2.5, -0.5),
                 edge_u: Vec3::new(1.0, 0.0, 0.0),
                 edge_v: Vec3::new(0.0, 0.0, 1.0),
                 radiance: Vec3::splat(5.0),
-            },
+            }),
             Light::Point {
                 position: Vec3::new(-1.5, 1.5, 1.5),
                 intensity: Vec3::splat(2.0),

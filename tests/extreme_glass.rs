@@ -12,7 +12,7 @@ use support::gpu_scenes;
 
 use extreme_support::*;
 use kdray::math::Vec3;
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere};
+use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere};
 
 /// The closed box `lo..hi` as 6 quads with outward normals.
 fn add_box(s: &mut Scene, lo: Vec3, hi: Vec3, m: u32) {
@@ -75,12 +75,12 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
             },
             materials: vec![Material::Glass { ior, tint: Vec3::ONE }],
             material_names: vec!["glass".into()],
-            lights: vec![Light::Area {
+            lights: vec![Light::Area(AreaLight {
                 corner: Vec3::new(-100.0, 5.0, -100.0),
                 edge_u: Vec3::new(200.0, 0.0, 0.0),
                 edge_v: Vec3::new(0.0, 0.0, 200.0),
                 radiance: Vec3::splat(l as f32),
-            }],
+            })],
             triangles: vec![],
             spheres: vec![],
             textures: Vec::new(),

@@ -11,7 +11,7 @@ use support::gpu_scenes;
 use extreme_support::*;
 use glam::DVec3;
 use kdray::math::Vec3;
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere};
+use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere};
 use std::f64::consts::PI;
 
 fn base(camera: Camera, w: u32, h: u32, spp: u32, albedo: f32) -> Scene {
@@ -116,12 +116,12 @@ fn tiny_bright_and_large_dim_lights_of_equal_power() {
         let l = power_per_sr / (a * a);
         let mut s = base(cam, 48, 36, 4, 0.5);
         floor(&mut s, -4.0, 4.0);
-        s.lights.push(Light::Area {
+        s.lights.push(Light::Area(AreaLight {
             corner: (c - DVec3::new(a / 2.0, 0.0, a / 2.0)).as_vec3(),
             edge_u: Vec3::new(a as f32, 0.0, 0.0),
             edge_v: Vec3::new(0.0, 0.0, a as f32),
             radiance: Vec3::splat(l as f32),
-        });
+        }));
         let pts = floor_points(&s);
         let want = pts
             .iter()
@@ -173,12 +173,12 @@ fn lights_in_a_surface_plane() {
         floor(&mut s, 0.5, 4.0);
         let (u, v) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 0.0));
         let (edge_u, edge_v) = if up { (u, v) } else { (v, u) };
-        s.lights.push(Light::Area {
+        s.lights.push(Light::Area(AreaLight {
             corner: Vec3::new(-0.5, 0.0, -0.5),
             edge_u,
             edge_v,
             radiance: Vec3::splat(5.0),
-        });
+        }));
         s.spheres.push(Sphere {
             center: Vec3::new(0.0, 0.6, 0.0),
             radius: 0.3,
@@ -366,12 +366,12 @@ fn white_furnace() {
             (lo, x, y),
             (lo + z, y, x),
         ] {
-            s.lights.push(Light::Area {
+            s.lights.push(Light::Area(AreaLight {
                 corner,
                 edge_u: u,
                 edge_v: v,
                 radiance: Vec3::splat(l),
-            });
+            }));
         }
         if mesh {
             gpu_scenes::add_mesh_sphere(&mut s, Vec3::ZERO, 1.0, 24, 48, 0);

@@ -13,7 +13,7 @@ use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Light, Material, Scene};
+use kdray::scene::{AreaLight, Light, Material, Scene};
 
 fn context() -> GpuContext {
     let ctx = GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e:#}"));
@@ -101,12 +101,12 @@ fn specular_props(s: &mut Scene) {
 
 /// The light: 0.4 × 0.4, facing down, 1.5 above the floor.
 fn area_light(x: f32, z: f32, radiance: f32) -> Light {
-    Light::Area {
+    Light::Area(AreaLight {
         corner: Vec3::new(x - 0.2, 1.5, z - 0.2),
         edge_u: Vec3::new(0.4, 0.0, 0.0),
         edge_v: Vec3::new(0.0, 0.0, 0.4),
         radiance: Vec3::splat(radiance),
-    }
+    })
 }
 
 /// `n` lights on a grid over the floor, each of `total / n` strength.

@@ -12,7 +12,7 @@ use support::gpu_scenes;
 use gpu_scenes::*;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Camera, Integrator, Light, Material, Scene, Sphere};
+use kdray::scene::{AreaLight, Camera, Integrator, Light, Material, Scene, Sphere};
 
 fn path(mut s: Scene, max_depth: u32) -> Scene {
     s.settings.integrator = Integrator::Path;
@@ -41,12 +41,12 @@ fn every_material_and_emitter() {
     let mut s = path(materials_scene(settings(64, 48, 4)), 6);
     // An area light, a point light (materials_scene), an emissive sphere,
     // an emissive quad and the background as environment.
-    s.lights.push(Light::Area {
+    s.lights.push(Light::Area(AreaLight {
         corner: Vec3::new(-0.5, 2.4, -0.5),
         edge_u: Vec3::new(1.0, 0.0, 0.0),
         edge_v: Vec3::new(0.0, 0.0, 1.0),
         radiance: Vec3::splat(3.0),
-    });
+    }));
     let lamp = add_material(
         &mut s,
         "lamp",

@@ -9,7 +9,7 @@ use support::gpu_scenes;
 use gpu_scenes::*;
 use kdray::gpu::{BoundsChecks, GpuRenderer};
 use kdray::math::Vec3;
-use kdray::scene::{Camera, Light, Material};
+use kdray::scene::{AreaLight, Camera, Light, Material};
 
 fn bunny_scene(width: u32, height: u32, spp: u32, light_samples: u32) -> kdray::scene::Scene {
     let mut st = settings(width, height, spp);
@@ -59,12 +59,12 @@ fn bunny_scene(width: u32, height: u32, spp: u32, light_samples: u32) -> kdray::
             add_mesh_sphere(&mut s, Vec3::new(0.0, 0.45, -0.2), 0.45, 137, 276, bunny);
         }
     }
-    s.lights.push(Light::Area {
+    s.lights.push(Light::Area(AreaLight {
         corner: Vec3::new(-0.6, 2.6, -0.2),
         edge_u: Vec3::new(1.2, 0.0, 0.0),
         edge_v: Vec3::new(0.0, 0.0, 1.2),
         radiance: Vec3::splat(5.0),
-    });
+    }));
     s
 }
 

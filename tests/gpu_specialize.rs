@@ -9,7 +9,7 @@ use gpu_scenes::*;
 use kdray::gpu::{FeatureSet, GpuRenderer};
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Light, Material, Scene};
+use kdray::scene::{AreaLight, Light, Material, Scene};
 
 /// Renders with the scene's own kernel and the all-features kernel.
 fn same_image(name: &str, prepared: PreparedScene) {
@@ -280,12 +280,12 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
         });
     }
     if f.area_lights {
-        s.lights.push(Light::Area {
+        s.lights.push(Light::Area(AreaLight {
             corner: Vec3::new(-0.5, 2.0, -0.5),
             edge_u: Vec3::new(1.0, 0.0, 0.0),
             edge_v: Vec3::new(0.0, 0.0, 1.0),
             radiance: Vec3::splat(3.0),
-        });
+        }));
     }
     (s, f)
 }

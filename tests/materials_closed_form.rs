@@ -47,7 +47,7 @@ use gpu_scenes::{add_material, add_quad, context};
 use kdray::gpu::GpuRenderer;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene};
+use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene};
 use std::f64::consts::PI;
 
 /// Full vertical field of view of every camera here (see the module doc).
@@ -376,12 +376,12 @@ fn diffuse_plane_under_a_tilted_area_light() {
         },
     );
     add_floor(&mut s, m);
-    s.lights.push(Light::Area {
+    s.lights.push(Light::Area(AreaLight {
         corner: corner.as_vec3(),
         edge_u: u.as_vec3(),
         edge_v: v.as_vec3(),
         radiance: le.as_vec3(),
-    });
+    }));
     let targets = [(DVec3::ZERO, 30.0, 200.0), (DVec3::new(0.4, 0.0, -0.3), 70.0, 120.0)];
     let views: Vec<View> = targets
         .iter()

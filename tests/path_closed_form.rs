@@ -12,7 +12,7 @@ use kdray::cpu::{Strategy, render_with_strategy};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Light, Material, Scene};
+use kdray::scene::{AreaLight, Light, Material, Scene};
 use support::path_scenes::*;
 
 fn render(scene: Scene, strategy: Strategy) -> Image {
@@ -141,11 +141,13 @@ fn sampling_strategies_agree_and_mis_is_best() {
         );
         // Small and bright: next events find it; large and dim: the
         // glossy lobe does.
-        let light = |c: Vec3, size: f32, radiance: f32| Light::Area {
-            corner: c - Vec3::new(size, 0.0, size) * 0.5,
-            edge_u: Vec3::new(size, 0.0, 0.0),
-            edge_v: Vec3::new(0.0, 0.0, size),
-            radiance: Vec3::splat(radiance),
+        let light = |c: Vec3, size: f32, radiance: f32| {
+            Light::Area(AreaLight {
+                corner: c - Vec3::new(size, 0.0, size) * 0.5,
+                edge_u: Vec3::new(size, 0.0, 0.0),
+                edge_v: Vec3::new(0.0, 0.0, size),
+                radiance: Vec3::splat(radiance),
+            })
         };
         s.lights = vec![
             light(Vec3::new(-0.7, 1.0, -0.5), 0.05, 400.0),
@@ -259,12 +261,12 @@ fn area_lights_block_the_environment_for_every_strategy() {
             Vec3::new(4.0, 0.0, 0.0),
             0,
         );
-        s.lights = vec![Light::Area {
+        s.lights = vec![Light::Area(AreaLight {
             corner: Vec3::new(-3.0, 0.5, -3.0),
             edge_u: Vec3::new(6.0, 0.0, 0.0),
             edge_v: Vec3::new(0.0, 0.0, 6.0),
             radiance: Vec3::ZERO,
-        }];
+        })];
         s
     };
     let light = render(build(), Strategy::LightOnly);

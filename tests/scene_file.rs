@@ -3,7 +3,8 @@
 
 use kdray::math::Vec3;
 use kdray::scene::{
-    Camera, Light, LoadedScene, Material, RenderSettings, Sphere, load_scene, load_scene_or_model, parse_scene_str,
+    AreaLight, Camera, Light, LoadedScene, Material, RenderSettings, Sphere, load_scene, load_scene_or_model,
+    parse_scene_str,
 };
 use std::path::{Path, PathBuf};
 
@@ -192,12 +193,12 @@ material = "gold"
                 position: Vec3::new(1.0, 2.0, 3.0),
                 intensity: Vec3::splat(5.0)
             },
-            Light::Area {
+            Light::Area(AreaLight {
                 corner: Vec3::new(-0.5, 2.0, -0.5),
                 edge_u: Vec3::X,
                 edge_v: Vec3::Z,
                 radiance: Vec3::new(4.0, 5.0, 6.0)
-            },
+            }),
         ]
     );
     assert_eq!(
@@ -631,7 +632,10 @@ fn every_shipped_scene_parses() {
         })
         .collect();
     assert_eq!(kinds, ["diffuse", "glossy", "metal", "mirror", "glass"]);
-    assert!(matches!(s.lights[..], [Light::Area { .. }, Light::Point { .. }]));
+    assert!(matches!(
+        s.lights[..],
+        [Light::Area(AreaLight { .. }), Light::Point { .. }]
+    ));
     // The cow stands on the floor (y = 0).
     let min_y = s.triangles[2..]
         .iter()
@@ -640,7 +644,7 @@ fn every_shipped_scene_parses() {
         .fold(f32::INFINITY, f32::min);
     assert!(min_y.abs() < 1e-3, "{min_y}");
     // The area light faces down onto the scene.
-    if let Light::Area { edge_u, edge_v, .. } = s.lights[0] {
+    if let Light::Area(AreaLight { edge_u, edge_v, .. }) = s.lights[0] {
         assert!(edge_u.cross(edge_v).y < 0.0);
     }
 }

@@ -2,7 +2,7 @@
 //! at any scale and offset.
 
 use kdray::math::Vec3;
-use kdray::scene::{Light, Material, RenderSettings, load_scene_or_model, scene_for_model};
+use kdray::scene::{AreaLight, Light, Material, RenderSettings, load_scene_or_model, scene_for_model};
 use std::path::{Path, PathBuf};
 
 fn cow() -> PathBuf {
@@ -106,12 +106,12 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
     };
     let mut irradiance = Vec::new();
     for (light, size) in [(key, 1.0), (fill, 2.0)] {
-        let Light::Area {
+        let Light::Area(AreaLight {
             corner,
             edge_u,
             edge_v,
             radiance,
-        } = light
+        }) = light
         else {
             panic!("area lights expected: {light:?}");
         };

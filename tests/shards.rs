@@ -8,7 +8,7 @@ mod support;
 use support::gpu_scenes;
 
 use kdray::image::Image;
-use kdray::render::{AccelKind, Backend, PreparedScene, Renderer};
+use kdray::render::{AccelKind, Backend, PreparedScene, RenderJob, Renderer};
 use kdray::scene::{Integrator, load_scene_or_model};
 use kdray::shard::{self, Part, ShardBy, ShardSpec};
 use std::path::{Path, PathBuf};
@@ -59,7 +59,14 @@ fn check_splits(tag: &str, prepared: &PreparedScene, renderer: &mut dyn Renderer
             for k in 1..=n {
                 let spec = ShardSpec { k, n, by };
                 let region = spec.region(&s).unwrap();
-                let mut out = renderer.render_region(prepared, &s, &region, &none, None).unwrap();
+                let job = RenderJob {
+                    prepared,
+                    settings: &s,
+                    region: &region,
+                    progress: &none,
+                    cancel: None,
+                };
+                let mut out = renderer.render_region(job).unwrap();
                 if n > 1 {
                     assert!(
                         !same_bits(&out.image, &full.image),
@@ -131,9 +138,14 @@ fn a_part_with_changed_sums_fails_its_checksum() {
         by: ShardBy::Tiles,
     };
     let region = spec.region(&s).unwrap();
-    let mut out = kdray::render::CpuRenderer
-        .render_region(&p, &s, &region, &|_, _| {}, None)
-        .unwrap();
+    let job = RenderJob {
+        prepared: &p,
+        settings: &s,
+        region: &region,
+        progress: &|_, _| {},
+        cancel: None,
+    };
+    let mut out = kdray::render::CpuRenderer.render_region(job).unwrap();
     let d = dir("checksum");
     let path = d.join("part.exr");
     let part = Part::of_render(

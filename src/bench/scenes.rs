@@ -2,7 +2,7 @@
 //! default scene, and a 4×4 grid of bunnies for the million-triangle size.
 
 use crate::math::{Aabb, Vec3};
-use crate::scene::{self, Light, Scene, Triangle};
+use crate::scene::{self, AreaLight, Light, Scene, Triangle};
 use anyhow::{Result, anyhow};
 use std::path::{Path, PathBuf};
 
@@ -98,8 +98,8 @@ pub fn grid_scene(base: &BenchScene, k: usize) -> BenchScene {
 pub fn light_target(scene: &Scene) -> Option<Vec3> {
     scene.lights.first().map(|l| match *l {
         Light::Point { position, .. } => position,
-        Light::Area {
+        Light::Area(AreaLight {
             corner, edge_u, edge_v, ..
-        } => corner + 0.5 * (edge_u + edge_v),
+        }) => corner + 0.5 * (edge_u + edge_v),
     })
 }

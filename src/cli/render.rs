@@ -376,7 +376,13 @@ pub(crate) fn render_with(
         say(format!("backend   {note}"));
     }
     let mut renderer = opened.renderer;
-    let out = renderer.render_region(prepared, settings, region, progress, Some(&INTERRUPTED))?;
+    let out = renderer.render_region(kdray::render::RenderJob {
+        prepared,
+        settings,
+        region,
+        progress,
+        cancel: Some(&INTERRUPTED),
+    })?;
     Ok(RenderRun {
         backend: renderer.backend(),
         note: opened.note,

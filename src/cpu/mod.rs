@@ -250,7 +250,13 @@ impl Integrator<'_> {
             let material = self.query.material(&hit);
             match material {
                 Material::Diffuse { .. } | Material::Glossy { .. } => {
-                    let (l, r) = self.direct_lighting(&hit, &material, p, -d, rng);
+                    let at = SurfacePoint {
+                        hit: &hit,
+                        material: &material,
+                        p,
+                        wo: -d,
+                    };
+                    let (l, r) = self.direct_lighting(&at, rng);
                     return (throughput * l, rays + r);
                 }
                 Material::Metal { reflectance, fresnel } => {
@@ -282,16 +288,10 @@ impl Integrator<'_> {
         (Vec3::ZERO, rays)
     }
 
-    /// Direct lighting from every light at a diffuse/glossy point; returns
-    /// the reflected radiance towards `wo` and the shadow rays traced.
-    fn direct_lighting(
-        &self,
-        hit: &SceneHit,
-        material: &Material,
-        p: Vec3,
-        wo: Vec3,
-        rng: &mut SampleStream,
-    ) -> (Vec3, u32) {
+    /// Direct lighting from every light at `at`; returns the reflected
+    /// radiance towards `at.wo` and the shadow rays traced.
+    fn direct_lighting(&self, at: &SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
+        let SurfacePoint { hit, material, p, wo } = *at;
         let scene = &self.query.scene;
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;
@@ -316,12 +316,7 @@ impl Integrator<'_> {
                         }
                     }
                 }
-                Light::Area {
-                    corner,
-                    edge_u,
-                    edge_v,
-                    radiance,
-                } => {
+                Light::Area(a) => {
                     let k = self.settings.light_samples;
                     // Computed once per scene (`SceneQuery`), not per shading point.
                     let frame = frame.as_ref().expect("area lights have frames");
@@ -330,8 +325,7 @@ impl Integrator<'_> {
                     for j in 0..k {
                         for i in 0..k {
                             let (u1, u2) = rng.next_2d();
-                            let q =
-                                corner + ((i as f32 + u1) / k as f32) * edge_u + ((j as f32 + u2) / k as f32) * edge_v;
+                            let q = a.point((i as f32 + u1) / k as f32, (j as f32 + u2) / k as f32);
                             let to = q - p;
                             let dist2 = to.length_squared();
                             let dist = dist2.sqrt();
@@ -342,7 +336,7 @@ impl Integrator<'_> {
                                 rays += 1;
                                 let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
                                 if tr != Vec3::ZERO {
-                                    l += tr * brdf(material, n, wo, wi) * radiance * (cos * cos_l * scale / dist2);
+                                    l += tr * brdf(material, n, wo, wi) * a.radiance * (cos * cos_l * scale / dist2);
                                 }
                             }
                         }
@@ -384,6 +378,18 @@ impl Integrator<'_> {
         }
         Vec3::ZERO
     }
+}
+
+/// A diffuse or glossy shading point, as both integrators' light sampling
+/// sees it.
+#[derive(Clone, Copy)]
+struct SurfacePoint<'a> {
+    hit: &'a SceneHit,
+    material: &'a Material,
+    /// The hit point.
+    p: Vec3,
+    /// Unit direction back along the incoming ray.
+    wo: Vec3,
 }
 
 /// True when the light point at offset `to` from the hit lies farther from

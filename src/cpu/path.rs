@@ -18,10 +18,10 @@
 //! BSDF sampling combined). This is Mitsuba 3's `path` with
 //! `max_depth = N + 1`.
 
-use super::{GlassEvent, SceneHit, SceneQuery, brdf, glass_scatter, reflect, schlick};
+use super::{GlassEvent, SceneHit, SceneQuery, SurfacePoint, brdf, glass_scatter, reflect, schlick};
 use crate::math::{AREA_SHADOW_SHORTEN, Ray, Vec3, offset_ray_origin};
 use crate::rng::SampleStream;
-use crate::scene::{AreaFrame, Light, Material, RenderSettings, Scene};
+use crate::scene::{AreaFrame, AreaLight, Light, Material, RenderSettings, Scene};
 use std::f32::consts::{FRAC_1_PI, PI};
 
 /// The first vertex (1-based) after which Russian roulette may end a path:
@@ -86,7 +86,7 @@ impl LightSampler {
         for (i, (light, frame)) in scene.lights.iter().zip(&frames).enumerate() {
             let p = match (*light, frame) {
                 (Light::Point { intensity, .. }, _) => 4.0 * PI * weight(intensity),
-                (Light::Area { radiance, .. }, Some(f)) => PI * f.area * weight(radiance),
+                (Light::Area(AreaLight { radiance, .. }), Some(f)) => PI * f.area * weight(radiance),
                 _ => 0.0,
             };
             emitters.push(Emitter::Light(i as u32));
@@ -329,7 +329,7 @@ impl<'a> PathTracer<'a> {
             let hit = self.query.intersect(&ray, f32::MAX);
             let t_hit = hit.as_ref().map_or(f32::MAX, |h| h.t);
             if let Some((li, t)) = self.query.area_light_hit_index(&ray, t_hit) {
-                if let Light::Area { radiance, .. } = scene.lights[li] {
+                if let Light::Area(AreaLight { radiance, .. }) = scene.lights[li] {
                     let w = match prev {
                         None => 1.0,
                         Some((pdf_b, _)) => {
@@ -386,7 +386,13 @@ impl<'a> PathTracer<'a> {
                 Material::Diffuse { .. } | Material::Glossy { .. } => {
                     let n = hit.n_shading;
                     let wo = -d;
-                    let (direct, r) = self.next_event(&hit, &material, p, wo, rng);
+                    let at = SurfacePoint {
+                        hit: &hit,
+                        material: &material,
+                        p,
+                        wo,
+                    };
+                    let (direct, r) = self.next_event(&at, rng);
                     l += beta * direct;
                     rays += r;
                     let (u0, (u1, u2)) = (rng.next_1d(), rng.next_2d());
@@ -483,17 +489,11 @@ impl<'a> PathTracer<'a> {
         prob * hit.t * hit.t / (cos * area)
     }
 
-    /// Next-event estimation at a diffuse/glossy vertex: one finite light
-    /// chosen by power, plus the environment; the reflected radiance
-    /// towards `wo` and the shadow rays traced.
-    fn next_event(
-        &self,
-        hit: &SceneHit,
-        material: &Material,
-        p: Vec3,
-        wo: Vec3,
-        rng: &mut SampleStream,
-    ) -> (Vec3, u32) {
+    /// Next-event estimation at `at`: one finite light chosen by power,
+    /// plus the environment; the reflected radiance towards `at.wo` and the
+    /// shadow rays traced.
+    fn next_event(&self, at: &SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
+        let SurfacePoint { hit, material, p, wo } = *at;
         let scene = self.query.scene;
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;
@@ -514,20 +514,15 @@ impl<'a> PathTracer<'a> {
                         let dist2 = to.length_squared();
                         Some((position, intensity / dist2, None, 1.0))
                     }
-                    Light::Area {
-                        corner,
-                        edge_u,
-                        edge_v,
-                        radiance,
-                    } => {
+                    Light::Area(a) => {
                         let frame = self.lights.frames[i as usize].expect("an area light has a frame");
-                        let q = corner + u1 * edge_u + u2 * edge_v;
+                        let q = a.point(u1, u2);
                         let to = q - p;
                         let dist2 = to.length_squared();
                         let cos_l = -frame.normal.dot(to) / dist2.sqrt();
                         (cos_l > 0.0).then(|| {
                             let pdf = prob * dist2 / (cos_l * frame.area);
-                            (q, radiance, Some(pdf), 1.0 - AREA_SHADOW_SHORTEN)
+                            (q, a.radiance, Some(pdf), 1.0 - AREA_SHADOW_SHORTEN)
                         })
                     }
                 },

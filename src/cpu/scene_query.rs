@@ -5,7 +5,7 @@ use crate::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
 use crate::kdtree::{KdTree, TraversalStats};
 use crate::math::{Ray, Vec2, Vec3, hit_point_error};
 use crate::render::PreparedScene;
-use crate::scene::{AreaFrame, Light, Material, Scene};
+use crate::scene::{AreaFrame, AreaLight, Light, Material, Scene};
 
 /// A surface hit with everything shading needs.
 #[derive(Clone, Copy, Debug)]
@@ -159,7 +159,7 @@ impl<'a> SceneQuery<'a> {
     pub fn area_light_hit(&self, ray: &Ray, t_max: f32) -> Option<Vec3> {
         self.area_light_hit_index(ray, t_max)
             .map(|(i, _)| match self.scene.lights[i] {
-                Light::Area { radiance, .. } => radiance,
+                Light::Area(AreaLight { radiance, .. }) => radiance,
                 Light::Point { .. } => unreachable!("only area lights are hit"),
             })
     }
@@ -170,7 +170,7 @@ impl<'a> SceneQuery<'a> {
         let mut best = None;
         let mut t_best = t_max;
         for (i, (light, frame)) in self.scene.lights.iter().zip(&self.area_frames).enumerate() {
-            if let (Light::Area { corner, .. }, Some(frame)) = (*light, frame) {
+            if let (Light::Area(AreaLight { corner, .. }), Some(frame)) = (*light, frame) {
                 let denom = ray.dir.dot(frame.normal);
                 // Back side, parallel, or a degenerate light (zero normal).
                 if denom.is_nan() || denom >= 0.0 {

@@ -440,22 +440,17 @@ pub fn gpu_light(l: &Light) -> GpuLight {
             emission: a3(intensity),
             ..GpuLight::zeroed()
         },
-        Light::Area {
-            corner,
-            edge_u,
-            edge_v,
-            radiance,
-        } => {
+        Light::Area(a) => {
             // The reference's own frame (normal, area, hit-test axes).
-            let f = AreaFrame::new(edge_u, edge_v);
+            let f = a.frame();
             GpuLight {
-                position: a3(corner),
+                position: a3(a.corner),
                 kind: LIGHT_AREA,
-                edge_u: a3(edge_u),
+                edge_u: a3(a.edge_u),
                 area: f.area,
-                edge_v: a3(edge_v),
+                edge_v: a3(a.edge_v),
                 den_u: f.den_u,
-                emission: a3(radiance),
+                emission: a3(a.radiance),
                 den_v: f.den_v,
                 normal: a3(f.normal),
                 axis_u: a3(f.axis_u),

@@ -22,8 +22,8 @@ use super::passes::check_size;
 use super::pipeline::{ALL_FEATURES_ENV, BuildTimes, bind_group_layout, build_pipeline, choose_stack, render_bindings};
 use super::shader::{FeatureSet, ShaderConfig, StackKind};
 use crate::kdtree::KdTree;
-use crate::render::{Cancel, PreparedScene, Progress, RenderOutput};
-use crate::scene::{Light, RenderSettings};
+use crate::render::{PreparedScene, RenderOutput};
+use crate::scene::Light;
 use anyhow::{Result, anyhow, bail};
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
@@ -307,7 +307,7 @@ impl GpuRenderer {
             .iter()
             .map(|l| match l {
                 Light::Point { .. } => 1,
-                Light::Area { .. } => (scene.settings.light_samples as u64).pow(2),
+                Light::Area(_) => (scene.settings.light_samples as u64).pow(2),
             })
             .sum();
         let errs = ctx_error_probe(ctx);
@@ -552,15 +552,8 @@ impl crate::render::Renderer for GpuRenderer {
     /// Renders with `prepared`'s camera, materials and lights, uploading
     /// those that changed since the last call; its geometry must be the
     /// uploaded scene's (same primitive counts, else an error).
-    fn render_region(
-        &mut self,
-        prepared: &PreparedScene,
-        s: &RenderSettings,
-        region: &crate::render::Region,
-        p: Progress,
-        c: Cancel,
-    ) -> Result<RenderOutput> {
-        let scene = &prepared.scene;
+    fn render_region(&mut self, job: crate::render::RenderJob) -> Result<RenderOutput> {
+        let scene = &job.prepared.scene;
         if scene.triangles.len() as u32 != self.arrays_meta.num_triangles
             || scene.spheres.len() as u32 != self.arrays_meta.num_spheres
         {
@@ -578,7 +571,7 @@ impl crate::render::Renderer for GpuRenderer {
             self.update_materials_and_lights(scene)?;
         }
         self.set_camera(scene.camera);
-        self.render_region(s, region, p, c)
+        self.render_region(job.settings, job.region, job.progress, job.cancel)
     }
 
     fn backend(&self) -> crate::render::Backend {

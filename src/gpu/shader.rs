@@ -246,7 +246,7 @@ impl FeatureSet {
         for l in &scene.lights {
             match l {
                 Light::Point { .. } => f.point_lights = true,
-                Light::Area { .. } => f.area_lights = true,
+                Light::Area(_) => f.area_lights = true,
             }
         }
         f.secondary_rays = scene.settings.max_depth > 1;

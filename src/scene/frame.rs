@@ -4,7 +4,7 @@
 
 use super::meshes::load_mesh;
 use super::obj::{ObjModel, ObjOptions, UpAxis, quad_triangles};
-use super::{Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
+use super::{AreaLight, Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
 use crate::math::{Aabb, Vec3};
 use std::path::Path;
 
@@ -191,10 +191,10 @@ fn facing_light(center: Vec3, radius: f32, offset: Vec3, size: f32, irradiance: 
     let (edge_u, edge_v) = (size * radius * u, size * radius * v);
     // (d/r)², not d²/r²: both squares underflow for tiny models.
     let radiance = Vec3::splat(irradiance / (size * size) * (light_center.distance(center) / radius).powi(2));
-    Light::Area {
+    Light::Area(AreaLight {
         corner: light_center - 0.5 * (edge_u + edge_v),
         edge_u,
         edge_v,
         radiance,
-    }
+    })
 }

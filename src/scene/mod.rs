@@ -151,14 +151,30 @@ impl Material {
 pub enum Light {
     /// Isotropic point light; `intensity` in W/sr (per RGB channel).
     Point { position: Vec3, intensity: Vec3 },
-    /// One-sided rectangle `corner + s·edge_u + t·edge_v`, `s,t ∈ [0,1]`,
-    /// emitting `radiance` towards `edge_u × edge_v`.
-    Area {
-        corner: Vec3,
-        edge_u: Vec3,
-        edge_v: Vec3,
-        radiance: Vec3,
-    },
+    /// A one-sided parallelogram ([`AreaLight`]).
+    Area(AreaLight),
+}
+
+/// One-sided parallelogram `corner + s·edge_u + t·edge_v`, `s,t ∈ [0,1]`,
+/// emitting `radiance` towards `edge_u × edge_v`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AreaLight {
+    pub corner: Vec3,
+    pub edge_u: Vec3,
+    pub edge_v: Vec3,
+    pub radiance: Vec3,
+}
+
+impl AreaLight {
+    /// The frame both renderers sample and hit-test with ([`AreaFrame`]).
+    pub fn frame(&self) -> AreaFrame {
+        AreaFrame::new(self.edge_u, self.edge_v)
+    }
+
+    /// The point at parallelogram coordinates `(s, t)`.
+    pub fn point(&self, s: f32, t: f32) -> Vec3 {
+        self.corner + s * self.edge_u + t * self.edge_v
+    }
 }
 
 /// What both renderers derive from an area light's edges: its unit normal,
@@ -194,7 +210,7 @@ impl AreaFrame {
         lights
             .iter()
             .map(|l| match *l {
-                Light::Area { edge_u, edge_v, .. } => Some(AreaFrame::new(edge_u, edge_v)),
+                Light::Area(a) => Some(a.frame()),
                 Light::Point { .. } => None,
             })
             .collect()

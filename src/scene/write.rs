@@ -75,15 +75,10 @@ pub fn model_scene_toml(loaded: &LoadedScene, model: &Path, up: UpAxis, scene_fi
                 let _ = writeln!(w, "\n[[lights]]\ntype = \"point\"");
                 let _ = writeln!(w, "position = {}\nintensity = {}", v3(position), v3(intensity));
             }
-            Light::Area {
-                corner,
-                edge_u,
-                edge_v,
-                radiance,
-            } => {
+            Light::Area(a) => {
                 let _ = writeln!(w, "\n[[lights]]\ntype = \"area\"");
-                let _ = writeln!(w, "corner = {}\nedge_u = {}", v3(corner), v3(edge_u));
-                let _ = writeln!(w, "edge_v = {}\nradiance = {}", v3(edge_v), v3(radiance));
+                let _ = writeln!(w, "corner = {}\nedge_u = {}", v3(a.corner), v3(a.edge_u));
+                let _ = writeln!(w, "edge_v = {}\nradiance = {}", v3(a.edge_v), v3(a.radiance));
             }
         }
     }

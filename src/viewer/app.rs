@@ -10,7 +10,7 @@ use crate::error_chain;
 use crate::gpu::GpuContext;
 use crate::render::Backend;
 use crate::render::PreparedScene;
-use crate::scene::{Light, Material};
+use crate::scene::{AreaLight, Light, Material};
 use eframe::egui;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -198,17 +198,10 @@ impl ViewerApp {
                     position,
                     intensity: intensity * k,
                 },
-                Light::Area {
-                    corner,
-                    edge_u,
-                    edge_v,
-                    radiance,
-                } => Light::Area {
-                    corner,
-                    edge_u,
-                    edge_v,
-                    radiance: radiance * k,
-                },
+                Light::Area(a) => Light::Area(AreaLight {
+                    radiance: a.radiance * k,
+                    ..a
+                }),
             })
             .collect();
         let scale = self.settings.resolution_scale * if moving { self.settings.moving_scale } else { 1.0 };

@@ -236,7 +236,7 @@ impl ViewerApp {
         for (i, (light, k)) in l.lights.iter().zip(l.light_scale.iter_mut()).enumerate() {
             let kind = match light {
                 Light::Point { .. } => "point",
-                Light::Area { .. } => "area",
+                Light::Area(_) => "area",
             };
             ui.add(egui::Slider::new(k, 0.0..=10.0).text(format!("light {i} ({kind}) ×")));
         }

@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use kdray::math::Vec3;
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
+use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
 
 /// An empty scene with one material list and the given camera.
 pub fn scene(camera: Camera, settings: RenderSettings, materials: Vec<Material>) -> Scene {
@@ -117,12 +117,12 @@ pub fn material_spheres(width: u32, height: u32, spp: u32) -> Scene {
     for (i, m) in (1..=5).enumerate() {
         add_sphere(&mut s, Vec3::new(-2.0 + i as f32, 0.45, 0.3 * (i % 2) as f32), 0.45, m);
     }
-    s.lights.push(Light::Area {
+    s.lights.push(Light::Area(AreaLight {
         corner: Vec3::new(-0.75, 3.0, -0.25),
         edge_u: Vec3::new(1.5, 0.0, 0.0),
         edge_v: Vec3::new(0.0, 0.0, 1.5),
         radiance: Vec3::splat(6.0),
-    });
+    }));
     s.lights.push(Light::Point {
         position: Vec3::new(2.5, 2.5, 2.5),
         intensity: Vec3::splat(3.0),

@@ -7,7 +7,7 @@ use kdray::gpu::GpuContext;
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, Backend, PreparedScene};
-use kdray::scene::{Light, Scene};
+use kdray::scene::{AreaLight, Light, Scene};
 use std::path::{Path, PathBuf};
 
 /// The one GPU context helper (`support::context`).
@@ -96,9 +96,9 @@ pub fn transformed(scene: &Scene, s: f32, t: Vec3) -> Scene {
                 *position = map(*position);
                 *intensity *= s * s;
             }
-            Light::Area {
+            Light::Area(AreaLight {
                 corner, edge_u, edge_v, ..
-            } => {
+            }) => {
                 *corner = map(*corner);
                 *edge_u *= s;
                 *edge_v *= s;

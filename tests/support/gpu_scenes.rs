@@ -4,7 +4,7 @@
 use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene, RenderOutput};
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
+use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
 
 /// The one GPU context helper (`support::context`).
 #[allow(unused_imports)] // used by some of the test binaries
@@ -110,13 +110,13 @@ pub fn room(s: &mut Scene) {
         Vec3::new(0.0, 4.0, 0.0),
         red,
     );
-    s.lights.push(Light::Area {
+    s.lights.push(Light::Area(AreaLight {
         corner: Vec3::new(-0.75, 3.0, -0.5),
         // edge_u × edge_v points down (-y), towards the room.
         edge_u: Vec3::new(1.5, 0.0, 0.0),
         edge_v: Vec3::new(0.0, 0.0, 1.5),
         radiance: Vec3::splat(6.0),
-    });
+    }));
 }
 
 /// Spheres of every material over the room, lit by an area and a point light.

@@ -11,8 +11,8 @@
 use super::error::check_magnitude;
 use super::obj::{quad_triangles, resolve};
 use super::{
-    Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene, SceneError,
-    SourceLoc,
+    AreaLight, Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene,
+    SceneError, SourceLoc,
 };
 use super::{MAX_MAGNITUDE, Sphere, Texture, Triangle, UpAxis, scene_for_model};
 use crate::math::Vec3;
@@ -536,12 +536,12 @@ impl<'a, 'i> Builder<'a, 'i> {
                             "area light `edge_u` and `edge_v` are zero or parallel: the light has no area",
                         ));
                     }
-                    Light::Area {
+                    Light::Area(AreaLight {
                         corner: f.corner.0,
                         edge_u: f.edge_u.0,
                         edge_v: f.edge_v.0,
                         radiance: check_nonneg(&cx, &l, "radiance", f.radiance.0)?,
-                    }
+                    })
                 }
             });
         }
