@@ -103,7 +103,14 @@ pub struct CpuRenderer;
 
 impl Renderer for CpuRenderer {
     fn render_region(&mut self, j: RenderJob) -> Result<RenderOutput> {
-        crate::cpu::render_region(j.prepared, j.settings, j.region, Some(j.progress), j.cancel, Strategy::Mis)
+        crate::cpu::render_region(
+            j.prepared,
+            j.settings,
+            j.region,
+            Some(j.progress),
+            j.cancel,
+            Strategy::Mis,
+        )
     }
 
     fn backend(&self) -> Backend {

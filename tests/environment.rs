@@ -8,10 +8,10 @@ use support::common::{add_quad, add_sphere, camera, scene};
 use support::gpu_scenes;
 use support::path_scenes::path_settings;
 
-use kdray::cpu::{Strategy, render_with_strategy};
+use kdray::cpu::{Strategy, render_region};
 use kdray::image::Image;
 use kdray::math::Vec3;
-use kdray::render::{AccelKind, PreparedScene};
+use kdray::render::{AccelKind, PreparedScene, Region};
 use kdray::scene::{EnvironmentMap, Integrator, Material, Scene};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -76,7 +76,7 @@ fn outdoor(map: EnvironmentMap, integrator: Integrator, max_depth: u32, spp: u32
 fn render_cpu(s: Scene, strategy: Strategy) -> Image {
     let prepared = PreparedScene::new(s, AccelKind::Kd);
     let st = prepared.scene.settings.clone();
-    let out = render_with_strategy(&prepared, &st, None, None, strategy).unwrap();
+    let out = render_region(&prepared, &st, &Region::full(&st), None, None, strategy).unwrap();
     assert_eq!(out.image.non_finite_count(), 0);
     out.image
 }

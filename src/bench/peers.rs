@@ -139,23 +139,26 @@ pub fn compare(tris: &[[Vec3; 3]], primary: &[Ray], random: &[Ray], runs: usize)
         + kd_hits_r.iter().zip(&bvh_hits_r).filter(|(a, b)| same(a, b)).count();
     let ms = |secs: &[f64]| summary(secs.iter().map(|s| s * 1e3));
     let mrays = |n: usize, secs: &[f64]| summary(secs.iter().map(|s| n as f64 / s.max(1e-12) / 1e6));
+    // Seconds of: the serial build, the all-cores build, the primary rays,
+    // the random rays.
+    let row = |name: &str, [build, build_all, p, r]: [&[f64]; 4]| PeerRow {
+        name: name.into(),
+        build_ms: ms(build),
+        build_all_cores_ms: ms(build_all),
+        primary_mrays: mrays(primary.len(), p),
+        random_mrays: mrays(random.len(), r),
+    };
     PeerFigures {
         triangles: tris.len(),
         rows: vec![
-            PeerRow {
-                name: "kdray k-d tree (SAH, Wald–Havran, watertight test)".into(),
-                build_ms: ms(&kd_build),
-                build_all_cores_ms: ms(&kd_build_all),
-                primary_mrays: mrays(primary.len(), &kd_p),
-                random_mrays: mrays(random.len(), &kd_r),
-            },
-            PeerRow {
-                name: "obvhs 0.4 CWBVH (PLOC, medium_build, Möller–Trumbore)".into(),
-                build_ms: ms(&bvh_build),
-                build_all_cores_ms: ms(&bvh_build_all),
-                primary_mrays: mrays(primary.len(), &bvh_p),
-                random_mrays: mrays(random.len(), &bvh_r),
-            },
+            row(
+                "kdray k-d tree (SAH, Wald–Havran, watertight test)",
+                [&kd_build, &kd_build_all, &kd_p, &kd_r],
+            ),
+            row(
+                "obvhs 0.4 CWBVH (PLOC, medium_build, Möller–Trumbore)",
+                [&bvh_build, &bvh_build_all, &bvh_p, &bvh_r],
+            ),
         ],
         agree,
         total: primary.len() + random.len(),

@@ -422,36 +422,45 @@ pub(super) type PeerTable = super::peers::PeerFigures;
 #[cfg(not(feature = "peers"))]
 pub(super) type PeerTable = std::convert::Infallible;
 
-#[cfg(feature = "peers")]
+/// The peer comparison on `bs`'s model; an error saying how to build it
+/// without the `peers` feature.
 pub(super) fn peer_figures(
     bs: &BenchScene,
     sets: &super::rays::RaySets,
     runs: usize,
     say: &dyn Fn(&str),
 ) -> Result<PeerTable, String> {
-    let tris: Vec<[Vec3; 3]> = bs.scene.triangles[..bs.model_triangles].iter().map(|t| t.v).collect();
-    // Every other pixel in x and y of the (640×480) primary set: the whole
-    // view at 320×240, not its top rows; the same number of random rays.
-    let w = sets.width as usize;
-    let primary: Vec<crate::math::Ray> = sets
-        .primary
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| (i % w).is_multiple_of(2) && (i / w).is_multiple_of(2))
-        .map(|(_, r)| *r)
-        .collect();
-    let random = &sets.random[..primary.len().min(sets.random.len())];
-    let f = super::peers::compare(&tris, &primary, random, runs);
-    for r in &f.rows {
-        say(&format!(
-            "peers {}: build {} ms, primary {}, random {} Mrays/s",
-            r.name,
-            r.build_ms.fmt(1),
-            r.primary_mrays.fmt(2),
-            r.random_mrays.fmt(2)
-        ));
+    #[cfg(not(feature = "peers"))]
+    {
+        let _ = (bs, sets, runs, say);
+        Err("not built: `cargo build --release --features peers`".into())
     }
-    Ok(f)
+    #[cfg(feature = "peers")]
+    {
+        let tris: Vec<[Vec3; 3]> = bs.scene.triangles[..bs.model_triangles].iter().map(|t| t.v).collect();
+        // Every other pixel in x and y of the (640×480) primary set: the whole
+        // view at 320×240, not its top rows; the same number of random rays.
+        let w = sets.width as usize;
+        let primary: Vec<crate::math::Ray> = sets
+            .primary
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| (i % w).is_multiple_of(2) && (i / w).is_multiple_of(2))
+            .map(|(_, r)| *r)
+            .collect();
+        let random = &sets.random[..primary.len().min(sets.random.len())];
+        let f = super::peers::compare(&tris, &primary, random, runs);
+        for r in &f.rows {
+            say(&format!(
+                "peers {}: build {} ms, primary {}, random {} Mrays/s",
+                r.name,
+                r.build_ms.fmt(1),
+                r.primary_mrays.fmt(2),
+                r.random_mrays.fmt(2)
+            ));
+        }
+        Ok(f)
+    }
 }
 
 /// The peer comparison alone, as `kdray bench --peers` runs it, on `bs`
@@ -470,16 +479,6 @@ pub fn peer_report(bs: &BenchScene, w: u32, h: u32, runs: usize) -> Result<(supe
     let _ = writeln!(md, "\n| target | measured | met? |\n|---|---|---|");
     write_peer_target(&mut md, Some(&peers));
     Ok((peers.map_err(anyhow::Error::msg)?, md))
-}
-
-#[cfg(not(feature = "peers"))]
-pub(super) fn peer_figures(
-    _: &BenchScene,
-    _: &super::rays::RaySets,
-    _: usize,
-    _: &dyn Fn(&str),
-) -> Result<PeerTable, String> {
-    Err("not built: `cargo build --release --features peers`".into())
 }
 
 /// The bounds of `bs`'s model (its ground left out): where random rays start.

@@ -71,6 +71,21 @@ pub fn tick_label(e: i32) -> String {
     }
 }
 
+/// Appends one axis's grid over decades `lo..=hi`, a line each: `line(v,
+/// colour)` at `m·10^e`, m = 1..9 (the decades solid, 2..9 faint; the last
+/// decade only its own line), and after each decade's lines its label,
+/// `label(e)`.
+fn grid(s: &mut String, (lo, hi): (i32, i32), line: impl Fn(f64, &str) -> String, label: impl Fn(i32) -> String) {
+    for e in lo..=hi {
+        let last_m = if e == hi { 1 } else { 9 };
+        for m in 1..=last_m {
+            let c = if m == 1 { "#bbb" } else { "#eee" };
+            let _ = writeln!(s, "{}", line(m as f64 * 10f64.powi(e), c));
+        }
+        let _ = writeln!(s, "{}", label(e));
+    }
+}
+
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
@@ -117,51 +132,44 @@ impl LogLogPlot {
             ml + pw / 2.0,
             escape(&self.title)
         );
-        // Grid: decades solid, 2..9 faint.
-        for e in x0..=x1 {
-            for m in 1..10 {
-                let v = m as f64 * 10f64.powi(e);
-                if e == x1 && m > 1 {
-                    break;
-                }
-                let x = sx(v);
-                let c = if m == 1 { "#bbb" } else { "#eee" };
-                let _ = writeln!(
-                    s,
+        // Vertical grid lines with their labels below, then horizontal ones
+        // with theirs on the left.
+        grid(
+            &mut s,
+            (x0, x1),
+            |v, c| {
+                format!(
                     r#"<line x1="{x:.1}" y1="{mt}" x2="{x:.1}" y2="{:.1}" stroke="{c}"/>"#,
-                    mt + ph
-                );
-            }
-            let _ = writeln!(
-                s,
-                r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-                sx(10f64.powi(e)),
-                mt + ph + 18.0,
-                tick_label(e)
-            );
-        }
-        for e in y0..=y1 {
-            for m in 1..10 {
-                let v = m as f64 * 10f64.powi(e);
-                if e == y1 && m > 1 {
-                    break;
-                }
-                let y = sy(v);
-                let c = if m == 1 { "#bbb" } else { "#eee" };
-                let _ = writeln!(
-                    s,
+                    mt + ph,
+                    x = sx(v)
+                )
+            },
+            |e| {
+                let (x, y) = (sx(10f64.powi(e)), mt + ph + 18.0);
+                format!(
+                    r#"<text x="{x:.1}" y="{y:.1}" text-anchor="middle">{}</text>"#,
+                    tick_label(e)
+                )
+            },
+        );
+        grid(
+            &mut s,
+            (y0, y1),
+            |v, c| {
+                format!(
                     r#"<line x1="{ml}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{c}"/>"#,
-                    ml + pw
-                );
-            }
-            let _ = writeln!(
-                s,
-                r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"#,
-                ml - 6.0,
-                sy(10f64.powi(e)) + 4.0,
-                tick_label(e)
-            );
-        }
+                    ml + pw,
+                    y = sy(v)
+                )
+            },
+            |e| {
+                let (x, y) = (ml - 6.0, sy(10f64.powi(e)) + 4.0);
+                format!(
+                    r#"<text x="{x:.1}" y="{y:.1}" text-anchor="end">{}</text>"#,
+                    tick_label(e)
+                )
+            },
+        );
         let _ = writeln!(
             s,
             r#"<rect x="{ml}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#

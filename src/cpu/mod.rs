@@ -76,21 +76,10 @@ pub fn render_cancellable(
     )
 }
 
-/// [`render_cancellable`] with the path integrator's sampling `strategy`
-/// (tests compare the strategies; Whitted ignores it).
-pub fn render_with_strategy(
-    prepared: &PreparedScene,
-    settings: &RenderSettings,
-    progress: Option<Progress>,
-    cancel: Option<&AtomicBool>,
-    strategy: Strategy,
-) -> Result<RenderOutput> {
-    render_region(prepared, settings, &Region::full(settings), progress, cancel, strategy)
-}
-
-/// The samples and rows of `region` ([`Region`]); the rest of the image is
-/// black. Fails when a sample cannot be summed exactly
-/// ([`crate::accum::OVERFLOW_MESSAGE`]).
+/// The samples and rows of `region` ([`Region`]; the rest of the image is
+/// black) with the path integrator's sampling `strategy` (tests compare
+/// the strategies; Whitted ignores it). Fails when a sample cannot be
+/// summed exactly ([`crate::accum::OVERFLOW_MESSAGE`]).
 pub fn render_region(
     prepared: &PreparedScene,
     settings: &RenderSettings,

@@ -123,15 +123,23 @@ pub(super) fn bind_group_layout(device: &wgpu::Device, storage: &[(u32, bool)]) 
     })
 }
 
+/// Where a kernel is built: the device and queue (the warm-up dispatch),
+/// the pipeline layout, and the bounds-check mode of its shader module.
+#[derive(Clone, Copy)]
+pub(super) struct KernelTarget<'a> {
+    pub device: &'a wgpu::Device,
+    pub queue: &'a wgpu::Queue,
+    pub layout: &'a wgpu::PipelineLayout,
+    pub checks: BoundsChecks,
+}
+
 /// Composes, validates and builds the render kernel for `cfg`.
 pub(super) fn build_pipeline(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    layout: &wgpu::PipelineLayout,
+    target: KernelTarget,
     cfg: &ShaderConfig,
-    checks: BoundsChecks,
     bindings: &[(u32, bool)],
 ) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
+    let device = target.device;
     if cfg.features.textures && !bindings.contains(&TEXTURE_BINDINGS[0]) {
         bail!(
             "textures need {} storage buffers per shader stage; this device allows {}",
@@ -145,21 +153,23 @@ pub(super) fn build_pipeline(
             device.limits().max_storage_buffers_per_shader_stage
         );
     }
-    build_kernel(device, queue, layout, cfg, checks, ENTRY_POINT, bindings)
+    build_kernel(target, cfg, ENTRY_POINT, bindings)
 }
 
 /// Composes, validates and builds entry point `entry` of the kernel for
 /// `cfg`, whose storage bindings are `bindings`.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn build_kernel(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    layout: &wgpu::PipelineLayout,
+    target: KernelTarget,
     cfg: &ShaderConfig,
-    checks: BoundsChecks,
     entry: &str,
     bindings: &[(u32, bool)],
 ) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
+    let KernelTarget {
+        device,
+        queue,
+        layout,
+        checks,
+    } = target;
     let t0 = Instant::now();
     let shader = ComposedShader::compose(cfg);
     // Validate with naga first: errors then name the WGSL file and line.

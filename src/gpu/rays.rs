@@ -106,15 +106,7 @@ impl GpuRenderer {
                     stack: self.stack,
                     features: self.features,
                 };
-                let (p, _) = build_kernel(
-                    &self.device,
-                    &self.queue,
-                    &layout,
-                    &cfg,
-                    self.checks,
-                    RAY_ENTRY_POINT,
-                    &RAY_BINDINGS,
-                )?;
+                let (p, _) = build_kernel(self.kernel_target(&layout), &cfg, RAY_ENTRY_POINT, &RAY_BINDINGS)?;
                 self.ctx_errors.check()?;
                 self.ray_pipeline = Some(p.clone());
                 p

@@ -19,7 +19,9 @@
 use super::context::GpuContext;
 use super::layout::{SceneArrays, TextureArrays, Uniforms, check_tree};
 use super::passes::check_size;
-use super::pipeline::{ALL_FEATURES_ENV, BuildTimes, bind_group_layout, build_pipeline, choose_stack, render_bindings};
+use super::pipeline::{
+    ALL_FEATURES_ENV, BuildTimes, KernelTarget, bind_group_layout, build_pipeline, choose_stack, render_bindings,
+};
 use super::shader::{FeatureSet, ShaderConfig, StackKind};
 use crate::kdtree::KdTree;
 use crate::render::{PreparedScene, RenderOutput};
@@ -284,16 +286,19 @@ impl GpuRenderer {
         } else {
             required
         };
+        let target = KernelTarget {
+            device: &device,
+            queue: &ctx.queue,
+            layout: &pipeline_layout,
+            checks,
+        };
         let (pipeline, _) = build_pipeline(
-            &device,
-            &ctx.queue,
-            &pipeline_layout,
+            target,
             &ShaderConfig {
                 kd_stack_size,
                 stack,
                 features,
             },
-            checks,
             &render_bindings,
         )
         .map_err(|e| anyhow!("{e:#} (on {})", ctx.info.name))?;
@@ -442,17 +447,20 @@ impl GpuRenderer {
         Ok(times)
     }
 
+    /// Kernels of this renderer's device and bounds checks on `layout`.
+    pub(super) fn kernel_target<'a>(&'a self, layout: &'a wgpu::PipelineLayout) -> KernelTarget<'a> {
+        KernelTarget {
+            device: &self.device,
+            queue: &self.queue,
+            layout,
+            checks: self.checks,
+        }
+    }
+
     /// [`build_pipeline`] with this renderer's device, layout and checks,
     /// then the device's error check.
     fn build(&self, cfg: &ShaderConfig) -> Result<(wgpu::ComputePipeline, BuildTimes)> {
-        let built = build_pipeline(
-            &self.device,
-            &self.queue,
-            &self.pipeline_layout,
-            cfg,
-            self.checks,
-            &self.render_bindings,
-        )?;
+        let built = build_pipeline(self.kernel_target(&self.pipeline_layout), cfg, &self.render_bindings)?;
         self.ctx_errors.check()?;
         Ok(built)
     }

@@ -11,70 +11,54 @@
 use super::layout;
 use crate::scene::RenderSettings;
 
+/// `("shaders/NAME", its text)`: the name errors and tests show, and the
+/// embedded file, written once so they cannot drift apart.
+macro_rules! wgsl_file {
+    ($name:literal) => {
+        (
+            concat!("shaders/", $name),
+            include_str!(concat!("../../shaders/", $name)),
+        )
+    };
+}
+
 /// Shader files in composition order (each may use what earlier ones define;
 /// WGSL is order-independent at module scope, the order is for readers).
 pub const SHADER_FILES: &[(&str, &str)] = &[
-    ("shaders/common.wgsl", include_str!("../../shaders/common.wgsl")),
-    ("shaders/accum.wgsl", include_str!("../../shaders/accum.wgsl")),
-    ("shaders/rng.wgsl", include_str!("../../shaders/rng.wgsl")),
-    ("shaders/camera.wgsl", include_str!("../../shaders/camera.wgsl")),
-    ("shaders/intersect.wgsl", include_str!("../../shaders/intersect.wgsl")),
-    ("shaders/kdtree.wgsl", include_str!("../../shaders/kdtree.wgsl")),
+    wgsl_file!("common.wgsl"),
+    wgsl_file!("accum.wgsl"),
+    wgsl_file!("rng.wgsl"),
+    wgsl_file!("camera.wgsl"),
+    wgsl_file!("intersect.wgsl"),
+    wgsl_file!("kdtree.wgsl"),
     // One of STACK_FILES is inserted here (see `StackKind`).
-    ("shaders/shade.wgsl", include_str!("../../shaders/shade.wgsl")),
+    wgsl_file!("shade.wgsl"),
     // One of TEXTURE_FILES is inserted here (see `FeatureSet::textures`).
-    ("shaders/main.wgsl", include_str!("../../shaders/main.wgsl")),
+    wgsl_file!("main.wgsl"),
     // One of ENVIRONMENT_FILES and one of PATH_FILES are inserted here
     // (see `FeatureSet::environment_map`, `FeatureSet::path`).
-    ("shaders/rays.wgsl", include_str!("../../shaders/rays.wgsl")),
+    wgsl_file!("rays.wgsl"),
 ];
 
 /// The traversal-stack implementations, one of which is composed after
 /// `kdtree.wgsl`: indexed by [`StackKind`].
-pub const STACK_FILES: [(&str, &str); 2] = [
-    (
-        "shaders/stack_private.wgsl",
-        include_str!("../../shaders/stack_private.wgsl"),
-    ),
-    (
-        "shaders/stack_workgroup.wgsl",
-        include_str!("../../shaders/stack_workgroup.wgsl"),
-    ),
-];
+pub const STACK_FILES: [(&str, &str); 2] = [wgsl_file!("stack_private.wgsl"), wgsl_file!("stack_workgroup.wgsl")];
 
 /// The texture code, one of which is composed after `shade.wgsl`: the
 /// lookups and their bindings (11–13) for kernels with
 /// [`FeatureSet::textures`], stand-ins without bindings for the others (a
 /// pipeline binds what its module declares and uses, so an untextured
 /// kernel needs no texture buffers and no more than eight storage buffers).
-pub const TEXTURE_FILES: [(&str, &str); 2] = [
-    (
-        "shaders/textures_none.wgsl",
-        include_str!("../../shaders/textures_none.wgsl"),
-    ),
-    ("shaders/textures.wgsl", include_str!("../../shaders/textures.wgsl")),
-];
+pub const TEXTURE_FILES: [(&str, &str); 2] = [wgsl_file!("textures_none.wgsl"), wgsl_file!("textures.wgsl")];
 
 /// The path integrator (`shaders/path.wgsl`, composed for kernels with
 /// [`FeatureSet::path`]) or its stand-in, which the Whitted kernel's
 /// `render` calls never: indexed by `FeatureSet::path`.
-pub const PATH_FILES: [(&str, &str); 2] = [
-    ("shaders/path_none.wgsl", include_str!("../../shaders/path_none.wgsl")),
-    ("shaders/path.wgsl", include_str!("../../shaders/path.wgsl")),
-];
+pub const PATH_FILES: [(&str, &str); 2] = [wgsl_file!("path_none.wgsl"), wgsl_file!("path.wgsl")];
 
 /// The environment map's lookup and sampling with its binding (14), or
 /// the constant background: indexed by `FeatureSet::environment_map`.
-pub const ENVIRONMENT_FILES: [(&str, &str); 2] = [
-    (
-        "shaders/environment_none.wgsl",
-        include_str!("../../shaders/environment_none.wgsl"),
-    ),
-    (
-        "shaders/environment.wgsl",
-        include_str!("../../shaders/environment.wgsl"),
-    ),
-];
+pub const ENVIRONMENT_FILES: [(&str, &str); 2] = [wgsl_file!("environment_none.wgsl"), wgsl_file!("environment.wgsl")];
 
 /// Where the k-d traversal stack lives.
 ///
@@ -427,44 +411,40 @@ pub enum SharedValue {
 /// (`tests::shared_constants_reach_wgsl_bit_exact` parses them back).
 pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
     use crate::kdtree::KdNode;
-    use crate::math;
+    use crate::scene::Wrap;
+    use crate::{cpu, math, scene};
     use SharedValue::{F32, U32};
-    vec![
+    /// `("NAME", kind(module::NAME))` for each name: the WGSL constant
+    /// spelled as its Rust definition.
+    macro_rules! same_names {
+        ($kind:ident, $module:ident: $($name:ident),+ $(,)?) => {
+            [$((stringify!($name), $kind($module::$name))),+]
+        };
+    }
+    let mut v = vec![
         ("WORKGROUP_X", U32(WORKGROUP_X)),
         ("WORKGROUP_Y", U32(WORKGROUP_Y)),
-        ("MAT_DIFFUSE", U32(layout::MAT_DIFFUSE)),
-        ("MAT_GLOSSY", U32(layout::MAT_GLOSSY)),
-        ("MAT_METAL", U32(layout::MAT_METAL)),
-        ("MAT_MIRROR", U32(layout::MAT_MIRROR)),
-        ("MAT_GLASS", U32(layout::MAT_GLASS)),
-        ("LIGHT_POINT", U32(layout::LIGHT_POINT)),
-        ("LIGHT_AREA", U32(layout::LIGHT_AREA)),
-        ("LIGHT_PRIM", U32(layout::LIGHT_PRIM)),
-        ("TRI_EMITTER_SHIFT", U32(layout::TRI_EMITTER_SHIFT)),
-        ("RR_START", U32(crate::cpu::RR_START)),
-        ("ONE_MINUS_EPSILON", F32(crate::scene::ONE_MINUS_EPSILON)),
-        ("NO_NORMALS", U32(layout::NO_NORMALS)),
-        ("NO_HIT", U32(layout::NO_HIT)),
-        ("TRI_FLAG_UV", U32(layout::TRI_FLAG_UV)),
-        ("TEX_WRAP_REPEAT", U32(crate::scene::Wrap::Repeat.code())),
-        ("TEX_WRAP_CLAMP", U32(crate::scene::Wrap::Clamp.code())),
-        ("TEX_WRAP_MIRROR", U32(crate::scene::Wrap::Mirror.code())),
-        ("TEX_UNORM16", F32(crate::scene::UNORM16)),
+        ("TEX_WRAP_REPEAT", U32(Wrap::Repeat.code())),
+        ("TEX_WRAP_CLAMP", U32(Wrap::Clamp.code())),
+        ("TEX_WRAP_MIRROR", U32(Wrap::Mirror.code())),
+        ("TEX_UNORM16", F32(scene::UNORM16)),
         ("KD_AXIS_MASK", U32(KdNode::AXIS_MASK)),
         ("KD_LEAF", U32(KdNode::LEAF)),
         ("KD_CHILD_SHIFT", U32(KdNode::CHILD_SHIFT)),
-        ("MAX_GLASS_LAYERS", U32(math::MAX_GLASS_LAYERS)),
-        ("MIN_DIR_COMPONENT", F32(math::MIN_DIR_COMPONENT)),
-        ("SLAB_WIDEN", F32(math::SLAB_WIDEN)),
-        ("SLAB_SHRINK", F32(math::SLAB_SHRINK)),
-        ("HIT_ERROR_SCALE", F32(math::HIT_ERROR_SCALE)),
-        ("AREA_SHADOW_SHORTEN", F32(math::AREA_SHADOW_SHORTEN)),
         ("F32_MAX", F32(f32::MAX)),
         ("FIXED_FRACTION_BITS", U32(crate::accum::FRACTION_BITS)),
         ("ACCUM_WORDS", U32(crate::accum::ACCUM_WORDS)),
         ("ACCUM_STATUS_BUDGET", U32(super::passes::STATUS_BUDGET)),
         ("ACCUM_STATUS_OVERFLOW", U32(super::passes::STATUS_OVERFLOW)),
-    ]
+    ];
+    v.extend(same_names!(U32, layout: MAT_DIFFUSE, MAT_GLOSSY, MAT_METAL, MAT_MIRROR, MAT_GLASS));
+    v.extend(same_names!(U32, layout: LIGHT_POINT, LIGHT_AREA, LIGHT_PRIM, TRI_EMITTER_SHIFT));
+    v.extend(same_names!(U32, layout: NO_NORMALS, NO_HIT, TRI_FLAG_UV));
+    v.extend(same_names!(U32, cpu: RR_START));
+    v.extend(same_names!(F32, scene: ONE_MINUS_EPSILON));
+    v.extend(same_names!(U32, math: MAX_GLASS_LAYERS));
+    v.extend(same_names!(F32, math: MIN_DIR_COMPONENT, SLAB_WIDEN, SLAB_SHRINK, HIT_ERROR_SCALE, AREA_SHADOW_SHORTEN));
+    v
 }
 
 /// One `const` line. An f32 is written as its exact value in f64 notation
