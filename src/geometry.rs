@@ -269,12 +269,7 @@ mod tests {
     fn shared_edge_of_two_triangles_is_watertight() {
         // A quad split along its diagonal; rays along the diagonal, from
         // random-ish oblique directions, must hit one of the two.
-        let q = [
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(1.0, 0.0, 0.3),
-            Vec3::new(1.0, 1.0, 0.0),
-            Vec3::new(0.0, 1.0, -0.2),
-        ];
+        let q = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.3], [1.0, 1.0, 0.0], [0.0, 1.0, -0.2]].map(Vec3::from_array);
         let t0 = [q[0], q[1], q[2]];
         let t1 = [q[0], q[2], q[3]];
         let mut misses = 0;

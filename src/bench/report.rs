@@ -10,6 +10,15 @@ use anyhow::{Context, Result};
 use std::fmt::Write;
 use std::path::PathBuf;
 
+/// A Markdown table's header and alignment rows: `columns` (`"a | b | c"`)
+/// and one letter a column in `align` (`l` left, `r` right), so that the
+/// two rows cannot disagree on the number of columns.
+fn table_head(md: &mut String, columns: &str, align: &str) {
+    assert_eq!(columns.split(" | ").count(), align.len(), "{columns}");
+    let seps: String = align.chars().map(|a| if a == 'r' { "---:|" } else { "---|" }).collect();
+    let _ = writeln!(md, "| {columns} |\n|{seps}");
+}
+
 pub(super) fn fmt_int(n: usize) -> String {
     let s = n.to_string();
     let mut out = String::new();
@@ -236,11 +245,11 @@ pub(super) fn write_outputs(
         md,
         "Primitives include the 2 ground triangles of the OBJ loader's default scene.\n"
     );
-    let _ = writeln!(
-        md,
-        "| scene | primitives | build ms | all-cores build ms | nodes | leaves | max depth | SAH cost | prims/leaf | µs/prim | binned build ms | binned SAH cost |"
+    table_head(
+        &mut md,
+        "scene | primitives | build ms | all-cores build ms | nodes | leaves | max depth | SAH cost | prims/leaf | µs/prim | binned build ms | binned SAH cost",
+        "lrrrrrrrrrrr",
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let _ = writeln!(
             md,
@@ -284,11 +293,11 @@ pub(super) fn write_outputs(
          `--accel none`. Per-ray columns: brute force in ns per pixel and primitive (the cost of one \
          ray–primitive test, shadow ray included), the k-d tree in µs per pixel.\n"
     );
-    let _ = writeln!(
-        md,
-        "| scene | primitives | GPU ms | CPU ms | GPU brute ms | rows | CPU kernel k-d ms | CPU kernel brute ms (extrap.) | speed-up | brute ns/(pixel·prim) | k-d µs/pixel |"
+    table_head(
+        &mut md,
+        "scene | primitives | GPU ms | CPU ms | GPU brute ms | rows | CPU kernel k-d ms | CPU kernel brute ms (extrap.) | speed-up | brute ns/(pixel·prim) | k-d µs/pixel",
+        "lrrrrrrrrrr",
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let traced = (r.row_step / 2..H).step_by(r.row_step as usize).count();
         let _ = writeln!(
@@ -318,11 +327,11 @@ pub(super) fn write_outputs(
         md,
         "The original report's figures (its own machine and scenes; different renderer settings) next to the closest scene here.\n"
     );
-    let _ = writeln!(
-        md,
-        "| original scene | original figures | here | build ms | GPU ms | CPU ms |"
+    table_head(
+        &mut md,
+        "original scene | original figures | here | build ms | GPU ms | CPU ms",
+        "lllrrr",
     );
-    let _ = writeln!(md, "|---|---|---|---:|---:|---:|");
     for (orig, figs, ours) in [
         (
             "humanoid (106 objects)",
@@ -363,8 +372,7 @@ pub(super) fn write_outputs(
             fmt_int(t.counts.1),
             fmt_int(t.counts.2)
         );
-        let _ = writeln!(md, "| backend | rays | Mrays/s |");
-        let _ = writeln!(md, "|---|---|---:|");
+        table_head(&mut md, "backend | rays | Mrays/s", "llr");
         let _ = writeln!(md, "| CPU | primary | {} |", t.cpu_primary.fmt(2));
         let _ = writeln!(md, "| CPU | shadow | {} |", t.cpu_shadow.fmt(2));
         let _ = writeln!(md, "| CPU | random | {} |", t.cpu_random.fmt(2));
@@ -408,8 +416,7 @@ pub(super) fn write_outputs(
 
     write_peers(&mut md, tp.map(|t| &t.peers));
     let _ = writeln!(md, "\n## Targets\n");
-    let _ = writeln!(md, "| target | measured | met? |");
-    let _ = writeln!(md, "|---|---|---|");
+    table_head(&mut md, "target | measured | met?", "lll");
     match rows.iter().find(|r| r.name == "bunny00") {
         Some(r) => {
             let _ = writeln!(
@@ -589,8 +596,11 @@ pub(super) fn write_peers(md: &mut String, peers: Option<&Result<PeerTable, Stri
         f.total,
         100.0 * f.agree as f64 / f.total.max(1) as f64
     );
-    let _ = writeln!(md, "| structure | build ms | primary Mrays/s | random Mrays/s |");
-    let _ = writeln!(md, "|---|---:|---:|---:|");
+    table_head(
+        md,
+        "structure | build ms | primary Mrays/s | random Mrays/s",
+        "lrrr",
+    );
     for r in &f.rows {
         let _ = writeln!(
             md,
@@ -640,11 +650,11 @@ pub(super) fn write_specialization(md: &mut String, special: &Result<Vec<Special
          `MESA_SHADER_CACHE_DIR` is set). Render: best of the runs, \
          the two kernels interleaved. *max |Δ|*: largest per-channel difference between the two images.\n"
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| scene | features | compose ms (spec / all) | module ms | pipeline ms | pipeline ratio | render ms (spec / all) | render ratio | max abs diff |"
+        "scene | features | compose ms (spec / all) | module ms | pipeline ms | pipeline ratio | render ms (spec / all) | render ratio | max abs diff",
+        "llrrrrrrr",
     );
-    let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
     for f in figs {
         let (s, a) = (&f.specialized_build, &f.all_build);
         let _ = writeln!(
@@ -680,11 +690,11 @@ fn write_path(md: &mut String, figs: &[super::path::PathFigures]) {
          `tests/gpu_path.rs`). Render ms: median (min–max) over the runs; Mrays/s: camera, bounce and shadow \
          rays at the median.\n"
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| scene | primitives | size, spp, max_depth | GPU ms | GPU Mrays/s | CPU ms | CPU Mrays/s |"
+        "scene | primitives | size, spp, max_depth | GPU ms | GPU Mrays/s | CPU ms | CPU Mrays/s",
+        "lrlrrrr",
     );
-    let _ = writeln!(md, "|---|---:|---|---:|---:|---:|---:|");
     let cells = |r: &Result<super::path::BackendFigures, String>| match r {
         Ok(f) => (f.ms.fmt(1), format!("{:.2}", f.mrays_per_s)),
         Err(e) => (e.clone(), "—".into()),

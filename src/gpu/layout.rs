@@ -245,23 +245,21 @@ const _: () = assert!(std::mem::size_of::<GpuLight>() == 112);
 const _: () = assert!(std::mem::size_of::<Uniforms>() == 208);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
 
-/// The scene as GPU arrays. Arrays are never empty: an empty array gets one
-/// zeroed dummy element (wgpu rejects zero-size bindings); the real counts
+/// The scene as GPU arrays, a row per primitive, material and light (any
+/// of them may be empty: [`nonempty_bytes`] pads at upload); their lengths
 /// travel in [`Uniforms`], and the shader never reads past them.
 pub struct SceneArrays {
     pub triangles: Vec<GpuTriangle>,
     pub normals: Vec<GpuNormals>,
     pub spheres: Vec<GpuSphere>,
     pub materials: Vec<GpuMaterial>,
-    pub lights: Vec<GpuLight>,
-    pub num_triangles: u32,
-    pub num_spheres: u32,
+    /// How many of `lights`' rows are the scene's lights (what Whitted
+    /// kernels read).
     pub num_lights: u32,
-    /// Rows of the emitter table in `lights`: `num_lights` scene lights,
-    /// then one [`LIGHT_PRIM`] row per emissive primitive (read by path
-    /// kernels only).
-    pub num_emitters: u32,
-    pub num_materials: u32,
+    /// The emitter table: `num_lights` scene lights, then one
+    /// [`LIGHT_PRIM`] row per emissive primitive (read by path kernels
+    /// only).
+    pub lights: Vec<GpuLight>,
     /// The environment map's width, height and rotation's `cos`, `sin`
     /// (`0, 0, 1, 0` without one).
     pub environment: (u32, u32, f32, f32),
@@ -358,6 +356,17 @@ impl TextureArrays {
 
 fn a3(v: Vec3) -> [f32; 3] {
     v.to_array()
+}
+
+/// The bytes of `rows` as a storage buffer holds them: one zeroed row for
+/// none (wgpu rejects zero-size bindings; the row counts in [`Uniforms`]
+/// keep the shader from reading it).
+pub fn nonempty_bytes<T: Pod>(rows: &[T]) -> std::borrow::Cow<'_, [u8]> {
+    if rows.is_empty() {
+        std::borrow::Cow::Owned(bytemuck::bytes_of(&T::zeroed()).to_vec())
+    } else {
+        std::borrow::Cow::Borrowed(bytemuck::cast_slice(rows))
+    }
 }
 
 fn pad_nonempty<T: Pod>(mut v: Vec<T>) -> Vec<T> {
@@ -519,23 +528,18 @@ impl SceneArrays {
         // only. Emissive primitives are visited only when some material
         // emits, so other scenes pay one pass over their lights.
         emitter_table(scene, &mut lights, &mut triangles, &mut spheres);
-        let num_emitters = lights.len() as u32;
         let environment = match &scene.environment {
             Some(m) => (m.width, m.height, m.rotation.0, m.rotation.1),
             None => (0, 0, 1.0, 0.0),
         };
         SceneArrays {
             environment,
-            num_triangles: triangles.len() as u32,
-            num_spheres: spheres.len() as u32,
             num_lights,
-            num_emitters,
-            num_materials: materials.len() as u32,
-            triangles: pad_nonempty(triangles),
-            normals: pad_nonempty(normals),
-            spheres: pad_nonempty(spheres),
-            materials: pad_nonempty(materials),
-            lights: pad_nonempty(lights),
+            triangles,
+            normals,
+            spheres,
+            materials,
+            lights,
         }
     }
 
@@ -544,8 +548,8 @@ impl SceneArrays {
     /// indices, normal indices, and (with [`check_tree`]) the tree's child
     /// and primitive indices.
     pub fn check_indices(&self) -> Result<(), String> {
-        let nm = self.num_materials;
-        for (i, t) in self.triangles[..self.num_triangles as usize].iter().enumerate() {
+        let nm = self.materials.len() as u32;
+        for (i, t) in self.triangles.iter().enumerate() {
             if t.material >= nm {
                 return Err(format!("triangle {i}: material {} out of range ({nm})", t.material));
             }
@@ -553,7 +557,7 @@ impl SceneArrays {
                 return Err(format!("triangle {i}: normal index {} out of range", t.normals));
             }
         }
-        for (i, s) in self.spheres[..self.num_spheres as usize].iter().enumerate() {
+        for (i, s) in self.spheres.iter().enumerate() {
             if s.material >= nm {
                 return Err(format!("sphere {i}: material {} out of range ({nm})", s.material));
             }
@@ -665,10 +669,10 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         seed: settings.seed,
         light_samples: settings.light_samples,
         shadows_through_glass: settings.shadows_through_glass as u32,
-        num_triangles: arrays.num_triangles,
-        num_spheres: arrays.num_spheres,
+        num_triangles: arrays.triangles.len() as u32,
+        num_spheres: arrays.spheres.len() as u32,
         num_lights: arrays.num_lights,
-        num_emitters: arrays.num_emitters,
+        num_emitters: arrays.lights.len() as u32,
         tile_x: 0,
         tile_y: 0,
         tile_w: 0,

@@ -17,7 +17,7 @@
 //! threads equally busy.
 
 use super::context::GpuContext;
-use super::layout::{SceneArrays, TextureArrays, Uniforms, check_tree};
+use super::layout::{SceneArrays, TextureArrays, Uniforms, check_tree, nonempty_bytes};
 use super::passes::check_size;
 use super::pipeline::{
     ALL_FEATURES_ENV, BuildTimes, KernelTarget, bind_group_layout, build_pipeline, choose_stack, render_bindings,
@@ -212,14 +212,11 @@ impl GpuRenderer {
             ),
             ("k-d nodes", std::mem::size_of_val(tree.nodes.as_slice()) as u64),
             ("k-d primitive indices", 4 * tree.prim_indices.len().max(1) as u64),
-            ("triangles", std::mem::size_of_val(arrays.triangles.as_slice()) as u64),
-            (
-                "vertex normals",
-                std::mem::size_of_val(arrays.normals.as_slice()) as u64,
-            ),
-            ("spheres", std::mem::size_of_val(arrays.spheres.as_slice()) as u64),
-            ("materials", std::mem::size_of_val(arrays.materials.as_slice()) as u64),
-            ("lights", std::mem::size_of_val(arrays.lights.as_slice()) as u64),
+            ("triangles", nonempty_bytes(&arrays.triangles).len() as u64),
+            ("vertex normals", nonempty_bytes(&arrays.normals).len() as u64),
+            ("spheres", nonempty_bytes(&arrays.spheres).len() as u64),
+            ("materials", nonempty_bytes(&arrays.materials).len() as u64),
+            ("lights", nonempty_bytes(&arrays.lights).len() as u64),
             ("texture coordinates", std::mem::size_of_val(tex.uvs.as_slice()) as u64),
             ("texture headers", std::mem::size_of_val(tex.textures.as_slice()) as u64),
             (
@@ -248,11 +245,11 @@ impl GpuRenderer {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let nodes = storage("kdray k-d nodes", bytemuck::cast_slice(&tree.nodes));
         let prim_indices = storage("kdray k-d prim indices", bytemuck::cast_slice(&prim_indices_data));
-        let triangles = storage("kdray triangles", bytemuck::cast_slice(&arrays.triangles));
-        let normals = storage("kdray vertex normals", bytemuck::cast_slice(&arrays.normals));
-        let spheres = storage("kdray spheres", bytemuck::cast_slice(&arrays.spheres));
-        let materials = storage("kdray materials", bytemuck::cast_slice(&arrays.materials));
-        let lights = storage("kdray lights", bytemuck::cast_slice(&arrays.lights));
+        let triangles = storage("kdray triangles", &nonempty_bytes(&arrays.triangles));
+        let normals = storage("kdray vertex normals", &nonempty_bytes(&arrays.normals));
+        let spheres = storage("kdray spheres", &nonempty_bytes(&arrays.spheres));
+        let materials = storage("kdray materials", &nonempty_bytes(&arrays.materials));
+        let lights = storage("kdray lights", &nonempty_bytes(&arrays.lights));
         let texture_buffers = [
             storage("kdray texture coordinates", bytemuck::cast_slice(&tex.uvs)),
             storage("kdray texture headers", bytemuck::cast_slice(&tex.textures)),
@@ -500,12 +497,8 @@ impl GpuRenderer {
         // The emitter table's primitive rows are pointed to by the uploaded
         // triangles and spheres: another set of emissive primitives (of the
         // same count) would leave those marks stale.
-        let prims = |a: &SceneArrays| -> Vec<u32> {
-            a.lights[a.num_lights as usize..a.num_emitters as usize]
-                .iter()
-                .map(|l| l.prim)
-                .collect()
-        };
+        let prims =
+            |a: &SceneArrays| -> Vec<u32> { a.lights[a.num_lights as usize..].iter().map(|l| l.prim).collect() };
         if prims(&arrays) != prims(&self.arrays_meta) {
             bail!("the set of emissive primitives changed; build a new renderer instead");
         }
@@ -522,9 +515,9 @@ impl GpuRenderer {
             self.set_features(widened)?;
         }
         self.queue
-            .write_buffer(&self.materials, 0, bytemuck::cast_slice(&arrays.materials));
+            .write_buffer(&self.materials, 0, &nonempty_bytes(&arrays.materials));
         self.queue
-            .write_buffer(&self.lights, 0, bytemuck::cast_slice(&arrays.lights));
+            .write_buffer(&self.lights, 0, &nonempty_bytes(&arrays.lights));
         self.arrays_meta = arrays;
         self.uploaded = (scene.materials.clone(), scene.lights.clone(), scene.emission.clone());
         self.ctx_errors.check()
@@ -562,8 +555,8 @@ impl crate::render::Renderer for GpuRenderer {
     /// uploaded scene's (same primitive counts, else an error).
     fn render_region(&mut self, job: crate::render::RenderJob) -> Result<RenderOutput> {
         let scene = &job.prepared.scene;
-        if scene.triangles.len() as u32 != self.arrays_meta.num_triangles
-            || scene.spheres.len() as u32 != self.arrays_meta.num_spheres
+        if scene.triangles.len() != self.arrays_meta.triangles.len()
+            || scene.spheres.len() != self.arrays_meta.spheres.len()
         {
             bail!("this GPU renderer was opened for another scene (primitive counts differ)");
         }

@@ -300,52 +300,25 @@ mod tests {
 
     #[test]
     fn impossible_cameras_are_refused() {
-        let cases = [
+        // What each change asks (of nothing asked), and the error's words.
+        type Ask = fn(&mut CameraChange);
+        let cases: [(Ask, &str); 6] = [
+            (|c| c.eye = Some(Vec3::ZERO), "on its look-at point"),
             (
-                CameraChange {
-                    eye: Some(Vec3::ZERO),
-                    ..Default::default()
-                },
-                "on its look-at point",
-            ),
-            (
-                CameraChange {
-                    eye: Some(Vec3::new(0.0, 5.0, 0.0)),
-                    ..Default::default()
-                },
+                |c| c.eye = Some(Vec3::new(0.0, 5.0, 0.0)),
                 "parallel to the camera's up",
             ),
+            (|c| c.fov_deg = Some(180.0), "--fov 180 is out of range"),
+            (|c| c.elevation_deg = Some(90.0), "--elevation 90 is out of range"),
+            (|c| c.distance = Some(0.0), "--distance 0 must be a positive"),
             (
-                CameraChange {
-                    fov_deg: Some(180.0),
-                    ..Default::default()
-                },
-                "--fov 180 is out of range",
-            ),
-            (
-                CameraChange {
-                    elevation_deg: Some(90.0),
-                    ..Default::default()
-                },
-                "--elevation 90 is out of range",
-            ),
-            (
-                CameraChange {
-                    distance: Some(0.0),
-                    ..Default::default()
-                },
-                "--distance 0 must be a positive",
-            ),
-            (
-                CameraChange {
-                    eye: Some(Vec3::X),
-                    azimuth_deg: Some(1.0),
-                    ..Default::default()
-                },
+                |c| (c.eye, c.azimuth_deg) = (Some(Vec3::X), Some(1.0)),
                 "cannot be combined",
             ),
         ];
-        for (change, want) in cases {
+        for (ask, want) in cases {
+            let mut change = CameraChange::default();
+            ask(&mut change);
             let mut l = loaded(front());
             let err = change.apply(&mut l).unwrap_err();
             assert!(err.contains(want), "{change:?}: {err}");
