@@ -190,7 +190,7 @@ pub fn fuzz_kdtree_build(data: &[u8]) {
     if let Err(e) = tree.validate(&prims) {
         panic!("k-d tree of {} primitives does not validate: {e}", prims.len());
     }
-    crate::gpu::layout::check_tree(&tree, prims.len())
+    crate::gpu::arrays::check_tree(&tree, prims.len())
         .unwrap_or_else(|e| panic!("k-d tree fails the GPU layout check: {e}"));
     // Ray queries through the renderer's scene query, on the finite
     // primitives (the loaders never produce others).

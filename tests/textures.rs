@@ -462,7 +462,8 @@ fn map_kd_without_kd_has_a_white_base() {
 /// triangle; an untextured scene's has one).
 #[test]
 fn gpu_texture_arrays_check_sizes_and_flags() {
-    use kdray::gpu::layout::{SceneArrays, TRI_FLAG_UV, TextureArrays};
+    use kdray::gpu::arrays::{SceneArrays, TextureArrays};
+    use kdray::gpu::layout::TRI_FLAG_UV;
     let scene = quad_scene();
     let e = TextureArrays::new(&scene, 1024)
         .err()

@@ -596,11 +596,7 @@ pub(super) fn write_peers(md: &mut String, peers: Option<&Result<PeerTable, Stri
         f.total,
         100.0 * f.agree as f64 / f.total.max(1) as f64
     );
-    table_head(
-        md,
-        "structure | build ms | primary Mrays/s | random Mrays/s",
-        "lrrr",
-    );
+    table_head(md, "structure | build ms | primary Mrays/s | random Mrays/s", "lrrr");
     for r in &f.rows {
         let _ = writeln!(
             md,

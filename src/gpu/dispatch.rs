@@ -2,7 +2,8 @@
 //! and passes of one render ([`super::passes`]), their dispatches, and the
 //! read-back.
 
-use super::layout::{Uniforms, base_uniforms, workgroup_row_stride};
+use super::arrays::{base_uniforms, workgroup_row_stride};
+use super::layout::Uniforms;
 use super::passes::{STATUS_BUDGET, STATUS_OVERFLOW, accumulation_bytes, band_rows, plan_passes, row_too_wide};
 use super::renderer::{GpuRenderer, LOOP_LIMIT_MESSAGE, MAX_DISPATCHES_PER_SUBMISSION};
 use super::shader::{WORKGROUP_X, WORKGROUP_Y};

@@ -10,6 +10,7 @@
 //!   bands, passes and buffer-size checks; [`pipeline`]: kernel builds;
 //!   [`rays`]: the ray kernel.
 
+pub mod arrays;
 pub mod bench;
 pub mod context;
 mod dispatch;

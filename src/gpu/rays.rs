@@ -2,7 +2,8 @@
 //! the kernel's traversal alone, for the GPU's ray-throughput figures and
 //! for tests of the traversal against the CPU's.
 
-use super::layout::{GpuRay, GpuRayHit, NO_HIT, Uniforms, base_uniforms};
+use super::arrays::base_uniforms;
+use super::layout::{GpuRay, GpuRayHit, NO_HIT, Uniforms};
 use super::passes::check_size;
 use super::pipeline::{RAY_BINDINGS, bind_group_layout, build_kernel};
 use super::renderer::GpuRenderer;

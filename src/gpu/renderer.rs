@@ -16,8 +16,9 @@
 //! a permutation ([`workgroup_row_stride`]) that keeps llvmpipe's worker
 //! threads equally busy.
 
+use super::arrays::{SceneArrays, TextureArrays, check_tree, nonempty_bytes};
 use super::context::GpuContext;
-use super::layout::{SceneArrays, TextureArrays, Uniforms, check_tree, nonempty_bytes};
+use super::layout::Uniforms;
 use super::passes::check_size;
 use super::pipeline::{
     ALL_FEATURES_ENV, BuildTimes, KernelTarget, bind_group_layout, build_pipeline, choose_stack, render_bindings,
@@ -148,9 +149,9 @@ pub struct GpuRenderer {
     pub(super) spheres: wgpu::Buffer,
     pub(super) materials: wgpu::Buffer,
     pub(super) lights: wgpu::Buffer,
-    /// The texture buffers (`layout::TextureArrays`): uvs, headers, texels.
+    /// The texture buffers (`arrays::TextureArrays`): uvs, headers, texels.
     pub(super) texture_buffers: [wgpu::Buffer; 3],
-    /// The environment map (`layout::environment_rows`).
+    /// The environment map (`arrays::environment_rows`).
     pub(super) environment: wgpu::Buffer,
     pub(super) arrays_meta: SceneArrays,
     pub(super) tree: KdTree,
@@ -204,7 +205,7 @@ impl GpuRenderer {
         let max_binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let tex = TextureArrays::new(scene, max_binding)
             .map_err(|e| anyhow!("cannot upload the textures to {}: {e}", ctx.info.name))?;
-        let env_rows = super::layout::environment_rows(scene);
+        let env_rows = super::arrays::environment_rows(scene);
         let sizes: [(&str, u64); 11] = [
             (
                 "environment map (16 bytes a texel)",
