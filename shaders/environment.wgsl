@@ -6,7 +6,7 @@
 
 /// Texel (x, y) at y · env_width + x: radiance in xyz, the row's inclusive
 /// conditional CDF at x in w; then env_height rows with the marginal CDF
-/// in x (`layout::environment_rows`).
+/// in x (`arrays::environment_rows`).
 @group(0) @binding(14) var<storage, read> environment: array<vec4<f32>>;
 
 struct EnvTexel {

@@ -133,7 +133,7 @@ fn render(
     stack_init(lid);
     // Workgroup rows are permuted so that each llvmpipe worker thread's
     // contiguous block of workgroups covers the whole image
-    // (`workgroup_row_stride` in src/gpu/layout.rs). The product stays far
+    // (`workgroup_row_stride` in src/gpu/arrays.rs). The product stays far
     // below 2^32: both factors are below the number of tile rows.
     let tile_rows = max((U.tile_h + WORKGROUP_Y - 1u) / WORKGROUP_Y, 1u);
     let row = (wg.y * U.row_stride) % tile_rows;

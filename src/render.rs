@@ -102,13 +102,13 @@ pub trait Renderer {
 pub struct CpuRenderer;
 
 impl Renderer for CpuRenderer {
-    fn render_region(&mut self, j: RenderJob) -> Result<RenderOutput> {
+    fn render_region(&mut self, job: RenderJob) -> Result<RenderOutput> {
         crate::cpu::render_region(
-            j.prepared,
-            j.settings,
-            j.region,
-            Some(j.progress),
-            j.cancel,
+            job.prepared,
+            job.settings,
+            job.region,
+            Some(job.progress),
+            job.cancel,
             Strategy::Mis,
         )
     }

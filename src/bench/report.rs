@@ -14,7 +14,7 @@ use std::path::PathBuf;
 /// and one letter a column in `align` (`l` left, `r` right), so that the
 /// two rows cannot disagree on the number of columns.
 fn table_head(md: &mut String, columns: &str, align: &str) {
-    assert_eq!(columns.split(" | ").count(), align.len(), "{columns}");
+    debug_assert_eq!(columns.split(" | ").count(), align.len(), "{columns}");
     let seps: String = align.chars().map(|a| if a == 'r' { "---:|" } else { "---|" }).collect();
     let _ = writeln!(md, "| {columns} |\n|{seps}");
 }

@@ -422,8 +422,8 @@ pub(super) type PeerTable = super::peers::PeerFigures;
 #[cfg(not(feature = "peers"))]
 pub(super) type PeerTable = std::convert::Infallible;
 
-/// The peer comparison on `bs`'s model; an error saying how to build it
-/// without the `peers` feature.
+/// The peer comparison on `bs`'s model; without the `peers` feature, an
+/// error saying how to build with it.
 pub(super) fn peer_figures(
     bs: &BenchScene,
     sets: &super::rays::RaySets,

@@ -245,7 +245,7 @@ impl Integrator<'_> {
                         p,
                         wo: -d,
                     };
-                    let (l, r) = self.direct_lighting(&at, rng);
+                    let (l, r) = self.direct_lighting(at, rng);
                     return (throughput * l, rays + r);
                 }
                 Material::Metal { reflectance, fresnel } => {
@@ -279,8 +279,8 @@ impl Integrator<'_> {
 
     /// Direct lighting from every light at `at`; returns the reflected
     /// radiance towards `at.wo` and the shadow rays traced.
-    fn direct_lighting(&self, at: &SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
-        let SurfacePoint { hit, material, p, wo } = *at;
+    fn direct_lighting(&self, at: SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
+        let SurfacePoint { hit, material, p, wo } = at;
         let scene = &self.query.scene;
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;

@@ -392,7 +392,7 @@ impl<'a> PathTracer<'a> {
                         p,
                         wo,
                     };
-                    let (direct, r) = self.next_event(&at, rng);
+                    let (direct, r) = self.next_event(at, rng);
                     l += beta * direct;
                     rays += r;
                     let (u0, (u1, u2)) = (rng.next_1d(), rng.next_2d());
@@ -492,8 +492,8 @@ impl<'a> PathTracer<'a> {
     /// Next-event estimation at `at`: one finite light chosen by power,
     /// plus the environment; the reflected radiance towards `at.wo` and the
     /// shadow rays traced.
-    fn next_event(&self, at: &SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
-        let SurfacePoint { hit, material, p, wo } = *at;
+    fn next_event(&self, at: SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
+        let SurfacePoint { hit, material, p, wo } = at;
         let scene = self.query.scene;
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;

@@ -10,8 +10,10 @@ use crate::scene::{AreaFrame, CameraFrame, Light, Material, RenderSettings, Scen
 use bytemuck::{Pod, Zeroable};
 
 /// The scene as GPU arrays, a row per primitive, material and light (any
-/// of them may be empty: [`nonempty_bytes`] pads at upload); their lengths
-/// travel in [`Uniforms`], and the shader never reads past them.
+/// of them may be empty: [`nonempty_bytes`] pads at upload). The shader
+/// never reads past the real rows: the primitive and emitter counts travel
+/// in [`Uniforms`], and [`SceneArrays::check_indices`] keeps every material
+/// and normal index in range.
 pub struct SceneArrays {
     pub triangles: Vec<GpuTriangle>,
     pub normals: Vec<GpuNormals>,
@@ -123,8 +125,8 @@ fn a3(v: Vec3) -> [f32; 3] {
 }
 
 /// The bytes of `rows` as a storage buffer holds them: one zeroed row for
-/// none (wgpu rejects zero-size bindings; the row counts in [`Uniforms`]
-/// keep the shader from reading it).
+/// none (wgpu rejects zero-size bindings; no count or index the shader
+/// follows reaches it).
 pub fn nonempty_bytes<T: Pod>(rows: &[T]) -> std::borrow::Cow<'_, [u8]> {
     if rows.is_empty() {
         std::borrow::Cow::Owned(bytemuck::bytes_of(&T::zeroed()).to_vec())

@@ -97,7 +97,8 @@ impl GpuRenderer {
         if self.lanes == 0 {
             return Ok(());
         }
-        // `lights` is padded to one entry: only the first `num_lights` count.
+        // `lights` is the emitter table: its first `num_lights` rows are the
+        // scene's lights.
         let lights = &self.arrays_meta.lights[..self.arrays_meta.num_lights as usize];
         let area = lights.iter().filter(|l| l.kind == super::layout::LIGHT_AREA).count() as u64;
         let point = lights.len() as u64 - area;

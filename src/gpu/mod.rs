@@ -3,7 +3,8 @@
 //! `docs/transport.md`, driven through wgpu without a window.
 //!
 //! - [`context`]: adapter choice and device setup ([`GpuContext`]).
-//! - [`layout`]: the `#[repr(C)]` twins of the WGSL structs.
+//! - [`layout`]: the `#[repr(C)]` twins of the WGSL structs; [`arrays`]:
+//!   the scene as those rows, index checks and the uniform block.
 //! - [`shader`]: the WGSL composer and naga validation.
 //! - [`renderer`]: scene buffers, uploads, the kernel for the scene's
 //!   features; [`dispatch`]: the render loop and read-back; [`passes`]:

@@ -212,7 +212,7 @@ impl GpuRenderer {
                 std::mem::size_of_val(env_rows.as_slice()) as u64,
             ),
             ("k-d nodes", std::mem::size_of_val(tree.nodes.as_slice()) as u64),
-            ("k-d primitive indices", 4 * tree.prim_indices.len().max(1) as u64),
+            ("k-d primitive indices", nonempty_bytes(&tree.prim_indices).len() as u64),
             ("triangles", nonempty_bytes(&arrays.triangles).len() as u64),
             ("vertex normals", nonempty_bytes(&arrays.normals).len() as u64),
             ("spheres", nonempty_bytes(&arrays.spheres).len() as u64),
@@ -238,14 +238,9 @@ impl GpuRenderer {
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             })
         };
-        let prim_indices_data: Vec<u32> = if tree.prim_indices.is_empty() {
-            vec![0]
-        } else {
-            tree.prim_indices.clone()
-        };
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let nodes = storage("kdray k-d nodes", bytemuck::cast_slice(&tree.nodes));
-        let prim_indices = storage("kdray k-d prim indices", bytemuck::cast_slice(&prim_indices_data));
+        let prim_indices = storage("kdray k-d prim indices", &nonempty_bytes(&tree.prim_indices));
         let triangles = storage("kdray triangles", &nonempty_bytes(&arrays.triangles));
         let normals = storage("kdray vertex normals", &nonempty_bytes(&arrays.normals));
         let spheres = storage("kdray spheres", &nonempty_bytes(&arrays.spheres));
