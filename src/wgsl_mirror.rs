@@ -1,13 +1,13 @@
 //! Rust structs mirrored by WGSL structs of the same name and members.
 //!
-//! A mirrored struct is declared through [`wgsl_mirror!`], which adds
+//! A mirrored struct is declared through [`crate::wgsl_mirror!`], which adds
 //! `#[repr(C)]` and implements [`WgslMirror`] from the declaration itself:
 //! the member names and their `offset_of!` are read from the fields as
 //! written, so the layout test (`gpu::layout::tests`) compares the WGSL
 //! module against the Rust definitions, not against a copied list.
 
 /// A `#[repr(C)]` struct with a WGSL twin (same name, same members in the
-/// same order, same offsets). Implemented by [`wgsl_mirror!`] only.
+/// same order, same offsets). Implemented by [`crate::wgsl_mirror!`] only.
 pub trait WgslMirror: bytemuck::Pod {
     /// The struct's name, in Rust and in WGSL.
     const NAME: &'static str;

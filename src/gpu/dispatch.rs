@@ -22,7 +22,7 @@ impl GpuRenderer {
     ///
     /// On llvmpipe a render whose invocations would exceed the driver's loop
     /// limit is redone with one sample per invocation (progress then starts
-    /// again from 0), and fails if it still would (see [`LavapipeLimits`]).
+    /// again from 0), and fails if it still would (see [`super::renderer::LavapipeLimits`]).
     pub fn render(&mut self, settings: &RenderSettings, progress: Progress) -> Result<RenderOutput> {
         self.render_cancellable(settings, progress, None)
     }

@@ -178,7 +178,7 @@ crate::wgsl_mirror! {
         pub tile_w: u32,
         pub tile_h: u32,
         /// Workgroup row `r` of a dispatch shades tile row
-        /// `(r * row_stride) % tile_rows` ([`workgroup_row_stride`]).
+        /// `(r * row_stride) % tile_rows` ([`super::arrays::workgroup_row_stride`]).
         pub row_stride: u32,
         /// Loop iterations each invocation may charge before its output is
         /// flagged (`u32::MAX`: no limit; [`super::loops::lane_budget`]).

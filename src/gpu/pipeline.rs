@@ -12,7 +12,7 @@ use std::borrow::Cow;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
-/// Setting this environment variable makes [`GpuRenderer::new`] build the
+/// Setting this environment variable makes [`super::GpuRenderer::new`] build the
 /// all-features kernel instead of the scene's specialized one (for
 /// comparisons).
 pub const ALL_FEATURES_ENV: &str = "KDRAY_GPU_ALL_FEATURES";

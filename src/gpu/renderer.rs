@@ -13,7 +13,7 @@
 //! ([`LavapipeLimits`]). Every sample's random numbers are
 //! a pure function of (pixel, sample, dim, seed), so the image does not
 //! depend on how the work is split. Workgroup rows map to tile rows through
-//! a permutation ([`workgroup_row_stride`]) that keeps llvmpipe's worker
+//! a permutation ([`super::arrays::workgroup_row_stride`]) that keeps llvmpipe's worker
 //! threads equally busy.
 
 use super::arrays::{SceneArrays, TextureArrays, check_tree, nonempty_bytes};
