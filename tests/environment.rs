@@ -6,7 +6,7 @@
 mod support;
 use support::common::{add_quad, add_sphere, camera, scene};
 use support::gpu_scenes;
-use support::path_scenes::path_settings;
+use support::path_scenes::{means_agree, path_settings};
 
 use kdray::cpu::{Strategy, render_region};
 use kdray::image::Image;
@@ -218,18 +218,7 @@ fn importance_sampling_agrees_with_bsdf_sampling() {
         eprintln!("{strategy:?}: mean {mean:.5} ± {err:.5}, per-pixel variance {var:.6}");
         stats.push((mean, err, var));
     }
-    for i in 0..3 {
-        for j in i + 1..3 {
-            let ((mi, ei, _), (mj, ej, _)) = (stats[i], stats[j]);
-            let z = (mi - mj).abs() / (ei * ei + ej * ej).sqrt();
-            assert!(
-                z < 4.0,
-                "{:?} vs {:?}: {mi} vs {mj} (z = {z:.1})",
-                strategies[i],
-                strategies[j]
-            );
-        }
-    }
+    means_agree(&strategies, &stats);
     let (mis, light, bsdf) = (stats[0].2, stats[1].2, stats[2].2);
     assert!(
         mis <= 1.25 * light.min(bsdf),

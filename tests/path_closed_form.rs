@@ -172,19 +172,7 @@ fn sampling_strategies_agree_and_mis_is_best() {
         eprintln!("{strategy:?}: mean {mean:.5} ± {err:.5}, per-pixel variance {var:.6}");
         stats.push((mean, err, var));
     }
-    for i in 0..3 {
-        for j in i + 1..3 {
-            let (mi, ei, _) = stats[i];
-            let (mj, ej, _) = stats[j];
-            let z = (mi - mj).abs() / (ei * ei + ej * ej).sqrt();
-            assert!(
-                z < 4.0,
-                "{:?} vs {:?}: {mi} vs {mj} (z = {z:.1})",
-                strategies[i],
-                strategies[j]
-            );
-        }
-    }
+    means_agree(&strategies, &stats);
     let (mis, light, bsdf) = (stats[0].2, stats[1].2, stats[2].2);
     assert!(
         mis < light && mis < bsdf,

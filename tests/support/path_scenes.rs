@@ -98,3 +98,21 @@ pub fn tiny_emitter_over_grazing_glossy(w: u32, h: u32, spp: u32) -> Scene {
     add_sphere(&mut s, Vec3::new(0.0, 0.5, -2.0), 1e-4, 1);
     s
 }
+
+/// Asserts that every two of `strategies`' estimates of one expectation,
+/// `stats[k] = (mean, standard error, _)`, agree within z < 4 (a false
+/// alarm about once in 16,000 pairs for Gaussian errors).
+pub fn means_agree<S: std::fmt::Debug>(strategies: &[S], stats: &[(f64, f64, f64)]) {
+    for i in 0..stats.len() {
+        for j in i + 1..stats.len() {
+            let ((mi, ei, _), (mj, ej, _)) = (stats[i], stats[j]);
+            let z = (mi - mj).abs() / (ei * ei + ej * ej).sqrt();
+            assert!(
+                z < 4.0,
+                "{:?} vs {:?}: {mi} vs {mj} (z = {z:.1})",
+                strategies[i],
+                strategies[j]
+            );
+        }
+    }
+}
