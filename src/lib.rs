@@ -4,16 +4,15 @@
 //!
 //! Dependency direction: `math`/`rng`/`geometry` → `scene` (types, loading)
 //! and `kdtree` (build, flatten, CPU traversal; neither uses the other, nor
-//! wgpu) → `cpu` and `gpu` renderers → `viewer`, `bench` and the `kdray`
-//! binary (CLI) on top. `render` holds what both renderers share (the
-//! prepared scene, outputs and statistics, used by `cpu` and `gpu`) and
-//! the contract above them ([`render::Renderer`], [`render::open`], which
-//! chooses the backend): the one module that both sits under and uses the
-//! renderers; splitting its shared types out would make the direction
-//! strict. The viewer's window (eframe) is the cargo feature `viewer`, on
-//! by default.
+//! wgpu) → `render` (what both renderers share: the prepared scene, the
+//! [`render::Renderer`] contract, outputs and statistics) and `lights` (the
+//! emitter table both path integrators sample) → `cpu` and `gpu` renderers
+//! → `backend` ([`backend::open`], which chooses between them) →
+//! `viewer`, `bench` and the `kdray` binary (CLI) on top. The viewer's
+//! window (eframe) is the cargo feature `viewer`, on by default.
 
 pub mod accum;
+pub mod backend;
 pub mod bench;
 pub mod cpu;
 pub mod fuzz;
@@ -21,6 +20,7 @@ pub mod geometry;
 pub mod gpu;
 pub mod image;
 pub mod kdtree;
+pub mod lights;
 pub mod math;
 pub mod metrics;
 pub mod render;

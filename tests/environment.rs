@@ -8,10 +8,10 @@ use support::common::{add_quad, add_sphere, camera, scene};
 use support::gpu_scenes;
 use support::path_scenes::{means_agree, path_settings};
 
-use kdray::cpu::{Strategy, render_region};
+use kdray::cpu::{CpuRenderer, Strategy};
 use kdray::image::Image;
 use kdray::math::Vec3;
-use kdray::render::{AccelKind, PreparedScene, Region};
+use kdray::render::{AccelKind, PreparedScene, Renderer};
 use kdray::scene::{EnvironmentMap, Integrator, Material, Scene};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -76,7 +76,9 @@ fn outdoor(map: EnvironmentMap, integrator: Integrator, max_depth: u32, spp: u32
 fn render_cpu(s: Scene, strategy: Strategy) -> Image {
     let prepared = PreparedScene::new(s, AccelKind::Kd);
     let st = prepared.scene.settings.clone();
-    let out = render_region(&prepared, &st, &Region::full(&st), None, None, strategy).unwrap();
+    let out = CpuRenderer { strategy }
+        .render(&prepared, &st, &|_, _| {}, None)
+        .unwrap();
     assert_eq!(out.image.non_finite_count(), 0);
     out.image
 }
@@ -325,7 +327,7 @@ fn a_renderer_refuses_another_map() {
     let ctx = support::context();
     let a = PreparedScene::new(outdoor(sky(50.0, 0.0), Integrator::Path, 2, 1), AccelKind::Kd);
     let b = PreparedScene::new(outdoor(sky(50.0, 90.0), Integrator::Path, 2, 1), AccelKind::Kd);
-    let mut r = kdray::render::open(kdray::render::Backend::Gpu, &a, Some(&ctx))
+    let mut r = kdray::backend::open(kdray::render::Backend::Gpu, &a, Some(&ctx))
         .unwrap()
         .renderer;
     let st = a.scene.settings.clone();

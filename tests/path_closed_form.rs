@@ -8,17 +8,19 @@ mod support;
 use support::common;
 
 use common::*;
-use kdray::cpu::{Strategy, render_region};
+use kdray::cpu::{CpuRenderer, Strategy};
 use kdray::image::Image;
 use kdray::math::Vec3;
-use kdray::render::{AccelKind, PreparedScene, Region};
+use kdray::render::{AccelKind, PreparedScene, Renderer};
 use kdray::scene::{AreaLight, Light, Material, Scene};
 use support::path_scenes::*;
 
 fn render(scene: Scene, strategy: Strategy) -> Image {
     let prepared = PreparedScene::new(scene, AccelKind::Kd);
     let s = prepared.scene.settings.clone();
-    let out = render_region(&prepared, &s, &Region::full(&s), None, None, strategy).unwrap();
+    let out = CpuRenderer { strategy }
+        .render(&prepared, &s, &|_, _| {}, None)
+        .unwrap();
     assert_eq!(out.image.non_finite_count(), 0);
     out.image
 }

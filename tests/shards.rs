@@ -107,16 +107,16 @@ fn merged_shards_are_the_single_render_on_the_cpu() {
     // Whitted with glass, TIR and a 2×2-sampled area light; and the path
     // integrator (Russian roulette, next events, MIS) on the Cornell box.
     let p = prepared("glass.toml", Integrator::Whitted);
-    check_splits("cpu-glass", &p, &mut kdray::render::CpuRenderer);
+    check_splits("cpu-glass", &p, &mut kdray::cpu::CpuRenderer::default());
     let p = prepared("cornell_path.toml", Integrator::Path);
-    check_splits("cpu-cornell-path", &p, &mut kdray::render::CpuRenderer);
+    check_splits("cpu-cornell-path", &p, &mut kdray::cpu::CpuRenderer::default());
 }
 
 #[test]
 fn merged_shards_are_the_single_render_on_the_gpu() {
     let ctx = gpu_scenes::context();
     let p = prepared("glass.toml", Integrator::Whitted);
-    let mut r = kdray::render::open(Backend::Gpu, &p, Some(&ctx)).unwrap().renderer;
+    let mut r = kdray::backend::open(Backend::Gpu, &p, Some(&ctx)).unwrap().renderer;
     check_splits("gpu-glass", &p, r.as_mut());
     // The same with every region in bands of 7 rows (an image larger than
     // one binding): tile shards start mid-band, and bands mid-shard.
@@ -145,7 +145,7 @@ fn a_part_with_changed_sums_fails_its_checksum() {
         progress: &|_, _| {},
         cancel: None,
     };
-    let mut out = kdray::render::CpuRenderer.render_region(job).unwrap();
+    let mut out = kdray::cpu::CpuRenderer::default().render_region(job).unwrap();
     let d = dir("checksum");
     let path = d.join("part.exr");
     let part = Part::of_render(

@@ -238,7 +238,7 @@ pub fn run(opts: &ConvergeOptions) -> Result<ConvergeRun> {
     let max_spp = max_spp.max(1);
     for &requested in &opts.backends {
         let mut times = BackendTimes::default();
-        let opened = crate::render::open(requested, &prepared, None)?;
+        let opened = crate::backend::open(requested, &prepared, None)?;
         if let Some(note) = &opened.note {
             eprintln!("{note}");
         }

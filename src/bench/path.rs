@@ -40,7 +40,7 @@ fn timed(
     s: &RenderSettings,
     runs: usize,
 ) -> Result<BackendFigures> {
-    let mut r = crate::render::open(backend, prepared, ctx)?.renderer;
+    let mut r = crate::backend::open(backend, prepared, ctx)?.renderer;
     if backend == Backend::Gpu {
         r.render(prepared, s, &|_, _| {}, None)?;
     }

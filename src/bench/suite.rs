@@ -719,7 +719,7 @@ pub(super) fn time_renders(
     settings: &crate::scene::RenderSettings,
     runs: usize,
 ) -> Result<Vec<f64>> {
-    let mut r = crate::render::open(backend, prepared, ctx)?.renderer;
+    let mut r = crate::backend::open(backend, prepared, ctx)?.renderer;
     let mut once = || r.render(prepared, settings, &|_, _| {}, None).map(|o| o.render_ms);
     if backend == Backend::Gpu {
         once()?;

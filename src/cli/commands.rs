@@ -61,11 +61,11 @@ pub(crate) fn cmd_adapters() -> Result<()> {
     for a in adapters {
         out!("{a}");
     }
-    // The rule `--backend auto` follows (kdray::render::open).
+    // The rule `--backend auto` follows (kdray::backend::open).
     let best = kdray::gpu::context::best_adapter_info().ok();
     out!(
         "auto      {} ({})",
-        kdray::render::auto_choice(best.as_ref()).name(),
+        kdray::backend::auto_choice(best.as_ref()).name(),
         match &best {
             Some(i) if i.device_type == wgpu::DeviceType::Cpu => format!(
                 "the best adapter, {}, is a software rasterizer: the CPU renderer is faster",

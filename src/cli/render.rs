@@ -1,5 +1,5 @@
 //! `kdray render`: load, override, build, render through
-//! [`kdray::render::open`], write the image and the stats.
+//! [`kdray::backend::open`], write the image and the stats.
 
 use super::args::*;
 use super::files::*;
@@ -361,7 +361,7 @@ pub(crate) fn check_settings(s: &kdray::scene::RenderSettings) -> Result<()> {
     Ok(())
 }
 
-/// Opens the renderer for `backend` ([`kdray::render::open`], which owns
+/// Opens the renderer for `backend` ([`kdray::backend::open`], which owns
 /// the choice and its fallback rules) and renders `region`.
 pub(crate) fn render_with(
     prepared: &PreparedScene,
@@ -371,7 +371,7 @@ pub(crate) fn render_with(
     progress: &(dyn Fn(u64, u64) + Sync),
     say: &dyn Fn(String),
 ) -> Result<RenderRun> {
-    let opened = kdray::render::open(backend, prepared, None)?;
+    let opened = kdray::backend::open(backend, prepared, None)?;
     if let Some(note) = &opened.note {
         say(format!("backend   {note}"));
     }

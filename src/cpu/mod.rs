@@ -8,13 +8,13 @@
 mod path;
 mod scene_query;
 
-pub use path::{Emitter, LightSampler, PathTracer, RR_START, Strategy};
+pub use path::{PathTracer, RR_START, Strategy};
 pub use scene_query::{SceneHit, SceneQuery};
 
 use crate::accum::PixelSum;
 use crate::image::Image;
 use crate::math::{AREA_SHADOW_SHORTEN, MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin};
-use crate::render::{PreparedScene, Progress, Region, RenderOutput};
+use crate::render::{Backend, PreparedScene, Progress, Region, RenderJob, RenderOutput, Renderer};
 use crate::rng::SampleStream;
 use crate::scene::{CameraFrame, Integrator as Transport, Light, Material, RenderSettings};
 use anyhow::{Result, bail};
@@ -25,6 +25,26 @@ use std::time::Instant;
 
 /// Edge length of the square tiles handed to worker threads.
 const TILE: u32 = 16;
+
+/// The CPU reference renderer behind [`Renderer`] (stateless: the scene is
+/// read at every call), with the path integrator's sampling `strategy`
+/// (tests compare the strategies; Whitted ignores it).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CpuRenderer {
+    pub strategy: Strategy,
+}
+
+impl Renderer for CpuRenderer {
+    /// Fails when a sample cannot be summed exactly
+    /// ([`crate::accum::OVERFLOW_MESSAGE`]).
+    fn render_region(&mut self, job: RenderJob) -> Result<RenderOutput> {
+        render_job(&job, self.strategy)
+    }
+
+    fn backend(&self) -> Backend {
+        Backend::Cpu
+    }
+}
 
 /// Renders `prepared` with `settings` on all CPU cores.
 pub fn render(prepared: &PreparedScene, settings: &RenderSettings, progress: Option<Progress>) -> Result<RenderOutput> {
@@ -66,28 +86,26 @@ pub fn render_cancellable(
     progress: Option<Progress>,
     cancel: Option<&AtomicBool>,
 ) -> Result<RenderOutput> {
-    render_region(
+    let no_progress = |_: u64, _: u64| {};
+    CpuRenderer::default().render_region(RenderJob {
         prepared,
         settings,
-        &Region::full(settings),
-        progress,
+        region: &Region::full(settings),
+        progress: progress.unwrap_or(&no_progress),
         cancel,
-        Strategy::Mis,
-    )
+    })
 }
 
-/// The samples and rows of `region` ([`Region`]; the rest of the image is
-/// black) with the path integrator's sampling `strategy` (tests compare
-/// the strategies; Whitted ignores it). Fails when a sample cannot be
-/// summed exactly ([`crate::accum::OVERFLOW_MESSAGE`]).
-pub fn render_region(
-    prepared: &PreparedScene,
-    settings: &RenderSettings,
-    region: &Region,
-    progress: Option<Progress>,
-    cancel: Option<&AtomicBool>,
-    strategy: Strategy,
-) -> Result<RenderOutput> {
+/// The samples and rows of `job.region` ([`Region`]; the rest of the
+/// image is black) with the path integrator's sampling `strategy`.
+fn render_job(job: &RenderJob, strategy: Strategy) -> Result<RenderOutput> {
+    let RenderJob {
+        prepared,
+        settings,
+        region,
+        progress,
+        cancel,
+    } = *job;
     let start = Instant::now();
     let (w, h) = (settings.width, settings.height);
     region.check(settings)?;
@@ -148,10 +166,8 @@ pub fn render_region(
                 }
             }
             t.samples += n;
-            if let Some(p) = progress {
-                let k = i as u64 * n as u64;
-                p(done.fetch_add(k, Ordering::Relaxed) + k, total);
-            }
+            let k = i as u64 * n as u64;
+            progress(done.fetch_add(k, Ordering::Relaxed) + k, total);
         });
         first += n;
         // Aim the next pass at PASS_TARGET_S, growing at most 2× a pass.

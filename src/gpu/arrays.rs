@@ -168,13 +168,13 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
     }
 }
 
-/// The path integrator's emitter table (`cpu::LightSampler`, row for row):
+/// The path integrator's emitter table ([`crate::lights::LightSampler`], row for row):
 /// the CDF and probability on each of the scene's lights, then one
 /// [`LIGHT_PRIM`] row per emissive primitive, whose triangle flags or
 /// sphere field point back at its row.
 fn emitter_table(scene: &Scene, lights: &mut Vec<GpuLight>, triangles: &mut [GpuTriangle], spheres: &mut [GpuSphere]) {
-    use crate::cpu::Emitter;
-    let sampler = crate::cpu::LightSampler::for_scene(scene, AreaFrame::of_lights(&scene.lights));
+    use crate::lights::{Emitter, LightSampler};
+    let sampler = LightSampler::for_scene(scene, AreaFrame::of_lights(&scene.lights));
     let nt = triangles.len() as u32;
     for (row, (emitter, cdf, prob)) in sampler.rows().enumerate() {
         match emitter {

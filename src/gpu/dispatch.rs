@@ -37,12 +37,14 @@ impl GpuRenderer {
         progress: Progress,
         cancel: Option<&AtomicBool>,
     ) -> Result<RenderOutput> {
-        self.render_region(settings, &Region::full(settings), progress, cancel)
+        self.render_uploaded(settings, &Region::full(settings), progress, cancel)
     }
 
     /// [`GpuRenderer::render_cancellable`] of the samples and rows of
-    /// `region` only ([`Region`]; the rest of the image is black).
-    pub fn render_region(
+    /// `region` only ([`Region`]; the rest of the image is black), of the
+    /// scene as uploaded (the [`crate::render::Renderer`] implementation
+    /// uploads a job's changed camera, materials and lights first).
+    pub fn render_uploaded(
         &mut self,
         settings: &RenderSettings,
         region: &Region,
@@ -128,7 +130,7 @@ impl GpuRenderer {
         cancel: Option<&AtomicBool>,
     ) -> Result<(RenderOutput, bool)> {
         region.check(settings)?;
-        // The kernel must be the one the settings ask for (`render_region`
+        // The kernel must be the one the settings ask for (`render_uploaded`
         // sets it): a Whitted kernel in place of a path one would be a
         // wrong image.
         if self.features.path != (settings.integrator == crate::scene::Integrator::Path) {

@@ -132,7 +132,7 @@ crate::wgsl_mirror! {
         pub den_v: f32,
         pub normal: [f32; 3],
         /// The path integrator's probability of choosing this row for a
-        /// next event (`cpu::LightSampler`: the step of `cdf`).
+        /// next event (`lights::LightSampler`: the step of `cdf`).
         pub prob: f32,
         /// The hit test's dual axes ([`crate::scene::AreaFrame`]).
         pub axis_u: [f32; 3],

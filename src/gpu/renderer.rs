@@ -384,7 +384,7 @@ impl GpuRenderer {
         })
     }
 
-    /// [`Self::set_features`] with the mode as given (`render_region`
+    /// [`Self::set_features`] with the mode as given (`render_uploaded`
     /// switches it to the settings').
     pub(super) fn set_kernel(&mut self, features: FeatureSet) -> Result<()> {
         let features = fit_bindings(features, self.required, &self.render_bindings);
@@ -568,7 +568,7 @@ impl crate::render::Renderer for GpuRenderer {
             self.update_materials_and_lights(scene)?;
         }
         self.set_camera(scene.camera);
-        self.render_region(job.settings, job.region, job.progress, job.cancel)
+        self.render_uploaded(job.settings, job.region, job.progress, job.cancel)
     }
 
     fn backend(&self) -> crate::render::Backend {
@@ -579,7 +579,7 @@ impl crate::render::Renderer for GpuRenderer {
         Some(self.adapter.clone())
     }
 
-    fn features(&self) -> Option<FeatureSet> {
-        Some(GpuRenderer::features(self))
+    fn features(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(GpuRenderer::features(self)).ok()
     }
 }

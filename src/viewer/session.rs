@@ -5,13 +5,14 @@
 //! the UI never waits for a pass. Debug views (normals, depth, k-d tree
 //! heatmaps) and picking are computed on the CPU with [`SceneQuery`].
 
+use crate::cpu::CpuRenderer;
 use crate::cpu::SceneQuery;
 use crate::gpu::{GpuContext, GpuRenderer};
 use crate::image::Image;
 use crate::kdtree::TraversalStats;
 use crate::math::{Ray, Vec3};
 use crate::render::PreparedScene;
-use crate::render::{Backend, Cancel, CpuRenderer, Renderer};
+use crate::render::{Backend, Cancel, Renderer};
 use crate::scene::{Camera, Integrator, Light, Material};
 use anyhow::{Result, anyhow, bail};
 use rayon::prelude::*;
@@ -92,7 +93,7 @@ pub struct RenderParams {
     /// The light transport (the path integrator renders on the CPU: `Auto`
     /// picks it, `Gpu` fails with the GPU's refusal).
     pub integrator: Integrator,
-    /// `Auto` resolves as [`crate::render::auto_choice`] does for the
+    /// `Auto` resolves as [`crate::backend::auto_choice`] does for the
     /// viewer's GPU context.
     pub backend: Backend,
     pub mode: ViewMode,
@@ -167,7 +168,7 @@ impl Session {
     /// to build is that pass's error).
     pub fn new(prepared: PreparedScene, ctx: Option<Arc<GpuContext>>) -> Self {
         let params = RenderParams::of_scene(&prepared);
-        let auto = crate::render::auto_choice(ctx.as_ref().map(|c| &c.info));
+        let auto = crate::backend::auto_choice(ctx.as_ref().map(|c| &c.info));
         let gpu_error = ctx.is_none().then(|| "no GPU context".to_string());
         Session {
             prepared,
@@ -353,7 +354,7 @@ impl Session {
         settings.integrator = self.params.integrator;
         // A new seed per pass: independent samples that average out.
         settings.seed = settings.seed.wrapping_add(self.passes.wrapping_mul(0x9E37_79B9));
-        let mut cpu = CpuRenderer;
+        let mut cpu = CpuRenderer::default();
         if self.backend() == Backend::Gpu
             && let Err(e) = self.ensure_gpu()
         {
@@ -361,7 +362,7 @@ impl Session {
                 return Err(e);
             }
             // Auto on a hardware GPU that cannot take the scene: the CPU
-            // renders, as `render::open` decides for the CLI.
+            // renders, as `backend::open` decides for the CLI.
             self.auto = Backend::Cpu;
             self.auto_failure = Some(crate::error_chain(&e));
         }

@@ -36,10 +36,10 @@ pub fn assert_finite(name: &str, backend: &str, img: &Image) {
 }
 
 /// `prepared` rendered with its own settings through the renderer contract
-/// (`kdray::render::open`), saved and checked finite.
+/// (`kdray::backend::open`), saved and checked finite.
 fn render_on(backend: Backend, ctx: Option<&GpuContext>, name: &str, prepared: &PreparedScene) -> Image {
     let settings = prepared.scene.settings.clone();
-    let mut r = kdray::render::open(backend, prepared, ctx)
+    let mut r = kdray::backend::open(backend, prepared, ctx)
         .unwrap_or_else(|e| panic!("{name}: {e:#}"))
         .renderer;
     assert_eq!(r.backend(), backend, "{name}");
