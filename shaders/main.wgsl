@@ -61,64 +61,21 @@ fn camera_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
         }
         let s = surface_at(o, d, hit);
         let m = material_at(s);
-        if ((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY)) {
+        if (!bsdf_is_delta(m)) {
             l += throughput * direct_lighting(s, m, -d, &rng, &rays);
             break;
         }
         loop_iterations += LOCKSTEP * LOOPS_DIRECT;
-        let n = s.n_s;
-        let cos_i = clamp(-dot(d, n), 0.0, 1.0);
-        if ((HAS_METAL && m.kind == MAT_METAL) || (HAS_MIRROR && m.kind == MAT_MIRROR)) {
-            let f = select(m.color, schlick(m.color, cos_i), m.kind == MAT_METAL);
-            let r = reflect_dir(d, n);
-            // A shading normal can send the ray below the surface: the path
-            // ends there, adding nothing (docs/transport.md). `break`, not
-            // `return`: see `trace_any` on llvmpipe and returns in loops.
-            if (dot(r, s.n_g) <= 0.0) {
-                break;
-            }
-            throughput *= f;
-            d = r;
-            o = offset_ray(s.p, s.n_g, s.p_err);
-            rays += 1u;
-            continue;
-        }
-        if (!HAS_GLASS) {
+        // A shading normal can send the ray below the surface: the path
+        // ends there, adding nothing (docs/transport.md). `break`, not
+        // `return`: see `trace_any` on llvmpipe and returns in loops.
+        let bs = bsdf_sample(m, s, -d, &rng);
+        if (!bs.ok) {
             break;
         }
-        // Glass.
-        let eta = select(m.param, 1.0 / m.param, s.front);
-        let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-        var reflect_it = true;
-        var terminated = false;
-        // Total internal reflection (sin2_t >= 1) draws no number.
-        if (sin2_t < 1.0) {
-            let cos_t = sqrt(1.0 - sin2_t);
-            let f = fresnel_dielectric(cos_i, cos_t, eta);
-            if (next_1d(&rng) >= f) {
-                reflect_it = false;
-                let t = eta * d + (eta * cos_i - cos_t) * n;
-                if (dot(t, s.n_g) >= 0.0) {
-                    terminated = true;
-                }
-                if (!terminated) {
-                    throughput *= m.color;
-                    d = normalize(t);
-                    o = offset_ray(s.p, -s.n_g, s.p_err);
-                }
-            }
-        }
-        if (terminated) {
-            break;
-        }
-        if (reflect_it) {
-            let r = reflect_dir(d, n);
-            if (dot(r, s.n_g) <= 0.0) {
-                break;
-            }
-            d = r;
-            o = offset_ray(s.p, s.n_g, s.p_err);
-        }
+        throughput *= bs.weight;
+        o = offset_ray(s.p, select(s.n_g, -s.n_g, (bs.flags & BSDF_TRANSMISSION) != 0u), s.p_err);
+        d = bs.wi;
         rays += 1u;
     }
     return vec4<f32>(l, f32(rays));

@@ -13,42 +13,6 @@
 //
 // No `return` inside a loop here (see `trace_any` on llvmpipe).
 
-/// Average of the three channels (`path::weight`).
-fn channel_mean(c: vec3<f32>) -> f32 {
-    return (c.x + c.y + c.z) / 3.0;
-}
-
-/// glam's `normalize`: `v * (1 / |v|)`.
-fn normalize_glam(v: vec3<f32>) -> vec3<f32> {
-    return v * (1.0 / sqrt(dot(v, v)));
-}
-
-/// glam's `normalize_or_zero`.
-fn normalize_or_zero(v: vec3<f32>) -> vec3<f32> {
-    let rcp = 1.0 / sqrt(dot(v, v));
-    if (rcp > 0.0 && rcp <= F32_MAX) {
-        return v * rcp;
-    }
-    return vec3<f32>(0.0);
-}
-
-struct Basis {
-    t: vec3<f32>,
-    b: vec3<f32>,
-}
-
-/// glam's `any_orthonormal_pair` (Duff et al. 2017) for unit `n`, with
-/// `f32::signum`'s sign (-1 for -0.0: the sign bit).
-fn orthonormal_pair(n: vec3<f32>) -> Basis {
-    let sign = select(1.0, -1.0, (bitcast<u32>(n.z) >> 31u) != 0u);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    var o: Basis;
-    o.t = vec3<f32>(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
-    o.b = vec3<f32>(b, sign + n.y * n.y * a, -n.y);
-    return o;
-}
-
 /// `path::power_heuristic`: the weight of density `a` against `b`, as a
 /// ratio (no overflow of the squares); a non-positive or NaN density has
 /// no weight.
@@ -69,112 +33,6 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     let r = a / b;
     let r2 = r * r;
     return r2 / (1.0 + r2);
-}
-
-/// `path::cosine_sample`: a unit vector about `n`, density cos θ / π.
-fn cosine_sample(n: vec3<f32>, u1: f32, u2: f32) -> vec3<f32> {
-    let r = sqrt(u1);
-    let phi = 2.0 * PI * u2;
-    let tb = orthonormal_pair(n);
-    let z = sqrt(max(1.0 - u1, 0.0));
-    return normalize_glam(tb.t * (r * cos(phi)) + tb.b * (r * sin(phi)) + n * z);
-}
-
-/// `path::plausible`: a glossy material whose albedo + specular exceeds 1
-/// divided by its largest channel sum (no surface reflects more than it
-/// receives).
-fn plausible(m_in: GpuMaterial) -> GpuMaterial {
-    var m = m_in;
-    if (HAS_GLOSSY && m.kind == MAT_GLOSSY) {
-        let t = m.color + m.specular;
-        let s = max(t.x, max(t.y, t.z));
-        if (s > 1.0) {
-            m.color = m.color / s;
-            m.specular = m.specular / s;
-        }
-    }
-    return m;
-}
-
-/// `path::lobe_split`: the probabilities of sampling the diffuse and the
-/// Blinn-Phong lobe; `ok` false when the material reflects nothing (or is
-/// not diffuse or glossy).
-struct Lobes {
-    p_d: f32,
-    p_s: f32,
-    exponent: f32,
-    ok: bool,
-}
-
-fn lobe_split(m: GpuMaterial) -> Lobes {
-    var o: Lobes;
-    o.ok = false;
-    if (m.kind == MAT_DIFFUSE) {
-        o.ok = channel_mean(m.color) > 0.0;
-        o.p_d = 1.0;
-    } else if (HAS_GLOSSY && m.kind == MAT_GLOSSY) {
-        let d = channel_mean(m.color);
-        let s = channel_mean(m.specular);
-        if (d + s > 0.0) {
-            o.ok = true;
-            o.p_d = d / (d + s);
-            o.p_s = s / (d + s);
-            o.exponent = m.param;
-        }
-    }
-    return o;
-}
-
-/// `path::bsdf_pdf`: the solid-angle density of sampling `wi`.
-fn bsdf_pdf(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
-    let lobes = lobe_split(m);
-    if (!lobes.ok) {
-        return 0.0;
-    }
-    let c = dot(n, wi);
-    if (c <= 0.0) {
-        return 0.0;
-    }
-    var pdf = lobes.p_d * c * INV_PI;
-    if (lobes.p_s > 0.0) {
-        let h = normalize_or_zero(wi + wo);
-        let cos_h = dot(n, h);
-        let wo_h = dot(wo, h);
-        if (cos_h > 0.0 && wo_h > 0.0) {
-            pdf += lobes.p_s * (lobes.exponent + 1.0) / (2.0 * PI) * pow(cos_h, lobes.exponent) / (4.0 * wo_h);
-        }
-    }
-    return pdf;
-}
-
-struct Sampled {
-    dir: vec3<f32>,
-    ok: bool,
-}
-
-/// `path::bsdf_sample`: a direction from the material's density.
-fn bsdf_sample(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, u0: f32, u1: f32, u2: f32) -> Sampled {
-    var o: Sampled;
-    o.ok = false;
-    let lobes = lobe_split(m);
-    if (!lobes.ok) {
-        return o;
-    }
-    if (u0 < lobes.p_d) {
-        o.dir = cosine_sample(n, u1, u2);
-        o.ok = true;
-        return o;
-    }
-    // Blinn-Phong half vector: cos θ_h = u1^(1/(n+1)).
-    let cos_h = pow(u1, 1.0 / (lobes.exponent + 1.0));
-    let sin_h = sqrt(max(1.0 - cos_h * cos_h, 0.0));
-    let phi = 2.0 * PI * u2;
-    let tb = orthonormal_pair(n);
-    let h = normalize_glam(tb.t * (sin_h * cos(phi)) + tb.b * (sin_h * sin(phi)) + n * cos_h);
-    let wi = 2.0 * dot(wo, h) * h - wo;
-    o.dir = wi;
-    o.ok = dot(n, wi) > 0.0;
-    return o;
 }
 
 /// The emitter-table row of primitive `prim` plus one (0: not an emitter).
@@ -379,14 +237,14 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
             let c = dot(n, wi);
             var w = 1.0;
             if (!ls.delta) {
-                w = power_heuristic(ls.pdf, bsdf_pdf(m, n, wo, wi));
+                w = power_heuristic(ls.pdf, bsdf_pdf(m, s, wo, wi));
             }
             // Above the geometric surface too, as BSDF samples must be.
             if (c > 0.0 && w > 0.0 && dot(wi, s.n_g) > 0.0 && abs(dot(s.n_g, to)) > s.p_err) {
                 *rays += 1u;
                 traced = true;
                 if (!occluded(s, wi, dist * ls.shorten)) {
-                    let f = brdf(m, n, wo, wi);
+                    let f = bsdf_eval(m, s, wo, wi);
                     l += f * ls.le * (c * w / ls.pdf);
                 }
             }
@@ -402,11 +260,11 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
         if (es.ok) {
             let c = dot(n, es.dir);
             if (c > 0.0 && dot(es.dir, s.n_g) > 0.0) {
-                let w = power_heuristic(es.pdf, bsdf_pdf(m, n, wo, es.dir));
+                let w = power_heuristic(es.pdf, bsdf_pdf(m, s, wo, es.dir));
                 *rays += 1u;
                 env_traced = true;
                 if (!occluded(s, es.dir, F32_MAX)) {
-                    l += brdf(m, n, wo, es.dir) * es.le * (c * w / es.pdf);
+                    l += bsdf_eval(m, s, wo, es.dir) * es.le * (c * w / es.pdf);
                 }
             }
         }
@@ -426,11 +284,11 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
             let c = dot(n, wi);
             let pdf_l = c * INV_PI;
             if (pdf_l > 0.0 && dot(wi, s.n_g) > 0.0) {
-                let w = power_heuristic(pdf_l, bsdf_pdf(m, n, wo, wi));
+                let w = power_heuristic(pdf_l, bsdf_pdf(m, s, wo, wi));
                 *rays += 1u;
                 env_traced = true;
                 if (!occluded(s, wi, F32_MAX)) {
-                    l += brdf(m, n, wo, wi) * env * (c * w / pdf_l);
+                    l += bsdf_eval(m, s, wo, wi) * env * (c * w / pdf_l);
                 }
             }
         }
@@ -512,79 +370,28 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
             break;
         }
         let m = plausible(material_at(s));
-        let n = s.n_s;
-        if ((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY)) {
-            let wo = -d;
+        let wo = -d;
+        if (!bsdf_is_delta(m)) {
             l += beta * next_event(s, m, wo, &rng, &rays);
-            let u0 = next_1d(&rng);
-            let u12 = next_2d(&rng);
-            let bs = bsdf_sample(m, n, wo, u0, u12.x, u12.y);
-            if (!bs.ok) {
-                break;
-            }
-            let wi = bs.dir;
-            let pdf = bsdf_pdf(m, n, wo, wi);
-            if (!(pdf > 0.0) || dot(wi, s.n_g) <= 0.0) {
-                break;
-            }
-            beta *= brdf(m, n, wo, wi) * (dot(n, wi) / pdf);
-            has_prev = true;
-            prev_pdf = pdf;
-            prev_n = n;
-            o = offset_ray(s.p, s.n_g, s.p_err);
-            d = wi;
         } else {
             loop_iterations += LOCKSTEP * LOOPS_NEXT_EVENT;
-            let cos_i = clamp(-dot(d, n), 0.0, 1.0);
-            if ((HAS_METAL && m.kind == MAT_METAL) || (HAS_MIRROR && m.kind == MAT_MIRROR)) {
-                beta *= select(m.color, schlick(m.color, cos_i), m.kind == MAT_METAL);
-                let r = reflect_dir(d, n);
-                if (dot(r, s.n_g) <= 0.0) {
-                    break;
-                }
-                has_prev = false;
-                o = offset_ray(s.p, s.n_g, s.p_err);
-                d = r;
-            } else if (HAS_GLASS && m.kind == MAT_GLASS) {
-                has_prev = false;
-                // `cpu::glass_scatter`.
-                let eta = select(m.param, 1.0 / m.param, s.front);
-                let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-                var refracted = false;
-                var absorbed = false;
-                if (sin2_t < 1.0) {
-                    let cos_t = sqrt(1.0 - sin2_t);
-                    let f = fresnel_dielectric(cos_i, cos_t, eta);
-                    if (next_1d(&rng) >= f) {
-                        let t = eta * d + (eta * cos_i - cos_t) * n;
-                        if (dot(t, s.n_g) >= 0.0) {
-                            absorbed = true;
-                        } else {
-                            refracted = true;
-                            // Radiance scales by (η_i/η_t)² across the
-                            // interface.
-                            beta *= m.color * (eta * eta);
-                            o = offset_ray(s.p, -s.n_g, s.p_err);
-                            d = normalize_glam(t);
-                        }
-                    }
-                }
-                if (!refracted && !absorbed) {
-                    let r = reflect_dir(d, n);
-                    if (dot(r, s.n_g) <= 0.0) {
-                        absorbed = true;
-                    } else {
-                        o = offset_ray(s.p, s.n_g, s.p_err);
-                        d = r;
-                    }
-                }
-                if (absorbed) {
-                    break;
-                }
-            } else {
-                break;
-            }
         }
+        let bs = bsdf_sample(m, s, wo, &rng);
+        if (!bs.ok) {
+            break;
+        }
+        // Radiance scales by (η_i/η_t)² across a refraction.
+        let transmission = (bs.flags & BSDF_TRANSMISSION) != 0u;
+        if (transmission) {
+            beta *= bs.weight * (bs.eta * bs.eta);
+        } else {
+            beta *= bs.weight;
+        }
+        has_prev = (bs.flags & BSDF_DELTA) == 0u;
+        prev_pdf = bs.pdf;
+        prev_n = s.n_s;
+        o = offset_ray(s.p, select(s.n_g, -s.n_g, transmission), s.p_err);
+        d = bs.wi;
         rays += 1u;
         if (depth + 1u >= RR_START) {
             let q = min(max(beta.x, max(beta.y, beta.z)), 0.95);

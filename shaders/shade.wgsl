@@ -1,5 +1,5 @@
-// shade.wgsl — surfaces, materials, Fresnel and direct lighting
-// (docs/transport.md, "Geometry" and "Direct lighting").
+// shade.wgsl — surfaces and Whitted's direct lighting (docs/transport.md,
+// "Geometry" and "Direct lighting"); the materials are bsdf.wgsl's.
 
 /// Shading data at a hit. `n_g` and `n_s` already face the incoming ray.
 struct Surface {
@@ -64,41 +64,6 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
     s.n_g = n_g;
     s.n_s = n_s;
     return s;
-}
-
-fn reflect_dir(d: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
-    return d - 2.0 * dot(d, n) * n;
-}
-
-/// Schlick with tinted F0; `cos_i` already clamped to [0, 1].
-fn schlick(f0: vec3<f32>, cos_i: f32) -> vec3<f32> {
-    let m = 1.0 - cos_i;
-    let m5 = (m * m) * (m * m) * m;
-    return f0 + (vec3<f32>(1.0) - f0) * m5;
-}
-
-/// Unpolarized Fresnel reflectance of a smooth dielectric, `eta = n_i / n_t`.
-fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
-    let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
-    let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    // Both denominators are > 0: cos_i >= 0 (clamped) and cos_t > 0 (no
-    // TIR here), so no division by zero; clamp as the reference does.
-    return clamp(0.5 * (rs * rs + rp * rp), 0.0, 1.0);
-}
-
-/// BRDF of a diffuse or glossy material for unit wo, wi around n.
-fn brdf(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
-    var f = m.color * INV_PI;
-    if (HAS_GLOSSY && m.kind == MAT_GLOSSY) {
-        // normalize_or_zero(wi + wo), as the reference.
-        let hv = wi + wo;
-        let len2 = dot(hv, hv);
-        let c = select(0.0, dot(n, hv * inverseSqrt(max(len2, 1e-30))), len2 > 0.0);
-        if (c > 0.0) {
-            f += m.specular * ((m.param + 8.0) / (8.0 * PI)) * pow(c, m.param);
-        }
-    }
-    return f;
 }
 
 /// Transmittance of the shadow segment from `o` along unit `d` up to
@@ -172,7 +137,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                 let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                 *rays += 1u;
                 let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist);
-                l += tr * brdf(m, n, wo, wi) * light.emission * (c / d2);
+                l += tr * bsdf_eval(m, s, wo, wi) * light.emission * (c / d2);
             } else {
                 loop_iterations += LOCKSTEP * LOOPS_SHADOW;
             }
@@ -202,7 +167,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                         let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                         *rays += 1u;
                         let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
-                        l += tr * brdf(m, n, wo, wi) * light.emission * (c * c_l * scale / d2);
+                        l += tr * bsdf_eval(m, s, wo, wi) * light.emission * (c * c_l * scale / d2);
                     } else {
                         loop_iterations += LOCKSTEP * LOOPS_SHADOW;
                     }

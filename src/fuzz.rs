@@ -11,7 +11,7 @@
 use crate::kdtree::{BuildOptions, BuildPrim, KdTree};
 use crate::math::{Ray, Vec3};
 use crate::render::{AccelKind, PreparedScene};
-use crate::scene::{self, LoadedScene, Material, ObjOptions, Scene, Triangle};
+use crate::scene::{self, Bsdf, LoadedScene, Material, ObjOptions, Scene, Triangle};
 use std::path::Path;
 
 /// Scenes with more primitives than this are loaded and checked but not
@@ -47,7 +47,7 @@ pub fn fuzz_obj_mtl(data: &[u8]) {
     if let Ok((materials, _)) = scene::parse_mtl_str(mtl, &dir.join("fuzz.mtl")) {
         for m in &materials {
             assert!(!m.name.is_empty(), "empty MTL material name");
-            check_material(&m.material);
+            check_bsdf(&m.bsdf);
             let e = m.emission;
             assert!(e.is_finite() && e.min_element() >= 0.0, "MTL emission {e}");
         }
@@ -133,7 +133,9 @@ fn mesh_opts(data: &[u8]) -> ObjOptions {
 /// scene.
 fn check_model(model: scene::ObjModel) {
     assert!(!model.triangles.is_empty(), "a model loaded without triangles");
-    assert_eq!(model.materials.len(), model.material_names.len());
+    for m in &model.materials {
+        check_material(m, model.textures.len());
+    }
     for t in &model.triangles {
         assert!(
             (t.material as usize) < model.materials.len(),
@@ -164,13 +166,11 @@ pub fn fuzz_gltf(data: &[u8]) {
     if let Ok(g) = scene::parse_gltf_bytes(data, &file, None, &opts) {
         let m = &g.model;
         assert!(!m.triangles.is_empty(), "a glTF model loaded without triangles");
-        assert_eq!(m.materials.len(), m.material_names.len());
-        assert!(m.emission.is_empty() || m.emission.len() == m.materials.len());
         for t in &m.triangles {
             assert!((t.material as usize) < m.materials.len(), "material index out of range");
         }
         for mat in &m.materials {
-            check_material(mat);
+            check_material(mat, m.textures.len());
         }
         if let Some(c) = &g.camera {
             assert!(c.eye.is_finite() && c.look_at.is_finite() && c.up.is_finite(), "{c:?}");
@@ -255,7 +255,6 @@ fn decode_prims(data: &[u8]) -> Vec<BuildPrim> {
 
 fn empty_scene() -> Scene {
     Scene {
-        emission: Vec::new(),
         camera: scene::Camera {
             eye: Vec3::new(0.0, 0.0, 5.0),
             look_at: Vec3::ZERO,
@@ -263,13 +262,11 @@ fn empty_scene() -> Scene {
             vfov_deg: 40.0,
         },
         settings: scene::RenderSettings::default(),
-        materials: vec![Material::DEFAULT],
-        material_names: vec!["default".into()],
+        materials: vec![Material::default_grey()],
         lights: Vec::new(),
         triangles: Vec::new(),
         spheres: Vec::new(),
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     }
 }
@@ -280,9 +277,8 @@ fn check_loaded(loaded: &LoadedScene) {
     let s = &loaded.scene;
     let st = &s.settings;
     assert!(st.width >= 1 && st.height >= 1 && st.spp >= 1 && st.max_depth >= 1);
-    assert_eq!(s.materials.len(), s.material_names.len());
     for m in &s.materials {
-        check_material(m);
+        check_material(m, s.textures.len());
     }
     let frame = s.camera.frame(st.width, st.height);
     for v in [frame.eye, frame.forward, frame.right, frame.up] {
@@ -311,17 +307,33 @@ fn check_loaded(loaded: &LoadedScene) {
     }
 }
 
-fn check_material(m: &Material) {
+/// A material row: its BSDF, a finite non-negative emission, a texture
+/// index within the `textures` textures.
+fn check_material(m: &Material, textures: usize) {
+    check_bsdf(&m.bsdf);
+    let e = m.emission;
+    assert!(
+        e.is_finite() && e.min_element() >= 0.0,
+        "material `{}` emission {e}",
+        m.name
+    );
+    assert!(
+        m.texture.is_none_or(|t| (t as usize) < textures),
+        "texture index out of range"
+    );
+}
+
+fn check_bsdf(m: &Bsdf) {
     let unit = |c: Vec3| c.is_finite() && c.min_element() >= 0.0 && c.max_element() <= 1.0;
     let ok = match *m {
-        Material::Diffuse { albedo } => unit(albedo),
-        Material::Glossy {
+        Bsdf::Diffuse { albedo } => unit(albedo),
+        Bsdf::Glossy {
             albedo,
             specular,
             exponent,
         } => unit(albedo) && unit(specular) && exponent.is_finite() && exponent >= 0.0,
-        Material::Metal { reflectance, .. } => unit(reflectance),
-        Material::Glass { ior, tint } => ior.is_finite() && ior > 0.0 && unit(tint),
+        Bsdf::Metal { reflectance, .. } => unit(reflectance),
+        Bsdf::Glass { ior, tint } => ior.is_finite() && ior > 0.0 && unit(tint),
     };
     assert!(ok, "invalid material {m:?}");
 }

@@ -53,7 +53,7 @@ impl LightSampler {
             power.push(p);
         }
         let mut prim_emitters = false;
-        if !scene.emission.is_empty() {
+        if scene.has_emission() {
             let nt = scene.triangles.len();
             for prim in 0..scene.primitive_count() {
                 let (material, area) = if prim < nt {

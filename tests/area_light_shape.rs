@@ -11,7 +11,7 @@ use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{AreaLight, Light, Material, Scene};
+use kdray::scene::{AreaLight, Bsdf, Light, Scene};
 
 fn context() -> GpuContext {
     GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e:#}"))
@@ -53,7 +53,7 @@ fn the_visible_emitter_has_the_parallelogram_area() {
     let mut s = scene(
         camera(Vec3::ZERO, Vec3::new(0.0, HEIGHT, 0.0), Vec3::Z, fov),
         settings(w, h, 16),
-        vec![Material::DEFAULT],
+        vec![Bsdf::DEFAULT],
     );
     s.lights.push(skewed_light(1.0));
     s.settings.background = Vec3::ZERO;
@@ -107,7 +107,7 @@ fn skewed_light_illuminates_as_its_parallelogram() {
         let mut s = scene(
             camera(target + Vec3::new(0.0, 0.5, 1.5), target, Vec3::Y, 0.02),
             settings(1, 1, 64),
-            vec![Material::Diffuse {
+            vec![Bsdf::Diffuse {
                 albedo: Vec3::splat(albedo),
             }],
         );

@@ -869,7 +869,7 @@ fn mtl_emission_reaches_the_scene() {
     let loaded = load_scene_or_model(&corpus().join("warn").join("emissive.obj")).unwrap();
     assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
     let s = &loaded.scene;
-    let id = |name: &str| s.material_names.iter().position(|n| n == name).unwrap() as u32;
+    let id = |name: &str| s.materials.iter().position(|m| m.name == name).unwrap() as u32;
     assert_eq!(s.emission(id("lamp")), kdray::math::Vec3::new(4.0, 4.0, 3.5));
     assert_eq!(s.emission(id("plain")), kdray::math::Vec3::ZERO);
     assert_eq!(s.emission(id("ground")), kdray::math::Vec3::ZERO);

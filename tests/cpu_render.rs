@@ -6,7 +6,7 @@ use support::common;
 use common::*;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{AreaLight, Light, Material};
+use kdray::scene::{AreaLight, Bsdf, Light, Material};
 use std::f64::consts::PI;
 
 fn render(scene: kdray::scene::Scene, accel: AccelKind) -> kdray::render::RenderOutput {
@@ -23,7 +23,7 @@ fn point_light_over_diffuse_plane_matches_inverse_square_law() {
     let mut s = scene(
         camera(Vec3::new(0.0, 1.0, 0.0), Vec3::ZERO, Vec3::Z, 60.0),
         settings(33, 33, 4),
-        vec![Material::Diffuse {
+        vec![Bsdf::Diffuse {
             albedo: Vec3::splat(albedo as f32),
         }],
     );
@@ -73,7 +73,7 @@ fn square_area_light_matches_form_factor() {
     let mut s = scene(
         camera(Vec3::new(0.0, 0.5, 0.0), Vec3::ZERO, Vec3::Z, 2.0),
         settings(8, 8, 64),
-        vec![Material::Diffuse {
+        vec![Bsdf::Diffuse {
             albedo: Vec3::splat(albedo),
         }],
     );
@@ -130,10 +130,13 @@ fn index_matched_glass_vanishes() {
         let mut s = material_spheres(48, 32, 16);
         s.spheres.clear();
         s.settings.shadows_through_glass = true;
-        s.materials.push(Material::Glass {
-            ior: 1.0,
-            tint: Vec3::ONE,
-        });
+        s.materials.push(Material::new(
+            "glass",
+            Bsdf::Glass {
+                ior: 1.0,
+                tint: Vec3::ONE,
+            },
+        ));
         let glass = s.materials.len() as u32 - 1;
         if with_glass {
             add_sphere(&mut s, Vec3::new(0.0, 0.8, 0.5), 0.7, glass);
@@ -153,13 +156,19 @@ fn index_matched_glass_vanishes() {
 fn max_depth_one_disables_reflection() {
     let mut s = material_spheres(48, 32, 2);
     s.materials = vec![
-        Material::Diffuse {
-            albedo: Vec3::splat(0.7),
-        },
-        Material::Metal {
-            reflectance: Vec3::ONE,
-            fresnel: false,
-        },
+        Material::new(
+            "m0",
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(0.7),
+            },
+        ),
+        Material::new(
+            "m1",
+            Bsdf::Metal {
+                reflectance: Vec3::ONE,
+                fresnel: false,
+            },
+        ),
     ];
     s.spheres.clear();
     add_sphere(&mut s, Vec3::new(0.0, 0.9, 0.0), 0.9, 1);

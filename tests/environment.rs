@@ -12,7 +12,7 @@ use kdray::cpu::{CpuRenderer, Strategy};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene, Renderer};
-use kdray::scene::{EnvironmentMap, Integrator, Material, Scene};
+use kdray::scene::{Bsdf, EnvironmentMap, Integrator, Scene};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -51,12 +51,12 @@ fn outdoor(map: EnvironmentMap, integrator: Integrator, max_depth: u32, spp: u32
         camera(Vec3::new(0.0, 1.2, 3.5), Vec3::new(0.0, 0.3, 0.0), Vec3::Y, 50.0),
         st,
         vec![
-            Material::Glossy {
+            Bsdf::Glossy {
                 albedo: Vec3::splat(0.4),
                 specular: Vec3::splat(0.3),
                 exponent: 30.0,
             },
-            Material::Diffuse {
+            Bsdf::Diffuse {
                 albedo: Vec3::new(0.7, 0.5, 0.3),
             },
         ],

@@ -12,7 +12,7 @@ use extreme_support::*;
 use kdray::kdtree::{BuildOptions, KdTree, MAX_DEPTH};
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Triangle};
+use kdray::scene::{Bsdf, Camera, Light, Material, RenderSettings, Scene, Triangle};
 use std::time::Instant;
 
 struct Rng(u64);
@@ -46,7 +46,6 @@ fn slivers(n: usize) -> Scene {
         });
     }
     Scene {
-        emission: Vec::new(),
         camera: Camera {
             eye: Vec3::new(0.7e-3, 0.3e-3, 3e-3),
             look_at: Vec3::splat(0.5e-3),
@@ -64,10 +63,12 @@ fn slivers(n: usize) -> Scene {
             shadows_through_glass: false,
             background: Vec3::new(0.2, 0.2, 0.25),
         },
-        materials: vec![Material::Diffuse {
-            albedo: Vec3::splat(0.7),
-        }],
-        material_names: vec!["grey".into()],
+        materials: vec![Material::new(
+            "grey",
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(0.7),
+            },
+        )],
         lights: vec![Light::Point {
             position: Vec3::new(0.2e-3, 0.6e-3, 4e-3),
             intensity: Vec3::splat(2e-5),
@@ -75,7 +76,6 @@ fn slivers(n: usize) -> Scene {
         triangles,
         spheres: vec![],
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     }
 }

@@ -15,7 +15,7 @@ use extreme_support::*;
 use kdray::kdtree::MAX_DEPTH;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
+use kdray::scene::{AreaLight, Bsdf, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
 
 fn tri(s: &mut Scene, v: [Vec3; 3], material: u32) {
     s.triangles.push(Triangle {
@@ -28,7 +28,6 @@ fn tri(s: &mut Scene, v: [Vec3; 3], material: u32) {
 
 fn degenerate_scene() -> Scene {
     let mut s = Scene {
-        emission: Vec::new(),
         camera: Camera {
             eye: Vec3::new(0.2, 1.4, 3.5),
             look_at: Vec3::new(0.0, 0.4, 0.0),
@@ -47,18 +46,26 @@ fn degenerate_scene() -> Scene {
             background: Vec3::new(0.1, 0.1, 0.15),
         },
         materials: vec![
-            Material::Diffuse {
-                albedo: Vec3::splat(0.7),
-            },
-            Material::Diffuse {
-                albedo: Vec3::new(0.8, 0.3, 0.2),
-            },
-            Material::Metal {
-                reflectance: Vec3::splat(0.9),
-                fresnel: false,
-            },
+            Material::new(
+                "grey",
+                Bsdf::Diffuse {
+                    albedo: Vec3::splat(0.7),
+                },
+            ),
+            Material::new(
+                "red",
+                Bsdf::Diffuse {
+                    albedo: Vec3::new(0.8, 0.3, 0.2),
+                },
+            ),
+            Material::new(
+                "mirror",
+                Bsdf::Metal {
+                    reflectance: Vec3::splat(0.9),
+                    fresnel: false,
+                },
+            ),
         ],
-        material_names: vec!["grey".into(), "red".into(), "mirror".into()],
         lights: vec![
             Light::Area(AreaLight {
                 corner: Vec3::new(-0.5, 2.5, -0.5),
@@ -74,7 +81,6 @@ fn degenerate_scene() -> Scene {
         triangles: vec![],
         spheres: vec![],
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     };
     // The ground: a sphere of radius 1e6 whose top is y = 0.

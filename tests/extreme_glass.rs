@@ -12,7 +12,7 @@ use support::gpu_scenes;
 
 use extreme_support::*;
 use kdray::math::Vec3;
-use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere};
+use kdray::scene::{AreaLight, Bsdf, Camera, Light, Material, RenderSettings, Scene, Sphere};
 
 /// The closed box `lo..hi` as 6 quads with outward normals.
 fn add_box(s: &mut Scene, lo: Vec3, hi: Vec3, m: u32) {
@@ -55,7 +55,6 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
     for (ior, deg) in [(1.5f32, 30.0f64), (1.5, 50.0), (2.5, 15.0), (2.5, 30.0)] {
         let th = deg.to_radians();
         let mut s = Scene {
-            emission: Vec::new(),
             camera: Camera {
                 eye: Vec3::ZERO,
                 look_at: Vec3::new(th.sin() as f32, th.cos() as f32, 0.0),
@@ -73,8 +72,7 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
                 shadows_through_glass: false,
                 background: Vec3::ZERO,
             },
-            materials: vec![Material::Glass { ior, tint: Vec3::ONE }],
-            material_names: vec!["glass".into()],
+            materials: vec![Material::new("glass", Bsdf::Glass { ior, tint: Vec3::ONE })],
             lights: vec![Light::Area(AreaLight {
                 corner: Vec3::new(-100.0, 5.0, -100.0),
                 edge_u: Vec3::new(200.0, 0.0, 0.0),
@@ -84,7 +82,6 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
             triangles: vec![],
             spheres: vec![],
             textures: Vec::new(),
-            material_textures: Vec::new(),
             environment: None,
         };
         add_box(&mut s, Vec3::new(-50.0, -0.5, -50.0), Vec3::new(50.0, 0.5, 50.0), 0);
@@ -121,10 +118,13 @@ fn ior_one_glass_vanishes_on_both_backends() {
         let mut s = common::material_spheres(48, 32, 16);
         s.spheres.clear();
         s.settings.shadows_through_glass = true;
-        s.materials.push(Material::Glass {
-            ior: 1.0,
-            tint: Vec3::ONE,
-        });
+        s.materials.push(Material::new(
+            "glass",
+            Bsdf::Glass {
+                ior: 1.0,
+                tint: Vec3::ONE,
+            },
+        ));
         let glass = s.materials.len() as u32 - 1;
         if with_glass {
             common::add_sphere(&mut s, Vec3::new(0.0, 0.8, 0.5), 0.7, glass);
@@ -159,7 +159,7 @@ fn nested_glass_glass_on_diffuse_and_camera_inside_glass() {
         let g15 = gpu_scenes::add_material(
             &mut s,
             "glass15",
-            Material::Glass {
+            Bsdf::Glass {
                 ior: 1.5,
                 tint: Vec3::ONE,
             },
@@ -167,7 +167,7 @@ fn nested_glass_glass_on_diffuse_and_camera_inside_glass() {
         let g133 = gpu_scenes::add_material(
             &mut s,
             "glass133",
-            Material::Glass {
+            Bsdf::Glass {
                 ior: 1.33,
                 tint: Vec3::ONE,
             },

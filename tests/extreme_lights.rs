@@ -11,12 +11,11 @@ use support::gpu_scenes;
 use extreme_support::*;
 use glam::DVec3;
 use kdray::math::Vec3;
-use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere};
+use kdray::scene::{AreaLight, Bsdf, Camera, Light, Material, RenderSettings, Scene, Sphere};
 use std::f64::consts::PI;
 
 fn base(camera: Camera, w: u32, h: u32, spp: u32, albedo: f32) -> Scene {
     Scene {
-        emission: Vec::new(),
         camera,
         settings: RenderSettings {
             integrator: kdray::scene::Integrator::Whitted,
@@ -29,15 +28,16 @@ fn base(camera: Camera, w: u32, h: u32, spp: u32, albedo: f32) -> Scene {
             shadows_through_glass: false,
             background: Vec3::ZERO,
         },
-        materials: vec![Material::Diffuse {
-            albedo: Vec3::splat(albedo),
-        }],
-        material_names: vec!["white".into()],
+        materials: vec![Material::new(
+            "white",
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(albedo),
+            },
+        )],
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     }
 }

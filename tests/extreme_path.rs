@@ -133,12 +133,12 @@ fn albedo_099_box_is_exact_or_refused_on_the_gpu() {
 }
 
 /// A glossy sphere whose albedo + specular is 1.6 under a white sky: the
-/// path integrator scales it down (`path::plausible`) on both backends
+/// path integrator scales it down (`bsdf::plausible`) on both backends
 /// alike, and it reflects no more than it receives.
 #[test]
 fn implausible_glossy_is_scaled_on_the_gpu_too() {
     let mut s = white_furnace_sphere(Vec3::ONE, 16, 8);
-    s.materials[0] = kdray::scene::Material::Glossy {
+    s.materials[0].bsdf = kdray::scene::Bsdf::Glossy {
         albedo: Vec3::splat(0.8),
         specular: Vec3::splat(0.8),
         exponent: 30.0,

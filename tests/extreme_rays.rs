@@ -13,7 +13,7 @@ use support::gpu_scenes;
 use extreme_support::*;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Camera, Light, Material, RenderSettings, Scene, Sphere};
+use kdray::scene::{Bsdf, Camera, Light, Material, RenderSettings, Scene, Sphere};
 
 fn settings(w: u32, h: u32, spp: u32) -> RenderSettings {
     RenderSettings {
@@ -31,24 +31,27 @@ fn settings(w: u32, h: u32, spp: u32) -> RenderSettings {
 
 fn scene(camera: Camera, settings: RenderSettings) -> Scene {
     Scene {
-        emission: Vec::new(),
         camera,
         settings,
         materials: vec![
-            Material::Diffuse {
-                albedo: Vec3::splat(0.6),
-            },
-            Material::Metal {
-                reflectance: Vec3::splat(0.9),
-                fresnel: false,
-            },
+            Material::new(
+                "grey",
+                Bsdf::Diffuse {
+                    albedo: Vec3::splat(0.6),
+                },
+            ),
+            Material::new(
+                "mirror",
+                Bsdf::Metal {
+                    reflectance: Vec3::splat(0.9),
+                    fresnel: false,
+                },
+            ),
         ],
-        material_names: vec!["grey".into(), "mirror".into()],
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     }
 }

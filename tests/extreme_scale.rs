@@ -9,7 +9,7 @@ use support::extreme as extreme_support;
 use extreme_support::*;
 use kdray::image::Image;
 use kdray::math::Vec3;
-use kdray::scene::{Light, Material, Scene};
+use kdray::scene::{Bsdf, Light, Material, Scene};
 
 /// (name, scale, translation) of every variant. A unit-size scene at 1e6
 /// cannot keep its shape in f32 (ulp(1e6) = 0.0625), so the far
@@ -71,7 +71,6 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
     let n = rot * Vec3::Z;
     let (u, v) = (rot * Vec3::X, rot * Vec3::Y);
     let mut s = Scene {
-        emission: Vec::new(),
         camera: kdray::scene::Camera {
             eye: offset + scale * 3.0 * n,
             look_at: offset,
@@ -89,15 +88,16 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
             shadows_through_glass: false,
             background: Vec3::ZERO,
         },
-        materials: vec![Material::Diffuse {
-            albedo: Vec3::splat(0.5),
-        }],
-        material_names: vec!["grey".into()],
+        materials: vec![Material::new(
+            "grey",
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+        )],
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     };
     let corner = offset - scale * 2.0 * (u + v);

@@ -13,7 +13,7 @@ use kdray::cpu::SceneQuery;
 use kdray::math::{Ray, Vec3};
 use kdray::render::{AccelKind, PreparedScene};
 use kdray::rng::SampleStream;
-use kdray::scene::{Camera, Material, RenderSettings, Scene, Triangle};
+use kdray::scene::{Bsdf, Camera, Material, RenderSettings, Scene, Triangle};
 use std::collections::HashSet;
 
 struct Rng(u64);
@@ -37,18 +37,18 @@ impl Rng {
 
 fn empty_scene(camera: Camera, settings: RenderSettings) -> Scene {
     Scene {
-        emission: Vec::new(),
         camera,
         settings,
-        materials: vec![Material::Diffuse {
-            albedo: Vec3::splat(0.5),
-        }],
-        material_names: vec!["black".into()],
+        materials: vec![Material::new(
+            "black",
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+        )],
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     }
 }

@@ -29,7 +29,7 @@ fn renders_every_material_without_nan() {
 #[test]
 fn point_lit_floor_matches_the_analytic_radiance() {
     use kdray::math::Vec3;
-    use kdray::scene::{Camera, Light, Material};
+    use kdray::scene::{Bsdf, Camera, Light};
     let ctx = context();
     let mut st = settings(48, 48, 1);
     st.background = Vec3::ZERO;
@@ -45,7 +45,7 @@ fn point_lit_floor_matches_the_analytic_radiance() {
     let m = add_material(
         &mut s,
         "grey",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(albedo),
         },
     );

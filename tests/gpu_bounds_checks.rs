@@ -11,7 +11,7 @@ use gpu_scenes::*;
 use kdray::gpu::{BoundsChecks, GpuRenderer};
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::Material;
+use kdray::scene::Bsdf;
 
 #[test]
 fn checked_and_unchecked_modules_agree_and_are_timed() {
@@ -28,7 +28,7 @@ fn checked_and_unchecked_modules_agree_and_are_timed() {
     let m = add_material(
         &mut s,
         "mesh",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.6, 0.5, 0.4),
         },
     );

@@ -10,7 +10,7 @@ use kdray::gpu::GpuRenderer;
 use kdray::kdtree::{KdNode, KdTree, MAX_DEPTH};
 use kdray::math::{Aabb, Vec3};
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Camera, Light, Material, Sphere};
+use kdray::scene::{Bsdf, Camera, Light, Sphere};
 
 /// A chain of `depth` interior nodes splitting x at `1 - i/depth` (each
 /// inside the previous one's below side); every above child is an empty
@@ -50,14 +50,14 @@ fn maximum_depth_tree_renders_like_brute_force() {
     let diffuse = add_material(
         &mut s,
         "d",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.7),
         },
     );
     let mirror = add_material(
         &mut s,
         "m",
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::splat(0.8),
             fresnel: false,
         },
@@ -119,7 +119,7 @@ fn maximum_depth_tree_renders_like_brute_force() {
 fn understated_depth_is_rejected() {
     let ctx = context();
     let mut s = base_scene(settings(8, 8, 1));
-    let m = add_material(&mut s, "d", Material::Diffuse { albedo: Vec3::ONE });
+    let m = add_material(&mut s, "d", Bsdf::Diffuse { albedo: Vec3::ONE });
     s.spheres.push(Sphere {
         center: Vec3::new(-1.0, 0.0, 0.0),
         radius: 0.5,

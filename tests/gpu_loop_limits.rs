@@ -13,7 +13,7 @@ use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{AreaLight, Light, Material, Scene};
+use kdray::scene::{AreaLight, Bsdf, Light, Material, Scene};
 
 fn context() -> GpuContext {
     let ctx = GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e:#}"));
@@ -36,7 +36,7 @@ fn floor_scene(w: u32, h: u32, k: u32, lights: Vec<Light>, ceiling: bool) -> Sce
     let mut s = scene(
         camera(Vec3::new(0.0, 2.0, 2.0), Vec3::ZERO, Vec3::Y, 50.0),
         settings(w, h, 1),
-        vec![Material::Diffuse {
+        vec![Bsdf::Diffuse {
             albedo: Vec3::splat(0.7),
         }],
     );
@@ -65,15 +65,20 @@ fn floor_scene(w: u32, h: u32, k: u32, lights: Vec<Light>, ceiling: bool) -> Sce
 /// 8 segments: neighbouring pixels light the floor directly, after a
 /// reflection, or through one or two glass surfaces.
 fn specular_props(s: &mut Scene) {
-    s.materials.push(Material::Metal {
-        reflectance: Vec3::splat(0.9),
-        fresnel: false,
-    });
-    s.materials.push(Material::Glass {
-        ior: 1.5,
-        tint: Vec3::new(0.9, 1.0, 0.9),
-    });
-    s.material_names = (0..s.materials.len()).map(|i| format!("m{i}")).collect();
+    s.materials.push(Material::new(
+        "metal",
+        Bsdf::Metal {
+            reflectance: Vec3::splat(0.9),
+            fresnel: false,
+        },
+    ));
+    s.materials.push(Material::new(
+        "glass",
+        Bsdf::Glass {
+            ior: 1.5,
+            tint: Vec3::new(0.9, 1.0, 0.9),
+        },
+    ));
     add_quad(
         s,
         Vec3::new(-1.5, 0.0, -1.0),
@@ -291,9 +296,8 @@ fn path_kernel_across_the_budget_matches_the_cpu_or_fails_loudly() {
         s.settings.integrator = kdray::scene::Integrator::Path;
         s.settings.max_depth = 3;
         s.settings.background = Vec3::new(0.2, 0.3, 0.4);
-        s.emission = vec![Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::splat(2.0)];
-        s.materials.push(Material::Diffuse { albedo: Vec3::ZERO });
-        s.material_names.push("panel".into());
+        s.materials
+            .push(Material::new("panel", Bsdf::Diffuse { albedo: Vec3::ZERO }).emitting(Vec3::splat(2.0)));
         add_quad(
             &mut s,
             Vec3::new(1.2, 0.0, -1.0),

@@ -12,7 +12,7 @@ use support::gpu_scenes;
 use gpu_scenes::*;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{AreaLight, Camera, Integrator, Light, Material, Scene, Sphere};
+use kdray::scene::{AreaLight, Bsdf, Camera, Integrator, Light, Scene, Sphere};
 
 fn path(mut s: Scene, max_depth: u32) -> Scene {
     s.settings.integrator = Integrator::Path;
@@ -20,12 +20,9 @@ fn path(mut s: Scene, max_depth: u32) -> Scene {
     s
 }
 
-/// Sets material `m`'s emission (the scene's emission list grows to it).
+/// Sets material `m`'s emission.
 fn emit(s: &mut Scene, m: u32, e: Vec3) {
-    if s.emission.len() < s.materials.len() {
-        s.emission.resize(s.materials.len(), Vec3::ZERO);
-    }
-    s.emission[m as usize] = e;
+    s.materials[m as usize].emission = e;
 }
 
 #[test]
@@ -50,7 +47,7 @@ fn every_material_and_emitter() {
     let lamp = add_material(
         &mut s,
         "lamp",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.5),
         },
     );
@@ -60,7 +57,7 @@ fn every_material_and_emitter() {
         radius: 0.2,
         material: lamp,
     });
-    let panel = add_material(&mut s, "panel", Material::Diffuse { albedo: Vec3::ZERO });
+    let panel = add_material(&mut s, "panel", Bsdf::Diffuse { albedo: Vec3::ZERO });
     emit(&mut s, panel, Vec3::new(0.5, 1.0, 2.0));
     add_quad(
         &mut s,
@@ -86,7 +83,7 @@ fn camera_inside_glass_under_a_sky() {
     let glass = add_material(
         &mut s,
         "glass",
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::ONE,
         },
@@ -115,7 +112,7 @@ fn one_renderer_switches_integrators() {
     let lamp = add_material(
         &mut s,
         "lamp",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.5),
         },
     );

@@ -9,7 +9,7 @@ use support::gpu_scenes;
 use gpu_scenes::*;
 use kdray::gpu::{BoundsChecks, GpuRenderer};
 use kdray::math::Vec3;
-use kdray::scene::{AreaLight, Camera, Light, Material};
+use kdray::scene::{AreaLight, Bsdf, Camera, Light};
 
 fn bunny_scene(width: u32, height: u32, spp: u32, light_samples: u32) -> kdray::scene::Scene {
     let mut st = settings(width, height, spp);
@@ -26,14 +26,14 @@ fn bunny_scene(width: u32, height: u32, spp: u32, light_samples: u32) -> kdray::
     let ground = add_material(
         &mut s,
         "ground",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.5),
         },
     );
     let bunny = add_material(
         &mut s,
         "bunny",
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: Vec3::new(0.7, 0.62, 0.5),
             specular: Vec3::splat(0.15),
             exponent: 30.0,

@@ -9,7 +9,7 @@ use gpu_scenes::*;
 use kdray::gpu::{FeatureSet, GpuRenderer};
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{AreaLight, Light, Material, Scene};
+use kdray::scene::{AreaLight, Bsdf, Light, Scene};
 
 /// Renders with the scene's own kernel and the all-features kernel.
 fn same_image(name: &str, prepared: PreparedScene) {
@@ -54,7 +54,7 @@ fn specialized_matches_all_features_on_small_scenes() {
     let m = add_material(
         &mut s,
         "grey",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.6),
         },
     );
@@ -99,14 +99,14 @@ fn a_material_kind_edit_widens_the_kernel() {
     let floor = add_material(
         &mut s,
         "floor",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.6),
         },
     );
     let ball = add_material(
         &mut s,
         "ball",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.8, 0.2, 0.2),
         },
     );
@@ -129,7 +129,7 @@ fn a_material_kind_edit_widens_the_kernel() {
     let before = r.render(&settings, &|_, _| {}).unwrap();
 
     let mut edited = s;
-    edited.materials[ball as usize] = Material::Glass {
+    edited.materials[ball as usize].bsdf = Bsdf::Glass {
         ior: 1.5,
         tint: Vec3::ONE,
     };
@@ -183,13 +183,13 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     let kinds = [
         (
             f.diffuse,
-            Material::Diffuse {
+            Bsdf::Diffuse {
                 albedo: Vec3::splat(0.6),
             },
         ),
         (
             f.glossy,
-            Material::Glossy {
+            Bsdf::Glossy {
                 albedo: Vec3::new(0.5, 0.3, 0.2),
                 specular: Vec3::splat(0.3),
                 exponent: 8.0,
@@ -197,21 +197,21 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
         ),
         (
             f.metal,
-            Material::Metal {
+            Bsdf::Metal {
                 reflectance: Vec3::new(0.9, 0.6, 0.5),
                 fresnel: true,
             },
         ),
         (
             f.mirror,
-            Material::Metal {
+            Bsdf::Metal {
                 reflectance: Vec3::splat(0.9),
                 fresnel: false,
             },
         ),
         (
             f.glass,
-            Material::Glass {
+            Bsdf::Glass {
                 ior: 1.5,
                 tint: Vec3::ONE,
             },
@@ -250,8 +250,7 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             wrap: [kdray::scene::Wrap::Repeat; 2],
             texels: vec![[65535, 0, 0], [0, 65535, 0], [0, 0, 65535], [40000; 3]],
         });
-        s.material_textures = vec![None; mats[0] as usize + 1];
-        s.material_textures[mats[0] as usize] = Some(0);
+        s.materials[mats[0] as usize].texture = Some(0);
         for t in &mut s.triangles {
             t.uv = Some([kdray::math::Vec2::ZERO, kdray::math::Vec2::X, kdray::math::Vec2::ONE]);
         }
@@ -265,8 +264,7 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
         ));
     }
     if f.emission {
-        s.emission = vec![Vec3::ZERO; s.materials.len()];
-        s.emission[mats[0] as usize] = Vec3::splat(2.0);
+        s.materials[mats[0] as usize].emission = Vec3::splat(2.0);
     }
     if f.smooth_normals {
         let t = s.triangles.last_mut().expect("smooth normals imply triangles");

@@ -8,7 +8,7 @@ use support::gpu_scenes;
 use gpu_scenes::*;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{Camera, Light, Material, Scene, Sphere};
+use kdray::scene::{Bsdf, Camera, Light, Material, Scene, Sphere};
 
 #[test]
 fn spheres_of_every_material() {
@@ -29,14 +29,14 @@ fn smooth_mesh_with_soft_shadows() {
     let m = add_material(
         &mut s,
         "mesh",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.8, 0.6, 0.3),
         },
     );
     let g = add_material(
         &mut s,
         "glossy",
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: Vec3::new(0.2, 0.3, 0.6),
             specular: Vec3::splat(0.6),
             exponent: 20.0,
@@ -57,7 +57,7 @@ fn glass_with_total_internal_reflection() {
     let glass = add_material(
         &mut s,
         "glass",
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.6,
             tint: Vec3::new(0.9, 0.95, 1.0),
         },
@@ -233,9 +233,12 @@ fn traced_rays_match_the_cpu_query() {
 /// 512 rays straight down onto it.
 fn brute_force_strip(n: usize) -> (PreparedScene, Vec<(kdray::math::Ray, f32)>) {
     let mut scene = base_scene(settings(8, 8, 1));
-    scene.materials.push(Material::Diffuse {
-        albedo: Vec3::splat(0.5),
-    });
+    scene.materials.push(Material::new(
+        "diffuse",
+        Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        },
+    ));
     for i in 0..n {
         let (x, y) = ((i % 50) as f32 * 0.04 - 1.0, (i / 50) as f32 * 0.04 - 0.6);
         scene.triangles.push(kdray::scene::Triangle {
@@ -349,13 +352,13 @@ fn textured_obj_and_gltf() {
 fn textured_metal_and_glass() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/textured/quad.obj");
     let mut scene = kdray::scene::load_scene_or_model(&path).unwrap().scene;
-    let photo = scene.material_names.iter().position(|n| n == "photo").unwrap();
-    let tiles = scene.material_names.iter().position(|n| n == "tiles").unwrap();
-    scene.materials[photo] = Material::Glass {
+    let photo = scene.materials.iter().position(|m| m.name == "photo").unwrap();
+    let tiles = scene.materials.iter().position(|m| m.name == "tiles").unwrap();
+    scene.materials[photo].bsdf = Bsdf::Glass {
         ior: 1.5,
         tint: Vec3::ONE,
     };
-    scene.materials[tiles] = Material::Metal {
+    scene.materials[tiles].bsdf = Bsdf::Metal {
         reflectance: Vec3::splat(0.9),
         fresnel: true,
     };

@@ -47,7 +47,7 @@ use gpu_scenes::{add_material, add_quad, context};
 use kdray::gpu::GpuRenderer;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
-use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene};
+use kdray::scene::{AreaLight, Bsdf, Camera, Light, RenderSettings, Scene};
 use std::f64::consts::PI;
 
 /// Full vertical field of view of every camera here (see the module doc).
@@ -109,16 +109,13 @@ fn settings(spp: u32, max_depth: u32, background: DVec3) -> RenderSettings {
 
 fn empty_scene(settings: RenderSettings) -> Scene {
     Scene {
-        emission: Vec::new(),
         camera: look(DVec3::new(0.0, 1.0, 1.0), DVec3::ZERO),
         settings,
         materials: Vec::new(),
-        material_names: Vec::new(),
         lights: Vec::new(),
         triangles: Vec::new(),
         spheres: Vec::new(),
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     }
 }
@@ -268,7 +265,7 @@ fn diffuse_plane_under_a_point_light() {
     let m = add_material(
         &mut s,
         "diffuse",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: albedo.as_vec3(),
         },
     );
@@ -371,7 +368,7 @@ fn diffuse_plane_under_a_tilted_area_light() {
     let m = add_material(
         &mut s,
         "diffuse",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: albedo.as_vec3(),
         },
     );
@@ -423,7 +420,7 @@ fn glossy_plane_under_a_point_light() {
     let m = add_material(
         &mut s,
         "glossy",
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: albedo.as_vec3(),
             specular: specular.as_vec3(),
             exponent: e as f32,
@@ -473,7 +470,7 @@ const COS_I: [f64; 6] = [1.0, 0.8, 0.5, 0.2, 0.05, 0.02];
 /// A plane of `material` reflecting the uniform background `b`, at every
 /// angle of [`COS_I`] (expected `reflectance(cos_i) · b`), and with
 /// `max_depth = 1` (the reflected ray is not traced: black).
-fn reflecting_plane(test: &str, material: Material, b: DVec3, reflectance: impl Fn(f64) -> DVec3) {
+fn reflecting_plane(test: &str, material: Bsdf, b: DVec3, reflectance: impl Fn(f64) -> DVec3) {
     let mut s = empty_scene(settings(1, 8, b));
     let m = add_material(&mut s, "specular", material);
     add_floor(&mut s, m);
@@ -508,7 +505,7 @@ fn metal_plane_follows_schlick_at_set_angles() {
     let f0 = rgb(0.9, 0.6, 0.25);
     reflecting_plane(
         "metal",
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: f0.as_vec3(),
             fresnel: true,
         },
@@ -524,7 +521,7 @@ fn mirror_plane_reflects_its_reflectance_at_every_angle() {
     let r = rgb(0.9, 0.75, 0.5);
     reflecting_plane(
         "mirror",
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: r.as_vec3(),
             fresnel: false,
         },
@@ -600,7 +597,7 @@ fn glass_slab_matches_the_interface_recursion() {
     let m = add_material(
         &mut s,
         "glass",
-        Material::Glass {
+        Bsdf::Glass {
             ior: ior as f32,
             tint: tint.as_vec3(),
         },
@@ -653,14 +650,14 @@ fn shadows_through_glass_are_tinted_once_per_surface() {
     let floor = add_material(
         &mut s,
         "floor",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: albedo.as_vec3(),
         },
     );
     let glass = add_material(
         &mut s,
         "glass",
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.5,
             tint: tint.as_vec3(),
         },

@@ -339,7 +339,7 @@ fn broken_files_are_errors_naming_the_file() {
 /// W/sr per candela, and warnings for what is skipped.
 #[test]
 fn gltf_scene_reads_nodes_materials_camera_and_lights() {
-    use kdray::scene::{Light, Material};
+    use kdray::scene::{Bsdf, Light};
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/nodes_camera.gltf");
     let loaded = load_scene_or_model(&path).unwrap();
     let w = loaded.warnings.join("\n");
@@ -356,7 +356,7 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
     // Three cubes of 12, the floor's 2 and the lamp's 2; no ground added
     // (the file has a camera and lights).
     assert_eq!((s.triangles.len(), loaded.ground_triangles), (40, 0));
-    let name = |t: &kdray::scene::Triangle| s.material_names[t.material as usize].as_str();
+    let name = |t: &kdray::scene::Triangle| s.materials[t.material as usize].name.as_str();
     let cube =
         |m: &str| -> Vec<kdray::scene::Triangle> { s.triangles.iter().filter(|t| name(t) == m).copied().collect() };
     for (m, center, half) in [
@@ -390,23 +390,23 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
         "the gold cube is turned 45°"
     );
     assert_eq!(
-        s.materials[cube("red")[0].material as usize],
-        Material::Glossy {
+        s.materials[cube("red")[0].material as usize].bsdf,
+        Bsdf::Glossy {
             albedo: Vec3::new(0.8, 0.1, 0.1) * 0.96,
             specular: Vec3::splat(0.04),
             exponent: 2.0 / 0.0625 - 2.0
         }
     );
     assert!(matches!(
-        s.materials[gold[0].material as usize],
-        Material::Metal { fresnel: true, .. }
+        s.materials[gold[0].material as usize].bsdf,
+        Bsdf::Metal { fresnel: true, .. }
     ));
     assert!(matches!(
-        s.materials[cube("glass")[0].material as usize],
-        Material::Glass { ior: 1.5, .. }
+        s.materials[cube("glass")[0].material as usize].bsdf,
+        Bsdf::Glass { ior: 1.5, .. }
     ));
     assert_eq!(
-        s.emission[s.material_names.iter().position(|n| n == "lamp").unwrap()],
+        s.materials[s.materials.iter().position(|m| m.name == "lamp").unwrap()].emission,
         Vec3::new(4.0, 3.6, 3.2)
     );
     // The camera: at its node, 12° down, yfov 0.7 rad.
@@ -445,13 +445,9 @@ fn gltf_mesh_objects_take_a_material_override() {
         l.scene
             .triangles
             .iter()
-            .all(|t| l.scene.material_names[t.material as usize] == "green")
+            .all(|t| l.scene.materials[t.material as usize].name == "green")
     );
-    assert!(
-        l.scene.emission.iter().all(|e| *e == Vec3::ZERO),
-        "{:?}",
-        l.scene.emission
-    );
+    assert!(!l.scene.has_emission(), "{:?}", l.scene.materials);
 }
 
 /// glTF 1.0 is named as such; `--write-scene` on a glTF file with its own

@@ -12,7 +12,7 @@ use kdray::cpu::{CpuRenderer, Strategy};
 use kdray::image::Image;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene, Renderer};
-use kdray::scene::{AreaLight, Light, Material, Scene};
+use kdray::scene::{AreaLight, Bsdf, Light, Scene};
 use support::path_scenes::*;
 
 fn render(scene: Scene, strategy: Strategy) -> Image {
@@ -79,24 +79,24 @@ fn closed_emissive_box_furnace() {
 }
 
 /// Glossy (albedo + specular = 1, and 1.6, which the path integrator
-/// scales down: `path::plausible`) and metal spheres under a white
+/// scales down: `bsdf::plausible`) and metal spheres under a white
 /// environment of radiance 1 never reflect more than they receive: the
 /// image mean over the sphere stays at most 1 (plus 4 standard errors).
 /// Without the scaling the 1.6 sphere's mean is about 1.5.
 #[test]
 fn glossy_and_metal_furnaces_do_not_exceed_one() {
     for m in [
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: Vec3::splat(0.5),
             specular: Vec3::splat(0.5),
             exponent: 30.0,
         },
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: Vec3::splat(0.8),
             specular: Vec3::splat(0.8),
             exponent: 30.0,
         },
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::ONE,
             fresnel: true,
         },
@@ -128,7 +128,7 @@ fn sampling_strategies_agree_and_mis_is_best() {
         let mut s = scene(
             camera(Vec3::new(0.0, 1.5, 3.0), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 45.0),
             st,
-            vec![Material::Glossy {
+            vec![Bsdf::Glossy {
                 albedo: Vec3::splat(0.2),
                 specular: Vec3::splat(0.6),
                 exponent: 60.0,
@@ -240,7 +240,7 @@ fn area_lights_block_the_environment_for_every_strategy() {
         let mut s = scene(
             camera(Vec3::new(0.0, 1.0, 3.0), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 40.0),
             path_settings(24, 16, 16, 1, Vec3::ONE),
-            vec![Material::Diffuse {
+            vec![Bsdf::Diffuse {
                 albedo: Vec3::splat(0.8),
             }],
         );

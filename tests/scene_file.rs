@@ -3,7 +3,7 @@
 
 use kdray::math::Vec3;
 use kdray::scene::{
-    AreaLight, Camera, Light, LoadedScene, Material, RenderSettings, Sphere, load_scene, load_scene_or_model,
+    AreaLight, Bsdf, Camera, Light, LoadedScene, Material, RenderSettings, Sphere, load_scene, load_scene_or_model,
     parse_scene_str,
 };
 use std::path::{Path, PathBuf};
@@ -134,21 +134,21 @@ material = "gold"
     );
     let mat = |name: &str| {
         let i = s
-            .material_names
+            .materials
             .iter()
-            .position(|n| n == name)
+            .position(|m| m.name == name)
             .unwrap_or_else(|| panic!("{name}"));
-        (i as u32, s.materials[i])
+        (i as u32, s.materials[i].bsdf)
     };
     assert_eq!(
         mat("red").1,
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.8, 0.1, 0.1)
         }
     );
     assert_eq!(
         mat("shiny").1,
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: Vec3::splat(0.4),
             specular: Vec3::new(0.2, 0.3, 0.4),
             exponent: 50.0
@@ -156,34 +156,34 @@ material = "gold"
     );
     assert_eq!(
         mat("gold").1,
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::new(1.0, 0.78, 0.34),
             fresnel: true
         }
     );
     assert_eq!(
         mat("m").1,
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::splat(0.95),
             fresnel: false
         }
     );
     assert_eq!(
         mat("glass").1,
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::new(1.0, 0.9, 0.8)
         }
     );
     assert_eq!(
         mat("clear").1,
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.33,
             tint: Vec3::ONE
         }
     );
     // The triangle names no material: the default one is added.
-    assert_eq!(mat("default").1, Material::DEFAULT);
+    assert_eq!(mat("default").1, Bsdf::DEFAULT);
     assert_eq!(s.materials.len(), 7);
 
     assert_eq!(
@@ -243,9 +243,12 @@ fn defaults() {
     let s = parse(&text).unwrap().scene;
     assert_eq!(
         s.materials,
-        vec![Material::Diffuse {
-            albedo: Vec3::splat(0.2)
-        }]
+        vec![Material::new(
+            "default",
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(0.2)
+            }
+        )]
     );
     assert_eq!(s.spheres[0].material, 0);
 }
@@ -317,7 +320,7 @@ fn mesh_transforms() {
 fn mesh_materials_come_from_mtl_unless_overridden() {
     let text = format!("{CAMERA}[[objects]]\ntype = \"mesh\"\npath = \"normals.obj\"\n");
     let l = parse(&text).unwrap();
-    let names: Vec<&str> = l.scene.material_names.iter().map(String::as_str).collect();
+    let names: Vec<&str> = l.scene.materials.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(names, ["normals/red_plastic", "normals/chrome", "normals/default"]);
     assert!(
         l.warnings.iter().any(|w| w.contains("no_such_material")),
@@ -623,12 +626,12 @@ fn every_shipped_scene_parses() {
     let kinds: Vec<&str> = s
         .spheres
         .iter()
-        .map(|sp| match s.materials[sp.material as usize] {
-            Material::Diffuse { .. } => "diffuse",
-            Material::Glossy { .. } => "glossy",
-            Material::Metal { fresnel: true, .. } => "metal",
-            Material::Metal { fresnel: false, .. } => "mirror",
-            Material::Glass { .. } => "glass",
+        .map(|sp| match s.materials[sp.material as usize].bsdf {
+            Bsdf::Diffuse { .. } => "diffuse",
+            Bsdf::Glossy { .. } => "glossy",
+            Bsdf::Metal { fresnel: true, .. } => "metal",
+            Bsdf::Metal { fresnel: false, .. } => "mirror",
+            Bsdf::Glass { .. } => "glass",
         })
         .collect();
     assert_eq!(kinds, ["diffuse", "glossy", "metal", "mirror", "glass"]);
@@ -685,7 +688,7 @@ material = "shiny"
         "{w}"
     );
     assert!(w.contains("emit only with `integrator = \"path\"`"), "{w}");
-    let id = |name: &str| l.scene.material_names.iter().position(|n| n == name).unwrap() as u32;
+    let id = |name: &str| l.scene.materials.iter().position(|m| m.name == name).unwrap() as u32;
     assert_eq!(l.scene.emission(id("lamp")), kdray::math::Vec3::new(4.0, 3.0, 2.0));
     assert_eq!(l.scene.emission(id("shiny")), kdray::math::Vec3::ZERO);
     let path = text.replace("[camera]", "[render]\nintegrator = \"path\"\n[camera]");

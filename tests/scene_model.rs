@@ -2,7 +2,7 @@
 //! at any scale and offset.
 
 use kdray::math::Vec3;
-use kdray::scene::{AreaLight, Light, Material, RenderSettings, load_scene_or_model, scene_for_model};
+use kdray::scene::{AreaLight, Bsdf, Light, RenderSettings, load_scene_or_model, scene_for_model};
 use std::path::{Path, PathBuf};
 
 fn cow() -> PathBuf {
@@ -54,7 +54,7 @@ fn check_framing(path: &Path, s: f32, o: Vec3) {
     assert!(
         model
             .iter()
-            .all(|t| sc.materials[t.material as usize] == Material::DEFAULT)
+            .all(|t| sc.materials[t.material as usize].bsdf == Bsdf::DEFAULT)
     );
 
     // Bounding sphere of the model.

@@ -2,7 +2,7 @@
 //! and errors with line numbers.
 
 use kdray::math::Vec3;
-use kdray::scene::{Material, ObjOptions, load_obj, parse_obj_str};
+use kdray::scene::{Bsdf, Material, ObjOptions, load_obj, parse_obj_str};
 use std::path::{Path, PathBuf};
 
 fn data(name: &str) -> PathBuf {
@@ -35,8 +35,7 @@ fn quads_and_ngons_with_negative_indices_are_triangulated() {
         }
     }
     // No MTL: everything is on the default material.
-    assert_eq!(m.materials, vec![Material::DEFAULT]);
-    assert_eq!(m.material_names, vec!["default".to_owned()]);
+    assert_eq!(m.materials, vec![Material::default_grey()]);
 }
 
 #[test]
@@ -64,12 +63,12 @@ fn file_normals_are_used_and_normalized_and_materials_read() {
     let n = m.triangles[2].normals.unwrap();
     assert!(n.iter().all(|&n| close(n, Vec3::Z)));
 
-    let names: Vec<&str> = m.material_names.iter().map(String::as_str).collect();
+    let names: Vec<&str> = m.materials.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(names, ["red_plastic", "chrome", "default"]);
     assert_eq!(m.triangles.iter().map(|t| t.material).collect::<Vec<_>>(), [0, 1, 2]);
     assert_eq!(
-        m.materials[0],
-        Material::Glossy {
+        m.materials[0].bsdf,
+        Bsdf::Glossy {
             albedo: Vec3::new(0.7, 0.1, 0.1),
             specular: Vec3::splat(0.3),
             exponent: 80.0
@@ -87,52 +86,52 @@ fn file_normals_are_used_and_normalized_and_materials_read() {
 #[test]
 fn mtl_mapping() {
     let m = load_obj(&data("all_materials.obj"), &ObjOptions::default()).unwrap();
-    let get = |name: &str| m.materials[m.material_names.iter().position(|n| n == name).unwrap()];
+    let get = |name: &str| m.materials[m.materials.iter().position(|m| m.name == name).unwrap()].bsdf;
     assert_eq!(
         get("matte"),
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.6, 0.5, 0.4)
         }
     );
-    assert!(matches!(get("red_plastic"), Material::Glossy { exponent: 80.0, .. }));
+    assert!(matches!(get("red_plastic"), Bsdf::Glossy { exponent: 80.0, .. }));
     assert_eq!(
         get("chrome"),
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::splat(0.9),
             fresnel: false
         }
     );
     assert_eq!(
         get("fresnel_gold"),
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::new(1.0, 0.78, 0.34),
             fresnel: true
         }
     );
     assert_eq!(
         get("polished"),
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::splat(0.8),
             fresnel: true
         }
     );
     assert_eq!(
         get("window"),
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.45,
             tint: Vec3::new(0.8, 0.9, 1.0)
         }
     );
     assert_eq!(
         get("crystal"),
-        Material::Glass {
+        Bsdf::Glass {
             ior: 2.4,
             tint: Vec3::new(0.9, 1.0, 0.9)
         }
     );
     assert_eq!(
         get("grey"),
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.5)
         }
     );
@@ -155,8 +154,8 @@ fn out_of_range_mtl_values_are_warnings() {
         ]
     );
     assert_eq!(
-        materials[0].material,
-        Material::Diffuse {
+        materials[0].bsdf,
+        Bsdf::Diffuse {
             albedo: Vec3::new(1.0, 0.0, 0.0)
         }
     );
@@ -204,7 +203,7 @@ fn material_override_ignores_mtl() {
 fn missing_mtl_is_a_warning() {
     let m = load_obj(&data("missing_mtl.obj"), &ObjOptions::default()).unwrap();
     assert_eq!(m.triangles.len(), 1);
-    assert_eq!(m.materials, vec![Material::DEFAULT]);
+    assert_eq!(m.materials, vec![Material::default_grey()]);
     let w = m.warnings.join("\n");
     assert!(
         w.contains("missing_mtl.obj:1") && w.contains("does_not_exist.mtl") && w.contains("default material"),

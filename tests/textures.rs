@@ -12,7 +12,7 @@ use support::common;
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene};
 use kdray::scene::{
-    Light, Material, ObjOptions, Scene, Wrap, load_mesh, load_scene_or_model, parse_mtl_str, parse_scene_str,
+    Bsdf, Light, ObjOptions, Scene, Wrap, load_mesh, load_scene_or_model, parse_mtl_str, parse_scene_str,
 };
 use std::path::{Path, PathBuf};
 
@@ -53,12 +53,11 @@ fn quad_scene() -> Scene {
             max_depth: 1,
             ..common::settings(64, 64, 4)
         },
-        model.materials,
+        Vec::new(),
     );
-    s.material_names = model.material_names;
+    s.materials = model.materials;
     s.triangles = model.triangles;
     s.textures = model.textures;
-    s.material_textures = model.material_textures;
     s.lights.push(Light::Point {
         position: eye,
         intensity: Vec3::splat(20.0),
@@ -82,7 +81,9 @@ fn obj_texture_lands_where_and_in_the_colour_the_file_says() {
     let scene = quad_scene();
     assert!(scene.uses_textures());
     let mut white = scene.clone();
-    white.material_textures.clear();
+    for m in &mut white.materials {
+        m.texture = None;
+    }
     let (tex, plain) = (render(scene), render(white));
     // scripts/make_texture_test_files.py: RED, GREEN, BLUE, GREY.
     let corners = [
@@ -135,19 +136,22 @@ fn faces_without_coordinates_and_missing_images_use_the_base_colour() {
         "{all}"
     );
     assert_eq!(m.textures.len(), 1);
-    assert_eq!(m.material_textures, [Some(0), None]);
+    assert_eq!(
+        m.materials.iter().map(|m| m.texture).collect::<Vec<_>>(),
+        [Some(0), None]
+    );
     assert!(m.triangles[0].uv.is_none() && m.triangles[1].uv.is_some());
     let mut s = common::scene(
         common::camera(Vec3::new(0.3, 0.3, 3.0), Vec3::new(0.3, 0.3, 0.0), Vec3::Y, 30.0),
         common::settings(8, 8, 1),
-        m.materials.clone(),
+        Vec::new(),
     );
+    s.materials = m.materials.clone();
     s.triangles = m.triangles;
     s.textures = m.textures;
-    s.material_textures = m.material_textures;
     // The textured material is on the face without coordinates only.
     assert!(!s.uses_textures());
-    assert_eq!(s.material_at(0, None), m.materials[0]);
+    assert_eq!(s.material_at(0, None), m.materials[0].bsdf);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -194,7 +198,7 @@ fn broken_images_are_warnings_naming_the_file() {
         all.contains("texture maps other than `map_Kd`, such as `map_Ks folder.png`"),
         "{all}"
     );
-    assert!(m.textures.is_empty() && m.material_textures.is_empty());
+    assert!(m.textures.is_empty() && m.materials.iter().all(|m| m.texture.is_none()));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -285,7 +289,7 @@ fn gltf_textures_samplers_and_coordinate_sets() {
     let gltf = load_scene_or_model(&data("textured.gltf")).unwrap();
     assert!(gltf.warnings.is_empty(), "{:?}", gltf.warnings);
     let s = &gltf.scene;
-    let by_name = |n: &str| s.material_names.iter().position(|m| m == n).unwrap() as u32;
+    let by_name = |n: &str| s.materials.iter().position(|m| m.name == n).unwrap() as u32;
     let wrap = |n: &str| s.texture_of(by_name(n)).map(|t| (t.width, t.wrap));
     assert_eq!(wrap("tiles"), Some((8, [Wrap::Repeat; 2])));
     assert_eq!(wrap("photo"), Some((16, [Wrap::Clamp, Wrap::Mirror])));
@@ -308,7 +312,7 @@ fn gltf_textures_samplers_and_coordinate_sets() {
     let glb = load_scene_or_model(&data("textured.glb")).unwrap();
     assert!(glb.warnings.is_empty(), "{:?}", glb.warnings);
     assert_eq!(glb.scene.triangles, s.triangles);
-    assert_eq!(glb.scene.material_textures, s.material_textures);
+    assert_eq!(glb.scene.materials, s.materials);
     let texels = |sc: &Scene| sc.textures.iter().map(|t| t.texels.clone()).collect::<Vec<_>>();
     assert_eq!(texels(&glb.scene), texels(s));
 }
@@ -357,7 +361,7 @@ material = "override"
     let s = &loaded.scene;
     let name_of = |t: &kdray::scene::Texture| Path::new(&t.name).file_name().unwrap().to_owned();
     let texture = |material: &str| {
-        let m = s.material_names.iter().position(|n| n == material).unwrap() as u32;
+        let m = s.materials.iter().position(|m| m.name == material).unwrap() as u32;
         s.texture_of(m).map(name_of)
     };
     assert_eq!(texture("plain"), None);
@@ -367,7 +371,7 @@ material = "override"
     assert_eq!(texture("textured/red"), None);
     assert_eq!(texture("textured/tiles").unwrap(), "checker.png");
     // The overridden copy has no texture: its triangles use `override`.
-    let over = s.material_names.iter().position(|n| n == "override").unwrap() as u32;
+    let over = s.materials.iter().position(|m| m.name == "override").unwrap() as u32;
     assert_eq!(s.triangles.iter().filter(|t| t.material == over).count(), 4);
     assert!(s.uses_textures());
     assert!(kdray::gpu::shader::FeatureSet::of_scene(s).textures);
@@ -378,35 +382,35 @@ material = "override"
 fn textures_scale_every_base_colour() {
     let c = Vec3::new(0.5, 0.25, 1.0);
     let cases = [
-        (Material::Diffuse { albedo: Vec3::ONE }, Material::Diffuse { albedo: c }),
+        (Bsdf::Diffuse { albedo: Vec3::ONE }, Bsdf::Diffuse { albedo: c }),
         (
-            Material::Glossy {
+            Bsdf::Glossy {
                 albedo: Vec3::splat(0.8),
                 specular: Vec3::splat(0.2),
                 exponent: 10.0,
             },
-            Material::Glossy {
+            Bsdf::Glossy {
                 albedo: Vec3::splat(0.8) * c,
                 specular: Vec3::splat(0.2),
                 exponent: 10.0,
             },
         ),
         (
-            Material::Metal {
+            Bsdf::Metal {
                 reflectance: Vec3::ONE,
                 fresnel: true,
             },
-            Material::Metal {
+            Bsdf::Metal {
                 reflectance: c,
                 fresnel: true,
             },
         ),
         (
-            Material::Glass {
+            Bsdf::Glass {
                 ior: 1.5,
                 tint: Vec3::ONE,
             },
-            Material::Glass { ior: 1.5, tint: c },
+            Bsdf::Glass { ior: 1.5, tint: c },
         ),
     ];
     for (m, want) in cases {
@@ -447,10 +451,10 @@ fn map_kd_without_kd_has_a_white_base() {
         Path::new("m.mtl"),
     )
     .unwrap();
-    assert_eq!(m[0].material, Material::Diffuse { albedo: Vec3::ONE });
+    assert_eq!(m[0].bsdf, Bsdf::Diffuse { albedo: Vec3::ONE });
     assert_eq!(
-        m[1].material,
-        Material::Diffuse {
+        m[1].bsdf,
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.5)
         }
     );
@@ -484,7 +488,9 @@ fn gpu_texture_arrays_check_sizes_and_flags() {
     };
     assert_eq!(flagged(&scene), scene.triangles.len());
     let mut plain = scene.clone();
-    plain.material_textures.clear();
+    for m in &mut plain.materials {
+        m.texture = None;
+    }
     assert!(plain.triangles.iter().all(|t| t.uv.is_some()));
     assert_eq!(flagged(&plain), 0, "uv rows are not uploaded without textures");
     let mut broken = scene;

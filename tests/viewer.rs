@@ -7,7 +7,7 @@ use kdray::gpu::GpuContext;
 use kdray::image::Image;
 use kdray::render::Backend;
 use kdray::render::PreparedScene;
-use kdray::scene::Material;
+use kdray::scene::Bsdf;
 use kdray::viewer::session::{self, RenderParams, Session, ViewMode};
 use std::path::Path;
 
@@ -87,7 +87,7 @@ fn cpu_session_converges() {
 fn picking_and_material_edit_change_the_image() {
     let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
     let p = prepared();
-    let names = p.scene.material_names.clone();
+    let names: Vec<String> = p.scene.materials.iter().map(|m| m.name.clone()).collect();
     // The cow stands in the middle of the default view, behind the gold
     // sphere in the front row.
     let (_, mat) = session::pick(&p, &p.scene.camera, 0.5, 0.45, W, H).expect("something under the centre");
@@ -103,7 +103,7 @@ fn picking_and_material_edit_change_the_image() {
     s.set_params(params.clone());
     s.step().unwrap();
     let before = s.image();
-    params.materials[mat as usize] = Material::Diffuse {
+    params.materials[mat as usize].bsdf = Bsdf::Diffuse {
         albedo: kdray::math::Vec3::new(0.9, 0.05, 0.05),
     };
     s.set_params(params);

@@ -77,10 +77,7 @@ pub fn grid_scene(base: &BenchScene, k: usize) -> BenchScene {
     let mut scene = scene::frame_model(scene::ObjModel {
         triangles: tris,
         materials: base.scene.materials[..keep].to_vec(),
-        material_names: base.scene.material_names[..keep].to_vec(),
-        emission: Vec::new(),
         textures: Vec::new(),
-        material_textures: Vec::new(),
         warnings: Vec::new(),
     })
     .scene;

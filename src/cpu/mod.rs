@@ -5,6 +5,7 @@
 //! `(pixel, sample, dimension, seed)`, so the image does not depend on how
 //! tiles are scheduled, and the GPU kernel draws the very same numbers.
 
+pub mod bsdf;
 mod path;
 mod scene_query;
 
@@ -16,10 +17,9 @@ use crate::image::Image;
 use crate::math::{AREA_SHADOW_SHORTEN, MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin};
 use crate::render::{Backend, PreparedScene, Progress, Region, RenderJob, RenderOutput, Renderer};
 use crate::rng::SampleStream;
-use crate::scene::{CameraFrame, Integrator as Transport, Light, Material, RenderSettings};
+use crate::scene::{Bsdf, CameraFrame, Integrator as Transport, Light, RenderSettings};
 use anyhow::{Result, bail};
 use rayon::prelude::*;
-use std::f32::consts::FRAC_1_PI;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -250,44 +250,25 @@ impl Integrator<'_> {
                 };
                 return (throughput * env, rays);
             };
-            let d = ray.dir;
             let p = ray.at(hit.t);
-            let material = self.query.material(&hit);
-            match material {
-                Material::Diffuse { .. } | Material::Glossy { .. } => {
-                    let at = SurfacePoint {
-                        hit: &hit,
-                        material: &material,
-                        p,
-                        wo: -d,
-                    };
-                    let (l, r) = self.direct_lighting(at, rng);
-                    return (throughput * l, rays + r);
-                }
-                Material::Metal { reflectance, fresnel } => {
-                    let n = hit.n_shading;
-                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
-                    let f = if fresnel {
-                        schlick(reflectance, cos_i)
-                    } else {
-                        reflectance
-                    };
-                    let r = reflect(d, n);
-                    if r.dot(hit.n_geom) <= 0.0 {
-                        return (Vec3::ZERO, rays);
-                    }
-                    throughput *= f;
-                    ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
-                }
-                Material::Glass { ior, tint } => match glass_scatter(d, &hit, ior, || rng.next_1d()) {
-                    GlassEvent::Reflect(r) => ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r),
-                    GlassEvent::Refract { dir, .. } => {
-                        throughput *= tint;
-                        ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), dir);
-                    }
-                    GlassEvent::Absorb => return (Vec3::ZERO, rays),
-                },
+            let bsdf = self.query.material(&hit);
+            let wo = -ray.dir;
+            if !bsdf::is_delta(&bsdf) {
+                let at = SurfacePoint {
+                    hit: &hit,
+                    bsdf: &bsdf,
+                    p,
+                    wo,
+                };
+                let (l, r) = self.direct_lighting(at, rng);
+                return (throughput * l, rays + r);
             }
+            let Some(s) = bsdf::sample(&bsdf, &hit, wo, rng) else {
+                return (Vec3::ZERO, rays);
+            };
+            throughput *= s.weight;
+            let side = if s.transmission { -hit.n_geom } else { hit.n_geom };
+            ray = Ray::new(offset_ray_origin(p, side, hit.p_err), s.wi);
             rays += 1;
         }
         (Vec3::ZERO, rays)
@@ -296,7 +277,7 @@ impl Integrator<'_> {
     /// Direct lighting from every light at `at`; returns the reflected
     /// radiance towards `at.wo` and the shadow rays traced.
     fn direct_lighting(&self, at: SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
-        let SurfacePoint { hit, material, p, wo } = at;
+        let SurfacePoint { hit, bsdf, p, wo } = at;
         let scene = &self.query.scene;
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;
@@ -317,7 +298,7 @@ impl Integrator<'_> {
                         rays += 1;
                         let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist);
                         if tr != Vec3::ZERO {
-                            l += tr * brdf(material, n, wo, wi) * intensity * (cos / dist2);
+                            l += tr * bsdf::eval(bsdf, hit, wo, wi) * intensity * (cos / dist2);
                         }
                     }
                 }
@@ -341,7 +322,8 @@ impl Integrator<'_> {
                                 rays += 1;
                                 let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
                                 if tr != Vec3::ZERO {
-                                    l += tr * brdf(material, n, wo, wi) * a.radiance * (cos * cos_l * scale / dist2);
+                                    l +=
+                                        tr * bsdf::eval(bsdf, hit, wo, wi) * a.radiance * (cos * cos_l * scale / dist2);
                                 }
                             }
                         }
@@ -373,7 +355,7 @@ impl Integrator<'_> {
             let Some(h) = self.query.intersect(&ray, remaining) else {
                 return tr;
             };
-            let Material::Glass { tint, .. } = self.query.material(&h) else {
+            let Bsdf::Glass { tint, .. } = self.query.material(&h) else {
                 return Vec3::ZERO;
             };
             tr *= tint;
@@ -385,12 +367,12 @@ impl Integrator<'_> {
     }
 }
 
-/// A diffuse or glossy shading point, as both integrators' light sampling
-/// sees it.
+/// A shading point with a non-delta BSDF, as both integrators' light
+/// sampling sees it.
 #[derive(Clone, Copy)]
 struct SurfacePoint<'a> {
     hit: &'a SceneHit,
-    material: &'a Material,
+    bsdf: &'a Bsdf,
     /// The hit point.
     p: Vec3,
     /// Unit direction back along the incoming ray.
@@ -403,85 +385,4 @@ struct SurfacePoint<'a> {
 #[inline]
 fn in_front(hit: &SceneHit, to: Vec3) -> bool {
     hit.n_geom.dot(to).abs() > hit.p_err
-}
-
-/// BRDF of a diffuse or glossy material (0 for delta materials, which are
-/// never lit directly).
-pub fn brdf(material: &Material, n: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
-    match *material {
-        Material::Diffuse { albedo } => albedo * FRAC_1_PI,
-        Material::Glossy {
-            albedo,
-            specular,
-            exponent,
-        } => {
-            let h = (wi + wo).normalize_or_zero();
-            let cos_h = n.dot(h).max(0.0);
-            albedo * FRAC_1_PI + specular * ((exponent + 8.0) / (8.0 * std::f32::consts::PI) * cos_h.powf(exponent))
-        }
-        Material::Metal { .. } | Material::Glass { .. } => Vec3::ZERO,
-    }
-}
-
-/// What a smooth dielectric does with a ray arriving along `d` at `hit`.
-pub(crate) enum GlassEvent {
-    /// Reflected (by chance, or totally), along this unit direction.
-    Reflect(Vec3),
-    /// Refracted along `dir` (unit), with `eta = η_i/η_t`.
-    Refract { dir: Vec3, eta: f32 },
-    /// The new direction would leave on the wrong side of the geometric
-    /// surface (a shading normal far from the geometric one): no light.
-    Absorb,
-}
-
-/// Fresnel-weighted choice between reflection and refraction at glass of
-/// index `ior`; `u` draws the one random number, and is not called under
-/// total internal reflection (both integrators rely on that order).
-pub(crate) fn glass_scatter(d: Vec3, hit: &SceneHit, ior: f32, u: impl FnOnce() -> f32) -> GlassEvent {
-    let n = hit.n_shading;
-    let eta = if hit.front_face { 1.0 / ior } else { ior };
-    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-    if sin2_t < 1.0 {
-        let cos_t = (1.0 - sin2_t).sqrt();
-        let f = fresnel_dielectric(cos_i, cos_t, eta);
-        if u() >= f {
-            let t = eta * d + (eta * cos_i - cos_t) * n;
-            if t.dot(hit.n_geom) >= 0.0 {
-                return GlassEvent::Absorb;
-            }
-            return GlassEvent::Refract {
-                dir: t.normalize(),
-                eta,
-            };
-        }
-    }
-    let r = reflect(d, n);
-    if r.dot(hit.n_geom) <= 0.0 {
-        return GlassEvent::Absorb;
-    }
-    GlassEvent::Reflect(r)
-}
-
-/// Mirror direction of `d` about unit `n`.
-pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
-    d - 2.0 * d.dot(n) * n
-}
-
-/// Schlick's Fresnel approximation with tinted `f0`.
-pub fn schlick(f0: Vec3, cos_i: f32) -> Vec3 {
-    let m = 1.0 - cos_i;
-    let m5 = (m * m) * (m * m) * m;
-    f0 + (Vec3::ONE - f0) * m5
-}
-
-/// Unpolarized Fresnel reflectance of a smooth dielectric interface with
-/// relative index `eta = η_i/η_t`, given both cosines (no TIR here).
-pub fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
-    let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
-    let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    // Both denominators are > 0 unless cos_i = cos_t = 0 (grazing into a
-    // matched medium); clamp so a 0/0 never leaks a NaN.
-    let f = 0.5 * (rs * rs + rp * rp);
-    if f.is_finite() { f.clamp(0.0, 1.0) } else { 1.0 }
 }

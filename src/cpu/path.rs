@@ -18,11 +18,11 @@
 //! BSDF sampling combined). This is Mitsuba 3's `path` with
 //! `max_depth = N + 1`.
 
-use super::{GlassEvent, SceneHit, SceneQuery, SurfacePoint, brdf, glass_scatter, reflect, schlick};
-use crate::lights::{Emitter, LightSampler, weight};
+use super::{SceneHit, SceneQuery, SurfacePoint, bsdf};
+use crate::lights::{Emitter, LightSampler};
 use crate::math::{AREA_SHADOW_SHORTEN, Ray, Vec3, offset_ray_origin};
 use crate::rng::SampleStream;
-use crate::scene::{AreaLight, Light, Material, RenderSettings};
+use crate::scene::{AreaLight, Light, RenderSettings};
 use std::f32::consts::{FRAC_1_PI, PI};
 
 /// The first vertex (1-based) after which Russian roulette may end a path:
@@ -71,99 +71,6 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
         let r2 = r * r;
         r2 / (1.0 + r2)
     }
-}
-
-/// A unit vector about `n` from the cosine-weighted hemisphere (density
-/// `cos θ / π`).
-fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
-    let r = u1.sqrt();
-    let phi = 2.0 * PI * u2;
-    let (t, b) = n.any_orthonormal_pair();
-    let z = (1.0 - u1).max(0.0).sqrt();
-    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * z).normalize()
-}
-
-/// `m` as the path integrator shades it: a glossy material whose albedo +
-/// specular exceeds 1 in some channel would reflect more light than it
-/// receives (the loader warns), so both are divided by the largest channel
-/// sum; every other material as it is. The twin of `plausible` in
-/// `shaders/path.wgsl`. (Whitted keeps the values: the original report's
-/// scenes use such sums.)
-pub fn plausible(m: Material) -> Material {
-    match m {
-        Material::Glossy {
-            albedo,
-            specular,
-            exponent,
-        } => {
-            let s = (albedo + specular).max_element();
-            if s > 1.0 {
-                Material::Glossy {
-                    albedo: albedo / s,
-                    specular: specular / s,
-                    exponent,
-                }
-            } else {
-                m
-            }
-        }
-        _ => m,
-    }
-}
-
-/// How a diffuse or glossy material splits its sampling between the
-/// diffuse lobe and the Blinn-Phong lobe: by their albedo and specular
-/// weights (`None` when it reflects nothing).
-fn lobe_split(material: &Material) -> Option<(f32, f32, f32)> {
-    match *material {
-        Material::Diffuse { albedo } => (weight(albedo) > 0.0).then_some((1.0, 0.0, 0.0)),
-        Material::Glossy {
-            albedo,
-            specular,
-            exponent,
-        } => {
-            let (d, s) = (weight(albedo), weight(specular));
-            (d + s > 0.0).then(|| (d / (d + s), s / (d + s), exponent))
-        }
-        _ => None,
-    }
-}
-
-/// Density (solid angle) of sampling `wi` at a diffuse/glossy vertex.
-fn bsdf_pdf(material: &Material, n: Vec3, wo: Vec3, wi: Vec3) -> f32 {
-    let Some((p_d, p_s, exponent)) = lobe_split(material) else {
-        return 0.0;
-    };
-    let cos = n.dot(wi);
-    if cos <= 0.0 {
-        return 0.0;
-    }
-    let mut pdf = p_d * cos * FRAC_1_PI;
-    if p_s > 0.0 {
-        let h = (wi + wo).normalize_or_zero();
-        let cos_h = n.dot(h);
-        let wo_h = wo.dot(h);
-        if cos_h > 0.0 && wo_h > 0.0 {
-            pdf += p_s * (exponent + 1.0) / (2.0 * PI) * cos_h.powf(exponent) / (4.0 * wo_h);
-        }
-    }
-    pdf
-}
-
-/// A direction from a diffuse/glossy material's sampling density.
-fn bsdf_sample(material: &Material, n: Vec3, wo: Vec3, u0: f32, u1: f32, u2: f32) -> Option<Vec3> {
-    let (p_d, _, exponent) = lobe_split(material)?;
-    if u0 < p_d {
-        return Some(cosine_sample(n, u1, u2));
-    }
-    // Blinn-Phong half vector: cos θ_h = u1^(1/(n+1)).
-    let cos_h = u1.powf(1.0 / (exponent + 1.0));
-    let sin_h = (1.0 - cos_h * cos_h).max(0.0).sqrt();
-    let phi = 2.0 * PI * u2;
-    let (t, b) = n.any_orthonormal_pair();
-    let h = (t * (sin_h * phi.cos()) + b * (sin_h * phi.sin()) + n * cos_h).normalize();
-    let wi = 2.0 * wo.dot(h) * h - wo;
-    (n.dot(wi) > 0.0).then_some(wi)
 }
 
 /// The path integrator over one scene.
@@ -253,65 +160,34 @@ impl<'a> PathTracer<'a> {
             if depth == max_vertices {
                 break;
             }
-            let d = ray.dir;
             let p = ray.at(hit.t);
-            let material = plausible(self.query.material(&hit));
-            match material {
-                Material::Diffuse { .. } | Material::Glossy { .. } => {
-                    let n = hit.n_shading;
-                    let wo = -d;
-                    let at = SurfacePoint {
-                        hit: &hit,
-                        material: &material,
-                        p,
-                        wo,
-                    };
-                    let (direct, r) = self.next_event(at, rng);
-                    l += beta * direct;
-                    rays += r;
-                    let (u0, (u1, u2)) = (rng.next_1d(), rng.next_2d());
-                    let Some(wi) = bsdf_sample(&material, n, wo, u0, u1, u2) else {
-                        break;
-                    };
-                    let pdf = bsdf_pdf(&material, n, wo, wi);
-                    if pdf.is_nan() || pdf <= 0.0 || wi.dot(hit.n_geom) <= 0.0 {
-                        break;
-                    }
-                    beta *= brdf(&material, n, wo, wi) * (n.dot(wi) / pdf);
-                    prev = Some((pdf, n));
-                    ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), wi);
-                }
-                Material::Metal { reflectance, fresnel } => {
-                    let n = hit.n_shading;
-                    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
-                    beta *= if fresnel {
-                        schlick(reflectance, cos_i)
-                    } else {
-                        reflectance
-                    };
-                    let r = reflect(d, n);
-                    if r.dot(hit.n_geom) <= 0.0 {
-                        break;
-                    }
-                    prev = None;
-                    ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r);
-                }
-                Material::Glass { ior, tint } => {
-                    prev = None;
-                    match glass_scatter(d, &hit, ior, || rng.next_1d()) {
-                        GlassEvent::Reflect(r) => ray = Ray::new(offset_ray_origin(p, hit.n_geom, hit.p_err), r),
-                        GlassEvent::Refract { dir, eta } => {
-                            // Radiance scales by (η_i/η_t)² across the
-                            // interface (η_i: the medium the camera ray
-                            // comes from): a camera inside glass sees the
-                            // outside ior² brighter.
-                            beta *= tint * (eta * eta);
-                            ray = Ray::new(offset_ray_origin(p, -hit.n_geom, hit.p_err), dir);
-                        }
-                        GlassEvent::Absorb => break,
-                    }
-                }
+            let bsdf = bsdf::plausible(self.query.material(&hit));
+            let wo = -ray.dir;
+            if !bsdf::is_delta(&bsdf) {
+                let at = SurfacePoint {
+                    hit: &hit,
+                    bsdf: &bsdf,
+                    p,
+                    wo,
+                };
+                let (direct, r) = self.next_event(at, rng);
+                l += beta * direct;
+                rays += r;
             }
+            let Some(s) = bsdf::sample(&bsdf, &hit, wo, rng) else {
+                break;
+            };
+            // Radiance scales by (η_i/η_t)² across a refraction (η_i: the
+            // medium the camera ray comes from): a camera inside glass sees
+            // the outside ior² brighter.
+            beta *= if s.transmission {
+                s.weight * (s.eta * s.eta)
+            } else {
+                s.weight
+            };
+            prev = (!s.delta).then_some((s.pdf, hit.n_shading));
+            let side = if s.transmission { -hit.n_geom } else { hit.n_geom };
+            ray = Ray::new(offset_ray_origin(p, side, hit.p_err), s.wi);
             rays += 1;
             if depth + 1 >= RR_START {
                 let q = beta.max_element().min(0.95);
@@ -367,7 +243,7 @@ impl<'a> PathTracer<'a> {
     /// plus the environment; the reflected radiance towards `at.wo` and the
     /// shadow rays traced.
     fn next_event(&self, at: SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
-        let SurfacePoint { hit, material, p, wo } = at;
+        let SurfacePoint { hit, bsdf, p, wo } = at;
         let scene = self.query.scene;
         let n = hit.n_shading;
         let mut l = Vec3::ZERO;
@@ -411,7 +287,7 @@ impl<'a> PathTracer<'a> {
                 let cos = n.dot(wi);
                 let w = match pdf_l {
                     None => 1.0, // delta light: no other strategy
-                    Some(pdf_l) => self.weight_light(pdf_l, bsdf_pdf(material, n, wo, wi)),
+                    Some(pdf_l) => self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi)),
                 };
                 // Above the geometric surface too, as the BSDF side
                 // requires of its directions (else the two strategies
@@ -419,7 +295,7 @@ impl<'a> PathTracer<'a> {
                 if cos > 0.0 && w > 0.0 && wi.dot(hit.n_geom) > 0.0 && super::in_front(hit, to) {
                     rays += 1;
                     if !self.occluded(p, hit, wi, dist * shorten) {
-                        let f = brdf(material, n, wo, wi);
+                        let f = bsdf::eval(bsdf, hit, wo, wi);
                         // A delta light's density is its selection
                         // probability alone.
                         l += f * le * (cos * w / pdf_l.unwrap_or(prob));
@@ -433,10 +309,10 @@ impl<'a> PathTracer<'a> {
             {
                 let cos = n.dot(wi);
                 if cos > 0.0 && wi.dot(hit.n_geom) > 0.0 {
-                    let w = self.weight_light(pdf_l, bsdf_pdf(material, n, wo, wi));
+                    let w = self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi));
                     rays += 1;
                     if !self.occluded(p, hit, wi, f32::MAX) {
-                        l += brdf(material, n, wo, wi) * le * (cos * w / pdf_l);
+                        l += bsdf::eval(bsdf, hit, wo, wi) * le * (cos * w / pdf_l);
                     }
                 }
             }
@@ -444,14 +320,14 @@ impl<'a> PathTracer<'a> {
         }
         let env = self.env();
         if env != Vec3::ZERO && self.strategy != Strategy::BsdfOnly {
-            let wi = cosine_sample(n, e1, e2);
+            let wi = bsdf::cosine_sample(n, e1, e2);
             let cos = n.dot(wi);
             let pdf_l = cos * FRAC_1_PI;
             if pdf_l > 0.0 && wi.dot(hit.n_geom) > 0.0 {
-                let w = self.weight_light(pdf_l, bsdf_pdf(material, n, wo, wi));
+                let w = self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi));
                 rays += 1;
                 if !self.occluded(p, hit, wi, f32::MAX) {
-                    l += brdf(material, n, wo, wi) * env * (cos * w / pdf_l);
+                    l += bsdf::eval(bsdf, hit, wo, wi) * env * (cos * w / pdf_l);
                 }
             }
         }

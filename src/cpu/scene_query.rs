@@ -5,7 +5,7 @@ use crate::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
 use crate::kdtree::{KdTree, TraversalStats};
 use crate::math::{Ray, Vec2, Vec3, hit_point_error};
 use crate::render::PreparedScene;
-use crate::scene::{AreaFrame, AreaLight, Light, Material, Scene};
+use crate::scene::{AreaFrame, AreaLight, Bsdf, Light, Scene};
 
 /// A surface hit with everything shading needs.
 #[derive(Clone, Copy, Debug)]
@@ -31,7 +31,7 @@ pub struct SceneHit {
 impl SceneQuery<'_> {
     /// The material at `hit`, texture applied ([`Scene::material_at`]).
     #[inline]
-    pub fn material(&self, hit: &SceneHit) -> Material {
+    pub fn material(&self, hit: &SceneHit) -> Bsdf {
         self.scene.material_at(hit.material, hit.uv)
     }
 }

@@ -6,7 +6,7 @@
 use super::layout::*;
 use crate::kdtree::KdTree;
 use crate::math::Vec3;
-use crate::scene::{AreaFrame, CameraFrame, Light, Material, RenderSettings, Scene};
+use crate::scene::{AreaFrame, Bsdf, CameraFrame, Light, Material, RenderSettings, Scene};
 use bytemuck::{Pod, Zeroable};
 
 /// The scene as GPU arrays, a row per primitive, material and light (any
@@ -99,7 +99,7 @@ impl TextureArrays {
             );
         }
         let textures = (0..scene.materials.len() as u32)
-            .map(|m| match scene.material_textures.get(m as usize).copied().flatten() {
+            .map(|m| match scene.materials[m as usize].texture {
                 Some(k) if scene.texture_of(m).is_some() => {
                     let t = &scene.textures[k as usize];
                     GpuTexture {
@@ -142,28 +142,29 @@ fn pad_nonempty<T: Pod>(mut v: Vec<T>) -> Vec<T> {
     v
 }
 
-/// Converts one material.
+/// Converts one material (its BSDF and emission).
 pub fn gpu_material(m: &Material) -> GpuMaterial {
-    let (color, kind, specular, param) = match *m {
-        Material::Diffuse { albedo } => (albedo, MAT_DIFFUSE, Vec3::ZERO, 0.0),
-        Material::Glossy {
+    let (color, kind, specular, param) = match m.bsdf {
+        Bsdf::Diffuse { albedo } => (albedo, MAT_DIFFUSE, Vec3::ZERO, 0.0),
+        Bsdf::Glossy {
             albedo,
             specular,
             exponent,
         } => (albedo, MAT_GLOSSY, specular, exponent),
-        Material::Metal { reflectance, fresnel } => (
+        Bsdf::Metal { reflectance, fresnel } => (
             reflectance,
             if fresnel { MAT_METAL } else { MAT_MIRROR },
             Vec3::ZERO,
             0.0,
         ),
-        Material::Glass { ior, tint } => (tint, MAT_GLASS, Vec3::ZERO, ior),
+        Bsdf::Glass { ior, tint } => (tint, MAT_GLASS, Vec3::ZERO, ior),
     };
     GpuMaterial {
         color: a3(color),
         kind,
         specular: a3(specular),
         param,
+        emission: a3(m.emission),
         ..GpuMaterial::zeroed()
     }
 }
@@ -281,10 +282,7 @@ impl SceneArrays {
                 ..GpuSphere::zeroed()
             })
             .collect();
-        let mut materials: Vec<GpuMaterial> = scene.materials.iter().map(gpu_material).collect();
-        for (i, m) in materials.iter_mut().enumerate() {
-            m.emission = a3(scene.emission(i as u32));
-        }
+        let materials: Vec<GpuMaterial> = scene.materials.iter().map(gpu_material).collect();
         let mut triangles = triangles;
         let mut spheres = spheres;
         let mut lights: Vec<GpuLight> = scene.lights.iter().map(gpu_light).collect();

@@ -158,7 +158,7 @@ pub struct GpuRenderer {
     pub(super) camera: crate::scene::Camera,
     /// The materials and lights last uploaded, so [`crate::render::Renderer::render`]
     /// re-uploads only when a scene's differ (the viewer's edits).
-    pub(super) uploaded: (Vec<crate::scene::Material>, Vec<Light>, Vec<crate::math::Vec3>),
+    pub(super) uploaded: (Vec<crate::scene::Material>, Vec<Light>),
     /// The environment map uploaded to binding 14.
     pub(super) uploaded_environment: Option<std::sync::Arc<crate::scene::EnvironmentMap>>,
     pub(super) shadow_rays_per_hit: u64,
@@ -337,7 +337,7 @@ impl GpuRenderer {
             arrays_meta: arrays,
             tree,
             camera: scene.camera,
-            uploaded: (scene.materials.clone(), scene.lights.clone(), scene.emission.clone()),
+            uploaded: (scene.materials.clone(), scene.lights.clone()),
             uploaded_environment: scene.environment.clone(),
             shadow_rays_per_hit,
             max_binding,
@@ -515,7 +515,7 @@ impl GpuRenderer {
         self.queue
             .write_buffer(&self.lights, 0, &nonempty_bytes(&arrays.lights));
         self.arrays_meta = arrays;
-        self.uploaded = (scene.materials.clone(), scene.lights.clone(), scene.emission.clone());
+        self.uploaded = (scene.materials.clone(), scene.lights.clone());
         self.ctx_errors.check()
     }
 }
@@ -564,7 +564,7 @@ impl crate::render::Renderer for GpuRenderer {
         if !same_map {
             bail!("this GPU renderer was opened for another scene (the environment map differs)");
         }
-        if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights || self.uploaded.2 != scene.emission {
+        if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights {
             self.update_materials_and_lights(scene)?;
         }
         self.set_camera(scene.camera);

@@ -33,32 +33,17 @@ pub const SHADER_FILES: &[(&str, &str)] = &[
     wgsl_file!("kdtree.wgsl"),
     // One of STACK_FILES is inserted here (see `StackKind`).
     wgsl_file!("shade.wgsl"),
-    // One of TEXTURE_FILES is inserted here (see `FeatureSet::textures`).
+    wgsl_file!("bsdf.wgsl"),
+    // The texture lookups or their stand-in (`FeatureSet::textures`).
     wgsl_file!("main.wgsl"),
-    // One of ENVIRONMENT_FILES and one of PATH_FILES are inserted here
-    // (see `FeatureSet::environment_map`, `FeatureSet::path`).
+    // The environment map and the path integrator or their stand-ins
+    // (`FeatureSet::environment_map`, `FeatureSet::path`).
     wgsl_file!("rays.wgsl"),
 ];
 
 /// The traversal-stack implementations, one of which is composed after
 /// `kdtree.wgsl`: indexed by [`StackKind`].
 pub const STACK_FILES: [(&str, &str); 2] = [wgsl_file!("stack_private.wgsl"), wgsl_file!("stack_workgroup.wgsl")];
-
-/// The texture code, one of which is composed after `shade.wgsl`: the
-/// lookups and their bindings (11–13) for kernels with
-/// [`FeatureSet::textures`], stand-ins without bindings for the others (a
-/// pipeline binds what its module declares and uses, so an untextured
-/// kernel needs no texture buffers and no more than eight storage buffers).
-pub const TEXTURE_FILES: [(&str, &str); 2] = [wgsl_file!("textures_none.wgsl"), wgsl_file!("textures.wgsl")];
-
-/// The path integrator (`shaders/path.wgsl`, composed for kernels with
-/// [`FeatureSet::path`]) or its stand-in, which the Whitted kernel's
-/// `render` calls never: indexed by `FeatureSet::path`.
-pub const PATH_FILES: [(&str, &str); 2] = [wgsl_file!("path_none.wgsl"), wgsl_file!("path.wgsl")];
-
-/// The environment map's lookup and sampling with its binding (14), or
-/// the constant background: indexed by `FeatureSet::environment_map`.
-pub const ENVIRONMENT_FILES: [(&str, &str); 2] = [wgsl_file!("environment_none.wgsl"), wgsl_file!("environment.wgsl")];
 
 /// Where the k-d traversal stack lives.
 ///
@@ -86,123 +71,111 @@ impl StackKind {
     }
 }
 
-/// What a scene uses, so the composed kernel can leave the rest out (issue
-/// 8): each `false` becomes a `const` in the prelude and the code it guards
-/// is removed by the driver's constant folding. [`FeatureSet::ALL`] is the
-/// general kernel that renders every scene. Serializable so the CLI can put
-/// it into `--stats-json`; hashable so pipelines can be cached per set.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
-pub struct FeatureSet {
-    pub triangles: bool,
-    pub spheres: bool,
+/// Declares [`FeatureSet`] from one table: each flag's field, doc, and the
+/// WGSL it switches — the prelude constant that guards its code, and for
+/// some a pair of shader files (without, with) composed after an anchor
+/// file of [`SHADER_FILES`]. `ALL`, `NONE`, the names, the prelude and the
+/// file choice all come from the table, so a new flag is one line.
+macro_rules! feature_table {
+    ($( $(#[$doc:meta])* $field:ident => $wgsl:literal $(, files ($off:literal, $on:literal) after $anchor:literal)? ;)*) => {
+        /// What a scene uses, so the composed kernel can leave the rest out
+        /// (issue 8): each `false` becomes a `const` in the prelude and the
+        /// code it guards is removed by the driver's constant folding (or
+        /// its file is replaced by a stand-in). [`FeatureSet::ALL`] is the
+        /// general kernel that renders every scene. Serializable so the CLI
+        /// can put it into `--stats-json`; hashable so pipelines can be
+        /// cached per set.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+        pub struct FeatureSet {
+            $( $(#[$doc])* pub $field: bool, )*
+        }
+
+        impl FeatureSet {
+            /// Every feature: the kernel that renders any scene.
+            pub const ALL: FeatureSet = FeatureSet { $($field: true,)* };
+            /// No feature at all (an empty scene still gets a valid kernel).
+            pub const NONE: FeatureSet = FeatureSet { $($field: false,)* };
+            /// The number of flags.
+            pub const COUNT: usize = [$(stringify!($field)),*].len();
+            /// Every flag in table order: its name and its prelude constant.
+            pub const TABLE: [(&'static str, &'static str); Self::COUNT] = [$((stringify!($field), $wgsl)),*];
+            /// The flags that choose between two shader files: (the flag,
+            /// the file without it, with it, the anchor file they follow).
+            #[allow(clippy::type_complexity)]
+            const FILES: &'static [(fn(&FeatureSet) -> bool, (&'static str, &'static str), (&'static str, &'static str), &'static str)] = &[
+                $( $( (|f: &FeatureSet| f.$field, wgsl_file!($off), wgsl_file!($on), concat!("shaders/", $anchor)), )? )*
+            ];
+
+            /// Each flag's value, in table order.
+            fn flags(&self) -> [bool; Self::COUNT] {
+                [$(self.$field),*]
+            }
+
+            /// Each flag as a mutable reference, in table order.
+            fn flags_mut(&mut self) -> [&mut bool; Self::COUNT] {
+                [$(&mut self.$field),*]
+            }
+        }
+    };
+}
+
+feature_table! {
+    triangles => "HAS_TRIANGLES";
+    spheres => "HAS_SPHERES";
     /// Some triangle has per-vertex shading normals.
-    pub smooth_normals: bool,
-    pub diffuse: bool,
-    pub glossy: bool,
+    smooth_normals => "HAS_SMOOTH_NORMALS";
+    diffuse => "HAS_DIFFUSE";
+    glossy => "HAS_GLOSSY";
     /// Metal with Schlick Fresnel.
-    pub metal: bool,
+    metal => "HAS_METAL";
     /// Metal without Fresnel.
-    pub mirror: bool,
-    pub glass: bool,
-    pub point_lights: bool,
-    pub area_lights: bool,
+    mirror => "HAS_MIRROR";
+    glass => "HAS_GLASS";
+    point_lights => "HAS_POINT_LIGHTS";
+    area_lights => "HAS_AREA_LIGHTS";
     /// `max_depth > 1`: reflected / refracted rays are traced.
-    pub secondary_rays: bool,
+    secondary_rays => "HAS_SECONDARY_RAYS";
     /// Shadow rays pass through glass (`shadows_through_glass` with glass
     /// present).
-    pub glass_shadows: bool,
-    /// Image textures ([`crate::scene::Scene::uses_textures`]).
-    pub textures: bool,
+    glass_shadows => "HAS_GLASS_SHADOWS";
+    /// Image textures ([`crate::scene::Scene::uses_textures`]): the lookups
+    /// and their bindings (11–13), or stand-ins without bindings (a
+    /// pipeline binds what its module declares and uses, so an untextured
+    /// kernel needs no texture buffers and no more than eight storage
+    /// buffers).
+    textures => "HAS_TEXTURES", files ("textures_none.wgsl", "textures.wgsl") after "bsdf.wgsl";
     /// The path integrator (`[render] integrator = "path"`): the kernel
-    /// runs `path_sample` instead of the Whitted `camera_sample`.
-    pub path: bool,
+    /// runs `path_sample` (`shaders/path.wgsl`) instead of the Whitted
+    /// `camera_sample`; Whitted kernels get the stand-in, never called.
+    path => "HAS_PATH", files ("path_none.wgsl", "path.wgsl") after "main.wgsl";
     /// Path kernels: some primitive's material emits (emissive surfaces
     /// are lights: next events choose them, BSDF rays collect them).
-    pub emission: bool,
+    emission => "HAS_EMISSION";
     /// Path kernels: the background is not black, so it is a constant
     /// environment light (an extra shadow ray per next event).
-    pub environment: bool,
+    environment => "HAS_ENVIRONMENT";
     /// An environment map (`[environment] map`): rays that leave the scene
     /// look it up (either integrator), path kernels sample it
-    /// (`shaders/environment.wgsl`, one more storage buffer).
-    pub environment_map: bool,
+    /// (`shaders/environment.wgsl` with its binding, 14; else the constant
+    /// background of `environment_none.wgsl`).
+    environment_map => "HAS_ENVIRONMENT_MAP", files ("environment_none.wgsl", "environment.wgsl") after "main.wgsl";
 }
 
 impl FeatureSet {
-    /// Every feature: the kernel that renders any scene.
-    pub const ALL: FeatureSet = FeatureSet {
-        triangles: true,
-        spheres: true,
-        smooth_normals: true,
-        diffuse: true,
-        glossy: true,
-        metal: true,
-        mirror: true,
-        glass: true,
-        point_lights: true,
-        area_lights: true,
-        secondary_rays: true,
-        glass_shadows: true,
-        textures: true,
-        path: true,
-        emission: true,
-        environment: true,
-        environment_map: true,
-    };
-
-    /// No feature at all (an empty scene still gets a valid kernel).
-    pub const NONE: FeatureSet = FeatureSet {
-        triangles: false,
-        spheres: false,
-        smooth_normals: false,
-        diffuse: false,
-        glossy: false,
-        metal: false,
-        mirror: false,
-        glass: false,
-        point_lights: false,
-        area_lights: false,
-        secondary_rays: false,
-        glass_shadows: false,
-        textures: false,
-        path: false,
-        emission: false,
-        environment: false,
-        environment_map: false,
-    };
-
     /// The names of the features that are on (for reports and logs).
     pub fn names(&self) -> Vec<&'static str> {
-        let f = self;
-        [
-            (f.triangles, "triangles"),
-            (f.spheres, "spheres"),
-            (f.smooth_normals, "smooth_normals"),
-            (f.diffuse, "diffuse"),
-            (f.glossy, "glossy"),
-            (f.metal, "metal"),
-            (f.mirror, "mirror"),
-            (f.glass, "glass"),
-            (f.point_lights, "point_lights"),
-            (f.area_lights, "area_lights"),
-            (f.secondary_rays, "secondary_rays"),
-            (f.glass_shadows, "glass_shadows"),
-            (f.textures, "textures"),
-            (f.path, "path"),
-            (f.emission, "emission"),
-            (f.environment, "environment"),
-            (f.environment_map, "environment_map"),
-        ]
-        .into_iter()
-        .filter_map(|(on, name)| on.then_some(name))
-        .collect()
+        Self::TABLE
+            .iter()
+            .zip(self.flags())
+            .filter_map(|(&(name, _), on)| on.then_some(name))
+            .collect()
     }
 
     /// The features `scene` uses: primitive kinds present, kinds of the
     /// materials some primitive refers to, light kinds, smooth normals, and
     /// from the settings whether secondary rays and glass shadows can occur.
     pub fn of_scene(scene: &crate::scene::Scene) -> FeatureSet {
-        use crate::scene::{Light, Material};
+        use crate::scene::{Bsdf, Light};
         let mut f = FeatureSet::NONE;
         f.triangles = !scene.triangles.is_empty();
         f.spheres = !scene.spheres.is_empty();
@@ -219,12 +192,12 @@ impl FeatureSet {
             }
         }
         for (m, _) in scene.materials.iter().zip(&seen).filter(|(_, s)| **s) {
-            match m {
-                Material::Diffuse { .. } => f.diffuse = true,
-                Material::Glossy { .. } => f.glossy = true,
-                Material::Metal { fresnel: true, .. } => f.metal = true,
-                Material::Metal { fresnel: false, .. } => f.mirror = true,
-                Material::Glass { .. } => f.glass = true,
+            match m.bsdf {
+                Bsdf::Diffuse { .. } => f.diffuse = true,
+                Bsdf::Glossy { .. } => f.glossy = true,
+                Bsdf::Metal { fresnel: true, .. } => f.metal = true,
+                Bsdf::Metal { fresnel: false, .. } => f.mirror = true,
+                Bsdf::Glass { .. } => f.glass = true,
             }
         }
         for l in &scene.lights {
@@ -249,7 +222,7 @@ impl FeatureSet {
     /// needs besides the path integrator).
     pub fn emits(scene: &crate::scene::Scene) -> bool {
         let emissive = |m: u32| scene.emission(m) != crate::math::Vec3::ZERO;
-        !scene.emission.is_empty()
+        scene.has_emission()
             && (scene.triangles.iter().any(|t| emissive(t.material))
                 || scene.spheres.iter().any(|s| emissive(s.material)))
     }
@@ -271,44 +244,17 @@ impl FeatureSet {
 
     /// The features of either set.
     pub fn union(&self, other: &FeatureSet) -> FeatureSet {
-        let (mut a, mut b) = (*self, *other);
-        for (x, y) in a.flags_mut().into_iter().zip(b.flags_mut()) {
-            *x |= *y;
+        let mut a = *self;
+        for (x, y) in a.flags_mut().into_iter().zip(other.flags()) {
+            *x |= y;
         }
         a
     }
 
     /// True when every feature of `other` is also in `self`.
     pub fn covers(&self, other: &FeatureSet) -> bool {
-        let (mut a, mut b) = (*self, *other);
-        a.flags_mut().iter().zip(b.flags_mut().iter()).all(|(x, y)| **x || !**y)
+        self.flags().iter().zip(other.flags()).all(|(x, y)| *x || !y)
     }
-
-    /// Each feature as a mutable flag, in a fixed order.
-    fn flags_mut(&mut self) -> [&mut bool; FeatureSet::COUNT] {
-        [
-            &mut self.triangles,
-            &mut self.spheres,
-            &mut self.smooth_normals,
-            &mut self.diffuse,
-            &mut self.glossy,
-            &mut self.metal,
-            &mut self.mirror,
-            &mut self.glass,
-            &mut self.point_lights,
-            &mut self.area_lights,
-            &mut self.secondary_rays,
-            &mut self.glass_shadows,
-            &mut self.textures,
-            &mut self.path,
-            &mut self.emission,
-            &mut self.environment,
-            &mut self.environment_map,
-        ]
-    }
-
-    /// The number of flags.
-    pub const COUNT: usize = 17;
 
     /// A covering set for composition tests (all 2^17 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
@@ -330,26 +276,26 @@ impl FeatureSet {
 
     /// The prelude constants (`const HAS_…: bool`).
     fn wgsl_consts(&self) -> String {
-        let items = [
-            ("HAS_TRIANGLES", self.triangles),
-            ("HAS_SPHERES", self.spheres),
-            ("HAS_SMOOTH_NORMALS", self.smooth_normals),
-            ("HAS_DIFFUSE", self.diffuse),
-            ("HAS_GLOSSY", self.glossy),
-            ("HAS_METAL", self.metal),
-            ("HAS_MIRROR", self.mirror),
-            ("HAS_GLASS", self.glass),
-            ("HAS_POINT_LIGHTS", self.point_lights),
-            ("HAS_AREA_LIGHTS", self.area_lights),
-            ("HAS_SECONDARY_RAYS", self.secondary_rays),
-            ("HAS_GLASS_SHADOWS", self.glass_shadows),
-            ("HAS_TEXTURES", self.textures),
-            ("HAS_PATH", self.path),
-            ("HAS_EMISSION", self.emission),
-            ("HAS_ENVIRONMENT", self.environment),
-            ("HAS_ENVIRONMENT_MAP", self.environment_map),
-        ];
-        items.iter().map(|(n, v)| format!("const {n}: bool = {v};\n")).collect()
+        Self::TABLE
+            .iter()
+            .zip(self.flags())
+            .map(|(&(_, c), on)| format!("const {c}: bool = {on};\n"))
+            .collect()
+    }
+
+    /// The files this set composes after the anchor file `anchor` (one of
+    /// each file pair anchored there, in table order).
+    fn files_after(&self, anchor: &str) -> Vec<(&'static str, &'static str)> {
+        Self::FILES
+            .iter()
+            .filter(|f| f.3 == anchor)
+            .map(|&(flag, off, on, _)| if flag(self) { on } else { off })
+            .collect()
+    }
+
+    /// Every file a flag may compose (both of each pair).
+    pub fn switched_files() -> impl Iterator<Item = (&'static str, &'static str)> {
+        Self::FILES.iter().flat_map(|&(_, off, on, _)| [off, on])
     }
 }
 
@@ -480,15 +426,8 @@ impl ComposedShader {
                 let (sn, ss) = STACK_FILES[cfg.stack as usize];
                 parts.push((sn, ss.to_string()));
             }
-            if n == "shaders/shade.wgsl" {
-                let (tn, ts) = TEXTURE_FILES[cfg.features.textures as usize];
-                parts.push((tn, ts.to_string()));
-            }
-            if n == "shaders/main.wgsl" {
-                let (en, es) = ENVIRONMENT_FILES[cfg.features.environment_map as usize];
-                parts.push((en, es.to_string()));
-                let (pn, ps) = PATH_FILES[cfg.features.path as usize];
-                parts.push((pn, ps.to_string()));
+            for (fname, ftext) in cfg.features.files_after(n) {
+                parts.push((fname, ftext.to_string()));
             }
         }
         Self::from_parts(parts)
@@ -620,10 +559,11 @@ mod tests {
                 (SharedValue::F32(a), SharedValue::F32(b)) => assert_eq!(a.to_bits(), b.to_bits(), "{name}"),
                 _ => assert_eq!(want, got, "{name}"),
             }
-            for &(file, src) in SHADER_FILES
+            for (file, src) in SHADER_FILES
                 .iter()
-                .chain(STACK_FILES.iter())
-                .chain(TEXTURE_FILES.iter())
+                .copied()
+                .chain(STACK_FILES)
+                .chain(FeatureSet::switched_files())
             {
                 assert!(
                     !src.contains(&format!("const {name}:")) && !src.contains(&format!("override {name}:")),
@@ -652,10 +592,26 @@ mod tests {
 
     #[test]
     fn every_file_is_in_the_composition_and_nonempty() {
-        for (name, text) in SHADER_FILES.iter().chain(&STACK_FILES).chain(&TEXTURE_FILES) {
+        let all: Vec<_> = SHADER_FILES
+            .iter()
+            .copied()
+            .chain(STACK_FILES)
+            .chain(FeatureSet::switched_files())
+            .collect();
+        for (name, text) in &all {
             assert!(!text.trim().is_empty(), "{name} is empty");
         }
-        assert_eq!(SHADER_FILES.len(), 9);
+        assert_eq!(SHADER_FILES.len(), 10);
+        // Every file of shaders/ is composed somewhere (none forgotten).
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders");
+        for e in std::fs::read_dir(dir).unwrap() {
+            let name = format!("shaders/{}", e.unwrap().file_name().to_string_lossy());
+            assert!(all.iter().any(|(n, _)| *n == name), "{name} is in no composition");
+        }
+        // Every anchor names a composed file.
+        for &(_, _, _, anchor) in FeatureSet::FILES {
+            assert!(SHADER_FILES.iter().any(|(n, _)| *n == anchor), "{anchor}");
+        }
     }
 
     #[test]

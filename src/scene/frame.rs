@@ -4,13 +4,13 @@
 
 use super::meshes::load_mesh;
 use super::obj::{ObjModel, ObjOptions, UpAxis, quad_triangles};
-use super::{AreaLight, Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
+use super::{AreaLight, Bsdf, Camera, Light, LoadedScene, Material, RenderSettings, Scene, SceneError, Triangle};
 use crate::math::{Aabb, Vec3};
 use std::path::Path;
 
 /// A complete scene around one model, for `kdray render model.obj`:
 ///
-/// - the model's own MTL materials where it has them, [`Material::DEFAULT`]
+/// - the model's own MTL materials where it has them, [`Material::default_grey`]
 ///   otherwise; smooth shading;
 /// - a camera in front (+z) of the model's bounding sphere and slightly
 ///   above, looking at its centre with a 40° vertical field of view, far
@@ -67,10 +67,6 @@ pub fn frame_gltf(g: super::GltfModel, up: UpAxis) -> LoadedScene {
     s.triangles.truncate(s.triangles.len() - loaded.ground_triangles);
     loaded.ground_triangles = 0;
     s.materials.pop();
-    s.material_names.pop();
-    if !s.emission.is_empty() {
-        s.emission.pop();
-    }
     if let Some(c) = camera {
         let (eye, forward, cam_up) = (up.to_y_up(c.eye), up.to_y_up(c.look_at - c.eye), up.to_y_up(c.up));
         let (center, _) = super::bounding_sphere(&s.triangles, &[]);
@@ -113,17 +109,15 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
         vfov_deg,
     };
 
+    // The ground emits nothing and is untextured; a model whose MTL has
+    // `Ke` keeps it.
     let mut materials = model.materials;
-    let mut material_names = model.material_names;
-    // The ground emits nothing; a model whose MTL has `Ke` keeps it.
-    let mut emission = model.emission;
-    if !emission.is_empty() {
-        emission.resize(materials.len() + 1, Vec3::ZERO);
-    }
-    materials.push(Material::Diffuse {
-        albedo: Vec3::splat(0.5),
-    });
-    material_names.push("ground".into());
+    materials.push(Material::new(
+        "ground",
+        Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        },
+    ));
     let ground_material = (materials.len() - 1) as u32;
 
     let (corner, edge_u, edge_v) = ground_quad(&model.triangles);
@@ -150,19 +144,15 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
         ..RenderSettings::default()
     };
 
-    // The ground is untextured: `material_textures` stays shorter.
     LoadedScene {
         scene: Scene {
-            emission,
             camera,
             settings,
             materials,
-            material_names,
             lights,
             triangles,
             spheres: Vec::new(),
             textures: model.textures,
-            material_textures: model.material_textures,
             environment: None,
         },
         warnings: model.warnings,

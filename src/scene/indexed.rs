@@ -49,7 +49,6 @@ impl IndexedMesh {
         what: &str,
         smooth: bool,
         materials: Vec<Material>,
-        material_names: Vec<String>,
         mut warnings: Vec<String>,
     ) -> Result<ObjModel, SceneError> {
         let pos = &self.positions;
@@ -116,10 +115,7 @@ impl IndexedMesh {
         Ok(ObjModel {
             triangles,
             materials,
-            material_names,
-            emission: Vec::new(),
             textures: Vec::new(),
-            material_textures: Vec::new(),
             warnings,
         })
     }

@@ -3,7 +3,7 @@
 //! (read here: a few lines of text). Each becomes an [`ObjModel`] through
 //! the same triangle builder as OBJ ([`IndexedMesh`]), so normals,
 //! degenerate faces and errors behave alike. These formats carry no
-//! materials: their triangles get [`Material::DEFAULT`] (a scene's `mesh`
+//! materials: their triangles get [`Material::default_grey`] (a scene's `mesh`
 //! object can name one).
 
 use super::error::{read_input, reject_binary};
@@ -57,14 +57,7 @@ fn model(mesh: IndexedMesh, file: &Path, what: &str, opts: &ObjOptions) -> Resul
     if mesh.faces.is_empty() {
         return Err(SceneError::in_file(file, format!("{what} contains no faces")));
     }
-    mesh.into_model(
-        file,
-        what,
-        opts.smooth,
-        vec![Material::DEFAULT],
-        vec!["default".into()],
-        Vec::new(),
-    )
+    mesh.into_model(file, what, opts.smooth, vec![Material::default_grey()], Vec::new())
 }
 
 /// Checks a vertex position (`which` names it in the error).

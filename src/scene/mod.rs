@@ -92,10 +92,12 @@ impl CameraFrame {
     }
 }
 
-/// Surface materials, in physical terms (all colours are linear RGB
-/// reflectances in `[0, 1]`).
+/// How a surface scatters light: the BSDF's kind and parameters, in
+/// physical terms (all colours are linear RGB reflectances in `[0, 1]`).
+/// Both backends evaluate and sample it through one seam each
+/// (`src/cpu/bsdf.rs`, `shaders/bsdf.wgsl`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Material {
+pub enum Bsdf {
     /// Lambertian: BRDF `albedo / π`.
     Diffuse { albedo: Vec3 },
     /// Lambertian plus energy-normalized Blinn-Phong:
@@ -116,32 +118,74 @@ pub enum Material {
     Glass { ior: f32, tint: Vec3 },
 }
 
-impl Material {
-    /// The material used when a scene or model names none: mid-grey diffuse.
-    pub const DEFAULT: Material = Material::Diffuse {
+impl Bsdf {
+    /// The BSDF of the material used when a scene or model names none:
+    /// mid-grey diffuse.
+    pub const DEFAULT: Bsdf = Bsdf::Diffuse {
         albedo: Vec3::splat(0.7),
     };
 
-    /// The material with its base colour (diffuse and glossy albedo, metal
+    /// The BSDF with its base colour (diffuse and glossy albedo, metal
     /// reflectance, glass tint: what a texture modulates) multiplied by `c`.
-    pub fn with_base_color_scaled(self, c: Vec3) -> Material {
+    pub fn with_base_color_scaled(self, c: Vec3) -> Bsdf {
         match self {
-            Material::Diffuse { albedo } => Material::Diffuse { albedo: albedo * c },
-            Material::Glossy {
+            Bsdf::Diffuse { albedo } => Bsdf::Diffuse { albedo: albedo * c },
+            Bsdf::Glossy {
                 albedo,
                 specular,
                 exponent,
-            } => Material::Glossy {
+            } => Bsdf::Glossy {
                 albedo: albedo * c,
                 specular,
                 exponent,
             },
-            Material::Metal { reflectance, fresnel } => Material::Metal {
+            Bsdf::Metal { reflectance, fresnel } => Bsdf::Metal {
                 reflectance: reflectance * c,
                 fresnel,
             },
-            Material::Glass { ior, tint } => Material::Glass { ior, tint: tint * c },
+            Bsdf::Glass { ior, tint } => Bsdf::Glass { ior, tint: tint * c },
         }
+    }
+}
+
+/// One material of a scene or model: its name (for stats, the viewer and
+/// errors), how it scatters, what it emits and its texture. One row holds
+/// them all, so nothing keeps parallel lists equal in length by hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub bsdf: Bsdf,
+    /// Emitted radiance (zero for most). Surfaces emit on the side their
+    /// geometric normal faces (a triangle's winding, a sphere's outside).
+    /// Only the path integrator renders emission.
+    pub emission: Vec3,
+    /// The texture multiplying the base colour (an index into
+    /// `Scene::textures` or the model's textures). Only triangles with `uv`
+    /// are textured; anything else shows the base colour.
+    pub texture: Option<u32>,
+}
+
+impl Material {
+    /// A material named `name` scattering by `bsdf`, emitting nothing,
+    /// untextured.
+    pub fn new(name: impl Into<String>, bsdf: Bsdf) -> Material {
+        Material {
+            name: name.into(),
+            bsdf,
+            emission: Vec3::ZERO,
+            texture: None,
+        }
+    }
+
+    /// The material used when a scene or model names none: `default`,
+    /// [`Bsdf::DEFAULT`].
+    pub fn default_grey() -> Material {
+        Material::new("default", Bsdf::DEFAULT)
+    }
+
+    /// `self` emitting `emission`.
+    pub fn emitting(self, emission: Vec3) -> Material {
+        Material { emission, ..self }
     }
 }
 
@@ -386,25 +430,13 @@ pub struct LoadedScene {
 pub struct Scene {
     pub camera: Camera,
     pub settings: RenderSettings,
+    /// The materials primitives refer to by index.
     pub materials: Vec<Material>,
-    /// Names of `materials`, same indices (for stats, the viewer and errors).
-    pub material_names: Vec<String>,
-    /// Emitted radiance of `materials`, same indices; empty when nothing
-    /// emits (read through [`Scene::emission`]). Surfaces emit on the side
-    /// their geometric normal faces (a triangle's winding, a sphere's
-    /// outside). Only the path integrator renders emission.
-    pub emission: Vec<Vec3>,
     pub lights: Vec<Light>,
     pub triangles: Vec<Triangle>,
     pub spheres: Vec<Sphere>,
-    /// Image textures, referenced by `material_textures`.
+    /// Image textures, referenced by [`Material::texture`].
     pub textures: Vec<Texture>,
-    /// The texture multiplying each material's base colour (indices into
-    /// `textures`), same indices as `materials` but possibly shorter (the
-    /// materials past its end have none; empty when none has one). Read
-    /// through [`Scene::texture_of`]. Only triangles with `uv`
-    /// are textured; anything else shows the base colour.
-    pub material_textures: Vec<Option<u32>>,
     /// The environment map (`[environment] map`), which replaces
     /// `settings.background` as the radiance of rays that leave the scene
     /// (and, with the path integrator, lights it); `None` for the constant
@@ -416,7 +448,7 @@ impl Scene {
     /// The texture of material `m`, if it has one.
     #[inline]
     pub fn texture_of(&self, m: u32) -> Option<&Texture> {
-        let t = (*self.material_textures.get(m as usize)?)?;
+        let t = self.materials.get(m as usize)?.texture?;
         self.textures.get(t as usize)
     }
 
@@ -430,22 +462,28 @@ impl Scene {
                 .any(|t| t.uv.is_some() && self.texture_of(t.material).is_some())
     }
 
-    /// Material `m` as seen at a hit with texture coordinates `uv` (`None`
-    /// for spheres and triangles without coordinates): its base colour
-    /// multiplied by its texture there, if it has one. Both renderers shade
-    /// with this.
+    /// The BSDF of material `m` as seen at a hit with texture coordinates
+    /// `uv` (`None` for spheres and triangles without coordinates): its
+    /// base colour multiplied by its texture there, if it has one. Both
+    /// renderers shade with this.
     #[inline]
-    pub fn material_at(&self, m: u32, uv: Option<Vec2>) -> Material {
-        let material = self.materials[m as usize];
+    pub fn material_at(&self, m: u32, uv: Option<Vec2>) -> Bsdf {
+        let bsdf = self.materials[m as usize].bsdf;
         match (uv, self.texture_of(m)) {
-            (Some(uv), Some(t)) => material.with_base_color_scaled(t.sample(uv)),
-            _ => material,
+            (Some(uv), Some(t)) => bsdf.with_base_color_scaled(t.sample(uv)),
+            _ => bsdf,
         }
     }
+
     /// The radiance material `m` emits (zero for most).
     #[inline]
     pub fn emission(&self, m: u32) -> Vec3 {
-        self.emission.get(m as usize).copied().unwrap_or(Vec3::ZERO)
+        self.materials.get(m as usize).map_or(Vec3::ZERO, |m| m.emission)
+    }
+
+    /// True when some material emits (whether or not a primitive uses it).
+    pub fn has_emission(&self) -> bool {
+        self.materials.iter().any(|m| m.emission != Vec3::ZERO)
     }
 
     /// Number of primitives. Primitive ids used by the k-d tree and both

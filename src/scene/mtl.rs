@@ -3,7 +3,7 @@
 //! ([`mtl_material`]), plus the `map_Kd` texture each material names.
 
 use super::error::parse_number;
-use super::{Material, SceneError, Wrap};
+use super::{Bsdf, SceneError, Wrap};
 use crate::math::Vec3;
 use std::path::{Path, PathBuf};
 
@@ -25,8 +25,8 @@ struct MtlRaw {
 pub struct MtlMaterial {
     /// The `newmtl` name.
     pub name: String,
-    /// The mapped material ([`mtl_material`]).
-    pub material: Material,
+    /// The mapped BSDF ([`mtl_material`]).
+    pub bsdf: Bsdf,
     /// Emitted radiance (`Ke`; zero when absent).
     pub emission: Vec3,
     /// The `map_Kd` image, if any (not read yet: the OBJ reader loads the
@@ -264,12 +264,12 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
         out.into_iter()
             .map(|(name, r, texture)| MtlMaterial {
                 name,
-                material: match (mtl_material(&r), r.kd, &texture) {
+                bsdf: match (mtl_material(&r), r.kd, &texture) {
                     // A diffuse or glossy texture without `Kd` shows the
                     // texture's colours (a white base), not the 0.7 grey of
                     // a material with neither.
-                    (Material::Diffuse { .. }, None, Some(_)) => Material::Diffuse { albedo: Vec3::ONE },
-                    (Material::Glossy { specular, exponent, .. }, None, Some(_)) => Material::Glossy {
+                    (Bsdf::Diffuse { .. }, None, Some(_)) => Bsdf::Diffuse { albedo: Vec3::ONE },
+                    (Bsdf::Glossy { specular, exponent, .. }, None, Some(_)) => Bsdf::Glossy {
                         albedo: Vec3::ONE,
                         specular,
                         exponent,
@@ -299,13 +299,13 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
 /// 5. **Diffuse** with albedo `Kd` (0.7 grey when absent).
 ///
 /// All colours are clamped to `[0, 1]`.
-fn mtl_material(m: &MtlRaw) -> Material {
+fn mtl_material(m: &MtlRaw) -> Bsdf {
     let kd = m.kd;
     let ks = m.ks.unwrap_or(Vec3::ZERO);
     let illum = m.illum.unwrap_or(2);
     if matches!(illum, 4 | 6 | 7) || m.d.is_some_and(|d| d < 1.0) {
         let ior = m.ni.filter(|&n| n > 0.0).unwrap_or(1.5);
-        return Material::Glass {
+        return Bsdf::Glass {
             ior,
             tint: m.tf.or(kd).unwrap_or(Vec3::ONE),
         };
@@ -316,25 +316,25 @@ fn mtl_material(m: &MtlRaw) -> Material {
         } else {
             kd.unwrap_or(Vec3::ONE)
         };
-        return Material::Metal {
+        return Bsdf::Metal {
             reflectance,
             fresnel: illum == 5,
         };
     }
     let ns = m.ns.unwrap_or(0.0);
     if ns >= 900.0 && ks.min_element() >= 0.5 && kd.unwrap_or(Vec3::ZERO).max_element() < 0.1 {
-        return Material::Metal {
+        return Bsdf::Metal {
             reflectance: ks,
             fresnel: true,
         };
     }
     let albedo = kd.unwrap_or(Vec3::splat(0.7));
     if ks.max_element() > 0.0 && ns > 0.0 && illum >= 2 {
-        return Material::Glossy {
+        return Bsdf::Glossy {
             albedo,
             specular: ks,
             exponent: ns,
         };
     }
-    Material::Diffuse { albedo }
+    Bsdf::Diffuse { albedo }
 }

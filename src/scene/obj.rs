@@ -17,7 +17,7 @@
 use super::error::parse_number;
 use super::indexed::IndexedMesh;
 use super::mtl::{MtlTexture, parse_mtl_str};
-use super::{MAX_TEXCOORD, Material, SceneError, Texture, Triangle, Wrap};
+use super::{Bsdf, MAX_TEXCOORD, Material, SceneError, Texture, Triangle, Wrap};
 use crate::math::{Vec2, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -48,18 +48,13 @@ impl Default for ObjOptions {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObjModel {
     pub triangles: Vec<Triangle>,
+    /// The materials (the MTL `newmtl` names; `"default"`
+    /// ([`Material::default_grey`]) for faces with no or an unknown
+    /// material), with their emission (MTL `Ke`) and texture (an index into
+    /// `textures`).
     pub materials: Vec<Material>,
-    /// Names of `materials` (the MTL `newmtl` names; `"default"` for
-    /// [`Material::DEFAULT`], used by faces with no or an unknown material).
-    pub material_names: Vec<String>,
-    /// Emitted radiance of `materials` (MTL `Ke`), same indices; empty
-    /// when nothing emits.
-    pub emission: Vec<Vec3>,
     /// Image textures (MTL `map_Kd`, glTF base colour) of the materials.
     pub textures: Vec<Texture>,
-    /// Each material's texture (index into `textures`), same indices as
-    /// `materials`; empty when none has one.
-    pub material_textures: Vec<Option<u32>>,
     /// Problems that did not stop loading (missing MTL file, unknown
     /// material, dropped degenerate faces), each a full sentence naming the
     /// file and what was substituted.
@@ -188,17 +183,13 @@ struct ObjParser<'a> {
     face_texcoords: Vec<Option<[usize; 3]>>,
     /// Materials read from MTL files, by name, with their emission (`Ke`)
     /// and `map_Kd`.
-    library: HashMap<String, (Material, Vec3, Option<MtlTexture>)>,
+    library: HashMap<String, (Bsdf, Vec3, Option<MtlTexture>)>,
     materials: Vec<Material>,
-    /// Decoded textures and each material's (see [`ObjModel`]).
+    /// Decoded textures (see [`ObjModel`]).
     textures: Vec<Texture>,
-    material_textures: Vec<Option<u32>>,
     /// Textures by file and wrap mode (`None`: failed, already warned), so
     /// materials sharing an image decode it once.
     texture_cache: HashMap<(PathBuf, Wrap), Option<u32>>,
-    /// Emission of `materials`, same indices.
-    emission: Vec<Vec3>,
-    material_names: Vec<String>,
     current: Option<u32>,
     warned_unknown: Vec<String>,
     /// Elements kdray does not render (`l`, `p`, free-form `curv`,
@@ -229,12 +220,9 @@ impl<'a> ObjParser<'a> {
             faces: Vec::new(),
             face_texcoords: Vec::new(),
             textures: Vec::new(),
-            material_textures: Vec::new(),
             texture_cache: HashMap::new(),
             library: HashMap::new(),
-            emission: Vec::new(),
             materials: Vec::new(),
-            material_names: Vec::new(),
             current: None,
             warned_unknown: Vec::new(),
             unrendered: Vec::new(),
@@ -410,22 +398,22 @@ impl<'a> ObjParser<'a> {
         Ok(())
     }
 
-    /// Index of [`Material::DEFAULT`] in the model's list, adding it on first use.
+    /// Index of [`Material::default_grey`] in the model's list, adding it on first use.
     fn default_material(&mut self) -> u32 {
-        self.material_index("default", Material::DEFAULT, Vec3::ZERO, None)
+        self.material_index("default", Bsdf::DEFAULT, Vec3::ZERO, None)
     }
 
     /// The index of material `name`, adding it (and decoding its texture)
     /// on first use.
-    fn material_index(&mut self, name: &str, m: Material, emission: Vec3, texture: Option<MtlTexture>) -> u32 {
-        if let Some(i) = self.material_names.iter().position(|n| n == name) {
+    fn material_index(&mut self, name: &str, bsdf: Bsdf, emission: Vec3, texture: Option<MtlTexture>) -> u32 {
+        if let Some(i) = self.materials.iter().position(|m| m.name == name) {
             return i as u32;
         }
         let texture = texture.and_then(|t| self.texture(name, &t));
-        self.materials.push(m);
-        self.material_names.push(name.to_owned());
-        self.emission.push(emission);
-        self.material_textures.push(texture);
+        self.materials.push(Material {
+            texture,
+            ..Material::new(name, bsdf).emitting(emission)
+        });
         (self.materials.len() - 1) as u32
     }
 
@@ -493,7 +481,7 @@ impl<'a> ObjParser<'a> {
                     let (mats, warns) = parse_mtl_str(&String::from_utf8_lossy(&bytes), &path)?;
                     self.warnings.extend(warns);
                     for m in mats {
-                        self.library.insert(m.name, (m.material, m.emission, m.texture));
+                        self.library.insert(m.name, (m.bsdf, m.emission, m.texture));
                     }
                 }
                 Err(e) => self.warnings.push(format!(
@@ -511,22 +499,15 @@ impl<'a> ObjParser<'a> {
             return Err(SceneError::in_file(self.file, "OBJ file contains no faces"));
         }
         if !self.opts.materials {
-            self.materials = vec![Material::DEFAULT];
-            self.material_names = vec!["default".into()];
-            self.emission = vec![Vec3::ZERO];
-            self.material_textures.clear();
+            self.materials = vec![Material::default_grey()];
             for f in &mut self.faces {
                 f.2 = 0;
             }
         }
-        if self.emission.iter().all(|e| *e == Vec3::ZERO) {
-            self.emission.clear();
-        }
-        if self.material_textures.iter().all(Option::is_none) {
-            self.material_textures.clear();
+        if self.materials.iter().all(|m| m.texture.is_none()) {
             self.textures.clear();
         } else {
-            let textured = |m: u32| self.material_textures.get(m as usize).is_some_and(Option::is_some);
+            let textured = |m: u32| self.materials.get(m as usize).is_some_and(|m| m.texture.is_some());
             let bare = (self.faces.iter().zip(&self.face_texcoords))
                 .filter(|(f, t)| textured(f.2) && t.is_none())
                 .count();
@@ -545,17 +526,8 @@ impl<'a> ObjParser<'a> {
             texcoords: self.texcoords,
             face_texcoords: self.face_texcoords,
         };
-        let mut model = mesh.into_model(
-            self.file,
-            "OBJ file",
-            self.opts.smooth,
-            self.materials,
-            self.material_names,
-            self.warnings,
-        )?;
-        model.emission = self.emission;
+        let mut model = mesh.into_model(self.file, "OBJ file", self.opts.smooth, self.materials, self.warnings)?;
         model.textures = self.textures;
-        model.material_textures = self.material_textures;
         Ok(model)
     }
 }

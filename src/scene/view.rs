@@ -214,11 +214,9 @@ mod tests {
     fn loaded(camera: Camera) -> LoadedScene {
         LoadedScene {
             scene: Scene {
-                emission: Vec::new(),
                 camera,
                 settings: RenderSettings::default(),
                 materials: Vec::new(),
-                material_names: Vec::new(),
                 lights: Vec::new(),
                 triangles: Vec::new(),
                 spheres: vec![Sphere {
@@ -227,7 +225,6 @@ mod tests {
                     material: 0,
                 }],
                 textures: Vec::new(),
-                material_textures: Vec::new(),
                 environment: None,
             },
             warnings: Vec::new(),

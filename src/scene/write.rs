@@ -12,7 +12,7 @@
 //! renderer sees.
 
 use super::frame::ground_quad;
-use super::{Light, LoadedScene, Material, UpAxis};
+use super::{Bsdf, Light, LoadedScene, UpAxis};
 use crate::math::Vec3;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -29,7 +29,7 @@ pub fn model_scene_toml(loaded: &LoadedScene, model: &Path, up: UpAxis, scene_fi
     }
     let n_model = s.triangles.len() - 2;
     let ground_material = s.triangles[n_model].material as usize;
-    let Material::Diffuse { albedo: ground_albedo } = s.materials[ground_material] else {
+    let Bsdf::Diffuse { albedo: ground_albedo } = s.materials[ground_material].bsdf else {
         return Err("the ground of a bare model's scene is diffuse".into());
     };
     let (corner, edge_u, edge_v) = ground_quad(&s.triangles[..n_model]);

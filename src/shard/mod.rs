@@ -132,7 +132,7 @@ impl std::fmt::Display for ShardSpec {
 /// depend on, so that parts of different renders cannot be merged.
 ///
 /// Decision: the hash is of the *loaded* scene (camera, settings, every
-/// triangle's bits, spheres, materials, emission, lights) and of the
+/// triangle's bits, spheres, materials (emission and texture index included), lights) and of the
 /// acceleration structure, not of the input files' bytes: it covers every
 /// input file (meshes, MTL) and every command-line override (`--spp`,
 /// `--eye`, ...) at once, and a comment edited in a scene file does not
@@ -145,14 +145,13 @@ pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
     let scene = &prepared.scene;
     let mut h = blake3::Hasher::new();
     let mut text = format!(
-        "kdray render identity 1\nversion {} build {}\nbackend {}\ncamera {:?}\nsettings {:?}\nmaterials {:?}\nemission {:?}\nlights {:?}\nspheres {:?}\n",
+        "kdray render identity 1\nversion {} build {}\nbackend {}\ncamera {:?}\nsettings {:?}\nmaterials {:?}\nlights {:?}\nspheres {:?}\n",
         env!("CARGO_PKG_VERSION"),
         env!("KDRAY_BUILD_ID"),
         backend.name(),
         scene.camera,
         scene.settings,
         scene.materials,
-        scene.emission,
         scene.lights,
         scene.spheres,
     );
@@ -179,8 +178,8 @@ pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
     }
     h.update(&buf);
     // Textures by content (a part rendered with another image of the same
-    // name is foreign).
-    h.update(format!("textures {} of {:?}\n", scene.textures.len(), scene.material_textures).as_bytes());
+    // name is foreign); the materials above name theirs by index.
+    h.update(format!("textures {}\n", scene.textures.len()).as_bytes());
     for t in &scene.textures {
         h.update(format!("{}x{} {:?}\n", t.width, t.height, t.wrap).as_bytes());
         // Native byte order: the identity also names the build, and every

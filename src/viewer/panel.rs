@@ -7,7 +7,7 @@ use super::session::{ViewMode, heat_color};
 use crate::error_chain;
 use crate::math::Vec3;
 use crate::render::Backend;
-use crate::scene::{Integrator, Light, Material};
+use crate::scene::{Bsdf, Integrator, Light};
 use eframe::egui;
 use std::time::Instant;
 
@@ -246,7 +246,7 @@ impl ViewerApp {
         let Some(l) = self.scene.as_mut() else { return };
         ui.separator();
         ui.heading("Material");
-        let names = &l.prepared.scene.material_names;
+        let names: Vec<String> = l.materials.iter().map(|m| m.name.clone()).collect();
         let name = |i: u32| names.get(i as usize).cloned().unwrap_or_else(|| format!("#{i}"));
         egui::ComboBox::from_label("selected")
             .selected_text(l.selected.map_or("(click the image)".into(), name))
@@ -267,12 +267,12 @@ impl ViewerApp {
                 *v = Vec3::from(c);
             });
         };
-        match m {
-            Material::Diffuse { albedo } => {
+        match &mut m.bsdf {
+            Bsdf::Diffuse { albedo } => {
                 ui.label("diffuse");
                 color(ui, "albedo", albedo);
             }
-            Material::Glossy {
+            Bsdf::Glossy {
                 albedo,
                 specular,
                 exponent,
@@ -286,11 +286,11 @@ impl ViewerApp {
                         .text("exponent"),
                 );
             }
-            Material::Metal { reflectance, fresnel } => {
+            Bsdf::Metal { reflectance, fresnel } => {
                 ui.label(if *fresnel { "metal" } else { "mirror" });
                 color(ui, "reflectance", reflectance);
             }
-            Material::Glass { ior, tint } => {
+            Bsdf::Glass { ior, tint } => {
                 ui.label("glass");
                 ui.add(egui::Slider::new(ior, 1.0..=3.0).text("IOR"));
                 color(ui, "tint", tint);

@@ -3,23 +3,33 @@
 #![allow(dead_code)]
 
 use kdray::math::Vec3;
-use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
+use kdray::scene::{AreaLight, Bsdf, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
 
-/// An empty scene with one material list and the given camera.
-pub fn scene(camera: Camera, settings: RenderSettings, materials: Vec<Material>) -> Scene {
-    let material_names = (0..materials.len()).map(|i| format!("m{i}")).collect();
+/// An empty scene with the given camera and one material per BSDF (named
+/// `m0`, `m1`, …).
+pub fn scene(camera: Camera, settings: RenderSettings, bsdfs: Vec<Bsdf>) -> Scene {
+    let materials = bsdfs
+        .into_iter()
+        .enumerate()
+        .map(|(i, b)| Material::new(format!("m{i}"), b))
+        .collect();
     Scene {
-        emission: Vec::new(),
         camera,
         settings,
         materials,
-        material_names,
         lights: vec![],
         triangles: vec![],
         spheres: vec![],
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
+    }
+}
+
+/// Material `i` of `s` emits `e[i]` (the materials past `e`'s end keep
+/// theirs).
+pub fn set_emission(s: &mut Scene, e: &[Vec3]) {
+    for (m, &e) in s.materials.iter_mut().zip(e) {
+        m.emission = e;
     }
 }
 
@@ -71,26 +81,26 @@ pub fn settings(width: u32, height: u32, spp: u32) -> RenderSettings {
 /// the scene most agreement tests use.
 pub fn material_spheres(width: u32, height: u32, spp: u32) -> Scene {
     let materials = vec![
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.7, 0.7, 0.7),
         },
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.8, 0.2, 0.1),
         },
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: Vec3::new(0.1, 0.3, 0.7),
             specular: Vec3::splat(0.5),
             exponent: 60.0,
         },
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::new(1.0, 0.78, 0.34),
             fresnel: true,
         },
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::splat(0.9),
             fresnel: false,
         },
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::ONE,
         },

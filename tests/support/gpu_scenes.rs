@@ -4,7 +4,7 @@
 use kdray::gpu::{GpuContext, GpuRenderer};
 use kdray::math::Vec3;
 use kdray::render::{AccelKind, PreparedScene, RenderOutput};
-use kdray::scene::{AreaLight, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
+use kdray::scene::{AreaLight, Bsdf, Camera, Light, Material, RenderSettings, Scene, Sphere, Triangle};
 
 /// The one GPU context helper (`support::context`).
 #[allow(unused_imports)] // used by some of the test binaries
@@ -26,7 +26,6 @@ pub fn settings(width: u32, height: u32, spp: u32) -> RenderSettings {
 
 pub fn base_scene(settings: RenderSettings) -> Scene {
     Scene {
-        emission: Vec::new(),
         camera: Camera {
             eye: Vec3::new(0.0, 1.0, 4.0),
             look_at: Vec3::new(0.0, 0.7, 0.0),
@@ -35,19 +34,16 @@ pub fn base_scene(settings: RenderSettings) -> Scene {
         },
         settings,
         materials: Vec::new(),
-        material_names: Vec::new(),
         lights: Vec::new(),
         triangles: Vec::new(),
         spheres: Vec::new(),
         textures: Vec::new(),
-        material_textures: Vec::new(),
         environment: None,
     }
 }
 
-pub fn add_material(s: &mut Scene, name: &str, m: Material) -> u32 {
-    s.materials.push(m);
-    s.material_names.push(name.to_string());
+pub fn add_material(s: &mut Scene, name: &str, bsdf: Bsdf) -> u32 {
+    s.materials.push(Material::new(name, bsdf));
     (s.materials.len() - 1) as u32
 }
 
@@ -85,14 +81,14 @@ pub fn room(s: &mut Scene) {
     let white = add_material(
         s,
         "white",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::splat(0.75),
         },
     );
     let red = add_material(
         s,
         "red",
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.7, 0.15, 0.1),
         },
     );
@@ -124,23 +120,23 @@ pub fn materials_scene(settings: RenderSettings) -> Scene {
     let mut s = base_scene(settings);
     room(&mut s);
     let mats = [
-        Material::Diffuse {
+        Bsdf::Diffuse {
             albedo: Vec3::new(0.2, 0.6, 0.3),
         },
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: Vec3::new(0.3, 0.3, 0.7),
             specular: Vec3::splat(0.5),
             exponent: 40.0,
         },
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::new(0.95, 0.7, 0.3),
             fresnel: true,
         },
-        Material::Metal {
+        Bsdf::Metal {
             reflectance: Vec3::splat(0.9),
             fresnel: false,
         },
-        Material::Glass {
+        Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::new(0.95, 0.98, 0.9),
         },

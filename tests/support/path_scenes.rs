@@ -2,9 +2,9 @@
 //! the CPU tests (`tests/path_closed_form.rs`) and the same cases on the
 //! GPU (`tests/extreme_path.rs`).
 
-use super::common::{add_quad, add_sphere, camera, scene, settings};
+use super::common::{add_quad, add_sphere, camera, scene, set_emission, settings};
 use kdray::math::Vec3;
-use kdray::scene::{Integrator, Material, RenderSettings, Scene};
+use kdray::scene::{Bsdf, Integrator, RenderSettings, Scene};
 
 pub fn path_settings(w: u32, h: u32, spp: u32, max_depth: u32, background: Vec3) -> RenderSettings {
     RenderSettings {
@@ -20,7 +20,7 @@ pub fn white_furnace_sphere(c: Vec3, w: u32, spp: u32) -> Scene {
     let mut s = scene(
         camera(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 50.0),
         path_settings(w, w, spp, 50, c),
-        vec![Material::Diffuse { albedo: Vec3::ONE }],
+        vec![Bsdf::Diffuse { albedo: Vec3::ONE }],
     );
     add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
     s
@@ -32,9 +32,9 @@ pub fn emissive_box(a: f32, le: f32, settings: RenderSettings) -> Scene {
     let mut s = scene(
         camera(Vec3::new(0.1, -0.2, 0.3), Vec3::new(1.0, 0.3, -0.6), Vec3::Y, 70.0),
         settings,
-        vec![Material::Diffuse { albedo: Vec3::splat(a) }],
+        vec![Bsdf::Diffuse { albedo: Vec3::splat(a) }],
     );
-    s.emission = vec![Vec3::splat(le)];
+    set_emission(&mut s, &[Vec3::splat(le)]);
     let (x, y, z) = (Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0);
     let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
     for (corner, u, v) in [
@@ -66,7 +66,7 @@ pub fn camera_inside_glass(c: Vec3, ior: f32, settings: RenderSettings) -> Scene
             background: c,
             ..settings
         },
-        vec![Material::Glass { ior, tint: Vec3::ONE }],
+        vec![Bsdf::Glass { ior, tint: Vec3::ONE }],
     );
     add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
     s
@@ -79,15 +79,15 @@ pub fn tiny_emitter_over_grazing_glossy(w: u32, h: u32, spp: u32) -> Scene {
         camera(Vec3::new(0.0, 0.01, 4.0), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 30.0),
         path_settings(w, h, spp, 8, Vec3::splat(0.05)),
         vec![
-            Material::Glossy {
+            Bsdf::Glossy {
                 albedo: Vec3::splat(0.3),
                 specular: Vec3::splat(0.7),
                 exponent: 5000.0,
             },
-            Material::Diffuse { albedo: Vec3::ZERO },
+            Bsdf::Diffuse { albedo: Vec3::ZERO },
         ],
     );
-    s.emission = vec![Vec3::ZERO, Vec3::splat(1e8)];
+    set_emission(&mut s, &[Vec3::ZERO, Vec3::splat(1e8)]);
     add_quad(
         &mut s,
         Vec3::new(-50.0, 0.0, -50.0),

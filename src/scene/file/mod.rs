@@ -11,7 +11,7 @@
 use super::error::check_magnitude;
 use super::obj::{quad_triangles, resolve};
 use super::{
-    AreaLight, Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene,
+    AreaLight, Bsdf, Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene,
     SceneError, SourceLoc,
 };
 use super::{MAX_MAGNITUDE, Sphere, Texture, Triangle, UpAxis, scene_for_model};
@@ -77,10 +77,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
         cx,
         root: &root,
         materials: Vec::new(),
-        material_names: Vec::new(),
-        emission: Vec::new(),
         textures: Vec::new(),
-        material_textures: Vec::new(),
         mesh_cache: HashMap::new(),
         mesh_materials: HashMap::new(),
         warnings: Vec::new(),
@@ -94,7 +91,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
     if lights.is_empty()
         && settings.background == Vec3::ZERO
         && environment.is_none()
-        && b.emission.iter().all(|e| *e == Vec3::ZERO)
+        && b.materials.iter().all(|m| m.emission == Vec3::ZERO)
     {
         b.warnings.push(format!(
             "{}: the scene has no lights and a black background; the image will be black",
@@ -102,12 +99,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
         ));
     }
     // Every material has its emission: the scene's own and the MTL `Ke`.
-    let mut emission = b.emission;
-    debug_assert_eq!(emission.len(), b.materials.len());
-    emission.resize(b.materials.len(), Vec3::ZERO);
-    if emission.iter().all(|e| *e == Vec3::ZERO) {
-        emission.clear();
-    } else if settings.integrator == Integrator::Whitted {
+    if b.materials.iter().any(|m| m.emission != Vec3::ZERO) && settings.integrator == Integrator::Whitted {
         b.warnings.push(format!(
             "{}: materials with `emission` emit only with `integrator = \"path\"` (this scene is rendered \
              with whitted, where they do not shine)",
@@ -122,22 +114,15 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
             file.display()
         ));
     }
-    let mut material_textures = b.material_textures;
-    if !material_textures.is_empty() {
-        material_textures.resize(b.materials.len(), None);
-    }
     Ok(LoadedScene {
         scene: Scene {
-            emission,
             camera,
             settings,
             materials: b.materials,
-            material_names: b.material_names,
             lights,
             triangles,
             spheres,
             textures: b.textures,
-            material_textures,
             environment,
         },
         warnings: b.warnings,
@@ -263,13 +248,8 @@ struct Builder<'a, 'i> {
     cx: Cx<'a>,
     root: &'a Spanned<DeTable<'i>>,
     materials: Vec<Material>,
-    material_names: Vec<String>,
-    /// Emission of `materials`, same indices.
-    emission: Vec<Vec3>,
-    /// The mesh files' textures, and the texture of each material (only as
-    /// long as the last textured one; padded with `None` at the end).
+    /// The mesh files' textures (referenced by [`Material::texture`]).
     textures: Vec<Texture>,
-    material_textures: Vec<Option<u32>>,
     /// Parsed OBJ files by (path, smooth, read MTL), so a mesh placed many
     /// times is read once.
     mesh_cache: HashMap<(PathBuf, bool, bool), ObjModel>,
@@ -442,11 +422,11 @@ impl<'a, 'i> Builder<'a, 'i> {
         for (name, m) in table.iter() {
             let what = format!("material `{}`", name.get_ref());
             let emission;
-            let material = match self.kind(m, "material", &kinds)? {
+            let bsdf = match self.kind(m, "material", &kinds)? {
                 "diffuse" => {
                     let f: DiffuseFields = self.fields(m, &what)?;
                     emission = f.emission;
-                    Material::Diffuse {
+                    Bsdf::Diffuse {
                         albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
                     }
                 }
@@ -468,7 +448,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                     // more light than it receives. Kept as written (the
                     // original scenes use such values with whitted), said,
                     // and scaled down by the path integrator
-                    // (`cpu::path::plausible`).
+                    // (`cpu::bsdf::plausible`).
                     if (albedo + specular).max_element() > 1.0 {
                         let loc = cx.loc(&field_span(m, "specular"));
                         self.warnings.push(format!(
@@ -479,7 +459,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                             albedo + specular
                         ));
                     }
-                    Material::Glossy {
+                    Bsdf::Glossy {
                         albedo,
                         specular,
                         exponent: f.exponent.0,
@@ -488,7 +468,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                 k @ ("metal" | "mirror") => {
                     let f: MetalFields = self.fields(m, &what)?;
                     emission = f.emission;
-                    Material::Metal {
+                    Bsdf::Metal {
                         reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
                         fresnel: k == "metal",
                     }
@@ -502,16 +482,15 @@ impl<'a, 'i> Builder<'a, 'i> {
                             format!("glass `ior` must be positive (got {})", f.ior.0),
                         ));
                     }
-                    Material::Glass {
+                    Bsdf::Glass {
                         ior: f.ior.0,
                         tint: check_unit(&cx, m, "tint", f.tint.map_or(Vec3::ONE, |t| t.0))?,
                     }
                 }
             };
             let emission = check_nonneg(&cx, m, "emission", emission.map_or(Vec3::ZERO, |e| e.0))?;
-            self.materials.push(material);
-            self.material_names.push(name.get_ref().to_string());
-            self.emission.push(emission);
+            self.materials
+                .push(Material::new(name.get_ref().to_string(), bsdf).emitting(emission));
         }
         Ok(())
     }
@@ -549,22 +528,21 @@ impl<'a, 'i> Builder<'a, 'i> {
     }
 
     /// Index of the material an object names (or the default material when it
-    /// names none: a user material called `default`, else [`Material::DEFAULT`]).
+    /// names none: a user material called `default`, else
+    /// [`Material::default_grey`]).
     fn material_ref(&mut self, node: &Node<'i>, name: Option<&str>) -> Result<u32, SceneError> {
         let lookup = name.unwrap_or("default");
-        if let Some(i) = self.material_names.iter().position(|n| n == lookup) {
+        if let Some(i) = self.materials.iter().position(|m| m.name == lookup) {
             return Ok(i as u32);
         }
         let Some(name) = name else {
-            self.materials.push(Material::DEFAULT);
-            self.emission.push(Vec3::ZERO);
-            self.material_names.push("default".into());
+            self.materials.push(Material::default_grey());
             return Ok((self.materials.len() - 1) as u32);
         };
         let defined = if self.materials.is_empty() {
             "no materials are defined".to_owned()
         } else {
-            let mut names: Vec<&str> = self.material_names.iter().map(String::as_str).collect();
+            let mut names: Vec<&str> = self.materials.iter().map(|m| m.name.as_str()).collect();
             names.sort_unstable();
             format!("defined: {}", names.join(", "))
         };
@@ -678,16 +656,13 @@ impl<'a, 'i> Builder<'a, 'i> {
                     let mut ids = Vec::new();
                     let texture_base = self.textures.len() as u32;
                     self.textures.extend(model.textures.iter().cloned());
-                    for (k, (m, n)) in model.materials.iter().zip(&model.material_names).enumerate() {
-                        self.materials.push(*m);
-                        self.emission.push(model.emission.get(k).copied().unwrap_or(Vec3::ZERO));
-                        self.material_names.push(format!("{stem}/{n}"));
-                        let id = self.materials.len() - 1;
-                        if let Some(t) = model.material_textures.get(k).copied().flatten() {
-                            self.material_textures.resize(id, None);
-                            self.material_textures.push(Some(texture_base + t));
-                        }
-                        ids.push(id as u32);
+                    for m in &model.materials {
+                        self.materials.push(Material {
+                            name: format!("{stem}/{}", m.name),
+                            texture: m.texture.map(|t| texture_base + t),
+                            ..m.clone()
+                        });
+                        ids.push((self.materials.len() - 1) as u32);
                     }
                     self.mesh_materials.insert(path.clone(), ids);
                 }

@@ -27,7 +27,7 @@
 use super::error::read_input;
 use super::indexed::{Face, IndexedMesh};
 use super::obj::{ObjModel, ObjOptions};
-use super::{Camera, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, SceneError, Texture, Wrap};
+use super::{Bsdf, Camera, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, SceneError, Texture, Wrap};
 use crate::math::{Vec2, Vec3};
 use glam::{Mat3, Mat4};
 use std::path::Path;
@@ -260,25 +260,24 @@ pub fn parse_gltf_bytes(
             file.display()
         ));
     }
-    let mut all_materials = materials;
-    let mut all_names = names;
-    let mut all_emission: Vec<Vec3> = emission
+    // Emission only where some triangle uses the material (a file may
+    // define emissive materials nothing uses: they are no lights).
+    let mut all_materials: Vec<Material> = materials
         .into_iter()
+        .zip(names)
+        .zip(emission)
         .enumerate()
-        .map(|(k, e)| if used[k] { e } else { Vec3::ZERO })
+        .map(|(k, ((bsdf, name), e))| Material {
+            texture: material_textures[k],
+            ..Material::new(name, bsdf).emitting(if used[k] { e } else { Vec3::ZERO })
+        })
         .collect();
     if mesh.faces.iter().any(|f| f.2 == default_material) {
-        all_materials.push(Material::DEFAULT);
-        all_names.push("default".into());
-        all_emission.push(Vec3::ZERO);
+        all_materials.push(Material::default_grey());
     }
-    let mut model = mesh.into_model(file, "glTF file", opts.smooth, all_materials, all_names, warnings)?;
-    if all_emission.iter().any(|e| *e != Vec3::ZERO) {
-        model.emission = all_emission;
-    }
+    let mut model = mesh.into_model(file, "glTF file", opts.smooth, all_materials, warnings)?;
     if material_textures.iter().any(Option::is_some) {
         model.textures = textures;
-        model.material_textures = material_textures;
     }
     Ok(GltfModel { model, camera, lights })
 }
@@ -418,7 +417,7 @@ fn add_primitive(
 /// emission, mapping notes and base-colour textures (texture index and the
 /// texture coordinate set it reads).
 type Materials = (
-    Vec<Material>,
+    Vec<Bsdf>,
     Vec<String>,
     Vec<Vec3>,
     Vec<Option<String>>,
@@ -516,7 +515,7 @@ fn image_texture(
 ///   most 1, and exponent 2/α² − 2 with α = roughness² (the Blinn-Phong
 ///   lobe of the same width as a Beckmann lobe of that α), at most
 ///   10,000.
-pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
+pub fn map_material(m: &gltf::Material) -> (Bsdf, Option<String>) {
     let pbr = m.pbr_metallic_roughness();
     let c = pbr.base_color_factor();
     let raw = Vec3::new(c[0], c[1], c[2]);
@@ -534,7 +533,7 @@ pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
     {
         let ior = m.ior().unwrap_or(1.5);
         let ior = if ior.is_finite() && ior >= 1.0 { ior } else { 1.5 };
-        return (Material::Glass { ior, tint: base }, clamped);
+        return (Bsdf::Glass { ior, tint: base }, clamped);
     }
     if metallic >= 0.5 {
         let rough = (roughness > 0.2).then(|| format!("roughness {roughness} is rendered as a polished metal"));
@@ -543,7 +542,7 @@ pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
             (a, b) => a.or(b),
         };
         return (
-            Material::Metal {
+            Bsdf::Metal {
                 reflectance: base,
                 fresnel: true,
             },
@@ -551,12 +550,12 @@ pub fn map_material(m: &gltf::Material) -> (Material, Option<String>) {
         );
     }
     if roughness >= 0.9 {
-        return (Material::Diffuse { albedo: base }, clamped);
+        return (Bsdf::Diffuse { albedo: base }, clamped);
     }
     let alpha = (roughness * roughness).max(1e-6);
     let exponent = (2.0 / (alpha * alpha) - 2.0).min(MAX_EXPONENT);
     (
-        Material::Glossy {
+        Bsdf::Glossy {
             albedo: base * 0.96,
             specular: Vec3::splat(0.04),
             exponent,
