@@ -95,14 +95,53 @@ fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
     return clamp(0.5 * (rs * rs + rp * rp), 0.0, 1.0);
 }
 
+/// A rough metal, mirror or glass (microfacet.wgsl).
+fn is_rough(m: GpuMaterial) -> bool {
+    return HAS_MICROFACET && m.alpha > 0.0;
+}
+
 /// `bsdf::is_delta`: the material scatters only into discrete directions
 /// (it is followed, never lit by next events).
 fn bsdf_is_delta(m: GpuMaterial) -> bool {
-    return !((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY));
+    return !((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY) || is_rough(m));
+}
+
+/// `bsdf::has_transmission`: rough glass (next events also light it from
+/// below).
+fn bsdf_has_transmission(m: GpuMaterial) -> bool {
+    return is_rough(m) && m.kind == MAT_GLASS;
+}
+
+/// `bsdf::lit_cosine`: |cos θ_i| of a next event's direction when the
+/// material scatters light from there (above the surface by both normals,
+/// or below for one that transmits); 0 when it does not.
+fn bsdf_lit_cosine(m: GpuMaterial, s: Surface, wi: vec3<f32>) -> f32 {
+    let c = dot(s.n_s, wi);
+    let g = dot(wi, s.n_g);
+    if (c > 0.0 && g > 0.0) {
+        return c;
+    }
+    if (c < 0.0 && g < 0.0 && bsdf_has_transmission(m)) {
+        return -c;
+    }
+    return 0.0;
+}
+
+/// `bsdf::radiance_scale`: (η_i/η_t)² for light a rough glass transmits
+/// from `wi` (path kernels), 1 otherwise.
+fn bsdf_radiance_scale(m: GpuMaterial, s: Surface, wi: vec3<f32>) -> f32 {
+    if (bsdf_has_transmission(m) && dot(wi, s.n_g) < 0.0) {
+        let eta = select(m.param, 1.0 / m.param, s.front);
+        return eta * eta;
+    }
+    return 1.0;
 }
 
 /// `bsdf::eval`: f(wo, wi) (0 for delta materials).
 fn bsdf_eval(m: GpuMaterial, s: Surface, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
+    if (is_rough(m)) {
+        return microfacet_eval(m, s, wo, wi);
+    }
     if (bsdf_is_delta(m)) {
         return vec3<f32>(0.0);
     }
@@ -168,6 +207,9 @@ fn lobe_split(m: GpuMaterial) -> Lobes {
 /// `bsdf::pdf`: the solid-angle density with which `bsdf_sample` returns
 /// `wi`.
 fn bsdf_pdf(m: GpuMaterial, s: Surface, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
+    if (is_rough(m)) {
+        return microfacet_pdf(m, s, wo, wi);
+    }
     let n = s.n_s;
     let lobes = lobe_split(m);
     if (!lobes.ok) {
@@ -221,9 +263,10 @@ fn sample_lobes(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, u0: f32, u1: f32, u
 }
 
 /// `bsdf::sample`: a direction for the incoming `wo`, drawing three numbers
-/// for diffuse and glossy (always; path kernels only: Whitted never samples
-/// them), one for glass (not under total internal reflection), none for a
-/// mirror or metal. `ok` false when nothing is scattered there or the
+/// for diffuse, glossy (always; path kernels only: Whitted never samples
+/// them) and rough glass, two for a rough mirror or metal, one for smooth
+/// glass (not under total internal reflection), none for a smooth mirror or
+/// metal. `ok` false when nothing is scattered there or the
 /// direction would leave on the wrong side of the geometric surface.
 fn bsdf_sample(m: GpuMaterial, s: Surface, wo: vec3<f32>, rng: ptr<function, Rng>) -> BsdfSample {
     var o: BsdfSample;
@@ -233,6 +276,12 @@ fn bsdf_sample(m: GpuMaterial, s: Surface, wo: vec3<f32>, rng: ptr<function, Rng
     o.flags = BSDF_DELTA;
     let n = s.n_s;
     let d = -wo;
+    if (is_rough(m)) {
+        if (!HAS_PATH) {
+            return o;
+        }
+        return microfacet_sample(m, s, wo, rng);
+    }
     if (!bsdf_is_delta(m)) {
         if (!HAS_PATH) {
             return o;

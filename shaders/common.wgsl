@@ -59,7 +59,8 @@ struct GpuSphere {
 
 /// `kind` is one of the MAT_* constants. `color` is albedo (diffuse,
 /// glossy), reflectance (metal, mirror) or tint (glass); `param` is the
-/// Blinn-Phong exponent (glossy) or the index of refraction (glass).
+/// Blinn-Phong exponent (glossy) or the index of refraction (glass);
+/// `alpha` the GGX α of a rough metal, mirror or glass (0: smooth).
 struct GpuMaterial {
     color: vec3<f32>,
     kind: u32,
@@ -67,7 +68,7 @@ struct GpuMaterial {
     param: f32,
     /// Emitted radiance (path kernels read it).
     emission: vec3<f32>,
-    pad0: u32,
+    alpha: f32,
 }
 
 /// `kind` is LIGHT_POINT or LIGHT_AREA. Point: `position`, `emission` =

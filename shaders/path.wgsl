@@ -234,17 +234,18 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
             let to = ls.q - s.p;
             let dist = sqrt(dot(to, to));
             let wi = to / dist;
-            let c = dot(n, wi);
             var w = 1.0;
             if (!ls.delta) {
                 w = power_heuristic(ls.pdf, bsdf_pdf(m, s, wo, wi));
             }
-            // Above the geometric surface too, as BSDF samples must be.
-            if (c > 0.0 && w > 0.0 && dot(wi, s.n_g) > 0.0 && abs(dot(s.n_g, to)) > s.p_err) {
+            // On a side the BSDF scatters from, by both normals, as BSDF
+            // samples must be (`bsdf::lit_cosine`).
+            let c = bsdf_lit_cosine(m, s, wi);
+            if (c > 0.0 && w > 0.0 && abs(dot(s.n_g, to)) > s.p_err) {
                 *rays += 1u;
                 traced = true;
                 if (!occluded(s, wi, dist * ls.shorten)) {
-                    let f = bsdf_eval(m, s, wo, wi);
+                    let f = bsdf_eval(m, s, wo, wi) * bsdf_radiance_scale(m, s, wi);
                     l += f * ls.le * (c * w / ls.pdf);
                 }
             }
@@ -258,13 +259,14 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
         let es = environment_sample(e.x, e.y);
         var env_traced = false;
         if (es.ok) {
-            let c = dot(n, es.dir);
-            if (c > 0.0 && dot(es.dir, s.n_g) > 0.0) {
+            let c = bsdf_lit_cosine(m, s, es.dir);
+            if (c > 0.0) {
                 let w = power_heuristic(es.pdf, bsdf_pdf(m, s, wo, es.dir));
                 *rays += 1u;
                 env_traced = true;
                 if (!occluded(s, es.dir, F32_MAX)) {
-                    l += bsdf_eval(m, s, wo, es.dir) * es.le * (c * w / es.pdf);
+                    let f = bsdf_eval(m, s, wo, es.dir) * bsdf_radiance_scale(m, s, es.dir);
+                    l += f * es.le * (c * w / es.pdf);
                 }
             }
         }

@@ -66,6 +66,17 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
     return s;
 }
 
+/// `cpu::facing_cos`: cos θ_i of a light direction for Whitted's direct
+/// lighting, turned positive for a light below a surface that transmits
+/// (rough glass).
+fn facing_cos(m: GpuMaterial, s: Surface, wi: vec3<f32>) -> f32 {
+    let c = dot(s.n_s, wi);
+    if (c < 0.0 && bsdf_has_transmission(m) && dot(wi, s.n_g) < 0.0) {
+        return -c;
+    }
+    return c;
+}
+
 /// Transmittance of the shadow segment from `o` along unit `d` up to
 /// `t_max` (0 or 1, or a product of glass tints with shadows_through_glass).
 /// `rays` is incremented once per traced shadow ray.
@@ -104,12 +115,11 @@ fn shadow_transmittance(o_in: vec3<f32>, d: vec3<f32>, t_max_in: f32) -> vec3<f3
     return select(tr, vec3<f32>(0.0), blocked);
 }
 
-/// Direct lighting at a diffuse/glossy surface: the sum over lights of
-/// docs/transport.md. Draws 2·k² numbers per area light from `rng`, and
+/// Direct lighting at a surface with a non-delta BSDF: the sum over lights
+/// of docs/transport.md. Draws 2·k² numbers per area light from `rng`, and
 /// adds one to `rays` per traced shadow ray.
 fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>, rays: ptr<function, u32>) -> vec3<f32> {
     var l = vec3<f32>(0.0);
-    let n = s.n_s;
     // Loop rule (kdtree.wgsl): the exit iteration, one per light, and the
     // LOOPS_* of every skipped region with loops (the other light kind's
     // branch, a shadow ray not traced).
@@ -129,7 +139,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
             }
             let dist = sqrt(d2);
             let wi = to_l / dist;
-            let c = dot(n, wi);
+            let c = facing_cos(m, s, wi);
             // A light within the hit point's error bound of the surface
             // plane is in the plane as far as f32 can tell: no light (as
             // cpu::Integrator::direct_lighting).
@@ -161,7 +171,7 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                     }
                     let dist = sqrt(d2);
                     let wi = to_l / dist;
-                    let c = dot(n, wi);
+                    let c = facing_cos(m, s, wi);
                     let c_l = -dot(light.normal, wi);
                     if (c > 0.0 && c_l > 0.0 && abs(dot(s.n_g, to_l)) > s.p_err) {
                         let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);

@@ -332,8 +332,12 @@ fn check_bsdf(m: &Bsdf) {
             specular,
             exponent,
         } => unit(albedo) && unit(specular) && exponent.is_finite() && exponent >= 0.0,
-        Bsdf::Metal { reflectance, .. } => unit(reflectance),
-        Bsdf::Glass { ior, tint } => ior.is_finite() && ior > 0.0 && unit(tint),
+        Bsdf::Metal {
+            reflectance, roughness, ..
+        } => unit(reflectance) && (0.0..=1.0).contains(&roughness),
+        Bsdf::Glass { ior, tint, roughness } => {
+            ior.is_finite() && ior > 0.0 && unit(tint) && (0.0..=1.0).contains(&roughness)
+        }
     };
     assert!(ok, "invalid material {m:?}");
 }

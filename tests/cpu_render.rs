@@ -135,6 +135,7 @@ fn index_matched_glass_vanishes() {
             Bsdf::Glass {
                 ior: 1.0,
                 tint: Vec3::ONE,
+                roughness: 0.0,
             },
         ));
         let glass = s.materials.len() as u32 - 1;
@@ -167,6 +168,7 @@ fn max_depth_one_disables_reflection() {
             Bsdf::Metal {
                 reflectance: Vec3::ONE,
                 fresnel: false,
+                roughness: 0.0,
             },
         ),
     ];

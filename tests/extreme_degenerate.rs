@@ -63,6 +63,7 @@ fn degenerate_scene() -> Scene {
                 Bsdf::Metal {
                     reflectance: Vec3::splat(0.9),
                     fresnel: false,
+                    roughness: 0.0,
                 },
             ),
         ],

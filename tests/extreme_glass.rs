@@ -72,7 +72,14 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
                 shadows_through_glass: false,
                 background: Vec3::ZERO,
             },
-            materials: vec![Material::new("glass", Bsdf::Glass { ior, tint: Vec3::ONE })],
+            materials: vec![Material::new(
+                "glass",
+                Bsdf::Glass {
+                    ior,
+                    tint: Vec3::ONE,
+                    roughness: 0.0,
+                },
+            )],
             lights: vec![Light::Area(AreaLight {
                 corner: Vec3::new(-100.0, 5.0, -100.0),
                 edge_u: Vec3::new(200.0, 0.0, 0.0),
@@ -123,6 +130,7 @@ fn ior_one_glass_vanishes_on_both_backends() {
             Bsdf::Glass {
                 ior: 1.0,
                 tint: Vec3::ONE,
+                roughness: 0.0,
             },
         ));
         let glass = s.materials.len() as u32 - 1;
@@ -162,6 +170,7 @@ fn nested_glass_glass_on_diffuse_and_camera_inside_glass() {
             Bsdf::Glass {
                 ior: 1.5,
                 tint: Vec3::ONE,
+                roughness: 0.0,
             },
         );
         let g133 = gpu_scenes::add_material(
@@ -170,6 +179,7 @@ fn nested_glass_glass_on_diffuse_and_camera_inside_glass() {
             Bsdf::Glass {
                 ior: 1.33,
                 tint: Vec3::ONE,
+                roughness: 0.0,
             },
         );
         for (center, radius, material) in [

@@ -45,6 +45,7 @@ fn scene(camera: Camera, settings: RenderSettings) -> Scene {
                 Bsdf::Metal {
                     reflectance: Vec3::splat(0.9),
                     fresnel: false,
+                    roughness: 0.0,
                 },
             ),
         ],

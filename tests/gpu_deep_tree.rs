@@ -60,6 +60,7 @@ fn maximum_depth_tree_renders_like_brute_force() {
         Bsdf::Metal {
             reflectance: Vec3::splat(0.8),
             fresnel: false,
+            roughness: 0.0,
         },
     );
     for (i, z) in [-1.2f32, 0.0, 1.2].iter().enumerate() {

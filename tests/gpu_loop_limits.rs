@@ -70,6 +70,7 @@ fn specular_props(s: &mut Scene) {
         Bsdf::Metal {
             reflectance: Vec3::splat(0.9),
             fresnel: false,
+            roughness: 0.0,
         },
     ));
     s.materials.push(Material::new(
@@ -77,6 +78,7 @@ fn specular_props(s: &mut Scene) {
         Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::new(0.9, 1.0, 0.9),
+            roughness: 0.0,
         },
     ));
     add_quad(

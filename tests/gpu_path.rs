@@ -86,6 +86,7 @@ fn camera_inside_glass_under_a_sky() {
         Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::ONE,
+            roughness: 0.0,
         },
     );
     s.spheres.push(Sphere {

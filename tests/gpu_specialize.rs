@@ -132,6 +132,7 @@ fn a_material_kind_edit_widens_the_kernel() {
     edited.materials[ball as usize].bsdf = Bsdf::Glass {
         ior: 1.5,
         tint: Vec3::ONE,
+        roughness: 0.0,
     };
     r.update_materials_and_lights(&edited).unwrap();
     assert!(r.features().glass, "the kernel was not widened");
@@ -155,13 +156,17 @@ fn a_material_kind_edit_widens_the_kernel() {
 /// no primitive kind), smooth normals need triangles, glass shadows need
 /// glass, textures a textured triangle, emission and the environment the
 /// path integrator (emission an emissive primitive, the environment a
-/// non-black background, which a path scene without it has black).
+/// non-black background, which a path scene without it has black,
+/// microfacets a rough metal, mirror or glass: their roughness, or a rough
+/// metal when none is wanted).
 /// Primitives cycle through the wanted material kinds so every kind is
 /// used; each wanted light kind gets one light.
 fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     let mut f = want;
     f.path |= f.emission || f.environment;
     f.triangles |= f.emission && !f.spheres;
+    f.metal |= f.microfacet && !(f.metal || f.mirror || f.glass);
+    let rough = if f.microfacet { 0.4 } else { 0.0 };
     let has_material = f.diffuse || f.glossy || f.metal || f.mirror || f.glass;
     f.glass |= f.glass_shadows;
     f.triangles |=
@@ -200,6 +205,7 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             Bsdf::Metal {
                 reflectance: Vec3::new(0.9, 0.6, 0.5),
                 fresnel: true,
+                roughness: rough,
             },
         ),
         (
@@ -207,6 +213,7 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             Bsdf::Metal {
                 reflectance: Vec3::splat(0.9),
                 fresnel: false,
+                roughness: rough,
             },
         ),
         (
@@ -214,6 +221,7 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             Bsdf::Glass {
                 ior: 1.5,
                 tint: Vec3::ONE,
+                roughness: rough,
             },
         ),
     ];

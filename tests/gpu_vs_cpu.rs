@@ -60,6 +60,7 @@ fn glass_with_total_internal_reflection() {
         Bsdf::Glass {
             ior: 1.6,
             tint: Vec3::new(0.9, 0.95, 1.0),
+            roughness: 0.0,
         },
     );
     s.spheres.push(Sphere {
@@ -357,10 +358,12 @@ fn textured_metal_and_glass() {
     scene.materials[photo].bsdf = Bsdf::Glass {
         ior: 1.5,
         tint: Vec3::ONE,
+        roughness: 0.0,
     };
     scene.materials[tiles].bsdf = Bsdf::Metal {
         reflectance: Vec3::splat(0.9),
         fresnel: true,
+        roughness: 0.0,
     };
     scene.settings = kdray::scene::RenderSettings {
         integrator: kdray::scene::Integrator::Whitted,

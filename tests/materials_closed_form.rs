@@ -508,6 +508,7 @@ fn metal_plane_follows_schlick_at_set_angles() {
         Bsdf::Metal {
             reflectance: f0.as_vec3(),
             fresnel: true,
+            roughness: 0.0,
         },
         rgb(0.8, 1.0, 0.6),
         |c| f0 + (DVec3::ONE - f0) * (1.0 - c).powi(5),
@@ -524,6 +525,7 @@ fn mirror_plane_reflects_its_reflectance_at_every_angle() {
         Bsdf::Metal {
             reflectance: r.as_vec3(),
             fresnel: false,
+            roughness: 0.0,
         },
         rgb(0.8, 1.0, 0.6),
         |_| r,
@@ -600,6 +602,7 @@ fn glass_slab_matches_the_interface_recursion() {
         Bsdf::Glass {
             ior: ior as f32,
             tint: tint.as_vec3(),
+            roughness: 0.0,
         },
     );
     // Top face y = 0 facing +y, bottom face y = −0.2 facing −y.
@@ -660,6 +663,7 @@ fn shadows_through_glass_are_tinted_once_per_surface() {
         Bsdf::Glass {
             ior: 1.5,
             tint: tint.as_vec3(),
+            roughness: 0.0,
         },
     );
     add_floor(&mut s, floor);

@@ -99,6 +99,7 @@ fn glossy_and_metal_furnaces_do_not_exceed_one() {
         Bsdf::Metal {
             reflectance: Vec3::ONE,
             fresnel: true,
+            roughness: 0.0,
         },
     ] {
         let mut s = scene(

@@ -158,28 +158,32 @@ material = "gold"
         mat("gold").1,
         Bsdf::Metal {
             reflectance: Vec3::new(1.0, 0.78, 0.34),
-            fresnel: true
+            fresnel: true,
+            roughness: 0.0
         }
     );
     assert_eq!(
         mat("m").1,
         Bsdf::Metal {
             reflectance: Vec3::splat(0.95),
-            fresnel: false
+            fresnel: false,
+            roughness: 0.0
         }
     );
     assert_eq!(
         mat("glass").1,
         Bsdf::Glass {
             ior: 1.5,
-            tint: Vec3::new(1.0, 0.9, 0.8)
+            tint: Vec3::new(1.0, 0.9, 0.8),
+            roughness: 0.0
         }
     );
     assert_eq!(
         mat("clear").1,
         Bsdf::Glass {
             ior: 1.33,
-            tint: Vec3::ONE
+            tint: Vec3::ONE,
+            roughness: 0.0
         }
     );
     // The triangle names no material: the default one is added.

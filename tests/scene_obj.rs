@@ -98,35 +98,40 @@ fn mtl_mapping() {
         get("chrome"),
         Bsdf::Metal {
             reflectance: Vec3::splat(0.9),
-            fresnel: false
+            fresnel: false,
+            roughness: 0.0
         }
     );
     assert_eq!(
         get("fresnel_gold"),
         Bsdf::Metal {
             reflectance: Vec3::new(1.0, 0.78, 0.34),
-            fresnel: true
+            fresnel: true,
+            roughness: 0.0
         }
     );
     assert_eq!(
         get("polished"),
         Bsdf::Metal {
             reflectance: Vec3::splat(0.8),
-            fresnel: true
+            fresnel: true,
+            roughness: 0.0
         }
     );
     assert_eq!(
         get("window"),
         Bsdf::Glass {
             ior: 1.45,
-            tint: Vec3::new(0.8, 0.9, 1.0)
+            tint: Vec3::new(0.8, 0.9, 1.0),
+            roughness: 0.0
         }
     );
     assert_eq!(
         get("crystal"),
         Bsdf::Glass {
             ior: 2.4,
-            tint: Vec3::new(0.9, 1.0, 0.9)
+            tint: Vec3::new(0.9, 1.0, 0.9),
+            roughness: 0.0
         }
     );
     assert_eq!(

@@ -399,18 +399,25 @@ fn textures_scale_every_base_colour() {
             Bsdf::Metal {
                 reflectance: Vec3::ONE,
                 fresnel: true,
+                roughness: 0.0,
             },
             Bsdf::Metal {
                 reflectance: c,
                 fresnel: true,
+                roughness: 0.0,
             },
         ),
         (
             Bsdf::Glass {
                 ior: 1.5,
                 tint: Vec3::ONE,
+                roughness: 0.0,
             },
-            Bsdf::Glass { ior: 1.5, tint: c },
+            Bsdf::Glass {
+                ior: 1.5,
+                tint: c,
+                roughness: 0.0,
+            },
         ),
     ];
     for (m, want) in cases {

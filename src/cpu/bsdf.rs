@@ -16,6 +16,7 @@
 //! whole weight.
 
 use super::SceneHit;
+use super::microfacet::{self as mf, Ggx};
 use crate::math::Vec3;
 use crate::rng::SampleStream;
 use crate::scene::Bsdf;
@@ -49,7 +50,61 @@ pub struct BsdfSample {
 /// metal, glass): it cannot be lit by next events, only followed.
 #[inline]
 pub fn is_delta(b: &Bsdf) -> bool {
-    matches!(b, Bsdf::Metal { .. } | Bsdf::Glass { .. })
+    match *b {
+        Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } => roughness == 0.0,
+        Bsdf::Diffuse { .. } | Bsdf::Glossy { .. } => false,
+    }
+}
+
+/// True when `b` scatters light through the surface into directions with a
+/// density (rough glass): next events then also sample lights on the far
+/// side ([`lit_cosine`]).
+#[inline]
+pub fn has_transmission(b: &Bsdf) -> bool {
+    matches!(*b, Bsdf::Glass { roughness, .. } if roughness > 0.0)
+}
+
+/// The GGX distribution of a rough metal or glass (`None` for every other
+/// BSDF, smooth ones included).
+#[inline]
+fn ggx_of(b: &Bsdf) -> Option<Ggx> {
+    match *b {
+        Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } if roughness > 0.0 => Some(Ggx {
+            alpha: mf::alpha_of(roughness),
+        }),
+        _ => None,
+    }
+}
+
+/// `|cos θ_i|` of a next event's direction `wi` at `hit` when `b` scatters
+/// light arriving from there: above the surface (by the shading normal and
+/// the geometric one alike, so the two never disagree near a smooth-shaded
+/// terminator), or below it for a BSDF that transmits. `None` otherwise.
+#[inline]
+pub fn lit_cosine(b: &Bsdf, hit: &SceneHit, wi: Vec3) -> Option<f32> {
+    let cos = hit.n_shading.dot(wi);
+    let geom = wi.dot(hit.n_geom);
+    if cos > 0.0 && geom > 0.0 {
+        Some(cos)
+    } else if cos < 0.0 && geom < 0.0 && has_transmission(b) {
+        Some(-cos)
+    } else {
+        None
+    }
+}
+
+/// The path integrator's radiance factor `(η_i/η_t)²` for light that `b`
+/// transmits from `wi` to `wo` (1 for reflection and for BSDFs that do not
+/// transmit). Whitted leaves it out, as for smooth glass.
+#[inline]
+pub fn radiance_scale(b: &Bsdf, hit: &SceneHit, wi: Vec3) -> f32 {
+    match *b {
+        Bsdf::Glass { ior, roughness, .. } if roughness > 0.0 && wi.dot(hit.n_geom) < 0.0 => {
+            let eta = if hit.front_face { 1.0 / ior } else { ior };
+            eta * eta
+        }
+        _ => 1.0,
+    }
 }
 
 /// Average of the three channels (the weight of a colour for choosing a
@@ -74,6 +129,30 @@ pub fn eval(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> Vec3 {
             let cos_h = n.dot(h).max(0.0);
             albedo * FRAC_1_PI + specular * ((exponent + 8.0) / (8.0 * PI) * cos_h.powf(exponent))
         }
+        Bsdf::Metal {
+            reflectance,
+            fresnel,
+            roughness,
+        } if roughness > 0.0 => mf::conductor_eval(
+            Ggx {
+                alpha: mf::alpha_of(roughness),
+            },
+            reflectance,
+            fresnel,
+            hit,
+            wo,
+            wi,
+        ),
+        Bsdf::Glass { ior, tint, roughness } if roughness > 0.0 => mf::dielectric_eval(
+            Ggx {
+                alpha: mf::alpha_of(roughness),
+            },
+            ior,
+            tint,
+            hit,
+            wo,
+            wi,
+        ),
         Bsdf::Metal { .. } | Bsdf::Glass { .. } => Vec3::ZERO,
     }
 }
@@ -98,6 +177,12 @@ fn lobe_split(b: &Bsdf) -> Option<(f32, f32, f32)> {
 
 /// The solid-angle density with which [`sample`] returns `wi`.
 pub fn pdf(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> f32 {
+    if let Some(g) = ggx_of(b) {
+        return match *b {
+            Bsdf::Glass { ior, .. } => mf::dielectric_pdf(g, ior, hit, wo, wi),
+            _ => mf::conductor_pdf(g, hit, wo, wi),
+        };
+    }
     let n = hit.n_shading;
     let Some((p_d, p_s, exponent)) = lobe_split(b) else {
         return 0.0;
@@ -119,9 +204,9 @@ pub fn pdf(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> f32 {
 }
 
 /// A direction from `b` at `hit` for the incoming ray `wo`, drawing its
-/// random numbers from `rng`: three for diffuse and glossy (always), one
-/// for glass (not under total internal reflection), none for a mirror or
-/// metal. `None` when the BSDF scatters nothing there, or the direction
+/// random numbers from `rng`: three for diffuse, glossy and rough glass
+/// (always), two for a rough mirror or metal, one for smooth glass (not
+/// under total internal reflection), none for a smooth mirror or metal. `None` when the BSDF scatters nothing there, or the direction
 /// would leave on the wrong side of the geometric surface (a shading
 /// normal far from the geometric one).
 pub fn sample(b: &Bsdf, hit: &SceneHit, wo: Vec3, rng: &mut SampleStream) -> Option<BsdfSample> {
@@ -143,7 +228,40 @@ pub fn sample(b: &Bsdf, hit: &SceneHit, wo: Vec3, rng: &mut SampleStream) -> Opt
                 eta: 1.0,
             })
         }
-        Bsdf::Metal { reflectance, fresnel } => {
+        Bsdf::Metal {
+            reflectance,
+            fresnel,
+            roughness,
+        } if roughness > 0.0 => {
+            let u = rng.next_2d();
+            mf::conductor_sample(
+                Ggx {
+                    alpha: mf::alpha_of(roughness),
+                },
+                reflectance,
+                fresnel,
+                hit,
+                wo,
+                u,
+            )
+        }
+        Bsdf::Glass { ior, tint, roughness } if roughness > 0.0 => {
+            let (uc, u) = (rng.next_1d(), rng.next_2d());
+            mf::dielectric_sample(
+                Ggx {
+                    alpha: mf::alpha_of(roughness),
+                },
+                ior,
+                tint,
+                hit,
+                wo,
+                uc,
+                u,
+            )
+        }
+        Bsdf::Metal {
+            reflectance, fresnel, ..
+        } => {
             let d = -wo;
             let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
             let f = if fresnel {
@@ -161,7 +279,7 @@ pub fn sample(b: &Bsdf, hit: &SceneHit, wo: Vec3, rng: &mut SampleStream) -> Opt
                 eta: 1.0,
             })
         }
-        Bsdf::Glass { ior, tint } => smooth_dielectric(-wo, hit, ior, tint, || rng.next_1d()),
+        Bsdf::Glass { ior, tint, .. } => smooth_dielectric(-wo, hit, ior, tint, || rng.next_1d()),
     }
 }
 

@@ -6,6 +6,7 @@
 //! tiles are scheduled, and the GPU kernel draws the very same numbers.
 
 pub mod bsdf;
+pub mod microfacet;
 mod path;
 mod scene_query;
 
@@ -279,7 +280,6 @@ impl Integrator<'_> {
     fn direct_lighting(&self, at: SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
         let SurfacePoint { hit, bsdf, p, wo } = at;
         let scene = &self.query.scene;
-        let n = hit.n_shading;
         let mut l = Vec3::ZERO;
         let mut rays = 0;
         for (light, frame) in scene.lights.iter().zip(self.query.area_frames()) {
@@ -289,7 +289,7 @@ impl Integrator<'_> {
                     let dist2 = to.length_squared();
                     let dist = dist2.sqrt();
                     let wi = to / dist;
-                    let cos = n.dot(wi);
+                    let cos = facing_cos(bsdf, hit, wi);
                     // A light within the hit point's error bound of the
                     // surface plane is in the plane as far as f32 can tell
                     // (a point light on a floor): no light, rather than
@@ -316,7 +316,7 @@ impl Integrator<'_> {
                             let dist2 = to.length_squared();
                             let dist = dist2.sqrt();
                             let wi = to / dist;
-                            let cos = n.dot(wi);
+                            let cos = facing_cos(bsdf, hit, wi);
                             let cos_l = -n_l.dot(wi);
                             if cos > 0.0 && cos_l > 0.0 && in_front(hit, to) {
                                 rays += 1;
@@ -377,6 +377,21 @@ struct SurfacePoint<'a> {
     p: Vec3,
     /// Unit direction back along the incoming ray.
     wo: Vec3,
+}
+
+/// `cos θ_i` of a light direction `wi` for Whitted's direct lighting:
+/// `n·wi`, positive when the light is above the surface; for a BSDF that
+/// transmits (rough glass) also `−n·wi` for a light below it (seen through
+/// the surface; by the geometric normal too). No radiance factor `η²`:
+/// Whitted leaves it out, as for smooth glass.
+#[inline]
+fn facing_cos(bsdf: &Bsdf, hit: &SceneHit, wi: Vec3) -> f32 {
+    let cos = hit.n_shading.dot(wi);
+    if cos < 0.0 && bsdf::has_transmission(bsdf) && wi.dot(hit.n_geom) < 0.0 {
+        -cos
+    } else {
+        cos
+    }
 }
 
 /// True when the light point at offset `to` from the hit lies farther from

@@ -284,18 +284,21 @@ impl<'a> PathTracer<'a> {
                 let to = q - p;
                 let dist = to.length();
                 let wi = to / dist;
-                let cos = n.dot(wi);
                 let w = match pdf_l {
                     None => 1.0, // delta light: no other strategy
                     Some(pdf_l) => self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi)),
                 };
-                // Above the geometric surface too, as the BSDF side
-                // requires of its directions (else the two strategies
-                // would disagree near a smooth-shaded terminator).
-                if cos > 0.0 && w > 0.0 && wi.dot(hit.n_geom) > 0.0 && super::in_front(hit, to) {
+                // On a side the BSDF scatters from, by the shading and the
+                // geometric normal alike, as the BSDF side requires of its
+                // directions (else the two strategies would disagree near
+                // a smooth-shaded terminator).
+                if let Some(cos) = bsdf::lit_cosine(bsdf, hit, wi)
+                    && w > 0.0
+                    && super::in_front(hit, to)
+                {
                     rays += 1;
                     if !self.occluded(p, hit, wi, dist * shorten) {
-                        let f = bsdf::eval(bsdf, hit, wo, wi);
+                        let f = bsdf::eval(bsdf, hit, wo, wi) * bsdf::radiance_scale(bsdf, hit, wi);
                         // A delta light's density is its selection
                         // probability alone.
                         l += f * le * (cos * w / pdf_l.unwrap_or(prob));
@@ -306,18 +309,21 @@ impl<'a> PathTracer<'a> {
         if let Some(map) = &scene.environment {
             if self.strategy != Strategy::BsdfOnly
                 && let Some((wi, le, pdf_l)) = map.sample(e1, e2)
+                && let Some(cos) = bsdf::lit_cosine(bsdf, hit, wi)
             {
-                let cos = n.dot(wi);
-                if cos > 0.0 && wi.dot(hit.n_geom) > 0.0 {
-                    let w = self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi));
-                    rays += 1;
-                    if !self.occluded(p, hit, wi, f32::MAX) {
-                        l += bsdf::eval(bsdf, hit, wo, wi) * le * (cos * w / pdf_l);
-                    }
+                let w = self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi));
+                rays += 1;
+                if !self.occluded(p, hit, wi, f32::MAX) {
+                    let f = bsdf::eval(bsdf, hit, wo, wi) * bsdf::radiance_scale(bsdf, hit, wi);
+                    l += f * le * (cos * w / pdf_l);
                 }
             }
             return (l, rays);
         }
+        // The constant background: cosine-weighted about the shading
+        // normal, so only above the surface (light a rough glass transmits
+        // from below is found by BSDF rays, at full weight: this density
+        // is 0 there).
         let env = self.env();
         if env != Vec3::ZERO && self.strategy != Strategy::BsdfOnly {
             let wi = bsdf::cosine_sample(n, e1, e2);

@@ -142,6 +142,17 @@ fn pad_nonempty<T: Pod>(mut v: Vec<T>) -> Vec<T> {
     v
 }
 
+/// The GGX α of a rough metal or glass (`cpu::microfacet::alpha_of`, the
+/// same bits as the CPU's), 0 for every other BSDF (smooth: delta).
+fn rough_alpha(b: &Bsdf) -> f32 {
+    match *b {
+        Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } if roughness > 0.0 => {
+            crate::cpu::microfacet::alpha_of(roughness)
+        }
+        _ => 0.0,
+    }
+}
+
 /// Converts one material (its BSDF and emission).
 pub fn gpu_material(m: &Material) -> GpuMaterial {
     let (color, kind, specular, param) = match m.bsdf {
@@ -151,13 +162,15 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
             specular,
             exponent,
         } => (albedo, MAT_GLOSSY, specular, exponent),
-        Bsdf::Metal { reflectance, fresnel } => (
+        Bsdf::Metal {
+            reflectance, fresnel, ..
+        } => (
             reflectance,
             if fresnel { MAT_METAL } else { MAT_MIRROR },
             Vec3::ZERO,
             0.0,
         ),
-        Bsdf::Glass { ior, tint } => (tint, MAT_GLASS, Vec3::ZERO, ior),
+        Bsdf::Glass { ior, tint, .. } => (tint, MAT_GLASS, Vec3::ZERO, ior),
     };
     GpuMaterial {
         color: a3(color),
@@ -165,7 +178,7 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
         specular: a3(specular),
         param,
         emission: a3(m.emission),
-        ..GpuMaterial::zeroed()
+        alpha: rough_alpha(&m.bsdf),
     }
 }
 

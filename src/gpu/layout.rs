@@ -77,7 +77,9 @@ crate::wgsl_mirror! {
 }
 
 crate::wgsl_mirror! {
-    /// `color` = albedo / reflectance / tint; `param` = exponent or IOR.
+    /// `color` = albedo / reflectance / tint; `param` = exponent or IOR;
+    /// `alpha` = the GGX α of a rough metal, mirror or glass (0: smooth,
+    /// a delta BSDF).
     #[derive(Clone, Copy, Debug, Pod, Zeroable)]
     pub struct GpuMaterial {
         pub color: [f32; 3],
@@ -86,7 +88,7 @@ crate::wgsl_mirror! {
         pub param: f32,
         /// Emitted radiance (the path integrator's emissive surfaces).
         pub emission: [f32; 3],
-        pub pad0: u32,
+        pub alpha: f32,
     }
 }
 

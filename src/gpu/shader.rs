@@ -131,6 +131,10 @@ feature_table! {
     /// Metal without Fresnel.
     mirror => "HAS_MIRROR";
     glass => "HAS_GLASS";
+    /// Some metal, mirror or glass has a roughness: the GGX microfacet
+    /// code (`shaders/microfacet.wgsl`; `microfacet_none.wgsl`'s stand-ins
+    /// otherwise, never called).
+    microfacet => "HAS_MICROFACET", files ("microfacet_none.wgsl", "microfacet.wgsl") after "bsdf.wgsl";
     point_lights => "HAS_POINT_LIGHTS";
     area_lights => "HAS_AREA_LIGHTS";
     /// `max_depth > 1`: reflected / refracted rays are traced.
@@ -198,6 +202,9 @@ impl FeatureSet {
                 Bsdf::Metal { fresnel: true, .. } => f.metal = true,
                 Bsdf::Metal { fresnel: false, .. } => f.mirror = true,
                 Bsdf::Glass { .. } => f.glass = true,
+            }
+            if let Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } = m.bsdf {
+                f.microfacet |= roughness > 0.0;
             }
         }
         for l in &scene.lights {

@@ -107,15 +107,24 @@ pub enum Bsdf {
         specular: Vec3,
         exponent: f32,
     },
-    /// Perfect specular reflection. `fresnel = true` (material type `metal`)
-    /// uses Schlick's approximation with `reflectance` as F0, so the tint
-    /// whitens at grazing angles; `false` (type `mirror`) reflects
-    /// `reflectance` at every angle.
-    Metal { reflectance: Vec3, fresnel: bool },
-    /// Smooth dielectric: Fresnel-weighted reflection and refraction, with
-    /// total internal reflection handled explicitly; `tint` multiplies
-    /// transmitted light.
-    Glass { ior: f32, tint: Vec3 },
+    /// A conductor. `fresnel = true` (material type `metal`) uses Schlick's
+    /// approximation with `reflectance` as F0, so the tint whitens at
+    /// grazing angles; `false` (type `mirror`) reflects `reflectance` at
+    /// every angle. `roughness` 0: perfect specular reflection (a delta
+    /// BSDF); above 0: GGX microfacets with α = roughness² (the glTF and
+    /// Blender convention), height-correlated Smith masking-shadowing,
+    /// single scattering (Mitsuba 3's `roughconductor`).
+    Metal {
+        reflectance: Vec3,
+        fresnel: bool,
+        roughness: f32,
+    },
+    /// A dielectric: Fresnel-weighted reflection and refraction, with total
+    /// internal reflection handled explicitly; `tint` multiplies
+    /// transmitted light. `roughness` 0: smooth (delta); above 0: the rough
+    /// dielectric of Walter et al. 2007 with GGX, α = roughness² (Mitsuba 3's
+    /// `roughdielectric`).
+    Glass { ior: f32, tint: Vec3, roughness: f32 },
 }
 
 impl Bsdf {
@@ -124,6 +133,24 @@ impl Bsdf {
     pub const DEFAULT: Bsdf = Bsdf::Diffuse {
         albedo: Vec3::splat(0.7),
     };
+
+    /// A smooth (delta) metal or mirror.
+    pub const fn smooth_metal(reflectance: Vec3, fresnel: bool) -> Bsdf {
+        Bsdf::Metal {
+            reflectance,
+            fresnel,
+            roughness: 0.0,
+        }
+    }
+
+    /// Smooth (delta) glass.
+    pub const fn smooth_glass(ior: f32, tint: Vec3) -> Bsdf {
+        Bsdf::Glass {
+            ior,
+            tint,
+            roughness: 0.0,
+        }
+    }
 
     /// The BSDF with its base colour (diffuse and glossy albedo, metal
     /// reflectance, glass tint: what a texture modulates) multiplied by `c`.
@@ -139,11 +166,20 @@ impl Bsdf {
                 specular,
                 exponent,
             },
-            Bsdf::Metal { reflectance, fresnel } => Bsdf::Metal {
+            Bsdf::Metal {
+                reflectance,
+                fresnel,
+                roughness,
+            } => Bsdf::Metal {
                 reflectance: reflectance * c,
                 fresnel,
+                roughness,
             },
-            Bsdf::Glass { ior, tint } => Bsdf::Glass { ior, tint: tint * c },
+            Bsdf::Glass { ior, tint, roughness } => Bsdf::Glass {
+                ior,
+                tint: tint * c,
+                roughness,
+            },
         }
     }
 }

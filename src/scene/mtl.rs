@@ -305,10 +305,7 @@ fn mtl_material(m: &MtlRaw) -> Bsdf {
     let illum = m.illum.unwrap_or(2);
     if matches!(illum, 4 | 6 | 7) || m.d.is_some_and(|d| d < 1.0) {
         let ior = m.ni.filter(|&n| n > 0.0).unwrap_or(1.5);
-        return Bsdf::Glass {
-            ior,
-            tint: m.tf.or(kd).unwrap_or(Vec3::ONE),
-        };
+        return Bsdf::smooth_glass(ior, m.tf.or(kd).unwrap_or(Vec3::ONE));
     }
     if matches!(illum, 3 | 5) {
         let reflectance = if ks.max_element() > 0.0 {
@@ -316,17 +313,11 @@ fn mtl_material(m: &MtlRaw) -> Bsdf {
         } else {
             kd.unwrap_or(Vec3::ONE)
         };
-        return Bsdf::Metal {
-            reflectance,
-            fresnel: illum == 5,
-        };
+        return Bsdf::smooth_metal(reflectance, illum == 5);
     }
     let ns = m.ns.unwrap_or(0.0);
     if ns >= 900.0 && ks.min_element() >= 0.5 && kd.unwrap_or(Vec3::ZERO).max_element() < 0.1 {
-        return Bsdf::Metal {
-            reflectance: ks,
-            fresnel: true,
-        };
+        return Bsdf::smooth_metal(ks, true);
     }
     let albedo = kd.unwrap_or(Vec3::splat(0.7));
     if ks.max_element() > 0.0 && ns > 0.0 && illum >= 2 {

@@ -286,14 +286,21 @@ impl ViewerApp {
                         .text("exponent"),
                 );
             }
-            Bsdf::Metal { reflectance, fresnel } => {
+            Bsdf::Metal {
+                reflectance,
+                fresnel,
+                roughness,
+            } => {
                 ui.label(if *fresnel { "metal" } else { "mirror" });
                 color(ui, "reflectance", reflectance);
+                // 0: the smooth (delta) BSDF; GGX α = roughness².
+                ui.add(egui::Slider::new(roughness, 0.0..=1.0).text("roughness"));
             }
-            Bsdf::Glass { ior, tint } => {
+            Bsdf::Glass { ior, tint, roughness } => {
                 ui.label("glass");
                 ui.add(egui::Slider::new(ior, 1.0..=3.0).text("IOR"));
                 color(ui, "tint", tint);
+                ui.add(egui::Slider::new(roughness, 0.0..=1.0).text("roughness"));
             }
         }
     }

@@ -95,14 +95,17 @@ pub fn material_spheres(width: u32, height: u32, spp: u32) -> Scene {
         Bsdf::Metal {
             reflectance: Vec3::new(1.0, 0.78, 0.34),
             fresnel: true,
+            roughness: 0.0,
         },
         Bsdf::Metal {
             reflectance: Vec3::splat(0.9),
             fresnel: false,
+            roughness: 0.0,
         },
         Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::ONE,
+            roughness: 0.0,
         },
     ];
     let mut s = scene(

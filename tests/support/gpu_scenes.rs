@@ -131,14 +131,17 @@ pub fn materials_scene(settings: RenderSettings) -> Scene {
         Bsdf::Metal {
             reflectance: Vec3::new(0.95, 0.7, 0.3),
             fresnel: true,
+            roughness: 0.0,
         },
         Bsdf::Metal {
             reflectance: Vec3::splat(0.9),
             fresnel: false,
+            roughness: 0.0,
         },
         Bsdf::Glass {
             ior: 1.5,
             tint: Vec3::new(0.95, 0.98, 0.9),
+            roughness: 0.0,
         },
     ];
     for (i, m) in mats.iter().enumerate() {

@@ -66,7 +66,11 @@ pub fn camera_inside_glass(c: Vec3, ior: f32, settings: RenderSettings) -> Scene
             background: c,
             ..settings
         },
-        vec![Bsdf::Glass { ior, tint: Vec3::ONE }],
+        vec![Bsdf::Glass {
+            ior,
+            tint: Vec3::ONE,
+            roughness: 0.0,
+        }],
     );
     add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
     s

@@ -230,6 +230,8 @@ pub(super) struct GlossyFields {
 #[serde(deny_unknown_fields)]
 pub(super) struct MetalFields {
     pub(super) reflectance: Splat3,
+    /// GGX roughness in [0, 1] (α = roughness²); absent or 0: smooth.
+    pub(super) roughness: Option<Num>,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
 }
@@ -239,6 +241,8 @@ pub(super) struct MetalFields {
 pub(super) struct GlassFields {
     pub(super) ior: Num,
     pub(super) tint: Option<Splat3>,
+    /// GGX roughness in [0, 1] (α = roughness²); absent or 0: smooth.
+    pub(super) roughness: Option<Num>,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
 }

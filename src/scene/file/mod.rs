@@ -244,6 +244,19 @@ fn check_nonneg(cx: &Cx, node: &Node<'_>, key: &str, c: Vec3) -> Result<Vec3, Sc
     Ok(c)
 }
 
+/// A material's `roughness` (absent: 0, the smooth BSDF): a number in
+/// [0, 1], GGX α = roughness².
+fn check_roughness(cx: &Cx, node: &Node, r: Option<Num>) -> Result<f32, SceneError> {
+    let Some(r) = r else { return Ok(0.0) };
+    if !(0.0..=1.0).contains(&r.0) {
+        return Err(cx.err(
+            &field_span(node, "roughness"),
+            format!("`roughness` must be in [0, 1] (got {})", r.0),
+        ));
+    }
+    Ok(r.0)
+}
+
 struct Builder<'a, 'i> {
     cx: Cx<'a>,
     root: &'a Spanned<DeTable<'i>>,
@@ -471,6 +484,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                     Bsdf::Metal {
                         reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
                         fresnel: k == "metal",
+                        roughness: check_roughness(&cx, m, f.roughness)?,
                     }
                 }
                 _ => {
@@ -485,6 +499,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                     Bsdf::Glass {
                         ior: f.ior.0,
                         tint: check_unit(&cx, m, "tint", f.tint.map_or(Vec3::ONE, |t| t.0))?,
+                        roughness: check_roughness(&cx, m, f.roughness)?,
                     }
                 }
             };

@@ -533,20 +533,23 @@ pub fn map_material(m: &gltf::Material) -> (Bsdf, Option<String>) {
     {
         let ior = m.ior().unwrap_or(1.5);
         let ior = if ior.is_finite() && ior >= 1.0 { ior } else { 1.5 };
-        return (Bsdf::Glass { ior, tint: base }, clamped);
+        return (
+            Bsdf::Glass {
+                ior,
+                tint: base,
+                roughness,
+            },
+            clamped,
+        );
     }
     if metallic >= 0.5 {
-        let rough = (roughness > 0.2).then(|| format!("roughness {roughness} is rendered as a polished metal"));
-        let note = match (rough, clamped) {
-            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
-            (a, b) => a.or(b),
-        };
         return (
             Bsdf::Metal {
                 reflectance: base,
                 fresnel: true,
+                roughness,
             },
-            note,
+            clamped,
         );
     }
     if roughness >= 0.9 {
