@@ -9,7 +9,7 @@
 //! - [`renderer`]: scene buffers, uploads, the kernel for the scene's
 //!   features; [`dispatch`]: the render loop and read-back; [`passes`]:
 //!   bands, passes and buffer-size checks; [`pipeline`]: kernel builds;
-//!   [`rays`]: the ray kernel.
+//!   [`rays`]: the ray kernel; [`probe`]: the BSDF probe kernel (tests).
 
 pub mod arrays;
 pub mod bench;
@@ -19,6 +19,7 @@ pub mod layout;
 pub mod loops;
 pub mod passes;
 mod pipeline;
+pub mod probe;
 pub mod rays;
 pub mod renderer;
 pub mod shader;

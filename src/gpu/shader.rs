@@ -426,6 +426,19 @@ fn prelude(cfg: &ShaderConfig) -> String {
 impl ComposedShader {
     /// Prelude + every file of [`SHADER_FILES`], in order.
     pub fn compose(cfg: &ShaderConfig) -> Self {
+        Self::from_parts(Self::parts_of(cfg))
+    }
+
+    /// [`Self::compose`] with `extra` files appended (the BSDF probe,
+    /// `gpu::probe`).
+    pub fn compose_with(cfg: &ShaderConfig, extra: &[(&'static str, &'static str)]) -> Self {
+        let mut parts = Self::parts_of(cfg);
+        parts.extend(extra.iter().map(|&(n, s)| (n, s.to_string())));
+        Self::from_parts(parts)
+    }
+
+    /// The named parts of [`Self::compose`], in order.
+    fn parts_of(cfg: &ShaderConfig) -> Vec<(&'static str, String)> {
         let mut parts: Vec<(&'static str, String)> = vec![("<prelude>", prelude(cfg))];
         for &(n, s) in SHADER_FILES {
             parts.push((n, s.to_string()));
@@ -437,7 +450,7 @@ impl ComposedShader {
                 parts.push((fname, ftext.to_string()));
             }
         }
-        Self::from_parts(parts)
+        parts
     }
 
     fn from_parts(parts: Vec<(&'static str, String)>) -> Self {
@@ -604,6 +617,7 @@ mod tests {
             .copied()
             .chain(STACK_FILES)
             .chain(FeatureSet::switched_files())
+            .chain([super::super::probe::PROBE_FILE])
             .collect();
         for (name, text) in &all {
             assert!(!text.trim().is_empty(), "{name} is empty");
