@@ -142,10 +142,12 @@ fn bsdf_eval(m: GpuMaterial, s: Surface, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f
     if (is_rough(m)) {
         return microfacet_eval(m, s, wo, wi);
     }
-    if (bsdf_is_delta(m)) {
+    let n = s.n_s;
+    // Delta: no density; diffuse and glossy reflect into the shading
+    // normal's hemisphere only.
+    if (bsdf_is_delta(m) || dot(n, wi) <= 0.0) {
         return vec3<f32>(0.0);
     }
-    let n = s.n_s;
     var f = m.color * INV_PI;
     if (HAS_GLOSSY && m.kind == MAT_GLOSSY) {
         // normalize_or_zero(wi + wo), as the reference.
@@ -256,9 +258,10 @@ fn sample_lobes(m: GpuMaterial, n: vec3<f32>, wo: vec3<f32>, u0: f32, u1: f32, u
     let phi = 2.0 * PI * u2;
     let tb = orthonormal_pair(n);
     let h = normalize_glam(tb.t * (sin_h * cos(phi)) + tb.b * (sin_h * sin(phi)) + n * cos_h);
+    // A half vector facing away from `wo`: no sample (`bsdf::sample_lobes`).
     let wi = 2.0 * dot(wo, h) * h - wo;
     o.dir = wi;
-    o.ok = dot(n, wi) > 0.0;
+    o.ok = dot(wo, h) > 0.0 && dot(n, wi) > 0.0;
     return o;
 }
 

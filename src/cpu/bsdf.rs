@@ -115,9 +115,13 @@ fn channel_mean(c: Vec3) -> f32 {
 }
 
 /// `f(wo, wi)` of `b` at `hit` (0 for delta BSDFs and for directions it
-/// does not scatter into).
+/// does not scatter into: a diffuse or glossy BSDF reflects into the
+/// shading normal's hemisphere only).
 pub fn eval(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> Vec3 {
     let n = hit.n_shading;
+    if matches!(b, Bsdf::Diffuse { .. } | Bsdf::Glossy { .. }) && n.dot(wi) <= 0.0 {
+        return Vec3::ZERO;
+    }
     match *b {
         Bsdf::Diffuse { albedo } => albedo * FRAC_1_PI,
         Bsdf::Glossy {
@@ -295,6 +299,13 @@ fn sample_lobes(b: &Bsdf, n: Vec3, wo: Vec3, u0: f32, u1: f32, u2: f32) -> Optio
     let phi = 2.0 * PI * u2;
     let (t, bt) = n.any_orthonormal_pair();
     let h = (t * (sin_h * phi.cos()) + bt * (sin_h * phi.sin()) + n * cos_h).normalize();
+    // A half vector facing away from `wo` (possible only when `wo` is
+    // behind the shading normal) mirrors `wo` into a direction whose own
+    // half vector is `−h`, where `pdf` has no lobe: no sample, rather than
+    // one the density does not account for.
+    if wo.dot(h) <= 0.0 {
+        return None;
+    }
     let wi = 2.0 * wo.dot(h) * h - wo;
     (n.dot(wi) > 0.0).then_some(wi)
 }

@@ -5,6 +5,7 @@
 //! context helper. Each test binary uses part of it.
 #![allow(dead_code)]
 
+pub mod chi2;
 pub mod common;
 pub mod extreme;
 pub mod golden;
