@@ -155,10 +155,16 @@ fn bsdf_eval(m: GpuMaterial, s: Surface, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f
         let len2 = dot(hv, hv);
         let c = select(0.0, dot(n, hv * inverseSqrt(max(len2, 1e-30))), len2 > 0.0);
         if (c > 0.0) {
-            f += m.specular * ((m.param + 8.0) / (8.0 * PI)) * pow(c, m.param);
+            f += m.specular * (blinn_phong_norm(m.param) * pow(c, m.param));
         }
     }
     return f;
+}
+
+/// `bsdf::blinn_phong_norm`: the exact normalization of `c·cos^n θ_h`
+/// (albedo 1 at normal incidence).
+fn blinn_phong_norm(n: f32) -> f32 {
+    return (n + 2.0) * (n + 4.0) / (8.0 * PI * (exp2(-0.5 * n) + n));
 }
 
 /// `bsdf::plausible`: a glossy material whose albedo + specular exceeds 1

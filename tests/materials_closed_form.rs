@@ -406,7 +406,9 @@ fn diffuse_plane_under_a_tilted_area_light() {
 // ---- glossy ---------------------------------------------------------------
 
 /// Energy-normalized Blinn-Phong under a point light:
-/// `L = (albedo/π + specular·(e+8)/(8π)·cos^e θ_h) · I · cos θ / d²`, with
+/// `L = (albedo/π + specular·c(e)·cos^e θ_h) · I · cos θ / d²` (`c(e)` the
+/// exact normalization, `(e+2)(e+4) / (8π (2^(−e/2) + e))`; its albedo is
+/// checked against a quadrature of the lobe in tests/bsdf_closed_form.rs), with
 /// `h = normalize(wi + wo)` (src/cpu/mod.rs `brdf`). Views at the exact
 /// mirror direction of the light (cos θ_h = 1, where the lobe is 10× the
 /// diffuse term), two views a few degrees off it, and one far off (diffuse
@@ -414,7 +416,7 @@ fn diffuse_plane_under_a_tilted_area_light() {
 /// halved `specular` (−45 % at the peak), a wrong normalization or exponent.
 #[test]
 fn glossy_plane_under_a_point_light() {
-    let (albedo, specular, e) = (rgb(0.2, 0.3, 0.4), rgb(0.5, 0.4, 0.3), 30.0);
+    let (albedo, specular, e) = (rgb(0.2, 0.3, 0.4), rgb(0.5, 0.4, 0.3), 30.0f64);
     let (lp, intensity) = (DVec3::new(1.6, 0.9, -0.5), rgb(3.0, 2.5, 2.0));
     let mut s = empty_scene(settings(1, 8, DVec3::splat(0.3)));
     let m = add_material(
@@ -437,7 +439,8 @@ fn glossy_plane_under_a_point_light() {
         let d2 = to.length_squared();
         let wi = to / d2.sqrt();
         let h = (wi - d).normalize();
-        let f = albedo / PI + specular * ((e + 8.0) / (8.0 * PI) * h.y.max(0.0).powf(e));
+        let c = (e + 2.0) * (e + 4.0) / (8.0 * PI * ((-0.5 * e).exp2() + e));
+        let f = albedo / PI + specular * (c * h.y.max(0.0).powf(e));
         f * intensity * wi.y / d2
     };
     // The light seen from the origin: θ = acos(0.9/|lp|), azimuth of (x, z).

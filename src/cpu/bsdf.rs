@@ -131,7 +131,7 @@ pub fn eval(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> Vec3 {
         } => {
             let h = (wi + wo).normalize_or_zero();
             let cos_h = n.dot(h).max(0.0);
-            albedo * FRAC_1_PI + specular * ((exponent + 8.0) / (8.0 * PI) * cos_h.powf(exponent))
+            albedo * FRAC_1_PI + specular * (blinn_phong_norm(exponent) * cos_h.powf(exponent))
         }
         Bsdf::Metal {
             reflectance,
@@ -159,6 +159,18 @@ pub fn eval(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> Vec3 {
         ),
         Bsdf::Metal { .. } | Bsdf::Glass { .. } => Vec3::ZERO,
     }
+}
+
+/// The exact normalization of the Blinn-Phong lobe `c·cos^n θ_h`:
+/// `c = (n+2)(n+4) / (8π (2^(−n/2) + n))` makes its albedo at normal
+/// incidence exactly 1 (Giesen 2009, "Derivation of Phong and Blinn-Phong
+/// BRDF normalization factors"; `tests/bsdf_closed_form.rs` checks it by
+/// quadrature of the lobe's definition). The common `(n+8)/(8π)` is an
+/// approximation that lets up to 7.5 % more out than comes in (1.075 at
+/// n = 10). At n = 0 it is the Lambertian `1/π`.
+#[inline]
+pub fn blinn_phong_norm(n: f32) -> f32 {
+    (n + 2.0) * (n + 4.0) / (8.0 * PI * ((-0.5 * n).exp2() + n))
 }
 
 /// How a diffuse or glossy BSDF splits its sampling between the diffuse

@@ -101,7 +101,9 @@ pub enum Bsdf {
     /// Lambertian: BRDF `albedo / π`.
     Diffuse { albedo: Vec3 },
     /// Lambertian plus energy-normalized Blinn-Phong:
-    /// `albedo/π + specular · (n+8)/(8π) · cos^n θ_h`. Lit directly only.
+    /// `albedo/π + specular · c(n) · cos^n θ_h` with the exact
+    /// normalization `c(n) = (n+2)(n+4) / (8π (2^(−n/2) + n))` (the lobe
+    /// reflects all it receives at normal incidence, less elsewhere).
     Glossy {
         albedo: Vec3,
         specular: Vec3,

@@ -1,0 +1,419 @@
+//! The BSDFs against closed forms that do not share the code's formulas:
+//!
+//! - **The Blinn-Phong lobe reflects exactly what it receives at normal
+//!   incidence**: `∫ c(n) cos^n θ_h cos θ_i dω_i = 1`, by quadrature of the
+//!   lobe's definition (`h = normalize(wi + wo)` computed here), for the
+//!   normalization `c(n)` the code uses, and the code's `eval` integrated
+//!   the same way. The `(n+8)/(8π)` the code used before reflects 1.075 at
+//!   n = 10 and fails this (tried).
+//! - **A rough white mirror reflects the single-scattering GGX albedo**:
+//!   `A(θ_o) = ∫ D(h) G2(wo, wi) / (4 cos θ_o) dω_i` with D and the
+//!   height-correlated G2 written here from their definitions (Walter et
+//!   al. 2007; Heitz 2014), in f64; the code's `eval` integrates to it, it
+//!   is at most 1 and falls with roughness.
+//! - **Furnaces, at the worst pixel**: a convex sphere under a uniform
+//!   white environment seen head on (a 1e-4° field of view: every camera
+//!   ray meets the sphere at normal incidence), path traced on both
+//!   backends: a specular-only glossy sphere shows exactly 1; a rough white
+//!   mirror shows `A(0)`. The mean of 256² one-sample pixels is compared
+//!   with the closed form; its error bar is the per-sample standard
+//!   deviation (all pixels see the same point, so their spread is the
+//!   estimator's own) over √N.
+//! - **Reciprocity** of `eval`: `f(wo, wi) = f(wi, wo)` for every
+//!   reflection; `f(wo, wi)/η_i² = f(wi, wo)/η_o²` for a rough dielectric's
+//!   transmission (`η` the index of each direction's medium: the code's
+//!   `eval` leaves the radiance factor out).
+//!
+//! Power of the furnace checks (stated per test, from the observed
+//! per-sample standard deviation): the smallest relative bias each detects
+//! with 99 % probability at its 5σ limit.
+//!
+//! GPU tests fail, never skip, without an adapter (lavapipe in CI).
+
+mod support;
+
+use kdray::backend::open;
+use kdray::cpu::SceneHit;
+use kdray::cpu::bsdf;
+use kdray::math::Vec3;
+use kdray::render::{AccelKind, Backend, PreparedScene};
+use kdray::scene::{Bsdf, Integrator, RenderSettings};
+use std::f64::consts::PI;
+use support::common::{add_sphere, camera, scene};
+
+/// `∫ f(θ, φ) sin θ dθ dφ` over the upper hemisphere by the midpoint rule
+/// on `nt × np` cells, refined towards θ = 0 (`θ = (π/2) s²`, so a lobe at
+/// the normal gets most points); f64 throughout.
+fn hemisphere(f: impl Fn(f64, f64) -> f64, nt: usize, np: usize) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..nt {
+        let s = (i as f64 + 0.5) / nt as f64;
+        let theta = 0.5 * PI * s * s;
+        let dtheta = PI * s / nt as f64;
+        for j in 0..np {
+            let phi = 2.0 * PI * (j as f64 + 0.5) / np as f64;
+            sum += f(theta, phi) * theta.sin() * dtheta * (2.0 * PI / np as f64);
+        }
+    }
+    sum
+}
+
+/// `∫ f(w) dω` over the sphere in a frame about the unit `axis`
+/// (θ measured from it, refined towards it as [`hemisphere`]), for
+/// integrands peaked around `axis`; `f` is 0 where it has no support.
+fn about_axis(axis: [f64; 3], f: impl Fn([f64; 3]) -> f64, nt: usize, np: usize) -> f64 {
+    // An orthonormal frame (t, b, axis).
+    let a = axis;
+    let helper = if a[2].abs() < 0.9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    let cross = |u: [f64; 3], v: [f64; 3]| {
+        [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ]
+    };
+    let norm = |u: [f64; 3]| {
+        let l = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+        [u[0] / l, u[1] / l, u[2] / l]
+    };
+    let t = norm(cross(helper, a));
+    let b = cross(a, t);
+    let mut sum = 0.0;
+    for i in 0..nt {
+        let s = (i as f64 + 0.5) / nt as f64;
+        let theta = PI * s * s;
+        let dtheta = 2.0 * PI * s / nt as f64;
+        for j in 0..np {
+            let phi = 2.0 * PI * (j as f64 + 0.5) / np as f64;
+            let (st, ct) = theta.sin_cos();
+            let (sp, cp) = phi.sin_cos();
+            let w = [
+                st * cp * t[0] + st * sp * b[0] + ct * a[0],
+                st * cp * t[1] + st * sp * b[1] + ct * a[1],
+                st * cp * t[2] + st * sp * b[2] + ct * a[2],
+            ];
+            sum += f(w) * st * dtheta * (2.0 * PI / np as f64);
+        }
+    }
+    sum
+}
+
+fn dir(theta: f64, phi: f64) -> [f64; 3] {
+    [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()]
+}
+
+fn hit(front: bool) -> SceneHit {
+    SceneHit {
+        t: 1.0,
+        prim: 0,
+        material: 0,
+        n_geom: Vec3::Z,
+        n_shading: Vec3::Z,
+        front_face: front,
+        p_err: 0.0,
+        uv: None,
+    }
+}
+
+fn v3(d: [f64; 3]) -> Vec3 {
+    Vec3::new(d[0] as f32, d[1] as f32, d[2] as f32)
+}
+
+/// The Blinn-Phong normalization of the code ([`bsdf::blinn_phong_norm`])
+/// integrated by the lobe's definition, and the code's `eval` integrated,
+/// at normal incidence: both 1.
+#[test]
+fn blinn_phong_lobe_reflects_exactly_what_it_receives_at_normal_incidence() {
+    for n in [1.0f64, 5.0, 10.0, 30.0, 60.0, 1000.0] {
+        let c = bsdf::blinn_phong_norm(n as f32) as f64;
+        // The definition: wo = the normal, h = normalize(wi + wo).
+        let def = hemisphere(
+            |t, p| {
+                let wi = dir(t, p);
+                let h = [wi[0], wi[1], wi[2] + 1.0];
+                let cos_h = h[2] / (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+                c * cos_h.powf(n) * wi[2]
+            },
+            4000,
+            8,
+        );
+        let glossy = Bsdf::Glossy {
+            albedo: Vec3::ZERO,
+            specular: Vec3::ONE,
+            exponent: n as f32,
+        };
+        let code = hemisphere(
+            |t, p| bsdf::eval(&glossy, &hit(true), Vec3::Z, v3(dir(t, p))).x as f64 * t.cos(),
+            4000,
+            8,
+        );
+        println!("exponent {n}: albedo by definition {def:.6}, by eval {code:.6}");
+        // Quadrature error (midpoint, 4000 refined bands) < 1e-5; f32
+        // rounding of `eval` < 1e-6 relative.
+        assert!((def - 1.0).abs() < 1e-4, "exponent {n}: the lobe reflects {def}");
+        assert!((code - 1.0).abs() < 1e-4, "exponent {n}: eval reflects {code}");
+    }
+}
+
+/// GGX from its definition (f64): the distribution of normals and the
+/// height-correlated Smith masking-shadowing.
+fn ggx_d(alpha: f64, cos_h: f64) -> f64 {
+    if cos_h <= 0.0 {
+        return 0.0;
+    }
+    let a2 = alpha * alpha;
+    let c2 = cos_h * cos_h;
+    a2 / (PI * (c2 * (a2 - 1.0) + 1.0).powi(2))
+}
+
+fn ggx_lambda(alpha: f64, cos: f64) -> f64 {
+    let c2 = cos * cos;
+    let tan2 = (1.0 - c2) / c2;
+    0.5 * ((1.0 + alpha * alpha * tan2).sqrt() - 1.0)
+}
+
+/// `A(θ_o) = ∫ D(h) G2 / (4 cos θ_o) dω_i` (F = 1) over the upper
+/// hemisphere, `wo` at `theta_o` in the x–z plane; integrated about the
+/// mirror direction, where the lobe is.
+fn ggx_albedo(alpha: f64, theta_o: f64) -> f64 {
+    let wo = dir(theta_o, 0.0);
+    about_axis(
+        [-wo[0], -wo[1], wo[2]],
+        |wi| {
+            if wi[2] <= 0.0 {
+                return 0.0;
+            }
+            let h = [wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]];
+            let len = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+            let g2 = 1.0 / (1.0 + ggx_lambda(alpha, wo[2]) + ggx_lambda(alpha, wi[2]));
+            ggx_d(alpha, h[2] / len) * g2 / (4.0 * wo[2])
+        },
+        3000,
+        512,
+    )
+}
+
+/// The code's rough white mirror integrates to the definition's albedo;
+/// the albedo is at most 1 and falls with roughness.
+#[test]
+fn rough_white_mirror_reflects_the_single_scattering_ggx_albedo() {
+    let mut last = 1.0f64;
+    for r in [0.1f64, 0.3, 0.6, 1.0] {
+        let alpha = r * r;
+        for theta_o in [0.0f64, 0.6, 1.3] {
+            let want = ggx_albedo(alpha, theta_o);
+            let mirror = Bsdf::Metal {
+                reflectance: Vec3::ONE,
+                fresnel: false,
+                roughness: r as f32,
+            };
+            let w = dir(theta_o, 0.0);
+            let wo = v3(w);
+            let code = about_axis(
+                [-w[0], -w[1], w[2]],
+                |wi| {
+                    if wi[2] <= 0.0 {
+                        return 0.0;
+                    }
+                    bsdf::eval(&mirror, &hit(true), wo, v3(wi)).x as f64 * wi[2]
+                },
+                3000,
+                512,
+            );
+            println!("roughness {r}, theta_o {theta_o}: albedo {want:.5} (definition), {code:.5} (eval)");
+            assert!(want <= 1.0 + 1e-4, "roughness {r}: albedo {want} above 1");
+            // The quadrature of a lobe of α = 0.01 is good to ~1e-3 with
+            // these cells (the two agree to 2e-4 at α ≥ 0.09).
+            let tol = if r < 0.2 { 3e-3 } else { 1e-3 };
+            assert!(
+                (code - want).abs() < tol,
+                "roughness {r}, theta_o {theta_o}: eval {code} vs {want}"
+            );
+            if theta_o == 0.0 {
+                assert!(want < last + 1e-4, "roughness {r}: albedo {want} above rougher {last}");
+                last = want;
+            }
+            if r == 1.0 && theta_o == 0.0 {
+                // α = 1: D = 1/π and G2 = 2c/(1 + c) at normal incidence, so
+                // A = ∫₀¹ 2c/(1 + c) dc = 1 − ln 2 (a closed form the
+                // quadrature must meet).
+                assert!((want - (1.0 - 2f64.ln())).abs() < 1e-5, "{want} vs 1 − ln 2");
+            }
+        }
+    }
+}
+
+/// A convex sphere of `bsdf` under a uniform white environment, seen head
+/// on through a 1e-4° field of view at 256² pixels, 1 sample each.
+fn head_on_furnace(bsdf: Bsdf) -> PreparedScene {
+    let settings = RenderSettings {
+        width: 256,
+        height: 256,
+        spp: 1,
+        max_depth: 8,
+        seed: 5,
+        light_samples: 1,
+        shadows_through_glass: false,
+        background: Vec3::ONE,
+        integrator: Integrator::Path,
+    };
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 1e-4),
+        settings,
+        vec![bsdf],
+    );
+    add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
+    PreparedScene::new(s, AccelKind::Kd)
+}
+
+/// Mean and standard error of the image's red channel (one sample per
+/// pixel, all at the same point: the spread is the estimator's).
+fn mean_and_error(img: &kdray::image::Image) -> (f64, f64) {
+    let v: Vec<f64> = img.pixels.iter().map(|p| p.x as f64).collect();
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// The centre of each furnace on both backends within 4.5 standard errors
+/// of its closed form (a correct renderer fails one of the six checks with
+/// probability 6 × 6.8e-6 for a random seed; the seed is fixed).
+fn check_furnace(name: &str, bsdf: Bsdf, want: f64) {
+    let ctx = support::context();
+    let prepared = head_on_furnace(bsdf);
+    for backend in [Backend::Cpu, Backend::Gpu] {
+        let mut r = open(backend, &prepared, Some(&ctx)).unwrap().renderer;
+        let img = r
+            .render(&prepared, &prepared.scene.settings, &|_, _| {}, None)
+            .unwrap()
+            .image;
+        assert_eq!(img.non_finite_count(), 0, "{name} on the {}", backend.name());
+        let (mean, se) = mean_and_error(&img);
+        // 99 % power at the 4.5σ limit: a bias of (4.5 + 2.33)·se.
+        println!(
+            "{name} ({}): {mean:.5} ± {se:.5}, closed form {want:.5}; detects a bias of {:.2} % with 99 % power",
+            backend.name(),
+            100.0 * 6.83 * se / want
+        );
+        assert!(
+            (mean - want).abs() < 4.5 * se + 1e-6,
+            "{name} on the {}: {mean} ± {se}, want {want}",
+            backend.name()
+        );
+    }
+}
+
+/// A specular-only glossy sphere (albedo 0, specular 1, exponent 10) head
+/// on in a white furnace shows exactly 1 (issue 30: the old normalization
+/// showed 1.067 here). Power: printed (≈ 0.5 %).
+#[test]
+fn specular_only_glossy_furnace_is_one_at_normal_incidence() {
+    check_furnace(
+        "glossy furnace",
+        Bsdf::Glossy {
+            albedo: Vec3::ZERO,
+            specular: Vec3::ONE,
+            exponent: 10.0,
+        },
+        1.0,
+    );
+}
+
+/// A rough white mirror sphere head on in a white furnace shows the
+/// single-scattering GGX albedo at normal incidence. Power: printed.
+#[test]
+fn rough_white_mirror_furnace_shows_the_ggx_albedo() {
+    for r in [0.3f64, 0.7] {
+        check_furnace(
+            &format!("rough mirror {r} furnace"),
+            Bsdf::Metal {
+                reflectance: Vec3::ONE,
+                fresnel: false,
+                roughness: r as f32,
+            },
+            ggx_albedo(r * r, 0.0),
+        );
+    }
+}
+
+/// `eval` is reciprocal: the same for swapped directions (reflection), and
+/// with the media's indices squared for a rough dielectric's transmission.
+#[test]
+fn eval_is_reciprocal() {
+    let u = |k: u32, d: u32| kdray::rng::to_unit_float(kdray::rng::hash4(k, 0, d, 3)) as f64;
+    let bsdfs = [
+        Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        },
+        Bsdf::Glossy {
+            albedo: Vec3::splat(0.2),
+            specular: Vec3::splat(0.7),
+            exponent: 40.0,
+        },
+        Bsdf::Metal {
+            reflectance: Vec3::new(0.9, 0.6, 0.4),
+            fresnel: true,
+            roughness: 0.4,
+        },
+        Bsdf::Glass {
+            ior: 1.5,
+            tint: Vec3::ONE,
+            roughness: 0.5,
+        },
+    ];
+    let mut checked = 0;
+    let mut worst = [0.0f64; 2];
+    for b in &bsdfs {
+        for k in 0..2000 {
+            let wo = v3(dir(0.5 * PI * u(k, 0), 2.0 * PI * u(k, 1)));
+            let mut wi = v3(dir(0.5 * PI * u(k, 2), 2.0 * PI * u(k, 3)));
+            let transmit = bsdf::has_transmission(b) && k % 2 == 0;
+            if transmit {
+                wi.z = -wi.z;
+            }
+            let (h_o, h_i) = if transmit {
+                // wo outside (front), wi inside: from wi's side the frame
+                // and the medium flip.
+                let mut back = hit(false);
+                back.n_geom = -Vec3::Z;
+                back.n_shading = -Vec3::Z;
+                (hit(true), back)
+            } else {
+                (hit(true), hit(true))
+            };
+            let a = bsdf::eval(b, &h_o, wo, wi).x as f64;
+            let c = bsdf::eval(b, &h_i, wi, wo).x as f64;
+            let (a, c) = if transmit {
+                let Bsdf::Glass { ior, .. } = *b else { unreachable!() };
+                // f(wo, wi)/η_i² vs f(wi, wo)/η_o²: η_o = 1, η_i = ior.
+                (a / (ior as f64).powi(2), c)
+            } else {
+                (a, c)
+            };
+            if a.max(c) < 1e-6 {
+                continue;
+            }
+            checked += 1;
+            let rel = (a - c).abs() / a.max(c);
+            worst[transmit as usize] = worst[transmit as usize].max(rel);
+            // f32 rounding: reflection pairs agree to 9e-7 (observed);
+            // transmission to 4.9e-4 (observed: its denominator
+            // (η_i wi·m + η_o wo·m)² cancels where wi ≈ −wo); 4× margins.
+            let tol = if transmit { 2e-3 } else { 4e-6 };
+            assert!(
+                rel <= tol,
+                "{b:?}: f(wo, wi) = {a}, f(wi, wo) = {c} (wo {wo}, wi {wi}, transmission {transmit})"
+            );
+        }
+    }
+    println!(
+        "{checked} pairs; worst relative difference: reflection {:.2e}, transmission {:.2e}",
+        worst[0], worst[1]
+    );
+    assert!(checked > 4000, "only {checked} pairs with a value");
+}
