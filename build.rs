@@ -50,4 +50,28 @@ fn main() {
         feed(&[0]);
     }
     println!("cargo:rustc-env=KDRAY_BUILD_ID={:016x}{:016x}", h[0], h[1]);
+    denoise_rpath();
+}
+
+/// With the feature `denoise`: the `oidn` crate links Open Image Denoise
+/// from `$OIDN_DIR/lib`; that folder becomes an rpath of every binary of
+/// the package (the CLI, tests, examples), so they find the library
+/// without `LD_LIBRARY_PATH`. Without `OIDN_DIR` the crate asks pkg-config,
+/// whose library folder the loader searches already.
+fn denoise_rpath() {
+    println!("cargo:rerun-if-env-changed=OIDN_DIR");
+    if std::env::var_os("CARGO_FEATURE_DENOISE").is_none() {
+        return;
+    }
+    let Some(dir) = std::env::var_os("OIDN_DIR").filter(|d| !d.is_empty()) else {
+        return;
+    };
+    let lib = PathBuf::from(dir).join("lib");
+    if !lib.is_dir() {
+        panic!(
+            "OIDN_DIR={}: there is no lib/ folder with libOpenImageDenoise.so in it (README, \"Denoising\")",
+            lib.parent().unwrap_or(&lib).display()
+        );
+    }
+    println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib.display());
 }

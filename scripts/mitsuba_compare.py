@@ -20,11 +20,18 @@ transform, flat-shaded when `smooth = false` (Mitsuba computes smooth
 normals its own way). Every BSDF is two-sided, as kdray's. What the
 translation cannot express (glossy Blinn-Phong, metal's Schlick Fresnel,
 MTL materials, textures, a whitted background, which lights nothing in
-kdray) is refused.
+kdray) is refused. A rough `mirror` (roughness r > 0) is Mitsuba's
+`roughconductor` (GGX, `material = "none"`, the reflectance as
+`specular_reflectance`, alpha = r²), a rough `glass` its `roughdielectric`
+(GGX, alpha = r², `int_ior`).
 
-Prints, for the run at `--spp` and for both renderers' own 16-spp noise:
-per-channel means, the relative mean difference, and `kdray diff`'s
-metrics (RMSE, PSNR, FLIP) of kdray vs Mitsuba; writes both EXRs, the FLIP
+Prints, for the run at `--spp` and for both renderers' own noise at
+`--noise-spp` (default 16): per-channel means, the relative mean
+difference, and `kdray diff`'s metrics (RMSE, PSNR, FLIP) of kdray vs
+Mitsuba; and each renderer's `--noise-spp` image (seed 1) against
+Mitsuba's `--spp` image: FLIP and its ratio (kdray / Mitsuba). With
+`--check`, exits 1 unless every channel mean agrees within 1 % and that
+FLIP ratio is at most 1.5 (issue 30's criteria); writes both EXRs, the FLIP
 map (`diff.png`) and a signed difference image (`signed.png`: red where
 kdray is brighter, blue where Mitsuba is) to `--out`, and the times.
 """
@@ -84,12 +91,25 @@ def to_mitsuba(scene, spp, mi, scene_dir="."):
             mats[name] = {"type": "twosided",
                           "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": v3(m["albedo"])}}}
         elif t == "mirror":
-            mats[name] = {"type": "conductor", "material": "none",
-                          "specular_reflectance": {"type": "rgb", "value": v3(m["reflectance"])}}
+            # kdray's roughness r is GGX alpha = r^2 (the glTF and Blender
+            # convention); Mitsuba's `alpha` is alpha itself. Both use
+            # height-correlated Smith masking and single scattering.
+            r = float(m.get("roughness", 0.0))
+            refl = {"type": "rgb", "value": v3(m["reflectance"])}
+            if r > 0:
+                mats[name] = {"type": "roughconductor", "distribution": "ggx", "alpha": r * r,
+                              "material": "none", "specular_reflectance": refl}
+            else:
+                mats[name] = {"type": "conductor", "material": "none", "specular_reflectance": refl}
         elif t == "glass":
             if v3(m.get("tint", 1.0)) != [1.0, 1.0, 1.0]:
                 sys.exit(f"material {name}: tinted glass has no exact Mitsuba equivalent here")
-            mats[name] = {"type": "dielectric", "int_ior": float(m["ior"]), "ext_ior": 1.0}
+            r = float(m.get("roughness", 0.0))
+            if r > 0:
+                mats[name] = {"type": "roughdielectric", "distribution": "ggx", "alpha": r * r,
+                              "int_ior": float(m["ior"]), "ext_ior": 1.0}
+            else:
+                mats[name] = {"type": "dielectric", "int_ior": float(m["ior"]), "ext_ior": 1.0}
         else:
             sys.exit(f"material {name}: type {t} has no exact Mitsuba equivalent (diffuse, mirror, glass only)")
         if "emission" in m:
@@ -170,6 +190,9 @@ def main():
     ap.add_argument("--out", default="target/mitsuba")
     ap.add_argument("--kdray", default="target/release/kdray")
     ap.add_argument("--variant", default="scalar_rgb")
+    ap.add_argument("--noise-spp", type=int, default=16)
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 unless means agree within 1 %% and the FLIP ratio is <= 1.5")
     a = ap.parse_args()
     import mitsuba as mi
     mi.set_variant(a.variant)
@@ -181,8 +204,9 @@ def main():
         return os.path.join(a.out, name)
 
     runs = {}
-    for spp, tag in [(a.spp, "ref"), (16, "n16a"), (16, "n16b")]:
-        seed = {"ref": 0, "n16a": 1, "n16b": 2}[tag]
+    n = a.noise_spp
+    for spp, tag in [(a.spp, "ref"), (n, "na"), (n, "nb")]:
+        seed = {"ref": 0, "na": 1, "nb": 2}[tag]
         arr, t_m = mitsuba_render(scene, spp, seed, mi, os.path.dirname(os.path.abspath(a.scene)))
         mi.util.write_bitmap(exr(f"mitsuba_{tag}.exr"), arr, write_async=False)
         t_k = kdray_render(a.kdray, a.scene, spp, seed, exr(f"kdray_{tag}.exr"))
@@ -190,9 +214,14 @@ def main():
 
     ref_k, ref_m = exr("kdray_ref.exr"), exr("mitsuba_ref.exr")
     k = diff(a.kdray, ref_k, ref_m, exr("diff.png"))
-    # Each renderer's own 16-spp noise: one 16-spp render against the other.
-    noise_k = diff(a.kdray, exr("kdray_n16a.exr"), exr("kdray_n16b.exr"))
-    noise_m = diff(a.kdray, exr("mitsuba_n16a.exr"), exr("mitsuba_n16b.exr"))
+    # Each renderer's own noise: one low-spp render against the other.
+    noise_k = diff(a.kdray, exr("kdray_na.exr"), exr("kdray_nb.exr"))
+    noise_m = diff(a.kdray, exr("mitsuba_na.exr"), exr("mitsuba_nb.exr"))
+    # Each renderer's low-spp image against Mitsuba's high-spp one: kdray's
+    # error includes any bias, Mitsuba's is its noise (and the reference's).
+    low_k = diff(a.kdray, exr("kdray_na.exr"), ref_m)
+    low_m = diff(a.kdray, exr("mitsuba_na.exr"), ref_m)
+    flip_ratio = low_k["flip_mean"] / low_m["flip_mean"]
 
     import mitsuba as mi2  # noqa: F401  (bitmap reading through mitsuba)
     km = np.array(mi.Bitmap(ref_k), dtype=np.float64)[:, :, :3]
@@ -214,10 +243,17 @@ def main():
     print(f"means  kdray {mean_k.round(5).tolist()}  mitsuba {mean_m.round(5).tolist()}  "
           f"relative difference {(rel * 100).round(3).tolist()} %")
     print(f"kdray vs mitsuba at {a.spp} spp: RMSE {k['rmse']:.5f}  PSNR {k['psnr']}  FLIP {k['flip_mean']:.4f}")
-    print(f"own 16-spp noise (two seeds): kdray FLIP {noise_k['flip_mean']:.4f}  mitsuba FLIP {noise_m['flip_mean']:.4f}")
+    print(f"own {n}-spp noise (two seeds): kdray FLIP {noise_k['flip_mean']:.4f}  mitsuba FLIP {noise_m['flip_mean']:.4f}")
+    print(f"{n} spp against mitsuba at {a.spp} spp: kdray FLIP {low_k['flip_mean']:.4f}  "
+          f"mitsuba FLIP {low_m['flip_mean']:.4f}  ratio {flip_ratio:.3f}")
     for tag, (spp, t_m, t_k) in runs.items():
         print(f"time {tag:5} {spp:5} spp: kdray {t_k:.2f} s (process, CPU backend)  mitsuba {t_m:.2f} s (load + render)")
     print(f"signed difference (4x4 blurred, scale ±{scale:.4f}): {exr('signed.png')}")
+    if a.check:
+        ok = bool(np.all(np.abs(rel) <= 0.01)) and flip_ratio <= 1.5
+        print("check (means within 1 %, FLIP ratio <= 1.5):", "pass" if ok else "FAIL")
+        if not ok:
+            sys.exit(1)
 
 
 if __name__ == "__main__":

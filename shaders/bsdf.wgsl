@@ -97,13 +97,18 @@ fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
 
 /// A rough metal, mirror or glass (microfacet.wgsl).
 fn is_rough(m: GpuMaterial) -> bool {
-    return HAS_MICROFACET && m.alpha > 0.0;
+    return HAS_MICROFACET && m.alpha > 0.0 && !is_pbr(m);
+}
+
+/// glTF's metallic-roughness BRDF (pbr.wgsl; its alpha is never 0).
+fn is_pbr(m: GpuMaterial) -> bool {
+    return HAS_PBR && m.kind == MAT_PBR;
 }
 
 /// `bsdf::is_delta`: the material scatters only into discrete directions
 /// (it is followed, never lit by next events).
 fn bsdf_is_delta(m: GpuMaterial) -> bool {
-    return !((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY) || is_rough(m));
+    return !((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY) || is_rough(m) || is_pbr(m));
 }
 
 /// `bsdf::has_transmission`: rough glass (next events also light it from
@@ -139,6 +144,9 @@ fn bsdf_radiance_scale(m: GpuMaterial, s: Surface, wi: vec3<f32>) -> f32 {
 
 /// `bsdf::eval`: f(wo, wi) (0 for delta materials).
 fn bsdf_eval(m: GpuMaterial, s: Surface, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
+    if (is_pbr(m)) {
+        return pbr_eval(m, s, wo, wi);
+    }
     if (is_rough(m)) {
         return microfacet_eval(m, s, wo, wi);
     }
@@ -215,6 +223,9 @@ fn lobe_split(m: GpuMaterial) -> Lobes {
 /// `bsdf::pdf`: the solid-angle density with which `bsdf_sample` returns
 /// `wi`.
 fn bsdf_pdf(m: GpuMaterial, s: Surface, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
+    if (is_pbr(m)) {
+        return pbr_pdf(m, s, wo, wi);
+    }
     if (is_rough(m)) {
         return microfacet_pdf(m, s, wo, wi);
     }
@@ -285,6 +296,12 @@ fn bsdf_sample(m: GpuMaterial, s: Surface, wo: vec3<f32>, rng: ptr<function, Rng
     o.flags = BSDF_DELTA;
     let n = s.n_s;
     let d = -wo;
+    if (is_pbr(m)) {
+        if (!HAS_PATH) {
+            return o;
+        }
+        return pbr_sample(m, s, wo, rng);
+    }
     if (is_rough(m)) {
         if (!HAS_PATH) {
             return o;
@@ -345,4 +362,16 @@ fn bsdf_sample(m: GpuMaterial, s: Surface, wo: vec3<f32>, rng: ptr<function, Rng
         o.ok = dot(r, s.n_g) > 0.0;
     }
     return o;
+}
+
+/// `bsdf::albedo`: the material's colour regardless of light and view, in
+/// [0, 1] (diffuse: albedo; glossy: albedo + specular; metal, mirror:
+/// reflectance; glass: tint), for the AOV kernel (aov.wgsl).
+fn bsdf_albedo(m: GpuMaterial) -> vec3<f32> {
+    // `color` is also a pbr material's base colour (MAT_PBR).
+    var c = m.color;
+    if (HAS_GLOSSY && m.kind == MAT_GLOSSY) {
+        c = m.color + m.specular;
+    }
+    return clamp(c, vec3<f32>(0.0), vec3<f32>(1.0));
 }

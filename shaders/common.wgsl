@@ -9,7 +9,7 @@
 // (`shader::shared_constants`: `KD_STACK_SIZE`, the workgroup size, the
 // material and light kinds, the k-d node bit layout, `NO_NORMALS`,
 // `MIN_DIR_COMPONENT`, `SLAB_WIDEN`/`SLAB_SHRINK`, `HIT_ERROR_SCALE`,
-// `AREA_SHADOW_SHORTEN`, `MAX_GLASS_LAYERS`, `F32_MAX`, the feature flags
+// `SHADOW_END_SCALE`, `MAX_GLASS_LAYERS`, `F32_MAX`, the feature flags
 // and the loop charges) before this file.
 //
 // Every loop in every kernel follows THE LOOP RULE (at `loop_iterations` in
@@ -106,7 +106,9 @@ struct Uniforms {
     up: vec3<f32>,
     height: u32,
     background: vec3<f32>,
-    pad3: u32,
+    /// `--clamp`: the largest channel sum one camera sample may add (the
+    /// sample is scaled down to it); 0: off (`render::clamp_sample`).
+    sample_clamp: f32,
     bounds_min: vec3<f32>,
     sample_offset: u32,
     bounds_max: vec3<f32>,
@@ -139,13 +141,29 @@ struct Uniforms {
     ray_first: u32,
     ray_count: u32,
     rays_per_invocation: u32,
-    pad5: u32,
+    /// Written by each dispatch's last workgroup to its status word (never
+    /// 0, the sentinel the host clears it to: status.wgsl).
+    status_token: u32,
     /// The environment map's size (0 × 0: none) and the cos, sin of its
     /// rotation about +Y (environment.wgsl).
     env_width: u32,
     env_height: u32,
     env_cos: f32,
     env_sin: f32,
+    /// The pass's 8×8 blocks of the tile: (block_x0 + i·block_step_x,
+    /// block_y0 + j·block_step_y), j = (r·row_stride) % pass_rows for
+    /// workgroup (i, r) (main.wgsl `render`).
+    block_x0: u32,
+    block_y0: u32,
+    block_step_x: u32,
+    block_step_y: u32,
+    pass_rows: u32,
+    /// Slice z of a dispatch: samples sample_offset + z·samples_in_pass up
+    /// to sample_end, into the accumulation copy at word z·accum_copy_words.
+    sample_end: u32,
+    accum_copy_words: u32,
+    /// The first status word, after every copy's pixels.
+    accum_status: u32,
 }
 
 @group(0) @binding(0) var<uniform> U: Uniforms;
@@ -162,9 +180,12 @@ struct Uniforms {
 @group(0) @binding(7) var<storage, read> lights: array<GpuLight>;
 /// ACCUM_WORDS u32 per pixel (src/accum.rs): the exact fixed-point sums of
 /// its samples' radiance (R, G, B, four limbs each, accum.wgsl), then the
-/// rays traced for it. Two status words after the last pixel:
-/// ACCUM_STATUS_BUDGET != 0 when some invocation exceeded `U.loop_budget`,
-/// ACCUM_STATUS_OVERFLOW != 0 when a sample could not be summed exactly.
+/// rays traced for it; one such copy of the tile per dispatch slice
+/// (`U.accum_copy_words` apart, summed on the host). Three status words
+/// after the last copy (at `U.accum_status`): ACCUM_STATUS_BUDGET != 0 when
+/// some invocation exceeded `U.loop_budget`, ACCUM_STATUS_OVERFLOW != 0
+/// when a sample could not be summed exactly, ACCUM_STATUS_DONE the token
+/// of the last dispatch that ran (status.wgsl).
 @group(0) @binding(8) var<storage, read_write> accum: array<u32>;
 
 const PI: f32 = 3.14159265358979323846;
@@ -191,6 +212,24 @@ fn clamp_component(c: f32) -> f32 {
 /// `err` along the unit normal `n` (the side the new ray leaves from).
 fn offset_ray(p: vec3<f32>, n: vec3<f32>, err: f32) -> vec3<f32> {
     return p + err * n;
+}
+
+/// A shadow ray (`math::shadow_segment`): origin, unit direction, how far
+/// it runs.
+struct Segment {
+    o: vec3<f32>,
+    d: vec3<f32>,
+    t: f32,
+}
+
+/// `math::shadow_segment`: from `p` moved off the surface (along `n_off`,
+/// turned to `q`'s side) to within rounding of the light point `q`
+/// (SHADOW_END_SCALE).
+fn shadow_segment(p: vec3<f32>, n_off: vec3<f32>, err: f32, q: vec3<f32>) -> Segment {
+    let o = offset_ray(p, n_off, err);
+    let to = q - o;
+    let t = sqrt(dot(to, to));
+    return Segment(o, to / t, t - SHADOW_END_SCALE * (max_abs3(q) + t));
 }
 
 fn max_abs3(v: vec3<f32>) -> f32 {

@@ -174,8 +174,10 @@ fn intersect_sphere(o: vec3<f32>, d: vec3<f32>, center: vec3<f32>, radius: f32, 
 /// only from the front (`dot(d, normal) < 0`), with `0 < t < tmax`; (s, t)
 /// from the dual axes (`scene::AreaFrame::coords`). Returns t or -1.
 fn intersect_area_light(o: vec3<f32>, d: vec3<f32>, light: GpuLight, tmax: f32) -> f32 {
+    // Either side: an area light is an opaque panel (it emits from its
+    // front only; `area_light_hit` says which side was met).
     let denom = dot(d, light.normal);
-    if (!(denom < 0.0)) {
+    if (!(denom != 0.0)) {
         return -1.0;
     }
     let t = dot(light.position - o, light.normal) / denom;

@@ -6,10 +6,27 @@
 // of the current node, so the stack never holds more entries than the
 // current node's depth. The
 // deepest interior node has depth `max_depth - 1`, hence `KD_STACK_SIZE =
-// max(tree.max_depth, 1)` (generated prelude) can never overflow; the push
-// is still guarded so an index can never leave the array (which has one
-// more entry, see `kd_descend`).
+// max(tree.max_depth, 1)` (generated prelude) entries can never overflow;
+// the push is still guarded so an index can never leave the array.
+//
+// Only far children are pushed (Aila & Laine 2009). How a step pushes
+// depends on where the stack lives (`StackPush`, src/gpu/shader.rs): in
+// GPU scratch memory (`STACK_PUSH_BRANCH_FREE` false) only a step that
+// visits both children stores, and the stack has `KD_STACK_SIZE` entries;
+// on llvmpipe (true), where the stack is in the CPU's cache and every side
+// of a branch runs for the whole SIMD group, every step writes the far
+// child just above the top and only a push moves the top past it, so the
+// stack has one entry more (`KD_STACK_SLOTS`, both in the generated
+// prelude). That is the push kdray had before; the conditional one
+// measured no faster there (docs/bench/measurements.md).
 
+/// A far child still to visit and the ray's interval inside it. Three words
+/// is the least that keeps the traversal bit-identical to the CPU's
+/// (`KdTree::walk`): the node cannot be derived from its parent's entry, the
+/// interval's start decides the skip test of `kd_pop` and the descent's
+/// cases below it, and its end is not the end of any other entry's interval
+/// (ends shrink down the stack), so none of the three can be recomputed at
+/// the pop. 12 bytes, no padding (every member is 4-byte aligned).
 struct StackEntry {
     node: u32,
     t_min: f32,
@@ -132,9 +149,11 @@ struct KdCursor {
 /// Walks down from `c.node` to a leaf and returns that leaf, pushing the far
 /// child wherever the ray's interval reaches both children.
 ///
-/// Each step is one straight-line block of selects: llvmpipe runs every
-/// side of a branch for the whole SIMD group (inactive lanes masked), so a
-/// step costs the same whichever case a lane is in. Descending in a loop of
+/// Each step is one straight-line block of selects on llvmpipe, which runs
+/// every side of a branch for the whole SIMD group (inactive lanes
+/// masked): a step costs the same whichever case a lane is in. On a GPU
+/// the push is a branch, and the steps that push nothing store nothing to
+/// the scratch memory the stack lives in. Descending in a loop of
 /// its own ("while-while", Aila & Laine 2009) keeps the leaf tests and the
 /// stack pop out of the per-node iterations: a group pays for them once per
 /// leaf, not once per node.
@@ -166,12 +185,19 @@ fn kd_descend(c: ptr<function, KdCursor>, o: vec3<f32>, d: vec3<f32>, inv: vec3<
         let near_only = !on_plane && (t_plane <= 0.0 || t_plane * SLAB_SHRINK > (*c).t_max);
         let far_only = !on_plane && !near_only && t_plane * SLAB_WIDEN < (*c).t_min;
         let both = !near_only && !far_only;
-        // The far child is written just above the top of the stack whether
-        // or not it is pushed (no branch); only a push moves the top past
-        // it. The arrays hold KD_STACK_SIZE + 1 entries for that slot.
+        // Push the far child (the bound above makes `sp < KD_STACK_SIZE`
+        // always true when `both`; the guard keeps the index in the array).
+        // No loop here: the loop rule has nothing to charge.
         let far_min = select(max((*c).t_min, t_plane * SLAB_SHRINK), (*c).t_min, on_plane);
-        stack_store(min((*c).sp, KD_STACK_SIZE), StackEntry(second, far_min, (*c).t_max));
-        (*c).sp += select(0u, 1u, both && (*c).sp < KD_STACK_SIZE);
+        if (STACK_PUSH_BRANCH_FREE) {
+            // Written whether or not it is pushed, into the spare entry
+            // when the stack is full.
+            stack_store(min((*c).sp, KD_STACK_SIZE), StackEntry(second, far_min, (*c).t_max));
+            (*c).sp += select(0u, 1u, both && (*c).sp < KD_STACK_SIZE);
+        } else if (both && (*c).sp < KD_STACK_SIZE) {
+            stack_store((*c).sp, StackEntry(second, far_min, (*c).t_max));
+            (*c).sp += 1u;
+        }
         (*c).t_max = select((*c).t_max, min((*c).t_max, t_plane * SLAB_WIDEN), both && !on_plane);
         (*c).node = select(first, second, far_only);
         n = load_node((*c).node);

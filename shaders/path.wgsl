@@ -3,7 +3,8 @@
 // random numbers drawn in the same order, next events chosen from the same
 // emitter table (`cpu::LightSampler`'s rows, uploaded into `lights` after
 // the scene's lights), multiple importance sampling with the power
-// heuristic, Russian roulette from vertex RR_START. Composed only into
+// heuristic, Russian roulette from vertex RR_START (pbrt-v4's: while the
+// η-scaled throughput is below 1). Composed only into
 // kernels with HAS_PATH (path_none.wgsl otherwise).
 //
 // Operations are written in the order the Rust code evaluates them
@@ -112,16 +113,37 @@ fn pick_emitter(u: f32) -> Pick {
     return o;
 }
 
-/// `PathTracer::occluded`: geometry or the front of an area light within
-/// `dist` of the surface point along `wi`. Traces one shadow ray.
-fn occluded(s: Surface, wi: vec3<f32>, dist: f32) -> bool {
-    let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
-    let o = offset_ray(s.p, n_off, s.p_err);
-    if (trace_any(o, wi, dist)) {
+/// What a next event's shadow ray aims at (`path::Target`).
+const TARGET_POINT: u32 = 0u;
+const TARGET_AREA: u32 = 1u;
+const TARGET_PRIM: u32 = 2u;
+
+/// Geometry or an area light (either side; not light `except`) within
+/// `t_max` along the ray from `o` in `d`. Traces one shadow ray.
+fn blocked_along(o: vec3<f32>, d: vec3<f32>, t_max: f32, except: u32) -> bool {
+    if (trace_any(o, d, t_max)) {
         loop_iterations += LOCKSTEP * LOOPS_LIGHT_HIT;
         return true;
     }
-    return area_light_hit(o, wi, dist).index != NO_HIT;
+    return area_light_hit(o, d, t_max, except).index != NO_HIT;
+}
+
+/// `PathTracer::shadowed`: the shadow ray from the surface point, moved
+/// off it, to within rounding of the light point `q`
+/// (`math::shadow_segment`), leaving out the area light aimed at (`aim`
+/// TARGET_AREA, light row `light`).
+fn shadowed(s: Surface, q: vec3<f32>, aim: u32, light: u32) -> bool {
+    let n_off = select(-s.n_g, s.n_g, dot(s.n_g, q - s.p) >= 0.0);
+    let seg = shadow_segment(s.p, n_off, s.p_err, q);
+    let except = select(NO_HIT, light, aim == TARGET_AREA);
+    return blocked_along(seg.o, seg.d, seg.t, except);
+}
+
+/// `PathTracer::blocked`: geometry or an area light along `wi` to
+/// infinity (the environment's next events).
+fn blocked(s: Surface, wi: vec3<f32>) -> bool {
+    let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
+    return blocked_along(offset_ray(s.p, n_off, s.p_err), wi, F32_MAX, NO_HIT);
 }
 
 /// A point on an emitter for a next event: the point, the radiance it
@@ -134,7 +156,8 @@ struct LightSample {
     le: vec3<f32>,
     pdf: f32,
     delta: bool,
-    shorten: f32,
+    /// TARGET_*: what the shadow ray aims at.
+    aim: u32,
     ok: bool,
 }
 
@@ -177,7 +200,7 @@ fn sample_prim(prim: u32, p: vec3<f32>, u1: f32, u2: f32) -> LightSample {
     o.le = materials[material].emission;
     o.pdf = dist2 / (cos_l * area);
     o.delta = false;
-    o.shorten = 1.0 - AREA_SHADOW_SHORTEN;
+    o.aim = TARGET_PRIM;
     o.ok = true;
     return o;
 }
@@ -195,7 +218,7 @@ fn sample_emitter(row: u32, prob: f32, p: vec3<f32>, u1: f32, u2: f32) -> LightS
         o.le = light.emission / dist2;
         o.pdf = prob;
         o.delta = true;
-        o.shorten = 1.0;
+        o.aim = TARGET_POINT;
         o.ok = true;
     } else if (HAS_AREA_LIGHTS && light.kind == LIGHT_AREA) {
         let q = light.position + u1 * light.edge_u + u2 * light.edge_v;
@@ -207,7 +230,7 @@ fn sample_emitter(row: u32, prob: f32, p: vec3<f32>, u1: f32, u2: f32) -> LightS
             o.le = light.emission;
             o.pdf = prob * dist2 / (cos_l * light.area);
             o.delta = false;
-            o.shorten = 1.0 - AREA_SHADOW_SHORTEN;
+            o.aim = TARGET_AREA;
             o.ok = true;
         }
     } else if (HAS_EMISSION && light.kind == LIGHT_PRIM) {
@@ -244,7 +267,7 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
             if (c > 0.0 && w > 0.0 && abs(dot(s.n_g, to)) > s.p_err) {
                 *rays += 1u;
                 traced = true;
-                if (!occluded(s, wi, dist * ls.shorten)) {
+                if (!shadowed(s, ls.q, ls.aim, pick.row)) {
                     let f = bsdf_eval(m, s, wo, wi) * bsdf_radiance_scale(m, s, wi);
                     l += f * ls.le * (c * w / ls.pdf);
                 }
@@ -264,7 +287,7 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
                 let w = power_heuristic(es.pdf, bsdf_pdf(m, s, wo, es.dir));
                 *rays += 1u;
                 env_traced = true;
-                if (!occluded(s, es.dir, F32_MAX)) {
+                if (!blocked(s, es.dir)) {
                     let f = bsdf_eval(m, s, wo, es.dir) * bsdf_radiance_scale(m, s, es.dir);
                     l += f * es.le * (c * w / es.pdf);
                 }
@@ -289,7 +312,7 @@ fn next_event(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function, Rng>
                 let w = power_heuristic(pdf_l, bsdf_pdf(m, s, wo, wi));
                 *rays += 1u;
                 env_traced = true;
-                if (!occluded(s, wi, F32_MAX)) {
+                if (!blocked(s, wi)) {
                     l += bsdf_eval(m, s, wo, wi) * env * (c * w / pdf_l);
                 }
             }
@@ -309,6 +332,8 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     var d = jittered_camera_direction(x, y, &rng);
     var l = vec3<f32>(0.0);
     var beta = vec3<f32>(1.0);
+    // Product of (η_t/η_i)² over the refractions so far (`RR_START`).
+    var eta_scale = 1.0;
     var rays = 1u;
     // The previous vertex's BSDF density and shading normal; `has_prev`
     // false after the camera or a delta vertex (emission counts in full).
@@ -323,16 +348,19 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
     for (var depth = 0u; depth <= U.max_depth; depth += 1u) {
         loop_iterations += LOCKSTEP;
         let hit = trace_closest(o, d, F32_MAX);
-        let lh = area_light_hit(o, d, hit.t);
+        let lh = area_light_hit(o, d, hit.t, NO_HIT);
         if (lh.index != NO_HIT) {
-            let light = lights[lh.index];
-            var w = 1.0;
-            if (has_prev) {
-                let cos_l = -dot(d, light.normal);
-                let pdf_l = light.prob * lh.t * lh.t / (cos_l * light.area);
-                w = power_heuristic(prev_pdf, pdf_l);
+            // From behind, an area light is a black panel: the path ends.
+            if (lh.front) {
+                let light = lights[lh.index];
+                var w = 1.0;
+                if (has_prev) {
+                    let cos_l = -dot(d, light.normal);
+                    let pdf_l = light.prob * lh.t * lh.t / (cos_l * light.area);
+                    w = power_heuristic(prev_pdf, pdf_l);
+                }
+                l += beta * light.emission * w;
             }
-            l += beta * light.emission * w;
             loop_iterations += LOCKSTEP * LOOPS_NEXT_EVENT;
             break;
         }
@@ -386,6 +414,7 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
         let transmission = (bs.flags & BSDF_TRANSMISSION) != 0u;
         if (transmission) {
             beta *= bs.weight * (bs.eta * bs.eta);
+            eta_scale = eta_scale / (bs.eta * bs.eta);
         } else {
             beta *= bs.weight;
         }
@@ -395,12 +424,19 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
         o = offset_ray(s.p, select(s.n_g, -s.n_g, transmission), s.p_err);
         d = bs.wi;
         rays += 1u;
+        // pbrt-v4's roulette (`path::RR_START`): only while the η-scaled
+        // throughput is below 1, surviving with that probability; the number
+        // is drawn either way.
         if (depth + 1u >= RR_START) {
-            let q = min(max(beta.x, max(beta.y, beta.z)), 0.95);
-            if (next_1d(&rng) >= q) {
-                break;
+            let u = next_1d(&rng);
+            let rb = beta * eta_scale;
+            let q = max(rb.x, max(rb.y, rb.z));
+            if (q < 1.0) {
+                if (u >= q) {
+                    break;
+                }
+                beta = beta / q;
             }
-            beta = beta / q;
         }
     }
     return vec4<f32>(l, f32(rays));

@@ -23,7 +23,8 @@ struct GpuRayHit {
 /// One hit per ray, and one status element at the end: its x is set to 1
 /// when an invocation exceeded the uniform `loop_budget` (on llvmpipe,
 /// where the driver would end its loops early and the hits could be
-/// wrong), as `render` flags `accum`.
+/// wrong), as `render` flags `accum`; its y is the status token
+/// (status.wgsl).
 @group(0) @binding(10) var<storage, read_write> ray_hits: array<GpuRayHit>;
 
 /// A dispatch traces rays `U.ray_first .. U.ray_first + U.ray_count`, each
@@ -32,29 +33,38 @@ struct GpuRayHit {
 /// neighbouring rays together. Several rays per invocation amortize its fixed cost
 /// (measured: docs/bench/measurements.md, "ray kernel").
 @compute @workgroup_size(WORKGROUP_X * WORKGROUP_Y, 1, 1)
-fn trace_rays(@builtin(global_invocation_id) id: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn trace_rays(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
     stack_init(lid);
     let n = arrayLength(&rays);
     let k = max(U.rays_per_invocation, 1u);
     let m = (U.ray_count + k - 1u) / k;
-    if (id.x >= m) {
-        return;
-    }
-    // Loop rule (kdtree.wgsl).
-    loop_iterations += LOCKSTEP * (1u + LOOPS_TRACE); // the exit iteration runs a trace (no lane)
-    for (var r = 0u; r < k; r += 1u) {
-        loop_iterations += LOCKSTEP;
-        let local = id.x + r * m;
-        let i = U.ray_first + local;
-        if (local < U.ray_count && i < n) {
-            let ray = rays[i];
-            let hit = trace_closest(ray.origin_t_max.xyz, ray.dir.xyz, ray.origin_t_max.w);
-            ray_hits[i].t_prim_u_v = vec4<u32>(bitcast<u32>(hit.t), hit.prim, bitcast<u32>(hit.u), bitcast<u32>(hit.v));
-        } else {
-            loop_iterations += LOCKSTEP * LOOPS_TRACE;
+    // Lane 0 of the dispatch's last workgroup reports that it ran
+    // (status.wgsl), whether or not it has rays.
+    let last = lid == 0u && wg.x == groups.x - 1u;
+    if (id.x < m) {
+        // Loop rule (kdtree.wgsl).
+        loop_iterations += LOCKSTEP * (1u + LOOPS_TRACE); // the exit iteration runs a trace (no lane)
+        for (var r = 0u; r < k; r += 1u) {
+            loop_iterations += LOCKSTEP;
+            let local = id.x + r * m;
+            let i = U.ray_first + local;
+            if (local < U.ray_count && i < n) {
+                let ray = rays[i];
+                let hit = trace_closest(ray.origin_t_max.xyz, ray.dir.xyz, ray.origin_t_max.w);
+                ray_hits[i].t_prim_u_v = vec4<u32>(bitcast<u32>(hit.t), hit.prim, bitcast<u32>(hit.u), bitcast<u32>(hit.v));
+            } else {
+                loop_iterations += LOCKSTEP * LOOPS_TRACE;
+            }
+        }
+        // Only x: y holds the status token (no invocation may clear it).
+        if (loop_iterations > U.loop_budget) {
+            ray_hits[n].t_prim_u_v.x = 1u;
         }
     }
-    if (loop_iterations > U.loop_budget) {
-        ray_hits[n].t_prim_u_v = vec4<u32>(1u, 0u, 0u, 0u);
-    }
+    report_rays_done(last, n);
 }

@@ -146,7 +146,8 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
             if (c > 0.0 && abs(dot(s.n_g, to_l)) > s.p_err) {
                 let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                 *rays += 1u;
-                let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist);
+                let seg = shadow_segment(s.p, n_off, s.p_err, light.position);
+                let tr = shadow_transmittance(seg.o, seg.d, seg.t);
                 l += tr * bsdf_eval(m, s, wo, wi) * light.emission * (c / d2);
             } else {
                 loop_iterations += LOCKSTEP * LOOPS_SHADOW;
@@ -176,7 +177,10 @@ fn direct_lighting(s: Surface, m: GpuMaterial, wo: vec3<f32>, rng: ptr<function,
                     if (c > 0.0 && c_l > 0.0 && abs(dot(s.n_g, to_l)) > s.p_err) {
                         let n_off = select(-s.n_g, s.n_g, dot(s.n_g, wi) >= 0.0);
                         *rays += 1u;
-                        let tr = shadow_transmittance(offset_ray(s.p, n_off, s.p_err), wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
+                        // Whitted's lights block no light, only geometry
+                        // does (`cpu` `shadow`).
+                        let seg = shadow_segment(s.p, n_off, s.p_err, q);
+                        let tr = shadow_transmittance(seg.o, seg.d, seg.t);
                         l += tr * bsdf_eval(m, s, wo, wi) * light.emission * (c * c_l * scale / d2);
                     } else {
                         loop_iterations += LOCKSTEP * LOOPS_SHADOW;

@@ -1,9 +1,9 @@
 // stack_private.wgsl — the traversal stack as a per-invocation private
 // array (one per invocation, dynamically indexed). Used where the adapter's
 // workgroup memory cannot hold `stack_workgroup.wgsl`'s stacks.
-// Entries are written at `sp <= KD_STACK_SIZE` only (clamped by the caller).
+// Entries are written at `sp < KD_STACK_SLOTS` only (guarded by the caller).
 
-var<private> kd_stack: array<StackEntry, KD_STACK_SIZE + 1u>;
+var<private> kd_stack: array<StackEntry, KD_STACK_SLOTS>;
 
 fn stack_init(lane: u32) {}
 

@@ -7,7 +7,7 @@
 
 const WG_SIZE: u32 = WORKGROUP_X * WORKGROUP_Y;
 
-var<workgroup> kd_stack: array<StackEntry, (KD_STACK_SIZE + 1u) * WG_SIZE>;
+var<workgroup> kd_stack: array<StackEntry, KD_STACK_SLOTS * WG_SIZE>;
 var<private> stack_lane: u32;
 
 fn stack_init(lane: u32) {

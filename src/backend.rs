@@ -31,7 +31,12 @@ pub struct Opened {
 ///   why: no adapter, only a software rasterizer (wgpu's
 ///   `DeviceType::Cpu`: llvmpipe/lavapipe, SwiftShader, WARP), which
 ///   renders kdray's scenes slower than the CPU renderer on the same cores,
-///   or a hardware GPU that failed to open or take the scene. An adapter
+///   or a hardware GPU that failed to open or take the scene (its device,
+///   limits, the image size, the upload, the kernel's build or the checked
+///   warm-up dispatch that proves the GPU runs it: a GPU fault there). That
+///   fallback happens here, before any pixel is rendered; once the GPU has
+///   started the render, a GPU fault is an error that says so and names
+///   `--backend cpu`, never a silent switch (`gpu::fault`). An adapter
 ///   named by `KDRAY_ADAPTER` is used whatever its type (as `gpu`).
 pub fn open(choice: Backend, prepared: &PreparedScene, ctx: Option<&GpuContext>) -> Result<Opened> {
     let start = Instant::now();
@@ -69,14 +74,19 @@ pub fn open(choice: Backend, prepared: &PreparedScene, ctx: Option<&GpuContext>)
     };
     match open_gpu(prepared, ctx, Some(format!("auto: GPU ({})", info.name)), start) {
         Ok(o) => Ok(o),
-        // The hardware GPU failed (device, limits, image size, upload):
-        // the CPU renders, and says why.
-        Err(e) => Ok(cpu(Some(format!(
-            "auto: CPU (the GPU {} failed: {})",
-            info.name,
-            crate::error_chain(&e)
-        )))),
+        // The hardware GPU failed (device, limits, image size, upload,
+        // kernel, warm-up): the CPU renders, and says why.
+        Err(e) => Ok(cpu(Some(fallback_note(&info.name, &e)))),
     }
+}
+
+/// The note of `auto` falling back to the CPU because the GPU `name`
+/// failed with `e` before rendering.
+fn fallback_note(name: &str, e: &anyhow::Error) -> String {
+    format!(
+        "auto: CPU (the GPU {name} failed before rendering, so the CPU renders instead: {})",
+        crate::error_chain(e)
+    )
 }
 
 /// The GPU renderer on `ctx` (or on the best adapter's new device).
@@ -112,5 +122,24 @@ pub fn auto_choice(info: Option<&wgpu::AdapterInfo>) -> Backend {
     match info {
         Some(i) if i.device_type != wgpu::DeviceType::Cpu => Backend::Gpu,
         _ => Backend::Cpu,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A GPU fault while opening (the kernel's warm-up) makes `auto` fall
+    /// back, and the note says so and why.
+    #[test]
+    fn the_fallback_note_says_it_falls_back_and_why() {
+        let e = crate::gpu::fault::gpu_fault("Some GPU", "the `render` kernel's first dispatch: it did not run");
+        let note = fallback_note("Some GPU", &e);
+        assert!(
+            note.starts_with("auto: CPU (the GPU Some GPU failed before rendering, so the CPU renders instead")
+                && note.contains(crate::gpu::GPU_FAULT_MESSAGE)
+                && note.contains("first dispatch"),
+            "{note}"
+        );
     }
 }

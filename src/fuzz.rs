@@ -338,6 +338,18 @@ fn check_bsdf(m: &Bsdf) {
         Bsdf::Glass { ior, tint, roughness } => {
             ior.is_finite() && ior > 0.0 && unit(tint) && (0.0..=1.0).contains(&roughness)
         }
+        Bsdf::Pbr {
+            base_color,
+            metallic,
+            roughness,
+            ior,
+        } => {
+            unit(base_color)
+                && (0.0..=1.0).contains(&metallic)
+                && (0.0..=1.0).contains(&roughness)
+                && ior.is_finite()
+                && ior >= 1.0
+        }
     };
     assert!(ok, "invalid material {m:?}");
 }

@@ -49,11 +49,23 @@ impl Image {
     /// Writes PNG (sRGB, clamped) or OpenEXR (linear f32) by the extension of
     /// `path`. The file is written to a temporary sibling and renamed into
     /// place, so a failed write never leaves a truncated file or destroys an
-    /// existing one.
+    /// existing one. (`kdray render` writes its PNGs through a tone map
+    /// instead: [`crate::tonemap::ToneMap::save`].)
     ///
     /// Fails (without touching the disk) on an image whose pixel buffer does
     /// not match its size.
     pub fn save(&self, path: &Path) -> Result<()> {
+        self.save_with(path, None)
+    }
+
+    /// Writes `rgb` (8-bit sRGB RGB bytes of this image's size, e.g. a tone
+    /// mapped rendering of it) as the PNG `path`, atomically as
+    /// [`Image::save`]; fails on a path that does not end in `.png`.
+    pub fn save_srgb8(&self, path: &Path, rgb: &[u8]) -> Result<()> {
+        self.save_with(path, Some(rgb))
+    }
+
+    fn save_with(&self, path: &Path, srgb8: Option<&[u8]>) -> Result<()> {
         if self.pixels.len() as u64 != self.width as u64 * self.height as u64 || self.width == 0 || self.height == 0 {
             bail!(
                 "{}: cannot write a {}×{} image with {} pixels",
@@ -63,24 +75,28 @@ impl Image {
                 self.pixels.len()
             );
         }
+        if srgb8.is_some_and(|b| b.len() != self.pixels.len() * 3) {
+            bail!("{}: the 8-bit image does not match the image's size", path.display());
+        }
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
         let tmp = temp_sibling(path);
-        let result = match ext.as_deref() {
-            Some("png") => image::save_buffer_with_format(
+        let result = match (ext.as_deref(), srgb8) {
+            (Some("png"), bytes) => image::save_buffer_with_format(
                 &tmp,
-                &self.to_srgb8(),
+                bytes.unwrap_or(&self.to_srgb8()),
                 self.width,
                 self.height,
                 image::ExtendedColorType::Rgb8,
                 image::ImageFormat::Png,
             ),
-            Some("exr") => {
+            (Some("exr"), None) => {
                 let data: Vec<f32> = self.pixels.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
                 match image::Rgb32FImage::from_raw(self.width, self.height, data) {
                     Some(buf) => buf.save_with_format(&tmp, image::ImageFormat::OpenExr),
                     None => bail!("{}: image buffer does not match its size", path.display()),
                 }
             }
+            (_, Some(_)) => bail!("{}: 8-bit output is written as .png", path.display()),
             _ => bail!("{}: unsupported output format (use .png or .exr)", path.display()),
         };
         if let Err(e) = result {

@@ -12,9 +12,12 @@
 //! window (eframe) is the cargo feature `viewer`, on by default.
 
 pub mod accum;
+pub mod aov;
 pub mod backend;
 pub mod bench;
+pub mod checkpoint;
 pub mod cpu;
+pub mod denoise;
 pub mod fuzz;
 pub mod geometry;
 pub mod gpu;
@@ -23,10 +26,12 @@ pub mod kdtree;
 pub mod lights;
 pub mod math;
 pub mod metrics;
+pub mod progressive;
 pub mod render;
 pub mod rng;
 pub mod scene;
 pub mod shard;
+pub mod tonemap;
 pub mod viewer;
 pub mod wgsl_mirror;
 

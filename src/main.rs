@@ -62,7 +62,7 @@ fn main() {
         _ => None,
     };
     let result = match cli.command {
-        Command::Render(args) => cmd_render(args),
+        Command::Render(args) => cmd_render(*args),
         Command::Diff(args) => cmd_diff(args),
         Command::Adapters => cmd_adapters(),
         Command::Bench(args) => cmd_bench(args),

@@ -29,9 +29,35 @@ pub const SLAB_SHRINK: f32 = 2.0 - SLAB_WIDEN;
 /// `shadows_through_glass` before it counts as blocked (both backends).
 pub const MAX_GLASS_LAYERS: u32 = 16;
 
-/// Shadow rays toward an area light stop at `distance · (1 − this)`, so the
-/// light's own plane is never counted as an occluder (both backends).
-pub const AREA_SHADOW_SHORTEN: f32 = 1e-4;
+/// A shadow ray aimed at a light point `q` stops `SHADOW_END_SCALE ·
+/// (max|q| + distance)` short of it ([`shadow_segment`]): what lies within
+/// rounding of `q` is the light's own surface (an emissive primitive is in
+/// the k-d tree) or in its plane (the neighbours of a tiled area light, a
+/// ceiling it is flush with), which a BSDF ray towards `q` finds or not by
+/// rounding alike. The rounding of `q` and of a hit distance is a few ulps
+/// of those magnitudes; 2^-19 is 16 ulps. An absolute bound, not a fraction
+/// of the distance: `1e-4 · distance`, used before, let light leak past an
+/// occluder just in front of a distant emitter for next events only, and
+/// was smaller than the ray origin's offset for an emitter close to the
+/// surface, which then shadowed itself (issue 30, `tests/near_emitters.rs`).
+pub const SHADOW_END_SCALE: f32 = 1.0 / 524_288.0;
+
+/// The shadow ray from a surface point `p` (error bound `err`, geometric
+/// normal `n_off` turned to the side of `q`) to a light point `q`: its
+/// origin (`p` moved off the surface, [`offset_ray_origin`]), the unit
+/// direction from there to `q`, and how far it runs: the distance to `q`
+/// less [`SHADOW_END_SCALE`]'s margin. Both backends build every shadow ray
+/// to a light point with it (WGSL `shadow_segment`).
+pub fn shadow_segment(p: Vec3, n_off: Vec3, err: f32, q: Vec3) -> (Vec3, Vec3, f32) {
+    let origin = offset_ray_origin(p, n_off, err);
+    let to = q - origin;
+    let dist = to.length();
+    (
+        origin,
+        to / dist,
+        dist - SHADOW_END_SCALE * (q.abs().max_element() + dist),
+    )
+}
 
 /// An axis-aligned bounding box. An *empty* box has `min > max` on some axis;
 /// [`Aabb::EMPTY`] is the identity of [`Aabb::union`].

@@ -85,6 +85,14 @@ pub trait Renderer {
     /// Which backend this is ([`Backend::Gpu`] or [`Backend::Cpu`]).
     fn backend(&self) -> Backend;
 
+    /// The AOVs ([`crate::aov`]: albedo, normal, depth) of `prepared`'s
+    /// camera samples at `settings`, on this backend (the same camera
+    /// rays as its render; `None`: this renderer has no AOV pass).
+    fn render_aovs(&mut self, prepared: &PreparedScene, settings: &RenderSettings) -> Result<Option<crate::aov::Aovs>> {
+        let _ = (prepared, settings);
+        Ok(None)
+    }
+
     /// The GPU adapter (name, backend, type, driver); `None` on the CPU.
     fn adapter(&self) -> Option<String> {
         None
@@ -94,6 +102,24 @@ pub trait Renderer {
     /// JSON, for `--stats-json`); `None` on the CPU.
     fn features(&self) -> Option<serde_json::Value> {
         None
+    }
+}
+
+/// `--clamp X` (Cycles' sample clamp): a camera sample whose channel sum
+/// `|r| + |g| + |b|` exceeds `X` is scaled down to it, keeping its colour.
+/// It trades fireflies for bias (the image is darker where bright, rare
+/// paths carry the light: caustics, small lights seen through glass), so
+/// it is off unless asked for. A NaN sum is left as it is (the exact sums
+/// then refuse the sample, loudly). The WGSL twin is `clamp_sample` in
+/// `shaders/main.wgsl`, with the same operations in the same order.
+#[inline]
+pub fn clamp_sample(l: crate::math::Vec3, clamp: Option<f32>) -> crate::math::Vec3 {
+    let Some(limit) = clamp else { return l };
+    let sum = l.x.abs() + l.y.abs() + l.z.abs();
+    if limit > 0.0 && sum > limit {
+        l * (limit / sum)
+    } else {
+        l
     }
 }
 
@@ -215,13 +241,20 @@ impl RenderOutput {
 }
 
 /// The part of a render one call computes: samples `samples` (global
-/// sample indices) of every pixel in image rows `rows`. A sample's random
-/// numbers depend only on (pixel, sample index, seed), and sums are exact,
-/// so regions that cover a render once add up to its bits.
+/// sample indices) of every pixel in image rows `rows` and columns `cols`.
+/// A sample's random numbers depend only on (pixel, sample index, seed),
+/// and sums are exact, so regions that cover a render once add up to its
+/// bits.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct Region {
     pub samples: std::ops::Range<u32>,
     pub rows: std::ops::Range<u32>,
+    /// The columns rendered (`0..width` for whole rows): a rectangle of
+    /// tiles, as adaptive sampling ([`crate::progressive`]) renders the
+    /// tiles that have not reached their noise threshold. The output still
+    /// holds `rows` at the full width; pixels outside `cols` are black and
+    /// their sums zero.
+    pub cols: std::ops::Range<u32>,
     /// Return the exact sums ([`RenderOutput::sums`]): for parts that are
     /// merged later. Off for a plain image, which then needs 48 bytes a
     /// pixel less host memory.
@@ -234,43 +267,56 @@ impl Region {
         Region {
             samples: 0..s.spp,
             rows: 0..s.height,
+            cols: 0..s.width,
             keep_sums: false,
         }
     }
 
     /// Fails unless the region is a non-empty part of a render with `s`.
     pub fn check(&self, s: &RenderSettings) -> Result<()> {
-        if s.width == 0 || self.samples.is_empty() || self.rows.is_empty() {
+        if s.width == 0 || self.samples.is_empty() || self.rows.is_empty() || self.cols.is_empty() {
             bail!(
-                "empty render: {}×{} pixels (rows {:?}) at {} samples ({:?})",
-                s.width,
+                "empty render: {}×{} pixels (columns {:?}, rows {:?}) at {} samples ({:?})",
+                self.cols.len(),
                 self.rows.len(),
+                self.cols,
                 self.rows,
                 self.samples.len(),
                 self.samples
             );
         }
-        if self.samples.end > s.spp || self.rows.end > s.height {
+        if self.samples.end > s.spp || self.rows.end > s.height || self.cols.end > s.width {
             bail!(
-                "region (samples {:?}, rows {:?}) outside the render ({} spp, {} rows)",
+                "region (samples {:?}, rows {:?}, columns {:?}) outside the render ({} spp, {}×{})",
                 self.samples,
                 self.rows,
+                self.cols,
                 s.spp,
+                s.width,
                 s.height
             );
         }
         Ok(())
     }
 
-    /// Pixels in the region's rows at width `w`.
+    /// Pixels in the region's rows at width `w` (the output's size).
     pub fn pixels(&self, w: u32) -> usize {
         w as usize * self.rows.len()
     }
+
+    /// Pixels actually rendered: the rectangle `cols × rows`.
+    pub fn rendered_pixels(&self) -> u64 {
+        self.cols.len() as u64 * self.rows.len() as u64
+    }
 }
 
-/// Machine-readable figures of one render (`--stats-json`).
+/// Machine-readable figures of one render (`--stats-json`), written also
+/// when it was interrupted or ran out of time (`stopped` says which).
 #[derive(Clone, Debug, Serialize)]
 pub struct RenderStats {
+    /// kdray's version and build fingerprint (`KDRAY_BUILD_ID`).
+    pub version: String,
+    pub build: String,
     pub scene: String,
     /// The backend that rendered (`gpu` or `cpu`).
     pub backend: Backend,
@@ -285,7 +331,9 @@ pub struct RenderStats {
     pub lights: usize,
     pub nodes: usize,
     pub leaves: usize,
-    pub max_depth: u32,
+    /// The k-d tree's depth (0 without one). (Until issue 33 this was
+    /// `max_depth`, which now is the scene's key.)
+    pub tree_depth: u32,
     pub sah_cost: f64,
     /// How the k-d tree's planes were chosen (`--kd-build`); null without one.
     pub kd_build: Option<crate::kdtree::BuildMethod>,
@@ -294,18 +342,45 @@ pub struct RenderStats {
     /// GPU only (0 on the CPU): device creation, buffer uploads and the
     /// kernel's pipeline including the driver's compile, before rendering.
     pub setup_ms: f64,
-    /// Tracing the samples and reading the image back; no setup.
+    /// Tracing the samples and reading the image back in this run; no
+    /// setup.
     pub render_ms: f64,
+    /// Over every run of a resumed render (`render_ms` otherwise).
+    pub render_ms_total: f64,
+    /// The whole command, from start to the stats.
+    pub wall_ms: f64,
+    /// Rays traced in this run, and per second of `render_ms`.
     pub rays: u64,
     pub rays_per_s: f64,
     /// The light transport (`whitted` or `path`).
     pub integrator: crate::scene::Integrator,
+    /// The scene's `[image] max_depth` (after `--max-depth`).
+    pub max_depth: u32,
+    pub seed: u32,
     /// `K/N by samples|tiles` for a part (`--shard`), else null.
     pub shard: Option<String>,
+    /// Samples per pixel asked for, and the fewest any pixel got.
     pub spp: u32,
+    pub spp_done: u32,
+    /// Why the render ended: `complete`, `noise_threshold` (adaptive: every
+    /// tile reached it or `spp`), `time_limit` or `interrupted`.
+    pub stopped: String,
+    /// Whether the image (or part) was written.
+    pub image_written: bool,
+    /// Whether `--checkpoint` holds the render as it stopped (false: its
+    /// last write failed, and the command exits non-zero); null without.
+    pub checkpoint_written: Option<bool>,
+    pub time_limit_s: Option<f64>,
+    /// Adaptive sampling's parameters and what it reached; null without.
+    pub adaptive: Option<AdaptiveStats>,
+    /// The checkpoint this run resumed, and the samples per pixel it held.
+    pub resumed_from: Option<String>,
+    pub resumed_spp: Option<u32>,
     pub width: u32,
     pub height: u32,
     pub nan_pixels: usize,
+    /// Every file this render writes (null where not asked for).
+    pub outputs: OutputPaths,
     /// GPU only: the shader features the specialized kernel was built with
     /// (`gpu::FeatureSet`); what a scene does not use is left out.
     pub features: Option<serde_json::Value>,
@@ -314,3 +389,75 @@ pub struct RenderStats {
     pub reference: Option<String>,
     pub error: Option<crate::metrics::ErrorMetrics>,
 }
+
+/// The files a render writes.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct OutputPaths {
+    pub image: String,
+    pub stats_json: Option<String>,
+    pub scene_file: Option<String>,
+    pub checkpoint: Option<String>,
+}
+
+/// Adaptive sampling in `--stats-json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct AdaptiveStats {
+    pub noise_threshold: f32,
+    pub min_spp: u32,
+    #[serde(flatten)]
+    pub reached: crate::progressive::Report,
+}
+
+/// The warning for a Whitted render of a scene whose materials emit: what
+/// it does not render. `None` unless `integrator` is Whitted and some
+/// material has an emission.
+pub fn whitted_emission_warning(scene: &Scene, integrator: crate::scene::Integrator) -> Option<String> {
+    if integrator != crate::scene::Integrator::Whitted {
+        return None;
+    }
+    let names: Vec<&str> = scene
+        .materials
+        .iter()
+        .filter(|m| m.emission != crate::math::Vec3::ZERO)
+        .map(|m| m.name.as_str())
+        .collect();
+    if names.is_empty() {
+        return None;
+    }
+    let shown: Vec<&str> = names.iter().take(4).copied().collect();
+    let more = if names.len() > shown.len() {
+        format!(" and {} more", names.len() - shown.len())
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "the whitted integrator does not render emission: {} emissive material{} ({}{more}) will show only the \
+         light {} reflect{}, not {} own (use the path integrator: --integrator path, or `[render] integrator = \
+         \"path\"`)",
+        names.len(),
+        if names.len() == 1 { "" } else { "s" },
+        shown.join(", "),
+        if names.len() == 1 { "it" } else { "they" },
+        if names.len() == 1 { "s" } else { "" },
+        if names.len() == 1 { "its" } else { "their" },
+    ))
+}
+
+/// The warning when the integrator is changed from the scene's own
+/// (`file`) to `now` (`--integrator`, the viewer's switch) and `now` is
+/// Whitted on a scene that emits ([`whitted_emission_warning`]); `None`
+/// when the integrator is the scene's (the loader has warned) or renders
+/// the emission.
+pub fn integrator_change_warning(
+    scene: &Scene,
+    file: crate::scene::Integrator,
+    now: crate::scene::Integrator,
+) -> Option<String> {
+    (file != now).then(|| whitted_emission_warning(scene, now)).flatten()
+}
+
+/// The scene loader's own warning for a Whitted scene file with emission
+/// (`scene::file`), recognised by this text: it is replaced by
+/// [`whitted_emission_warning`] where the integrator is overridden (one
+/// warning, and none when `--integrator path` renders the emission).
+pub const LOADER_WHITTED_EMISSION: &str = "materials with `emission` emit only with `integrator = \"path\"`";

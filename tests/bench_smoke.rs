@@ -148,7 +148,7 @@ fn converge_falls(scene: &str, tag: &str) {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "backend,spp,elapsed_s,rmse,rel_mse,rmse_raw,flip_mean"
+        "backend,spp,elapsed_s,rmse,rel_mse,rmse_raw,flip_mean,rays"
     );
     for backend in ["gpu", "cpu"] {
         let rows: Vec<Vec<f64>> = csv

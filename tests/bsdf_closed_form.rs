@@ -260,6 +260,7 @@ fn head_on_furnace(bsdf: Bsdf) -> PreparedScene {
         shadows_through_glass: false,
         background: Vec3::ONE,
         integrator: Integrator::Path,
+        sample_clamp: None,
     };
     let mut s = scene(
         camera(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 1e-4),
@@ -365,6 +366,12 @@ fn eval_is_reciprocal() {
             tint: Vec3::ONE,
             roughness: 0.5,
         },
+        Bsdf::Pbr {
+            base_color: Vec3::new(0.8, 0.5, 0.3),
+            metallic: 0.3,
+            roughness: 0.4,
+            ior: 1.5,
+        },
     ];
     let mut checked = 0;
     let mut worst = [0.0f64; 2];
@@ -416,4 +423,179 @@ fn eval_is_reciprocal() {
         worst[0], worst[1]
     );
     assert!(checked > 4000, "only {checked} pairs with a value");
+}
+
+/// glTF's BRDF with metallic 1 is the rough conductor with Schlick F0 =
+/// base colour (`Bsdf::Metal { fresnel: true }`), value by value: `eval`
+/// and `pdf` bit for bit (its specular F0 is `0·f0 + 1·base`, its diffuse
+/// weight `0·…`, its lobe choice 1), the sample's direction bit for bit
+/// for the same two numbers (pbr draws its lobe choice first), its
+/// density to rounding, its weight (`f·cos/pdf` against the conductor's `F·G2/G1`) to f32
+/// rounding (observed worst 2.7e-6; 1e-5 allows ~80 ulps).
+#[test]
+fn pbr_with_metallic_one_is_the_rough_conductor() {
+    use kdray::rng::SampleStream;
+    let u = |k: u32, d: u32| kdray::rng::to_unit_float(kdray::rng::hash4(k, 1, d, 9)) as f64;
+    let base = Vec3::new(0.95, 0.64, 0.54);
+    let mut worst = 0.0f64;
+    let mut sampled = 0;
+    for r in [1e-4f32, 0.2, 0.6, 1.0] {
+        let pbr = Bsdf::Pbr {
+            base_color: base,
+            metallic: 1.0,
+            roughness: r,
+            ior: 1.5,
+        };
+        let metal = Bsdf::Metal {
+            reflectance: base,
+            fresnel: true,
+            roughness: r,
+        };
+        for k in 0..4000 {
+            let wo = v3(dir(0.5 * PI * u(k, 0), 2.0 * PI * u(k, 1)));
+            let wi = if k % 4 == 0 {
+                // The mirror direction, where a narrow lobe has its value.
+                Vec3::new(-wo.x, -wo.y, wo.z)
+            } else {
+                v3(dir(PI * u(k, 2), 2.0 * PI * u(k, 3)))
+            };
+            let h = hit(k % 2 == 0);
+            let (a, b) = (bsdf::eval(&pbr, &h, wo, wi), bsdf::eval(&metal, &h, wo, wi));
+            assert_eq!(
+                a.to_array().map(f32::to_bits),
+                b.to_array().map(f32::to_bits),
+                "eval, roughness {r}, wo {wo}, wi {wi}"
+            );
+            let (a, b) = (bsdf::pdf(&pbr, &h, wo, wi), bsdf::pdf(&metal, &h, wo, wi));
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "pdf, roughness {r}, wo {wo}, wi {wi}: {a} vs {b}"
+            );
+            let mut rp = SampleStream::new(k, 0, 3);
+            let mut rm = SampleStream::new(k, 0, 3);
+            rm.next_1d();
+            let (sp, sm) = (
+                bsdf::sample(&pbr, &h, wo, &mut rp),
+                bsdf::sample(&metal, &h, wo, &mut rm),
+            );
+            match (sp, sm) {
+                (Some(p), Some(m)) => {
+                    assert_eq!(p.wi, m.wi, "roughness {r}");
+                    // pbr's density is `pdf` of the direction (its half
+                    // vector recomputed from `wi`), the conductor's that of
+                    // the sampled normal: the same to rounding of the
+                    // normal, which a lobe of α = 1e-8 amplifies (its `D`
+                    // cancels in the weight).
+                    let rel_pdf = ((p.pdf - m.pdf) / m.pdf).abs();
+                    assert!(r < 0.1 || rel_pdf < 1e-3, "roughness {r}: pdf {} vs {}", p.pdf, m.pdf);
+                    assert!(!p.delta && !p.transmission);
+                    let rel =
+                        ((p.weight - m.weight).abs() / m.weight.abs().max(Vec3::splat(1e-30))).max_element() as f64;
+                    worst = worst.max(rel);
+                    assert!(rel < 1e-5, "roughness {r}: weight {} vs {}", p.weight, m.weight);
+                    sampled += 1;
+                }
+                (None, None) => {}
+                (p, m) => panic!("roughness {r}, wo {wo}: pbr {p:?}, metal {m:?}"),
+            }
+        }
+    }
+    println!("{sampled} samples; worst relative weight difference {worst:.2e}");
+    assert!(sampled > 10_000, "only {sampled} samples");
+}
+
+/// `∫ f(wo, wi) cos θ_i dω_i` of `b` for `wo` at `theta_o` by quadrature of
+/// the code's `eval` (about the mirror direction, where a narrow lobe is;
+/// the quadrature covers the whole sphere).
+fn albedo_of(b: &Bsdf, theta_o: f64) -> f64 {
+    let w = dir(theta_o, 0.0);
+    let wo = v3(w);
+    about_axis(
+        [-w[0], -w[1], w[2]],
+        |wi| {
+            if wi[2] <= 0.0 {
+                return 0.0;
+            }
+            bsdf::eval(b, &hit(true), wo, v3(wi)).x as f64 * wi[2]
+        },
+        2000,
+        256,
+    )
+}
+
+/// A white pbr BSDF (`base_color` 1) of `metallic` and `roughness`.
+fn white_pbr(metallic: f32, roughness: f32) -> Bsdf {
+    Bsdf::Pbr {
+        base_color: Vec3::ONE,
+        metallic,
+        roughness,
+        ior: 1.5,
+    }
+}
+
+/// The white furnace of glTF's BRDF over a grid of metallic × roughness:
+/// at normal incidence its albedo (quadrature of `eval`; roughness 0 adds
+/// its one-direction mirror lobe, `F(1) = F0` with `G2/G1 = 1`, which no
+/// quadrature resolves) is at most 1, and a head-on furnace rendered on
+/// the CPU by BSDF sampling alone (`Strategy::BsdfOnly`, as
+/// tests/extreme_rough.rs) shows it within 4.5 standard errors at every
+/// pixel's mean (256² one-sample pixels, all at the sphere's centre). At
+/// grazing incidence the specification's Fresnel mix gains energy (its
+/// diffuse weight `1 − F(v·h)` does not fall with `F(v·n)`): printed, not
+/// asserted (`cpu::pbr`, "Energy"; observed 1.22 at roughness 0.3,
+/// metallic 0, θ_o = 1.4).
+#[test]
+fn pbr_white_furnace_is_at_most_one_at_normal_incidence() {
+    use kdray::cpu::{CpuRenderer, Strategy};
+    use kdray::render::Renderer;
+    for metallic in [0.0f32, 0.5, 1.0] {
+        for roughness in [0.0f32, 0.3, 0.6, 1.0] {
+            let b = white_pbr(metallic, roughness);
+            let spike = if roughness == 0.0 {
+                // Schlick at v·h = 1 is F0 exactly.
+                (1.0 - metallic as f64) * 0.04 + metallic as f64
+            } else {
+                0.0
+            };
+            let want = albedo_of(&b, 0.0) + spike;
+            let grazing = albedo_of(&b, 1.4) + if roughness == 0.0 { f64::NAN } else { 0.0 };
+            let prepared = head_on_furnace(b);
+            let img = CpuRenderer {
+                strategy: Strategy::BsdfOnly,
+            }
+            .render(&prepared, &prepared.scene.settings, &|_, _| {}, None)
+            .unwrap()
+            .image;
+            assert_eq!(img.non_finite_count(), 0);
+            let (mean, se) = mean_and_error(&img);
+            println!(
+                "pbr metallic {metallic} roughness {roughness}: albedo {want:.5} at normal incidence \
+                 (rendered {mean:.5} ± {se:.5}), {grazing:.4} at theta_o 1.4"
+            );
+            assert!(
+                want <= 1.0 + 1e-4,
+                "metallic {metallic} roughness {roughness}: albedo {want} > 1"
+            );
+            assert!(
+                (mean - want).abs() < 4.5 * se + 1e-4,
+                "metallic {metallic} roughness {roughness}: rendered {mean} ± {se}, quadrature {want}"
+            );
+        }
+    }
+}
+
+/// Head-on white furnaces of glTF's BRDF on both backends (the default
+/// strategy, MIS with the environment light) show the quadrature's
+/// albedo. Power: printed.
+#[test]
+fn pbr_furnace_on_both_backends_shows_the_albedo() {
+    for (metallic, roughness) in [(0.0f32, 0.5f32), (0.5, 0.3), (1.0, 0.8)] {
+        let b = white_pbr(metallic, roughness);
+        check_furnace(
+            &format!("pbr metallic {metallic} roughness {roughness} furnace"),
+            b,
+            albedo_of(&b, 0.0),
+        );
+    }
 }

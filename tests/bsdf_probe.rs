@@ -24,6 +24,11 @@
 //! only where the CPU's accept/reject decision was within rounding of its
 //! boundary ([`MARGIN`]), and must be rare.
 //!
+//! Deliberate break tried for pbr (`shaders/pbr.wgsl`): the Fresnel
+//! terms of `pbr_eval` at `lo.z` instead of `lo·h` (with the CPU's pbr
+//! density broken as well): 2,407 failing cases, eval differing by up to
+//! 95 %.
+//!
 //! GPU tests fail, never skip, without an adapter (lavapipe in CI).
 
 mod support;
@@ -118,6 +123,38 @@ fn materials() -> Vec<(&'static str, Bsdf)> {
             roughness: 0.3,
         },
     ));
+    // glTF's metallic-roughness BRDF (`cpu::pbr`, `shaders/pbr.wgsl`):
+    // dielectric, half metal and metal; roughness 0 (the narrowest GGX
+    // lobe) to 1; IOR 1 (no specular: only the diffuse lobe), 1.5 and 3;
+    // a black base colour (only the dielectric's specular lobe).
+    for (metallic, r, ior) in [
+        (0.0, 0.0, 1.5),
+        (0.0, 0.1, 1.5),
+        (0.0, 0.5, 3.0),
+        (0.0, 1.0, 1.0),
+        (0.5, 0.3, 1.5),
+        (1.0, 1e-4, 1.5),
+        (1.0, 0.6, 1.5),
+    ] {
+        m.push((
+            "pbr",
+            Bsdf::Pbr {
+                base_color: Vec3::new(0.9, 0.6, 0.3),
+                metallic,
+                roughness: r,
+                ior,
+            },
+        ));
+    }
+    m.push((
+        "pbr black",
+        Bsdf::Pbr {
+            base_color: Vec3::ZERO,
+            metallic: 0.0,
+            roughness: 0.4,
+            ior: 1.5,
+        },
+    ));
     for ior in [1.0001, 3.0] {
         m.push((
             "rough glass ior",
@@ -133,7 +170,7 @@ fn materials() -> Vec<(&'static str, Bsdf)> {
 
 fn roughness(b: &Bsdf) -> f32 {
     match *b {
-        Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } => roughness,
+        Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } | Bsdf::Pbr { roughness, .. } => roughness,
         _ => 1.0,
     }
 }

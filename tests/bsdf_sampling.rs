@@ -29,7 +29,9 @@
 //! ≈ 1 % (≈ 9 σ where the fraction is near 1/2). Deliberate breaks tried:
 //! the Blinn-Phong half-vector density without its `1/(4 wo·h)` Jacobian
 //! (p ≈ 0 in every glossy test), the visible-normal sampler's cap with
-//! `1 + wh.z` → `1 − wh.z` (p ≈ 0 in every rough metal and glass test).
+//! `1 + wh.z` → `1 − wh.z` (p ≈ 0 in every rough metal and glass test),
+//! pbr's density without the diffuse lobe's `1 − p_s` (p ≤ 1.6e-153,
+//! integral 1.07–1.94 and the mean weight off in all nine pbr tests).
 //! Not detected at this power: the glossy sample kept where `wo·h ≤ 0`
 //! (issue 30's second bug; fixed in `bsdf::sample_lobes`): it can only
 //! happen behind a back-facing shading normal, in a sliver of directions
@@ -150,6 +152,26 @@ fn configs() -> Vec<Config> {
                 &[0.2, 1.0, 1.45],
             );
         }
+    }
+    // glTF's metallic-roughness BRDF: the lobe mixture (GGX visible
+    // normals with the Fresnel-estimated probability, cosine otherwise).
+    for (metallic, r, thetas) in [
+        (0.0, 0.2, &[0.2, 1.0, 1.45][..]),
+        (0.0, 0.6, &[0.2, 1.0, 1.45][..]),
+        (0.5, 0.35, &[0.6][..]),
+        (1.0, 0.5, &[0.0, 1.2][..]),
+    ] {
+        add(
+            &format!("pbr metallic {metallic} roughness {r}"),
+            Bsdf::Pbr {
+                base_color: Vec3::new(0.8, 0.5, 0.2),
+                metallic,
+                roughness: r,
+                ior: 1.5,
+            },
+            true,
+            thetas,
+        );
     }
     for ior in [3.0, 1.33] {
         add(

@@ -64,9 +64,11 @@ fn check_common(s: &Value, img: &Image, backend: &str) {
     // The cow on a floor quad, and spheres.
     assert!(num(s, "triangles") > 5800.0 && num(s, "spheres") > 0.0, "{s}");
     assert!(
-        num(s, "nodes") > 1.0 && num(s, "leaves") > 1.0 && num(s, "max_depth") > 0.0,
+        num(s, "nodes") > 1.0 && num(s, "leaves") > 1.0 && num(s, "tree_depth") > 0.0,
         "{s}"
     );
+    // `max_depth` is the scene's key (default.toml says 8), not the tree's.
+    assert_eq!(num(s, "max_depth"), 8.0, "{s}");
     assert!(num(s, "build_ms") > 0.0 && num(s, "render_ms") > 0.0, "{s}");
     // At least one camera ray per sample, and the rate is rays over time.
     let (rays, ms) = (num(s, "rays"), num(s, "render_ms"));
@@ -113,6 +115,66 @@ fn kd_build_binned_is_recorded_and_renders_the_same_scene() {
     // differ, never a primitive.
     let (m, _) = kdray::metrics::compare(&a, &b).unwrap();
     assert!(m.flip_mean < 1e-3, "{m:?}");
+}
+
+/// `--accel none` (brute force: every ray tests every primitive) is
+/// recorded in the stats (no tree: 0 nodes) and renders the k-d tree's
+/// image on both backends, for the Whitted Cornell box (12 triangles and
+/// 2 spheres: brute force on lavapipe stays within its loop budget) and
+/// the path-traced one at 40 × 30, 4 spp: the same rays and seed meet the
+/// same primitives, so every pixel agrees to rounding (1e-4 relative), at
+/// most 0.5 % of them otherwise (a hit within rounding of an edge, which
+/// the two may resolve differently, and the path that follows it). A wrong
+/// brute-force loop (a primitive skipped, the farthest hit kept) changes
+/// hundreds of pixels.
+#[test]
+fn accel_none_renders_the_trees_image() {
+    let run = |scene: &str, backend: &str, accel: &str| {
+        let tag = format!("accel-{scene}-{backend}-{accel}");
+        let (exr, json) = (dir().join(format!("{tag}.exr")), dir().join(format!("{tag}.json")));
+        let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+            .arg("render")
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(scene))
+            .args([
+                "--backend",
+                backend,
+                "--accel",
+                accel,
+                "--width",
+                "40",
+                "--height",
+                "30",
+            ])
+            .args(["--spp", "4", "--quiet", "-o"])
+            .arg(&exr)
+            .arg("--stats-json")
+            .arg(&json)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{tag}: {}", String::from_utf8_lossy(&out.stderr));
+        let stats: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert_eq!(stats["accel"], accel, "{stats}");
+        assert_eq!(stats["backend"], backend, "{stats}");
+        assert_eq!(num(&stats, "nodes") == 0.0, accel == "none", "{stats}");
+        Image::load(&exr).unwrap()
+    };
+    for scene in ["cornell.toml", "cornell_path.toml"] {
+        for backend in ["cpu", "gpu"] {
+            let (a, b) = (run(scene, backend, "kd"), run(scene, backend, "none"));
+            let off = a
+                .pixels
+                .iter()
+                .zip(&b.pixels)
+                .filter(|(p, q)| ((**p - **q).abs() / p.abs().max(kdray::math::Vec3::splat(1e-2))).max_element() > 1e-4)
+                .count();
+            eprintln!(
+                "{scene} {backend}: --accel none vs kd: {off} of {} pixels beyond rounding",
+                a.pixels.len()
+            );
+            assert!(off * 200 <= a.pixels.len(), "{scene} {backend}: {off} pixels differ");
+            assert!(a.mean().max_element() > 0.01, "{scene} {backend}: black image");
+        }
+    }
 }
 
 /// A quiet GPU render on a machine without a desktop session prints
@@ -185,7 +247,10 @@ fn render_against(reference: &Path, out: &str) -> String {
 /// radiance (so RMSE against it is not the radiance error).
 #[test]
 fn png_reference_gets_a_clamping_note() {
-    let (_, img) = render("ref_src", "cpu", &[]);
+    // `standard`: the PNG is the radiance clamped to [0, 1] and sRGB
+    // encoded (the default tone curve would map it otherwise), so reading
+    // it back gives this render's clamped radiance.
+    let (_, img) = render("ref_src", "cpu", &["--tonemap", "standard"]);
     let png = dir().join("ref_src_copy.png");
     img.save(&png).unwrap();
     let stdout = render_against(&png, "ref_test.png");
@@ -532,6 +597,18 @@ fn written_scene_renders_the_same_image() {
             text.contains("up = \"z\"") && text.contains("type = \"mesh\""),
             "{text}"
         );
+        // Numbers are the shortest decimals of their f32 (at most 9
+        // significant digits; the f64 of an f32 has up to 17), and keys the
+        // integrator does not read are left out.
+        for token in text.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-')) {
+            let mantissa = token.split('e').next().unwrap_or_default();
+            let digits: String = mantissa.chars().filter(char::is_ascii_digit).collect();
+            let significant = digits.trim_start_matches('0').trim_end_matches('0').len();
+            assert!(significant <= 9, "`{token}` is not a shortest f32 decimal in:\n{text}");
+        }
+        let whitted = backend == "gpu";
+        assert_eq!(text.contains("light_samples"), whitted, "{backend}:\n{text}");
+        assert_eq!(text.contains("shadows_through_glass"), whitted, "{backend}:\n{text}");
         let (code, _, err) = kdray_render(&[
             scene.as_os_str(),
             "--backend".as_ref(),

@@ -6,12 +6,12 @@
 mod support;
 use support::common::{add_quad, add_sphere, camera, scene};
 use support::gpu_scenes;
-use support::path_scenes::{means_agree, path_settings};
+use support::path_scenes::path_settings;
+use support::stats::{PixelStats, Run, cpu_replicas, detectable, pilot_weights, strategies_agree};
 
-use kdray::cpu::{CpuRenderer, Strategy};
-use kdray::image::Image;
+use kdray::cpu::Strategy;
 use kdray::math::Vec3;
-use kdray::render::{AccelKind, PreparedScene, Renderer};
+use kdray::render::{AccelKind, PreparedScene};
 use kdray::scene::{Bsdf, EnvironmentMap, Integrator, Scene};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -27,16 +27,22 @@ fn tmp(name: &str) -> PathBuf {
 /// A 32 × 16 sky: a blue gradient, brighter at the horizon, and a sun of
 /// `sun` times the sky's brightest texel at one texel.
 fn sky(sun: f32, rotate: f32) -> EnvironmentMap {
+    sky_part(sun, rotate, (true, true))
+}
+
+/// [`sky`] with only its sky (`parts.0`), only its sun texel (`parts.1`),
+/// or both: the sky is the sum of its two parts, texel by texel.
+fn sky_part(sun: f32, rotate: f32, parts: (bool, bool)) -> EnvironmentMap {
     let (w, h) = (32u32, 16u32);
     let texels = (0..h)
         .flat_map(|y| (0..w).map(move |x| (x, y)))
         .map(|(x, y)| {
             let t = y as f32 / (h - 1) as f32;
             let base = Vec3::new(0.3, 0.5, 0.9) * (0.2 + 0.8 * (1.0 - (2.0 * t - 1.0).abs()));
-            if (x, y) == (20, 4) {
-                Vec3::new(1.0, 0.95, 0.8) * sun
-            } else {
-                base
+            match ((x, y) == (20, 4), parts) {
+                (true, (_, true)) => Vec3::new(1.0, 0.95, 0.8) * sun,
+                (false, (true, _)) => base,
+                _ => Vec3::ZERO,
             }
         })
         .collect();
@@ -73,27 +79,9 @@ fn outdoor(map: EnvironmentMap, integrator: Integrator, max_depth: u32, spp: u32
     s
 }
 
-fn render_cpu(s: Scene, strategy: Strategy) -> Image {
-    let prepared = PreparedScene::new(s, AccelKind::Kd);
-    let st = prepared.scene.settings.clone();
-    let out = CpuRenderer { strategy }
-        .render(&prepared, &st, &|_, _| {}, None)
-        .unwrap();
-    assert_eq!(out.image.non_finite_count(), 0);
-    out.image
-}
-
-/// Mean and standard error of the channel means over the pixels.
-fn mean_and_error(img: &Image) -> (f64, f64) {
-    let v: Vec<f64> = img
-        .pixels
-        .iter()
-        .map(|p| (p.x as f64 + p.y as f64 + p.z as f64) / 3.0)
-        .collect();
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
+/// `s` rendered on the CPU with `strategy` as 8 replicas (`support::stats`).
+fn stats_cpu(s: Scene, strategy: Strategy) -> PixelStats {
+    cpu_replicas(&PreparedScene::new(s, AccelKind::Kd), 8, strategy)
 }
 
 #[test]
@@ -188,40 +176,44 @@ fn scene_keys_load_the_map_and_reject_what_is_wrong() {
 }
 
 /// Next events from the map's distribution, BSDF sampling, and both by MIS
-/// agree in expectation under a high-contrast sky (a 200 : 1 sun). Next
-/// events beat BSDF sampling by far (the sun is small); MIS is within a
-/// little of the better one (the power heuristic's bound, not a strict
-/// minimum: observed 0.0304 against next events' 0.0271, 1.12×, and BSDF
-/// sampling's 2.36), so the bound is 1.25× the better strategy.
+/// agree pixel by pixel under a high-contrast sky (a 200 : 1 sun): the
+/// weighted difference of `support::stats::strategies_agree` (weights from
+/// independent pilot renders, variances from replicas) stays below 4 for
+/// every pair, on the green channel. Power: a uniform difference of 0.6 %
+/// between any two fails with 99 % probability (computed and asserted
+/// ≤ 1 %). BSDF sampling finds the one-texel sun rarely (its one sample's
+/// variance is 70 times next events'): it gets 2,048 samples a pixel, so
+/// that the sun is found about ten times in each pixel it lights and its
+/// variance is estimated, not missed (weights from its 512-sample pilot
+/// are noisier; that costs power, not validity). Next events beat BSDF
+/// sampling by far; MIS is within a little of the better one (the power
+/// heuristic's bound, not a strict minimum: observed MIS 1.1 × next
+/// events), so the bound is 1.25 × the better strategy.
 #[test]
 fn importance_sampling_agrees_with_bsdf_sampling() {
     let strategies = [Strategy::Mis, Strategy::LightOnly, Strategy::BsdfOnly];
-    let mut stats = Vec::new();
-    for strategy in strategies {
-        let render = |seed: u32| {
-            let mut s = outdoor(sky(200.0, 30.0), Integrator::Path, 1, 16);
-            s.settings.seed = seed;
-            render_cpu(s, strategy)
-        };
-        let (a, b) = (render(0), render(1));
-        let both = Image {
-            width: a.width,
-            height: 2 * a.height,
-            pixels: a.pixels.iter().chain(&b.pixels).copied().collect(),
-        };
-        let (mean, err) = mean_and_error(&both);
-        let var = a
-            .pixels
-            .iter()
-            .zip(&b.pixels)
-            .map(|(x, y)| ((x.x + x.y + x.z - y.x - y.y - y.z) as f64 / 3.0).powi(2))
-            .sum::<f64>()
-            / (2.0 * a.pixels.len() as f64);
-        eprintln!("{strategy:?}: mean {mean:.5} ± {err:.5}, per-pixel variance {var:.6}");
-        stats.push((mean, err, var));
-    }
-    means_agree(&strategies, &stats);
-    let (mis, light, bsdf) = (stats[0].2, stats[1].2, stats[2].2);
+    let spp = |s: Strategy| if s == Strategy::BsdfOnly { 2048 } else { 128 };
+    let run = |strategy: Strategy, spp: u32, seed: u32| {
+        let mut s = outdoor(sky(200.0, 30.0), Integrator::Path, 1, spp);
+        s.settings.seed = seed;
+        Run {
+            stats: stats_cpu(s, strategy),
+            spp,
+        }
+    };
+    let mains: Vec<Run> = strategies.iter().map(|&s| run(s, spp(s), 0)).collect();
+    let pilots: Vec<Run> = strategies.iter().map(|&s| run(s, spp(s) / 4, 1)).collect();
+    strategies_agree(&strategies, &mains, &pilot_weights(&pilots, &mains, 1), 1, 0.01);
+    // The variance of one sample, summed over the pixels.
+    let var: Vec<f64> = mains
+        .iter()
+        .map(|r| r.stats.var.iter().map(|v| v.y).sum::<f64>() * r.spp as f64)
+        .collect();
+    eprintln!(
+        "per-sample variance: MIS {:.4}, light {:.4}, BSDF {:.4}",
+        var[0], var[1], var[2]
+    );
+    let (mis, light, bsdf) = (var[0], var[1], var[2]);
     assert!(
         mis <= 1.25 * light.min(bsdf),
         "variance: MIS {mis}, light {light}, BSDF {bsdf}"
@@ -231,26 +223,31 @@ fn importance_sampling_agrees_with_bsdf_sampling() {
 
 /// A map whose every texel is c lights like the constant background c: a
 /// white furnace sphere renders c in expectation either way (the map's
-/// sampling is uniform over the sphere, the background's cosine-weighted).
+/// sampling is uniform over the sphere, the background's cosine-weighted),
+/// and so does every pixel around it. Per channel the image mean is c
+/// within 4 standard errors (replicas); power: a bias of 0.8 % fails with
+/// 99 % probability (computed and asserted ≤ 1 %).
 #[test]
 fn a_constant_map_is_the_constant_background() {
     let c = Vec3::new(0.3, 0.5, 0.8);
-    let mut s = support::path_scenes::white_furnace_sphere(c, 24, 16);
+    let mut s = support::path_scenes::white_furnace_sphere(c, 24, 32);
     s.settings.background = Vec3::ZERO;
     s.environment = Some(Arc::new(
         EnvironmentMap::from_texels("c".into(), 8, 4, vec![c; 32], 0.0).unwrap(),
     ));
-    let img = render_cpu(s, Strategy::Mis);
+    let (mean, err) = stats_cpu(s, Strategy::Mis).image_mean();
     for ch in 0..3 {
-        let v: Vec<f64> = img.pixels.iter().map(|p| p[ch] as f64).collect();
-        let n = v.len() as f64;
-        let mean = v.iter().sum::<f64>() / n;
-        let err = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
-        assert!(
-            (mean - c[ch] as f64).abs() < 4.0 * err + 1e-5,
-            "channel {ch}: {mean} ± {err}, expected {}",
-            c[ch]
+        let (m, e, want) = (mean[ch], err[ch], c[ch] as f64);
+        let det = detectable(4.0, e) / want;
+        eprintln!(
+            "channel {ch}: {m:.6} ± {e:.6}, expected {want}; detects {:.2} %",
+            100.0 * det
         );
+        assert!(
+            (m - want).abs() < 4.0 * e + 1e-5,
+            "channel {ch}: {m} ± {e}, expected {want}"
+        );
+        assert!(det <= 0.01, "channel {ch}: too noisy: detects {:.2} %", 100.0 * det);
     }
 }
 
@@ -271,15 +268,42 @@ fn gpu_matches_cpu_under_a_map() {
 }
 
 /// A 1e5 : 1 sun: no NaN or infinity on either backend, the GPU's image the
-/// CPU's, and MIS's mean that of BSDF sampling alone.
+/// CPU's, and MIS's image the sum of two renders that each sample their
+/// part well (the image is linear in the map): the sky alone by MIS, and
+/// the sun texel alone by next events. Neither strategy alone can render
+/// the whole map at a testable noise: BSDF sampling finds the one-texel
+/// sun (1e5 times as bright as the sky) almost never, and next events
+/// spend 99.7 % of their samples on the sun and find the sky almost never.
+/// Compared pixel by pixel (`support::stats::strategies_agree`, green
+/// channel). Power: a uniform difference of 0.3 % between MIS and the
+/// sum fails with 99 % probability (asserted ≤ 1 %).
 #[test]
 fn a_1e5_sun_stays_finite_on_both_backends() {
     let s = outdoor(sky(1e5, 0.0), Integrator::Path, 3, 4);
     gpu_scenes::agree("env_sun", s.clone(), AccelKind::Kd);
-    let (mis, bsdf) = (render_cpu(s.clone(), Strategy::Mis), render_cpu(s, Strategy::BsdfOnly));
-    let ((a, ea), (b, eb)) = (mean_and_error(&mis), mean_and_error(&bsdf));
-    let z = (a - b).abs() / (ea * ea + eb * eb).sqrt();
-    assert!(z < 4.0, "MIS {a} ± {ea} vs BSDF {b} ± {eb}");
+    let run = |parts: (bool, bool), strategy: Strategy, spp: u32, seed: u32| {
+        let mut s = outdoor(sky_part(1e5, 0.0, parts), Integrator::Path, 3, spp);
+        s.settings.seed = seed;
+        stats_cpu(s, strategy)
+    };
+    let pair = |spp: u32, seed: u32| {
+        let whole = run((true, true), Strategy::Mis, spp, seed);
+        let sum = run((true, false), Strategy::Mis, spp, seed + 10).plus(&run(
+            (false, true),
+            Strategy::LightOnly,
+            spp,
+            seed + 20,
+        ));
+        [Run { stats: whole, spp }, Run { stats: sum, spp }]
+    };
+    let (mains, pilots) = (pair(64, 0), pair(16, 1));
+    strategies_agree(
+        &["MIS, whole map", "MIS sky + next events sun"],
+        &mains,
+        &pilot_weights(&pilots, &mains, 1),
+        1,
+        0.01,
+    );
 }
 
 /// Odd map sizes (one texel, one row, a non-power-of-two size) and a black

@@ -62,6 +62,7 @@ fn slivers(n: usize) -> Scene {
             light_samples: 1,
             shadows_through_glass: false,
             background: Vec3::new(0.2, 0.2, 0.25),
+            sample_clamp: None,
         },
         materials: vec![Material::new(
             "grey",

@@ -44,6 +44,7 @@ fn degenerate_scene() -> Scene {
             light_samples: 2,
             shadows_through_glass: false,
             background: Vec3::new(0.1, 0.1, 0.15),
+            sample_clamp: None,
         },
         materials: vec![
             Material::new(

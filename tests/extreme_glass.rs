@@ -71,6 +71,7 @@ fn total_internal_reflection_and_high_ior_in_a_slab() {
                 light_samples: 1,
                 shadows_through_glass: false,
                 background: Vec3::ZERO,
+                sample_clamp: None,
             },
             materials: vec![Material::new(
                 "glass",

@@ -27,6 +27,7 @@ fn base(camera: Camera, w: u32, h: u32, spp: u32, albedo: f32) -> Scene {
             light_samples: 2,
             shadows_through_glass: false,
             background: Vec3::ZERO,
+            sample_clamp: None,
         },
         materials: vec![Material::new(
             "white",

@@ -26,6 +26,7 @@ fn settings(w: u32, h: u32, spp: u32) -> RenderSettings {
         light_samples: 1,
         shadows_through_glass: false,
         background: Vec3::new(0.1, 0.2, 0.3),
+        sample_clamp: None,
     }
 }
 

@@ -87,6 +87,7 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
             light_samples: 1,
             shadows_through_glass: false,
             background: Vec3::ZERO,
+            sample_clamp: None,
         },
         materials: vec![Material::new(
             "grey",

@@ -290,6 +290,7 @@ fn crack_settings(w: u32, h: u32, spp: u32) -> RenderSettings {
         light_samples: 1,
         shadows_through_glass: false,
         background: Vec3::ONE,
+        sample_clamp: None,
     }
 }
 

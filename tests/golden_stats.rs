@@ -43,16 +43,28 @@
 //! real regression (a flipped normal, a wrong light pdf, a missing bounce)
 //! moves hundreds of pixels by many standard deviations. A small bias
 //! spread over every pixel can hide under the per-pixel threshold, so a
-//! global statistic is checked too: `S = Σ z/√m` over the green channel of
-//! the `m` noisy pixels (each `z` clipped at the per-pixel threshold, so
-//! that one firefly, already a failing pixel, does not decide it), ≈ N(0,
-//! 1) under the hypothesis, must stay within ±4.
+//! global statistic is checked too: the sum of the green channel's `z`
+//! over the `m` noisy pixels, each weighted by its pixel's signal-to-noise
+//! ratio `snr = μ̂ / √(v̂ (1 + 1/K))` (from the reference, so independent of
+//! the render under test), `S = Σ snr·z / √(Σ snr²)` (each `z` clipped at
+//! the per-pixel threshold, so that one firefly, already a failing pixel,
+//! does not decide it), ≈ N(0, 1) under the hypothesis, must stay within
+//! ±4. A uniform relative bias `δ` moves every `z` by `δ·snr`, so `S` by
+//! `δ √(Σ snr²)`: `S` is the most powerful such sum against it, and it
+//! detects `δ = (4 + 2.326) / √(Σ snr²)` with 99 % probability. Each test
+//! prints that figure: the Whitted Cornell box 0.66 % (both backends: the
+//! same samples; asserted ≤ 1 %), the path-traced one 4.8 % (asserted
+//! ≤ 6 %: path tracing's noise at 8 samples; the path integrator's 1 %
+//! test against an independent renderer is `tests/mitsuba_reference.rs`,
+//! Cornell box included). The unweighted `Σ z / √m` this replaced moved by
+//! about 1.1 under a 1 % bias (it detected 6 % with 99 % probability on
+//! the Whitted box).
 //!
 //! Two cases: the Whitted Cornell box on both backends, and the path
 //! integrator's Cornell box (`scenes/cornell_path.toml`) on the CPU, whose
 //! fireflies need a looser pixel quota ([`MIN_PASS_PATH`]). Breaking the
 //! path tracer on purpose by 7 % of its indirect light (each diffuse bounce
-//! × 0.93) fails it: S = −5.15.
+//! × 0.93) failed the former unweighted statistic (S = −5.15).
 //!
 //! Pixels with `v̂ = 0` (no noise: background, or light seen directly) must
 //! match `μ̂` to a relative 1e-4.
@@ -87,12 +99,16 @@ const MIN_PASS: f64 = 0.995;
 /// test seeds 3–9: 99.35–100 % pass (the worst, seed 6, 4 of 768 pixels
 /// fail); 99 % allows 7. A real regression moves hundreds.
 const MIN_PASS_PATH: f64 = 0.99;
-/// Bound on the global bias statistic `S = Σ z / √m` over the green channel
-/// of the `m` noisy pixels (independent pixels: `S ≈ N(0, 1)` under the
-/// hypothesis; `P(|S| > 4) ≈ 6e-5`). The per-pixel test alone lets a small
-/// bias spread over the whole image through (each pixel moves by a fraction
-/// of σ); `S` adds them up: a 10 % energy change at 8 spp moves it by tens.
+/// Bound on the global bias statistic `S = Σ snr·z / √(Σ snr²)` over the
+/// green channel of the noisy pixels (independent pixels: `S ≈ N(0, 1)`
+/// under the hypothesis; `P(|S| > 4) ≈ 6e-5`). The per-pixel test alone
+/// lets a small bias spread over the whole image through (each pixel moves
+/// by a fraction of σ); `S` adds them up.
 const MAX_BIAS_Z: f64 = 4.0;
+/// The smallest uniform bias the Whitted and the path test must detect
+/// with 99 % probability (see the module doc).
+const MAX_DETECTABLE: f64 = 0.01;
+const MAX_DETECTABLE_PATH: f64 = 0.06;
 
 /// Complementary error function (Numerical Recipes `erfcc`, relative error
 /// below 1.2e-7 everywhere).
@@ -172,7 +188,7 @@ fn reference(scene: &str, tag: &str) -> (Image, Image) {
 /// Runs the per-pixel z-test of `img` against the reference; returns the
 /// fraction of pixels passing and the global bias statistic `S` (see
 /// [`MAX_BIAS_Z`]), and writes a map of the failing pixels.
-fn z_test(tag: &str, backend: &str, img: &Image, mean: &Image, var: &Image) -> (f64, f64) {
+fn z_test(tag: &str, backend: &str, img: &Image, mean: &Image, var: &Image) -> (f64, f64, f64) {
     let n = (W * H * 3) as usize;
     let alpha1 = sidak(ALPHA, n);
     let z_crit = two_sided_critical(alpha1);
@@ -180,7 +196,7 @@ fn z_test(tag: &str, backend: &str, img: &Image, mean: &Image, var: &Image) -> (
     let mut fail_map = Image::new(W, H);
     let mut passed = 0usize;
     let mut worst = 0.0f64;
-    let (mut z_sum, mut z_count) = (0.0f64, 0usize);
+    let (mut z_sum, mut snr2, mut z_count) = (0.0f64, 0.0f64, 0usize);
     for i in 0..img.pixels.len() {
         let (x, m, v) = (img.pixels[i], mean.pixels[i], var.pixels[i]);
         let mut ok = true;
@@ -194,7 +210,11 @@ fn z_test(tag: &str, backend: &str, img: &Image, mean: &Image, var: &Image) -> (
                     // rare bright path the K renders' variance barely saw;
                     // |z| up to 300 observed) is already a failing pixel
                     // and must not swamp the sum of the others.
-                    z_sum += z.clamp(-z_crit, z_crit);
+                    // Weighted by the pixel's signal-to-noise ratio μ/σ
+                    // (from the reference: independent of this render).
+                    let snr = m.abs() / (v * (1.0 + 1.0 / kf)).sqrt();
+                    z_sum += snr * z.clamp(-z_crit, z_crit);
+                    snr2 += snr * snr;
                     z_count += 1;
                 }
                 ok &= z.abs() <= z_crit;
@@ -215,13 +235,15 @@ fn z_test(tag: &str, backend: &str, img: &Image, mean: &Image, var: &Image) -> (
         .save(&dir.join(format!("stats_{tag}-{backend}-failing.png")))
         .unwrap();
     let frac = passed as f64 / img.pixels.len() as f64;
-    let bias = z_sum / (z_count.max(1) as f64).sqrt();
+    let bias = z_sum / snr2.max(1e-300).sqrt();
+    let detect = support::stats::detectable(MAX_BIAS_Z, 1.0) / snr2.sqrt();
     eprintln!(
         "stats_{tag} {backend}: {:.2} % of pixels pass (Šidák α₁ = {alpha1:.2e}, |z| ≤ {z_crit:.3}; worst |z| {worst:.2}); \
-         bias S = {bias:.2} over {z_count} pixels",
-        100.0 * frac
+         bias S = {bias:.2} over {z_count} pixels (detects a uniform bias of {:.2} % with 99 % probability)",
+        100.0 * frac,
+        100.0 * detect
     );
-    (frac, bias)
+    (frac, bias, detect)
 }
 
 #[test]
@@ -257,16 +279,17 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
     let gpu = renderer
         .render(&settings, &|_, _| {})
         .unwrap_or_else(|e| panic!("{e:#}"));
-    let (gpu_frac, gpu_bias) = z_test("cornell", "gpu", &gpu.image, &mean, &var);
+    let (gpu_frac, gpu_bias, gpu_detect) = z_test("cornell", "gpu", &gpu.image, &mean, &var);
 
     let dir = output_dir().display().to_string();
-    if let Some((cpu_frac, cpu_bias)) = cpu_result {
+    if let Some((cpu_frac, cpu_bias, cpu_detect)) = cpu_result {
         assert!(
             cpu_frac >= MIN_PASS,
             "CPU: only {:.2} % pass (failing pixels: {dir})",
             100.0 * cpu_frac
         );
         assert!(cpu_bias.abs() <= MAX_BIAS_Z, "CPU: global bias S = {cpu_bias:.2}");
+        assert!(cpu_detect <= MAX_DETECTABLE, "CPU: detects only {cpu_detect}");
     }
     assert!(
         gpu_frac >= MIN_PASS,
@@ -274,6 +297,7 @@ fn cornell_low_spp_is_a_sample_of_the_reference() {
         100.0 * gpu_frac
     );
     assert!(gpu_bias.abs() <= MAX_BIAS_Z, "GPU: global bias S = {gpu_bias:.2}");
+    assert!(gpu_detect <= MAX_DETECTABLE, "GPU: detects only {gpu_detect}");
 }
 
 /// The path integrator (CPU) on the Cornell box (an area light, a glass
@@ -292,7 +316,7 @@ fn cornell_path_low_spp_is_a_sample_of_the_reference() {
     let p = load("cornell_path.toml", W, H, SPP, TEST_SEED);
     assert_eq!(p.scene.settings.integrator, kdray::scene::Integrator::Path);
     let cpu = kdray::cpu::render(&p, &p.scene.settings, None).unwrap();
-    let (frac, bias) = z_test("cornell_path", "cpu", &cpu.image, &mean, &var);
+    let (frac, bias, detect) = z_test("cornell_path", "cpu", &cpu.image, &mean, &var);
     let dir = output_dir().display().to_string();
     assert!(
         frac >= MIN_PASS_PATH,
@@ -300,4 +324,5 @@ fn cornell_path_low_spp_is_a_sample_of_the_reference() {
         100.0 * frac
     );
     assert!(bias.abs() <= MAX_BIAS_Z, "CPU path: global bias S = {bias:.2}");
+    assert!(detect <= MAX_DETECTABLE_PATH, "CPU path: detects only {detect}");
 }

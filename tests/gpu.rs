@@ -116,6 +116,269 @@ fn submission_split_does_not_change_the_image() {
     assert_eq!(one.rays, split.rays);
 }
 
+/// Submissions are sized by measured time: with a time target so small
+/// that every budget is one block (after the first two, sized before any
+/// submission was timed), a render makes a submission per 8×8 block and
+/// sample; with a target so large that only the growth cap limits them,
+/// a few. Either way the image and ray count are the default render's bit
+/// for bit (exact sums: no split changes a bit), progress rises to the
+/// total, and the first submissions are small.
+#[test]
+fn submissions_sized_by_time_give_the_same_bits() {
+    use kdray::gpu::GpuRenderer;
+    use kdray::render::PreparedScene;
+    use std::sync::Mutex;
+    let ctx = context();
+    // 24 × 16: 3 × 2 blocks. 60 samples: a few more than the first two
+    // submissions take (28 samples each: their estimate is 8 segments of a
+    // camera and two shadow rays a sample), so that the 24 after them
+    // take one block of one sample each.
+    let st = settings(24, 16, 60);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    let default = r.render(&st, &|_, _| {}).unwrap();
+    let default_stats = r.last_submissions();
+    eprintln!("default: {default_stats:?}");
+    r.target_submission_ms = 1e-9;
+    let calls = Mutex::new(Vec::new());
+    let tiny = r
+        .render(&st, &|done, total| calls.lock().unwrap().push((done, total)))
+        .unwrap();
+    let tiny_stats = r.last_submissions();
+    eprintln!("tiny target: {tiny_stats:?}");
+    let calls = calls.into_inner().unwrap();
+    let total = 24 * 16 * st.spp as u64;
+    assert_eq!(calls.len(), tiny_stats.submissions as usize);
+    assert!(calls.windows(2).all(|c| c[0].0 < c[1].0), "progress must increase");
+    assert_eq!(calls.last().unwrap().0, total);
+    // The first two submissions were sized before any timing (the same
+    // size, less than the whole render), every later one is one block of
+    // one sample.
+    assert!(
+        calls[0].0 < total / 2 && calls[1].0 == 2 * calls[0].0,
+        "{:?}",
+        &calls[..2]
+    );
+    let later: Vec<u64> = calls.windows(2).skip(1).map(|c| c[1].0 - c[0].0).collect();
+    assert!(later.iter().all(|&d| d == 64), "{later:?}");
+    assert_eq!(tiny_stats.submissions as u64, 2 + (total - 2 * calls[0].0) / 64);
+    r.target_submission_ms = 1e9;
+    let huge = r.render(&st, &|_, _| {}).unwrap();
+    let huge_stats = r.last_submissions();
+    eprintln!("huge target: {huge_stats:?}");
+    assert!(huge_stats.submissions < tiny_stats.submissions / 5);
+    for (name, out) in [("tiny target", &tiny), ("huge target", &huge)] {
+        assert!(out.image == default.image, "{name}: the image differs");
+        assert_eq!(out.rays, default.rays, "{name}");
+    }
+    // GPU time was measured for every submission (timestamps on lavapipe).
+    assert!(tiny_stats.total_ms > 0.0 && tiny_stats.max_ms > 0.0);
+}
+
+/// Every kind of scene the old ray estimate misjudged is sized alike
+/// (Whitted with 3×3 strata per area light, a path-traced glass chain of
+/// 16 vertices, emission only, brute force): the first submission's
+/// estimate errs high (its real rays are at most `FIRST_SUBMISSION_RAYS`,
+/// so it is short on any GPU; checked on a render it does not cover), and
+/// a tiny time target with a one-unit cap (every submission one block of
+/// one sample) gives the default render's bits and rays. The split is
+/// checked on a smaller render: one-block submissions cost 1–25 ms each on
+/// lavapipe.
+#[test]
+fn every_scene_kind_is_sized_by_time_to_the_same_bits() {
+    use kdray::gpu::GpuRenderer;
+    use kdray::gpu::submit::FIRST_SUBMISSION_RAYS;
+    use kdray::render::PreparedScene;
+    use kdray::scene::{Integrator, Scene};
+    let ctx = context();
+    /// A scene of the kind at `w × h`, `spp` samples.
+    type Make = fn(u32, u32, u32) -> Scene;
+    let kinds: [(&str, Make, AccelKind); 4] = [
+        (
+            "whitted 3x3 strata",
+            |w, h, spp| {
+                let mut s = materials_scene(settings(w, h, spp));
+                s.settings.light_samples = 3;
+                s
+            },
+            AccelKind::Kd,
+        ),
+        (
+            "path glass chain",
+            |w, h, spp| {
+                let mut s = materials_scene(settings(w, h, spp));
+                s.settings.integrator = Integrator::Path;
+                s.settings.max_depth = 16;
+                s
+            },
+            AccelKind::Kd,
+        ),
+        (
+            "emission only",
+            |w, h, spp| {
+                let st = support::path_scenes::path_settings(w, h, spp, 8, kdray::math::Vec3::ZERO);
+                support::path_scenes::emissive_box(0.5, 1.0, st)
+            },
+            AccelKind::Kd,
+        ),
+        (
+            "brute force",
+            |w, h, spp| materials_scene(settings(w, h, spp)),
+            AccelKind::None,
+        ),
+    ];
+    for (name, make, accel) in kinds {
+        // 32 × 24 × 16: more than the first submission's estimate of every
+        // kind (at most 14 samples of this image), so the first is sized
+        // by it.
+        let (w, h, spp) = (32, 24, 16);
+        let prepared = PreparedScene::new(make(w, h, spp), accel);
+        let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let out = r
+            .render(&prepared.scene.settings, &|_, _| {})
+            .unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let stats = r.last_submissions();
+        let first = stats.first_units;
+        let rays_per_sample = out.rays as f64 / (w * h * spp) as f64;
+        eprintln!("{name}: {rays_per_sample:.1} rays a sample, first submission {first} pixel-samples, {stats:?}");
+        assert!(
+            first < (w * h * spp) as u64 && stats.submissions > 1,
+            "{name}: {stats:?}"
+        );
+        assert!(
+            first as f64 * rays_per_sample <= FIRST_SUBMISSION_RAYS as f64,
+            "{name}: the first submission traced about {} rays",
+            first as f64 * rays_per_sample
+        );
+
+        // 16 × 16 × 3: 4 blocks of 3 samples.
+        let prepared = PreparedScene::new(make(16, 16, 3), accel);
+        let st = prepared.scene.settings.clone();
+        let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let default = r.render(&st, &|_, _| {}).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let n_default = r.last_submissions().submissions;
+        r.target_submission_ms = 1e-9;
+        r.rays_per_submission = 1;
+        let tiny = r.render(&st, &|_, _| {}).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let n = r.last_submissions().submissions;
+        assert!(n_default == 1 && n == 12, "{name}: {n_default} then {n} submissions");
+        assert!(tiny.image == default.image, "{name}: the split changed the image");
+        assert_eq!(tiny.rays, default.rays, "{name}");
+    }
+}
+
+/// A small image gets dispatch slices (copies of the accumulation, added
+/// on the host) so a large GPU has enough workgroups: on lavapipe, which
+/// needs none, they are forced on, and the image and rays are the one-copy
+/// render's bit for bit.
+#[test]
+fn accumulation_copies_give_the_same_bits() {
+    use kdray::gpu::GpuRenderer;
+    use kdray::render::PreparedScene;
+    let ctx = context();
+    // 64 samples: after the first two submissions (about 14 samples each,
+    // sized before any timing), passes of 32 samples (4 slices of 8).
+    let st = settings(40, 30, 64);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    r.target_submission_ms = 1e9;
+    let one = r.render(&st, &|_, _| {}).unwrap();
+    let expected = if ctx.info.device_type == wgpu::DeviceType::Cpu {
+        1
+    } else {
+        8
+    };
+    assert_eq!(r.last_submissions().copies, expected);
+    r.max_accumulation_copies = 4;
+    let four = r.render(&st, &|_, _| {}).unwrap();
+    let stats = r.last_submissions();
+    eprintln!("four copies: {stats:?}");
+    assert_eq!(stats.copies, 4);
+    // 5 × 4 blocks in four slices.
+    assert_eq!(stats.max_workgroups, 80);
+    assert!(four.image == one.image, "copies changed the image");
+    assert_eq!(four.rays, one.rays);
+}
+
+/// A submission that comes back with its status word at the sentinel (the
+/// test hook skips the kernel's status write, as a driver that drops or
+/// cuts short a command buffer and reports success would) is a GPU fault:
+/// an error naming it and `--backend cpu`, no image, and the renderer
+/// refuses later renders. The ray kernel checks its status the same way,
+/// and a kernel whose warm-up dispatch leaves the sentinel cannot be built
+/// (what `--backend auto` falls back from, before any pixel).
+#[test]
+fn a_status_word_left_at_its_sentinel_is_a_gpu_fault() {
+    use kdray::gpu::{FaultHook, GPU_FAULT_MESSAGE, GpuRenderer};
+    use kdray::render::PreparedScene;
+    let ctx = context();
+    let st = settings(24, 16, 2);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    r.render(&st, &|_, _| {}).unwrap();
+    r.set_fault_hook(Some(FaultHook::SkipStatus)).unwrap();
+    let msg = format!(
+        "{:#}",
+        r.render(&st, &|_, _| {}).err().expect("a skipped status must fail")
+    );
+    eprintln!("{msg}");
+    assert!(
+        msg.contains(GPU_FAULT_MESSAGE) && msg.contains("sentinel") && msg.contains("--backend cpu"),
+        "{msg}"
+    );
+    // Refused from now on, even with the normal kernel back.
+    r.set_fault_hook(None).unwrap();
+    let again = format!("{:#}", r.render(&st, &|_, _| {}).err().expect("refused"));
+    assert!(again.contains("stopped after a GPU fault"), "{again}");
+    // The ray kernel.
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    r.set_fault_hook(Some(FaultHook::SkipStatus)).unwrap();
+    let ray = kdray::math::Ray::new(kdray::math::Vec3::new(0.0, 1.0, 5.0), -kdray::math::Vec3::Z);
+    let msg = format!("{:#}", r.trace_rays(&[(ray, f32::MAX)]).expect_err("must fail"));
+    assert!(msg.contains(GPU_FAULT_MESSAGE) && msg.contains("sentinel"), "{msg}");
+    // The warm-up dispatch of a build.
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    let msg = format!(
+        "{:#}",
+        r.set_fault_hook(Some(FaultHook::SkipStatusAlways))
+            .expect_err("must fail")
+    );
+    eprintln!("{msg}");
+    assert!(
+        msg.contains(GPU_FAULT_MESSAGE) && msg.contains("first dispatch"),
+        "{msg}"
+    );
+}
+
+/// A submission that does not finish within its wait's bound (the hook
+/// makes every invocation spin, about 4 s for the one workgroup on
+/// llvmpipe (`FaultHook::wgsl`), past a 200 ms bound) is a GPU fault, not a hang and not an
+/// image; the same render without the hook and the same bound (10–30 ms
+/// on the loaded 2-core machine) succeeds.
+#[test]
+fn a_stalled_submission_is_a_gpu_fault() {
+    use kdray::gpu::{FaultHook, GPU_FAULT_MESSAGE, GpuRenderer};
+    use kdray::render::PreparedScene;
+    use std::time::Duration;
+    let ctx = context();
+    let st = settings(8, 8, 1);
+    let prepared = PreparedScene::new(materials_scene(st.clone()), AccelKind::Kd);
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap();
+    r.wait_floor = Duration::from_millis(200);
+    r.render(&st, &|_, _| {}).unwrap();
+    eprintln!("without the hook: {:?}", r.last_submissions());
+    r.set_fault_hook(Some(FaultHook::Stall)).unwrap();
+    let t = std::time::Instant::now();
+    let msg = format!("{:#}", r.render(&st, &|_, _| {}).err().expect("a stall must fail"));
+    eprintln!("after {:?}: {msg}", t.elapsed());
+    assert!(
+        msg.contains(GPU_FAULT_MESSAGE)
+            && msg.contains("did not finish within 0.200 s")
+            && msg.contains("--backend cpu"),
+        "{msg}"
+    );
+}
+
 /// An image larger than one storage binding renders band by band: with the
 /// binding limited to 7 rows of a 40 × 30 image (bands of 7, 7, 7, 7, 2
 /// rows, not multiples of the workgroup height, each split into passes),
@@ -188,7 +451,11 @@ fn device_loss_is_an_error_not_a_black_image() {
             "render on a destroyed device returned an image (mean {:?})",
             out.image.mean()
         ),
-        Err(e) => eprintln!("render after device loss: {e:#}"),
+        Err(e) => {
+            let msg = format!("{e:#}");
+            eprintln!("render after device loss: {msg}");
+            assert!(msg.contains(kdray::gpu::GPU_FAULT_MESSAGE), "{msg}");
+        }
     }
 }
 

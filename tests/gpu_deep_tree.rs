@@ -1,12 +1,13 @@
 //! The traversal stack is sized from the tree's `max_depth`: a hand-built
 //! tree of the maximum depth, where rays push an entry at every level,
-//! renders exactly like brute force (no overflow, no lost geometry).
+//! renders exactly like brute force (no overflow, no lost geometry), with
+//! either way of pushing (`StackPush`: branch-free or conditional).
 
 mod support;
 use support::gpu_scenes;
 
 use gpu_scenes::*;
-use kdray::gpu::GpuRenderer;
+use kdray::gpu::{GpuRenderer, StackPush};
 use kdray::kdtree::{KdNode, KdTree, MAX_DEPTH};
 use kdray::math::{Aabb, Vec3};
 use kdray::render::{AccelKind, PreparedScene};
@@ -112,6 +113,39 @@ fn maximum_depth_tree_renders_like_brute_force() {
         "deep tree image differs from brute force in {differing} pixels"
     );
     assert_eq!(deep.rays, brute.rays);
+    // The other way of pushing: the same entries, a full stack included.
+    let other = match r.stack_push() {
+        StackPush::BranchFree => StackPush::Conditional,
+        StackPush::Conditional => StackPush::BranchFree,
+    };
+    r.set_stack_push(other).unwrap_or_else(|e| panic!("{e:#}"));
+    let again = r.render(&st, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"));
+    assert!(
+        again.image == deep.image,
+        "{other:?} push: the deep tree's image differs"
+    );
+    assert_eq!(again.rays, deep.rays);
+}
+
+/// Both ways of pushing render a shipped scene's real tree (the cow and
+/// spheres, Whitted, and the path-traced Cornell box) to the same bits
+/// and rays.
+#[test]
+fn both_push_modes_render_the_same_bits() {
+    let ctx = context();
+    for (name, w, h) in [("default.toml", 48, 36), ("cornell_path.toml", 32, 32)] {
+        let prepared = prepare_with_tree(shipped(name, w, h, 2));
+        let st = prepared.scene.settings.clone();
+        let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+        let mut outs = Vec::new();
+        for push in [StackPush::BranchFree, StackPush::Conditional] {
+            r.set_stack_push(push).unwrap_or_else(|e| panic!("{e:#}"));
+            outs.push(r.render(&st, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}")));
+        }
+        assert!(outs[0].image == outs[1].image, "{name}: the push modes' images differ");
+        assert_eq!(outs[0].rays, outs[1].rays, "{name}");
+        eprintln!("{name}: same bits, {} rays", outs[0].rays);
+    }
 }
 
 /// A tree whose recorded `max_depth` understates its real depth would let

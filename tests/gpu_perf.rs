@@ -2,6 +2,9 @@
 //! one area light, direct lighting, 16 spp. By default a reduced run (CI
 //! time on lavapipe); `KDRAY_GPU_BENCH=1` renders the full configuration
 //! and prints the figures (`cargo test --release --test gpu_perf -- --nocapture`).
+//! Either way the GPU's image must be the CPU's to rounding (`Agreement`);
+//! the full run also checks that naga's checked and unchecked kernels
+//! render the same image (CI's one mode has nothing to compare that with).
 
 mod support;
 use support::gpu_scenes;
@@ -130,10 +133,17 @@ fn bunny_direct_lighting() {
             best_cpu[k]
         );
     }
-    assert!(outs.windows(2).all(|p| p[0].image == p[1].image), "modes disagree");
+    // With several modes (the full run), every mode renders the same image;
+    // CI runs one mode (naga's checks on and off are tests/gpu_bounds_checks.rs).
+    if outs.len() > 1 {
+        assert!(outs.windows(2).all(|p| p[0].image == p[1].image), "modes disagree");
+    }
     let out = &outs[0];
-    if bench && !quick {
+    if !quick {
+        // The image is right, not only lit: the CPU's, pixel by pixel to
+        // rounding (`Agreement`), in CI and in the full run.
         let c = kdray::cpu::render(&prepared, &settings, None).unwrap();
+        agreement(&out.image, &c.image).check("bunny_perf");
         let (m, _) = kdray::metrics::compare(&out.image, &c.image).unwrap();
         eprintln!(
             "CPU reference: {:.1} ms ({:.2} Mrays/s); GPU vs CPU FLIP mean {:.5}",

@@ -1,6 +1,7 @@
 //! Issue 8: the kernel specialized to a scene's features renders the same
-//! image as the all-features kernel, pipelines are cached per feature set,
-//! and a feature set that lacks something the scene uses is refused.
+//! image as the all-features kernel, pipelines are cached per feature set
+//! (in the renderer, and on disk between runs), and a feature set that
+//! lacks something the scene uses is refused.
 
 mod support;
 use support::gpu_scenes;
@@ -21,12 +22,10 @@ fn same_image(name: &str, prepared: PreparedScene) {
     let s = r.render(&settings, &|_, _| {}).unwrap();
     r.set_features(FeatureSet::ALL).unwrap();
     let a = r.render(&settings, &|_, _| {}).unwrap();
-    let (m, _) = kdray::metrics::compare(&s.image, &a.image).unwrap();
-    eprintln!(
-        "{name}: {features:?}: FLIP {:.6}, rays {} / {}",
-        m.flip_mean, s.rays, a.rays
-    );
-    assert!(m.flip_mean <= 0.001, "{name}: FLIP {}", m.flip_mean);
+    eprintln!("{name}: {features:?}: rays {} / {}", s.rays, a.rays);
+    // Pixel by pixel to rounding (`Agreement`, as every GPU-vs-CPU test),
+    // not a mean FLIP, which a wrong highlight on a few pixels passes.
+    agreement(&s.image, &a.image).check(name);
     assert_eq!(s.rays, a.rays, "{name}: ray counts");
     // Back to the specialized kernel: cached, not rebuilt.
     r.set_features(features).unwrap();
@@ -141,8 +140,7 @@ fn a_material_kind_edit_widens_the_kernel() {
         .unwrap()
         .render(&settings, &|_, _| {})
         .unwrap();
-    let (m, _) = kdray::metrics::compare(&after.image, &fresh.image).unwrap();
-    assert!(m.flip_mean <= 0.001, "edited vs fresh: FLIP {}", m.flip_mean);
+    agreement(&after.image, &fresh.image).check("edited vs fresh");
     let (d, _) = kdray::metrics::compare(&before.image, &after.image).unwrap();
     assert!(
         d.flip_mean > 0.01,
@@ -158,19 +156,23 @@ fn a_material_kind_edit_widens_the_kernel() {
 /// path integrator (emission an emissive primitive, the environment a
 /// non-black background, which a path scene without it has black,
 /// microfacets a rough metal, mirror or glass: their roughness, or a rough
-/// metal when none is wanted).
+/// metal when none is wanted, pbr a half-metallic rough pbr material, which
+/// brings microfacets).
 /// Primitives cycle through the wanted material kinds so every kind is
 /// used; each wanted light kind gets one light.
 fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     let mut f = want;
     f.path |= f.emission || f.environment;
     f.triangles |= f.emission && !f.spheres;
-    f.metal |= f.microfacet && !(f.metal || f.mirror || f.glass);
+    // A pbr material brings the GGX code (`FeatureSet::closed`).
+    f.microfacet |= f.pbr;
+    f.metal |= f.microfacet && !(f.metal || f.mirror || f.glass || f.pbr);
     let rough = if f.microfacet { 0.4 } else { 0.0 };
-    let has_material = f.diffuse || f.glossy || f.metal || f.mirror || f.glass;
+    let has_material = f.diffuse || f.glossy || f.metal || f.mirror || f.glass || f.pbr;
     f.glass |= f.glass_shadows;
-    f.triangles |=
-        f.smooth_normals || f.textures || ((f.diffuse || f.glossy || f.metal || f.mirror || f.glass) && !f.spheres);
+    f.triangles |= f.smooth_normals
+        || f.textures
+        || ((f.diffuse || f.glossy || f.metal || f.mirror || f.glass || f.pbr) && !f.spheres);
     if (f.triangles || f.spheres) && !has_material && !f.glass {
         f.diffuse = true;
     }
@@ -222,6 +224,15 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
                 ior: 1.5,
                 tint: Vec3::ONE,
                 roughness: rough,
+            },
+        ),
+        (
+            f.pbr,
+            Bsdf::Pbr {
+                base_color: Vec3::new(0.8, 0.5, 0.3),
+                metallic: 0.5,
+                roughness: 0.4,
+                ior: 1.5,
             },
         ),
     ];
@@ -314,10 +325,8 @@ fn covering_feature_sets_render_like_all_features() {
         r.set_features(FeatureSet::ALL).unwrap();
         let all = r.render(&settings, &|_, _| {}).unwrap();
         assert_eq!(spec.image.non_finite_count(), 0, "{expect:?}");
-        let (m, _) = kdray::metrics::compare(&spec.image, &all.image).unwrap();
-        assert!(m.flip_mean <= 0.001, "{:?}: FLIP {}", expect.names(), m.flip_mean);
         // Leaving code out must not change a single pixel beyond rounding
-        // (FLIP alone would let a missing highlight on a few pixels by).
+        // (a mean FLIP would let a missing highlight on a few pixels by).
         let worst = spec
             .image
             .pixels
@@ -328,4 +337,81 @@ fn covering_feature_sets_render_like_all_features() {
         assert!(worst <= 1e-5, "{:?}: a pixel differs by {worst}", expect.names());
         assert_eq!(spec.rays, all.rays, "{:?}: ray counts", expect.names());
     }
+}
+
+/// The disk cache of compiled pipelines (`gpu::cache`): the first build of
+/// a kernel writes its file, the next build (a second run of the scene)
+/// reads it; a corrupted, truncated or foreign file is ignored with a note
+/// naming it and replaced, never trusted; the kernel built through the
+/// cache renders the image of one built without it.
+#[test]
+fn pipelines_are_cached_on_disk_and_bad_files_are_survived() {
+    use kdray::gpu::{CacheUse, PipelineDiskCache};
+    use std::sync::Arc;
+    let mut ctx = context();
+    let supported = ctx.device.features().contains(wgpu::Features::PIPELINE_CACHE);
+    if ctx.info.name.contains("llvmpipe") {
+        assert!(supported, "lavapipe offers PIPELINE_CACHE, and kdray must ask for it");
+    }
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("pipeline-cache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let prepared = PreparedScene::new(scene_with(FeatureSet::NONE).0, AccelKind::Kd);
+    let settings = prepared.scene.settings.clone();
+    // Without the disk cache.
+    ctx.pipeline_cache = None;
+    let mut plain = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(plain.rebuild_pipeline().unwrap().cache, CacheUse::Off);
+    let reference = plain.render(&settings, &|_, _| {}).unwrap();
+    if !supported {
+        eprintln!("{}: no PIPELINE_CACHE: the disk cache is off", ctx.info.name);
+        return;
+    }
+    let cache = Arc::new(PipelineDiskCache::at(dir.clone(), &ctx.info).expect("a Vulkan adapter has a cache key"));
+    ctx.pipeline_cache = Some(cache.clone());
+    // The first run: compiled, file written.
+    let mut r = GpuRenderer::new(&ctx, &prepared).unwrap_or_else(|e| panic!("{e:#}"));
+    let files = || -> Vec<std::path::PathBuf> {
+        let mut v: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+        v.sort();
+        v
+    };
+    let written = files();
+    assert_eq!(written.len(), 1, "one file per kernel: {written:?}");
+    let file = written[0].clone();
+    assert_eq!(file.extension().unwrap(), "pipeline", "no temporary file left behind");
+    // The second: read.
+    let second = r.rebuild_pipeline().unwrap();
+    eprintln!("second build: {second:?}");
+    assert_eq!(second.cache, CacheUse::Loaded);
+    assert!(cache.notes().is_empty(), "{:?}", cache.notes());
+    let out = r.render(&settings, &|_, _| {}).unwrap();
+    assert!(out.image == reference.image, "the cached kernel renders another image");
+    // Damaged or foreign files: ignored with a note, replaced, then read.
+    let good = std::fs::read(&file).unwrap();
+    let mut flipped = good.clone();
+    *flipped.last_mut().unwrap() ^= 0x40;
+    let mut foreign = good.clone();
+    foreign[20] ^= 1; // the key hash
+    for (what, bytes) in [
+        ("corrupted", flipped),
+        ("truncated", good[..good.len() / 2].to_vec()),
+        ("another adapter", foreign),
+        ("not a kdray", b"garbage".repeat(20)),
+    ] {
+        std::fs::write(&file, &bytes).unwrap();
+        let t = r.rebuild_pipeline().unwrap();
+        assert_eq!(t.cache, CacheUse::Ignored, "{what}");
+        let notes = cache.notes();
+        let note = notes.last().unwrap();
+        assert!(
+            note.contains(what) && note.contains(&*file.to_string_lossy()),
+            "{what}: {note}"
+        );
+        assert_eq!(std::fs::read(&file).unwrap().len(), good.len(), "{what}: not replaced");
+        assert_eq!(r.rebuild_pipeline().unwrap().cache, CacheUse::Loaded, "{what}");
+        assert_eq!(files(), written);
+    }
+    let out = r.render(&settings, &|_, _| {}).unwrap();
+    assert!(out.image == reference.image);
+    let _ = std::fs::remove_dir_all(&dir);
 }

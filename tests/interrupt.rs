@@ -101,10 +101,25 @@ fn no_temp_files(dir: &Path) {
     assert!(left.is_empty(), "temporary files left: {left:?}");
 }
 
+/// `--save-partial` writes the samples so far, each pixel normalized by its
+/// own count. The CPU renders in passes over tiles, and a pass interrupted
+/// midway leaves a tile with the `N` samples the message names or with one
+/// pass more, so: every pixel of a tile with `N` samples is bit for bit the
+/// `N`-sample render's (samples `0..N`, same seed: EXR keeps the f32),
+/// at least one tile is (`N` is the fewest any pixel got; 64 pixels are
+/// asked for, a quarter of a 16 × 16 tile), and every other
+/// pixel is a mean of more of the same samples, so its image mean is the
+/// `N`-sample render's within 3 % (observed well inside: the Cornell box's
+/// image mean at `N` ≥ 8 samples is known to about 0.3 %). A partial image
+/// normalized by the samples asked for (10⁶) would be black, one
+/// normalized by `N` where a tile had more would be brighter by
+/// `(N + n) / N` for the extra pass of `n` (passes grow up to twice, so
+/// about 2): neither passes. Observed: `N` = 24, 2,384 of 3,072 pixels
+/// exact, the others' mean 1.004 of the 24-sample render's.
 #[test]
 fn sigint_with_save_partial_writes_the_samples_so_far() {
     let dir = temp_dir("partial");
-    let out = dir.join("partial.png");
+    let out = dir.join("partial.exr");
     let (code, stderr, took) = interrupted_render(&out, true);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(took < 5.0, "took {took} s to stop");
@@ -125,10 +140,37 @@ fn sigint_with_save_partial_writes_the_samples_so_far() {
     assert!((1..1_000_000).contains(&spp), "{msg}");
     let img = Image::load(&out).unwrap();
     assert_eq!((img.width, img.height), (64, 48));
-    // The Cornell box is lit: a normalized partial image is not black
-    // (and not blown out, as an unnormalized sum would be).
-    let mean = img.mean();
-    assert!(mean.max_element() > 0.02 && mean.max_element() < 0.9, "mean {mean}");
+    let scene = kdray::scene::load_scene(&scene_path()).unwrap().scene;
+    let prepared = PreparedScene::new(scene, AccelKind::Kd);
+    let settings = kdray::scene::RenderSettings {
+        width: 64,
+        height: 48,
+        spp,
+        ..prepared.scene.settings.clone()
+    };
+    let n_spp = kdray::cpu::render(&prepared, &settings, None).unwrap().image;
+    let exact: Vec<bool> = img.pixels.iter().zip(&n_spp.pixels).map(|(a, b)| a == b).collect();
+    let exact_count = exact.iter().filter(|&&e| e).count();
+    let (mut sum_p, mut sum_n) = (0.0f64, 0.0f64);
+    for ((p, n), e) in img.pixels.iter().zip(&n_spp.pixels).zip(&exact) {
+        if !e {
+            sum_p += (p.x + p.y + p.z) as f64;
+            sum_n += (n.x + n.y + n.z) as f64;
+        }
+    }
+    eprintln!(
+        "partial after {spp} spp: {exact_count} of {} pixels are the {spp}-sample render's; the others' mean is {:.4} of it",
+        exact.len(),
+        if sum_n > 0.0 { sum_p / sum_n } else { 1.0 }
+    );
+    assert!(
+        exact_count >= 64,
+        "no whole tile is the {spp}-sample render ({exact_count} pixels)"
+    );
+    assert!(
+        sum_n == 0.0 || (sum_p / sum_n - 1.0).abs() < 0.03,
+        "pixels with more samples: {sum_p} vs {sum_n}"
+    );
     no_temp_files(&dir);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -104,6 +104,7 @@ fn settings(spp: u32, max_depth: u32, background: DVec3) -> RenderSettings {
         light_samples: 1,
         shadows_through_glass: false,
         background: background.as_vec3(),
+        sample_clamp: None,
     }
 }
 

@@ -243,6 +243,52 @@ fn every_format_loads_the_same_triangles() {
     }
 }
 
+/// PLY vertex normals (`nx ny nz`) are the shading normals, per vertex, as
+/// the file gives them (normalized): a quad whose four vertices carry four
+/// different, tilted, non-unit normals loads as two triangles whose
+/// normals are those of their vertices, and as the same triangles as an
+/// OBJ with the same `vn` normals. (Without normals in the file, smooth
+/// normals come from the welded vertices: `every_format_loads_the_same_triangles`.)
+#[test]
+fn ply_vertex_normals_are_the_shading_normals() {
+    let v = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
+    let n = [[0.0f32, 0.0, 2.0], [0.3, 0.0, 1.0], [0.3, 0.4, 1.0], [-0.2, 0.5, 3.0]];
+    let mut ply = String::from(
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
+         property float nx\nproperty float ny\nproperty float nz\nelement face 1\n\
+         property list uchar int vertex_indices\nend_header\n",
+    );
+    for (p, q) in v.iter().zip(&n) {
+        ply += &format!("{} {} {} {} {} {}\n", p[0], p[1], p[2], q[0], q[1], q[2]);
+    }
+    ply += "4 0 1 2 3\n";
+    let mut obj = String::new();
+    for p in &v {
+        obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    for q in &n {
+        obj += &format!("vn {} {} {}\n", q[0], q[1], q[2]);
+    }
+    obj += "f 1//1 2//2 3//3 4//4\n";
+    let from_ply = load_mesh(&write("normals.ply", ply.as_bytes()), &ObjOptions::default()).unwrap();
+    let from_obj = load_mesh(&write("normals.obj", obj.as_bytes()), &ObjOptions::default()).unwrap();
+    assert_eq!(from_ply.triangles.len(), 2);
+    let unit: Vec<Vec3> = n.iter().map(|q| Vec3::from(*q).normalize()).collect();
+    for t in &from_ply.triangles {
+        let normals = t.normals.expect("the file's vertex normals");
+        for (p, nn) in t.v.iter().zip(normals) {
+            let k = v.iter().position(|q| Vec3::from(*q) == *p).expect("a file vertex");
+            assert!(
+                (nn - unit[k]).length() < 1e-6,
+                "vertex {k}: normal {nn}, file says {}",
+                unit[k]
+            );
+        }
+    }
+    let key = |m: &kdray::scene::ObjModel| m.triangles.iter().map(|t| (t.v, t.normals)).collect::<Vec<_>>();
+    assert_eq!(key(&from_ply), key(&from_obj), "PLY and OBJ with the same normals");
+}
+
 #[test]
 fn models_render_as_bare_models_and_scene_meshes() {
     let off = write("bare.off", off_text().as_bytes());
@@ -389,18 +435,25 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
         gold.iter().any(|t| t.v.iter().any(|p| (p.x - 1.2).abs() > 0.69)),
         "the gold cube is turned 45°"
     );
+    // glTF's metallic-roughness BRDF as written (no lossy mapping).
     assert_eq!(
         s.materials[cube("red")[0].material as usize].bsdf,
-        Bsdf::Glossy {
-            albedo: Vec3::new(0.8, 0.1, 0.1) * 0.96,
-            specular: Vec3::splat(0.04),
-            exponent: 2.0 / 0.0625 - 2.0
+        Bsdf::Pbr {
+            base_color: Vec3::new(0.8, 0.1, 0.1),
+            metallic: 0.0,
+            roughness: 0.5,
+            ior: 1.5
         }
     );
-    assert!(matches!(
+    assert_eq!(
         s.materials[gold[0].material as usize].bsdf,
-        Bsdf::Metal { fresnel: true, .. }
-    ));
+        Bsdf::Pbr {
+            base_color: Vec3::new(1.0, 0.78, 0.34),
+            metallic: 1.0,
+            roughness: 0.1,
+            ior: 1.5
+        }
+    );
     assert!(matches!(
         s.materials[cube("glass")[0].material as usize].bsdf,
         Bsdf::Glass { ior: 1.5, .. }
@@ -482,4 +535,36 @@ fn gltf_refusals_say_why() {
         err.contains("nodes_camera.gltf: --write-scene") && err.contains("its own camera or lights"),
         "{err}"
     );
+}
+
+/// The metallic × roughness sphere grid (scripts/make_pbr_test_models.py)
+/// loads without a warning, every material as written: `Bsdf::Pbr` with
+/// its factors (no lossy mapping).
+#[test]
+fn gltf_pbr_sphere_grid_maps_exactly() {
+    use kdray::scene::Bsdf;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/pbr_spheres.gltf");
+    let loaded = load_scene_or_model(&path).unwrap();
+    assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+    let s = &loaded.scene;
+    let mut seen = 0;
+    for m in &s.materials {
+        let Some(rest) = m.name.strip_prefix("metallic ") else {
+            continue;
+        };
+        let (metallic, roughness) = rest.split_once(" roughness ").unwrap();
+        assert_eq!(
+            m.bsdf,
+            Bsdf::Pbr {
+                base_color: Vec3::new(0.9, 0.55, 0.25),
+                metallic: metallic.parse().unwrap(),
+                roughness: roughness.parse().unwrap(),
+                ior: 1.5
+            },
+            "{}",
+            m.name
+        );
+        seen += 1;
+    }
+    assert_eq!(seen, 25);
 }

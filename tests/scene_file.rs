@@ -130,6 +130,7 @@ material = "gold"
             light_samples: 3,
             shadows_through_glass: true,
             background: Vec3::new(0.1, 0.2, 0.3),
+            sample_clamp: None,
         }
     );
     let mat = |name: &str| {
@@ -636,6 +637,7 @@ fn every_shipped_scene_parses() {
             Bsdf::Metal { fresnel: true, .. } => "metal",
             Bsdf::Metal { fresnel: false, .. } => "mirror",
             Bsdf::Glass { .. } => "glass",
+            Bsdf::Pbr { .. } => "pbr",
         })
         .collect();
     assert_eq!(kinds, ["diffuse", "glossy", "metal", "mirror", "glass"]);
@@ -712,4 +714,56 @@ material = "shiny"
         .unwrap_err()
         .to_string();
     assert!(err.contains("`emission` must not be negative"), "{err}");
+}
+
+/// `type = "pbr"`: glTF's metallic-roughness BRDF with its defaults (ior
+/// 1.5) and emission; out-of-range values are errors at their line.
+#[test]
+fn pbr_materials_parse_and_are_validated() {
+    let s = parse(&format!(
+        "{CAMERA}[materials.gold]\ntype = \"pbr\"\nbase_color = [1.0, 0.8, 0.3]\nmetallic = 1\nroughness = 0.25\n\
+         [materials.lamp]\ntype = \"pbr\"\nbase_color = 0.5\nmetallic = 0.0\nroughness = 0.0\nior = 1.33\nemission = 2\n"
+    ))
+    .unwrap();
+    let m = |n: &str| s.scene.materials.iter().find(|m| m.name == n).unwrap().clone();
+    assert_eq!(
+        m("gold").bsdf,
+        Bsdf::Pbr {
+            base_color: Vec3::new(1.0, 0.8, 0.3),
+            metallic: 1.0,
+            roughness: 0.25,
+            ior: 1.5
+        }
+    );
+    assert_eq!(
+        m("lamp").bsdf,
+        Bsdf::Pbr {
+            base_color: Vec3::splat(0.5),
+            metallic: 0.0,
+            roughness: 0.0,
+            ior: 1.33
+        }
+    );
+    assert_eq!(m("lamp").emission, Vec3::splat(2.0));
+    let pbr = |body: &str| format!("{CAMERA}[materials.m]\ntype = \"pbr\"\n{body}");
+    let ok = "base_color = 0.5\nmetallic = 0.5\nroughness = 0.5\n";
+    assert!(parse(&pbr(ok)).is_ok());
+    assert_err(
+        &pbr("base_color = 0.5\nmetallic = 1.5\nroughness = 0.5\n"),
+        7,
+        "`metallic` must be in [0, 1]",
+    );
+    assert_err(
+        &pbr("base_color = 0.5\nmetallic = 0.5\nroughness = -0.1\n"),
+        8,
+        "`roughness` must be in [0, 1]",
+    );
+    assert_err(
+        &pbr("base_color = 1.5\nmetallic = 0.5\nroughness = 0.5\n"),
+        6,
+        "`base_color` components",
+    );
+    assert_err(&pbr(&format!("{ok}ior = 0.9\n")), 9, "pbr `ior` must be at least 1");
+    assert_err(&pbr("base_color = 0.5\nroughness = 0.5\n"), 4, "metallic");
+    assert_err(&pbr(&format!("{ok}tint = 1\n")), 9, "tint");
 }

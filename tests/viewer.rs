@@ -74,6 +74,30 @@ fn gpu_session_converges_and_restarts_on_change() {
     assert_eq!(s.samples(), 1);
 }
 
+/// A resting view's passes grow (`RenderParams::grow_passes`, as the
+/// window renders): the first pass after a change is 1 sample, so a move
+/// shows at once; on the GPU the next ones take at least the samples one
+/// invocation renders per dispatch in `render` (8 on lavapipe), which is
+/// what brings the viewer to `render`'s rays/s (`kdray bench --viewer`);
+/// a change starts again at 1.
+#[test]
+fn gpu_resting_passes_grow_to_a_dispatch_of_samples() {
+    let ctx = GpuContext::new().expect("a GPU adapter (lavapipe in CI)");
+    let floor = kdray::gpu::renderer::LavapipeLimits::of(&ctx.info).samples_per_invocation;
+    let mut s = Session::new(prepared(), Some(std::sync::Arc::new(ctx)));
+    let mut p = params(s.prepared(), Backend::Gpu);
+    p.grow_passes = true;
+    s.set_params(p.clone());
+    s.step().unwrap();
+    assert_eq!(s.samples(), 1);
+    s.step().unwrap();
+    assert!(s.samples() > floor, "second pass: {} samples in all", s.samples());
+    p.camera.vfov_deg += 5.0;
+    s.set_params(p);
+    s.step().unwrap();
+    assert_eq!(s.samples(), 1);
+}
+
 #[test]
 fn cpu_session_converges() {
     let p = prepared();
@@ -81,6 +105,65 @@ fn cpu_session_converges() {
     let params = params(s.prepared(), Backend::Cpu);
     s.set_params(params);
     assert_converges(&mut s, 10);
+}
+
+/// The viewer shows what `kdray render` renders: its pass `k` is one sample
+/// per pixel at seed `seed + k · 0x9E3779B9` (wrapping), so after `n`
+/// passes its image is the mean of `n` one-sample `kdray render` images at
+/// those seeds, to f32 rounding of the sum (1e-6 relative), on the CPU
+/// (4 passes) and the GPU (2; each `kdray render --backend gpu` builds its
+/// kernel). A viewer that shaded, lit, sampled or normalized otherwise
+/// than the renderer would differ by far more.
+#[test]
+fn viewer_image_is_kdray_renders() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("viewer-vs-render");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    for (backend, passes) in [(Backend::Cpu, 4u32), (Backend::Gpu, 2)] {
+        let p = prepared();
+        let seed = p.scene.settings.seed;
+        let ctx = (backend == Backend::Gpu).then(|| std::sync::Arc::new(GpuContext::new().expect("a GPU adapter")));
+        let mut s = Session::new(p, ctx);
+        s.set_params(params(s.prepared(), backend));
+        for _ in 0..passes {
+            s.step().expect("pass renders");
+        }
+        let viewer = s.image();
+        let mut sum = vec![kdray::math::Vec3::ZERO; (W * H) as usize];
+        for k in 0..passes {
+            let out = dir.join(format!("{}-{k}.exr", backend.name()));
+            let status = std::process::Command::new(env!("CARGO_BIN_EXE_kdray"))
+                .args(["render", "--backend", backend.name(), "--spp", "1", "-q"])
+                .args(["--width", &W.to_string(), "--height", &H.to_string()])
+                .args(["--seed", &seed.wrapping_add(k.wrapping_mul(0x9E37_79B9)).to_string()])
+                .arg(&scene)
+                .arg("-o")
+                .arg(&out)
+                .status()
+                .unwrap();
+            assert!(status.success());
+            for (a, b) in sum.iter_mut().zip(&Image::load(&out).unwrap().pixels) {
+                *a += *b;
+            }
+        }
+        let inv = 1.0 / passes as f32;
+        let worst = viewer
+            .pixels
+            .iter()
+            .zip(&sum)
+            .map(|(v, s)| ((*v - *s * inv).abs() / (*s * inv).abs().max(kdray::math::Vec3::splat(1e-3))).max_element())
+            .fold(0.0f32, f32::max);
+        eprintln!(
+            "{}: viewer vs kdray render after {passes} passes: worst relative difference {worst:.2e}",
+            backend.name()
+        );
+        assert!(viewer.mean().length() > 0.01, "black image");
+        assert!(
+            worst <= 1e-6,
+            "{}: the viewer's image is not kdray render's ({worst})",
+            backend.name()
+        );
+    }
 }
 
 #[test]

@@ -14,6 +14,7 @@ pub mod stats;
 pub mod suite;
 pub mod svg;
 pub mod targets;
+pub mod viewer;
 
 pub use converge::{ConvergeOptions, run as run_converge};
 pub use suite::{BenchOptions, run as run_bench};

@@ -22,7 +22,11 @@ pub(crate) struct Cli {
 #[derive(Subcommand)]
 pub(crate) enum Command {
     /// Render a scene file (.toml) or a model (.obj, .ply, .stl, .off, .gltf, .glb) to PNG or EXR.
-    Render(RenderArgs),
+    // A repeated option takes its last value: `render --resume FILE`
+    // without a scene runs the checkpoint's command line with this one's
+    // options after it.
+    #[command(args_override_self = true)]
+    Render(Box<RenderArgs>),
     /// Compare two images (PNG or EXR): RMSE, relative MSE, PSNR, FLIP.
     Diff(DiffArgs),
     /// List the GPU adapters wgpu sees (the first is the one `render` uses).
@@ -43,7 +47,8 @@ pub(crate) struct MergeArgs {
     /// The part files (`render --shard K/N -o part.exr`), in any order.
     #[arg(required = true)]
     pub(crate) parts: Vec<PathBuf>,
-    /// Output image (.png: sRGB 8-bit, .exr: linear f32).
+    /// Output image (.png: 8-bit sRGB through --exposure and --tonemap,
+    /// .exr: linear f32).
     #[arg(short = 'o', long = "output")]
     pub(crate) output: PathBuf,
     /// Merge even when shards are missing: says which, and divides each
@@ -53,6 +58,8 @@ pub(crate) struct MergeArgs {
     /// Print nothing but warnings and errors (on stderr).
     #[arg(short, long)]
     pub(crate) quiet: bool,
+    #[command(flatten)]
+    pub(crate) tone: super::look::ToneArgs,
 }
 
 #[derive(Args)]
@@ -63,12 +70,23 @@ pub(crate) struct BenchArgs {
     /// Output folder for report.md, CSV files and SVG plots.
     #[arg(long, default_value = "target/bench")]
     pub(crate) out: PathBuf,
-    /// Timed repetitions per figure, 1 to 1000 (default 3, 1 with --quick).
+    /// Timed repetitions per figure, 1 to 1000 (default 3, 1 with --quick;
+    /// with --viewer: rounds of render then viewer, default 1).
     #[arg(long, allow_negative_numbers = true, value_parser = runs_1_to_1000)]
     pub(crate) runs: Option<u32>,
     /// Compare with peer libraries (obvhs).
     #[arg(long)]
     pub(crate) peers: bool,
+    /// Instead of the suite: the viewer's progressive passes against
+    /// `render` on this scene (its size), printing both rays/s.
+    #[arg(long, value_name = "SCENE")]
+    pub(crate) viewer: Option<PathBuf>,
+    /// With --viewer: the backend both run on (gpu or cpu).
+    #[arg(long, requires = "viewer", default_value = "cpu", value_parser = choice(&Backend::ALL, Backend::name))]
+    pub(crate) viewer_backend: Backend,
+    /// With --viewer: samples per pixel of both.
+    #[arg(long, requires = "viewer", default_value_t = 64, value_parser = at_least::<2>)]
+    pub(crate) viewer_spp: u32,
 }
 
 #[derive(Args)]
@@ -82,10 +100,12 @@ pub(crate) struct ConvergeArgs {
     /// or both (one curve each).
     #[arg(long, value_parser = ["auto", "gpu", "cpu", "both"], default_value = "auto")]
     pub(crate) backend: String,
-    /// Render time per backend, in seconds: each backend's checkpoints stop
-    /// before their summed render time would pass it (`inf`: --max-spp
-    /// only). Not counted: the reference render, GPU setup and the error
-    /// computation (all printed at the end, with the whole run's time).
+    /// Render time per curve, in seconds: each backend's checkpoints (and,
+    /// with --adaptive, its adaptive curve's) stop before their summed
+    /// render time would pass it (`inf`: --max-spp only). Not counted: the
+    /// reference (its cost is said before it is rendered; a kept one is
+    /// reused), GPU setup and the error computation (all printed at the
+    /// end, with the whole run's time).
     #[arg(long, allow_negative_numbers = true, default_value_t = 10.0, value_parser = positive_seconds)]
     pub(crate) time_budget: f64,
     /// Most samples per pixel per backend.
@@ -102,9 +122,26 @@ pub(crate) struct ConvergeArgs {
     /// Image height (default: the scene's).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least::<1>)]
     pub(crate) height: Option<u32>,
-    /// Output folder for converge.csv and converge.svg.
-    #[arg(long, default_value = "target/converge")]
-    pub(crate) out: PathBuf,
+    /// Output folder for converge.csv, converge.svg (and with --adaptive
+    /// adaptive.csv, summary.md) and a self-rendered reference (kept there
+    /// for later runs). Default: `<scene name>-converge` in the current
+    /// folder.
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Also measure adaptive sampling (`render --noise-threshold`): a
+    /// second curve per backend, its threshold divided by √2 at each checkpoint,
+    /// within a budget of its own, and the two compared at equal time.
+    #[arg(long)]
+    pub(crate) adaptive: bool,
+    /// With --adaptive: samples every pixel gets before its tile is first
+    /// judged (as `render --min-spp`).
+    #[arg(long, requires = "adaptive", default_value_t = kdray::progressive::DEFAULT_MIN_SPP, value_parser = at_least::<2>)]
+    pub(crate) min_spp: u32,
+    /// Also denoise every checkpoint (Open Image Denoise; a kdray built
+    /// with --features denoise): a denoised curve per backend beside the
+    /// noisy one, its time including the AOV pass and the denoising.
+    #[arg(long)]
+    pub(crate) denoise: bool,
 }
 
 #[derive(Args)]
@@ -139,6 +176,8 @@ pub(crate) struct ViewArgs {
     pub(crate) up: Option<scene::UpAxis>,
     #[command(flatten)]
     pub(crate) camera: CameraArgs,
+    #[command(flatten)]
+    pub(crate) tone: super::look::ToneArgs,
 }
 
 /// A parser for one of the library's named choices (`all`, spelled by
@@ -214,10 +253,14 @@ pub(crate) fn parse_vec3(s: &str) -> Result<kdray::math::Vec3, String> {
 #[derive(Args)]
 pub(crate) struct RenderArgs {
     /// Scene file (.toml), or a model (.obj, .ply, .stl, .off, .gltf, .glb) to render with a default camera,
-    /// ground plane and area light.
-    pub(crate) input: PathBuf,
-    /// Output image; the extension picks the format (.png: sRGB 8-bit, .exr:
-    /// linear f32). Default: the input's name with .png, in the current
+    /// ground plane and area light. Without one, `--resume FILE` runs the
+    /// command line that wrote the checkpoint (in the folder it ran in),
+    /// with this one's options after it.
+    #[arg(required_unless_present = "resume")]
+    pub(crate) input: Option<PathBuf>,
+    /// Output image; the extension picks the format (.png: 8-bit sRGB
+    /// through --exposure and --tonemap, .exr: linear f32). Default: the
+    /// input's name with .png, in the current
     /// directory (bunny.obj → bunny.png), or bunny-2.png etc. when that
     /// file exists: a file you did not name is never overwritten.
     #[arg(short = 'o', long = "output")]
@@ -302,6 +345,47 @@ pub(crate) struct RenderArgs {
     /// large for one machine).
     #[arg(long, requires = "shard", default_value = "samples", value_parser = choice(&kdray::shard::ShardBy::ALL, kdray::shard::ShardBy::name))]
     pub(crate) shard_by: kdray::shard::ShardBy,
+    #[command(flatten)]
+    pub(crate) look: super::look::RenderLookArgs,
+    #[command(flatten)]
+    pub(crate) outputs: super::look::OutputArgs,
+    /// Render whole passes (one sample of every pixel each) until this much
+    /// render time is up: a pass that would end past it is not started.
+    /// `90`, `90s`, `1.5m`, `2h`, `1h30m`. The output and --stats-json say
+    /// how many samples it got; with --checkpoint the render can be resumed
+    /// for more.
+    #[arg(long, value_name = "DURATION", value_parser = parse_duration, conflicts_with = "shard")]
+    pub(crate) time_limit: Option<f64>,
+    /// Adaptive sampling: each 32-pixel tile stops once its estimated noise
+    /// (Cycles' estimate from two halves of its samples: the RMS over its
+    /// pixels of |A − B|-based standard error / √brightness) is below X
+    /// (e.g. 0.01), or at --spp. Deterministic for a seed; tile shards
+    /// (`--shard-by tiles`) merge to the same bits.
+    #[arg(long, value_name = "X", allow_negative_numbers = true, value_parser = parse_threshold)]
+    pub(crate) noise_threshold: Option<f32>,
+    /// With --noise-threshold: samples every pixel gets before its tile is
+    /// first judged (even, at least 2; default 16).
+    #[arg(long, requires = "noise_threshold", allow_negative_numbers = true, value_parser = at_least::<2>)]
+    pub(crate) min_spp: Option<u32>,
+    /// Write the render's exact sums to FILE as it goes (atomically: a
+    /// killed process leaves the last complete checkpoint), and when it is
+    /// interrupted or its time limit ends it; `--resume FILE` continues it
+    /// to the same bits as an uninterrupted render.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) checkpoint: Option<PathBuf>,
+    /// How often to write the checkpoint (render time; default 60s): a
+    /// `kill -9` loses at most this much.
+    #[arg(long, value_name = "DURATION", value_parser = parse_duration)]
+    pub(crate) checkpoint_every: Option<f64>,
+    /// Continue the render of this checkpoint (the same scene, settings,
+    /// kdray build and backend, else it is refused, naming the
+    /// difference); new checkpoints go to --checkpoint, by default this
+    /// file.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) resume: Option<PathBuf>,
+    /// The command line as run (for the checkpoint).
+    #[arg(skip)]
+    pub(crate) argv: Vec<String>,
 }
 
 #[derive(Args)]
@@ -365,6 +449,51 @@ pub(crate) fn positive_seconds(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!("{s}: expected a number of seconds above 0 (or inf)"))
+    }
+}
+
+/// A duration: a number of seconds, or numbers with units `ms`, `s`,
+/// `m`, `h` (`90`, `90s`, `1.5m`, `1h30m`); above 0 and finite.
+pub(crate) fn parse_duration(s: &str) -> Result<f64, String> {
+    let err = || format!("`{s}` is not a duration (e.g. 90, 90s, 1.5m, 2h, 1h30m)");
+    let t = s.trim();
+    if let Ok(v) = t.parse::<f64>() {
+        return if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{s}: expected a duration above 0"))
+        };
+    }
+    let mut total = 0.0;
+    let mut rest = t;
+    while !rest.is_empty() {
+        let num_end = rest.find(|c: char| !(c.is_ascii_digit() || c == '.')).ok_or_else(err)?;
+        let v: f64 = rest[..num_end].parse().map_err(|_| err())?;
+        rest = &rest[num_end..];
+        let unit_end = rest
+            .find(|c: char| c.is_ascii_digit() || c == '.')
+            .unwrap_or(rest.len());
+        total += v * match &rest[..unit_end] {
+            "ms" => 1e-3,
+            "s" => 1.0,
+            "m" | "min" => 60.0,
+            "h" => 3600.0,
+            _ => return Err(err()),
+        };
+        rest = &rest[unit_end..];
+    }
+    if total.is_finite() && total > 0.0 {
+        Ok(total)
+    } else {
+        Err(format!("{s}: expected a duration above 0"))
+    }
+}
+
+/// `--noise-threshold`: a finite number above 0.
+pub(crate) fn parse_threshold(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a noise threshold (a number above 0, e.g. 0.01)")),
     }
 }
 

@@ -43,6 +43,8 @@ pub(crate) fn cmd_view(a: ViewArgs) -> Result<()> {
         timeout_s: a.timeout,
         up: a.up,
         camera: a.camera.change(),
+        exposure: a.tone.exposure,
+        tonemap: a.tone.tonemap,
     };
     #[cfg(feature = "viewer")]
     return kdray::viewer::run(options);
@@ -95,7 +97,7 @@ pub(crate) fn cmd_merge(args: MergeArgs) -> Result<()> {
     for w in &merged.warnings {
         eprintln!("warning: {w}");
     }
-    merged.image.save(&args.output)?;
+    args.tone.tone_map().save(&merged.image, &args.output)?;
     if !args.quiet {
         out!(
             "merged    {} of {} parts by {} ({}×{}, {} spp): wrote {}",
@@ -190,11 +192,42 @@ pub(crate) fn fresh_driver_shader_cache() -> Option<PathBuf> {
 }
 
 pub(crate) fn cmd_bench(args: BenchArgs) -> Result<()> {
+    if let Some(scene) = &args.viewer {
+        return bench_viewer(scene, &args);
+    }
     let mut opts = kdray::bench::BenchOptions::new(args.quick, args.out);
     opts.runs = args.runs.map_or(opts.runs, |r| r as usize);
     opts.peers = args.peers;
     let report = kdray::bench::run_bench(&opts)?;
     out!("wrote     {}", report.display());
+    Ok(())
+}
+
+/// `bench --viewer`: `--runs N` rounds (default 1), each `render` then
+/// the viewer, so a load that changes over time moves both; with several,
+/// the median of the rounds' ratios.
+fn bench_viewer(scene: &std::path::Path, args: &BenchArgs) -> Result<()> {
+    let mut ratios = Vec::new();
+    for _ in 0..args.runs.unwrap_or(1) {
+        let f = kdray::bench::viewer::compare(scene, args.viewer_backend, args.viewer_spp)?;
+        out!("viewer    {}: {f}", scene.display());
+        ratios.push(f.viewer_rays_per_s / f.render_rays_per_s.max(1e-9));
+    }
+    if ratios.len() > 1 {
+        ratios.sort_by(f64::total_cmp);
+        let n = ratios.len();
+        let median = if n % 2 == 1 {
+            ratios[n / 2]
+        } else {
+            (ratios[n / 2 - 1] + ratios[n / 2]) / 2.0
+        };
+        out!(
+            "viewer    median of {n} rounds: viewer at {:.0} % of render (rounds {:.0}–{:.0} %)",
+            100.0 * median,
+            100.0 * ratios[0],
+            100.0 * ratios[n - 1]
+        );
+    }
     Ok(())
 }
 
@@ -205,6 +238,13 @@ pub(crate) fn cmd_converge(args: ConvergeArgs) -> Result<()> {
         "cpu" => vec![Backend::Cpu],
         _ => vec![Backend::Gpu, Backend::Cpu],
     };
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = args
+            .scene
+            .file_stem()
+            .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from(format!("{stem}-converge"))
+    });
     let opts = kdray::bench::ConvergeOptions {
         scene: args.scene,
         reference: args.reference,
@@ -214,7 +254,10 @@ pub(crate) fn cmd_converge(args: ConvergeArgs) -> Result<()> {
         reference_spp: args.reference_spp,
         width: args.width,
         height: args.height,
-        out: args.out,
+        out,
+        adaptive: args.adaptive,
+        min_spp: args.min_spp,
+        denoise: args.denoise,
     };
     let run = kdray::bench::run_converge(&opts)?;
     let curves = &run.curves;
@@ -222,21 +265,50 @@ pub(crate) fn cmd_converge(args: ConvergeArgs) -> Result<()> {
     for c in curves {
         let fmt = |s: Option<f64>| s.map_or("n/a".to_string(), |v| format!("{v:.3}"));
         out!(
-            "{}: {}, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
+            "{}{}: {}, log-log slope vs time: RMSE {} (ideal -0.5), relMSE {} (ideal -1)",
             c.backend.name(),
+            if c.adaptive { " adaptive" } else { "" },
             plural(c.points.len(), "checkpoint", "checkpoints"),
             fmt(c.rmse_slope),
             fmt(c.rel_mse_slope)
         );
     }
+    for e in &run.equal_time {
+        out!(
+            "equal time {} at {:.2} s: adaptive RMSE {:.4e} vs uniform {:.4e} (×{:.2}), relMSE {:.4e} vs {:.4e} (×{:.2}); \
+             mean spp {:.0} vs {:.0}; at equal rays RMSE ×{}",
+            e.backend.name(),
+            e.time_s,
+            e.adaptive_rmse,
+            e.uniform_rmse,
+            e.adaptive_rmse / e.uniform_rmse,
+            e.adaptive_rel_mse,
+            e.uniform_rel_mse,
+            e.adaptive_rel_mse / e.uniform_rel_mse,
+            e.adaptive_spp,
+            e.uniform_spp,
+            e.uniform_rmse_equal_rays
+                .map_or("n/a".into(), |u| format!("{:.2}", e.adaptive_rmse / u))
+        );
+    }
+    if opts.adaptive && run.equal_time.len() < curves.len() / 2 {
+        out!("equal time: the adaptive curve ended outside the uniform curve's time range (no comparison)");
+    }
     out!("{}", converge_time_summary(&run, opts.time_budget_s));
-    out!("wrote     {}", opts.out.join("converge.csv").display());
-    out!("wrote     {}", opts.out.join("converge.svg").display());
+    for f in ["converge.csv", "converge.svg"].into_iter().chain(
+        opts.adaptive
+            .then_some(["adaptive.csv", "summary.md"])
+            .into_iter()
+            .flatten(),
+    ) {
+        out!("wrote     {}", opts.out.join(f).display());
+    }
     Ok(())
 }
 
 /// What `--time-budget` counted and what it did not, then where the time
-/// went: the budget bounds each backend's render time, not the command's.
+/// went: the budget bounds each curve's render time, not the command's;
+/// the parts add up to the whole command's time.
 pub(crate) fn converge_time_summary(run: &kdray::bench::converge::ConvergeRun, budget: f64) -> String {
     let mut s = if budget.is_finite() {
         format!(
@@ -247,15 +319,20 @@ pub(crate) fn converge_time_summary(run: &kdray::bench::converge::ConvergeRun, b
         "budget    none (--time-budget inf): checkpoints stop at --max-spp\n".to_owned()
     };
     s += "time     ";
+    let mut parts = run.reference_s + run.load_s;
+    let mut setups = std::collections::BTreeSet::new();
     for c in &run.curves {
         let t = &c.times;
         s += " ";
         s += c.backend.name();
+        if c.adaptive {
+            s += " adaptive";
+        }
         s += &format!(" render {:.2} s", t.render_s);
         if t.render_s > budget {
             s += " (the first checkpoint alone passed the budget)";
         }
-        if c.backend == Backend::Gpu {
+        if c.backend == Backend::Gpu && !c.adaptive {
             s += &format!(", setup {:.2} s", t.setup_s);
         }
         s += &format!(", error computation {:.2} s", t.metrics_s);
@@ -267,10 +344,17 @@ pub(crate) fn converge_time_summary(run: &kdray::bench::converge::ConvergeRun, b
             );
         }
         s += ";";
+        parts += t.render_s + t.metrics_s + t.discarded_s;
+        if setups.insert(c.backend.name()) {
+            parts += t.setup_s;
+        }
     }
     s += &format!(
-        " reference {:.2} s; whole command {:.2} s",
-        run.reference_s, run.total_s
+        " reference {:.2} s; loading {:.2} s; other {:.2} s; whole command {:.2} s",
+        run.reference_s,
+        run.load_s,
+        (run.total_s - parts).max(0.0),
+        run.total_s
     );
     s
 }

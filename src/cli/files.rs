@@ -36,6 +36,65 @@ pub(crate) fn check_file_path(path: &std::path::Path, what: &str) -> Result<()> 
     Ok(())
 }
 
+/// Bytes the writability probe writes ([`check_writable`]): enough to
+/// find a full disk (a file system with no free block refuses them), not
+/// so much that the check costs time.
+const PROBE_BYTES: usize = 64 * 1024;
+
+/// Fails, naming `path` and the reason, unless a file can be written next
+/// to it: a temporary file in its folder is created, written
+/// ([`PROBE_BYTES`]) and removed, which finds a read-only folder or file
+/// system, a folder without write permission, a pseudo-file system such as
+/// `/proc`, and a full disk. (Every output is written to a temporary
+/// sibling and renamed into place, so the folder is what must be
+/// writable.) `what` names the output's role.
+pub(crate) fn check_writable(path: &std::path::Path, what: &str) -> Result<()> {
+    use std::io::Write;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    let probe = dir.join(format!(".kdray-write-check.{}.tmp", std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(&probe)?;
+        f.write_all(&[0u8; PROBE_BYTES])?;
+        f.sync_all()
+    })();
+    let _ = std::fs::remove_file(&probe);
+    if let Err(e) = result {
+        let why = match e.raw_os_error() {
+            Some(28) => "the disk is full".to_string(),
+            Some(30) => format!("{} is on a read-only file system", dir.display()),
+            Some(13) | Some(1) => format!("no permission to create files in {}", dir.display()),
+            _ => format!("cannot create a file in {} ({e})", dir.display()),
+        };
+        bail!("{}: cannot write the {what}: {why}", path.display());
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary sibling, flushed and
+/// renamed into place (a failed write leaves the old file, if any).
+pub(crate) fn write_atomic(path: &std::path::Path, bytes: &[u8], what: &str) -> Result<()> {
+    use std::io::Write;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp.{}", std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(anyhow::Error::new(e).context(format!("{}: cannot write the {what}", path.display())));
+    }
+    Ok(())
+}
+
 /// The file `p` names: the whole path made canonical when it exists
 /// (symbolic links followed, as a write would), else its directory (the
 /// file may not exist yet).
@@ -86,6 +145,15 @@ pub(crate) fn check_distinct(out: &std::path::Path, what: &str, others: &[(&str,
 /// sums (48) and writes them as 15 channels (60).
 pub(crate) fn host_image_bytes(width: u32, height: u32, sums: bool) -> u64 {
     width as u64 * height as u64 * (48 + 12 + 16 + if sums { 48 + 60 } else { 0 })
+}
+
+/// Host memory of a long render ([`kdray::progressive`]): its state's
+/// exact sums (48 bytes a pixel; 96 with adaptive sampling's half
+/// buffer), one step's output at most the whole image (the renderer's own
+/// sums, its returned sums and image: 108), the final image and the
+/// encoded output (28).
+pub(crate) fn long_render_bytes(width: u32, height: u32, adaptive: bool) -> u64 {
+    width as u64 * height as u64 * (48 + if adaptive { 48 } else { 0 } + 108 + 28)
 }
 
 /// Available memory from `/proc/meminfo` (Linux), if it can be read.

@@ -4,4 +4,5 @@
 pub(crate) mod args;
 pub(crate) mod commands;
 pub(crate) mod files;
+pub(crate) mod look;
 pub(crate) mod render;

@@ -17,6 +17,7 @@
 
 use super::SceneHit;
 use super::microfacet::{self as mf, Ggx};
+use super::pbr;
 use crate::math::Vec3;
 use crate::rng::SampleStream;
 use crate::scene::Bsdf;
@@ -52,7 +53,7 @@ pub struct BsdfSample {
 pub fn is_delta(b: &Bsdf) -> bool {
     match *b {
         Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } => roughness == 0.0,
-        Bsdf::Diffuse { .. } | Bsdf::Glossy { .. } => false,
+        Bsdf::Diffuse { .. } | Bsdf::Glossy { .. } | Bsdf::Pbr { .. } => false,
     }
 }
 
@@ -158,6 +159,21 @@ pub fn eval(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> Vec3 {
             wi,
         ),
         Bsdf::Metal { .. } | Bsdf::Glass { .. } => Vec3::ZERO,
+        Bsdf::Pbr { .. } => pbr::eval(&pbr_of(b), hit, wo, wi),
+    }
+}
+
+/// The shading parameters of a [`Bsdf::Pbr`] (`b` must be one).
+#[inline]
+fn pbr_of(b: &Bsdf) -> pbr::Pbr {
+    match *b {
+        Bsdf::Pbr {
+            base_color,
+            metallic,
+            roughness,
+            ior,
+        } => pbr::Pbr::new(base_color, metallic, roughness, ior),
+        _ => unreachable!("pbr_of of {b:?}"),
     }
 }
 
@@ -193,6 +209,9 @@ fn lobe_split(b: &Bsdf) -> Option<(f32, f32, f32)> {
 
 /// The solid-angle density with which [`sample`] returns `wi`.
 pub fn pdf(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> f32 {
+    if let Bsdf::Pbr { .. } = b {
+        return pbr::pdf(&pbr_of(b), hit, wo, wi);
+    }
     if let Some(g) = ggx_of(b) {
         return match *b {
             Bsdf::Glass { ior, .. } => mf::dielectric_pdf(g, ior, hit, wo, wi),
@@ -220,7 +239,7 @@ pub fn pdf(b: &Bsdf, hit: &SceneHit, wo: Vec3, wi: Vec3) -> f32 {
 }
 
 /// A direction from `b` at `hit` for the incoming ray `wo`, drawing its
-/// random numbers from `rng`: three for diffuse, glossy and rough glass
+/// random numbers from `rng`: three for diffuse, glossy, pbr and rough glass
 /// (always), two for a rough mirror or metal, one for smooth glass (not
 /// under total internal reflection), none for a smooth mirror or metal. `None` when the BSDF scatters nothing there, or the direction
 /// would leave on the wrong side of the geometric surface (a shading
@@ -296,6 +315,10 @@ pub fn sample(b: &Bsdf, hit: &SceneHit, wo: Vec3, rng: &mut SampleStream) -> Opt
             })
         }
         Bsdf::Glass { ior, tint, .. } => smooth_dielectric(-wo, hit, ior, tint, || rng.next_1d()),
+        Bsdf::Pbr { .. } => {
+            let (uc, u) = (rng.next_1d(), rng.next_2d());
+            pbr::sample(&pbr_of(b), hit, wo, uc, u)
+        }
     }
 }
 
@@ -416,4 +439,22 @@ pub fn fresnel_dielectric(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
     // matched medium); clamp so a 0/0 never leaks a NaN.
     let f = 0.5 * (rs * rs + rp * rp);
     if f.is_finite() { f.clamp(0.0, 1.0) } else { 1.0 }
+}
+
+/// The colour of `b` regardless of light and view, in `[0, 1]`: the albedo
+/// image Open Image Denoise takes ([`crate::aov`]). Diffuse: its albedo;
+/// glossy: albedo + specular (a layered surface's weighted sum, OIDN's
+/// advice), capped at 1; metal and mirror: the reflectance at normal
+/// incidence; glass: its tint; pbr: its base colour. The WGSL twin is `bsdf_albedo` at the end of
+/// `shaders/bsdf.wgsl`.
+pub fn albedo(b: &Bsdf) -> Vec3 {
+    let c = match *b {
+        Bsdf::Diffuse { albedo } => albedo,
+        Bsdf::Glossy { albedo, specular, .. } => albedo + specular,
+        Bsdf::Metal { reflectance, .. } => reflectance,
+        Bsdf::Glass { tint, .. } => tint,
+        // The base colour, as Open Image Denoise wants for glTF's BRDF.
+        Bsdf::Pbr { base_color, .. } => base_color,
+    };
+    c.clamp(Vec3::ZERO, Vec3::ONE)
 }

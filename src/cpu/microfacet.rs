@@ -152,7 +152,7 @@ impl Ggx {
 
 /// The shading frame of a rough BSDF at `hit` for `wo`: the shading normal
 /// turned to `wo`'s side, or `None` when `wo` lies in its plane.
-fn frame_for(hit: &SceneHit, wo: Vec3) -> Option<Frame> {
+pub fn frame_for(hit: &SceneHit, wo: Vec3) -> Option<Frame> {
     let c = wo.dot(hit.n_shading);
     if c > 0.0 {
         Some(Frame::new(hit.n_shading))

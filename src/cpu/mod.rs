@@ -8,14 +8,15 @@
 pub mod bsdf;
 pub mod microfacet;
 mod path;
+pub mod pbr;
 mod scene_query;
 
 pub use path::{PathTracer, RR_START, Strategy};
-pub use scene_query::{SceneHit, SceneQuery};
+pub use scene_query::{LightHit, SceneHit, SceneQuery};
 
 use crate::accum::PixelSum;
 use crate::image::Image;
-use crate::math::{AREA_SHADOW_SHORTEN, MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin};
+use crate::math::{MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin, shadow_segment};
 use crate::render::{Backend, PreparedScene, Progress, Region, RenderJob, RenderOutput, Renderer};
 use crate::rng::SampleStream;
 use crate::scene::{Bsdf, CameraFrame, Integrator as Transport, Light, RenderSettings};
@@ -44,6 +45,10 @@ impl Renderer for CpuRenderer {
 
     fn backend(&self) -> Backend {
         Backend::Cpu
+    }
+
+    fn render_aovs(&mut self, prepared: &PreparedScene, settings: &RenderSettings) -> Result<Option<crate::aov::Aovs>> {
+        Ok(Some(crate::aov::render_cpu(prepared, settings)))
     }
 }
 
@@ -124,13 +129,14 @@ fn render_job(job: &RenderJob, strategy: Strategy) -> Result<RenderOutput> {
     };
     let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
     let (ry0, ry1) = (region.rows.start, region.rows.end);
+    let (rx0, rx1) = (region.cols.start, region.cols.end);
     let spp = region.samples.len() as u32;
 
     let mut tiles: Vec<TileAcc> = (ry0 / TILE..ry1.div_ceil(TILE))
-        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty)))
+        .flat_map(|ty| (rx0 / TILE..rx1.div_ceil(TILE)).map(move |tx| (tx, ty)))
         .map(|(tx, ty)| {
-            let (x0, y0) = (tx * TILE, (ty * TILE).max(ry0));
-            let (x1, y1) = ((tx * TILE + TILE).min(w), (ty * TILE + TILE).min(ry1));
+            let (x0, y0) = ((tx * TILE).max(rx0), (ty * TILE).max(ry0));
+            let (x1, y1) = ((tx * TILE + TILE).min(rx1), (ty * TILE + TILE).min(ry1));
             TileAcc {
                 x0,
                 y0,
@@ -144,7 +150,7 @@ fn render_job(job: &RenderJob, strategy: Strategy) -> Result<RenderOutput> {
         })
         .collect();
     let done = AtomicU64::new(0);
-    let total = w as u64 * (ry1 - ry0) as u64 * spp as u64;
+    let total = region.rendered_pixels() * spp as u64;
     let mut first = 0u32;
     let mut per_pass = 1u32;
     while first < spp && !(first > 0 && cancelled()) {
@@ -160,6 +166,7 @@ fn render_job(job: &RenderJob, strategy: Strategy) -> Result<RenderOutput> {
                 for x in t.x0..t.x1 {
                     for sample in s0..s0 + n {
                         let (l, r) = integrator.sample(x, y, sample);
+                        let l = crate::render::clamp_sample(l, settings.sample_clamp);
                         t.overflow |= !t.sum[i].add(l);
                         t.rays += r as u64;
                     }
@@ -296,7 +303,7 @@ impl Integrator<'_> {
                     // rounding-sized cosines over distances near 0.
                     if cos > 0.0 && in_front(hit, to) {
                         rays += 1;
-                        let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist);
+                        let tr = self.shadow(p, hit.n_geom, hit.p_err, position);
                         if tr != Vec3::ZERO {
                             l += tr * bsdf::eval(bsdf, hit, wo, wi) * intensity * (cos / dist2);
                         }
@@ -320,7 +327,7 @@ impl Integrator<'_> {
                             let cos_l = -n_l.dot(wi);
                             if cos > 0.0 && cos_l > 0.0 && in_front(hit, to) {
                                 rays += 1;
-                                let tr = self.shadow(p, hit.n_geom, hit.p_err, wi, dist * (1.0 - AREA_SHADOW_SHORTEN));
+                                let tr = self.shadow(p, hit.n_geom, hit.p_err, q);
                                 if tr != Vec3::ZERO {
                                     l +=
                                         tr * bsdf::eval(bsdf, hit, wo, wi) * a.radiance * (cos * cos_l * scale / dist2);
@@ -334,12 +341,14 @@ impl Integrator<'_> {
         (l, rays)
     }
 
-    /// Transmittance of the shadow ray from `p` towards `wi` over `dist`:
-    /// 1 if unoccluded, 0 if blocked, the product of glass tints when
-    /// `shadows_through_glass` lets it pass through glass.
-    fn shadow(&self, p: Vec3, n_geom: Vec3, p_err: f32, wi: Vec3, dist: f32) -> Vec3 {
-        let n_off = if n_geom.dot(wi) >= 0.0 { n_geom } else { -n_geom };
-        let origin = offset_ray_origin(p, n_off, p_err);
+    /// Transmittance of the shadow ray from `p` (moved off the surface) to
+    /// within rounding of the light point `q` ([`shadow_segment`]; Whitted's
+    /// lights block no light, only geometry does): 1 if unoccluded, 0
+    /// if blocked, the product of glass tints when `shadows_through_glass`
+    /// lets it pass through glass.
+    fn shadow(&self, p: Vec3, n_geom: Vec3, p_err: f32, q: Vec3) -> Vec3 {
+        let n_off = if n_geom.dot(q - p) >= 0.0 { n_geom } else { -n_geom };
+        let (origin, wi, dist) = shadow_segment(p, n_off, p_err, q);
         let ray = Ray::new(origin, wi);
         if !self.settings.shadows_through_glass {
             return if self.query.occluded(&ray, dist) {

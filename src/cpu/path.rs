@@ -18,17 +18,25 @@
 //! BSDF sampling combined). This is Mitsuba 3's `path` with
 //! `max_depth = N + 1`.
 
-use super::{SceneHit, SceneQuery, SurfacePoint, bsdf};
+use super::{LightHit, SceneHit, SceneQuery, SurfacePoint, bsdf};
 use crate::lights::{Emitter, LightSampler};
-use crate::math::{AREA_SHADOW_SHORTEN, Ray, Vec3, offset_ray_origin};
+use crate::math::{Ray, Vec3, offset_ray_origin, shadow_segment};
 use crate::rng::SampleStream;
 use crate::scene::{AreaLight, Light, RenderSettings};
 use std::f32::consts::{FRAC_1_PI, PI};
 
 /// The first vertex (1-based) after which Russian roulette may end a path:
-/// shorter paths always continue. At each later vertex the path survives
-/// with probability `min(max(throughput), 0.95)` and its throughput is
-/// divided by that, so the estimate stays unbiased.
+/// shorter paths always continue. After each later vertex one number `u`
+/// is drawn; while the η-scaled throughput's largest channel
+/// `q = max(β · eta_scale)` is below 1 the path survives when `u < q` and
+/// `β` is divided by `q` (pbrt-v4's rule), else it continues untouched.
+/// `eta_scale` is the product of `(η_t/η_i)²` over the path's refractions,
+/// which undoes the radiance scaling of `β` in glass, so entering glass
+/// (β × 1/n²) does not start the roulette and leaving it (× n²) does not
+/// stop it. A survivor's η-scaled throughput is then at most 1, so β stays
+/// bounded and the estimator's variance finite (the older rule,
+/// `q = min(max β, 0.95)`, let β grow by albedo / 0.95 a bounce: in a box of
+/// albedo 0.99 the second moment diverged).
 pub const RR_START: u32 = 5;
 
 /// Which sampling strategies the estimator combines (tests compare them:
@@ -73,6 +81,17 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     }
 }
 
+/// What a next event's shadow ray aims at: how far it runs and what it may
+/// not count as an occluder ([`PathTracer::shadowed`]).
+#[derive(Clone, Copy, Debug)]
+enum Target {
+    Point,
+    /// `scene.lights[i]`.
+    AreaLight(usize),
+    /// An emissive triangle or sphere.
+    Primitive,
+}
+
 /// The path integrator over one scene.
 pub struct PathTracer<'a> {
     pub query: &'a SceneQuery<'a>,
@@ -100,6 +119,8 @@ impl<'a> PathTracer<'a> {
         let scene = self.query.scene;
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
+        // Product of (η_t/η_i)² over the refractions so far ([`RR_START`]).
+        let mut eta_scale = 1.0f32;
         let mut rays = 1u32;
         // The previous vertex's BSDF density for `ray` and its shading
         // normal; `None` after the camera or a delta vertex (emission then
@@ -109,8 +130,9 @@ impl<'a> PathTracer<'a> {
         for depth in 0..=max_vertices {
             let hit = self.query.intersect(&ray, f32::MAX);
             let t_hit = hit.as_ref().map_or(f32::MAX, |h| h.t);
-            if let Some((li, t)) = self.query.area_light_hit_index(&ray, t_hit) {
-                if let Light::Area(AreaLight { radiance, .. }) = scene.lights[li] {
+            if let Some(LightHit { index: li, t, front }) = self.query.light_hit(&ray, t_hit, None) {
+                // From behind, an area light is a black panel: the path ends.
+                if let (Light::Area(AreaLight { radiance, .. }), true) = (scene.lights[li], front) {
                     let w = match prev {
                         None => 1.0,
                         Some((pdf_b, _)) => {
@@ -185,16 +207,24 @@ impl<'a> PathTracer<'a> {
             } else {
                 s.weight
             };
+            if s.transmission {
+                eta_scale /= s.eta * s.eta;
+            }
             prev = (!s.delta).then_some((s.pdf, hit.n_shading));
             let side = if s.transmission { -hit.n_geom } else { hit.n_geom };
             ray = Ray::new(offset_ray_origin(p, side, hit.p_err), s.wi);
             rays += 1;
             if depth + 1 >= RR_START {
-                let q = beta.max_element().min(0.95);
-                if rng.next_1d() >= q {
-                    break;
+                // Drawn whether or not it is used (the dimensions after it
+                // do not depend on the throughput).
+                let u = rng.next_1d();
+                let q = (beta * eta_scale).max_element();
+                if q < 1.0 {
+                    if u >= q {
+                        break;
+                    }
+                    beta /= q;
                 }
-                beta /= q;
             }
         }
         (l, rays)
@@ -256,13 +286,13 @@ impl<'a> PathTracer<'a> {
         if let Some((emitter, prob)) = self.lights.pick(u_pick) {
             // A point q with emitted radiance `le` towards p, the density
             // of having chosen it (solid angle, or None for a delta light)
-            // and the distance the shadow ray must stay short of.
+            // and what the shadow ray aims at.
             let sample = match emitter {
                 Emitter::Light(i) => match scene.lights[i as usize] {
                     Light::Point { position, intensity } => {
                         let to = position - p;
                         let dist2 = to.length_squared();
-                        Some((position, intensity / dist2, None, 1.0))
+                        Some((position, intensity / dist2, None, Target::Point))
                     }
                     Light::Area(a) => {
                         let frame = self.lights.frame(i as usize).expect("an area light has a frame");
@@ -272,15 +302,15 @@ impl<'a> PathTracer<'a> {
                         let cos_l = -frame.normal.dot(to) / dist2.sqrt();
                         (cos_l > 0.0).then(|| {
                             let pdf = prob * dist2 / (cos_l * frame.area);
-                            (q, a.radiance, Some(pdf), 1.0 - AREA_SHADOW_SHORTEN)
+                            (q, a.radiance, Some(pdf), Target::AreaLight(i as usize))
                         })
                     }
                 },
-                Emitter::Prim(prim) => self.sample_prim(prim, p, u1, u2).map(|(q, le, pdf_area_to_solid)| {
-                    (q, le, Some(prob * pdf_area_to_solid), 1.0 - AREA_SHADOW_SHORTEN)
-                }),
+                Emitter::Prim(prim) => self
+                    .sample_prim(prim, p, u1, u2)
+                    .map(|(q, le, pdf_area_to_solid)| (q, le, Some(prob * pdf_area_to_solid), Target::Primitive)),
             };
-            if let Some((q, le, pdf_l, shorten)) = sample {
+            if let Some((q, le, pdf_l, target)) = sample {
                 let to = q - p;
                 let dist = to.length();
                 let wi = to / dist;
@@ -297,7 +327,7 @@ impl<'a> PathTracer<'a> {
                     && super::in_front(hit, to)
                 {
                     rays += 1;
-                    if !self.occluded(p, hit, wi, dist * shorten) {
+                    if !self.shadowed(p, hit, q, target) {
                         let f = bsdf::eval(bsdf, hit, wo, wi) * bsdf::radiance_scale(bsdf, hit, wi);
                         // A delta light's density is its selection
                         // probability alone.
@@ -313,7 +343,7 @@ impl<'a> PathTracer<'a> {
             {
                 let w = self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi));
                 rays += 1;
-                if !self.occluded(p, hit, wi, f32::MAX) {
+                if !self.blocked(p, hit, wi) {
                     let f = bsdf::eval(bsdf, hit, wo, wi) * bsdf::radiance_scale(bsdf, hit, wi);
                     l += f * le * (cos * w / pdf_l);
                 }
@@ -332,7 +362,7 @@ impl<'a> PathTracer<'a> {
             if pdf_l > 0.0 && wi.dot(hit.n_geom) > 0.0 {
                 let w = self.weight_light(pdf_l, bsdf::pdf(bsdf, hit, wo, wi));
                 rays += 1;
-                if !self.occluded(p, hit, wi, f32::MAX) {
+                if !self.blocked(p, hit, wi) {
                     l += bsdf::eval(bsdf, hit, wo, wi) * env * (cos * w / pdf_l);
                 }
             }
@@ -371,19 +401,39 @@ impl<'a> PathTracer<'a> {
         Some((q, scene.emission(material), dist2 / (cos_l * area)))
     }
 
-    /// True when something blocks the way from the hit at `p` along `wi`
-    /// within `dist`: geometry (glass included: the path integrator finds
-    /// light through glass by BSDF sampling) or the front of an area light,
-    /// which ends a BSDF ray too (the light being sampled lies beyond
-    /// `dist`, shortened by `AREA_SHADOW_SHORTEN`).
-    fn occluded(&self, p: Vec3, hit: &SceneHit, wi: Vec3, dist: f32) -> bool {
+    /// True when something blocks the shadow ray from the hit at `p` to
+    /// the light point `q` of `target`: geometry (glass included: the path
+    /// integrator finds light through glass by BSDF sampling) or an area
+    /// light (either side: it ends a BSDF ray too), as a BSDF ray towards
+    /// `q` would find them. The ray runs from `p` moved off the surface to
+    /// within rounding of `q` ([`shadow_segment`]); an area light aimed at
+    /// is left out of the light test.
+    fn shadowed(&self, p: Vec3, hit: &SceneHit, q: Vec3, target: Target) -> bool {
+        let to = q - p;
+        let n_off = if hit.n_geom.dot(to) >= 0.0 {
+            hit.n_geom
+        } else {
+            -hit.n_geom
+        };
+        let (origin, dir, t_max) = shadow_segment(p, n_off, hit.p_err, q);
+        let except = match target {
+            Target::AreaLight(i) => Some(i),
+            Target::Point | Target::Primitive => None,
+        };
+        let ray = Ray::new(origin, dir);
+        self.query.occluded(&ray, t_max) || self.query.light_hit(&ray, t_max, except).is_some()
+    }
+
+    /// True when something blocks the ray from the hit at `p` along `wi` to
+    /// infinity (the environment's next events): geometry or an area light.
+    fn blocked(&self, p: Vec3, hit: &SceneHit, wi: Vec3) -> bool {
         let n_off = if hit.n_geom.dot(wi) >= 0.0 {
             hit.n_geom
         } else {
             -hit.n_geom
         };
         let ray = Ray::new(offset_ray_origin(p, n_off, hit.p_err), wi);
-        self.query.occluded(&ray, dist) || self.query.area_light_hit_index(&ray, dist).is_some()
+        self.query.occluded(&ray, f32::MAX) || self.query.light_hit(&ray, f32::MAX, None).is_some()
     }
 }
 

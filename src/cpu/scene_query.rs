@@ -7,6 +7,16 @@ use crate::math::{Ray, Vec2, Vec3, hit_point_error};
 use crate::render::PreparedScene;
 use crate::scene::{AreaFrame, AreaLight, Bsdf, Light, Scene};
 
+/// An area light hit ([`SceneQuery::light_hit`]): the light's index in
+/// `scene.lights`, the distance, and whether the ray met its front (the
+/// side it emits to; from behind it is black).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightHit {
+    pub index: usize,
+    pub t: f32,
+    pub front: bool,
+}
+
 /// A surface hit with everything shading needs.
 #[derive(Clone, Copy, Debug)]
 pub struct SceneHit {
@@ -157,23 +167,27 @@ impl<'a> SceneQuery<'a> {
     /// Radiance of the closest area light hit from its front in
     /// `(0, t_max)`, if any (lights are not in the k-d tree).
     pub fn area_light_hit(&self, ray: &Ray, t_max: f32) -> Option<Vec3> {
-        self.area_light_hit_index(ray, t_max)
-            .map(|(i, _)| match self.scene.lights[i] {
-                Light::Area(AreaLight { radiance, .. }) => radiance,
-                Light::Point { .. } => unreachable!("only area lights are hit"),
+        self.light_hit(ray, t_max, None)
+            .map(|h| match self.scene.lights[h.index] {
+                Light::Area(AreaLight { radiance, .. }) if h.front => radiance,
+                _ => Vec3::ZERO,
             })
     }
 
-    /// The index in `scene.lights` and distance of the closest area light
-    /// hit from its front in `(0, t_max)`, if any.
-    pub fn area_light_hit_index(&self, ray: &Ray, t_max: f32) -> Option<(usize, f32)> {
+    /// The closest area light hit in `(0, t_max)`, from either side (an area
+    /// light is an opaque panel that emits from its front only), leaving
+    /// out light `except` (the one a shadow ray is aimed at).
+    pub fn light_hit(&self, ray: &Ray, t_max: f32, except: Option<usize>) -> Option<LightHit> {
         let mut best = None;
         let mut t_best = t_max;
         for (i, (light, frame)) in self.scene.lights.iter().zip(&self.area_frames).enumerate() {
             if let (Light::Area(AreaLight { corner, .. }), Some(frame)) = (*light, frame) {
+                if except == Some(i) {
+                    continue;
+                }
                 let denom = ray.dir.dot(frame.normal);
-                // Back side, parallel, or a degenerate light (zero normal).
-                if denom.is_nan() || denom >= 0.0 {
+                // Parallel, or a degenerate light (zero normal).
+                if denom.is_nan() || denom == 0.0 {
                     continue;
                 }
                 let t = (corner - ray.origin).dot(frame.normal) / denom;
@@ -183,7 +197,11 @@ impl<'a> SceneQuery<'a> {
                 let (s, r) = frame.coords(ray.at(t) - corner);
                 if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r) {
                     t_best = t;
-                    best = Some((i, t));
+                    best = Some(LightHit {
+                        index: i,
+                        t,
+                        front: denom < 0.0,
+                    });
                 }
             }
         }

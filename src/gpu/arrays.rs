@@ -149,6 +149,8 @@ fn rough_alpha(b: &Bsdf) -> f32 {
         Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } if roughness > 0.0 => {
             crate::cpu::microfacet::alpha_of(roughness)
         }
+        // Never 0: the smallest α for roughness 0 (`cpu::pbr`).
+        Bsdf::Pbr { roughness, .. } => crate::cpu::microfacet::alpha_of(roughness),
         _ => 0.0,
     }
 }
@@ -171,6 +173,12 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
             0.0,
         ),
         Bsdf::Glass { ior, tint, .. } => (tint, MAT_GLASS, Vec3::ZERO, ior),
+        Bsdf::Pbr {
+            base_color,
+            metallic,
+            ior,
+            ..
+        } => (base_color, MAT_PBR, Vec3::new(metallic, 0.0, 0.0), ior),
     };
     GpuMaterial {
         color: a3(color),
@@ -437,7 +445,7 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         up: a3(frame.up),
         height: settings.height,
         background: a3(settings.background),
-        pad3: 0,
+        sample_clamp: settings.sample_clamp.unwrap_or(0.0),
         bounds_min: a3(bmin),
         sample_offset: 0,
         bounds_max: a3(bmax),
@@ -462,11 +470,20 @@ pub fn base_uniforms(frame: &CameraFrame, settings: &RenderSettings, arrays: &Sc
         ray_first: 0,
         ray_count: 0,
         rays_per_invocation: 1,
-        pad5: 0,
+        status_token: 0,
         env_width: arrays.environment.0,
         env_height: arrays.environment.1,
         env_cos: arrays.environment.2,
         env_sin: arrays.environment.3,
+        // The renderer sets the pass, its samples and copies per dispatch.
+        block_x0: 0,
+        block_y0: 0,
+        block_step_x: 1,
+        block_step_y: 1,
+        pass_rows: 0,
+        sample_end: 0,
+        accum_copy_words: 0,
+        accum_status: 0,
     }
 }
 

@@ -1,5 +1,6 @@
 //! Headless wgpu device setup (no window, no surface).
 
+use super::cache::PipelineDiskCache;
 use anyhow::{Result, anyhow, bail};
 use std::sync::{Arc, Mutex};
 
@@ -28,8 +29,19 @@ pub struct GpuContext {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
+    /// Where compiled pipelines are kept between runs ([`PipelineDiskCache`]:
+    /// the user's cache directory on devices with `PIPELINE_CACHE`, else
+    /// none). Renderers opened on this context use it; a test may point it
+    /// elsewhere first.
+    pub pipeline_cache: Option<Arc<PipelineDiskCache>>,
     errors: ErrorSink,
 }
+
+/// Optional device features kdray uses where the adapter has them:
+/// timestamp queries time each submission on the GPU (else wall time:
+/// `super::submit`), and the pipeline cache keeps compiled kernels between
+/// runs (`super::cache`).
+pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::TIMESTAMP_QUERY.union(wgpu::Features::PIPELINE_CACHE);
 
 /// The instance every kdray device and adapter list comes from: Vulkan
 /// (real GPUs and lavapipe), Metal and DX12 only. GL is left out on
@@ -120,7 +132,7 @@ impl GpuContext {
         let limits = Self::required_limits(&adapter)?;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("kdray device"),
-            required_features: wgpu::Features::empty(),
+            required_features: adapter.features() & OPTIONAL_FEATURES,
             required_limits: limits,
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -150,8 +162,10 @@ impl GpuContext {
         device.set_device_lost_callback(move |reason, msg| {
             sink.lock().unwrap().push(format!("device lost ({reason:?}): {msg}"));
         });
+        let info = adapter.get_info();
         GpuContext {
-            info: adapter.get_info(),
+            pipeline_cache: PipelineDiskCache::for_adapter(&info, device.features()).map(Arc::new),
+            info,
             instance,
             adapter,
             device,

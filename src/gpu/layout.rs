@@ -18,6 +18,9 @@ pub const MAT_METAL: u32 = 2;
 /// Metal without Fresnel (constant reflectance).
 pub const MAT_MIRROR: u32 = 3;
 pub const MAT_GLASS: u32 = 4;
+/// glTF's metallic-roughness BRDF (`shaders/pbr.wgsl`): `color` = base
+/// colour, `specular.x` = metallic, `param` = IOR, `alpha` = the GGX α.
+pub const MAT_PBR: u32 = 5;
 /// Light kinds (`GpuLight::kind`).
 pub const LIGHT_POINT: u32 = 0;
 pub const LIGHT_AREA: u32 = 1;
@@ -77,9 +80,10 @@ crate::wgsl_mirror! {
 }
 
 crate::wgsl_mirror! {
-    /// `color` = albedo / reflectance / tint; `param` = exponent or IOR;
-    /// `alpha` = the GGX α of a rough metal, mirror or glass (0: smooth,
-    /// a delta BSDF).
+    /// `color` = albedo / reflectance / tint / base colour; `param` =
+    /// exponent or IOR; `alpha` = the GGX α of a rough metal, mirror or
+    /// glass (0: smooth, a delta BSDF) or of a pbr material ([`MAT_PBR`]:
+    /// always > 0; `specular.x` is its metallic).
     #[derive(Clone, Copy, Debug, Pod, Zeroable)]
     pub struct GpuMaterial {
         pub color: [f32; 3],
@@ -160,7 +164,9 @@ crate::wgsl_mirror! {
         pub up: [f32; 3],
         pub height: u32,
         pub background: [f32; 3],
-        pub pad3: u32,
+        /// `--clamp`: the largest channel sum one camera sample may add
+        /// (the sample is scaled down to it, keeping its colour); 0: off.
+        pub sample_clamp: f32,
         pub bounds_min: [f32; 3],
         pub sample_offset: u32,
         pub bounds_max: [f32; 3],
@@ -179,8 +185,8 @@ crate::wgsl_mirror! {
         pub tile_y: u32,
         pub tile_w: u32,
         pub tile_h: u32,
-        /// Workgroup row `r` of a dispatch shades tile row
-        /// `(r * row_stride) % tile_rows` ([`super::arrays::workgroup_row_stride`]).
+        /// Workgroup row `r` of a dispatch shades the pass's block row
+        /// `(r * row_stride) % pass_rows` ([`super::arrays::workgroup_row_stride`]).
         pub row_stride: u32,
         /// Loop iterations each invocation may charge before its output is
         /// flagged (`u32::MAX`: no limit; [`super::loops::lane_budget`]).
@@ -196,13 +202,34 @@ crate::wgsl_mirror! {
         pub ray_first: u32,
         pub ray_count: u32,
         pub rays_per_invocation: u32,
-        pub pad5: u32,
+        /// The value the dispatch's last workgroup writes to the status
+        /// word `ACCUM_STATUS_DONE` (render) or the `y` of the ray kernel's
+        /// status element: never 0, the sentinel the host clears the word
+        /// to before each submission (`super::submit`).
+        pub status_token: u32,
         /// The environment map's size (0 × 0: none) and the `cos`, `sin`
         /// of its rotation about +Y (`shaders/environment.wgsl`).
         pub env_width: u32,
         pub env_height: u32,
         pub env_cos: f32,
         pub env_sin: f32,
+        /// The pass shades the tile's 8×8 blocks (`block_x0 + i ·
+        /// block_step_x`, `block_y0 + j · block_step_y`): workgroup `(i, r)`
+        /// takes `j = (r · row_stride) % pass_rows` (`super::passes::Pass`;
+        /// the whole tile: origin 0, steps 1).
+        pub block_x0: u32,
+        pub block_y0: u32,
+        pub block_step_x: u32,
+        pub block_step_y: u32,
+        pub pass_rows: u32,
+        /// Workgroups of slice `z` of a dispatch trace samples
+        /// `sample_offset + z · samples_in_pass ..` up to `sample_end`
+        /// (global sample indices) into accumulation copy `z`, which starts
+        /// at word `z · accum_copy_words` of `accum`.
+        pub sample_end: u32,
+        pub accum_copy_words: u32,
+        /// The first status word (after every copy's pixels).
+        pub accum_status: u32,
     }
 }
 
@@ -242,7 +269,7 @@ const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuLight>() == 112);
-const _: () = assert!(std::mem::size_of::<Uniforms>() == 208);
+const _: () = assert!(std::mem::size_of::<Uniforms>() == 240);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);
 
 #[cfg(test)]

@@ -30,8 +30,9 @@
 //!   "llvmpipe loop counter"). Every charge outside traversal is
 //!   multiplied by [`GROUP_EXCESS`] = 2 for it.
 //!
-//! A flagged render is redone with one sample per invocation, and fails if
-//! that is flagged too (`GpuRenderer::render`); a render whose every lit
+//! A flagged render stops at its first flagged submission and is redone
+//! with half the samples per invocation, down to one, and fails if that
+//! is flagged too (`GpuRenderer::render`); a render whose every lit
 //! point must exceed the budget is refused before it starts
 //! ([`min_iterations_per_shading`]). `tests/gpu_loop_limits.rs` renders
 //! across the budget's edge and checks each image against the CPU's.

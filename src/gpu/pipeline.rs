@@ -2,10 +2,14 @@
 //! pipelines, the warm-up dispatch that makes llvmpipe compile, and the
 //! choice of traversal stack.
 
+use super::cache::{CacheUse, PipelineDiskCache};
+use super::fault::gpu_fault;
 use super::layout::Uniforms;
 use super::renderer::BoundsChecks;
 use super::shader::ENTRY_POINT;
 use super::shader::{ComposedShader, ShaderConfig, StackKind};
+use super::submit::BUILD_WAIT;
+use crate::accum::ACCUM_WORDS;
 use anyhow::bail;
 use anyhow::{Result, anyhow};
 use std::borrow::Cow;
@@ -26,11 +30,9 @@ pub const STACK_ENV: &str = "KDRAY_GPU_STACK";
 /// The workgroup stack was slower than the private one on lavapipe
 /// (measurements: `docs/bench/measurements.md`), so private stays the
 /// default.
-pub(super) fn choose_stack(kd_stack_size: u32, max_workgroup_bytes: u32) -> StackKind {
+pub(super) fn choose_stack(slots: u32, max_workgroup_bytes: u32) -> StackKind {
     match std::env::var(STACK_ENV).as_deref() {
-        Ok("workgroup") if StackKind::Workgroup.workgroup_bytes(kd_stack_size) <= max_workgroup_bytes => {
-            StackKind::Workgroup
-        }
+        Ok("workgroup") if StackKind::Workgroup.workgroup_bytes(slots) <= max_workgroup_bytes => StackKind::Workgroup,
         _ => StackKind::Private,
     }
 }
@@ -47,6 +49,8 @@ pub struct BuildTimes {
     /// llvmpipe compiles the kernel with LLVM at its first dispatch, not at
     /// pipeline creation (see [`warm_up`]).
     pub pipeline_ms: f64,
+    /// What the build did with the disk cache ([`super::cache`]).
+    pub cache: CacheUse,
 }
 
 /// Storage bindings of the render kernel (binding, writable), after the
@@ -124,13 +128,17 @@ pub(super) fn bind_group_layout(device: &wgpu::Device, storage: &[(u32, bool)]) 
 }
 
 /// Where a kernel is built: the device and queue (the warm-up dispatch),
-/// the pipeline layout, and the bounds-check mode of its shader module.
+/// the pipeline layout, the bounds-check mode of its shader module, and
+/// the disk cache of compiled pipelines (none: compile from scratch).
 #[derive(Clone, Copy)]
 pub(super) struct KernelTarget<'a> {
     pub device: &'a wgpu::Device,
     pub queue: &'a wgpu::Queue,
     pub layout: &'a wgpu::PipelineLayout,
     pub checks: BoundsChecks,
+    pub cache: Option<&'a PipelineDiskCache>,
+    /// The adapter, as errors name it.
+    pub adapter: &'a str,
 }
 
 /// Composes, validates and builds the render kernel for `cfg`.
@@ -169,6 +177,8 @@ pub(super) fn build_kernel(
         queue,
         layout,
         checks,
+        cache,
+        adapter,
     } = target;
     let t0 = Instant::now();
     let shader = ComposedShader::compose(cfg);
@@ -185,6 +195,24 @@ pub(super) fn build_kernel(
         BoundsChecks::Unchecked => create_unchecked_module(device, desc),
     };
     let t2 = Instant::now();
+    // The kernel's identity in the disk cache: everything that makes its
+    // compiled code (the composed source holds the features, the stack and
+    // its size, the fault hook).
+    let kernel_key = [
+        shader.source.as_bytes(),
+        b"\0",
+        entry.as_bytes(),
+        b"\0",
+        format!("{checks:?}").as_bytes(),
+    ]
+    .concat();
+    let (pipeline_cache, cache_use) = match cache {
+        Some(c) => {
+            let (pc, used) = c.load(device, &kernel_key);
+            (Some(pc), used)
+        }
+        None => (None, CacheUse::Off),
+    };
     let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some(if entry == ENTRY_POINT {
             "kdray render pipeline"
@@ -198,13 +226,21 @@ pub(super) fn build_kernel(
             constants: &[],
             zero_initialize_workgroup_memory: false,
         },
-        cache: None,
+        cache: pipeline_cache.as_ref(),
     });
-    warm_up(device, queue, &pipeline, bindings);
-    let _ = device.poll(wgpu::PollType::wait_indefinitely());
+    // The AOV kernel (`gpu::aov`) runs on the render layout and reports
+    // like the render kernel.
+    let on_render_layout = entry == ENTRY_POINT || entry == super::shader::AOV_ENTRY_POINT;
+    let warmed = warm_up(device, queue, &pipeline, bindings, on_render_layout);
     let t3 = Instant::now();
     if let Some(e) = pollster::block_on(scope.pop()) {
         bail!("cannot create the `{entry}` pipeline: {e}");
+    }
+    warmed.map_err(|e| gpu_fault(adapter, format!("the `{entry}` kernel's first dispatch: {e}")))?;
+    if let (Some(c), Some(pc)) = (cache, &pipeline_cache)
+        && cache_use != CacheUse::Loaded
+    {
+        c.store(pc, &kernel_key);
     }
     let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
     Ok((
@@ -213,13 +249,20 @@ pub(super) fn build_kernel(
             compose_ms: ms(t0, t1),
             module_ms: ms(t1, t2),
             pipeline_ms: ms(t2, t3),
+            cache: cache_use,
         },
     ))
 }
 
-/// Dispatches `pipeline` once over an empty tile (all-zero uniforms:
-/// `tile_w = 0`, so every invocation returns at once) with placeholder
-/// buffers.
+/// The status token of warm-up dispatches (never 0, the sentinel).
+const WARM_UP_TOKEN: u32 = 0x5741_524d;
+
+/// Dispatches `pipeline` (`render` when `render`, else the ray kernel)
+/// once over one pixel with no samples (or no rays) and placeholder
+/// buffers, waits for it with the bound [`BUILD_WAIT`], and checks that it
+/// wrote its status token: the kernel's first proof that the GPU runs it
+/// (a failure here is what `--backend auto` falls back from, before any
+/// pixel is rendered).
 ///
 /// llvmpipe JIT-compiles a compute kernel at its first dispatch (Mesa keeps
 /// the result in its on-disk shader cache): about 0.35 s for the bunny's
@@ -231,27 +274,51 @@ pub(super) fn warm_up(
     queue: &wgpu::Queue,
     pipeline: &wgpu::ComputePipeline,
     bindings: &[(u32, bool)],
-) {
+    render: bool,
+) -> Result<()> {
+    let u = Uniforms {
+        width: 1,
+        height: 1,
+        tile_w: 1,
+        tile_h: 1,
+        row_stride: 1,
+        pass_rows: 1,
+        block_step_x: 1,
+        block_step_y: 1,
+        accum_rows: 1,
+        accum_copy_words: ACCUM_WORDS,
+        accum_status: ACCUM_WORDS,
+        loop_budget: u32::MAX,
+        rays_per_invocation: 1,
+        status_token: WARM_UP_TOKEN,
+        ..bytemuck::Zeroable::zeroed()
+    };
     let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("kdray warm-up uniforms"),
-        contents: &[0u8; std::mem::size_of::<Uniforms>()],
+        contents: bytemuck::bytes_of(&u),
         usage: wgpu::BufferUsages::UNIFORM,
     });
     // Large enough for one element of every array the kernel binds; one
-    // buffer for all read-only bindings, one per writable binding.
-    let placeholder = |label: &str| {
+    // buffer for all read-only bindings, one per writable binding (the
+    // accumulation, or the ray hits: one each).
+    let placeholder = |label: &str, usage| {
         device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
-            size: 256,
-            usage: wgpu::BufferUsages::STORAGE,
+            size: WARM_UP_BYTES,
+            usage,
             mapped_at_creation: false,
         })
     };
-    let read_only = placeholder("kdray warm-up inputs");
+    let read_only = placeholder("kdray warm-up inputs", wgpu::BufferUsages::STORAGE);
     let writable: Vec<wgpu::Buffer> = bindings
         .iter()
         .filter(|b| b.1)
-        .map(|_| placeholder("kdray warm-up output"))
+        .map(|_| {
+            placeholder(
+                "kdray warm-up output",
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            )
+        })
         .collect();
     let mut outputs = writable.iter();
     let mut entries = vec![wgpu::BindGroupEntry {
@@ -274,6 +341,12 @@ pub(super) fn warm_up(
         layout: &pipeline.get_bind_group_layout(0),
         entries: &entries,
     });
+    let readback = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("kdray warm-up status"),
+        size: 4,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
     let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
         label: Some("kdray warm-up encoder"),
     });
@@ -286,8 +359,54 @@ pub(super) fn warm_up(
         cpass.set_bind_group(0, &bind_group, &[0]);
         cpass.dispatch_workgroups(1, 1, 1);
     }
-    queue.submit([enc.finish()]);
+    // The status word: after the one pixel's words (render), or the `y`
+    // of the element after the last ray (the read-only placeholder holds
+    // WARM_UP_BYTES / 32 rays).
+    let word = if render {
+        (ACCUM_WORDS + super::passes::STATUS_DONE) as u64 * 4
+    } else {
+        WARM_UP_BYTES / std::mem::size_of::<super::layout::GpuRay>() as u64
+            * std::mem::size_of::<super::layout::GpuRayHit>() as u64
+            + 4
+    };
+    if let Some(out) = writable.first() {
+        enc.copy_buffer_to_buffer(out, word, &readback, 0, 4);
+    }
+    let index = queue.submit([enc.finish()]);
+    let (tx, rx) = std::sync::mpsc::channel();
+    readback.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    match device.poll(wgpu::PollType::Wait {
+        submission_index: Some(index),
+        timeout: Some(BUILD_WAIT),
+    }) {
+        Ok(_) => {}
+        Err(wgpu::PollError::Timeout) => bail!("it did not finish within {} s", BUILD_WAIT.as_secs()),
+        Err(e) => bail!("waiting for it failed: {e}"),
+    }
+    rx.try_recv()
+        .map_err(|_| anyhow!("its status was never delivered"))?
+        .map_err(|e| anyhow!("cannot read its status: {e}"))?;
+    let token = {
+        let data = readback
+            .slice(..)
+            .get_mapped_range()
+            .map_err(|e| anyhow!("cannot read its status: {e}"))?;
+        bytemuck::cast_slice::<u8, u32>(&data)[0]
+    };
+    readback.unmap();
+    if token != WARM_UP_TOKEN {
+        bail!(
+            "its status word holds {token:#x}, not its token {WARM_UP_TOKEN:#x}: the kernel did not run \
+             (a driver that skips a dispatch and reports success leaves this)"
+        );
+    }
+    Ok(())
 }
+
+/// Bytes of each warm-up placeholder buffer.
+const WARM_UP_BYTES: u64 = 256;
 
 #[allow(unsafe_code)]
 pub(super) fn create_unchecked_module(device: &wgpu::Device, desc: wgpu::ShaderModuleDescriptor) -> wgpu::ShaderModule {

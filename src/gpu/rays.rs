@@ -3,12 +3,14 @@
 //! for tests of the traversal against the CPU's.
 
 use super::arrays::base_uniforms;
+use super::dispatch::next_token;
 use super::layout::{GpuRay, GpuRayHit, NO_HIT, Uniforms};
 use super::passes::check_size;
 use super::pipeline::{RAY_BINDINGS, bind_group_layout, build_kernel};
-use super::renderer::GpuRenderer;
 use super::renderer::LOOP_LIMIT_MESSAGE;
+use super::renderer::{GpuRenderer, SubmissionStats};
 use super::shader::{RAY_ENTRY_POINT, ShaderConfig, WORKGROUP_X, WORKGROUP_Y};
+use super::submit::{FIRST_SUBMISSION_RAYS, IN_FLIGHT, Sizer, StatusWords, Submitter};
 use crate::scene::RenderSettings;
 use anyhow::{Result, anyhow, bail};
 use std::time::Instant;
@@ -52,6 +54,12 @@ impl GpuRenderer {
     /// `ms` covers every attempt; after a retry the renderer keeps one ray
     /// per invocation.
     pub fn trace_rays(&mut self, rays: &[(crate::math::Ray, f32)]) -> Result<TracedRays> {
+        self.check_usable()?;
+        let r = self.trace_rays_unchecked(rays);
+        self.note_fault(r)
+    }
+
+    fn trace_rays_unchecked(&mut self, rays: &[(crate::math::Ray, f32)]) -> Result<TracedRays> {
         let k = self.rays_per_invocation;
         let (hits, ms) = self.trace_rays_attempt(rays, k)?;
         if let Some(hits) = hits {
@@ -105,7 +113,9 @@ impl GpuRenderer {
                 let cfg = ShaderConfig {
                     kd_stack_size: self.kd_stack_size,
                     stack: self.stack,
+                    push: self.push,
                     features: self.features,
+                    fault: self.fault_hook,
                 };
                 let (p, _) = build_kernel(self.kernel_target(&layout), &cfg, RAY_ENTRY_POINT, &RAY_BINDINGS)?;
                 self.ctx_errors.check()?;
@@ -169,40 +179,94 @@ impl GpuRenderer {
         let frame = self.camera.frame(1, 1);
         let base = base_uniforms(&frame, &RenderSettings::default(), &self.arrays_meta, &self.tree);
         let group = (WORKGROUP_X * WORKGROUP_Y) as u64;
-        // One dispatch per submission, at most 65,535 workgroups.
+        // One dispatch per submission, at most 65,535 workgroups; sized by
+        // time as renders are (the first two small), never over the
+        // caller's `rays_per_submission`.
         let k = per_invocation.max(1) as u64;
-        let per_submission = self.rays_per_submission.clamp(group, 65_535 * group * k);
+        let mut sizer = Sizer::new(
+            self.target_submission_ms,
+            FIRST_SUBMISSION_RAYS,
+            self.rays_per_submission.clamp(group, 65_535 * group * k),
+        );
         // The ray upload (a staging copy on a discrete GPU) is not timed.
         self.queue.submit([]);
         self.wait()?;
         let start = Instant::now();
+        // The status element after the last hit: x the loop-budget flag,
+        // y the token.
+        let status = StatusWords {
+            buffer: &hits,
+            offset: n * std::mem::size_of::<GpuRayHit>() as u64,
+            token: 1,
+        };
+        let stride = self.uniform_stride;
+        let mut tokens = self.token;
+        let mut stats = SubmissionStats {
+            timestamps: self.submit_res.has_timestamps(),
+            copies: 1,
+            samples_per_invocation: per_invocation,
+            attempts: 1,
+            ..SubmissionStats::default()
+        };
+        let mut sub = Submitter::new(
+            &self.device,
+            &self.queue,
+            &self.adapter,
+            &self.ctx_errors,
+            &self.submit_res,
+            self.wait_floor,
+        );
         let mut first = 0u64;
+        let mut serial = 0u64;
+        let mut finished = Vec::new();
         while first < n {
-            let count = per_submission.min(n - first);
+            let count = sizer.budget().min(n - first);
+            sizer.planned(count);
+            if serial == 0 {
+                stats.first_units = count;
+            }
+            let token = next_token(&mut tokens);
             let u = Uniforms {
                 ray_first: first as u32,
                 ray_count: count as u32,
                 rays_per_invocation: k as u32,
                 loop_budget: self.loop_budget(),
+                status_token: token,
                 ..base
             };
-            self.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
-            let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("kdray ray encoder"),
-            });
-            {
+            // Alternate uniform blocks: the submission queued before this
+            // one may still read the other.
+            let offset = (serial % IN_FLIGHT as u64) * stride;
+            serial += 1;
+            self.queue.write_buffer(&self.uniforms, offset, bytemuck::bytes_of(&u));
+            let groups = count.div_ceil(k).div_ceil(group) as u32;
+            stats.max_workgroups = stats.max_workgroups.max(groups as u64);
+            let predicted = sizer.predict_ms(count);
+            let d = sub.submit(status, token, count, predicted, (), |enc, ts| {
                 let mut cpass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("kdray ray pass"),
-                    timestamp_writes: None,
+                    timestamp_writes: ts,
                 });
                 cpass.set_pipeline(&pipeline);
-                cpass.set_bind_group(0, &bind_group, &[0]);
-                cpass.dispatch_workgroups(count.div_ceil(k).div_ceil(group) as u32, 1, 1);
+                cpass.set_bind_group(0, &bind_group, &[offset as u32]);
+                cpass.dispatch_workgroups(groups, 1, 1);
+            })?;
+            finished.extend(d);
+            for d in finished.drain(..) {
+                sizer.timed(d.units, d.gpu_ms);
+                stats.max_ms = stats.max_ms.max(d.gpu_ms);
+                stats.total_ms += d.gpu_ms;
             }
-            self.queue.submit([enc.finish()]);
-            self.wait()?;
             first += count;
         }
+        for d in sub.finish()? {
+            stats.max_ms = stats.max_ms.max(d.gpu_ms);
+            stats.total_ms += d.gpu_ms;
+        }
+        drop(sub);
+        stats.submissions = serial as u32;
+        self.stats = stats;
+        self.token = tokens;
         let (hits, ms) = self.read_back(&hits, &readback, hits_size, |data| {
             let ms = start.elapsed().as_secs_f64() * 1e3;
             let rows: &[GpuRayHit] = bytemuck::cast_slice(data);

@@ -4,17 +4,26 @@
 //! [`super::dispatch`], pipeline builds in [`super::pipeline`], pass and
 //! band planning in [`super::passes`], the ray kernel in [`super::rays`].
 //!
-//! A render is split into submissions of roughly [`RAYS_PER_SUBMISSION`]
-//! estimated rays (a pass of several samples over one tile of full rows), so
-//! each submission stays well under a second even on lavapipe and the
-//! progress callback fires regularly. A pass is one or more dispatches in a
-//! single command buffer, each with its own uniform block (dynamic offset),
-//! so the samples one invocation traces per dispatch can be bounded
-//! ([`LavapipeLimits`]). Every sample's random numbers are
-//! a pure function of (pixel, sample, dim, seed), so the image does not
-//! depend on how the work is split. Workgroup rows map to tile rows through
-//! a permutation ([`super::arrays::workgroup_row_stride`]) that keeps llvmpipe's worker
+//! A render is split into submissions sized by the time the previous ones
+//! took ([`super::submit`]: about [`super::submit::TARGET_SUBMISSION_MS`]
+//! each, far inside a driver watchdog's limit, the first two small), the
+//! next queued before the last is waited for. A submission is a pass of
+//! whole samples over every 8×8 block of a band of rows, or one sample of
+//! an interleaved subset of the blocks ([`super::passes::BandPlan`]); it is
+//! one or more dispatches in a single command buffer, each with its own
+//! uniform block (dynamic offset), so the samples one invocation traces per
+//! dispatch can be bounded ([`LavapipeLimits`]); a dispatch's slices (its
+//! `z`) trace different samples into copies of the accumulation, so a small
+//! image still gives a large GPU enough workgroups. Every sample's random
+//! numbers are a pure function of (pixel, sample, dim, seed) and sums are
+//! exact integers, so the image does not depend on how the work is split.
+//! Workgroup rows map to block rows through a permutation
+//! ([`super::arrays::workgroup_row_stride`]) that keeps llvmpipe's worker
 //! threads equally busy.
+//!
+//! A submission is checked when it is done (its status word, its wait's
+//! bound, the device): a GPU fault is an error ([`super::fault`]), never an
+//! image, and the renderer refuses further renders.
 
 use super::arrays::{SceneArrays, TextureArrays, check_tree, nonempty_bytes};
 use super::context::GpuContext;
@@ -23,7 +32,7 @@ use super::passes::check_size;
 use super::pipeline::{
     ALL_FEATURES_ENV, BuildTimes, KernelTarget, bind_group_layout, build_pipeline, choose_stack, render_bindings,
 };
-use super::shader::{FeatureSet, ShaderConfig, StackKind};
+use super::shader::{FeatureSet, ShaderConfig, StackKind, StackPush};
 use crate::kdtree::KdTree;
 use crate::render::{PreparedScene, RenderOutput};
 use crate::scene::Light;
@@ -37,11 +46,45 @@ use wgpu::util::DeviceExt;
 pub const LOOP_LIMIT_MESSAGE: &str = "the kernel's loops could pass llvmpipe's loop limit (llvmpipe silently cuts every loop \
      of a SIMD group short after 65535 iterations in all)";
 
-/// Target work per submission (estimated rays).
-pub const RAYS_PER_SUBMISSION: u64 = 2_000_000;
-
 /// Most dispatches (uniform blocks) in one submission.
 pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
+
+/// Workgroups a dispatch should have to keep a large GPU full: an H100
+/// holds about 4,200 workgroups of 64 invocations at once (132 SMs × 2,048
+/// threads), and twice that keeps the dispatch's tail (its last
+/// workgroups, while the rest of the GPU has finished) a small part of it.
+/// A band with fewer blocks gets more dispatch slices (copies of the
+/// accumulation), up to [`MAX_ACCUMULATION_COPIES`].
+pub const TARGET_WORKGROUPS: u64 = 8192;
+
+/// Most accumulation copies (dispatch slices) on a hardware GPU. A CPU
+/// adapter (llvmpipe) gets one: its few threads are full with any image,
+/// and each copy is memory to clear, fill and add up.
+pub const MAX_ACCUMULATION_COPIES: u32 = 8;
+
+/// Statistics of the last render's submissions ([`GpuRenderer::last_submissions`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SubmissionStats {
+    /// Submissions made (render passes; not the read-backs).
+    pub submissions: u32,
+    /// The longest submission's GPU time, and all of them together (ms).
+    pub max_ms: f64,
+    pub total_ms: f64,
+    /// Times came from GPU timestamps (else the wall clock).
+    pub timestamps: bool,
+    /// Accumulation copies (dispatch slices) of the last band.
+    pub copies: u32,
+    /// The most workgroups one dispatch had.
+    pub max_workgroups: u64,
+    /// Pixel-samples (renders) or rays (the ray kernel) of the first
+    /// submission, sized before any was timed.
+    pub first_units: u64,
+    /// Samples an invocation traced per dispatch at most, and the render
+    /// attempts it took (llvmpipe: an attempt past the loop budget stops
+    /// at once and the next has half the samples per invocation).
+    pub samples_per_invocation: u32,
+    pub attempts: u32,
+}
 
 /// Work limits that keep llvmpipe (lavapipe) correct.
 ///
@@ -53,8 +96,9 @@ pub const MAX_DISPATCHES_PER_SUBMISSION: u32 = 64;
 /// traversals. So on llvmpipe every kernel charges every loop iteration
 /// against the uniform `loop_budget` ([`super::loops::lane_budget`]; how the
 /// lanes' charges bound the shared counter is in [`super::loops`]) and flags its output. A
-/// flagged render is redone with one sample per invocation per dispatch,
-/// and fails if even that exceeds the budget, instead of returning a wrong
+/// flagged render stops at the first flagged submission and is redone with
+/// half the samples per invocation per dispatch, down to one, and fails if
+/// even one exceeds the budget, instead of returning a wrong
 /// image; a scene whose every lit point must exceed it is refused before
 /// rendering. Other adapters have no such limit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -138,6 +182,7 @@ pub struct GpuRenderer {
     pub(super) render_bindings: Vec<(u32, bool)>,
     pub(super) checks: BoundsChecks,
     pub(super) stack: StackKind,
+    pub(super) push: StackPush,
     pub(super) kd_stack_size: u32,
     /// SIMD lanes sharing llvmpipe's loop counter; 0 without a limit.
     pub(super) lanes: u32,
@@ -168,10 +213,36 @@ pub struct GpuRenderer {
     pub(super) uniform_stride: u64,
     /// Camera samples one invocation traces per dispatch.
     pub(super) samples_per_invocation: u32,
-    /// Target estimated rays per submission (default
-    /// [`RAYS_PER_SUBMISSION`]); smaller values give more frequent progress
-    /// callbacks (an interactive viewer), never a different image.
+    /// The most estimated rays (camera rays plus one shadow ray per light
+    /// sample) a submission may have; unlimited by default, where the
+    /// time target alone sizes submissions. Smaller values give more
+    /// frequent progress callbacks (an interactive viewer) and, in tests,
+    /// many submissions; never a different image.
     pub rays_per_submission: u64,
+    /// The GPU time a submission is sized to take (default
+    /// [`super::submit::TARGET_SUBMISSION_MS`], on a CPU adapter
+    /// [`super::submit::CPU_ADAPTER_TARGET_MS`]); never a different image.
+    pub target_submission_ms: f64,
+    /// The least time a submission is waited for before it is a GPU fault
+    /// (default [`super::submit::WAIT_FLOOR`], on a CPU adapter
+    /// [`super::submit::CPU_ADAPTER_WAIT_FLOOR`]; tests lower it).
+    pub wait_floor: std::time::Duration,
+    /// Most accumulation copies (dispatch slices) per band: 1 on a CPU
+    /// adapter, [`MAX_ACCUMULATION_COPIES`] elsewhere; never a different
+    /// image (tests raise it on lavapipe).
+    pub max_accumulation_copies: u32,
+    /// Read-back slots and timestamp queries of the submissions.
+    pub(super) submit_res: super::submit::SubmitResources,
+    /// The disk cache of compiled pipelines (the context's).
+    pub(super) disk_cache: Option<std::sync::Arc<super::cache::PipelineDiskCache>>,
+    /// A test's fault hook in every kernel built from now on.
+    pub(super) fault_hook: Option<super::fault::FaultHook>,
+    /// The GPU fault that ended a render: every later render is refused.
+    pub(super) faulted: Option<String>,
+    /// The last status token handed out (tokens are never 0).
+    pub(super) token: u32,
+    /// The last render's submissions.
+    pub(super) stats: SubmissionStats,
     /// The ray kernel ([`GpuRenderer::trace_rays`]), built at its first use.
     pub(super) ray_pipeline: Option<wgpu::ComputePipeline>,
     /// Rays per invocation of the ray kernel: `samples_per_invocation`
@@ -256,9 +327,11 @@ impl GpuRenderer {
         // dynamic offset (several dispatches share one command buffer).
         let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
         let uniform_stride = (std::mem::size_of::<Uniforms>() as u64).div_ceil(align) * align;
+        // Two regions of blocks: a submission writes one while the one
+        // queued before it may still read the other.
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("kdray uniforms"),
-            size: uniform_stride * MAX_DISPATCHES_PER_SUBMISSION as u64,
+            size: uniform_stride * MAX_DISPATCHES_PER_SUBMISSION as u64 * super::submit::IN_FLIGHT as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -272,25 +345,31 @@ impl GpuRenderer {
         });
 
         let kd_stack_size = ShaderConfig::for_tree_depth(tree.max_depth).kd_stack_size;
-        let stack = choose_stack(kd_stack_size, limits.max_compute_workgroup_storage_size);
+        let push = StackPush::for_adapter(&ctx.info);
+        let stack = choose_stack(push.slots(kd_stack_size), limits.max_compute_workgroup_storage_size);
         let required = FeatureSet::of_scene(scene);
         let features = if std::env::var_os(ALL_FEATURES_ENV).is_some() {
             fit_bindings(FeatureSet::ALL, required, &render_bindings)
         } else {
             required
         };
+        let adapter = ctx.adapter_name();
         let target = KernelTarget {
             device: &device,
             queue: &ctx.queue,
             layout: &pipeline_layout,
             checks,
+            cache: ctx.pipeline_cache.as_deref(),
+            adapter: &adapter,
         };
         let (pipeline, _) = build_pipeline(
             target,
             &ShaderConfig {
                 kd_stack_size,
                 stack,
+                push,
                 features,
+                fault: None,
             },
             &render_bindings,
         )
@@ -309,6 +388,7 @@ impl GpuRenderer {
             })
             .sum();
         let errs = ctx_error_probe(ctx);
+        let submit_res = super::submit::SubmitResources::new(&device, &ctx.queue);
         Ok(GpuRenderer {
             device,
             queue: ctx.queue.clone(),
@@ -322,6 +402,7 @@ impl GpuRenderer {
             render_bindings,
             checks,
             stack,
+            push,
             kd_stack_size,
             lanes: lavapipe.lanes,
             uniforms,
@@ -341,10 +422,31 @@ impl GpuRenderer {
             uploaded_environment: scene.environment.clone(),
             shadow_rays_per_hit,
             max_binding,
-            adapter: ctx.adapter_name(),
+            adapter,
             uniform_stride,
             samples_per_invocation: lavapipe.samples_per_invocation,
-            rays_per_submission: RAYS_PER_SUBMISSION,
+            rays_per_submission: u64::MAX,
+            target_submission_ms: if ctx.info.device_type == wgpu::DeviceType::Cpu {
+                super::submit::CPU_ADAPTER_TARGET_MS
+            } else {
+                super::submit::TARGET_SUBMISSION_MS
+            },
+            wait_floor: if ctx.info.device_type == wgpu::DeviceType::Cpu {
+                super::submit::CPU_ADAPTER_WAIT_FLOOR
+            } else {
+                super::submit::WAIT_FLOOR
+            },
+            max_accumulation_copies: if ctx.info.device_type == wgpu::DeviceType::Cpu {
+                1
+            } else {
+                MAX_ACCUMULATION_COPIES
+            },
+            submit_res,
+            disk_cache: ctx.pipeline_cache.clone(),
+            fault_hook: None,
+            faulted: None,
+            token: 0,
+            stats: SubmissionStats::default(),
             ray_pipeline: None,
             rays_per_invocation: lavapipe.samples_per_invocation,
         })
@@ -367,6 +469,11 @@ impl GpuRenderer {
     /// Where the traversal stack lives in this renderer's kernel.
     pub fn stack_kind(&self) -> StackKind {
         self.stack
+    }
+
+    /// How this renderer's traversal pushes ([`StackPush::for_adapter`]).
+    pub fn stack_push(&self) -> StackPush {
+        self.push
     }
 
     /// Switches to the pipeline for `features`, building it unless it was
@@ -405,7 +512,9 @@ impl GpuRenderer {
             let cfg = ShaderConfig {
                 kd_stack_size: self.kd_stack_size,
                 stack: self.stack,
+                push: self.push,
                 features,
+                fault: self.fault_hook,
             };
             let (p, _) = self.build(&cfg)?;
             self.pipelines.insert(features, p.clone());
@@ -430,23 +539,36 @@ impl GpuRenderer {
         static TIMED_BUILDS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let nth = TIMED_BUILDS.fetch_add(1, Ordering::Relaxed) + 1;
         let kd_stack_size = crate::kdtree::MAX_DEPTH + nth;
-        let fits = self.stack.workgroup_bytes(kd_stack_size) <= self.device.limits().max_compute_workgroup_storage_size;
+        let fits = self.stack.workgroup_bytes(self.push.slots(kd_stack_size))
+            <= self.device.limits().max_compute_workgroup_storage_size;
         let cfg = ShaderConfig {
             kd_stack_size,
             stack: if fits { self.stack } else { StackKind::Private },
+            push: self.push,
             features,
+            fault: None,
         };
-        let (_, times) = self.build(&cfg)?;
-        Ok(times)
+        // Not from the disk cache (the timing is of a compile), and not
+        // into it (a kernel no render uses).
+        let target = KernelTarget {
+            cache: None,
+            ..self.kernel_target(&self.pipeline_layout)
+        };
+        let built = build_pipeline(target, &cfg, &self.render_bindings)?;
+        self.ctx_errors.check()?;
+        Ok(built.1)
     }
 
-    /// Kernels of this renderer's device and bounds checks on `layout`.
+    /// Kernels of this renderer's device, bounds checks and disk cache on
+    /// `layout`.
     pub(super) fn kernel_target<'a>(&'a self, layout: &'a wgpu::PipelineLayout) -> KernelTarget<'a> {
         KernelTarget {
             device: &self.device,
             queue: &self.queue,
             layout,
             checks: self.checks,
+            cache: self.disk_cache.as_deref(),
+            adapter: &self.adapter,
         }
     }
 
@@ -456,6 +578,77 @@ impl GpuRenderer {
         let built = build_pipeline(self.kernel_target(&self.pipeline_layout), cfg, &self.render_bindings)?;
         self.ctx_errors.check()?;
         Ok(built)
+    }
+
+    /// Builds the active kernel again from scratch: its build times and
+    /// what the disk cache gave it (`tests/gpu_specialize.rs` checks that a
+    /// second build reads the file the first wrote).
+    pub fn rebuild_pipeline(&mut self) -> Result<BuildTimes> {
+        let cfg = ShaderConfig {
+            kd_stack_size: self.kd_stack_size,
+            stack: self.stack,
+            push: self.push,
+            features: self.features,
+            fault: self.fault_hook,
+        };
+        let (p, times) = self.build(&cfg)?;
+        self.pipelines.insert(self.features, p.clone());
+        self.pipeline = p;
+        Ok(times)
+    }
+
+    /// Test only: builds every later kernel with `hook`
+    /// ([`super::fault::FaultHook`]; `None`: the normal kernels) and the
+    /// active one now, forgetting the pipelines built before. Fails as a
+    /// GPU fault when the hook makes the build's warm-up dispatch fail.
+    #[doc(hidden)]
+    pub fn set_fault_hook(&mut self, hook: Option<super::fault::FaultHook>) -> Result<()> {
+        self.fault_hook = hook;
+        self.pipelines.clear();
+        self.ray_pipeline = None;
+        self.rebuild_pipeline().map(|_| ())
+    }
+
+    /// Builds every later kernel, and the active one now, with `push`
+    /// instead of [`StackPush::for_adapter`]'s choice (the two give the same
+    /// image: `tests/gpu_deep_tree.rs` compares them). Fails when a
+    /// workgroup-memory stack would no longer fit.
+    pub fn set_stack_push(&mut self, push: StackPush) -> Result<()> {
+        let bytes = self.stack.workgroup_bytes(push.slots(self.kd_stack_size));
+        if bytes > self.device.limits().max_compute_workgroup_storage_size {
+            bail!("a {push:?} workgroup stack needs {bytes} bytes of workgroup memory, more than the device has");
+        }
+        self.push = push;
+        self.pipelines.clear();
+        self.ray_pipeline = None;
+        self.rebuild_pipeline().map(|_| ())
+    }
+
+    /// The submissions of the last render or ray batch.
+    pub fn last_submissions(&self) -> SubmissionStats {
+        self.stats
+    }
+
+    /// Fails when an earlier render ended in a GPU fault.
+    pub(super) fn check_usable(&self) -> Result<()> {
+        match &self.faulted {
+            Some(f) => {
+                bail!("this GPU renderer stopped after a GPU fault ({f}); open a new one, or render with --backend cpu")
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// Remembers a GPU fault in `r` (later renders are refused) and
+    /// passes `r` on.
+    pub(super) fn note_fault<T>(&mut self, r: Result<T>) -> Result<T> {
+        if let Err(e) = &r {
+            let msg = format!("{e:#}");
+            if msg.contains(super::fault::GPU_FAULT_MESSAGE) {
+                self.faulted = Some(msg);
+            }
+        }
+        r
     }
 
     /// The features the uploaded scene uses ([`FeatureSet::of_scene`]).
@@ -573,6 +766,21 @@ impl crate::render::Renderer for GpuRenderer {
 
     fn backend(&self) -> crate::render::Backend {
         crate::render::Backend::Gpu
+    }
+
+    /// [`GpuRenderer::render_aovs`] with `prepared`'s camera (its geometry
+    /// must be the uploaded scene's, as for a render).
+    fn render_aovs(
+        &mut self,
+        prepared: &PreparedScene,
+        settings: &crate::scene::RenderSettings,
+    ) -> Result<Option<crate::aov::Aovs>> {
+        let scene = &prepared.scene;
+        if self.uploaded.0 != scene.materials || self.uploaded.1 != scene.lights {
+            self.update_materials_and_lights(scene)?;
+        }
+        self.set_camera(scene.camera);
+        GpuRenderer::render_aovs(self, settings).map(Some)
     }
 
     fn adapter(&self) -> Option<String> {

@@ -39,34 +39,85 @@ pub const SHADER_FILES: &[(&str, &str)] = &[
     // The environment map and the path integrator or their stand-ins
     // (`FeatureSet::environment_map`, `FeatureSet::path`).
     wgsl_file!("rays.wgsl"),
+    // The AOV kernel's entry point (`gpu::aov`).
+    wgsl_file!("aov.wgsl"),
 ];
 
 /// The traversal-stack implementations, one of which is composed after
 /// `kdtree.wgsl`: indexed by [`StackKind`].
 pub const STACK_FILES: [(&str, &str); 2] = [wgsl_file!("stack_private.wgsl"), wgsl_file!("stack_workgroup.wgsl")];
 
+/// The status report of every dispatch (`shaders/status.wgsl`), composed
+/// last; a test's [`super::fault::FaultHook`] replaces it.
+pub const STATUS_FILE: (&str, &str) = wgsl_file!("status.wgsl");
+
 /// Where the k-d traversal stack lives.
 ///
 /// The hypothesis was that a per-lane-indexed private array is slow on
 /// llvmpipe; the workgroup layout measured no faster on the bunny (figures
 /// at `choose_stack` in `src/gpu/renderer.rs`), so it is opt-in. It needs
-/// `(KD_STACK_SIZE + 1) · 64 · 12` bytes of workgroup memory, so it is used
+/// `KD_STACK_SLOTS · 64 · 12` bytes of workgroup memory, so it is used
 /// only where the adapter allows that much.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum StackKind {
-    /// `var<private> array<StackEntry, KD_STACK_SIZE + 1>` per invocation.
+    /// `var<private> array<StackEntry, KD_STACK_SLOTS>` per invocation.
     Private,
     /// One `var<workgroup>` array holding every invocation's stack.
     Workgroup,
 }
 
 impl StackKind {
-    /// Bytes of workgroup memory the stack needs for `kd_stack_size` entries.
-    pub fn workgroup_bytes(self, kd_stack_size: u32) -> u32 {
+    /// Bytes of workgroup memory a stack of `slots` entries
+    /// ([`StackPush::slots`]) needs, 12 bytes each.
+    pub fn workgroup_bytes(self, slots: u32) -> u32 {
         match self {
             StackKind::Private => 0,
-            // One entry more than the depth bound (see `kd_descend`).
-            StackKind::Workgroup => (kd_stack_size + 1) * WORKGROUP_X * WORKGROUP_Y * 12,
+            StackKind::Workgroup => slots * WORKGROUP_X * WORKGROUP_Y * 12,
+        }
+    }
+}
+
+/// How a traversal step pushes the far child (`kd_descend` in
+/// `shaders/kdtree.wgsl`): the same entries either way, so the same image
+/// bit for bit (`tests/gpu_deep_tree.rs`); which is cheaper depends on
+/// where the stack lives ([`StackPush::for_adapter`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StackPush {
+    /// Every step writes the far child above the top of the stack and only
+    /// a push moves the top (no branch; one spare entry): llvmpipe, where
+    /// every side of a branch runs for the whole SIMD group and the stack
+    /// is in the CPU's cache (the push kdray had before; the conditional
+    /// one measured no faster on lavapipe: `docs/bench/measurements.md`,
+    /// "traversal stack push").
+    BranchFree,
+    /// Only a step that visits both children stores (a branch): hardware
+    /// GPUs, where a private array lives in scratch (local) memory and a
+    /// store that pushes nothing is memory traffic for nothing.
+    Conditional,
+}
+
+/// `KDRAY_GPU_STACK_PUSH=branch-free|conditional` overrides
+/// [`StackPush::for_adapter`] (for comparisons: `scripts/gpu_bench.sh`).
+pub const STACK_PUSH_ENV: &str = "KDRAY_GPU_STACK_PUSH";
+
+impl StackPush {
+    /// [`StackPush::BranchFree`] on a CPU adapter (llvmpipe),
+    /// [`StackPush::Conditional`] elsewhere, unless [`STACK_PUSH_ENV`] says
+    /// otherwise.
+    pub fn for_adapter(info: &wgpu::AdapterInfo) -> StackPush {
+        match std::env::var(STACK_PUSH_ENV).as_deref() {
+            Ok("branch-free") => StackPush::BranchFree,
+            Ok("conditional") => StackPush::Conditional,
+            _ if info.device_type == wgpu::DeviceType::Cpu => StackPush::BranchFree,
+            _ => StackPush::Conditional,
+        }
+    }
+
+    /// Entries of a stack for trees of stack bound `kd_stack_size`.
+    pub fn slots(self, kd_stack_size: u32) -> u32 {
+        match self {
+            StackPush::BranchFree => kd_stack_size + 1,
+            StackPush::Conditional => kd_stack_size,
         }
     }
 }
@@ -135,6 +186,11 @@ feature_table! {
     /// code (`shaders/microfacet.wgsl`; `microfacet_none.wgsl`'s stand-ins
     /// otherwise, never called).
     microfacet => "HAS_MICROFACET", files ("microfacet_none.wgsl", "microfacet.wgsl") after "bsdf.wgsl";
+    /// Some material is glTF's metallic-roughness BRDF (`Bsdf::Pbr`):
+    /// `shaders/pbr.wgsl` (it needs the GGX code, so it implies
+    /// `microfacet`: [`FeatureSet::closed`]), else `pbr_none.wgsl`'s
+    /// stand-ins, never called.
+    pbr => "HAS_PBR", files ("pbr_none.wgsl", "pbr.wgsl") after "bsdf.wgsl";
     point_lights => "HAS_POINT_LIGHTS";
     area_lights => "HAS_AREA_LIGHTS";
     /// `max_depth > 1`: reflected / refracted rays are traced.
@@ -166,6 +222,15 @@ feature_table! {
 }
 
 impl FeatureSet {
+    /// `self` with the features its features need: `pbr` the GGX code of
+    /// `microfacet` (the composed kernel is built from this set, so every
+    /// set composes, e.g. `pbr` alone in [`FeatureSet::covering`]).
+    pub fn closed(&self) -> FeatureSet {
+        let mut f = *self;
+        f.microfacet |= f.pbr;
+        f
+    }
+
     /// The names of the features that are on (for reports and logs).
     pub fn names(&self) -> Vec<&'static str> {
         Self::TABLE
@@ -202,6 +267,7 @@ impl FeatureSet {
                 Bsdf::Metal { fresnel: true, .. } => f.metal = true,
                 Bsdf::Metal { fresnel: false, .. } => f.mirror = true,
                 Bsdf::Glass { .. } => f.glass = true,
+                Bsdf::Pbr { .. } => f.pbr = true,
             }
             if let Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } = m.bsdf {
                 f.microfacet |= roughness > 0.0;
@@ -215,6 +281,7 @@ impl FeatureSet {
         }
         f.secondary_rays = scene.settings.max_depth > 1;
         f.glass_shadows = f.glass && scene.settings.shadows_through_glass;
+        f.microfacet |= f.pbr;
         f.textures = scene.uses_textures();
         // Emission and the environment light only the path integrator's
         // scenes; a Whitted kernel never reads them.
@@ -263,7 +330,7 @@ impl FeatureSet {
         self.flags().iter().zip(other.flags()).all(|(x, y)| *x || !y)
     }
 
-    /// A covering set for composition tests (all 2^17 would take minutes
+    /// A covering set for composition tests (all 2^18 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
     /// with exactly one feature, and every set with all but one. Each guard
     /// in the WGSL tests one or two flags, so both values of each flag are
@@ -315,16 +382,23 @@ pub const ENTRY_POINT: &str = "render";
 /// The ray kernel's entry point (`shaders/rays.wgsl`).
 pub const RAY_ENTRY_POINT: &str = "trace_rays";
 
+/// The AOV kernel's entry point (`shaders/aov.wgsl`).
+pub const AOV_ENTRY_POINT: &str = "aov_main";
+
 /// Creation-time parameters of the composed module.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ShaderConfig {
     /// Traversal stack entries: `max(tree.max_depth, 1)` (see the bound in
     /// `shaders/kdtree.wgsl`).
     pub kd_stack_size: u32,
-    /// Where the traversal stack lives.
+    /// Where the traversal stack lives, and how a step pushes.
     pub stack: StackKind,
+    pub push: StackPush,
     /// What the kernel supports.
     pub features: FeatureSet,
+    /// A test's deliberate misbehaviour ([`super::fault::FaultHook`]);
+    /// `None` in every kernel a user gets.
+    pub fault: Option<super::fault::FaultHook>,
 }
 
 impl ShaderConfig {
@@ -334,7 +408,9 @@ impl ShaderConfig {
         ShaderConfig {
             kd_stack_size: max_depth.max(1),
             stack: StackKind::Private,
+            push: StackPush::Conditional,
             features: FeatureSet::ALL,
+            fault: None,
         }
     }
 }
@@ -389,14 +465,15 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
         ("ACCUM_WORDS", U32(crate::accum::ACCUM_WORDS)),
         ("ACCUM_STATUS_BUDGET", U32(super::passes::STATUS_BUDGET)),
         ("ACCUM_STATUS_OVERFLOW", U32(super::passes::STATUS_OVERFLOW)),
+        ("ACCUM_STATUS_DONE", U32(super::passes::STATUS_DONE)),
     ];
-    v.extend(same_names!(U32, layout: MAT_DIFFUSE, MAT_GLOSSY, MAT_METAL, MAT_MIRROR, MAT_GLASS));
+    v.extend(same_names!(U32, layout: MAT_DIFFUSE, MAT_GLOSSY, MAT_METAL, MAT_MIRROR, MAT_GLASS, MAT_PBR));
     v.extend(same_names!(U32, layout: LIGHT_POINT, LIGHT_AREA, LIGHT_PRIM, TRI_EMITTER_SHIFT));
     v.extend(same_names!(U32, layout: NO_NORMALS, NO_HIT, TRI_FLAG_UV));
     v.extend(same_names!(U32, cpu: RR_START));
     v.extend(same_names!(F32, scene: ONE_MINUS_EPSILON));
     v.extend(same_names!(U32, math: MAX_GLASS_LAYERS));
-    v.extend(same_names!(F32, math: MIN_DIR_COMPONENT, SLAB_WIDEN, SLAB_SHRINK, HIT_ERROR_SCALE, AREA_SHADOW_SHORTEN));
+    v.extend(same_names!(F32, math: MIN_DIR_COMPONENT, SLAB_WIDEN, SLAB_SHRINK, HIT_ERROR_SCALE, SHADOW_END_SCALE));
     v
 }
 
@@ -415,11 +492,17 @@ fn wgsl_const(name: &str, v: SharedValue) -> String {
 fn prelude(cfg: &ShaderConfig) -> String {
     let mut s = String::from("// Generated by src/gpu/shader.rs from the Rust definitions.\n");
     s += &format!("const KD_STACK_SIZE: u32 = {}u;\n", cfg.kd_stack_size);
+    s += &format!(
+        "const KD_STACK_SLOTS: u32 = {}u;\nconst STACK_PUSH_BRANCH_FREE: bool = {};\n",
+        cfg.push.slots(cfg.kd_stack_size),
+        cfg.push == StackPush::BranchFree
+    );
     for (name, v) in shared_constants() {
         s += &wgsl_const(name, v);
     }
-    s += &cfg.features.wgsl_consts();
-    s += &super::loops::LoopCharges::of(&cfg.features).wgsl_consts();
+    let features = cfg.features.closed();
+    s += &features.wgsl_consts();
+    s += &super::loops::LoopCharges::of(&features).wgsl_consts();
     s
 }
 
@@ -446,9 +529,15 @@ impl ComposedShader {
                 let (sn, ss) = STACK_FILES[cfg.stack as usize];
                 parts.push((sn, ss.to_string()));
             }
-            for (fname, ftext) in cfg.features.files_after(n) {
+            for (fname, ftext) in cfg.features.closed().files_after(n) {
                 parts.push((fname, ftext.to_string()));
             }
+        }
+        // Last: the status report, or a test's hook in its place (the
+        // hook's text exists only in kernels composed with one).
+        match cfg.fault {
+            None => parts.push((STATUS_FILE.0, STATUS_FILE.1.to_string())),
+            Some(hook) => parts.push(("<fault hook>", hook.wgsl())),
         }
         parts
     }
@@ -546,12 +635,15 @@ mod tests {
     fn composed_module_validates() {
         for depth in [0, 1, 20, crate::kdtree::MAX_DEPTH] {
             for stack in [StackKind::Private, StackKind::Workgroup] {
-                let cfg = ShaderConfig {
-                    stack,
-                    ..ShaderConfig::for_tree_depth(depth)
-                };
-                if let Err(e) = ComposedShader::compose(&cfg).validate() {
-                    panic!("depth {depth} {stack:?}: {e}");
+                for push in [StackPush::BranchFree, StackPush::Conditional] {
+                    let cfg = ShaderConfig {
+                        stack,
+                        push,
+                        ..ShaderConfig::for_tree_depth(depth)
+                    };
+                    if let Err(e) = ComposedShader::compose(&cfg).validate() {
+                        panic!("depth {depth} {stack:?} {push:?}: {e}");
+                    }
                 }
             }
         }
@@ -584,6 +676,7 @@ mod tests {
                 .copied()
                 .chain(STACK_FILES)
                 .chain(FeatureSet::switched_files())
+                .chain([STATUS_FILE])
             {
                 assert!(
                     !src.contains(&format!("const {name}:")) && !src.contains(&format!("override {name}:")),
@@ -601,10 +694,39 @@ mod tests {
                 let cfg = ShaderConfig {
                     kd_stack_size: 24,
                     stack,
+                    push: StackPush::Conditional,
                     features,
+                    fault: None,
                 };
                 if let Err(e) = ComposedShader::compose(&cfg).validate() {
                     panic!("{features:?} {stack:?}: {e}");
+                }
+            }
+        }
+    }
+
+    /// The kernels users get contain no fault hook (not even guarded code),
+    /// and every hook composes into a valid module (so a test that uses
+    /// one fails on its fault, not on a broken shader).
+    #[test]
+    fn user_kernels_have_no_fault_hook() {
+        use super::super::fault::{FaultHook, HOOK_MARK};
+        for features in [FeatureSet::ALL, FeatureSet::NONE] {
+            let cfg = ShaderConfig {
+                features,
+                ..ShaderConfig::for_tree_depth(12)
+            };
+            let user = ComposedShader::compose(&cfg);
+            assert!(!user.source.contains(HOOK_MARK));
+            assert!(user.source.contains(STATUS_FILE.1));
+            for hook in [FaultHook::SkipStatus, FaultHook::SkipStatusAlways, FaultHook::Stall] {
+                let hooked = ComposedShader::compose(&ShaderConfig {
+                    fault: Some(hook),
+                    ..cfg
+                });
+                assert!(hooked.source.contains(HOOK_MARK) && !hooked.source.contains(STATUS_FILE.1));
+                if let Err(e) = hooked.validate() {
+                    panic!("{hook:?}: {e}");
                 }
             }
         }
@@ -617,12 +739,12 @@ mod tests {
             .copied()
             .chain(STACK_FILES)
             .chain(FeatureSet::switched_files())
-            .chain([super::super::probe::PROBE_FILE])
+            .chain([STATUS_FILE, super::super::probe::PROBE_FILE])
             .collect();
         for (name, text) in &all {
             assert!(!text.trim().is_empty(), "{name} is empty");
         }
-        assert_eq!(SHADER_FILES.len(), 10);
+        assert_eq!(SHADER_FILES.len(), 11);
         // Every file of shaders/ is composed somewhere (none forgotten).
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders");
         for e in std::fs::read_dir(dir).unwrap() {

@@ -81,6 +81,8 @@ pub fn frame_gltf(g: super::GltfModel, up: UpAxis) -> LoadedScene {
         };
     }
     if !lights.is_empty() {
+        loaded.framed_lights = false;
+        let s = &mut loaded.scene;
         s.lights = lights
             .into_iter()
             .map(|l| match l {
@@ -157,6 +159,7 @@ pub fn frame_model(model: ObjModel) -> LoadedScene {
         },
         warnings: model.warnings,
         ground_triangles,
+        framed_lights: true,
     }
 }
 

@@ -127,6 +127,18 @@ pub enum Bsdf {
     /// dielectric of Walter et al. 2007 with GGX, α = roughness² (Mitsuba 3's
     /// `roughdielectric`).
     Glass { ior: f32, tint: Vec3, roughness: f32 },
+    /// glTF 2.0's metallic-roughness BRDF (its Appendix B; `cpu::pbr`):
+    /// GGX specular (α = roughness², height-correlated Smith) with Schlick
+    /// Fresnel, F0 = `base_color` for the metal and `((ior−1)/(ior+1))²`
+    /// for the dielectric, whose Fresnel-weighted remainder is Lambertian
+    /// `base_color`; the two mixed by `metallic`. Never delta (roughness 0
+    /// is the narrowest GGX lobe, `cpu::microfacet::MIN_ALPHA`).
+    Pbr {
+        base_color: Vec3,
+        metallic: f32,
+        roughness: f32,
+        ior: f32,
+    },
 }
 
 impl Bsdf {
@@ -181,6 +193,17 @@ impl Bsdf {
                 ior,
                 tint: tint * c,
                 roughness,
+            },
+            Bsdf::Pbr {
+                base_color,
+                metallic,
+                roughness,
+                ior,
+            } => Bsdf::Pbr {
+                base_color: base_color * c,
+                metallic,
+                roughness,
+                ior,
             },
         }
     }
@@ -403,6 +426,9 @@ pub struct RenderSettings {
     pub background: Vec3,
     /// The light transport ([`Integrator`]).
     pub integrator: Integrator,
+    /// `--clamp X`: no camera sample adds more than a channel sum of `X`
+    /// ([`crate::render::clamp_sample`]; biased, off by default).
+    pub sample_clamp: Option<f32>,
 }
 
 /// How light is transported (`[render] integrator`, `--integrator`).
@@ -445,6 +471,7 @@ impl Default for RenderSettings {
             shadows_through_glass: false,
             background: Vec3::ZERO,
             integrator: Integrator::Whitted,
+            sample_clamp: None,
         }
     }
 }
@@ -461,6 +488,10 @@ pub struct LoadedScene {
     /// ([`scene_for_model`]), 0 for a scene file. They come last in
     /// `scene.triangles`.
     pub ground_triangles: usize,
+    /// The lights were generated around a bare model ([`scene_for_model`]'s
+    /// key and fill): the camera flags turn them with the camera
+    /// ([`CameraChange::apply`]), so they keep lighting the side in view.
+    pub framed_lights: bool,
 }
 
 /// A loaded, validated scene in world space.

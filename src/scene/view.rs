@@ -150,7 +150,48 @@ impl CameraChange {
         };
         check_camera(&next)?;
         *cam = next;
+        if loaded.framed_lights {
+            turn_framed_lights(loaded, &old);
+        }
         Ok(())
+    }
+}
+
+/// Turns the lights generated around a bare model about the vertical axis
+/// (the camera's up) through the framing sphere's centre by the angle the
+/// camera's view turned about it from `old` (what `--azimuth` turns, or
+/// `--eye` and `--look-at` amount to), so that the key and fill light keep
+/// lighting the side in view: the default view's lighting, seen from
+/// anywhere around the model. Elevation does not move them: they stay
+/// above the ground, as in the default view.
+fn turn_framed_lights(loaded: &mut LoadedScene, old: &Camera) {
+    let (center, _) = loaded.framing_sphere();
+    let cam = loaded.scene.camera;
+    let up = old.up.normalize();
+    // The horizontal direction from which each camera looks at its point.
+    let flat = |c: &Camera| {
+        let v = c.eye - c.look_at;
+        let h = v - up * v.dot(up);
+        (h.length() > 1e-6 * v.length()).then(|| h.normalize())
+    };
+    let (Some(a), Some(b)) = (flat(old), flat(&cam)) else {
+        return;
+    };
+    let angle = a.cross(b).dot(up).atan2(a.dot(b));
+    if angle == 0.0 {
+        return;
+    }
+    let turn = glam::Quat::from_axis_angle(up, angle);
+    let about = |p: Vec3| center + turn * (p - center);
+    for light in &mut loaded.scene.lights {
+        match light {
+            super::Light::Point { position, .. } => *position = about(*position),
+            super::Light::Area(a) => {
+                a.corner = about(a.corner);
+                a.edge_u = turn * a.edge_u;
+                a.edge_v = turn * a.edge_v;
+            }
+        }
     }
 }
 
@@ -229,6 +270,7 @@ mod tests {
             },
             warnings: Vec::new(),
             ground_triangles: 0,
+            framed_lights: false,
         }
     }
 

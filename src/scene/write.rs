@@ -3,8 +3,11 @@
 //! edited and rendered again.
 //!
 //! Loading the file reproduces every triangle, light and setting bit for bit
-//! (the test renders both and compares): numbers are written as the `f64`
-//! of their `f32` (exact, and parsed back exactly), the mesh keeps its own
+//! (the test renders both and compares): numbers are written as the
+//! shortest decimal that reads back to the same `f32` (`0.16`, not the
+//! `0.1599999964237213` of its `f64`; checked as written, [`num`]), keys
+//! the scene's integrator does not read are left out (`light_samples` and
+//! `shadows_through_glass` under path), the mesh keeps its own
 //! MTL materials (no `material` key) and is turned by the same exact `up`
 //! permutation, and the ground quad is written with the corner and edges
 //! [`super::frame_model`] built its triangles from. Material indices differ
@@ -61,8 +64,12 @@ pub fn model_scene_toml(loaded: &LoadedScene, model: &Path, up: UpAxis, scene_fi
     let _ = writeln!(w, "seed = {}", st.seed);
     let _ = writeln!(w, "\n[render]");
     let _ = writeln!(w, "integrator = \"{}\"", st.integrator.name());
-    let _ = writeln!(w, "light_samples = {}", st.light_samples);
-    let _ = writeln!(w, "shadows_through_glass = {}", st.shadows_through_glass);
+    // Whitted's keys only: the path integrator samples one light per
+    // vertex and never lets shadow rays through glass.
+    if st.integrator == super::Integrator::Whitted {
+        let _ = writeln!(w, "light_samples = {}", st.light_samples);
+        let _ = writeln!(w, "shadows_through_glass = {}", st.shadows_through_glass);
+    }
     let _ = writeln!(w, "background = {}", v3(st.background));
     let _ = writeln!(
         w,
@@ -103,9 +110,22 @@ pub fn model_scene_toml(loaded: &LoadedScene, model: &Path, up: UpAxis, scene_fi
     Ok(t)
 }
 
-/// `x` as TOML: the `f64` of the `f32`, which parses back to it exactly.
-fn num(x: f32) -> String {
-    format!("{:?}", x as f64)
+/// `x` as a TOML float: the shortest decimal that reads back to the same
+/// `f32` (Rust's `Display` for `f32`; the loader reads an `f64` and rounds
+/// it to `f32`, so the round trip is checked, falling back to the `f64`'s
+/// exact digits where the two roundings could differ), with a `.0` where
+/// it would otherwise read as an integer.
+pub(crate) fn num(x: f32) -> String {
+    let short = format!("{x}");
+    let text = match short.parse::<f64>() {
+        Ok(v) if (v as f32).to_bits() == x.to_bits() => short,
+        _ => format!("{:?}", x as f64),
+    };
+    if text.contains(['.', 'e', 'E', 'i', 'n']) {
+        text
+    } else {
+        text + ".0"
+    }
 }
 
 fn v3(v: Vec3) -> String {
@@ -127,4 +147,36 @@ fn mesh_path(model: &Path, scene_file: &Path) -> Result<String, String> {
             model.display()
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    /// Short, exact, and a float for TOML: every `f32` of a sweep over
+    /// the exponents and a set of awkward values reads back to its bits.
+    #[test]
+    fn numbers_are_short_and_exact() {
+        assert_eq!(num(0.16), "0.16");
+        assert_eq!(num(1.0), "1.0");
+        assert_eq!(num(-2.5), "-2.5");
+        assert_eq!(num(0.1 + 0.2), "0.3");
+        assert_eq!(num(1e-7), "0.0000001");
+        let mut x = f32::from_bits(1);
+        let mut checked = 0;
+        while x.is_finite() {
+            for v in [x, -x, x * 1.1, x / 3.0, f32::from_bits(x.to_bits() + 1)] {
+                let t = num(v);
+                let back: f64 = t.parse().unwrap();
+                assert_eq!((back as f32).to_bits(), v.to_bits(), "{v:e} written as {t}");
+                assert!(
+                    toml::from_str::<toml::Value>(&format!("k = {t}")).unwrap()["k"].is_float(),
+                    "{t}"
+                );
+                checked += 1;
+            }
+            x *= 1.7;
+        }
+        assert!(checked > 1000);
+    }
 }

@@ -77,6 +77,34 @@ impl ShardSpec {
         Ok(ShardSpec { k, n, by })
     }
 
+    /// [`ShardSpec::region`], or for adaptive sampling (`tiles_whole`) by
+    /// whole rows of [`crate::progressive::TILE`]-pixel tiles: its
+    /// decisions are per tile, so a tile may not straddle two parts.
+    pub fn region_for(&self, s: &RenderSettings, tiles_whole: bool) -> Result<Region> {
+        if !tiles_whole || self.by == ShardBy::Samples {
+            return self.region(s);
+        }
+        let unit = crate::progressive::TILE;
+        let tile_rows = s.height.div_ceil(unit);
+        if tile_rows < self.n {
+            bail!(
+                "{} rows make {tile_rows} row(s) of {unit}-pixel tiles, which adaptive sampling cannot split into {} \
+                 tile shards (each needs a tile row): use fewer shards",
+                s.height,
+                self.n
+            );
+        }
+        let range = |m: u32| {
+            ((self.k - 1) as u64 * m as u64 / self.n as u64) as u32..(self.k as u64 * m as u64 / self.n as u64) as u32
+        };
+        let r = range(tile_rows);
+        Ok(Region {
+            rows: r.start * unit..(r.end * unit).min(s.height),
+            keep_sums: true,
+            ..Region::full(s)
+        })
+    }
+
     /// The samples and rows this shard renders: the `k`-th of `n` near-equal
     /// contiguous ranges (`⌊(k−1)·m/n⌋ .. ⌊k·m/n⌋` of `m` samples or rows).
     /// Fails when there are fewer samples (rows) than shards.
@@ -219,6 +247,10 @@ pub struct Part {
     pub region: Region,
     /// Exact sums of `region`'s pixels (row-major, full width).
     pub sums: Vec<PixelSum>,
+    /// Each pixel's sample count where they differ (adaptive sampling,
+    /// `--noise-threshold`; same layout); empty when every pixel has
+    /// `region.samples`.
+    pub samples: Vec<u32>,
     /// What rendered it: backend, adapter, host architecture, kdray version
     /// (recorded, not part of the identity beyond the backend).
     pub rendered_on: String,
@@ -260,7 +292,7 @@ pub fn summary(prepared: &PreparedScene) -> String {
 }
 
 /// The entries of two [`summary`] strings that differ, as `key a against b`.
-fn summary_diff(a: &str, b: &str) -> Vec<String> {
+pub fn summary_diff(a: &str, b: &str) -> Vec<String> {
     let map = |s: &str| -> BTreeMap<String, String> {
         s.split("; ")
             .filter_map(|kv| kv.split_once('='))
@@ -296,6 +328,7 @@ impl Part {
             spp: s.spp,
             region: out.region.clone(),
             sums: std::mem::take(&mut out.sums),
+            samples: Vec::new(),
             rendered_on,
             scene,
         }
@@ -316,12 +349,12 @@ pub struct Merged {
     pub spp: u32,
 }
 
-/// Host memory [`merge`] needs for a `width × height` image: the sums and
-/// the image (60 bytes a pixel), the encoded output (16), and one part in
-/// flight (at most the whole image: its 15 channels, their limbs and sums,
-/// 156).
+/// Host memory [`merge`] needs for a `width × height` image: the sums,
+/// counts and the image (64 bytes a pixel), the encoded output (16), and
+/// one part in flight (at most the whole image: its 15 or 16 channels,
+/// their limbs, sums and counts, 164).
 pub fn merge_bytes(width: u32, height: u32) -> u64 {
-    width as u64 * height as u64 * (60 + 16 + 156)
+    width as u64 * height as u64 * (64 + 16 + 164)
 }
 
 /// Adds up the part files `paths`, one at a time after every header has
@@ -345,7 +378,8 @@ pub fn merge(paths: &[PathBuf], allow_partial: bool) -> Result<Merged> {
     let first = &headers[0].1;
     let w = first.width as usize;
     let mut sums = vec![PixelSum::default(); w * first.height as usize];
-    let mut counts = vec![0u32; first.height as usize];
+    // Samples per pixel (per-pixel counts: adaptive parts differ by tile).
+    let mut counts = vec![0u32; w * first.height as usize];
     for (path, header) in &headers {
         let p = read_part(path)?;
         if p.identity != header.identity || p.spec != header.spec || p.region != header.region {
@@ -353,20 +387,20 @@ pub fn merge(paths: &[PathBuf], allow_partial: bool) -> Result<Merged> {
         }
         let rows = p.region.rows.clone();
         let n = p.region.samples.len() as u32;
-        let dst = &mut sums[rows.start as usize * w..rows.end as usize * w];
-        for (d, s) in dst.iter_mut().zip(&p.sums) {
+        let span = rows.start as usize * w..rows.end as usize * w;
+        for (d, s) in sums[span.clone()].iter_mut().zip(&p.sums) {
             if !d.merge(s) {
                 bail!("{}: {}", path.display(), crate::accum::OVERFLOW_MESSAGE);
             }
         }
-        for c in &mut counts[rows.start as usize..rows.end as usize] {
+        for (i, c) in counts[span].iter_mut().enumerate() {
             // Shards are distinct and within spp (checked): no overflow.
-            *c += n;
+            *c += p.samples.get(i).copied().unwrap_or(n);
         }
     }
     let mut image = Image::new(first.width, first.height);
-    for (i, (p, s)) in image.pixels.iter_mut().zip(&sums).enumerate() {
-        *p = s.mean(counts[i / w]);
+    for ((p, s), &n) in image.pixels.iter_mut().zip(&sums).zip(&counts) {
+        *p = s.mean(n);
     }
     Ok(Merged {
         image,
@@ -480,6 +514,11 @@ fn check_parts(parts: &[(PathBuf, Part)], allow_partial: bool) -> Result<Vec<Str
         ));
     }
     Ok(warnings)
+}
+
+/// This build's fingerprint (`KDRAY_BUILD_ID`, see `build.rs`).
+pub fn build_id() -> &'static str {
+    env!("KDRAY_BUILD_ID")
 }
 
 /// What a part records as the machine that rendered it: backend (and

@@ -5,6 +5,8 @@
 use super::*;
 const ATTR_PREFIX: &str = "kdray.";
 const CHANNELS: [&str; 3] = ["R", "G", "B"];
+/// Each pixel's sample count (u32), in parts of adaptive renders only.
+const SAMPLES_CHANNEL: &str = "samples";
 
 fn sum_channel(c: usize, limb: usize) -> String {
     format!("sum.{}.{limb}", CHANNELS[c])
@@ -20,14 +22,31 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
         bail!("internal: a part of {} sums for {w}×{rows} pixels", part.sums.len());
     }
     let n = part.region.samples.len() as u32;
+    if !part.samples.is_empty() && part.samples.len() != part.sums.len() {
+        bail!(
+            "internal: a part of {} sample counts for {} sums",
+            part.samples.len(),
+            part.sums.len()
+        );
+    }
+    let count = |i: usize| part.samples.get(i).copied().unwrap_or(n);
     let mut channels: Vec<AnyChannel<FlatSamples>> = (0..3)
         .map(|c| {
             AnyChannel::new(
                 CHANNELS[c],
-                FlatSamples::F32(part.sums.iter().map(|s| crate::accum::mean(s.0[c], n)).collect()),
+                FlatSamples::F32(
+                    part.sums
+                        .iter()
+                        .enumerate()
+                        .map(|(i, s)| crate::accum::mean(s.0[c], count(i)))
+                        .collect(),
+                ),
             )
         })
         .collect();
+    if !part.samples.is_empty() {
+        channels.push(AnyChannel::new(SAMPLES_CHANNEL, FlatSamples::U32(part.samples.clone())));
+    }
     for c in 0..3 {
         for limb in 0..4 {
             let words = part.sums.iter().map(|s| s.limbs()[c * 4 + limb]).collect();
@@ -141,11 +160,7 @@ fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
     let by = ShardBy::parse(&by_name).ok_or_else(|| anyhow!("unknown shard_by `{by_name}`"))?;
     let spec = ShardSpec::parse(&attr("shard")?, by).map_err(|e| anyhow!(e))?;
     let spp = num("spp")?;
-    let region = Region {
-        samples: range("samples")?,
-        rows: range("rows")?,
-        keep_sums: true,
-    };
+    let (samples, rows) = (range("samples")?, range("rows")?);
     let dw = h.shared_attributes.display_window;
     let max = crate::scene::MAX_IMAGE_SIDE as usize;
     if dw.position != Vec2(0, 0) || dw.size.x() == 0 || dw.size.y() == 0 || dw.size.x() > max || dw.size.y() > max {
@@ -157,13 +172,22 @@ fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
         );
     }
     let (width, height) = (dw.size.x() as u32, dw.size.y() as u32);
+    let region = Region {
+        samples,
+        rows,
+        cols: 0..width,
+        keep_sums: true,
+    };
     let settings = RenderSettings {
         width,
         height,
         spp,
         ..Default::default()
     };
-    let want = spec.region(&settings)?;
+    // Adaptive parts (their sample counts differ by tile) split by whole
+    // tile rows.
+    let adaptive = h.channels.list.iter().any(|ch| ch.name.to_string() == SAMPLES_CHANNEL);
+    let want = spec.region_for(&settings, adaptive)?;
     if want != region {
         bail!(
             "shard {spec} by {} of a {width}×{height}, {spp}-spp render covers samples {:?} and rows {:?}, this part says {:?} and {:?}",
@@ -197,6 +221,9 @@ fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
             bail!("channel {name} (exact sums, u32) is missing");
         }
     }
+    if adaptive {
+        want_channels.push(SAMPLES_CHANNEL.into());
+    }
     if h.channels.list.len() != want_channels.len() {
         bail!(
             "it has {} channels, a part {}",
@@ -212,6 +239,8 @@ fn read_header_inner(path: &Path) -> anyhow::Result<(Part, String)> {
         spp,
         region,
         sums: Vec::new(),
+        // Filled by `read_sums`; one count marks an adaptive part here.
+        samples: if adaptive { vec![0] } else { Vec::new() },
         rendered_on: attr("rendered_on")?,
         scene: attr("scene")?,
         // Parts of older builds have none (their identity differs anyway).
@@ -265,6 +294,24 @@ fn read_sums(path: &Path, mut header: Part, stored: &str) -> anyhow::Result<Part
         }
     }
     header.sums = limbs.iter().map(|w| PixelSum::from_limbs(w)).collect();
+    if !header.samples.is_empty() {
+        let ch = layer
+            .channel_data
+            .list
+            .iter()
+            .find(|ch| ch.name.to_string() == SAMPLES_CHANNEL)
+            .ok_or_else(|| anyhow!("channel {SAMPLES_CHANNEL} is missing"))?;
+        let FlatSamples::U32(counts) = &ch.sample_data else {
+            bail!("channel {SAMPLES_CHANNEL} is not u32");
+        };
+        if counts.len() != pixels || counts.iter().any(|&c| c > header.region.samples.len() as u32) {
+            bail!(
+                "channel {SAMPLES_CHANNEL} does not hold a count of at most {} for each pixel",
+                header.spp
+            );
+        }
+        header.samples = counts.clone();
+    }
     if checksum(&header) != stored {
         bail!("its header or sums do not match their checksum: the file is damaged (render the shard again)");
     }
@@ -294,6 +341,11 @@ fn checksum(p: &Part) -> String {
         for w in s.limbs() {
             h.update(&w.to_le_bytes());
         }
+    }
+    // Adaptive parts only: the checksum of a uniform part is unchanged.
+    if !p.samples.is_empty() {
+        h.update(b"samples");
+        h.update(bytemuck::cast_slice(&p.samples));
     }
     h.finalize().to_hex().to_string()
 }

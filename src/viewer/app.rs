@@ -33,6 +33,9 @@ pub(super) struct Loaded {
     pub(super) light_scale: Vec<f32>,
     pub(super) selected: Option<u32>,
     pub(super) worker: Worker,
+    /// The integrator the whitted-emission warning was last checked for
+    /// (it is said once each time the switch turns to whitted).
+    pub(super) warned_integrator: Option<crate::scene::Integrator>,
 }
 
 /// The viewer application.
@@ -52,6 +55,14 @@ pub struct ViewerApp {
     pub(super) outcome: Arc<Mutex<Option<Result<(), String>>>>,
     /// Render threads of scenes replaced, still finishing their pass.
     pub(super) retired: Vec<std::thread::JoinHandle<()>>,
+    /// The tone map the shown texture was made with (a change re-uploads
+    /// it without a new pass).
+    pub(super) shown_tone: Option<(crate::tonemap::ToneMap, bool)>,
+    /// The denoise setting last sent to the worker.
+    pub(super) sent_denoise: Option<bool>,
+    /// The image area's size in screen pixels (the render's size when it
+    /// follows the window).
+    pub(super) view_px: Option<(u32, u32)>,
 }
 
 impl ViewerApp {
@@ -74,6 +85,12 @@ impl ViewerApp {
         }
         if let Some(m) = options.mode {
             settings.mode = m;
+        }
+        if let Some(e) = options.exposure {
+            settings.tone.exposure = e;
+        }
+        if let Some(c) = options.tonemap {
+            settings.tone.curve = c;
         }
         let mut gpu_note = None;
         let gpu = match &cc.wgpu_render_state {
@@ -114,6 +131,9 @@ impl ViewerApp {
             started: Instant::now(),
             outcome,
             retired: Vec::new(),
+            shown_tone: None,
+            sent_denoise: None,
+            view_px: None,
         };
         let path = app.options.input.clone().or_else(|| app.settings.last_scene.clone());
         if let Some(p) = path {
@@ -170,8 +190,10 @@ impl ViewerApp {
                     light_scale,
                     selected: None,
                     worker,
+                    warned_integrator: None,
                 });
                 self.shown = None;
+                self.sent_denoise = None;
                 self.settings.last_scene = std::fs::canonicalize(path).ok().or(Some(path.to_path_buf()));
             }
             Err(e) => {
@@ -205,12 +227,16 @@ impl ViewerApp {
             })
             .collect();
         let scale = self.settings.resolution_scale * if moving { self.settings.moving_scale } else { 1.0 };
+        let (width, height) = match self.view_px {
+            Some(px) if self.follows_window() => px,
+            _ => (s.settings.width, s.settings.height),
+        };
         Some(RenderParams {
             camera: l.orbit.camera(),
             materials: l.materials.clone(),
             lights,
-            width: s.settings.width,
-            height: s.settings.height,
+            width,
+            height,
             scale,
             spp_per_pass: self.settings.spp_per_pass.max(1),
             max_depth: self.settings.max_depth.unwrap_or(s.settings.max_depth),
@@ -218,7 +244,14 @@ impl ViewerApp {
             backend: self.settings.backend,
             mode: self.settings.mode,
             max_samples: self.settings.max_samples.max(1),
+            grow_passes: true,
         })
+    }
+
+    /// True when the render's size follows the window (no --width or
+    /// --height on the command line).
+    fn follows_window(&self) -> bool {
+        self.options.width.is_none() && self.options.height.is_none()
     }
 
     /// Saves the accumulated image (not the UI) as PNG, or EXR when `path`
@@ -236,7 +269,7 @@ impl ViewerApp {
                 .map_or("kdray".into(), |s| s.to_string_lossy().into_owned());
             PathBuf::from(format!("{stem}-{}spp.png", frame.samples))
         });
-        match frame.image.save(&path) {
+        match self.settings.tone.save(&frame.image, &path) {
             Ok(()) => {
                 self.messages.push(format!("saved {}", path.display()));
                 true
@@ -295,6 +328,13 @@ impl ViewerApp {
     }
 
     fn image_view(&mut self, ui: &mut egui::Ui) {
+        // The render follows the window, one image pixel per screen pixel,
+        // unless --width/--height fixed its size.
+        let ppp = ui.ctx().pixels_per_point();
+        let avail = ui.available_size();
+        let side = |points: f32| ((points * ppp).floor() as u32).clamp(8, crate::scene::MAX_IMAGE_SIDE);
+        self.view_px = Some((side(avail.x), side(avail.y)));
+        let follows = self.follows_window();
         let Some(frame) = &self.shown else {
             ui.centered_and_justified(|ui| {
                 ui.label(if self.scene.is_some() {
@@ -310,9 +350,12 @@ impl ViewerApp {
             Some(t) => t,
             None => return,
         };
-        let avail = ui.available_size();
         let (fw, fh) = (frame.params.width as f32, frame.params.height as f32);
-        let k = (avail.x / fw).min(avail.y / fh).max(0.01);
+        let k = if follows {
+            1.0 / ppp
+        } else {
+            (avail.x / fw).min(avail.y / fh).max(0.01)
+        };
         let size = egui::vec2(fw * k, fh * k);
         let _ = img;
         let resp = ui
@@ -347,8 +390,7 @@ impl ViewerApp {
         {
             let u = (p.x - resp.rect.min.x) / resp.rect.width();
             let v = (p.y - resp.rect.min.y) / resp.rect.height();
-            let s = &l.prepared.scene.settings;
-            match session::pick(&l.prepared, &l.orbit.camera(), u, v, s.width, s.height) {
+            match session::pick(&l.prepared, &l.orbit.camera(), u, v, fw as u32, fh as u32) {
                 Some((_, mat)) => l.selected = Some(mat),
                 None => l.selected = None,
             }
@@ -422,11 +464,24 @@ impl eframe::App for ViewerApp {
         self.handle_input(&ctx);
         // Pick up the newest frame and upload it.
         if let Some(l) = &self.scene
-            && let Some(f) = l.worker.latest()
-            && self.shown.as_ref().is_none_or(|s| s.serial != f.serial)
+            && self.sent_denoise != Some(self.settings.denoise)
         {
-            let rgb = f.image.to_srgb8();
-            let ci = egui::ColorImage::from_rgb([f.image.width as usize, f.image.height as usize], &rgb);
+            l.worker.set_denoise(self.settings.denoise);
+            self.sent_denoise = Some(self.settings.denoise);
+        }
+        if let Some(l) = &self.scene
+            && let Some(f) = l.worker.latest()
+            && (self.shown.as_ref().is_none_or(|s| s.serial != f.serial)
+                || self.shown_tone != Some((self.settings.tone, self.settings.denoise)))
+        {
+            self.shown_tone = Some((self.settings.tone, self.settings.denoise));
+            // The denoised image when asked for and made for this view.
+            let img = match &f.denoised {
+                Some((d, _, _)) if self.settings.denoise => d.as_ref(),
+                _ => f.image.as_ref(),
+            };
+            let rgb = self.settings.tone.to_srgb8(img);
+            let ci = egui::ColorImage::from_rgb([img.width as usize, img.height as usize], &rgb);
             match &mut self.texture {
                 Some(t) => t.set(ci, egui::TextureOptions::LINEAR),
                 None => self.texture = Some(ctx.load_texture("kdray-render", ci, egui::TextureOptions::LINEAR)),
@@ -459,7 +514,21 @@ impl eframe::App for ViewerApp {
         });
         // Send the current parameters (the worker ignores repeats).
         let moving = self.last_move.is_some_and(|t| t.elapsed() < MOVING_GRACE);
-        if let (Some(l), Some(p)) = (&self.scene, self.params(moving)) {
+        let params = self.params(moving);
+        if let (Some(l), Some(p)) = (&mut self.scene, &params)
+            && l.warned_integrator != Some(p.integrator)
+        {
+            // The integrator switch made a scene that emits whitted: say
+            // what it does not render (the loader said it for a whitted
+            // scene file).
+            l.warned_integrator = Some(p.integrator);
+            let s = &l.prepared.scene;
+            if let Some(w) = crate::render::integrator_change_warning(s, s.settings.integrator, p.integrator) {
+                eprintln!("warning: {}: {w}", l.path.display());
+                self.messages.push(format!("warning: {w}"));
+            }
+        }
+        if let (Some(l), Some(p)) = (&self.scene, params) {
             l.worker.set_params(p);
         }
         if moving {

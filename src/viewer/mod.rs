@@ -48,6 +48,10 @@ pub struct ViewOptions {
     pub up: Option<crate::scene::UpAxis>,
     /// Changes to `input`'s camera (the command line's camera flags).
     pub camera: crate::scene::CameraChange,
+    /// Overrides of the persisted exposure and tone curve (`--exposure`,
+    /// `--tonemap`).
+    pub exposure: Option<f32>,
+    pub tonemap: Option<crate::tonemap::ToneCurve>,
 }
 
 #[cfg(feature = "viewer")]

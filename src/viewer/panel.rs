@@ -31,6 +31,7 @@ impl ViewerApp {
             self.scene_facts(ui);
             self.live_stats(ui);
             self.render_settings(ui);
+            self.tone_ui(ui);
             self.camera_ui(ui);
             self.lights_ui(ui);
             self.material_ui(ui);
@@ -108,7 +109,10 @@ impl ViewerApp {
         match &self.shown {
             Some(f) => {
                 let (w, h) = (f.image.width, f.image.height);
-                ui.label(format!("{} spp accumulated at {w}×{h}", f.samples));
+                ui.label(format!(
+                    "{} spp accumulated at {w}×{h} in {:.1} s",
+                    f.samples, f.elapsed_s
+                ));
                 ui.label(format!(
                     "{:.1} ms per pass, {:.2} M rays/s",
                     f.stats.ms,
@@ -302,6 +306,18 @@ impl ViewerApp {
                 color(ui, "tint", tint);
                 ui.add(egui::Slider::new(roughness, 0.0..=1.0).text("roughness"));
             }
+            Bsdf::Pbr {
+                base_color,
+                metallic,
+                roughness,
+                ior,
+            } => {
+                ui.label("pbr");
+                color(ui, "base colour", base_color);
+                ui.add(egui::Slider::new(metallic, 0.0..=1.0).text("metallic"));
+                ui.add(egui::Slider::new(roughness, 0.0..=1.0).text("roughness"));
+                ui.add(egui::Slider::new(ior, 1.0..=3.0).text("IOR"));
+            }
         }
     }
 }
@@ -333,4 +349,51 @@ fn heat_legend(ui: &mut egui::Ui, max: u32, mode: ViewMode) {
         ui.add_space((rect.width() - 60.0).max(0.0));
         ui.label(format!("{max}"));
     });
+}
+
+impl ViewerApp {
+    /// Exposure and tone curve of the window and of PNG screenshots (the
+    /// accumulation is linear: changing them starts no new pass).
+    pub(super) fn tone_ui(&mut self, ui: &mut egui::Ui) {
+        use crate::tonemap::ToneCurve;
+        ui.separator();
+        ui.heading("Look");
+        let tone = &mut self.settings.tone;
+        ui.add(egui::Slider::new(&mut tone.exposure, -10.0..=10.0).text("exposure (EV)"));
+        egui::ComboBox::from_label("tone curve")
+            .selected_text(tone.curve.name())
+            .show_ui(ui, |ui| {
+                for c in ToneCurve::ALL {
+                    ui.selectable_value(&mut tone.curve, c, c.name());
+                }
+            });
+        self.denoise_ui(ui);
+    }
+
+    /// The denoiser's toggle (denoise when the view rests: at 4, 16, 64, …
+    /// samples and when done), "denoise now", and what it last did.
+    pub(super) fn denoise_ui(&mut self, ui: &mut egui::Ui) {
+        let built = cfg!(feature = "denoise");
+        ui.horizontal(|ui| {
+            ui.add_enabled(
+                built,
+                egui::Checkbox::new(&mut self.settings.denoise, "denoise (when resting)"),
+            )
+            .on_disabled_hover_text(crate::denoise::NOT_BUILT);
+            if ui.add_enabled(built, egui::Button::new("denoise now")).clicked()
+                && let Some(l) = &self.scene
+            {
+                l.worker.denoise_now();
+                self.settings.denoise = true;
+            }
+        });
+        if let Some(f) = &self.shown {
+            if let Some((_, spp, ms)) = &f.denoised {
+                ui.small(format!("denoised at {spp} spp in {ms:.0} ms (Open Image Denoise)"));
+            }
+            if let Some(e) = &f.denoise_error {
+                ui.colored_label(egui::Color32::from_rgb(255, 120, 100), format!("denoise failed: {e}"));
+            }
+        }
+    }
 }

@@ -99,6 +99,9 @@ pub struct RenderParams {
     pub mode: ViewMode,
     /// Stop accumulating after this many samples per pixel.
     pub max_samples: u32,
+    /// Grow the samples of a pass while the view rests (the window does;
+    /// off: every pass has `spp_per_pass`).
+    pub grow_passes: bool,
 }
 
 impl RenderParams {
@@ -118,6 +121,7 @@ impl RenderParams {
             backend: Backend::Auto,
             mode: ViewMode::Render,
             max_samples: 4096,
+            grow_passes: false,
         }
     }
 
@@ -160,7 +164,23 @@ pub struct Session {
     passes: u32,
     stats: PassStats,
     heat_max: u32,
+    /// When the current accumulation's first pass started and its latest
+    /// pass ended ([`Session::elapsed_s`]).
+    span: Option<(Instant, Instant)>,
+    /// Samples per pixel of the next pass while the view rests: doubled
+    /// after every pass faster than [`PASS_TARGET_S`] (1 after a change, so
+    /// the first image after a move comes at once), so a still view
+    /// renders in fewer, longer passes (less per-pass overhead, fewer
+    /// window repaints competing for the cores).
+    pass_spp: u32,
 }
+
+/// What a pass of a resting view may take, in seconds, before it stops
+/// growing ([`Session`]'s `pass_spp`).
+pub const PASS_TARGET_S: f64 = 0.2;
+
+/// The most samples per pixel one pass grows to.
+pub const MAX_PASS_SPP: u32 = 64;
 
 impl Session {
     /// A session on `prepared`; with `ctx`, the GPU backend is available
@@ -184,6 +204,8 @@ impl Session {
             passes: 0,
             stats: PassStats::default(),
             heat_max: 0,
+            span: None,
+            pass_spp: 1,
         }
     }
 
@@ -263,6 +285,14 @@ impl Session {
         self.samples = 0;
         self.passes = 0;
         self.sum.clear();
+        self.span = None;
+        self.pass_spp = 1;
+    }
+
+    /// Seconds from the start of the current accumulation's first pass to
+    /// the end of its latest (0 before the first).
+    pub fn elapsed_s(&self) -> f64 {
+        self.span.map_or(0.0, |(a, b)| (b - a).as_secs_f64())
     }
 
     /// Samples per pixel accumulated so far.
@@ -315,6 +345,10 @@ impl Session {
             }
         };
         let ms = start.elapsed().as_secs_f64() * 1e3;
+        if ms < 0.5 * PASS_TARGET_S * 1e3 {
+            // From the samples this pass took (at least the resting floor).
+            self.pass_spp = (self.pass_spp.max(spp) * 2).min(MAX_PASS_SPP);
+        }
         self.stats = PassStats {
             ms,
             rays,
@@ -334,6 +368,11 @@ impl Session {
         }
         self.samples += spp;
         self.passes += 1;
+        let first = match self.span {
+            Some((first, _)) if self.samples > spp => first,
+            _ => start,
+        };
+        self.span = Some((first, Instant::now()));
         Ok(())
     }
 
@@ -349,7 +388,6 @@ impl Session {
         let mut settings = self.prepared.scene.settings.clone();
         settings.width = w;
         settings.height = h;
-        settings.spp = self.params.spp_per_pass.max(1);
         settings.max_depth = self.params.max_depth.max(1);
         settings.integrator = self.params.integrator;
         // A new seed per pass: independent samples that average out.
@@ -366,6 +404,15 @@ impl Session {
             self.auto = Backend::Cpu;
             self.auto_failure = Some(crate::error_chain(&e));
         }
+        // The user's samples per pass at least, more once the view rests,
+        // never past the accumulation's end.
+        let left = self.params.max_samples.saturating_sub(self.samples).max(1);
+        let grown = if self.params.grow_passes {
+            self.pass_spp.max(self.resting_floor())
+        } else {
+            1
+        };
+        settings.spp = self.params.spp_per_pass.max(grown).min(left).max(1);
         let renderer: &mut dyn Renderer = match self.backend() {
             Backend::Gpu => self.gpu.as_mut().expect("ensure_gpu built it"),
             _ => &mut cpu,
@@ -375,6 +422,48 @@ impl Session {
             return Ok(None);
         }
         Ok(Some((out.image, out.rays, settings.spp)))
+    }
+
+    /// The fewest samples of a pass once the view has rested for one: on
+    /// the GPU, the samples one invocation takes per dispatch in `render`
+    /// (`LavapipeLimits::samples_per_invocation`: 8 on lavapipe, 4
+    /// elsewhere), since passes of fewer leave each invocation's fixed
+    /// cost (stack set-up, camera ray, launch) to fewer samples:
+    /// measured with `kdray bench --viewer scenes/outdoor.toml
+    /// --viewer-backend gpu` on lavapipe, 1-sample passes ran at 82 % of
+    /// `render`'s rays/s (docs/bench/measurements.md). The first pass after a
+    /// change keeps 1 sample, so a move shows at once; the CPU renders a
+    /// sample at a time per pixel anyway (1).
+    fn resting_floor(&self) -> u32 {
+        match (&self.ctx, self.backend()) {
+            (Some(ctx), Backend::Gpu) if self.samples > 0 => {
+                crate::gpu::renderer::LavapipeLimits::of(&ctx.info).samples_per_invocation
+            }
+            _ => 1,
+        }
+    }
+
+    /// The AOVs ([`crate::aov`]) of the current view at the accumulation's
+    /// size, `spp` samples, on the backend that renders the passes.
+    pub fn aovs(&mut self, spp: u32) -> Result<crate::aov::Aovs> {
+        self.apply_params();
+        let (w, h) = if self.sum.is_empty() {
+            self.params.scaled_size()
+        } else {
+            self.size
+        };
+        let mut settings = self.prepared.scene.settings.clone();
+        settings.width = w;
+        settings.height = h;
+        settings.spp = spp.max(1);
+        settings.max_depth = self.params.max_depth.max(1);
+        settings.integrator = self.params.integrator;
+        if self.backend() == Backend::Gpu {
+            self.ensure_gpu()?;
+            let gpu = self.gpu.as_mut().expect("ensure_gpu built it");
+            return Ok(Renderer::render_aovs(gpu, &self.prepared, &settings)?.expect("the GPU has an AOV pass"));
+        }
+        Ok(crate::aov::render_cpu(&self.prepared, &settings))
     }
 
     /// The accumulated image (mean of all samples); black before the first
@@ -481,6 +570,12 @@ pub struct WorkerFrame {
     pub samples: u32,
     pub stats: PassStats,
     pub heat_max: u32,
+    /// Seconds the accumulation of `image` took ([`Session::elapsed_s`]).
+    pub elapsed_s: f64,
+    /// `image` denoised at `denoised.1` samples per pixel (with `denoise`
+    /// on), in `denoised.2` ms (AOVs included); or why it could not be.
+    pub denoised: Option<(Arc<Image>, u32, f64)>,
+    pub denoise_error: Option<String>,
     /// Set while the current parameters fail to render.
     pub error: Option<String>,
     /// The parameters `image` was rendered with.
@@ -506,6 +601,10 @@ pub struct WorkerInfo {
 
 enum Msg {
     Params(RenderParams),
+    /// Denoise when the view rests (on or off).
+    Denoise(bool),
+    /// Denoise the accumulation now.
+    DenoiseNow,
     Quit,
 }
 
@@ -577,6 +676,17 @@ impl Worker {
         let _ = self.tx.send(Msg::Params(p));
     }
 
+    /// Denoise the accumulated image whenever the view rests (its samples
+    /// reach 4, 16, 64, … and when it is done), or stop doing so.
+    pub fn set_denoise(&self, on: bool) {
+        let _ = self.tx.send(Msg::Denoise(on));
+    }
+
+    /// Denoise the accumulated image now (once).
+    pub fn denoise_now(&self) {
+        let _ = self.tx.send(Msg::DenoiseNow);
+    }
+
     /// The latest published frame.
     pub fn latest(&self) -> Option<WorkerFrame> {
         self.latest.lock().unwrap_or_else(|e| e.into_inner()).clone()
@@ -631,6 +741,7 @@ fn worker_loop(
     (sh.repaint)();
     let mut serial = 0u64;
     let mut failed = false;
+    let mut dn = DenoiseState::default();
     loop {
         // Idle (done or failed): wait for new parameters; else just drain.
         let mut next = None;
@@ -646,13 +757,22 @@ fn worker_loop(
             match m {
                 Msg::Quit => return,
                 Msg::Params(p) => newest = Some(p),
+                Msg::Denoise(on) => dn.enabled = on,
+                Msg::DenoiseNow => dn.now = true,
             }
         }
         if let Some(p) = newest {
             if p != *session.params() {
                 failed = false;
+                dn.reset();
             }
             session.set_params(p);
+        }
+        if dn.due(&session) {
+            dn.run(&mut session);
+            serial += 1;
+            publish(&session, &sh, &dn, serial, None);
+            continue;
         }
         if session.is_done() || failed {
             continue;
@@ -669,17 +789,91 @@ fn worker_loop(
         }
         publish_info(&session);
         serial += 1;
+        publish(&session, &sh, &dn, serial, error);
+    }
+}
+
+/// Publishes the session's accumulated image (and the latest denoised one).
+fn publish(session: &Session, sh: &Shared, dn: &DenoiseState, serial: u64, error: Option<String>) {
+    {
         let frame = WorkerFrame {
             image: Arc::new(session.image()),
             samples: session.samples(),
             stats: session.stats(),
             heat_max: session.heat_max(),
+            elapsed_s: session.elapsed_s(),
+            denoised: dn.denoised.clone(),
+            denoise_error: dn.error.clone(),
             error,
             params: session.params().clone(),
             serial,
         };
         *sh.latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame);
         (sh.repaint)();
+    }
+}
+
+/// The worker's denoising: on or off, what was denoised last, the device.
+#[derive(Default)]
+struct DenoiseState {
+    enabled: bool,
+    now: bool,
+    /// Samples per pixel of the latest denoised image (0: none yet).
+    at: u32,
+    denoised: Option<(Arc<Image>, u32, f64)>,
+    error: Option<String>,
+    denoiser: Option<crate::denoise::Denoiser>,
+}
+
+impl DenoiseState {
+    /// The parameters changed: the denoised image is of another view.
+    fn reset(&mut self) {
+        self.at = 0;
+        self.denoised = None;
+    }
+
+    /// Asked for now, or on and the view at rest: its samples reached 4× the
+    /// last denoised image's (4 at first), or the accumulation is done.
+    fn due(&self, s: &Session) -> bool {
+        let n = s.samples();
+        if n == 0 || s.params().mode != ViewMode::Render {
+            return false;
+        }
+        if self.now {
+            return true;
+        }
+        self.enabled && n > self.at && (n >= (4 * self.at).max(4) || s.is_done())
+    }
+
+    fn run(&mut self, s: &mut Session) {
+        self.now = false;
+        let start = Instant::now();
+        let n = s.samples();
+        let result = (|| -> Result<Image> {
+            if self.denoiser.is_none() {
+                self.denoiser = Some(crate::denoise::Denoiser::new()?);
+            }
+            // The auxiliaries need few samples: their noise is edges and
+            // glass, which the denoiser prefilters.
+            let aovs = s.aovs(n.min(16))?;
+            let image = s.image();
+            self.denoiser
+                .as_ref()
+                .expect("made above")
+                .denoise(&image, &aovs.albedo, &aovs.normal)
+        })();
+        self.at = n;
+        match result {
+            Ok(img) => {
+                self.denoised = Some((Arc::new(img), n, start.elapsed().as_secs_f64() * 1e3));
+                self.error = None;
+            }
+            Err(e) => {
+                self.error = Some(crate::error_chain(&e));
+                // Without the library it will not work later either.
+                self.enabled = false;
+            }
+        }
     }
 }
 

@@ -31,6 +31,11 @@ pub struct ViewerSettings {
     pub max_samples: u32,
     /// Whether the side panel is shown (P toggles it).
     pub panel_open: bool,
+    /// Exposure and tone curve of the window and of PNG screenshots.
+    pub tone: crate::tonemap::ToneMap,
+    /// Show the accumulation denoised (Open Image Denoise) once the view
+    /// rests.
+    pub denoise: bool,
 }
 
 impl Default for ViewerSettings {
@@ -47,6 +52,8 @@ impl Default for ViewerSettings {
             fly_speed: 0.5,
             max_samples: 1024,
             panel_open: true,
+            tone: crate::tonemap::ToneMap::default(),
+            denoise: false,
         }
     }
 }

@@ -21,6 +21,7 @@ pub fn settings(width: u32, height: u32, spp: u32) -> RenderSettings {
         light_samples: 1,
         shadows_through_glass: false,
         background: Vec3::new(0.1, 0.12, 0.15),
+        sample_clamp: None,
     }
 }
 

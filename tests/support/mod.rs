@@ -1,6 +1,6 @@
 //! The support module of the integration tests, one for all of them
 //! (`mod support;` in a test file): scenes built in code (`common`,
-//! `gpu_scenes`, `path_scenes`), the extreme suite's render-and-check helpers (`extreme`),
+//! `gpu_scenes`, `path_scenes`), statistics of noisy renders (`stats`: replicas, power), the extreme suite's render-and-check helpers (`extreme`),
 //! the golden images' loading and comparison (`golden`), and the one GPU
 //! context helper. Each test binary uses part of it.
 #![allow(dead_code)]
@@ -11,6 +11,7 @@ pub mod extreme;
 pub mod golden;
 pub mod gpu_scenes;
 pub mod path_scenes;
+pub mod stats;
 
 use kdray::gpu::GpuContext;
 

@@ -103,20 +103,98 @@ pub fn tiny_emitter_over_grazing_glossy(w: u32, h: u32, spp: u32) -> Scene {
     s
 }
 
-/// Asserts that every two of `strategies`' estimates of one expectation,
-/// `stats[k] = (mean, standard error, _)`, agree within z < 4 (a false
-/// alarm about once in 16,000 pairs for Gaussian errors).
-pub fn means_agree<S: std::fmt::Debug>(strategies: &[S], stats: &[(f64, f64, f64)]) {
-    for i in 0..stats.len() {
-        for j in i + 1..stats.len() {
-            let ((mi, ei, _), (mj, ej, _)) = (stats[i], stats[j]);
-            let z = (mi - mj).abs() / (ei * ei + ej * ej).sqrt();
-            assert!(
-                z < 4.0,
-                "{:?} vs {:?}: {mi} vs {mj} (z = {z:.1})",
-                strategies[i],
-                strategies[j]
-            );
+/// The camera inside a closed glass sphere (radius 1, `ior`) under the
+/// constant environment `c`, its eye 0.8 from the centre (> 1/ior for
+/// ior > 1.25), looking across the sphere so that the image holds rays of
+/// every impact parameter `b = |eye × d|` from about 0.2 to 0.8. A ray's
+/// `b` never changes inside the sphere (every reflection keeps its angle
+/// to the normal), so a ray with `b > 1/ior` is totally reflected at every
+/// hit, forever: it never leaves, and the path integrator returns 0 for it
+/// at `max_depth`; one with `b < 1/ior` leaves with β = ior², so its pixel
+/// is `ior² · c` exactly. [`tir_pixel_classes`] says which pixels are which.
+pub fn camera_inside_glass_tir(c: Vec3, ior: f32, settings: RenderSettings) -> Scene {
+    let mut s = scene(
+        camera(Vec3::new(0.8, 0.0, 0.0), Vec3::new(0.2, 0.1, -0.8), Vec3::Y, 70.0),
+        RenderSettings {
+            background: c,
+            ..settings
+        },
+        vec![Bsdf::Glass {
+            ior,
+            tint: Vec3::ONE,
+            roughness: 0.0,
+        }],
+    );
+    add_sphere(&mut s, Vec3::ZERO, 1.0, 0);
+    s
+}
+
+/// Per pixel of [`camera_inside_glass_tir`]'s image: `Some(true)` when every
+/// ray through the pixel has `b < 0.9 / ior` (it leaves: `ior² · c`; near
+/// `1/ior` the Fresnel reflectance approaches 1 and a path could need more
+/// vertices than `max_depth`, hence the margin), `Some(false)` when every
+/// ray has `b > 1.02 / ior` (trapped: 0), `None` between (not checked). The
+/// extremes of `b` over a pixel are taken at its corners and edges,
+/// sampled 5 × 5 (b varies smoothly and by little across one pixel).
+pub fn tir_pixel_classes(s: &Scene) -> Vec<Option<bool>> {
+    let Bsdf::Glass { ior, .. } = s.materials[0].bsdf else {
+        panic!("not the TIR scene")
+    };
+    let (w, h) = (s.settings.width, s.settings.height);
+    let frame = s.camera.frame(w, h);
+    let r = s.spheres[0].radius;
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let bs: Vec<f32> = (0..25)
+                .map(|k| {
+                    let d = frame.direction(x as f32 + (k % 5) as f32 / 4.0, y as f32 + (k / 5) as f32 / 4.0, w, h);
+                    frame.eye.cross(d).length()
+                })
+                .collect();
+            let (lo, hi) = bs.iter().fold((f32::MAX, 0.0f32), |(a, b), &v| (a.min(v), b.max(v)));
+            if hi < 0.9 * r / ior {
+                Some(true)
+            } else if lo > 1.02 * r / ior {
+                Some(false)
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+/// Checks `img` of [`camera_inside_glass_tir`] against its closed form:
+/// leaving pixels `ior² · c` to 1e-5, trapped ones exactly 0; both kinds
+/// must be numerous (at least a quarter of the image each).
+pub fn check_tir_image(what: &str, s: &Scene, img: &kdray::image::Image) {
+    let Bsdf::Glass { ior, .. } = s.materials[0].bsdf else {
+        panic!("not the TIR scene")
+    };
+    let expect = ior * ior * s.settings.background;
+    let classes = tir_pixel_classes(s);
+    let (mut out, mut trapped) = (0, 0);
+    for (p, class) in img.pixels.iter().zip(&classes) {
+        match class {
+            Some(true) => {
+                out += 1;
+                let e = ((*p - expect) / expect).abs().max_element();
+                assert!(e < 1e-5, "{what}: a leaving pixel is {p}, not n²c = {expect}");
+            }
+            Some(false) => {
+                trapped += 1;
+                assert!(
+                    *p == Vec3::ZERO,
+                    "{what}: a trapped pixel is {p}, not 0 (light leaked through TIR)"
+                );
+            }
+            None => {}
         }
     }
+    let n = classes.len();
+    eprintln!("{what}: {out} leaving pixels n²c, {trapped} trapped pixels 0, of {n}");
+    assert!(
+        out >= n / 4 && trapped >= n / 4,
+        "{what}: {out} leaving, {trapped} trapped of {n}"
+    );
 }

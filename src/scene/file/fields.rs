@@ -247,6 +247,23 @@ pub(super) struct GlassFields {
     pub(super) emission: Option<Splat3>,
 }
 
+/// `type = "pbr"`: glTF's metallic-roughness BRDF (`Bsdf::Pbr`).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct PbrFields {
+    pub(super) base_color: Splat3,
+    /// In [0, 1]: 0 dielectric, 1 metal.
+    pub(super) metallic: Num,
+    /// GGX roughness in [0, 1] (α = roughness²; 0 is the narrowest lobe,
+    /// not a delta).
+    pub(super) roughness: Num,
+    /// The dielectric's index (F0 = ((ior−1)/(ior+1))²), at least 1;
+    /// absent: 1.5 (glTF's default, F0 = 0.04).
+    pub(super) ior: Option<Num>,
+    /// Emitted radiance (path integrator), any material.
+    pub(super) emission: Option<Splat3>,
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct PointFields {

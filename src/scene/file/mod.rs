@@ -127,6 +127,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
         },
         warnings: b.warnings,
         ground_triangles: 0,
+        framed_lights: false,
     })
 }
 
@@ -365,6 +366,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                         )
                     })?,
             },
+            sample_clamp: None,
         })
     }
 
@@ -431,7 +433,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                 "`materials` must be a table of named materials (write `[materials.NAME]` sections)",
             ));
         };
-        let kinds = ["diffuse", "glossy", "metal", "mirror", "glass"];
+        let kinds = ["diffuse", "glossy", "metal", "mirror", "glass", "pbr"];
         for (name, m) in table.iter() {
             let what = format!("material `{}`", name.get_ref());
             let emission;
@@ -485,6 +487,29 @@ impl<'a, 'i> Builder<'a, 'i> {
                         reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
                         fresnel: k == "metal",
                         roughness: check_roughness(&cx, m, f.roughness)?,
+                    }
+                }
+                "pbr" => {
+                    let f: PbrFields = self.fields(m, &what)?;
+                    emission = f.emission;
+                    if !(0.0..=1.0).contains(&f.metallic.0) {
+                        return Err(cx.err(
+                            &field_span(m, "metallic"),
+                            format!("`metallic` must be in [0, 1] (got {})", f.metallic.0),
+                        ));
+                    }
+                    let ior = f.ior.map_or(1.5, |n| n.0);
+                    if ior < 1.0 {
+                        return Err(cx.err(
+                            &field_span(m, "ior"),
+                            format!("pbr `ior` must be at least 1 (got {ior})"),
+                        ));
+                    }
+                    Bsdf::Pbr {
+                        base_color: check_unit(&cx, m, "base_color", f.base_color.0)?,
+                        metallic: f.metallic.0,
+                        roughness: check_roughness(&cx, m, Some(f.roughness))?,
+                        ior,
                     }
                 }
                 _ => {

@@ -7,7 +7,7 @@
 //!   `TRIANGLES` primitives (other modes are warned and skipped), their
 //!   normals when present (else computed, as for OBJ), mirrored transforms
 //!   with their winding restored;
-//! - PBR metallic-roughness materials mapped onto kdray's
+//! - PBR metallic-roughness materials as glTF's BRDF itself, `Bsdf::Pbr`
 //!   ([`map_material`]), emission (`emissiveFactor` ×
 //!   `KHR_materials_emissive_strength`), base-colour textures (PNG or
 //!   JPEG, from a file, a data URI or a buffer view; the sampler's wrap
@@ -50,10 +50,6 @@ const LUMENS_PER_WATT: f32 = 683.0;
 /// nodes count each time): past it the file is refused before memory runs
 /// out (about 100 bytes a triangle once built).
 const MAX_TRIANGLES: usize = 100_000_000;
-
-/// Glossy exponents above this are rendered as this (a roughness near 0
-/// would give an infinite Blinn-Phong exponent).
-const MAX_EXPONENT: f32 = 10_000.0;
 
 /// Loads a `.gltf` or `.glb` file; external buffers resolve against its
 /// directory.
@@ -503,18 +499,17 @@ fn image_texture(
     }
 }
 
-/// One glTF material as kdray's (and a note when the mapping drops
+/// One glTF material as kdray's (and a note when the mapping changes
 /// something):
-/// - `KHR_materials_transmission` factor ≥ 0.5 → glass (ior from
-///   `KHR_materials_ior`, default 1.5; the base colour tints it);
-/// - metallic ≥ 0.5 → metal (reflectance = base colour, Schlick Fresnel);
-///   roughness is not modelled for metals (noted when above 0.2);
-/// - otherwise a dielectric: roughness ≥ 0.9 → diffuse (albedo = base
-///   colour); below, glossy Blinn-Phong with specular 0.04 (the F0 of
-///   glTF's dielectric), the albedo scaled by 0.96 so the two sum to at
-///   most 1, and exponent 2/α² − 2 with α = roughness² (the Blinn-Phong
-///   lobe of the same width as a Beckmann lobe of that α), at most
-///   10,000.
+/// - `KHR_materials_transmission` factor ≥ 0.5 → rough glass (ior from
+///   `KHR_materials_ior`, default 1.5; the base colour tints it; the
+///   material's roughness);
+/// - otherwise glTF's metallic-roughness BRDF as the specification defines
+///   it, [`Bsdf::Pbr`] (base colour, metallic, roughness and the
+///   `KHR_materials_ior` index, default 1.5), no approximation.
+///
+/// Factors outside their range (or not finite) are clamped into it, or
+/// given glTF's default, with a note.
 pub fn map_material(m: &gltf::Material) -> (Bsdf, Option<String>) {
     let pbr = m.pbr_metallic_roughness();
     let c = pbr.base_color_factor();
@@ -524,46 +519,50 @@ pub fn map_material(m: &gltf::Material) -> (Bsdf, Option<String>) {
     } else {
         Vec3::splat(0.7)
     };
-    let clamped = (base != raw).then(|| format!("baseColorFactor {raw} is outside [0, 1]: {base} is used"));
-    let metallic = pbr.metallic_factor();
-    let roughness = pbr.roughness_factor().clamp(0.0, 1.0);
-    let roughness = if roughness.is_finite() { roughness } else { 1.0 };
+    let mut notes = Vec::new();
+    if base != raw {
+        notes.push(format!("baseColorFactor {raw} is outside [0, 1]: {base} is used"));
+    }
+    // `clamp` keeps a NaN: the default (1, as glTF's) replaces it.
+    let unit = |name: &str, x: f32, notes: &mut Vec<String>| {
+        let v = if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
+        if v != x {
+            notes.push(format!("{name} {x} is outside [0, 1]: {v} is used"));
+        }
+        v
+    };
+    let metallic = unit("metallicFactor", pbr.metallic_factor(), &mut notes);
+    let roughness = unit("roughnessFactor", pbr.roughness_factor(), &mut notes);
+    let raw_ior = m.ior().unwrap_or(1.5);
+    let ior = if raw_ior.is_finite() && raw_ior >= 1.0 {
+        raw_ior
+    } else {
+        1.5
+    };
+    if ior != raw_ior {
+        notes.push(format!("KHR_materials_ior {raw_ior} is below 1: 1.5 is used"));
+    }
+    let note = (!notes.is_empty()).then(|| notes.join("; "));
     if let Some(t) = m.transmission()
         && t.transmission_factor() >= 0.5
     {
-        let ior = m.ior().unwrap_or(1.5);
-        let ior = if ior.is_finite() && ior >= 1.0 { ior } else { 1.5 };
         return (
             Bsdf::Glass {
                 ior,
                 tint: base,
                 roughness,
             },
-            clamped,
+            note,
         );
     }
-    if metallic >= 0.5 {
-        return (
-            Bsdf::Metal {
-                reflectance: base,
-                fresnel: true,
-                roughness,
-            },
-            clamped,
-        );
-    }
-    if roughness >= 0.9 {
-        return (Bsdf::Diffuse { albedo: base }, clamped);
-    }
-    let alpha = (roughness * roughness).max(1e-6);
-    let exponent = (2.0 / (alpha * alpha) - 2.0).min(MAX_EXPONENT);
     (
-        Bsdf::Glossy {
-            albedo: base * 0.96,
-            specular: Vec3::splat(0.04),
-            exponent,
+        Bsdf::Pbr {
+            base_color: base,
+            metallic,
+            roughness,
+            ior,
         },
-        clamped,
+        note,
     )
 }
 
