@@ -526,23 +526,40 @@ fn unwritable_outputs_are_refused_before_loading() {
     assert!(!ok_png.exists());
 
     // A read-only folder, as a user the permissions apply to.
-    let ro = d.join("read_only");
-    let rw = d.join("writable");
-    std::fs::create_dir_all(&ro).unwrap();
-    std::fs::create_dir_all(&rw).unwrap();
     use std::os::unix::fs::PermissionsExt;
-    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
-    std::fs::set_permissions(&rw, std::fs::Permissions::from_mode(0o777)).unwrap();
     let root = Command::new("id")
         .arg("-u")
         .output()
         .map(|o| text(&o.stdout).trim() == "0")
         .unwrap_or(false);
+    // `nobody` must reach the binary, the scene and both folders, and the
+    // checkout may lie in a folder only root can enter (`mktemp -d` makes
+    // it 0700; CI's clone did, and the read-only case then failed with
+    // "does not exist"): as root, the user's binary and scene are copies
+    // in a fresh 0755 folder under the temp dir (/tmp, world-enterable).
+    let user_dir = if root {
+        let u = std::env::temp_dir().join(format!("kdray-as-user-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&u);
+        std::fs::create_dir_all(&u).unwrap();
+        std::fs::set_permissions(&u, std::fs::Permissions::from_mode(0o755)).unwrap();
+        std::fs::copy(env!("CARGO_BIN_EXE_kdray"), u.join("kdray")).unwrap();
+        std::fs::copy(&s, u.join("cornell.toml")).unwrap();
+        u
+    } else {
+        d.clone()
+    };
+    let user_scene = if root { user_dir.join("cornell.toml") } else { s.clone() };
+    let ro = user_dir.join("read_only");
+    let rw = user_dir.join("writable");
+    std::fs::create_dir_all(&ro).unwrap();
+    std::fs::create_dir_all(&rw).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    std::fs::set_permissions(&rw, std::fs::Permissions::from_mode(0o777)).unwrap();
     let as_user = |args: &[OsString]| -> Output {
         let mut c = if root {
             let mut c = Command::new("setpriv");
             c.args(["--reuid=nobody", "--regid=nogroup", "--clear-groups"]);
-            c.arg(env!("CARGO_BIN_EXE_kdray"));
+            c.arg(user_dir.join("kdray"));
             c
         } else {
             kdray()
@@ -559,7 +576,7 @@ fn unwritable_outputs_are_refused_before_loading() {
     }
     if ran_as_user {
         let args = |out: &Path, extra: &[&str]| {
-            let mut a = vec![p(&s)];
+            let mut a = vec![p(&user_scene)];
             a.extend(os(&small));
             a.extend(["-o".into(), p(out)]);
             a.extend(os(extra));
@@ -591,6 +608,10 @@ fn unwritable_outputs_are_refused_before_loading() {
             text(&o.stderr)
         );
         assert!(rw.join("y.png").exists() && rw.join("y.json").exists());
+    }
+    if root {
+        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let _ = std::fs::remove_dir_all(&user_dir);
     }
 
     // A full disk: a tmpfs filled to the last byte.
