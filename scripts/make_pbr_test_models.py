@@ -8,27 +8,54 @@
   0 on the left to 1 on the right), base colour (0.9, 0.55, 0.25), like
   Khronos' MetalRoughSpheres (which cannot be fetched here), with a
   camera and a point light, on a grey floor.
+- tests/data/gltf/pbr_textured.gltf: the textures of issue 31, step 1 (a
+  few kB): two spheres with an 8 x 8 metallicRoughnessTexture (linear; B =
+  metallic rising with u, G = roughness rising with v) under
+  KHR_texture_transform (scale, rotation), the second also with a
+  base-colour checker (offset, scale), and an emissive panel (an 8 x 8 sRGB
+  emissiveTexture of warm and cool stripes and black cells, rotated,
+  scaled and offset; emissiveFactor 1 x KHR_materials_emissive_strength 3)
+  lighting them and a grey floor, with a dim point light.
 
-Buffers are embedded as base64 data URIs (self-contained text). Standard
-library only.
+Buffers and images are embedded as base64 data URIs (self-contained
+text). Standard library only (PNG written with zlib).
 """
 import base64
 import json
 import math
 import struct
+import zlib
 
 STEPS = 5
 
 
-def uv_sphere(rings=12, segments=24):
+def png(w, h, pixel):
+    """An 8-bit RGB PNG of w x h whose pixel (x, y) (y = 0 the top row) is pixel(x, y)."""
+    raw = b"".join(b"\0" + bytes(c for x in range(w) for c in pixel(x, y)) for y in range(h))
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
+
+
+def data_uri(mime, data):
+    return "data:%s;base64,%s" % (mime, base64.b64encode(data).decode())
+
+
+def uv_sphere(rings=12, segments=24, uvs=None):
     """Positions (= normals) and u16 indices of the unit sphere, wound
-    counter-clockwise seen from outside."""
+    counter-clockwise seen from outside; texture coordinates (u = j /
+    segments, v = i / rings from the top) appended to `uvs` if given."""
     pos, idx = [], []
     for i in range(rings + 1):
         th = math.pi * i / rings
         for j in range(segments + 1):
             ph = 2 * math.pi * j / segments
             pos.append([math.sin(th) * math.cos(ph), math.cos(th), -math.sin(th) * math.sin(ph)])
+            if uvs is not None:
+                uvs.append([j / segments, i / rings])
     for i in range(rings):
         for j in range(segments):
             a = i * (segments + 1) + j
@@ -42,7 +69,7 @@ def uv_sphere(rings=12, segments=24):
     return pos, idx
 
 
-def main():
+def spheres():
     pos, idx = uv_sphere()
     floor = [[-4, 0, -3], [4, 0, -3], [4, 0, 3], [-4, 0, 3]]
     floor_idx = [0, 2, 1, 0, 3, 2]
@@ -106,6 +133,119 @@ def main():
     with open("tests/data/gltf/pbr_spheres.gltf", "w") as f:
         json.dump(doc, f, indent=1)
         f.write("\n")
+
+
+def metal_rough_png():
+    # Linear data: G = roughness (rows, 0.1 at the top to 0.9), B = metallic
+    # (columns, 0 to 1); R unused (occlusion in packed ORM textures).
+    return png(8, 8, lambda x, y: (255, round(255 * (0.1 + 0.8 * y / 7)), round(255 * x / 7)))
+
+
+def emissive_png():
+    warm, cool, black = (255, 170, 60), (60, 140, 255), (0, 0, 0)
+    return png(8, 8, lambda x, y: black if (x // 2 + y // 2) % 3 == 2 else (warm if x < 4 else cool))
+
+
+def checker_png():
+    return png(4, 4, lambda x, y: (230, 230, 230) if (x + y) % 2 == 0 else (90, 90, 90))
+
+
+def textured():
+    uvs = []
+    pos, idx = uv_sphere(uvs=uvs)
+    # The panel: x in [-1.2, 1.2], y in [0.3, 1.9], z = -1.2, facing +z;
+    # uv (0, 0) at its top-left corner.
+    panel = [[-1.2, 1.9, -1.2], [-1.2, 0.3, -1.2], [1.2, 0.3, -1.2], [1.2, 1.9, -1.2]]
+    panel_uv = [[0, 0], [0, 1], [1, 1], [1, 0]]
+    panel_idx = [0, 1, 2, 0, 2, 3]
+    floor = [[-3, 0, -2], [3, 0, -2], [3, 0, 3], [-3, 0, 3]]
+    floor_idx = [0, 2, 1, 0, 3, 2]
+    blob = b""
+    views, accessors = [], []
+
+    def add(data, count, kind, ctype, target, minmax=None):
+        nonlocal blob
+        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data), "target": target})
+        blob += data + b"\0" * (-len(data) % 4)
+        a = {"bufferView": len(views) - 1, "componentType": ctype, "count": count, "type": kind}
+        if minmax:
+            a["min"], a["max"] = minmax
+        accessors.append(a)
+        return len(accessors) - 1
+
+    vec3 = lambda vs: b"".join(struct.pack("<3f", *v) for v in vs)
+    vec2 = lambda vs: b"".join(struct.pack("<2f", *v) for v in vs)
+    u16 = lambda vs: struct.pack("<%dH" % len(vs), *vs)
+    sp = add(vec3(pos), len(pos), "VEC3", 5126, 34962, ([-1, -1, -1], [1, 1, 1]))
+    sn = add(vec3(pos), len(pos), "VEC3", 5126, 34962)
+    st = add(vec2(uvs), len(uvs), "VEC2", 5126, 34962)
+    si = add(u16(idx), len(idx), "SCALAR", 5123, 34963)
+    pp = add(vec3(panel), 4, "VEC3", 5126, 34962, ([-1.2, 0.3, -1.2], [1.2, 1.9, -1.2]))
+    pt = add(vec2(panel_uv), 4, "VEC2", 5126, 34962)
+    pi = add(u16(panel_idx), 6, "SCALAR", 5123, 34963)
+    fp = add(vec3(floor), 4, "VEC3", 5126, 34962, ([-3, 0, -2], [3, 0, 3]))
+    fi = add(u16(floor_idx), 6, "SCALAR", 5123, 34963)
+    xf = lambda **kw: {"extensions": {"KHR_texture_transform": kw}}
+    materials = [
+        {"name": "metal-rough sphere",
+         "pbrMetallicRoughness": {
+             "baseColorFactor": [0.9, 0.6, 0.3, 1], "metallicFactor": 1, "roughnessFactor": 1,
+             "metallicRoughnessTexture": {"index": 0, **xf(scale=[2, 1])}}},
+        {"name": "checker metal-rough sphere",
+         "pbrMetallicRoughness": {
+             "baseColorFactor": [0.8, 0.8, 1, 1], "metallicFactor": 0.8, "roughnessFactor": 0.9,
+             "baseColorTexture": {"index": 2, **xf(offset=[0.125, 0], scale=[6, 3])},
+             "metallicRoughnessTexture": {"index": 0, **xf(rotation=1.0, scale=[1, 2])}}},
+        {"name": "emissive panel",
+         "pbrMetallicRoughness": {"baseColorFactor": [0.1, 0.1, 0.1, 1], "metallicFactor": 0, "roughnessFactor": 1},
+         "emissiveFactor": [1, 1, 1],
+         "emissiveTexture": {"index": 1, **xf(offset=[0.3, 0.1], rotation=0.4, scale=[1.5, 1.25])},
+         "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 3}}},
+        {"name": "floor", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1],
+                                                   "metallicFactor": 0, "roughnessFactor": 1}},
+    ]
+    sphere_attrs = {"POSITION": sp, "NORMAL": sn, "TEXCOORD_0": st}
+    meshes = [
+        {"primitives": [{"attributes": sphere_attrs, "indices": si, "material": 0}]},
+        {"primitives": [{"attributes": sphere_attrs, "indices": si, "material": 1}]},
+        {"primitives": [{"attributes": {"POSITION": pp, "TEXCOORD_0": pt}, "indices": pi, "material": 2}]},
+        {"primitives": [{"attributes": {"POSITION": fp}, "indices": fi, "material": 3}]},
+    ]
+    nodes = [
+        {"mesh": 0, "scale": [0.5] * 3, "translation": [-0.65, 0.5, 0.2]},
+        {"mesh": 1, "scale": [0.5] * 3, "translation": [0.65, 0.5, 0.2]},
+        {"mesh": 2},
+        {"mesh": 3},
+        {"camera": 0, "translation": [0, 1.1, 4.2]},
+        {"translation": [1.5, 3, 3], "extensions": {"KHR_lights_punctual": {"light": 0}}},
+    ]
+    doc = {
+        "asset": {"version": "2.0", "generator": "kdray scripts/make_pbr_test_models.py"},
+        "extensionsUsed": ["KHR_lights_punctual", "KHR_texture_transform", "KHR_materials_emissive_strength"],
+        "extensions": {"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 1500}]}},
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "samplers": [{"wrapS": 10497, "wrapT": 10497}],
+        "images": [{"uri": data_uri("image/png", metal_rough_png())},
+                   {"uri": data_uri("image/png", emissive_png())},
+                   {"uri": data_uri("image/png", checker_png())}],
+        "textures": [{"source": 0, "sampler": 0}, {"source": 1, "sampler": 0}, {"source": 2, "sampler": 0}],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1, "aspectRatio": 1.0}}],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": len(blob), "uri": data_uri("application/octet-stream", blob)}],
+    }
+    with open("tests/data/gltf/pbr_textured.gltf", "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
+
+
+def main():
+    spheres()
+    textured()
 
 
 if __name__ == "__main__":

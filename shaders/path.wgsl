@@ -169,6 +169,8 @@ fn sample_prim(prim: u32, p: vec3<f32>, u1: f32, u2: f32) -> LightSample {
     var normal: vec3<f32>;
     var area: f32;
     var material: u32;
+    var textured = false;
+    var uv = vec2<f32>(0.0);
     if (HAS_TRIANGLES && (!HAS_SPHERES || prim < U.num_triangles)) {
         let t = triangles[prim];
         let s = sqrt(u1);
@@ -180,6 +182,12 @@ fn sample_prim(prim: u32, p: vec3<f32>, u1: f32, u2: f32) -> LightSample {
         normal = g / len;
         area = 0.5 * len;
         material = t.material;
+        // The emission texture at the sampled point, as a BSDF ray that
+        // hits it reads it (barycentrics (b2, 1 - b1 - b2) of corners 1, 2).
+        if (HAS_EMISSION_MAPS && (t.flags & TRI_FLAG_UV) != 0u) {
+            textured = true;
+            uv = surface_uv(prim, b2, 1.0 - b1 - b2);
+        }
     } else {
         let sp = spheres[prim - U.num_triangles];
         let z = 1.0 - 2.0 * u1;
@@ -197,7 +205,7 @@ fn sample_prim(prim: u32, p: vec3<f32>, u1: f32, u2: f32) -> LightSample {
         return o;
     }
     o.q = q;
-    o.le = materials[material].emission;
+    o.le = emission_at(material, textured, uv);
     o.pdf = dist2 / (cos_l * area);
     o.delta = false;
     o.aim = TARGET_PRIM;
@@ -386,7 +394,7 @@ fn path_sample(x: u32, y: u32, sample: u32) -> vec4<f32> {
         }
         let s = surface_at(o, d, hit);
         if (HAS_EMISSION) {
-            let e = materials[s.material].emission;
+            let e = emission_at(s.material, s.textured, s.uv);
             if (any(e != vec3<f32>(0.0)) && s.front) {
                 var w = 1.0;
                 if (has_prev) {

@@ -8,7 +8,9 @@
 // (pbr_none.wgsl otherwise).
 //
 // GpuMaterial of MAT_PBR: color = base colour, specular.x = metallic,
-// param = IOR, alpha = the GGX α (never 0).
+// specular.y = roughness (read only by textures.wgsl's material_at, which
+// derives alpha from it under a metallic-roughness map), param = IOR,
+// alpha = the GGX α (never 0).
 //
 // No loops here.
 

@@ -12,18 +12,22 @@ struct GpuUvs {
     uv2: vec2<f32>,
 }
 
-/// A material's texture (`GpuTexture`): texels from word `offset` of
-/// `texels`, two words per texel (r | g << 16, then b: linear 16-bit
-/// unorm); `wrap` bits 0-1 along u, 2-3 along v (TEX_WRAP_*). width 0: none.
+/// One texture slot of a material (`GpuTexture`): texels from word
+/// `offset` of `texels`, two words per texel (r | g << 16, then b: linear
+/// 16-bit unorm); `wrap` bits 0-1 along u, 2-3 along v (TEX_WRAP_*);
+/// `xform_u`, `xform_v` the coordinates' affine map (`UvTransform`).
+/// width 0: none.
 struct GpuTexture {
     offset: u32,
     width: u32,
     height: u32,
     wrap: u32,
+    xform_u: vec4<f32>,
+    xform_v: vec4<f32>,
 }
 
 @group(0) @binding(11) var<storage, read> uvs: array<GpuUvs>;
-/// One header per material, same indices as `materials`.
+/// TEX_SLOTS headers per material: row TEX_SLOTS * material + TEX_SLOT_*.
 @group(0) @binding(12) var<storage, read> textures: array<GpuTexture>;
 @group(0) @binding(13) var<storage, read> texels: array<u32>;
 
@@ -94,15 +98,52 @@ fn texture_sample(t: GpuTexture, uv: vec2<f32>) -> vec3<f32> {
     return texture_lerp(top, bottom, ay.f);
 }
 
-/// The material at surface `s`, its base colour multiplied by its texture
-/// there (`Scene::material_at`: albedo, reflectance or tint, all `color`).
+/// `UvTransform::apply`: the slot's affine map of the coordinates, same
+/// operations in the same order.
+fn uv_transform(t: GpuTexture, uv: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(
+        t.xform_u.x * uv.x + t.xform_u.y * uv.y + t.xform_u.z,
+        t.xform_v.x * uv.x + t.xform_v.y * uv.y + t.xform_v.z,
+    );
+}
+
+/// The material at surface `s` (`Scene::material_at`): its base colour
+/// (albedo, reflectance or tint, all `color`) multiplied by its texture
+/// there, and a pbr material's metallic (`specular.x`) and GGX α (from
+/// the roughness in `specular.y`) by its metallic-roughness texture's blue
+/// and green channels.
 fn material_at(s: Surface) -> GpuMaterial {
     var m = materials[s.material];
     if (s.textured) {
-        let t = textures[s.material];
+        let t = textures[TEX_SLOTS * s.material + TEX_SLOT_BASE];
         if (t.width != 0u) {
-            m.color *= texture_sample(t, s.uv);
+            m.color *= texture_sample(t, uv_transform(t, s.uv));
+        }
+        if (HAS_METAL_ROUGH_MAPS && m.kind == MAT_PBR) {
+            let r = textures[TEX_SLOTS * s.material + TEX_SLOT_METAL_ROUGH];
+            if (r.width != 0u) {
+                let mr = texture_sample(r, uv_transform(r, s.uv));
+                m.specular.x *= mr.z;
+                let roughness = m.specular.y * mr.y;
+                m.specular.y = roughness;
+                // `microfacet::alpha_of`.
+                m.alpha = max(roughness * roughness, MIN_ALPHA);
+            }
         }
     }
     return m;
+}
+
+/// The radiance material `material` emits at coordinates `uv`
+/// (`Scene::emission_at`): its emission times its emission texture there,
+/// when `textured` and it has one.
+fn emission_at(material: u32, textured: bool, uv: vec2<f32>) -> vec3<f32> {
+    let e = materials[material].emission;
+    if (HAS_EMISSION_MAPS && textured && any(e != vec3<f32>(0.0))) {
+        let t = textures[TEX_SLOTS * material + TEX_SLOT_EMISSION];
+        if (t.width != 0u) {
+            return e * texture_sample(t, uv_transform(t, uv));
+        }
+    }
+    return e;
 }

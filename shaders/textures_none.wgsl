@@ -8,3 +8,7 @@ fn surface_uv(prim: u32, u: f32, v: f32) -> vec2<f32> {
 fn material_at(s: Surface) -> GpuMaterial {
     return materials[s.material];
 }
+
+fn emission_at(material: u32, textured: bool, uv: vec2<f32>) -> vec3<f32> {
+    return materials[material].emission;
+}

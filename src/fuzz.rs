@@ -321,6 +321,17 @@ fn check_material(m: &Material, textures: usize) {
         m.texture.is_none_or(|t| (t as usize) < textures),
         "texture index out of range"
     );
+    for r in [m.maps.metal_rough, m.maps.emission].into_iter().flatten() {
+        assert!((r.texture as usize) < textures, "texture index out of range");
+    }
+    for x in [m.maps.base_transform].into_iter().chain(
+        [m.maps.metal_rough, m.maps.emission]
+            .into_iter()
+            .flatten()
+            .map(|r| r.transform),
+    ) {
+        assert!(x.is_finite(), "texture transform {x:?}");
+    }
 }
 
 fn check_bsdf(m: &Bsdf) {

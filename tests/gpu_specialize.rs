@@ -157,11 +157,19 @@ fn a_material_kind_edit_widens_the_kernel() {
 /// non-black background, which a path scene without it has black,
 /// microfacets a rough metal, mirror or glass: their roughness, or a rough
 /// metal when none is wanted, pbr a half-metallic rough pbr material, which
-/// brings microfacets).
+/// brings microfacets; a metallic-roughness map a transformed map on the
+/// pbr material, which it brings, an emission map one on the first
+/// material, which then emits).
 /// Primitives cycle through the wanted material kinds so every kind is
 /// used; each wanted light kind gets one light.
 fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     let mut f = want;
+    // A metallic-roughness map is read only on a pbr material, an emission
+    // map only on an emitting one (`Material::metal_rough_map`,
+    // `emission_map`), and either brings the texture code.
+    f.pbr |= f.metal_rough_maps;
+    f.textures |= f.metal_rough_maps || f.emission_maps;
+    f.emission |= f.emission_maps && f.path;
     f.path |= f.emission || f.environment;
     f.triangles |= f.emission && !f.spheres;
     // A pbr material brings the GGX code (`FeatureSet::closed`).
@@ -236,9 +244,13 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             },
         ),
     ];
+    let mut pbr_material = None;
     for (i, (on, m)) in kinds.into_iter().enumerate() {
         if on {
             mats.push(add_material(&mut s, &format!("m{i}"), m));
+            if matches!(m, Bsdf::Pbr { .. }) {
+                pbr_material = mats.last().copied();
+            }
         }
     }
     for (k, &m) in mats.iter().enumerate() {
@@ -282,8 +294,20 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             kdray::scene::EnvironmentMap::from_texels("test".into(), 8, 4, texels, 20.0).unwrap(),
         ));
     }
-    if f.emission {
+    if f.emission || f.emission_maps {
         s.materials[mats[0] as usize].emission = Vec3::splat(2.0);
+    }
+    // The maps read the 2×2 texture under a transform (a half turn).
+    let map = kdray::scene::TextureRef {
+        texture: 0,
+        transform: kdray::scene::UvTransform::khr([0.25, 0.0], std::f32::consts::PI, [1.0, 2.0]),
+    };
+    if f.metal_rough_maps {
+        let m = pbr_material.expect("a metallic-roughness map implies a pbr material");
+        s.materials[m as usize].maps.metal_rough = Some(map);
+    }
+    if f.emission_maps {
+        s.materials[mats[0] as usize].maps.emission = Some(map);
     }
     if f.smooth_normals {
         let t = s.triangles.last_mut().expect("smooth normals imply triangles");

@@ -508,9 +508,11 @@ fn gpu_texture_arrays_check_sizes_and_flags() {
     assert!(e.contains("has 255 texels for 16×16"), "{e}");
 }
 
-/// `KHR_texture_transform` is not applied, and said so.
+/// `KHR_texture_transform` on a base-colour texture is read, without a
+/// warning (it used to be warned and not applied; `tests/pbr_textures.rs`
+/// checks what it does to the image).
 #[test]
-fn gltf_texture_transform_is_warned() {
+fn gltf_texture_transform_is_read() {
     let dir = temp_dir("transform");
     for f in ["quadrants.png", "checker.png"] {
         std::fs::copy(data(f), dir.join(f)).unwrap();
@@ -522,12 +524,12 @@ fn gltf_texture_transform_is_warned() {
     doc["extensionsUsed"] = serde_json::json!(["KHR_lights_punctual", "KHR_texture_transform"]);
     std::fs::write(dir.join("t.gltf"), doc.to_string()).unwrap();
     let loaded = load_scene_or_model(&dir.join("t.gltf")).unwrap();
+    assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+    let photo = loaded.scene.materials.iter().find(|m| m.name == "photo").unwrap();
+    assert!(photo.texture.is_some());
     assert_eq!(
-        loaded.warnings,
-        [format!(
-            "{}: material `photo`: its base-colour texture's KHR_texture_transform (offset, rotation, scale) is not applied",
-            dir.join("t.gltf").display()
-        )]
+        photo.maps.base_transform,
+        kdray::scene::UvTransform::khr([0.5, 0.0], 0.0, [2.0, 2.0])
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

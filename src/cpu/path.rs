@@ -168,7 +168,9 @@ impl<'a> PathTracer<'a> {
                 }
                 break;
             };
-            let e = scene.emission(hit.material);
+            // The emission texture read at the hit, as next events read it
+            // at the point they sample (`sample_prim`).
+            let e = scene.emission_at(hit.material, hit.uv);
             if e != Vec3::ZERO && hit.front_face {
                 let w = match prev {
                     None => 1.0,
@@ -371,11 +373,18 @@ impl<'a> PathTracer<'a> {
     }
 
     /// A point on emissive primitive `prim` for shading point `p`: the
-    /// point, its emitted radiance towards `p` (zero from its back) and the
-    /// solid-angle density of uniform area sampling, or `None`.
+    /// point, its emitted radiance towards `p` (zero from its back; an
+    /// emission texture read at the point, as a BSDF ray that hits it
+    /// reads it) and the solid-angle density of uniform area sampling, or
+    /// `None`. The density is uniform over the area whatever the texture:
+    /// it is positive wherever the material's factor is, and the texture
+    /// only scales that, so both strategies see the same radiance and
+    /// density at every point and MIS stays unbiased (only the variance
+    /// depends on how well the power matches the texture).
     fn sample_prim(&self, prim: u32, p: Vec3, u1: f32, u2: f32) -> Option<(Vec3, Vec3, f32)> {
         let scene = self.query.scene;
         let nt = scene.triangles.len() as u32;
+        let mut uv = None;
         let (q, normal, area, material) = if prim < nt {
             let t = &scene.triangles[prim as usize];
             let s = u1.sqrt();
@@ -383,6 +392,15 @@ impl<'a> PathTracer<'a> {
             let q = t.v[0] * b1 + t.v[1] * b2 + t.v[2] * (1.0 - b1 - b2);
             let g = t.geometric_normal();
             let len = g.length();
+            if self.query.textured()
+                && let Some(c) = t.uv
+            {
+                // `SceneQuery::hit_record`'s interpolation at barycentrics
+                // (u, v) = (b2, 1 − b1 − b2) of corners 1 and 2.
+                let (u, v) = (b2, 1.0 - b1 - b2);
+                let w = 1.0 - u - v;
+                uv = Some(w * c[0] + u * c[1] + v * c[2]);
+            }
             (q, g / len, 0.5 * len, t.material)
         } else {
             let s = &scene.spheres[(prim - nt) as usize];
@@ -398,7 +416,7 @@ impl<'a> PathTracer<'a> {
         if cos_l.is_nan() || cos_l <= 0.0 || area.is_nan() || area <= 0.0 {
             return None;
         }
-        Some((q, scene.emission(material), dist2 / (cos_l * area)))
+        Some((q, scene.emission_at(material, uv), dist2 / (cos_l * area)))
     }
 
     /// True when something blocks the shadow ray from the hit at `p` to

@@ -68,6 +68,11 @@ impl<'a> SceneQuery<'a> {
         }
     }
 
+    /// [`Scene::uses_textures`]: whether hits carry texture coordinates.
+    pub fn textured(&self) -> bool {
+        self.textured
+    }
+
     /// Each light's hit-test frame (`None` for point lights), by light index.
     pub fn area_frames(&self) -> &[Option<AreaFrame>] {
         &self.area_frames

@@ -32,7 +32,7 @@ pub struct SceneArrays {
 }
 
 /// The texture buffers of a textured scene (`shaders/textures.wgsl`):
-/// texture coordinates per triangle, a texture header per material and the
+/// texture coordinates per triangle, [`TEX_SLOTS`] texture headers per material and the
 /// texels of every texture. A scene without textures gets one zeroed
 /// element of each (bindings cannot be empty), which no kernel reads.
 pub struct TextureArrays {
@@ -98,18 +98,32 @@ impl TextureArrays {
                     .flat_map(|c| [c[0] as u32 | (c[1] as u32) << 16, c[2] as u32]),
             );
         }
-        let textures = (0..scene.materials.len() as u32)
-            .map(|m| match scene.materials[m as usize].texture {
-                Some(k) if scene.texture_of(m).is_some() => {
-                    let t = &scene.textures[k as usize];
-                    GpuTexture {
-                        offset: starts[k as usize] as u32,
-                        width: t.width,
-                        height: t.height,
-                        wrap: t.wrap[0].code() | t.wrap[1].code() << 2,
-                    }
+        // TEX_SLOTS headers per material: base colour, metallic-roughness,
+        // emission.
+        let header = |r: Option<crate::scene::TextureRef>| match r {
+            Some(r) if (r.texture as usize) < scene.textures.len() => {
+                let t = &scene.textures[r.texture as usize];
+                let x = r.transform;
+                GpuTexture {
+                    offset: starts[r.texture as usize] as u32,
+                    width: t.width,
+                    height: t.height,
+                    wrap: t.wrap[0].code() | t.wrap[1].code() << 2,
+                    xform_u: [x.u[0], x.u[1], x.u[2], 0.0],
+                    xform_v: [x.v[0], x.v[1], x.v[2], 0.0],
                 }
-                _ => GpuTexture::zeroed(),
+            }
+            _ => GpuTexture::zeroed(),
+        };
+        let textures = scene
+            .materials
+            .iter()
+            .flat_map(|m| {
+                let base = m.texture.map(|texture| crate::scene::TextureRef {
+                    texture,
+                    transform: m.maps.base_transform,
+                });
+                [header(base), header(m.maps.metal_rough), header(m.maps.emission)]
             })
             .collect();
         Ok(TextureArrays {
@@ -176,9 +190,9 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
         Bsdf::Pbr {
             base_color,
             metallic,
+            roughness,
             ior,
-            ..
-        } => (base_color, MAT_PBR, Vec3::new(metallic, 0.0, 0.0), ior),
+        } => (base_color, MAT_PBR, Vec3::new(metallic, roughness, 0.0), ior),
     };
     GpuMaterial {
         color: a3(color),

@@ -108,19 +108,31 @@ crate::wgsl_mirror! {
 }
 
 crate::wgsl_mirror! {
-    /// One material's texture: `width × height` texels from word `offset` of
-    /// the texel buffer, two words each (`r | g << 16`, then `b`: linear 16-bit
-    /// unorm, [`crate::scene::UNORM16`]), row-major, top row first. `wrap` bits
-    /// 0–1: the mode along u, bits 2–3 along v ([`crate::scene::Wrap::code`]).
-    /// `width == 0`: the material has no texture.
+    /// One texture slot of a material ([`TEX_SLOTS`] rows per material, at
+    /// `TEX_SLOTS · material + slot`): `width × height` texels from word
+    /// `offset` of the texel buffer, two words each (`r | g << 16`, then `b`:
+    /// linear 16-bit unorm, [`crate::scene::UNORM16`]), row-major, top row
+    /// first. `wrap` bits 0–1: the mode along u, bits 2–3 along v
+    /// ([`crate::scene::Wrap::code`]). `xform_u`, `xform_v`: the slot's
+    /// [`crate::scene::UvTransform`] rows (`.w` unused). `width == 0`: the
+    /// slot has no texture.
     #[derive(Clone, Copy, Debug, Pod, Zeroable)]
     pub struct GpuTexture {
         pub offset: u32,
         pub width: u32,
         pub height: u32,
         pub wrap: u32,
+        pub xform_u: [f32; 4],
+        pub xform_v: [f32; 4],
     }
 }
+
+/// Texture slots per material in the texture header buffer: the base
+/// colour, the metallic-roughness map, the emission map.
+pub const TEX_SLOTS: u32 = 3;
+pub const TEX_SLOT_BASE: u32 = 0;
+pub const TEX_SLOT_METAL_ROUGH: u32 = 1;
+pub const TEX_SLOT_EMISSION: u32 = 2;
 
 crate::wgsl_mirror! {
     /// Point light (`position`, `emission` = intensity) or area light

@@ -204,6 +204,14 @@ feature_table! {
     /// kernel needs no texture buffers and no more than eight storage
     /// buffers).
     textures => "HAS_TEXTURES", files ("textures_none.wgsl", "textures.wgsl") after "bsdf.wgsl";
+    /// Some textured triangle's pbr material has a metallic-roughness
+    /// texture (`Scene::uses_map`): `material_at` reads that slot (implies
+    /// `textures`: [`FeatureSet::closed`]).
+    metal_rough_maps => "HAS_METAL_ROUGH_MAPS";
+    /// Some textured triangle's emitting material has an emission texture:
+    /// the emission of BSDF hits and next events reads that slot (implies
+    /// `textures`).
+    emission_maps => "HAS_EMISSION_MAPS";
     /// The path integrator (`[render] integrator = "path"`): the kernel
     /// runs `path_sample` (`shaders/path.wgsl`) instead of the Whitted
     /// `camera_sample`; Whitted kernels get the stand-in, never called.
@@ -228,6 +236,7 @@ impl FeatureSet {
     pub fn closed(&self) -> FeatureSet {
         let mut f = *self;
         f.microfacet |= f.pbr;
+        f.textures |= f.metal_rough_maps || f.emission_maps;
         f
     }
 
@@ -283,6 +292,8 @@ impl FeatureSet {
         f.glass_shadows = f.glass && scene.settings.shadows_through_glass;
         f.microfacet |= f.pbr;
         f.textures = scene.uses_textures();
+        f.metal_rough_maps = scene.uses_map(crate::scene::Material::metal_rough_map);
+        f.emission_maps = scene.uses_map(crate::scene::Material::emission_map);
         // Emission and the environment light only the path integrator's
         // scenes; a Whitted kernel never reads them.
         f.path = scene.settings.integrator == crate::scene::Integrator::Path;
@@ -330,7 +341,7 @@ impl FeatureSet {
         self.flags().iter().zip(other.flags()).all(|(x, y)| *x || !y)
     }
 
-    /// A covering set for composition tests (all 2^18 would take minutes
+    /// A covering set for composition tests (all 2^21 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
     /// with exactly one feature, and every set with all but one. Each guard
     /// in the WGSL tests one or two flags, so both values of each flag are
@@ -470,6 +481,8 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
     v.extend(same_names!(U32, layout: MAT_DIFFUSE, MAT_GLOSSY, MAT_METAL, MAT_MIRROR, MAT_GLASS, MAT_PBR));
     v.extend(same_names!(U32, layout: LIGHT_POINT, LIGHT_AREA, LIGHT_PRIM, TRI_EMITTER_SHIFT));
     v.extend(same_names!(U32, layout: NO_NORMALS, NO_HIT, TRI_FLAG_UV));
+    v.extend(same_names!(U32, layout: TEX_SLOTS, TEX_SLOT_BASE, TEX_SLOT_METAL_ROUGH, TEX_SLOT_EMISSION));
+    v.push(("MIN_ALPHA", F32(cpu::microfacet::MIN_ALPHA)));
     v.extend(same_names!(U32, cpu: RR_START));
     v.extend(same_names!(F32, scene: ONE_MINUS_EPSILON));
     v.extend(same_names!(U32, math: MAX_GLASS_LAYERS));

@@ -27,7 +27,7 @@ pub use gltf::{GltfModel, load_gltf, map_material, parse_gltf_bytes};
 pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str, parse_ply_bytes, parse_stl_bytes};
 pub use mtl::{MtlLibrary, MtlMaterial, MtlTexture, parse_mtl_str};
 pub use obj::{ObjModel, ObjOptions, UpAxis, load_obj, parse_obj_str};
-pub use texture::{MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, UNORM16, Wrap};
+pub use texture::{Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};
 pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};
 pub use write::model_scene_toml;
 
@@ -224,6 +224,23 @@ pub struct Material {
     /// `Scene::textures` or the model's textures). Only triangles with `uv`
     /// are textured; anything else shows the base colour.
     pub texture: Option<u32>,
+    /// glTF's other texture slots and the base colour's coordinate map
+    /// (none and the identity for every other format).
+    pub maps: MaterialMaps,
+}
+
+/// A material's texture slots besides the base colour's texture itself.
+/// All slots read the same texture coordinates (the triangle's `uv`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MaterialMaps {
+    /// `KHR_texture_transform` of [`Material::texture`]'s lookup.
+    pub base_transform: UvTransform,
+    /// glTF's `metallicRoughnessTexture` (decoded linear): its blue channel
+    /// multiplies a [`Bsdf::Pbr`]'s `metallic`, its green channel the
+    /// `roughness` (other BSDFs ignore it).
+    pub metal_rough: Option<TextureRef>,
+    /// glTF's `emissiveTexture` (sRGB): multiplies [`Material::emission`].
+    pub emission: Option<TextureRef>,
 }
 
 impl Material {
@@ -235,6 +252,7 @@ impl Material {
             bsdf,
             emission: Vec3::ZERO,
             texture: None,
+            maps: MaterialMaps::default(),
         }
     }
 
@@ -242,6 +260,39 @@ impl Material {
     /// [`Bsdf::DEFAULT`].
     pub fn default_grey() -> Material {
         Material::new("default", Bsdf::DEFAULT)
+    }
+
+    /// Its metallic-roughness map where it changes the image: only a
+    /// [`Bsdf::Pbr`] reads one (a glTF transmission material mapped to
+    /// glass keeps its factor roughness).
+    pub fn metal_rough_map(&self) -> Option<TextureRef> {
+        self.maps.metal_rough.filter(|_| matches!(self.bsdf, Bsdf::Pbr { .. }))
+    }
+
+    /// Its emission map where it changes the image: only where the
+    /// material emits (the map multiplies [`Material::emission`]).
+    pub fn emission_map(&self) -> Option<TextureRef> {
+        self.maps.emission.filter(|_| self.emission != Vec3::ZERO)
+    }
+
+    /// `self` with its texture indices moved by `base` (its model's
+    /// textures appended to a scene's from index `base`).
+    pub fn with_textures_from(self, base: u32) -> Material {
+        let shift = |r: Option<TextureRef>| {
+            r.map(|r| TextureRef {
+                texture: base + r.texture,
+                ..r
+            })
+        };
+        Material {
+            texture: self.texture.map(|t| base + t),
+            maps: MaterialMaps {
+                metal_rough: shift(self.maps.metal_rough),
+                emission: shift(self.maps.emission),
+                ..self.maps
+            },
+            ..self
+        }
     }
 
     /// `self` emitting `emission`.
@@ -521,6 +572,21 @@ impl Scene {
         self.textures.get(t as usize)
     }
 
+    /// True when material `m` has some texture that exists (base colour,
+    /// metallic-roughness or emission, whatever its kind and emission:
+    /// the texture buffers are uploaded once, and a viewer edit of the
+    /// kind or emission may make a map matter; the kernels' lookups of a
+    /// map follow [`Scene::uses_map`]).
+    pub fn has_textures(&self, m: u32) -> bool {
+        let Some(mat) = self.materials.get(m as usize) else {
+            return false;
+        };
+        let exists = |t: Option<u32>| t.is_some_and(|t| (t as usize) < self.textures.len());
+        exists(mat.texture)
+            || exists(mat.maps.metal_rough.map(|r| r.texture))
+            || exists(mat.maps.emission.map(|r| r.texture))
+    }
+
     /// True when some triangle with texture coordinates uses a textured
     /// material: what the renderers' texture code is needed for.
     pub fn uses_textures(&self) -> bool {
@@ -528,23 +594,75 @@ impl Scene {
             && self
                 .triangles
                 .iter()
-                .any(|t| t.uv.is_some() && self.texture_of(t.material).is_some())
+                .any(|t| t.uv.is_some() && self.has_textures(t.material))
+    }
+
+    /// True when some triangle with texture coordinates uses a material
+    /// whose map `slot` ([`Material::metal_rough_map`] or
+    /// [`Material::emission_map`]) has a texture: what the kernels'
+    /// lookups of that slot are needed for.
+    pub fn uses_map(&self, slot: fn(&Material) -> Option<TextureRef>) -> bool {
+        !self.textures.is_empty()
+            && self.triangles.iter().any(|t| {
+                t.uv.is_some()
+                    && self
+                        .materials
+                        .get(t.material as usize)
+                        .and_then(slot)
+                        .is_some_and(|r| (r.texture as usize) < self.textures.len())
+            })
+    }
+
+    fn map_texture(&self, r: Option<TextureRef>) -> Option<(&Texture, UvTransform)> {
+        let r = r?;
+        Some((self.textures.get(r.texture as usize)?, r.transform))
     }
 
     /// The BSDF of material `m` as seen at a hit with texture coordinates
     /// `uv` (`None` for spheres and triangles without coordinates): its
-    /// base colour multiplied by its texture there, if it has one. Both
-    /// renderers shade with this.
+    /// base colour multiplied by its texture there, if it has one, and a
+    /// pbr material's metallic and roughness by its metallic-roughness
+    /// texture's blue and green channels. Both renderers shade with this.
     #[inline]
     pub fn material_at(&self, m: u32, uv: Option<Vec2>) -> Bsdf {
-        let bsdf = self.materials[m as usize].bsdf;
-        match (uv, self.texture_of(m)) {
-            (Some(uv), Some(t)) => bsdf.with_base_color_scaled(t.sample(uv)),
-            _ => bsdf,
+        let mat = &self.materials[m as usize];
+        let mut bsdf = mat.bsdf;
+        let Some(uv) = uv else {
+            return bsdf;
+        };
+        if let Some(t) = self.texture_of(m) {
+            bsdf = bsdf.with_base_color_scaled(t.sample(mat.maps.base_transform.apply(uv)));
+        }
+        if let (
+            Some((t, xf)),
+            Bsdf::Pbr {
+                metallic, roughness, ..
+            },
+        ) = (self.map_texture(mat.maps.metal_rough), &mut bsdf)
+        {
+            let mr = t.sample(xf.apply(uv));
+            *metallic *= mr.z;
+            *roughness *= mr.y;
+        }
+        bsdf
+    }
+
+    /// The radiance material `m` emits at texture coordinates `uv` (its
+    /// `emission` times its emission texture there, if it has one and `uv`
+    /// is known).
+    #[inline]
+    pub fn emission_at(&self, m: u32, uv: Option<Vec2>) -> Vec3 {
+        let Some(mat) = self.materials.get(m as usize) else {
+            return Vec3::ZERO;
+        };
+        match (uv, self.map_texture(mat.maps.emission)) {
+            (Some(uv), Some((t, xf))) if mat.emission != Vec3::ZERO => mat.emission * t.sample(xf.apply(uv)),
+            _ => mat.emission,
         }
     }
 
-    /// The radiance material `m` emits (zero for most).
+    /// The radiance material `m` emits (zero for most), before its
+    /// emission texture ([`Scene::emission_at`]).
     #[inline]
     pub fn emission(&self, m: u32) -> Vec3 {
         self.materials.get(m as usize).map_or(Vec3::ZERO, |m| m.emission)

@@ -27,6 +27,11 @@
 //! - A texture file that is missing or cannot be decoded is a warning, and
 //!   the material keeps its base colour (what the issue asks and what
 //!   other renderers do); a texture past [`MAX_TEXTURE_SIDE`] is one too.
+//! - Data textures (glTF's metallic-roughness texture) are decoded
+//!   [`Encoding::Linear`]: the 8- or 16-bit values themselves, `k/255`,
+//!   no sRGB curve; colour textures (base colour, emission) as sRGB.
+//! - A lookup may go through an affine map of the texture coordinates
+//!   first ([`UvTransform`], glTF's `KHR_texture_transform`).
 
 use crate::math::Vec3;
 use glam::Vec2;
@@ -69,6 +74,81 @@ impl Wrap {
     }
 }
 
+/// How an 8- or 16-bit image's values are read.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Encoding {
+    /// sRGB-encoded colour (base colour and emission textures).
+    #[default]
+    Srgb,
+    /// Linear data: the value `k` of an n-bit channel is `k / (2^n − 1)`
+    /// (glTF's metallic-roughness texture).
+    Linear,
+}
+
+/// An affine map of texture coordinates, `u' = u[0]·u + u[1]·v + u[2]`,
+/// `v' = v[0]·u + v[1]·v + v[2]`, applied before the lookup with these
+/// operations in this order on both backends (`uv_transform` in
+/// `shaders/textures.wgsl`). The identity is exact (`1·u + 0·v + 0 = u`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UvTransform {
+    pub u: [f32; 3],
+    pub v: [f32; 3],
+}
+
+impl Default for UvTransform {
+    fn default() -> Self {
+        UvTransform::IDENTITY
+    }
+}
+
+impl UvTransform {
+    pub const IDENTITY: UvTransform = UvTransform {
+        u: [1.0, 0.0, 0.0],
+        v: [0.0, 1.0, 0.0],
+    };
+
+    /// glTF's `KHR_texture_transform`: `uv' = offset + R(rotation) · (scale ∘ uv)`
+    /// with `R = [[cos, sin], [−sin, cos]]` (rows): "counter-clockwise" in
+    /// glTF's v-down texture space (u = (1, 0) turns towards −v, up the
+    /// image). This is the matrix the extension's own example needs: offset
+    /// (0, 1), rotation π/2, scale (0.5, 0.5) "utilizes only the lower left
+    /// quadrant of the source image" — here `uv' = (v/2, 1 − u/2)`, in
+    /// [0, 0.5] × [0.5, 1], the lower left quadrant (v = 1 is the bottom
+    /// row). The GLSL listing in the extension's text, read as GLSL's
+    /// column-major `mat3`, is the transpose, which maps that example to
+    /// [−0.5, 0] × [1, 1.5], outside the image. three.js's
+    /// `Matrix3.setUvTransform` (row-major `set`) has this `R` too.
+    /// `tests/pbr_textures.rs` checks the example.
+    pub fn khr(offset: [f32; 2], rotation: f32, scale: [f32; 2]) -> UvTransform {
+        let (s, c) = rotation.sin_cos();
+        UvTransform {
+            u: [c * scale[0], s * scale[1], offset[0]],
+            v: [-s * scale[0], c * scale[1], offset[1]],
+        }
+    }
+
+    #[inline]
+    pub fn apply(&self, uv: Vec2) -> Vec2 {
+        Vec2::new(
+            self.u[0] * uv.x + self.u[1] * uv.y + self.u[2],
+            self.v[0] * uv.x + self.v[1] * uv.y + self.v[2],
+        )
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.u.iter().chain(&self.v).all(|x| x.is_finite())
+    }
+}
+
+/// A texture as a material slot reads it: which texture, and the map of
+/// the triangle's coordinates before the lookup.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TextureRef {
+    /// Index into `Scene::textures` (or the model's textures).
+    pub texture: u32,
+    pub transform: UvTransform,
+}
+
 /// A decoded texture, ready for both renderers.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Texture {
@@ -108,18 +188,38 @@ impl Texture {
     /// warnings. Errors are one line without the path (the caller names
     /// the file and what refers to it).
     pub fn load(path: &Path, wrap: [Wrap; 2]) -> Result<(Texture, Vec<String>), String> {
+        Texture::load_encoded(path, wrap, Encoding::Srgb)
+    }
+
+    /// [`Texture::load`] with the values read as `encoding` says.
+    pub fn load_encoded(path: &Path, wrap: [Wrap; 2], encoding: Encoding) -> Result<(Texture, Vec<String>), String> {
         let img = decode_file(path)?;
-        Texture::from_image(&path.display().to_string(), &img, wrap)
+        Texture::from_image(&path.display().to_string(), &img, wrap, encoding)
     }
 
     /// [`Texture::load`] for an image already decoded or in memory (glTF's
     /// embedded images).
     pub fn from_bytes(name: &str, bytes: &[u8], wrap: [Wrap; 2]) -> Result<(Texture, Vec<String>), String> {
-        let img = decode(image::ImageReader::new(std::io::Cursor::new(bytes)))?;
-        Texture::from_image(name, &img, wrap)
+        Texture::from_bytes_encoded(name, bytes, wrap, Encoding::Srgb)
     }
 
-    fn from_image(name: &str, img: &image::DynamicImage, wrap: [Wrap; 2]) -> Result<(Texture, Vec<String>), String> {
+    /// [`Texture::from_bytes`] with the values read as `encoding` says.
+    pub fn from_bytes_encoded(
+        name: &str,
+        bytes: &[u8],
+        wrap: [Wrap; 2],
+        encoding: Encoding,
+    ) -> Result<(Texture, Vec<String>), String> {
+        let img = decode(image::ImageReader::new(std::io::Cursor::new(bytes)))?;
+        Texture::from_image(name, &img, wrap, encoding)
+    }
+
+    fn from_image(
+        name: &str,
+        img: &image::DynamicImage,
+        wrap: [Wrap; 2],
+        encoding: Encoding,
+    ) -> Result<(Texture, Vec<String>), String> {
         let (width, height) = (img.width(), img.height());
         if width == 0 || height == 0 {
             return Err("the image is empty".into());
@@ -148,9 +248,12 @@ impl Texture {
             // 8-bit images are read as they are (no widened copy of a large
             // image), others through 16 bits; k/255 = (k·257)/65535, so the
             // 8-bit value k reads the 16-bit table at k·257.
-            let lut: Vec<u16> = (0..=65535u32)
-                .map(|k| quantize(srgb_to_linear(k as f64 / 65535.0)))
-                .collect();
+            let lut: Vec<u16> = match encoding {
+                Encoding::Srgb => (0..=65535u32)
+                    .map(|k| quantize(srgb_to_linear(k as f64 / 65535.0)))
+                    .collect(),
+                Encoding::Linear => (0..=65535u16).collect(),
+            };
             let from8 = |c: u8| lut[c as usize * 257];
             match img {
                 image::DynamicImage::ImageRgb8(b) => b.pixels().map(|p| p.0.map(from8)).collect(),

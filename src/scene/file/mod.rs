@@ -699,8 +699,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                     for m in &model.materials {
                         self.materials.push(Material {
                             name: format!("{stem}/{}", m.name),
-                            texture: m.texture.map(|t| texture_base + t),
-                            ..m.clone()
+                            ..m.clone().with_textures_from(texture_base)
                         });
                         ids.push((self.materials.len() - 1) as u32);
                     }

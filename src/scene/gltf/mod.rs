@@ -27,7 +27,10 @@
 use super::error::read_input;
 use super::indexed::{Face, IndexedMesh};
 use super::obj::{ObjModel, ObjOptions};
-use super::{Bsdf, Camera, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, SceneError, Texture, Wrap};
+use super::{
+    Bsdf, Camera, Encoding, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, MaterialMaps, SceneError, Texture,
+    TextureRef, UvTransform, Wrap,
+};
 use crate::math::{Vec2, Vec3};
 use glam::{Mat3, Mat4};
 use std::path::Path;
@@ -110,8 +113,8 @@ pub fn parse_gltf_bytes(
     let buffers = load_buffers(&document, blob, file, base)?;
     let mut warnings = Vec::new();
 
-    let (materials, names, emission, notes, base_textures) = if opts.materials {
-        materials(&document)
+    let (materials, names, emission, notes, slots) = if opts.materials {
+        materials(&document, file)?
     } else {
         // A scene's `material` override: every face on material 0.
         Default::default()
@@ -163,8 +166,8 @@ pub fn parse_gltf_bytes(
                     Some(i) if opts.materials => i as u32,
                     _ => default_material,
                 };
-                // The coordinate set the material's texture reads.
-                let uv_set = base_textures.get(material as usize).copied().flatten().map(|t| t.1);
+                // The coordinate set the material's textures read.
+                let uv_set = slots.get(material as usize).and_then(uv_set_of);
                 add_primitive(&mut mesh, &p, &buffers, world, (material, uv_set), file, node.index())?;
             }
         }
@@ -200,54 +203,66 @@ pub fn parse_gltf_bytes(
             warnings.push(format!("{}: material `{}`: {note}", file.display(), names[k]));
         }
     }
-    // Decode the base-colour textures of the materials in use, each image
-    // and wrap mode once.
+    // Decode the textures of the materials in use, each image, wrap mode
+    // and encoding once.
     let mut textures = Vec::new();
-    let mut material_textures = vec![None; materials.len()];
+    let mut material_textures: Vec<[Option<TextureRef>; 3]> = vec![[None; 3]; materials.len()];
     let mut decoded = std::collections::HashMap::new();
-    for (k, t) in base_textures.iter().enumerate() {
-        let Some((texture, _)) = *t else { continue };
+    for (k, material_slots) in slots.iter().enumerate() {
         if !used[k] {
             continue;
         }
-        let Some(texture) = document.textures().nth(texture) else {
-            continue;
-        };
-        let sampler = texture.sampler();
-        let wrap = [wrap_mode(sampler.wrap_s()), wrap_mode(sampler.wrap_t())];
-        let key = (texture.source().index(), wrap);
-        let index = match decoded.get(&key) {
-            Some(&i) => i,
-            None => {
-                let i = match image_texture(&texture.source(), &buffers, file, base, wrap) {
-                    Ok((t, notes)) => {
-                        warnings.extend(
-                            notes
-                                .into_iter()
-                                .map(|n| format!("{}: image {}: {n}", file.display(), key.0)),
-                        );
-                        textures.push(t);
-                        Some((textures.len() - 1) as u32)
-                    }
-                    Err(e) => {
-                        warnings.push(format!(
-                            "{}: the base-colour texture of material `{}` (image {}) cannot be used: {e}; its \
-                             baseColorFactor is used instead",
-                            file.display(),
-                            names[k],
-                            key.0
-                        ));
-                        None
-                    }
-                };
-                decoded.insert(key, i);
-                i
-            }
-        };
-        material_textures[k] = index;
+        for (slot, info) in material_slots.iter().enumerate() {
+            let Some(info) = info else { continue };
+            let Some(texture) = document.textures().nth(info.texture) else {
+                continue;
+            };
+            let sampler = texture.sampler();
+            let wrap = [wrap_mode(sampler.wrap_s()), wrap_mode(sampler.wrap_t())];
+            let encoding = SLOTS[slot].encoding;
+            let key = (texture.source().index(), wrap, encoding);
+            let index = match decoded.get(&key) {
+                Some(&i) => i,
+                None => {
+                    let i = match image_texture(&texture.source(), &buffers, file, base, wrap, encoding) {
+                        Ok((t, notes)) => {
+                            warnings.extend(
+                                notes
+                                    .into_iter()
+                                    .map(|n| format!("{}: image {}: {n}", file.display(), key.0)),
+                            );
+                            textures.push(t);
+                            Some((textures.len() - 1) as u32)
+                        }
+                        Err(e) => {
+                            warnings.push(format!(
+                                "{}: the {} texture of material `{}` (image {}) cannot be used: {e}; {} used instead",
+                                file.display(),
+                                SLOTS[slot].name,
+                                names[k],
+                                key.0,
+                                SLOTS[slot].fallback
+                            ));
+                            None
+                        }
+                    };
+                    decoded.insert(key, i);
+                    i
+                }
+            };
+            material_textures[k][slot] = index.map(|texture| TextureRef {
+                texture,
+                transform: info.transform,
+            });
+        }
     }
+    let textured = |m: u32| {
+        material_textures
+            .get(m as usize)
+            .is_some_and(|s| s.iter().any(Option::is_some))
+    };
     let bare = (mesh.faces.iter().zip(&mesh.face_texcoords))
-        .filter(|(f, t)| material_textures.get(f.2 as usize).is_some_and(Option::is_some) && t.is_none())
+        .filter(|(f, t)| textured(f.2) && t.is_none())
         .count();
     if bare > 0 {
         warnings.push(format!(
@@ -263,16 +278,24 @@ pub fn parse_gltf_bytes(
         .zip(names)
         .zip(emission)
         .enumerate()
-        .map(|(k, ((bsdf, name), e))| Material {
-            texture: material_textures[k],
-            ..Material::new(name, bsdf).emitting(if used[k] { e } else { Vec3::ZERO })
+        .map(|(k, ((bsdf, name), e))| {
+            let [base, metal_rough, emission] = material_textures[k];
+            Material {
+                texture: base.map(|r| r.texture),
+                maps: MaterialMaps {
+                    base_transform: base.map_or(UvTransform::IDENTITY, |r| r.transform),
+                    metal_rough,
+                    emission,
+                },
+                ..Material::new(name, bsdf).emitting(if used[k] { e } else { Vec3::ZERO })
+            }
         })
         .collect();
     if mesh.faces.iter().any(|f| f.2 == default_material) {
         all_materials.push(Material::default_grey());
     }
     let mut model = mesh.into_model(file, "glTF file", opts.smooth, all_materials, warnings)?;
-    if material_textures.iter().any(Option::is_some) {
+    if material_textures.iter().flatten().any(Option::is_some) {
         model.textures = textures;
     }
     Ok(GltfModel { model, camera, lights })
@@ -409,44 +432,151 @@ fn add_primitive(
     Ok(())
 }
 
+/// A texture slot of a material as the file gives it: the texture, the
+/// coordinate set it reads and its `KHR_texture_transform`.
+#[derive(Clone, Copy, Debug)]
+struct SlotInfo {
+    texture: usize,
+    set: u32,
+    transform: UvTransform,
+}
+
+/// What kdray reads from each texture slot, in slot order (base colour,
+/// metallic-roughness, emission: `gpu::layout::TEX_SLOT_*`).
+struct Slot {
+    name: &'static str,
+    /// What is used when the texture cannot be (for the warning).
+    fallback: &'static str,
+    encoding: Encoding,
+}
+
+const SLOTS: [Slot; 3] = [
+    Slot {
+        name: "base-colour",
+        fallback: "its baseColorFactor is",
+        encoding: Encoding::Srgb,
+    },
+    Slot {
+        name: "metallic-roughness",
+        fallback: "its metallicFactor and roughnessFactor are",
+        encoding: Encoding::Linear,
+    },
+    Slot {
+        name: "emissive",
+        fallback: "its emissiveFactor is",
+        encoding: Encoding::Srgb,
+    },
+];
+
+/// The coordinate set a material's textures read: its first slot's (all
+/// slots read the same one; [`materials`] warns where the file differs).
+fn uv_set_of(slots: &[Option<SlotInfo>; 3]) -> Option<u32> {
+    slots.iter().flatten().next().map(|s| s.set)
+}
+
 /// kdray's materials for the document's (same indices), their names,
-/// emission, mapping notes and base-colour textures (texture index and the
-/// texture coordinate set it reads).
+/// emission, mapping notes and texture slots.
 type Materials = (
     Vec<Bsdf>,
     Vec<String>,
     Vec<Vec3>,
     Vec<Option<String>>,
-    Vec<Option<(usize, u32)>>,
+    Vec<[Option<SlotInfo>; 3]>,
 );
 
-fn materials(doc: &gltf::Document) -> Materials {
+/// A texture slot's texture, coordinate set and transform (its
+/// `KHR_texture_transform` `texCoord` replacing the slot's own).
+fn slot_info(
+    info: Option<gltf::texture::Info>,
+    file: &Path,
+    material: &str,
+    slot: usize,
+) -> Result<Option<SlotInfo>, SceneError> {
+    let Some(info) = info else { return Ok(None) };
+    let mut set = info.tex_coord();
+    let mut transform = UvTransform::IDENTITY;
+    if let Some(t) = info.texture_transform() {
+        transform = UvTransform::khr(t.offset(), t.rotation(), t.scale());
+        set = t.tex_coord().unwrap_or(set);
+        let bound = |x: &f32| x.is_finite() && x.abs() <= MAX_TEXCOORD;
+        if !transform.u.iter().chain(&transform.v).all(bound) {
+            return Err(SceneError::in_file(
+                file,
+                format!(
+                    "material `{material}`: the {} texture's KHR_texture_transform (offset {:?}, rotation {}, scale \
+                     {:?}) is not finite or exceeds ±{MAX_TEXCOORD:e}",
+                    SLOTS[slot].name,
+                    t.offset(),
+                    t.rotation(),
+                    t.scale()
+                ),
+            ));
+        }
+    }
+    Ok(Some(SlotInfo {
+        texture: info.texture().index(),
+        set,
+        transform,
+    }))
+}
+
+fn materials(doc: &gltf::Document, file: &Path) -> Result<Materials, SceneError> {
     let mut out: Materials = Default::default();
     for m in doc.materials() {
         let name = m
             .name()
             .map_or_else(|| format!("material{}", m.index().unwrap_or(0)), str::to_string);
-        let (material, mut note) = map_material(&m);
-        if m.pbr_metallic_roughness()
-            .base_color_texture()
-            .is_some_and(|t| t.texture_transform().is_some())
+        let (material, note) = map_material(&m);
+        let mut notes: Vec<String> = note.into_iter().collect();
+        let pbr = m.pbr_metallic_roughness();
+        let slots = [
+            slot_info(pbr.base_color_texture(), file, &name, 0)?,
+            slot_info(pbr.metallic_roughness_texture(), file, &name, 1)?,
+            slot_info(m.emissive_texture(), file, &name, 2)?,
+        ];
+        if let Some(set) = uv_set_of(&slots) {
+            for (slot, info) in slots.iter().enumerate() {
+                if let Some(info) = info
+                    && info.set != set
+                {
+                    notes.push(format!(
+                        "its {} texture reads TEXCOORD_{} but kdray reads one coordinate set per material: \
+                         TEXCOORD_{set}, that of its first texture",
+                        SLOTS[slot].name, info.set
+                    ));
+                }
+            }
+        }
+        // Alpha is not applied yet: said, never silent. A negative cutoff
+        // is outside the schema (minimum 0) whatever the mode; JSON has no
+        // NaN, but a NaN is refused too.
+        if let Some(c) = m.alpha_cutoff()
+            && (c.is_nan() || c < 0.0)
         {
-            let t = "its base-colour texture's KHR_texture_transform (offset, rotation, scale) is not applied";
-            note = Some(note.map_or_else(|| t.to_string(), |n| format!("{n}; {t}")));
+            return Err(SceneError::in_file(
+                file,
+                format!("material `{name}`: alphaCutoff {c} is negative or not a number (it must be at least 0)"),
+            ));
+        }
+        match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => {}
+            gltf::material::AlphaMode::Mask => notes.push(format!(
+                "its alphaMode MASK (alphaCutoff {}) is not applied yet: the surface renders opaque",
+                m.alpha_cutoff().unwrap_or(0.5)
+            )),
+            gltf::material::AlphaMode::Blend => {
+                notes.push("its alphaMode BLEND is not applied yet: the surface renders opaque".to_string())
+            }
         }
         let strength = m.emissive_strength().unwrap_or(1.0);
         let e = Vec3::from(m.emissive_factor()) * strength;
         out.0.push(material);
         out.1.push(name);
         out.2.push(if e.is_finite() { e.max(Vec3::ZERO) } else { Vec3::ZERO });
-        out.3.push(note);
-        out.4.push(
-            m.pbr_metallic_roughness()
-                .base_color_texture()
-                .map(|t| (t.texture().index(), t.tex_coord())),
-        );
+        out.3.push((!notes.is_empty()).then(|| notes.join("; ")));
+        out.4.push(slots);
     }
-    out
+    Ok(out)
 }
 
 fn wrap_mode(m: gltf::texture::WrappingMode) -> Wrap {
@@ -466,6 +596,7 @@ fn image_texture(
     file: &Path,
     base: Option<&Path>,
     wrap: [Wrap; 2],
+    encoding: Encoding,
 ) -> Result<(Texture, Vec<String>), String> {
     let name = format!("{} image {}", file.display(), image.index());
     match image.source() {
@@ -474,13 +605,13 @@ fn image_texture(
                 .get(view.buffer().index())
                 .and_then(|b| b.get(view.offset()..view.offset().checked_add(view.length())?))
                 .ok_or("its buffer view lies outside its buffer")?;
-            Texture::from_bytes(&name, bytes, wrap)
+            Texture::from_bytes_encoded(&name, bytes, wrap, encoding)
         }
         gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
             let bytes = gltf::buffer::Data::from_source_and_blob(gltf::buffer::Source::Uri(uri), None, &mut None)
                 .map_err(|e| format!("cannot decode its data URI: {e}"))?
                 .0;
-            Texture::from_bytes(&name, &bytes, wrap)
+            Texture::from_bytes_encoded(&name, &bytes, wrap, encoding)
         }
         gltf::image::Source::Uri { uri, .. } => {
             let base = base.ok_or("external images are not available here")?;
@@ -494,7 +625,7 @@ fn image_texture(
                 ));
             }
             let path = base.join(&rel);
-            Texture::load(&path, wrap).map_err(|e| format!("{}: {e}", path.display()))
+            Texture::load_encoded(&path, wrap, encoding).map_err(|e| format!("{}: {e}", path.display()))
         }
     }
 }
