@@ -219,6 +219,10 @@ def bad_cases(good):
     def bad_index_ref(d):
         d["meshes"][0]["primitives"][0]["indices"] = 42
 
+    def negative_alpha_cutoff(d):
+        d["materials"][0]["alphaMode"] = "MASK"
+        d["materials"][0]["alphaCutoff"] = -0.5
+
     case("gltf_index_out_of_range.gltf", index_out_of_range)
     case("gltf_truncated_buffer.gltf", truncated_buffer)
     case("gltf_huge_count.gltf", huge_count)
@@ -229,6 +233,7 @@ def bad_cases(good):
     case("gltf_huge_transform.gltf", nan_transform)
     case("gltf_only_lines.gltf", no_triangles)
     case("gltf_accessor_reference.gltf", bad_index_ref)
+    case("gltf_alpha_cutoff_negative.gltf", negative_alpha_cutoff)
     return out
 
 

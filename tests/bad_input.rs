@@ -182,6 +182,11 @@ const CASES: &[(&str, &str, &str)] = &[
     ),
     ("gltf_huge_transform.gltf", "", "node 3: its transform is not finite"),
     (
+        "gltf_alpha_cutoff_negative.gltf",
+        "",
+        "material `grey`: alphaCutoff -0.5 is negative or not a number (it must be at least 0)",
+    ),
+    (
         "gltf_index_out_of_range.gltf",
         "",
         "node 0, mesh primitive 0: triangle 2 uses vertex 99, but there are 24",
