@@ -10,6 +10,12 @@ use crate::math::{Ray, Vec3};
 /// triangle is what makes the test both fast and consistent: neighbouring
 /// triangles see exactly the same transformed edge, so a ray cannot slip
 /// between them.
+///
+/// The axes are kept as indices into 4-element arrays masked with `& 3`, so
+/// selecting a component is one load with no bounds check: indexing a glam
+/// `Vec3` by a run-time axis is a three-way branch per component, 44 % of
+/// the f64 test's instructions in callgrind (`docs/bench/measurements.md`,
+/// issue 29).
 #[derive(Clone, Copy, Debug)]
 pub struct WatertightRay {
     pub origin: Vec3,
@@ -34,6 +40,7 @@ impl WatertightRay {
         };
         let mut kx = (kz + 1) % 3;
         let mut ky = (kx + 1) % 3;
+        let d = lanes(d);
         // Keep the winding so that the sign of the determinant is stable.
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
@@ -43,11 +50,17 @@ impl WatertightRay {
             kx,
             ky,
             kz,
-            sx: d[kx] / d[kz],
-            sy: d[ky] / d[kz],
-            sz: 1.0 / d[kz],
+            sx: d[kx & 3] / d[kz & 3],
+            sy: d[ky & 3] / d[kz & 3],
+            sz: 1.0 / d[kz & 3],
         }
     }
+}
+
+/// `v` as an array indexable by `k & 3` without a bounds check.
+#[inline(always)]
+fn lanes(v: Vec3) -> [f32; 4] {
+    [v.x, v.y, v.z, 0.0]
 }
 
 /// A triangle hit: distance and the barycentrics of `v1` and `v2`
@@ -66,6 +79,22 @@ const GAMMA2: f64 = 2.0 * U / (1.0 - 2.0 * U);
 const GAMMA3: f64 = 3.0 * U / (1.0 - 3.0 * U);
 const GAMMA5: f64 = 5.0 * U / (1.0 - 5.0 * U);
 
+/// The triangle's vertices relative to the ray origin, permuted and sheared
+/// so that the ray runs along `+z` (Woop et al.'s steps 1–2, in f32): `x`
+/// and `y` of each vertex, and `z` scaled by `1/d[kz]`.
+#[inline(always)]
+fn shear(wr: &WatertightRay, v: &[Vec3; 3]) -> [[f32; 3]; 3] {
+    let a = lanes(v[0] - wr.origin);
+    let b = lanes(v[1] - wr.origin);
+    let c = lanes(v[2] - wr.origin);
+    let (kx, ky, kz) = (wr.kx & 3, wr.ky & 3, wr.kz & 3);
+    [
+        [a[kx] - wr.sx * a[kz], b[kx] - wr.sx * b[kz], c[kx] - wr.sx * c[kz]],
+        [a[ky] - wr.sy * a[kz], b[ky] - wr.sy * b[kz], c[ky] - wr.sy * c[kz]],
+        [wr.sz * a[kz], wr.sz * b[kz], wr.sz * c[kz]],
+    ]
+}
+
 /// Watertight ray–triangle test. Returns the hit with `tmin < t < tmax`
 /// and `t` above its own rounding-error bound.
 ///
@@ -73,28 +102,56 @@ const GAMMA5: f64 = 5.0 * U / (1.0 - 5.0 * U);
 /// triangles; the closer-hit logic keeps one), so closed meshes have no
 /// cracks. Degenerate (zero-area) triangles never report a hit. No division
 /// happens before the hit is known to exist, and none can be by zero.
+///
+/// Issue 29 (the f64 test was 15 % of a CPU render): the edge functions are
+/// first computed in f32, and only a triangle they do not reject goes on to
+/// the f64 test [`intersect_triangle_f64`], so the result is the f64 test's,
+/// bit for bit, for every input. The f32 rejection is exact: each edge
+/// function `a·b − c·d` is two separately rounded f32 products and a
+/// rounded difference (Rust never contracts them into an fma), and
+/// rounding is monotonic, so `a·b > c·d` gives `fl(a·b) ≥ fl(c·d)` and a
+/// difference `≥ 0`: a nonzero f32 sign is the exact sign (also under
+/// underflow, and an overflowed product is ±∞ with its sign; ∞ − ∞ is NaN,
+/// which counts as neither). A triangle is rejected only on two strictly
+/// opposite f32 signs, which the exact (f64) signs then also have. (An f32
+/// `t` and error bound for the survivors, pbrt-v4's, were tried: on sliver
+/// triangles their error over the small `det` put hit points 1.5e-4 off
+/// the plane, far past `hit_point_error`; `tests/extreme_watertight.rs`'s
+/// 5000-triangle fan caught it.)
 #[inline]
 pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f32) -> Option<TriHit> {
-    let a = v[0] - wr.origin;
-    let b = v[1] - wr.origin;
-    let c = v[2] - wr.origin;
-    let (kx, ky, kz) = (wr.kx, wr.ky, wr.kz);
-    let ax = a[kx] - wr.sx * a[kz];
-    let ay = a[ky] - wr.sy * a[kz];
-    let bx = b[kx] - wr.sx * b[kz];
-    let by = b[ky] - wr.sy * b[kz];
-    let cx = c[kx] - wr.sx * c[kz];
-    let cy = c[ky] - wr.sy * c[kz];
+    let s = shear(wr, v);
+    let ([ax, bx, cx], [ay, by, cy]) = (s[0], s[1]);
+    let u = cx * by - cy * bx;
+    let vv = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    if (u < 0.0 || vv < 0.0 || w < 0.0) && (u > 0.0 || vv > 0.0 || w > 0.0) {
+        return None;
+    }
+    finish_f64(&s, tmin, tmax)
+}
+
+/// The watertight test with its edge functions, `t` and error bound in
+/// f64 alone: the reference [`intersect_triangle`] is checked against
+/// (`tests/triangle_f32.rs`).
+pub fn intersect_triangle_f64(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f32) -> Option<TriHit> {
+    finish_f64(&shear(wr, v), tmin, tmax)
+}
+
+/// Steps 3– of the watertight test in f64 on the sheared vertices.
+#[inline]
+fn finish_f64(s: &[[f32; 3]; 3], tmin: f32, tmax: f32) -> Option<TriHit> {
+    let [ax, bx, cx] = s[0].map(f64::from);
+    let [ay, by, cy] = s[1].map(f64::from);
+    let [az, bz, cz] = s[2].map(f64::from);
     // Scaled barycentrics: 2D edge functions in the sheared space, in f64.
     // The product of two f32 is exact in f64 and the difference rounds once,
     // so each sign is the exact sign for the sheared f32 vertices. In f32 a
     // tiny triangle far from the ray origin (its sheared vertices a few ulps
     // apart) can round two edge functions to 0 and leave the third with
     // either sign, which reads as a hit on a vertex: a "hit" metres away
-    // from the triangle. This is Woop et al.'s double-precision fallback
-    // taken always (it is cheap on the CPU); the WGSL twin uses an
-    // fma-based difference of products.
-    let (ax, ay, bx, by, cx, cy) = (ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64);
+    // from the triangle (the f32 filter passes those on). The WGSL twin
+    // uses an fma-based difference of products.
     let u = cx * by - cy * bx;
     let vv = ax * cy - ay * cx;
     let w = bx * ay - by * ax;
@@ -105,9 +162,6 @@ pub fn intersect_triangle(wr: &WatertightRay, v: &[Vec3; 3], tmin: f32, tmax: f3
     if det == 0.0 {
         return None;
     }
-    let az = (wr.sz * a[kz]) as f64;
-    let bz = (wr.sz * b[kz]) as f64;
-    let cz = (wr.sz * c[kz]) as f64;
     let t_scaled = u * az + vv * bz + w * cz;
     // Compare in the scaled domain (sign of det folded in) before dividing.
     let (ts, ds) = if det < 0.0 { (-t_scaled, -det) } else { (t_scaled, det) };
