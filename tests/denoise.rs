@@ -1,20 +1,28 @@
 //! Denoising with Open Image Denoise (feature `denoise`; `.ci/run`
 //! installs the library and runs this file): on a path-traced Cornell box
 //! (`scenes/cornell_path.toml` with both spheres diffuse and the camera
-//! tilted so the light is out of view, 96×96), the denoised 8-spp image is
-//! closer to an 8192-spp reference than the noisy 64-spp image in RMSE and
-//! relative MSE, and closer than its own noisy input in FLIP, on the CPU
-//! and from a GPU render (its AOVs from the GPU too). A denoiser that
-//! returned its input would fail: the noisy 8-spp image is farther from
-//! the reference than the 64-spp one in all three.
+//! tilted so the light is out of view, 320×320), the denoised 8-spp image
+//! is closer to a 4096-spp reference than the noisy 64-spp image in RMSE,
+//! relative MSE and FLIP, on the CPU and from a GPU render (its AOVs from
+//! the GPU too). A denoiser that returned its input would fail: the noisy
+//! 8-spp image is farther from the reference than the 64-spp one in all
+//! three (asserted as the premise).
 //!
-//! Not asserted, because it does not hold here: FLIP below the noisy
-//! 64-spp image's. Measured (CPU): denoised 8 spp FLIP 0.051, noisy 64 spp
-//! 0.035, noisy 8 spp 0.075; the denoised image's low-frequency blotches
-//! (on the right sphere and the floor, 96×96) weigh more in FLIP's
-//! contrast-sensitivity model than the 64-spp image's pixel-scale grain.
-//! Denoising 16 and 32 spp gave FLIP 0.041 and 0.035; without prefiltering
-//! the auxiliaries 0.054, without auxiliaries 0.057 (all at 8 spp).
+//! Measured (CPU and lavapipe alike, these seeds): RMSE / relMSE / FLIP
+//! noisy 8 spp 0.0243 / 0.0148 / 0.0742, noisy 64 spp 0.0086 / 0.0019 /
+//! 0.0353, denoised 8 spp 0.0028 / 0.0002 / 0.0317.
+//!
+//! Why 320×320: FLIP (LDR, 67 pixels per degree) weighs the denoiser's
+//! errors, which sit along edges (the spheres' silhouettes, the walls'
+//! corners) and in low-frequency blotches a few pixels wide, more than the
+//! 64-spp image's pixel-scale grain, and the share of edge pixels falls as
+//! the resolution rises while the grain's FLIP does not. Measured with
+//! `kdray render` on this scene, against a 256-spp reference (its noise
+//! lifts both FLIPs by about the same 0.002–0.003): denoised 8 spp against
+//! noisy 64 spp 0.051 / 0.035 at 96×96 (against 8192 spp), 0.041 / 0.038
+//! at 160², 0.037 / 0.038 at 256², 0.036 / 0.038 at 320². At 320² the
+//! margin is 10 % (above); at 256² it was 2 %, too little to hold when a
+//! change of the sampler moves the noise.
 //!
 //! Why not the shipped box as it is: at 8 spp the visible emitter's edge
 //! pixels (radiance 17 against a wall of 0.5, coverage in eighths) and the
@@ -27,8 +35,8 @@
 //! this test is for.
 //!
 //! The reference `tests/golden/denoise_box-ref.exr` is rendered by this
-//! file with `UPDATE_GOLDEN=1` (CPU, 8192 spp, seed 4242, 14 minutes on two
-//! busy cores; its own noise variance is 1/128 of the 64-spp image's).
+//! file with `UPDATE_GOLDEN=1` (CPU, 4096 spp, seed 4242, 13.6 minutes on
+//! two cores; its own noise variance is 1/64 of the 64-spp image's).
 #![cfg(feature = "denoise")]
 
 mod support;
@@ -37,9 +45,9 @@ use kdray::image::Image;
 use kdray::metrics::{ErrorMetrics, compare};
 use kdray::render::{AccelKind, PreparedScene, Renderer};
 
-const W: u32 = 96;
+const W: u32 = 320;
 
-const REF_SPP: u32 = 8192;
+const REF_SPP: u32 = 4096;
 
 /// The test's box: cornell_path.toml, spheres diffuse, light out of view.
 fn prepared() -> PreparedScene {
@@ -95,7 +103,7 @@ fn check(backend: &str, renderer: &mut dyn Renderer) {
     let m = |img: &Image| -> ErrorMetrics { compare(img, &r).unwrap().0 };
     let (m64, m8, md) = (m(&noisy64), m(&noisy8), m(&denoised));
     eprintln!(
-        "{backend}: RMSE / relMSE / FLIP vs the 8192-spp reference: noisy 8 spp {:.4} / {:.4} / {:.4}, \
+        "{backend}: RMSE / relMSE / FLIP vs the {REF_SPP}-spp reference: noisy 8 spp {:.4} / {:.4} / {:.4}, \
          noisy 64 spp {:.4} / {:.4} / {:.4}, denoised 8 spp {:.4} / {:.4} / {:.4}",
         m8.rmse, m8.rel_mse, m8.flip_mean, m64.rmse, m64.rel_mse, m64.flip_mean, md.rmse, md.rel_mse, md.flip_mean
     );
@@ -114,8 +122,8 @@ fn check(backend: &str, renderer: &mut dyn Renderer) {
     }
     // The premise: 8 spp is noisier than 64.
     assert!(m8.rmse > m64.rmse && m8.rel_mse > m64.rel_mse && m8.flip_mean > m64.flip_mean);
-    // Observed (CPU and lavapipe alike): RMSE 0.0056 against 0.0086,
-    // relMSE 0.0009 against 0.0019: margins of 1.5× and 2×.
+    // Observed (CPU and lavapipe alike): RMSE 0.0028 against 0.0086,
+    // relMSE 0.0002 against 0.0019: margins of 3× and 9×.
     assert!(
         md.rmse < m64.rmse,
         "{backend}: denoised RMSE {} ≥ 64-spp {}",
@@ -128,13 +136,13 @@ fn check(backend: &str, renderer: &mut dyn Renderer) {
         md.rel_mse,
         m64.rel_mse
     );
-    // FLIP: better than its input (0.051 against 0.075), not than 64 spp
-    // (module notes).
+    // FLIP, the issue's third figure: observed 0.0317 against 0.0353, a
+    // 10 % margin (module notes on why it takes this resolution).
     assert!(
-        md.flip_mean < m8.flip_mean,
-        "{backend}: denoised FLIP {} ≥ its noisy input's {}",
+        md.flip_mean < m64.flip_mean,
+        "{backend}: denoised FLIP {} ≥ 64-spp {}",
         md.flip_mean,
-        m8.flip_mean
+        m64.flip_mean
     );
 }
 
