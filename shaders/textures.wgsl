@@ -99,7 +99,8 @@ fn texture_sample(t: GpuTexture, uv: vec2<f32>) -> vec3<f32> {
 }
 
 /// `UvTransform::apply`: the slot's affine map of the coordinates, same
-/// operations in the same order.
+/// operations in the same order (a driver may fuse a product and a sum,
+/// which WGSL allows: the last bits can then differ from the CPU's).
 fn uv_transform(t: GpuTexture, uv: vec2<f32>) -> vec2<f32> {
     return vec2<f32>(
         t.xform_u.x * uv.x + t.xform_u.y * uv.y + t.xform_u.z,

@@ -536,9 +536,10 @@ fn unwritable_outputs_are_refused_before_loading() {
     // checkout may lie in a folder only root can enter (`mktemp -d` makes
     // it 0700; CI's clone did, and the read-only case then failed with
     // "does not exist"): as root, the user's binary and scene are copies
-    // in a fresh 0755 folder under the temp dir (/tmp, world-enterable).
+    // in a fresh 0755 folder in /tmp (world-enterable; not `TMPDIR`, which
+    // may be private).
     let user_dir = if root {
-        let u = std::env::temp_dir().join(format!("kdray-as-user-{}", std::process::id()));
+        let u = Path::new("/tmp").join(format!("kdray-as-user-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&u);
         std::fs::create_dir_all(&u).unwrap();
         std::fs::set_permissions(&u, std::fs::Permissions::from_mode(0o755)).unwrap();

@@ -722,10 +722,15 @@ impl GpuErrors {
 /// `features` without the texture code when the device's layout has no
 /// texture bindings and the scene does not need them (the all-features
 /// kernel then still builds on an 8-storage-buffer device; a textured
-/// scene there fails in [`build_pipeline`] with the reason).
+/// scene there fails in [`build_pipeline`] with the reason). The map flags
+/// go with it: each brings the texture code back ([`FeatureSet::closed`]),
+/// and a scene that uses a map uses textures, so `required.textures`
+/// covers them.
 fn fit_bindings(mut features: FeatureSet, required: FeatureSet, bindings: &[(u32, bool)]) -> FeatureSet {
     if !required.textures && !bindings.contains(&super::pipeline::TEXTURE_BINDINGS[0]) {
         features.textures = false;
+        features.metal_rough_maps = false;
+        features.emission_maps = false;
     }
     if !required.environment_map && !bindings.contains(&super::pipeline::ENVIRONMENT_BINDING) {
         features.environment_map = false;
@@ -789,5 +794,23 @@ impl crate::render::Renderer for GpuRenderer {
 
     fn features(&self) -> Option<serde_json::Value> {
         serde_json::to_value(GpuRenderer::features(self)).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a device without the texture bindings (8 storage buffers), the
+    /// all-features kernel fitted to a scene without textures has no
+    /// texture code once closed: the map flags do not bring it back.
+    #[test]
+    fn fitted_all_features_kernel_needs_no_texture_bindings() {
+        let eight = super::super::pipeline::render_bindings(8);
+        let fitted = fit_bindings(FeatureSet::ALL, FeatureSet::NONE, &eight).closed();
+        assert!(!fitted.textures && !fitted.environment_map, "{fitted:?}");
+        let sixteen = super::super::pipeline::render_bindings(16);
+        let fitted = fit_bindings(FeatureSet::ALL, FeatureSet::NONE, &sixteen).closed();
+        assert!(fitted.textures && fitted.environment_map, "{fitted:?}");
     }
 }
