@@ -138,8 +138,9 @@ fn converge_falls(scene: &str, tag: &str) {
         // No time budget (`inf`): the checkpoints stop at 1/4 of the
         // reference's spp, whatever the machine's load. A budget let a
         // busy CI machine's lavapipe end the GPU curve after its first
-        // checkpoint (3.8 s for the first sample of 32×24 with the shader
-        // compiled at the first dispatch) and fail the count below.
+        // checkpoint and fail the count below: 3.8 s for the first sample
+        // of 32×24 at load average 10, against 13-18 ms on a quiet machine
+        // (pipeline cache on or off: not a compile at the first dispatch).
         .args(["--reference-spp", "128", "--time-budget", "inf", "--out"])
         .arg(&out)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
