@@ -69,25 +69,44 @@ def uv_sphere(rings=12, segments=24, uvs=None):
     return pos, idx
 
 
+class Buffer:
+    """One glTF buffer being written: its bytes, buffer views and accessors
+    (each view 4-byte aligned)."""
+
+    def __init__(self):
+        self.blob = b""
+        self.views, self.accessors = [], []
+
+    def add(self, data, count, kind, ctype, target, minmax=None):
+        """Appends `data` as a view and an accessor; returns the accessor."""
+        self.views.append({"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data), "target": target})
+        self.blob += data + b"\0" * (-len(data) % 4)
+        a = {"bufferView": len(self.views) - 1, "componentType": ctype, "count": count, "type": kind}
+        if minmax:
+            a["min"], a["max"] = minmax
+        self.accessors.append(a)
+        return len(self.accessors) - 1
+
+
+def vec3(vs):
+    return b"".join(struct.pack("<3f", *v) for v in vs)
+
+
+def vec2(vs):
+    return b"".join(struct.pack("<2f", *v) for v in vs)
+
+
+def u16(vs):
+    return struct.pack("<%dH" % len(vs), *vs)
+
+
 def spheres():
     pos, idx = uv_sphere()
     floor = [[-4, 0, -3], [4, 0, -3], [4, 0, 3], [-4, 0, 3]]
     floor_idx = [0, 2, 1, 0, 3, 2]
-    blob = b""
-    views, accessors = [], []
+    buf = Buffer()
+    add = buf.add
 
-    def add(data, count, kind, ctype, target, minmax=None):
-        nonlocal blob
-        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data), "target": target})
-        blob += data + b"\0" * (-len(data) % 4)
-        a = {"bufferView": len(views) - 1, "componentType": ctype, "count": count, "type": kind}
-        if minmax:
-            a["min"], a["max"] = minmax
-        accessors.append(a)
-        return len(accessors) - 1
-
-    vec3 = lambda vs: b"".join(struct.pack("<3f", *v) for v in vs)
-    u16 = lambda vs: struct.pack("<%dH" % len(vs), *vs)
     p = add(vec3(pos), len(pos), "VEC3", 5126, 34962, ([-1, -1, -1], [1, 1, 1]))
     n = add(vec3(pos), len(pos), "VEC3", 5126, 34962)
     i = add(u16(idx), len(idx), "SCALAR", 5123, 34963)
@@ -125,10 +144,10 @@ def spheres():
         "meshes": meshes,
         "materials": materials,
         "cameras": [{"type": "perspective", "perspective": {"yfov": 0.75, "znear": 0.1, "aspectRatio": 1.0}}],
-        "accessors": accessors,
-        "bufferViews": views,
-        "buffers": [{"byteLength": len(blob),
-                     "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
+        "accessors": buf.accessors,
+        "bufferViews": buf.views,
+        "buffers": [{"byteLength": len(buf.blob),
+                     "uri": "data:application/octet-stream;base64," + base64.b64encode(buf.blob).decode()}],
     }
     with open("tests/data/gltf/pbr_spheres.gltf", "w") as f:
         json.dump(doc, f, indent=1)
@@ -160,22 +179,9 @@ def textured():
     panel_idx = [0, 1, 2, 0, 2, 3]
     floor = [[-3, 0, -2], [3, 0, -2], [3, 0, 3], [-3, 0, 3]]
     floor_idx = [0, 2, 1, 0, 3, 2]
-    blob = b""
-    views, accessors = [], []
+    buf = Buffer()
+    add = buf.add
 
-    def add(data, count, kind, ctype, target, minmax=None):
-        nonlocal blob
-        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data), "target": target})
-        blob += data + b"\0" * (-len(data) % 4)
-        a = {"bufferView": len(views) - 1, "componentType": ctype, "count": count, "type": kind}
-        if minmax:
-            a["min"], a["max"] = minmax
-        accessors.append(a)
-        return len(accessors) - 1
-
-    vec3 = lambda vs: b"".join(struct.pack("<3f", *v) for v in vs)
-    vec2 = lambda vs: b"".join(struct.pack("<2f", *v) for v in vs)
-    u16 = lambda vs: struct.pack("<%dH" % len(vs), *vs)
     sp = add(vec3(pos), len(pos), "VEC3", 5126, 34962, ([-1, -1, -1], [1, 1, 1]))
     sn = add(vec3(pos), len(pos), "VEC3", 5126, 34962)
     st = add(vec2(uvs), len(uvs), "VEC2", 5126, 34962)
@@ -234,9 +240,9 @@ def textured():
                    {"uri": data_uri("image/png", checker_png())}],
         "textures": [{"source": 0, "sampler": 0}, {"source": 1, "sampler": 0}, {"source": 2, "sampler": 0}],
         "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1, "aspectRatio": 1.0}}],
-        "accessors": accessors,
-        "bufferViews": views,
-        "buffers": [{"byteLength": len(blob), "uri": data_uri("application/octet-stream", blob)}],
+        "accessors": buf.accessors,
+        "bufferViews": buf.views,
+        "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
     }
     with open("tests/data/gltf/pbr_textured.gltf", "w") as f:
         json.dump(doc, f, indent=1)
