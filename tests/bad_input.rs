@@ -37,6 +37,7 @@ const CASES: &[(&str, &str, &str)] = &[
     ("bad_value.mtl", "", "unknown file type"),
     ("before_newmtl.mtl", "", "unknown file type"),
     ("nan.mtl", "", "unknown file type"),
+    ("pr_word.mtl", "", "unknown file type"),
     // TOML: structure and types.
     ("unknown_key.toml", ":11:1", "unknown field `radious`"),
     ("object_without_type.toml", ":8:1", "object has no `type`"),
@@ -121,6 +122,13 @@ const CASES: &[(&str, &str, &str)] = &[
     ("area_light_no_area.toml", ":8:10", "the light has no area"),
     ("triangle_collinear.toml", ":10:12", "collinear"),
     ("width_zero.toml", ":5:9", "`width` must be between 1 and 16384 (got 0)"),
+    // Material textures: the scene's author wrote the path.
+    ("texture_missing.toml", ":7:11", "`texture` image `no_such_wood.png`"),
+    (
+        "texture_roughness_on_metal.toml",
+        ":7:1",
+        "unknown field `roughness_texture`",
+    ),
     (
         "giant_image.toml",
         ":5:9",
@@ -375,6 +383,7 @@ const INDIRECT: &[(&str, &str, &str, &str)] = &[
         "`Ns` value `nan` is not a finite number",
     ),
     ("gltf_missing_bin.gltf", "missing.bin", "", "cannot read buffer 0 of"),
+    ("mtl_pr_word.obj", "pr_word.mtl", ":2", "`Pr` value `rough` is not"),
 ];
 
 fn corpus() -> PathBuf {

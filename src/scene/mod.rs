@@ -27,7 +27,7 @@ pub use gltf::{GltfModel, load_gltf, map_material, parse_gltf_bytes};
 pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str, parse_ply_bytes, parse_stl_bytes};
 pub use mtl::{MtlLibrary, MtlMaterial, MtlTexture, parse_mtl_str};
 pub use obj::{ObjModel, ObjOptions, UpAxis, load_obj, parse_obj_str};
-pub use texture::{Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};
+pub use texture::{Channel, Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};
 pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};
 pub use write::model_scene_toml;
 

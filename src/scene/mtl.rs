@@ -1,9 +1,12 @@
 //! Wavefront MTL material libraries: the statements kdray reads, their
 //! checks and warnings, and the mapping onto kdray's materials
-//! ([`mtl_material`]), plus the `map_Kd` texture each material names.
+//! ([`mtl_material`]), plus the textures each material names: `map_Kd`
+//! and the PBR extension's `map_Pr`, `map_Pm` and `map_Ke` (the extension
+//! of Exocortex / tinyobjloader that Blender and other exporters write,
+//! with the scalars `Pr` roughness and `Pm` metallic).
 
 use super::error::parse_number;
-use super::{Bsdf, SceneError, Wrap};
+use super::{Bsdf, Channel, SceneError, Wrap};
 use crate::math::Vec3;
 use std::path::{Path, PathBuf};
 
@@ -18,6 +21,14 @@ struct MtlRaw {
     ni: Option<f32>,
     d: Option<f32>,
     illum: Option<u32>,
+    /// The PBR extension's roughness and metallic (`Pr`, `Pm`).
+    pr: Option<f32>,
+    pm: Option<f32>,
+    /// Whether `map_Pr` or `map_Pm` names an image (they make the
+    /// material PBR like the scalars do).
+    pbr_maps: bool,
+    /// Whether `map_Kd` names an image (a white base without `Kd`).
+    kd_map: bool,
 }
 
 /// One material of an MTL file.
@@ -32,6 +43,19 @@ pub struct MtlMaterial {
     /// The `map_Kd` image, if any (not read yet: the OBJ reader loads the
     /// textures its faces use).
     pub texture: Option<MtlTexture>,
+    /// The other texture statements (not read yet either).
+    pub maps: MtlMaps,
+}
+
+/// A material's texture statements besides `map_Kd`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MtlMaps {
+    /// `map_Pr`: scalar roughness (linear), multiplies `Pr`.
+    pub roughness: Option<MtlTexture>,
+    /// `map_Pm`: scalar metallic (linear), multiplies `Pm`.
+    pub metallic: Option<MtlTexture>,
+    /// `map_Ke`: emission colour (sRGB), multiplies `Ke`.
+    pub emission: Option<MtlTexture>,
 }
 
 /// A `map_Kd` statement: the image (relative to the MTL file's directory,
@@ -40,6 +64,9 @@ pub struct MtlMaterial {
 pub struct MtlTexture {
     pub path: PathBuf,
     pub wrap: Wrap,
+    /// `-imfchan`: the channel a scalar map (`map_Pr`, `map_Pm`) reads;
+    /// colour maps ignore it.
+    pub channel: Channel,
     /// The statement's line in the MTL file, for messages.
     pub line: usize,
 }
@@ -64,11 +91,14 @@ const MAP_OPTIONS: [(&str, usize); 12] = [
     ("-cc", 1),
 ];
 
-/// Parses the arguments of a `map_Kd` statement: options, then the file
-/// name (which may contain spaces). Returns the name, the wrap mode and the
-/// options that were ignored.
-fn map_args<'a>(args: &[&'a str]) -> (String, Wrap, Vec<&'a str>) {
+/// Parses the arguments of a texture statement: options, then the file
+/// name (which may contain spaces). Returns the name, the wrap mode, the
+/// `-imfchan` channel (`r`, `g`, `b`, `l`; `m` and `z` are not colour
+/// channels and are ignored with the other options) and the options that
+/// were ignored.
+fn map_args<'a>(args: &[&'a str]) -> (String, Wrap, Channel, Vec<&'a str>) {
     let mut wrap = Wrap::Repeat;
+    let mut channel = Channel::default();
     let mut ignored = Vec::new();
     let mut i = 0;
     while i < args.len() {
@@ -83,6 +113,20 @@ fn map_args<'a>(args: &[&'a str]) -> (String, Wrap, Vec<&'a str>) {
             i += 1;
             continue;
         }
+        if opt == "-imfchan" {
+            let known = match args.get(i) {
+                Some(&"r") => Some(Channel::R),
+                Some(&"g") => Some(Channel::G),
+                Some(&"b") => Some(Channel::B),
+                Some(&"l") => Some(Channel::Luminance),
+                _ => None,
+            };
+            if let Some(c) = known {
+                channel = c;
+                i += 1;
+                continue;
+            }
+        }
         ignored.push(opt);
         // `-o`, `-s`, `-t`: one to three numbers; the others a fixed count.
         i += match opt {
@@ -94,7 +138,7 @@ fn map_args<'a>(args: &[&'a str]) -> (String, Wrap, Vec<&'a str>) {
             _ => arity,
         };
     }
-    (args[i.min(args.len())..].join(" "), wrap, ignored)
+    (args[i.min(args.len())..].join(" "), wrap, channel, ignored)
 }
 
 /// Parses MTL text into named materials (mapped by [`mtl_material`]) plus
@@ -103,7 +147,7 @@ fn map_args<'a>(args: &[&'a str]) -> (String, Wrap, Vec<&'a str>) {
 /// messages; nothing is read.
 pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> {
     let err = |line: usize, msg: String| SceneError::at_line(file, line, msg);
-    let mut out: Vec<(String, MtlRaw, Option<MtlTexture>)> = Vec::new();
+    let mut out: Vec<(String, MtlRaw, Option<MtlTexture>, MtlMaps)> = Vec::new();
     let mut warnings = Vec::new();
     let mut warned_texture = false;
     for (i, raw) in text.lines().enumerate() {
@@ -116,35 +160,51 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             if name.is_empty() {
                 return Err(err(line, "`newmtl` needs a material name".into()));
             }
-            out.push((name.to_owned(), MtlRaw::default(), None));
+            out.push((name.to_owned(), MtlRaw::default(), None, MtlMaps::default()));
             continue;
         }
-        if key == "map_Kd" {
-            let Some((name, _, texture)) = out.last_mut() else {
-                return Err(err(line, "`map_Kd` before any `newmtl`".into()));
+        if matches!(key, "map_Kd" | "map_Pr" | "map_Pm" | "map_Ke") {
+            let Some((name, raw, texture, maps)) = out.last_mut() else {
+                return Err(err(line, format!("`{key}` before any `newmtl`")));
             };
             let args: Vec<&str> = words.collect();
-            let (image, wrap, ignored) = map_args(&args);
+            let (image, wrap, channel, ignored) = map_args(&args);
             if image.is_empty() {
-                return Err(err(line, "`map_Kd` needs an image file name".into()));
+                return Err(err(line, format!("`{key}` needs an image file name")));
             }
             if !ignored.is_empty() {
                 warnings.push(format!(
-                    "{}:{line}: `map_Kd` option(s) {} of material `{name}` are not supported; ignored",
+                    "{}:{line}: `{key}` option(s) {} of material `{name}` are not supported; ignored",
                     file.display(),
                     ignored.join(", ")
                 ));
             }
-            *texture = Some(MtlTexture {
+            let t = Some(MtlTexture {
                 path: file.parent().unwrap_or(Path::new("")).join(&image),
                 wrap,
+                channel,
                 line,
             });
+            match key {
+                "map_Kd" => {
+                    raw.kd_map = true;
+                    *texture = t;
+                }
+                "map_Pr" => {
+                    raw.pbr_maps = true;
+                    maps.roughness = t;
+                }
+                "map_Pm" => {
+                    raw.pbr_maps = true;
+                    maps.metallic = t;
+                }
+                _ => maps.emission = t,
+            }
             continue;
         }
         if key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl" | "norm") {
-            // Texture maps are not rendered: say so once per file, naming
-            // what replaces them, whether or not the image exists.
+            // Other texture maps are not rendered: say so once per file,
+            // naming what replaces them, whether or not the image exists.
             if !warned_texture {
                 warned_texture = true;
                 let image = content.split_whitespace().last().unwrap_or("");
@@ -155,17 +215,21 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
                     " (and the file is missing)"
                 };
                 warnings.push(format!(
-                    "{}:{line}: texture maps other than `map_Kd`, such as `{key} {image}`{missing}, are not \
-                     supported; materials use their constant values (Ks, Ns, d) instead",
+                    "{}:{line}: texture maps other than `map_Kd`, `map_Pr`, `map_Pm` and `map_Ke`, such as \
+                     `{key} {image}`{missing}, are not supported; materials use their constant values (Ks, Ns, \
+                     d) instead",
                     file.display()
                 ));
             }
             continue;
         }
-        if !matches!(key, "Kd" | "Ks" | "Tf" | "Ke" | "Ns" | "Ni" | "d" | "Tr" | "illum") {
+        if !matches!(
+            key,
+            "Kd" | "Ks" | "Tf" | "Ke" | "Ns" | "Ni" | "d" | "Tr" | "illum" | "Pr" | "Pm"
+        ) {
             continue; // Ka, …: not used by the renderer
         }
-        let Some((_, m, _)) = out.last_mut() else {
+        let Some((_, m, _, _)) = out.last_mut() else {
             return Err(err(line, format!("`{key}` before any `newmtl`")));
         };
         let args: Vec<&str> = words.collect();
@@ -241,6 +305,18 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
                 }
                 m.ni = Some(ni);
             }
+            "Pr" | "Pm" => {
+                let v = single()?;
+                if !(0.0..=1.0).contains(&v) {
+                    warnings.push(format!("{}:{line}: `{key}` {v} clamped to [0, 1]", file.display()));
+                }
+                let v = v.clamp(0.0, 1.0);
+                if key == "Pr" {
+                    m.pr = Some(v);
+                } else {
+                    m.pm = Some(v);
+                }
+            }
             "d" | "Tr" => {
                 let v = single()?;
                 if !(0.0..=1.0).contains(&v) {
@@ -262,7 +338,7 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
     }
     Ok((
         out.into_iter()
-            .map(|(name, r, texture)| MtlMaterial {
+            .map(|(name, r, texture, maps)| MtlMaterial {
                 name,
                 bsdf: match (mtl_material(&r), r.kd, &texture) {
                     // A diffuse or glossy texture without `Kd` shows the
@@ -276,8 +352,13 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
                     },
                     (m, _, _) => m,
                 },
-                emission: r.ke.unwrap_or(Vec3::ZERO),
+                // A `map_Ke` without `Ke` shows the map itself (white
+                // emission), as a `map_Kd` without `Kd` does.
+                emission: r
+                    .ke
+                    .unwrap_or(if maps.emission.is_some() { Vec3::ONE } else { Vec3::ZERO }),
                 texture,
+                maps,
             })
             .collect(),
         warnings,
@@ -287,16 +368,25 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
 /// Maps MTL parameters onto our materials, first match wins:
 ///
 /// 1. **Glass** if `illum` is 4, 6 or 7, or `d < 1` (or `Tr > 0`): `ior = Ni`
-///    (1.5 when absent or not positive), `tint = Tf`, else `Kd`, else white.
-/// 2. **Metal** (Schlick Fresnel, F0 = `Ks`) for `illum 5`; **mirror**
+///    (1.5 when absent or not positive), `tint = Tf`, else `Kd`, else white;
+///    GGX roughness `Pr` where given (0, smooth, otherwise).
+/// 2. **PBR** ([`Bsdf::Pbr`], glTF's metallic-roughness BRDF) if any of
+///    the PBR extension's `Pr`, `Pm`, `map_Pr`, `map_Pm` is given:
+///    base colour `Kd` (white with a `map_Kd` and no `Kd`, else 0.7 grey),
+///    metallic `Pm` (0 when absent), roughness `Pr`, else derived from `Ns`
+///    by the inverse of Blender's exporter (`Ns = 1000 (1 − roughness)²`,
+///    so roughness = 1 − √(Ns / 1000)), else 0.5 (Blender's Principled
+///    default); the dielectric's ior `Ni` (1.5 when absent or below 1).
+///    `Ks` is not used: the BRDF's specular layer is its Fresnel term.
+/// 3. **Metal** (Schlick Fresnel, F0 = `Ks`) for `illum 5`; **mirror**
 ///    (`fresnel: false`, reflectance `Ks`) for `illum 3`. When `Ks` is absent
 ///    or black, `Kd` (else white) is the reflectance.
-/// 3. **Metal** for a "polished" material: `Ns ≥ 900` and `Ks ≥ 0.5` in
+/// 4. **Metal** for a "polished" material: `Ns ≥ 900` and `Ks ≥ 0.5` in
 ///    every channel with `Kd` under 0.1 (a dark base under a strong mirror
 ///    lobe is how exporters write metals); F0 = `Ks`.
-/// 4. **Glossy** if `Ks` is non-black, `Ns > 0` and `illum` is not 0 or 1
+/// 5. **Glossy** if `Ks` is non-black, `Ns > 0` and `illum` is not 0 or 1
 ///    (those models have no highlight): albedo `Kd`, specular `Ks`, exponent `Ns`.
-/// 5. **Diffuse** with albedo `Kd` (0.7 grey when absent).
+/// 6. **Diffuse** with albedo `Kd` (0.7 grey when absent).
 ///
 /// All colours are clamped to `[0, 1]`.
 fn mtl_material(m: &MtlRaw) -> Bsdf {
@@ -305,7 +395,20 @@ fn mtl_material(m: &MtlRaw) -> Bsdf {
     let illum = m.illum.unwrap_or(2);
     if matches!(illum, 4 | 6 | 7) || m.d.is_some_and(|d| d < 1.0) {
         let ior = m.ni.filter(|&n| n > 0.0).unwrap_or(1.5);
-        return Bsdf::smooth_glass(ior, m.tf.or(kd).unwrap_or(Vec3::ONE));
+        return Bsdf::Glass {
+            ior,
+            tint: m.tf.or(kd).unwrap_or(Vec3::ONE),
+            roughness: m.pr.unwrap_or(0.0),
+        };
+    }
+    if m.pr.is_some() || m.pm.is_some() || m.pbr_maps {
+        let from_ns = m.ns.map(|ns| 1.0 - (ns / 1000.0).clamp(0.0, 1.0).sqrt());
+        return Bsdf::Pbr {
+            base_color: kd.unwrap_or(if m.kd_map { Vec3::ONE } else { Vec3::splat(0.7) }),
+            metallic: m.pm.unwrap_or(0.0),
+            roughness: m.pr.or(from_ns).unwrap_or(0.5),
+            ior: m.ni.filter(|&n| n >= 1.0).unwrap_or(1.5),
+        };
     }
     if matches!(illum, 3 | 5) {
         let reflectance = if ks.max_element() > 0.0 {

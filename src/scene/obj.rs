@@ -16,8 +16,11 @@
 
 use super::error::parse_number;
 use super::indexed::IndexedMesh;
-use super::mtl::{MtlTexture, parse_mtl_str};
-use super::{Bsdf, MAX_TEXCOORD, Material, SceneError, Texture, Triangle, Wrap};
+use super::mtl::{MtlMaterial, MtlTexture, parse_mtl_str};
+use super::{
+    Bsdf, Channel, Encoding, MAX_TEXCOORD, Material, MaterialMaps, SceneError, Texture, TextureRef, Triangle,
+    UvTransform, Wrap,
+};
 use crate::math::{Vec2, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -181,15 +184,14 @@ struct ObjParser<'a> {
     /// Texture coordinate indices of `faces` (all three or none), same
     /// indices.
     face_texcoords: Vec<Option<[usize; 3]>>,
-    /// Materials read from MTL files, by name, with their emission (`Ke`)
-    /// and `map_Kd`.
-    library: HashMap<String, (Bsdf, Vec3, Option<MtlTexture>)>,
+    /// Materials read from MTL files, by name.
+    library: HashMap<String, MtlMaterial>,
     materials: Vec<Material>,
     /// Decoded textures (see [`ObjModel`]).
     textures: Vec<Texture>,
-    /// Textures by file and wrap mode (`None`: failed, already warned), so
-    /// materials sharing an image decode it once.
-    texture_cache: HashMap<(PathBuf, Wrap), Option<u32>>,
+    /// Textures by file, wrap mode and encoding (`None`: failed, already
+    /// warned), so materials sharing an image decode it once.
+    texture_cache: HashMap<CacheKey, Option<u32>>,
     current: Option<u32>,
     warned_unknown: Vec<String>,
     /// Elements kdray does not render (`l`, `p`, free-form `curv`,
@@ -198,6 +200,18 @@ struct ObjParser<'a> {
     /// are ignored without one.
     unrendered: Vec<(&'static str, usize, usize)>,
     warnings: Vec<String>,
+}
+
+/// A texture statement's image as decoded: file, wrap mode, encoding and
+/// the channel a scalar map reads.
+type MapKey = (PathBuf, Wrap, Encoding, Channel);
+
+/// A decoded texture's origin: one image, or the roughness and metallic
+/// images packed into one ([`Texture::metal_rough_from_scalars`]).
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+enum CacheKey {
+    Image(MapKey),
+    MetalRough(Option<MapKey>, Option<MapKey>),
 }
 
 /// OBJ elements with geometry kdray does not render, and what they are.
@@ -400,55 +414,119 @@ impl<'a> ObjParser<'a> {
 
     /// Index of [`Material::default_grey`] in the model's list, adding it on first use.
     fn default_material(&mut self) -> u32 {
-        self.material_index("default", Bsdf::DEFAULT, Vec3::ZERO, None)
+        let m = MtlMaterial {
+            name: "default".into(),
+            bsdf: Bsdf::DEFAULT,
+            emission: Vec3::ZERO,
+            texture: None,
+            maps: Default::default(),
+        };
+        self.material_index(&m)
     }
 
-    /// The index of material `name`, adding it (and decoding its texture)
+    /// The index of material `m`, adding it (and decoding its textures)
     /// on first use.
-    fn material_index(&mut self, name: &str, bsdf: Bsdf, emission: Vec3, texture: Option<MtlTexture>) -> u32 {
-        if let Some(i) = self.materials.iter().position(|m| m.name == name) {
+    fn material_index(&mut self, m: &MtlMaterial) -> u32 {
+        let name = m.name.as_str();
+        if let Some(i) = self.materials.iter().position(|x| x.name == name) {
             return i as u32;
         }
-        let texture = texture.and_then(|t| self.texture(name, &t));
+        let texture = m
+            .texture
+            .as_ref()
+            .and_then(|t| self.texture(name, "map_Kd", "`Kd`", t, Encoding::Srgb));
+        let emission = m
+            .maps
+            .emission
+            .as_ref()
+            .and_then(|t| self.texture(name, "map_Ke", "`Ke`", t, Encoding::Srgb));
+        let metal_rough = self.metal_rough(name, m.maps.roughness.as_ref(), m.maps.metallic.as_ref());
+        let r = |texture| TextureRef {
+            texture,
+            transform: UvTransform::IDENTITY,
+        };
         self.materials.push(Material {
             texture,
-            ..Material::new(name, bsdf).emitting(emission)
+            maps: MaterialMaps {
+                metal_rough: metal_rough.map(r),
+                emission: emission.map(r),
+                ..MaterialMaps::default()
+            },
+            ..Material::new(name, m.bsdf).emitting(m.emission)
         });
         (self.materials.len() - 1) as u32
     }
 
-    /// The decoded `map_Kd` of material `name` (cached per file), or a
-    /// warning and `None` when it cannot be read.
-    fn texture(&mut self, name: &str, t: &MtlTexture) -> Option<u32> {
-        let key = (t.path.clone(), t.wrap);
-        if let Some(&cached) = self.texture_cache.get(&key) {
-            return cached;
-        }
-        let index = match Texture::load(&t.path, [t.wrap; 2]) {
+    fn key(t: &MtlTexture, encoding: Encoding) -> MapKey {
+        (t.path.clone(), t.wrap, encoding, t.channel)
+    }
+
+    /// Decodes `t`, or warns (naming material `name`, statement `key`
+    /// and what is used instead) and gives `None`.
+    fn decode(&mut self, name: &str, key: &str, instead: &str, t: &MtlTexture, encoding: Encoding) -> Option<Texture> {
+        match Texture::load_encoded(&t.path, [t.wrap; 2], encoding) {
             Ok((texture, notes)) => {
                 for n in notes {
                     self.warnings.push(format!("{}: {n}", t.path.display()));
                 }
-                self.textures.push(texture);
-                Some((self.textures.len() - 1) as u32)
+                Some(texture)
             }
             Err(e) => {
                 self.warnings.push(format!(
-                    "{}: texture of material `{name}` (`map_Kd`, line {} of its MTL file): {e}; the material's \
-                     `Kd` is used instead",
+                    "{}: texture of material `{name}` (`{key}`, line {} of its MTL file): {e}; the material's \
+                     {instead} is used instead",
                     t.path.display(),
                     t.line
                 ));
                 None
             }
-        };
-        self.texture_cache.insert(key, index);
+        }
+    }
+
+    /// The decoded image of material `name`'s statement `key` (cached
+    /// per file), or a warning and `None` when it cannot be read.
+    fn texture(&mut self, name: &str, key: &str, instead: &str, t: &MtlTexture, encoding: Encoding) -> Option<u32> {
+        let cache_key = CacheKey::Image(Self::key(t, encoding));
+        if let Some(&cached) = self.texture_cache.get(&cache_key) {
+            return cached;
+        }
+        let index = self.decode(name, key, instead, t, encoding).map(|texture| {
+            self.textures.push(texture);
+            (self.textures.len() - 1) as u32
+        });
+        self.texture_cache.insert(cache_key, index);
+        index
+    }
+
+    /// `map_Pr` and `map_Pm` packed into one metallic-roughness texture
+    /// (cached per pair); `None` when neither is given or can be read.
+    fn metal_rough(&mut self, name: &str, rough: Option<&MtlTexture>, metal: Option<&MtlTexture>) -> Option<u32> {
+        if rough.is_none() && metal.is_none() {
+            return None;
+        }
+        let [r, m] = [rough, metal].map(|t| t.map(|t| Self::key(t, Encoding::Linear)));
+        let cache_key = CacheKey::MetalRough(r, m);
+        if let Some(&cached) = self.texture_cache.get(&cache_key) {
+            return cached;
+        }
+        let rough = rough.and_then(|t| Some((self.decode(name, "map_Pr", "`Pr`", t, Encoding::Linear)?, t.channel)));
+        let metal = metal.and_then(|t| Some((self.decode(name, "map_Pm", "`Pm`", t, Encoding::Linear)?, t.channel)));
+        let index = (rough.is_some() || metal.is_some()).then(|| {
+            let (packed, notes) = Texture::metal_rough_from_scalars(
+                rough.as_ref().map(|(t, c)| (t, *c)),
+                metal.as_ref().map(|(t, c)| (t, *c)),
+            );
+            self.warnings.extend(notes);
+            self.textures.push(packed);
+            (self.textures.len() - 1) as u32
+        });
+        self.texture_cache.insert(cache_key, index);
         index
     }
 
     fn usemtl(&mut self, name: &str, line: usize) {
         self.current = Some(match self.library.get(name).cloned() {
-            Some((m, e, t)) => self.material_index(name, m, e, t),
+            Some(m) => self.material_index(&m),
             None => {
                 if !self.warned_unknown.iter().any(|n| n == name) {
                     self.warned_unknown.push(name.to_owned());
@@ -481,7 +559,7 @@ impl<'a> ObjParser<'a> {
                     let (mats, warns) = parse_mtl_str(&String::from_utf8_lossy(&bytes), &path)?;
                     self.warnings.extend(warns);
                     for m in mats {
-                        self.library.insert(m.name, (m.bsdf, m.emission, m.texture));
+                        self.library.insert(m.name.clone(), m);
                     }
                 }
                 Err(e) => self.warnings.push(format!(
@@ -504,10 +582,12 @@ impl<'a> ObjParser<'a> {
                 f.2 = 0;
             }
         }
-        if self.materials.iter().all(|m| m.texture.is_none()) {
+        let has_texture =
+            |m: &Material| m.texture.is_some() || m.maps.metal_rough.is_some() || m.maps.emission.is_some();
+        if !self.materials.iter().any(has_texture) {
             self.textures.clear();
         } else {
-            let textured = |m: u32| self.materials.get(m as usize).is_some_and(|m| m.texture.is_some());
+            let textured = |m: u32| self.materials.get(m as usize).is_some_and(has_texture);
             let bare = (self.faces.iter().zip(&self.face_texcoords))
                 .filter(|(f, t)| textured(f.2) && t.is_none())
                 .count();

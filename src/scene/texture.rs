@@ -295,6 +295,94 @@ impl Texture {
     }
 }
 
+/// Which channel of an image a scalar texture reads (MTL's `-imfchan`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Channel {
+    R,
+    G,
+    B,
+    /// Rec. 709 luminance of the linear values (`0.2126 R + 0.7152 G +
+    /// 0.0722 B`, what Blender's colour-to-float conversion takes): a grey
+    /// image's value itself. The default, as in the MTL specification.
+    #[default]
+    Luminance,
+}
+
+impl Channel {
+    fn of(self, t: [u16; 3]) -> u16 {
+        match self {
+            Channel::R => t[0],
+            Channel::G => t[1],
+            Channel::B => t[2],
+            Channel::Luminance if t[0] == t[1] && t[1] == t[2] => t[0],
+            Channel::Luminance => (0.2126 * t[0] as f64 + 0.7152 * t[1] as f64 + 0.0722 * t[2] as f64).round() as u16,
+        }
+    }
+}
+
+impl Texture {
+    /// A metallic-roughness texture in glTF's layout (green: roughness,
+    /// blue: metallic, red unused) from separate scalar images, each decoded
+    /// [`Encoding::Linear`] (MTL's `map_Pr` / `map_Pm`, a TOML scene's
+    /// `roughness_texture` / `metallic_texture`). A missing image reads 1
+    /// in its channel, so the material's factor is kept where only the
+    /// other one has a map.
+    ///
+    /// Both images on one grid keep every texel exactly, and the bilinear
+    /// lookup of the packed texture equals the lookups of the two images.
+    /// Images of different sizes cannot be packed exactly: the metallic
+    /// image is resampled onto the roughness image's texel centres by its
+    /// own bilinear lookup, and the returned warning says so. The packed
+    /// texture has the roughness image's wrap modes (else the metallic's).
+    pub fn metal_rough_from_scalars(
+        roughness: Option<(&Texture, Channel)>,
+        metallic: Option<(&Texture, Channel)>,
+    ) -> (Texture, Vec<String>) {
+        let mut warnings = Vec::new();
+        let (grid, _) = roughness.or(metallic).expect("metal_rough_from_scalars needs an image");
+        let (w, h) = (grid.width, grid.height);
+        let name = [roughness, metallic]
+            .iter()
+            .flatten()
+            .map(|(t, _)| t.name.as_str())
+            .collect::<Vec<_>>()
+            .join(" + ");
+        let read = |img: Option<(&Texture, Channel)>, warnings: &mut Vec<String>| -> Vec<u16> {
+            let Some((t, ch)) = img else {
+                return vec![u16::MAX; (w * h) as usize];
+            };
+            if (t.width, t.height) == (w, h) {
+                return t.texels.iter().map(|&x| ch.of(x)).collect();
+            }
+            warnings.push(format!(
+                "{}: {}×{} pixels, not the {w}×{h} of {}: resampled onto that image's texels (bilinear)",
+                t.name, t.width, t.height, grid.name
+            ));
+            (0..h)
+                .flat_map(|y| (0..w).map(move |x| (x, y)))
+                .map(|(x, y)| {
+                    let uv = Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
+                    let c = t.sample(uv) * 65535.0;
+                    ch.of([c.x, c.y, c.z].map(|v| v.round().clamp(0.0, 65535.0) as u16))
+                })
+                .collect()
+        };
+        let rough = read(roughness, &mut warnings);
+        let metal = read(metallic, &mut warnings);
+        let texels = rough.iter().zip(&metal).map(|(&r, &m)| [0, r, m]).collect();
+        (
+            Texture {
+                name,
+                width: w,
+                height: h,
+                wrap: grid.wrap,
+                texels,
+            },
+            warnings,
+        )
+    }
+}
+
 /// Decodes the image file `path` ([`decode`]), first checking that it is a
 /// regular file: a FIFO would block the decoder forever, so say what the
 /// path is instead.

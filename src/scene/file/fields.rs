@@ -214,6 +214,10 @@ pub(super) struct DiffuseFields {
     pub(super) albedo: Splat3,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
+    /// Image multiplying the base colour (sRGB; path relative to the scene).
+    pub(super) texture: Option<String>,
+    /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
+    pub(super) emission_texture: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -224,6 +228,10 @@ pub(super) struct GlossyFields {
     pub(super) exponent: Num,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
+    /// Image multiplying the base colour (sRGB; path relative to the scene).
+    pub(super) texture: Option<String>,
+    /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
+    pub(super) emission_texture: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -234,6 +242,10 @@ pub(super) struct MetalFields {
     pub(super) roughness: Option<Num>,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
+    /// Image multiplying the base colour (sRGB; path relative to the scene).
+    pub(super) texture: Option<String>,
+    /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
+    pub(super) emission_texture: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -245,6 +257,10 @@ pub(super) struct GlassFields {
     pub(super) roughness: Option<Num>,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
+    /// Image multiplying the base colour (sRGB; path relative to the scene).
+    pub(super) texture: Option<String>,
+    /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
+    pub(super) emission_texture: Option<String>,
 }
 
 /// `type = "pbr"`: glTF's metallic-roughness BRDF (`Bsdf::Pbr`).
@@ -260,8 +276,16 @@ pub(super) struct PbrFields {
     /// The dielectric's index (F0 = ((ior−1)/(ior+1))²), at least 1;
     /// absent: 1.5 (glTF's default, F0 = 0.04).
     pub(super) ior: Option<Num>,
+    /// Scalar image (linear) multiplying `roughness`.
+    pub(super) roughness_texture: Option<String>,
+    /// Scalar image (linear) multiplying `metallic`.
+    pub(super) metallic_texture: Option<String>,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
+    /// Image multiplying the base colour (sRGB; path relative to the scene).
+    pub(super) texture: Option<String>,
+    /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
+    pub(super) emission_texture: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -316,4 +340,24 @@ pub(super) struct QuadFields {
 pub(super) struct TriangleFields {
     pub(super) vertices: [V3; 3],
     pub(super) material: Option<String>,
+}
+
+/// A material's texture keys, whatever its type (`roughness_texture` and
+/// `metallic_texture` only exist for `pbr`).
+#[derive(Default)]
+pub(super) struct TextureKeys {
+    pub(super) texture: Option<String>,
+    pub(super) emission_texture: Option<String>,
+    pub(super) roughness_texture: Option<String>,
+    pub(super) metallic_texture: Option<String>,
+}
+
+impl TextureKeys {
+    pub(super) fn colour(texture: Option<String>, emission_texture: Option<String>) -> TextureKeys {
+        TextureKeys {
+            texture,
+            emission_texture,
+            ..TextureKeys::default()
+        }
+    }
 }

@@ -14,9 +14,12 @@ use super::{
     AreaLight, Bsdf, Camera, Integrator, Light, LoadedScene, Material, ObjModel, ObjOptions, RenderSettings, Scene,
     SceneError, SourceLoc,
 };
-use super::{MAX_MAGNITUDE, Sphere, Texture, Triangle, UpAxis, scene_for_model};
+use super::{
+    Channel, Encoding, MAX_MAGNITUDE, MaterialMaps, Sphere, Texture, TextureRef, Triangle, UpAxis, UvTransform, Wrap,
+    scene_for_model,
+};
 use crate::math::Vec3;
-use glam::Mat3;
+use glam::{Mat3, Vec2};
 use serde::Deserialize;
 use serde::de::{self, DeserializeOwned, IgnoredAny, SeqAccess, Visitor};
 use std::collections::HashMap;
@@ -437,10 +440,12 @@ impl<'a, 'i> Builder<'a, 'i> {
         for (name, m) in table.iter() {
             let what = format!("material `{}`", name.get_ref());
             let emission;
+            let keys;
             let bsdf = match self.kind(m, "material", &kinds)? {
                 "diffuse" => {
                     let f: DiffuseFields = self.fields(m, &what)?;
                     emission = f.emission;
+                    keys = TextureKeys::colour(f.texture, f.emission_texture);
                     Bsdf::Diffuse {
                         albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
                     }
@@ -448,6 +453,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                 "glossy" => {
                     let f: GlossyFields = self.fields(m, &what)?;
                     emission = f.emission;
+                    keys = TextureKeys::colour(f.texture, f.emission_texture);
                     if f.exponent.0 < 0.0 {
                         return Err(cx.err(
                             &field_span(m, "exponent"),
@@ -483,6 +489,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                 k @ ("metal" | "mirror") => {
                     let f: MetalFields = self.fields(m, &what)?;
                     emission = f.emission;
+                    keys = TextureKeys::colour(f.texture, f.emission_texture);
                     Bsdf::Metal {
                         reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
                         fresnel: k == "metal",
@@ -492,6 +499,12 @@ impl<'a, 'i> Builder<'a, 'i> {
                 "pbr" => {
                     let f: PbrFields = self.fields(m, &what)?;
                     emission = f.emission;
+                    keys = TextureKeys {
+                        texture: f.texture,
+                        emission_texture: f.emission_texture,
+                        roughness_texture: f.roughness_texture,
+                        metallic_texture: f.metallic_texture,
+                    };
                     if !(0.0..=1.0).contains(&f.metallic.0) {
                         return Err(cx.err(
                             &field_span(m, "metallic"),
@@ -515,6 +528,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                 _ => {
                     let f: GlassFields = self.fields(m, &what)?;
                     emission = f.emission;
+                    keys = TextureKeys::colour(f.texture, f.emission_texture);
                     if f.ior.0 <= 0.0 {
                         return Err(cx.err(
                             &field_span(m, "ior"),
@@ -528,11 +542,97 @@ impl<'a, 'i> Builder<'a, 'i> {
                     }
                 }
             };
-            let emission = check_nonneg(&cx, m, "emission", emission.map_or(Vec3::ZERO, |e| e.0))?;
-            self.materials
-                .push(Material::new(name.get_ref().to_string(), bsdf).emitting(emission));
+            // An emission texture multiplies `emission`: without one, the
+            // image itself is the radiance (as a base-colour texture shows
+            // its own colours on a white base).
+            let unset = if keys.emission_texture.is_some() {
+                Vec3::ONE
+            } else {
+                Vec3::ZERO
+            };
+            let emission = check_nonneg(&cx, m, "emission", emission.map_or(unset, |e| e.0))?;
+            let material = self.material_textures(m, keys, Material::new(name.get_ref().to_string(), bsdf))?;
+            self.materials.push(material.emitting(emission));
         }
         Ok(())
+    }
+
+    /// `material` with the images its texture keys name, decoded (each
+    /// file once per encoding). An image that is missing or cannot be
+    /// decoded is an error at its key: the scene's author wrote the path,
+    /// so a typo must not render the untextured colour with exit status 0.
+    fn material_textures(
+        &mut self,
+        m: &Node<'i>,
+        keys: TextureKeys,
+        material: Material,
+    ) -> Result<Material, SceneError> {
+        let mut colour = |key: &str, path: &Option<String>| -> Result<Option<u32>, SceneError> {
+            let Some(path) = path else { return Ok(None) };
+            let t = self.texture_file(m, key, path, Encoding::Srgb)?;
+            Ok(Some(self.push_texture(t)))
+        };
+        let texture = colour("texture", &keys.texture)?;
+        let emission = colour("emission_texture", &keys.emission_texture)?;
+        let rough = match &keys.roughness_texture {
+            Some(p) => Some(self.texture_file(m, "roughness_texture", p, Encoding::Linear)?),
+            None => None,
+        };
+        let metal = match &keys.metallic_texture {
+            Some(p) => Some(self.texture_file(m, "metallic_texture", p, Encoding::Linear)?),
+            None => None,
+        };
+        let metal_rough = if rough.is_some() || metal.is_some() {
+            let (packed, notes) = Texture::metal_rough_from_scalars(
+                rough.as_ref().map(|t| (t, Channel::Luminance)),
+                metal.as_ref().map(|t| (t, Channel::Luminance)),
+            );
+            let loc = self.cx.loc(&field_span(m, "roughness_texture"));
+            self.warnings.extend(notes.into_iter().map(|n| format!("{loc}: {n}")));
+            Some(self.push_texture(packed))
+        } else {
+            None
+        };
+        let r = |texture| TextureRef {
+            texture,
+            transform: UvTransform::IDENTITY,
+        };
+        Ok(Material {
+            texture,
+            maps: MaterialMaps {
+                metal_rough: metal_rough.map(r),
+                emission: emission.map(r),
+                ..material.maps
+            },
+            ..material
+        })
+    }
+
+    /// Decodes the image `path` (relative to the scene file) named by
+    /// material key `key`, or an error at that key.
+    fn texture_file(&mut self, m: &Node<'i>, key: &str, path: &str, encoding: Encoding) -> Result<Texture, SceneError> {
+        let cx = self.cx;
+        let file = resolve(cx.file, path);
+        let (texture, notes) = Texture::load_encoded(&file, [Wrap::Repeat; 2], encoding).map_err(|e| {
+            cx.err(
+                &field_span(m, key),
+                format!("`{key}` image `{path}` ({}): {e}", file.display()),
+            )
+        })?;
+        let loc = cx.loc(&field_span(m, key));
+        self.warnings
+            .extend(notes.into_iter().map(|n| format!("{loc}: `{path}`: {n}")));
+        Ok(texture)
+    }
+
+    /// Adds `t` to the scene's textures, or finds the same texture already
+    /// there (one image named by several materials is stored once).
+    fn push_texture(&mut self, t: Texture) -> u32 {
+        if let Some(i) = self.textures.iter().position(|x| *x == t) {
+            return i as u32;
+        }
+        self.textures.push(t);
+        (self.textures.len() - 1) as u32
     }
 
     fn lights(&self) -> Result<Vec<Light>, SceneError> {
@@ -607,6 +707,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                         ));
                     }
                     let material = self.material_ref(&o, f.material.as_deref())?;
+                    self.warn_no_texcoords(&o, material, "spheres");
                     spheres.push(Sphere {
                         center: f.center.0,
                         radius: f.radius.0,
@@ -622,7 +723,17 @@ impl<'a, 'i> Builder<'a, 'i> {
                         ));
                     }
                     let material = self.material_ref(&o, f.material.as_deref())?;
-                    triangles.extend(quad_triangles(f.corner.0, f.edge_u.0, f.edge_v.0, material));
+                    let mut quad = quad_triangles(f.corner.0, f.edge_u.0, f.edge_v.0, material);
+                    if self.textured(material) {
+                        // The image lies on the quad as a picture would:
+                        // its bottom-left corner at `corner`, its bottom
+                        // edge along `edge_u`, its left edge along `edge_v`
+                        // (texture coordinates have v down, top row 0).
+                        let [a, b, c, d] = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]].map(Vec2::from);
+                        quad[0].uv = Some([a, b, c]);
+                        quad[1].uv = Some([a, c, d]);
+                    }
+                    triangles.extend(quad);
                 }
                 "triangle" => {
                     let f: TriangleFields = self.fields(&o, "triangle")?;
@@ -634,6 +745,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                         ));
                     }
                     let material = self.material_ref(&o, f.material.as_deref())?;
+                    self.warn_no_texcoords(&o, material, "triangle objects");
                     triangles.push(Triangle {
                         v,
                         normals: None,
@@ -645,6 +757,26 @@ impl<'a, 'i> Builder<'a, 'i> {
             }
         }
         Ok((triangles, spheres))
+    }
+
+    /// Whether material `m` has a texture of any slot.
+    fn textured(&self, m: u32) -> bool {
+        self.materials
+            .get(m as usize)
+            .is_some_and(|m| m.texture.is_some() || m.maps.metal_rough.is_some() || m.maps.emission.is_some())
+    }
+
+    /// Warns that a textured material on an object without texture
+    /// coordinates (`what`) shows its factors only.
+    fn warn_no_texcoords(&mut self, o: &Node<'i>, m: u32, what: &str) {
+        if self.textured(m) {
+            let loc = self.cx.loc(&field_span(o, "material"));
+            self.warnings.push(format!(
+                "{loc}: material `{}` has textures, but {what} have no texture coordinates: its constant \
+                 values are used (textures apply to quads and to meshes with texture coordinates)",
+                self.materials[m as usize].name
+            ));
+        }
     }
 
     fn mesh(&mut self, o: &Node<'i>, out: &mut Vec<Triangle>) -> Result<(), SceneError> {
