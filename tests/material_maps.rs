@@ -378,3 +378,14 @@ fn bad_toml_textures_name_the_file_and_key() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The sample scene of `docs/pbr/material_maps.png` loads without a
+/// warning, and its kernel has the texture code and both map lookups.
+#[test]
+fn the_sample_scene_loads_with_its_maps() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/material_maps/scene.toml");
+    let s = load(&p, &[]);
+    let f = kdray::gpu::FeatureSet::of_scene(&s);
+    assert!(f.textures && f.metal_rough_maps && f.emission_maps, "{:?}", f.names());
+    assert_eq!(s.textures.len(), 3, "checker, the packed panel map, quadrants");
+}
