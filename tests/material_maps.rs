@@ -118,6 +118,13 @@ fn mtl_pbr_scalars_map_onto_the_pbr_brdf() {
     assert!(w[0].contains("x.mtl:17: `Pr` 1.5 clamped"), "{w:?}");
     // Without the PBR keys nothing changes.
     assert!(matches!(m[5].bsdf, Bsdf::Glossy { .. }));
+    // Scalar maps on a material the rules make glass are said to be unused.
+    let (m, w) = parse_mtl_str("newmtl g\nd 0.5\nmap_Pr r.png\n", Path::new("x.mtl")).unwrap();
+    assert!(matches!(m[0].bsdf, Bsdf::Glass { .. }));
+    assert!(
+        w.len() == 1 && w[0].contains("`map_Pr` / `map_Pm` of material `g` are not applied"),
+        "{w:?}"
+    );
     let e = parse_mtl_str("Pm 1\n", Path::new("x.mtl")).unwrap_err().to_string();
     assert!(e.contains("x.mtl:1") && e.contains("before any `newmtl`"), "{e}");
     let e = parse_mtl_str("newmtl a\nPr rough\n", Path::new("x.mtl"))
@@ -375,6 +382,18 @@ fn bad_toml_textures_name_the_file_and_key() {
     load(
         &p,
         &["sphere.toml:32:12: material `m` has textures, but spheres have no texture coordinates"],
+    );
+    // So is one on a mesh without texture coordinates.
+    std::fs::write(dir.join("bare.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let p = toml_scene(
+        &dir,
+        "mesh",
+        "type = \"diffuse\"\nalbedo = 1\ntexture = \"one.png\"",
+        "[[objects]]\ntype = \"mesh\"\npath = \"bare.obj\"\nmaterial = \"m\"\n",
+    );
+    load(
+        &p,
+        &["mesh.toml:31:12: material `m` has textures, but some faces of `bare.obj` have no texture"],
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

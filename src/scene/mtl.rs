@@ -336,6 +336,15 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             }
         }
     }
+    for (name, r, _, maps) in &out {
+        if (maps.roughness.is_some() || maps.metallic.is_some()) && !matches!(mtl_material(r), Bsdf::Pbr { .. }) {
+            warnings.push(format!(
+                "{}: `map_Pr` / `map_Pm` of material `{name}` are not applied: only PBR materials read them, and \
+                 `illum` or `d` make this one glass",
+                file.display()
+            ));
+        }
+    }
     Ok((
         out.into_iter()
             .map(|(name, r, texture, maps)| MtlMaterial {

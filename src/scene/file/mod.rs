@@ -847,6 +847,11 @@ impl<'a, 'i> Builder<'a, 'i> {
                 .iter()
                 .map(|t| xform.apply(&up.turn(t), remap[t.material as usize])),
         );
+        if let Some(m) = override_material
+            && out[start..].iter().any(|t| t.uv.is_none())
+        {
+            self.warn_no_texcoords(o, m, &format!("some faces of `{}`", f.path));
+        }
         if out[start..].iter().any(|t| {
             !t.v.iter()
                 .all(|p| p.is_finite() && p.abs().max_element() <= MAX_MAGNITUDE)
