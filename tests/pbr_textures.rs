@@ -451,6 +451,21 @@ fn bad_maps_name_the_file() {
         e.contains(&p.display().to_string()) && e.contains("emissive panel") && e.contains("KHR_texture_transform"),
         "{e}"
     );
+    // Finite entries, each within the bound, that take the panel's
+    // coordinates (in [0, 1]) past it: refused too, not one texel.
+    let mut d = model_json();
+    d["materials"][2]["emissiveTexture"]["extensions"]["KHR_texture_transform"] =
+        json!({"offset": [9.5e5, 0.0], "scale": [9.0e5, 1.0]});
+    let p = dir.join("far.gltf");
+    std::fs::write(&p, d.to_string()).unwrap();
+    let Err(e) = load_scene_or_model(&p).map(|_| ()) else {
+        panic!("coordinates past the bound are refused")
+    };
+    let e = e.to_string();
+    assert!(
+        e.contains(&p.display().to_string()) && e.contains("emissive panel") && e.contains("beyond ±1e6"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

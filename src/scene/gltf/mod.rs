@@ -295,6 +295,7 @@ pub fn parse_gltf_bytes(
         all_materials.push(Material::default_grey());
     }
     let mut model = mesh.into_model(file, "glTF file", opts.smooth, all_materials, warnings)?;
+    check_transformed_texcoords(&model, file)?;
     if material_textures.iter().flatten().any(Option::is_some) {
         model.textures = textures;
     }
@@ -782,4 +783,40 @@ fn light_of(
             Ok(None)
         }
     }
+}
+
+/// Refuses texture coordinates that a material's `KHR_texture_transform`
+/// takes past ±[`MAX_TEXCOORD`]: bounding the transform's entries and the
+/// file's coordinates separately leaves their product unbounded (scale 1e6
+/// on a coordinate of 1e6), and past 2^23 an f32 has no fraction left, so
+/// the texture would silently collapse to one texel.
+fn check_transformed_texcoords(model: &ObjModel, file: &Path) -> Result<(), SceneError> {
+    for (i, t) in model.triangles.iter().enumerate() {
+        let (Some(uv), Some(m)) = (t.uv, model.materials.get(t.material as usize)) else {
+            continue;
+        };
+        let maps = &m.maps;
+        let transforms = [
+            Some(maps.base_transform),
+            maps.metal_rough.map(|r| r.transform),
+            maps.emission.map(|r| r.transform),
+        ];
+        for x in transforms.into_iter().flatten() {
+            if let Some(c) = uv
+                .iter()
+                .map(|&c| x.apply(c))
+                .find(|c| !c.is_finite() || c.abs().max_element() > MAX_TEXCOORD)
+            {
+                return Err(SceneError::in_file(
+                    file,
+                    format!(
+                        "material `{}`: its KHR_texture_transform takes a texture coordinate of triangle {i} to {c}, \
+                         beyond ±{MAX_TEXCOORD:e} (where f32 keeps no position within the image)",
+                        m.name
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
