@@ -16,6 +16,9 @@
   emissiveTexture of warm and cool stripes and black cells, rotated,
   scaled and offset; emissiveFactor 1 x KHR_materials_emissive_strength 3)
   lighting them and a grey floor, with a dim point light.
+- tests/data/gltf/transmission_sphere.gltf: KHR_materials_transmission
+  (thin-walled amber and frosted spheres, a KHR_materials_volume glass
+  ball) before a checker wall under an emissive panel (`transmission`).
 
 Buffers and images are embedded as base64 data URIs (self-contained
 text). Standard library only (PNG written with zlib).
@@ -249,9 +252,102 @@ def textured():
         f.write("\n")
 
 
+def sharp_checker_png():
+    # 32 x 32 texels in 4 x 4 cells: sharp under bilinear filtering.
+    return png(32, 32, lambda x, y: (230, 230, 230) if (x // 4 + y // 4) % 2 == 0 else (40, 40, 40))
+
+
+def transmission():
+    """tests/data/gltf/transmission_sphere.gltf: KHR_materials_transmission
+    (with KHR_materials_ior) before a checker wall lit by an emissive
+    panel: a thin-walled amber sphere (transmission 1, roughness 0; no
+    KHR_materials_volume: light goes through undeviated), a thin-walled
+    frosted tinted one (transmission 1, roughness 0.35), and a glass ball
+    (KHR_materials_volume thickness 1, ior 1.5, roughness 0.02: refracts,
+    so the checker shows upside down through it)."""
+    pos, idx = uv_sphere()
+    wall = [[-2.4, 2.4, -1.0], [-2.4, 0, -1.0], [2.4, 0, -1.0], [2.4, 2.4, -1.0]]
+    wall_uv = [[0, 0], [0, 1], [1, 1], [1, 0]]
+    quad_idx = [0, 1, 2, 0, 2, 3]
+    floor = [[-3, 0, -1.0], [3, 0, -1.0], [3, 0, 3], [-3, 0, 3]]
+    floor_idx = [0, 2, 1, 0, 3, 2]
+    # The lamp: a panel above and in front, facing down.
+    lamp = [[-1.5, 3.0, 0.5], [1.5, 3.0, 0.5], [1.5, 3.0, 2.5], [-1.5, 3.0, 2.5]]
+    lamp_idx = [0, 1, 2, 0, 2, 3]
+    buf = Buffer()
+    add = buf.add
+    sp = add(vec3(pos), len(pos), "VEC3", 5126, 34962, ([-1, -1, -1], [1, 1, 1]))
+    sn = add(vec3(pos), len(pos), "VEC3", 5126, 34962)
+    si = add(u16(idx), len(idx), "SCALAR", 5123, 34963)
+    wp = add(vec3(wall), 4, "VEC3", 5126, 34962, ([-2.4, 0, -1.0], [2.4, 2.4, -1.0]))
+    wt = add(vec2(wall_uv), 4, "VEC2", 5126, 34962)
+    wi = add(u16(quad_idx), 6, "SCALAR", 5123, 34963)
+    fp = add(vec3(floor), 4, "VEC3", 5126, 34962, ([-3, 0, -1.0], [3, 0, 3]))
+    fi = add(u16(floor_idx), 6, "SCALAR", 5123, 34963)
+    lp = add(vec3(lamp), 4, "VEC3", 5126, 34962, ([-1.5, 3.0, 0.5], [1.5, 3.0, 2.5]))
+    li = add(u16(lamp_idx), 6, "SCALAR", 5123, 34963)
+    tr = lambda t, **ext: {"KHR_materials_transmission": {"transmissionFactor": t}, **ext}
+    materials = [
+        {"name": "thin amber", "pbrMetallicRoughness": {
+            "baseColorFactor": [1, 0.75, 0.45, 1], "metallicFactor": 0, "roughnessFactor": 0},
+         "extensions": tr(1.0)},
+        {"name": "thin frosted tinted", "pbrMetallicRoughness": {
+            "baseColorFactor": [0.5, 0.8, 1.0, 1], "metallicFactor": 0, "roughnessFactor": 0.35},
+         "extensions": tr(1.0)},
+        {"name": "glass ball (volume)", "pbrMetallicRoughness": {
+            "baseColorFactor": [1, 0.9, 0.7, 1], "metallicFactor": 0, "roughnessFactor": 0.02},
+         "extensions": tr(1.0, KHR_materials_ior={"ior": 1.5},
+                          KHR_materials_volume={"thicknessFactor": 1.0})},
+        {"name": "checker wall", "pbrMetallicRoughness": {
+            "baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0, "roughnessFactor": 1,
+            "baseColorTexture": {"index": 0, "extensions": {"KHR_texture_transform": {"scale": [1, 0.5]}}}}},
+        {"name": "floor", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1],
+                                                   "metallicFactor": 0, "roughnessFactor": 1}},
+        {"name": "lamp", "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1], "metallicFactor": 0,
+                                                  "roughnessFactor": 1},
+         "emissiveFactor": [1, 1, 1], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4}}},
+    ]
+    sphere = {"POSITION": sp, "NORMAL": sn}
+    meshes = [{"primitives": [{"attributes": sphere, "indices": si, "material": m}]} for m in range(3)] + [
+        {"primitives": [{"attributes": {"POSITION": wp, "TEXCOORD_0": wt}, "indices": wi, "material": 3}]},
+        {"primitives": [{"attributes": {"POSITION": fp}, "indices": fi, "material": 4}]},
+        {"primitives": [{"attributes": {"POSITION": lp}, "indices": li, "material": 5}]},
+    ]
+    nodes = [
+        {"mesh": 0, "scale": [0.55] * 3, "translation": [-1.3, 0.6, 0.4]},
+        {"mesh": 1, "scale": [0.55] * 3, "translation": [0, 0.6, 0.4]},
+        {"mesh": 2, "scale": [0.55] * 3, "translation": [1.3, 0.6, 0.4]},
+        {"mesh": 3},
+        {"mesh": 4},
+        {"mesh": 5},
+        {"camera": 0, "translation": [0, 0.8, 4.6]},
+    ]
+    doc = {
+        "asset": {"version": "2.0", "generator": "kdray scripts/make_pbr_test_models.py"},
+        "extensionsUsed": ["KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_volume",
+                           "KHR_texture_transform", "KHR_materials_emissive_strength"],
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "samplers": [{"wrapS": 10497, "wrapT": 10497}],
+        "images": [{"uri": data_uri("image/png", sharp_checker_png())}],
+        "textures": [{"source": 0, "sampler": 0}],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.55, "znear": 0.1, "aspectRatio": 1.5}}],
+        "accessors": buf.accessors,
+        "bufferViews": buf.views,
+        "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
+    }
+    with open("tests/data/gltf/transmission_sphere.gltf", "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
+
+
 def main():
     spheres()
     textured()
+    transmission()
 
 
 if __name__ == "__main__":

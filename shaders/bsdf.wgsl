@@ -111,10 +111,10 @@ fn bsdf_is_delta(m: GpuMaterial) -> bool {
     return !((HAS_DIFFUSE && m.kind == MAT_DIFFUSE) || (HAS_GLOSSY && m.kind == MAT_GLOSSY) || is_rough(m) || is_pbr(m));
 }
 
-/// `bsdf::has_transmission`: rough glass (next events also light it from
-/// below).
+/// `bsdf::has_transmission`: rough glass, a pbr material with
+/// transmission (next events also light it from below).
 fn bsdf_has_transmission(m: GpuMaterial) -> bool {
-    return is_rough(m) && m.kind == MAT_GLASS;
+    return (is_rough(m) && m.kind == MAT_GLASS) || (HAS_PBR_TRANSMISSION && is_pbr(m) && m.specular.z != 0.0);
 }
 
 /// `bsdf::lit_cosine`: |cos θ_i| of a next event's direction when the
@@ -135,7 +135,10 @@ fn bsdf_lit_cosine(m: GpuMaterial, s: Surface, wi: vec3<f32>) -> f32 {
 /// `bsdf::radiance_scale`: (η_i/η_t)² for light a rough glass transmits
 /// from `wi` (path kernels), 1 otherwise.
 fn bsdf_radiance_scale(m: GpuMaterial, s: Surface, wi: vec3<f32>) -> f32 {
-    if (bsdf_has_transmission(m) && dot(wi, s.n_g) < 0.0) {
+    // A thin-walled pbr surface (specular.z > 0) does not bend light; a
+    // volume's (specular.z < 0) refracts.
+    let thin = is_pbr(m) && m.specular.z > 0.0;
+    if (bsdf_has_transmission(m) && !thin && dot(wi, s.n_g) < 0.0) {
         let eta = select(m.param, 1.0 / m.param, s.front);
         return eta * eta;
     }

@@ -195,16 +195,22 @@ fn microfacet_pdf(m: GpuMaterial, s: Surface, wo: vec3<f32>, wi: vec3<f32>) -> f
 /// `bsdf::sample` of a rough material: two numbers for a conductor, three
 /// (lobe choice first) for a dielectric.
 fn microfacet_sample(m: GpuMaterial, s: Surface, wo: vec3<f32>, rng: ptr<function, Rng>) -> BsdfSample {
-    var o: BsdfSample;
-    o.ok = false;
-    o.pdf = 0.0;
-    o.eta = 1.0;
-    o.flags = 0u;
     var uc = 0.0;
     if (m.kind == MAT_GLASS) {
         uc = next_1d(rng);
     }
     let u = next_2d(rng);
+    return microfacet_sample_with(m, s, wo, uc, u);
+}
+
+/// `microfacet_sample` for given numbers (`uc` is read only for glass):
+/// also pbr.wgsl's volume dielectric (`microfacet::dielectric_sample`).
+fn microfacet_sample_with(m: GpuMaterial, s: Surface, wo: vec3<f32>, uc: f32, u: vec2<f32>) -> BsdfSample {
+    var o: BsdfSample;
+    o.ok = false;
+    o.pdf = 0.0;
+    o.eta = 1.0;
+    o.flags = 0u;
     let f = frame_for(s, wo);
     if (!f.ok) {
         return o;

@@ -354,12 +354,15 @@ fn check_bsdf(m: &Bsdf) {
             metallic,
             roughness,
             ior,
+            transmission,
+            ..
         } => {
             unit(base_color)
                 && (0.0..=1.0).contains(&metallic)
                 && (0.0..=1.0).contains(&roughness)
                 && ior.is_finite()
                 && ior >= 1.0
+                && (0.0..=1.0).contains(&transmission)
         }
     };
     assert!(ok, "invalid material {m:?}");

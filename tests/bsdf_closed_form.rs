@@ -371,6 +371,8 @@ fn eval_is_reciprocal() {
             metallic: 0.3,
             roughness: 0.4,
             ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         },
     ];
     let mut checked = 0;
@@ -445,6 +447,8 @@ fn pbr_with_metallic_one_is_the_rough_conductor() {
             metallic: 1.0,
             roughness: r,
             ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         };
         let metal = Bsdf::Metal {
             reflectance: base,
@@ -531,6 +535,8 @@ fn white_pbr(metallic: f32, roughness: f32) -> Bsdf {
         metallic,
         roughness,
         ior: 1.5,
+        transmission: 0.0,
+        thin_walled: true,
     }
 }
 
@@ -596,6 +602,298 @@ fn pbr_furnace_on_both_backends_shows_the_albedo() {
             &format!("pbr metallic {metallic} roughness {roughness} furnace"),
             b,
             albedo_of(&b, 0.0),
+        );
+    }
+}
+
+/// A white pbr BSDF with `KHR_materials_transmission` `t`, thin-walled.
+fn white_thin(t: f32, roughness: f32) -> Bsdf {
+    Bsdf::Pbr {
+        base_color: Vec3::ONE,
+        metallic: 0.0,
+        roughness,
+        ior: 1.5,
+        transmission: t,
+        thin_walled: true,
+    }
+}
+
+/// `∫ f(wo, wi) |cos θ_i| dω_i` over the whole sphere: the reflection by
+/// quadrature about the mirror direction (upper hemisphere), the
+/// transmission about `−wo` (the thin-walled lobe's axis; lower
+/// hemisphere). Returns (reflection, transmission).
+fn sphere_albedo_of(b: &Bsdf, theta_o: f64) -> (f64, f64) {
+    let w = dir(theta_o, 0.0);
+    let wo = v3(w);
+    let side = |up: bool| {
+        move |wi: [f64; 3]| {
+            if (wi[2] > 0.0) != up || wi[2] == 0.0 {
+                return 0.0;
+            }
+            bsdf::eval(b, &hit(true), wo, v3(wi)).x as f64 * wi[2].abs()
+        }
+    };
+    (
+        about_axis([-w[0], -w[1], w[2]], side(true), 2000, 256),
+        about_axis([-w[0], -w[1], -w[2]], side(false), 2000, 256),
+    )
+}
+
+/// The thin-walled transmission is the specular reflection lobe mirrored
+/// through the surface plane with weight `1 − F` where the reflection has
+/// `F`: so for a white base at transmission 1 the reflection plus the
+/// transmission at every direction is the single-scattering albedo of a
+/// white GGX mirror without Fresnel (`Bsdf::Metal { fresnel: false }`),
+/// ≤ 1, and → 1 as α → 0. Checked at every (roughness, θ_o) of a grid by
+/// quadrature of `eval`: the two quadratures sample mirrored grids of the
+/// same integrand, so they agree to f32 rounding summed over the grid
+/// (observed worst printed; 1e-4 relative allows the sum's rounding with
+/// a wide margin and is 100× below a lobe weighted by F instead of 1 − F,
+/// which moves it by ≥ 1 % wherever F ≥ 0.01). The worst direction over
+/// the grid is asserted ≤ 1. At transmission 0.5 the diffuse half keeps
+/// the specification's grazing gain (`cpu::pbr`, "Energy"): ≤ 1 asserted
+/// at normal incidence only, the worst direction printed.
+#[test]
+fn thin_transmission_white_furnace_is_the_ggx_albedo() {
+    let mut worst_rel = 0.0f64;
+    for roughness in [0.05f32, 0.3, 0.6, 1.0] {
+        let mirror = Bsdf::Metal {
+            reflectance: Vec3::ONE,
+            fresnel: false,
+            roughness,
+        };
+        let mut worst = [0.0f64; 2];
+        for theta_o in [0.0, 0.4, 0.8, 1.2, 1.45, 1.55] {
+            let (r, t) = sphere_albedo_of(&white_thin(1.0, roughness), theta_o);
+            let want = albedo_of(&mirror, theta_o);
+            let rel = (r + t - want).abs() / want;
+            worst_rel = worst_rel.max(rel);
+            worst[0] = worst[0].max(r + t);
+            println!(
+                "thin T 1 roughness {roughness} theta_o {theta_o}: R {r:.5} + T {t:.5} = {:.5}, GGX mirror {want:.5}",
+                r + t
+            );
+            assert!(
+                rel < 1e-4,
+                "roughness {roughness} theta_o {theta_o}: R + T = {} but the white GGX mirror reflects {want}",
+                r + t
+            );
+            if roughness == 0.05 && theta_o <= 1.2 {
+                // α = 0.0025: the GGX single-scattering loss is below 1e-3
+                // up to θ_o = 1.2 (Λ ≈ α tan θ_o / 2 ≤ 0.003).
+                assert!((r + t - 1.0).abs() < 3e-3, "near-specular: R + T = {}", r + t);
+            }
+            let (r5, t5) = sphere_albedo_of(&white_thin(0.5, roughness), theta_o);
+            worst[1] = worst[1].max(r5 + t5);
+            if theta_o == 0.0 {
+                assert!(r5 + t5 <= 1.0 + 1e-4, "T 0.5 roughness {roughness}: albedo {}", r5 + t5);
+            }
+        }
+        println!(
+            "roughness {roughness}: worst direction T 1 {:.5}, T 0.5 {:.5}",
+            worst[0], worst[1]
+        );
+        assert!(
+            worst[0] <= 1.0 + 1e-4,
+            "roughness {roughness}: worst direction {}",
+            worst[0]
+        );
+    }
+    println!("worst relative difference from the GGX mirror: {worst_rel:.2e}");
+}
+
+/// α → 0 (roughness 0: `MIN_ALPHA`), transmission 1, thin-walled: a ray
+/// through the surface goes on undeviated (`wi = −wo` to f32 rounding of
+/// the sampled normal) with weight `(1 − F) base` in expectation over the
+/// lobe choice, and is reflected with `F` (Schlick at `n·v`, F0 0.04;
+/// the base colour does not tint the reflection). The expectation is
+/// taken over a stratified lobe number (`uc = (j + ½)/N`, N = 20,000), so
+/// each lobe's share is its probability to 1/N: the mean of the weights is
+/// exact to 1/N = 5e-5 of the largest weight (≤ 25 here), 2e-3 absolute.
+/// Grazing down to cos θ_o = 1e-6: every sample finite.
+#[test]
+fn thin_slab_at_zero_roughness_passes_rays_undeviated_with_one_minus_fresnel() {
+    use kdray::cpu::pbr::{Pbr, sample};
+    let base = Vec3::new(0.9, 0.6, 0.3);
+    let p = Pbr::new(base, 0.0, 0.0, 1.5).with_transmission(1.0, true);
+    let n = 20_000;
+    for cos_o in [1.0f32, 0.8, 0.5, 0.2, 0.05, 1e-3, 1e-6] {
+        let sin_o = (1.0 - cos_o * cos_o).sqrt();
+        let wo = Vec3::new(sin_o * 0.6, sin_o * 0.8, cos_o);
+        let h = hit(true);
+        let (mut trans, mut refl) = (Vec3::ZERO, Vec3::ZERO);
+        let mut worst_angle = 0.0f32;
+        for j in 0..n {
+            let uc = (j as f32 + 0.5) / n as f32;
+            let u = |d| kdray::rng::to_unit_float(kdray::rng::hash4(j, 7, d, 1));
+            let Some(s) = sample(&p, &h, wo, uc, (u(0), u(1))) else {
+                continue;
+            };
+            assert!(s.wi.is_finite() && s.weight.is_finite() && s.pdf > 0.0, "{s:?}");
+            if s.transmission {
+                assert_eq!(s.eta, 1.0);
+                // |wi − (−wo)| (unit vectors): the angle, without acos's
+                // f32 loss near 1 (3e-4 rad for a 1-ulp cosine).
+                worst_angle = worst_angle.max((s.wi + wo).length());
+                trans += s.weight;
+            } else {
+                refl += s.weight;
+            }
+        }
+        let (trans, refl) = (trans / n as f32, refl / n as f32);
+        let m = 1.0 - cos_o;
+        let f = 0.04 + 0.96 * m.powi(5);
+        println!(
+            "cos theta_o {cos_o}: transmitted {trans} (closed form {}), reflected {refl} (F {f}), \
+             worst deviation {worst_angle:.2e} rad",
+            (1.0 - f) * base
+        );
+        // 1e-5 rad: a few f32 ulps of the sampled normal (α = 1e-12 puts
+        // it on the normal to 1e-12).
+        assert!(worst_angle < 1e-5, "deviated by {worst_angle} rad");
+        assert!(
+            ((trans - (1.0 - f) * base).abs()).max_element() < 2e-3,
+            "transmitted {trans}"
+        );
+        assert!(((refl - Vec3::splat(f)).abs()).max_element() < 2e-3, "reflected {refl}");
+    }
+}
+
+/// No NaN or infinity anywhere near the delta limit or at grazing angles:
+/// eval, pdf and samples of transmissive pbr materials (thin and volume,
+/// both sides, roughness 0 to 1) for `wo` from normal to cos θ = 1e-7.
+#[test]
+fn pbr_transmission_is_finite_at_grazing_and_near_delta() {
+    use kdray::rng::SampleStream;
+    let mut count = 0;
+    for roughness in [0.0f32, 1e-4, 1e-3, 0.05, 0.5, 1.0] {
+        for (t, thin) in [(0.5, true), (1.0, true), (0.5, false), (1.0, false)] {
+            let b = Bsdf::Pbr {
+                base_color: Vec3::new(0.9, 0.6, 0.3),
+                metallic: 0.2,
+                roughness,
+                ior: 1.5,
+                transmission: t,
+                thin_walled: thin,
+            };
+            for cos_o in [1.0f32, 0.3, 1e-3, 1e-5, 1e-7] {
+                let wo = Vec3::new((1.0 - cos_o * cos_o).sqrt(), 0.0, cos_o);
+                for front in [true, false] {
+                    let h = hit(front);
+                    for k in 0..500u32 {
+                        let mut rng = SampleStream::new(k, 0, 11);
+                        if let Some(s) = bsdf::sample(&b, &h, wo, &mut rng) {
+                            assert!(
+                                s.wi.is_finite() && s.weight.is_finite() && s.pdf.is_finite() && s.pdf > 0.0,
+                                "{b:?} cos {cos_o}: {s:?}"
+                            );
+                            let (f, pdf) = (bsdf::eval(&b, &h, wo, s.wi), bsdf::pdf(&b, &h, wo, s.wi));
+                            assert!(f.is_finite() && pdf.is_finite(), "{b:?} cos {cos_o}: f {f} pdf {pdf}");
+                            count += 1;
+                        }
+                        let wi = v3(dir(PI * (k as f64 + 0.5) / 500.0, 1.3 * k as f64));
+                        let (f, pdf) = (bsdf::eval(&b, &h, wo, wi), bsdf::pdf(&b, &h, wo, wi));
+                        assert!(
+                            f.is_finite() && f.min_element() >= 0.0 && pdf.is_finite() && pdf >= 0.0,
+                            "{b:?} cos {cos_o} wi {wi}: f {f} pdf {pdf}"
+                        );
+                        let wi = -wo;
+                        let (f, pdf) = (bsdf::eval(&b, &h, wo, wi), bsdf::pdf(&b, &h, wo, wi));
+                        assert!(
+                            f.is_finite() && pdf.is_finite(),
+                            "{b:?} cos {cos_o} -wo: f {f} pdf {pdf}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    println!("{count} samples, all finite");
+    assert!(count > 100_000);
+}
+
+/// With a volume (`thin_walled` false) at transmission 1, metallic 0, the
+/// pbr material is the rough dielectric tinted by its base colour
+/// (`Bsdf::Glass`): `eval` and `pdf` bit for bit (the other lobes' weights
+/// are exactly 0 and the dielectric's 1), the sampled direction bit for
+/// bit for the same numbers (the lobe choice's number rescaled by
+/// probability 1 is the dielectric's own), the weight to f32 rounding
+/// (`f·cos/pdf` against `G2/G1 · tint`; 1e-5 as for metallic 1).
+#[test]
+fn pbr_volume_transmission_one_is_rough_glass() {
+    use kdray::rng::SampleStream;
+    let u = |k: u32, d: u32| kdray::rng::to_unit_float(kdray::rng::hash4(k, 2, d, 9)) as f64;
+    let base = Vec3::new(0.9, 0.7, 0.5);
+    let mut sampled = 0;
+    for r in [0.05f32, 0.3, 0.7] {
+        let pbr = Bsdf::Pbr {
+            base_color: base,
+            metallic: 0.0,
+            roughness: r,
+            ior: 1.5,
+            transmission: 1.0,
+            thin_walled: false,
+        };
+        let glass = Bsdf::Glass {
+            ior: 1.5,
+            tint: base,
+            roughness: r,
+        };
+        for k in 0..4000 {
+            let wo = v3(dir(0.5 * PI * u(k, 0), 2.0 * PI * u(k, 1)));
+            let wi = v3(dir(PI * u(k, 2), 2.0 * PI * u(k, 3)));
+            let h = hit(k % 2 == 0);
+            let (a, b) = (bsdf::eval(&pbr, &h, wo, wi), bsdf::eval(&glass, &h, wo, wi));
+            assert_eq!(
+                a.to_array().map(f32::to_bits),
+                b.to_array().map(f32::to_bits),
+                "eval r {r}"
+            );
+            let (a, b) = (bsdf::pdf(&pbr, &h, wo, wi), bsdf::pdf(&glass, &h, wo, wi));
+            assert_eq!(a.to_bits(), b.to_bits(), "pdf r {r}: {a} vs {b}");
+            let (mut rp, mut rg) = (SampleStream::new(k, 0, 4), SampleStream::new(k, 0, 4));
+            match (
+                bsdf::sample(&pbr, &h, wo, &mut rp),
+                bsdf::sample(&glass, &h, wo, &mut rg),
+            ) {
+                (Some(p), Some(g)) => {
+                    assert_eq!(p.wi, g.wi, "r {r}");
+                    assert_eq!((p.transmission, p.eta), (g.transmission, g.eta));
+                    let rel = ((p.weight - g.weight).abs() / g.weight.abs().max(Vec3::splat(1e-30))).max_element();
+                    assert!(rel < 1e-5, "r {r}: weight {} vs {}", p.weight, g.weight);
+                    sampled += 1;
+                }
+                (None, None) => {}
+                (p, g) => panic!("r {r}: pbr {p:?}, glass {g:?}"),
+            }
+        }
+    }
+    assert!(sampled > 10_000, "only {sampled}");
+}
+
+/// A thin-walled sphere of transmission 1, roughness 0 and base colour
+/// `c` in a white furnace, seen head-on on both backends: the camera ray
+/// meets the near wall at normal incidence (reflects `r = F0 = 0.04`,
+/// transmits `τ = (1 − r) c`, undeviated), then the far wall, with
+/// reflections between the two: the centre shows `r + τ²/(1 − r)` (the
+/// geometric series of the inner bounces; depth 8 truncates it at
+/// r⁶ ≈ 4e-9). White base: exactly 1, the furnace.
+#[test]
+fn thin_transmission_sphere_furnace_on_both_backends() {
+    for c in [Vec3::ONE, Vec3::splat(0.5)] {
+        let b = Bsdf::Pbr {
+            base_color: c,
+            metallic: 0.0,
+            roughness: 0.0,
+            ior: 1.5,
+            transmission: 1.0,
+            thin_walled: true,
+        };
+        let (r, tau) = (0.04f64, 0.96 * c.x as f64);
+        check_furnace(
+            &format!("thin transmission sphere base {}", c.x),
+            b,
+            r + tau * tau / (1.0 - r),
         );
     }
 }

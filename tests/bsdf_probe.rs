@@ -24,6 +24,8 @@
 //! only where the CPU's accept/reject decision was within rounding of its
 //! boundary ([`MARGIN`]), and must be rare.
 //!
+//! Deliberate break tried for pbr transmission: see the commit message.
+//!
 //! Deliberate break tried for pbr (`shaders/pbr.wgsl`): the Fresnel
 //! terms of `pbr_eval` at `lo.z` instead of `lo·h` (with the CPU's pbr
 //! density broken as well): 2,407 failing cases, eval differing by up to
@@ -143,6 +145,8 @@ fn materials() -> Vec<(&'static str, Bsdf)> {
                 metallic,
                 roughness: r,
                 ior,
+                transmission: 0.0,
+                thin_walled: true,
             },
         ));
     }
@@ -153,8 +157,37 @@ fn materials() -> Vec<(&'static str, Bsdf)> {
             metallic: 0.0,
             roughness: 0.4,
             ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         },
     ));
+    // KHR_materials_transmission: thin-walled (transmission 0.5 and 1,
+    // roughness 0 to 1, half metallic), and the volume's refracting
+    // dielectric mixed in (IOR 1.5 and 1.33).
+    for (t, r, metallic, thin, ior) in [
+        (1.0, 0.0, 0.0, true, 1.5),
+        (1.0, 0.1, 0.0, true, 1.5),
+        (0.5, 0.5, 0.0, true, 1.5),
+        (0.8, 0.3, 0.4, true, 1.5),
+        (1.0, 0.3, 0.0, false, 1.5),
+        (0.5, 0.6, 0.2, false, 1.33),
+    ] {
+        m.push((
+            if thin {
+                "pbr thin transmission"
+            } else {
+                "pbr volume transmission"
+            },
+            Bsdf::Pbr {
+                base_color: Vec3::new(0.9, 0.6, 0.3),
+                metallic,
+                roughness: r,
+                ior,
+                transmission: t,
+                thin_walled: thin,
+            },
+        ));
+    }
     for ior in [1.0001, 3.0] {
         m.push((
             "rough glass ior",
@@ -214,8 +247,13 @@ fn cases(per: u32) -> Vec<Case> {
                 _ => (n_g - 1.5 * wo).normalize_or(n_g),
             };
             let n_s = if n_s.dot(n_g) < 0.0 { -n_s } else { n_s };
+            let thin = matches!(bsdf, Bsdf::Pbr { transmission, .. } if transmission > 0.0);
             let wi = if k % 5 == 0 {
                 2.0 * wo.dot(n_s) * n_s - wo
+            } else if thin && k % 5 == 3 {
+                // Straight through: where a thin-walled lobe of a flat
+                // shading normal has its value.
+                -wo
             } else {
                 unit(s, 3)
             };

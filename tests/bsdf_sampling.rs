@@ -37,6 +37,11 @@
 //! happen behind a back-facing shading normal, in a sliver of directions
 //! (the two back-facing configurations moved by 1–2 σ with it).
 //!
+//! pbr transmission (`KHR_materials_transmission`): the thin-walled
+//! lobe's density without its mirroring (the reflection's half vector of
+//! the unmirrored `wi`, which never matches a sampled direction): see the
+//! commit message for what it did.
+//!
 //! Configurations: diffuse; glossy (exponents 20 and 200) at near-normal,
 //! oblique and grazing incidence; rough metal (Schlick) and mirror at
 //! roughness 0.15–1 at normal, oblique and grazing incidence; rough glass
@@ -168,8 +173,47 @@ fn configs() -> Vec<Config> {
                 metallic,
                 roughness: r,
                 ior: 1.5,
+                transmission: 0.0,
+                thin_walled: true,
             },
             true,
+            thetas,
+        );
+    }
+    // KHR_materials_transmission: thin-walled (the specular lobe mirrored
+    // through the surface plane) at transmission 0.5 and 1, roughness from
+    // near-delta to 1; a half-metallic one; the volume's refracting
+    // dielectric mixed in, from both sides.
+    for (t, r, metallic, thin, front, thetas) in [
+        (0.5, 0.2, 0.0, true, true, &[0.2, 1.0, 1.45][..]),
+        (1.0, 0.2, 0.0, true, true, &[0.2, 1.0, 1.45][..]),
+        (1.0, 0.05, 0.0, true, true, &[0.6][..]),
+        (0.5, 0.6, 0.0, true, true, &[0.6][..]),
+        (1.0, 1.0, 0.0, true, true, &[0.6, 1.45][..]),
+        (0.7, 0.4, 0.3, true, true, &[0.6][..]),
+        (0.5, 0.4, 0.0, false, true, &[0.2, 1.2][..]),
+        (1.0, 0.4, 0.0, false, false, &[0.6][..]),
+    ] {
+        add(
+            &format!(
+                "pbr transmission {t} roughness {r} metallic {metallic} {}",
+                if thin {
+                    "thin"
+                } else if front {
+                    "volume outside"
+                } else {
+                    "volume inside"
+                }
+            ),
+            Bsdf::Pbr {
+                base_color: Vec3::new(0.8, 0.5, 0.2),
+                metallic,
+                roughness: r,
+                ior: 1.5,
+                transmission: t,
+                thin_walled: thin,
+            },
+            front,
             thetas,
         );
     }

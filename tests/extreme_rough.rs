@@ -319,6 +319,8 @@ fn pbr_room(integrator: Integrator, smooth: f32) -> Scene {
                 metallic,
                 roughness,
                 ior: 1.5,
+                transmission: 0.0,
+                thin_walled: true,
             },
         );
         s.spheres.push(Sphere {
@@ -335,6 +337,8 @@ fn pbr_room(integrator: Integrator, smooth: f32) -> Scene {
             metallic: 0.0,
             roughness: 0.3,
             ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         },
     );
     add_mesh_sphere(&mut s, Vec3::new(1.5, 0.5, 0.9), 0.5, 4, 6, mesh);

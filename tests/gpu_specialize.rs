@@ -167,7 +167,7 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     // A metallic-roughness map is read only on a pbr material, an emission
     // map only on an emitting one (`Material::metal_rough_map`,
     // `emission_map`), and either brings the texture code.
-    f.pbr |= f.metal_rough_maps;
+    f.pbr |= f.metal_rough_maps || f.pbr_transmission;
     f.textures |= f.metal_rough_maps || f.emission_maps;
     f.emission |= f.emission_maps && f.path;
     f.path |= f.emission || f.environment;
@@ -241,6 +241,9 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
                 metallic: 0.5,
                 roughness: 0.4,
                 ior: 1.5,
+                // A transmitting one where the set wants it (thin-walled).
+                transmission: if f.pbr_transmission { 0.5 } else { 0.0 },
+                thin_walled: true,
             },
         ),
     ];

@@ -375,3 +375,21 @@ fn textured_metal_and_glass() {
     scene.camera.eye = far;
     agree("textured_far", scene, AccelKind::Kd);
 }
+
+/// KHR_materials_transmission (tests/data/gltf/transmission_sphere.gltf,
+/// scripts/make_pbr_test_models.py): thin-walled shells, smooth and
+/// frosted, and a volume's refracting glass ball before a textured wall
+/// under an emissive panel, path-traced (several bounces through the
+/// shells, next events lighting them from both sides), on both backends.
+#[test]
+fn gltf_transmission_spheres() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/transmission_sphere.gltf");
+    let mut scene = kdray::scene::load_scene_or_model(&path).unwrap().scene;
+    scene.settings = kdray::scene::RenderSettings {
+        integrator: kdray::scene::Integrator::Path,
+        max_depth: 6,
+        ..settings(48, 32, 2)
+    };
+    assert!(kdray::gpu::FeatureSet::of_scene(&scene).pbr_transmission);
+    agree("gltf_transmission_spheres", scene, AccelKind::Kd);
+}

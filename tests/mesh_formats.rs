@@ -442,7 +442,9 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
             base_color: Vec3::new(0.8, 0.1, 0.1),
             metallic: 0.0,
             roughness: 0.5,
-            ior: 1.5
+            ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         }
     );
     assert_eq!(
@@ -451,13 +453,23 @@ fn gltf_scene_reads_nodes_materials_camera_and_lights() {
             base_color: Vec3::new(1.0, 0.78, 0.34),
             metallic: 1.0,
             roughness: 0.1,
-            ior: 1.5
+            ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         }
     );
-    assert!(matches!(
+    // KHR_materials_transmission without KHR_materials_volume: thin-walled.
+    assert_eq!(
         s.materials[cube("glass")[0].material as usize].bsdf,
-        Bsdf::Glass { ior: 1.5, .. }
-    ));
+        Bsdf::Pbr {
+            base_color: Vec3::ONE,
+            metallic: 0.0,
+            roughness: 0.0,
+            ior: 1.5,
+            transmission: 1.0,
+            thin_walled: true,
+        }
+    );
     assert_eq!(
         s.materials[s.materials.iter().position(|m| m.name == "lamp").unwrap()].emission,
         Vec3::new(4.0, 3.6, 3.2)
@@ -559,7 +571,9 @@ fn gltf_pbr_sphere_grid_maps_exactly() {
                 base_color: Vec3::new(0.9, 0.55, 0.25),
                 metallic: metallic.parse().unwrap(),
                 roughness: roughness.parse().unwrap(),
-                ior: 1.5
+                ior: 1.5,
+                transmission: 0.0,
+                thin_walled: true,
             },
             "{}",
             m.name
@@ -567,4 +581,82 @@ fn gltf_pbr_sphere_grid_maps_exactly() {
         seen += 1;
     }
     assert_eq!(seen, 25);
+}
+
+/// The transmission model (scripts/make_pbr_test_models.py) loads without
+/// a warning, `KHR_materials_transmission` mapped exactly onto
+/// `Bsdf::Pbr`: thin-walled without `KHR_materials_volume`, the volume's
+/// refracting dielectric with one (thickness 1); a `transmissionTexture`
+/// and a volume's attenuation, which kdray does not apply, are each
+/// warned naming the file and the material.
+#[test]
+fn gltf_transmission_maps_exactly_and_warns_what_it_leaves_out() {
+    use kdray::scene::Bsdf;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/transmission_sphere.gltf");
+    let loaded = load_scene_or_model(&path).unwrap();
+    assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+    let by_name = |n: &str| {
+        loaded
+            .scene
+            .materials
+            .iter()
+            .find(|m| m.name == n)
+            .unwrap_or_else(|| panic!("no material {n}"))
+            .bsdf
+    };
+    let pbr = |base_color: Vec3, roughness: f32, thin_walled: bool| Bsdf::Pbr {
+        base_color,
+        metallic: 0.0,
+        roughness,
+        ior: 1.5,
+        transmission: 1.0,
+        thin_walled,
+    };
+    assert_eq!(by_name("thin amber"), pbr(Vec3::new(1.0, 0.75, 0.45), 0.0, true));
+    assert_eq!(
+        by_name("thin frosted tinted"),
+        pbr(Vec3::new(0.5, 0.8, 1.0), 0.35, true)
+    );
+    assert_eq!(
+        by_name("glass ball (volume)"),
+        pbr(Vec3::new(1.0, 0.9, 0.7), 0.02, false)
+    );
+    // What is not applied: said, never silent.
+    let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    doc["materials"][0]["extensions"]["KHR_materials_transmission"]["transmissionTexture"] =
+        serde_json::json!({"index": 0});
+    doc["materials"][2]["extensions"]["KHR_materials_volume"]["attenuationColor"] = serde_json::json!([1, 0.5, 0.2]);
+    doc["materials"][2]["extensions"]["KHR_materials_volume"]["attenuationDistance"] = serde_json::json!(0.5);
+    let dir = std::env::temp_dir().join(format!("kdray-transmission-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("warned.gltf");
+    std::fs::write(&p, doc.to_string()).unwrap();
+    let loaded = load_scene_or_model(&p).unwrap();
+    let all = loaded.warnings.join("\n");
+    println!("{all}");
+    assert!(
+        loaded.warnings.iter().any(|w| w.contains("warned.gltf")
+            && w.contains("thin amber")
+            && w.contains("transmissionTexture is not applied")),
+        "{all}"
+    );
+    assert!(
+        loaded.warnings.iter().any(|w| w.contains("warned.gltf")
+            && w.contains("glass ball")
+            && w.contains("attenuation")
+            && w.contains("not applied")),
+        "{all}"
+    );
+    // The factor is still used.
+    assert_eq!(
+        loaded
+            .scene
+            .materials
+            .iter()
+            .find(|m| m.name == "thin amber")
+            .unwrap()
+            .bsdf,
+        pbr(Vec3::new(1.0, 0.75, 0.45), 0.0, true)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

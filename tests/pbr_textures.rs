@@ -151,8 +151,8 @@ fn the_model_loads_its_maps_and_only_it_pays_for_them() {
     let f = FeatureSet::of_scene(s);
     assert!(f.textures && f.metal_rough_maps && f.emission_maps, "{:?}", f.names());
     // A map that cannot change the image brings no lookup: a
-    // metallic-roughness map on a material that is not pbr (a glTF
-    // transmission material becomes glass), an emission map on a material
+    // metallic-roughness map on a material that is not pbr (glass, say),
+    // an emission map on a material
     // that does not emit.
     let mut quiet = s.clone();
     for m in &mut quiet.materials {

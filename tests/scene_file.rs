@@ -732,7 +732,9 @@ fn pbr_materials_parse_and_are_validated() {
             base_color: Vec3::new(1.0, 0.8, 0.3),
             metallic: 1.0,
             roughness: 0.25,
-            ior: 1.5
+            ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         }
     );
     assert_eq!(
@@ -741,7 +743,9 @@ fn pbr_materials_parse_and_are_validated() {
             base_color: Vec3::splat(0.5),
             metallic: 0.0,
             roughness: 0.0,
-            ior: 1.33
+            ior: 1.33,
+            transmission: 0.0,
+            thin_walled: true,
         }
     );
     assert_eq!(m("lamp").emission, Vec3::splat(2.0));
@@ -766,4 +770,29 @@ fn pbr_materials_parse_and_are_validated() {
     assert_err(&pbr(&format!("{ok}ior = 0.9\n")), 9, "pbr `ior` must be at least 1");
     assert_err(&pbr("base_color = 0.5\nroughness = 0.5\n"), 4, "metallic");
     assert_err(&pbr(&format!("{ok}tint = 1\n")), 9, "tint");
+    // KHR_materials_transmission's keys: `transmission` (default 0) and
+    // `thin_walled` (default true).
+    let t = parse(&pbr(&format!("{ok}transmission = 0.75\n"))).unwrap();
+    assert!(matches!(
+        t.scene.materials.iter().find(|m| m.name == "m").unwrap().bsdf,
+        Bsdf::Pbr {
+            transmission: 0.75,
+            thin_walled: true,
+            ..
+        }
+    ));
+    let t = parse(&pbr(&format!("{ok}transmission = 1\nthin_walled = false\n"))).unwrap();
+    assert!(matches!(
+        t.scene.materials.iter().find(|m| m.name == "m").unwrap().bsdf,
+        Bsdf::Pbr {
+            transmission: 1.0,
+            thin_walled: false,
+            ..
+        }
+    ));
+    assert_err(
+        &pbr(&format!("{ok}transmission = 1.5\n")),
+        9,
+        "`transmission` must be in [0, 1]",
+    );
 }

@@ -58,11 +58,15 @@ pub fn is_delta(b: &Bsdf) -> bool {
 }
 
 /// True when `b` scatters light through the surface into directions with a
-/// density (rough glass): next events then also sample lights on the far
-/// side ([`lit_cosine`]).
+/// density (rough glass, a pbr material with transmission): next events
+/// then also sample lights on the far side ([`lit_cosine`]).
 #[inline]
 pub fn has_transmission(b: &Bsdf) -> bool {
-    matches!(*b, Bsdf::Glass { roughness, .. } if roughness > 0.0)
+    match *b {
+        Bsdf::Glass { roughness, .. } => roughness > 0.0,
+        Bsdf::Pbr { transmission, .. } => transmission > 0.0,
+        _ => false,
+    }
 }
 
 /// The GGX distribution of a rough metal or glass (`None` for every other
@@ -101,6 +105,17 @@ pub fn lit_cosine(b: &Bsdf, hit: &SceneHit, wi: Vec3) -> Option<f32> {
 pub fn radiance_scale(b: &Bsdf, hit: &SceneHit, wi: Vec3) -> f32 {
     match *b {
         Bsdf::Glass { ior, roughness, .. } if roughness > 0.0 && wi.dot(hit.n_geom) < 0.0 => {
+            let eta = if hit.front_face { 1.0 / ior } else { ior };
+            eta * eta
+        }
+        // A thin-walled surface does not bend light (η 1); a volume's rough
+        // dielectric does.
+        Bsdf::Pbr {
+            ior,
+            transmission,
+            thin_walled: false,
+            ..
+        } if transmission > 0.0 && wi.dot(hit.n_geom) < 0.0 => {
             let eta = if hit.front_face { 1.0 / ior } else { ior };
             eta * eta
         }
@@ -172,7 +187,9 @@ fn pbr_of(b: &Bsdf) -> pbr::Pbr {
             metallic,
             roughness,
             ior,
-        } => pbr::Pbr::new(base_color, metallic, roughness, ior),
+            transmission,
+            thin_walled,
+        } => pbr::Pbr::new(base_color, metallic, roughness, ior).with_transmission(transmission, thin_walled),
         _ => unreachable!("pbr_of of {b:?}"),
     }
 }

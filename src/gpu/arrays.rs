@@ -192,7 +192,20 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
             metallic,
             roughness,
             ior,
-        } => (base_color, MAT_PBR, Vec3::new(metallic, roughness, 0.0), ior),
+            transmission,
+            thin_walled,
+        } => (
+            base_color,
+            MAT_PBR,
+            // specular.z: the transmission factor, negated for a volume's
+            // refracting dielectric (pbr.wgsl; -0 and 0 both: none).
+            Vec3::new(
+                metallic,
+                roughness,
+                if thin_walled { transmission } else { -transmission },
+            ),
+            ior,
+        ),
     };
     GpuMaterial {
         color: a3(color),

@@ -191,6 +191,10 @@ feature_table! {
     /// `microfacet`: [`FeatureSet::closed`]), else `pbr_none.wgsl`'s
     /// stand-ins, never called.
     pbr => "HAS_PBR", files ("pbr_none.wgsl", "pbr.wgsl") after "bsdf.wgsl";
+    /// Some pbr material has a transmission (`KHR_materials_transmission`):
+    /// pbr.wgsl's thin-walled and volume transmission lobes, folded away
+    /// without it (implies `pbr`: [`FeatureSet::closed`]).
+    pbr_transmission => "HAS_PBR_TRANSMISSION";
     point_lights => "HAS_POINT_LIGHTS";
     area_lights => "HAS_AREA_LIGHTS";
     /// `max_depth > 1`: reflected / refracted rays are traced.
@@ -235,6 +239,7 @@ impl FeatureSet {
     /// set composes, e.g. `pbr` alone in [`FeatureSet::covering`]).
     pub fn closed(&self) -> FeatureSet {
         let mut f = *self;
+        f.pbr |= f.pbr_transmission;
         f.microfacet |= f.pbr;
         f.textures |= f.metal_rough_maps || f.emission_maps;
         f
@@ -277,6 +282,9 @@ impl FeatureSet {
                 Bsdf::Metal { fresnel: false, .. } => f.mirror = true,
                 Bsdf::Glass { .. } => f.glass = true,
                 Bsdf::Pbr { .. } => f.pbr = true,
+            }
+            if let Bsdf::Pbr { transmission, .. } = m.bsdf {
+                f.pbr_transmission |= transmission > 0.0;
             }
             if let Bsdf::Metal { roughness, .. } | Bsdf::Glass { roughness, .. } = m.bsdf {
                 f.microfacet |= roughness > 0.0;

@@ -133,11 +133,18 @@ pub enum Bsdf {
     /// for the dielectric, whose Fresnel-weighted remainder is Lambertian
     /// `base_color`; the two mixed by `metallic`. Never delta (roughness 0
     /// is the narrowest GGX lobe, `cpu::microfacet::MIN_ALPHA`).
+    /// `transmission` (`KHR_materials_transmission`'s factor, in [0, 1])
+    /// transmits that share of the dielectric's Fresnel remainder instead
+    /// of reflecting it diffusely: `thin_walled` (no
+    /// `KHR_materials_volume`) through a GGX lobe mirrored through the
+    /// surface plane, else through the refracting rough dielectric.
     Pbr {
         base_color: Vec3,
         metallic: f32,
         roughness: f32,
         ior: f32,
+        transmission: f32,
+        thin_walled: bool,
     },
 }
 
@@ -199,11 +206,15 @@ impl Bsdf {
                 metallic,
                 roughness,
                 ior,
+                transmission,
+                thin_walled,
             } => Bsdf::Pbr {
                 base_color: base_color * c,
                 metallic,
                 roughness,
                 ior,
+                transmission,
+                thin_walled,
             },
         }
     }
@@ -263,8 +274,7 @@ impl Material {
     }
 
     /// Its metallic-roughness map where it changes the image: only a
-    /// [`Bsdf::Pbr`] reads one (a glTF transmission material mapped to
-    /// glass keeps its factor roughness).
+    /// [`Bsdf::Pbr`] reads one.
     pub fn metal_rough_map(&self) -> Option<TextureRef> {
         self.maps.metal_rough.filter(|_| matches!(self.bsdf, Bsdf::Pbr { .. }))
     }

@@ -311,12 +311,16 @@ impl ViewerApp {
                 metallic,
                 roughness,
                 ior,
+                transmission,
+                thin_walled,
             } => {
                 ui.label("pbr");
                 color(ui, "base colour", base_color);
                 ui.add(egui::Slider::new(metallic, 0.0..=1.0).text("metallic"));
                 ui.add(egui::Slider::new(roughness, 0.0..=1.0).text("roughness"));
                 ui.add(egui::Slider::new(ior, 1.0..=3.0).text("IOR"));
+                ui.add(egui::Slider::new(transmission, 0.0..=1.0).text("transmission"));
+                ui.checkbox(thin_walled, "thin-walled");
             }
         }
     }

@@ -262,6 +262,12 @@ pub(super) struct PbrFields {
     pub(super) ior: Option<Num>,
     /// Emitted radiance (path integrator), any material.
     pub(super) emission: Option<Splat3>,
+    /// `KHR_materials_transmission`'s factor in [0, 1]; absent: 0.
+    pub(super) transmission: Option<Num>,
+    /// Transmission without refraction (glTF without
+    /// `KHR_materials_volume`); absent: true. `false`: the refracting
+    /// rough dielectric of index `ior`.
+    pub(super) thin_walled: Option<bool>,
 }
 
 #[derive(Deserialize)]

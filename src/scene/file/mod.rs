@@ -505,11 +505,20 @@ impl<'a, 'i> Builder<'a, 'i> {
                             format!("pbr `ior` must be at least 1 (got {ior})"),
                         ));
                     }
+                    let transmission = f.transmission.map_or(0.0, |t| t.0);
+                    if !(0.0..=1.0).contains(&transmission) {
+                        return Err(cx.err(
+                            &field_span(m, "transmission"),
+                            format!("`transmission` must be in [0, 1] (got {transmission})"),
+                        ));
+                    }
                     Bsdf::Pbr {
                         base_color: check_unit(&cx, m, "base_color", f.base_color.0)?,
                         metallic: f.metallic.0,
                         roughness: check_roughness(&cx, m, Some(f.roughness))?,
                         ior,
+                        transmission,
+                        thin_walled: f.thin_walled.unwrap_or(true),
                     }
                 }
                 _ => {

@@ -632,12 +632,15 @@ fn image_texture(
 
 /// One glTF material as kdray's (and a note when the mapping changes
 /// something):
-/// - `KHR_materials_transmission` factor ≥ 0.5 → rough glass (ior from
-///   `KHR_materials_ior`, default 1.5; the base colour tints it; the
-///   material's roughness);
-/// - otherwise glTF's metallic-roughness BRDF as the specification defines
-///   it, [`Bsdf::Pbr`] (base colour, metallic, roughness and the
-///   `KHR_materials_ior` index, default 1.5), no approximation.
+/// glTF's metallic-roughness BRDF as the specification defines it,
+/// [`Bsdf::Pbr`] (base colour, metallic, roughness and the
+/// `KHR_materials_ior` index, default 1.5), no approximation, with
+/// `KHR_materials_transmission`'s factor: thin-walled where
+/// `KHR_materials_volume` is absent or its `thicknessFactor` is 0 (as the
+/// extension specifies), the refracting rough dielectric otherwise. Not
+/// applied, each with a note: `transmissionTexture` (the factor alone is
+/// used) and the volume's `attenuationColor`/`attenuationDistance` and
+/// `thicknessTexture`.
 ///
 /// Factors outside their range (or not finite) are clamped into it, or
 /// given glTF's default, with a note.
@@ -673,25 +676,43 @@ pub fn map_material(m: &gltf::Material) -> (Bsdf, Option<String>) {
     if ior != raw_ior {
         notes.push(format!("KHR_materials_ior {raw_ior} is below 1: 1.5 is used"));
     }
-    let note = (!notes.is_empty()).then(|| notes.join("; "));
-    if let Some(t) = m.transmission()
-        && t.transmission_factor() >= 0.5
-    {
-        return (
-            Bsdf::Glass {
-                ior,
-                tint: base,
-                roughness,
-            },
-            note,
-        );
+    let mut transmission = 0.0;
+    if let Some(t) = m.transmission() {
+        transmission = unit("transmissionFactor", t.transmission_factor(), &mut notes);
+        if t.transmission_texture().is_some() {
+            notes.push(format!(
+                "its transmissionTexture is not applied: the transmissionFactor {transmission} is used everywhere"
+            ));
+        }
     }
+    // Thin-walled unless a volume with a thickness: glTF's rule (a
+    // negative or non-finite thickness is outside the schema: thin).
+    let volume = m
+        .volume()
+        .filter(|v| v.thickness_factor() > 0.0 && v.thickness_factor().is_finite());
+    if let Some(v) = &volume
+        && transmission > 0.0
+    {
+        if v.attenuation_distance().is_finite() && v.attenuation_color() != [1.0; 3] {
+            notes.push(format!(
+                "its KHR_materials_volume attenuation (colour {:?}, distance {}) is not applied: the volume is clear",
+                v.attenuation_color(),
+                v.attenuation_distance()
+            ));
+        }
+        if v.thickness_texture().is_some() {
+            notes.push("its KHR_materials_volume thicknessTexture is not applied".to_string());
+        }
+    }
+    let note = (!notes.is_empty()).then(|| notes.join("; "));
     (
         Bsdf::Pbr {
             base_color: base,
             metallic,
             roughness,
             ior,
+            transmission,
+            thin_walled: volume.is_none(),
         },
         note,
     )
