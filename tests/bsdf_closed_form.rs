@@ -652,7 +652,9 @@ fn sphere_albedo_of(b: &Bsdf, theta_o: f64) -> (f64, f64) {
 /// which moves it by ≥ 1 % wherever F ≥ 0.01). The worst direction over
 /// the grid is asserted ≤ 1. At transmission 0.5 the diffuse half keeps
 /// the specification's grazing gain (`cpu::pbr`, "Energy"): ≤ 1 asserted
-/// at normal incidence only, the worst direction printed.
+/// at normal incidence only, the worst direction printed. Deliberate break
+/// tried: the thin lobe weighted by `F` instead of `1 − F`: R + T 0.08
+/// against 0.99999 at roughness 0.05.
 #[test]
 fn thin_transmission_white_furnace_is_the_ggx_albedo() {
     let mut worst_rel = 0.0f64;
@@ -710,7 +712,10 @@ fn thin_transmission_white_furnace_is_the_ggx_albedo() {
 /// taken over a stratified lobe number (`uc = (j + ½)/N`, N = 20,000), so
 /// each lobe's share is its probability to 1/N: the mean of the weights is
 /// exact to 1/N = 5e-5 of the largest weight (≤ 25 here), 2e-3 absolute.
-/// Grazing down to cos θ_o = 1e-6: every sample finite.
+/// Grazing down to cos θ_o = 1e-6: every sample finite. Deliberate
+/// breaks tried: the lobe weighted by `F` instead of `1 − F` (transmitted
+/// 0.036 against 0.864); the mirror also flipping x (consistent in eval,
+/// pdf and sample, so no χ² sees it): deviated by 0.72 rad.
 #[test]
 fn thin_slab_at_zero_roughness_passes_rays_undeviated_with_one_minus_fresnel() {
     use kdray::cpu::pbr::{Pbr, sample};
@@ -819,6 +824,7 @@ fn pbr_transmission_is_finite_at_grazing_and_near_delta() {
 /// bit for the same numbers (the lobe choice's number rescaled by
 /// probability 1 is the dielectric's own), the weight to f32 rounding
 /// (`f·cos/pdf` against `G2/G1 · tint`; 1e-5 as for metallic 1).
+/// Deliberate break tried: the dielectric's tint × 0.99: eval differs.
 #[test]
 fn pbr_volume_transmission_one_is_rough_glass() {
     use kdray::rng::SampleStream;
@@ -877,7 +883,9 @@ fn pbr_volume_transmission_one_is_rough_glass() {
 /// transmits `τ = (1 − r) c`, undeviated), then the far wall, with
 /// reflections between the two: the centre shows `r + τ²/(1 − r)` (the
 /// geometric series of the inner bounces; depth 8 truncates it at
-/// r⁶ ≈ 4e-9). White base: exactly 1, the furnace.
+/// r⁶ ≈ 4e-9). White base: exactly 1, the furnace. Deliberate breaks
+/// tried: the CPU lobe weighted by `F` (CPU 0.042 ± 0.0008, want 1); the
+/// WGSL thin sample flagged as a reflection (GPU 0.040 ± 0.0008, CPU 1).
 #[test]
 fn thin_transmission_sphere_furnace_on_both_backends() {
     for c in [Vec3::ONE, Vec3::splat(0.5)] {

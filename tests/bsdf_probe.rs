@@ -24,7 +24,9 @@
 //! only where the CPU's accept/reject decision was within rounding of its
 //! boundary ([`MARGIN`]), and must be rare.
 //!
-//! Deliberate break tried for pbr transmission: see the commit message.
+//! Deliberate break tried for pbr transmission: the WGSL thin-walled
+//! lobe weighted by `1 − T` instead of `T` (CPU intact): 725 failing
+//! cases, eval and sample weight off by up to 100 %.
 //!
 //! Deliberate break tried for pbr (`shaders/pbr.wgsl`): the Fresnel
 //! terms of `pbr_eval` at `lo.z` instead of `lo·h` (with the CPU's pbr

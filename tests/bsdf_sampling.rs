@@ -38,9 +38,9 @@
 //! (the two back-facing configurations moved by 1–2 σ with it).
 //!
 //! pbr transmission (`KHR_materials_transmission`): the thin-walled
-//! lobe's density without its mirroring (the reflection's half vector of
-//! the unmirrored `wi`, which never matches a sampled direction): see the
-//! commit message for what it did.
+//! lobe's density with the half vector of the unmirrored `wi`: p = 0 and
+//! the integral and mean weight off (e.g. integral 0.078 for 0.624 of the
+//! draws) in all eight thin-walled tests, the volume ones unchanged.
 //!
 //! Configurations: diffuse; glossy (exponents 20 and 200) at near-normal,
 //! oblique and grazing incidence; rough metal (Schlick) and mirror at

@@ -381,6 +381,8 @@ fn textured_metal_and_glass() {
 /// frosted, and a volume's refracting glass ball before a textured wall
 /// under an emissive panel, path-traced (several bounces through the
 /// shells, next events lighting them from both sides), on both backends.
+/// Deliberate break tried: the WGSL thin lobe weighted by `1 − T`: FLIP
+/// mean 0.143 > 5e-3.
 #[test]
 fn gltf_transmission_spheres() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/transmission_sphere.gltf");

@@ -588,7 +588,8 @@ fn gltf_pbr_sphere_grid_maps_exactly() {
 /// `Bsdf::Pbr`: thin-walled without `KHR_materials_volume`, the volume's
 /// refracting dielectric with one (thickness 1); a `transmissionTexture`
 /// and a volume's attenuation, which kdray does not apply, are each
-/// warned naming the file and the material.
+/// warned naming the file and the material. Deliberate break tried: the
+/// thin-walled flag inverted in the loader: fails at the first material.
 #[test]
 fn gltf_transmission_maps_exactly_and_warns_what_it_leaves_out() {
     use kdray::scene::Bsdf;
