@@ -88,7 +88,9 @@ fn mtl_pbr_scalars_map_onto_the_pbr_brdf() {
             base_color: Vec3::new(0.8, 0.5, 0.2),
             metallic: 1.0,
             roughness: 0.3,
-            ior: 1.45
+            ior: 1.45,
+            transmission: 0.0,
+            thin_walled: true,
         }
     );
     // Ns 250: Blender's exporter writes Ns = 1000 (1 − r)², so r = 0.5.
@@ -102,7 +104,9 @@ fn mtl_pbr_scalars_map_onto_the_pbr_brdf() {
             base_color: Vec3::splat(0.7),
             metallic: 0.5,
             roughness: 0.5,
-            ior: 1.5
+            ior: 1.5,
+            transmission: 0.0,
+            thin_walled: true,
         }
     );
     assert_eq!(

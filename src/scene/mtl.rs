@@ -417,6 +417,8 @@ fn mtl_material(m: &MtlRaw) -> Bsdf {
             metallic: m.pm.unwrap_or(0.0),
             roughness: m.pr.or(from_ns).unwrap_or(0.5),
             ior: m.ni.filter(|&n| n >= 1.0).unwrap_or(1.5),
+            transmission: 0.0,
+            thin_walled: true,
         };
     }
     if matches!(illum, 3 | 5) {

@@ -286,6 +286,12 @@ pub(super) struct PbrFields {
     pub(super) texture: Option<String>,
     /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
     pub(super) emission_texture: Option<String>,
+    /// `KHR_materials_transmission`'s factor in [0, 1]; absent: 0.
+    pub(super) transmission: Option<Num>,
+    /// Transmission without refraction (glTF without
+    /// `KHR_materials_volume`); absent: true. `false`: the refracting
+    /// rough dielectric of index `ior`.
+    pub(super) thin_walled: Option<bool>,
 }
 
 #[derive(Deserialize)]
