@@ -223,6 +223,9 @@ def bad_cases(good):
         d["materials"][0]["alphaMode"] = "MASK"
         d["materials"][0]["alphaCutoff"] = -0.5
 
+    def unknown_alpha_mode(d):
+        d["materials"][0]["alphaMode"] = "CUTOUT"
+
     case("gltf_index_out_of_range.gltf", index_out_of_range)
     case("gltf_truncated_buffer.gltf", truncated_buffer)
     case("gltf_huge_count.gltf", huge_count)
@@ -234,6 +237,7 @@ def bad_cases(good):
     case("gltf_only_lines.gltf", no_triangles)
     case("gltf_accessor_reference.gltf", bad_index_ref)
     case("gltf_alpha_cutoff_negative.gltf", negative_alpha_cutoff)
+    case("gltf_alpha_mode_unknown.gltf", unknown_alpha_mode)
     return out
 
 

@@ -69,6 +69,12 @@ struct GpuMaterial {
     /// Emitted radiance (path kernels read it).
     emission: vec3<f32>,
     alpha: f32,
+    /// The alpha test (`scene::Alpha`, alpha.wgsl): ALPHA_* mode, the MASK
+    /// cutoff, the factor of the base-colour texture's alpha.
+    alpha_mode: u32,
+    alpha_cutoff: f32,
+    alpha_factor: f32,
+    alpha_pad: u32,
 }
 
 /// `kind` is LIGHT_POINT or LIGHT_AREA. Point: `position`, `emission` =

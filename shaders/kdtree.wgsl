@@ -98,6 +98,11 @@ fn intersect_prim(prim: u32, wr: WatertightRay, o: vec3<f32>, d: vec3<f32>, t_be
     if (HAS_TRIANGLES && (!HAS_SPHERES || prim < U.num_triangles)) {
         let tri = triangles[prim];
         h = intersect_triangle(wr, tri.v0, tri.v1, tri.v2, 0.0, t_best);
+        // A cut-out is no hit (alpha.wgsl): the candidate is rejected and
+        // the caller's best distance stays, so the traversal goes on.
+        if (HAS_ALPHA_CUTOUT && h.t > 0.0 && !alpha_keeps(tri, prim, h.u, h.v, o, d)) {
+            h.t = -1.0;
+        }
     } else if (HAS_SPHERES) {
         let s = spheres[prim - U.num_triangles];
         h.t = intersect_sphere(o, d, s.center, s.radius, 0.0, t_best);

@@ -171,6 +171,7 @@ fn sample_prim(prim: u32, p: vec3<f32>, u1: f32, u2: f32) -> LightSample {
     var material: u32;
     var textured = false;
     var uv = vec2<f32>(0.0);
+    var vis = 1.0;
     if (HAS_TRIANGLES && (!HAS_SPHERES || prim < U.num_triangles)) {
         let t = triangles[prim];
         let s = sqrt(u1);
@@ -187,6 +188,11 @@ fn sample_prim(prim: u32, p: vec3<f32>, u1: f32, u2: f32) -> LightSample {
         if (HAS_EMISSION_MAPS && (t.flags & TRI_FLAG_UV) != 0u) {
             textured = true;
             uv = surface_uv(prim, b2, 1.0 - b1 - b2);
+        }
+        // An alpha-tested emitter sends what a BSDF ray towards q finds
+        // there in expectation (`Scene::alpha_visibility`).
+        if (HAS_ALPHA_CUTOUT) {
+            vis = alpha_visibility(t, prim, b2, 1.0 - b1 - b2);
         }
     } else {
         let sp = spheres[prim - U.num_triangles];
@@ -205,7 +211,7 @@ fn sample_prim(prim: u32, p: vec3<f32>, u1: f32, u2: f32) -> LightSample {
         return o;
     }
     o.q = q;
-    o.le = emission_at(material, textured, uv);
+    o.le = emission_at(material, textured, uv) * vis;
     o.pdf = dist2 / (cos_l * area);
     o.delta = false;
     o.aim = TARGET_PRIM;

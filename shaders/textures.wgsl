@@ -13,8 +13,10 @@ struct GpuUvs {
 }
 
 /// One texture slot of a material (`GpuTexture`): texels from word
-/// `offset` of `texels`, two words per texel (r | g << 16, then b: linear
-/// 16-bit unorm); `wrap` bits 0-1 along u, 2-3 along v (TEX_WRAP_*);
+/// `offset` of `texels`, two words per texel, linear 16-bit unorm:
+///   word 0: bits 0-15 red,  bits 16-31 green;
+///   word 1: bits 0-15 blue, bits 16-31 alpha (0xffff: no alpha channel);
+/// `wrap` bits 0-1 along u, 2-3 along v (TEX_WRAP_*);
 /// `xform_u`, `xform_v` the coordinates' affine map (`UvTransform`).
 /// width 0: none.
 struct GpuTexture {
@@ -147,4 +149,34 @@ fn emission_at(material: u32, textured: bool, uv: vec2<f32>) -> vec3<f32> {
         }
     }
     return e;
+}
+
+/// The alpha of texel (x, y) (bits 16-31 of its second word).
+fn texel_alpha(t: GpuTexture, x: u32, y: u32) -> f32 {
+    let k = t.offset + 2u * (y * t.width + x);
+    return f32(texels[k + 1u] >> 16u) * TEX_UNORM16;
+}
+
+/// `Texture::sample_alpha`: the alpha channel, filtered as `texture_sample`
+/// filters the colour (same axes, same lerps in the same order).
+fn texture_sample_alpha(t: GpuTexture, uv: vec2<f32>) -> f32 {
+    let ax = texture_axis(uv.x, t.width, t.wrap & 3u);
+    let ay = texture_axis(uv.y, t.height, (t.wrap >> 2u) & 3u);
+    let a00 = texel_alpha(t, ax.a, ay.a);
+    let a10 = texel_alpha(t, ax.b, ay.a);
+    let a01 = texel_alpha(t, ax.a, ay.b);
+    let a11 = texel_alpha(t, ax.b, ay.b);
+    let top = a00 + (a10 - a00) * ax.f;
+    let bottom = a01 + (a11 - a01) * ax.f;
+    return top + (bottom - top) * ay.f;
+}
+
+/// The alpha of material `material`'s base-colour texture at `uv` (its
+/// transform applied), 1 when it has none (`Scene::alpha_coverage`).
+fn base_texture_alpha(material: u32, uv: vec2<f32>) -> f32 {
+    let t = textures[TEX_SLOTS * material + TEX_SLOT_BASE];
+    if (t.width == 0u) {
+        return 1.0;
+    }
+    return texture_sample_alpha(t, uv_transform(t, uv));
 }

@@ -12,3 +12,7 @@ fn material_at(s: Surface) -> GpuMaterial {
 fn emission_at(material: u32, textured: bool, uv: vec2<f32>) -> vec3<f32> {
     return materials[material].emission;
 }
+
+fn base_texture_alpha(material: u32, uv: vec2<f32>) -> f32 {
+    return 1.0;
+}

@@ -91,13 +91,15 @@ pub fn fuzz_off(data: &[u8]) {
 /// The texture decoder (PNG, JPEG, OpenEXR by content) and the bilinear
 /// lookup: a texture that decodes must have as many texels as its size
 /// says, and every lookup (at coordinates from the input's last bytes,
-/// every wrap mode) must be a colour in [0, 1].
+/// every wrap mode) must be a colour in [0, 1]; its alpha channel, if
+/// kept, has one value per texel and every alpha lookup is in [0, 1].
 pub fn fuzz_texture(data: &[u8]) {
     use scene::{Texture, Wrap};
     let Ok((t, _)) = Texture::from_bytes("fuzz", data, [Wrap::Repeat, Wrap::Mirror]) else {
         return;
     };
     assert_eq!(t.texels.len(), t.width as usize * t.height as usize);
+    assert!(t.alpha.is_empty() || t.alpha.len() == t.texels.len());
     let tail: Vec<f32> = data
         .rchunks(4)
         .take(8)
@@ -118,6 +120,10 @@ pub fn fuzz_texture(data: &[u8]) {
                 c.is_finite() && c.min_element() >= 0.0 && c.max_element() <= 1.0,
                 "{c} at {uv:?}"
             );
+        }
+        for uv in tail.chunks_exact(2) {
+            let a = t.sample_alpha(crate::math::Vec2::new(uv[0], uv[1]));
+            assert!((0.0..=1.0).contains(&a), "alpha {a} at {uv:?}");
         }
     }
 }

@@ -187,6 +187,11 @@ const CASES: &[(&str, &str, &str)] = &[
         "material `grey`: alphaCutoff -0.5 is negative or not a number (it must be at least 0)",
     ),
     (
+        "gltf_alpha_mode_unknown.gltf",
+        "",
+        "not a valid glTF 2.0 file: invalid glTF: materials[0].alphaMode: Invalid value",
+    ),
+    (
         "gltf_index_out_of_range.gltf",
         "",
         "node 0, mesh primitive 0: triangle 2 uses vertex 99, but there are 24",

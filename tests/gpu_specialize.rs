@@ -172,6 +172,8 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     f.emission |= f.emission_maps && f.path;
     f.path |= f.emission || f.environment;
     f.triangles |= f.emission && !f.spheres;
+    // Only triangles are alpha-tested.
+    f.triangles |= f.alpha_cutout;
     // A pbr material brings the GGX code (`FeatureSet::closed`).
     f.microfacet |= f.pbr;
     f.metal |= f.microfacet && !(f.metal || f.mirror || f.glass || f.pbr);
@@ -280,6 +282,12 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
             height: 2,
             wrap: [kdray::scene::Wrap::Repeat; 2],
             texels: vec![[65535, 0, 0], [0, 65535, 0], [0, 0, 65535], [40000; 3]],
+            // Alpha (0, ½, 1) where the scene tests it.
+            alpha: if f.alpha_cutout {
+                vec![65535, 0, 32768, 65535]
+            } else {
+                Vec::new()
+            },
         });
         s.materials[mats[0] as usize].texture = Some(0);
         for t in &mut s.triangles {
@@ -308,6 +316,18 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     }
     if f.emission_maps {
         s.materials[mats[0] as usize].maps.emission = Some(map);
+    }
+    if f.alpha_cutout {
+        // A cut-out on the first material: MASK through the texture's
+        // alpha where there is one, else BLEND by its constant factor.
+        s.materials[mats[0] as usize].maps.alpha = if f.textures {
+            kdray::scene::Alpha::Mask {
+                factor: 0.9,
+                cutoff: 0.5,
+            }
+        } else {
+            kdray::scene::Alpha::Blend { factor: 0.5 }
+        };
     }
     if f.smooth_normals {
         let t = s.triangles.last_mut().expect("smooth normals imply triangles");

@@ -332,6 +332,7 @@ fn emissive_panel_scene(seed: u32, spp: u32) -> Scene {
                 [l, l / 2, 65535 - l]
             })
             .collect(),
+        alpha: Vec::new(),
     });
     s.materials[1].emission = Vec3::splat(4.0);
     s.materials[1].maps.emission = Some(TextureRef {
@@ -454,13 +455,14 @@ fn bad_maps_name_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// glTF alpha is not applied yet, and says so: a material in use with
-/// alphaMode MASK or BLEND is a warning naming the file, the material and
-/// the mode (an opaque surface, never silently); a negative alphaCutoff,
+/// glTF alpha is read (`tests/alpha.rs` renders it): alphaMode MASK with
+/// its alphaCutoff (default 0.5) and BLEND, each with the baseColorFactor
+/// alpha, without a warning; OPAQUE ignores alpha; a negative alphaCutoff,
 /// outside the schema, is an error naming the file and the material; an
 /// unknown alphaMode is the glTF parser's error naming the file.
 #[test]
-fn alpha_modes_are_warned_and_bad_cutoffs_refused() {
+fn alpha_modes_are_read_and_bad_cutoffs_refused() {
+    use kdray::scene::Alpha;
     let dir = temp_dir("alpha");
     let write = |name: &str, f: &dyn Fn(&mut Value)| {
         let mut d = model_json();
@@ -469,10 +471,14 @@ fn alpha_modes_are_warned_and_bad_cutoffs_refused() {
         std::fs::write(&p, d.to_string()).unwrap();
         p
     };
+    let factor = model_json()["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"][3]
+        .as_f64()
+        .unwrap_or(1.0) as f32;
     for (mode, cutoff, want) in [
-        ("MASK", Some(0.3), "alphaMode MASK (alphaCutoff 0.3) is not applied yet"),
-        ("MASK", None, "alphaMode MASK (alphaCutoff 0.5) is not applied yet"),
-        ("BLEND", None, "alphaMode BLEND is not applied yet"),
+        ("MASK", Some(0.3), Alpha::Mask { factor, cutoff: 0.3 }),
+        ("MASK", None, Alpha::Mask { factor, cutoff: 0.5 }),
+        ("BLEND", None, Alpha::Blend { factor }),
+        ("OPAQUE", Some(0.3), Alpha::Opaque),
     ] {
         let p = write("mode.gltf", &|d| {
             d["materials"][0]["alphaMode"] = json!(mode);
@@ -480,11 +486,15 @@ fn alpha_modes_are_warned_and_bad_cutoffs_refused() {
                 d["materials"][0]["alphaCutoff"] = json!(c);
             }
         });
-        let w = load_scene_or_model(&p).unwrap().warnings.join("\n");
-        assert!(
-            w.contains(&format!("{}: material `metal-rough sphere`: its {want}", p.display())),
-            "{mode}: {w}"
-        );
+        let loaded = load_scene_or_model(&p).unwrap();
+        assert!(loaded.warnings.is_empty(), "{mode}: {:?}", loaded.warnings);
+        let m = loaded
+            .scene
+            .materials
+            .iter()
+            .find(|m| m.name == "metal-rough sphere")
+            .unwrap();
+        assert_eq!(m.maps.alpha, want, "{mode} {cutoff:?}");
     }
     let p = write("opaque.gltf", &|d| d["materials"][0]["alphaMode"] = json!("OPAQUE"));
     assert!(load_scene_or_model(&p).unwrap().warnings.is_empty());

@@ -416,7 +416,13 @@ impl<'a> PathTracer<'a> {
         if cos_l.is_nan() || cos_l <= 0.0 || area.is_nan() || area <= 0.0 {
             return None;
         }
-        Some((q, scene.emission_at(material, uv), dist2 / (cos_l * area)))
+        // An alpha-tested emitter sends what a BSDF ray towards q finds
+        // there in expectation (`Scene::alpha_visibility`).
+        let mut le = scene.emission_at(material, uv);
+        if self.query.alpha() && prim < nt {
+            le *= scene.alpha_visibility(material, uv);
+        }
+        Some((q, le, dist2 / (cos_l * area)))
     }
 
     /// True when something blocks the shadow ray from the hit at `p` to

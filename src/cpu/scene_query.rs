@@ -55,6 +55,8 @@ pub struct SceneQuery<'a> {
     area_frames: Vec<Option<AreaFrame>>,
     /// [`Scene::uses_textures`]: whether hits need texture coordinates.
     textured: bool,
+    /// [`Scene::uses_alpha`]: whether candidate hits are alpha-tested.
+    alpha: bool,
 }
 
 impl<'a> SceneQuery<'a> {
@@ -62,6 +64,7 @@ impl<'a> SceneQuery<'a> {
         let area_frames = AreaFrame::of_lights(&prepared.scene.lights);
         SceneQuery {
             textured: prepared.scene.uses_textures(),
+            alpha: prepared.scene.uses_alpha(),
             scene: &prepared.scene,
             tree: prepared.tree.as_ref(),
             area_frames,
@@ -71,6 +74,11 @@ impl<'a> SceneQuery<'a> {
     /// [`Scene::uses_textures`]: whether hits carry texture coordinates.
     pub fn textured(&self) -> bool {
         self.textured
+    }
+
+    /// [`Scene::uses_alpha`]: whether candidate hits are alpha-tested.
+    pub fn alpha(&self) -> bool {
+        self.alpha
     }
 
     /// Each light's hit-test frame (`None` for point lights), by light index.
@@ -83,7 +91,20 @@ impl<'a> SceneQuery<'a> {
     fn prim_t(&self, prim: u32, ray: &Ray, wr: &WatertightRay, t_max: f32) -> Option<f32> {
         let nt = self.scene.triangles.len() as u32;
         if prim < nt {
-            intersect_triangle(wr, &self.scene.triangles[prim as usize].v, 0.0, t_max).map(|h| h.t)
+            let tri = &self.scene.triangles[prim as usize];
+            let h = intersect_triangle(wr, &tri.v, 0.0, t_max)?;
+            // A cut-out is no hit (`crate::scene::alpha`): the traversal
+            // goes on with its best distance unchanged. The coordinates
+            // are `hit_record`'s interpolation at the same barycentrics.
+            if self.alpha {
+                let uv = if self.textured { tri.uv } else { None };
+                let w = 1.0 - h.u - h.v;
+                let uv = uv.map(|c| w * c[0] + h.u * c[1] + h.v * c[2]);
+                if !self.scene.alpha_keeps(tri.material, uv, ray.origin, ray.dir, prim) {
+                    return None;
+                }
+            }
+            Some(h.t)
         } else {
             let s = &self.scene.spheres[(prim - nt) as usize];
             intersect_sphere(ray, s.center, s.radius, 0.0, t_max)

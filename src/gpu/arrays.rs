@@ -92,11 +92,12 @@ impl TextureArrays {
         }
         let mut texels = Vec::with_capacity(words as usize);
         for t in &scene.textures {
-            texels.extend(
-                t.texels
-                    .iter()
-                    .flat_map(|c| [c[0] as u32 | (c[1] as u32) << 16, c[2] as u32]),
-            );
+            texels.extend(t.texels.iter().enumerate().flat_map(|(i, c)| {
+                // Bits 16-31 of the second word: the alpha channel
+                // (0xffff where the texture has none).
+                let a = t.alpha.get(i).copied().unwrap_or(u16::MAX) as u32;
+                [c[0] as u32 | (c[1] as u32) << 16, c[2] as u32 | a << 16]
+            }));
         }
         // TEX_SLOTS headers per material: base colour, metallic-roughness,
         // emission.
@@ -201,6 +202,10 @@ pub fn gpu_material(m: &Material) -> GpuMaterial {
         param,
         emission: a3(m.emission),
         alpha: rough_alpha(&m.bsdf),
+        alpha_mode: m.maps.alpha.gpu().0,
+        alpha_cutoff: m.maps.alpha.gpu().1,
+        alpha_factor: m.maps.alpha.gpu().2,
+        alpha_pad: 0,
     }
 }
 

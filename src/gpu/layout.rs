@@ -93,6 +93,14 @@ crate::wgsl_mirror! {
         /// Emitted radiance (the path integrator's emissive surfaces).
         pub emission: [f32; 3],
         pub alpha: f32,
+        /// The alpha test (`crate::scene::Alpha`, `shaders/alpha.wgsl`):
+        /// `ALPHA_OPAQUE`, `ALPHA_MASK` or `ALPHA_BLEND`, the `MASK`
+        /// cutoff and the factor the base-colour texture's alpha is
+        /// multiplied by. Read only by kernels with `HAS_ALPHA_CUTOUT`.
+        pub alpha_mode: u32,
+        pub alpha_cutoff: f32,
+        pub alpha_factor: f32,
+        pub alpha_pad: u32,
     }
 }
 
@@ -110,8 +118,9 @@ crate::wgsl_mirror! {
 crate::wgsl_mirror! {
     /// One texture slot of a material ([`TEX_SLOTS`] rows per material, at
     /// `TEX_SLOTS · material + slot`): `width × height` texels from word
-    /// `offset` of the texel buffer, two words each (`r | g << 16`, then `b`:
-    /// linear 16-bit unorm, [`crate::scene::UNORM16`]), row-major, top row
+    /// `offset` of the texel buffer, two words each (`r | g << 16`, then
+    /// `b | a << 16`: linear 16-bit unorm, [`crate::scene::UNORM16`]; `a` is
+    /// the alpha channel, 0xffff for a texture without one), row-major, top row
     /// first. `wrap` bits 0–1: the mode along u, bits 2–3 along v
     /// ([`crate::scene::Wrap::code`]). `xform_u`, `xform_v`: the slot's
     /// [`crate::scene::UvTransform`] rows (`.w` unused). `width == 0`: the
@@ -279,7 +288,7 @@ const _: () = assert!(std::mem::size_of::<GpuRayHit>() == 16);
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuNormals>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuSphere>() == 32);
-const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 48);
+const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 64);
 const _: () = assert!(std::mem::size_of::<GpuLight>() == 112);
 const _: () = assert!(std::mem::size_of::<Uniforms>() == 240);
 const _: () = assert!(std::mem::size_of::<crate::kdtree::KdNode>() == 8);

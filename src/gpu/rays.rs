@@ -9,7 +9,7 @@ use super::passes::check_size;
 use super::pipeline::{RAY_BINDINGS, bind_group_layout, build_kernel};
 use super::renderer::LOOP_LIMIT_MESSAGE;
 use super::renderer::{GpuRenderer, SubmissionStats};
-use super::shader::{RAY_ENTRY_POINT, ShaderConfig, WORKGROUP_X, WORKGROUP_Y};
+use super::shader::{FeatureSet, RAY_ENTRY_POINT, ShaderConfig, WORKGROUP_X, WORKGROUP_Y};
 use super::submit::{FIRST_SUBMISSION_RAYS, IN_FLIGHT, Sizer, StatusWords, Submitter};
 use crate::scene::RenderSettings;
 use anyhow::{Result, anyhow, bail};
@@ -114,7 +114,14 @@ impl GpuRenderer {
                     kd_stack_size: self.kd_stack_size,
                     stack: self.stack,
                     push: self.push,
-                    features: self.features,
+                    // The ray kernel traces geometry only: its layout has
+                    // no materials or textures, so no alpha test (an
+                    // alpha-tested triangle is a hit here, unlike in the
+                    // render and AOV kernels).
+                    features: FeatureSet {
+                        alpha_cutout: false,
+                        ..self.features
+                    },
                     fault: self.fault_hook,
                 };
                 let (p, _) = build_kernel(self.kernel_target(&layout), &cfg, RAY_ENTRY_POINT, &RAY_BINDINGS)?;

@@ -212,6 +212,13 @@ feature_table! {
     /// the emission of BSDF hits and next events reads that slot (implies
     /// `textures`).
     emission_maps => "HAS_EMISSION_MAPS";
+    /// Some triangle's material is alpha-tested (`Scene::uses_alpha`:
+    /// glTF's MASK or BLEND): `intersect_prim` rejects cut-out candidates
+    /// for every ray and next events weight alpha-tested emitters
+    /// (`shaders/alpha.wgsl`, else `alpha_none.wgsl`'s stand-ins). The
+    /// texture alpha is read only with `textures` too (a constant factor
+    /// needs no texture code, so nothing is implied).
+    alpha_cutout => "HAS_ALPHA_CUTOUT", files ("alpha_none.wgsl", "alpha.wgsl") after "bsdf.wgsl";
     /// The path integrator (`[render] integrator = "path"`): the kernel
     /// runs `path_sample` (`shaders/path.wgsl`) instead of the Whitted
     /// `camera_sample`; Whitted kernels get the stand-in, never called.
@@ -294,6 +301,7 @@ impl FeatureSet {
         f.textures = scene.uses_textures();
         f.metal_rough_maps = scene.uses_map(crate::scene::Material::metal_rough_map);
         f.emission_maps = scene.uses_map(crate::scene::Material::emission_map);
+        f.alpha_cutout = scene.uses_alpha();
         // Emission and the environment light only the path integrator's
         // scenes; a Whitted kernel never reads them.
         f.path = scene.settings.integrator == crate::scene::Integrator::Path;
@@ -341,7 +349,7 @@ impl FeatureSet {
         self.flags().iter().zip(other.flags()).all(|(x, y)| *x || !y)
     }
 
-    /// A covering set for composition tests (all 2^21 would take minutes
+    /// A covering set for composition tests (all 2^22 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
     /// with exactly one feature, and every set with all but one. Each guard
     /// in the WGSL tests one or two flags, so both values of each flag are
@@ -483,6 +491,7 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
     v.extend(same_names!(U32, layout: NO_NORMALS, NO_HIT, TRI_FLAG_UV));
     v.extend(same_names!(U32, layout: TEX_SLOTS, TEX_SLOT_BASE, TEX_SLOT_METAL_ROUGH, TEX_SLOT_EMISSION));
     v.push(("MIN_ALPHA", F32(cpu::microfacet::MIN_ALPHA)));
+    v.extend(same_names!(U32, scene: ALPHA_OPAQUE, ALPHA_MASK, ALPHA_BLEND));
     v.extend(same_names!(U32, cpu: RR_START));
     v.extend(same_names!(F32, scene: ONE_MINUS_EPSILON));
     v.extend(same_names!(U32, math: MAX_GLASS_LAYERS));

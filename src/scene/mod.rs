@@ -6,6 +6,7 @@
 //! Everything here is in world space and already validated: renderers never
 //! see a material name, a file path or an unchecked number.
 
+mod alpha;
 mod environment;
 mod error;
 mod file;
@@ -19,6 +20,7 @@ mod texture;
 mod view;
 mod write;
 
+pub use alpha::{ALPHA_BLEND, ALPHA_MASK, ALPHA_OPAQUE, Alpha, alpha_hash};
 pub use environment::{EnvironmentMap, MAX_ENVIRONMENT_SIDE, ONE_MINUS_EPSILON};
 pub use error::{MAX_SCENE_FILE_BYTES, SceneError, SourceLoc};
 pub use file::{MAX_IMAGE_SIDE, load_scene, load_scene_or_model, parse_scene_str};
@@ -241,6 +243,9 @@ pub struct MaterialMaps {
     pub metal_rough: Option<TextureRef>,
     /// glTF's `emissiveTexture` (sRGB): multiplies [`Material::emission`].
     pub emission: Option<TextureRef>,
+    /// glTF's `alphaMode` with its factor and cutoff ([`Alpha`]; the
+    /// texture alpha is the base-colour texture's).
+    pub alpha: Alpha,
 }
 
 impl Material {
@@ -658,6 +663,58 @@ impl Scene {
         match (uv, self.map_texture(mat.maps.emission)) {
             (Some(uv), Some((t, xf))) if mat.emission != Vec3::ZERO => mat.emission * t.sample(xf.apply(uv)),
             _ => mat.emission,
+        }
+    }
+
+    /// True when some triangle uses a material whose alpha is tested
+    /// ([`Alpha::Mask`] or [`Alpha::Blend`]): what the renderers' alpha test
+    /// is needed for (spheres are never alpha-tested).
+    pub fn uses_alpha(&self) -> bool {
+        self.materials.iter().any(|m| m.maps.alpha != Alpha::Opaque)
+            && self.triangles.iter().any(|t| {
+                self.materials
+                    .get(t.material as usize)
+                    .is_some_and(|m| m.maps.alpha != Alpha::Opaque)
+            })
+    }
+
+    /// Material `m`'s coverage at texture coordinates `uv` (`None`: no
+    /// coordinates): its alpha factor times its base-colour texture's
+    /// alpha there, if it has one (`alpha_coverage` in
+    /// `shaders/alpha.wgsl`).
+    #[inline]
+    pub fn alpha_coverage(&self, m: u32, uv: Option<Vec2>) -> f32 {
+        let Some(mat) = self.materials.get(m as usize) else {
+            return 1.0;
+        };
+        let factor = mat.maps.alpha.factor();
+        match (uv, self.texture_of(m)) {
+            (Some(uv), Some(t)) => factor * t.sample_alpha(mat.maps.base_transform.apply(uv)),
+            _ => factor,
+        }
+    }
+
+    /// Whether a ray from `origin` along `dir` meeting triangle `prim` of
+    /// material `m` at coordinates `uv` hits it ([`Alpha::keeps`]).
+    #[inline]
+    pub fn alpha_keeps(&self, m: u32, uv: Option<Vec2>, origin: Vec3, dir: Vec3, prim: u32) -> bool {
+        let Some(mat) = self.materials.get(m as usize) else {
+            return true;
+        };
+        mat.maps.alpha == Alpha::Opaque
+            || mat
+                .maps
+                .alpha
+                .keeps(self.alpha_coverage(m, uv), || alpha_hash(origin, dir, prim))
+    }
+
+    /// The fraction of its emission a point of material `m` at `uv` sends
+    /// to a next event ([`Alpha::visibility`]).
+    #[inline]
+    pub fn alpha_visibility(&self, m: u32, uv: Option<Vec2>) -> f32 {
+        match self.materials.get(m as usize) {
+            Some(mat) if mat.maps.alpha != Alpha::Opaque => mat.maps.alpha.visibility(self.alpha_coverage(m, uv)),
+            _ => 1.0,
         }
     }
 

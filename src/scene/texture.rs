@@ -23,7 +23,12 @@
 //!   whatever the MTL mapping made the base colour: `Kd` for diffuse and
 //!   glossy, `Ks` or `Kd` for metals, `Tf` or `Kd` for glass; `Kd` is 1
 //!   when a `map_Kd` material has none): diffuse and glossy albedo, metal
-//!   reflectance, glass tint. Alpha is not read.
+//!   reflectance, glass tint.
+//! - An image's alpha channel is kept ([`Texture::alpha`], linear 16-bit
+//!   unorm like the colour, never through the sRGB curve, as glTF says of
+//!   alpha) and read only by alpha-tested materials ([`crate::scene::Alpha`]:
+//!   glTF's `MASK` and `BLEND`), through the same coordinates, wrap and
+//!   bilinear filter as the colour ([`Texture::sample_alpha`]).
 //! - A texture file that is missing or cannot be decoded is a warning, and
 //!   the material keeps its base colour (what the issue asks and what
 //!   other renderers do); a texture past [`MAX_TEXTURE_SIDE`] is one too.
@@ -161,6 +166,9 @@ pub struct Texture {
     /// Linear RGB as 16-bit unorm ([`UNORM16`]), `width · height` texels,
     /// row-major, top row first.
     pub texels: Vec<[u16; 3]>,
+    /// The alpha channel as 16-bit unorm, texel for texel; empty when the
+    /// image has none or every texel is opaque (alpha 1 everywhere).
+    pub alpha: Vec<u16>,
 }
 
 /// Texture coordinates that may reach the renderers: the lookup reduces
@@ -264,6 +272,7 @@ impl Texture {
                 _ => img.to_rgb16().pixels().map(|p| p.0.map(|c| lut[c as usize])).collect(),
             }
         };
+        let alpha = image_alpha(img);
         Ok((
             Texture {
                 name: name.to_owned(),
@@ -271,9 +280,27 @@ impl Texture {
                 height,
                 wrap,
                 texels,
+                alpha,
             },
             warnings,
         ))
+    }
+
+    /// Alpha at texture coordinates `uv`, bilinearly filtered exactly as
+    /// [`Texture::sample`] filters the colour (the twin of
+    /// `texture_sample_alpha` in `shaders/textures.wgsl`); 1 for a texture
+    /// without alpha.
+    pub fn sample_alpha(&self, uv: Vec2) -> f32 {
+        let n = self.width as usize * self.height as usize;
+        if self.width == 0 || self.height == 0 || self.alpha.len() < n {
+            return 1.0;
+        }
+        let (x0, x1, fx) = axis(uv.x, self.width, self.wrap[0]);
+        let (y0, y1, fy) = axis(uv.y, self.height, self.wrap[1]);
+        let a = |x: u32, y: u32| self.alpha[(y as usize) * self.width as usize + x as usize] as f32 * UNORM16;
+        let top = a(x0, y0) + (a(x1, y0) - a(x0, y0)) * fx;
+        let bottom = a(x0, y1) + (a(x1, y1) - a(x0, y1)) * fx;
+        top + (bottom - top) * fy
     }
 
     /// Linear RGB at texture coordinates `uv`, bilinearly filtered. The
@@ -292,6 +319,29 @@ impl Texture {
         let top = lerp(texel(x0, y0), texel(x1, y0), fx);
         let bottom = lerp(texel(x0, y1), texel(x1, y1), fx);
         lerp(top, bottom, fy)
+    }
+}
+
+/// The alpha channel of `img` as 16-bit unorm (8-bit `k` → `k·257`, float
+/// clamped to [0, 1], NaN → 0), or empty when it has none or it is 1
+/// everywhere (then nothing is stored or uploaded for it).
+fn image_alpha(img: &image::DynamicImage) -> Vec<u16> {
+    if !img.color().has_alpha() {
+        return Vec::new();
+    }
+    let alpha: Vec<u16> = match img {
+        image::DynamicImage::ImageRgba8(b) => b.pixels().map(|p| p[3] as u16 * 257).collect(),
+        image::DynamicImage::ImageLumaA8(b) => b.pixels().map(|p| p[1] as u16 * 257).collect(),
+        image::DynamicImage::ImageRgba32F(b) => b
+            .pixels()
+            .map(|p| quantize(if p[3].is_nan() { 0.0 } else { p[3] as f64 }))
+            .collect(),
+        _ => img.to_rgba16().pixels().map(|p| p[3]).collect(),
+    };
+    if alpha.iter().all(|&a| a == u16::MAX) {
+        Vec::new()
+    } else {
+        alpha
     }
 }
 
@@ -372,6 +422,7 @@ mod tests {
             height: h,
             wrap: [wrap; 2],
             texels,
+            alpha: Vec::new(),
         }
     }
 

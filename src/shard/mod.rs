@@ -213,6 +213,8 @@ pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
         // Native byte order: the identity also names the build, and every
         // supported host is little-endian.
         h.update(bytemuck::cast_slice(&t.texels));
+        // Alpha (nothing for an opaque texture: its identity is unchanged).
+        h.update(bytemuck::cast_slice(&t.alpha));
     }
     // The environment map by content (radiance × strength) and rotation.
     if let Some(m) = &scene.environment {

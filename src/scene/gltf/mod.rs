@@ -28,7 +28,7 @@ use super::error::read_input;
 use super::indexed::{Face, IndexedMesh};
 use super::obj::{ObjModel, ObjOptions};
 use super::{
-    Bsdf, Camera, Encoding, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, MaterialMaps, SceneError, Texture,
+    Alpha, Bsdf, Camera, Encoding, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, MaterialMaps, SceneError, Texture,
     TextureRef, UvTransform, Wrap,
 };
 use crate::math::{Vec2, Vec3};
@@ -120,6 +120,13 @@ pub fn parse_gltf_bytes(
         Default::default()
     };
     let default_material = materials.len() as u32;
+    let alphas = if opts.materials {
+        let (alphas, notes) = alpha_modes(&document, file)?;
+        warnings.extend(notes);
+        alphas
+    } else {
+        Vec::new()
+    };
 
     let scene = document
         .default_scene()
@@ -286,11 +293,15 @@ pub fn parse_gltf_bytes(
                     base_transform: base.map_or(UvTransform::IDENTITY, |r| r.transform),
                     metal_rough,
                     emission,
+                    ..MaterialMaps::default()
                 },
                 ..Material::new(name, bsdf).emitting(if used[k] { e } else { Vec3::ZERO })
             }
         })
         .collect();
+    for (m, alpha) in all_materials.iter_mut().zip(&alphas) {
+        m.maps.alpha = *alpha;
+    }
     if mesh.faces.iter().any(|f| f.2 == default_material) {
         all_materials.push(Material::default_grey());
     }
@@ -547,27 +558,6 @@ fn materials(doc: &gltf::Document, file: &Path) -> Result<Materials, SceneError>
                 }
             }
         }
-        // Alpha is not applied yet: said, never silent. A negative cutoff
-        // is outside the schema (minimum 0) whatever the mode; JSON has no
-        // NaN, but a NaN is refused too.
-        if let Some(c) = m.alpha_cutoff()
-            && (c.is_nan() || c < 0.0)
-        {
-            return Err(SceneError::in_file(
-                file,
-                format!("material `{name}`: alphaCutoff {c} is negative or not a number (it must be at least 0)"),
-            ));
-        }
-        match m.alpha_mode() {
-            gltf::material::AlphaMode::Opaque => {}
-            gltf::material::AlphaMode::Mask => notes.push(format!(
-                "its alphaMode MASK (alphaCutoff {}) is not applied yet: the surface renders opaque",
-                m.alpha_cutoff().unwrap_or(0.5)
-            )),
-            gltf::material::AlphaMode::Blend => {
-                notes.push("its alphaMode BLEND is not applied yet: the surface renders opaque".to_string())
-            }
-        }
         let strength = m.emissive_strength().unwrap_or(1.0);
         let e = Vec3::from(m.emissive_factor()) * strength;
         out.0.push(material);
@@ -577,6 +567,49 @@ fn materials(doc: &gltf::Document, file: &Path) -> Result<Materials, SceneError>
         out.4.push(slots);
     }
     Ok(out)
+}
+
+/// Each material's [`Alpha`] (same indices as [`materials`]) and the
+/// warnings of its factor: `alphaMode` with `alphaCutoff` (default 0.5)
+/// and the `baseColorFactor` alpha (clamped into [0, 1], NaN → 1, with a
+/// warning). A negative or NaN cutoff is an error whatever the mode: it is
+/// outside the schema (minimum 0; JSON has no NaN, but a NaN is refused
+/// too). An unknown `alphaMode` never gets here: the gltf crate's
+/// validation refuses the file (`tests/bad_input.rs`).
+fn alpha_modes(doc: &gltf::Document, file: &Path) -> Result<(Vec<Alpha>, Vec<String>), SceneError> {
+    let mut out = Vec::new();
+    let mut warnings = Vec::new();
+    for m in doc.materials() {
+        let name = m
+            .name()
+            .map_or_else(|| format!("material{}", m.index().unwrap_or(0)), str::to_string);
+        if let Some(c) = m.alpha_cutoff()
+            && (c.is_nan() || c < 0.0)
+        {
+            return Err(SceneError::in_file(
+                file,
+                format!("material `{name}`: alphaCutoff {c} is negative or not a number (it must be at least 0)"),
+            ));
+        }
+        let raw = m.pbr_metallic_roughness().base_color_factor()[3];
+        let factor = if raw.is_nan() { 1.0 } else { raw.clamp(0.0, 1.0) };
+        let mode = m.alpha_mode();
+        if factor != raw && mode != gltf::material::AlphaMode::Opaque {
+            warnings.push(format!(
+                "{}: material `{name}`: baseColorFactor alpha {raw} is outside [0, 1]: {factor} is used",
+                file.display()
+            ));
+        }
+        out.push(match mode {
+            gltf::material::AlphaMode::Opaque => Alpha::Opaque,
+            gltf::material::AlphaMode::Mask => Alpha::Mask {
+                factor,
+                cutoff: m.alpha_cutoff().unwrap_or(0.5),
+            },
+            gltf::material::AlphaMode::Blend => Alpha::Blend { factor },
+        });
+    }
+    Ok((out, warnings))
 }
 
 fn wrap_mode(m: gltf::texture::WrappingMode) -> Wrap {
@@ -781,5 +814,45 @@ fn light_of(
             ));
             Ok(None)
         }
+    }
+}
+
+#[cfg(test)]
+mod alpha_tests {
+    use super::*;
+
+    /// One material, `alphaMode` MASK, with the cutoff `cutoff`.
+    fn doc(cutoff: f32) -> gltf::Document {
+        let mut root: gltf::json::Root = serde_json::from_str(
+            r#"{"asset": {"version": "2.0"}, "materials": [{"name": "leaf", "alphaMode": "MASK",
+                "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 0.25]}}]}"#,
+        )
+        .unwrap();
+        root.materials[0].alpha_cutoff = Some(gltf::json::material::AlphaCutoff(cutoff));
+        gltf::Document::from_json_without_validation(root)
+    }
+
+    /// JSON has no NaN, so no file can hold one; a document built in
+    /// memory can, and its NaN cutoff is an error naming the file and the
+    /// material, like a negative one.
+    #[test]
+    fn a_nan_or_negative_cutoff_is_an_error_naming_file_and_material() {
+        let file = Path::new("leaf.gltf");
+        for c in [f32::NAN, -0.5] {
+            let e = alpha_modes(&doc(c), file).unwrap_err().to_string();
+            assert!(
+                e.contains("leaf.gltf") && e.contains("material `leaf`") && e.contains("alphaCutoff"),
+                "{e}"
+            );
+        }
+        let (a, w) = alpha_modes(&doc(0.3), file).unwrap();
+        assert_eq!(
+            a,
+            vec![Alpha::Mask {
+                factor: 0.25,
+                cutoff: 0.3
+            }]
+        );
+        assert!(w.is_empty());
     }
 }

@@ -1,0 +1,451 @@
+//! Alpha-tested surfaces (issue 31): glTF's `MASK` with `alphaCutoff` and
+//! `BLEND` as stochastic transparency (`kdray::scene::Alpha`), on both
+//! backends. Closed forms:
+//! - camera rays: an alpha checker on a plane in front of a constant
+//!   background leaves exactly its open fraction of the background visible;
+//! - shadow rays: the same plane between a large area light and a floor
+//!   lets exactly that fraction of the floor's irradiance through;
+//! - `BLEND` with a constant alpha `a`: background weight and shadow
+//!   transmittance `1 − a`;
+//!
+//! and GPU == CPU on the masked and blended scenes, and the feature flag.
+//!
+//! The open fraction of a 0/1 checker under bilinear filtering: on the cell
+//! between four texel centres (two opaque on a diagonal) the alpha is
+//! `½ + 2XY` (X, Y ∈ [−½, ½] from the cell's centre), so at cutoff `c` the
+//! opaque part is `XY ≥ k`, `k = (c − ½)/2`, of area `½ − 2k − 2k·ln(1/(4k))`
+//! for k > 0 (and one minus that area at −k for k < 0): at c = ½ exactly
+//! half; at c = ¾ 0.0767 is opaque, at c = ¼ 0.9233. A view or floor
+//! region spanning whole periods of the texture, parallel to the image
+//! plane (so image area is texture area), averages to exactly that.
+
+mod support;
+
+use kdray::gpu::FeatureSet;
+use kdray::image::Image;
+use kdray::math::{Vec2, Vec3};
+use kdray::render::{AccelKind, PreparedScene};
+use kdray::scene::{Alpha, AreaLight, Bsdf, Integrator, Light, Scene, Texture, Triangle, Wrap};
+use support::common::{add_quad, camera, scene, settings};
+use support::gpu_scenes::agree;
+use support::path_scenes::path_settings;
+
+/// The checker's opaque fraction at cutoff `c` (module notes).
+fn checker_opaque(c: f64) -> f64 {
+    let area = |k: f64| 0.5 - 2.0 * k - 2.0 * k * (1.0 / (4.0 * k)).ln();
+    let k = (c - 0.5) / 2.0;
+    if k == 0.0 {
+        0.5
+    } else if k > 0.0 {
+        area(k)
+    } else {
+        1.0 - area(-k)
+    }
+}
+
+/// A 2 × 2 alpha checker (opaque top-left and bottom-right), white.
+fn checker() -> Texture {
+    Texture {
+        name: "alpha checker".into(),
+        width: 2,
+        height: 2,
+        wrap: [Wrap::Repeat; 2],
+        texels: vec![[65535; 3]; 4],
+        alpha: vec![65535, 0, 0, 65535],
+    }
+}
+
+/// Adds the square `|x|, |y| ≤ half` in the plane `origin + x·ex + y·ey`,
+/// textured with coordinates `(x, y) · scale` (0 at `origin`), on material
+/// `m`, facing `ex × ey`.
+fn add_textured_square(s: &mut Scene, origin: Vec3, ex: Vec3, ey: Vec3, half: f32, scale: f32, m: u32) {
+    let p = |x: f32, y: f32| (origin + ex * x + ey * y, Vec2::new(x, y) * scale);
+    let c = [p(-half, -half), p(half, -half), p(half, half), p(-half, half)];
+    for [a, b, d] in [[0, 1, 2], [0, 2, 3]] {
+        s.triangles.push(Triangle {
+            v: [c[a].0, c[b].0, c[d].0],
+            normals: None,
+            uv: Some([c[a].1, c[b].1, c[d].1]),
+            material: m,
+        });
+    }
+}
+
+/// tan(30°): the half-size of the view of a 60° camera at distance 1.
+const TAN30: f32 = 0.577_350_3;
+
+/// The camera case: a black plane at z = 0 filling a 60° view from z = 1
+/// (visible |x|, |y| ≤ tan 30°, the plane ±2), in front of a white
+/// background (Whitted, no lights: the plane is exactly 0, the background
+/// exactly 1). Its texture coordinates put 4 checker periods across the
+/// view.
+fn camera_scene(alpha: Alpha, textured: bool, w: u32, spp: u32) -> Scene {
+    let mut st = settings(w, w, spp);
+    st.background = Vec3::ONE;
+    st.max_depth = 1;
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 60.0),
+        st,
+        vec![Bsdf::Diffuse { albedo: Vec3::ZERO }],
+    );
+    add_textured_square(&mut s, Vec3::ZERO, Vec3::X, Vec3::Y, 2.0, 2.0 / TAN30, 0);
+    if textured {
+        s.textures.push(checker());
+        s.materials[0].texture = Some(0);
+    }
+    s.materials[0].maps.alpha = alpha;
+    s
+}
+
+/// Floor irradiance case: a diffuse floor (albedo ½) at y = 0, a black
+/// alpha-tested plane at y = 0.1 and an area light of radiance 1, 4 × 4,
+/// at y = 0.2 facing down; the camera at y = 0.05 between them looking
+/// down with a 60° view (so its rays meet only the floor: |x|, |z| ≤
+/// 0.05 tan 30°), 4 checker periods across the view. Every ray from the
+/// view's floor to the light crosses the plane within 1.03 of the centre
+/// (the plane is ±2): the plane is, for each direction, a translate of one
+/// infinite pattern over the floor region, so averaged over whole periods
+/// of the region the light through it is the open fraction exactly.
+/// Path integrator, `max_depth` 2: next events towards the light (shadow
+/// rays) and BSDF rays that find it, MIS-weighted.
+fn shadow_scene(alpha: Alpha, textured: bool, w: u32, spp: u32) -> Scene {
+    let st = path_settings(w, w, spp, 2, Vec3::ZERO);
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.05, 0.0), Vec3::ZERO, Vec3::Z, 60.0),
+        st,
+        vec![
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            Bsdf::Diffuse { albedo: Vec3::ZERO },
+        ],
+    );
+    add_quad(
+        &mut s,
+        Vec3::new(-3.0, 0.0, 3.0),
+        Vec3::new(6.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -6.0),
+        0,
+    );
+    let half_view = 0.05 * TAN30;
+    add_textured_square(
+        &mut s,
+        Vec3::new(0.0, 0.1, 0.0),
+        Vec3::X,
+        Vec3::Z,
+        2.0,
+        2.0 / half_view,
+        1,
+    );
+    if textured {
+        s.textures.push(checker());
+        s.materials[1].texture = Some(0);
+    }
+    s.materials[1].maps.alpha = alpha;
+    s.lights.push(Light::Area(AreaLight {
+        corner: Vec3::new(-2.0, 0.2, -2.0),
+        edge_u: Vec3::new(4.0, 0.0, 0.0),
+        edge_v: Vec3::new(0.0, 0.0, 4.0),
+        radiance: Vec3::ONE,
+    }));
+    s
+}
+
+/// The floor radiance under a uniform square emitter of radiance 1,
+/// `2·half` wide, `height` above the floor's view: albedo/π · E with E = π
+/// L F, F the form factor (four corner rectangles `half × half` of the
+/// parallel-rectangle formula, X = Y = half/height): ½ · F. It varies
+/// across the view's floor by < 1e-4 relative (the view is ±0.029 across
+/// an emitter ±2 wide).
+fn floor_under(half: f64, height: f64) -> f64 {
+    let (x, y) = (half / height, half / height);
+    let corner = (x / (1.0 + x * x).sqrt() * (y / (1.0 + x * x).sqrt()).atan()
+        + y / (1.0 + y * y).sqrt() * (x / (1.0 + y * y).sqrt()).atan())
+        / (2.0 * std::f64::consts::PI);
+    0.5 * 4.0 * corner
+}
+
+/// [`shadow_scene`]'s floor without the plane: the 4 × 4 light 0.2 above.
+fn unmasked_floor() -> f64 {
+    floor_under(2.0, 0.2)
+}
+
+/// [`shadow_scene`] without the area light, the alpha-tested plane itself
+/// emitting radiance 1 downwards: the floor sees the emitter's kept part.
+fn emitter_scene(alpha: Alpha, textured: bool, w: u32, spp: u32) -> Scene {
+    let mut s = shadow_scene(alpha, textured, w, spp);
+    s.lights.clear();
+    s.materials[1].emission = Vec3::ONE;
+    s
+}
+
+fn cpu(s: &Scene) -> Image {
+    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
+    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
+}
+
+/// The image's mean green value and the standard error of that mean from
+/// its pixels' spread (pixels are independent estimates).
+fn mean_and_error(img: &Image) -> (f64, f64) {
+    let v: Vec<f64> = img.pixels.iter().map(|p| p.y as f64).collect();
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// `got` equals `want` within 5 standard errors (a false failure 6e-7 per
+/// check) plus `bias`.
+fn check(name: &str, (got, se): (f64, f64), want: f64, bias: f64) {
+    eprintln!("{name}: {got:.5} ± {se:.5} (expected {want:.5})");
+    assert!(
+        (got - want).abs() <= 5.0 * se + bias,
+        "{name}: {got:.5} ± {se:.5}, expected {want:.5}"
+    );
+}
+
+/// Camera rays through the checker: at cutoffs ½, ¾ and ¼ (and ¾ as a
+/// factor 0.8 with cutoff 0.6), the background shows through exactly the
+/// open fraction; 64 × 64 pixels at 16 samples. Tolerance: 5 standard
+/// errors of the image mean from the pixels' spread (≤ 0.004 here) plus
+/// 1e-3 for where f32 puts the cut-out's edges (the coordinates are
+/// interpolated to ~1e-5 of a texel). The cutoff's direction matters: the
+/// test inverted (`coverage < cutoff` kept) swaps the ¾ and ¼ answers.
+#[test]
+fn a_masked_checker_shows_its_open_fraction_of_the_background() {
+    for (factor, cutoff, c) in [(1.0, 0.5, 0.5), (1.0, 0.75, 0.75), (1.0, 0.25, 0.25), (0.8, 0.6, 0.75)] {
+        let s = camera_scene(Alpha::Mask { factor, cutoff }, true, 64, 16);
+        let want = 1.0 - checker_opaque(c);
+        check(
+            &format!("camera MASK factor {factor} cutoff {cutoff}"),
+            mean_and_error(&cpu(&s)),
+            want,
+            1e-3,
+        );
+    }
+    // OPAQUE ignores alpha: the plane hides everything.
+    let s = camera_scene(Alpha::Opaque, true, 16, 4);
+    assert_eq!(mean_and_error(&cpu(&s)).0, 0.0);
+}
+
+/// BLEND with constant alpha a (no texture: the factor): the background's
+/// weight is 1 − a (each camera sample passes with probability 1 − a;
+/// tolerance as above, no bias term).
+#[test]
+fn a_blended_plane_weights_the_background_by_one_minus_alpha() {
+    for a in [0.3f32, 0.8] {
+        let s = camera_scene(Alpha::Blend { factor: a }, false, 64, 16);
+        check(
+            &format!("camera BLEND {a}"),
+            mean_and_error(&cpu(&s)),
+            1.0 - a as f64,
+            0.0,
+        );
+    }
+}
+
+/// The floor under the masked checker gets the open fraction of the
+/// light, through shadow rays and BSDF rays alike (cutoffs ½ and ¾); under
+/// a blended plane of alpha 0.3, 0.7 of it. 48 × 48 pixels at 64 samples;
+/// tolerance 5 standard errors (≤ 1.5 % of the value here) plus 1e-4 of
+/// the unmasked value (its variation across the view) and, for the
+/// checker, 1e-3 of it (edges, as above). Skipping the alpha test in shadow
+/// rays only (`SceneQuery::occluded`) fails every case.
+#[test]
+fn shadows_through_cut_outs_let_the_open_fraction_through() {
+    let e0 = unmasked_floor();
+    let cases = [
+        (
+            "MASK ½",
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.5,
+            },
+            true,
+            1.0 - checker_opaque(0.5),
+            1e-3,
+        ),
+        (
+            "MASK ¾",
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.75,
+            },
+            true,
+            1.0 - checker_opaque(0.75),
+            1e-3,
+        ),
+        ("BLEND 0.3", Alpha::Blend { factor: 0.3 }, false, 0.7, 0.0),
+    ];
+    // The unmasked floor first: the closed form itself.
+    let open = shadow_scene(Alpha::Blend { factor: 0.0 }, false, 48, 64);
+    check(
+        "shadow, plane fully transparent",
+        mean_and_error(&cpu(&open)),
+        e0,
+        1e-4 * e0,
+    );
+    for (name, alpha, textured, fraction, edge) in cases {
+        let s = shadow_scene(alpha, textured, 48, 64);
+        check(
+            &format!("shadow {name}"),
+            mean_and_error(&cpu(&s)),
+            fraction * e0,
+            (1e-4 + edge) * e0,
+        );
+    }
+}
+
+/// An alpha-tested emitter lights the floor with its kept part only, by
+/// next events alone (they weight the sampled point's emission by the
+/// alpha test: `Scene::alpha_visibility`), by BSDF rays alone (which
+/// pass its cut-outs) and by MIS: MASK ¾ on the checker the opaque
+/// fraction 0.0767, BLEND 0.3 the fraction 0.3, of the floor under the
+/// whole emitter (form factor of the 4 × 4 plane 0.1 above). 48 × 48
+/// pixels, 64 samples in 4 replicas; tolerance 5 standard errors plus
+/// 2e-3 of the full value (variation across the view, edges). Dropping the
+/// weight in next events fails the light-only cases.
+#[test]
+fn an_alpha_tested_emitter_sends_only_its_kept_part() {
+    use kdray::cpu::Strategy;
+    let e0 = floor_under(2.0, 0.1);
+    for (name, alpha, textured, fraction) in [
+        (
+            "MASK ¾",
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.75,
+            },
+            true,
+            checker_opaque(0.75),
+        ),
+        ("BLEND 0.3", Alpha::Blend { factor: 0.3 }, false, 0.3),
+    ] {
+        let p = PreparedScene::new(emitter_scene(alpha, textured, 48, 64), AccelKind::Kd);
+        for strategy in [Strategy::LightOnly, Strategy::BsdfOnly, Strategy::Mis] {
+            let (m, se) = support::stats::cpu_replicas(&p, 4, strategy).image_mean();
+            check(
+                &format!("emitter {name} {strategy:?}"),
+                (m.y, se.y),
+                fraction * e0,
+                2e-3 * e0,
+            );
+        }
+    }
+}
+
+fn gpu(s: &Scene) -> Image {
+    let ctx = support::context();
+    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
+    let mut r = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
+    r.render(&p.scene.settings, &|_, _| {})
+        .unwrap_or_else(|e| panic!("{e:#}"))
+        .image
+}
+
+/// The GPU renders the masked camera view (Whitted) and the masked shadow
+/// scene and the masked emitter (path) as the CPU does, pixel for pixel (`support::gpu_scenes::
+/// agree`): the same texel fetch and filter decide MASK. Inverting the
+/// cutoff test in `shaders/alpha.wgsl` alone fails both.
+#[test]
+fn gpu_matches_cpu_on_masked_surfaces() {
+    agree(
+        "alpha_camera_mask",
+        camera_scene(
+            Alpha::Mask {
+                factor: 0.8,
+                cutoff: 0.6,
+            },
+            true,
+            32,
+            4,
+        ),
+        AccelKind::Kd,
+    );
+    agree(
+        "alpha_shadow_mask",
+        shadow_scene(
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.75,
+            },
+            true,
+            24,
+            8,
+        ),
+        AccelKind::Kd,
+    );
+    agree(
+        "alpha_emitter_mask",
+        emitter_scene(
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.75,
+            },
+            true,
+            24,
+            8,
+        ),
+        AccelKind::Kd,
+    );
+}
+
+/// BLEND on the GPU: the same hash of the ray's bits, but a primary
+/// direction's last bits differ between the backends (the GPU's
+/// `normalize` and division round differently: a pixel-for-pixel
+/// comparison measured FLIP 0.14), so each ray's decision is the same only
+/// where the rays are; the backends agree statistically. Both images'
+/// means equal the closed form (background weight 1 − a; shadow
+/// transmittance 1 − a) within 5 standard errors, and each other within 5
+/// standard errors of the difference. Inverting the BLEND test in
+/// `shaders/alpha.wgsl` alone (a hit kept with probability 1 − a) fails
+/// both cases.
+#[test]
+fn gpu_matches_cpu_on_blended_surfaces() {
+    let e0 = unmasked_floor();
+    for (name, s, want, bias) in [
+        (
+            "camera BLEND 0.3",
+            camera_scene(Alpha::Blend { factor: 0.3 }, false, 48, 16),
+            0.7,
+            0.0,
+        ),
+        (
+            "shadow BLEND 0.3",
+            shadow_scene(Alpha::Blend { factor: 0.3 }, false, 32, 32),
+            0.7 * e0,
+            1e-4 * e0,
+        ),
+    ] {
+        let g = mean_and_error(&gpu(&s));
+        let c = mean_and_error(&cpu(&s));
+        check(&format!("{name} (GPU)"), g, want, bias);
+        check(&format!("{name} (CPU)"), c, want, bias);
+        let se = (g.1 * g.1 + c.1 * c.1).sqrt();
+        assert!((g.0 - c.0).abs() <= 5.0 * se, "{name}: GPU {g:?} vs CPU {c:?}");
+    }
+}
+
+/// Only scenes with an alpha-tested triangle pay for the test; a constant
+/// factor needs no texture code.
+#[test]
+fn the_alpha_flag_follows_the_scene() {
+    let f = |s: &Scene| FeatureSet::of_scene(s);
+    let masked = camera_scene(
+        Alpha::Mask {
+            factor: 1.0,
+            cutoff: 0.5,
+        },
+        true,
+        8,
+        1,
+    );
+    assert!(f(&masked).alpha_cutout && f(&masked).textures);
+    let blended = camera_scene(Alpha::Blend { factor: 0.5 }, false, 8, 1);
+    assert!(f(&blended).alpha_cutout && !f(&blended).textures);
+    let opaque = camera_scene(Alpha::Opaque, true, 8, 1);
+    assert!(!f(&opaque).alpha_cutout);
+    let mut path = shadow_scene(Alpha::Opaque, false, 8, 1);
+    path.settings.integrator = Integrator::Path;
+    assert!(!f(&path).alpha_cutout);
+}
