@@ -17,6 +17,14 @@
   scaled and offset; emissiveFactor 1 x KHR_materials_emissive_strength 3)
   lighting them and a grey floor, with a dim point light.
 
+- tests/data/gltf/alpha_masked.gltf: alpha (issue 31): a fence panel,
+  alphaMode MASK (alphaCutoff 0.5), whose 16 x 16 RGBA base-colour
+  texture has 2 x 2-texel holes (alpha 0) on a 4-texel grid, repeated
+  twice across the panel, and a pane of alphaMode BLEND with
+  baseColorFactor alpha 0.35, in front of an orange sphere on a grey
+  floor, lit by a point light above and behind the fence that casts its
+  holes onto the floor in front of it.
+
 Buffers and images are embedded as base64 data URIs (self-contained
 text). Standard library only (PNG written with zlib).
 """
@@ -249,9 +257,101 @@ def textured():
         f.write("\n")
 
 
+def png_rgba(w, h, pixel):
+    """An 8-bit RGBA PNG of w x h whose pixel (x, y) (y = 0 the top row) is pixel(x, y) = (r, g, b, a)."""
+    raw = b"".join(b"\0" + bytes(c for x in range(w) for c in pixel(x, y)) for y in range(h))
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
+
+
+def fence_png():
+    """16 x 16: green-brown slats, 2 x 2 holes (alpha 0) on a 4-texel grid."""
+    def texel(x, y):
+        hole = x % 4 >= 2 and y % 4 >= 2
+        return (110, 150, 60, 0) if hole else (120 + 8 * (y % 4), 150, 60, 255)
+    return png_rgba(16, 16, texel)
+
+
+def alpha_masked():
+    uvs = []
+    pos, idx = uv_sphere(uvs=uvs)
+    # The fence: x in [-1.1, 1.1], y in [0.4, 1.6], z = 0.6, facing +z; uv
+    # (0, 0) at its top-left corner, the texture twice across.
+    fence = [[-1.1, 1.6, 0.6], [-1.1, 0.4, 0.6], [1.1, 0.4, 0.6], [1.1, 1.6, 0.6]]
+    fence_uv = [[0, 0], [0, 2], [2, 2], [2, 0]]
+    quad_idx = [0, 1, 2, 0, 2, 3]
+    # The blended pane: x in [0.5, 1.6], y in [0.1, 1.0], z = 1.4.
+    pane = [[0.5, 1.0, 1.4], [0.5, 0.1, 1.4], [1.6, 0.1, 1.4], [1.6, 1.0, 1.4]]
+    floor = [[-3, 0, -2], [3, 0, -2], [3, 0, 3], [-3, 0, 3]]
+    floor_idx = [0, 2, 1, 0, 3, 2]
+    buf = Buffer()
+    add = buf.add
+    sp = add(vec3(pos), len(pos), "VEC3", 5126, 34962, ([-1, -1, -1], [1, 1, 1]))
+    sn = add(vec3(pos), len(pos), "VEC3", 5126, 34962)
+    si = add(u16(idx), len(idx), "SCALAR", 5123, 34963)
+    fp = add(vec3(fence), 4, "VEC3", 5126, 34962, ([-1.1, 0.4, 0.6], [1.1, 1.6, 0.6]))
+    ft = add(vec2(fence_uv), 4, "VEC2", 5126, 34962)
+    qi = add(u16(quad_idx), 6, "SCALAR", 5123, 34963)
+    pp = add(vec3(pane), 4, "VEC3", 5126, 34962, ([0.5, 0.1, 1.4], [1.6, 1.0, 1.4]))
+    gp = add(vec3(floor), 4, "VEC3", 5126, 34962, ([-3, 0, -2], [3, 0, 3]))
+    gi = add(u16(floor_idx), 6, "SCALAR", 5123, 34963)
+    materials = [
+        {"name": "fence", "alphaMode": "MASK", "alphaCutoff": 0.5, "doubleSided": True,
+         "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0, "roughnessFactor": 0.8,
+                                  "baseColorTexture": {"index": 0}}},
+        {"name": "blended pane", "alphaMode": "BLEND", "doubleSided": True,
+         "pbrMetallicRoughness": {"baseColorFactor": [0.3, 0.5, 0.9, 0.35], "metallicFactor": 0,
+                                  "roughnessFactor": 0.3}},
+        {"name": "orange sphere", "pbrMetallicRoughness": {"baseColorFactor": [0.9, 0.45, 0.15, 1],
+                                                           "metallicFactor": 0, "roughnessFactor": 0.5}},
+        {"name": "floor", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1],
+                                                   "metallicFactor": 0, "roughnessFactor": 1}},
+    ]
+    meshes = [
+        {"primitives": [{"attributes": {"POSITION": fp, "TEXCOORD_0": ft}, "indices": qi, "material": 0}]},
+        {"primitives": [{"attributes": {"POSITION": pp}, "indices": qi, "material": 1}]},
+        {"primitives": [{"attributes": {"POSITION": sp, "NORMAL": sn}, "indices": si, "material": 2}]},
+        {"primitives": [{"attributes": {"POSITION": gp}, "indices": gi, "material": 3}]},
+    ]
+    nodes = [
+        {"mesh": 0},
+        {"mesh": 1},
+        {"mesh": 2, "scale": [0.45] * 3, "translation": [-0.3, 0.45, -0.3]},
+        {"mesh": 3},
+        # 22 degrees down.
+        {"camera": 0, "translation": [0, 2.6, 4.6], "rotation": [-0.190809, 0, 0, 0.981627]},
+        {"translation": [0.6, 3.4, -0.8], "extensions": {"KHR_lights_punctual": {"light": 0}}},
+    ]
+    doc = {
+        "asset": {"version": "2.0", "generator": "kdray scripts/make_pbr_test_models.py"},
+        "extensionsUsed": ["KHR_lights_punctual"],
+        "extensions": {"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 3000}]}},
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "samplers": [{"wrapS": 10497, "wrapT": 10497}],
+        "images": [{"uri": data_uri("image/png", fence_png())}],
+        "textures": [{"source": 0, "sampler": 0}],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1, "aspectRatio": 1.0}}],
+        "accessors": buf.accessors,
+        "bufferViews": buf.views,
+        "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
+    }
+    with open("tests/data/gltf/alpha_masked.gltf", "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
+
+
 def main():
     spheres()
     textured()
+    alpha_masked()
 
 
 if __name__ == "__main__":
