@@ -23,7 +23,8 @@
   twice across the panel, and a pane of alphaMode BLEND with
   baseColorFactor alpha 0.35, in front of an orange sphere on a grey
   floor, lit by a point light above and behind the fence that casts its
-  holes onto the floor in front of it.
+  holes onto the floor in front of it; its texture alone as
+  tests/data/textured/alpha_holes.png (a fuzz seed).
 
 Buffers and images are embedded as base64 data URIs (self-contained
 text). Standard library only (PNG written with zlib).
@@ -343,6 +344,9 @@ def alpha_masked():
         "bufferViews": buf.views,
         "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
     }
+    # The texture alone: a seed of the texture fuzz target (RGBA).
+    with open("tests/data/textured/alpha_holes.png", "wb") as f:
+        f.write(fence_png())
     with open("tests/data/gltf/alpha_masked.gltf", "w") as f:
         json.dump(doc, f, indent=1)
         f.write("\n")

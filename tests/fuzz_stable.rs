@@ -75,6 +75,10 @@ const DICT: &[&str] = &[
     "d 0.5\n",
     "illum 5\n",
     "#MTL\n",
+    // glTF material alpha (issue 31): modes and cutoffs in a material.
+    "\"alphaMode\": \"MASK\", ",
+    "\"alphaMode\": \"BLEND\", ",
+    "\"alphaCutoff\": ",
     "nan",
     "-nan",
     "inf",

@@ -479,6 +479,30 @@ mod tests {
         }
     }
 
+    /// The alpha channel is kept as linear 16-bit (never through the sRGB
+    /// curve) and filtered like the colour; an image without alpha, or
+    /// opaque everywhere, stores none and reads 1.
+    #[test]
+    fn alpha_is_kept_linear_and_filtered() {
+        let png = |px: Vec<u8>| {
+            let mut out = Vec::new();
+            image::DynamicImage::ImageRgba8(image::RgbaImage::from_raw(2, 1, px).unwrap())
+                .write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
+                .unwrap();
+            out
+        };
+        let (t, _) = Texture::from_bytes("mem", &png(vec![10, 20, 30, 0, 40, 50, 60, 128]), [Wrap::Clamp; 2]).unwrap();
+        assert_eq!(t.alpha, vec![0, 128 * 257]);
+        assert_eq!(t.sample_alpha(Vec2::new(0.25, 0.5)), 0.0);
+        assert_eq!(t.sample_alpha(Vec2::new(0.75, 0.5)), (128 * 257) as f32 * UNORM16);
+        // Halfway between the texel centres: the mean.
+        let mid = t.sample_alpha(Vec2::new(0.5, 0.5));
+        assert!((mid - 0.5 * 128.0 / 255.0).abs() < 1e-6, "{mid}");
+        let (opaque, _) = Texture::from_bytes("mem", &png(vec![1, 2, 3, 255, 4, 5, 6, 255]), [Wrap::Clamp; 2]).unwrap();
+        assert!(opaque.alpha.is_empty());
+        assert_eq!(opaque.sample_alpha(Vec2::new(0.3, 0.5)), 1.0);
+    }
+
     #[test]
     fn srgb_decoding_matches_the_standard() {
         assert_eq!(quantize(srgb_to_linear(0.0)), 0);
