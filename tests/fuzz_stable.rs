@@ -83,6 +83,10 @@ const DICT: &[&str] = &[
     "map_Pm m.png\n",
     "map_Ke e.png\n",
     "#MTL\n",
+    // glTF material alpha (issue 31): modes and cutoffs in a material.
+    "\"alphaMode\": \"MASK\", ",
+    "\"alphaMode\": \"BLEND\", ",
+    "\"alphaCutoff\": ",
     "nan",
     "-nan",
     "inf",
