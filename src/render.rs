@@ -443,6 +443,46 @@ pub fn whitted_emission_warning(scene: &Scene, integrator: crate::scene::Integra
     ))
 }
 
+/// The warning for a Whitted render of a scene with transmissive `pbr`
+/// materials (glTF's `KHR_materials_transmission`, a TOML `pbr` with
+/// `transmission`): their BSDF is never a delta, so whitted traces no ray
+/// through them and they show their direct lighting only, not what is
+/// behind them. `None` unless `integrator` is Whitted and some material
+/// transmits (metallic below 1, transmission above 0). Said wherever a
+/// render starts, since no loader knows the integrator a render will use.
+pub fn whitted_transmission_warning(scene: &Scene, integrator: crate::scene::Integrator) -> Option<String> {
+    if integrator != crate::scene::Integrator::Whitted {
+        return None;
+    }
+    let names: Vec<&str> = scene
+        .materials
+        .iter()
+        .filter(|m| {
+            matches!(m.bsdf, crate::scene::Bsdf::Pbr { transmission, metallic, .. } if transmission > 0.0 && metallic < 1.0)
+        })
+        .map(|m| m.name.as_str())
+        .collect();
+    if names.is_empty() {
+        return None;
+    }
+    let shown: Vec<&str> = names.iter().take(4).copied().collect();
+    let more = if names.len() > shown.len() {
+        format!(" and {} more", names.len() - shown.len())
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "the whitted integrator traces no rays through transmissive pbr materials: {} material{} ({}{more}) will \
+         show only {} direct lighting, not what is behind {} (use the path integrator: --integrator path, or \
+         `[render] integrator = \"path\"`)",
+        names.len(),
+        if names.len() == 1 { "" } else { "s" },
+        shown.join(", "),
+        if names.len() == 1 { "its" } else { "their" },
+        if names.len() == 1 { "it" } else { "them" },
+    ))
+}
+
 /// The warning when the integrator is changed from the scene's own
 /// (`file`) to `now` (`--integrator`, the viewer's switch) and `now` is
 /// Whitted on a scene that emits ([`whitted_emission_warning`]); `None`

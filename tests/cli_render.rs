@@ -773,3 +773,37 @@ fn integrator_flag_on_both_backends() {
     let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(s["integrator"], "path");
 }
+
+/// Whitted traces no ray through a transmissive pbr material (it is never
+/// a delta BSDF): a render with whitted says so, naming the materials, on
+/// the transmission model with `--integrator whitted`; with the path
+/// integrator it does not.
+#[test]
+fn whitted_warns_about_transmissive_pbr() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/transmission_sphere.gltf");
+    let run = |integrator: &str| {
+        let png = dir().join(format!("transmission_{integrator}.png"));
+        let out = Command::new(env!("CARGO_BIN_EXE_kdray"))
+            .arg("render")
+            .arg(&model)
+            .args(["--backend", "cpu", "--width", "8", "--height", "8", "--spp", "1", "-q"])
+            .args(["--integrator", integrator, "-o"])
+            .arg(&png)
+            .output()
+            .expect("run kdray");
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{stderr}");
+        stderr
+    };
+    let w = run("whitted");
+    let line = w
+        .lines()
+        .find(|l| l.contains("traces no rays through transmissive pbr materials"))
+        .unwrap_or_else(|| panic!("no warning in {w}"));
+    assert!(
+        line.contains("transmission_sphere.gltf") && line.contains("3 materials (thin amber"),
+        "{line}"
+    );
+    let p = run("path");
+    assert!(!p.contains("transmissive"), "{p}");
+}

@@ -146,6 +146,9 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
     if let Some(w) = kdray::render::integrator_change_warning(&loaded.scene, file_integrator, integrator) {
         eprintln!("warning: {}: {w}", input.display());
     }
+    if let Some(w) = kdray::render::whitted_transmission_warning(&loaded.scene, integrator) {
+        eprintln!("warning: {}: {w}", input.display());
+    }
     // `--integrator whitted` on a scene lit by its environment (the file
     // warns only about its own integrator).
     if args.integrator == Some(kdray::scene::Integrator::Whitted)

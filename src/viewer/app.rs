@@ -523,7 +523,9 @@ impl eframe::App for ViewerApp {
             // scene file).
             l.warned_integrator = Some(p.integrator);
             let s = &l.prepared.scene;
-            if let Some(w) = crate::render::integrator_change_warning(s, s.settings.integrator, p.integrator) {
+            let change = crate::render::integrator_change_warning(s, s.settings.integrator, p.integrator);
+            let transmission = crate::render::whitted_transmission_warning(s, p.integrator);
+            for w in change.into_iter().chain(transmission) {
                 eprintln!("warning: {}: {w}", l.path.display());
                 self.messages.push(format!("warning: {w}"));
             }
