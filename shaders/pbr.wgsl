@@ -32,13 +32,16 @@ fn pbr_transmission(m: GpuMaterial) -> f32 {
 }
 
 /// `Pbr::thin_walled` (a volume stores -T; -0 reads as thin, T = 0 then).
+/// Kernels without HAS_PBR_TRANSMISSION read no volume: the constant
+/// makes every volume branch dead code the compiler drops.
 fn pbr_thin_walled(m: GpuMaterial) -> bool {
-    return !(m.specular.z < 0.0);
+    return !HAS_PBR_TRANSMISSION || !(m.specular.z < 0.0);
 }
 
-/// `Pbr::glass_weight`.
+/// `Pbr::glass_weight` (0, and the rough-dielectric calls behind it dead
+/// code, in kernels without HAS_PBR_TRANSMISSION).
 fn pbr_glass_weight(m: GpuMaterial) -> f32 {
-    if (pbr_thin_walled(m)) {
+    if (!HAS_PBR_TRANSMISSION || pbr_thin_walled(m)) {
         return 0.0;
     }
     return (1.0 - m.specular.x) * pbr_transmission(m);
