@@ -234,6 +234,15 @@ def bad_cases(good):
     case("gltf_only_lines.gltf", no_triangles)
     case("gltf_accessor_reference.gltf", bad_index_ref)
     case("gltf_alpha_cutoff_negative.gltf", negative_alpha_cutoff)
+
+    def huge_normal_scale(d):
+        # A 1 x 1 PNG (any image: the scale is refused before decoding).
+        png = base64.b64decode("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAIAAACQd1PeAAAADElEQVR4nGNgYGAAAAAEAAH2FzhVAAAAAElFTkSuQmCC")
+        d["images"] = [{"uri": "data:image/png;base64," + base64.b64encode(png).decode()}]
+        d["textures"] = [{"source": 0}]
+        d["materials"][0]["normalTexture"] = {"index": 0, "scale": 1e39}
+
+    case("gltf_normal_scale_huge.gltf", huge_normal_scale)
     return out
 
 

@@ -17,6 +17,13 @@
   scaled and offset; emissiveFactor 1 x KHR_materials_emissive_strength 3)
   lighting them and a grey floor, with a dim point light.
 
+- tests/data/gltf/normal_mapped.gltf: normal maps (issue 31): a panel
+  facing the camera with a 32 x 32 brick normal map (bevelled brick
+  edges; linear RGB = 0.5 + 0.5 n, x along u, y up the image) and its
+  TANGENT (1, 0, 0, 1), and a sphere with the same map (scale 1.5,
+  KHR_texture_transform scale 3 x 2) and no TANGENT (MikkTSpace's), under
+  a raking point light.
+
 Buffers and images are embedded as base64 data URIs (self-contained
 text). Standard library only (PNG written with zlib).
 """
@@ -249,9 +256,87 @@ def textured():
         f.write("\n")
 
 
+def brick_normal_png():
+    # Bricks 16 x 8 texels in rows offset by half a brick; a 2-texel bevel
+    # at each brick edge tilts the normal 45 degrees away from the brick
+    # (x along +u, y up the image, i.e. towards -v: glTF's convention).
+    def pixel(x, y):
+        row = y // 8
+        bx, by = (x + 8 * (row % 2)) % 16, y % 8
+        dx = -1 if bx < 2 else (1 if bx >= 14 else 0)
+        dy = 1 if by < 2 else (-1 if by >= 6 else 0)
+        n = [dx, dy, 1.0]
+        ln = math.sqrt(sum(c * c for c in n))
+        return tuple(round(255 * (0.5 + 0.5 * c / ln)) for c in n)
+    return png(32, 32, pixel)
+
+
+def normal_mapped():
+    uvs = []
+    pos, idx = uv_sphere(uvs=uvs)
+    # The panel: x in [-1.5, 1.5], y in [-1, 1], z = 0, facing +z; uv (0, 0)
+    # at its top-left corner, two repeats across.
+    panel = [[-1.5, 1, 0], [-1.5, -1, 0], [1.5, -1, 0], [1.5, 1, 0]]
+    panel_uv = [[0, 0], [0, 2], [3, 2], [3, 0]]
+    panel_idx = [0, 1, 2, 0, 2, 3]
+    buf = Buffer()
+    add = buf.add
+    sp = add(vec3(pos), len(pos), "VEC3", 5126, 34962, ([-1, -1, -1], [1, 1, 1]))
+    sn = add(vec3(pos), len(pos), "VEC3", 5126, 34962)
+    st = add(vec2(uvs), len(uvs), "VEC2", 5126, 34962)
+    si = add(u16(idx), len(idx), "SCALAR", 5123, 34963)
+    pp = add(vec3(panel), 4, "VEC3", 5126, 34962, ([-1.5, -1, 0], [1.5, 1, 0]))
+    pn = add(vec3([[0, 0, 1]] * 4), 4, "VEC3", 5126, 34962)
+    pt = add(vec2(panel_uv), 4, "VEC2", 5126, 34962)
+    ptan = add(b"".join(struct.pack("<4f", 1, 0, 0, 1) for _ in range(4)), 4, "VEC4", 5126, 34962)
+    pi = add(u16(panel_idx), 6, "SCALAR", 5123, 34963)
+    materials = [
+        {"name": "brick panel",
+         "pbrMetallicRoughness": {"baseColorFactor": [0.75, 0.4, 0.3, 1], "metallicFactor": 0, "roughnessFactor": 0.6},
+         "normalTexture": {"index": 0}},
+        {"name": "brick sphere",
+         "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.85, 1], "metallicFactor": 0.5, "roughnessFactor": 0.4},
+         "normalTexture": {"index": 0, "scale": 1.5,
+                           "extensions": {"KHR_texture_transform": {"scale": [3, 2]}}}},
+    ]
+    meshes = [
+        {"primitives": [{"attributes": {"POSITION": pp, "NORMAL": pn, "TEXCOORD_0": pt, "TANGENT": ptan},
+                         "indices": pi, "material": 0}]},
+        {"primitives": [{"attributes": {"POSITION": sp, "NORMAL": sn, "TEXCOORD_0": st}, "indices": si,
+                         "material": 1}]},
+    ]
+    nodes = [
+        {"mesh": 0},
+        {"mesh": 1, "scale": [0.55] * 3, "translation": [0.7, -0.35, 0.7]},
+        {"camera": 0, "translation": [0, 0, 4]},
+        {"translation": [-2.5, 1.5, 1.2], "extensions": {"KHR_lights_punctual": {"light": 0}}},
+    ]
+    doc = {
+        "asset": {"version": "2.0", "generator": "kdray scripts/make_pbr_test_models.py"},
+        "extensionsUsed": ["KHR_lights_punctual", "KHR_texture_transform"],
+        "extensions": {"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 4000}]}},
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "samplers": [{"wrapS": 10497, "wrapT": 10497}],
+        "images": [{"uri": data_uri("image/png", brick_normal_png())}],
+        "textures": [{"source": 0, "sampler": 0}],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.75, "znear": 0.1, "aspectRatio": 1.0}}],
+        "accessors": buf.accessors,
+        "bufferViews": buf.views,
+        "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
+    }
+    with open("tests/data/gltf/normal_mapped.gltf", "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
+
+
 def main():
     spheres()
     textured()
+    normal_mapped()
 
 
 if __name__ == "__main__":

@@ -40,7 +40,8 @@ struct GpuTriangle {
 /// Per-vertex shading normals of one smooth triangle.
 struct GpuNormals {
     n0: vec3<f32>,
-    pad0: u32,
+    /// 1: the next row holds the tangent frames (`GpuNormals`, layout.rs).
+    tangent_row: u32,
     n1: vec3<f32>,
     pad1: u32,
     n2: vec3<f32>,

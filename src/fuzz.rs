@@ -201,6 +201,7 @@ pub fn fuzz_kdtree_build(data: &[u8]) {
                 v,
                 normals: None,
                 uv: None,
+                tangents: None,
                 material: 0,
             }),
             BuildPrim::Sphere { center, radius } if radius > 0.0 => scene.spheres.push(scene::Sphere {

@@ -182,6 +182,11 @@ const CASES: &[(&str, &str, &str)] = &[
     ),
     ("gltf_huge_transform.gltf", "", "node 3: its transform is not finite"),
     (
+        "gltf_normal_scale_huge.gltf",
+        "",
+        "material `grey`: normalTexture.scale inf is not finite or exceeds 1e15",
+    ),
+    (
         "gltf_alpha_cutoff_negative.gltf",
         "",
         "material `grey`: alphaCutoff -0.5 is negative or not a number (it must be at least 0)",

@@ -285,6 +285,7 @@ fn smooth_sphere(s: &mut Scene, center: Vec3, r: f32, seg: u32, material: u32) {
                     v,
                     normals: Some(tri),
                     uv: None,
+                    tangents: None,
                     material,
                 });
             }

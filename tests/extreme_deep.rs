@@ -42,6 +42,7 @@ fn slivers(n: usize) -> Scene {
             v: [c, c + dir, c + dir + off],
             normals: None,
             uv: None,
+            tangents: None,
             material: 0,
         });
     }

@@ -22,6 +22,7 @@ fn tri(s: &mut Scene, v: [Vec3; 3], material: u32) {
         v,
         normals: None,
         uv: None,
+        tangents: None,
         material,
     });
 }

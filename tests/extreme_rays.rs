@@ -337,6 +337,7 @@ fn rays_lying_in_a_split_plane_reach_its_other_side() {
         ],
         normals: None,
         uv: None,
+        tangents: None,
         material: 0,
     });
     s.lights.push(Light::Point {

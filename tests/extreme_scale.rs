@@ -111,6 +111,7 @@ fn tilted_plane(scale: f32, offset: Vec3, w: u32, h: u32) -> (Scene, Vec3, Vec3)
             v: t,
             normals: None,
             uv: None,
+            tangents: None,
             material: 0,
         });
     }

@@ -58,6 +58,7 @@ fn push(s: &mut Scene, v: [Vec3; 3]) {
         v,
         normals: None,
         uv: None,
+        tangents: None,
         material: 0,
     });
 }

@@ -170,6 +170,10 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     f.pbr |= f.metal_rough_maps;
     f.textures |= f.metal_rough_maps || f.emission_maps;
     f.emission |= f.emission_maps && f.path;
+    // A normal map is read on a textured triangle with normals and
+    // tangents (`Scene::uses_normal_maps`).
+    f.textures |= f.normal_maps;
+    f.smooth_normals |= f.normal_maps;
     f.path |= f.emission || f.environment;
     f.triangles |= f.emission && !f.spheres;
     // A pbr material brings the GGX code (`FeatureSet::closed`).
@@ -308,6 +312,18 @@ fn scene_with(want: FeatureSet) -> (Scene, FeatureSet) {
     }
     if f.emission_maps {
         s.materials[mats[0] as usize].maps.emission = Some(map);
+    }
+    if f.normal_maps {
+        // The first material's triangles, tangent +x in their plane (their
+        // normal is −y), with the maps' transformed texture as normal map.
+        s.materials[mats[0] as usize].maps.normal = Some(kdray::scene::NormalMap {
+            texture: map,
+            scale: 0.8,
+        });
+        for t in s.triangles.iter_mut().filter(|t| t.material == mats[0]) {
+            t.normals = Some([-Vec3::Y; 3]);
+            t.tangents = Some([glam::Vec4::new(1.0, 0.0, 0.0, 1.0); 3]);
+        }
     }
     if f.smooth_normals {
         let t = s.triangles.last_mut().expect("smooth normals imply triangles");

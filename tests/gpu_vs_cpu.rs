@@ -106,6 +106,7 @@ fn add_prism(s: &mut Scene, material: u32) {
             v,
             normals: None,
             uv: None,
+            tangents: None,
             material,
         });
     }
@@ -250,6 +251,7 @@ fn brute_force_strip(n: usize) -> (PreparedScene, Vec<(kdray::math::Ray, f32)>) 
             ],
             normals: None,
             uv: None,
+            tangents: None,
             material: 0,
         });
     }

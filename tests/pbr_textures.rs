@@ -317,6 +317,7 @@ fn emissive_panel_scene(seed: u32, spp: u32) -> Scene {
             v: tri,
             normals: None,
             uv: Some(tuv),
+            tangents: None,
             material: 1,
         });
     }

@@ -55,6 +55,8 @@ pub struct SceneQuery<'a> {
     area_frames: Vec<Option<AreaFrame>>,
     /// [`Scene::uses_textures`]: whether hits need texture coordinates.
     textured: bool,
+    /// [`Scene::uses_normal_maps`]: whether hits perturb shading normals.
+    normal_maps: bool,
 }
 
 impl<'a> SceneQuery<'a> {
@@ -62,6 +64,7 @@ impl<'a> SceneQuery<'a> {
         let area_frames = AreaFrame::of_lights(&prepared.scene.lights);
         SceneQuery {
             textured: prepared.scene.uses_textures(),
+            normal_maps: prepared.scene.uses_normal_maps(),
             scene: &prepared.scene,
             tree: prepared.tree.as_ref(),
             area_frames,
@@ -143,11 +146,16 @@ impl<'a> SceneQuery<'a> {
                 (0.0, 0.0)
             };
             let w = 1.0 - u - v;
-            let n_s = match tri.normals {
+            let mut n_s = match tri.normals {
                 Some(n) => (w * n[0] + u * n[1] + v * n[2]).normalize_or(n_g),
                 None => n_g,
             };
             uv = tex.map(|t| w * t[0] + u * t[1] + v * t[2]);
+            // The normal map, in the outward frame (flipped to the ray's
+            // side below with the rest: `scene::normal_map`, back faces).
+            if let (true, Some(uv)) = (self.normal_maps, uv) {
+                n_s = self.scene.normal_mapped(tri, n_s, n_g, (u, v), uv);
+            }
             (n_g, n_s, tri.material, magnitude)
         } else {
             let s = &self.scene.spheres[(prim - nt) as usize];

@@ -123,7 +123,14 @@ impl TextureArrays {
                     texture,
                     transform: m.maps.base_transform,
                 });
-                [header(base), header(m.maps.metal_rough), header(m.maps.emission)]
+                let mut normal = header(m.normal_map());
+                normal.xform_u[3] = m.maps.normal.map_or(1.0, |n| n.scale);
+                [
+                    header(base),
+                    header(m.maps.metal_rough),
+                    header(m.maps.emission),
+                    normal,
+                ]
             })
             .collect();
         Ok(TextureArrays {
@@ -281,19 +288,35 @@ impl SceneArrays {
         // Texture coordinates are read only in a textured scene, where the
         // uv buffer has a row for every triangle (`TextureArrays`).
         let textured = scene.uses_textures();
+        // Tangent rows only where a normal map is read (`Triangle::tangents`
+        // come with normals and texture coordinates).
+        let normal_mapped = textured && scene.uses_normal_maps();
         let triangles: Vec<GpuTriangle> = scene
             .triangles
             .iter()
             .map(|t| {
                 let (idx, flags) = match t.normals {
                     Some(n) => {
+                        let tangents = t.tangents.filter(|_| normal_mapped && t.uv.is_some());
                         normals.push(GpuNormals {
                             n0: a3(n[0]),
+                            tangent_row: tangents.is_some() as u32,
                             n1: a3(n[1]),
                             n2: a3(n[2]),
                             ..GpuNormals::zeroed()
                         });
-                        ((normals.len() - 1) as u32, TRI_FLAG_SMOOTH)
+                        let idx = (normals.len() - 1) as u32;
+                        if let Some(ts) = tangents {
+                            normals.push(GpuNormals {
+                                n0: a3(ts[0].truncate()),
+                                tangent_row: ts[0].w.to_bits(),
+                                n1: a3(ts[1].truncate()),
+                                pad1: ts[1].w.to_bits(),
+                                n2: a3(ts[2].truncate()),
+                                pad2: ts[2].w.to_bits(),
+                            });
+                        }
+                        (idx, TRI_FLAG_SMOOTH)
                     }
                     None => (NO_NORMALS, 0),
                 };
@@ -354,6 +377,12 @@ impl SceneArrays {
             }
             if t.normals != NO_NORMALS && t.normals as usize >= self.normals.len() {
                 return Err(format!("triangle {i}: normal index {} out of range", t.normals));
+            }
+            if t.normals != NO_NORMALS
+                && self.normals[t.normals as usize].tangent_row != 0
+                && t.normals as usize + 1 >= self.normals.len()
+            {
+                return Err(format!("triangle {i}: tangent row {} out of range", t.normals + 1));
             }
         }
         for (i, s) in self.spheres.iter().enumerate() {

@@ -53,11 +53,15 @@ crate::wgsl_mirror! {
 }
 
 crate::wgsl_mirror! {
-    /// Per-vertex shading normals of one smooth triangle.
+    /// Per-vertex shading normals of one smooth triangle. `tangent_row` 1:
+    /// the next row holds the corners' tangent frames for its normal map
+    /// (xyz in `n0`–`n2`, the handedness `w` as f32 bits in `tangent_row`,
+    /// `pad1`, `pad2`; kernels with `HAS_NORMAL_MAPS` read it,
+    /// `shaders/normal_maps.wgsl`), 0: none.
     #[derive(Clone, Copy, Debug, Pod, Zeroable)]
     pub struct GpuNormals {
         pub n0: [f32; 3],
-        pub pad0: u32,
+        pub tangent_row: u32,
         pub n1: [f32; 3],
         pub pad1: u32,
         pub n2: [f32; 3],
@@ -129,10 +133,13 @@ crate::wgsl_mirror! {
 
 /// Texture slots per material in the texture header buffer: the base
 /// colour, the metallic-roughness map, the emission map.
-pub const TEX_SLOTS: u32 = 3;
+pub const TEX_SLOTS: u32 = 4;
 pub const TEX_SLOT_BASE: u32 = 0;
 pub const TEX_SLOT_METAL_ROUGH: u32 = 1;
 pub const TEX_SLOT_EMISSION: u32 = 2;
+/// The normal map ([`crate::scene::NormalMap`]); its `xform_u.w` is the
+/// map's `scale`.
+pub const TEX_SLOT_NORMAL: u32 = 3;
 
 crate::wgsl_mirror! {
     /// Point light (`position`, `emission` = intensity) or area light

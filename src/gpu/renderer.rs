@@ -731,6 +731,7 @@ fn fit_bindings(mut features: FeatureSet, required: FeatureSet, bindings: &[(u32
         features.textures = false;
         features.metal_rough_maps = false;
         features.emission_maps = false;
+        features.normal_maps = false;
     }
     if !required.environment_map && !bindings.contains(&super::pipeline::ENVIRONMENT_BINDING) {
         features.environment_map = false;

@@ -212,6 +212,13 @@ feature_table! {
     /// the emission of BSDF hits and next events reads that slot (implies
     /// `textures`).
     emission_maps => "HAS_EMISSION_MAPS";
+    /// Some textured triangle with tangents has a material with a normal
+    /// map ([`crate::scene::Scene::uses_normal_maps`]): `surface_at`
+    /// perturbs its shading normal (`shaders/normal_maps.wgsl`, reading the
+    /// tangent rows of the normals buffer: no binding of its own), else
+    /// `normal_maps_none.wgsl`'s stand-in, never called. Implies `textures`
+    /// and `smooth_normals` ([`FeatureSet::closed`]).
+    normal_maps => "HAS_NORMAL_MAPS", files ("normal_maps_none.wgsl", "normal_maps.wgsl") after "bsdf.wgsl";
     /// The path integrator (`[render] integrator = "path"`): the kernel
     /// runs `path_sample` (`shaders/path.wgsl`) instead of the Whitted
     /// `camera_sample`; Whitted kernels get the stand-in, never called.
@@ -237,6 +244,8 @@ impl FeatureSet {
         let mut f = *self;
         f.microfacet |= f.pbr;
         f.textures |= f.metal_rough_maps || f.emission_maps;
+        f.textures |= f.normal_maps;
+        f.smooth_normals |= f.normal_maps;
         f
     }
 
@@ -294,6 +303,7 @@ impl FeatureSet {
         f.textures = scene.uses_textures();
         f.metal_rough_maps = scene.uses_map(crate::scene::Material::metal_rough_map);
         f.emission_maps = scene.uses_map(crate::scene::Material::emission_map);
+        f.normal_maps = scene.uses_normal_maps();
         // Emission and the environment light only the path integrator's
         // scenes; a Whitted kernel never reads them.
         f.path = scene.settings.integrator == crate::scene::Integrator::Path;
@@ -482,6 +492,8 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
     v.extend(same_names!(U32, layout: LIGHT_POINT, LIGHT_AREA, LIGHT_PRIM, TRI_EMITTER_SHIFT));
     v.extend(same_names!(U32, layout: NO_NORMALS, NO_HIT, TRI_FLAG_UV));
     v.extend(same_names!(U32, layout: TEX_SLOTS, TEX_SLOT_BASE, TEX_SLOT_METAL_ROUGH, TEX_SLOT_EMISSION));
+    v.extend(same_names!(U32, layout: TEX_SLOT_NORMAL));
+    v.extend(same_names!(F32, scene: NORMAL_MAP_MIN_TANGENT2));
     v.push(("MIN_ALPHA", F32(cpu::microfacet::MIN_ALPHA)));
     v.extend(same_names!(U32, cpu: RR_START));
     v.extend(same_names!(F32, scene: ONE_MINUS_EPSILON));

@@ -24,6 +24,9 @@ pub(super) struct IndexedMesh {
     /// Each face's texture coordinate indices (all three or none); empty
     /// when the format has none.
     pub face_texcoords: Vec<Option<[usize; 3]>>,
+    /// Each face's corner tangent frames for a normal map
+    /// ([`Triangle::tangents`]); empty when no face has one.
+    pub face_tangents: Vec<Option<[glam::Vec4; 3]>>,
 }
 
 impl IndexedMesh {
@@ -36,6 +39,7 @@ impl IndexedMesh {
             faces,
             texcoords: Vec::new(),
             face_texcoords: Vec::new(),
+            face_tangents: Vec::new(),
         }
     }
 
@@ -79,7 +83,7 @@ impl IndexedMesh {
                 degenerate += 1;
                 continue;
             }
-            let normals = if !smooth {
+            let mut normals = if !smooth {
                 None
             } else if let Some(vn) = vn {
                 unit_all(vn.map(|i| self.normals[i]))
@@ -92,10 +96,18 @@ impl IndexedMesh {
                 .copied()
                 .flatten()
                 .map(|t| t.map(|i| self.texcoords[i]));
+            // Tangents only with texture coordinates, and always with
+            // normals (the frame's n): a flat-shaded normal-mapped face gets
+            // its geometric normal at each corner.
+            let tangents = self.face_tangents.get(k).copied().flatten().filter(|_| uv.is_some());
+            if tangents.is_some() && normals.is_none() {
+                normals = Some([unit_or_zero(n_g); 3]);
+            }
             triangles.push(Triangle {
                 v: p,
                 normals,
                 uv,
+                tangents,
                 material: *material,
             });
         }

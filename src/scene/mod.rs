@@ -14,6 +14,7 @@ mod gltf;
 mod indexed;
 mod meshes;
 mod mtl;
+mod normal_map;
 mod obj;
 mod texture;
 mod view;
@@ -26,12 +27,16 @@ pub use frame::{frame_gltf, frame_model, scene_for_model, scene_for_model_up};
 pub use gltf::{GltfModel, load_gltf, map_material, parse_gltf_bytes};
 pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str, parse_ply_bytes, parse_stl_bytes};
 pub use mtl::{MtlLibrary, MtlMaterial, MtlTexture, parse_mtl_str};
+pub use normal_map::{
+    NORMAL_MAP_MIN_TANGENT2, NormalMap, interpolate_tangent, mikktspace_tangents, perturb as perturb_normal,
+};
 pub use obj::{ObjModel, ObjOptions, UpAxis, load_obj, parse_obj_str};
 pub use texture::{Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};
 pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};
 pub use write::model_scene_toml;
 
 use crate::math::{Aabb, Vec2, Vec3};
+use glam::Vec4;
 
 /// Largest magnitude accepted for any number in a scene or model
 /// (coordinates, radii, colours, …). Ray arithmetic squares distances in
@@ -241,6 +246,10 @@ pub struct MaterialMaps {
     pub metal_rough: Option<TextureRef>,
     /// glTF's `emissiveTexture` (sRGB): multiplies [`Material::emission`].
     pub emission: Option<TextureRef>,
+    /// glTF's `normalTexture` (decoded linear) and its scale: perturbs the
+    /// shading normal of triangles with `uv` and `tangents`
+    /// ([`normal_map`](self::normal_map)).
+    pub normal: Option<NormalMap>,
 }
 
 impl Material {
@@ -275,6 +284,12 @@ impl Material {
         self.maps.emission.filter(|_| self.emission != Vec3::ZERO)
     }
 
+    /// Its normal map's texture ([`MaterialMaps::normal`]), as
+    /// [`Scene::uses_map`] takes a slot.
+    pub fn normal_map(&self) -> Option<TextureRef> {
+        self.maps.normal.map(|m| m.texture)
+    }
+
     /// `self` with its texture indices moved by `base` (its model's
     /// textures appended to a scene's from index `base`).
     pub fn with_textures_from(self, base: u32) -> Material {
@@ -289,6 +304,10 @@ impl Material {
             maps: MaterialMaps {
                 metal_rough: shift(self.maps.metal_rough),
                 emission: shift(self.maps.emission),
+                normal: self.maps.normal.map(|m| NormalMap {
+                    texture: shift(Some(m.texture)).unwrap_or(m.texture),
+                    ..m
+                }),
                 ..self.maps
             },
             ..self
@@ -428,12 +447,17 @@ fn robust_length(v: Vec3) -> f32 {
 /// A world-space triangle. `normals` holds per-vertex shading normals for
 /// smooth-shaded meshes, `None` for flat shading (geometric normal); `uv`
 /// the texture coordinates of its corners (image convention, see
-/// [`Texture`]), `None` when the file gave none.
+/// [`Texture`]), `None` when the file gave none; `tangents` the tangent
+/// frames of its corners for a normal map (xyz the tangent, w ±1 the
+/// bitangent's handedness: `b = w · n × t`, glTF's `TANGENT`), present only
+/// where the triangle's material has a normal map, it has `uv` and
+/// `normals` ([`NormalMap`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Triangle {
     pub v: [Vec3; 3],
     pub normals: Option<[Vec3; 3]>,
     pub uv: Option<[Vec2; 3]>,
+    pub tangents: Option<[Vec4; 3]>,
     pub material: u32,
 }
 
@@ -585,6 +609,7 @@ impl Scene {
         exists(mat.texture)
             || exists(mat.maps.metal_rough.map(|r| r.texture))
             || exists(mat.maps.emission.map(|r| r.texture))
+            || exists(mat.normal_map().map(|r| r.texture))
     }
 
     /// True when some triangle with texture coordinates uses a textured
@@ -645,6 +670,43 @@ impl Scene {
             *roughness *= mr.y;
         }
         bsdf
+    }
+
+    /// The shading normal of triangle `tri` at barycentrics `(u, v)` and
+    /// texture coordinates `uv`: `n` (its unit interpolated shading normal,
+    /// outward) perturbed by its material's normal map
+    /// ([`normal_map::perturb`]; `n_g` the unit outward geometric normal),
+    /// or `n` where the triangle has no tangents or the map no texture.
+    #[inline]
+    pub fn normal_mapped(&self, tri: &Triangle, n: Vec3, n_g: Vec3, (u, v): (f32, f32), uv: Vec2) -> Vec3 {
+        let (Some(tangents), Some(map)) = (
+            tri.tangents,
+            self.materials.get(tri.material as usize).and_then(|m| m.maps.normal),
+        ) else {
+            return n;
+        };
+        let Some((tex, xf)) = self.map_texture(Some(map.texture)) else {
+            return n;
+        };
+        let rgb = tex.sample(xf.apply(uv));
+        normal_map::perturb(n, n_g, interpolate_tangent(&tangents, u, v), rgb, map.scale)
+    }
+
+    /// True when some triangle has tangents, texture coordinates and a
+    /// material whose normal map has a texture: what the kernels'
+    /// normal-map code (and the tangent rows of the normals buffer) are
+    /// needed for.
+    pub fn uses_normal_maps(&self) -> bool {
+        !self.textures.is_empty()
+            && self.triangles.iter().any(|t| {
+                t.tangents.is_some()
+                    && t.uv.is_some()
+                    && self
+                        .materials
+                        .get(t.material as usize)
+                        .and_then(Material::normal_map)
+                        .is_some_and(|r| (r.texture as usize) < self.textures.len())
+            })
     }
 
     /// The radiance material `m` emits at texture coordinates `uv` (its

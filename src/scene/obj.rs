@@ -132,6 +132,8 @@ impl UpAxis {
             v: t.v.map(|p| self.to_y_up(p)),
             normals: t.normals.map(|n| n.map(|p| self.to_y_up(p))),
             uv: t.uv,
+            // A rotation (determinant +1): handedness kept.
+            tangents: t.tangents.map(|ts| ts.map(|q| self.to_y_up(q.truncate()).extend(q.w))),
             material: t.material,
         }
     }
@@ -525,6 +527,7 @@ impl<'a> ObjParser<'a> {
             faces: self.faces,
             texcoords: self.texcoords,
             face_texcoords: self.face_texcoords,
+            face_tangents: Vec::new(),
         };
         let mut model = mesh.into_model(self.file, "OBJ file", self.opts.smooth, self.materials, self.warnings)?;
         model.textures = self.textures;
@@ -541,12 +544,14 @@ pub(super) fn quad_triangles(corner: Vec3, edge_u: Vec3, edge_v: Vec3, material:
             v: [a, b, c],
             normals: None,
             uv: None,
+            tangents: None,
             material,
         },
         Triangle {
             v: [a, c, d],
             normals: None,
             uv: None,
+            tangents: None,
             material,
         },
     ]

@@ -83,6 +83,10 @@ pub enum Encoding {
     /// Linear data: the value `k` of an n-bit channel is `k / (2^n − 1)`
     /// (glTF's metallic-roughness texture).
     Linear,
+    /// A tangent-space normal map: [`Encoding::Linear`], and an image of
+    /// fewer than three channels (grey, grey + alpha) is refused, as it
+    /// cannot hold a direction (a height map given as a normal map).
+    Normal,
 }
 
 /// An affine map of texture coordinates, `u' = u[0]·u + u[1]·v + u[2]`,
@@ -224,6 +228,12 @@ impl Texture {
         if width == 0 || height == 0 {
             return Err("the image is empty".into());
         }
+        if encoding == Encoding::Normal && img.color().channel_count() < 3 {
+            return Err(format!(
+                "a normal map needs three channels (RGB: x, y, z), this image has {} (a height or grey map?)",
+                img.color().channel_count()
+            ));
+        }
         let mut warnings = Vec::new();
         let texels: Vec<[u16; 3]> = if matches!(
             img,
@@ -252,7 +262,7 @@ impl Texture {
                 Encoding::Srgb => (0..=65535u32)
                     .map(|k| quantize(srgb_to_linear(k as f64 / 65535.0)))
                     .collect(),
-                Encoding::Linear => (0..=65535u16).collect(),
+                Encoding::Linear | Encoding::Normal => (0..=65535u16).collect(),
             };
             let from8 = |c: u8| lut[c as usize * 257];
             match img {

@@ -50,12 +50,14 @@ pub fn add_quad(scene: &mut Scene, corner: Vec3, u: Vec3, v: Vec3, material: u32
         v: [a, b, c],
         normals: None,
         uv: None,
+        tangents: None,
         material,
     });
     scene.triangles.push(Triangle {
         v: [a, c, d],
         normals: None,
         uv: None,
+        tangents: None,
         material,
     });
 }

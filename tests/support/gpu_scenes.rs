@@ -70,6 +70,7 @@ pub fn add_mesh_sphere(s: &mut Scene, c: Vec3, r: f32, rings: u32, segments: u32
                     v: t.map(|n| c + r * n),
                     normals: Some(t),
                     uv: None,
+                    tangents: None,
                     material,
                 });
             }
@@ -203,6 +204,7 @@ pub fn add_obj(s: &mut Scene, path: &std::path::Path, offset: Vec3, material: u3
             v: f.map(|i| verts[i]),
             normals: Some(f.map(|i| normals[i].normalize_or_zero())),
             uv: None,
+            tangents: None,
             material,
         });
     }

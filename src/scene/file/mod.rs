@@ -638,6 +638,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                         v,
                         normals: None,
                         uv: None,
+                        tangents: None,
                         material,
                     });
                 }

@@ -36,7 +36,17 @@ impl Xform {
         let mut v = t.v.map(|p| self.linear * p + self.translate);
         let mut normals = t.normals.map(|ns| ns.map(|n| (self.normal * n).normalize()));
         let mut uv = t.uv;
+        // Tangents are surface directions: the linear part itself, then
+        // renormalized; a mirror turns the frame's handedness, so `w`
+        // changes sign (b = w · n × t with n and t both transformed).
+        let sign = if self.flips { -1.0 } else { 1.0 };
+        let mut tangents = t
+            .tangents
+            .map(|ts| ts.map(|q| (self.linear * q.truncate()).normalize_or_zero().extend(q.w * sign)));
         if self.flips {
+            if let Some(ts) = tangents.as_mut() {
+                ts.swap(1, 2);
+            }
             v.swap(1, 2);
             if let Some(ns) = normals.as_mut() {
                 ns.swap(1, 2);
@@ -49,6 +59,7 @@ impl Xform {
             v,
             normals,
             uv,
+            tangents,
             material,
         }
     }

@@ -11,7 +11,13 @@
 //!   ([`map_material`]), emission (`emissiveFactor` ×
 //!   `KHR_materials_emissive_strength`), base-colour textures (PNG or
 //!   JPEG, from a file, a data URI or a buffer view; the sampler's wrap
-//!   modes; the texture coordinate set the material names);
+//!   modes; the texture coordinate set the material names), tangent-space
+//!   normal maps (`normalTexture` with its scale; tangents from `TANGENT`
+//!   or MikkTSpace's, [`super::normal_map`]);
+//! - `doubleSided`: not read. kdray shades both sides of every surface
+//!   (single-sided back faces render, as in Cycles and pbrt), and the
+//!   shading normal of a back face, normal map included, is flipped to the
+//!   viewer as a whole: what glTF asks of double-sided materials;
 //! - the first camera met in the hierarchy (perspective; orthographic is
 //!   warned and the framed camera used);
 //! - `KHR_lights_punctual` point lights (candela → W/sr at 683 lm/W); spot
@@ -31,8 +37,9 @@ use super::{
     Bsdf, Camera, Encoding, Light, MAX_MAGNITUDE, MAX_TEXCOORD, Material, MaterialMaps, SceneError, Texture,
     TextureRef, UvTransform, Wrap,
 };
+use super::{NormalMap, mikktspace_tangents};
 use crate::math::{Vec2, Vec3};
-use glam::{Mat3, Mat4};
+use glam::{Mat3, Mat4, Vec4};
 use std::path::Path;
 
 /// A glTF file as kdray reads it: the geometry and materials, and the
@@ -131,6 +138,7 @@ pub fn parse_gltf_bytes(
         faces: Vec::new(),
         texcoords: Vec::new(),
         face_texcoords: Vec::new(),
+        face_tangents: Vec::new(),
     };
     let mut camera = None;
     let mut lights = Vec::new();
@@ -168,7 +176,16 @@ pub fn parse_gltf_bytes(
                 };
                 // The coordinate set the material's textures read.
                 let uv_set = slots.get(material as usize).and_then(uv_set_of);
-                add_primitive(&mut mesh, &p, &buffers, world, (material, uv_set), file, node.index())?;
+                let normal_mapped = slots.get(material as usize).is_some_and(|s| s[SLOT_NORMAL].is_some());
+                add_primitive(
+                    &mut mesh,
+                    &p,
+                    &buffers,
+                    world,
+                    (material, uv_set, normal_mapped),
+                    file,
+                    node.index(),
+                )?;
             }
         }
         if let Some(c) = node.camera()
@@ -206,7 +223,7 @@ pub fn parse_gltf_bytes(
     // Decode the textures of the materials in use, each image, wrap mode
     // and encoding once.
     let mut textures = Vec::new();
-    let mut material_textures: Vec<[Option<TextureRef>; 3]> = vec![[None; 3]; materials.len()];
+    let mut material_textures: Vec<[Option<TextureRef>; SLOT_COUNT]> = vec![[None; SLOT_COUNT]; materials.len()];
     let mut decoded = std::collections::HashMap::new();
     for (k, material_slots) in slots.iter().enumerate() {
         if !used[k] {
@@ -271,6 +288,23 @@ pub fn parse_gltf_bytes(
             file.display()
         ));
     }
+    // A normal map without texture coordinates cannot be read: ignored on
+    // those triangles, said (their shading normal is the mesh's own).
+    let unmapped = (mesh.faces.iter().zip(&mesh.face_texcoords))
+        .filter(|(f, t)| {
+            t.is_none()
+                && material_textures
+                    .get(f.2 as usize)
+                    .is_some_and(|s| s[SLOT_NORMAL].is_some())
+        })
+        .count();
+    if unmapped > 0 {
+        warnings.push(format!(
+            "{}: {unmapped} triangle(s) use a material with a normalTexture but their primitive has no TEXCOORD \
+             attribute for it; the normal map is ignored on them",
+            file.display()
+        ));
+    }
     // Emission only where some triangle uses the material (a file may
     // define emissive materials nothing uses: they are no lights).
     let mut all_materials: Vec<Material> = materials
@@ -279,13 +313,18 @@ pub fn parse_gltf_bytes(
         .zip(emission)
         .enumerate()
         .map(|(k, ((bsdf, name), e))| {
-            let [base, metal_rough, emission] = material_textures[k];
+            let [base, metal_rough, emission, normal] = material_textures[k];
+            let normal_scale = slots[k][SLOT_NORMAL].map_or(1.0, |s| s.scale);
             Material {
                 texture: base.map(|r| r.texture),
                 maps: MaterialMaps {
                     base_transform: base.map_or(UvTransform::IDENTITY, |r| r.transform),
                     metal_rough,
                     emission,
+                    normal: normal.map(|texture| NormalMap {
+                        texture,
+                        scale: normal_scale,
+                    }),
                 },
                 ..Material::new(name, bsdf).emitting(if used[k] { e } else { Vec3::ZERO })
             }
@@ -311,7 +350,7 @@ fn add_primitive(
     p: &gltf::Primitive,
     buffers: &[Vec<u8>],
     world: Mat4,
-    (material, uv_set): (u32, Option<u32>),
+    (material, uv_set, normal_mapped): (u32, Option<u32>, bool),
     file: &Path,
     node: usize,
 ) -> Result<(), SceneError> {
@@ -417,6 +456,7 @@ fn add_primitive(
             indices.len()
         )));
     }
+    let first_face = mesh.faces.len();
     for (t, tri) in indices.chunks_exact(3).enumerate() {
         if let Some(&bad) = tri.iter().find(|&&i| i as usize >= n) {
             return Err(err(format!("triangle {t} uses vertex {bad}, but there are {n}")));
@@ -429,7 +469,76 @@ fn add_primitive(
         mesh.faces.push(face);
         mesh.face_texcoords.push(has_uvs.then_some(v));
     }
+    if normal_mapped && has_uvs {
+        let tangents = primitive_tangents(
+            mesh,
+            p,
+            &reader,
+            buffers,
+            (linear, mirrored),
+            first_face,
+            has_normals,
+            (file, &err),
+        )?;
+        mesh.face_tangents.resize(first_face, None);
+        mesh.face_tangents.extend(tangents.into_iter().map(Some));
+    }
     Ok(())
+}
+
+/// The corner tangent frames of the faces from `first_face` on (this
+/// primitive's, already in `mesh`, in world space): its `TANGENT` attribute
+/// (xyz by the node's linear map `linear`, renormalized; w negated under a
+/// mirroring transform, as the frame's handedness turns) when it has one,
+/// else MikkTSpace's ([`mikktspace_tangents`]) from the world-space
+/// positions, texture coordinates and normals — the file's, or the flat
+/// face normal where it gives none (what glTF says a client computes then).
+#[allow(clippy::too_many_arguments)]
+fn primitive_tangents<'a, 's, F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>>(
+    mesh: &IndexedMesh,
+    p: &gltf::Primitive,
+    reader: &gltf::mesh::Reader<'a, 's, F>,
+    buffers: &[Vec<u8>],
+    (linear, mirrored): (Mat3, bool),
+    first_face: usize,
+    has_normals: bool,
+    (file, err): (&Path, &dyn Fn(String) -> SceneError),
+) -> Result<Vec<[Vec4; 3]>, SceneError> {
+    use gltf::accessor::{DataType as T, Dimensions as D};
+    let faces = &mesh.faces[first_face..];
+    let uv_of = |k: usize| mesh.face_texcoords[first_face + k].map(|t| t.map(|i| mesh.texcoords[i]));
+    if let (Some(acc), Some(read)) = (p.get(&gltf::Semantic::Tangents), reader.read_tangents()) {
+        check_accessor(&acc, buffers, &[D::Vec4], &[T::F32], "TANGENT", file)?;
+        let sign = if mirrored { -1.0 } else { 1.0 };
+        let ts: Vec<Vec4> = read
+            .map(|t| {
+                let v = (linear * Vec3::new(t[0], t[1], t[2])).normalize_or_zero();
+                v.extend(if t[3] < 0.0 { -sign } else { sign })
+            })
+            .collect();
+        // This primitive's vertices are the last `n` positions.
+        let n = p.get(&gltf::Semantic::Positions).map_or(0, |a| a.count());
+        if ts.len() != n {
+            return Err(err(format!("{} tangents for {n} positions", ts.len())));
+        }
+        let first_vertex = mesh.positions.len() - n;
+        if let Some((i, t)) = ts.iter().enumerate().find(|(_, t)| !t.is_finite()) {
+            return Err(err(format!("TANGENT {i} is {t}: not finite")));
+        }
+        return Ok(faces.iter().map(|f| f.0.map(|i| ts[i - first_vertex])).collect());
+    }
+    let positions: Vec<[Vec3; 3]> = faces.iter().map(|f| f.0.map(|i| mesh.positions[i])).collect();
+    let normals: Vec<[Vec3; 3]> = faces
+        .iter()
+        .zip(&positions)
+        .map(|(f, q)| match (has_normals, f.1) {
+            (true, Some(n)) => n.map(|i| mesh.normals[i]),
+            _ => [(q[1] - q[0]).cross(q[2] - q[0]).normalize_or_zero(); 3],
+        })
+        .collect();
+    let uvs: Vec<[Vec2; 3]> = (0..faces.len()).map(|k| uv_of(k).unwrap_or_default()).collect();
+    mikktspace_tangents(&positions, &normals, &uvs)
+        .ok_or_else(|| err("MikkTSpace could not generate tangents for its normal map (no usable triangle)".into()))
 }
 
 /// A texture slot of a material as the file gives it: the texture, the
@@ -439,6 +548,8 @@ struct SlotInfo {
     texture: usize,
     set: u32,
     transform: UvTransform,
+    /// `normalTexture.scale` (1 for the other slots).
+    scale: f32,
 }
 
 /// What kdray reads from each texture slot, in slot order (base colour,
@@ -450,7 +561,12 @@ struct Slot {
     encoding: Encoding,
 }
 
-const SLOTS: [Slot; 3] = [
+/// The slots: base colour, metallic-roughness, emission, normal map.
+const SLOT_COUNT: usize = 4;
+/// The normal map's slot (`gpu::layout::TEX_SLOT_NORMAL`).
+const SLOT_NORMAL: usize = 3;
+
+const SLOTS: [Slot; SLOT_COUNT] = [
     Slot {
         name: "base-colour",
         fallback: "its baseColorFactor is",
@@ -466,11 +582,16 @@ const SLOTS: [Slot; 3] = [
         fallback: "its emissiveFactor is",
         encoding: Encoding::Srgb,
     },
+    Slot {
+        name: "normal",
+        fallback: "the shading normal is not perturbed",
+        encoding: Encoding::Normal,
+    },
 ];
 
 /// The coordinate set a material's textures read: its first slot's (all
 /// slots read the same one; [`materials`] warns where the file differs).
-fn uv_set_of(slots: &[Option<SlotInfo>; 3]) -> Option<u32> {
+fn uv_set_of(slots: &[Option<SlotInfo>; SLOT_COUNT]) -> Option<u32> {
     slots.iter().flatten().next().map(|s| s.set)
 }
 
@@ -481,7 +602,7 @@ type Materials = (
     Vec<String>,
     Vec<Vec3>,
     Vec<Option<String>>,
-    Vec<[Option<SlotInfo>; 3]>,
+    Vec<[Option<SlotInfo>; SLOT_COUNT]>,
 );
 
 /// A texture slot's texture, coordinate set and transform (its
@@ -517,6 +638,74 @@ fn slot_info(
         texture: info.texture().index(),
         set,
         transform,
+        scale: 1.0,
+    }))
+}
+
+/// [`slot_info`] for the normal map, with its `scale`. The `gltf` crate
+/// gives a `normalTexture` no `KHR_texture_transform` accessor: its
+/// extension object is read here, with the extension's defaults (offset
+/// 0, rotation 0, scale 1) and the same bounds.
+fn normal_slot_info(
+    info: Option<gltf::material::NormalTexture>,
+    file: &Path,
+    material: &str,
+) -> Result<Option<SlotInfo>, SceneError> {
+    let Some(info) = info else { return Ok(None) };
+    let mut set = info.tex_coord();
+    let mut transform = UvTransform::IDENTITY;
+    let bad = |what: String| {
+        SceneError::in_file(
+            file,
+            format!("material `{material}`: the normal texture's KHR_texture_transform {what}"),
+        )
+    };
+    if let Some(t) = info.extensions().and_then(|e| e.get("KHR_texture_transform")) {
+        let pair = |key: &str, default: [f32; 2]| -> Result<[f32; 2], SceneError> {
+            match t.get(key) {
+                None => Ok(default),
+                Some(v) => match v.as_array().map(|a| a.iter().map(|x| x.as_f64()).collect::<Vec<_>>()) {
+                    Some(a) if a.len() == 2 && a.iter().all(Option::is_some) => {
+                        Ok([a[0].unwrap_or(0.0) as f32, a[1].unwrap_or(0.0) as f32])
+                    }
+                    _ => Err(bad(format!("has `{key}` {v}, not two numbers"))),
+                },
+            }
+        };
+        let offset = pair("offset", [0.0, 0.0])?;
+        let scale = pair("scale", [1.0, 1.0])?;
+        let rotation = match t.get("rotation") {
+            None => 0.0,
+            Some(v) => v
+                .as_f64()
+                .ok_or_else(|| bad(format!("has `rotation` {v}, not a number")))? as f32,
+        };
+        if let Some(v) = t.get("texCoord") {
+            set = v
+                .as_u64()
+                .and_then(|k| u32::try_from(k).ok())
+                .ok_or_else(|| bad(format!("has `texCoord` {v}, not a coordinate set")))?;
+        }
+        transform = UvTransform::khr(offset, rotation, scale);
+        let bound = |x: &f32| x.is_finite() && x.abs() <= MAX_TEXCOORD;
+        if !transform.u.iter().chain(&transform.v).all(bound) {
+            return Err(bad(format!(
+                "(offset {offset:?}, rotation {rotation}, scale {scale:?}) is not finite or exceeds ±{MAX_TEXCOORD:e}"
+            )));
+        }
+    }
+    let scale = info.scale();
+    if !scale.is_finite() || scale.abs() > MAX_MAGNITUDE {
+        return Err(SceneError::in_file(
+            file,
+            format!("material `{material}`: normalTexture.scale {scale} is not finite or exceeds {MAX_MAGNITUDE:e}"),
+        ));
+    }
+    Ok(Some(SlotInfo {
+        texture: info.texture().index(),
+        set,
+        transform,
+        scale,
     }))
 }
 
@@ -533,6 +722,7 @@ fn materials(doc: &gltf::Document, file: &Path) -> Result<Materials, SceneError>
             slot_info(pbr.base_color_texture(), file, &name, 0)?,
             slot_info(pbr.metallic_roughness_texture(), file, &name, 1)?,
             slot_info(m.emissive_texture(), file, &name, 2)?,
+            normal_slot_info(m.normal_texture(), file, &name)?,
         ];
         if let Some(set) = uv_set_of(&slots) {
             for (slot, info) in slots.iter().enumerate() {

@@ -1,0 +1,337 @@
+//! Tangent-space normal maps (issue 31: glTF `normalTexture`, tangents from
+//! `TANGENT` or MikkTSpace), on both backends: the closed form (a plane
+//! with a constant-tilt map lights as a plane whose normal is tilted),
+//! GPU == CPU on `tests/data/gltf/normal_mapped.gltf` (written by
+//! `scripts/make_pbr_test_models.py`), MikkTSpace's tangents against the
+//! file's, the feature flag, and bad input.
+
+mod support;
+
+use kdray::gpu::FeatureSet;
+use kdray::image::Image;
+use kdray::math::{Vec2, Vec3};
+use kdray::render::{AccelKind, PreparedScene};
+use kdray::scene::{
+    Bsdf, Integrator, Light, NormalMap, Scene, Texture, TextureRef, Triangle, UvTransform, Wrap, load_scene_or_model,
+};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use support::common::{camera, scene, settings};
+use support::gpu_scenes::{agree, agreement};
+
+fn model_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/normal_mapped.gltf")
+}
+
+fn model_json() -> Value {
+    serde_json::from_str(&std::fs::read_to_string(model_path()).unwrap()).unwrap()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kdray-normal-maps-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn cpu(s: &Scene) -> Image {
+    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
+    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
+}
+
+fn gpu(s: &Scene) -> Image {
+    let ctx = support::context();
+    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
+    let mut r = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
+    r.render(&p.scene.settings, &|_, _| {})
+        .unwrap_or_else(|e| panic!("{e:#}"))
+        .image
+}
+
+/// Loads `doc` written as `name` in `dir`; its warnings too.
+fn load_with_warnings(dir: &Path, name: &str, doc: &Value) -> (Scene, Vec<String>) {
+    let p = dir.join(name);
+    std::fs::write(&p, doc.to_string()).unwrap();
+    let loaded = load_scene_or_model(&p).unwrap_or_else(|e| panic!("{e}"));
+    (loaded.scene, loaded.warnings)
+}
+
+fn load(dir: &Path, name: &str, doc: &Value, (w, h, spp): (u32, u32, u32), integrator: Integrator) -> Scene {
+    let (mut s, warnings) = load_with_warnings(dir, name, doc);
+    assert!(warnings.is_empty(), "{name}: {warnings:?}");
+    s.settings.width = w;
+    s.settings.height = h;
+    s.settings.spp = spp;
+    s.settings.max_depth = 2;
+    s.settings.integrator = integrator;
+    s
+}
+
+/// Standard base64 (RFC 4648, padded) of `b`, for a data URI.
+fn base64(b: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::new();
+    for c in b.chunks(3) {
+        let n = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+        for k in 0..4 {
+            s.push(if k <= c.len() {
+                A[(n >> (18 - 6 * k) & 63) as usize] as char
+            } else {
+                '='
+            });
+        }
+    }
+    s
+}
+
+const ALBEDO: f32 = 0.8;
+const INTENSITY: f32 = 50.0;
+
+/// The light's position: distance 10 from the origin along `l`.
+fn light_dir() -> Vec3 {
+    Vec3::new(0.9, 0.6, 1.0).normalize()
+}
+
+/// A diffuse square `[-1, 1]²` in z = 0 facing the camera on +z, under a
+/// point light 10 away along [`light_dir`]: with a normal map `map` (one
+/// texel, 16-bit linear, and its scale; tangent +x, handedness `w`), or
+/// with every shading normal `tilted` and no map.
+fn plane(map: Option<([u16; 3], f32, f32)>, tilted: Option<Vec3>) -> Scene {
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.0, 4.0), Vec3::ZERO, Vec3::Y, 20.0),
+        settings(15, 15, 4),
+        vec![Bsdf::Diffuse {
+            albedo: Vec3::splat(ALBEDO),
+        }],
+    );
+    s.lights.push(Light::Point {
+        position: 10.0 * light_dir(),
+        intensity: Vec3::splat(INTENSITY),
+    });
+    let p = [
+        Vec3::new(-1.0, -1.0, 0.0),
+        Vec3::new(1.0, -1.0, 0.0),
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(-1.0, 1.0, 0.0),
+    ];
+    // Image convention: v down, (0, 0) at the top-left corner.
+    let uv = p.map(|q| Vec2::new((q.x + 1.0) * 0.5, (1.0 - q.y) * 0.5));
+    let w = map.map_or(1.0, |m| m.2);
+    for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
+        s.triangles.push(Triangle {
+            v: [p[a], p[b], p[c]],
+            normals: Some([tilted.unwrap_or(Vec3::Z); 3]),
+            uv: Some([uv[a], uv[b], uv[c]]),
+            tangents: map.map(|_| [glam::Vec4::new(1.0, 0.0, 0.0, w); 3]),
+            material: 0,
+        });
+    }
+    if let Some((texel, scale, _)) = map {
+        s.textures.push(Texture {
+            name: "tilt".into(),
+            width: 1,
+            height: 1,
+            wrap: [Wrap::Repeat; 2],
+            texels: vec![texel],
+        });
+        s.materials[0].maps.normal = Some(NormalMap {
+            texture: TextureRef {
+                texture: 0,
+                transform: UvTransform::IDENTITY,
+            },
+            scale,
+        });
+    }
+    s
+}
+
+/// The 16-bit texel encoding tangent-space `n` (0.5 + 0.5 n).
+fn encode(n: Vec3) -> [u16; 3] {
+    n.to_array().map(|c| ((0.5 + 0.5 * c as f64) * 65535.0).round() as u16)
+}
+
+/// A constant-tilt normal map lights the plane as a plane whose normal is
+/// tilted: a texel encoding the tangent-space normal (sin θ, 0, cos θ)
+/// (red: along the tangent +x), (0, sin θ, cos θ) (green: along the
+/// bitangent n × t = +y; with handedness −1 along −y), and the first with
+/// scale 0.5 (x and y halved before normalizing). Each renders (CPU and
+/// GPU) as the unmapped plane with every shading normal the tilted one,
+/// and its centre pixel is the closed form ρ/π · I · cos(n, l) / r² of a
+/// Lambertian point at the origin lit from 10 away.
+///
+/// Tolerances: the texel is 16-bit, so the map's normal is the tilted one
+/// to ~1e-5 (cosines to ~2e-5 relative); the images agree to 1e-4. The
+/// centre pixel (15 × 15 pixels over 20°: a pixel is ~0.025 wide, at most
+/// 0.02 from the origin with the camera's jitter) sees points up to 0.02
+/// away from the origin, which changes cos / r² by at most ~0.3 %: 1 %.
+/// Ignoring `scale`, or swapping tangent and bitangent, fails these.
+#[test]
+fn a_constant_tilt_map_lights_like_a_tilted_plane() {
+    let th = 35f32.to_radians();
+    let (s, c) = th.sin_cos();
+    let half = Vec3::new(0.5 * s, 0.0, c).normalize();
+    for (name, ts, scale, w, world) in [
+        ("red tilt", Vec3::new(s, 0.0, c), 1.0, 1.0, Vec3::new(s, 0.0, c)),
+        ("green tilt", Vec3::new(0.0, s, c), 1.0, 1.0, Vec3::new(0.0, s, c)),
+        (
+            "green tilt, w = -1",
+            Vec3::new(0.0, s, c),
+            1.0,
+            -1.0,
+            Vec3::new(0.0, -s, c),
+        ),
+        ("red tilt, scale 0.5", Vec3::new(s, 0.0, c), 0.5, 1.0, half),
+    ] {
+        let mapped = plane(Some((encode(ts), scale, w)), None);
+        let tilted = plane(None, Some(world));
+        assert!(FeatureSet::of_scene(&mapped).normal_maps && !FeatureSet::of_scene(&tilted).normal_maps);
+        let (cm, ct) = (cpu(&mapped), cpu(&tilted));
+        let centre = cm.pixels[(7 * cm.width + 7) as usize];
+        let want = ALBEDO / std::f32::consts::PI * INTENSITY * world.dot(light_dir()) / 100.0;
+        let rel = ((centre.x - want) / want).abs();
+        assert!(
+            rel < 0.01,
+            "{name}: centre {centre}, closed form {want} (rel {rel:.2e})"
+        );
+        for (i, (a, b)) in cm.pixels.iter().zip(&ct.pixels).enumerate() {
+            assert!(
+                (*a - *b).abs().max_element() <= 1e-4 * b.max_element().max(1e-3),
+                "{name}: pixel {i}: mapped {a} vs tilted {b}"
+            );
+        }
+        // The untilted plane differs (the map does something).
+        let flat = cpu(&plane(None, None));
+        let cf = flat.pixels[(7 * flat.width + 7) as usize];
+        assert!((cf.x - centre.x).abs() > 0.02 * want, "{name}: {cf} vs {centre}");
+        let g = gpu(&mapped);
+        agreement(&g, &cm).check(&format!("constant tilt map, {name} (GPU vs CPU)"));
+    }
+}
+
+/// The normal-mapped model on both backends: a brick panel with its
+/// TANGENT and a sphere with MikkTSpace's tangents, a transformed map and
+/// scale 1.5; path (direct and one bounce) and Whitted.
+#[test]
+fn gpu_matches_cpu_on_the_normal_mapped_model() {
+    let dir = temp_dir("agree");
+    for integrator in [Integrator::Path, Integrator::Whitted] {
+        let s = load(&dir, "model.gltf", &model_json(), (48, 48, 4), integrator);
+        assert!(FeatureSet::of_scene(&s).normal_maps);
+        agree(&format!("normal_mapped_{}", integrator.name()), s, AccelKind::Kd);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The panel's TANGENT, (1, 0, 0, 1), is what MikkTSpace generates for its
+/// layout (u along +x, v down the image): without the attribute the model
+/// renders the same (tangents equal to ~1e-7: images to 1e-5). With the
+/// handedness −1 it renders differently (the bevels above and below the
+/// bricks trade light), so the comparison can fail.
+#[test]
+fn mikktspace_tangents_equal_the_files() {
+    let dir = temp_dir("mikk");
+    let size = (40, 40, 2);
+    let with = load(&dir, "with.gltf", &model_json(), size, Integrator::Whitted);
+    let mut doc = model_json();
+    let attrs = doc["meshes"][0]["primitives"][0]["attributes"].as_object_mut().unwrap();
+    let tangent = attrs.remove("TANGENT").unwrap();
+    let without = load(&dir, "without.gltf", &doc, size, Integrator::Whitted);
+    let (a, b) = (cpu(&with), cpu(&without));
+    assert!(a.mean().max_element() > 0.01, "the scene is lit");
+    for (x, y) in a.pixels.iter().zip(&b.pixels) {
+        assert!(
+            (*x - *y).abs().max_element() <= 1e-5 * y.max_element().max(1e-2),
+            "file's {x} vs MikkTSpace's {y}"
+        );
+    }
+    // The TANGENT accessor's data, handedness flipped: a new buffer view of
+    // four (1, 0, 0, -1).
+    let mut doc = model_json();
+    let bytes: Vec<u8> = (0..4)
+        .flat_map(|_| [1f32, 0.0, 0.0, -1.0])
+        .flat_map(f32::to_le_bytes)
+        .collect();
+    let uri = format!("data:application/octet-stream;base64,{}", base64(&bytes));
+    let nb = doc["buffers"].as_array().unwrap().len();
+    doc["buffers"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"byteLength": 64, "uri": uri}));
+    let nv = doc["bufferViews"].as_array().unwrap().len();
+    doc["bufferViews"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"buffer": nb, "byteOffset": 0, "byteLength": 64}));
+    let acc = tangent.as_u64().unwrap() as usize;
+    doc["accessors"][acc]["bufferView"] = json!(nv);
+    doc["accessors"][acc].as_object_mut().unwrap().remove("byteOffset");
+    let flipped = load(&dir, "flipped.gltf", &doc, size, Integrator::Whitted);
+    let c = cpu(&flipped);
+    let differ = a
+        .pixels
+        .iter()
+        .zip(&c.pixels)
+        .filter(|(x, y)| (**x - **y).abs().max_element() > 0.01 * y.max_element().max(1e-2))
+        .count();
+    assert!(differ > 20, "flipping the handedness changed only {differ} pixels");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A scene without normal maps leaves the feature off (and its kernel
+/// without the code); the textured model of the other maps too.
+#[test]
+fn only_normal_mapped_scenes_pay_for_them() {
+    let textured = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/pbr_textured.gltf");
+    let s = load_scene_or_model(&textured).unwrap().scene;
+    assert!(!FeatureSet::of_scene(&s).normal_maps && FeatureSet::of_scene(&s).textures);
+    assert!(s.triangles.iter().all(|t| t.tangents.is_none()));
+    let m = load_scene_or_model(&model_path()).unwrap().scene;
+    assert!(FeatureSet::of_scene(&m).normal_maps);
+    // Tangents only on the normal-mapped triangles (all of this model's).
+    assert!(m.triangles.iter().filter(|t| t.tangents.is_some()).count() > 100);
+    assert!(
+        m.triangles
+            .iter()
+            .filter(|t| t.tangents.is_some())
+            .all(|t| t.normals.is_some() && t.uv.is_some())
+    );
+}
+
+/// Bad input, each a warning naming the file: a normal map of one channel
+/// (grey: a height map given as a normal map) is ignored, as is a normal
+/// map on a primitive without texture coordinates.
+#[test]
+fn bad_normal_maps_are_warned_and_ignored() {
+    let dir = temp_dir("bad");
+    image::GrayImage::from_raw(2, 2, vec![10, 200, 30, 90])
+        .unwrap()
+        .save(dir.join("grey.png"))
+        .unwrap();
+    let mut doc = model_json();
+    doc["images"][0]["uri"] = json!("grey.png");
+    let (s, warnings) = load_with_warnings(&dir, "grey.gltf", &doc);
+    let w = warnings.join("\n");
+    assert!(
+        w.contains("grey.gltf") && w.contains("normal texture") && w.contains("three channels"),
+        "{w}"
+    );
+    assert!(!FeatureSet::of_scene(&s).normal_maps, "the map is ignored");
+
+    let mut doc = model_json();
+    let attrs = doc["meshes"][0]["primitives"][0]["attributes"].as_object_mut().unwrap();
+    attrs.remove("TEXCOORD_0");
+    let (s, warnings) = load_with_warnings(&dir, "nouv.gltf", &doc);
+    let w = warnings.join("\n");
+    assert!(
+        w.contains("nouv.gltf") && w.contains("normalTexture") && w.contains("TEXCOORD"),
+        "{w}"
+    );
+    // The panel's triangles have no tangents; the sphere keeps its map.
+    assert_eq!(s.triangles.iter().filter(|t| t.uv.is_none()).count(), 2);
+    assert!(
+        s.triangles
+            .iter()
+            .filter(|t| t.uv.is_none())
+            .all(|t| t.tangents.is_none())
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
