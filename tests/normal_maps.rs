@@ -335,3 +335,85 @@ fn bad_normal_maps_are_warned_and_ignored() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Back faces: the plane of [`a_constant_tilt_map_lights_like_a_tilted_plane`]
+/// seen and lit from behind. The mapped shading normal flips to the
+/// viewer's side as a whole (the frame (−t, −b, −n), glTF's rule for
+/// double-sided materials), so the back renders as the back of the plane
+/// with that tilted normal, and its centre pixel is the closed form with
+/// the flipped normal −n_t (1 %, as there). Perturbing in the ray-side
+/// frame instead (n flipped, t kept) fails it (centre 0.116 against 0.026).
+#[test]
+fn back_faces_flip_the_mapped_frame_as_a_whole() {
+    let th = 35f32.to_radians();
+    let (s, c) = th.sin_cos();
+    let from_behind = |mut sc: Scene| {
+        sc.camera = camera(Vec3::new(0.0, 0.0, -4.0), Vec3::ZERO, Vec3::Y, 20.0);
+        let l = light_dir() * Vec3::new(1.0, 1.0, -1.0);
+        sc.lights = vec![Light::Point {
+            position: 10.0 * l,
+            intensity: Vec3::splat(INTENSITY),
+        }];
+        (sc, l)
+    };
+    for (name, ts, world) in [
+        ("red tilt", Vec3::new(s, 0.0, c), Vec3::new(s, 0.0, c)),
+        ("green tilt", Vec3::new(0.0, s, c), Vec3::new(0.0, s, c)),
+    ] {
+        let (mapped, l) = from_behind(plane(Some((encode(ts), 1.0, 1.0)), None));
+        let (tilted, _) = from_behind(plane(None, Some(world)));
+        let (cm, ct) = (cpu(&mapped), cpu(&tilted));
+        let centre = cm.pixels[(7 * cm.width + 7) as usize];
+        let want = ALBEDO / std::f32::consts::PI * INTENSITY * (-world).dot(l) / 100.0;
+        assert!(want > 0.0);
+        let rel = ((centre.x - want) / want).abs();
+        assert!(
+            rel < 0.01,
+            "{name}: centre {centre}, closed form {want} (rel {rel:.2e})"
+        );
+        for (i, (a, b)) in cm.pixels.iter().zip(&ct.pixels).enumerate() {
+            assert!(
+                (*a - *b).abs().max_element() <= 1e-4 * b.max_element().max(1e-3),
+                "{name}: pixel {i}: mapped {a} vs tilted {b}"
+            );
+        }
+        agreement(&gpu(&mapped), &cm).check(&format!("back face, {name} (GPU vs CPU)"));
+    }
+}
+
+/// A mirroring node transform (scale −1 in x) turns the frame's
+/// handedness: the loader negates TANGENT's w with it. The mirrored panel,
+/// lit by the mirrored light, renders as the mirror image of the panel
+/// up to the camera samples' jitter, which is not mirrored and aliases the
+/// 2-texel bevels (about two texels a pixel): the mean absolute difference
+/// was 3.0 % of the mean at 8 spp and 1.6 % at 32 (falling as 1/√spp, so
+/// noise), limit 4 %. Keeping w (the bevels above and below the bricks
+/// trade light) measured 8.5 %.
+#[test]
+fn a_mirrored_node_mirrors_the_normal_map() {
+    let dir = temp_dir("mirror");
+    let mut doc = model_json();
+    // The panel alone (no sphere), camera and light.
+    doc["scenes"][0]["nodes"] = json!([0, 2, 3]);
+    let plain = load(&dir, "plain.gltf", &doc, (64, 48, 32), Integrator::Whitted);
+    doc["nodes"][0]["scale"] = json!([-1.0, 1.0, 1.0]);
+    let x = doc["nodes"][3]["translation"][0].as_f64().unwrap();
+    doc["nodes"][3]["translation"][0] = json!(-x);
+    let mirrored = load(&dir, "mirrored.gltf", &doc, (64, 48, 32), Integrator::Whitted);
+    let (a, b) = (cpu(&plain), cpu(&mirrored));
+    let (w, h) = (a.width as usize, a.height as usize);
+    let mut diff = 0.0f64;
+    for y in 0..h {
+        for x in 0..w {
+            let p = a.pixels[y * w + x];
+            let q = b.pixels[y * w + (w - 1 - x)];
+            diff += (p - q).abs().element_sum() as f64 / 3.0;
+        }
+    }
+    let mean = a.mean().element_sum() as f64 / 3.0;
+    let rel = diff / (w * h) as f64 / mean;
+    eprintln!("mirrored panel: mean |difference| {rel:.4} of the mean");
+    assert!(rel < 0.04, "the mirrored panel is no mirror image: {rel:.4}");
+    agreement(&gpu(&mirrored), &b).check("mirrored normal-mapped panel (GPU vs CPU)");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
