@@ -31,7 +31,7 @@ pub use normal_map::{
     NORMAL_MAP_MIN_TANGENT2, NormalMap, interpolate_tangent, mikktspace_tangents, perturb as perturb_normal,
 };
 pub use obj::{ObjModel, ObjOptions, UpAxis, load_obj, parse_obj_str};
-pub use texture::{Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};
+pub use texture::{Channel, Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};
 pub use view::{CameraChange, MAX_ELEVATION_DEG, bounding_sphere};
 pub use write::model_scene_toml;
 
