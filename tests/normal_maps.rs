@@ -417,3 +417,64 @@ fn a_mirrored_node_mirrors_the_normal_map() {
     agreement(&gpu(&mirrored), &b).check("mirrored normal-mapped panel (GPU vs CPU)");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// MTL `norm`: an OBJ quad (z = 0, facing +z, `vt` with v up as OBJ has
+/// it) with a one-colour 8-bit normal map renders as the same quad whose
+/// `vn` is the map's decoded normal `normalize(2k/255 − 1)` (tangent +x,
+/// bitangent +y for this layout, from MikkTSpace: OBJ has no tangents),
+/// for a tilt along the red and along the green channel; without the map
+/// it renders differently. Same framing and lights (the model is the
+/// same), so the images agree to rounding (1e-4). MikkTSpace's handedness
+/// reversed (no v flip) fails the green case.
+#[test]
+fn mtl_norm_is_a_tangent_space_normal_map() {
+    let dir = temp_dir("mtl");
+    let th = 35f32.to_radians();
+    let (s, c) = th.sin_cos();
+    for (name, n) in [("red", Vec3::new(s, 0.0, c)), ("green", Vec3::new(0.0, s, c))] {
+        let k = n.to_array().map(|x| (255.0 * (0.5 + 0.5 * x)).round() as u8);
+        image::RgbImage::from_raw(1, 1, k.to_vec())
+            .unwrap()
+            .save(dir.join("tilt.png"))
+            .unwrap();
+        let decoded = Vec3::from(k.map(|k| 2.0 * k as f32 / 255.0 - 1.0)).normalize();
+        let obj = |vn: Vec3, mtl: &str| {
+            format!(
+                "mtllib {mtl}\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+                 vn {} {} {}\nusemtl m\nf 1/1/1 2/2/1 3/3/1 4/4/1\n",
+                vn.x, vn.y, vn.z
+            )
+        };
+        std::fs::write(dir.join("mapped.mtl"), "newmtl m\nKd 0.8 0.8 0.8\nnorm tilt.png\n").unwrap();
+        std::fs::write(dir.join("plain.mtl"), "newmtl m\nKd 0.8 0.8 0.8\n").unwrap();
+        std::fs::write(dir.join("mapped.obj"), obj(Vec3::Z, "mapped.mtl")).unwrap();
+        std::fs::write(dir.join("tilted.obj"), obj(decoded, "plain.mtl")).unwrap();
+        std::fs::write(dir.join("flat.obj"), obj(Vec3::Z, "plain.mtl")).unwrap();
+        let render = |f: &str| {
+            let loaded = load_scene_or_model(&dir.join(f)).unwrap_or_else(|e| panic!("{e}"));
+            assert!(loaded.warnings.is_empty(), "{f}: {:?}", loaded.warnings);
+            let mut sc = loaded.scene;
+            sc.settings.width = 32;
+            sc.settings.height = 24;
+            sc.settings.spp = 2;
+            (cpu(&sc), sc)
+        };
+        let ((a, sa), (b, _), (f, _)) = (render("mapped.obj"), render("tilted.obj"), render("flat.obj"));
+        assert!(FeatureSet::of_scene(&sa).normal_maps, "{name}");
+        for (i, (x, y)) in a.pixels.iter().zip(&b.pixels).enumerate() {
+            assert!(
+                (*x - *y).abs().max_element() <= 1e-4 * y.max_element().max(1e-2),
+                "{name}: pixel {i}: mapped {x} vs tilted {y}"
+            );
+        }
+        let differ = a
+            .pixels
+            .iter()
+            .zip(&f.pixels)
+            .filter(|(x, y)| (**x - **y).abs().max_element() > 1e-3)
+            .count();
+        assert!(differ > 50, "{name}: the map changed only {differ} pixels");
+        agreement(&gpu(&sa), &a).check(&format!("MTL norm, {name} (GPU vs CPU)"));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -195,7 +195,8 @@ fn broken_images_are_warnings_naming_the_file() {
         assert!(line.contains(why), "{name}: `{why}` not in {line}");
     }
     assert!(
-        all.contains("texture maps other than `map_Kd`, `map_Pr`, `map_Pm` and `map_Ke`, such as `map_Ks folder.png`"),
+        all.contains("texture maps other than `map_Kd`, `map_Pr`, `map_Pm`, `map_Ke` and `norm`")
+            && all.contains("such as `map_Ks folder.png`"),
         "{all}"
     );
     assert!(m.textures.is_empty() && m.materials.iter().all(|m| m.texture.is_none()));

@@ -56,6 +56,11 @@ pub struct MtlMaps {
     pub metallic: Option<MtlTexture>,
     /// `map_Ke`: emission colour (sRGB), multiplies `Ke`.
     pub emission: Option<MtlTexture>,
+    /// `norm`: a tangent-space normal map (linear RGB, as glTF's
+    /// `normalTexture` with scale 1; tangents by MikkTSpace). `map_Bump` and
+    /// `bump` are not read as normal maps: most exporters write height maps
+    /// there, which kdray does not render (warned).
+    pub normal: Option<MtlTexture>,
 }
 
 /// A `map_Kd` statement: the image (relative to the MTL file's directory,
@@ -163,7 +168,7 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
             out.push((name.to_owned(), MtlRaw::default(), None, MtlMaps::default()));
             continue;
         }
-        if matches!(key, "map_Kd" | "map_Pr" | "map_Pm" | "map_Ke") {
+        if matches!(key, "map_Kd" | "map_Pr" | "map_Pm" | "map_Ke" | "norm") {
             let Some((name, raw, texture, maps)) = out.last_mut() else {
                 return Err(err(line, format!("`{key}` before any `newmtl`")));
             };
@@ -198,11 +203,12 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
                     raw.pbr_maps = true;
                     maps.metallic = t;
                 }
+                "norm" => maps.normal = t,
                 _ => maps.emission = t,
             }
             continue;
         }
-        if key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl" | "norm") {
+        if key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl") {
             // Other texture maps are not rendered: say so once per file,
             // naming what replaces them, whether or not the image exists.
             if !warned_texture {
@@ -215,9 +221,10 @@ pub fn parse_mtl_str(text: &str, file: &Path) -> Result<MtlLibrary, SceneError> 
                     " (and the file is missing)"
                 };
                 warnings.push(format!(
-                    "{}:{line}: texture maps other than `map_Kd`, `map_Pr`, `map_Pm` and `map_Ke`, such as \
-                     `{key} {image}`{missing}, are not supported; materials use their constant values (Ks, Ns, \
-                     d) instead",
+                    "{}:{line}: texture maps other than `map_Kd`, `map_Pr`, `map_Pm`, `map_Ke` and `norm` (a \
+                     tangent-space normal map; `map_Bump` and `bump` are read as height maps, which kdray does not \
+                     render), such as `{key} {image}`{missing}, are not supported; materials use their constant \
+                     values (Ks, Ns, d) instead",
                     file.display()
                 ));
             }

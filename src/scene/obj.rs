@@ -443,6 +443,11 @@ impl<'a> ObjParser<'a> {
             .as_ref()
             .and_then(|t| self.texture(name, "map_Ke", "`Ke`", t, Encoding::Srgb));
         let metal_rough = self.metal_rough(name, m.maps.roughness.as_ref(), m.maps.metallic.as_ref());
+        let normal = m
+            .maps
+            .normal
+            .as_ref()
+            .and_then(|t| self.texture(name, "norm", "its unperturbed shading normal", t, Encoding::Normal));
         let r = |texture| TextureRef {
             texture,
             transform: UvTransform::IDENTITY,
@@ -452,6 +457,10 @@ impl<'a> ObjParser<'a> {
             maps: MaterialMaps {
                 metal_rough: metal_rough.map(r),
                 emission: emission.map(r),
+                normal: normal.map(|t| super::NormalMap {
+                    texture: r(t),
+                    scale: 1.0,
+                }),
                 ..MaterialMaps::default()
             },
             ..Material::new(name, m.bsdf).emitting(m.emission)
@@ -574,6 +583,40 @@ impl<'a> ObjParser<'a> {
         Ok(())
     }
 
+    /// The corner tangents of the faces whose material has a normal map
+    /// (`norm`) and that have texture coordinates: MikkTSpace's
+    /// ([`super::mikktspace_tangents`]; OBJ has no tangents) from the
+    /// positions, coordinates and the faces' `vn` normals, or the flat
+    /// face normal where a face has none. Empty when no face needs them.
+    fn normal_map_tangents(&self) -> Vec<Option<[glam::Vec4; 3]>> {
+        let mapped = |m: u32| self.materials.get(m as usize).is_some_and(|m| m.maps.normal.is_some());
+        let faces: Vec<usize> = (0..self.faces.len())
+            .filter(|&k| mapped(self.faces[k].2) && self.face_texcoords.get(k).copied().flatten().is_some())
+            .collect();
+        if faces.is_empty() {
+            return Vec::new();
+        }
+        let (mut p, mut n, mut uv) = (Vec::new(), Vec::new(), Vec::new());
+        for &k in &faces {
+            let (v, vn, _) = self.faces[k];
+            let q = v.map(|i| self.positions[i]);
+            p.push(q);
+            n.push(match vn {
+                Some(vn) => vn.map(|i| self.normals[i].normalize_or_zero()),
+                None => [(q[1] - q[0]).cross(q[2] - q[0]).normalize_or_zero(); 3],
+            });
+            let t = self.face_texcoords[k].unwrap_or_default();
+            uv.push(t.map(|i| self.texcoords[i]));
+        }
+        let mut out = vec![None; self.faces.len()];
+        if let Some(ts) = super::mikktspace_tangents(&p, &n, &uv) {
+            for (&k, t) in faces.iter().zip(ts) {
+                out[k] = Some(t);
+            }
+        }
+        out
+    }
+
     fn finish(mut self) -> Result<ObjModel, SceneError> {
         if self.faces.is_empty() {
             return Err(SceneError::in_file(self.file, "OBJ file contains no faces"));
@@ -584,8 +627,10 @@ impl<'a> ObjParser<'a> {
                 f.2 = 0;
             }
         }
-        let has_texture =
-            |m: &Material| m.texture.is_some() || m.maps.metal_rough.is_some() || m.maps.emission.is_some();
+        let has_texture = |m: &Material| {
+            m.texture.is_some() || m.maps.metal_rough.is_some() || m.maps.emission.is_some() || m.maps.normal.is_some()
+        };
+        let face_tangents = self.normal_map_tangents();
         if !self.materials.iter().any(has_texture) {
             self.textures.clear();
         } else {
@@ -607,7 +652,7 @@ impl<'a> ObjParser<'a> {
             faces: self.faces,
             texcoords: self.texcoords,
             face_texcoords: self.face_texcoords,
-            face_tangents: Vec::new(),
+            face_tangents,
         };
         let mut model = mesh.into_model(self.file, "OBJ file", self.opts.smooth, self.materials, self.warnings)?;
         model.textures = self.textures;
