@@ -478,3 +478,61 @@ fn mtl_norm_is_a_tangent_space_normal_map() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// TOML `normal_map`: a quad (z = 0, facing the camera; the image as a
+/// picture, bottom-left at `corner`, so the tangent is `edge_u` = +x and
+/// the bitangent `edge_v` = +y, from MikkTSpace) with a one-colour 8-bit
+/// map, under a point light 10 away: the centre pixel is the Lambert
+/// closed form with the map's decoded normal (1 %, argued at
+/// [`a_constant_tilt_map_lights_like_a_tilted_plane`]), for a red and a
+/// green tilt; without the key it is the untilted value. GPU agrees.
+#[test]
+fn toml_normal_map_tilts_a_quad() {
+    let dir = temp_dir("toml");
+    let th = 35f32.to_radians();
+    let (s, c) = th.sin_cos();
+    let l = light_dir();
+    for (name, n) in [("red", Vec3::new(s, 0.0, c)), ("green", Vec3::new(0.0, s, c))] {
+        let k = n.to_array().map(|x| (255.0 * (0.5 + 0.5 * x)).round() as u8);
+        image::RgbImage::from_raw(1, 1, k.to_vec())
+            .unwrap()
+            .save(dir.join("tilt.png"))
+            .unwrap();
+        let decoded = Vec3::from(k.map(|k| 2.0 * k as f32 / 255.0 - 1.0)).normalize();
+        let scene = |key: &str| {
+            format!(
+                "[camera]\neye = [0, 0, 4]\nlook_at = [0, 0, 0]\nfov = 20\n[image]\nwidth = 15\nheight = 15\nspp = 4\n\
+                 [[lights]]\ntype = \"point\"\nposition = [{}, {}, {}]\nintensity = {INTENSITY}\n\
+                 [materials.m]\ntype = \"diffuse\"\nalbedo = {ALBEDO}\n{key}\n\
+                 [[objects]]\ntype = \"quad\"\ncorner = [-1, -1, 0]\nedge_u = [2, 0, 0]\nedge_v = [0, 2, 0]\nmaterial = \"m\"\n",
+                10.0 * l.x,
+                10.0 * l.y,
+                10.0 * l.z
+            )
+        };
+        let render = |text: String| {
+            let p = dir.join("scene.toml");
+            std::fs::write(&p, text).unwrap();
+            let loaded = load_scene_or_model(&p).unwrap_or_else(|e| panic!("{e}"));
+            assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+            let img = cpu(&loaded.scene);
+            (img.pixels[(7 * img.width + 7) as usize].x, img, loaded.scene)
+        };
+        let (mapped, img, sc) = render(scene("normal_map = \"tilt.png\""));
+        assert!(FeatureSet::of_scene(&sc).normal_maps, "{name}");
+        let (flat, _, _) = render(scene(""));
+        let closed = |n: Vec3| ALBEDO / std::f32::consts::PI * INTENSITY * n.dot(l) / 100.0;
+        let (want, want_flat) = (closed(decoded), closed(Vec3::Z));
+        assert!(
+            (mapped - want).abs() < 0.01 * want,
+            "{name}: {mapped} vs closed form {want}"
+        );
+        assert!(
+            (flat - want_flat).abs() < 0.01 * want_flat,
+            "{name}: unmapped {flat} vs {want_flat}"
+        );
+        assert!((want - want_flat).abs() > 0.05 * want_flat);
+        agreement(&gpu(&sc), &img).check(&format!("TOML normal_map, {name} (GPU vs CPU)"));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -28,7 +28,8 @@ pub use gltf::{GltfModel, load_gltf, map_material, parse_gltf_bytes};
 pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str, parse_ply_bytes, parse_stl_bytes};
 pub use mtl::{MtlLibrary, MtlMaterial, MtlTexture, parse_mtl_str};
 pub use normal_map::{
-    NORMAL_MAP_MIN_TANGENT2, NormalMap, interpolate_tangent, mikktspace_tangents, perturb as perturb_normal,
+    NORMAL_MAP_MIN_TANGENT2, NormalMap, add_missing_tangents, interpolate_tangent, mikktspace_tangents,
+    perturb as perturb_normal,
 };
 pub use obj::{ObjModel, ObjOptions, UpAxis, load_obj, parse_obj_str};
 pub use texture::{Channel, Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};

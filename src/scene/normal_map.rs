@@ -141,6 +141,44 @@ pub fn interpolate_tangent(t: &[Vec4; 3], u: f32, v: f32) -> Vec4 {
     w * t[0] + u * t[1] + v * t[2]
 }
 
+/// Gives MikkTSpace tangents to the triangles that a normal map needs but
+/// that have none: those with texture coordinates whose material has a
+/// normal map (a scene file's `normal_map` on a quad, or on a mesh whose
+/// own materials had none); the frame's normals are the triangle's, or
+/// its flat normal, which then becomes its shading normal at each corner
+/// (`Triangle::tangents` come with normals).
+pub fn add_missing_tangents(triangles: &mut [super::Triangle], materials: &[super::Material]) {
+    let mapped = |t: &super::Triangle| {
+        t.tangents.is_none()
+            && t.uv.is_some()
+            && materials
+                .get(t.material as usize)
+                .is_some_and(|m| m.maps.normal.is_some())
+    };
+    let picked: Vec<usize> = (0..triangles.len()).filter(|&k| mapped(&triangles[k])).collect();
+    if picked.is_empty() {
+        return;
+    }
+    for &k in &picked {
+        let t = &mut triangles[k];
+        if t.normals.is_none() {
+            let n = t.geometric_normal().normalize_or_zero();
+            t.normals = Some([n; 3]);
+        }
+    }
+    let p: Vec<[Vec3; 3]> = picked.iter().map(|&k| triangles[k].v).collect();
+    let n: Vec<[Vec3; 3]> = picked
+        .iter()
+        .map(|&k| triangles[k].normals.unwrap_or_default())
+        .collect();
+    let uv: Vec<[Vec2; 3]> = picked.iter().map(|&k| triangles[k].uv.unwrap_or_default()).collect();
+    if let Some(ts) = mikktspace_tangents(&p, &n, &uv) {
+        for (&k, t) in picked.iter().zip(ts) {
+            triangles[k].tangents = Some(t);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -218,6 +218,8 @@ pub(super) struct DiffuseFields {
     pub(super) texture: Option<String>,
     /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
     pub(super) emission_texture: Option<String>,
+    /// Tangent-space normal map (linear RGB, glTF's convention, scale 1).
+    pub(super) normal_map: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -232,6 +234,8 @@ pub(super) struct GlossyFields {
     pub(super) texture: Option<String>,
     /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
     pub(super) emission_texture: Option<String>,
+    /// Tangent-space normal map (linear RGB, glTF's convention, scale 1).
+    pub(super) normal_map: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -246,6 +250,8 @@ pub(super) struct MetalFields {
     pub(super) texture: Option<String>,
     /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
     pub(super) emission_texture: Option<String>,
+    /// Tangent-space normal map (linear RGB, glTF's convention, scale 1).
+    pub(super) normal_map: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -261,6 +267,8 @@ pub(super) struct GlassFields {
     pub(super) texture: Option<String>,
     /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
     pub(super) emission_texture: Option<String>,
+    /// Tangent-space normal map (linear RGB, glTF's convention, scale 1).
+    pub(super) normal_map: Option<String>,
 }
 
 /// `type = "pbr"`: glTF's metallic-roughness BRDF (`Bsdf::Pbr`).
@@ -286,6 +294,8 @@ pub(super) struct PbrFields {
     pub(super) texture: Option<String>,
     /// Image multiplying `emission` (sRGB); `emission` defaults to 1 with it.
     pub(super) emission_texture: Option<String>,
+    /// Tangent-space normal map (linear RGB, glTF's convention, scale 1).
+    pub(super) normal_map: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -350,6 +360,7 @@ pub(super) struct TextureKeys {
     pub(super) emission_texture: Option<String>,
     pub(super) roughness_texture: Option<String>,
     pub(super) metallic_texture: Option<String>,
+    pub(super) normal_map: Option<String>,
 }
 
 impl TextureKeys {

@@ -90,7 +90,8 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
     let environment = b.environment(&top.environment, top.render.background.is_some(), &mut settings)?;
     b.materials()?;
     let lights = b.lights()?;
-    let (triangles, spheres) = b.objects()?;
+    let (mut triangles, spheres) = b.objects()?;
+    crate::scene::add_missing_tangents(&mut triangles, &b.materials);
     if lights.is_empty()
         && settings.background == Vec3::ZERO
         && environment.is_none()
@@ -445,7 +446,10 @@ impl<'a, 'i> Builder<'a, 'i> {
                 "diffuse" => {
                     let f: DiffuseFields = self.fields(m, &what)?;
                     emission = f.emission;
-                    keys = TextureKeys::colour(f.texture, f.emission_texture);
+                    keys = TextureKeys {
+                        normal_map: f.normal_map,
+                        ..TextureKeys::colour(f.texture, f.emission_texture)
+                    };
                     Bsdf::Diffuse {
                         albedo: check_unit(&cx, m, "albedo", f.albedo.0)?,
                     }
@@ -453,7 +457,10 @@ impl<'a, 'i> Builder<'a, 'i> {
                 "glossy" => {
                     let f: GlossyFields = self.fields(m, &what)?;
                     emission = f.emission;
-                    keys = TextureKeys::colour(f.texture, f.emission_texture);
+                    keys = TextureKeys {
+                        normal_map: f.normal_map,
+                        ..TextureKeys::colour(f.texture, f.emission_texture)
+                    };
                     if f.exponent.0 < 0.0 {
                         return Err(cx.err(
                             &field_span(m, "exponent"),
@@ -489,7 +496,10 @@ impl<'a, 'i> Builder<'a, 'i> {
                 k @ ("metal" | "mirror") => {
                     let f: MetalFields = self.fields(m, &what)?;
                     emission = f.emission;
-                    keys = TextureKeys::colour(f.texture, f.emission_texture);
+                    keys = TextureKeys {
+                        normal_map: f.normal_map,
+                        ..TextureKeys::colour(f.texture, f.emission_texture)
+                    };
                     Bsdf::Metal {
                         reflectance: check_unit(&cx, m, "reflectance", f.reflectance.0)?,
                         fresnel: k == "metal",
@@ -504,6 +514,7 @@ impl<'a, 'i> Builder<'a, 'i> {
                         emission_texture: f.emission_texture,
                         roughness_texture: f.roughness_texture,
                         metallic_texture: f.metallic_texture,
+                        normal_map: f.normal_map,
                     };
                     if !(0.0..=1.0).contains(&f.metallic.0) {
                         return Err(cx.err(
@@ -528,7 +539,10 @@ impl<'a, 'i> Builder<'a, 'i> {
                 _ => {
                     let f: GlassFields = self.fields(m, &what)?;
                     emission = f.emission;
-                    keys = TextureKeys::colour(f.texture, f.emission_texture);
+                    keys = TextureKeys {
+                        normal_map: f.normal_map,
+                        ..TextureKeys::colour(f.texture, f.emission_texture)
+                    };
                     if f.ior.0 <= 0.0 {
                         return Err(cx.err(
                             &field_span(m, "ior"),
@@ -593,6 +607,13 @@ impl<'a, 'i> Builder<'a, 'i> {
         } else {
             None
         };
+        let normal = match &keys.normal_map {
+            Some(p) => {
+                let t = self.texture_file(m, "normal_map", p, Encoding::Normal)?;
+                Some(self.push_texture(t))
+            }
+            None => None,
+        };
         let r = |texture| TextureRef {
             texture,
             transform: UvTransform::IDENTITY,
@@ -602,6 +623,12 @@ impl<'a, 'i> Builder<'a, 'i> {
             maps: MaterialMaps {
                 metal_rough: metal_rough.map(r),
                 emission: emission.map(r),
+                normal: normal
+                    .map(|t| crate::scene::NormalMap {
+                        texture: r(t),
+                        scale: 1.0,
+                    })
+                    .or(material.maps.normal),
                 ..material.maps
             },
             ..material
@@ -762,9 +789,9 @@ impl<'a, 'i> Builder<'a, 'i> {
 
     /// Whether material `m` has a texture of any slot.
     fn textured(&self, m: u32) -> bool {
-        self.materials
-            .get(m as usize)
-            .is_some_and(|m| m.texture.is_some() || m.maps.metal_rough.is_some() || m.maps.emission.is_some())
+        self.materials.get(m as usize).is_some_and(|m| {
+            m.texture.is_some() || m.maps.metal_rough.is_some() || m.maps.emission.is_some() || m.maps.normal.is_some()
+        })
     }
 
     /// Warns that a textured material on an object without texture
