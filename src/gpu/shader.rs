@@ -351,7 +351,7 @@ impl FeatureSet {
         self.flags().iter().zip(other.flags()).all(|(x, y)| *x || !y)
     }
 
-    /// A covering set for composition tests (all 2^21 would take minutes
+    /// A covering set for composition tests (all 2^22 would take minutes
     /// of naga time): [`ALL`](Self::ALL), [`NONE`](Self::NONE), every set
     /// with exactly one feature, and every set with all but one. Each guard
     /// in the WGSL tests one or two flags, so both values of each flag are
