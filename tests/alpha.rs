@@ -66,6 +66,7 @@ fn add_textured_square(s: &mut Scene, origin: Vec3, ex: Vec3, ey: Vec3, half: f3
             v: [c[a].0, c[b].0, c[d].0],
             normals: None,
             uv: Some([c[a].1, c[b].1, c[d].1]),
+            tangents: None,
             material: m,
         });
     }
