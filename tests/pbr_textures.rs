@@ -532,3 +532,29 @@ fn alpha_modes_are_read_and_bad_cutoffs_refused() {
     assert!(e.contains(&p.display().to_string()) && e.contains("alphaMode"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A glTF extension kdray does not read (clearcoat here) is one warning
+/// naming the file and the extension; the ones it reads are not warned.
+#[test]
+fn unread_extensions_are_warned() {
+    let dir = temp_dir("unread");
+    let mut d = model_json();
+    d["extensionsUsed"]
+        .as_array_mut()
+        .unwrap()
+        .extend([json!("KHR_materials_clearcoat"), json!("KHR_materials_sheen")]);
+    d["materials"][0]["extensions"] = json!({"KHR_materials_clearcoat": {"clearcoatFactor": 1.0}});
+    let p = dir.join("clearcoat.gltf");
+    std::fs::write(&p, d.to_string()).unwrap();
+    let w = load_scene_or_model(&p).unwrap().warnings;
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains(&p.display().to_string())
+            && w[0].contains("extensions KHR_materials_clearcoat, KHR_materials_sheen not read"),
+        "{w:?}"
+    );
+    let plain = dir.join("plain.gltf");
+    std::fs::write(&plain, model_json().to_string()).unwrap();
+    assert!(load_scene_or_model(&plain).unwrap().warnings.is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -119,6 +119,21 @@ pub fn parse_gltf_bytes(
     let document = gltf::Document::from_json(json).map_err(invalid)?;
     let buffers = load_buffers(&document, blob, file, base)?;
     let mut warnings = Vec::new();
+    // Extensions the file uses that kdray does not read (clearcoat, sheen,
+    // …): said once, so their effect missing from the image is not silent.
+    let unread: Vec<&str> = document
+        .extensions_used()
+        .filter(|e| !READ_EXTENSIONS.contains(e))
+        .collect();
+    if !unread.is_empty() {
+        warnings.push(format!(
+            "{}: glTF extension{} {} not read: the image lacks what {} add",
+            file.display(),
+            if unread.len() == 1 { "" } else { "s" },
+            unread.join(", "),
+            if unread.len() == 1 { "it would" } else { "they would" },
+        ));
+    }
 
     let (materials, names, emission, notes, slots) = if opts.materials {
         materials(&document, file)?
@@ -355,6 +370,17 @@ pub fn parse_gltf_bytes(
 mod data;
 
 use data::{check_accessor, load_buffers, percent_decode};
+
+/// The glTF extensions kdray reads (some in part: `KHR_materials_volume`'s
+/// thickness but not its attenuation, each gap warned where a file uses it).
+const READ_EXTENSIONS: [&str; 6] = [
+    "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_transmission",
+    "KHR_materials_volume",
+    "KHR_texture_transform",
+];
 
 /// Appends one triangle-list primitive under `world`.
 fn add_primitive(
