@@ -17,7 +17,7 @@ from PIL import Image, ImageDraw
 DOCS = "docs/pbr"
 TILES = [
     ("pbr_spheres.png", "metallic x roughness grid"),
-    ("pbr_textured.png", "metal-rough + emissive maps, KHR_texture_transform"),
+    ("pbr_textured.png", "metal-rough + emissive maps, transform"),
     ("material_maps.png", "TOML texture keys"),
     ("normal_mapped.png", "normalTexture"),
     ("alpha_masked.png", "alphaMode MASK / BLEND"),
