@@ -179,6 +179,147 @@ fn emitter_scene(alpha: Alpha, textured: bool, w: u32, spp: u32) -> Scene {
     s
 }
 
+/// [`add_textured_square`] as an `n × n` grid of squares (`2n²`
+/// triangles, the same texture coordinates, which are linear in the
+/// position): enough primitives that the k-d builder separates the planes
+/// of [`behind_camera_scene`] and [`behind_shadow_scene`] into different
+/// leaves.
+#[allow(clippy::too_many_arguments)]
+fn add_textured_grid(s: &mut Scene, origin: Vec3, ex: Vec3, ey: Vec3, half: f32, scale: f32, m: u32, n: u32) {
+    let cell = 2.0 * half / n as f32;
+    for j in 0..n {
+        for i in 0..n {
+            let x = -half + (i as f32 + 0.5) * cell;
+            let y = -half + (j as f32 + 0.5) * cell;
+            let before = s.triangles.len();
+            add_textured_square(s, origin + ex * x + ey * y, ex, ey, 0.5 * cell, scale, m);
+            // Coordinates from `origin`, not from the cell's centre.
+            for t in &mut s.triangles[before..] {
+                if let Some(uv) = &mut t.uv {
+                    for c in uv.iter_mut() {
+                        *c += Vec2::new(x, y) * scale;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The radiance of [`behind_camera_scene`]'s backdrop.
+const BACKDROP: f32 = 0.6;
+
+/// Something behind a cut-out, camera rays: [`camera_scene`]'s checker
+/// (a 16 × 16 grid, 512 triangles) in front of an opaque emissive
+/// backdrop of radiance [`BACKDROP`] (albedo 0, 16 × 16 grid, ±3 at z =
+/// −1, facing the camera; the view there is ±1.15) under a black
+/// background, path integrator with `max_depth` 1 (the backdrop's
+/// emission at the camera hit; everything has albedo 0, so nothing else
+/// adds). A pixel is exactly [`BACKDROP`] where its ray passes a hole and
+/// 0 on the checker: the image mean is the open fraction × [`BACKDROP`].
+/// A cut-out that ended the walk as a miss would show the black background
+/// instead (mean 0), where [`camera_scene`] cannot tell (its background is
+/// what lies behind).
+fn behind_camera_scene(alpha: Alpha, w: u32, spp: u32) -> Scene {
+    let st = path_settings(w, w, spp, 1, Vec3::ZERO);
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 60.0),
+        st,
+        vec![
+            Bsdf::Diffuse { albedo: Vec3::ZERO },
+            Bsdf::Diffuse { albedo: Vec3::ZERO },
+        ],
+    );
+    add_textured_grid(&mut s, Vec3::ZERO, Vec3::X, Vec3::Y, 2.0, 2.0 / TAN30, 0, 16);
+    // The checker for MASK; BLEND's coverage is its factor alone.
+    if matches!(alpha, Alpha::Mask { .. }) {
+        s.textures.push(checker());
+        s.materials[0].texture = Some(0);
+    }
+    s.materials[0].maps.alpha = alpha;
+    add_textured_grid(&mut s, Vec3::new(0.0, 0.0, -1.0), Vec3::X, Vec3::Y, 3.0, 1.0, 1, 16);
+    s.materials[1].emission = Vec3::splat(BACKDROP);
+    s
+}
+
+/// Something behind a cut-out, shadow rays: [`shadow_scene`]'s floor,
+/// camera and checker plane (MASK, a 16 × 16 grid, ±2 at y = 0.1) under
+/// an opaque occluder, a black square ±10 at y = 1 (16 × 16 grid)
+/// emitting radiance 1 downwards, and behind that an area light of
+/// radiance 25, ±1 at y = 1.5, facing down. Every next event towards the
+/// area light crosses the plane and then the occluder (a ray from the
+/// view's floor to the light's corner meets y = 1 at 0.67 from the
+/// centre), so the area light adds nothing; the floor sees the occluder's
+/// emission through the holes (the plane, as in [`shadow_scene`], a
+/// translate of one pattern for each direction: rays to the occluder's
+/// edge cross it at 1.0 of its ±2): the open fraction ×
+/// [`floor_under`]`(10, 1)`. A cut-out that ended the occlusion test as
+/// "not occluded" adds the area light through the holes (measured: the
+/// floor 1.43 instead of 0.458). The gap of 0.9 between plane and occluder
+/// is where the k-d builder splits them apart (asserted by [`separated`]).
+fn behind_shadow_scene(alpha: Alpha, w: u32, spp: u32) -> Scene {
+    let st = path_settings(w, w, spp, 2, Vec3::ZERO);
+    let mut s = scene(
+        camera(Vec3::new(0.0, 0.05, 0.0), Vec3::ZERO, Vec3::Z, 60.0),
+        st,
+        vec![
+            Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            Bsdf::Diffuse { albedo: Vec3::ZERO },
+            Bsdf::Diffuse { albedo: Vec3::ZERO },
+        ],
+    );
+    add_quad(
+        &mut s,
+        Vec3::new(-3.0, 0.0, 3.0),
+        Vec3::new(6.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -6.0),
+        0,
+    );
+    let half_view = 0.05 * TAN30;
+    add_textured_grid(
+        &mut s,
+        Vec3::new(0.0, 0.1, 0.0),
+        Vec3::X,
+        Vec3::Z,
+        2.0,
+        2.0 / half_view,
+        1,
+        16,
+    );
+    s.textures.push(checker());
+    s.materials[1].texture = Some(0);
+    s.materials[1].maps.alpha = alpha;
+    add_textured_grid(&mut s, Vec3::new(0.0, 1.0, 0.0), Vec3::X, Vec3::Z, 10.0, 1.0, 2, 16);
+    s.materials[2].emission = Vec3::ONE;
+    s.lights.push(Light::Area(AreaLight {
+        corner: Vec3::new(-1.0, 1.5, -1.0),
+        edge_u: Vec3::new(2.0, 0.0, 0.0),
+        edge_v: Vec3::new(0.0, 0.0, 2.0),
+        radiance: Vec3::splat(25.0),
+    }));
+    s
+}
+
+/// The k-d tree of `p` puts no primitive of material `a` in a leaf with one
+/// of material `b` (so a walk from one to the other crosses leaves), and
+/// has more than one leaf.
+fn separated(p: &PreparedScene, a: u32, b: u32) {
+    let tree = p.tree.as_ref().expect("a k-d tree");
+    assert!(tree.stats.leaves > 1, "one leaf");
+    let mut shared = 0;
+    for n in tree.nodes.iter().filter(|n| n.is_leaf()) {
+        let prims = &tree.prim_indices[n.prim_offset() as usize..][..n.prim_count() as usize];
+        let has = |m: u32| prims.iter().any(|&i| p.scene.triangles[i as usize].material == m);
+        shared += (has(a) && has(b)) as u32;
+    }
+    eprintln!(
+        "k-d tree: {} leaves, {shared} holding materials {a} and {b}",
+        tree.stats.leaves
+    );
+    assert_eq!(shared, 0, "materials {a} and {b} share {shared} leaves");
+}
+
 fn cpu(s: &Scene) -> Image {
     let p = PreparedScene::new(s.clone(), AccelKind::Kd);
     kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
@@ -332,6 +473,132 @@ fn an_alpha_tested_emitter_sends_only_its_kept_part() {
             );
         }
     }
+}
+
+fn cpu_with(s: &Scene, accel: AccelKind) -> Image {
+    let p = PreparedScene::new(s.clone(), accel);
+    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
+}
+
+/// A rejected candidate does not end the walk: through the checker's holes
+/// (MASK ½ and ¾) and a BLEND 0.3 plane, camera rays find the opaque
+/// backdrop behind ([`behind_camera_scene`]: mean = open fraction ×
+/// [`BACKDROP`]), with the k-d tree (whose leaves separate plane and
+/// backdrop, asserted) and without one. 48 × 48 pixels at 16 samples;
+/// tolerance as in the camera test above (5 standard errors plus, for the
+/// checker, 1e-3 of the backdrop for the edges). Broken on purpose once:
+/// `SceneQuery::intersect` returning a miss once a candidate is cut out
+/// gave a mean of 0 (for 0.3 at MASK ½), with and without the tree.
+#[test]
+fn camera_rays_pass_cut_outs_to_what_lies_behind() {
+    let p = PreparedScene::new(
+        behind_camera_scene(
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.5,
+            },
+            8,
+            1,
+        ),
+        AccelKind::Kd,
+    );
+    separated(&p, 0, 1);
+    let b = BACKDROP as f64;
+    for (name, alpha, open, edge) in [
+        (
+            "MASK ½",
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.5,
+            },
+            1.0 - checker_opaque(0.5),
+            1e-3,
+        ),
+        (
+            "MASK ¾",
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.75,
+            },
+            1.0 - checker_opaque(0.75),
+            1e-3,
+        ),
+        ("BLEND 0.3", Alpha::Blend { factor: 0.3 }, 0.7, 0.0),
+    ] {
+        let s = behind_camera_scene(alpha, 48, 16);
+        for accel in [AccelKind::Kd, AccelKind::None] {
+            check(
+                &format!("backdrop behind {name} ({accel:?})"),
+                mean_and_error(&cpu_with(&s, accel)),
+                open * b,
+                edge * b,
+            );
+        }
+    }
+}
+
+/// A rejected candidate does not end the occlusion test: shadow rays
+/// through the checker's holes (MASK ¾) meet the opaque occluder behind
+/// them ([`behind_shadow_scene`]: the floor gets the open fraction of the
+/// occluder's own emission, nothing of the area light), with the k-d tree
+/// (plane and occluder in different leaves, asserted) and without one.
+/// 48 × 48 pixels at 64 samples with the tree, 32 × 32 at 32 without (the
+/// brute-force walk tests all 1026 triangles); tolerance as in the shadow
+/// test above (5 standard errors plus 1e-4 + 1e-3 of the value; measured
+/// 0.45824 ± 0.00047 with the tree, 0.45660 ± 0.00100 without, for
+/// 0.45790). Broken on purpose once: `SceneQuery::occluded` answering "not
+/// occluded" once a candidate is cut out gave 1.43 (tree) and 1.45 (none);
+/// `SceneQuery::intersect` answering a miss once a candidate is cut out
+/// gave 3.19 and 3.16 (BSDF rays through the holes then find the area
+/// light).
+#[test]
+fn shadow_rays_pass_cut_outs_to_an_occluder_behind() {
+    let p = PreparedScene::new(
+        behind_shadow_scene(
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.75,
+            },
+            8,
+            1,
+        ),
+        AccelKind::Kd,
+    );
+    separated(&p, 1, 2);
+    let want = (1.0 - checker_opaque(0.75)) * floor_under(10.0, 1.0);
+    for (accel, w, spp) in [(AccelKind::Kd, 48, 64), (AccelKind::None, 32, 32)] {
+        let s = behind_shadow_scene(
+            Alpha::Mask {
+                factor: 1.0,
+                cutoff: 0.75,
+            },
+            w,
+            spp,
+        );
+        check(
+            &format!("occluder behind MASK ¾ ({accel:?})"),
+            mean_and_error(&cpu_with(&s, accel)),
+            want,
+            1.1e-3 * want,
+        );
+    }
+}
+
+/// The GPU walks past cut-outs to what lies behind as the CPU does, pixel
+/// for pixel: [`behind_camera_scene`] and [`behind_shadow_scene`] (MASK
+/// ¾, k-d tree) agree (`support::gpu_scenes::agree`; measured FLIP 0, no
+/// pixel beyond rounding). Broken on purpose once each in
+/// `shaders/kdtree.wgsl`: `trace_any` returning false at the first cut-out
+/// failed the shadow case (FLIP 0.57); `trace_closest` returning a miss
+/// after a cut-out failed the camera case (FLIP 0.97).
+#[test]
+fn gpu_passes_cut_outs_to_what_lies_behind() {
+    let mask = Alpha::Mask {
+        factor: 1.0,
+        cutoff: 0.75,
+    };
+    agree("alpha_behind_camera", behind_camera_scene(mask, 32, 4), AccelKind::Kd);
+    agree("alpha_behind_shadow", behind_shadow_scene(mask, 24, 8), AccelKind::Kd);
 }
 
 fn gpu(s: &Scene) -> Image {
