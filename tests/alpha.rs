@@ -663,10 +663,18 @@ fn gpu_matches_cpu_on_masked_surfaces() {
 /// comparison measured FLIP 0.14), so each ray's decision is the same only
 /// where the rays are; the backends agree statistically. Both images'
 /// means equal the closed form (background weight 1 − a; shadow
-/// transmittance 1 − a) within 5 standard errors, and each other within 5
-/// standard errors of the difference. Inverting the BLEND test in
-/// `shaders/alpha.wgsl` alone (a hit kept with probability 1 − a) fails
-/// both cases.
+/// transmittance 1 − a; a blended emitter's floor a × the full emitter's,
+/// as in [`an_alpha_tested_emitter_sends_only_its_kept_part`], tolerance
+/// as there: 5 standard errors plus 2e-3 of the full value) within 5
+/// standard errors, and each other within 5 standard errors of the
+/// difference. Inverting the BLEND test in `shaders/alpha.wgsl` alone (a
+/// hit kept with probability 1 − a) fails the camera and shadow cases;
+/// the emitter case checks the GPU's BLEND branch of `alpha_visibility`
+/// (next events weight a sampled point's emission by its coverage):
+/// measured GPU 0.15090 ± 0.00121, CPU 0.14863 ± 0.00121 for 0.14969;
+/// that branch returning 1 instead of the coverage gave 0.16751 ± 0.00124
+/// on the GPU and failed (MIS hides most of the error: BSDF rays, which
+/// pass the plane by the hash, carry most of the weight here).
 #[test]
 fn gpu_matches_cpu_on_blended_surfaces() {
     let e0 = unmasked_floor();
@@ -682,6 +690,12 @@ fn gpu_matches_cpu_on_blended_surfaces() {
             shadow_scene(Alpha::Blend { factor: 0.3 }, false, 32, 32),
             0.7 * e0,
             1e-4 * e0,
+        ),
+        (
+            "emitter BLEND 0.3",
+            emitter_scene(Alpha::Blend { factor: 0.3 }, false, 32, 32),
+            0.3 * floor_under(2.0, 0.1),
+            2e-3 * floor_under(2.0, 0.1),
         ),
     ] {
         let g = mean_and_error(&gpu(&s));
