@@ -345,13 +345,34 @@ fn check(name: &str, (got, se): (f64, f64), want: f64, bias: f64) {
     );
 }
 
+/// The image's mean green value over 4 replicas of the render (the
+/// samples split in 4, `support::stats::cpu_replicas`) and its standard
+/// error from the replicas' spread in each pixel: the sampling noise
+/// alone. Where an image has a fixed pattern (a cut-out's edges crossing
+/// pixels), the pixels' spread ([`mean_and_error`]) is mostly that
+/// pattern, which is not an error of the mean: the pixels tile whole
+/// periods of the texture, so each pixel's expectation is its own area's
+/// average and the image's expectation is the closed form exactly.
+fn replica_mean(s: &Scene, accel: AccelKind) -> (f64, f64) {
+    let p = PreparedScene::new(s.clone(), accel);
+    let (m, se) = support::stats::cpu_replicas(&p, 4, kdray::cpu::Strategy::Mis).image_mean();
+    (m.y, se.y)
+}
+
 /// Camera rays through the checker: at cutoffs ½, ¾ and ¼ (and ¾ as a
 /// factor 0.8 with cutoff 0.6), the background shows through exactly the
 /// open fraction; 64 × 64 pixels at 16 samples. Tolerance: 5 standard
-/// errors of the image mean from the pixels' spread (≤ 0.004 here) plus
-/// 1e-3 for where f32 puts the cut-out's edges (the coordinates are
-/// interpolated to ~1e-5 of a texel). The cutoff's direction matters: the
-/// test inverted (`coverage < cutoff` kept) swaps the ¾ and ¼ answers.
+/// errors of the sampling noise ([`replica_mean`]) plus 2e-4 for where f32
+/// puts the cut-out's edges (the coordinates are interpolated to ~1e-5 of
+/// a texel). Measured: replica standard errors 2e-5 (½: the cells' edges
+/// fall on pixel edges, nearly every pixel is exactly 0 or 1) and 4.8e-4
+/// (¾, ¼), deviations from the closed form +2e-5, +5.3e-4, −7e-5; at 256
+/// samples the deviations are ≤ 6e-5, the bound on any systematic part
+/// that 2e-4 covers three times. The pixels' spread used before (0.0078 at
+/// ½, 0.0037 at ¾ and ¼, all at 1, 16 or 256 samples alike, so fixed
+/// pattern, not noise) would have let a 4 % error at ½ pass. The cutoff's
+/// direction matters: the test inverted (`coverage < cutoff` kept) swaps
+/// the ¾ and ¼ answers.
 #[test]
 fn a_masked_checker_shows_its_open_fraction_of_the_background() {
     for (factor, cutoff, c) in [(1.0, 0.5, 0.5), (1.0, 0.75, 0.75), (1.0, 0.25, 0.25), (0.8, 0.6, 0.75)] {
@@ -359,9 +380,9 @@ fn a_masked_checker_shows_its_open_fraction_of_the_background() {
         let want = 1.0 - checker_opaque(c);
         check(
             &format!("camera MASK factor {factor} cutoff {cutoff}"),
-            mean_and_error(&cpu(&s)),
+            replica_mean(&s, AccelKind::Kd),
             want,
-            1e-3,
+            2e-4,
         );
     }
     // OPAQUE ignores alpha: the plane hides everything.
@@ -371,7 +392,9 @@ fn a_masked_checker_shows_its_open_fraction_of_the_background() {
 
 /// BLEND with constant alpha a (no texture: the factor): the background's
 /// weight is 1 − a (each camera sample passes with probability 1 − a;
-/// tolerance as above, no bias term).
+/// tolerance 5 standard errors from the pixels' spread, no bias term: the
+/// image has no fixed pattern, every pixel is an independent estimate of
+/// 1 − a).
 #[test]
 fn a_blended_plane_weights_the_background_by_one_minus_alpha() {
     for a in [0.3f32, 0.8] {
@@ -475,18 +498,15 @@ fn an_alpha_tested_emitter_sends_only_its_kept_part() {
     }
 }
 
-fn cpu_with(s: &Scene, accel: AccelKind) -> Image {
-    let p = PreparedScene::new(s.clone(), accel);
-    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
-}
-
 /// A rejected candidate does not end the walk: through the checker's holes
 /// (MASK ½ and ¾) and a BLEND 0.3 plane, camera rays find the opaque
 /// backdrop behind ([`behind_camera_scene`]: mean = open fraction ×
 /// [`BACKDROP`]), with the k-d tree (whose leaves separate plane and
 /// backdrop, asserted) and without one. 48 × 48 pixels at 16 samples;
-/// tolerance as in the camera test above (5 standard errors plus, for the
-/// checker, 1e-3 of the backdrop for the edges). Broken on purpose once:
+/// tolerance as in the camera test above (5 replica standard errors plus,
+/// for the checker, 2e-4 of the backdrop for the edges; measured at ¾
+/// 0.55381 ± 0.00043 for 0.55397, at ½ exactly 0.3, BLEND 0.42116 ±
+/// 0.00142 for 0.42). Broken on purpose once:
 /// `SceneQuery::intersect` returning a miss once a candidate is cut out
 /// gave a mean of 0 (for 0.3 at MASK ½), with and without the tree.
 #[test]
@@ -512,7 +532,7 @@ fn camera_rays_pass_cut_outs_to_what_lies_behind() {
                 cutoff: 0.5,
             },
             1.0 - checker_opaque(0.5),
-            1e-3,
+            2e-4,
         ),
         (
             "MASK ¾",
@@ -521,7 +541,7 @@ fn camera_rays_pass_cut_outs_to_what_lies_behind() {
                 cutoff: 0.75,
             },
             1.0 - checker_opaque(0.75),
-            1e-3,
+            2e-4,
         ),
         ("BLEND 0.3", Alpha::Blend { factor: 0.3 }, 0.7, 0.0),
     ] {
@@ -529,7 +549,7 @@ fn camera_rays_pass_cut_outs_to_what_lies_behind() {
         for accel in [AccelKind::Kd, AccelKind::None] {
             check(
                 &format!("backdrop behind {name} ({accel:?})"),
-                mean_and_error(&cpu_with(&s, accel)),
+                replica_mean(&s, accel),
                 open * b,
                 edge * b,
             );
@@ -545,7 +565,7 @@ fn camera_rays_pass_cut_outs_to_what_lies_behind() {
 /// 48 × 48 pixels at 64 samples with the tree, 32 × 32 at 32 without (the
 /// brute-force walk tests all 1026 triangles); tolerance as in the shadow
 /// test above (5 standard errors plus 1e-4 + 1e-3 of the value; measured
-/// 0.45824 ± 0.00047 with the tree, 0.45660 ± 0.00100 without, for
+/// 0.45824 ± 0.00047 with the tree, 0.45660 ± 0.00099 without, for
 /// 0.45790). Broken on purpose once: `SceneQuery::occluded` answering "not
 /// occluded" once a candidate is cut out gave 1.43 (tree) and 1.45 (none);
 /// `SceneQuery::intersect` answering a miss once a candidate is cut out
@@ -577,7 +597,7 @@ fn shadow_rays_pass_cut_outs_to_an_occluder_behind() {
         );
         check(
             &format!("occluder behind MASK ¾ ({accel:?})"),
-            mean_and_error(&cpu_with(&s, accel)),
+            replica_mean(&s, accel),
             want,
             1.1e-3 * want,
         );
