@@ -408,6 +408,31 @@ fn a_blended_plane_weights_the_background_by_one_minus_alpha() {
     }
 }
 
+/// Both sides of a triangle are alpha-tested and shaded (`doubleSided` is
+/// not read; `src/scene/alpha.rs`): a closed BLEND cube of alpha a (±2
+/// about z = −2, outward-facing, no texture) in front of the white
+/// background is crossed twice by every camera ray (the view enters its
+/// front face, z = 0, at ±0.58, and leaves through a back or side face
+/// seen from behind), so the background's weight is `(1 − a)²`, not a
+/// back-face-culling viewer's `1 − a`: 0.49 at a = 0.3. Tolerance as in
+/// the BLEND test above. Measured 0.49193 ± 0.00199; broken on purpose
+/// once (`SceneQuery` skipping back-facing triangles when alpha is in
+/// use) it gave 0.70102 and failed.
+#[test]
+fn a_closed_blended_mesh_is_crossed_twice() {
+    let a = 0.3f32;
+    let mut s = camera_scene(Alpha::Blend { factor: a }, false, 64, 16);
+    s.triangles.clear();
+    let c = Vec3::new(0.0, 0.0, -2.0);
+    for (ex, ey) in [(Vec3::X, Vec3::Y), (Vec3::Y, Vec3::Z), (Vec3::Z, Vec3::X)] {
+        let n = ex.cross(ey);
+        add_textured_square(&mut s, c + n * 2.0, ex, ey, 2.0, 1.0, 0);
+        add_textured_square(&mut s, c - n * 2.0, ey, ex, 2.0, 1.0, 0);
+    }
+    let want = (1.0 - a as f64).powi(2);
+    check("closed BLEND cube", mean_and_error(&cpu(&s)), want, 0.0);
+}
+
 /// The floor under the masked checker gets the open fraction of the
 /// light, through shadow rays and BSDF rays alike (cutoffs ½ and ¾); under
 /// a blended plane of alpha 0.3, 0.7 of it. 48 × 48 pixels at 64 samples;

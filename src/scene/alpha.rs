@@ -29,9 +29,16 @@
 //!
 //! Only triangles are alpha-tested (spheres come from scene files, which
 //! have no alpha). `doubleSided` is not read: kdray's triangles are always
-//! two-sided (both sides are hit and shaded), which is glTF's
-//! `doubleSided: true`; for single-sided closed meshes the image is the
-//! same, since their back faces are never seen.
+//! two-sided (both sides are hit, alpha-tested and shaded; emission is the
+//! front side's only), which is glTF's `doubleSided: true`. A closed mesh
+//! marked single-sided (`doubleSided: false`, the default) therefore
+//! renders differently from a back-face-culling viewer wherever alpha lets
+//! a ray into it: through a `MASK` hole kdray shows the mesh's inside (the
+//! back faces of its far wall, shaded), the viewer what lies behind the
+//! mesh; a ray crossing a closed `BLEND` mesh of coverage `a` meets two
+//! surfaces and passes with probability `(1 − a)²`, where the viewer
+//! composites the front surface only (`1 − a`). Without cut-outs the back
+//! faces of a closed mesh are never seen and the image is the same.
 
 use crate::math::Vec3;
 
