@@ -272,7 +272,12 @@ impl Texture {
                 _ => img.to_rgb16().pixels().map(|p| p.0.map(|c| lut[c as usize])).collect(),
             }
         };
-        let alpha = image_alpha(img);
+        let (alpha, bad_alpha) = image_alpha(img);
+        if bad_alpha > 0 {
+            warnings.push(format!(
+                "{bad_alpha} texel(s) with alpha outside [0, 1] clamped or NaN read as 0 (transparent)"
+            ));
+        }
         Ok((
             Texture {
                 name: name.to_owned(),
@@ -413,24 +418,30 @@ impl Texture {
 
 /// The alpha channel of `img` as 16-bit unorm (8-bit `k` → `k·257`, float
 /// clamped to [0, 1], NaN → 0), or empty when it has none or it is 1
-/// everywhere (then nothing is stored or uploaded for it).
-fn image_alpha(img: &image::DynamicImage) -> Vec<u16> {
+/// everywhere (then nothing is stored or uploaded for it); and how many
+/// float texels were clamped or NaN (the caller warns, as for colour).
+fn image_alpha(img: &image::DynamicImage) -> (Vec<u16>, usize) {
     if !img.color().has_alpha() {
-        return Vec::new();
+        return (Vec::new(), 0);
     }
+    let mut bad = 0usize;
     let alpha: Vec<u16> = match img {
         image::DynamicImage::ImageRgba8(b) => b.pixels().map(|p| p[3] as u16 * 257).collect(),
         image::DynamicImage::ImageLumaA8(b) => b.pixels().map(|p| p[1] as u16 * 257).collect(),
         image::DynamicImage::ImageRgba32F(b) => b
             .pixels()
-            .map(|p| quantize(if p[3].is_nan() { 0.0 } else { p[3] as f64 }))
+            .map(|p| {
+                let a = p[3];
+                bad += (a.is_nan() || !(0.0..=1.0).contains(&a)) as usize;
+                quantize(if a.is_nan() { 0.0 } else { a as f64 })
+            })
             .collect(),
         _ => img.to_rgba16().pixels().map(|p| p[3]).collect(),
     };
     if alpha.iter().all(|&a| a == u16::MAX) {
-        Vec::new()
+        (Vec::new(), bad)
     } else {
-        alpha
+        (alpha, bad)
     }
 }
 
@@ -590,6 +601,29 @@ mod tests {
         let (opaque, _) = Texture::from_bytes("mem", &png(vec![1, 2, 3, 255, 4, 5, 6, 255]), [Wrap::Clamp; 2]).unwrap();
         assert!(opaque.alpha.is_empty());
         assert_eq!(opaque.sample_alpha(Vec2::new(0.3, 0.5)), 1.0);
+    }
+
+    /// Float alpha outside [0, 1] or NaN is clamped / read as 0 and
+    /// counted in a warning, as colour is; in-range alpha warns nothing.
+    #[test]
+    fn float_alpha_out_of_range_is_counted_and_warned() {
+        let img = |a: [f32; 4]| {
+            let px = a.iter().flat_map(|&a| [0.5, 0.5, 0.5, a]).collect();
+            image::DynamicImage::ImageRgba32F(image::Rgba32FImage::from_raw(4, 1, px).unwrap())
+        };
+        let (t, w) = Texture::from_image(
+            "mem",
+            &img([f32::NAN, 2.0, -0.5, 0.25]),
+            [Wrap::Clamp; 2],
+            Encoding::Linear,
+        )
+        .unwrap();
+        assert_eq!(t.alpha, vec![0, 65535, 0, quantize(0.25)]);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("3 texel(s) with alpha"), "{w:?}");
+        let (_, w) =
+            Texture::from_image("mem", &img([0.0, 1.0, 0.5, 0.25]), [Wrap::Clamp; 2], Encoding::Linear).unwrap();
+        assert!(w.is_empty(), "{w:?}");
     }
 
     #[test]
