@@ -8,10 +8,11 @@
 /// The shading normal `n` (unit, outward) of the smooth triangle whose
 /// normals row is `row`, of material `material`, at barycentrics (u, v) and
 /// texture coordinates `uv`, perturbed by the material's normal map;
-/// `n_g` the unit outward geometric normal. `n` itself where the triangle
-/// has no tangent row, the material no map, or the frame or texel is
-/// degenerate (`normal_map::perturb`).
-fn normal_mapped(row: u32, material: u32, n: vec3<f32>, n_g: vec3<f32>, u: f32, v: f32, uv: vec2<f32>) -> vec3<f32> {
+/// `n_g` the unit outward geometric normal, `wo` minus the ray's direction.
+/// `n` itself where the triangle has no tangent row, the material no map,
+/// the frame or texel is degenerate or `wo` is not above the perturbed
+/// normal (`normal_map::perturb`).
+fn normal_mapped(row: u32, material: u32, n: vec3<f32>, n_g: vec3<f32>, wo: vec3<f32>, u: f32, v: f32, uv: vec2<f32>) -> vec3<f32> {
     if (normals[row].tangent_row == 0u) {
         return n;
     }
@@ -43,6 +44,13 @@ fn normal_mapped(row: u32, material: u32, n: vec3<f32>, n_g: vec3<f32>, u: f32, 
     }
     let pn = p / sqrt(p2);
     if (dot(pn, n_g) * dot(n, n_g) <= 0.0) {
+        return n;
+    }
+    // `pn` turned to the ray's side as `surface_at` turns the shading normal.
+    let n_geom = select(-n_g, n_g, dot(wo, n_g) > 0.0);
+    let p_side = select(pn, -pn, dot(pn, n_geom) < 0.0);
+    // False for NaN.
+    if (!(dot(wo, p_side) > NORMAL_MAP_MIN_COS_WO * length(wo))) {
         return n;
     }
     return pn;

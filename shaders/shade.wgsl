@@ -45,7 +45,7 @@ fn surface_at(o: vec3<f32>, d: vec3<f32>, hit: Hit) -> Surface {
             // The normal map, in the outward frame (flipped to the ray's
             // side below with the rest: `scene::normal_map`, back faces).
             if (HAS_NORMAL_MAPS && tri.normals != NO_NORMALS) {
-                n_s = normal_mapped(tri.normals, tri.material, n_s, n_g, hit.u, hit.v, s.uv);
+                n_s = normal_mapped(tri.normals, tri.material, n_s, n_g, -d, hit.u, hit.v, s.uv);
             }
         }
         magnitude = max_abs3(max(max(abs(tri.v0), abs(tri.v1)), abs(tri.v2)));

@@ -382,6 +382,52 @@ fn back_faces_flip_the_mapped_frame_as_a_whole() {
     }
 }
 
+/// A grazing view below the perturbed normal: the camera 70° off the
+/// plane's normal towards −x, the map tilted 35° towards +x (away from the
+/// camera), so wo · p = cos 105° < 0 while wo is above the plane. The rule
+/// (`normal_map::perturb`, `NORMAL_MAP_MIN_COS_WO`) keeps the unperturbed
+/// normal: every pixel equals the unmapped plane's exactly (CPU) and the
+/// centre pixel is the closed form ρ/π · I · cos(z, l) / r² of the flat
+/// plane. Without the rule the centre pixel was 0.115 against 0.0864 (the
+/// diffuse surface lit with the tilted normal from a view below its
+/// horizon; a pbr surface's frame turns to −p there: black). Tolerance: the 4° view over 15 pixels
+/// makes a pixel 0.019 wide at distance 4, stretched to 0.055 on the plane
+/// by the 70° view; cos / r² changes by 3 · 0.6 / 10 ≈ 0.18 per unit of x,
+/// so by < 1 % over the pixel: 2 %. GPU agrees with CPU.
+#[test]
+fn a_view_below_the_perturbed_normal_keeps_the_unperturbed_normal() {
+    let th = 35f32.to_radians();
+    let a = 70f32.to_radians();
+    let eye = 4.0 * Vec3::new(-a.sin(), 0.0, a.cos());
+    let grazing = |mut sc: Scene| {
+        sc.camera = camera(eye, Vec3::ZERO, Vec3::Y, 4.0);
+        sc
+    };
+    let ts = Vec3::new(th.sin(), 0.0, th.cos());
+    let mapped = grazing(plane(Some((encode(ts), 1.0, 1.0)), None));
+    let flat = grazing(plane(None, None));
+    assert!(FeatureSet::of_scene(&mapped).normal_maps);
+    let (cm, cf) = (cpu(&mapped), cpu(&flat));
+    let centre = cm.pixels[(7 * cm.width + 7) as usize];
+    let want = ALBEDO / std::f32::consts::PI * INTENSITY * Vec3::Z.dot(light_dir()) / 100.0;
+    assert!(centre.is_finite() && centre.x > 0.0, "centre {centre}");
+    let rel = ((centre.x - want) / want).abs();
+    assert!(rel < 0.02, "centre {centre}, closed form {want} (rel {rel:.2e})");
+    for (i, (a, b)) in cm.pixels.iter().zip(&cf.pixels).enumerate() {
+        assert!(a.is_finite() && a == b, "pixel {i}: mapped {a} vs unmapped {b}");
+    }
+    // Seen from +x (towards the tilt) the map is kept: the test's scene
+    // does exercise the map.
+    let mut facing = mapped.clone();
+    facing.camera = camera(eye * Vec3::new(-1.0, 1.0, 1.0), Vec3::ZERO, Vec3::Y, 4.0);
+    let mut facing_flat = flat.clone();
+    facing_flat.camera = facing.camera;
+    let (kf, kff) = (cpu(&facing), cpu(&facing_flat));
+    let (x, y) = (kf.pixels[112], kff.pixels[112]);
+    assert!((x.x - y.x).abs() > 0.05 * y.x, "facing: mapped {x} vs flat {y}");
+    agreement(&gpu(&mapped), &cm).check("grazing view below the perturbed normal (GPU vs CPU)");
+}
+
 /// A mirroring node transform (scale −1 in x) turns the frame's
 /// handedness: the loader negates TANGENT's w with it. The mirrored panel,
 /// lit by the mirrored light, renders as the mirror image of the panel
@@ -425,7 +471,8 @@ fn a_mirrored_node_mirrors_the_normal_map() {
 /// bitangent +y for this layout, from MikkTSpace: OBJ has no tangents),
 /// for a tilt along the red and along the green channel; without the map
 /// it renders differently. Same framing and lights (the model is the
-/// same), so the images agree to rounding (1e-4). MikkTSpace's handedness
+/// same; direct lighting only), so the images agree to rounding (1e-4).
+/// MikkTSpace's handedness
 /// reversed (no v flip) fails the green case.
 #[test]
 fn mtl_norm_is_a_tangent_space_normal_map() {
@@ -458,6 +505,12 @@ fn mtl_norm_is_a_tangent_space_normal_map() {
             sc.settings.width = 32;
             sc.settings.height = 24;
             sc.settings.spp = 2;
+            // Primary rays only: rays from the framed ground reach the quad
+            // at grazing angles where the view is below the mapped normal,
+            // which `perturb` then leaves unperturbed while the tilted
+            // smooth normal is kept (1 % apart at pixel 554 with the
+            // default depth).
+            sc.settings.max_depth = 1;
             (cpu(&sc), sc)
         };
         let ((a, sa), (b, _), (f, _)) = (render("mapped.obj"), render("tilted.obj"), render("flat.obj"));

@@ -175,7 +175,7 @@ impl<'a> SceneQuery<'a> {
             // The normal map, in the outward frame (flipped to the ray's
             // side below with the rest: `scene::normal_map`, back faces).
             if let (true, Some(uv)) = (self.normal_maps, uv) {
-                n_s = self.scene.normal_mapped(tri, n_s, n_g, (u, v), uv);
+                n_s = self.scene.normal_mapped(tri, n_s, n_g, -ray.dir, (u, v), uv);
             }
             (n_g, n_s, tri.material, magnitude)
         } else {

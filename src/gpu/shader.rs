@@ -509,7 +509,7 @@ pub fn shared_constants() -> Vec<(&'static str, SharedValue)> {
     v.extend(same_names!(U32, layout: NO_NORMALS, NO_HIT, TRI_FLAG_UV));
     v.extend(same_names!(U32, layout: TEX_SLOTS, TEX_SLOT_BASE, TEX_SLOT_METAL_ROUGH, TEX_SLOT_EMISSION));
     v.extend(same_names!(U32, layout: TEX_SLOT_NORMAL));
-    v.extend(same_names!(F32, scene: NORMAL_MAP_MIN_TANGENT2));
+    v.extend(same_names!(F32, scene: NORMAL_MAP_MIN_TANGENT2, NORMAL_MAP_MIN_COS_WO));
     v.push(("MIN_ALPHA", F32(cpu::microfacet::MIN_ALPHA)));
     v.extend(same_names!(U32, scene: ALPHA_OPAQUE, ALPHA_MASK, ALPHA_BLEND));
     v.extend(same_names!(U32, cpu: RR_START));

@@ -30,8 +30,8 @@ pub use gltf::{GltfModel, load_gltf, map_material, parse_gltf_bytes};
 pub use meshes::{MODEL_EXTENSIONS, is_model_file, load_mesh, parse_off_str, parse_ply_bytes, parse_stl_bytes};
 pub use mtl::{MtlLibrary, MtlMaterial, MtlTexture, parse_mtl_str};
 pub use normal_map::{
-    NORMAL_MAP_MIN_TANGENT2, NormalMap, add_missing_tangents, interpolate_tangent, mikktspace_tangents,
-    perturb as perturb_normal,
+    NORMAL_MAP_MIN_COS_WO, NORMAL_MAP_MIN_TANGENT2, NormalMap, add_missing_tangents, interpolate_tangent,
+    mikktspace_tangents, perturb as perturb_normal,
 };
 pub use obj::{ObjModel, ObjOptions, UpAxis, load_obj, parse_obj_str};
 pub use texture::{Channel, Encoding, MAX_TEXCOORD, MAX_TEXTURE_SIDE, Texture, TextureRef, UNORM16, UvTransform, Wrap};
@@ -691,10 +691,10 @@ impl Scene {
     /// The shading normal of triangle `tri` at barycentrics `(u, v)` and
     /// texture coordinates `uv`: `n` (its unit interpolated shading normal,
     /// outward) perturbed by its material's normal map
-    /// ([`normal_map::perturb`]; `n_g` the unit outward geometric normal),
-    /// or `n` where the triangle has no tangents or the map no texture.
+    /// ([`normal_map::perturb`]; `n_g` the unit outward geometric normal,
+    /// `wo` minus the ray's direction), or `n` where the triangle has no tangents or the map no texture.
     #[inline]
-    pub fn normal_mapped(&self, tri: &Triangle, n: Vec3, n_g: Vec3, (u, v): (f32, f32), uv: Vec2) -> Vec3 {
+    pub fn normal_mapped(&self, tri: &Triangle, n: Vec3, n_g: Vec3, wo: Vec3, (u, v): (f32, f32), uv: Vec2) -> Vec3 {
         let (Some(tangents), Some(map)) = (
             tri.tangents,
             self.materials.get(tri.material as usize).and_then(|m| m.maps.normal),
@@ -705,7 +705,7 @@ impl Scene {
             return n;
         };
         let rgb = tex.sample(xf.apply(uv));
-        normal_map::perturb(n, n_g, interpolate_tangent(&tangents, u, v), rgb, map.scale)
+        normal_map::perturb(n, n_g, wo, interpolate_tangent(&tangents, u, v), rgb, map.scale)
     }
 
     /// True when some triangle has tangents, texture coordinates and a

@@ -36,6 +36,18 @@ use glam::Vec4;
 /// normal). Shared with the kernel (`NORMAL_MAP_MIN_TANGENT2`).
 pub const NORMAL_MAP_MIN_TANGENT2: f32 = 1e-6;
 
+/// The smallest cosine between the view direction `wo` and the perturbed
+/// normal (turned to the ray's side) that [`perturb`] keeps; below it, the
+/// unperturbed normal. Why 1e-3 (0.06° above the horizon): any positive
+/// margin removes the black pixels (wo below p); a margin far above f32
+/// rounding of the cosine (~1e-7) makes the two backends, which round
+/// differently, pick the same normal except on a set of measure ~1e-4 of
+/// the cosine's range around the threshold, and 1e-3 is small enough that
+/// the map is kept at every view the map's author could see it from
+/// (Cycles' `ensure_valid_reflection` bends from 0.01). Shared with the
+/// kernel (`NORMAL_MAP_MIN_COS_WO`).
+pub const NORMAL_MAP_MIN_COS_WO: f32 = 1e-3;
+
 /// A material's tangent-space normal map and its `scale` (glTF
 /// `normalTexture.scale`: multiplies the map's x and y).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,11 +60,12 @@ pub struct NormalMap {
 /// [0, 1]) in the frame of the unit shading normal `n` and the interpolated
 /// tangent `t` (xyz; `w`: handedness, its sign used), on the side of the
 /// geometric normal `n_g` where `n` is (both outward, before the flip to
-/// the ray's side). Returns `n` itself where the frame or the texel is
-/// degenerate (module notes). The twin of `normal_mapped` in
+/// the ray's side), seen from `wo` (minus the ray's direction, any
+/// length). Returns `n` itself where the frame or the texel is
+/// degenerate or `wo` is not above the perturbed normal (module notes). The twin of `normal_mapped` in
 /// `shaders/normal_maps.wgsl`.
 #[inline]
-pub fn perturb(n: Vec3, n_g: Vec3, t: Vec4, rgb: Vec3, scale: f32) -> Vec3 {
+pub fn perturb(n: Vec3, n_g: Vec3, wo: Vec3, t: Vec4, rgb: Vec3, scale: f32) -> Vec3 {
     let t3 = t.truncate();
     let tp = t3 - n * n.dot(t3);
     let l2 = tp.dot(tp);
@@ -74,7 +87,16 @@ pub fn perturb(n: Vec3, n_g: Vec3, t: Vec4, rgb: Vec3, scale: f32) -> Vec3 {
     if p.dot(n_g) * n.dot(n_g) <= 0.0 {
         return n;
     }
-    p
+    // `p` turned to the ray's side as `SceneQuery::hit_record` turns the
+    // shading normal (front face: wo · n_g > 0, i.e. ray.dir · n_g < 0).
+    let n_geom = if wo.dot(n_g) > 0.0 { n_g } else { -n_g };
+    let p_side = if p.dot(n_geom) < 0.0 { -p } else { p };
+    // False for NaN.
+    if wo.dot(p_side) > NORMAL_MAP_MIN_COS_WO * wo.length() {
+        p
+    } else {
+        n
+    }
 }
 
 /// The tangent frames MikkTSpace generates for triangles with corner
@@ -188,18 +210,25 @@ mod tests {
         let n = Vec3::Z;
         let t = Vec4::new(1.0, 0.0, 0.0, 1.0);
         // (0.5, 0.5, 1) encodes (0, 0, 1).
-        let p = perturb(n, n, t, Vec3::new(0.5, 0.5, 1.0), 1.0);
+        let p = perturb(n, n, Vec3::Z, t, Vec3::new(0.5, 0.5, 1.0), 1.0);
         assert!((p - n).length() < 1e-6, "{p}");
         // +x in tangent space is +t; +y is +b = n × t = +y; w = −1 flips b.
         let tilt = Vec3::new(0.5 + 0.5 * 0.6, 0.5, 0.5 + 0.5 * 0.8);
-        let p = perturb(n, n, t, tilt, 1.0);
+        let p = perturb(n, n, Vec3::Z, t, tilt, 1.0);
         assert!((p - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-4, "{p}");
-        let p = perturb(n, n, t, Vec3::new(0.5, 0.5 + 0.5 * 0.6, 0.5 + 0.5 * 0.8), 1.0);
+        let p = perturb(n, n, Vec3::Z, t, Vec3::new(0.5, 0.5 + 0.5 * 0.6, 0.5 + 0.5 * 0.8), 1.0);
         assert!((p - Vec3::new(0.0, 0.6, 0.8)).length() < 1e-4, "{p}");
-        let p = perturb(n, n, t * Vec4::new(1.0, 1.0, 1.0, -1.0), Vec3::new(0.5, 0.8, 0.9), 1.0);
+        let p = perturb(
+            n,
+            n,
+            Vec3::Z,
+            t * Vec4::new(1.0, 1.0, 1.0, -1.0),
+            Vec3::new(0.5, 0.8, 0.9),
+            1.0,
+        );
         assert!(p.y < 0.0, "{p}");
         // scale multiplies x and y before normalizing.
-        let p = perturb(n, n, t, tilt, 0.0);
+        let p = perturb(n, n, Vec3::Z, t, tilt, 0.0);
         assert!((p - n).length() < 1e-6, "{p}");
     }
 
@@ -213,19 +242,51 @@ mod tests {
             Vec4::new(f32::NAN, 0.0, 0.0, 1.0),
             Vec4::new(f32::INFINITY, 0.0, 0.0, 1.0),
         ] {
-            assert_eq!(perturb(n, n, t, tilt, 1.0), n, "{t}");
+            assert_eq!(perturb(n, n, Vec3::Z, t, tilt, 1.0), n, "{t}");
         }
         let t = Vec4::new(1.0, 0.0, 0.0, 1.0);
         // A texel with blue < 0.5 points below the surface; (0.5, 0.5, 0.5)
         // is the zero vector.
-        assert_eq!(perturb(n, n, t, Vec3::new(0.5, 0.5, 0.2), 1.0), n);
-        assert_eq!(perturb(n, n, t, Vec3::splat(0.5), 1.0), n);
+        assert_eq!(perturb(n, n, Vec3::Z, t, Vec3::new(0.5, 0.5, 0.2), 1.0), n);
+        assert_eq!(perturb(n, n, Vec3::Z, t, Vec3::splat(0.5), 1.0), n);
         // A smooth normal tilted 80° from the geometric one, tilted 30° more
         // by the map: past the horizon, so the normal itself.
         let ns = Vec3::new(80f32.to_radians().sin(), 0.0, 80f32.to_radians().cos());
         let tn = Vec4::new(ns.z, 0.0, -ns.x, 1.0);
         let rgb = Vec3::new(0.5 + 0.5 * 0.5, 0.5, 0.5 + 0.5 * 0.866);
-        assert_eq!(perturb(ns, Vec3::Z, tn, rgb, 1.0), ns);
+        assert_eq!(perturb(ns, Vec3::Z, Vec3::Z, tn, rgb, 1.0), ns);
+    }
+
+    #[test]
+    fn a_view_below_the_perturbed_normal_keeps_the_normal_exactly() {
+        // The map tilts 35° towards +x; wo 70° from the normal towards −x
+        // is 15° below the perturbed normal's horizon (cos(105°) < 0).
+        let (n, t) = (Vec3::Z, Vec4::new(1.0, 0.0, 0.0, 1.0));
+        let th = 35f32.to_radians();
+        let rgb = Vec3::new(0.5 + 0.5 * th.sin(), 0.5, 0.5 + 0.5 * th.cos());
+        let a = 70f32.to_radians();
+        let wo = Vec3::new(-a.sin(), 0.0, a.cos());
+        assert_eq!(perturb(n, n, 3.0 * wo, t, rgb, 1.0), n);
+        // Towards +x it is kept, from either length of wo.
+        let wo = Vec3::new(a.sin(), 0.0, a.cos());
+        let p = perturb(n, n, 3.0 * wo, t, rgb, 1.0);
+        assert!((p - Vec3::new(th.sin(), 0.0, th.cos())).length() < 1e-4, "{p}");
+        // Within 1e-3 of the horizon (cos 5e-4): the normal; 2e-3: kept.
+        for (c, kept) in [(5e-4f32, false), (2e-3, true)] {
+            let p_want = Vec3::new(th.sin(), 0.0, th.cos());
+            let side = p_want.cross(Vec3::Y);
+            let wo = c * p_want + (1.0 - c * c).sqrt() * side;
+            assert!(wo.z > 0.0);
+            assert_eq!(perturb(n, n, wo, t, rgb, 1.0) != n, kept, "cos {c}");
+        }
+        // From below the surface (a back face) the rule holds on the other
+        // side: wo mirrored through the plane is below −p's horizon.
+        let wo = Vec3::new(-a.sin(), 0.0, -a.cos());
+        assert!(perturb(n, n, wo, t, rgb, 1.0) != n);
+        let wo = Vec3::new(a.sin(), 0.0, -a.cos());
+        assert_eq!(perturb(n, n, wo, t, rgb, 1.0), n);
+        // NaN wo: the normal.
+        assert_eq!(perturb(n, n, Vec3::NAN, t, rgb, 1.0), n);
     }
 
     #[test]
