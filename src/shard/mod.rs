@@ -198,6 +198,13 @@ pub fn identity(prepared: &PreparedScene, backend: Backend) -> String {
             buf.extend(uv.y.to_bits().to_le_bytes());
         }
         buf.push(t.uv.is_some() as u8);
+        // Tangent frames (normal maps): xyz and handedness, then presence.
+        for tv in t.tangents.iter().flatten() {
+            for c in tv.to_array() {
+                buf.extend(c.to_bits().to_le_bytes());
+            }
+        }
+        buf.push(t.tangents.is_some() as u8);
         buf.extend(t.material.to_le_bytes());
         if buf.len() > 60_000 {
             h.update(&buf);
@@ -574,6 +581,50 @@ mod tests {
         for by in ShardBy::ALL {
             let e = ShardSpec { k: 1, n: 3, by }.region(&s).unwrap_err().to_string();
             assert!(e.contains("cannot be split into 3"), "{e}");
+        }
+    }
+
+    /// The identity names the triangles' tangent frames (normal maps): a
+    /// changed tangent, handedness, or their absence is another render.
+    #[test]
+    fn identity_names_the_tangents() {
+        use crate::math::{Vec2, Vec3};
+        use crate::render::AccelKind;
+        use crate::scene::{Bsdf, Camera, Material, Scene, Triangle};
+        use glam::Vec4;
+        let scene = |tangents: Option<[Vec4; 3]>| Scene {
+            camera: Camera {
+                eye: Vec3::new(0.0, 0.0, 3.0),
+                look_at: Vec3::ZERO,
+                up: Vec3::Y,
+                vfov_deg: 40.0,
+            },
+            settings: RenderSettings::default(),
+            materials: vec![Material::new("m", Bsdf::Diffuse { albedo: Vec3::ONE })],
+            lights: Vec::new(),
+            triangles: vec![Triangle {
+                v: [Vec3::ZERO, Vec3::X, Vec3::Y],
+                normals: Some([Vec3::Z; 3]),
+                uv: Some([Vec2::ZERO, Vec2::X, Vec2::Y]),
+                tangents,
+                material: 0,
+            }],
+            spheres: Vec::new(),
+            textures: Vec::new(),
+            environment: None,
+        };
+        let id = |t| identity(&PreparedScene::new(scene(t), AccelKind::Kd), Backend::Cpu);
+        let t = [Vec4::new(1.0, 0.0, 0.0, 1.0); 3];
+        let mut turned = t;
+        turned[1] = Vec4::new(0.0, 1.0, 0.0, 1.0);
+        let mut mirrored = t;
+        mirrored[2].w = -1.0;
+        let ids = [id(Some(t)), id(Some(turned)), id(Some(mirrored)), id(None)];
+        assert_eq!(ids[0], id(Some(t)), "the identity is deterministic");
+        for a in 0..ids.len() {
+            for b in a + 1..ids.len() {
+                assert_ne!(ids[a], ids[b], "tangent cases {a} and {b}");
+            }
         }
     }
 
