@@ -695,6 +695,11 @@ impl Scene {
     /// `wo` minus the ray's direction), or `n` where the triangle has no tangents or the map no texture.
     #[inline]
     pub fn normal_mapped(&self, tri: &Triangle, n: Vec3, n_g: Vec3, wo: Vec3, (u, v): (f32, f32), uv: Vec2) -> Vec3 {
+        // As the GPU's normals buffer: a tangent row only after a normals
+        // row, and only for a triangle with texture coordinates.
+        if tri.normals.is_none() || tri.uv.is_none() {
+            return n;
+        }
         let (Some(tangents), Some(map)) = (
             tri.tangents,
             self.materials.get(tri.material as usize).and_then(|m| m.maps.normal),
@@ -708,14 +713,15 @@ impl Scene {
         normal_map::perturb(n, n_g, wo, interpolate_tangent(&tangents, u, v), rgb, map.scale)
     }
 
-    /// True when some triangle has tangents, texture coordinates and a
-    /// material whose normal map has a texture: what the kernels'
+    /// True when some triangle has tangents, normals, texture coordinates
+    /// and a material whose normal map has a texture: what the kernels'
     /// normal-map code (and the tangent rows of the normals buffer) are
     /// needed for.
     pub fn uses_normal_maps(&self) -> bool {
         !self.textures.is_empty()
             && self.triangles.iter().any(|t| {
                 t.tangents.is_some()
+                    && t.normals.is_some()
                     && t.uv.is_some()
                     && self
                         .materials

@@ -289,6 +289,61 @@ mod tests {
         assert_eq!(perturb(n, n, Vec3::NAN, t, rgb, 1.0), n);
     }
 
+    /// Triangles built in code with tangents but no normals (or no texture
+    /// coordinates) are not normal-mapped on the CPU either: the GPU writes
+    /// a tangent row only after a normals row (`gpu::arrays`).
+    #[test]
+    fn tangents_without_normals_or_uv_are_not_mapped() {
+        use crate::scene::{Bsdf, Camera, Material, RenderSettings, Scene, Texture, Triangle, UvTransform, Wrap};
+        let th = 35f32.to_radians();
+        let texel = [0.5 + 0.5 * th.sin(), 0.5, 0.5 + 0.5 * th.cos()].map(|c| (c * 65535.0).round() as u16);
+        let mut material = Material::new("m", Bsdf::Diffuse { albedo: Vec3::ONE });
+        material.maps.normal = Some(NormalMap {
+            texture: TextureRef {
+                texture: 0,
+                transform: UvTransform::IDENTITY,
+            },
+            scale: 1.0,
+        });
+        let tri = |normals: bool, uv: bool| Triangle {
+            v: [Vec3::ZERO, Vec3::X, Vec3::Y],
+            normals: normals.then_some([Vec3::Z; 3]),
+            uv: uv.then_some([Vec2::ZERO, Vec2::X, Vec2::Y]),
+            tangents: Some([Vec4::new(1.0, 0.0, 0.0, 1.0); 3]),
+            material: 0,
+        };
+        let scene = |t: Triangle| Scene {
+            camera: Camera {
+                eye: Vec3::new(0.0, 0.0, 3.0),
+                look_at: Vec3::ZERO,
+                up: Vec3::Y,
+                vfov_deg: 40.0,
+            },
+            settings: RenderSettings::default(),
+            materials: vec![material.clone()],
+            lights: Vec::new(),
+            triangles: vec![t],
+            spheres: Vec::new(),
+            textures: vec![Texture {
+                name: "tilt".into(),
+                width: 1,
+                height: 1,
+                wrap: [Wrap::Repeat; 2],
+                texels: vec![texel],
+                alpha: Vec::new(),
+            }],
+            environment: None,
+        };
+        let (n, uv) = (Vec3::Z, Vec2::splat(0.25));
+        let bary = (0.25, 0.25);
+        for (normals, has_uv, mapped) in [(true, true, true), (false, true, false), (true, false, false)] {
+            let s = scene(tri(normals, has_uv));
+            assert_eq!(s.uses_normal_maps(), mapped, "normals {normals}, uv {has_uv}");
+            let p = s.normal_mapped(&s.triangles[0], n, n, Vec3::Z, bary, uv);
+            assert_eq!(p != n, mapped, "normals {normals}, uv {has_uv}: {p}");
+        }
+    }
+
     #[test]
     fn mikktspace_gives_du_and_gltf_handedness_on_a_plane() {
         // A quad in z = 0, u along +x, v (down the image) along −y: the
