@@ -337,6 +337,66 @@ fn bad_normal_maps_are_warned_and_ignored() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Standard base64 (RFC 4648, padded) decoded, for a data URI.
+fn unbase64(s: &str) -> Vec<u8> {
+    let val = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    } as u32;
+    let mut out = Vec::new();
+    for q in s.as_bytes().chunks(4) {
+        let pad = q.iter().filter(|&&c| c == b'=').count();
+        let n = q.iter().fold(0u32, |n, &c| n << 6 | if c == b'=' { 0 } else { val(c) });
+        out.extend(&n.to_be_bytes()[1..4 - pad]);
+    }
+    out
+}
+
+/// Bad TANGENT values are an error naming the file, the primitive and the
+/// vertex, checked on the file's values (a NaN x used to be normalized to
+/// zero first and pass; a NaN w became +1): NaN x, NaN w, infinite y and
+/// w = 0 at vertex 2 of the panel.
+#[test]
+fn bad_tangents_are_an_error_naming_the_vertex() {
+    let dir = temp_dir("badtangent");
+    let doc = model_json();
+    let uri = doc["buffers"][0]["uri"].as_str().unwrap();
+    let bytes = unbase64(uri.split_once(',').unwrap().1);
+    assert_eq!(base64(&bytes), uri.split_once(',').unwrap().1, "decoder round trip");
+    let acc = &doc["accessors"][doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"]
+        .as_u64()
+        .unwrap() as usize];
+    let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+    let base = (view["byteOffset"].as_u64().unwrap_or(0) + acc["byteOffset"].as_u64().unwrap_or(0)) as usize;
+    for (name, component, value) in [
+        ("nan_x", 0, f32::NAN),
+        ("nan_w", 3, f32::NAN),
+        ("inf_y", 1, f32::INFINITY),
+        ("zero_w", 3, 0.0),
+    ] {
+        let mut b = bytes.clone();
+        let at = base + 2 * 16 + 4 * component;
+        b[at..at + 4].copy_from_slice(&value.to_le_bytes());
+        let mut d = doc.clone();
+        d["buffers"][0]["uri"] = json!(format!("data:application/octet-stream;base64,{}", base64(&b)));
+        let file = format!("{name}.gltf");
+        let p = dir.join(&file);
+        std::fs::write(&p, d.to_string()).unwrap();
+        let e = match load_scene_or_model(&p) {
+            Ok(_) => panic!("{name}: loaded"),
+            Err(e) => format!("{e:#}"),
+        };
+        assert!(
+            e.contains(&file) && e.contains("TANGENT of vertex 2") && e.contains("primitive"),
+            "{name}: {e}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Back faces: the plane of [`a_constant_tilt_map_lights_like_a_tilted_plane`]
 /// seen and lit from behind. The mapped shading normal flips to the
 /// viewer's side as a whole (the frame (−t, −b, −n), glTF's rule for

@@ -522,7 +522,22 @@ fn primitive_tangents<'a, 's, F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]
     if let (Some(acc), Some(read)) = (p.get(&gltf::Semantic::Tangents), reader.read_tangents()) {
         check_accessor(&acc, buffers, &[D::Vec4], &[T::F32], "TANGENT", file)?;
         let sign = if mirrored { -1.0 } else { 1.0 };
-        let ts: Vec<Vec4> = read
+        let raw: Vec<[f32; 4]> = read.collect();
+        // The file's values, checked before they are transformed (where
+        // normalize_or_zero would turn a NaN into zero) and before the
+        // handedness is reduced to its sign (a NaN w would become +1): xyz
+        // finite, w finite and not 0 (glTF says ±1; its sign is used).
+        if let Some((i, t)) = raw
+            .iter()
+            .enumerate()
+            .find(|(_, t)| !(t.iter().all(|c| c.is_finite()) && t[3] != 0.0))
+        {
+            return Err(err(format!(
+                "TANGENT of vertex {i} is {t:?}: not finite, or its w (handedness) is 0 (glTF: w is 1 or -1)"
+            )));
+        }
+        let ts: Vec<Vec4> = raw
+            .iter()
             .map(|t| {
                 let v = (linear * Vec3::new(t[0], t[1], t[2])).normalize_or_zero();
                 v.extend(if t[3] < 0.0 { -sign } else { sign })
@@ -534,8 +549,11 @@ fn primitive_tangents<'a, 's, F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]
             return Err(err(format!("{} tangents for {n} positions", ts.len())));
         }
         let first_vertex = mesh.positions.len() - n;
+        // A finite tangent whose transform overflows (a huge node scale).
         if let Some((i, t)) = ts.iter().enumerate().find(|(_, t)| !t.is_finite()) {
-            return Err(err(format!("TANGENT {i} is {t}: not finite")));
+            return Err(err(format!(
+                "TANGENT of vertex {i} is {t} after the node's transform: not finite"
+            )));
         }
         return Ok(faces.iter().map(|f| f.0.map(|i| ts[i - first_vertex])).collect());
     }
