@@ -46,19 +46,27 @@ import zlib
 STEPS = 5
 
 
-def png(w, h, pixel):
-    """An 8-bit RGB PNG of w x h whose pixel (x, y) (y = 0 the top row) is pixel(x, y)."""
+def png(w, h, pixel, colour_type=2):
+    """An 8-bit PNG of w x h whose pixel (x, y) (y = 0 the top row) is
+    pixel(x, y): RGB (colour type 2) or RGBA (6)."""
     raw = b"".join(b"\0" + bytes(c for x in range(w) for c in pixel(x, y)) for y in range(h))
 
     def chunk(kind, data):
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour_type, 0, 0, 0))
             + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
 
 
 def data_uri(mime, data):
     return "data:%s;base64,%s" % (mime, base64.b64encode(data).decode())
+
+
+def write_gltf(path, doc):
+    """Writes the glTF document doc as indented JSON (one trailing newline)."""
+    with open(path, "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
 
 
 def uv_sphere(rings=12, segments=24, uvs=None):
@@ -166,9 +174,7 @@ def spheres():
         "buffers": [{"byteLength": len(buf.blob),
                      "uri": "data:application/octet-stream;base64," + base64.b64encode(buf.blob).decode()}],
     }
-    with open("tests/data/gltf/pbr_spheres.gltf", "w") as f:
-        json.dump(doc, f, indent=1)
-        f.write("\n")
+    write_gltf("tests/data/gltf/pbr_spheres.gltf", doc)
 
 
 def metal_rough_png():
@@ -261,9 +267,7 @@ def textured():
         "bufferViews": buf.views,
         "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
     }
-    with open("tests/data/gltf/pbr_textured.gltf", "w") as f:
-        json.dump(doc, f, indent=1)
-        f.write("\n")
+    write_gltf("tests/data/gltf/pbr_textured.gltf", doc)
 
 
 def sharp_checker_png():
@@ -353,20 +357,12 @@ def transmission():
         "bufferViews": buf.views,
         "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
     }
-    with open("tests/data/gltf/transmission_sphere.gltf", "w") as f:
-        json.dump(doc, f, indent=1)
-        f.write("\n")
+    write_gltf("tests/data/gltf/transmission_sphere.gltf", doc)
 
 
 def png_rgba(w, h, pixel):
-    """An 8-bit RGBA PNG of w x h whose pixel (x, y) (y = 0 the top row) is pixel(x, y) = (r, g, b, a)."""
-    raw = b"".join(b"\0" + bytes(c for x in range(w) for c in pixel(x, y)) for y in range(h))
-
-    def chunk(kind, data):
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
-
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
+    """An 8-bit RGBA PNG: pixel(x, y) = (r, g, b, a)."""
+    return png(w, h, pixel, colour_type=6)
 
 
 def fence_png():
@@ -447,9 +443,7 @@ def alpha_masked():
     # The texture alone: a seed of the texture fuzz target (RGBA).
     with open("tests/data/textured/alpha_holes.png", "wb") as f:
         f.write(fence_png())
-    with open("tests/data/gltf/alpha_masked.gltf", "w") as f:
-        json.dump(doc, f, indent=1)
-        f.write("\n")
+    write_gltf("tests/data/gltf/alpha_masked.gltf", doc)
 
 
 def brick_normal_png():
@@ -524,9 +518,7 @@ def normal_mapped():
         "bufferViews": buf.views,
         "buffers": [{"byteLength": len(buf.blob), "uri": data_uri("application/octet-stream", buf.blob)}],
     }
-    with open("tests/data/gltf/normal_mapped.gltf", "w") as f:
-        json.dump(doc, f, indent=1)
-        f.write("\n")
+    write_gltf("tests/data/gltf/normal_mapped.gltf", doc)
 
 
 def main():

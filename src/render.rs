@@ -408,38 +408,48 @@ pub struct AdaptiveStats {
     pub reached: crate::progressive::Report,
 }
 
-/// The warning for a Whitted render of a scene whose materials emit: what
-/// it does not render. `None` unless `integrator` is Whitted and some
-/// material has an emission.
-pub fn whitted_emission_warning(scene: &Scene, integrator: crate::scene::Integrator) -> Option<String> {
+/// The names of `scene`'s materials that `pick` selects, for a Whitted
+/// render (`None` under another integrator or when none is picked): how
+/// many, and the first four joined with "and N more".
+fn whitted_materials(
+    scene: &Scene,
+    integrator: crate::scene::Integrator,
+    pick: impl Fn(&crate::scene::Material) -> bool,
+) -> Option<(usize, String)> {
     if integrator != crate::scene::Integrator::Whitted {
         return None;
     }
     let names: Vec<&str> = scene
         .materials
         .iter()
-        .filter(|m| m.emission != crate::math::Vec3::ZERO)
+        .filter(|m| pick(m))
         .map(|m| m.name.as_str())
         .collect();
     if names.is_empty() {
         return None;
     }
-    let shown: Vec<&str> = names.iter().take(4).copied().collect();
-    let more = if names.len() > shown.len() {
-        format!(" and {} more", names.len() - shown.len())
-    } else {
-        String::new()
+    let shown = names[..names.len().min(4)].join(", ");
+    let more = match names.len() {
+        n if n > 4 => format!(" and {} more", n - 4),
+        _ => String::new(),
     };
+    Some((names.len(), shown + &more))
+}
+
+/// The warning for a Whitted render of a scene whose materials emit: what
+/// it does not render. `None` unless `integrator` is Whitted and some
+/// material has an emission.
+pub fn whitted_emission_warning(scene: &Scene, integrator: crate::scene::Integrator) -> Option<String> {
+    let (n, names) = whitted_materials(scene, integrator, |m| m.emission != crate::math::Vec3::ZERO)?;
+    let one = n == 1;
     Some(format!(
-        "the whitted integrator does not render emission: {} emissive material{} ({}{more}) will show only the \
+        "the whitted integrator does not render emission: {n} emissive material{} ({names}) will show only the \
          light {} reflect{}, not {} own (use the path integrator: --integrator path, or `[render] integrator = \
          \"path\"`)",
-        names.len(),
-        if names.len() == 1 { "" } else { "s" },
-        shown.join(", "),
-        if names.len() == 1 { "it" } else { "they" },
-        if names.len() == 1 { "s" } else { "" },
-        if names.len() == 1 { "its" } else { "their" },
+        if one { "" } else { "s" },
+        if one { "it" } else { "they" },
+        if one { "s" } else { "" },
+        if one { "its" } else { "their" },
     ))
 }
 
@@ -451,35 +461,16 @@ pub fn whitted_emission_warning(scene: &Scene, integrator: crate::scene::Integra
 /// transmits (metallic below 1, transmission above 0). Said wherever a
 /// render starts, since no loader knows the integrator a render will use.
 pub fn whitted_transmission_warning(scene: &Scene, integrator: crate::scene::Integrator) -> Option<String> {
-    if integrator != crate::scene::Integrator::Whitted {
-        return None;
-    }
-    let names: Vec<&str> = scene
-        .materials
-        .iter()
-        .filter(|m| {
-            matches!(m.bsdf, crate::scene::Bsdf::Pbr { transmission, metallic, .. } if transmission > 0.0 && metallic < 1.0)
-        })
-        .map(|m| m.name.as_str())
-        .collect();
-    if names.is_empty() {
-        return None;
-    }
-    let shown: Vec<&str> = names.iter().take(4).copied().collect();
-    let more = if names.len() > shown.len() {
-        format!(" and {} more", names.len() - shown.len())
-    } else {
-        String::new()
-    };
+    let transmits = |m: &crate::scene::Material| matches!(m.bsdf, crate::scene::Bsdf::Pbr { transmission, metallic, .. } if transmission > 0.0 && metallic < 1.0);
+    let (n, names) = whitted_materials(scene, integrator, transmits)?;
+    let one = n == 1;
     Some(format!(
-        "the whitted integrator traces no rays through transmissive pbr materials: {} material{} ({}{more}) will \
+        "the whitted integrator traces no rays through transmissive pbr materials: {n} material{} ({names}) will \
          show only {} direct lighting, not what is behind {} (use the path integrator: --integrator path, or \
          `[render] integrator = \"path\"`)",
-        names.len(),
-        if names.len() == 1 { "" } else { "s" },
-        shown.join(", "),
-        if names.len() == 1 { "its" } else { "their" },
-        if names.len() == 1 { "it" } else { "them" },
+        if one { "" } else { "s" },
+        if one { "its" } else { "their" },
+        if one { "it" } else { "them" },
     ))
 }
 

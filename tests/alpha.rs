@@ -27,7 +27,7 @@ use kdray::math::{Vec2, Vec3};
 use kdray::render::{AccelKind, PreparedScene};
 use kdray::scene::{Alpha, AreaLight, Bsdf, Integrator, Light, Scene, Texture, Triangle, Wrap};
 use support::common::{add_quad, camera, scene, settings};
-use support::gpu_scenes::agree;
+use support::gpu_scenes::{agree, cpu_image as cpu, gpu_image as gpu};
 use support::path_scenes::path_settings;
 
 /// The checker's opaque fraction at cutoff `c` (module notes).
@@ -319,11 +319,6 @@ fn separated(p: &PreparedScene, a: u32, b: u32) {
         tree.stats.leaves
     );
     assert_eq!(shared, 0, "materials {a} and {b} share {shared} leaves");
-}
-
-fn cpu(s: &Scene) -> Image {
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
 }
 
 /// The image's mean green value and the standard error of that mean from
@@ -645,15 +640,6 @@ fn gpu_passes_cut_outs_to_what_lies_behind() {
     };
     agree("alpha_behind_camera", behind_camera_scene(mask, 32, 4), AccelKind::Kd);
     agree("alpha_behind_shadow", behind_shadow_scene(mask, 24, 8), AccelKind::Kd);
-}
-
-fn gpu(s: &Scene) -> Image {
-    let ctx = support::context();
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    let mut r = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
-    r.render(&p.scene.settings, &|_, _| {})
-        .unwrap_or_else(|e| panic!("{e:#}"))
-        .image
 }
 
 /// The GPU renders the masked camera view (Whitted) and the masked shadow

@@ -11,12 +11,10 @@
 
 mod support;
 
-use kdray::image::Image;
 use kdray::math::Vec3;
-use kdray::render::{AccelKind, PreparedScene};
 use kdray::scene::{Bsdf, Scene, UNORM16, load_scene_or_model, parse_mtl_str};
 use std::path::{Path, PathBuf};
-use support::gpu_scenes::agreement;
+use support::gpu_scenes::{agreement, cpu_image as cpu, gpu_image as gpu};
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("kdray-material-maps-{name}-{}", std::process::id()));
@@ -47,20 +45,6 @@ fn load(path: &Path, warnings: &[&str]) -> Scene {
         assert!(w.contains(want), "{w:?} lacks {want:?}");
     }
     loaded.scene
-}
-
-fn cpu(s: &Scene) -> Image {
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
-}
-
-fn gpu(s: &Scene) -> Image {
-    let ctx = support::context();
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    let mut r = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
-    r.render(&p.scene.settings, &|_, _| {})
-        .unwrap_or_else(|e| panic!("{e:#}"))
-        .image
 }
 
 /// The linear value of the 8-bit data value `k` as textures store it.

@@ -8,16 +8,15 @@
 mod support;
 
 use kdray::gpu::FeatureSet;
-use kdray::image::Image;
 use kdray::math::{Vec2, Vec3};
-use kdray::render::{AccelKind, PreparedScene};
+use kdray::render::AccelKind;
 use kdray::scene::{
     Bsdf, Integrator, Light, NormalMap, Scene, Texture, TextureRef, Triangle, UvTransform, Wrap, load_scene_or_model,
 };
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use support::common::{camera, scene, settings};
-use support::gpu_scenes::{agree, agreement};
+use support::gpu_scenes::{agree, agreement, cpu_image as cpu, gpu_image as gpu};
 
 fn model_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/normal_mapped.gltf")
@@ -31,20 +30,6 @@ fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("kdray-normal-maps-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn cpu(s: &Scene) -> Image {
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
-}
-
-fn gpu(s: &Scene) -> Image {
-    let ctx = support::context();
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    let mut r = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
-    r.render(&p.scene.settings, &|_, _| {})
-        .unwrap_or_else(|e| panic!("{e:#}"))
-        .image
 }
 
 /// Loads `doc` written as `name` in `dir`; its warnings too.

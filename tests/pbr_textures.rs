@@ -20,7 +20,7 @@ use kdray::scene::{
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use support::common::{add_quad, camera, scene};
-use support::gpu_scenes::{agree, agreement};
+use support::gpu_scenes::{agree, agreement, cpu_image as cpu, gpu_image as gpu};
 use support::path_scenes::path_settings;
 use support::stats::{Run, cpu_replicas, pilot_weights, strategies_agree};
 
@@ -62,20 +62,6 @@ fn load(dir: &Path, name: &str, doc: &Value, (w, h, spp): (u32, u32, u32), integ
     s.settings.max_depth = 2;
     s.settings.integrator = integrator;
     s
-}
-
-fn cpu(s: &Scene) -> Image {
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
-}
-
-fn gpu(s: &Scene) -> Image {
-    let ctx = support::context();
-    let p = PreparedScene::new(s.clone(), AccelKind::Kd);
-    let mut r = kdray::gpu::GpuRenderer::new(&ctx, &p).unwrap_or_else(|e| panic!("{e:#}"));
-    r.render(&p.scene.settings, &|_, _| {})
-        .unwrap_or_else(|e| panic!("{e:#}"))
-        .image
 }
 
 fn save(name: &str, img: &Image) {

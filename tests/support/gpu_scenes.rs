@@ -168,6 +168,19 @@ pub fn render_gpu(ctx: &GpuContext, scene: Scene, accel: AccelKind) -> RenderOut
     r.render(&settings, &|_, _| {}).unwrap_or_else(|e| panic!("{e:#}"))
 }
 
+/// `scene`'s image from the CPU renderer over a k-d tree, at its own
+/// settings.
+pub fn cpu_image(scene: &Scene) -> kdray::image::Image {
+    let p = PreparedScene::new(scene.clone(), AccelKind::Kd);
+    kdray::cpu::render(&p, &p.scene.settings, None).unwrap().image
+}
+
+/// `scene`'s image from the GPU renderer (the shared context) over a k-d
+/// tree, at its own settings.
+pub fn gpu_image(scene: &Scene) -> kdray::image::Image {
+    render_gpu(&context(), scene.clone(), AccelKind::Kd).image
+}
+
 /// Reads the `v`/`f` lines of an OBJ file (faces fanned into triangles) and
 /// adds it with area-weighted vertex normals, translated by `offset`.
 pub fn add_obj(s: &mut Scene, path: &std::path::Path, offset: Vec3, material: u32) {
