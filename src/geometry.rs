@@ -2,6 +2,7 @@
 //! builder's tests and (as WGSL twins in `shaders/intersect.wgsl`) the GPU.
 
 use crate::math::{Ray, Vec3};
+use wide::f32x8;
 
 /// Per-ray constants of the watertight triangle test (Woop, Benthin & Wald,
 /// "Watertight Ray/Triangle Intersection", JCGT 2013): the axis permutation
@@ -61,6 +62,63 @@ impl WatertightRay {
 #[inline(always)]
 fn lanes(v: Vec3) -> [f32; 4] {
     [v.x, v.y, v.z, 0.0]
+}
+
+/// Eight [`WatertightRay`]s side by side for [`WatertightPacket::rejects`],
+/// the f32 rejection filter of [`intersect_triangle`] on eight rays at once
+/// (issue 29, ray packets). Each lane keeps its own axis permutation; the
+/// permuted components are chosen by masks rather than indexing.
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightPacket {
+    origin: [f32x8; 3],
+    /// `is[k][a]`: lanes whose `k`-th permuted axis (`kx`, `ky`, `kz`) is
+    /// axis `a` (a = 0, 1; axis 2 is the rest).
+    is: [[f32x8; 2]; 3],
+    s: [f32x8; 3],
+}
+
+impl WatertightPacket {
+    pub fn new(rays: &[WatertightRay; 8]) -> Self {
+        let lane = |f: &dyn Fn(&WatertightRay) -> f32| f32x8::from(std::array::from_fn::<f32, 8, _>(|i| f(&rays[i])));
+        let axis_is = |k: &dyn Fn(&WatertightRay) -> usize, a: usize| {
+            lane(&|r| if k(r) == a { f32::from_bits(u32::MAX) } else { 0.0 })
+        };
+        let perm: [&dyn Fn(&WatertightRay) -> usize; 3] = [&|r| r.kx, &|r| r.ky, &|r| r.kz];
+        WatertightPacket {
+            origin: [lane(&|r| r.origin.x), lane(&|r| r.origin.y), lane(&|r| r.origin.z)],
+            is: perm.map(|k| [axis_is(k, 0), axis_is(k, 1)]),
+            s: [lane(&|r| r.sx), lane(&|r| r.sy), lane(&|r| r.sz)],
+        }
+    }
+
+    /// Lanes (bit `i`: ray `i`) for which [`intersect_triangle`] surely
+    /// misses `v`: its f32 edge-function rejection, computed with the same
+    /// f32 operations in the same order, so a lane is set exactly when the
+    /// scalar test returns `None` before its f64 part. (The scalar test of
+    /// the other lanes decides; `tests/packets.rs` checks the equivalence.)
+    #[inline]
+    pub fn rejects(&self, v: &[Vec3; 3]) -> u8 {
+        let sheared = |p: Vec3| {
+            let rel = [
+                f32x8::splat(p.x) - self.origin[0],
+                f32x8::splat(p.y) - self.origin[1],
+                f32x8::splat(p.z) - self.origin[2],
+            ];
+            let pick = |k: usize| self.is[k][0].select(rel[0], self.is[k][1].select(rel[1], rel[2]));
+            let (px, py, pz) = (pick(0), pick(1), pick(2));
+            (px - self.s[0] * pz, py - self.s[1] * pz)
+        };
+        let (ax, ay) = sheared(v[0]);
+        let (bx, by) = sheared(v[1]);
+        let (cx, cy) = sheared(v[2]);
+        let u = cx * by - cy * bx;
+        let vv = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let zero = f32x8::ZERO;
+        let neg = u.simd_lt(zero) | vv.simd_lt(zero) | w.simd_lt(zero);
+        let pos = u.simd_gt(zero) | vv.simd_gt(zero) | w.simd_gt(zero);
+        (neg & pos).to_bitmask() as u8
+    }
 }
 
 /// A triangle hit: distance and the barycentrics of `v1` and `v2`

@@ -569,6 +569,7 @@ fn pbr_white_furnace_is_at_most_one_at_normal_incidence() {
             let prepared = head_on_furnace(b);
             let img = CpuRenderer {
                 strategy: Strategy::BsdfOnly,
+                ..Default::default()
             }
             .render(&prepared, &prepared.scene.settings, &|_, _| {}, None)
             .unwrap()

@@ -279,6 +279,7 @@ fn rough_furnace_never_gains_energy() {
         let prepared = PreparedScene::new(s, AccelKind::Kd);
         let img = CpuRenderer {
             strategy: Strategy::BsdfOnly,
+            ..Default::default()
         }
         .render(&prepared, &prepared.scene.settings, &|_, _| {}, None)
         .unwrap()

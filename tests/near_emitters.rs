@@ -177,10 +177,13 @@ fn an_occluder_just_in_front_of_a_distant_emitter_blocks_every_strategy() {
         let prepared = PreparedScene::new(prepared.scene, AccelKind::Kd);
         let what = if area { "area light" } else { "emissive quad" };
         for strategy in [Strategy::Mis, Strategy::LightOnly, Strategy::BsdfOnly] {
-            let img = CpuRenderer { strategy }
-                .render(&prepared, &prepared.scene.settings, &|_, _| {}, None)
-                .unwrap()
-                .image;
+            let img = CpuRenderer {
+                strategy,
+                ..Default::default()
+            }
+            .render(&prepared, &prepared.scene.settings, &|_, _| {}, None)
+            .unwrap()
+            .image;
             let (mean, _) = mean_se(&img);
             assert_eq!(
                 mean, 0.0,

@@ -29,9 +29,12 @@ use support::stats::{PixelStats, Run, cpu_replicas, detectable, means_agree, pil
 fn render(scene: Scene, strategy: Strategy) -> Image {
     let prepared = PreparedScene::new(scene, AccelKind::Kd);
     let s = prepared.scene.settings.clone();
-    let out = CpuRenderer { strategy }
-        .render(&prepared, &s, &|_, _| {}, None)
-        .unwrap();
+    let out = CpuRenderer {
+        strategy,
+        ..Default::default()
+    }
+    .render(&prepared, &s, &|_, _| {}, None)
+    .unwrap();
     assert_eq!(out.image.non_finite_count(), 0);
     out.image
 }

@@ -16,6 +16,7 @@ pub use scene_query::{LightHit, SceneHit, SceneQuery};
 
 use crate::accum::PixelSum;
 use crate::image::Image;
+use crate::kdtree::{LANES, LaneMask};
 use crate::math::{MAX_GLASS_LAYERS, Ray, Vec3, offset_ray_origin, shadow_segment};
 use crate::render::{Backend, PreparedScene, Progress, Region, RenderJob, RenderOutput, Renderer};
 use crate::rng::SampleStream;
@@ -28,19 +29,38 @@ use std::time::Instant;
 /// Edge length of the square tiles handed to worker threads.
 const TILE: u32 = 16;
 
+/// The pixel block of one camera-ray packet ([`LANES`] = 4 × 2 pixels):
+/// wide rather than tall because tiles are walked row by row.
+const BLOCK_W: u32 = 4;
+const BLOCK_H: u32 = 2;
+
 /// The CPU reference renderer behind [`Renderer`] (stateless: the scene is
 /// read at every call), with the path integrator's sampling `strategy`
 /// (tests compare the strategies; Whitted ignores it).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct CpuRenderer {
     pub strategy: Strategy,
+    /// Trace camera and shadow rays in packets of eight where the
+    /// integrator allows it (Whitted with opaque shadows): the same image
+    /// bit for bit, faster (issue 29; `tests/packets.rs`). Default on; off
+    /// only to compare.
+    pub packets: bool,
+}
+
+impl Default for CpuRenderer {
+    fn default() -> Self {
+        CpuRenderer {
+            strategy: Strategy::default(),
+            packets: true,
+        }
+    }
 }
 
 impl Renderer for CpuRenderer {
     /// Fails when a sample cannot be summed exactly
     /// ([`crate::accum::OVERFLOW_MESSAGE`]).
     fn render_region(&mut self, job: RenderJob) -> Result<RenderOutput> {
-        render_job(&job, self.strategy)
+        render_job(&job, self.strategy, self.packets)
     }
 
     fn backend(&self) -> Backend {
@@ -104,7 +124,7 @@ pub fn render_cancellable(
 
 /// The samples and rows of `job.region` ([`Region`]; the rest of the
 /// image is black) with the path integrator's sampling `strategy`.
-fn render_job(job: &RenderJob, strategy: Strategy) -> Result<RenderOutput> {
+fn render_job(job: &RenderJob, strategy: Strategy, packets: bool) -> Result<RenderOutput> {
     let RenderJob {
         prepared,
         settings,
@@ -127,6 +147,7 @@ fn render_job(job: &RenderJob, strategy: Strategy) -> Result<RenderOutput> {
         frame,
         path,
     };
+    let packets = packets && integrator.packets();
     let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
     let (ry0, ry1) = (region.rows.start, region.rows.end);
     let (rx0, rx1) = (region.cols.start, region.cols.end);
@@ -161,20 +182,46 @@ fn render_job(job: &RenderJob, strategy: Strategy) -> Result<RenderOutput> {
             if t.samples > 0 && cancelled() {
                 return;
             }
-            let mut i = 0;
-            for y in t.y0..t.y1 {
-                for x in t.x0..t.x1 {
-                    for sample in s0..s0 + n {
-                        let (l, r) = integrator.sample(x, y, sample);
-                        let l = crate::render::clamp_sample(l, settings.sample_clamp);
-                        t.overflow |= !t.sum[i].add(l);
-                        t.rays += r as u64;
+            let tw = t.x1 - t.x0;
+            let add = |t: &mut TileAcc, x: u32, y: u32, (l, r): (Vec3, u32)| {
+                let l = crate::render::clamp_sample(l, settings.sample_clamp);
+                let i = ((y - t.y0) * tw + (x - t.x0)) as usize;
+                t.overflow |= !t.sum[i].add(l);
+                t.rays += r as u64;
+            };
+            if packets {
+                // 4 × 2 pixel blocks (partial at the tile's edges).
+                let mut shadows = Vec::new();
+                for by in (t.y0..t.y1).step_by(BLOCK_H as usize) {
+                    for bx in (t.x0..t.x1).step_by(BLOCK_W as usize) {
+                        let mut pixels = [(bx, by); LANES];
+                        let mut active: LaneMask = 0;
+                        for (k, p) in pixels.iter_mut().enumerate() {
+                            let (x, y) = (bx + k as u32 % BLOCK_W, by + k as u32 / BLOCK_W);
+                            if x < t.x1 && y < t.y1 {
+                                *p = (x, y);
+                                active |= 1 << k;
+                            }
+                        }
+                        for sample in s0..s0 + n {
+                            let out = integrator.sample_block(&pixels, active, sample, &mut shadows);
+                            for k in (0..LANES).filter(|k| active & (1 << k) != 0) {
+                                add(t, pixels[k].0, pixels[k].1, out[k]);
+                            }
+                        }
                     }
-                    i += 1;
+                }
+            } else {
+                for y in t.y0..t.y1 {
+                    for x in t.x0..t.x1 {
+                        for sample in s0..s0 + n {
+                            add(t, x, y, integrator.sample(x, y, sample));
+                        }
+                    }
                 }
             }
             t.samples += n;
-            let k = i as u64 * n as u64;
+            let k = t.sum.len() as u64 * n as u64;
             progress(done.fetch_add(k, Ordering::Relaxed) + k, total);
         });
         first += n;
@@ -242,21 +289,49 @@ impl Integrator<'_> {
     }
 
     /// One camera sample: the explicit specular loop of `docs/transport.md`.
-    fn trace(&self, mut ray: Ray, rng: &mut SampleStream) -> (Vec3, u32) {
+    fn trace(&self, ray: Ray, rng: &mut SampleStream) -> (Vec3, u32) {
+        let first = self.query.intersect(&ray, f32::MAX);
+        let mut l = Vec3::ZERO;
+        let end = self.trace_from(ray, first, rng, &mut |s: ShadowTest| {
+            let tr = self.transmittance(&s);
+            if tr != Vec3::ZERO {
+                l += s.contribution(tr);
+            }
+        });
+        match end {
+            PathEnd::Radiance(radiance, rays) => (radiance, rays),
+            PathEnd::Lit { throughput, rays } => (throughput * l, rays),
+        }
+    }
+
+    /// [`Self::trace`] from its first hit `first` (of `ray`), handing each
+    /// shadow ray of the direct lighting to `shadow` in the order its
+    /// contribution is summed: the caller tests them at once
+    /// ([`Self::trace`]) or later, in packets ([`Self::sample_block`]).
+    fn trace_from(
+        &self,
+        mut ray: Ray,
+        first: Option<SceneHit>,
+        rng: &mut SampleStream,
+        shadow: &mut impl FnMut(ShadowTest),
+    ) -> PathEnd {
         let mut throughput = Vec3::ONE;
         let mut rays = 1u32;
-        for _segment in 0..self.settings.max_depth {
-            let hit = self.query.intersect(&ray, f32::MAX);
+        let mut hit = first;
+        for segment in 0..self.settings.max_depth {
+            if segment > 0 {
+                hit = self.query.intersect(&ray, f32::MAX);
+            }
             let t_hit = hit.as_ref().map_or(f32::MAX, |h| h.t);
             if let Some(radiance) = self.query.area_light_hit(&ray, t_hit) {
-                return (throughput * radiance, rays);
+                return PathEnd::Radiance(throughput * radiance, rays);
             }
             let Some(hit) = hit else {
                 let env = match &self.query.scene.environment {
                     Some(map) => map.radiance(ray.dir),
                     None => self.settings.background,
                 };
-                return (throughput * env, rays);
+                return PathEnd::Radiance(throughput * env, rays);
             };
             let p = ray.at(hit.t);
             let bsdf = self.query.material(&hit);
@@ -268,26 +343,95 @@ impl Integrator<'_> {
                     p,
                     wo,
                 };
-                let (l, r) = self.direct_lighting(at, rng);
-                return (throughput * l, rays + r);
+                let r = self.direct_lighting(at, rng, shadow);
+                return PathEnd::Lit {
+                    throughput,
+                    rays: rays + r,
+                };
             }
             let Some(s) = bsdf::sample(&bsdf, &hit, wo, rng) else {
-                return (Vec3::ZERO, rays);
+                return PathEnd::Radiance(Vec3::ZERO, rays);
             };
             throughput *= s.weight;
             let side = if s.transmission { -hit.n_geom } else { hit.n_geom };
             ray = Ray::new(offset_ray_origin(p, side, hit.p_err), s.wi);
             rays += 1;
         }
-        (Vec3::ZERO, rays)
+        PathEnd::Radiance(Vec3::ZERO, rays)
     }
 
-    /// Direct lighting from every light at `at`; returns the reflected
-    /// radiance towards `at.wo` and the shadow rays traced.
-    fn direct_lighting(&self, at: SurfacePoint, rng: &mut SampleStream) -> (Vec3, u32) {
+    /// Camera sample `sample` of the pixels `pixels` (the lanes of
+    /// `active`) as one packet: camera rays through the k-d tree together,
+    /// each lane's path on its own, then all lanes' shadow rays in packets
+    /// of eight. The same numbers as [`Self::sample`] of each pixel, bit for
+    /// bit: the same rays and hits (`kdtree::packet`), and each lane's light
+    /// summed in the same order. Only with plain occlusion shadows
+    /// ([`Self::packets`]).
+    fn sample_block(
+        &self,
+        pixels: &[(u32, u32); LANES],
+        active: LaneMask,
+        sample: u32,
+        shadows: &mut Vec<(usize, ShadowTest)>,
+    ) -> [(Vec3, u32); LANES] {
+        let s = self.settings;
+        let mut rngs: [SampleStream; LANES] = std::array::from_fn(|i| {
+            let (x, y) = pixels[i];
+            SampleStream::new(y * s.width + x, sample, s.seed)
+        });
+        let rays: [Ray; LANES] = std::array::from_fn(|i| {
+            let (x, y) = pixels[i];
+            let (jx, jy) = rngs[i].next_2d();
+            Ray::new(
+                self.frame.eye,
+                self.frame.direction(x as f32 + jx, y as f32 + jy, s.width, s.height),
+            )
+        });
+        let hits = self.query.intersect_packet(&rays, [f32::MAX; LANES], active);
+        shadows.clear();
+        let mut out = [(Vec3::ZERO, 0); LANES];
+        let mut lit = [None; LANES];
+        for i in (0..LANES).filter(|i| active & (1 << i) != 0) {
+            match self.trace_from(rays[i], hits[i], &mut rngs[i], &mut |t| shadows.push((i, t))) {
+                PathEnd::Radiance(l, r) => out[i] = (l, r),
+                PathEnd::Lit { throughput, rays } => lit[i] = Some((throughput, rays)),
+            }
+        }
+        let mut l = [Vec3::ZERO; LANES];
+        for chunk in shadows.chunks(LANES) {
+            let probe: [Ray; LANES] = std::array::from_fn(|k| chunk.get(k).map_or(chunk[0].1.ray, |c| c.1.ray));
+            let t_max: [f32; LANES] = std::array::from_fn(|k| chunk.get(k).map_or(0.0, |c| c.1.dist));
+            let lanes = ((1u32 << chunk.len()) - 1) as LaneMask;
+            let blocked = self.query.occluded_packet(&probe, t_max, lanes);
+            // In order: a lane's shadow rays are summed as `trace` sums them.
+            for (k, (i, t)) in chunk.iter().enumerate() {
+                if blocked & (1 << k) == 0 {
+                    l[*i] += t.contribution(Vec3::ONE);
+                }
+            }
+        }
+        for i in 0..LANES {
+            if let Some((throughput, rays)) = lit[i] {
+                out[i] = (throughput * l[i], rays);
+            }
+        }
+        out
+    }
+
+    /// Whether [`Self::sample_block`] may stand in for [`Self::sample`]:
+    /// Whitted with opaque shadows (glass-tinted shadows trace each shadow
+    /// ray through its glass layers, one at a time).
+    fn packets(&self) -> bool {
+        self.path.is_none() && !self.settings.shadows_through_glass
+    }
+
+    /// Direct lighting from every light at `at`: each light sample that can
+    /// light it goes to `shadow` as a [`ShadowTest`] (whose contribution is
+    /// the reflected radiance towards `at.wo` where the shadow ray is
+    /// clear); returns the shadow rays made.
+    fn direct_lighting(&self, at: SurfacePoint, rng: &mut SampleStream, shadow: &mut impl FnMut(ShadowTest)) -> u32 {
         let SurfacePoint { hit, bsdf, p, wo } = at;
         let scene = &self.query.scene;
-        let mut l = Vec3::ZERO;
         let mut rays = 0;
         for (light, frame) in scene.lights.iter().zip(self.query.area_frames()) {
             match *light {
@@ -303,10 +447,14 @@ impl Integrator<'_> {
                     // rounding-sized cosines over distances near 0.
                     if cos > 0.0 && in_front(hit, to) {
                         rays += 1;
-                        let tr = self.shadow(p, hit.n_geom, hit.p_err, position);
-                        if tr != Vec3::ZERO {
-                            l += tr * bsdf::eval(bsdf, hit, wo, wi) * intensity * (cos / dist2);
-                        }
+                        shadow(ShadowTest::new(
+                            hit,
+                            p,
+                            position,
+                            bsdf::eval(bsdf, hit, wo, wi),
+                            intensity,
+                            cos / dist2,
+                        ));
                     }
                 }
                 Light::Area(a) => {
@@ -327,37 +475,36 @@ impl Integrator<'_> {
                             let cos_l = -n_l.dot(wi);
                             if cos > 0.0 && cos_l > 0.0 && in_front(hit, to) {
                                 rays += 1;
-                                let tr = self.shadow(p, hit.n_geom, hit.p_err, q);
-                                if tr != Vec3::ZERO {
-                                    l +=
-                                        tr * bsdf::eval(bsdf, hit, wo, wi) * a.radiance * (cos * cos_l * scale / dist2);
-                                }
+                                shadow(ShadowTest::new(
+                                    hit,
+                                    p,
+                                    q,
+                                    bsdf::eval(bsdf, hit, wo, wi),
+                                    a.radiance,
+                                    cos * cos_l * scale / dist2,
+                                ));
                             }
                         }
                     }
                 }
             }
         }
-        (l, rays)
+        rays
     }
 
-    /// Transmittance of the shadow ray from `p` (moved off the surface) to
-    /// within rounding of the light point `q` ([`shadow_segment`]; Whitted's
-    /// lights block no light, only geometry does): 1 if unoccluded, 0
-    /// if blocked, the product of glass tints when `shadows_through_glass`
-    /// lets it pass through glass.
-    fn shadow(&self, p: Vec3, n_geom: Vec3, p_err: f32, q: Vec3) -> Vec3 {
-        let n_off = if n_geom.dot(q - p) >= 0.0 { n_geom } else { -n_geom };
-        let (origin, wi, dist) = shadow_segment(p, n_off, p_err, q);
-        let ray = Ray::new(origin, wi);
+    /// Transmittance of a shadow ray (Whitted's lights block no light, only
+    /// geometry does): 1 if unoccluded, 0 if blocked, the product of glass
+    /// tints when `shadows_through_glass` lets it pass through glass.
+    fn transmittance(&self, s: &ShadowTest) -> Vec3 {
+        let (wi, dist) = (s.ray.dir, s.dist);
         if !self.settings.shadows_through_glass {
-            return if self.query.occluded(&ray, dist) {
+            return if self.query.occluded(&s.ray, dist) {
                 Vec3::ZERO
             } else {
                 Vec3::ONE
             };
         }
-        let mut ray = ray;
+        let mut ray = s.ray;
         let mut remaining = dist;
         let mut tr = Vec3::ONE;
         for _ in 0..MAX_GLASS_LAYERS {
@@ -373,6 +520,53 @@ impl Integrator<'_> {
             ray = Ray::new(offset_ray_origin(q, -h.n_geom, h.p_err), wi);
         }
         Vec3::ZERO
+    }
+}
+
+/// How a Whitted path ended: with its radiance, or at a lit surface whose
+/// light is `throughput` times the sum of its clear shadow tests'
+/// contributions. Both carry the rays traced (shadow rays included).
+enum PathEnd {
+    Radiance(Vec3, u32),
+    Lit { throughput: Vec3, rays: u32 },
+}
+
+/// One light sample's shadow ray from a shading point to within rounding
+/// of the light point ([`shadow_segment`]), and what it adds where clear:
+/// `tr · eval · radiance · factor`, multiplied in that order whether the
+/// ray is tested at once or later in a packet (so both sum the same bits).
+#[derive(Clone, Copy, Debug)]
+struct ShadowTest {
+    ray: Ray,
+    dist: f32,
+    eval: Vec3,
+    radiance: Vec3,
+    factor: f32,
+}
+
+impl ShadowTest {
+    /// The shadow ray from `p` (moved off the surface on the side facing
+    /// `q`) to the light point `q`.
+    fn new(hit: &SceneHit, p: Vec3, q: Vec3, eval: Vec3, radiance: Vec3, factor: f32) -> Self {
+        let n_off = if hit.n_geom.dot(q - p) >= 0.0 {
+            hit.n_geom
+        } else {
+            -hit.n_geom
+        };
+        let (origin, wi, dist) = shadow_segment(p, n_off, hit.p_err, q);
+        ShadowTest {
+            ray: Ray::new(origin, wi),
+            dist,
+            eval,
+            radiance,
+            factor,
+        }
+    }
+
+    /// The light this sample adds through transmittance `tr`.
+    #[inline]
+    fn contribution(&self, tr: Vec3) -> Vec3 {
+        tr * self.eval * self.radiance * self.factor
     }
 }
 

@@ -1,8 +1,8 @@
 //! Ray queries against a prepared scene on the CPU: k-d tree or brute force,
 //! triangles and spheres by primitive id, and area lights.
 
-use crate::geometry::{WatertightRay, intersect_sphere, intersect_triangle};
-use crate::kdtree::{KdTree, TraversalStats};
+use crate::geometry::{WatertightPacket, WatertightRay, intersect_sphere, intersect_triangle};
+use crate::kdtree::{KdTree, LANES, LaneMask, Packet, TraversalStats};
 use crate::math::{Ray, Vec2, Vec3, hit_point_error};
 use crate::render::PreparedScene;
 use crate::scene::{AreaFrame, AreaLight, Bsdf, Light, Scene};
@@ -59,6 +59,14 @@ pub struct SceneQuery<'a> {
     alpha: bool,
     /// [`Scene::uses_normal_maps`]: whether hits perturb shading normals.
     normal_maps: bool,
+    /// Each triangle's vertices alone (36 bytes against a [`Triangle`]'s
+    /// 176 with its normals, texture coordinates and material): what the
+    /// traversal's triangle tests read. On bunny00 a test's first load of
+    /// `Triangle::v` was a sixth of a packet walk's time (a cache miss);
+    /// the compact copy keeps the tested vertices in fewer cache lines.
+    ///
+    /// [`Triangle`]: crate::scene::Triangle
+    verts: Vec<[Vec3; 3]>,
 }
 
 impl<'a> SceneQuery<'a> {
@@ -68,6 +76,7 @@ impl<'a> SceneQuery<'a> {
             textured: prepared.scene.uses_textures(),
             alpha: prepared.scene.uses_alpha(),
             normal_maps: prepared.scene.uses_normal_maps(),
+            verts: prepared.scene.triangles.iter().map(|t| t.v).collect(),
             scene: &prepared.scene,
             tree: prepared.tree.as_ref(),
             area_frames,
@@ -94,12 +103,12 @@ impl<'a> SceneQuery<'a> {
     fn prim_t(&self, prim: u32, ray: &Ray, wr: &WatertightRay, t_max: f32) -> Option<f32> {
         let nt = self.scene.triangles.len() as u32;
         if prim < nt {
-            let tri = &self.scene.triangles[prim as usize];
-            let h = intersect_triangle(wr, &tri.v, 0.0, t_max)?;
+            let h = intersect_triangle(wr, &self.verts[prim as usize], 0.0, t_max)?;
             // A cut-out is no hit (`crate::scene::alpha`): the traversal
             // goes on with its best distance unchanged. The coordinates
             // are `hit_record`'s interpolation at the same barycentrics.
             if self.alpha {
+                let tri = &self.scene.triangles[prim as usize];
                 let uv = if self.textured { tri.uv } else { None };
                 let w = 1.0 - h.u - h.v;
                 let uv = uv.map(|c| w * c[0] + h.u * c[1] + h.v * c[2]);
@@ -149,6 +158,97 @@ impl<'a> SceneQuery<'a> {
             }),
             None => (0..self.scene.primitive_count() as u32).any(|prim| self.prim_t(prim, ray, &wr, t_max).is_some()),
         }
+    }
+
+    /// [`Self::intersect`] of each active lane of `rays` (bit `i` of
+    /// `active`: ray `i`, each in `(0, t_max[i])`), as one packet through the
+    /// k-d tree where the rays allow it ([`Packet::coherent`]), else one by
+    /// one. Either way the hits are the single rays' bit for bit
+    /// (`kdtree::packet`'s exactness rules; `tests/packets.rs`).
+    pub fn intersect_packet(
+        &self,
+        rays: &[Ray; LANES],
+        t_max: [f32; LANES],
+        active: LaneMask,
+    ) -> [Option<SceneHit>; LANES] {
+        let packet = Packet {
+            rays: *rays,
+            t_max,
+            active,
+        };
+        let single = |i: usize| {
+            (active & (1 << i) != 0)
+                .then(|| self.intersect(&rays[i], t_max[i]))
+                .flatten()
+        };
+        let Some(tree) = self.tree.filter(|_| packet.coherent()) else {
+            return std::array::from_fn(single);
+        };
+        let wr: [WatertightRay; LANES] = std::array::from_fn(|i| WatertightRay::new(&rays[i]));
+        let wp = WatertightPacket::new(&wr);
+        let nt = self.scene.triangles.len() as u32;
+        let mut best = [u32::MAX; LANES];
+        let mut t_best = t_max;
+        let walk = tree.intersect_packet(&packet, &mut t_best, |prim, lanes, t_best| {
+            let mut todo = if prim < nt {
+                lanes & !wp.rejects(&self.verts[prim as usize])
+            } else {
+                lanes
+            };
+            while todo != 0 {
+                let i = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
+                if let Some(t) = self.prim_t(prim, &rays[i], &wr[i], t_best[i])
+                    && t < t_best[i]
+                {
+                    t_best[i] = t;
+                    best[i] = prim;
+                }
+            }
+            0
+        });
+        std::array::from_fn(|i| {
+            if walk.retrace & (1 << i) != 0 {
+                single(i)
+            } else {
+                (best[i] != u32::MAX).then(|| self.hit_record(&rays[i], &wr[i], best[i], t_best[i]))
+            }
+        })
+    }
+
+    /// [`Self::occluded`] of each active lane of `rays` as one packet (any
+    /// directions: occlusion does not depend on the order cells are
+    /// visited in): bit `i` set when ray `i` is blocked in `(0, t_max[i])`.
+    pub fn occluded_packet(&self, rays: &[Ray; LANES], t_max: [f32; LANES], active: LaneMask) -> LaneMask {
+        let Some(tree) = self.tree else {
+            return (0..LANES)
+                .filter(|&i| active & (1 << i) != 0 && self.occluded(&rays[i], t_max[i]))
+                .fold(0, |m, i| m | 1 << i);
+        };
+        let wr: [WatertightRay; LANES] = std::array::from_fn(|i| WatertightRay::new(&rays[i]));
+        let wp = WatertightPacket::new(&wr);
+        let nt = self.scene.triangles.len() as u32;
+        let packet = Packet {
+            rays: *rays,
+            t_max,
+            active,
+        };
+        tree.occluded_packet(&packet, |prim, lanes, t_max| {
+            let mut todo = if prim < nt {
+                lanes & !wp.rejects(&self.verts[prim as usize])
+            } else {
+                lanes
+            };
+            let mut hit = 0;
+            while todo != 0 {
+                let i = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
+                if self.prim_t(prim, &rays[i], &wr[i], t_max[i]).is_some() {
+                    hit |= 1 << i;
+                }
+            }
+            hit
+        })
     }
 
     fn hit_record(&self, ray: &Ray, wr: &WatertightRay, prim: u32, t: f32) -> SceneHit {

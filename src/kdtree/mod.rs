@@ -9,10 +9,12 @@ mod binned;
 mod build;
 pub mod clip;
 mod events;
+pub mod packet;
 mod traverse;
 mod validate;
 
 pub use build::{BuildStats, prim_bounds};
+pub use packet::{LANES, LaneMask, Packet};
 pub use traverse::TraversalStats;
 
 use crate::math::{Aabb, Vec3};

@@ -17,7 +17,7 @@ pub struct TraversalStats {
 /// 1/MIN_DIR_COMPONENT` there, which gives `t_far = 0` for a ray lying
 /// exactly in a face plane of the box and loses the whole ray.)
 #[inline]
-fn clip_root(b: &Aabb, ray: &Ray, inv: Vec3, t_max: f32) -> Option<(f32, f32)> {
+pub(super) fn clip_root(b: &Aabb, ray: &Ray, inv: Vec3, t_max: f32) -> Option<(f32, f32)> {
     let (mut t0, mut t1) = (0.0f32, t_max);
     for a in 0..3 {
         if ray.dir[a].abs() < MIN_DIR_COMPONENT {

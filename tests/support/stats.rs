@@ -198,7 +198,10 @@ pub fn replicas(prepared: &PreparedScene, k: u32, mut render: impl FnMut(Region)
 /// [`replicas`] on the CPU with `strategy`.
 pub fn cpu_replicas(prepared: &PreparedScene, k: u32, strategy: Strategy) -> PixelStats {
     let s = prepared.scene.settings.clone();
-    let mut cpu = kdray::cpu::CpuRenderer { strategy };
+    let mut cpu = kdray::cpu::CpuRenderer {
+        strategy,
+        ..Default::default()
+    };
     replicas(prepared, k, |region| {
         Renderer::render_region(
             &mut cpu,
