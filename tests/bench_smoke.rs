@@ -76,6 +76,7 @@ fn bench_quick_writes_report_csv_and_svg() {
         "cpu_error_vs_mitsuba_llvm",
         "cpu_path_render_vs_mitsuba_llvm",
         "cpu_path_error_vs_mitsuba_llvm",
+        "cpu_path_efficiency_vs_mitsuba_llvm",
         "time_to_first_image_vs_mitsuba",
         "random_rays_vs_obvhs",
         "primary_rays_vs_obvhs",

@@ -416,7 +416,8 @@ type PeerLine = (
     &'static str,
 );
 
-/// Every target of issue 21, from what this run measured.
+/// Every target of issues 21 and 29 (issue 29's limits where they
+/// differ), from what this run measured.
 pub fn targets(
     direct: Option<&anyhow::Result<DirectFigures>>,
     peers: Option<&Result<PeerRatios, String>>,
@@ -446,6 +447,7 @@ pub fn targets(
         Ok(d) => d.path.as_ref().map(|(k, m)| (*k, m)).map_err(Clone::clone),
         Err(e) => Err(e.clone()),
     };
+    v.push(path_efficiency(path_pair.clone()));
     v.extend(render_and_error(
         ["cpu_path_render_vs_mitsuba_llvm", "cpu_path_error_vs_mitsuba_llvm"],
         &format!("`scenes/{PATH_SCENE}` (path integrator)"),
@@ -490,7 +492,7 @@ pub fn targets(
         (
             "primary_rays_vs_obvhs",
             "primary rays, closest hit, single-threaded: k-d tree Mrays/s / obvhs CWBVH",
-            1.0,
+            1.5,
             Want::AtLeast,
             |p| &p.primary,
             "Mrays/s",
@@ -499,7 +501,7 @@ pub fn targets(
             "build_all_cores_vs_obvhs",
             "build of the throughput scene's model (bunny00 in a full run) on every core: k-d tree ms / obvhs \
              (its parallel feature)",
-            1.0,
+            1.5,
             Want::AtMost,
             |p| &p.build_all,
             "ms",
@@ -507,7 +509,7 @@ pub fn targets(
         (
             "build_single_thread_vs_obvhs",
             "build of the throughput scene's model (bunny00 in a full run) on one thread: k-d tree ms / obvhs",
-            2.0,
+            3.0,
             Want::AtMost,
             |p| &p.build_one,
             "ms",
@@ -620,6 +622,44 @@ fn render_and_error(
     }
 }
 
+/// Issue 29's path-tracing efficiency: (MSE × render time) of kdray over
+/// Mitsuba's, same spp, both against the same Mitsuba reference. Equal
+/// efficiency means equal error at equal time (MSE falls as 1/time), so
+/// this is the ratio of times to reach the same error. The spread pairs
+/// each side's extremes (best kdray run against worst Mitsuba run and the
+/// reverse), as [`Target::ratio`] does.
+fn path_efficiency(figures: Result<(Summary, &MitsubaFigures), String>) -> Target {
+    let t = Target::new(
+        "cpu_path_efficiency_vs_mitsuba_llvm",
+        &format!(
+            "path-tracing efficiency: (MSE × render time) of the CPU / of Mitsuba llvm_ad_rgb, `scenes/{PATH_SCENE}`, \
+             same spp, same Mitsuba reference"
+        ),
+        Some(1.0),
+        Want::AtMost,
+    );
+    match figures {
+        Ok((ms, m)) => {
+            let product = |rmse: &Summary, time: &Summary| Summary {
+                median: rmse.median * rmse.median * time.median,
+                min: rmse.min * rmse.min * time.min,
+                max: rmse.max * rmse.max * time.max,
+                n: rmse.n.min(time.n),
+            };
+            let (ours, theirs) = (product(&m.kdray_rmse, &ms), product(&m.mitsuba_rmse, &m.render_ms));
+            t.ratio(
+                &ours,
+                &theirs,
+                format!(
+                    "MSE × ms: kdray {:.4} ({:.4}–{:.4}), Mitsuba {:.4} ({:.4}–{:.4}) at {} spp",
+                    ours.median, ours.min, ours.max, theirs.median, theirs.min, theirs.max, m.spp
+                ),
+            )
+        }
+        Err(e) => t.missing(e),
+    }
+}
+
 /// The report's section of [`targets`].
 pub fn write_section(md: &mut String, targets: &[Target]) {
     use std::fmt::Write;
@@ -656,6 +696,27 @@ mod tests {
 
     fn s(min: f64, median: f64, max: f64) -> Summary {
         Summary { median, min, max, n: 3 }
+    }
+
+    #[test]
+    fn path_efficiency_is_mse_times_time() {
+        let sum = |median: f64, min: f64, max: f64| Summary { median, min, max, n: 3 };
+        let m = MitsubaFigures {
+            version: "3".into(),
+            variant: "llvm_ad_rgb".into(),
+            spp: 64,
+            ref_spp: 1024,
+            render_ms: sum(100.0, 90.0, 110.0),
+            process_s: Err("n/a".into()),
+            kdray_rmse: sum(0.02, 0.02, 0.02),
+            mitsuba_rmse: sum(0.01, 0.01, 0.01),
+        };
+        // Twice the RMSE (4× the MSE) in 1.5× the time: 6×, not met.
+        let t = path_efficiency(Ok((sum(150.0, 150.0, 150.0), &m)));
+        assert!((t.measured.unwrap() - 6.0).abs() < 1e-12, "{:?}", t.measured);
+        let [lo, hi] = t.spread.unwrap();
+        assert!((lo - 4.0 * 150.0 / 110.0).abs() < 1e-9 && (hi - 4.0 * 150.0 / 90.0).abs() < 1e-9);
+        assert_eq!((t.met, t.decisive), (Some(false), true));
     }
 
     #[test]

@@ -33,6 +33,7 @@
 
 use super::KdTree;
 use crate::math::{MIN_DIR_COMPONENT, Ray, SLAB_SHRINK, SLAB_WIDEN, safe_inverse};
+use arrayvec::ArrayVec;
 use wide::f32x8;
 
 /// Lanes in a packet.
@@ -88,6 +89,9 @@ pub struct Walk {
     /// Nodes the packet visited (once per packet, not per lane).
     pub nodes: u32,
 }
+
+/// The walk's stack (see [`KdTree::walk_packet`]).
+type Stack = ArrayVec<Entry, { super::MAX_DEPTH as usize + 1 }>;
 
 /// A subtree still to visit, with each lane's interval in it.
 #[derive(Clone, Copy)]
@@ -186,19 +190,16 @@ impl KdTree {
     where
         F: FnMut(u32, LaneMask, &mut [f32; LANES]) -> LaneMask,
     {
-        // The stack is the thread's reused buffer: a fresh
-        // `[Entry; MAX_DEPTH + 1]` (6 KB) took longer to clear than a
-        // coherent packet's whole walk (a sixth of its time on bunny00). A
-        // nested walk (none today) would get a buffer of its own.
-        STACK.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut stack) => self.walk_packet_on(&mut stack, p, t_best, any_hit, test),
-            Err(_) => self.walk_packet_on(&mut Vec::new(), p, t_best, any_hit, test),
-        })
+        // Depth never exceeds `max_depth` ≤ MAX_DEPTH and each level pushes
+        // at most once. An `ArrayVec` leaves unpushed slots uninitialized: a
+        // zeroed `[Entry; MAX_DEPTH + 1]` (6 KB) took longer to clear than a
+        // coherent packet's whole walk (a sixth of its time on bunny00).
+        self.walk_packet_on(&mut ArrayVec::new(), p, t_best, any_hit, test)
     }
 
     fn walk_packet_on<F>(
         &self,
-        stack: &mut Vec<Entry>,
+        stack: &mut Stack,
         p: &Packet,
         t_best: &mut [f32; LANES],
         any_hit: bool,
@@ -226,7 +227,6 @@ impl KdTree {
         // Lanes still in the walk: any-hit lanes leave at their hit,
         // closest-hit lanes when dropped for retracing.
         let mut alive: LaneMask = lanes;
-        stack.clear();
         let mut node = 0u32;
         loop {
             walk.nodes += 1;
@@ -365,7 +365,7 @@ impl KdTree {
 /// The next stack entry with a live lane that can still hold a closer hit
 /// (`t_min ≤ t_best`, the single walk's rule; any-hit: live lanes only).
 #[inline(always)]
-fn pop(stack: &mut Vec<Entry>, alive: LaneMask, t_best: &[f32; LANES], any_hit: bool) -> Option<Entry> {
+fn pop(stack: &mut Stack, alive: LaneMask, t_best: &[f32; LANES], any_hit: bool) -> Option<Entry> {
     let best = f32x8::from(*t_best);
     while let Some(mut e) = stack.pop() {
         e.lanes &= alive;
@@ -377,9 +377,4 @@ fn pop(stack: &mut Vec<Entry>, alive: LaneMask, t_best: &[f32; LANES], any_hit: 
         }
     }
     None
-}
-
-thread_local! {
-    /// [`KdTree::walk_packet`]'s stack, kept between walks.
-    static STACK: std::cell::RefCell<Vec<Entry>> = const { std::cell::RefCell::new(Vec::new()) };
 }

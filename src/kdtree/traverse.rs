@@ -3,6 +3,7 @@
 
 use super::{KdTree, MAX_DEPTH};
 use crate::math::{Aabb, MIN_DIR_COMPONENT, Ray, SLAB_SHRINK, SLAB_WIDEN, Vec3, safe_inverse};
+use arrayvec::ArrayVec;
 
 /// Per-ray traversal counters (for the heatmap debug view and benchmarks).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -113,13 +114,11 @@ impl KdTree {
             return;
         };
         let mut t_best = t_max;
-        // Depth never exceeds MAX_DEPTH and each level pushes at most once.
-        let mut stack = [StackEntry {
-            node: 0,
-            t_min: 0.0,
-            t_max: 0.0,
-        }; MAX_DEPTH as usize + 1];
-        let mut sp = 0usize;
+        // Depth never exceeds MAX_DEPTH and each level pushes at most once,
+        // so the pushes cannot fail. An `ArrayVec` leaves the slots it has
+        // not pushed uninitialized: a zeroed `[StackEntry; 65]` was a
+        // 780-byte memset per ray, 3 % of a CPU render (issue 29).
+        let mut stack = ArrayVec::<StackEntry, { MAX_DEPTH as usize + 1 }>::new();
         let mut node = 0u32;
         loop {
             stats.nodes_visited += 1;
@@ -136,12 +135,11 @@ impl KdTree {
                     (n.above_child(), node + 1)
                 };
                 if o == split {
-                    stack[sp] = StackEntry {
+                    stack.push(StackEntry {
                         node: second,
                         t_min,
                         t_max: t_cell_max,
-                    };
-                    sp += 1;
+                    });
                     node = first;
                 } else if t_plane <= 0.0 || t_plane * SLAB_SHRINK > t_cell_max {
                     node = first;
@@ -150,12 +148,11 @@ impl KdTree {
                 } else {
                     // Both children, over intervals that overlap by the
                     // rounding error of `t_plane` (see SLAB_SHRINK).
-                    stack[sp] = StackEntry {
+                    stack.push(StackEntry {
                         node: second,
                         t_min: t_min.max(t_plane * SLAB_SHRINK),
                         t_max: t_cell_max,
-                    };
-                    sp += 1;
+                    });
                     node = first;
                     t_cell_max = t_cell_max.min(t_plane * SLAB_WIDEN);
                 }
@@ -171,11 +168,9 @@ impl KdTree {
             }
             // Next entry that can still hold a closer hit.
             loop {
-                if sp == 0 {
+                let Some(e) = stack.pop() else {
                     return;
-                }
-                sp -= 1;
-                let e = stack[sp];
+                };
                 if e.t_min <= t_best {
                     node = e.node;
                     t_min = e.t_min;
