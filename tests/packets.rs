@@ -148,6 +148,17 @@ fn packets_on(scene: &PreparedScene, per_kind: usize, seed: u64) -> Tally {
         let spread = 0.01 * ext.length();
         let rays = std::array::from_fn(|_| Ray::new(o, (c + spread * (rng.v() - 0.5) - o).normalize()));
         compare(&q, &rays, all, [f32::MAX; LANES], "camera", &mut tally);
+        // A partial camera packet (a block at the image's edge), its
+        // unused lanes holding NaN rays that must stay masked off.
+        let partial = 0b0110_1101u8;
+        let rays = std::array::from_fn(|i| {
+            if partial & (1 << i) != 0 {
+                rays[i]
+            } else {
+                Ray::new(Vec3::NAN, Vec3::NAN)
+            }
+        });
+        compare(&q, &rays, partial, [f32::MAX; LANES], "partial camera", &mut tally);
         // Exactly at vertices and edge midpoints of neighbouring
         // triangles (edge functions 0), from one origin.
         let rays = std::array::from_fn(|j| {
@@ -327,8 +338,10 @@ fn renders_with_packets_equal_renders_without_bit_for_bit() {
         let mut s = load_scene_or_model(&root.join(file))
             .unwrap_or_else(|e| panic!("{file}: {e}"))
             .scene;
-        s.settings.width = 48;
-        s.settings.height = 36;
+        // Not multiples of the 16-pixel tiles and 4 × 2 blocks: partial
+        // packets at the right and bottom edges.
+        s.settings.width = 50;
+        s.settings.height = 37;
         s.settings.spp = 2;
         s
     };
@@ -392,4 +405,38 @@ fn renders_with_packets_equal_renders_without_bit_for_bit() {
         println!("{name}: identical, {lit} lit pixels, {} rays", a.rays);
         assert!(lit > 0, "{name}: black image");
     }
+}
+
+/// A `t_plane` that underflows to 0 off the plane (origin 0, split at the
+/// smallest subnormal, `d.x = 4`): the single walk takes it as "plane
+/// behind" and visits the origin's side only, and so must an any-hit
+/// packet (a review found it entering both). Hand-built tree: the split
+/// on x, primitive 0 below, primitive 1 above; only primitive 1 "blocks".
+#[test]
+fn an_underflowed_plane_distance_visits_what_the_single_walk_visits() {
+    use kdray::kdtree::{KdNode, KdTree, TraversalStats};
+    use kdray::math::Aabb;
+    let split = f32::from_bits(1);
+    let tree = KdTree {
+        nodes: vec![KdNode::interior(0, split, 2), KdNode::leaf(0, 1), KdNode::leaf(1, 1)],
+        prim_indices: vec![0, 1],
+        bounds: Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0)),
+        max_depth: 1,
+        stats: Default::default(),
+    };
+    let ray = Ray::new(Vec3::ZERO, Vec3::new(4.0, 0.5, 0.25));
+    assert_eq!((split - 0.0) * (1.0 / 4.0), 0.0, "t_plane must underflow");
+    let single = tree.occluded(&ray, 10.0, &mut TraversalStats::default(), |prim, _| prim == 1);
+    let packet = Packet {
+        rays: [ray; LANES],
+        t_max: [10.0; LANES],
+        active: u8::MAX,
+    };
+    let blocked = tree.occluded_packet(&packet, |prim, lanes, _| if prim == 1 { lanes } else { 0 });
+    assert!(!single, "the single walk visits the origin's side only");
+    assert_eq!(blocked, 0, "the packet entered the far side");
+    // Closest hit: the lanes are retraced alone, and say so.
+    let mut t_best = [10.0; LANES];
+    let walk = tree.intersect_packet(&packet, &mut t_best, |_, _, _| 0);
+    assert_eq!(walk.retrace, u8::MAX);
 }

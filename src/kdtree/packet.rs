@@ -84,7 +84,8 @@ impl Packet {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Walk {
     /// Lanes dropped from a closest-hit packet (they started on a split
-    /// plane, module doc): trace them alone. Always 0 for any-hit walks.
+    /// plane, or their `t_plane` underflowed to 0; module doc): trace them
+    /// alone. Always 0 for any-hit walks.
     pub retrace: LaneMask,
     /// Nodes the packet visited (once per packet, not per lane).
     pub nodes: u32,
@@ -235,10 +236,12 @@ impl KdTree {
                 let a = n.axis();
                 let split = f32x8::splat(n.split());
                 let t_plane = (split - o[a]) * inv[a];
-                // Lanes on the plane (or whose `t_plane` underflowed to 0):
-                // the single walk's special case. A closest-hit packet
-                // traces them alone; an any-hit packet takes the exact
-                // per-case path below.
+                // Lanes with `t_plane = ±0`: on the plane (the single
+                // walk's special case), or off it with an underflowed
+                // `t_plane` (the single walk's "plane behind": origin side
+                // only), where Wald's form below would differ. A
+                // closest-hit packet traces them alone; an any-hit packet
+                // takes the single walk's per-case rules for this node.
                 let mut on = bits(t_plane.simd_eq(zero)) & lanes;
                 if on != 0 && !any_hit {
                     walk.retrace |= on;
@@ -289,9 +292,9 @@ impl KdTree {
                     }
                 } else {
                     // The single walk's cases, per lane (`KdTree::walk`),
-                    // as selection masks; `on` lanes enter both children
-                    // over the whole interval.
-                    let on_m = o[a].simd_eq(split) | t_plane.simd_eq(zero);
+                    // as selection masks; lanes on the plane enter both
+                    // children over the whole interval.
+                    let on_m = o[a].simd_eq(split);
                     let below_first = o[a].simd_lt(split) | (on_m & d[a].simd_le(zero));
                     let only_first = !on_m & (t_plane.simd_le(zero) | (t_plane * shrink).simd_gt(t_max));
                     let only_second = !on_m & !only_first & (t_plane * widen).simd_lt(t_min);
