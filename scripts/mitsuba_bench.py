@@ -15,18 +15,32 @@ caches the kernels), `spp_exrs` and `ref_exr`.
 
 With `--process OUT.png` it instead does what a user's whole run does
 (import, load, render at `--spp`, write the PNG) and exits; the caller
-times the process.
+times the process. `--stats` adds, after the PNG, one warm render and
+prints JSON: `load_s`, `render_s` (the warm render), `first_image_s`
+(process start to PNG written) and `peak_rss_bytes` (the scale
+benchmark, issue 29).
 """
 
 import argparse
 import json
 import os
+import resource
 import sys
 import time
 import tomllib
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mitsuba_compare import to_mitsuba  # noqa: E402
+
+
+def since_process_start():
+    """Seconds since this process started (Linux: /proc), interpreter
+    start and imports included, at clock-tick resolution (10 ms)."""
+    with open("/proc/self/stat") as f:
+        start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+    with open("/proc/uptime") as f:
+        uptime = float(f.read().split()[0])
+    return uptime - start_ticks / os.sysconf("SC_CLK_TCK")
 
 
 def main():
@@ -38,6 +52,9 @@ def main():
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--out", default="target/mitsuba-bench")
     ap.add_argument("--process", metavar="OUT_PNG")
+    ap.add_argument("--stats", action="store_true",
+                    help="with --process: print JSON (load_s, render_s of a second, warm render, first_image_s "
+                         "since the process started, peak_rss_bytes)")
     a = ap.parse_args()
     import mitsuba as mi
     import numpy as np
@@ -52,8 +69,26 @@ def main():
         return mi.load_dict(d)
 
     if a.process:
-        img = mi.render(load(a.spp), spp=a.spp, seed=1)
+        t0 = time.perf_counter()
+        s = load(a.spp)
+        load_s = time.perf_counter() - t0
+        img = mi.render(s, spp=a.spp, seed=1)
         mi.util.write_bitmap(a.process, img, write_async=False)
+        if a.stats:
+            first_image_s = since_process_start()
+            # A second render, its kernels compiled and cached: the render
+            # time proper (the first includes Dr.Jit's compilation).
+            t0 = time.perf_counter()
+            np.array(mi.render(s, spp=a.spp, seed=2))
+            render_s = time.perf_counter() - t0
+            print(json.dumps({
+                "version": mi.__version__,
+                "variant": a.variant,
+                "load_s": load_s,
+                "render_s": render_s,
+                "first_image_s": first_image_s,
+                "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+            }))
         return
 
     os.makedirs(a.out, exist_ok=True)

@@ -379,6 +379,9 @@ pub struct RenderStats {
     pub width: u32,
     pub height: u32,
     pub nan_pixels: usize,
+    /// The process's peak resident memory when the stats were written
+    /// (Linux `VmHWM`; null elsewhere): what the scale benchmark compares.
+    pub peak_rss_bytes: Option<u64>,
     /// Every file this render writes (null where not asked for).
     pub outputs: OutputPaths,
     /// GPU only: the shader features the specialized kernel was built with

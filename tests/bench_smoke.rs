@@ -84,6 +84,10 @@ fn bench_quick_writes_report_csv_and_svg() {
         "build_single_thread_vs_obvhs",
         "build_time_exponent",
         "gpu_vs_cpu_render",
+        "scale_render_vs_mitsuba_llvm",
+        "scale_peak_memory_vs_mitsuba",
+        "scale_time_to_first_image_vs_mitsuba",
+        "scale_load_build_vs_mitsuba",
     ] {
         assert!(names.contains(&name), "{name} missing from {names:?}");
         assert!(
@@ -100,7 +104,10 @@ fn bench_quick_writes_report_csv_and_svg() {
     );
     assert!(by("cpu_render_vs_mitsuba_llvm")["met"].is_null());
     assert!(by("gpu_vs_cpu_render")["measured"].as_f64().is_some_and(|r| r > 0.0));
-    assert_eq!(by("build_single_thread_vs_obvhs")["target"].as_f64(), Some(2.0));
+    // Issue 29's limit.
+    assert_eq!(by("build_single_thread_vs_obvhs")["target"].as_f64(), Some(3.0));
+    // The scale scene runs only in full `--peers` runs, and says so.
+    assert!(by("scale_render_vs_mitsuba_llvm")["note"].as_str().unwrap().contains("--quick"));
     for svg in ["build_time.svg", "render_time.svg", "speedup.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).expect(svg);
         assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");

@@ -95,6 +95,21 @@ pub fn command_line() -> String {
         .join(" ")
 }
 
+/// This process's peak resident memory (`VmHWM` in `/proc/self/status`),
+/// or `None` where that file is missing (not Linux) or unreadable.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line
+        .trim_start_matches("VmHWM:")
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,6 +9,7 @@ pub mod path;
 pub mod peers;
 pub mod rays;
 mod report;
+pub mod scale;
 pub mod scenes;
 pub mod stats;
 pub mod suite;

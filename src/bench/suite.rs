@@ -319,7 +319,17 @@ pub fn run(opts: &BenchOptions) -> Result<PathBuf> {
     let direct = super::targets::direct_figures(ctx.as_ref(), opts, opts.peers, &say);
     let peer_ratios = throughput.as_ref().map(|t| peer_ratios(&t.peers));
     let exponent = super::report::build_exponent(&rows).map(|e| (e, rows.iter().any(|r| r.prims >= 1_000_000)));
-    let targets = super::targets::targets(Some(&direct), peer_ratios.as_ref(), exponent);
+    // Issue 29's scale scene (minutes: `--peers` full runs only).
+    let scale = if opts.peers && !opts.quick {
+        let script = super::targets::script_path("mitsuba_bench.py")
+            .ok_or_else(|| "scripts/mitsuba_bench.py not found".to_string());
+        let script = script.and_then(|s| super::targets::mitsuba_importable().map(|()| s));
+        Some(super::scale::scale_figures(opts, script, &say))
+    } else {
+        None
+    };
+    let mut targets = super::targets::targets(Some(&direct), peer_ratios.as_ref(), exponent);
+    targets.extend(super::targets::scale_targets(scale.as_ref(), opts));
 
     let end_load = loadavg();
     let steal_end = cpu_steal_s();

@@ -446,6 +446,7 @@ pub(crate) fn cmd_render(mut args: RenderArgs) -> Result<()> {
             width: settings.width,
             height: settings.height,
             nan_pixels,
+            peak_rss_bytes: kdray::bench::machine::peak_rss_bytes(),
             outputs: OutputPaths {
                 image: args.output.display().to_string(),
                 stats_json: Some(path.display().to_string()),
