@@ -107,7 +107,12 @@ fn bench_quick_writes_report_csv_and_svg() {
     // Issue 29's limit.
     assert_eq!(by("build_single_thread_vs_obvhs")["target"].as_f64(), Some(3.0));
     // The scale scene runs only in full `--peers` runs, and says so.
-    assert!(by("scale_render_vs_mitsuba_llvm")["note"].as_str().unwrap().contains("--quick"));
+    assert!(
+        by("scale_render_vs_mitsuba_llvm")["note"]
+            .as_str()
+            .unwrap()
+            .contains("--quick")
+    );
     for svg in ["build_time.svg", "render_time.svg", "speedup.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).expect(svg);
         assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");

@@ -21,28 +21,7 @@ use kdray::math::{Ray, Vec3};
 use kdray::render::{AccelKind, PreparedScene, Renderer};
 use kdray::scene::{Scene, load_scene_or_model};
 use std::path::Path;
-
-struct Rng(u64);
-
-impl Rng {
-    fn f(&mut self) -> f32 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        ((self.0 >> 40) as u32) as f32 / (1u32 << 24) as f32
-    }
-    fn v(&mut self) -> Vec3 {
-        Vec3::new(self.f(), self.f(), self.f())
-    }
-    fn dir(&mut self) -> Vec3 {
-        loop {
-            let d = 2.0 * self.v() - Vec3::ONE;
-            if d.length_squared() > 1e-4 && d.length_squared() <= 1.0 {
-                return d.normalize();
-            }
-        }
-    }
-}
+use support::xorshift::Rng;
 
 /// A hit's primitive, `t`, geometric and shading normals and side, as bits.
 type HitBits = (u32, u32, [u32; 3], [u32; 3], bool);

@@ -7,33 +7,14 @@
 //! filter's exactness (e.g. treating an f32 edge function that rounded to 0
 //! as negative) makes it fail.
 
+mod support;
+
 use kdray::bench::scenes::find_mesh;
 use kdray::geometry::{TriHit, WatertightRay, intersect_triangle, intersect_triangle_f64};
 use kdray::kdtree::bench::read_obj_triangles;
 use kdray::kdtree::{BuildOptions, BuildPrim, KdTree, TraversalStats};
 use kdray::math::{Ray, Vec3};
-
-struct Rng(u64);
-
-impl Rng {
-    fn f(&mut self) -> f32 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        ((self.0 >> 40) as u32) as f32 / (1u32 << 24) as f32
-    }
-    fn v(&mut self) -> Vec3 {
-        Vec3::new(self.f(), self.f(), self.f())
-    }
-    fn dir(&mut self) -> Vec3 {
-        loop {
-            let d = 2.0 * self.v() - Vec3::ONE;
-            if d.length_squared() > 1e-4 && d.length_squared() <= 1.0 {
-                return d.normalize();
-            }
-        }
-    }
-}
+use support::xorshift::Rng;
 
 /// Rays of six kinds, `per_kind` each, over triangles `tris` in `lo..hi`.
 fn hard_rays(tris: &[[Vec3; 3]], lo: Vec3, hi: Vec3, per_kind: usize, rng: &mut Rng) -> Vec<(&'static str, Ray)> {

@@ -11,7 +11,7 @@
 //! the two triangle tests differ on exact edge hits, so a few disagreements
 //! on shared edges are expected.
 
-use super::stats::Summary;
+use super::stats::{Summary, summary_or_nan as summary};
 use crate::geometry::{WatertightRay, intersect_triangle};
 use crate::kdtree::{BuildOptions, BuildPrim, KdTree, TraversalStats};
 use crate::math::{Ray, Vec3};
@@ -62,17 +62,6 @@ fn timed<T>(runs: usize, mut f: impl FnMut() -> T) -> (Vec<f64>, T) {
         out = Some(r);
     }
     (secs, out.expect("runs ≥ 1"))
-}
-
-/// The summary of finite figures (a NaN summary when there are none).
-fn summary(xs: impl IntoIterator<Item = f64>) -> Summary {
-    let v: Vec<f64> = xs.into_iter().collect();
-    Summary::of(&v).unwrap_or(Summary {
-        median: f64::NAN,
-        min: f64::NAN,
-        max: f64::NAN,
-        n: 0,
-    })
 }
 
 /// Builds both structures over `tris` and traces `primary` and `random`

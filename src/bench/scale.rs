@@ -6,11 +6,11 @@
 //! committed: it is 64 lines of `mesh` objects naming bunny00.obj).
 
 use super::scenes::find_mesh;
-use super::stats::Summary;
+use super::stats::{Summary, summary_or_nan as summary};
 use super::suite::BenchOptions;
+use super::targets::run_processes;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Instant;
 
 /// The copies along x and along z.
 pub const GRID: usize = 8;
@@ -80,43 +80,6 @@ struct MitsubaStats {
     render_s: f64,
     first_image_s: f64,
     peak_rss_bytes: u64,
-}
-
-/// Runs `cmd` `runs + 1` times (the first, untimed, warms the file cache
-/// and Dr.Jit's kernel cache), reading each timed run's figures with
-/// `read(stdout)` right after it; returns (wall seconds, figures) per run.
-fn run_processes<T>(
-    mut cmd: impl FnMut() -> Command,
-    runs: usize,
-    mut read: impl FnMut(&[u8]) -> Result<T, String>,
-) -> Result<Vec<(f64, T)>, String> {
-    let mut out = Vec::new();
-    for k in 0..=runs {
-        let t0 = Instant::now();
-        let o = cmd().output().map_err(|e| format!("cannot run: {e}"))?;
-        let wall = t0.elapsed().as_secs_f64();
-        if !o.status.success() {
-            return Err(format!(
-                "failed ({}): {}",
-                o.status,
-                String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
-            ));
-        }
-        if k > 0 {
-            out.push((wall, read(&o.stdout)?));
-        }
-    }
-    Ok(out)
-}
-
-fn summary(xs: impl IntoIterator<Item = f64>) -> Summary {
-    let v: Vec<f64> = xs.into_iter().collect();
-    Summary::of(&v).unwrap_or(Summary {
-        median: f64::NAN,
-        min: f64::NAN,
-        max: f64::NAN,
-        n: 0,
-    })
 }
 
 /// Measures the scale scene (`--peers` only: it takes minutes). `script`:

@@ -109,6 +109,18 @@ pub fn fit_loglog(points: &[(f64, f64)]) -> Option<(f64, f64)> {
     Some((slope, my - slope * mx))
 }
 
+/// [`Summary::of`] of `xs`, or a NaN summary (n = 0) when nothing finite
+/// is left: for figures a report prints either way.
+pub fn summary_or_nan(xs: impl IntoIterator<Item = f64>) -> Summary {
+    let v: Vec<f64> = xs.into_iter().collect();
+    Summary::of(&v).unwrap_or(Summary {
+        median: f64::NAN,
+        min: f64::NAN,
+        max: f64::NAN,
+        n: 0,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -181,25 +181,39 @@ pub(super) fn script_path(name: &str) -> Option<PathBuf> {
     .find(|p| p.is_file())
 }
 
-/// Wall-clock seconds of `runs` runs of `cmd` (after one untimed run), or
-/// the first failure's message.
-fn time_process(mut cmd: impl FnMut() -> Command, runs: usize) -> Result<Summary, String> {
-    let mut secs = Vec::new();
+/// The wall time of `runs` runs of a process (after one untimed run that
+/// warms the caches): [`run_processes`] keeping only the times.
+fn time_process(cmd: impl FnMut() -> Command, runs: usize) -> Result<Summary, String> {
+    let runs = run_processes(cmd, runs, |_| Ok(()))?;
+    Ok(summary(&runs.iter().map(|(s, ())| *s).collect::<Vec<_>>()))
+}
+
+/// Runs `cmd` `runs + 1` times (the first, untimed, warms the file cache
+/// and Dr.Jit's kernel cache), reading each timed run's figures with
+/// `read(stdout)` right after it; returns (wall seconds, figures) per run.
+/// A run that fails is an error naming its exit status and last line.
+pub(super) fn run_processes<T>(
+    mut cmd: impl FnMut() -> Command,
+    runs: usize,
+    mut read: impl FnMut(&[u8]) -> Result<T, String>,
+) -> Result<Vec<(f64, T)>, String> {
+    let mut out = Vec::new();
     for k in 0..=runs {
         let t0 = Instant::now();
-        let out = cmd().output().map_err(|e| format!("cannot run: {e}"))?;
-        if !out.status.success() {
+        let o = cmd().output().map_err(|e| format!("cannot run: {e}"))?;
+        let wall = t0.elapsed().as_secs_f64();
+        if !o.status.success() {
             return Err(format!(
                 "failed ({}): {}",
-                out.status,
-                String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+                o.status,
+                String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
             ));
         }
         if k > 0 {
-            secs.push(t0.elapsed().as_secs_f64());
+            out.push((wall, read(&o.stdout)?));
         }
     }
-    Ok(summary(&secs))
+    Ok(out)
 }
 
 /// Measures [`DIRECT_SCENE`] on kdray's backends and, when Mitsuba is

@@ -12,6 +12,7 @@ pub mod golden;
 pub mod gpu_scenes;
 pub mod path_scenes;
 pub mod stats;
+pub mod xorshift;
 
 use kdray::gpu::GpuContext;
 
