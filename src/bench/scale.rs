@@ -49,13 +49,13 @@ pub fn scene_toml(bunny: &Path) -> String {
          [[lights]]\ntype = \"area\"\ncorner = [-2.0, 8.0, -2.0]\nedge_u = [4.0, 0.0, 0.0]\n\
          edge_v = [0.0, 0.0, 4.0]\nradiance = 15.0\n",
     );
-    // TOML basic strings escape backslashes and quotes.
-    let path = bunny.display().to_string().replace('\\', "\\\\").replace('"', "\\\"");
+    // Quoted and escaped by the toml crate (any character a path holds).
+    let path = toml::Value::String(bunny.display().to_string()).to_string();
     for i in 0..GRID {
         for k in 0..GRID {
             let (x, z) = (-5.6 + 1.6 * i as f64, -5.6 + 1.6 * k as f64);
             s += &format!(
-                "\n[[objects]]\ntype = \"mesh\"\npath = \"{path}\"\nmaterial = \"bunny\"\nsmooth = false\n\
+                "\n[[objects]]\ntype = \"mesh\"\npath = {path}\nmaterial = \"bunny\"\nsmooth = false\n\
                  translate = [{x:.1}, 0.0, {z:.1}]\nscale = 6.0\n"
             );
         }
@@ -127,7 +127,8 @@ fn scale_in(
             let bytes = std::fs::read(&json).map_err(|e| format!("{}: {e}", json.display()))?;
             serde_json::from_slice::<KdrayStats>(&bytes).map_err(|e| format!("{}: {e}", json.display()))
         },
-    )?;
+    )
+    .map_err(|e| format!("kdray render {e}"))?;
     let peak = kd
         .iter()
         .map(|(_, s)| s.peak_rss_bytes.ok_or("no peak memory (not Linux)"))
@@ -190,12 +191,23 @@ fn mitsuba_scale(script: &Path, scene: &Path, dir: &Path, runs: usize) -> Result
 mod tests {
     use super::*;
 
-    /// The generated scene loads and is the issue's: 64 bunnies on the
-    /// grid, one light (with a stand-in mesh, so the test needs no file
-    /// but the scene's own reference to one).
+    /// The generated scene is the issue's grid, and kdray's scene loader
+    /// takes it (every key known): with a one-triangle stand-in for
+    /// bunny00 at a path that needs escaping, 64 triangles.
     #[test]
     fn the_scale_scene_is_the_issues_grid() {
-        let toml = scene_toml(Path::new("/nowhere/bunny00.obj"));
+        let dir = std::env::temp_dir().join(format!("kdray-scale-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let obj = dir.join("bunny \"00\".obj");
+        std::fs::write(&obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+        let toml = scene_toml(&obj);
+        let file = dir.join("scale64.toml");
+        std::fs::write(&file, &toml).unwrap();
+        let loaded = crate::scene::load_scene(&file);
+        let _ = std::fs::remove_dir_all(&dir);
+        let scene = loaded.unwrap_or_else(|e| panic!("{e}")).scene;
+        assert_eq!(scene.triangles.len(), GRID * GRID);
+        assert_eq!(scene.lights.len(), 1);
         let v: toml::Table = toml::from_str(&toml).unwrap();
         let objects = v["objects"].as_array().unwrap();
         assert_eq!(objects.len(), GRID * GRID);

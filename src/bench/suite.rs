@@ -101,12 +101,7 @@ pub(super) struct Row {
 }
 
 pub(super) fn ms_summary(xs: &[f64]) -> Summary {
-    Summary::of(xs).unwrap_or(Summary {
-        median: f64::NAN,
-        min: f64::NAN,
-        max: f64::NAN,
-        n: 0,
-    })
+    super::stats::summary_or_nan(xs.iter().copied())
 }
 
 pub(super) fn gpu_error_cell(e: &anyhow::Error) -> String {

@@ -319,7 +319,9 @@ pub fn scale_targets(figures: Option<&Result<super::scale::ScaleFigures, String>
         ),
         (
             "scale_time_to_first_image_vs_mitsuba",
-            "process start to image written, kdray / Mitsuba (python3, import, load, render, PNG)",
+            "time to first image, kdray / Mitsuba: kdray's whole process as its parent times it (exit and freeing \
+             included), Mitsuba's from process start to PNG written (`/proc` start time; python3, import, load, \
+             render with Dr.Jit's kernel cache warm from an untimed first run)",
             Some(1.0),
             Want::AtMost,
         ),
